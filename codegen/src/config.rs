@@ -1,0 +1,230 @@
+//! The controller configuration (`robot/controller.toml`): parsing and validation.
+
+use serde::Deserialize;
+use std::fmt;
+
+/// Which discretisation of the continuous LIPM (paper eqs. 5-8) the prediction uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Discretisation {
+    /// Forward Euler, exactly the paper's eqs. 10-11.
+    Euler,
+    /// Exact zero-order hold on the COP rate (the COP is piecewise linear in time).
+    Zoh,
+}
+
+impl Discretisation {
+    /// The name used in the TOML file and in the generated constants.
+    pub fn name(self) -> &'static str {
+        match self {
+            Discretisation::Euler => "euler",
+            Discretisation::Zoh => "zoh",
+        }
+    }
+}
+
+/// Whole file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// Physical robot parameters.
+    pub robot: Robot,
+    /// PR-MPC parameters.
+    pub mpc: Mpc,
+    /// Solver settings.
+    pub qp: Qp,
+}
+
+/// `[robot]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Robot {
+    pub mass_kg: f64,
+    pub com_height_m: f64,
+    pub gravity_mps2: f64,
+    pub stance_width_m: f64,
+    pub foot_length_m: f64,
+    pub foot_width_m: f64,
+}
+
+/// `[mpc]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Mpc {
+    pub timestep_s: f64,
+    pub horizon_steps: usize,
+    pub discretisation: Discretisation,
+    pub cop_half_length_m: f64,
+    pub cop_half_width_m: f64,
+    pub double_support_steps: usize,
+    pub single_support_steps: usize,
+    pub weights: Weights,
+    pub reach: Reach,
+}
+
+/// `[mpc.weights]`: eq. 15.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Weights {
+    pub w1: f64,
+    pub w2: f64,
+    pub w3: f64,
+    pub w4: f64,
+}
+
+/// `[mpc.reach]`: step reachability.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Reach {
+    pub max_step_length_m: f64,
+    pub min_step_width_m: f64,
+    pub max_step_width_m: f64,
+}
+
+/// `[qp]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Qp {
+    pub max_iterations: usize,
+}
+
+/// A configuration that cannot be used, with the offending key.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ConfigError {
+    /// The TOML did not parse or has missing/unknown keys.
+    Parse(String),
+    /// A key has a value outside its valid range.
+    Invalid { key: &'static str, why: String },
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ConfigError::Parse(m) => write!(f, "controller config does not parse: {m}"),
+            ConfigError::Invalid { key, why } => write!(f, "controller config key `{key}`: {why}"),
+        }
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+/// The horizon length the firmware is built for (the QP workspaces are sized by it).
+pub const SUPPORTED_HORIZON: usize = 15;
+
+impl Config {
+    /// Parses and validates TOML text.
+    pub fn from_toml(text: &str) -> Result<Config, ConfigError> {
+        let cfg: Config = toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// The configuration checked into the repository.
+    pub fn checked_in() -> Result<Config, ConfigError> {
+        Config::from_toml(include_str!("../robot/controller.toml"))
+    }
+
+    /// ω² = g / z₀.
+    pub fn omega_sq(&self) -> f64 {
+        self.robot.gravity_mps2 / self.robot.com_height_m
+    }
+
+    /// Checks every range the generator and the firmware rely on.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        fn pos(key: &'static str, v: f64) -> Result<(), ConfigError> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError::Invalid { key, why: format!("must be finite and > 0, is {v}") })
+            }
+        }
+        let r = &self.robot;
+        pos("robot.mass_kg", r.mass_kg)?;
+        pos("robot.com_height_m", r.com_height_m)?;
+        pos("robot.gravity_mps2", r.gravity_mps2)?;
+        pos("robot.stance_width_m", r.stance_width_m)?;
+        pos("robot.foot_length_m", r.foot_length_m)?;
+        pos("robot.foot_width_m", r.foot_width_m)?;
+        let m = &self.mpc;
+        pos("mpc.timestep_s", m.timestep_s)?;
+        pos("mpc.cop_half_length_m", m.cop_half_length_m)?;
+        pos("mpc.cop_half_width_m", m.cop_half_width_m)?;
+        pos("mpc.weights.w1", m.weights.w1)?;
+        pos("mpc.weights.w2", m.weights.w2)?;
+        pos("mpc.weights.w3", m.weights.w3)?;
+        pos("mpc.weights.w4", m.weights.w4)?;
+        pos("mpc.reach.max_step_length_m", m.reach.max_step_length_m)?;
+        pos("mpc.reach.min_step_width_m", m.reach.min_step_width_m)?;
+        pos("mpc.reach.max_step_width_m", m.reach.max_step_width_m)?;
+        if m.horizon_steps != SUPPORTED_HORIZON {
+            return Err(ConfigError::Invalid {
+                key: "mpc.horizon_steps",
+                why: format!(
+                    "the firmware's static QP is sized for N = {SUPPORTED_HORIZON}, got {}",
+                    m.horizon_steps
+                ),
+            });
+        }
+        if m.cop_half_length_m >= 0.5 * r.foot_length_m {
+            return Err(ConfigError::Invalid {
+                key: "mpc.cop_half_length_m",
+                why: "must be smaller than half the real foot length".into(),
+            });
+        }
+        if m.cop_half_width_m >= 0.5 * r.foot_width_m {
+            return Err(ConfigError::Invalid {
+                key: "mpc.cop_half_width_m",
+                why: "must be smaller than half the real foot width".into(),
+            });
+        }
+        if m.double_support_steps + m.single_support_steps >= m.horizon_steps {
+            return Err(ConfigError::Invalid {
+                key: "mpc.single_support_steps",
+                why: "the step (double + single support) must end inside the horizon".into(),
+            });
+        }
+        if m.single_support_steps == 0 {
+            return Err(ConfigError::Invalid {
+                key: "mpc.single_support_steps",
+                why: "must be at least 1".into(),
+            });
+        }
+        if m.reach.min_step_width_m >= m.reach.max_step_width_m {
+            return Err(ConfigError::Invalid {
+                key: "mpc.reach.min_step_width_m",
+                why: "must be below mpc.reach.max_step_width_m".into(),
+            });
+        }
+        if self.qp.max_iterations == 0 || self.qp.max_iterations > 10_000 {
+            return Err(ConfigError::Invalid {
+                key: "qp.max_iterations",
+                why: "must be in 1..=10000".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn checked_in_config_is_valid() {
+        let c = Config::checked_in().unwrap();
+        assert_eq!(c.mpc.horizon_steps, 15);
+        assert!((c.robot.mass_kg - 95.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_values_name_their_key() {
+        let text = include_str!("../robot/controller.toml").replace("mass_kg = 95.0", "mass_kg = -1.0");
+        let e = Config::from_toml(&text).unwrap_err();
+        assert!(matches!(e, ConfigError::Invalid { key: "robot.mass_kg", .. }), "{e}");
+        let text = include_str!("../robot/controller.toml").replace("horizon_steps = 15", "horizon_steps = 12");
+        let e = Config::from_toml(&text).unwrap_err();
+        assert!(matches!(e, ConfigError::Invalid { key: "mpc.horizon_steps", .. }), "{e}");
+        let e = Config::from_toml("[robot]\nmass_kg = 1.0\n").unwrap_err();
+        assert!(matches!(e, ConfigError::Parse(_)));
+    }
+}

@@ -1,0 +1,122 @@
+//! Ā/B̄ against an explicit rollout of eq. 9, and the ZOH model against the analytic LIPM.
+
+use codegen::model::{self, AxisModel};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const M: f64 = 95.0;
+const W2: f64 = 9.80665 / 0.95;
+const T: f64 = 0.2;
+const N: usize = 15;
+
+fn random_state(rng: &mut ChaCha8Rng) -> Vec<f64> {
+    // (x, ẋ, x_c, f_x, y, ẏ, y_c, f_y) in physically sized ranges.
+    let mut s = Vec::new();
+    for _ in 0..2 {
+        s.push(rng.random_range(-0.2..0.2));
+        s.push(rng.random_range(-1.0..1.0));
+        s.push(rng.random_range(-0.1..0.1));
+        s.push(rng.random_range(-60.0..60.0));
+    }
+    s
+}
+
+fn check_rollout(axis: &AxisModel) {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let (abar, bbar) = model::prediction(axis, N);
+    let (a8, b8) = model::eight_state(axis);
+    for _ in 0..200 {
+        let x0 = random_state(&mut rng);
+        let ux: Vec<f64> = (0..N).map(|_| rng.random_range(-0.05..0.05)).collect();
+        let uy: Vec<f64> = (0..N).map(|_| rng.random_range(-0.05..0.05)).collect();
+        // Explicit step-by-step rollout of eq. 9 with the 8-state A, B.
+        let mut x = x0.clone();
+        let mut traj = Vec::new();
+        for k in 0..N {
+            let ax = a8.mul_vec(&x);
+            let bu = b8.mul_vec(&[ux[k], uy[k]]);
+            x = ax.iter().zip(&bu).map(|(a, b)| a + b).collect();
+            traj.push(x.clone());
+        }
+        // Eq. 12 per axis.
+        for (axis_i, u) in [(0usize, &ux), (1, &uy)] {
+            let s0 = &x0[4 * axis_i..4 * axis_i + 4];
+            let pred_a = abar.mul_vec(s0);
+            let pred_b = bbar.mul_vec(u);
+            for k in 0..N {
+                for i in 0..4 {
+                    let want = traj[k][4 * axis_i + i];
+                    let got = pred_a[4 * k + i] + pred_b[4 * k + i];
+                    let scale = 1.0f64.max(want.abs());
+                    assert!((got - want).abs() <= 1e-12 * scale, "k={k} i={i}: {got} vs {want}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn euler_prediction_matches_rollout_of_eq_9() {
+    check_rollout(&model::euler(W2, M, T));
+}
+
+#[test]
+fn zoh_prediction_matches_rollout_of_eq_9() {
+    check_rollout(&model::zoh(W2, M, T));
+}
+
+/// Closed-form LIPM with the COP moving at constant rate r and a constant force f:
+/// c̈ = ω²(c − c_p + b), b = f/(mω²), c_p(t) = c_p0 + r t. With α = c₀ − c_p0 + b, β = ċ₀ − r:
+/// c(t) = c_p0 − b + r t + α cosh ωt + β sinh(ωt)/ω, ċ(t) = r + αω sinh ωt + β cosh ωt.
+fn analytic(s0: [f64; 4], r: f64, t: f64) -> [f64; 4] {
+    let w = W2.sqrt();
+    let b = s0[3] / (M * W2);
+    let alpha = s0[0] - s0[2] + b;
+    let beta = s0[1] - r;
+    let (ch, sh) = ((w * t).cosh(), (w * t).sinh());
+    [
+        s0[2] - b + r * t + alpha * ch + beta * sh / w,
+        r + alpha * w * sh + beta * ch,
+        s0[2] + r * t,
+        s0[3],
+    ]
+}
+
+#[test]
+fn zoh_model_matches_analytic_lipm_solution() {
+    let zoh = model::zoh(W2, M, T);
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    for _ in 0..500 {
+        let s0 = [
+            rng.random_range(-0.3..0.3),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-0.1..0.1),
+            rng.random_range(-60.0..60.0),
+        ];
+        let u = rng.random_range(-0.1..0.1);
+        let got = {
+            let a = zoh.a.mul_vec(&s0);
+            let mut v = [0.0; 4];
+            for i in 0..4 {
+                v[i] = a[i] + zoh.b[(i, 0)] * u;
+            }
+            v
+        };
+        let want = analytic(s0, u / T, T);
+        for i in 0..4 {
+            assert!((got[i] - want[i]).abs() <= 1e-12 * 1f64.max(want[i].abs()), "{i}: {got:?} vs {want:?}");
+        }
+    }
+    // And over the whole horizon through Ā/B̄ with a piecewise-constant COP rate.
+    let (abar, bbar) = model::prediction(&zoh, N);
+    let s0 = [0.02, 0.5, 0.0, 30.0];
+    let u: Vec<f64> = (0..N).map(|k| 0.01 * ((k as f64) * 0.7).cos()).collect();
+    let pred: Vec<f64> = abar.mul_vec(&s0).iter().zip(bbar.mul_vec(&u)).map(|(a, b)| a + b).collect();
+    let mut s = s0;
+    for k in 0..N {
+        s = analytic(s, u[k] / T, T);
+        for i in 0..4 {
+            assert!((pred[4 * k + i] - s[i]).abs() <= 1e-12 * 1f64.max(s[i].abs()), "k={k} i={i}");
+        }
+    }
+}
