@@ -1,0 +1,7 @@
+//! Push Recovery Model Predictive Control: the step planner and its QP solver.
+
+pub mod planner;
+pub mod qp;
+
+pub use planner::{AxisState, LipmState, Phase, Plan, PlanError, PlanRequest, StepMode, StepPlanner};
+pub use qp::{DualActiveSet, Problem, Settings, Solution, Status};

@@ -1,0 +1,433 @@
+//! PR-MPC: Push Recovery Model Predictive Control with the footstep as a decision variable
+//! (paper Sec. III), on the statically allocated dual active-set solver.
+//!
+//! Per tick, from the current LIPM state of both axes, the feet and the phase schedule, the
+//! planner fills the gradient f and the constraint rows/bounds of each axis' QP from the generated
+//! constants ([`crate::generated`]), solves the two axes (they are independent: same H, separate
+//! f, A, b), and rolls the plan out through Ā and B̄.
+//!
+//! Per axis the QP variable is z = (u₀ … u_{N−1}, p₂) and the rows are, for each sample k = 1..N
+//! of the horizon, an upper and a lower bound on the predicted COP (eqs. 18-19), chosen by the
+//! phase the sample falls in:
+//!
+//! | phase | when (time since the step started) | COP region |
+//! |---|---|---|
+//! | 0, initial double support | before single support starts | [min(p₀,p₁) − Δ, max(p₀,p₁) + Δ] |
+//! | 1, single support | up to and including touchdown | [p₁ − Δ, p₁ + Δ] |
+//! | 2, final double support | after touchdown | [½(p₁+p₂) − Δ, ½(p₁+p₂) + Δ] |
+//!
+//! Samples on a phase boundary take the stricter region (weight must be on the stance foot when
+//! the swing foot lifts, and still on it at touchdown). Two more rows bound the step: in x
+//! |p₂ − p₁| ≤ L; in y the swing foot lands on its own side, w_min ≤ ±(p₂ − p₁) ≤ w_max, so the
+//! plan never cross-steps. In [`StepMode::NoStep`] every sample is phase 0 and p₂ is pinned to
+//! the swing foot's current position, which makes C_goal the centre of the current support.
+
+use super::qp::{DualActiveSet, Problem, Settings, Solution, Status};
+use crate::generated as g;
+use crate::num::{Real, cast_matrix, cast_vector, dot};
+use hal::Side;
+
+/// Horizon length N.
+pub const N_HORIZON: usize = g::N_HORIZON;
+/// QP variables per axis: N COP increments + M footsteps.
+pub const N_VAR: usize = g::N_VAR_AXIS;
+/// QP rows per axis: two COP bounds per sample and two reach bounds per footstep.
+pub const N_CON: usize = 2 * g::N_HORIZON + 2 * g::N_STEPS_AHEAD;
+/// Row index of the first reach bound.
+pub const ROW_REACH: usize = 2 * g::N_HORIZON;
+
+const NS: usize = g::N_STATE;
+/// Tolerance when classifying a sample time against a phase boundary [s].
+const PHASE_EPS_S: f64 = 1e-6;
+
+/// One horizontal axis of the LIPM state.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AxisState<T> {
+    /// COM position [m].
+    pub com_m: T,
+    /// COM velocity [m/s].
+    pub com_vel_mps: T,
+    /// Centre of pressure [m].
+    pub cop_m: T,
+    /// External force [N].
+    pub force_n: T,
+}
+
+impl<T: Real> AxisState<T> {
+    fn as_array(&self) -> [T; NS] {
+        [self.com_m, self.com_vel_mps, self.cop_m, self.force_n]
+    }
+}
+
+/// The LIPM state of both axes (the paper's X_t of eq. 9).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LipmState<T> {
+    /// Forward axis.
+    pub x: AxisState<T>,
+    /// Lateral axis (+y to the robot's left).
+    pub y: AxisState<T>,
+}
+
+/// Whether the plan steps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StepMode {
+    /// Both feet stay: one double-support region over the whole horizon.
+    NoStep,
+    /// One step with the configured double/single support schedule.
+    Step,
+}
+
+/// Phase of a horizon sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Phase {
+    /// Initial double support (weight shift).
+    #[default]
+    DoubleSupport,
+    /// Single support on the stance foot.
+    SingleSupport,
+    /// Double support after touchdown.
+    FinalDoubleSupport,
+}
+
+/// The inputs of one plan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanRequest<T> {
+    /// Current LIPM state (COM, COM velocity, COP, external force per axis).
+    pub state: LipmState<T>,
+    /// Left foot centre (x, y) [m].
+    pub left_foot_m: [T; 2],
+    /// Right foot centre (x, y) [m].
+    pub right_foot_m: [T; 2],
+    /// The foot that steps (p₀); the other is the stance foot (p₁).
+    pub swing: Side,
+    /// Reference footstep p_ref (x, y) [m] of eq. 15.
+    pub step_ref_m: [T; 2],
+    /// Step or stand.
+    pub mode: StepMode,
+    /// Time already elapsed since the step began (start of phase 0) [s]; 0 for a fresh plan. Lets
+    /// the controller replan mid-step. Ignored in [`StepMode::NoStep`].
+    pub elapsed_s: T,
+}
+
+/// Which input was unusable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Field {
+    /// `state`.
+    State,
+    /// `left_foot_m`.
+    LeftFoot,
+    /// `right_foot_m`.
+    RightFoot,
+    /// `step_ref_m`.
+    StepRef,
+    /// `elapsed_s`.
+    Elapsed,
+}
+
+/// A request the planner refuses to solve on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlanError {
+    /// A value is NaN or infinite.
+    NonFinite(Field),
+    /// The left foot is not to the left of the right foot (crossed legs).
+    FeetCrossed,
+    /// The feet are further apart than a step can reach, so the step limits cannot describe them.
+    FeetOutOfReach,
+    /// `elapsed_s` is negative or past touchdown.
+    ElapsedOutOfRange,
+}
+
+/// A PR-MPC plan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plan<T> {
+    /// Optimal if both axes solved to optimality, else the first axis' failure.
+    pub status: Status,
+    /// Per-axis solver status (x, y).
+    pub axis_status: [Status; 2],
+    /// The next footstep p₂ (x, y) [m].
+    pub footstep_m: [T; 2],
+    /// Planned COP at samples 1..N, per axis [m].
+    pub cop_m: [[T; N_HORIZON]; 2],
+    /// Planned COM at samples 1..N, per axis [m].
+    pub com_m: [[T; N_HORIZON]; 2],
+    /// Planned COM velocity at samples 1..N, per axis [m/s].
+    pub com_vel_mps: [[T; N_HORIZON]; 2],
+    /// The phase each sample falls in.
+    pub phases: [Phase; N_HORIZON],
+    /// The COP increments (QP inputs u), per axis [m].
+    pub cop_increment_m: [[T; N_HORIZON]; 2],
+    /// Solver iterations, per axis.
+    pub iterations: [usize; 2],
+    /// Objective value per axis (without constant terms).
+    pub objective: [T; 2],
+}
+
+/// The step planner: the generated constants in the working float type, and one QP workspace per
+/// axis. Statically sized; construct once (e.g. in a `static`) and call [`StepPlanner::plan`].
+#[derive(Debug, Clone)]
+pub struct StepPlanner<T: Real> {
+    hessian: [[T; N_VAR]; N_VAR],
+    inv_chol: [[T; N_VAR]; N_VAR],
+    grad_state: [[T; NS]; N_VAR],
+    grad_stance: [T; N_VAR],
+    grad_ref: [T; N_VAR],
+    cop_state: [[T; NS]; N_HORIZON],
+    cop_input: [[T; N_HORIZON]; N_HORIZON],
+    abar: [[T; NS]; NS * N_HORIZON],
+    bbar: [[T; N_HORIZON]; NS * N_HORIZON],
+    settings: Settings<T>,
+    solver: [DualActiveSet<T, N_VAR, N_CON>; 2],
+    /// The last QP built per axis (kept for inspection and dumps).
+    f: [[T; N_VAR]; 2],
+    a: [[[T; N_VAR]; N_CON]; 2],
+    b: [[T; N_CON]; 2],
+    last: [Option<Solution<T, N_VAR, N_CON>>; 2],
+}
+
+impl<T: Real> Default for StepPlanner<T> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// The per-axis quantities that enter the rows and gradient.
+struct AxisInput<T> {
+    s0: [T; NS],
+    swing: T,
+    stance: T,
+    reference: T,
+    /// Reach bounds on p₂: (lower, upper).
+    reach: (T, T),
+    half: T,
+}
+
+impl<T: Real> StepPlanner<T> {
+    /// A planner over the generated constants, with the configured iteration cap.
+    pub fn new() -> Self {
+        let settings = Settings { max_iterations: g::QP_MAX_ITERATIONS, ..Settings::default() };
+        StepPlanner {
+            hessian: cast_matrix(&g::HESSIAN),
+            inv_chol: cast_matrix(&g::HESSIAN_INV_CHOL),
+            grad_state: cast_matrix(&g::GRAD_STATE),
+            grad_stance: cast_vector(&g::GRAD_STANCE),
+            grad_ref: cast_vector(&g::GRAD_REF),
+            cop_state: cast_matrix(&g::COP_STATE),
+            cop_input: cast_matrix(&g::COP_INPUT),
+            abar: cast_matrix(&g::A_BAR),
+            bbar: cast_matrix(&g::B_BAR),
+            settings,
+            solver: [DualActiveSet::new(), DualActiveSet::new()],
+            f: [[T::ZERO; N_VAR]; 2],
+            a: [[[T::ZERO; N_VAR]; N_CON]; 2],
+            b: [[T::ZERO; N_CON]; 2],
+            last: [None, None],
+        }
+    }
+
+    /// The solver settings in use.
+    pub fn settings(&self) -> &Settings<T> {
+        &self.settings
+    }
+
+    /// Replaces the solver settings (rejected if invalid).
+    pub fn set_settings(&mut self, s: Settings<T>) -> Result<(), super::qp::SettingsError> {
+        s.validate()?;
+        self.settings = s;
+        Ok(())
+    }
+
+    /// The condensed Hessian (both axes).
+    pub fn hessian(&self) -> &[[T; N_VAR]; N_VAR] {
+        &self.hessian
+    }
+
+    /// The last QP built for `axis` (0 = x, 1 = y): (f, A, b) with A z ≤ b.
+    pub fn last_qp(&self, axis: usize) -> Option<(&[T; N_VAR], &[[T; N_VAR]; N_CON], &[T; N_CON])> {
+        Some((self.f.get(axis)?, self.a.get(axis)?, self.b.get(axis)?))
+    }
+
+    /// The last solution for `axis` (0 = x, 1 = y).
+    pub fn last_solution(&self, axis: usize) -> Option<&Solution<T, N_VAR, N_CON>> {
+        self.last.get(axis)?.as_ref()
+    }
+
+    /// The phase of each horizon sample k = 1..N for a step that began `elapsed_s` ago.
+    pub fn phases(mode: StepMode, elapsed_s: T) -> [Phase; N_HORIZON] {
+        let mut out = [Phase::DoubleSupport; N_HORIZON];
+        if mode == StepMode::NoStep {
+            return out;
+        }
+        let t = g::TIMESTEP_S;
+        let lift = g::DOUBLE_SUPPORT_STEPS as f64 * t;
+        let touch = (g::DOUBLE_SUPPORT_STEPS + g::SINGLE_SUPPORT_STEPS) as f64 * t;
+        let e = elapsed_s.to_f64();
+        for (k, ph) in out.iter_mut().enumerate() {
+            let tau = e + (k + 1) as f64 * t;
+            *ph = if tau < lift - PHASE_EPS_S {
+                Phase::DoubleSupport
+            } else if tau <= touch + PHASE_EPS_S {
+                Phase::SingleSupport
+            } else {
+                Phase::FinalDoubleSupport
+            };
+        }
+        out
+    }
+
+    fn check(req: &PlanRequest<T>) -> Result<(), PlanError> {
+        let fin = |v: &[T]| v.iter().all(|x| x.is_finite());
+        let sx = req.state.x.as_array();
+        let sy = req.state.y.as_array();
+        if !fin(&sx) || !fin(&sy) {
+            return Err(PlanError::NonFinite(Field::State));
+        }
+        if !fin(&req.left_foot_m) {
+            return Err(PlanError::NonFinite(Field::LeftFoot));
+        }
+        if !fin(&req.right_foot_m) {
+            return Err(PlanError::NonFinite(Field::RightFoot));
+        }
+        if !fin(&req.step_ref_m) {
+            return Err(PlanError::NonFinite(Field::StepRef));
+        }
+        if !req.elapsed_s.is_finite() {
+            return Err(PlanError::NonFinite(Field::Elapsed));
+        }
+        let gap_y = (req.left_foot_m[1] - req.right_foot_m[1]).to_f64();
+        let gap_x = (req.left_foot_m[0] - req.right_foot_m[0]).to_f64();
+        if gap_y <= 0.0 {
+            return Err(PlanError::FeetCrossed);
+        }
+        if gap_y > g::MAX_STEP_WIDTH_M || gap_x.abs() > g::MAX_STEP_LENGTH_M {
+            return Err(PlanError::FeetOutOfReach);
+        }
+        if req.mode == StepMode::Step {
+            let touch = (g::DOUBLE_SUPPORT_STEPS + g::SINGLE_SUPPORT_STEPS) as f64 * g::TIMESTEP_S;
+            let e = req.elapsed_s.to_f64();
+            if !(0.0..=touch + PHASE_EPS_S).contains(&e) {
+                return Err(PlanError::ElapsedOutOfRange);
+            }
+        }
+        Ok(())
+    }
+
+    /// Plans from scratch (cold-started QPs).
+    pub fn plan(&mut self, req: &PlanRequest<T>) -> Result<Plan<T>, PlanError> {
+        self.plan_inner(req, false)
+    }
+
+    /// Plans, warm-starting each axis' QP from the active set of the previous plan.
+    pub fn replan(&mut self, req: &PlanRequest<T>) -> Result<Plan<T>, PlanError> {
+        self.plan_inner(req, true)
+    }
+
+    fn plan_inner(&mut self, req: &PlanRequest<T>, warm: bool) -> Result<Plan<T>, PlanError> {
+        Self::check(req)?;
+        let phases = Self::phases(req.mode, req.elapsed_s);
+        let (swing, stance) = match req.swing {
+            Side::Left => (req.left_foot_m, req.right_foot_m),
+            Side::Right => (req.right_foot_m, req.left_foot_m),
+        };
+        let c = |v: f64| T::from_f64(v);
+        let reach_x = (stance[0] - c(g::MAX_STEP_LENGTH_M), stance[0] + c(g::MAX_STEP_LENGTH_M));
+        let reach_y = match req.swing {
+            Side::Left => (stance[1] + c(g::MIN_STEP_WIDTH_M), stance[1] + c(g::MAX_STEP_WIDTH_M)),
+            Side::Right => (stance[1] - c(g::MAX_STEP_WIDTH_M), stance[1] - c(g::MIN_STEP_WIDTH_M)),
+        };
+        let pinned = |p: T| (p, p);
+        let inputs = [
+            AxisInput {
+                s0: req.state.x.as_array(),
+                swing: swing[0],
+                stance: stance[0],
+                reference: req.step_ref_m[0],
+                reach: if req.mode == StepMode::NoStep { pinned(swing[0]) } else { reach_x },
+                half: c(g::COP_HALF_LENGTH_M),
+            },
+            AxisInput {
+                s0: req.state.y.as_array(),
+                swing: swing[1],
+                stance: stance[1],
+                reference: req.step_ref_m[1],
+                reach: if req.mode == StepMode::NoStep { pinned(swing[1]) } else { reach_y },
+                half: c(g::COP_HALF_WIDTH_M),
+            },
+        ];
+        let mut plan = Plan {
+            status: Status::Optimal,
+            axis_status: [Status::Optimal; 2],
+            footstep_m: [T::ZERO; 2],
+            cop_m: [[T::ZERO; N_HORIZON]; 2],
+            com_m: [[T::ZERO; N_HORIZON]; 2],
+            com_vel_mps: [[T::ZERO; N_HORIZON]; 2],
+            phases,
+            cop_increment_m: [[T::ZERO; N_HORIZON]; 2],
+            iterations: [0; 2],
+            objective: [T::ZERO; 2],
+        };
+        for (axis, inp) in inputs.iter().enumerate() {
+            let sol = self.solve_axis(axis, inp, &phases, warm);
+            let x = &sol.x;
+            plan.axis_status[axis] = sol.status;
+            plan.iterations[axis] = sol.iterations;
+            plan.objective[axis] = sol.objective;
+            plan.footstep_m[axis] = x[N_HORIZON];
+            let mut u = [T::ZERO; N_HORIZON];
+            u.copy_from_slice(&x[..N_HORIZON]);
+            plan.cop_increment_m[axis] = u;
+            for k in 0..N_HORIZON {
+                let row = |r: usize| dot(&self.abar[NS * k + r], &inp.s0) + dot(&self.bbar[NS * k + r], &u);
+                plan.com_m[axis][k] = row(0);
+                plan.com_vel_mps[axis][k] = row(1);
+                plan.cop_m[axis][k] = row(2);
+            }
+            self.last[axis] = Some(sol);
+        }
+        plan.status = if plan.axis_status[0] != Status::Optimal { plan.axis_status[0] } else { plan.axis_status[1] };
+        Ok(plan)
+    }
+
+    /// Fills f, A, b of one axis and solves it.
+    fn solve_axis(&mut self, axis: usize, inp: &AxisInput<T>, phases: &[Phase; N_HORIZON], warm: bool) -> Solution<T, N_VAR, N_CON> {
+        let axis = axis.min(1);
+        let half_c = T::from_f64(0.5);
+        // Gradient: f = G_s s₀ + g_p p₁ + g_r p_ref.
+        let f = &mut self.f[axis];
+        for (i, fi) in f.iter_mut().enumerate() {
+            *fi = dot(&self.grad_state[i], &inp.s0) + self.grad_stance[i] * inp.stance + self.grad_ref[i] * inp.reference;
+        }
+        let a = &mut self.a[axis];
+        let b = &mut self.b[axis];
+        let lo0 = inp.swing.min(inp.stance) - inp.half;
+        let hi0 = inp.swing.max(inp.stance) + inp.half;
+        for (k, ph) in phases.iter().enumerate() {
+            let free = dot(&self.cop_state[k], &inp.s0);
+            let (lo, hi, p2_coef) = match ph {
+                Phase::DoubleSupport => (lo0, hi0, T::ZERO),
+                Phase::SingleSupport => (inp.stance - inp.half, inp.stance + inp.half, T::ZERO),
+                Phase::FinalDoubleSupport => (half_c * inp.stance - inp.half, half_c * inp.stance + inp.half, half_c),
+            };
+            let (up, down) = (2 * k, 2 * k + 1);
+            for j in 0..N_HORIZON {
+                a[up][j] = self.cop_input[k][j];
+                a[down][j] = -self.cop_input[k][j];
+            }
+            a[up][N_HORIZON] = -p2_coef;
+            a[down][N_HORIZON] = p2_coef;
+            b[up] = hi - free;
+            b[down] = free - lo;
+        }
+        a[ROW_REACH] = [T::ZERO; N_VAR];
+        a[ROW_REACH + 1] = [T::ZERO; N_VAR];
+        a[ROW_REACH][N_HORIZON] = T::ONE;
+        a[ROW_REACH + 1][N_HORIZON] = -T::ONE;
+        b[ROW_REACH] = inp.reach.1;
+        b[ROW_REACH + 1] = -inp.reach.0;
+        let problem = Problem { hessian: &self.hessian, inv_chol: &self.inv_chol, f: &self.f[axis], a: &self.a[axis], b: &self.b[axis] };
+        let prev = match (&self.last[axis], warm) {
+            (Some(s), true) => s.active,
+            _ => Default::default(),
+        };
+        self.solver[axis].solve_warm(&problem, &self.settings, prev.as_slice())
+    }
+}

@@ -1,0 +1,742 @@
+//! A statically allocated dual active-set QP solver (Goldfarb & Idnani 1983, the method the
+//! paper uses).
+//!
+//! Solves
+//!
+//! ```text
+//! minimise ½ xᵀH x + fᵀx   subject to   A x ≤ b,      x ∈ ℝᴺ, A ∈ ℝᴹˣᴺ, H ≻ 0
+//! ```
+//!
+//! starting from the unconstrained minimiser −H⁻¹f and adding violated constraints one at a time
+//! while keeping the iterate dual feasible (all multipliers ≥ 0), so every iterate is the optimum
+//! of the QP restricted to its active set. The method needs H only through an inverse Cholesky
+//! factor J₀ = L⁻ᵀ (H = LLᵀ), which for PR-MPC is constant and generated offline by `codegen`.
+//! The active set's normals are kept in a QR-like factorisation Jᵀ N_A = [R; 0], J = J₀Q, updated
+//! with Givens rotations when a constraint is added or dropped, so no system is ever refactored.
+//!
+//! # Bounds
+//! * One *iteration* is one constraint added (a full step) or dropped (a partial step).
+//!   [`Settings::max_iterations`] caps the total; at most N constraints are active at once, so
+//!   between two additions there are at most N drops. Each iteration costs O(N² + M·N) flops
+//!   (the slack scan is O(M·N), the factor updates O(N²)).
+//! * A warm start adds at most N constraints and drops at most N (each O(N²)), before the cap
+//!   applies.
+//! * Worst case therefore: `max_iterations · (M·N + 4N²)` multiply-adds plus the O(N²·N) warm
+//!   start, whatever the data. Every loop in this file runs over a const range or is counted
+//!   against one of these caps.
+//!
+//! # Failure
+//! Never panics and never returns a non-finite `x`: statuses are [`Status::Infeasible`] (a
+//! violated constraint that no combination of the active ones can satisfy),
+//! [`Status::IterationLimit`], [`Status::NumericalError`] (a step became non-finite; the last
+//! finite iterate is returned) and [`Status::InvalidInput`] (non-finite data; `x` is zero). In
+//! each case the best iterate the method reached is returned with the status.
+
+use crate::num::{Real, dot};
+
+/// Why a [`Settings`] is unusable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SettingsError {
+    /// `max_iterations` is 0.
+    NoIterations,
+    /// A tolerance is negative or not finite.
+    BadTolerance,
+}
+
+/// Solver settings. [`Settings::default`] suits both f32 and f64 (tolerances scale with ε).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings<T> {
+    /// Cap on iterations (additions + drops). Default 200.
+    pub max_iterations: usize,
+    /// A constraint counts as violated when `aᵢᵀx − bᵢ > primal_tol`. Default: 1e-10 in f64,
+    /// 1e-5 in f32 (√ε-ish, on the metre scale of PR-MPC data).
+    pub primal_tol: T,
+    /// A dual direction component counts as positive above this. Default 16ε.
+    pub zero_tol: T,
+    /// A new normal counts as linearly dependent on the active ones when the squared sine of its
+    /// angle to their span (in the H⁻¹ metric) is below this. Default (1000ε)².
+    pub dependency_tol: T,
+}
+
+impl<T: Real> Default for Settings<T> {
+    fn default() -> Self {
+        let eps = T::EPSILON;
+        let primal = if eps.to_f64() < 1e-10 { 1e-10 } else { 1e-5 };
+        Settings {
+            max_iterations: 200,
+            primal_tol: T::from_f64(primal),
+            zero_tol: T::from_f64(16.0) * eps,
+            dependency_tol: (T::from_f64(1000.0) * eps) * (T::from_f64(1000.0) * eps),
+        }
+    }
+}
+
+impl<T: Real> Settings<T> {
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        if self.max_iterations == 0 {
+            return Err(SettingsError::NoIterations);
+        }
+        for t in [self.primal_tol, self.zero_tol, self.dependency_tol] {
+            if !t.is_finite() || t < T::ZERO {
+                return Err(SettingsError::BadTolerance);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// How a solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    /// KKT conditions hold to the tolerances.
+    Optimal,
+    /// The constraints have no common point (proven by a violated constraint whose normal is a
+    /// non-negative combination of the active ones).
+    Infeasible,
+    /// `max_iterations` reached; `x` is the last (dual feasible, primal infeasible) iterate.
+    IterationLimit,
+    /// A step became non-finite; `x` is the last finite iterate.
+    NumericalError,
+    /// The data (f, b, A, H or J₀) contain a non-finite value, or the settings are invalid.
+    InvalidInput,
+}
+
+/// The constraints active at a solution (indices into the rows of A), at most N of them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ActiveSet<const N: usize> {
+    idx: [u16; N],
+    len: usize,
+}
+
+impl<const N: usize> Default for ActiveSet<N> {
+    fn default() -> Self {
+        ActiveSet { idx: [0; N], len: 0 }
+    }
+}
+
+impl<const N: usize> ActiveSet<N> {
+    /// The active row indices, in the order they were added.
+    pub fn as_slice(&self) -> &[u16] {
+        self.idx.get(..self.len).unwrap_or(&[])
+    }
+
+    /// Number of active constraints.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// No constraint active.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Appends a row index; ignored when full (an active set never exceeds N in this solver).
+    pub fn push(&mut self, i: u16) {
+        if let Some(slot) = self.idx.get_mut(self.len) {
+            *slot = i;
+            self.len += 1;
+        }
+    }
+
+    /// Empties the set.
+    pub fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    /// True if row `i` is in the set.
+    pub fn contains(&self, i: u16) -> bool {
+        self.as_slice().contains(&i)
+    }
+}
+
+/// One QP instance, borrowed: H and its inverse Cholesky factor, gradient, constraints.
+#[derive(Debug, Clone, Copy)]
+pub struct Problem<'a, T, const N: usize, const M: usize> {
+    /// Hessian H (symmetric positive definite); used only for the objective value.
+    pub hessian: &'a [[T; N]; N],
+    /// J₀ = L⁻ᵀ with H = LLᵀ (upper triangular), row-major: `inv_chol[i][k]` = J₀(i, k).
+    pub inv_chol: &'a [[T; N]; N],
+    /// Linear term f.
+    pub f: &'a [T; N],
+    /// Constraint matrix A, one row per constraint.
+    pub a: &'a [[T; N]; M],
+    /// Right-hand side b.
+    pub b: &'a [T; M],
+}
+
+/// The result of a solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Solution<T, const N: usize, const M: usize> {
+    /// How the solve ended.
+    pub status: Status,
+    /// The iterate (the minimiser when `status` is Optimal). Always finite.
+    pub x: [T; N],
+    /// Lagrange multipliers λ ≥ 0 per row (zero for inactive rows): Hx + f + Aᵀλ = 0.
+    pub multipliers: [T; M],
+    /// Objective ½xᵀHx + fᵀx at `x`.
+    pub objective: T,
+    /// Iterations used (constraints added plus dropped, warm start included).
+    pub iterations: usize,
+    /// The active rows at `x`.
+    pub active: ActiveSet<N>,
+}
+
+/// The solver's workspace: everything it needs, statically sized by N (variables) and M (rows).
+#[derive(Debug, Clone)]
+pub struct DualActiveSet<T, const N: usize, const M: usize> {
+    /// J = J₀Q by columns: `jt[k]` is column k of J.
+    jt: [[T; N]; N],
+    /// R by columns: `rc[c][r]` = R(r, c), upper triangular in its first `q` columns.
+    rc: [[T; N]; N],
+    /// Multipliers of the active constraints, in active order.
+    u: [T; N],
+    /// Active row indices, in order.
+    act: [usize; N],
+    /// Number of active constraints.
+    q: usize,
+    /// Row `i` is active.
+    is_active: [bool; M],
+    x: [T; N],
+    d: [T; N],
+    z: [T; N],
+    r: [T; N],
+}
+
+impl<T: Real, const N: usize, const M: usize> Default for DualActiveSet<T, N, M> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Givens rotation (c, s) with c·a + s·b = h ≥ 0 and −s·a + c·b = 0.
+#[inline]
+fn givens<T: Real>(a: T, b: T) -> (T, T) {
+    let h = a.hypot(b);
+    if h == T::ZERO { (T::ONE, T::ZERO) } else { (a / h, b / h) }
+}
+
+/// Rotates the pair (x, y) ← (c x + s y, −s x + c y) elementwise.
+#[inline]
+fn rotate<T: Real, const N: usize>(x: &mut [T; N], y: &mut [T; N], c: T, s: T) {
+    for (xi, yi) in x.iter_mut().zip(y.iter_mut()) {
+        let (a, b) = (*xi, *yi);
+        *xi = c * a + s * b;
+        *yi = c * b - s * a;
+    }
+}
+
+/// Two distinct rows of a square array, mutably (`i < j`).
+#[inline]
+fn two_rows<T, const N: usize>(m: &mut [[T; N]; N], i: usize, j: usize) -> Option<(&mut [T; N], &mut [T; N])> {
+    if i >= j || j >= N {
+        return None;
+    }
+    let (lo, hi) = m.split_at_mut(j);
+    match (lo.get_mut(i), hi.first_mut()) {
+        (Some(a), Some(b)) => Some((a, b)),
+        _ => None,
+    }
+}
+
+impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
+    /// A fresh workspace.
+    pub const fn new() -> Self {
+        DualActiveSet {
+            jt: [[T::ZERO; N]; N],
+            rc: [[T::ZERO; N]; N],
+            u: [T::ZERO; N],
+            act: [0; N],
+            q: 0,
+            is_active: [false; M],
+            x: [T::ZERO; N],
+            d: [T::ZERO; N],
+            z: [T::ZERO; N],
+            r: [T::ZERO; N],
+        }
+    }
+
+    /// Solves `p` from scratch.
+    pub fn solve(&mut self, p: &Problem<'_, T, N, M>, s: &Settings<T>) -> Solution<T, N, M> {
+        self.solve_warm(p, s, &[])
+    }
+
+    /// Solves `p`, first activating the rows in `warm` (e.g. the previous tick's active set).
+    /// Rows out of range, repeated, or dependent on those before them are skipped; rows whose
+    /// multiplier comes out negative are dropped again, so the start is dual feasible.
+    pub fn solve_warm(&mut self, p: &Problem<'_, T, N, M>, s: &Settings<T>, warm: &[u16]) -> Solution<T, N, M> {
+        if s.validate().is_err() || !Self::finite_problem(p) {
+            return self.finish(p, Status::InvalidInput, 0, true);
+        }
+        self.reset(p);
+        let mut iterations = 0usize;
+        if !warm.is_empty() {
+            iterations = self.warm_start(p, s, warm);
+        }
+        let status = self.iterate(p, s, &mut iterations);
+        self.finish(p, status, iterations, false)
+    }
+
+    fn finite_problem(p: &Problem<'_, T, N, M>) -> bool {
+        let fin_rows = |m: &[[T; N]]| m.iter().all(|r| r.iter().all(|v| v.is_finite()));
+        p.f.iter().all(|v| v.is_finite())
+            && p.b.iter().all(|v| v.is_finite())
+            && fin_rows(p.a)
+            && fin_rows(p.hessian)
+            && fin_rows(p.inv_chol)
+    }
+
+    /// J ← J₀, no active constraint, x ← −J₀J₀ᵀf (the unconstrained minimiser).
+    fn reset(&mut self, p: &Problem<'_, T, N, M>) {
+        for (k, col) in self.jt.iter_mut().enumerate() {
+            for (i, v) in col.iter_mut().enumerate() {
+                *v = p.inv_chol.get(i).and_then(|row| row.get(k)).copied().unwrap_or(T::ZERO);
+            }
+        }
+        self.q = 0;
+        self.is_active = [false; M];
+        self.x = [T::ZERO; N];
+        for col in self.jt.iter() {
+            let t = dot(col, p.f);
+            for (xi, c) in self.x.iter_mut().zip(col.iter()) {
+                *xi -= t * *c;
+            }
+        }
+    }
+
+    /// d ← Jᵀn for the normal n = −aᵢ of row i (the ≥-form normal).
+    fn load_direction(&mut self, a_row: &[T; N]) {
+        for (dk, col) in self.d.iter_mut().zip(self.jt.iter()) {
+            *dk = -dot(col, a_row);
+        }
+    }
+
+    /// z ← J₂d₂ (primal direction); returns zᵀn = ‖d₂‖².
+    fn primal_direction(&mut self) -> T {
+        self.z = [T::ZERO; N];
+        let mut znp = T::ZERO;
+        for (k, (col, dk)) in self.jt.iter().zip(self.d.iter()).enumerate() {
+            if k >= self.q {
+                znp += *dk * *dk;
+                for (zi, c) in self.z.iter_mut().zip(col.iter()) {
+                    *zi += *dk * *c;
+                }
+            }
+        }
+        znp
+    }
+
+    /// r ← R⁻¹d₁ (dual direction) by back substitution over the first q entries.
+    fn dual_direction(&mut self) {
+        let q = self.q;
+        for i in (0..q.min(N)).rev() {
+            let mut acc = self.d[i];
+            for j in i + 1..q.min(N) {
+                acc -= self.rc[j][i] * self.r[j];
+            }
+            let diag = self.rc[i][i];
+            self.r[i] = if diag == T::ZERO { T::ZERO } else { acc / diag };
+        }
+    }
+
+    /// Adds the constraint whose Jᵀn is in `d`: rotates d₂ onto its first entry and appends a
+    /// column to R. Returns false (and changes nothing but J's basis of the free space) if the
+    /// normal is dependent on the active ones or the set is full.
+    fn add_constraint(&mut self, row: usize, s: &Settings<T>) -> bool {
+        let q = self.q;
+        if q >= N {
+            return false;
+        }
+        let total: T = self.d.iter().fold(T::ZERO, |acc, v| acc + *v * *v);
+        let free: T = self.d.iter().skip(q).fold(T::ZERO, |acc, v| acc + *v * *v);
+        if !(free > s.dependency_tol * total) || total == T::ZERO {
+            return false;
+        }
+        for k in (q + 1..N).rev() {
+            let (c, sn) = givens(self.d[k - 1], self.d[k]);
+            if sn == T::ZERO {
+                continue;
+            }
+            self.d[k - 1] = c * self.d[k - 1] + sn * self.d[k];
+            self.d[k] = T::ZERO;
+            if let Some((a, b)) = two_rows(&mut self.jt, k - 1, k) {
+                rotate(a, b, c, sn);
+            }
+        }
+        let col = &mut self.rc[q];
+        for (i, v) in col.iter_mut().enumerate() {
+            *v = if i <= q { self.d[i] } else { T::ZERO };
+        }
+        self.act[q] = row;
+        if let Some(flag) = self.is_active.get_mut(row) {
+            *flag = true;
+        }
+        self.q = q + 1;
+        true
+    }
+
+    /// Drops the constraint at active position `l` and restores R to triangular form.
+    fn drop_constraint(&mut self, l: usize) {
+        let q = self.q;
+        if l >= q || q == 0 {
+            return;
+        }
+        if let Some(flag) = self.is_active.get_mut(self.act[l]) {
+            *flag = false;
+        }
+        for c in l..q - 1 {
+            self.rc[c] = self.rc[c + 1];
+            self.act[c] = self.act[c + 1];
+            self.u[c] = self.u[c + 1];
+        }
+        let qn = q - 1;
+        self.rc[qn] = [T::ZERO; N];
+        for k in l..qn {
+            let (c, sn) = givens(self.rc[k][k], self.rc[k][k + 1]);
+            if sn == T::ZERO {
+                continue;
+            }
+            for col in self.rc.iter_mut().take(qn).skip(k) {
+                let (a, b) = (col[k], col[k + 1]);
+                col[k] = c * a + sn * b;
+                col[k + 1] = c * b - sn * a;
+            }
+            if let Some((a, b)) = two_rows(&mut self.jt, k, k + 1) {
+                rotate(a, b, c, sn);
+            }
+        }
+        self.q = qn;
+    }
+
+    /// Activates `warm` without primal steps, then solves the equality-constrained problem on the
+    /// active set and drops rows with negative multipliers until the start is dual feasible.
+    /// Returns the iterations spent (one per row added or dropped).
+    fn warm_start(&mut self, p: &Problem<'_, T, N, M>, s: &Settings<T>, warm: &[u16]) -> usize {
+        let mut iters = 0;
+        for &w in warm.iter().take(N) {
+            let i = usize::from(w);
+            match (p.a.get(i), self.is_active.get(i)) {
+                (Some(row), Some(false)) => {
+                    self.load_direction(row);
+                    if self.add_constraint(i, s) {
+                        iters += 1;
+                    }
+                }
+                _ => continue,
+            }
+        }
+        // At most N drops: each removes one of at most N active rows.
+        for _ in 0..=N {
+            self.equality_solution(p);
+            let mut worst = None;
+            let mut worst_u = -s.zero_tol;
+            for (j, uj) in self.u.iter().enumerate().take(self.q) {
+                if *uj < worst_u {
+                    worst_u = *uj;
+                    worst = Some(j);
+                }
+            }
+            match worst {
+                Some(j) => {
+                    self.drop_constraint(j);
+                    iters += 1;
+                }
+                None => break,
+            }
+        }
+        for uj in self.u.iter_mut().take(self.q) {
+            *uj = uj.max(T::ZERO);
+        }
+        iters
+    }
+
+    /// x, u for min ½xᵀHx + fᵀx s.t. the active rows hold with equality. With y = J⁻¹x:
+    /// y₁ = R⁻ᵀ(−b_A), y₂ = −J₂ᵀf, u = R⁻¹(y₁ + J₁ᵀf).
+    fn equality_solution(&mut self, p: &Problem<'_, T, N, M>) {
+        let q = self.q.min(N);
+        let mut y = [T::ZERO; N];
+        // Forward substitution Rᵀy₁ = −b_A.
+        for i in 0..q {
+            let mut acc = -p.b.get(self.act[i]).copied().unwrap_or(T::ZERO);
+            for (j, yj) in y.iter().enumerate().take(i) {
+                acc -= self.rc[i][j] * *yj;
+            }
+            let diag = self.rc[i][i];
+            y[i] = if diag == T::ZERO { T::ZERO } else { acc / diag };
+        }
+        for (k, col) in self.jt.iter().enumerate().skip(q) {
+            y[k] = -dot(col, p.f);
+        }
+        self.x = [T::ZERO; N];
+        for (col, yk) in self.jt.iter().zip(y.iter()) {
+            for (xi, c) in self.x.iter_mut().zip(col.iter()) {
+                *xi += *yk * *c;
+            }
+        }
+        // u = R⁻¹(y₁ + J₁ᵀf), reusing d as the right-hand side and r as the result.
+        for k in 0..q {
+            self.d[k] = y[k] + dot(&self.jt[k], p.f);
+        }
+        self.dual_direction();
+        self.u[..q].copy_from_slice(&self.r[..q]);
+    }
+
+    /// The main Goldfarb-Idnani loop.
+    fn iterate(&mut self, p: &Problem<'_, T, N, M>, s: &Settings<T>, iterations: &mut usize) -> Status {
+        loop {
+            // Step 1: the most violated inactive constraint.
+            let mut worst = None;
+            let mut worst_v = s.primal_tol;
+            for (i, (row, bi)) in p.a.iter().zip(p.b.iter()).enumerate() {
+                if self.is_active[i] {
+                    continue;
+                }
+                let v = dot(row, &self.x) - *bi;
+                if v > worst_v {
+                    worst_v = v;
+                    worst = Some(i);
+                }
+            }
+            let Some(pi) = worst else {
+                return Status::Optimal;
+            };
+            let row = &p.a[pi];
+            let mut u_new = T::ZERO;
+            // Step 2: partial steps (drops) until p can be added; at most N of them.
+            loop {
+                if *iterations >= s.max_iterations {
+                    return Status::IterationLimit;
+                }
+                self.load_direction(row);
+                let znp = self.primal_direction();
+                self.dual_direction();
+                // Dual step length: the first active multiplier to reach zero.
+                let mut t1 = T::INFINITY;
+                let mut drop_at = None;
+                for j in 0..self.q.min(N) {
+                    if self.r[j] > s.zero_tol {
+                        let tj = self.u[j] / self.r[j];
+                        if tj < t1 {
+                            t1 = tj;
+                            drop_at = Some(j);
+                        }
+                    }
+                }
+                let total: T = self.d.iter().fold(T::ZERO, |acc, v| acc + *v * *v);
+                let dependent = !(znp > s.dependency_tol * total);
+                // Primal step length: makes row p active.
+                let violation = dot(row, &self.x) - p.b[pi];
+                let t2 = if dependent { T::INFINITY } else { violation / znp };
+                if t1 == T::INFINITY && t2 == T::INFINITY {
+                    return Status::Infeasible;
+                }
+                let t = t1.min(t2);
+                if !t.is_finite() {
+                    return Status::NumericalError;
+                }
+                if t2 != T::INFINITY {
+                    let mut nx = self.x;
+                    for (xi, zi) in nx.iter_mut().zip(self.z.iter()) {
+                        *xi += t * *zi;
+                    }
+                    if !nx.iter().all(|v| v.is_finite()) {
+                        return Status::NumericalError;
+                    }
+                    self.x = nx;
+                }
+                for j in 0..self.q.min(N) {
+                    self.u[j] -= t * self.r[j];
+                }
+                u_new += t;
+                *iterations += 1;
+                if t2 <= t1 {
+                    if self.add_constraint(pi, s) {
+                        self.u[self.q - 1] = u_new;
+                    }
+                    break;
+                }
+                match drop_at {
+                    Some(l) => self.drop_constraint(l),
+                    None => return Status::NumericalError,
+                }
+            }
+        }
+    }
+
+    fn finish(&mut self, p: &Problem<'_, T, N, M>, status: Status, iterations: usize, zero: bool) -> Solution<T, N, M> {
+        if zero || !self.x.iter().all(|v| v.is_finite()) {
+            self.x = [T::ZERO; N];
+            self.q = 0;
+        }
+        let mut multipliers = [T::ZERO; M];
+        let mut active = ActiveSet::default();
+        for j in 0..self.q.min(N) {
+            let i = self.act[j];
+            if let Some(m) = multipliers.get_mut(i) {
+                *m = self.u[j].max(T::ZERO);
+            }
+            active.push(i as u16);
+        }
+        let objective = if zero {
+            T::ZERO
+        } else {
+            let mut hx = [T::ZERO; N];
+            for (h, row) in hx.iter_mut().zip(p.hessian.iter()) {
+                *h = dot(row, &self.x);
+            }
+            T::from_f64(0.5) * dot(&hx, &self.x) + dot(p.f, &self.x)
+        };
+        let objective = if objective.is_finite() { objective } else { T::ZERO };
+        Solution { status, x: self.x, multipliers, objective, iterations, active }
+    }
+}
+
+/// J₀ = L⁻ᵀ for H = LLᵀ (upper triangular, row-major), or `None` if H is not positive definite or
+/// not finite. O(N³); for run-time factorisation of problems whose H is not generated offline.
+pub fn inverse_cholesky<T: Real, const N: usize>(h: &[[T; N]; N]) -> Option<[[T; N]; N]> {
+    let mut l = [[T::ZERO; N]; N];
+    for j in 0..N {
+        let mut dj = h[j][j];
+        for k in 0..j {
+            dj -= l[j][k] * l[j][k];
+        }
+        if !(dj > T::ZERO) || !dj.is_finite() {
+            return None;
+        }
+        let djj = dj.sqrt();
+        l[j][j] = djj;
+        for i in j + 1..N {
+            let mut acc = h[i][j];
+            for k in 0..j {
+                acc -= l[i][k] * l[j][k];
+            }
+            l[i][j] = acc / djj;
+        }
+    }
+    // Linv lower triangular; J₀ = Linvᵀ.
+    let mut linv = [[T::ZERO; N]; N];
+    for j in 0..N {
+        linv[j][j] = T::ONE / l[j][j];
+        for i in j + 1..N {
+            let mut acc = T::ZERO;
+            for k in j..i {
+                acc -= l[i][k] * linv[k][j];
+            }
+            linv[i][j] = acc / l[i][i];
+        }
+    }
+    let mut j0 = [[T::ZERO; N]; N];
+    for i in 0..N {
+        for k in 0..N {
+            j0[i][k] = linv[k][i];
+        }
+    }
+    Some(j0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn solve2(h: [[f64; 2]; 2], f: [f64; 2], a: [[f64; 2]; 3], b: [f64; 3]) -> Solution<f64, 2, 3> {
+        let j0 = inverse_cholesky(&h).unwrap();
+        let p = Problem { hessian: &h, inv_chol: &j0, f: &f, a: &a, b: &b };
+        DualActiveSet::<f64, 2, 3>::new().solve(&p, &Settings::default())
+    }
+
+    #[test]
+    fn unconstrained_minimiser_when_nothing_binds() {
+        // min ½‖x‖² − (1, 2)·x → x = (1, 2); constraints far away.
+        let s = solve2([[1.0, 0.0], [0.0, 1.0]], [-1.0, -2.0], [[1.0, 0.0], [0.0, 1.0], [-1.0, -1.0]], [10.0, 10.0, 10.0]);
+        assert_eq!(s.status, Status::Optimal);
+        assert!((s.x[0] - 1.0).abs() < 1e-14 && (s.x[1] - 2.0).abs() < 1e-14);
+        assert!(s.active.is_empty());
+        assert!((s.objective + 2.5).abs() < 1e-14);
+    }
+
+    #[test]
+    fn hand_solved_projection_onto_a_halfplane() {
+        // min ½‖x − (1, 1)‖² s.t. x₀ + x₁ ≤ 1 → x = (½, ½), λ = ½.
+        let s = solve2([[1.0, 0.0], [0.0, 1.0]], [-1.0, -1.0], [[1.0, 1.0], [-1.0, 0.0], [0.0, -1.0]], [1.0, 5.0, 5.0]);
+        assert_eq!(s.status, Status::Optimal);
+        assert!((s.x[0] - 0.5).abs() < 1e-14 && (s.x[1] - 0.5).abs() < 1e-14);
+        assert!((s.multipliers[0] - 0.5).abs() < 1e-14);
+        assert_eq!(s.active.as_slice(), &[0]);
+    }
+
+    #[test]
+    fn vertex_solution_and_a_drop() {
+        // min ½‖x − (2, 0)‖² s.t. x₀ ≤ 1, x₀ + x₁ ≤ 1, −x₁ ≤ 0.5: optimum (1, 0) with only x₀ ≤ 1 active
+        // (λ = 1), reached possibly through the second row first (which then must be dropped).
+        let s = solve2([[1.0, 0.0], [0.0, 1.0]], [-2.0, 0.0], [[1.0, 1.0], [1.0, 0.0], [0.0, -1.0]], [1.0, 1.0, 0.5]);
+        assert_eq!(s.status, Status::Optimal);
+        assert!((s.x[0] - 1.0).abs() < 1e-12 && s.x[1].abs() < 1e-12, "{:?}", s.x);
+        // KKT: Hx + f + Aᵀλ = 0
+        let g0 = s.x[0] - 2.0 + s.multipliers[0] + s.multipliers[1];
+        let g1 = s.x[1] + s.multipliers[0] - s.multipliers[2];
+        assert!(g0.abs() < 1e-12 && g1.abs() < 1e-12);
+    }
+
+    #[test]
+    fn contradictory_bounds_are_infeasible() {
+        // x₀ ≤ −1 and −x₀ ≤ −1 (x₀ ≥ 1).
+        let s = solve2([[2.0, 0.0], [0.0, 1.0]], [0.0, 0.0], [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0]], [-1.0, -1.0, 1.0]);
+        assert_eq!(s.status, Status::Infeasible);
+        assert!(s.x.iter().all(|v| v.is_finite()));
+    }
+
+    #[test]
+    fn non_finite_data_is_rejected_not_solved() {
+        let s = solve2([[1.0, 0.0], [0.0, 1.0]], [f64::NAN, 0.0], [[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]], [1.0, 1.0, 1.0]);
+        assert_eq!(s.status, Status::InvalidInput);
+        assert_eq!(s.x, [0.0, 0.0]);
+    }
+
+    #[test]
+    fn warm_start_from_the_optimal_set_needs_no_iterations_beyond_it() {
+        let h = [[2.0, 0.5], [0.5, 1.0]];
+        let f = [-4.0, -3.0];
+        let a = [[1.0, 1.0], [1.0, 0.0], [0.0, 1.0]];
+        let b = [1.0, 0.8, 0.9];
+        let j0 = inverse_cholesky(&h).unwrap();
+        let p = Problem { hessian: &h, inv_chol: &j0, f: &f, a: &a, b: &b };
+        let mut ws = DualActiveSet::<f64, 2, 3>::new();
+        let cold = ws.solve(&p, &Settings::default());
+        let warm = ws.solve_warm(&p, &Settings::default(), cold.active.as_slice());
+        assert_eq!(cold.status, Status::Optimal);
+        assert_eq!(warm.status, Status::Optimal);
+        assert!((cold.x[0] - warm.x[0]).abs() < 1e-14 && (cold.x[1] - warm.x[1]).abs() < 1e-14);
+        assert_eq!(warm.iterations, cold.active.len());
+        // A wrong warm start (a row that is not active at the optimum) still ends optimal.
+        let wrong = ws.solve_warm(&p, &Settings::default(), &[2, 7, 2]);
+        assert_eq!(wrong.status, Status::Optimal);
+        assert!((cold.x[0] - wrong.x[0]).abs() < 1e-12 && (cold.x[1] - wrong.x[1]).abs() < 1e-12);
+    }
+
+    #[test]
+    fn iteration_cap_is_respected() {
+        let h = [[1.0, 0.0], [0.0, 1.0]];
+        let j0 = inverse_cholesky(&h).unwrap();
+        let f = [-2.0, -2.0];
+        let a = [[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]];
+        let b = [0.3, 0.3, 0.8];
+        let p = Problem { hessian: &h, inv_chol: &j0, f: &f, a: &a, b: &b };
+        let s = DualActiveSet::<f64, 2, 3>::new().solve(&p, &Settings { max_iterations: 1, ..Settings::default() });
+        assert_eq!(s.status, Status::IterationLimit);
+        assert_eq!(s.iterations, 1);
+        assert!(Settings::<f64> { max_iterations: 0, ..Settings::default() }.validate().is_err());
+    }
+
+    #[test]
+    fn f32_solves_a_well_conditioned_problem() {
+        let h = [[1.0f32, 0.0], [0.0, 1.0]];
+        let j0 = inverse_cholesky(&h).unwrap();
+        let f = [-1.0f32, -1.0];
+        let a = [[1.0f32, 1.0], [-1.0, 0.0], [0.0, -1.0]];
+        let b = [1.0f32, 5.0, 5.0];
+        let p = Problem { hessian: &h, inv_chol: &j0, f: &f, a: &a, b: &b };
+        let s = DualActiveSet::<f32, 2, 3>::new().solve(&p, &Settings::default());
+        assert_eq!(s.status, Status::Optimal);
+        assert!((s.x[0] - 0.5).abs() < 1e-6);
+    }
+}

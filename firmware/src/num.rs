@@ -1,0 +1,140 @@
+//! The float types the numeric code is generic over (`f32` and `f64`).
+//!
+//! A deliberately small trait: exactly the operations the controller uses, each mapped to `core`
+//! or `libm`, so the same code runs in `no_std` on the MCU and in tests on the host.
+
+use core::fmt::Debug;
+use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
+
+/// A real number type: `f32` or `f64`.
+pub trait Real:
+    Copy
+    + Debug
+    + Default
+    + PartialOrd
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + MulAssign
+{
+    /// 0.
+    const ZERO: Self;
+    /// 1.
+    const ONE: Self;
+    /// Machine epsilon.
+    const EPSILON: Self;
+    /// +∞.
+    const INFINITY: Self;
+    /// Nearest value of this type to `v`.
+    fn from_f64(v: f64) -> Self;
+    /// Widening to f64 (exact).
+    fn to_f64(self) -> f64;
+    /// Square root (NaN for negative input).
+    fn sqrt(self) -> Self;
+    /// Absolute value.
+    fn abs(self) -> Self;
+    /// Neither NaN nor ±∞.
+    fn is_finite(self) -> bool;
+    /// The larger of two values (the non-NaN one if one is NaN).
+    fn max(self, o: Self) -> Self;
+    /// The smaller of two values (the non-NaN one if one is NaN).
+    fn min(self, o: Self) -> Self;
+    /// `sqrt(a² + b²)` without undue overflow.
+    fn hypot(self, o: Self) -> Self;
+}
+
+impl Real for f64 {
+    const ZERO: Self = 0.0;
+    const ONE: Self = 1.0;
+    const EPSILON: Self = f64::EPSILON;
+    const INFINITY: Self = f64::INFINITY;
+    fn from_f64(v: f64) -> Self {
+        v
+    }
+    fn to_f64(self) -> f64 {
+        self
+    }
+    fn sqrt(self) -> Self {
+        libm::sqrt(self)
+    }
+    fn abs(self) -> Self {
+        libm::fabs(self)
+    }
+    fn is_finite(self) -> bool {
+        f64::is_finite(self)
+    }
+    fn max(self, o: Self) -> Self {
+        libm::fmax(self, o)
+    }
+    fn min(self, o: Self) -> Self {
+        libm::fmin(self, o)
+    }
+    fn hypot(self, o: Self) -> Self {
+        libm::hypot(self, o)
+    }
+}
+
+impl Real for f32 {
+    const ZERO: Self = 0.0;
+    const ONE: Self = 1.0;
+    const EPSILON: Self = f32::EPSILON;
+    const INFINITY: Self = f32::INFINITY;
+    fn from_f64(v: f64) -> Self {
+        v as f32
+    }
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+    fn sqrt(self) -> Self {
+        libm::sqrtf(self)
+    }
+    fn abs(self) -> Self {
+        libm::fabsf(self)
+    }
+    fn is_finite(self) -> bool {
+        f32::is_finite(self)
+    }
+    fn max(self, o: Self) -> Self {
+        libm::fmaxf(self, o)
+    }
+    fn min(self, o: Self) -> Self {
+        libm::fminf(self, o)
+    }
+    fn hypot(self, o: Self) -> Self {
+        libm::hypotf(self, o)
+    }
+}
+
+/// Dot product of two equal-length arrays.
+#[inline]
+pub fn dot<T: Real, const N: usize>(a: &[T; N], b: &[T; N]) -> T {
+    let mut s = T::ZERO;
+    for (x, y) in a.iter().zip(b.iter()) {
+        s += *x * *y;
+    }
+    s
+}
+
+/// Converts an f64 matrix to `T`.
+pub fn cast_matrix<T: Real, const R: usize, const C: usize>(m: &[[f64; C]; R]) -> [[T; C]; R] {
+    let mut out = [[T::ZERO; C]; R];
+    for (o, r) in out.iter_mut().zip(m.iter()) {
+        for (ov, v) in o.iter_mut().zip(r.iter()) {
+            *ov = T::from_f64(*v);
+        }
+    }
+    out
+}
+
+/// Converts an f64 vector to `T`.
+pub fn cast_vector<T: Real, const N: usize>(v: &[f64; N]) -> [T; N] {
+    let mut out = [T::ZERO; N];
+    for (o, x) in out.iter_mut().zip(v.iter()) {
+        *o = T::from_f64(*x);
+    }
+    out
+}
