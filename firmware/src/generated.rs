@@ -16,7 +16,7 @@ pub const N_STATE: usize = 4;
 /// QP variables per axis: N COP increments and M footsteps.
 pub const N_VAR_AXIS: usize = 16;
 /// Timesteps of initial double support (phase 0).
-pub const DOUBLE_SUPPORT_STEPS: usize = 1;
+pub const DOUBLE_SUPPORT_STEPS: usize = 2;
 /// Timesteps of single support (phase 1).
 pub const SINGLE_SUPPORT_STEPS: usize = 2;
 /// Iteration cap of the QP solver.

@@ -1,1 +1,129 @@
-fn main(){}
+//! `host-sim`: the project's host tool. See `host-sim --help`.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use hal::Side;
+use host_sim::plan::PlanArgs;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(name = "host-sim", version, about = "Host tools for the PR-MPC push-recovery controller")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum SwingArg {
+    Left,
+    Right,
+    Auto,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// One PR-MPC plan from a LIPM state and push: prints the footstep, writes a Fig.-4-style plot.
+    Plan {
+        /// Initial forward COM velocity [m/s].
+        #[arg(long, default_value_t = 0.4, allow_negative_numbers = true)]
+        vx: f64,
+        /// Initial lateral COM velocity [m/s] (+ = to the left).
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        vy: f64,
+        /// Constant external forward force [N].
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        fx: f64,
+        /// Constant external lateral force [N].
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        fy: f64,
+        /// Initial COM x offset from the feet's midpoint [m].
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        com_x: f64,
+        /// Initial COM y offset from the feet's midpoint [m].
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        com_y: f64,
+        /// Swing foot (auto: the side the push goes to, left if none).
+        #[arg(long, value_enum, default_value_t = SwingArg::Auto)]
+        swing: SwingArg,
+        /// Lateral distance between the feet [m] (default: the configured stance width).
+        #[arg(long)]
+        stance_width: Option<f64>,
+        /// Time already elapsed in the step [s] (replanning mid-step).
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        elapsed: f64,
+        /// Plan without stepping.
+        #[arg(long)]
+        no_step: bool,
+        /// Output folder for the plot.
+        #[arg(long, default_value = "out/plan")]
+        out: PathBuf,
+        /// Also write the QP (H, f, A, b, meta, solution) as JSON to this file.
+        #[arg(long)]
+        dump_qp: Option<PathBuf>,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Plan { vx, vy, fx, fy, com_x, com_y, swing, stance_width, elapsed, no_step, out, dump_qp } => {
+            let mut args = PlanArgs {
+                vel_mps: [vx, vy],
+                force_n: [fx, fy],
+                com_m: [com_x, com_y],
+                swing: match swing {
+                    SwingArg::Left => Some(Side::Left),
+                    SwingArg::Right => Some(Side::Right),
+                    SwingArg::Auto => None,
+                },
+                elapsed_s: elapsed,
+                no_step,
+                ..PlanArgs::default()
+            };
+            if let Some(w) = stance_width {
+                args.stance_width_m = w;
+            }
+            plan_command(&args, &out, dump_qp.as_deref())
+        }
+    }
+}
+
+fn plan_command(args: &PlanArgs, out: &std::path::Path, dump: Option<&std::path::Path>) -> ExitCode {
+    let req = match args.request() {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let (plan, planner) = match host_sim::plan::run(&req) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: the planner rejected the request: {e:?}");
+            return ExitCode::from(2);
+        }
+    };
+    println!("{}", host_sim::plan::summary(&req, &plan));
+    if let Err(e) = std::fs::create_dir_all(out) {
+        eprintln!("error: cannot create {}: {e}", out.display());
+        return ExitCode::FAILURE;
+    }
+    let stem = out.join("plan");
+    match host_sim::plot::write_plan_plots(&stem, &req, &plan) {
+        Ok(()) => println!("plot: {} (and .svg)", stem.with_extension("png").display()),
+        Err(e) => {
+            eprintln!("error: plotting failed: {e}");
+            return ExitCode::FAILURE;
+        }
+    }
+    if let Some(path) = dump {
+        let json = host_sim::qp_dump::to_json(&req, &plan, &planner);
+        let text = serde_json::to_string_pretty(&json).unwrap_or_default();
+        if let Err(e) = std::fs::write(path, text) {
+            eprintln!("error: cannot write {}: {e}", path.display());
+            return ExitCode::FAILURE;
+        }
+        println!("qp: {}", path.display());
+    }
+    ExitCode::SUCCESS
+}
