@@ -46,7 +46,7 @@ enum Command {
         #[arg(long, value_enum, default_value_t = SwingArg::Auto)]
         swing: SwingArg,
         /// Lateral distance between the feet [m] (default: the configured stance width).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         stance_width: Option<f64>,
         /// Time already elapsed in the step [s] (replanning mid-step).
         #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
@@ -103,14 +103,14 @@ fn plan_command(args: &PlanArgs, out: &std::path::Path, dump: Option<&std::path:
             return ExitCode::from(2);
         }
     };
-    println!("{}", host_sim::plan::summary(&req, &plan));
+    say(&host_sim::plan::summary(&req, &plan));
     if let Err(e) = std::fs::create_dir_all(out) {
         eprintln!("error: cannot create {}: {e}", out.display());
         return ExitCode::FAILURE;
     }
     let stem = out.join("plan");
     match host_sim::plot::write_plan_plots(&stem, &req, &plan) {
-        Ok(()) => println!("plot: {} (and .svg)", stem.with_extension("png").display()),
+        Ok(()) => say(&format!("plot: {} (and .svg)", stem.with_extension("png").display())),
         Err(e) => {
             eprintln!("error: plotting failed: {e}");
             return ExitCode::FAILURE;
@@ -123,7 +123,13 @@ fn plan_command(args: &PlanArgs, out: &std::path::Path, dump: Option<&std::path:
             eprintln!("error: cannot write {}: {e}", path.display());
             return ExitCode::FAILURE;
         }
-        println!("qp: {}", path.display());
+        say(&format!("qp: {}", path.display()));
     }
     ExitCode::SUCCESS
+}
+
+/// Prints a line; a closed stdout (e.g. piped into `head`) is not an error worth a panic.
+fn say(line: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stdout(), "{line}");
 }

@@ -12,12 +12,14 @@
 //!
 //! | phase | when (time since the step started) | COP region |
 //! |---|---|---|
-//! | 0, initial double support | before single support starts | [min(p₀,p₁) − Δ, max(p₀,p₁) + Δ] |
-//! | 1, single support | up to and including touchdown | [p₁ − Δ, p₁ + Δ] |
-//! | 2, final double support | after touchdown | [½(p₁+p₂) − Δ, ½(p₁+p₂) + Δ] |
+//! | 0, initial double support | up to liftoff | [min(p₀,p₁) − Δ, max(p₀,p₁) + Δ] |
+//! | 1, single support | after liftoff, before touchdown | [p₁ − Δ, p₁ + Δ] |
+//! | 2, final double support | from touchdown | [½(p₁+p₂) − Δ, ½(p₁+p₂) + Δ] |
 //!
-//! Samples on a phase boundary take the stricter region (weight must be on the stance foot when
-//! the swing foot lifts, and still on it at touchdown). Two more rows bound the step: in x
+//! A sample exactly at liftoff still belongs to double support and a sample exactly at touchdown
+//! already to the final double support, as in the paper: execution keeps single support inside
+//! the planned interval (the state machine lifts off only once the weight has shifted and touches
+//! down on contact, possibly early), so the COP the plan asks for at those instants is available. Two more rows bound the step: in x
 //! |p₂ − p₁| ≤ L; in y the swing foot lands on its own side, w_min ≤ ±(p₂ − p₁) ≤ w_max, so the
 //! plan never cross-steps. In [`StepMode::NoStep`] every sample is phase 0 and p₂ is pinned to
 //! the swing foot's current position, which makes C_goal the centre of the current support.
@@ -263,9 +265,9 @@ impl<T: Real> StepPlanner<T> {
         let e = elapsed_s.to_f64();
         for (k, ph) in out.iter_mut().enumerate() {
             let tau = e + (k + 1) as f64 * t;
-            *ph = if tau < lift - PHASE_EPS_S {
+            *ph = if tau <= lift + PHASE_EPS_S {
                 Phase::DoubleSupport
-            } else if tau <= touch + PHASE_EPS_S {
+            } else if tau < touch - PHASE_EPS_S {
                 Phase::SingleSupport
             } else {
                 Phase::FinalDoubleSupport
@@ -429,5 +431,144 @@ impl<T: Real> StepPlanner<T> {
             _ => Default::default(),
         };
         self.solver[axis].solve_warm(&problem, &self.settings, prev.as_slice())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn standing() -> PlanRequest<f64> {
+        PlanRequest {
+            state: LipmState::default(),
+            left_foot_m: [0.0, 0.1],
+            right_foot_m: [0.0, -0.1],
+            swing: Side::Left,
+            step_ref_m: [0.0, 0.1],
+            mode: StepMode::Step,
+            elapsed_s: 0.0,
+        }
+    }
+
+    #[test]
+    fn non_finite_inputs_are_refused_by_field() {
+        let mut p = StepPlanner::<f64>::new();
+        let mut r = standing();
+        r.state.x.com_vel_mps = f64::NAN;
+        assert_eq!(p.plan(&r), Err(PlanError::NonFinite(Field::State)));
+        let mut r = standing();
+        r.state.y.force_n = f64::INFINITY;
+        assert_eq!(p.plan(&r), Err(PlanError::NonFinite(Field::State)));
+        let mut r = standing();
+        r.left_foot_m[0] = f64::NAN;
+        assert_eq!(p.plan(&r), Err(PlanError::NonFinite(Field::LeftFoot)));
+        let mut r = standing();
+        r.right_foot_m[1] = f64::NEG_INFINITY;
+        assert_eq!(p.plan(&r), Err(PlanError::NonFinite(Field::RightFoot)));
+        let mut r = standing();
+        r.step_ref_m[1] = f64::NAN;
+        assert_eq!(p.plan(&r), Err(PlanError::NonFinite(Field::StepRef)));
+        let mut r = standing();
+        r.elapsed_s = f64::NAN;
+        assert_eq!(p.plan(&r), Err(PlanError::NonFinite(Field::Elapsed)));
+        // A refused request leaves no solution behind.
+        assert!(p.last_solution(0).is_none());
+    }
+
+    #[test]
+    fn inconsistent_feet_and_times_are_refused() {
+        let mut p = StepPlanner::<f64>::new();
+        let mut r = standing();
+        r.left_foot_m = [0.0, -0.1];
+        r.right_foot_m = [0.0, 0.1];
+        assert_eq!(p.plan(&r), Err(PlanError::FeetCrossed));
+        let mut r = standing();
+        r.left_foot_m = [0.0, 0.6];
+        assert_eq!(p.plan(&r), Err(PlanError::FeetOutOfReach));
+        let mut r = standing();
+        r.left_foot_m = [g::MAX_STEP_LENGTH_M + 0.1, 0.1];
+        assert_eq!(p.plan(&r), Err(PlanError::FeetOutOfReach));
+        let mut r = standing();
+        r.elapsed_s = -0.01;
+        assert_eq!(p.plan(&r), Err(PlanError::ElapsedOutOfRange));
+        let mut r = standing();
+        r.elapsed_s = 10.0;
+        assert_eq!(p.plan(&r), Err(PlanError::ElapsedOutOfRange));
+        // Elapsed time is irrelevant when not stepping.
+        r.mode = StepMode::NoStep;
+        assert!(p.plan(&r).is_ok());
+    }
+
+    #[test]
+    fn phase_schedule_follows_the_configured_step_and_shifts_with_elapsed_time() {
+        let ph = StepPlanner::<f64>::phases(StepMode::Step, 0.0);
+        let ds = g::DOUBLE_SUPPORT_STEPS;
+        let ss = g::SINGLE_SUPPORT_STEPS;
+        // Samples k = 1..N at t = kT: DS up to and including liftoff, SS strictly between, then
+        // final DS from touchdown.
+        for (i, p) in ph.iter().enumerate() {
+            let k = i + 1;
+            let want = if k <= ds {
+                Phase::DoubleSupport
+            } else if k < ds + ss {
+                Phase::SingleSupport
+            } else {
+                Phase::FinalDoubleSupport
+            };
+            assert_eq!(*p, want, "sample {k}");
+        }
+        // Replanning one timestep into the step shifts the schedule by one sample.
+        let later = StepPlanner::<f64>::phases(StepMode::Step, g::TIMESTEP_S);
+        assert_eq!(&later[..N_HORIZON - 1], &ph[1..]);
+        // Half a timestep in, liftoff falls between samples.
+        let half = StepPlanner::<f64>::phases(StepMode::Step, 0.5 * g::TIMESTEP_S);
+        assert_eq!(half.iter().filter(|p| **p == Phase::SingleSupport).count(), ss);
+        assert!(StepPlanner::<f64>::phases(StepMode::NoStep, 0.3).iter().all(|p| *p == Phase::DoubleSupport));
+    }
+
+    #[test]
+    fn replanning_mid_step_warm_starts_and_agrees_with_a_cold_plan() {
+        let mut p = StepPlanner::<f64>::new();
+        let mut r = standing();
+        r.state.x.com_vel_mps = 0.2;
+        let first = p.plan(&r).unwrap();
+        assert_eq!(first.status, Status::Optimal);
+        // One balance tick later the same request, warm-started, needs few iterations.
+        let again = p.replan(&r).unwrap();
+        assert_eq!(again.status, Status::Optimal);
+        assert!(again.iterations[0] <= first.iterations[0]);
+        for axis in 0..2 {
+            assert!((again.footstep_m[axis] - first.footstep_m[axis]).abs() < 1e-9);
+        }
+        // Mid-step replanning from the planned state at t = 2T gives a consistent footstep.
+        r.elapsed_s = 2.0 * g::TIMESTEP_S;
+        r.state.x = AxisState { com_m: first.com_m[0][1], com_vel_mps: first.com_vel_mps[0][1], cop_m: first.cop_m[0][1], force_n: 0.0 };
+        r.state.y = AxisState { com_m: first.com_m[1][1], com_vel_mps: first.com_vel_mps[1][1], cop_m: first.cop_m[1][1], force_n: 0.0 };
+        let mid = p.replan(&r).unwrap();
+        let cold = StepPlanner::<f64>::new().plan(&r).unwrap();
+        assert_eq!(mid.status, Status::Optimal);
+        for axis in 0..2 {
+            assert!((mid.footstep_m[axis] - cold.footstep_m[axis]).abs() < 1e-9);
+            // Re-solving from the planned state nearly reproduces the plan; not exactly, because the
+            // receding horizon now ends 2T later (measured: 2.3 cm on a 15 cm step).
+            assert!((mid.footstep_m[axis] - first.footstep_m[axis]).abs() < 0.03, "axis {axis}: {} vs {}", mid.footstep_m[axis], first.footstep_m[axis]);
+        }
+    }
+
+    #[test]
+    fn plans_are_finite_in_f32_too() {
+        let mut p = StepPlanner::<f32>::new();
+        let r = PlanRequest {
+            state: LipmState::default(),
+            left_foot_m: [0.0f32, 0.1],
+            right_foot_m: [0.0, -0.1],
+            swing: Side::Right,
+            step_ref_m: [0.0, -0.1],
+            mode: StepMode::Step,
+            elapsed_s: 0.0,
+        };
+        let plan = p.plan(&r).unwrap();
+        assert!(plan.cop_m.iter().flatten().all(|v| v.is_finite()));
+        assert!(plan.footstep_m[1] <= 0.1 - g::MIN_STEP_WIDTH_M as f32 + 1e-5, "right foot lands on the right: {}", plan.footstep_m[1]);
     }
 }

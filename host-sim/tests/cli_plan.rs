@@ -1,0 +1,88 @@
+//! `host-sim plan` end to end: outputs, the QP dump, and clear errors for bad arguments.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_host-sim"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("host-sim-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn plan_writes_plots_and_a_qp_dump_that_its_solution_satisfies() {
+    let out = tmp("ok");
+    let dump = out.join("qp.json");
+    let o = bin()
+        .args(["plan", "--vx", "0.2", "--vy", "0.05", "--fx", "10", "--out"])
+        .arg(&out)
+        .arg("--dump-qp")
+        .arg(&dump)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("status: Optimal"), "{stdout}");
+    assert!(stdout.contains("next footstep"), "{stdout}");
+    for f in ["plan.png", "plan.svg"] {
+        let len = std::fs::metadata(out.join(f)).unwrap().len();
+        assert!(len > 10_000, "{f} is {len} bytes");
+    }
+    let png = std::fs::read(out.join("plan.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&dump).unwrap()).unwrap();
+    let n = j["n"].as_u64().unwrap() as usize;
+    let m = j["m"].as_u64().unwrap() as usize;
+    assert_eq!((n, m), (32, 64));
+    let num = |v: &serde_json::Value| v.as_f64().unwrap();
+    let h: Vec<Vec<f64>> = j["H"].as_array().unwrap().iter().map(|r| r.as_array().unwrap().iter().map(num).collect()).collect();
+    let a: Vec<Vec<f64>> = j["A"].as_array().unwrap().iter().map(|r| r.as_array().unwrap().iter().map(num).collect()).collect();
+    let b: Vec<f64> = j["b"].as_array().unwrap().iter().map(num).collect();
+    let f: Vec<f64> = j["f"].as_array().unwrap().iter().map(num).collect();
+    let z: Vec<f64> = j["solution"]["z"].as_array().unwrap().iter().map(num).collect();
+    assert_eq!((h.len(), a.len(), b.len(), f.len(), z.len()), (n, m, m, n, n));
+    // The dumped solution is feasible for the dumped constraints, and its active rows are tight.
+    for (i, row) in a.iter().enumerate() {
+        let ax: f64 = row.iter().zip(&z).map(|(p, q)| p * q).sum();
+        assert!(ax <= b[i] + 1e-9, "row {i}: {ax} > {}", b[i]);
+    }
+    for act in j["solution"]["active_set"].as_array().unwrap() {
+        let i = act.as_u64().unwrap() as usize;
+        let ax: f64 = a[i].iter().zip(&z).map(|(p, q)| p * q).sum();
+        assert!((ax - b[i]).abs() < 1e-8, "active row {i} not tight");
+    }
+    // H is the block-diagonal stacking of the two identical axis Hessians.
+    assert_eq!(h[0][0], h[16][16]);
+    assert_eq!(h[0][16], 0.0);
+    assert_eq!(j["solution"]["status"], "Optimal");
+    assert_eq!(j["meta"]["state_x"][1], 0.2);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+fn rejects(args: &[&str], names: &str) {
+    let out = tmp("bad");
+    let o = bin().arg("plan").args(args).arg("--out").arg(&out).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert!(err.contains(names), "{args:?}: stderr does not name {names}: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!out.join("plan.png").exists(), "no output for a rejected request");
+}
+
+#[test]
+fn bad_arguments_are_rejected_with_the_argument_named() {
+    rejects(&["--vx", "nan"], "--vx");
+    rejects(&["--fy", "inf"], "--fy");
+    rejects(&["--vx", "abc"], "--vx");
+    rejects(&["--elapsed", "2.5"], "--elapsed");
+    rejects(&["--elapsed", "-0.1"], "--elapsed");
+    rejects(&["--stance-width", "-0.2"], "--stance-width");
+    rejects(&["--stance-width", "0.9"], "--stance-width");
+    rejects(&["--vx", "50"], "--vx");
+    rejects(&["--swing", "middle"], "--swing");
+}
