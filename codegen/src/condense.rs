@@ -139,7 +139,10 @@ mod tests {
         assert!(h.cholesky().is_some());
         // J Jᵀ H = I
         let jjt = c.inv_chol.mul(&c.inv_chol.t());
-        let err = jjt.mul(h).add_scaled(-1.0, &Mat::identity(h.rows())).max_abs();
+        let err = jjt
+            .mul(h)
+            .add_scaled(-1.0, &Mat::identity(h.rows()))
+            .max_abs();
         assert!(err < 1e-6, "J Jᵀ H − I = {err}");
         // J upper triangular
         for i in 0..h.rows() {
@@ -167,11 +170,14 @@ mod tests {
             for uk in u {
                 let mut nx = [0.0; 4];
                 for i in 0..4 {
-                    nx[i] = (0..4).map(|k| c.model.a[(i, k)] * s[k]).sum::<f64>() + c.model.b[(i, 0)] * uk;
+                    nx[i] = (0..4).map(|k| c.model.a[(i, k)] * s[k]).sum::<f64>()
+                        + c.model.b[(i, 0)] * uk;
                 }
                 s = nx;
                 let goal = 0.5 * (p1 + p2);
-                j += 0.5 * w.w1 * (goal - s[0]).powi(2) + 0.5 * w.w2 * s[1].powi(2) + 0.5 * w.w3 * uk * uk;
+                j += 0.5 * w.w1 * (goal - s[0]).powi(2)
+                    + 0.5 * w.w2 * s[1].powi(2)
+                    + 0.5 * w.w3 * uk * uk;
             }
             j
         };
@@ -192,7 +198,10 @@ mod tests {
             zm[i] -= hstep;
             let fd = (cost(&zp) - cost(&zm)) / (2.0 * hstep);
             let an = hz[i] + f[i];
-            assert!((fd - an).abs() < 1e-6 * (1.0 + an.abs()), "i={i}: fd {fd} vs {an}");
+            assert!(
+                (fd - an).abs() < 1e-6 * (1.0 + an.abs()),
+                "i={i}: fd {fd} vs {an}"
+            );
         }
     }
 }

@@ -135,7 +135,10 @@ impl Config {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(ConfigError::Invalid { key, why: format!("must be finite and > 0, is {v}") })
+                Err(ConfigError::Invalid {
+                    key,
+                    why: format!("must be finite and > 0, is {v}"),
+                })
             }
         }
         let r = &self.robot;
@@ -218,12 +221,32 @@ mod tests {
 
     #[test]
     fn bad_values_name_their_key() {
-        let text = include_str!("../robot/controller.toml").replace("mass_kg = 95.0", "mass_kg = -1.0");
+        let text =
+            include_str!("../robot/controller.toml").replace("mass_kg = 95.0", "mass_kg = -1.0");
         let e = Config::from_toml(&text).unwrap_err();
-        assert!(matches!(e, ConfigError::Invalid { key: "robot.mass_kg", .. }), "{e}");
-        let text = include_str!("../robot/controller.toml").replace("horizon_steps = 15", "horizon_steps = 12");
+        assert!(
+            matches!(
+                e,
+                ConfigError::Invalid {
+                    key: "robot.mass_kg",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        let text = include_str!("../robot/controller.toml")
+            .replace("horizon_steps = 15", "horizon_steps = 12");
         let e = Config::from_toml(&text).unwrap_err();
-        assert!(matches!(e, ConfigError::Invalid { key: "mpc.horizon_steps", .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                ConfigError::Invalid {
+                    key: "mpc.horizon_steps",
+                    ..
+                }
+            ),
+            "{e}"
+        );
         let e = Config::from_toml("[robot]\nmass_kg = 1.0\n").unwrap_err();
         assert!(matches!(e, ConfigError::Parse(_)));
     }

@@ -14,7 +14,11 @@ pub struct Mat {
 impl Mat {
     /// All zeros.
     pub fn zeros(rows: usize, cols: usize) -> Mat {
-        Mat { rows, cols, data: vec![0.0; rows * cols] }
+        Mat {
+            rows,
+            cols,
+            data: vec![0.0; rows * cols],
+        }
     }
 
     /// The identity.
@@ -85,12 +89,18 @@ impl Mat {
     /// Matrix-vector product.
     pub fn mul_vec(&self, v: &[f64]) -> Vec<f64> {
         assert_eq!(self.cols, v.len(), "shape mismatch in product");
-        (0..self.rows).map(|i| self.row(i).iter().zip(v).map(|(a, b)| a * b).sum()).collect()
+        (0..self.rows)
+            .map(|i| self.row(i).iter().zip(v).map(|(a, b)| a * b).sum())
+            .collect()
     }
 
     /// `self + s * o`.
     pub fn add_scaled(&self, s: f64, o: &Mat) -> Mat {
-        assert_eq!((self.rows, self.cols), (o.rows, o.cols), "shape mismatch in sum");
+        assert_eq!(
+            (self.rows, self.cols),
+            (o.rows, o.cols),
+            "shape mismatch in sum"
+        );
         let mut m = self.clone();
         for (a, b) in m.data.iter_mut().zip(&o.data) {
             *a += s * b;
@@ -132,7 +142,9 @@ impl Mat {
 
     /// Infinity-norm (max absolute row sum).
     pub fn norm_inf(&self) -> f64 {
-        (0..self.rows).map(|i| self.row(i).iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max)
+        (0..self.rows)
+            .map(|i| self.row(i).iter().map(|v| v.abs()).sum::<f64>())
+            .fold(0.0, f64::max)
     }
 
     /// Lower Cholesky factor L with `self = L Lᵀ`, or `None` if not positive definite.
@@ -232,7 +244,11 @@ mod tests {
         assert!(l.mul(&l.t()).add_scaled(-1.0, &h).max_abs() < 1e-14);
         let li = l.lower_inverse();
         assert!(li.mul(&l).add_scaled(-1.0, &Mat::identity(3)).max_abs() < 1e-14);
-        assert!(Mat::from_rows(&[&[1.0, 2.0], &[2.0, 1.0]]).cholesky().is_none());
+        assert!(
+            Mat::from_rows(&[&[1.0, 2.0], &[2.0, 1.0]])
+                .cholesky()
+                .is_none()
+        );
     }
 
     #[test]

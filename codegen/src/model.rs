@@ -51,7 +51,10 @@ pub fn zoh(omega_sq: f64, mass_kg: f64, t: f64) -> AxisModel {
     aug.set_block(0, 0, &ac);
     aug.set_block(0, NS, &bc.scale(1.0 / t));
     let e = aug.scale(t).expm();
-    AxisModel { a: e.block(0, 0, NS, NS), b: e.block(0, NS, NS, 1) }
+    AxisModel {
+        a: e.block(0, 0, NS, NS),
+        b: e.block(0, NS, NS, 1),
+    }
 }
 
 /// The model the configuration selects.
@@ -110,7 +113,12 @@ mod tests {
     #[test]
     fn zoh_tends_to_euler_for_small_steps() {
         // First-order agreement: the difference shrinks like T².
-        let d = |t: f64| zoh(10.0, 95.0, t).a.add_scaled(-1.0, &euler(10.0, 95.0, t).a).max_abs();
+        let d = |t: f64| {
+            zoh(10.0, 95.0, t)
+                .a
+                .add_scaled(-1.0, &euler(10.0, 95.0, t).a)
+                .max_abs()
+        };
         let ratio = d(1e-3) / d(2e-3);
         assert!((ratio - 0.25).abs() < 0.01, "ratio {ratio}");
     }

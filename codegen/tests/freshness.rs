@@ -12,7 +12,10 @@ fn checked_in_tables_are_fresh() {
         path.display()
     );
     assert!(on_disk.starts_with(codegen::emit::HEADER));
-    assert!(!on_disk.contains("2026-"), "no timestamps in generated code");
+    assert!(
+        !on_disk.contains("2026-"),
+        "no timestamps in generated code"
+    );
 }
 
 #[test]

@@ -48,7 +48,10 @@ fn check_rollout(axis: &AxisModel) {
                     let want = traj[k][4 * axis_i + i];
                     let got = pred_a[4 * k + i] + pred_b[4 * k + i];
                     let scale = 1.0f64.max(want.abs());
-                    assert!((got - want).abs() <= 1e-12 * scale, "k={k} i={i}: {got} vs {want}");
+                    assert!(
+                        (got - want).abs() <= 1e-12 * scale,
+                        "k={k} i={i}: {got} vs {want}"
+                    );
                 }
             }
         }
@@ -104,19 +107,30 @@ fn zoh_model_matches_analytic_lipm_solution() {
         };
         let want = analytic(s0, u / T, T);
         for i in 0..4 {
-            assert!((got[i] - want[i]).abs() <= 1e-12 * 1f64.max(want[i].abs()), "{i}: {got:?} vs {want:?}");
+            assert!(
+                (got[i] - want[i]).abs() <= 1e-12 * 1f64.max(want[i].abs()),
+                "{i}: {got:?} vs {want:?}"
+            );
         }
     }
     // And over the whole horizon through Ā/B̄ with a piecewise-constant COP rate.
     let (abar, bbar) = model::prediction(&zoh, N);
     let s0 = [0.02, 0.5, 0.0, 30.0];
     let u: Vec<f64> = (0..N).map(|k| 0.01 * ((k as f64) * 0.7).cos()).collect();
-    let pred: Vec<f64> = abar.mul_vec(&s0).iter().zip(bbar.mul_vec(&u)).map(|(a, b)| a + b).collect();
+    let pred: Vec<f64> = abar
+        .mul_vec(&s0)
+        .iter()
+        .zip(bbar.mul_vec(&u))
+        .map(|(a, b)| a + b)
+        .collect();
     let mut s = s0;
     for k in 0..N {
         s = analytic(s, u[k] / T, T);
         for i in 0..4 {
-            assert!((pred[4 * k + i] - s[i]).abs() <= 1e-12 * 1f64.max(s[i].abs()), "k={k} i={i}");
+            assert!(
+                (pred[4 * k + i] - s[i]).abs() <= 1e-12 * 1f64.max(s[i].abs()),
+                "k={k} i={i}"
+            );
         }
     }
 }

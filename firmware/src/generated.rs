@@ -23,25 +23,25 @@ pub const SINGLE_SUPPORT_STEPS: usize = 2;
 pub const QP_MAX_ITERATIONS: usize = 200;
 /// Discretisation of the LIPM the tables use.
 pub const DISCRETISATION: &str = "zoh";
-/// Total mass m [kg].
+/// Total mass m (kg).
 pub const MASS_KG: f64 = 95.0;
-/// COM height z₀ [m].
+/// COM height z₀ (m).
 pub const COM_HEIGHT_M: f64 = 0.95;
-/// Gravity g [m/s²].
+/// Gravity g (m/s²).
 pub const GRAVITY_MPS2: f64 = 9.80665;
-/// ω² = g/z₀ [1/s²].
+/// ω² = g/z₀ (1/s²).
 pub const OMEGA_SQ: f64 = 10.32278947368421;
-/// Lookahead timestep T [s].
+/// Lookahead timestep T (s).
 pub const TIMESTEP_S: f64 = 0.2;
-/// Nominal stance width [m].
+/// Nominal stance width (m).
 pub const STANCE_WIDTH_M: f64 = 0.2;
-/// Real foot length [m].
+/// Real foot length (m).
 pub const FOOT_LENGTH_M: f64 = 0.23;
-/// Real foot width [m].
+/// Real foot width (m).
 pub const FOOT_WIDTH_M: f64 = 0.12;
-/// COP constraint half-length Δx [m] (smaller than the real foot).
+/// COP constraint half-length Δx (m) (smaller than the real foot).
 pub const COP_HALF_LENGTH_M: f64 = 0.08;
-/// COP constraint half-width Δy [m] (smaller than the real foot).
+/// COP constraint half-width Δy (m) (smaller than the real foot).
 pub const COP_HALF_WIDTH_M: f64 = 0.04;
 /// Weight w₁: COM position to goal.
 pub const W1: f64 = 1.0;
@@ -51,11 +51,11 @@ pub const W2: f64 = 0.1;
 pub const W3: f64 = 1.0;
 /// Weight w₄: footstep to reference.
 pub const W4: f64 = 0.1;
-/// Max forward/backward step |p₂x − p₁x| [m].
+/// Max forward/backward step |p₂x − p₁x| (m).
 pub const MAX_STEP_LENGTH_M: f64 = 0.55;
-/// Min lateral step on the swing side |p₂y − p₁y| [m].
+/// Min lateral step on the swing side |p₂y − p₁y| (m).
 pub const MIN_STEP_WIDTH_M: f64 = 0.12;
-/// Max lateral step on the swing side |p₂y − p₁y| [m].
+/// Max lateral step on the swing side |p₂y − p₁y| (m).
 pub const MAX_STEP_WIDTH_M: f64 = 0.5;
 
 /// Per-axis state transition A (one diagonal block of eq. 10).

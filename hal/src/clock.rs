@@ -38,7 +38,9 @@ pub trait Clock {
 
     /// Ticks in `micros` microseconds, or `None` on overflow.
     fn ticks_from_micros(micros: u64) -> Option<u64> {
-        micros.checked_mul(Self::TICKS_PER_SECOND).map(|t| t / 1_000_000)
+        micros
+            .checked_mul(Self::TICKS_PER_SECOND)
+            .map(|t| t / 1_000_000)
     }
 }
 

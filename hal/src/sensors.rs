@@ -8,18 +8,18 @@ use crate::{ErrorType, N_FEET, N_JOINTS};
 pub struct ImuSample {
     /// Orientation of the IMU in the world frame as a unit quaternion (w, x, y, z).
     pub orientation_wxyz: [f32; 4],
-    /// Angular rate [rad/s], IMU frame.
+    /// Angular rate (rad/s), IMU frame.
     pub angular_rate_rps: [f32; 3],
-    /// Specific force (acceleration minus gravity, as an accelerometer reads it) [m/s²], IMU frame.
+    /// Specific force (acceleration minus gravity, as an accelerometer reads it) (m/s²), IMU frame.
     pub accel_mps2: [f32; 3],
 }
 
 /// A 6-axis force/torque reading at a foot sensor, in the foot frame (sole centre, z up).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Wrench {
-    /// Force the ground exerts on the foot [N].
+    /// Force the ground exerts on the foot (N).
     pub force_n: [f32; 3],
-    /// Torque about the sensor origin [N·m].
+    /// Torque about the sensor origin (N·m).
     pub torque_nm: [f32; 3],
 }
 
@@ -30,10 +30,10 @@ pub struct SensorFrame {
     pub seq: u32,
     /// When the frame was sampled, on the controller's clock.
     pub stamp: Instant,
-    /// Joint angles from the potentiometers [rad], in [`crate::JOINT_NAMES`] order. There are no
+    /// Joint angles from the potentiometers (rad), in [`crate::JOINT_NAMES`] order. There are no
     /// velocity sensors: velocities are the controller's filtered differences.
     pub joint_position_rad: [f32; N_JOINTS],
-    /// Joint loads from the piston load cells [N] (linear actuator force).
+    /// Joint loads from the piston load cells (N) (linear actuator force).
     pub joint_load_n: [f32; N_JOINTS],
     /// The hip IMU.
     pub imu: ImuSample,

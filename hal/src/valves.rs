@@ -18,7 +18,9 @@ pub struct ValveCommand {
 impl ValveCommand {
     /// True if every command lies within ±[`VALVE_FULL_SCALE`].
     pub fn in_range(&self) -> bool {
-        self.valve_counts.iter().all(|v| (-VALVE_FULL_SCALE..=VALVE_FULL_SCALE).contains(v))
+        self.valve_counts
+            .iter()
+            .all(|v| (-VALVE_FULL_SCALE..=VALVE_FULL_SCALE).contains(v))
     }
 }
 

@@ -7,7 +7,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
-#[command(name = "host-sim", version, about = "Host tools for the PR-MPC push-recovery controller")]
+#[command(
+    name = "host-sim",
+    version,
+    about = "Host tools for the PR-MPC push-recovery controller"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -66,7 +70,20 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Plan { vx, vy, fx, fy, com_x, com_y, swing, stance_width, elapsed, no_step, out, dump_qp } => {
+        Command::Plan {
+            vx,
+            vy,
+            fx,
+            fy,
+            com_x,
+            com_y,
+            swing,
+            stance_width,
+            elapsed,
+            no_step,
+            out,
+            dump_qp,
+        } => {
             let mut args = PlanArgs {
                 vel_mps: [vx, vy],
                 force_n: [fx, fy],
@@ -88,7 +105,11 @@ fn main() -> ExitCode {
     }
 }
 
-fn plan_command(args: &PlanArgs, out: &std::path::Path, dump: Option<&std::path::Path>) -> ExitCode {
+fn plan_command(
+    args: &PlanArgs,
+    out: &std::path::Path,
+    dump: Option<&std::path::Path>,
+) -> ExitCode {
     let req = match args.request() {
         Ok(r) => r,
         Err(e) => {
@@ -110,7 +131,10 @@ fn plan_command(args: &PlanArgs, out: &std::path::Path, dump: Option<&std::path:
     }
     let stem = out.join("plan");
     match host_sim::plot::write_plan_plots(&stem, &req, &plan) {
-        Ok(()) => say(&format!("plot: {} (and .svg)", stem.with_extension("png").display())),
+        Ok(()) => say(&format!(
+            "plot: {} (and .svg)",
+            stem.with_extension("png").display()
+        )),
         Err(e) => {
             eprintln!("error: plotting failed: {e}");
             return ExitCode::FAILURE;

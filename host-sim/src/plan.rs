@@ -59,7 +59,14 @@ impl fmt::Display for ArgError {
 impl std::error::Error for ArgError {}
 
 fn finite(arg: &'static str, v: f64) -> Result<(), ArgError> {
-    if v.is_finite() { Ok(()) } else { Err(ArgError { arg, why: format!("must be a finite number, got {v}") }) }
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(ArgError {
+            arg,
+            why: format!("must be a finite number, got {v}"),
+        })
+    }
 }
 
 impl PlanArgs {
@@ -78,38 +85,72 @@ impl PlanArgs {
         finite("--elapsed", self.elapsed_s)?;
         finite("--stance-width", self.stance_width_m)?;
         if self.vel_mps.iter().any(|v| v.abs() > 5.0) {
-            return Err(ArgError { arg: "--vx/--vy", why: "COM speeds above 5 m/s are outside the LIPM's use".into() });
+            return Err(ArgError {
+                arg: "--vx/--vy",
+                why: "COM speeds above 5 m/s are outside the LIPM's use".into(),
+            });
         }
         if self.force_n.iter().any(|v| v.abs() > 2000.0) {
-            return Err(ArgError { arg: "--fx/--fy", why: "forces above 2000 N are outside the LIPM's use".into() });
+            return Err(ArgError {
+                arg: "--fx/--fy",
+                why: "forces above 2000 N are outside the LIPM's use".into(),
+            });
         }
         if !(self.stance_width_m > 0.0 && self.stance_width_m <= g::MAX_STEP_WIDTH_M) {
             return Err(ArgError {
                 arg: "--stance-width",
-                why: format!("must be in (0, {}] m, got {}", g::MAX_STEP_WIDTH_M, self.stance_width_m),
+                why: format!(
+                    "must be in (0, {}] m, got {}",
+                    g::MAX_STEP_WIDTH_M,
+                    self.stance_width_m
+                ),
             });
         }
         let touch = (g::DOUBLE_SUPPORT_STEPS + g::SINGLE_SUPPORT_STEPS) as f64 * g::TIMESTEP_S;
         if !(0.0..=touch).contains(&self.elapsed_s) {
-            return Err(ArgError { arg: "--elapsed", why: format!("must be in [0, {touch}] s (touchdown), got {}", self.elapsed_s) });
+            return Err(ArgError {
+                arg: "--elapsed",
+                why: format!(
+                    "must be in [0, {touch}] s (touchdown), got {}",
+                    self.elapsed_s
+                ),
+            });
         }
         let half = 0.5 * self.stance_width_m;
         let left = [0.0, half];
         let right = [0.0, -half];
-        let swing = self.swing.unwrap_or(if self.vel_mps[1] + self.force_n[1] / 100.0 < 0.0 { Side::Right } else { Side::Left });
+        let swing = self
+            .swing
+            .unwrap_or(if self.vel_mps[1] + self.force_n[1] / 100.0 < 0.0 {
+                Side::Right
+            } else {
+                Side::Left
+            });
         let swing_pos = match swing {
             Side::Left => left,
             Side::Right => right,
         };
         let cop = self.cop_m.unwrap_or(self.com_m);
-        let axis = |i: usize| AxisState { com_m: self.com_m[i], com_vel_mps: self.vel_mps[i], cop_m: cop[i], force_n: self.force_n[i] };
+        let axis = |i: usize| AxisState {
+            com_m: self.com_m[i],
+            com_vel_mps: self.vel_mps[i],
+            cop_m: cop[i],
+            force_n: self.force_n[i],
+        };
         Ok(PlanRequest {
-            state: LipmState { x: axis(0), y: axis(1) },
+            state: LipmState {
+                x: axis(0),
+                y: axis(1),
+            },
             left_foot_m: left,
             right_foot_m: right,
             swing,
             step_ref_m: swing_pos,
-            mode: if self.no_step { StepMode::NoStep } else { StepMode::Step },
+            mode: if self.no_step {
+                StepMode::NoStep
+            } else {
+                StepMode::Step
+            },
             elapsed_s: self.elapsed_s,
         })
     }

@@ -19,7 +19,10 @@ pub fn to_json(req: &PlanRequest<f64>, plan: &Plan<f64>, planner: &StepPlanner<f
     let mut active = Vec::new();
     let mut iterations = 0;
     for axis in 0..2 {
-        let (fa, aa, ba) = planner.last_qp(axis).unwrap_or((&[0.0; N_VAR], &[[0.0; N_VAR]; N_CON], &[0.0; N_CON]));
+        let (fa, aa, ba) =
+            planner
+                .last_qp(axis)
+                .unwrap_or((&[0.0; N_VAR], &[[0.0; N_VAR]; N_CON], &[0.0; N_CON]));
         for i in 0..N_VAR {
             for j in 0..N_VAR {
                 h[axis * N_VAR + i][axis * N_VAR + j] = planner.hessian()[i][j];
@@ -36,7 +39,12 @@ pub fn to_json(req: &PlanRequest<f64>, plan: &Plan<f64>, planner: &StepPlanner<f
             for j in 0..N_VAR {
                 z[axis * N_VAR + j] = sol.x[j];
             }
-            active.extend(sol.active.as_slice().iter().map(|&i| axis * N_CON + i as usize));
+            active.extend(
+                sol.active
+                    .as_slice()
+                    .iter()
+                    .map(|&i| axis * N_CON + i as usize),
+            );
             iterations += sol.iterations;
         }
     }

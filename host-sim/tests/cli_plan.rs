@@ -26,7 +26,11 @@ fn plan_writes_plots_and_a_qp_dump_that_its_solution_satisfies() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     assert!(stdout.contains("status: Optimal"), "{stdout}");
     assert!(stdout.contains("next footstep"), "{stdout}");
     for f in ["plan.png", "plan.svg"] {
@@ -35,17 +39,36 @@ fn plan_writes_plots_and_a_qp_dump_that_its_solution_satisfies() {
     }
     let png = std::fs::read(out.join("plan.png")).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
-    let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&dump).unwrap()).unwrap();
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&dump).unwrap()).unwrap();
     let n = j["n"].as_u64().unwrap() as usize;
     let m = j["m"].as_u64().unwrap() as usize;
     assert_eq!((n, m), (32, 64));
     let num = |v: &serde_json::Value| v.as_f64().unwrap();
-    let h: Vec<Vec<f64>> = j["H"].as_array().unwrap().iter().map(|r| r.as_array().unwrap().iter().map(num).collect()).collect();
-    let a: Vec<Vec<f64>> = j["A"].as_array().unwrap().iter().map(|r| r.as_array().unwrap().iter().map(num).collect()).collect();
+    let h: Vec<Vec<f64>> = j["H"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r.as_array().unwrap().iter().map(num).collect())
+        .collect();
+    let a: Vec<Vec<f64>> = j["A"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r.as_array().unwrap().iter().map(num).collect())
+        .collect();
     let b: Vec<f64> = j["b"].as_array().unwrap().iter().map(num).collect();
     let f: Vec<f64> = j["f"].as_array().unwrap().iter().map(num).collect();
-    let z: Vec<f64> = j["solution"]["z"].as_array().unwrap().iter().map(num).collect();
-    assert_eq!((h.len(), a.len(), b.len(), f.len(), z.len()), (n, m, m, n, n));
+    let z: Vec<f64> = j["solution"]["z"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(num)
+        .collect();
+    assert_eq!(
+        (h.len(), a.len(), b.len(), f.len(), z.len()),
+        (n, m, m, n, n)
+    );
     // The dumped solution is feasible for the dumped constraints, and its active rows are tight.
     for (i, row) in a.iter().enumerate() {
         let ax: f64 = row.iter().zip(&z).map(|(p, q)| p * q).sum();
@@ -66,12 +89,24 @@ fn plan_writes_plots_and_a_qp_dump_that_its_solution_satisfies() {
 
 fn rejects(args: &[&str], names: &str) {
     let out = tmp("bad");
-    let o = bin().arg("plan").args(args).arg("--out").arg(&out).output().unwrap();
+    let o = bin()
+        .arg("plan")
+        .args(args)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-    assert!(err.contains(names), "{args:?}: stderr does not name {names}: {err}");
+    assert!(
+        err.contains(names),
+        "{args:?}: stderr does not name {names}: {err}"
+    );
     assert!(!err.contains("panicked"), "{err}");
-    assert!(!out.join("plan.png").exists(), "no output for a rejected request");
+    assert!(
+        !out.join("plan.png").exists(),
+        "no output for a rejected request"
+    );
 }
 
 #[test]

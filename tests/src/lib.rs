@@ -31,23 +31,38 @@ pub fn clarabel_solve(h: &[Vec<f64>], f: &[f64], a: &[Vec<f64>], b: &[f64]) -> R
     let d: Vec<f64> = (0..n).map(|i| 1.0 / h[i][i].sqrt()).collect();
     let fs: Vec<f64> = (0..n).map(|i| d[i] * f[i]).collect();
     let sigma = 1.0 / fs.iter().fold(1.0f64, |m, v| m.max(v.abs()));
-    let hs: Vec<Vec<f64>> = (0..n).map(|i| (0..n).map(|j| sigma * d[i] * h[i][j] * d[j]).collect()).collect();
+    let hs: Vec<Vec<f64>> = (0..n)
+        .map(|i| (0..n).map(|j| sigma * d[i] * h[i][j] * d[j]).collect())
+        .collect();
     let fs: Vec<f64> = fs.iter().map(|v| sigma * v).collect();
-    let as_: Vec<Vec<f64>> = a.iter().map(|r| r.iter().zip(&d).map(|(p, q)| p * q).collect()).collect();
+    let as_: Vec<Vec<f64>> = a
+        .iter()
+        .map(|r| r.iter().zip(&d).map(|(p, q)| p * q).collect())
+        .collect();
     let raw = clarabel_raw(&hs, &fs, &as_, b);
     let mut x: Vec<f64> = raw.0.iter().zip(&d).map(|(y, di)| y * di).collect();
     let mut z: Vec<f64> = raw.1.iter().map(|v| v / sigma).collect();
     let status = raw.2;
-    if matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
-        if let Some((xp, zp)) = polish(h, f, a, b, &x, &z) {
-            x = xp;
-            z = zp;
-        }
+    if matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+        && let Some((xp, zp)) = polish(h, f, a, b, &x, &z)
+    {
+        x = xp;
+        z = zp;
     }
-    Reference { status, objective: objective(h, f, &x), x, z }
+    Reference {
+        status,
+        objective: objective(h, f, &x),
+        x,
+        z,
+    }
 }
 
-fn clarabel_raw(h: &[Vec<f64>], f: &[f64], a: &[Vec<f64>], b: &[f64]) -> (Vec<f64>, Vec<f64>, SolverStatus) {
+fn clarabel_raw(
+    h: &[Vec<f64>],
+    f: &[f64],
+    a: &[Vec<f64>],
+    b: &[f64],
+) -> (Vec<f64>, Vec<f64>, SolverStatus) {
     let n = f.len();
     let m = b.len();
     let mut ti = Vec::new();
@@ -85,9 +100,14 @@ fn clarabel_raw(h: &[Vec<f64>], f: &[f64], a: &[Vec<f64>], b: &[f64]) -> (Vec<f6
         ..DefaultSettings::default()
     };
     let cones = [NonnegativeConeT(m)];
-    let mut solver = DefaultSolver::new(&p, f, &amat, b, &cones, settings).expect("clarabel accepts the problem");
+    let mut solver = DefaultSolver::new(&p, f, &amat, b, &cones, settings)
+        .expect("clarabel accepts the problem");
     solver.solve();
-    (solver.solution.x.clone(), solver.solution.z.clone(), solver.solution.status)
+    (
+        solver.solution.x.clone(),
+        solver.solution.z.clone(),
+        solver.solution.status,
+    )
 }
 
 /// Polishes an interior-point solution (as OSQP's polish does): takes the rows clarabel found
@@ -96,7 +116,14 @@ fn clarabel_raw(h: &[Vec<f64>], f: &[f64], a: &[Vec<f64>], b: &[f64]) -> (Vec<f6
 /// it is primal feasible, dual feasible and at least as good in KKT terms. Interior-point
 /// solutions of the ill-conditioned PR-MPC QP (cond(H) ~ 1e8) are only accurate to ~1e-5 in x;
 /// the polished ones to ~cond·ε.
-fn polish(h: &[Vec<f64>], f: &[f64], a: &[Vec<f64>], b: &[f64], x: &[f64], z: &[f64]) -> Option<(Vec<f64>, Vec<f64>)> {
+fn polish(
+    h: &[Vec<f64>],
+    f: &[f64],
+    a: &[Vec<f64>],
+    b: &[f64],
+    x: &[f64],
+    z: &[f64],
+) -> Option<(Vec<f64>, Vec<f64>)> {
     // Interior-point active-set identification: a row is active when its multiplier exceeds its
     // slack.
     let slack = |i: usize| b[i] - a[i].iter().zip(x).map(|(p, q)| p * q).sum::<f64>();
@@ -106,17 +133,26 @@ fn polish(h: &[Vec<f64>], f: &[f64], a: &[Vec<f64>], b: &[f64], x: &[f64], z: &[
     for _ in 0..2 * b.len() {
         let Some((xp, zp)) = equality_kkt(h, f, a, b, &active) else {
             // Dependent rows (e.g. a pinned footstep's two bounds): drop the weakest and retry.
-            let weakest = active.iter().copied().min_by(|&p, &q| z[p].total_cmp(&z[q]))?;
+            let weakest = active
+                .iter()
+                .copied()
+                .min_by(|&p, &q| z[p].total_cmp(&z[q]))?;
             active.retain(|&j| j != weakest);
             continue;
         };
-        let worst_neg = active.iter().copied().filter(|&i| zp[i] < -1e-12).min_by(|&p, &q| zp[p].total_cmp(&zp[q]));
+        let worst_neg = active
+            .iter()
+            .copied()
+            .filter(|&i| zp[i] < -1e-12)
+            .min_by(|&p, &q| zp[p].total_cmp(&zp[q]));
         if let Some(i) = worst_neg {
             active.retain(|&j| j != i);
             continue;
         }
         let viol = |i: usize| a[i].iter().zip(&xp).map(|(p, q)| p * q).sum::<f64>() - b[i];
-        let worst_viol = (0..b.len()).filter(|i| !active.contains(i) && viol(*i) > 1e-12).max_by(|&p, &q| viol(p).total_cmp(&viol(q)));
+        let worst_viol = (0..b.len())
+            .filter(|i| !active.contains(i) && viol(*i) > 1e-12)
+            .max_by(|&p, &q| viol(p).total_cmp(&viol(q)));
         if let Some(i) = worst_viol {
             active.push(i);
             continue;
@@ -129,7 +165,13 @@ fn polish(h: &[Vec<f64>], f: &[f64], a: &[Vec<f64>], b: &[f64], x: &[f64], z: &[
 
 /// Solves min ½xᵀHx + fᵀx s.t. a_iᵀx = b_i (i ∈ active) from the dense KKT system by Gaussian
 /// elimination with partial pivoting; returns x and the multipliers (zero off the active rows).
-fn equality_kkt(h: &[Vec<f64>], f: &[f64], a: &[Vec<f64>], b: &[f64], active: &[usize]) -> Option<(Vec<f64>, Vec<f64>)> {
+fn equality_kkt(
+    h: &[Vec<f64>],
+    f: &[f64],
+    a: &[Vec<f64>],
+    b: &[f64],
+    active: &[usize],
+) -> Option<(Vec<f64>, Vec<f64>)> {
     let n = f.len();
     let k = n + active.len();
     let mut m = vec![vec![0.0; k + 1]; k];
@@ -144,10 +186,13 @@ fn equality_kkt(h: &[Vec<f64>], f: &[f64], a: &[Vec<f64>], b: &[f64], active: &[
         }
         m[n + r][k] = b[i];
     }
-    let scale = m.iter().flat_map(|r| r[..k].iter()).fold(0.0f64, |acc, v| acc.max(v.abs()));
+    let scale = m
+        .iter()
+        .flat_map(|r| r[..k].iter())
+        .fold(0.0f64, |acc, v| acc.max(v.abs()));
     for c in 0..k {
         let piv = (c..k).max_by(|&p, &q| m[p][c].abs().total_cmp(&m[q][c].abs()))?;
-        if !(m[piv][c].abs() > 1e-14 * scale) {
+        if m[piv][c].abs() <= 1e-14 * scale || m[piv][c].is_nan() {
             return None;
         }
         m.swap(c, piv);
@@ -180,8 +225,12 @@ fn equality_kkt(h: &[Vec<f64>], f: &[f64], a: &[Vec<f64>], b: &[f64], active: &[
 
 /// ½xᵀHx + fᵀx.
 pub fn objective(h: &[Vec<f64>], f: &[f64], x: &[f64]) -> f64 {
-    let hx: Vec<f64> = h.iter().map(|r| r.iter().zip(x).map(|(a, b)| a * b).sum()).collect();
-    0.5 * hx.iter().zip(x).map(|(a, b)| a * b).sum::<f64>() + f.iter().zip(x).map(|(a, b)| a * b).sum::<f64>()
+    let hx: Vec<f64> = h
+        .iter()
+        .map(|r| r.iter().zip(x).map(|(a, b)| a * b).sum())
+        .collect();
+    0.5 * hx.iter().zip(x).map(|(a, b)| a * b).sum::<f64>()
+        + f.iter().zip(x).map(|(a, b)| a * b).sum::<f64>()
 }
 
 /// KKT residuals of (x, λ) for min ½xᵀHx + fᵀx s.t. Ax ≤ b.
@@ -200,14 +249,19 @@ pub struct Kkt {
 impl Kkt {
     /// The largest residual.
     pub fn max(&self) -> f64 {
-        self.stationarity.max(self.primal).max(self.dual).max(self.complementarity)
+        self.stationarity
+            .max(self.primal)
+            .max(self.dual)
+            .max(self.complementarity)
     }
 }
 
 /// Evaluates the KKT residuals.
 pub fn kkt(h: &[Vec<f64>], f: &[f64], a: &[Vec<f64>], b: &[f64], x: &[f64], lambda: &[f64]) -> Kkt {
     let n = f.len();
-    let mut g: Vec<f64> = (0..n).map(|i| h[i].iter().zip(x).map(|(p, q)| p * q).sum::<f64>() + f[i]).collect();
+    let mut g: Vec<f64> = (0..n)
+        .map(|i| h[i].iter().zip(x).map(|(p, q)| p * q).sum::<f64>() + f[i])
+        .collect();
     let mut primal: f64 = 0.0;
     let mut comp: f64 = 0.0;
     let mut dual: f64 = 0.0;
@@ -220,7 +274,12 @@ pub fn kkt(h: &[Vec<f64>], f: &[f64], a: &[Vec<f64>], b: &[f64], x: &[f64], lamb
             g[j] += row[j] * lambda[i];
         }
     }
-    Kkt { stationarity: g.iter().fold(0.0, |m, v| m.max(v.abs())), primal, dual, complementarity: comp }
+    Kkt {
+        stationarity: g.iter().fold(0.0, |m, v| m.max(v.abs())),
+        primal,
+        dual,
+        complementarity: comp,
+    }
 }
 
 /// A random PR-MPC request: a push up to 1 m/s in any horizontal direction, a constant force up
@@ -235,13 +294,29 @@ pub fn random_request(rng: &mut ChaCha8Rng) -> PlanRequest<f64> {
     let dx = rng.random_range(-0.1..0.1);
     let left = [dx * 0.5, half];
     let right = [-dx * 0.5, -half];
-    let swing = if rng.random_bool(0.5) { Side::Left } else { Side::Right };
+    let swing = if rng.random_bool(0.5) {
+        Side::Left
+    } else {
+        Side::Right
+    };
     let touch = (g::DOUBLE_SUPPORT_STEPS + g::SINGLE_SUPPORT_STEPS) as f64 * g::TIMESTEP_S;
-    let elapsed = if rng.random_bool(0.3) { 0.0 } else { rng.random_range(0.0..touch) };
+    let elapsed = if rng.random_bool(0.3) {
+        0.0
+    } else {
+        rng.random_range(0.0..touch)
+    };
     let com = [rng.random_range(-0.03..0.03), rng.random_range(-0.03..0.03)];
-    let cop = [com[0] + rng.random_range(-0.02..0.02), com[1] + rng.random_range(-0.02..0.02)];
+    let cop = [
+        com[0] + rng.random_range(-0.02..0.02),
+        com[1] + rng.random_range(-0.02..0.02),
+    ];
     let swing_pos = if swing == Side::Left { left } else { right };
-    let axis = |i: usize, v: f64, f: f64| AxisState { com_m: com[i], com_vel_mps: v, cop_m: cop[i], force_n: f };
+    let axis = |i: usize, v: f64, f: f64| AxisState {
+        com_m: com[i],
+        com_vel_mps: v,
+        cop_m: cop[i],
+        force_n: f,
+    };
     PlanRequest {
         state: LipmState {
             x: axis(0, speed * dir.cos(), force * fdir.cos()),
@@ -251,7 +326,11 @@ pub fn random_request(rng: &mut ChaCha8Rng) -> PlanRequest<f64> {
         right_foot_m: right,
         swing,
         step_ref_m: swing_pos,
-        mode: if rng.random_bool(0.1) { StepMode::NoStep } else { StepMode::Step },
+        mode: if rng.random_bool(0.1) {
+            StepMode::NoStep
+        } else {
+            StepMode::Step
+        },
         elapsed_s: elapsed,
     }
 }
@@ -276,7 +355,10 @@ pub fn to_f32(r: &PlanRequest<f64>) -> PlanRequest<f32> {
     };
     let v2 = |v: [f64; 2]| [v[0] as f32, v[1] as f32];
     PlanRequest {
-        state: LipmState { x: ax(&r.state.x), y: ax(&r.state.y) },
+        state: LipmState {
+            x: ax(&r.state.x),
+            y: ax(&r.state.y),
+        },
         left_foot_m: v2(r.left_foot_m),
         right_foot_m: v2(r.right_foot_m),
         swing: r.swing,

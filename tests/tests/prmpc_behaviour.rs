@@ -1,7 +1,7 @@
 //! PR-MPC behaviour with physical meaning: what a plan must do for pushes of known size.
 
 use firmware::generated as g;
-use firmware::mpc::{AxisState, LipmState, Plan, PlanRequest, StepMode, StepPlanner, Status};
+use firmware::mpc::{AxisState, LipmState, Plan, PlanRequest, Status, StepMode, StepPlanner};
 use hal::Side;
 
 const HALF: f64 = 0.5 * g::STANCE_WIDTH_M;
@@ -13,9 +13,17 @@ fn omega() -> f64 {
 }
 
 fn request(v: [f64; 2], force: [f64; 2], swing: Side, mode: StepMode) -> PlanRequest<f64> {
-    let axis = |i: usize| AxisState { com_m: 0.0, com_vel_mps: v[i], cop_m: 0.0, force_n: force[i] };
+    let axis = |i: usize| AxisState {
+        com_m: 0.0,
+        com_vel_mps: v[i],
+        cop_m: 0.0,
+        force_n: force[i],
+    };
     PlanRequest {
-        state: LipmState { x: axis(0), y: axis(1) },
+        state: LipmState {
+            x: axis(0),
+            y: axis(1),
+        },
         left_foot_m: LEFT,
         right_foot_m: RIGHT,
         swing,
@@ -44,20 +52,40 @@ fn below_the_no_step_threshold_the_cop_stays_in_the_stance_support() {
     let w = omega();
     for k in 0..16 {
         let dir = k as f64 * std::f64::consts::TAU / 16.0;
-        let xi = [0.5 * g::COP_HALF_LENGTH_M * dir.cos(), 0.5 * (HALF + g::COP_HALF_WIDTH_M) * dir.sin()];
+        let xi = [
+            0.5 * g::COP_HALF_LENGTH_M * dir.cos(),
+            0.5 * (HALF + g::COP_HALF_WIDTH_M) * dir.sin(),
+        ];
         let v = [xi[0] * w, xi[1] * w];
         let p = plan(&request(v, [0.0, 0.0], Side::Left, StepMode::NoStep));
         for i in 0..g::N_HORIZON {
             let (cx, cy) = (p.cop_m[0][i], p.cop_m[1][i]);
-            assert!(cx.abs() <= 0.5 * g::FOOT_LENGTH_M + 1e-9, "dir {k} sample {i}: COP x {cx}");
-            assert!(cy.abs() <= HALF + 0.5 * g::FOOT_WIDTH_M + 1e-9, "dir {k} sample {i}: COP y {cy}");
+            assert!(
+                cx.abs() <= 0.5 * g::FOOT_LENGTH_M + 1e-9,
+                "dir {k} sample {i}: COP x {cx}"
+            );
+            assert!(
+                cy.abs() <= HALF + 0.5 * g::FOOT_WIDTH_M + 1e-9,
+                "dir {k} sample {i}: COP y {cy}"
+            );
         }
         for axis in 0..2 {
-            assert!((p.footstep_m[axis] - LEFT[axis]).abs() < 1e-9, "no step: the swing foot stays where it is");
+            assert!(
+                (p.footstep_m[axis] - LEFT[axis]).abs() < 1e-9,
+                "no step: the swing foot stays where it is"
+            );
         }
         for axis in 0..2 {
-            assert!(last(&p.com_vel_mps[axis]).abs() < 0.01, "dir {k}: final speed {}", last(&p.com_vel_mps[axis]));
-            assert!(last(&p.com_m[axis]).abs() < 0.005, "dir {k}: final COM {}", last(&p.com_m[axis]));
+            assert!(
+                last(&p.com_vel_mps[axis]).abs() < 0.01,
+                "dir {k}: final speed {}",
+                last(&p.com_vel_mps[axis])
+            );
+            assert!(
+                last(&p.com_m[axis]).abs() < 0.005,
+                "dir {k}: final COM {}",
+                last(&p.com_m[axis])
+            );
         }
     }
 }
@@ -68,10 +96,18 @@ fn a_push_beyond_the_no_step_region_cannot_be_stopped_without_a_step() {
     // must end moving, while a step plan ends at rest.
     let v = [1.02 * g::COP_HALF_LENGTH_M * omega(), 0.0];
     let standing = plan(&request(v, [0.0, 0.0], Side::Left, StepMode::NoStep));
-    assert!(last(&standing.com_vel_mps[0]) > 0.1, "final speed {}", last(&standing.com_vel_mps[0]));
+    assert!(
+        last(&standing.com_vel_mps[0]) > 0.1,
+        "final speed {}",
+        last(&standing.com_vel_mps[0])
+    );
     let stepping = plan(&request(v, [0.0, 0.0], Side::Left, StepMode::Step));
     assert!(last(&stepping.com_vel_mps[0]).abs() < 0.01);
-    assert!(stepping.footstep_m[0] > 0.05, "steps forward: {}", stepping.footstep_m[0]);
+    assert!(
+        stepping.footstep_m[0] > 0.05,
+        "steps forward: {}",
+        stepping.footstep_m[0]
+    );
 }
 
 #[test]
@@ -89,7 +125,10 @@ fn recoverable_pushes_end_at_rest_between_the_final_feet() {
                         let c_end = last(&p.com_m[axis]);
                         // With a constant force the COP rests offset by f/(mω²) from the COM,
                         // still within Δ of the goal, so the COM itself can rest at the goal.
-                        assert!(v_end.abs() < 0.01, "v=({vx},{vy}) f={fx} {swing:?} axis {axis}: |ċ_N| = {v_end}");
+                        assert!(
+                            v_end.abs() < 0.01,
+                            "v=({vx},{vy}) f={fx} {swing:?} axis {axis}: |ċ_N| = {v_end}"
+                        );
                         assert!(
                             (c_end - mid).abs() < 0.01,
                             "v=({vx},{vy}) f={fx} {swing:?} axis {axis}: c_N = {c_end}, midpoint {mid}"
@@ -111,7 +150,10 @@ fn step_length_grows_monotonically_with_forward_push_velocity() {
         let vx = 0.01 * i as f64;
         let p = plan(&request([vx, 0.0], [0.0, 0.0], Side::Left, StepMode::Step));
         let step = p.footstep_m[0] - RIGHT[0];
-        assert!(step >= prev - 1e-9, "vx = {vx}: step {step} shorter than {prev}");
+        assert!(
+            step >= prev - 1e-9,
+            "vx = {vx}: step {step} shorter than {prev}"
+        );
         if step > prev + 1e-6 {
             grew += 1;
         }
@@ -120,7 +162,10 @@ fn step_length_grows_monotonically_with_forward_push_velocity() {
     }
     // It grows over the recoverable range and saturates at the reach limit.
     assert!(grew >= 15, "grew on only {grew} of 40 increments");
-    assert!((prev - g::MAX_STEP_LENGTH_M).abs() < 1e-9, "largest push saturates the step: {prev}");
+    assert!(
+        (prev - g::MAX_STEP_LENGTH_M).abs() < 1e-9,
+        "largest push saturates the step: {prev}"
+    );
 }
 
 #[test]
@@ -131,15 +176,29 @@ fn lateral_push_to_the_swing_side_steps_out_never_across() {
         // Push to the left, left foot swings.
         let p = plan(&request([0.0, vy], [0.0, 0.0], Side::Left, StepMode::Step));
         let width = p.footstep_m[1] - RIGHT[1];
-        assert!(width >= g::MIN_STEP_WIDTH_M - 1e-9, "vy = {vy}: cross-step, width {width}");
+        assert!(
+            width >= g::MIN_STEP_WIDTH_M - 1e-9,
+            "vy = {vy}: cross-step, width {width}"
+        );
         assert!(width >= prev - 1e-9, "vy = {vy}: width {width} < {prev}");
         prev = width;
         // Mirror: push to the right, right foot swings.
-        let m = plan(&request([0.0, -vy], [0.0, 0.0], Side::Right, StepMode::Step));
+        let m = plan(&request(
+            [0.0, -vy],
+            [0.0, 0.0],
+            Side::Right,
+            StepMode::Step,
+        ));
         let mirror = LEFT[1] - m.footstep_m[1];
-        assert!((mirror - width).abs() < 1e-6, "mirror symmetry: {mirror} vs {width}");
+        assert!(
+            (mirror - width).abs() < 1e-6,
+            "mirror symmetry: {mirror} vs {width}"
+        );
     }
-    assert!(prev > 0.5 * g::STANCE_WIDTH_M + g::MIN_STEP_WIDTH_M, "the largest push steps wide: {prev}");
+    assert!(
+        prev > 0.5 * g::STANCE_WIDTH_M + g::MIN_STEP_WIDTH_M,
+        "the largest push steps wide: {prev}"
+    );
     // Whatever the push, the swing foot lands on its own side.
     let mut r = verification::rng(99);
     let mut planner = StepPlanner::<f64>::new();
@@ -153,6 +212,9 @@ fn lateral_push_to_the_swing_side_steps_out_never_across() {
             Side::Left => (req.right_foot_m[1], 1.0),
             Side::Right => (req.left_foot_m[1], -1.0),
         };
-        assert!(sign * (p.footstep_m[1] - stance_y) >= g::MIN_STEP_WIDTH_M - 1e-9, "{req:?}");
+        assert!(
+            sign * (p.footstep_m[1] - stance_y) >= g::MIN_STEP_WIDTH_M - 1e-9,
+            "{req:?}"
+        );
     }
 }

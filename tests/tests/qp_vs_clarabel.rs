@@ -22,7 +22,9 @@ fn solved(s: SolverStatus) -> bool {
 
 fn prmpc_set() -> Vec<PlanRequest<f64>> {
     let mut r = rng(2010);
-    (0..PRMPC_INSTANCES).map(|_| random_request(&mut r)).collect()
+    (0..PRMPC_INSTANCES)
+        .map(|_| random_request(&mut r))
+        .collect()
 }
 
 #[test]
@@ -38,12 +40,27 @@ fn prmpc_instances_match_clarabel() {
             let ours = planner.last_solution(axis).unwrap();
             assert_eq!(ours.status, Status::Optimal, "instance {n} axis {axis}");
             let reference = clarabel_solve(&h, f, &to_vecs(a), b);
-            assert!(solved(reference.status), "clarabel on instance {n} axis {axis}: {:?}", reference.status);
-            let dx = ours.x.iter().zip(&reference.x).fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
-            let dobj = (ours.objective - reference.objective).abs() / reference.objective.abs().max(1.0);
+            assert!(
+                solved(reference.status),
+                "clarabel on instance {n} axis {axis}: {:?}",
+                reference.status
+            );
+            let dx = ours
+                .x
+                .iter()
+                .zip(&reference.x)
+                .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
+            let dobj =
+                (ours.objective - reference.objective).abs() / reference.objective.abs().max(1.0);
             let k = kkt(&h, f, &to_vecs(a), b, &ours.x, &ours.multipliers);
-            assert!(dx <= 1e-6, "instance {n} axis {axis}: |x − x_ref|∞ = {dx:e}, ours {k:?}");
-            assert!(dobj <= 1e-8, "instance {n} axis {axis}: objective rel. diff {dobj:e}");
+            assert!(
+                dx <= 1e-6,
+                "instance {n} axis {axis}: |x − x_ref|∞ = {dx:e}, ours {k:?}"
+            );
+            assert!(
+                dobj <= 1e-8,
+                "instance {n} axis {axis}: objective rel. diff {dobj:e}"
+            );
             worst_x = worst_x.max(dx);
             worst_obj = worst_obj.max(dobj);
             worst_kkt = worst_kkt.max(k.primal.max(k.dual).max(k.complementarity));
@@ -73,7 +90,10 @@ struct RandomQp {
     b: Vec<f64>,
 }
 
-fn random_qp<const N: usize, const M: usize>(r: &mut rand_chacha::ChaCha8Rng, kind: Kind) -> RandomQp {
+fn random_qp<const N: usize, const M: usize>(
+    r: &mut rand_chacha::ChaCha8Rng,
+    kind: Kind,
+) -> RandomQp {
     // H = QᵀDQ + εI with a spread of eigenvalues (condition up to ~1e4).
     let mut g = vec![vec![0.0; N]; N];
     for row in g.iter_mut() {
@@ -149,10 +169,16 @@ fn to_array<const R: usize, const C: usize>(v: &[Vec<f64>]) -> [[f64; C]; R] {
     out
 }
 
-fn run_random<const N: usize, const M: usize>(count: usize, seed: u64) -> (usize, usize, usize, f64) {
+fn run_random<const N: usize, const M: usize>(
+    count: usize,
+    seed: u64,
+) -> (usize, usize, usize, f64) {
     let mut r = rng(seed);
     let mut ws = DualActiveSet::<f64, N, M>::new();
-    let settings = Settings::<f64> { max_iterations: 1000, ..Settings::default() };
+    let settings = Settings::<f64> {
+        max_iterations: 1000,
+        ..Settings::default()
+    };
     let (mut n_opt, mut n_inf, mut n_deg) = (0, 0, 0);
     let mut worst_kkt = 0.0f64;
     for n in 0..count {
@@ -169,13 +195,28 @@ fn run_random<const N: usize, const M: usize>(count: usize, seed: u64) -> (usize
         let mut b = [0.0; M];
         b.copy_from_slice(&qp.b);
         let j0 = inverse_cholesky(&h).expect("H is positive definite");
-        let p = Problem { hessian: &h, inv_chol: &j0, f: &f, a: &a, b: &b };
+        let p = Problem {
+            hessian: &h,
+            inv_chol: &j0,
+            f: &f,
+            a: &a,
+            b: &b,
+        };
         let ours = ws.solve(&p, &settings);
         let reference = clarabel_solve(&qp.h, &qp.f, &qp.a, &qp.b);
         match reference.status {
             s if solved(s) => {
-                assert_eq!(ours.status, Status::Optimal, "QP {n} ({:?}, {N}×{M})", qp.kind);
-                let dx = ours.x.iter().zip(&reference.x).fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
+                assert_eq!(
+                    ours.status,
+                    Status::Optimal,
+                    "QP {n} ({:?}, {N}×{M})",
+                    qp.kind
+                );
+                let dx = ours
+                    .x
+                    .iter()
+                    .zip(&reference.x)
+                    .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
                 assert!(dx <= 1e-6, "QP {n} ({:?}): |x − x_ref|∞ = {dx:e}", qp.kind);
                 let k = kkt(&qp.h, &qp.f, &qp.a, &qp.b, &ours.x, &ours.multipliers);
                 assert!(k.max() <= 1e-9, "QP {n} ({:?}): KKT {k:?}", qp.kind);
@@ -186,13 +227,22 @@ fn run_random<const N: usize, const M: usize>(count: usize, seed: u64) -> (usize
                 n_opt += 1;
             }
             SolverStatus::PrimalInfeasible => {
-                assert_eq!(ours.status, Status::Infeasible, "QP {n} ({:?}): clarabel says infeasible", qp.kind);
+                assert_eq!(
+                    ours.status,
+                    Status::Infeasible,
+                    "QP {n} ({:?}): clarabel says infeasible",
+                    qp.kind
+                );
                 assert!(ours.x.iter().all(|v| v.is_finite()));
                 n_inf += 1;
             }
             other => panic!("clarabel returned {other:?} on QP {n}"),
         }
-        assert_eq!(qp.kind == Kind::Infeasible, ours.status == Status::Infeasible, "QP {n}");
+        assert_eq!(
+            qp.kind == Kind::Infeasible,
+            ours.status == Status::Infeasible,
+            "QP {n}"
+        );
     }
     (n_opt, n_deg, n_inf, worst_kkt)
 }
@@ -200,14 +250,20 @@ fn run_random<const N: usize, const M: usize>(count: usize, seed: u64) -> (usize
 #[test]
 fn random_qps_match_clarabel_per_axis_size() {
     let (opt, deg, inf, kkt) = run_random::<N_VAR, N_CON>(500, 1);
-    println!("{N_VAR}×{N_CON}: {opt} optimal ({deg} degenerate), {inf} infeasible, worst KKT {kkt:.2e}");
+    println!(
+        "{N_VAR}×{N_CON}: {opt} optimal ({deg} degenerate), {inf} infeasible, worst KKT {kkt:.2e}"
+    );
     assert!(inf >= 90 && deg >= 150);
 }
 
 #[test]
 fn random_qps_match_clarabel_stacked_size() {
     let (opt, deg, inf, kkt) = run_random::<{ 2 * N_VAR }, { 2 * N_CON }>(500, 2);
-    println!("{}×{}: {opt} optimal ({deg} degenerate), {inf} infeasible, worst KKT {kkt:.2e}", 2 * N_VAR, 2 * N_CON);
+    println!(
+        "{}×{}: {opt} optimal ({deg} degenerate), {inf} infeasible, worst KKT {kkt:.2e}",
+        2 * N_VAR,
+        2 * N_CON
+    );
     assert!(inf >= 90 && deg >= 150);
 }
 
@@ -229,13 +285,21 @@ fn f32_accuracy_on_prmpc_set_is_measured() {
         for axis in 0..2 {
             assert!(plan32.footstep_m[axis].is_finite());
             assert!(plan32.cop_m[axis].iter().all(|v| v.is_finite()));
-            worst_step = worst_step.max((plan32.footstep_m[axis] as f64 - plan64.footstep_m[axis]).abs());
+            worst_step =
+                worst_step.max((plan32.footstep_m[axis] as f64 - plan64.footstep_m[axis]).abs());
             for k in 0..plan64.cop_m[axis].len() {
-                worst_cop = worst_cop.max((plan32.cop_m[axis][k] as f64 - plan64.cop_m[axis][k]).abs());
+                worst_cop =
+                    worst_cop.max((plan32.cop_m[axis][k] as f64 - plan64.cop_m[axis][k]).abs());
             }
         }
-        let a64 = [p64.last_solution(0).unwrap().active, p64.last_solution(1).unwrap().active];
-        let a32 = [p32.last_solution(0).unwrap().active, p32.last_solution(1).unwrap().active];
+        let a64 = [
+            p64.last_solution(0).unwrap().active.clone(),
+            p64.last_solution(1).unwrap().active.clone(),
+        ];
+        let a32 = [
+            p32.last_solution(0).unwrap().active.clone(),
+            p32.last_solution(1).unwrap().active.clone(),
+        ];
         let sorted = |s: &firmware::mpc::qp::ActiveSet<N_VAR>| {
             let mut v = s.as_slice().to_vec();
             v.sort_unstable();
@@ -248,6 +312,9 @@ fn f32_accuracy_on_prmpc_set_is_measured() {
     println!("f32 PR-MPC as formulated, {} instances:", set.len());
     println!("  statuses: {statuses:?}");
     println!("  max footstep error vs f64: {:.3} mm", worst_step * 1e3);
-    println!("  max COP trajectory error vs f64: {:.3} mm", worst_cop * 1e3);
+    println!(
+        "  max COP trajectory error vs f64: {:.3} mm",
+        worst_cop * 1e3
+    );
     println!("  same active set as f64: {same_active}/{}", set.len());
 }

@@ -3,5 +3,7 @@
 pub mod planner;
 pub mod qp;
 
-pub use planner::{AxisState, LipmState, Phase, Plan, PlanError, PlanRequest, StepMode, StepPlanner};
+pub use planner::{
+    AxisState, LipmState, Phase, Plan, PlanError, PlanRequest, StepMode, StepPlanner,
+};
 pub use qp::{DualActiveSet, Problem, Settings, Solution, Status};

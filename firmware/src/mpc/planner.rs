@@ -39,19 +39,22 @@ pub const N_CON: usize = 2 * g::N_HORIZON + 2 * g::N_STEPS_AHEAD;
 pub const ROW_REACH: usize = 2 * g::N_HORIZON;
 
 const NS: usize = g::N_STATE;
-/// Tolerance when classifying a sample time against a phase boundary [s].
+/// Tolerance when classifying a sample time against a phase boundary (s).
 const PHASE_EPS_S: f64 = 1e-6;
+
+/// One axis' QP data as built for the last plan: (f, A, b) with A z ≤ b.
+pub type AxisQp<'a, T> = (&'a [T; N_VAR], &'a [[T; N_VAR]; N_CON], &'a [T; N_CON]);
 
 /// One horizontal axis of the LIPM state.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct AxisState<T> {
-    /// COM position [m].
+    /// COM position (m).
     pub com_m: T,
-    /// COM velocity [m/s].
+    /// COM velocity (m/s).
     pub com_vel_mps: T,
-    /// Centre of pressure [m].
+    /// Centre of pressure (m).
     pub cop_m: T,
-    /// External force [N].
+    /// External force (N).
     pub force_n: T,
 }
 
@@ -96,17 +99,17 @@ pub enum Phase {
 pub struct PlanRequest<T> {
     /// Current LIPM state (COM, COM velocity, COP, external force per axis).
     pub state: LipmState<T>,
-    /// Left foot centre (x, y) [m].
+    /// Left foot centre (x, y) (m).
     pub left_foot_m: [T; 2],
-    /// Right foot centre (x, y) [m].
+    /// Right foot centre (x, y) (m).
     pub right_foot_m: [T; 2],
     /// The foot that steps (p₀); the other is the stance foot (p₁).
     pub swing: Side,
-    /// Reference footstep p_ref (x, y) [m] of eq. 15.
+    /// Reference footstep p_ref (x, y) (m) of eq. 15.
     pub step_ref_m: [T; 2],
     /// Step or stand.
     pub mode: StepMode,
-    /// Time already elapsed since the step began (start of phase 0) [s]; 0 for a fresh plan. Lets
+    /// Time already elapsed since the step began (start of phase 0) (s); 0 for a fresh plan. Lets
     /// the controller replan mid-step. Ignored in [`StepMode::NoStep`].
     pub elapsed_s: T,
 }
@@ -146,17 +149,17 @@ pub struct Plan<T> {
     pub status: Status,
     /// Per-axis solver status (x, y).
     pub axis_status: [Status; 2],
-    /// The next footstep p₂ (x, y) [m].
+    /// The next footstep p₂ (x, y) (m).
     pub footstep_m: [T; 2],
-    /// Planned COP at samples 1..N, per axis [m].
+    /// Planned COP at samples 1..N, per axis (m).
     pub cop_m: [[T; N_HORIZON]; 2],
-    /// Planned COM at samples 1..N, per axis [m].
+    /// Planned COM at samples 1..N, per axis (m).
     pub com_m: [[T; N_HORIZON]; 2],
-    /// Planned COM velocity at samples 1..N, per axis [m/s].
+    /// Planned COM velocity at samples 1..N, per axis (m/s).
     pub com_vel_mps: [[T; N_HORIZON]; 2],
     /// The phase each sample falls in.
     pub phases: [Phase; N_HORIZON],
-    /// The COP increments (QP inputs u), per axis [m].
+    /// The COP increments (QP inputs u), per axis (m).
     pub cop_increment_m: [[T; N_HORIZON]; 2],
     /// Solver iterations, per axis.
     pub iterations: [usize; 2],
@@ -206,7 +209,10 @@ struct AxisInput<T> {
 impl<T: Real> StepPlanner<T> {
     /// A planner over the generated constants, with the configured iteration cap.
     pub fn new() -> Self {
-        let settings = Settings { max_iterations: g::QP_MAX_ITERATIONS, ..Settings::default() };
+        let settings = Settings {
+            max_iterations: g::QP_MAX_ITERATIONS,
+            ..Settings::default()
+        };
         StepPlanner {
             hessian: cast_matrix(&g::HESSIAN),
             inv_chol: cast_matrix(&g::HESSIAN_INV_CHOL),
@@ -244,7 +250,7 @@ impl<T: Real> StepPlanner<T> {
     }
 
     /// The last QP built for `axis` (0 = x, 1 = y): (f, A, b) with A z ≤ b.
-    pub fn last_qp(&self, axis: usize) -> Option<(&[T; N_VAR], &[[T; N_VAR]; N_CON], &[T; N_CON])> {
+    pub fn last_qp(&self, axis: usize) -> Option<AxisQp<'_, T>> {
         Some((self.f.get(axis)?, self.a.get(axis)?, self.b.get(axis)?))
     }
 
@@ -331,10 +337,19 @@ impl<T: Real> StepPlanner<T> {
             Side::Right => (req.right_foot_m, req.left_foot_m),
         };
         let c = |v: f64| T::from_f64(v);
-        let reach_x = (stance[0] - c(g::MAX_STEP_LENGTH_M), stance[0] + c(g::MAX_STEP_LENGTH_M));
+        let reach_x = (
+            stance[0] - c(g::MAX_STEP_LENGTH_M),
+            stance[0] + c(g::MAX_STEP_LENGTH_M),
+        );
         let reach_y = match req.swing {
-            Side::Left => (stance[1] + c(g::MIN_STEP_WIDTH_M), stance[1] + c(g::MAX_STEP_WIDTH_M)),
-            Side::Right => (stance[1] - c(g::MAX_STEP_WIDTH_M), stance[1] - c(g::MIN_STEP_WIDTH_M)),
+            Side::Left => (
+                stance[1] + c(g::MIN_STEP_WIDTH_M),
+                stance[1] + c(g::MAX_STEP_WIDTH_M),
+            ),
+            Side::Right => (
+                stance[1] - c(g::MAX_STEP_WIDTH_M),
+                stance[1] - c(g::MIN_STEP_WIDTH_M),
+            ),
         };
         let pinned = |p: T| (p, p);
         let inputs = [
@@ -343,7 +358,11 @@ impl<T: Real> StepPlanner<T> {
                 swing: swing[0],
                 stance: stance[0],
                 reference: req.step_ref_m[0],
-                reach: if req.mode == StepMode::NoStep { pinned(swing[0]) } else { reach_x },
+                reach: if req.mode == StepMode::NoStep {
+                    pinned(swing[0])
+                } else {
+                    reach_x
+                },
                 half: c(g::COP_HALF_LENGTH_M),
             },
             AxisInput {
@@ -351,7 +370,11 @@ impl<T: Real> StepPlanner<T> {
                 swing: swing[1],
                 stance: stance[1],
                 reference: req.step_ref_m[1],
-                reach: if req.mode == StepMode::NoStep { pinned(swing[1]) } else { reach_y },
+                reach: if req.mode == StepMode::NoStep {
+                    pinned(swing[1])
+                } else {
+                    reach_y
+                },
                 half: c(g::COP_HALF_WIDTH_M),
             },
         ];
@@ -378,25 +401,39 @@ impl<T: Real> StepPlanner<T> {
             u.copy_from_slice(&x[..N_HORIZON]);
             plan.cop_increment_m[axis] = u;
             for k in 0..N_HORIZON {
-                let row = |r: usize| dot(&self.abar[NS * k + r], &inp.s0) + dot(&self.bbar[NS * k + r], &u);
+                let row = |r: usize| {
+                    dot(&self.abar[NS * k + r], &inp.s0) + dot(&self.bbar[NS * k + r], &u)
+                };
                 plan.com_m[axis][k] = row(0);
                 plan.com_vel_mps[axis][k] = row(1);
                 plan.cop_m[axis][k] = row(2);
             }
             self.last[axis] = Some(sol);
         }
-        plan.status = if plan.axis_status[0] != Status::Optimal { plan.axis_status[0] } else { plan.axis_status[1] };
+        plan.status = if plan.axis_status[0] != Status::Optimal {
+            plan.axis_status[0]
+        } else {
+            plan.axis_status[1]
+        };
         Ok(plan)
     }
 
     /// Fills f, A, b of one axis and solves it.
-    fn solve_axis(&mut self, axis: usize, inp: &AxisInput<T>, phases: &[Phase; N_HORIZON], warm: bool) -> Solution<T, N_VAR, N_CON> {
+    fn solve_axis(
+        &mut self,
+        axis: usize,
+        inp: &AxisInput<T>,
+        phases: &[Phase; N_HORIZON],
+        warm: bool,
+    ) -> Solution<T, N_VAR, N_CON> {
         let axis = axis.min(1);
         let half_c = T::from_f64(0.5);
         // Gradient: f = G_s s₀ + g_p p₁ + g_r p_ref.
         let f = &mut self.f[axis];
         for (i, fi) in f.iter_mut().enumerate() {
-            *fi = dot(&self.grad_state[i], &inp.s0) + self.grad_stance[i] * inp.stance + self.grad_ref[i] * inp.reference;
+            *fi = dot(&self.grad_state[i], &inp.s0)
+                + self.grad_stance[i] * inp.stance
+                + self.grad_ref[i] * inp.reference;
         }
         let a = &mut self.a[axis];
         let b = &mut self.b[axis];
@@ -407,12 +444,16 @@ impl<T: Real> StepPlanner<T> {
             let (lo, hi, p2_coef) = match ph {
                 Phase::DoubleSupport => (lo0, hi0, T::ZERO),
                 Phase::SingleSupport => (inp.stance - inp.half, inp.stance + inp.half, T::ZERO),
-                Phase::FinalDoubleSupport => (half_c * inp.stance - inp.half, half_c * inp.stance + inp.half, half_c),
+                Phase::FinalDoubleSupport => (
+                    half_c * inp.stance - inp.half,
+                    half_c * inp.stance + inp.half,
+                    half_c,
+                ),
             };
             let (up, down) = (2 * k, 2 * k + 1);
-            for j in 0..N_HORIZON {
-                a[up][j] = self.cop_input[k][j];
-                a[down][j] = -self.cop_input[k][j];
+            for (j, c) in self.cop_input[k].iter().enumerate() {
+                a[up][j] = *c;
+                a[down][j] = -*c;
             }
             a[up][N_HORIZON] = -p2_coef;
             a[down][N_HORIZON] = p2_coef;
@@ -425,9 +466,15 @@ impl<T: Real> StepPlanner<T> {
         a[ROW_REACH + 1][N_HORIZON] = -T::ONE;
         b[ROW_REACH] = inp.reach.1;
         b[ROW_REACH + 1] = -inp.reach.0;
-        let problem = Problem { hessian: &self.hessian, inv_chol: &self.inv_chol, f: &self.f[axis], a: &self.a[axis], b: &self.b[axis] };
+        let problem = Problem {
+            hessian: &self.hessian,
+            inv_chol: &self.inv_chol,
+            f: &self.f[axis],
+            a: &self.a[axis],
+            b: &self.b[axis],
+        };
         let prev = match (&self.last[axis], warm) {
-            (Some(s), true) => s.active,
+            (Some(s), true) => s.active.clone(),
             _ => Default::default(),
         };
         self.solver[axis].solve_warm(&problem, &self.settings, prev.as_slice())
@@ -522,8 +569,15 @@ mod tests {
         assert_eq!(&later[..N_HORIZON - 1], &ph[1..]);
         // Half a timestep in, liftoff falls between samples.
         let half = StepPlanner::<f64>::phases(StepMode::Step, 0.5 * g::TIMESTEP_S);
-        assert_eq!(half.iter().filter(|p| **p == Phase::SingleSupport).count(), ss);
-        assert!(StepPlanner::<f64>::phases(StepMode::NoStep, 0.3).iter().all(|p| *p == Phase::DoubleSupport));
+        assert_eq!(
+            half.iter().filter(|p| **p == Phase::SingleSupport).count(),
+            ss
+        );
+        assert!(
+            StepPlanner::<f64>::phases(StepMode::NoStep, 0.3)
+                .iter()
+                .all(|p| *p == Phase::DoubleSupport)
+        );
     }
 
     #[test]
@@ -542,8 +596,18 @@ mod tests {
         }
         // Mid-step replanning from the planned state at t = 2T gives a consistent footstep.
         r.elapsed_s = 2.0 * g::TIMESTEP_S;
-        r.state.x = AxisState { com_m: first.com_m[0][1], com_vel_mps: first.com_vel_mps[0][1], cop_m: first.cop_m[0][1], force_n: 0.0 };
-        r.state.y = AxisState { com_m: first.com_m[1][1], com_vel_mps: first.com_vel_mps[1][1], cop_m: first.cop_m[1][1], force_n: 0.0 };
+        r.state.x = AxisState {
+            com_m: first.com_m[0][1],
+            com_vel_mps: first.com_vel_mps[0][1],
+            cop_m: first.cop_m[0][1],
+            force_n: 0.0,
+        };
+        r.state.y = AxisState {
+            com_m: first.com_m[1][1],
+            com_vel_mps: first.com_vel_mps[1][1],
+            cop_m: first.cop_m[1][1],
+            force_n: 0.0,
+        };
         let mid = p.replan(&r).unwrap();
         let cold = StepPlanner::<f64>::new().plan(&r).unwrap();
         assert_eq!(mid.status, Status::Optimal);
@@ -551,7 +615,12 @@ mod tests {
             assert!((mid.footstep_m[axis] - cold.footstep_m[axis]).abs() < 1e-9);
             // Re-solving from the planned state nearly reproduces the plan; not exactly, because the
             // receding horizon now ends 2T later (measured: 2.3 cm on a 15 cm step).
-            assert!((mid.footstep_m[axis] - first.footstep_m[axis]).abs() < 0.03, "axis {axis}: {} vs {}", mid.footstep_m[axis], first.footstep_m[axis]);
+            assert!(
+                (mid.footstep_m[axis] - first.footstep_m[axis]).abs() < 0.03,
+                "axis {axis}: {} vs {}",
+                mid.footstep_m[axis],
+                first.footstep_m[axis]
+            );
         }
     }
 
@@ -569,6 +638,10 @@ mod tests {
         };
         let plan = p.plan(&r).unwrap();
         assert!(plan.cop_m.iter().flatten().all(|v| v.is_finite()));
-        assert!(plan.footstep_m[1] <= 0.1 - g::MIN_STEP_WIDTH_M as f32 + 1e-5, "right foot lands on the right: {}", plan.footstep_m[1]);
+        assert!(
+            plan.footstep_m[1] <= 0.1 - g::MIN_STEP_WIDTH_M as f32 + 1e-5,
+            "right foot lands on the right: {}",
+            plan.footstep_m[1]
+        );
     }
 }

@@ -32,6 +32,9 @@
 //! finite iterate is returned) and [`Status::InvalidInput`] (non-finite data; `x` is zero). In
 //! each case the best iterate the method reached is returned with the status.
 
+// `!(a > b)` is deliberate throughout: a NaN comparison must count as failure.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use crate::num::{Real, dot};
 
 /// Why a [`Settings`] is unusable.
@@ -102,53 +105,9 @@ pub enum Status {
     InvalidInput,
 }
 
-/// The constraints active at a solution (indices into the rows of A), at most N of them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct ActiveSet<const N: usize> {
-    idx: [u16; N],
-    len: usize,
-}
-
-impl<const N: usize> Default for ActiveSet<N> {
-    fn default() -> Self {
-        ActiveSet { idx: [0; N], len: 0 }
-    }
-}
-
-impl<const N: usize> ActiveSet<N> {
-    /// The active row indices, in the order they were added.
-    pub fn as_slice(&self) -> &[u16] {
-        self.idx.get(..self.len).unwrap_or(&[])
-    }
-
-    /// Number of active constraints.
-    pub fn len(&self) -> usize {
-        self.len
-    }
-
-    /// No constraint active.
-    pub fn is_empty(&self) -> bool {
-        self.len == 0
-    }
-
-    /// Appends a row index; ignored when full (an active set never exceeds N in this solver).
-    pub fn push(&mut self, i: u16) {
-        if let Some(slot) = self.idx.get_mut(self.len) {
-            *slot = i;
-            self.len += 1;
-        }
-    }
-
-    /// Empties the set.
-    pub fn clear(&mut self) {
-        self.len = 0;
-    }
-
-    /// True if row `i` is in the set.
-    pub fn contains(&self, i: u16) -> bool {
-        self.as_slice().contains(&i)
-    }
-}
+/// The constraints active at a solution (indices into the rows of A, in the order they were
+/// added), at most N of them.
+pub type ActiveSet<const N: usize> = heapless::Vec<u16, N>;
 
 /// One QP instance, borrowed: H and its inverse Cholesky factor, gradient, constraints.
 #[derive(Debug, Clone, Copy)]
@@ -166,7 +125,7 @@ pub struct Problem<'a, T, const N: usize, const M: usize> {
 }
 
 /// The result of a solve.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Solution<T, const N: usize, const M: usize> {
     /// How the solve ended.
     pub status: Status,
@@ -213,7 +172,11 @@ impl<T: Real, const N: usize, const M: usize> Default for DualActiveSet<T, N, M>
 #[inline]
 fn givens<T: Real>(a: T, b: T) -> (T, T) {
     let h = a.hypot(b);
-    if h == T::ZERO { (T::ONE, T::ZERO) } else { (a / h, b / h) }
+    if h == T::ZERO {
+        (T::ONE, T::ZERO)
+    } else {
+        (a / h, b / h)
+    }
 }
 
 /// Rotates the pair (x, y) ← (c x + s y, −s x + c y) elementwise.
@@ -228,7 +191,11 @@ fn rotate<T: Real, const N: usize>(x: &mut [T; N], y: &mut [T; N], c: T, s: T) {
 
 /// Two distinct rows of a square array, mutably (`i < j`).
 #[inline]
-fn two_rows<T, const N: usize>(m: &mut [[T; N]; N], i: usize, j: usize) -> Option<(&mut [T; N], &mut [T; N])> {
+fn two_rows<T, const N: usize>(
+    m: &mut [[T; N]; N],
+    i: usize,
+    j: usize,
+) -> Option<(&mut [T; N], &mut [T; N])> {
     if i >= j || j >= N {
         return None;
     }
@@ -264,7 +231,12 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
     /// Solves `p`, first activating the rows in `warm` (e.g. the previous tick's active set).
     /// Rows out of range, repeated, or dependent on those before them are skipped; rows whose
     /// multiplier comes out negative are dropped again, so the start is dual feasible.
-    pub fn solve_warm(&mut self, p: &Problem<'_, T, N, M>, s: &Settings<T>, warm: &[u16]) -> Solution<T, N, M> {
+    pub fn solve_warm(
+        &mut self,
+        p: &Problem<'_, T, N, M>,
+        s: &Settings<T>,
+        warm: &[u16],
+    ) -> Solution<T, N, M> {
         if s.validate().is_err() || !Self::finite_problem(p) {
             return self.finish(p, Status::InvalidInput, 0, true);
         }
@@ -290,7 +262,12 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
     fn reset(&mut self, p: &Problem<'_, T, N, M>) {
         for (k, col) in self.jt.iter_mut().enumerate() {
             for (i, v) in col.iter_mut().enumerate() {
-                *v = p.inv_chol.get(i).and_then(|row| row.get(k)).copied().unwrap_or(T::ZERO);
+                *v = p
+                    .inv_chol
+                    .get(i)
+                    .and_then(|row| row.get(k))
+                    .copied()
+                    .unwrap_or(T::ZERO);
             }
         }
         self.q = 0;
@@ -482,7 +459,12 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
     }
 
     /// The main Goldfarb-Idnani loop.
-    fn iterate(&mut self, p: &Problem<'_, T, N, M>, s: &Settings<T>, iterations: &mut usize) -> Status {
+    fn iterate(
+        &mut self,
+        p: &Problem<'_, T, N, M>,
+        s: &Settings<T>,
+        iterations: &mut usize,
+    ) -> Status {
         loop {
             // Step 1: the most violated inactive constraint.
             let mut worst = None;
@@ -526,7 +508,11 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
                 let dependent = !(znp > s.dependency_tol * total);
                 // Primal step length: makes row p active.
                 let violation = dot(row, &self.x) - p.b[pi];
-                let t2 = if dependent { T::INFINITY } else { violation / znp };
+                let t2 = if dependent {
+                    T::INFINITY
+                } else {
+                    violation / znp
+                };
                 if t1 == T::INFINITY && t2 == T::INFINITY {
                     return Status::Infeasible;
                 }
@@ -563,19 +549,26 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
         }
     }
 
-    fn finish(&mut self, p: &Problem<'_, T, N, M>, status: Status, iterations: usize, zero: bool) -> Solution<T, N, M> {
+    fn finish(
+        &mut self,
+        p: &Problem<'_, T, N, M>,
+        status: Status,
+        iterations: usize,
+        zero: bool,
+    ) -> Solution<T, N, M> {
         if zero || !self.x.iter().all(|v| v.is_finite()) {
             self.x = [T::ZERO; N];
             self.q = 0;
         }
         let mut multipliers = [T::ZERO; M];
-        let mut active = ActiveSet::default();
+        let mut active = ActiveSet::new();
         for j in 0..self.q.min(N) {
             let i = self.act[j];
             if let Some(m) = multipliers.get_mut(i) {
                 *m = self.u[j].max(T::ZERO);
             }
-            active.push(i as u16);
+            // Cannot fail: at most N constraints are active.
+            let _ = active.push(i as u16);
         }
         let objective = if zero {
             T::ZERO
@@ -586,8 +579,19 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
             }
             T::from_f64(0.5) * dot(&hx, &self.x) + dot(p.f, &self.x)
         };
-        let objective = if objective.is_finite() { objective } else { T::ZERO };
-        Solution { status, x: self.x, multipliers, objective, iterations, active }
+        let objective = if objective.is_finite() {
+            objective
+        } else {
+            T::ZERO
+        };
+        Solution {
+            status,
+            x: self.x,
+            multipliers,
+            objective,
+            iterations,
+            active,
+        }
     }
 }
 
@@ -640,14 +644,25 @@ mod tests {
 
     fn solve2(h: [[f64; 2]; 2], f: [f64; 2], a: [[f64; 2]; 3], b: [f64; 3]) -> Solution<f64, 2, 3> {
         let j0 = inverse_cholesky(&h).unwrap();
-        let p = Problem { hessian: &h, inv_chol: &j0, f: &f, a: &a, b: &b };
+        let p = Problem {
+            hessian: &h,
+            inv_chol: &j0,
+            f: &f,
+            a: &a,
+            b: &b,
+        };
         DualActiveSet::<f64, 2, 3>::new().solve(&p, &Settings::default())
     }
 
     #[test]
     fn unconstrained_minimiser_when_nothing_binds() {
         // min ½‖x‖² − (1, 2)·x → x = (1, 2); constraints far away.
-        let s = solve2([[1.0, 0.0], [0.0, 1.0]], [-1.0, -2.0], [[1.0, 0.0], [0.0, 1.0], [-1.0, -1.0]], [10.0, 10.0, 10.0]);
+        let s = solve2(
+            [[1.0, 0.0], [0.0, 1.0]],
+            [-1.0, -2.0],
+            [[1.0, 0.0], [0.0, 1.0], [-1.0, -1.0]],
+            [10.0, 10.0, 10.0],
+        );
         assert_eq!(s.status, Status::Optimal);
         assert!((s.x[0] - 1.0).abs() < 1e-14 && (s.x[1] - 2.0).abs() < 1e-14);
         assert!(s.active.is_empty());
@@ -657,7 +672,12 @@ mod tests {
     #[test]
     fn hand_solved_projection_onto_a_halfplane() {
         // min ½‖x − (1, 1)‖² s.t. x₀ + x₁ ≤ 1 → x = (½, ½), λ = ½.
-        let s = solve2([[1.0, 0.0], [0.0, 1.0]], [-1.0, -1.0], [[1.0, 1.0], [-1.0, 0.0], [0.0, -1.0]], [1.0, 5.0, 5.0]);
+        let s = solve2(
+            [[1.0, 0.0], [0.0, 1.0]],
+            [-1.0, -1.0],
+            [[1.0, 1.0], [-1.0, 0.0], [0.0, -1.0]],
+            [1.0, 5.0, 5.0],
+        );
         assert_eq!(s.status, Status::Optimal);
         assert!((s.x[0] - 0.5).abs() < 1e-14 && (s.x[1] - 0.5).abs() < 1e-14);
         assert!((s.multipliers[0] - 0.5).abs() < 1e-14);
@@ -668,9 +688,18 @@ mod tests {
     fn vertex_solution_and_a_drop() {
         // min ½‖x − (2, 0)‖² s.t. x₀ ≤ 1, x₀ + x₁ ≤ 1, −x₁ ≤ 0.5: optimum (1, 0) with only x₀ ≤ 1 active
         // (λ = 1), reached possibly through the second row first (which then must be dropped).
-        let s = solve2([[1.0, 0.0], [0.0, 1.0]], [-2.0, 0.0], [[1.0, 1.0], [1.0, 0.0], [0.0, -1.0]], [1.0, 1.0, 0.5]);
+        let s = solve2(
+            [[1.0, 0.0], [0.0, 1.0]],
+            [-2.0, 0.0],
+            [[1.0, 1.0], [1.0, 0.0], [0.0, -1.0]],
+            [1.0, 1.0, 0.5],
+        );
         assert_eq!(s.status, Status::Optimal);
-        assert!((s.x[0] - 1.0).abs() < 1e-12 && s.x[1].abs() < 1e-12, "{:?}", s.x);
+        assert!(
+            (s.x[0] - 1.0).abs() < 1e-12 && s.x[1].abs() < 1e-12,
+            "{:?}",
+            s.x
+        );
         // KKT: Hx + f + Aᵀλ = 0
         let g0 = s.x[0] - 2.0 + s.multipliers[0] + s.multipliers[1];
         let g1 = s.x[1] + s.multipliers[0] - s.multipliers[2];
@@ -680,14 +709,24 @@ mod tests {
     #[test]
     fn contradictory_bounds_are_infeasible() {
         // x₀ ≤ −1 and −x₀ ≤ −1 (x₀ ≥ 1).
-        let s = solve2([[2.0, 0.0], [0.0, 1.0]], [0.0, 0.0], [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0]], [-1.0, -1.0, 1.0]);
+        let s = solve2(
+            [[2.0, 0.0], [0.0, 1.0]],
+            [0.0, 0.0],
+            [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0]],
+            [-1.0, -1.0, 1.0],
+        );
         assert_eq!(s.status, Status::Infeasible);
         assert!(s.x.iter().all(|v| v.is_finite()));
     }
 
     #[test]
     fn non_finite_data_is_rejected_not_solved() {
-        let s = solve2([[1.0, 0.0], [0.0, 1.0]], [f64::NAN, 0.0], [[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]], [1.0, 1.0, 1.0]);
+        let s = solve2(
+            [[1.0, 0.0], [0.0, 1.0]],
+            [f64::NAN, 0.0],
+            [[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]],
+            [1.0, 1.0, 1.0],
+        );
         assert_eq!(s.status, Status::InvalidInput);
         assert_eq!(s.x, [0.0, 0.0]);
     }
@@ -699,7 +738,13 @@ mod tests {
         let a = [[1.0, 1.0], [1.0, 0.0], [0.0, 1.0]];
         let b = [1.0, 0.8, 0.9];
         let j0 = inverse_cholesky(&h).unwrap();
-        let p = Problem { hessian: &h, inv_chol: &j0, f: &f, a: &a, b: &b };
+        let p = Problem {
+            hessian: &h,
+            inv_chol: &j0,
+            f: &f,
+            a: &a,
+            b: &b,
+        };
         let mut ws = DualActiveSet::<f64, 2, 3>::new();
         let cold = ws.solve(&p, &Settings::default());
         let warm = ws.solve_warm(&p, &Settings::default(), cold.active.as_slice());
@@ -720,11 +765,30 @@ mod tests {
         let f = [-2.0, -2.0];
         let a = [[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]];
         let b = [0.3, 0.3, 0.8];
-        let p = Problem { hessian: &h, inv_chol: &j0, f: &f, a: &a, b: &b };
-        let s = DualActiveSet::<f64, 2, 3>::new().solve(&p, &Settings { max_iterations: 1, ..Settings::default() });
+        let p = Problem {
+            hessian: &h,
+            inv_chol: &j0,
+            f: &f,
+            a: &a,
+            b: &b,
+        };
+        let s = DualActiveSet::<f64, 2, 3>::new().solve(
+            &p,
+            &Settings {
+                max_iterations: 1,
+                ..Settings::default()
+            },
+        );
         assert_eq!(s.status, Status::IterationLimit);
         assert_eq!(s.iterations, 1);
-        assert!(Settings::<f64> { max_iterations: 0, ..Settings::default() }.validate().is_err());
+        assert!(
+            Settings::<f64> {
+                max_iterations: 0,
+                ..Settings::default()
+            }
+            .validate()
+            .is_err()
+        );
     }
 
     #[test]
@@ -734,7 +798,13 @@ mod tests {
         let f = [-1.0f32, -1.0];
         let a = [[1.0f32, 1.0], [-1.0, 0.0], [0.0, -1.0]];
         let b = [1.0f32, 5.0, 5.0];
-        let p = Problem { hessian: &h, inv_chol: &j0, f: &f, a: &a, b: &b };
+        let p = Problem {
+            hessian: &h,
+            inv_chol: &j0,
+            f: &f,
+            a: &a,
+            b: &b,
+        };
         let s = DualActiveSet::<f32, 2, 3>::new().solve(&p, &Settings::default());
         assert_eq!(s.status, Status::Optimal);
         assert!((s.x[0] - 0.5).abs() < 1e-6);
