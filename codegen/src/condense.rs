@@ -51,6 +51,97 @@ pub struct Condensed {
     pub cop_state: Mat,
     /// U_z: COP rows of B̄ (N×N).
     pub cop_input: Mat,
+    /// The capture-point form of the same QP (see [`capture_form`]).
+    pub capture: CaptureForm,
+}
+
+/// The QP in the well-conditioned *capture-point variables* y = (ξ̃_N, w₂, …, w_N, p₂).
+///
+/// With w_k = c_p,k − c_p,0 the COP displacement (w = cumsum u, so u = D w), the terminal capture
+/// point's input-driven part is ξ̃_N = κᵀw, κ = (U_c + U_v/ω)_N D (last row of the capture-point rows
+/// of B̄). The entries of κ grow like e^{ω(N−j)T} (κ₁ ≈ −5.4e3 for the default config): the LIPM's
+/// unstable mode, and the reason cond(H) ≈ 1e8 in the paper's variables. Taking ξ̃_N itself as a
+/// variable and eliminating w₁ = (ξ̃_N − Σ_{j≥2} κ_j w_j)/κ₁ (division by the largest pivot)
+/// isolates that mode in one coordinate: z = P y with P invertible, H_y = PᵀHP has cond ≈ 26
+/// (checked by a test), f_y = Pᵀf, and the COP constraints stay sparse: w_k = y_k for k ≥ 2 (bounds)
+/// and w₁ = tᵀy (one dense row, with a ~1e-4 coefficient on ξ̃_N).
+#[derive(Debug, Clone)]
+pub struct CaptureForm {
+    /// P: z = P y.
+    pub var_map: Mat,
+    /// tᵀ: w₁ = tᵀy (1×(N+M)).
+    pub first_cop_row: Mat,
+    /// H_y = PᵀHP.
+    pub hessian: Mat,
+    /// Inverse Cholesky factor of H_y (upper triangular).
+    pub inv_chol: Mat,
+    /// Pᵀ G_s.
+    pub grad_state: Mat,
+    /// Pᵀ g_p.
+    pub grad_stance: Mat,
+    /// Pᵀ g_r.
+    pub grad_ref: Mat,
+}
+
+fn symmetric(m: &Mat) -> Mat {
+    let mut h = m.clone();
+    for i in 0..m.rows() {
+        for j in 0..i {
+            let s = 0.5 * (m[(i, j)] + m[(j, i)]);
+            h[(i, j)] = s;
+            h[(j, i)] = s;
+        }
+    }
+    h
+}
+
+/// Builds the capture-point form from the paper-form data (see [`CaptureForm`]).
+pub fn capture_form(
+    cfg: &Config,
+    bbar: &Mat,
+    h: &Mat,
+    g_s: &Mat,
+    g_p: &Mat,
+    g_r: &Mat,
+) -> CaptureForm {
+    let n = cfg.mpc.horizon_steps;
+    let nv = n + STEPS_AHEAD;
+    let omega = cfg.omega_sq().sqrt();
+    // Capture-point row of B̄ at sample N, times D (u = D w).
+    let last = NS * (n - 1);
+    let mut kappa = vec![0.0; n];
+    for j in 0..n {
+        let xi_u = |col: usize| bbar[(last + ROW_COM, col)] + bbar[(last + ROW_VEL, col)] / omega;
+        // (U D)_j = U_j − U_{j+1}
+        kappa[j] = xi_u(j) - if j + 1 < n { xi_u(j + 1) } else { 0.0 };
+    }
+    // w = T y, T row 0 = (1/κ₁, −κ₂/κ₁, …, −κ_N/κ₁, 0), rows k ≥ 1 = e_k.
+    let mut t = Mat::zeros(n, nv);
+    t[(0, 0)] = 1.0 / kappa[0];
+    for j in 1..n {
+        t[(0, j)] = -kappa[j] / kappa[0];
+        t[(j, j)] = 1.0;
+    }
+    // P = [[D T], [e_pᵀ]].
+    let mut p = Mat::zeros(nv, nv);
+    for k in 0..n {
+        for c in 0..nv {
+            p[(k, c)] = t[(k, c)] - if k > 0 { t[(k - 1, c)] } else { 0.0 };
+        }
+    }
+    p[(n, n)] = 1.0;
+    let pt = p.t();
+    let hy = symmetric(&pt.mul(h).mul(&p));
+    let l = hy.cholesky().unwrap_or_else(|| Mat::zeros(nv, nv));
+    CaptureForm {
+        first_cop_row: t.block(0, 0, 1, nv),
+        inv_chol: l.lower_inverse().t(),
+        hessian: hy,
+        grad_state: pt.mul(g_s),
+        grad_stance: pt.mul(g_p),
+        grad_ref: pt.mul(g_r),
+        var_map: p,
+    }
 }
 
 /// Picks the rows `ROW + 4k` of a prediction matrix.
@@ -97,14 +188,7 @@ pub fn condense(cfg: &Config) -> Condensed {
         .add_scaled(w.w3, &u_sel)
         .add_scaled(w.w4, &ep.mul(&ep.t()));
     // Exact symmetry (the products above are symmetric up to rounding).
-    let mut h = hessian.clone();
-    for i in 0..nv {
-        for j in 0..i {
-            let s = 0.5 * (hessian[(i, j)] + hessian[(j, i)]);
-            h[(i, j)] = s;
-            h[(j, i)] = s;
-        }
-    }
+    let h = symmetric(&hessian);
     let l = h.cholesky().unwrap_or_else(|| Mat::zeros(nv, nv));
     let inv_chol = l.lower_inverse().t();
 
@@ -112,6 +196,7 @@ pub fn condense(cfg: &Config) -> Condensed {
     let ones = Mat::from_rows(&vec![&[1.0][..]; n]);
     let grad_stance = et.mul(&ones).scale(0.5 * w.w1);
     let grad_ref = ep.scale(-w.w4);
+    let capture = capture_form(cfg, &bbar, &h, &grad_state, &grad_stance, &grad_ref);
 
     Condensed {
         model: axis,
@@ -124,12 +209,119 @@ pub fn condense(cfg: &Config) -> Condensed {
         grad_ref,
         cop_state: pz,
         cop_input: uz,
+        capture,
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// cond₂ of a symmetric positive definite matrix, by Jacobi eigenvalue iteration.
+    fn spd_condition(m: &Mat) -> f64 {
+        let n = m.rows();
+        let mut a = m.clone();
+        for _sweep in 0..100 {
+            let mut off = 0.0;
+            for p in 0..n {
+                for q in p + 1..n {
+                    off += a[(p, q)] * a[(p, q)];
+                }
+            }
+            if off < 1e-30 * a.max_abs() * a.max_abs() {
+                break;
+            }
+            for p in 0..n {
+                for q in p + 1..n {
+                    if a[(p, q)].abs() < 1e-300 {
+                        continue;
+                    }
+                    let theta = (a[(q, q)] - a[(p, p)]) / (2.0 * a[(p, q)]);
+                    let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+                    let t = if theta == 0.0 { 1.0 } else { t };
+                    let c = 1.0 / (t * t + 1.0).sqrt();
+                    let s = t * c;
+                    for k in 0..n {
+                        let (akp, akq) = (a[(k, p)], a[(k, q)]);
+                        a[(k, p)] = c * akp - s * akq;
+                        a[(k, q)] = s * akp + c * akq;
+                    }
+                    for k in 0..n {
+                        let (apk, aqk) = (a[(p, k)], a[(q, k)]);
+                        a[(p, k)] = c * apk - s * aqk;
+                        a[(q, k)] = s * apk + c * aqk;
+                    }
+                }
+            }
+        }
+        let eig: Vec<f64> = (0..n).map(|i| a[(i, i)]).collect();
+        let max = eig.iter().fold(f64::MIN, |m, v| m.max(*v));
+        let min = eig.iter().fold(f64::MAX, |m, v| m.min(*v));
+        max / min
+    }
+
+    #[test]
+    fn capture_point_variables_condition_the_hessian() {
+        for disc in ["zoh", "euler"] {
+            let text = include_str!("../robot/controller.toml").replace(
+                "discretisation = \"zoh\"",
+                &format!("discretisation = \"{disc}\""),
+            );
+            let cfg = Config::from_toml(&text).unwrap();
+            let c = condense(&cfg);
+            let paper = spd_condition(&c.hessian);
+            let capture = spd_condition(&c.capture.hessian);
+            println!("{disc}: cond(H) = {paper:.3e}, cond(H_y) = {capture:.3e}");
+            assert!(
+                paper > 1e6,
+                "{disc}: the paper form is ill-conditioned: {paper:e}"
+            );
+            assert!(capture < 100.0, "{disc}: capture form cond {capture:e}");
+            // H_y = PᵀHP exactly describes the same objective: P invertible and consistent.
+            let back = c
+                .capture
+                .var_map
+                .t()
+                .mul(&c.hessian)
+                .mul(&c.capture.var_map);
+            assert!(
+                back.add_scaled(-1.0, &c.capture.hessian).max_abs()
+                    <= 1e-9 * c.capture.hessian.max_abs()
+            );
+        }
+    }
+
+    #[test]
+    fn capture_variable_is_the_terminal_capture_point() {
+        // For y with ξ̃_N = 0.3 and arbitrary w₂.., the COP increments z = P y drive the input part
+        // of the terminal capture point (c + ċ/ω at sample N) to exactly 0.3.
+        let cfg = Config::checked_in().unwrap();
+        let c = condense(&cfg);
+        let n = cfg.mpc.horizon_steps;
+        let omega = cfg.omega_sq().sqrt();
+        let mut y = vec![0.0; n + 1];
+        y[0] = 0.3;
+        for (k, v) in y.iter_mut().enumerate().skip(1) {
+            *v = 0.01 * (k as f64).cos();
+        }
+        let z = c.capture.var_map.mul_vec(&y);
+        let u = &z[..n];
+        let resp = c.bbar.mul_vec(u);
+        let xi = resp[4 * (n - 1)] + resp[4 * (n - 1) + 1] / omega;
+        assert!((xi - 0.3).abs() < 1e-12, "{xi}");
+        // And the COP displacements are y₂.. (w_k = Σ_{j<k} u_j).
+        let mut w = 0.0;
+        for k in 0..n {
+            w += u[k];
+            if k > 0 {
+                assert!((w - y[k]).abs() < 1e-12);
+            } else {
+                let t = c.capture.first_cop_row.row(0);
+                let tw: f64 = t.iter().zip(&y).map(|(a, b)| a * b).sum();
+                assert!((w - tw).abs() < 1e-12);
+            }
+        }
+    }
 
     #[test]
     fn hessian_is_spd_and_factor_inverts_it() {

@@ -287,6 +287,64 @@ pub fn render(cfg: &Config, c: &Condensed) -> String {
         "N_HORIZON",
         &c.cop_input,
     );
+    let y = &c.capture;
+    let _ = writeln!(
+        o,
+        "\n// Capture-point form: y = (ξ̃_N, w₂ … w_N, p₂), z = P y (see codegen::condense::CaptureForm)."
+    );
+    matrix(
+        &mut o,
+        "Capture form: P with z = P y.",
+        "CAPTURE_VAR_MAP",
+        "N_VAR_AXIS",
+        "N_VAR_AXIS",
+        &y.var_map,
+    );
+    vector(
+        &mut o,
+        "Capture form: w₁ = tᵀy (the first COP displacement).",
+        "CAPTURE_FIRST_COP_ROW",
+        "N_VAR_AXIS",
+        &y.first_cop_row.t(),
+    );
+    matrix(
+        &mut o,
+        "Capture form: H_y = PᵀHP (cond ≈ 26, against ≈ 1.7e8 for H).",
+        "CAPTURE_HESSIAN",
+        "N_VAR_AXIS",
+        "N_VAR_AXIS",
+        &y.hessian,
+    );
+    matrix(
+        &mut o,
+        "Capture form: inverse Cholesky factor of H_y (upper triangular).",
+        "CAPTURE_INV_CHOL",
+        "N_VAR_AXIS",
+        "N_VAR_AXIS",
+        &y.inv_chol,
+    );
+    matrix(
+        &mut o,
+        "Capture form: Pᵀ G_s.",
+        "CAPTURE_GRAD_STATE",
+        "N_VAR_AXIS",
+        "N_STATE",
+        &y.grad_state,
+    );
+    vector(
+        &mut o,
+        "Capture form: Pᵀ g_p.",
+        "CAPTURE_GRAD_STANCE",
+        "N_VAR_AXIS",
+        &y.grad_stance,
+    );
+    vector(
+        &mut o,
+        "Capture form: Pᵀ g_r.",
+        "CAPTURE_GRAD_REF",
+        "N_VAR_AXIS",
+        &y.grad_ref,
+    );
     o
 }
 

@@ -17,8 +17,24 @@ pub use config::{Config, ConfigError, Discretisation};
 /// The formatted generated module for a configuration.
 pub fn generate(cfg: &Config) -> Result<String, String> {
     let c = condense::condense(cfg);
-    if c.hessian.cholesky().is_none() {
+    if c.hessian.cholesky().is_none() || c.capture.hessian.cholesky().is_none() {
         return Err("the condensed Hessian is not positive definite".into());
+    }
+    // The firmware's constraint rows rely on c_p,k = c_p,0 + Σ_{j<k} u_j (true for both
+    // discretisations: the input integrates into the COP exactly).
+    let n = cfg.mpc.horizon_steps;
+    for k in 0..n {
+        for j in 0..n {
+            let want = if j <= k { 1.0 } else { 0.0 };
+            if c.cop_input[(k, j)] != want {
+                return Err(format!("COP row {k} of B̄ is not a cumulative sum"));
+            }
+        }
+        for j in 0..4 {
+            if c.cop_state[(k, j)] != if j == 2 { 1.0 } else { 0.0 } {
+                return Err(format!("COP row {k} of Ā does not just carry the COP"));
+            }
+        }
     }
     emit::rustfmt(&emit::render(cfg, &c))
 }

@@ -8,7 +8,7 @@ use firmware::mpc::{Plan, PlanRequest, StepPlanner};
 use serde_json::{Value, json};
 
 /// The stacked QP and the firmware's solution as JSON.
-pub fn to_json(req: &PlanRequest<f64>, plan: &Plan<f64>, planner: &StepPlanner<f64>) -> Value {
+pub fn to_json(req: &PlanRequest<f64>, plan: &Plan<f64>, planner: &mut StepPlanner<f64>) -> Value {
     let n = 2 * N_VAR;
     let m = 2 * N_CON;
     let mut h = vec![vec![0.0; n]; n];
@@ -18,14 +18,16 @@ pub fn to_json(req: &PlanRequest<f64>, plan: &Plan<f64>, planner: &StepPlanner<f
     let mut z = vec![0.0; n];
     let mut active = Vec::new();
     let mut iterations = 0;
+    let hess = *planner.hessian();
     for axis in 0..2 {
-        let (fa, aa, ba) =
-            planner
-                .last_qp(axis)
-                .unwrap_or((&[0.0; N_VAR], &[[0.0; N_VAR]; N_CON], &[0.0; N_CON]));
+        let (fa, aa, ba) = planner.paper_qp(axis).unwrap_or((
+            &[0.0; N_VAR],
+            &[[0.0; N_VAR]; N_CON],
+            &[0.0; N_CON],
+        ));
         for i in 0..N_VAR {
             for j in 0..N_VAR {
-                h[axis * N_VAR + i][axis * N_VAR + j] = planner.hessian()[i][j];
+                h[axis * N_VAR + i][axis * N_VAR + j] = hess[i][j];
             }
             f[axis * N_VAR + i] = fa[i];
         }
@@ -35,10 +37,10 @@ pub fn to_json(req: &PlanRequest<f64>, plan: &Plan<f64>, planner: &StepPlanner<f
             }
             b[axis * N_CON + r] = ba[r];
         }
+        for j in 0..N_VAR {
+            z[axis * N_VAR + j] = plan.decision[axis][j];
+        }
         if let Some(sol) = planner.last_solution(axis) {
-            for j in 0..N_VAR {
-                z[axis * N_VAR + j] = sol.x[j];
-            }
             active.extend(
                 sol.active
                     .as_slice()

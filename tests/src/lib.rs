@@ -1,6 +1,8 @@
 //! Shared helpers for the cross-crate verification tests: a clarabel reference solve, KKT
 //! residuals, and generators of PR-MPC and random QP instances.
 
+pub mod bench_set;
+
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
 use firmware::mpc::{AxisState, LipmState, PlanRequest, StepMode};

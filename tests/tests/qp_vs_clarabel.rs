@@ -9,7 +9,7 @@
 use clarabel::solver::SolverStatus;
 use firmware::mpc::planner::{N_CON, N_VAR};
 use firmware::mpc::qp::{DualActiveSet, Problem, Settings, Status, inverse_cholesky};
-use firmware::mpc::{PlanRequest, StepPlanner};
+use firmware::mpc::{Formulation, PlanRequest, StepPlanner};
 use rand::RngExt;
 use verification::*;
 
@@ -27,17 +27,16 @@ fn prmpc_set() -> Vec<PlanRequest<f64>> {
         .collect()
 }
 
-#[test]
-fn prmpc_instances_match_clarabel() {
-    let mut planner = StepPlanner::<f64>::new();
+fn prmpc_instances_match_clarabel(formulation: Formulation) {
+    let mut planner = StepPlanner::<f64>::with_formulation(formulation);
     let h = to_vecs(planner.hessian());
     let (mut worst_x, mut worst_obj, mut worst_kkt) = (0.0f64, 0.0f64, 0.0f64);
     let mut iters_max = 0;
     for (n, req) in prmpc_set().iter().enumerate() {
-        planner.plan(req).expect("generated requests are valid");
+        let plan = planner.plan(req).expect("generated requests are valid");
         for axis in 0..2 {
-            let (f, a, b) = planner.last_qp(axis).unwrap();
-            let ours = planner.last_solution(axis).unwrap();
+            let ours = planner.last_solution(axis).unwrap().clone();
+            let (f, a, b) = planner.paper_qp(axis).unwrap();
             assert_eq!(ours.status, Status::Optimal, "instance {n} axis {axis}");
             let reference = clarabel_solve(&h, f, &to_vecs(a), b);
             assert!(
@@ -45,21 +44,22 @@ fn prmpc_instances_match_clarabel() {
                 "clarabel on instance {n} axis {axis}: {:?}",
                 reference.status
             );
-            let dx = ours
-                .x
+            // Compared in the paper's variables, whatever the formulation solved in.
+            let z = &plan.decision[axis];
+            let dx = z
                 .iter()
                 .zip(&reference.x)
                 .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
             let dobj =
                 (ours.objective - reference.objective).abs() / reference.objective.abs().max(1.0);
-            let k = kkt(&h, f, &to_vecs(a), b, &ours.x, &ours.multipliers);
+            let k = kkt(&h, f, &to_vecs(a), b, z, &ours.multipliers);
             assert!(
                 dx <= 1e-6,
-                "instance {n} axis {axis}: |x − x_ref|∞ = {dx:e}, ours {k:?}"
+                "{formulation:?} instance {n} axis {axis}: |x − x_ref|∞ = {dx:e}, ours {k:?}"
             );
             assert!(
                 dobj <= 1e-8,
-                "instance {n} axis {axis}: objective rel. diff {dobj:e}"
+                "{formulation:?} instance {n} axis {axis}: objective rel. diff {dobj:e}"
             );
             worst_x = worst_x.max(dx);
             worst_obj = worst_obj.max(dobj);
@@ -68,8 +68,18 @@ fn prmpc_instances_match_clarabel() {
         }
     }
     println!(
-        "PR-MPC vs clarabel over {PRMPC_INSTANCES} instances × 2 axes: max |Δx|∞ = {worst_x:.2e}, max rel Δobj = {worst_obj:.2e}, max primal/dual/compl. residual = {worst_kkt:.2e}, max iterations = {iters_max}"
+        "PR-MPC ({formulation:?} form) vs clarabel over {PRMPC_INSTANCES} instances × 2 axes: max |Δz|∞ = {worst_x:.2e}, max rel Δobj = {worst_obj:.2e}, max primal/dual/compl. residual = {worst_kkt:.2e}, max iterations = {iters_max}"
     );
+}
+
+#[test]
+fn prmpc_instances_match_clarabel_paper_form() {
+    prmpc_instances_match_clarabel(Formulation::Paper);
+}
+
+#[test]
+fn prmpc_instances_match_clarabel_capture_form() {
+    prmpc_instances_match_clarabel(Formulation::Capture);
 }
 
 /// Kinds of random QP in (b).
@@ -267,54 +277,51 @@ fn random_qps_match_clarabel_stacked_size() {
     assert!(inf >= 90 && deg >= 150);
 }
 
-/// (c) f32 as formulated: measured and printed, not hidden. The assertions are the safety
-/// contract only (finite output, a defined status); accuracy is a later issue's goal.
+/// (c) f32: measured and printed, not hidden. The assertions are the safety contract only
+/// (finite output); the paper form is expected to be poor in f32, the capture form is the fix
+/// (its accuracy goal is asserted in `tests/f32_accuracy.rs`).
 #[test]
 fn f32_accuracy_on_prmpc_set_is_measured() {
-    let mut p64 = StepPlanner::<f64>::new();
-    let mut p32 = StepPlanner::<f32>::new();
-    let (mut worst_step, mut worst_cop) = (0.0f64, 0.0f64);
-    let mut same_active = 0;
-    let mut statuses = std::collections::BTreeMap::new();
-    let set = prmpc_set();
-    for req in &set {
-        let plan64 = p64.plan(req).unwrap();
-        let req32 = verification::to_f32(req);
-        let plan32 = p32.plan(&req32).unwrap();
-        *statuses.entry(format!("{:?}", plan32.status)).or_insert(0) += 1;
-        for axis in 0..2 {
-            assert!(plan32.footstep_m[axis].is_finite());
-            assert!(plan32.cop_m[axis].iter().all(|v| v.is_finite()));
-            worst_step =
-                worst_step.max((plan32.footstep_m[axis] as f64 - plan64.footstep_m[axis]).abs());
-            for k in 0..plan64.cop_m[axis].len() {
-                worst_cop =
-                    worst_cop.max((plan32.cop_m[axis][k] as f64 - plan64.cop_m[axis][k]).abs());
+    for formulation in [Formulation::Paper, Formulation::Capture] {
+        let mut p64 = StepPlanner::<f64>::with_formulation(formulation);
+        let mut p32 = StepPlanner::<f32>::with_formulation(formulation);
+        let (mut worst_step, mut worst_cop) = (0.0f64, 0.0f64);
+        let mut same_active = 0;
+        let mut statuses = std::collections::BTreeMap::new();
+        let set = prmpc_set();
+        for req in &set {
+            let plan64 = p64.plan(req).unwrap();
+            let plan32 = p32.plan(&verification::to_f32(req)).unwrap();
+            *statuses.entry(format!("{:?}", plan32.status)).or_insert(0) += 1;
+            for axis in 0..2 {
+                assert!(plan32.footstep_m[axis].is_finite());
+                assert!(plan32.cop_m[axis].iter().all(|v| v.is_finite()));
+                worst_step = worst_step
+                    .max((plan32.footstep_m[axis] as f64 - plan64.footstep_m[axis]).abs());
+                for k in 0..plan64.cop_m[axis].len() {
+                    worst_cop =
+                        worst_cop.max((plan32.cop_m[axis][k] as f64 - plan64.cop_m[axis][k]).abs());
+                }
+            }
+            let sorted = |s: &firmware::mpc::qp::ActiveSet<N_VAR>| {
+                let mut v = s.as_slice().to_vec();
+                v.sort_unstable();
+                v
+            };
+            if (0..2).all(|i| {
+                sorted(&p64.last_solution(i).unwrap().active)
+                    == sorted(&p32.last_solution(i).unwrap().active)
+            }) {
+                same_active += 1;
             }
         }
-        let a64 = [
-            p64.last_solution(0).unwrap().active.clone(),
-            p64.last_solution(1).unwrap().active.clone(),
-        ];
-        let a32 = [
-            p32.last_solution(0).unwrap().active.clone(),
-            p32.last_solution(1).unwrap().active.clone(),
-        ];
-        let sorted = |s: &firmware::mpc::qp::ActiveSet<N_VAR>| {
-            let mut v = s.as_slice().to_vec();
-            v.sort_unstable();
-            v
-        };
-        if (0..2).all(|i| sorted(&a64[i]) == sorted(&a32[i])) {
-            same_active += 1;
-        }
+        println!("f32 PR-MPC, {formulation:?} form, {} instances:", set.len());
+        println!("  statuses: {statuses:?}");
+        println!("  max footstep error vs f64: {:.4} mm", worst_step * 1e3);
+        println!(
+            "  max COP trajectory error vs f64: {:.4} mm",
+            worst_cop * 1e3
+        );
+        println!("  same active set as f64: {same_active}/{}", set.len());
     }
-    println!("f32 PR-MPC as formulated, {} instances:", set.len());
-    println!("  statuses: {statuses:?}");
-    println!("  max footstep error vs f64: {:.3} mm", worst_step * 1e3);
-    println!(
-        "  max COP trajectory error vs f64: {:.3} mm",
-        worst_cop * 1e3
-    );
-    println!("  same active set as f64: {same_active}/{}", set.len());
 }

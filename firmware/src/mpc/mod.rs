@@ -4,6 +4,6 @@ pub mod planner;
 pub mod qp;
 
 pub use planner::{
-    AxisState, LipmState, Phase, Plan, PlanError, PlanRequest, StepMode, StepPlanner,
+    AxisState, Formulation, LipmState, Phase, Plan, PlanError, PlanRequest, StepMode, StepPlanner,
 };
 pub use qp::{DualActiveSet, Problem, Settings, Solution, Status};

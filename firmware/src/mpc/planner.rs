@@ -161,6 +161,8 @@ pub struct Plan<T> {
     pub phases: [Phase; N_HORIZON],
     /// The COP increments (QP inputs u), per axis (m).
     pub cop_increment_m: [[T; N_HORIZON]; 2],
+    /// The QP solution in the paper's variables z = (u₀ … u_{N−1}, p₂), per axis.
+    pub decision: [[T; N_VAR]; 2],
     /// Solver iterations, per axis.
     pub iterations: [usize; 2],
     /// Objective value per axis (without constant terms).
@@ -176,17 +178,38 @@ pub struct StepPlanner<T: Real> {
     grad_state: [[T; NS]; N_VAR],
     grad_stance: [T; N_VAR],
     grad_ref: [T; N_VAR],
-    cop_state: [[T; NS]; N_HORIZON],
     cop_input: [[T; N_HORIZON]; N_HORIZON],
     abar: [[T; NS]; NS * N_HORIZON],
     bbar: [[T; N_HORIZON]; NS * N_HORIZON],
+    cap_hessian: [[T; N_VAR]; N_VAR],
+    cap_inv_chol: [[T; N_VAR]; N_VAR],
+    cap_grad_state: [[T; NS]; N_VAR],
+    cap_grad_stance: [T; N_VAR],
+    cap_grad_ref: [T; N_VAR],
+    cap_first_row: [T; N_VAR],
+    formulation: Formulation,
     settings: Settings<T>,
     solver: [DualActiveSet<T, N_VAR, N_CON>; 2],
-    /// The last QP built per axis (kept for inspection and dumps).
+    /// The QP of each axis as solved (in the active formulation's variables).
     f: [[T; N_VAR]; 2],
     a: [[[T; N_VAR]; N_CON]; 2],
     b: [[T; N_CON]; 2],
+    /// The inputs of the last plan, to rebuild its paper-form QP on demand.
+    last_inputs: Option<([AxisInput<T>; 2], [Phase; N_HORIZON])>,
     last: [Option<Solution<T, N_VAR, N_CON>>; 2],
+}
+
+/// The variables the planner's QP is solved in. Both describe the same QP (same minimiser, same
+/// constraint rows in the same order, same multipliers); they differ in conditioning.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Formulation {
+    /// The paper's z = (u₀ … u_{N−1}, p₂). cond(H) ≈ 1.7e8 (ZOH): fine in f64, not in f32.
+    Paper,
+    /// The capture-point variables y = (ξ̃_N, w₂ … w_N, p₂) of `codegen::condense::CaptureForm`:
+    /// the LIPM's unstable mode isolated in one coordinate, cond(H_y) ≈ 26, and the COP rows
+    /// sparse (bounds on w₂ … w_N, one dense row for w₁).
+    #[default]
+    Capture,
 }
 
 impl<T: Real> Default for StepPlanner<T> {
@@ -196,6 +219,7 @@ impl<T: Real> Default for StepPlanner<T> {
 }
 
 /// The per-axis quantities that enter the rows and gradient.
+#[derive(Debug, Clone, Copy)]
 struct AxisInput<T> {
     s0: [T; NS],
     swing: T,
@@ -219,17 +243,37 @@ impl<T: Real> StepPlanner<T> {
             grad_state: cast_matrix(&g::GRAD_STATE),
             grad_stance: cast_vector(&g::GRAD_STANCE),
             grad_ref: cast_vector(&g::GRAD_REF),
-            cop_state: cast_matrix(&g::COP_STATE),
             cop_input: cast_matrix(&g::COP_INPUT),
             abar: cast_matrix(&g::A_BAR),
             bbar: cast_matrix(&g::B_BAR),
+            cap_hessian: cast_matrix(&g::CAPTURE_HESSIAN),
+            cap_inv_chol: cast_matrix(&g::CAPTURE_INV_CHOL),
+            cap_grad_state: cast_matrix(&g::CAPTURE_GRAD_STATE),
+            cap_grad_stance: cast_vector(&g::CAPTURE_GRAD_STANCE),
+            cap_grad_ref: cast_vector(&g::CAPTURE_GRAD_REF),
+            cap_first_row: cast_vector(&g::CAPTURE_FIRST_COP_ROW),
+            formulation: Formulation::default(),
             settings,
             solver: [DualActiveSet::new(), DualActiveSet::new()],
             f: [[T::ZERO; N_VAR]; 2],
             a: [[[T::ZERO; N_VAR]; N_CON]; 2],
             b: [[T::ZERO; N_CON]; 2],
+            last_inputs: None,
             last: [None, None],
         }
+    }
+
+    /// A planner solving in the given variables.
+    pub fn with_formulation(formulation: Formulation) -> Self {
+        StepPlanner {
+            formulation,
+            ..Self::new()
+        }
+    }
+
+    /// The formulation in use.
+    pub fn formulation(&self) -> Formulation {
+        self.formulation
     }
 
     /// The solver settings in use.
@@ -244,17 +288,24 @@ impl<T: Real> StepPlanner<T> {
         Ok(())
     }
 
-    /// The condensed Hessian (both axes).
+    /// The paper-form condensed Hessian H (both axes).
     pub fn hessian(&self) -> &[[T; N_VAR]; N_VAR] {
         &self.hessian
     }
 
-    /// The last QP built for `axis` (0 = x, 1 = y): (f, A, b) with A z ≤ b.
-    pub fn last_qp(&self, axis: usize) -> Option<AxisQp<'_, T>> {
-        Some((self.f.get(axis)?, self.a.get(axis)?, self.b.get(axis)?))
+    /// The last plan's QP for `axis` (0 = x, 1 = y) in the paper's variables z = (u, p₂):
+    /// (f, A, b) with A z ≤ b and Hessian [`Self::hessian`]. Rebuilt on demand (the planner may
+    /// have solved it in other variables); `None` before the first plan.
+    pub fn paper_qp(&mut self, axis: usize) -> Option<AxisQp<'_, T>> {
+        let (inputs, phases) = self.last_inputs?;
+        let inp = inputs.get(axis)?;
+        let axis = axis.min(1);
+        self.fill_paper(axis, inp, &phases);
+        Some((&self.f[axis], &self.a[axis], &self.b[axis]))
     }
 
-    /// The last solution for `axis` (0 = x, 1 = y).
+    /// The last solution for `axis` (0 = x, 1 = y), in the active formulation's variables (its
+    /// multipliers and active set are the same in every formulation).
     pub fn last_solution(&self, axis: usize) -> Option<&Solution<T, N_VAR, N_CON>> {
         self.last.get(axis)?.as_ref()
     }
@@ -387,16 +438,22 @@ impl<T: Real> StepPlanner<T> {
             com_vel_mps: [[T::ZERO; N_HORIZON]; 2],
             phases,
             cop_increment_m: [[T::ZERO; N_HORIZON]; 2],
+            decision: [[T::ZERO; N_VAR]; 2],
             iterations: [0; 2],
             objective: [T::ZERO; 2],
         };
+        self.last_inputs = Some((inputs, phases));
         for (axis, inp) in inputs.iter().enumerate() {
             let sol = self.solve_axis(axis, inp, &phases, warm);
-            let x = &sol.x;
+            let x = match self.formulation {
+                Formulation::Paper => sol.x,
+                Formulation::Capture => self.capture_to_paper(&sol.x),
+            };
             plan.axis_status[axis] = sol.status;
             plan.iterations[axis] = sol.iterations;
             plan.objective[axis] = sol.objective;
             plan.footstep_m[axis] = x[N_HORIZON];
+            plan.decision[axis] = x;
             let mut u = [T::ZERO; N_HORIZON];
             u.copy_from_slice(&x[..N_HORIZON]);
             plan.cop_increment_m[axis] = u;
@@ -418,7 +475,107 @@ impl<T: Real> StepPlanner<T> {
         Ok(plan)
     }
 
-    /// Fills f, A, b of one axis and solves it.
+    /// z = P y for the capture form, using P's structure: w₁ = tᵀy, w_k = y_k (k ≥ 2),
+    /// u₀ = w₁, u_k = w_{k+1} − w_k, p₂ = y_N.
+    fn capture_to_paper(&self, y: &[T; N_VAR]) -> [T; N_VAR] {
+        let mut z = [T::ZERO; N_VAR];
+        let mut prev = T::ZERO;
+        for k in 0..N_HORIZON {
+            let w = if k == 0 {
+                dot(&self.cap_first_row, y)
+            } else {
+                y[k]
+            };
+            z[k] = w - prev;
+            prev = w;
+        }
+        z[N_HORIZON] = y[N_HORIZON];
+        z
+    }
+
+    /// COP bounds of sample k (lo, hi, p₂ coefficient of the goal term) for a phase.
+    fn cop_bounds(inp: &AxisInput<T>, ph: Phase) -> (T, T, T) {
+        let half_c = T::from_f64(0.5);
+        match ph {
+            Phase::DoubleSupport => (
+                inp.swing.min(inp.stance) - inp.half,
+                inp.swing.max(inp.stance) + inp.half,
+                T::ZERO,
+            ),
+            Phase::SingleSupport => (inp.stance - inp.half, inp.stance + inp.half, T::ZERO),
+            Phase::FinalDoubleSupport => (
+                half_c * inp.stance - inp.half,
+                half_c * inp.stance + inp.half,
+                half_c,
+            ),
+        }
+    }
+
+    /// The right-hand sides (identical in both formulations) and the reach rows.
+    fn fill_bounds(&mut self, axis: usize, inp: &AxisInput<T>, phases: &[Phase; N_HORIZON]) {
+        let cp0 = inp.s0[2];
+        let (a, b) = (&mut self.a[axis], &mut self.b[axis]);
+        for (k, ph) in phases.iter().enumerate() {
+            let (lo, hi, _) = Self::cop_bounds(inp, *ph);
+            b[2 * k] = hi - cp0;
+            b[2 * k + 1] = cp0 - lo;
+        }
+        a[ROW_REACH] = [T::ZERO; N_VAR];
+        a[ROW_REACH + 1] = [T::ZERO; N_VAR];
+        a[ROW_REACH][N_HORIZON] = T::ONE;
+        a[ROW_REACH + 1][N_HORIZON] = -T::ONE;
+        b[ROW_REACH] = inp.reach.1;
+        b[ROW_REACH + 1] = -inp.reach.0;
+    }
+
+    /// The paper-form rows: c_p,k − c_p,0 = Σ_{j<k} u_j (− ½p₂ after touchdown).
+    fn fill_paper(&mut self, axis: usize, inp: &AxisInput<T>, phases: &[Phase; N_HORIZON]) {
+        self.fill_bounds(axis, inp, phases);
+        let f = &mut self.f[axis];
+        for (i, fi) in f.iter_mut().enumerate() {
+            *fi = dot(&self.grad_state[i], &inp.s0)
+                + self.grad_stance[i] * inp.stance
+                + self.grad_ref[i] * inp.reference;
+        }
+        let a = &mut self.a[axis];
+        for (k, ph) in phases.iter().enumerate() {
+            let (_, _, p2) = Self::cop_bounds(inp, *ph);
+            for (j, c) in self.cop_input[k].iter().enumerate() {
+                a[2 * k][j] = *c;
+                a[2 * k + 1][j] = -*c;
+            }
+            a[2 * k][N_HORIZON] = -p2;
+            a[2 * k + 1][N_HORIZON] = p2;
+        }
+    }
+
+    /// The capture-form rows: w₁ = tᵀy, w_k = y_k (k ≥ 2), each − ½p₂ after touchdown.
+    fn fill_capture(&mut self, axis: usize, inp: &AxisInput<T>, phases: &[Phase; N_HORIZON]) {
+        self.fill_bounds(axis, inp, phases);
+        let f = &mut self.f[axis];
+        for (i, fi) in f.iter_mut().enumerate() {
+            *fi = dot(&self.cap_grad_state[i], &inp.s0)
+                + self.cap_grad_stance[i] * inp.stance
+                + self.cap_grad_ref[i] * inp.reference;
+        }
+        let a = &mut self.a[axis];
+        for (k, ph) in phases.iter().enumerate() {
+            let (_, _, p2) = Self::cop_bounds(inp, *ph);
+            let mut row = [T::ZERO; N_VAR];
+            if k == 0 {
+                row = self.cap_first_row;
+            } else {
+                row[k] = T::ONE;
+            }
+            row[N_HORIZON] = -p2;
+            a[2 * k] = row;
+            for (d, r) in a[2 * k + 1].iter_mut().zip(row.iter()) {
+                *d = -*r;
+            }
+        }
+    }
+
+    /// Fills f, A, b of one axis in the active formulation and solves it.
     fn solve_axis(
         &mut self,
         axis: usize,
@@ -427,48 +584,19 @@ impl<T: Real> StepPlanner<T> {
         warm: bool,
     ) -> Solution<T, N_VAR, N_CON> {
         let axis = axis.min(1);
-        let half_c = T::from_f64(0.5);
-        // Gradient: f = G_s s₀ + g_p p₁ + g_r p_ref.
-        let f = &mut self.f[axis];
-        for (i, fi) in f.iter_mut().enumerate() {
-            *fi = dot(&self.grad_state[i], &inp.s0)
-                + self.grad_stance[i] * inp.stance
-                + self.grad_ref[i] * inp.reference;
-        }
-        let a = &mut self.a[axis];
-        let b = &mut self.b[axis];
-        let lo0 = inp.swing.min(inp.stance) - inp.half;
-        let hi0 = inp.swing.max(inp.stance) + inp.half;
-        for (k, ph) in phases.iter().enumerate() {
-            let free = dot(&self.cop_state[k], &inp.s0);
-            let (lo, hi, p2_coef) = match ph {
-                Phase::DoubleSupport => (lo0, hi0, T::ZERO),
-                Phase::SingleSupport => (inp.stance - inp.half, inp.stance + inp.half, T::ZERO),
-                Phase::FinalDoubleSupport => (
-                    half_c * inp.stance - inp.half,
-                    half_c * inp.stance + inp.half,
-                    half_c,
-                ),
-            };
-            let (up, down) = (2 * k, 2 * k + 1);
-            for (j, c) in self.cop_input[k].iter().enumerate() {
-                a[up][j] = *c;
-                a[down][j] = -*c;
+        let (hessian, inv_chol) = match self.formulation {
+            Formulation::Paper => {
+                self.fill_paper(axis, inp, phases);
+                (&self.hessian, &self.inv_chol)
             }
-            a[up][N_HORIZON] = -p2_coef;
-            a[down][N_HORIZON] = p2_coef;
-            b[up] = hi - free;
-            b[down] = free - lo;
-        }
-        a[ROW_REACH] = [T::ZERO; N_VAR];
-        a[ROW_REACH + 1] = [T::ZERO; N_VAR];
-        a[ROW_REACH][N_HORIZON] = T::ONE;
-        a[ROW_REACH + 1][N_HORIZON] = -T::ONE;
-        b[ROW_REACH] = inp.reach.1;
-        b[ROW_REACH + 1] = -inp.reach.0;
+            Formulation::Capture => {
+                self.fill_capture(axis, inp, phases);
+                (&self.cap_hessian, &self.cap_inv_chol)
+            }
+        };
         let problem = Problem {
-            hessian: &self.hessian,
-            inv_chol: &self.inv_chol,
+            hessian,
+            inv_chol,
             f: &self.f[axis],
             a: &self.a[axis],
             b: &self.b[axis],

@@ -1,0 +1,172 @@
+//! The fixed PR-MPC benchmark set: physical instances (pushes, forces, feet, timing), checked in
+//! as `tests/data/prmpc_bench_set.json`, and their per-axis QPs in the paper's condensed form.
+//!
+//! The set is defined by the requests, not by QP matrices, so it stays meaningful if the firmware's
+//! internal formulation changes; every solver is given the same per-axis QP of the paper's form
+//! (min ½zᵀHz + fᵀz s.t. Az ≤ b, z = (u₀…u₁₄, p₂), 16 variables, 32 rows), built by
+//! [`paper_qp`].
+
+use firmware::mpc::planner::{N_CON, N_VAR};
+use firmware::mpc::{AxisState, LipmState, PlanRequest, StepMode, StepPlanner};
+use hal::Side;
+use rand::RngExt;
+use serde::{Deserialize, Serialize};
+
+/// Where the checked-in set lives.
+pub const SET_PATH: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/prmpc_bench_set.json");
+
+/// One benchmark instance.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Instance {
+    /// Position in the set.
+    pub id: usize,
+    /// "recoverable", "saturated" or "no-step".
+    pub kind: String,
+    /// (c, ċ, c_p, f) forward.
+    pub state_x: [f64; 4],
+    /// (c, ċ, c_p, f) lateral.
+    pub state_y: [f64; 4],
+    /// Left foot (x, y).
+    pub left_foot: [f64; 2],
+    /// Right foot (x, y).
+    pub right_foot: [f64; 2],
+    /// "left" or "right".
+    pub swing: String,
+    /// Reference footstep (x, y).
+    pub step_ref: [f64; 2],
+    /// Stepping (false = no-step plan).
+    pub step: bool,
+    /// Time elapsed in the step.
+    pub elapsed_s: f64,
+}
+
+impl Instance {
+    /// The firmware request.
+    pub fn request(&self) -> PlanRequest<f64> {
+        let ax = |s: [f64; 4]| AxisState {
+            com_m: s[0],
+            com_vel_mps: s[1],
+            cop_m: s[2],
+            force_n: s[3],
+        };
+        PlanRequest {
+            state: LipmState {
+                x: ax(self.state_x),
+                y: ax(self.state_y),
+            },
+            left_foot_m: self.left_foot,
+            right_foot_m: self.right_foot,
+            swing: if self.swing == "left" {
+                Side::Left
+            } else {
+                Side::Right
+            },
+            step_ref_m: self.step_ref,
+            mode: if self.step {
+                StepMode::Step
+            } else {
+                StepMode::NoStep
+            },
+            elapsed_s: self.elapsed_s,
+        }
+    }
+}
+
+/// Generates the set (deterministic): 100 recoverable pushes, 100 saturated pushes, 40 no-step
+/// plans, each with a constant force, either swing foot and an elapsed time across the step.
+pub fn generate() -> Vec<Instance> {
+    use firmware::generated as g;
+    let mut r = crate::rng(20101);
+    let touch = (g::DOUBLE_SUPPORT_STEPS + g::SINGLE_SUPPORT_STEPS) as f64 * g::TIMESTEP_S;
+    let mut out = Vec::new();
+    for (kind, count, speed) in [
+        ("recoverable", 100, 0.0..0.25),
+        ("saturated", 100, 0.4..1.2),
+        ("no-step", 40, 0.0..0.2),
+    ] {
+        for _ in 0..count {
+            let v = r.random_range(speed.clone());
+            let dir: f64 = if kind == "recoverable" {
+                r.random_range(-0.6..0.6)
+            } else {
+                r.random_range(0.0..std::f64::consts::TAU)
+            };
+            let dir = if kind == "recoverable" && r.random_bool(0.3) {
+                dir + std::f64::consts::PI
+            } else {
+                dir
+            };
+            let force = r.random_range(0.0..60.0);
+            let fdir = r.random_range(0.0..std::f64::consts::TAU);
+            let half = 0.5 * g::STANCE_WIDTH_M + r.random_range(-0.02..0.03);
+            let dx = r.random_range(-0.08..0.08);
+            let left = [0.5 * dx, half];
+            let right = [-0.5 * dx, -half];
+            let swing = if r.random_bool(0.5) { "left" } else { "right" };
+            let step = kind != "no-step";
+            let elapsed = if step && r.random_bool(0.6) {
+                r.random_range(0.0..touch)
+            } else {
+                0.0
+            };
+            let com = [r.random_range(-0.02..0.02), r.random_range(-0.02..0.02)];
+            let cop = [
+                com[0] + r.random_range(-0.02..0.02),
+                com[1] + r.random_range(-0.02..0.02),
+            ];
+            let round = |x: f64| (x * 1e9).round() / 1e9;
+            out.push(Instance {
+                id: out.len(),
+                kind: kind.into(),
+                state_x: [com[0], v * dir.cos(), cop[0], force * fdir.cos()].map(round),
+                state_y: [com[1], v * dir.sin(), cop[1], force * fdir.sin()].map(round),
+                left_foot: left.map(round),
+                right_foot: right.map(round),
+                swing: swing.into(),
+                step_ref: if swing == "left" {
+                    left.map(round)
+                } else {
+                    right.map(round)
+                },
+                step,
+                elapsed_s: round(elapsed),
+            });
+        }
+    }
+    out
+}
+
+/// Loads the checked-in set.
+pub fn load() -> Vec<Instance> {
+    let text = std::fs::read_to_string(SET_PATH).unwrap_or_else(|e| panic!("{SET_PATH}: {e}"));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{SET_PATH}: {e}"))
+}
+
+/// One per-axis QP of the paper's form.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct AxisQp {
+    /// Linear term.
+    pub f: Vec<f64>,
+    /// Rows of A.
+    pub a: Vec<Vec<f64>>,
+    /// Right-hand side.
+    pub b: Vec<f64>,
+}
+
+/// H (shared by every QP) and the two per-axis QPs of an instance, as the f64 planner builds them.
+pub fn paper_qp(inst: &Instance) -> (Vec<Vec<f64>>, [AxisQp; 2]) {
+    let mut p = StepPlanner::<f64>::new();
+    p.plan(&inst.request())
+        .unwrap_or_else(|e| panic!("instance {}: {e:?}", inst.id));
+    let h = crate::to_vecs(p.hessian());
+    let mut axis = |i: usize| {
+        let (f, a, b) = p.paper_qp(i).expect("axis exists");
+        AxisQp {
+            f: f.to_vec(),
+            a: crate::to_vecs::<N_CON, N_VAR>(a),
+            b: b.to_vec(),
+        }
+    };
+    let axes = [axis(0), axis(1)];
+    (h, axes)
+}
