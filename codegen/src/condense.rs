@@ -81,6 +81,14 @@ pub struct CaptureForm {
     pub grad_stance: Mat,
     /// Pᵀ g_r.
     pub grad_ref: Mat,
+    /// −H_y⁻¹ f_y as maps of (s₀, p₁, p_ref).
+    pub unconstrained: [Mat; 3],
+}
+
+/// −H⁻¹G for each gradient map G, with H⁻¹ = J₀J₀ᵀ.
+fn unconstrained_maps(inv_chol: &Mat, maps: [&Mat; 3]) -> [Mat; 3] {
+    let hinv = inv_chol.mul(&inv_chol.t());
+    maps.map(|g| hinv.mul(g).scale(-1.0))
 }
 
 fn symmetric(m: &Mat) -> Mat {
@@ -133,13 +141,16 @@ pub fn capture_form(
     let pt = p.t();
     let hy = symmetric(&pt.mul(h).mul(&p));
     let l = hy.cholesky().unwrap_or_else(|| Mat::zeros(nv, nv));
+    let inv_chol = l.lower_inverse().t();
+    let (grad_state, grad_stance, grad_ref) = (pt.mul(g_s), pt.mul(g_p), pt.mul(g_r));
     CaptureForm {
         first_cop_row: t.block(0, 0, 1, nv),
-        inv_chol: l.lower_inverse().t(),
+        unconstrained: unconstrained_maps(&inv_chol, [&grad_state, &grad_stance, &grad_ref]),
+        inv_chol,
         hessian: hy,
-        grad_state: pt.mul(g_s),
-        grad_stance: pt.mul(g_p),
-        grad_ref: pt.mul(g_r),
+        grad_state,
+        grad_stance,
+        grad_ref,
         var_map: p,
     }
 }

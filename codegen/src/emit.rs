@@ -345,6 +345,28 @@ pub fn render(cfg: &Config, c: &Condensed) -> String {
         "N_VAR_AXIS",
         &y.grad_ref,
     );
+    matrix(
+        &mut o,
+        "Capture form: unconstrained minimiser map −H_y⁻¹f_y for s₀.",
+        "CAPTURE_UNC_STATE",
+        "N_VAR_AXIS",
+        "N_STATE",
+        &y.unconstrained[0],
+    );
+    vector(
+        &mut o,
+        "Capture form: unconstrained minimiser map for p₁.",
+        "CAPTURE_UNC_STANCE",
+        "N_VAR_AXIS",
+        &y.unconstrained[1],
+    );
+    vector(
+        &mut o,
+        "Capture form: unconstrained minimiser map for p_ref.",
+        "CAPTURE_UNC_REF",
+        "N_VAR_AXIS",
+        &y.unconstrained[2],
+    );
     o
 }
 

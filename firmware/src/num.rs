@@ -110,13 +110,25 @@ impl Real for f32 {
 }
 
 /// Dot product of two equal-length arrays.
+///
+/// Four interleaved partial sums: the loop is bound by the floating-point add latency otherwise,
+/// and the result differs from a left-to-right sum only by reassociation rounding.
 #[inline]
 pub fn dot<T: Real, const N: usize>(a: &[T; N], b: &[T; N]) -> T {
-    let mut s = T::ZERO;
-    for (x, y) in a.iter().zip(b.iter()) {
-        s += *x * *y;
+    let mut s = [T::ZERO; 4];
+    let (ca, ra) = a.as_chunks::<4>();
+    let (cb, rb) = b.as_chunks::<4>();
+    for (x, y) in ca.iter().zip(cb.iter()) {
+        s[0] += x[0] * y[0];
+        s[1] += x[1] * y[1];
+        s[2] += x[2] * y[2];
+        s[3] += x[3] * y[3];
     }
-    s
+    let mut tail = T::ZERO;
+    for (x, y) in ra.iter().zip(rb.iter()) {
+        tail += *x * *y;
+    }
+    (s[0] + s[1]) + (s[2] + s[3]) + tail
 }
 
 /// Converts an f64 matrix to `T`.

@@ -117,7 +117,7 @@ fn plan_command(
             return ExitCode::from(2);
         }
     };
-    let (plan, mut planner) = match host_sim::plan::run(&req) {
+    let (plan, planner) = match host_sim::plan::run(&req) {
         Ok(p) => p,
         Err(e) => {
             eprintln!("error: the planner rejected the request: {e:?}");
@@ -141,7 +141,7 @@ fn plan_command(
         }
     }
     if let Some(path) = dump {
-        let json = host_sim::qp_dump::to_json(&req, &plan, &mut planner);
+        let json = host_sim::qp_dump::to_json(&req, &plan, &planner);
         let text = serde_json::to_string_pretty(&json).unwrap_or_default();
         if let Err(e) = std::fs::write(path, text) {
             eprintln!("error: cannot write {}: {e}", path.display());

@@ -3,12 +3,12 @@
 //! The two axes are stacked into one problem, z = (z_x, z_y) with 2(N+1) variables and 2·N_CON
 //! rows (H and A block diagonal), so a solver that does not know the structure sees the whole QP.
 
-use firmware::mpc::planner::{N_CON, N_VAR};
+use firmware::mpc::planner::{N_CON, N_VAR, PaperQp};
 use firmware::mpc::{Plan, PlanRequest, StepPlanner};
 use serde_json::{Value, json};
 
 /// The stacked QP and the firmware's solution as JSON.
-pub fn to_json(req: &PlanRequest<f64>, plan: &Plan<f64>, planner: &mut StepPlanner<f64>) -> Value {
+pub fn to_json(req: &PlanRequest<f64>, plan: &Plan<f64>, planner: &StepPlanner<f64>) -> Value {
     let n = 2 * N_VAR;
     let m = 2 * N_CON;
     let mut h = vec![vec![0.0; n]; n];
@@ -20,11 +20,12 @@ pub fn to_json(req: &PlanRequest<f64>, plan: &Plan<f64>, planner: &mut StepPlann
     let mut iterations = 0;
     let hess = *planner.hessian();
     for axis in 0..2 {
-        let (fa, aa, ba) = planner.paper_qp(axis).unwrap_or((
-            &[0.0; N_VAR],
-            &[[0.0; N_VAR]; N_CON],
-            &[0.0; N_CON],
-        ));
+        let qp = planner.paper_qp(axis).unwrap_or(PaperQp {
+            f: [0.0; N_VAR],
+            a: [[0.0; N_VAR]; N_CON],
+            b: [0.0; N_CON],
+        });
+        let (fa, aa, ba) = (&qp.f, &qp.a, &qp.b);
         for i in 0..N_VAR {
             for j in 0..N_VAR {
                 h[axis * N_VAR + i][axis * N_VAR + j] = hess[i][j];

@@ -10,9 +10,9 @@
 //! scheduler noise), then median and p99 over the instances.
 
 use clarabel::solver::SolverStatus;
-use firmware::mpc::StepPlanner;
 use firmware::mpc::planner::{N_CON, N_VAR};
-use firmware::mpc::qp::{DualActiveSet, Problem, Settings, Status};
+use firmware::mpc::qp::{DualActiveSet, Status};
+use firmware::mpc::{Formulation, StepPlanner};
 use std::collections::BTreeMap;
 use std::hint::black_box;
 use std::path::Path;
@@ -55,14 +55,6 @@ fn best_of<F: FnMut()>(mut f: F) -> f64 {
     best
 }
 
-fn arr<const R: usize, const C: usize>(v: &[Vec<f64>]) -> [[f64; C]; R] {
-    let mut out = [[0.0; C]; R];
-    for (o, r) in out.iter_mut().zip(v) {
-        o.copy_from_slice(r);
-    }
-    out
-}
-
 fn dev(x: &[f64], r: &[f64]) -> f64 {
     x.iter()
         .zip(r)
@@ -92,64 +84,14 @@ fn main() {
             Case { axes, reference }
         })
         .collect();
-    let mut rows: BTreeMap<&'static str, Row> = BTreeMap::new();
+    let mut rows: BTreeMap<String, Row> = BTreeMap::new();
 
-    // Firmware, paper form (general rows), f64 and f32.
-    let h64: [[f64; N_VAR]; N_VAR] = arr(&h);
-    let planner = StepPlanner::<f64>::new();
-    let j64 = firmware::mpc::qp::inverse_cholesky(&h64).expect("H SPD");
-    let _ = planner;
-    {
-        let mut row = Row {
-            note: "paper form, 16 vars × 32 rows per axis, cold start".into(),
-            ..Row::default()
-        };
-        let mut ws = DualActiveSet::<f64, N_VAR, N_CON>::new();
-        let s = Settings::<f64>::default();
-        for c in &cases {
-            let data: Vec<_> = c
-                .axes
-                .iter()
-                .map(|q| {
-                    (
-                        arr::<N_CON, N_VAR>(&q.a),
-                        q.b.clone().try_into().unwrap(),
-                        q.f.clone().try_into().unwrap(),
-                    )
-                })
-                .collect::<Vec<([[f64; N_VAR]; N_CON], [f64; N_CON], [f64; N_VAR])>>();
-            let t = best_of(|| {
-                for (a, b, f) in &data {
-                    let p = Problem {
-                        hessian: &h64,
-                        inv_chol: &j64,
-                        f,
-                        a,
-                        b,
-                    };
-                    black_box(ws.solve(black_box(&p), &s));
-                }
-            });
-            row.times.push(t);
-            let mut d: f64 = 0.0;
-            for (i, (a, b, f)) in data.iter().enumerate() {
-                let p = Problem {
-                    hessian: &h64,
-                    inv_chol: &j64,
-                    f,
-                    a,
-                    b,
-                };
-                let sol = ws.solve(&p, &s);
-                if sol.status != Status::Optimal {
-                    row.failures += 1;
-                }
-                row.iterations.push(sol.iterations);
-                d = d.max(dev(&sol.x, &c.reference[i]));
-            }
-            row.deviation.push(d);
-        }
-        rows.insert("firmware f64 (paper form)", row);
+    // Firmware solver on the planner's own per-axis QPs, for each formulation and float type.
+    for (formulation, fname) in [
+        (Formulation::Capture, "capture"),
+        (Formulation::Paper, "paper"),
+    ] {
+        firmware_rows(&mut rows, &set, &cases, formulation, fname);
     }
 
     // External solvers through the Python script.
@@ -206,7 +148,7 @@ fn main() {
                     row.failures += 1;
                 }
             }
-            rows.insert(name, row);
+            rows.insert(name.to_string(), row);
         }
         external_ok = true;
     } else {
@@ -218,7 +160,82 @@ fn main() {
     print_table(&rows, external_ok, cases.len());
 }
 
-fn print_table(rows: &BTreeMap<&'static str, Row>, external: bool, n: usize) {
+/// Times the firmware solver (both axes, cold start) on the QPs the planner builds, in f64 and f32.
+fn firmware_rows(
+    rows: &mut BTreeMap<String, Row>,
+    set: &[bench_set::Instance],
+    cases: &[Case],
+    formulation: Formulation,
+    fname: &str,
+) {
+    fn one<T: firmware::num::Real>(
+        rows: &mut BTreeMap<String, Row>,
+        set: &[bench_set::Instance],
+        cases: &[Case],
+        formulation: Formulation,
+        name: String,
+        to_t: impl Fn(&firmware::mpc::PlanRequest<f64>) -> firmware::mpc::PlanRequest<T>,
+    ) {
+        let mut planner = StepPlanner::<T>::with_formulation(formulation);
+        let mut row = Row {
+            note: format!("{formulation:?} form, per-axis 16 × 32, cold start; solve only"),
+            ..Row::default()
+        };
+        let mut plan_row = Row {
+            note: "whole planner tick: build f, A, b + solve + rollout".into(),
+            ..Row::default()
+        };
+        let mut ws = DualActiveSet::<T, N_VAR, N_CON>::new();
+        let settings = *planner.settings();
+        for (inst, c) in set.iter().zip(cases) {
+            let req = to_t(&inst.request());
+            let plan = planner.plan(&req).expect("valid");
+            let problems = planner.problems();
+            let t = best_of(|| {
+                for p in &problems {
+                    black_box(ws.solve(black_box(p), &settings));
+                }
+            });
+            row.times.push(t);
+            let mut d: f64 = 0.0;
+            for axis in 0..2 {
+                let sol = planner.last_solution(axis).unwrap();
+                if sol.status != Status::Optimal {
+                    row.failures += 1;
+                }
+                row.iterations.push(sol.iterations);
+                let z: Vec<f64> = plan.decision[axis].iter().map(|v| v.to_f64()).collect();
+                d = d.max(dev(&z, &c.reference[axis]));
+            }
+            row.deviation.push(d);
+            plan_row.times.push(best_of(|| {
+                black_box(planner.plan(black_box(&req)).ok());
+            }));
+            plan_row.iterations.extend(plan.iterations);
+            plan_row.deviation.push(d);
+        }
+        rows.insert(name.clone(), row);
+        rows.insert(format!("{name}, planner tick"), plan_row);
+    }
+    one::<f64>(
+        rows,
+        set,
+        cases,
+        formulation,
+        format!("firmware f64 ({fname})"),
+        |r| *r,
+    );
+    one::<f32>(
+        rows,
+        set,
+        cases,
+        formulation,
+        format!("firmware f32 ({fname})"),
+        verification::to_f32,
+    );
+}
+
+fn print_table(rows: &BTreeMap<String, Row>, external: bool, n: usize) {
     let daqp = rows
         .get("DAQP (PyPI, C)")
         .map(|r| (quantile(&r.times, 0.5), quantile(&r.times, 0.99)));

@@ -159,12 +159,12 @@ pub fn paper_qp(inst: &Instance) -> (Vec<Vec<f64>>, [AxisQp; 2]) {
     p.plan(&inst.request())
         .unwrap_or_else(|e| panic!("instance {}: {e:?}", inst.id));
     let h = crate::to_vecs(p.hessian());
-    let mut axis = |i: usize| {
-        let (f, a, b) = p.paper_qp(i).expect("axis exists");
+    let axis = |i: usize| {
+        let q = p.paper_qp(i).expect("axis exists");
         AxisQp {
-            f: f.to_vec(),
-            a: crate::to_vecs::<N_CON, N_VAR>(a),
-            b: b.to_vec(),
+            f: q.f.to_vec(),
+            a: crate::to_vecs::<N_CON, N_VAR>(&q.a),
+            b: q.b.to_vec(),
         }
     };
     let axes = [axis(0), axis(1)];

@@ -32,10 +32,26 @@ fn f32_capture_form_matches_f64_within_a_millimetre_on_the_benchmark_set() {
             }
             let s64 = sorted(p64.last_solution(axis).unwrap().active.as_slice());
             let s32 = sorted(p32.last_solution(axis).unwrap().active.as_slice());
-            assert_eq!(s64, s32, "instance {} ({}) axis {axis}: active sets differ", inst.id, inst.kind);
+            assert_eq!(
+                s64, s32,
+                "instance {} ({}) axis {axis}: active sets differ",
+                inst.id, inst.kind
+            );
         }
-        assert!(step_err <= 1e-3, "instance {} ({}): footstep off by {:.3} mm", inst.id, inst.kind, step_err * 1e3);
-        assert!(cop_err <= 1e-3, "instance {} ({}): COP off by {:.3} mm", inst.id, inst.kind, cop_err * 1e3);
+        assert!(
+            step_err <= 1e-3,
+            "instance {} ({}): footstep off by {:.3} mm",
+            inst.id,
+            inst.kind,
+            step_err * 1e3
+        );
+        assert!(
+            cop_err <= 1e-3,
+            "instance {} ({}): COP off by {:.3} mm",
+            inst.id,
+            inst.kind,
+            cop_err * 1e3
+        );
         let e = by_kind.entry(inst.kind.clone()).or_insert((0.0f64, 0.0f64));
         e.0 = e.0.max(step_err);
         e.1 = e.1.max(cop_err);
@@ -43,7 +59,16 @@ fn f32_capture_form_matches_f64_within_a_millimetre_on_the_benchmark_set() {
         worst_cop = worst_cop.max(cop_err);
     }
     for (kind, (s, c)) in &by_kind {
-        println!("f32 vs f64, {kind}: max footstep error {:.4} mm, max COP error {:.4} mm", s * 1e3, c * 1e3);
+        println!(
+            "f32 vs f64, {kind}: max footstep error {:.4} mm, max COP error {:.4} mm",
+            s * 1e3,
+            c * 1e3
+        );
     }
-    println!("f32 vs f64 over {} instances: footstep {:.4} mm, COP {:.4} mm, same active sets", set.len(), worst_step * 1e3, worst_cop * 1e3);
+    println!(
+        "f32 vs f64 over {} instances: footstep {:.4} mm, COP {:.4} mm, same active sets",
+        set.len(),
+        worst_step * 1e3,
+        worst_cop * 1e3
+    );
 }

@@ -8,7 +8,7 @@
 
 use clarabel::solver::SolverStatus;
 use firmware::mpc::planner::{N_CON, N_VAR};
-use firmware::mpc::qp::{DualActiveSet, Problem, Settings, Status, inverse_cholesky};
+use firmware::mpc::qp::{DenseRows, DualActiveSet, Problem, Settings, Status, inverse_cholesky};
 use firmware::mpc::{Formulation, PlanRequest, StepPlanner};
 use rand::RngExt;
 use verification::*;
@@ -36,7 +36,8 @@ fn prmpc_instances_match_clarabel(formulation: Formulation) {
         let plan = planner.plan(req).expect("generated requests are valid");
         for axis in 0..2 {
             let ours = planner.last_solution(axis).unwrap().clone();
-            let (f, a, b) = planner.paper_qp(axis).unwrap();
+            let qp = planner.paper_qp(axis).unwrap();
+            let (f, a, b) = (&qp.f, &qp.a, &qp.b);
             assert_eq!(ours.status, Status::Optimal, "instance {n} axis {axis}");
             let reference = clarabel_solve(&h, f, &to_vecs(a), b);
             assert!(
@@ -207,10 +208,10 @@ fn run_random<const N: usize, const M: usize>(
         let j0 = inverse_cholesky(&h).expect("H is positive definite");
         let p = Problem {
             hessian: &h,
-            inv_chol: &j0,
+            inv_chol_cols: &j0,
             f: &f,
-            a: &a,
-            b: &b,
+            unconstrained: None,
+            rows: DenseRows { a: &a, b: &b },
         };
         let ours = ws.solve(&p, &settings);
         let reference = clarabel_solve(&qp.h, &qp.f, &qp.a, &qp.b);

@@ -24,7 +24,7 @@
 //! plan never cross-steps. In [`StepMode::NoStep`] every sample is phase 0 and p₂ is pinned to
 //! the swing foot's current position, which makes C_goal the centre of the current support.
 
-use super::qp::{DualActiveSet, Problem, Settings, Solution, Status};
+use super::qp::{Constraints, DualActiveSet, Problem, Settings, Solution, Status, transpose};
 use crate::generated as g;
 use crate::num::{Real, cast_matrix, cast_vector, dot};
 use hal::Side;
@@ -174,29 +174,124 @@ pub struct Plan<T> {
 #[derive(Debug, Clone)]
 pub struct StepPlanner<T: Real> {
     hessian: [[T; N_VAR]; N_VAR],
-    inv_chol: [[T; N_VAR]; N_VAR],
+    inv_chol_cols: [[T; N_VAR]; N_VAR],
     grad_state: [[T; NS]; N_VAR],
     grad_stance: [T; N_VAR],
     grad_ref: [T; N_VAR],
-    cop_input: [[T; N_HORIZON]; N_HORIZON],
     abar: [[T; NS]; NS * N_HORIZON],
     bbar: [[T; N_HORIZON]; NS * N_HORIZON],
     cap_hessian: [[T; N_VAR]; N_VAR],
-    cap_inv_chol: [[T; N_VAR]; N_VAR],
+    cap_inv_chol_cols: [[T; N_VAR]; N_VAR],
     cap_grad_state: [[T; NS]; N_VAR],
     cap_grad_stance: [T; N_VAR],
     cap_grad_ref: [T; N_VAR],
     cap_first_row: [T; N_VAR],
+    /// Capture form's unconstrained-minimiser maps: −H_y⁻¹f_y = M_s s₀ + m_p p₁ + m_r p_ref.
+    cap_unc: ([[T; NS]; N_VAR], [T; N_VAR], [T; N_VAR]),
     formulation: Formulation,
     settings: Settings<T>,
     solver: [DualActiveSet<T, N_VAR, N_CON>; 2],
-    /// The QP of each axis as solved (in the active formulation's variables).
+    /// The QP of each axis as solved: gradient (in the active formulation's variables), the
+    /// right-hand sides and the p₂ coefficient of each sample's COP rows (the only part of the
+    /// rows that changes per tick).
     f: [[T; N_VAR]; 2],
-    a: [[[T; N_VAR]; N_CON]; 2],
+    x_unc: [[T; N_VAR]; 2],
     b: [[T; N_CON]; 2],
+    p2_coef: [[T; N_HORIZON]; 2],
     /// The inputs of the last plan, to rebuild its paper-form QP on demand.
     last_inputs: Option<([AxisInput<T>; 2], [Phase; N_HORIZON])>,
     last: [Option<Solution<T, N_VAR, N_CON>>; 2],
+}
+
+/// One axis' QP rows, structured: row 2k is w_k − c_k p₂ ≤ b_2k and row 2k+1 its negation
+/// (w_k the COP displacement at sample k+1, c_k the goal's p₂ coefficient: ½ after touchdown,
+/// else 0), rows 2N and 2N+1 bound p₂. In the paper form w_k = Σ_{j≤k} u_j; in the capture form
+/// w₀ = tᵀy and w_k = y_k. A violation scan is O(N) and a normal in the J basis O(N) (O(N²) for
+/// the capture form's first row and for the paper form's cumulative sums).
+#[derive(Debug, Clone, Copy)]
+pub struct AxisRows<'a, T> {
+    /// The variables the rows are written in.
+    pub formulation: Formulation,
+    /// Capture form: w₀ = tᵀy.
+    pub first_row: &'a [T; N_VAR],
+    /// c_k per sample.
+    pub p2_coef: &'a [T; N_HORIZON],
+    /// Right-hand sides.
+    pub b: &'a [T; N_CON],
+}
+
+impl<T: Real> AxisRows<'_, T> {
+    /// w_k(x) for every sample.
+    fn cop_displacements(&self, x: &[T; N_VAR]) -> [T; N_HORIZON] {
+        let mut w = [T::ZERO; N_HORIZON];
+        match self.formulation {
+            Formulation::Paper => {
+                let mut acc = T::ZERO;
+                for (wk, xk) in w.iter_mut().zip(x.iter()) {
+                    acc += *xk;
+                    *wk = acc;
+                }
+            }
+            Formulation::Capture => {
+                w.copy_from_slice(&x[..N_HORIZON]);
+                w[0] = dot(self.first_row, x);
+            }
+        }
+        w
+    }
+}
+
+impl<T: Real> Constraints<T, N_VAR, N_CON> for AxisRows<'_, T> {
+    fn violations(&self, x: &[T; N_VAR], out: &mut [T; N_CON]) {
+        let w = self.cop_displacements(x);
+        let p2 = x[N_HORIZON];
+        for k in 0..N_HORIZON {
+            let v = w[k] - self.p2_coef[k] * p2;
+            out[2 * k] = v - self.b[2 * k];
+            out[2 * k + 1] = -v - self.b[2 * k + 1];
+        }
+        out[ROW_REACH] = p2 - self.b[ROW_REACH];
+        out[ROW_REACH + 1] = -p2 - self.b[ROW_REACH + 1];
+    }
+
+    fn normal_in_basis(&self, i: usize, jt: &[[T; N_VAR]; N_VAR], d: &mut [T; N_VAR]) {
+        let sign = if i % 2 == 0 { T::ONE } else { -T::ONE };
+        if i >= ROW_REACH {
+            for (dk, col) in d.iter_mut().zip(jt.iter()) {
+                *dk = -sign * col[N_HORIZON];
+            }
+            return;
+        }
+        let k = (i / 2).min(N_HORIZON - 1);
+        let c = self.p2_coef[k];
+        for (dk, col) in d.iter_mut().zip(jt.iter()) {
+            let wk = match self.formulation {
+                Formulation::Paper => col.iter().take(k + 1).fold(T::ZERO, |a, v| a + *v),
+                Formulation::Capture if k == 0 => dot(self.first_row, col),
+                Formulation::Capture => col[k],
+            };
+            *dk = -sign * (wk - c * col[N_HORIZON]);
+        }
+    }
+
+    fn rhs(&self, i: usize) -> T {
+        self.b.get(i).copied().unwrap_or(T::ZERO)
+    }
+
+    fn is_finite(&self) -> bool {
+        self.b.iter().all(|v| v.is_finite()) && self.p2_coef.iter().all(|v| v.is_finite())
+    }
+}
+
+/// One axis' QP in the paper's variables, dense: minimise ½zᵀHz + fᵀz s.t. A z ≤ b.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PaperQp<T> {
+    /// Linear term.
+    pub f: [T; N_VAR],
+    /// Constraint matrix.
+    pub a: [[T; N_VAR]; N_CON],
+    /// Right-hand side.
+    pub b: [T; N_CON],
 }
 
 /// The variables the planner's QP is solved in. Both describe the same QP (same minimiser, same
@@ -239,25 +334,30 @@ impl<T: Real> StepPlanner<T> {
         };
         StepPlanner {
             hessian: cast_matrix(&g::HESSIAN),
-            inv_chol: cast_matrix(&g::HESSIAN_INV_CHOL),
+            inv_chol_cols: transpose(&cast_matrix(&g::HESSIAN_INV_CHOL)),
             grad_state: cast_matrix(&g::GRAD_STATE),
             grad_stance: cast_vector(&g::GRAD_STANCE),
             grad_ref: cast_vector(&g::GRAD_REF),
-            cop_input: cast_matrix(&g::COP_INPUT),
             abar: cast_matrix(&g::A_BAR),
             bbar: cast_matrix(&g::B_BAR),
             cap_hessian: cast_matrix(&g::CAPTURE_HESSIAN),
-            cap_inv_chol: cast_matrix(&g::CAPTURE_INV_CHOL),
+            cap_inv_chol_cols: transpose(&cast_matrix(&g::CAPTURE_INV_CHOL)),
             cap_grad_state: cast_matrix(&g::CAPTURE_GRAD_STATE),
             cap_grad_stance: cast_vector(&g::CAPTURE_GRAD_STANCE),
             cap_grad_ref: cast_vector(&g::CAPTURE_GRAD_REF),
             cap_first_row: cast_vector(&g::CAPTURE_FIRST_COP_ROW),
+            cap_unc: (
+                cast_matrix(&g::CAPTURE_UNC_STATE),
+                cast_vector(&g::CAPTURE_UNC_STANCE),
+                cast_vector(&g::CAPTURE_UNC_REF),
+            ),
             formulation: Formulation::default(),
             settings,
             solver: [DualActiveSet::new(), DualActiveSet::new()],
             f: [[T::ZERO; N_VAR]; 2],
-            a: [[[T::ZERO; N_VAR]; N_CON]; 2],
+            x_unc: [[T::ZERO; N_VAR]; 2],
             b: [[T::ZERO; N_CON]; 2],
+            p2_coef: [[T::ZERO; N_HORIZON]; 2],
             last_inputs: None,
             last: [None, None],
         }
@@ -293,15 +393,62 @@ impl<T: Real> StepPlanner<T> {
         &self.hessian
     }
 
-    /// The last plan's QP for `axis` (0 = x, 1 = y) in the paper's variables z = (u, p₂):
-    /// (f, A, b) with A z ≤ b and Hessian [`Self::hessian`]. Rebuilt on demand (the planner may
-    /// have solved it in other variables); `None` before the first plan.
-    pub fn paper_qp(&mut self, axis: usize) -> Option<AxisQp<'_, T>> {
+    /// The last plan's QP for `axis` (0 = x, 1 = y) in the paper's variables z = (u, p₂), dense,
+    /// with Hessian [`Self::hessian`]; `None` before the first plan. Rebuilt on demand (the
+    /// planner solves it in structured form, possibly in other variables).
+    pub fn paper_qp(&self, axis: usize) -> Option<PaperQp<T>> {
         let (inputs, phases) = self.last_inputs?;
         let inp = inputs.get(axis)?;
+        let mut out = PaperQp {
+            f: [T::ZERO; N_VAR],
+            a: [[T::ZERO; N_VAR]; N_CON],
+            b: [T::ZERO; N_CON],
+        };
+        let mut coef = [T::ZERO; N_HORIZON];
+        Self::fill_rows(inp, &phases, &mut out.b, &mut coef);
+        Self::fill_gradient(
+            &self.grad_state,
+            &self.grad_stance,
+            &self.grad_ref,
+            inp,
+            &mut out.f,
+        );
+        for k in 0..N_HORIZON {
+            for j in 0..=k {
+                out.a[2 * k][j] = T::ONE;
+                out.a[2 * k + 1][j] = -T::ONE;
+            }
+            out.a[2 * k][N_HORIZON] = -coef[k];
+            out.a[2 * k + 1][N_HORIZON] = coef[k];
+        }
+        out.a[ROW_REACH][N_HORIZON] = T::ONE;
+        out.a[ROW_REACH + 1][N_HORIZON] = -T::ONE;
+        Some(out)
+    }
+
+    /// The two per-axis QPs of the last plan exactly as the solver saw them (active formulation).
+    pub fn problems(&self) -> [Problem<'_, T, N_VAR, AxisRows<'_, T>>; 2] {
+        [0, 1].map(|axis| self.problem(axis))
+    }
+
+    fn problem(&self, axis: usize) -> Problem<'_, T, N_VAR, AxisRows<'_, T>> {
         let axis = axis.min(1);
-        self.fill_paper(axis, inp, &phases);
-        Some((&self.f[axis], &self.a[axis], &self.b[axis]))
+        let (hessian, inv_chol_cols) = match self.formulation {
+            Formulation::Paper => (&self.hessian, &self.inv_chol_cols),
+            Formulation::Capture => (&self.cap_hessian, &self.cap_inv_chol_cols),
+        };
+        Problem {
+            hessian,
+            inv_chol_cols,
+            f: &self.f[axis],
+            unconstrained: (self.formulation == Formulation::Capture).then_some(&self.x_unc[axis]),
+            rows: AxisRows {
+                formulation: self.formulation,
+                first_row: &self.cap_first_row,
+                p2_coef: &self.p2_coef[axis],
+                b: &self.b[axis],
+            },
+        }
     }
 
     /// The last solution for `axis` (0 = x, 1 = y), in the active formulation's variables (its
@@ -511,71 +658,39 @@ impl<T: Real> StepPlanner<T> {
         }
     }
 
-    /// The right-hand sides (identical in both formulations) and the reach rows.
-    fn fill_bounds(&mut self, axis: usize, inp: &AxisInput<T>, phases: &[Phase; N_HORIZON]) {
+    /// The right-hand sides and the goal's p₂ coefficient per sample (the same in both
+    /// formulations): c_p,k − c_p,0 ∈ [lo − c_p,0, hi − c_p,0] and p₂ within reach.
+    fn fill_rows(
+        inp: &AxisInput<T>,
+        phases: &[Phase; N_HORIZON],
+        b: &mut [T; N_CON],
+        coef: &mut [T; N_HORIZON],
+    ) {
         let cp0 = inp.s0[2];
-        let (a, b) = (&mut self.a[axis], &mut self.b[axis]);
         for (k, ph) in phases.iter().enumerate() {
-            let (lo, hi, _) = Self::cop_bounds(inp, *ph);
+            let (lo, hi, c) = Self::cop_bounds(inp, *ph);
             b[2 * k] = hi - cp0;
             b[2 * k + 1] = cp0 - lo;
+            coef[k] = c;
         }
-        a[ROW_REACH] = [T::ZERO; N_VAR];
-        a[ROW_REACH + 1] = [T::ZERO; N_VAR];
-        a[ROW_REACH][N_HORIZON] = T::ONE;
-        a[ROW_REACH + 1][N_HORIZON] = -T::ONE;
         b[ROW_REACH] = inp.reach.1;
         b[ROW_REACH + 1] = -inp.reach.0;
     }
 
-    /// The paper-form rows: c_p,k − c_p,0 = Σ_{j<k} u_j (− ½p₂ after touchdown).
-    fn fill_paper(&mut self, axis: usize, inp: &AxisInput<T>, phases: &[Phase; N_HORIZON]) {
-        self.fill_bounds(axis, inp, phases);
-        let f = &mut self.f[axis];
+    /// f = G_s s₀ + g_p p₁ + g_r p_ref with the given maps.
+    fn fill_gradient(
+        gs: &[[T; NS]; N_VAR],
+        gp: &[T; N_VAR],
+        gr: &[T; N_VAR],
+        inp: &AxisInput<T>,
+        f: &mut [T; N_VAR],
+    ) {
         for (i, fi) in f.iter_mut().enumerate() {
-            *fi = dot(&self.grad_state[i], &inp.s0)
-                + self.grad_stance[i] * inp.stance
-                + self.grad_ref[i] * inp.reference;
-        }
-        let a = &mut self.a[axis];
-        for (k, ph) in phases.iter().enumerate() {
-            let (_, _, p2) = Self::cop_bounds(inp, *ph);
-            for (j, c) in self.cop_input[k].iter().enumerate() {
-                a[2 * k][j] = *c;
-                a[2 * k + 1][j] = -*c;
-            }
-            a[2 * k][N_HORIZON] = -p2;
-            a[2 * k + 1][N_HORIZON] = p2;
+            *fi = dot(&gs[i], &inp.s0) + gp[i] * inp.stance + gr[i] * inp.reference;
         }
     }
 
-    /// The capture-form rows: w₁ = tᵀy, w_k = y_k (k ≥ 2), each − ½p₂ after touchdown.
-    fn fill_capture(&mut self, axis: usize, inp: &AxisInput<T>, phases: &[Phase; N_HORIZON]) {
-        self.fill_bounds(axis, inp, phases);
-        let f = &mut self.f[axis];
-        for (i, fi) in f.iter_mut().enumerate() {
-            *fi = dot(&self.cap_grad_state[i], &inp.s0)
-                + self.cap_grad_stance[i] * inp.stance
-                + self.cap_grad_ref[i] * inp.reference;
-        }
-        let a = &mut self.a[axis];
-        for (k, ph) in phases.iter().enumerate() {
-            let (_, _, p2) = Self::cop_bounds(inp, *ph);
-            let mut row = [T::ZERO; N_VAR];
-            if k == 0 {
-                row = self.cap_first_row;
-            } else {
-                row[k] = T::ONE;
-            }
-            row[N_HORIZON] = -p2;
-            a[2 * k] = row;
-            for (d, r) in a[2 * k + 1].iter_mut().zip(row.iter()) {
-                *d = -*r;
-            }
-        }
-    }
-
-    /// Fills f, A, b of one axis in the active formulation and solves it.
+    /// Fills f, b and the p₂ coefficients of one axis in the active formulation and solves it.
     fn solve_axis(
         &mut self,
         axis: usize,
@@ -584,28 +699,65 @@ impl<T: Real> StepPlanner<T> {
         warm: bool,
     ) -> Solution<T, N_VAR, N_CON> {
         let axis = axis.min(1);
-        let (hessian, inv_chol) = match self.formulation {
-            Formulation::Paper => {
-                self.fill_paper(axis, inp, phases);
-                (&self.hessian, &self.inv_chol)
-            }
-            Formulation::Capture => {
-                self.fill_capture(axis, inp, phases);
-                (&self.cap_hessian, &self.cap_inv_chol)
-            }
-        };
-        let problem = Problem {
-            hessian,
-            inv_chol,
-            f: &self.f[axis],
-            a: &self.a[axis],
-            b: &self.b[axis],
-        };
+        Self::fill_rows(inp, phases, &mut self.b[axis], &mut self.p2_coef[axis]);
+        match self.formulation {
+            Formulation::Paper => Self::fill_gradient(
+                &self.grad_state,
+                &self.grad_stance,
+                &self.grad_ref,
+                inp,
+                &mut self.f[axis],
+            ),
+            Formulation::Capture => Self::fill_gradient(
+                &self.cap_grad_state,
+                &self.cap_grad_stance,
+                &self.cap_grad_ref,
+                inp,
+                &mut self.f[axis],
+            ),
+        }
+        // The capture form's unconstrained minimiser from its generated maps (O(N) instead of the
+        // solver's O(N²)). Not for the paper form: there −H⁻¹f is a difference of numbers ~1e8
+        // times larger than itself, and the solver's own J₀J₀ᵀf is the more accurate route.
+        let (ms, mp, mr) = &self.cap_unc;
+        Self::fill_gradient(ms, mp, mr, inp, &mut self.x_unc[axis]);
         let prev = match (&self.last[axis], warm) {
             (Some(s), true) => s.active.clone(),
             _ => Default::default(),
         };
-        self.solver[axis].solve_warm(&problem, &self.settings, prev.as_slice())
+        // Disjoint field borrows: the workspace mutably, the problem data immutably.
+        let StepPlanner {
+            solver,
+            settings,
+            hessian,
+            inv_chol_cols,
+            cap_hessian,
+            cap_inv_chol_cols,
+            cap_first_row,
+            f,
+            x_unc,
+            b,
+            p2_coef,
+            formulation,
+            ..
+        } = self;
+        let (hessian, inv_chol_cols) = match formulation {
+            Formulation::Paper => (&*hessian, &*inv_chol_cols),
+            Formulation::Capture => (&*cap_hessian, &*cap_inv_chol_cols),
+        };
+        let problem = Problem {
+            hessian,
+            inv_chol_cols,
+            f: &f[axis],
+            unconstrained: (*formulation == Formulation::Capture).then_some(&x_unc[axis]),
+            rows: AxisRows {
+                formulation: *formulation,
+                first_row: cap_first_row,
+                p2_coef: &p2_coef[axis],
+                b: &b[axis],
+            },
+        };
+        solver[axis].solve_warm(&problem, settings, prev.as_slice())
     }
 }
 

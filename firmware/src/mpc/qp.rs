@@ -4,33 +4,41 @@
 //! Solves
 //!
 //! ```text
-//! minimise ½ xᵀH x + fᵀx   subject to   A x ≤ b,      x ∈ ℝᴺ, A ∈ ℝᴹˣᴺ, H ≻ 0
+//! minimise ½ xᵀH x + fᵀx   subject to   aᵢᵀx ≤ bᵢ (i = 1..M),      x ∈ ℝᴺ, H ≻ 0
 //! ```
 //!
 //! starting from the unconstrained minimiser −H⁻¹f and adding violated constraints one at a time
 //! while keeping the iterate dual feasible (all multipliers ≥ 0), so every iterate is the optimum
 //! of the QP restricted to its active set. The method needs H only through an inverse Cholesky
 //! factor J₀ = L⁻ᵀ (H = LLᵀ), which for PR-MPC is constant and generated offline by `codegen`.
-//! The active set's normals are kept in a QR-like factorisation Jᵀ N_A = [R; 0], J = J₀Q, updated
-//! with Givens rotations when a constraint is added or dropped, so no system is ever refactored.
+//! The active normals are kept factorised, Jᵀ N_A = [R; 0] with J = J₀Q: a constraint is added
+//! with one Householder reflection of the free columns of J (whose first column becomes the
+//! step direction) and dropped with Givens rotations that restore R's triangle, so no system is
+//! ever refactorised.
+//!
+//! The rows are behind the [`Constraints`] trait so that structure is used, not multiplied out:
+//! [`DenseRows`] is the general case; the PR-MPC planner supplies rows that are mostly single
+//! bounds, for which a violation costs O(1) and a normal in the J basis O(N).
 //!
 //! # Bounds
 //! * One *iteration* is one constraint added (a full step) or dropped (a partial step).
 //!   [`Settings::max_iterations`] caps the total; at most N constraints are active at once, so
-//!   between two additions there are at most N drops. Each iteration costs O(N² + M·N) flops
-//!   (the slack scan is O(M·N), the factor updates O(N²)).
-//! * A warm start adds at most N constraints and drops at most N (each O(N²)), before the cap
+//!   between two additions there are at most N drops. An iteration costs one violation scan
+//!   (O(M·N) dense, O(M + N) for the planner's rows) plus O(N²) factor work.
+//! * A warm start adds at most N constraints and drops at most N (each O(N²)) before the cap
 //!   applies.
-//! * Worst case therefore: `max_iterations · (M·N + 4N²)` multiply-adds plus the O(N²·N) warm
+//! * Worst case therefore `max_iterations · (M·N + 6N²)` multiply-adds plus an O(N³) warm
 //!   start, whatever the data. Every loop in this file runs over a const range or is counted
-//!   against one of these caps.
+//!   against one of these caps. With the PR-MPC sizes (N = 16, M = 32) and the configured cap of
+//!   200 that is at most ≈ 0.4 M multiply-adds per axis; the observed maximum is far lower (see
+//!   the README's benchmark).
 //!
 //! # Failure
 //! Never panics and never returns a non-finite `x`: statuses are [`Status::Infeasible`] (a
 //! violated constraint that no combination of the active ones can satisfy),
 //! [`Status::IterationLimit`], [`Status::NumericalError`] (a step became non-finite; the last
-//! finite iterate is returned) and [`Status::InvalidInput`] (non-finite data; `x` is zero). In
-//! each case the best iterate the method reached is returned with the status.
+//! finite iterate is returned) and [`Status::InvalidInput`] (non-finite f or rows, or invalid
+//! settings; `x` is zero). In each case the best iterate the method reached is returned.
 
 // `!(a > b)` is deliberate throughout: a NaN comparison must count as failure.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -109,19 +117,66 @@ pub enum Status {
 /// added), at most N of them.
 pub type ActiveSet<const N: usize> = heapless::Vec<u16, N>;
 
-/// One QP instance, borrowed: H and its inverse Cholesky factor, gradient, constraints.
+/// The constraint rows aᵢᵀx ≤ bᵢ, i = 0..M, as the solver needs them.
+pub trait Constraints<T: Real, const N: usize, const M: usize> {
+    /// `out[i] = aᵢᵀx − bᵢ` for every row (positive = violated).
+    fn violations(&self, x: &[T; N], out: &mut [T; M]);
+    /// `d[k] = −aᵢᵀ J_k` for every column `J_k = jt[k]` of the current basis.
+    fn normal_in_basis(&self, i: usize, jt: &[[T; N]; N], d: &mut [T; N]);
+    /// bᵢ (0 for `i ≥ M`).
+    fn rhs(&self, i: usize) -> T;
+    /// Every coefficient and right-hand side is finite.
+    fn is_finite(&self) -> bool;
+}
+
+/// General dense rows: A (M×N, one row per constraint) and b.
 #[derive(Debug, Clone, Copy)]
-pub struct Problem<'a, T, const N: usize, const M: usize> {
-    /// Hessian H (symmetric positive definite); used only for the objective value.
-    pub hessian: &'a [[T; N]; N],
-    /// J₀ = L⁻ᵀ with H = LLᵀ (upper triangular), row-major: `inv_chol[i][k]` = J₀(i, k).
-    pub inv_chol: &'a [[T; N]; N],
-    /// Linear term f.
-    pub f: &'a [T; N],
-    /// Constraint matrix A, one row per constraint.
+pub struct DenseRows<'a, T, const N: usize, const M: usize> {
+    /// Constraint matrix A.
     pub a: &'a [[T; N]; M],
     /// Right-hand side b.
     pub b: &'a [T; M],
+}
+
+impl<T: Real, const N: usize, const M: usize> Constraints<T, N, M> for DenseRows<'_, T, N, M> {
+    fn violations(&self, x: &[T; N], out: &mut [T; M]) {
+        for ((o, row), bi) in out.iter_mut().zip(self.a.iter()).zip(self.b.iter()) {
+            *o = dot(row, x) - *bi;
+        }
+    }
+    fn normal_in_basis(&self, i: usize, jt: &[[T; N]; N], d: &mut [T; N]) {
+        if let Some(row) = self.a.get(i) {
+            for (dk, col) in d.iter_mut().zip(jt.iter()) {
+                *dk = -dot(col, row);
+            }
+        }
+    }
+    fn rhs(&self, i: usize) -> T {
+        self.b.get(i).copied().unwrap_or(T::ZERO)
+    }
+    fn is_finite(&self) -> bool {
+        self.b.iter().all(|v| v.is_finite())
+            && self.a.iter().all(|r| r.iter().all(|v| v.is_finite()))
+    }
+}
+
+/// One QP instance, borrowed.
+#[derive(Debug, Clone, Copy)]
+pub struct Problem<'a, T, const N: usize, C> {
+    /// Hessian H (symmetric positive definite); used only for the objective of a non-optimal
+    /// iterate. Must be finite, as must `inv_chol_cols` (the caller's contract; a violation
+    /// surfaces as [`Status::NumericalError`], never as NaN output).
+    pub hessian: &'a [[T; N]; N],
+    /// J₀ = L⁻ᵀ (H = LLᵀ) by columns: `inv_chol_cols[k]` is column k of J₀, i.e. row k of L⁻¹
+    /// (what [`inverse_cholesky`] returns).
+    pub inv_chol_cols: &'a [[T; N]; N],
+    /// Linear term f.
+    pub f: &'a [T; N],
+    /// The unconstrained minimiser −H⁻¹f if the caller has it cheaper than the O(N²) the solver
+    /// would spend (PR-MPC: from generated maps, O(N)); `None` to let the solver compute it.
+    pub unconstrained: Option<&'a [T; N]>,
+    /// The constraint rows.
+    pub rows: C,
 }
 
 /// The result of a solve.
@@ -160,6 +215,7 @@ pub struct DualActiveSet<T, const N: usize, const M: usize> {
     d: [T; N],
     z: [T; N],
     r: [T; N],
+    viol: [T; M],
 }
 
 impl<T: Real, const N: usize, const M: usize> Default for DualActiveSet<T, N, M> {
@@ -171,7 +227,7 @@ impl<T: Real, const N: usize, const M: usize> Default for DualActiveSet<T, N, M>
 /// Givens rotation (c, s) with c·a + s·b = h ≥ 0 and −s·a + c·b = 0.
 #[inline]
 fn givens<T: Real>(a: T, b: T) -> (T, T) {
-    let h = a.hypot(b);
+    let h = (a * a + b * b).sqrt();
     if h == T::ZERO {
         (T::ONE, T::ZERO)
     } else {
@@ -220,24 +276,32 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
             d: [T::ZERO; N],
             z: [T::ZERO; N],
             r: [T::ZERO; N],
+            viol: [T::ZERO; M],
         }
     }
 
     /// Solves `p` from scratch.
-    pub fn solve(&mut self, p: &Problem<'_, T, N, M>, s: &Settings<T>) -> Solution<T, N, M> {
+    pub fn solve<C: Constraints<T, N, M>>(
+        &mut self,
+        p: &Problem<'_, T, N, C>,
+        s: &Settings<T>,
+    ) -> Solution<T, N, M> {
         self.solve_warm(p, s, &[])
     }
 
     /// Solves `p`, first activating the rows in `warm` (e.g. the previous tick's active set).
     /// Rows out of range, repeated, or dependent on those before them are skipped; rows whose
     /// multiplier comes out negative are dropped again, so the start is dual feasible.
-    pub fn solve_warm(
+    pub fn solve_warm<C: Constraints<T, N, M>>(
         &mut self,
-        p: &Problem<'_, T, N, M>,
+        p: &Problem<'_, T, N, C>,
         s: &Settings<T>,
         warm: &[u16],
     ) -> Solution<T, N, M> {
-        if s.validate().is_err() || !Self::finite_problem(p) {
+        let finite = p.f.iter().all(|v| v.is_finite())
+            && p.unconstrained
+                .is_none_or(|x| x.iter().all(|v| v.is_finite()));
+        if s.validate().is_err() || !finite || !p.rows.is_finite() {
             return self.finish(p, Status::InvalidInput, 0, true);
         }
         self.reset(p);
@@ -249,29 +313,15 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
         self.finish(p, status, iterations, false)
     }
 
-    fn finite_problem(p: &Problem<'_, T, N, M>) -> bool {
-        let fin_rows = |m: &[[T; N]]| m.iter().all(|r| r.iter().all(|v| v.is_finite()));
-        p.f.iter().all(|v| v.is_finite())
-            && p.b.iter().all(|v| v.is_finite())
-            && fin_rows(p.a)
-            && fin_rows(p.hessian)
-            && fin_rows(p.inv_chol)
-    }
-
     /// J ← J₀, no active constraint, x ← −J₀J₀ᵀf (the unconstrained minimiser).
-    fn reset(&mut self, p: &Problem<'_, T, N, M>) {
-        for (k, col) in self.jt.iter_mut().enumerate() {
-            for (i, v) in col.iter_mut().enumerate() {
-                *v = p
-                    .inv_chol
-                    .get(i)
-                    .and_then(|row| row.get(k))
-                    .copied()
-                    .unwrap_or(T::ZERO);
-            }
-        }
+    fn reset<C>(&mut self, p: &Problem<'_, T, N, C>) {
+        self.jt = *p.inv_chol_cols;
         self.q = 0;
         self.is_active = [false; M];
+        if let Some(x) = p.unconstrained {
+            self.x = *x;
+            return;
+        }
         self.x = [T::ZERO; N];
         for col in self.jt.iter() {
             let t = dot(col, p.f);
@@ -281,23 +331,14 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
         }
     }
 
-    /// d ← Jᵀn for the normal n = −aᵢ of row i (the ≥-form normal).
-    fn load_direction(&mut self, a_row: &[T; N]) {
-        for (dk, col) in self.d.iter_mut().zip(self.jt.iter()) {
-            *dk = -dot(col, a_row);
-        }
-    }
-
     /// z ← J₂d₂ (primal direction); returns zᵀn = ‖d₂‖².
     fn primal_direction(&mut self) -> T {
         self.z = [T::ZERO; N];
         let mut znp = T::ZERO;
-        for (k, (col, dk)) in self.jt.iter().zip(self.d.iter()).enumerate() {
-            if k >= self.q {
-                znp += *dk * *dk;
-                for (zi, c) in self.z.iter_mut().zip(col.iter()) {
-                    *zi += *dk * *c;
-                }
+        for (col, dk) in self.jt.iter().zip(self.d.iter()).skip(self.q) {
+            znp += *dk * *dk;
+            for (zi, c) in self.z.iter_mut().zip(col.iter()) {
+                *zi += *dk * *c;
             }
         }
         znp
@@ -305,10 +346,10 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
 
     /// r ← R⁻¹d₁ (dual direction) by back substitution over the first q entries.
     fn dual_direction(&mut self) {
-        let q = self.q;
-        for i in (0..q.min(N)).rev() {
+        let q = self.q.min(N);
+        for i in (0..q).rev() {
             let mut acc = self.d[i];
-            for j in i + 1..q.min(N) {
+            for j in i + 1..q {
                 acc -= self.rc[j][i] * self.r[j];
             }
             let diag = self.rc[i][i];
@@ -316,9 +357,11 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
         }
     }
 
-    /// Adds the constraint whose Jᵀn is in `d`: rotates d₂ onto its first entry and appends a
-    /// column to R. Returns false (and changes nothing but J's basis of the free space) if the
-    /// normal is dependent on the active ones or the set is full.
+    /// Adds the constraint `row` whose Jᵀn is in `d` and whose primal direction J₂d₂ is in `z`
+    /// (from [`Self::primal_direction`]): one Householder reflection P of the free columns maps
+    /// d₂ onto α·e₁ (J₂ ← J₂P, computed as a rank-one update from z), and R gains the column
+    /// (d₁, α). Returns false, changing nothing, if the normal depends on the active ones or the
+    /// set is full.
     fn add_constraint(&mut self, row: usize, s: &Settings<T>) -> bool {
         let q = self.q;
         if q >= N {
@@ -329,20 +372,33 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
         if !(free > s.dependency_tol * total) || total == T::ZERO {
             return false;
         }
-        for k in (q + 1..N).rev() {
-            let (c, sn) = givens(self.d[k - 1], self.d[k]);
-            if sn == T::ZERO {
-                continue;
-            }
-            self.d[k - 1] = c * self.d[k - 1] + sn * self.d[k];
-            self.d[k] = T::ZERO;
-            if let Some((a, b)) = two_rows(&mut self.jt, k - 1, k) {
-                rotate(a, b, c, sn);
+        let sigma = free.sqrt();
+        let dq = self.d[q];
+        let alpha = if dq > T::ZERO { -sigma } else { sigma };
+        // v = d₂ − α e₁ (v₁ = d_q − α, |v₁| ≥ σ); vᵀv = 2σ(σ + |d_q|); J₂v = z − α J_q.
+        let beta = T::ONE / (sigma * (sigma + dq.abs()));
+        let mut w = self.z;
+        for (wi, jq) in w.iter_mut().zip(self.jt[q].iter()) {
+            *wi -= alpha * *jq;
+        }
+        for (k, col) in self.jt.iter_mut().enumerate().skip(q) {
+            let vk = if k == q { dq - alpha } else { self.d[k] };
+            let g = beta * vk;
+            if g != T::ZERO {
+                for (c, wi) in col.iter_mut().zip(w.iter()) {
+                    *c -= g * *wi;
+                }
             }
         }
         let col = &mut self.rc[q];
         for (i, v) in col.iter_mut().enumerate() {
-            *v = if i <= q { self.d[i] } else { T::ZERO };
+            *v = if i < q {
+                self.d[i]
+            } else if i == q {
+                alpha
+            } else {
+                T::ZERO
+            };
         }
         self.act[q] = row;
         if let Some(flag) = self.is_active.get_mut(row) {
@@ -388,18 +444,22 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
     /// Activates `warm` without primal steps, then solves the equality-constrained problem on the
     /// active set and drops rows with negative multipliers until the start is dual feasible.
     /// Returns the iterations spent (one per row added or dropped).
-    fn warm_start(&mut self, p: &Problem<'_, T, N, M>, s: &Settings<T>, warm: &[u16]) -> usize {
+    fn warm_start<C: Constraints<T, N, M>>(
+        &mut self,
+        p: &Problem<'_, T, N, C>,
+        s: &Settings<T>,
+        warm: &[u16],
+    ) -> usize {
         let mut iters = 0;
         for &w in warm.iter().take(N) {
             let i = usize::from(w);
-            match (p.a.get(i), self.is_active.get(i)) {
-                (Some(row), Some(false)) => {
-                    self.load_direction(row);
-                    if self.add_constraint(i, s) {
-                        iters += 1;
-                    }
-                }
-                _ => continue,
+            if self.is_active.get(i) != Some(&false) {
+                continue;
+            }
+            p.rows.normal_in_basis(i, &self.jt, &mut self.d);
+            self.primal_direction();
+            if self.add_constraint(i, s) {
+                iters += 1;
             }
         }
         // At most N drops: each removes one of at most N active rows.
@@ -429,12 +489,12 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
 
     /// x, u for min ½xᵀHx + fᵀx s.t. the active rows hold with equality. With y = J⁻¹x:
     /// y₁ = R⁻ᵀ(−b_A), y₂ = −J₂ᵀf, u = R⁻¹(y₁ + J₁ᵀf).
-    fn equality_solution(&mut self, p: &Problem<'_, T, N, M>) {
+    fn equality_solution<C: Constraints<T, N, M>>(&mut self, p: &Problem<'_, T, N, C>) {
         let q = self.q.min(N);
         let mut y = [T::ZERO; N];
         // Forward substitution Rᵀy₁ = −b_A.
         for i in 0..q {
-            let mut acc = -p.b.get(self.act[i]).copied().unwrap_or(T::ZERO);
+            let mut acc = -p.rows.rhs(self.act[i]);
             for (j, yj) in y.iter().enumerate().take(i) {
                 acc -= self.rc[i][j] * *yj;
             }
@@ -459,37 +519,34 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
     }
 
     /// The main Goldfarb-Idnani loop.
-    fn iterate(
+    fn iterate<C: Constraints<T, N, M>>(
         &mut self,
-        p: &Problem<'_, T, N, M>,
+        p: &Problem<'_, T, N, C>,
         s: &Settings<T>,
         iterations: &mut usize,
     ) -> Status {
         loop {
             // Step 1: the most violated inactive constraint.
+            p.rows.violations(&self.x, &mut self.viol);
             let mut worst = None;
             let mut worst_v = s.primal_tol;
-            for (i, (row, bi)) in p.a.iter().zip(p.b.iter()).enumerate() {
-                if self.is_active[i] {
-                    continue;
-                }
-                let v = dot(row, &self.x) - *bi;
-                if v > worst_v {
-                    worst_v = v;
+            for (i, (v, active)) in self.viol.iter().zip(self.is_active.iter()).enumerate() {
+                if !*active && *v > worst_v {
+                    worst_v = *v;
                     worst = Some(i);
                 }
             }
             let Some(pi) = worst else {
                 return Status::Optimal;
             };
-            let row = &p.a[pi];
+            let mut violation = worst_v;
             let mut u_new = T::ZERO;
             // Step 2: partial steps (drops) until p can be added; at most N of them.
             loop {
                 if *iterations >= s.max_iterations {
                     return Status::IterationLimit;
                 }
-                self.load_direction(row);
+                p.rows.normal_in_basis(pi, &self.jt, &mut self.d);
                 let znp = self.primal_direction();
                 self.dual_direction();
                 // Dual step length: the first active multiplier to reach zero.
@@ -507,7 +564,6 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
                 let total: T = self.d.iter().fold(T::ZERO, |acc, v| acc + *v * *v);
                 let dependent = !(znp > s.dependency_tol * total);
                 // Primal step length: makes row p active.
-                let violation = dot(row, &self.x) - p.b[pi];
                 let t2 = if dependent {
                     T::INFINITY
                 } else {
@@ -529,6 +585,8 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
                         return Status::NumericalError;
                     }
                     self.x = nx;
+                    // Along z the violation of p falls by t·zᵀn.
+                    violation -= t * znp;
                 }
                 for j in 0..self.q.min(N) {
                     self.u[j] -= t * self.r[j];
@@ -549,9 +607,9 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
         }
     }
 
-    fn finish(
+    fn finish<C: Constraints<T, N, M>>(
         &mut self,
-        p: &Problem<'_, T, N, M>,
+        p: &Problem<'_, T, N, C>,
         status: Status,
         iterations: usize,
         zero: bool,
@@ -562,22 +620,30 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
         }
         let mut multipliers = [T::ZERO; M];
         let mut active = ActiveSet::new();
+        let mut lambda_b = T::ZERO;
         for j in 0..self.q.min(N) {
             let i = self.act[j];
+            let uj = self.u[j].max(T::ZERO);
             if let Some(m) = multipliers.get_mut(i) {
-                *m = self.u[j].max(T::ZERO);
+                *m = uj;
             }
+            lambda_b += uj * p.rows.rhs(i);
             // Cannot fail: at most N constraints are active.
             let _ = active.push(i as u16);
         }
+        let half = T::from_f64(0.5);
         let objective = if zero {
             T::ZERO
+        } else if status == Status::Optimal {
+            // At a KKT point Hx = −f − Aᵀλ and the active rows are tight, so
+            // ½xᵀHx + fᵀx = ½(fᵀx − λᵀb).
+            half * (dot(p.f, &self.x) - lambda_b)
         } else {
             let mut hx = [T::ZERO; N];
             for (h, row) in hx.iter_mut().zip(p.hessian.iter()) {
                 *h = dot(row, &self.x);
             }
-            T::from_f64(0.5) * dot(&hx, &self.x) + dot(p.f, &self.x)
+            half * dot(&hx, &self.x) + dot(p.f, &self.x)
         };
         let objective = if objective.is_finite() {
             objective
@@ -595,8 +661,9 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
     }
 }
 
-/// J₀ = L⁻ᵀ for H = LLᵀ (upper triangular, row-major), or `None` if H is not positive definite or
-/// not finite. O(N³); for run-time factorisation of problems whose H is not generated offline.
+/// The inverse Cholesky factor of H by columns: row k of L⁻¹ (= column k of J₀ = L⁻ᵀ) for
+/// H = LLᵀ, or `None` if H is not positive definite or not finite. O(N³); for run-time
+/// factorisation of problems whose factor is not generated offline.
 pub fn inverse_cholesky<T: Real, const N: usize>(h: &[[T; N]; N]) -> Option<[[T; N]; N]> {
     let mut l = [[T::ZERO; N]; N];
     for j in 0..N {
@@ -617,7 +684,6 @@ pub fn inverse_cholesky<T: Real, const N: usize>(h: &[[T; N]; N]) -> Option<[[T;
             l[i][j] = acc / djj;
         }
     }
-    // Linv lower triangular; J₀ = Linvᵀ.
     let mut linv = [[T::ZERO; N]; N];
     for j in 0..N {
         linv[j][j] = T::ONE / l[j][j];
@@ -629,13 +695,18 @@ pub fn inverse_cholesky<T: Real, const N: usize>(h: &[[T; N]; N]) -> Option<[[T;
             linv[i][j] = acc / l[i][i];
         }
     }
-    let mut j0 = [[T::ZERO; N]; N];
-    for i in 0..N {
-        for k in 0..N {
-            j0[i][k] = linv[k][i];
+    Some(linv)
+}
+
+/// The transpose of a square matrix (e.g. a row-major J₀ to its columns).
+pub fn transpose<T: Copy + Default, const N: usize>(m: &[[T; N]; N]) -> [[T; N]; N] {
+    let mut out = [[T::default(); N]; N];
+    for (i, row) in m.iter().enumerate() {
+        for (j, v) in row.iter().enumerate() {
+            out[j][i] = *v;
         }
     }
-    Some(j0)
+    out
 }
 
 #[cfg(test)]
@@ -646,10 +717,10 @@ mod tests {
         let j0 = inverse_cholesky(&h).unwrap();
         let p = Problem {
             hessian: &h,
-            inv_chol: &j0,
+            inv_chol_cols: &j0,
             f: &f,
-            a: &a,
-            b: &b,
+            unconstrained: None,
+            rows: DenseRows { a: &a, b: &b },
         };
         DualActiveSet::<f64, 2, 3>::new().solve(&p, &Settings::default())
     }
@@ -740,10 +811,10 @@ mod tests {
         let j0 = inverse_cholesky(&h).unwrap();
         let p = Problem {
             hessian: &h,
-            inv_chol: &j0,
+            inv_chol_cols: &j0,
             f: &f,
-            a: &a,
-            b: &b,
+            unconstrained: None,
+            rows: DenseRows { a: &a, b: &b },
         };
         let mut ws = DualActiveSet::<f64, 2, 3>::new();
         let cold = ws.solve(&p, &Settings::default());
@@ -767,10 +838,10 @@ mod tests {
         let b = [0.3, 0.3, 0.8];
         let p = Problem {
             hessian: &h,
-            inv_chol: &j0,
+            inv_chol_cols: &j0,
             f: &f,
-            a: &a,
-            b: &b,
+            unconstrained: None,
+            rows: DenseRows { a: &a, b: &b },
         };
         let s = DualActiveSet::<f64, 2, 3>::new().solve(
             &p,
@@ -800,10 +871,10 @@ mod tests {
         let b = [1.0f32, 5.0, 5.0];
         let p = Problem {
             hessian: &h,
-            inv_chol: &j0,
+            inv_chol_cols: &j0,
             f: &f,
-            a: &a,
-            b: &b,
+            unconstrained: None,
+            rows: DenseRows { a: &a, b: &b },
         };
         let s = DualActiveSet::<f32, 2, 3>::new().solve(&p, &Settings::default());
         assert_eq!(s.status, Status::Optimal);
