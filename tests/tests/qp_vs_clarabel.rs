@@ -211,6 +211,7 @@ fn run_random<const N: usize, const M: usize>(
             inv_chol_cols: &j0,
             f: &f,
             unconstrained: None,
+            hessian_inv: None,
             rows: DenseRows { a: &a, b: &b },
         };
         let ours = ws.solve(&p, &settings);

@@ -186,6 +186,9 @@ pub struct StepPlanner<T: Real> {
     cap_grad_stance: [T; N_VAR],
     cap_grad_ref: [T; N_VAR],
     cap_first_row: [T; N_VAR],
+    /// H_y⁻¹ (symmetric) and H_y⁻¹t, for the solver's short step directions.
+    cap_inv: [[T; N_VAR]; N_VAR],
+    cap_inv_first_row: [T; N_VAR],
     /// Capture form's unconstrained-minimiser maps: −H_y⁻¹f_y = M_s s₀ + m_p p₁ + m_r p_ref.
     cap_unc: ([[T; NS]; N_VAR], [T; N_VAR], [T; N_VAR]),
     formulation: Formulation,
@@ -203,6 +206,26 @@ pub struct StepPlanner<T: Real> {
     last: [Option<Solution<T, N_VAR, N_CON>>; 2],
 }
 
+/// Whether the solver gets H⁻¹ for its short step directions (H⁻¹n − J₁d₁): in the capture form
+/// and in double precision only. In f32 the difference loses enough digits to misjudge nearly
+/// dependent rows (measured: 31 of 1000 random PR-MPC instances wrongly Infeasible), while J₂d₂
+/// keeps every instance Optimal and within 0.2 mm of f64.
+fn short_directions<T: Real>(formulation: Formulation) -> bool {
+    formulation == Formulation::Capture && T::EPSILON.to_f64() < 1e-10
+}
+
+/// H_y⁻¹ = J₀J₀ᵀ from the generated factor, in f64 whatever the planner's float type.
+fn capture_inverse() -> [[f64; N_VAR]; N_VAR] {
+    let j = &g::CAPTURE_INV_CHOL;
+    let mut w = [[0.0; N_VAR]; N_VAR];
+    for (i, wi) in w.iter_mut().enumerate() {
+        for (k, wik) in wi.iter_mut().enumerate() {
+            *wik = dot(&j[i], &j[k]);
+        }
+    }
+    w
+}
+
 /// One axis' QP rows, structured: row 2k is w_k − c_k p₂ ≤ b_2k and row 2k+1 its negation
 /// (w_k the COP displacement at sample k+1, c_k the goal's p₂ coefficient: ½ after touchdown,
 /// else 0), rows 2N and 2N+1 bound p₂. In the paper form w_k = Σ_{j≤k} u_j; in the capture form
@@ -214,6 +237,9 @@ pub struct AxisRows<'a, T> {
     pub formulation: Formulation,
     /// Capture form: w₀ = tᵀy.
     pub first_row: &'a [T; N_VAR],
+    /// Capture form: H_y⁻¹t, so that [`Constraints::minus_inv_times`] on the dense first row is
+    /// O(N) (it must then be called with H_y⁻¹, as the solver does).
+    pub first_row_times_inv: &'a [T; N_VAR],
     /// c_k per sample.
     pub p2_coef: &'a [T; N_HORIZON],
     /// Right-hand sides.
@@ -254,23 +280,53 @@ impl<T: Real> Constraints<T, N_VAR, N_CON> for AxisRows<'_, T> {
         out[ROW_REACH + 1] = -p2 - self.b[ROW_REACH + 1];
     }
 
-    fn normal_in_basis(&self, i: usize, jt: &[[T; N_VAR]; N_VAR], d: &mut [T; N_VAR]) {
+    fn row_dot(&self, i: usize, x: &[T; N_VAR]) -> T {
         let sign = if i % 2 == 0 { T::ONE } else { -T::ONE };
         if i >= ROW_REACH {
-            for (dk, col) in d.iter_mut().zip(jt.iter()) {
-                *dk = -sign * col[N_HORIZON];
-            }
-            return;
+            return sign * x[N_HORIZON];
         }
         let k = (i / 2).min(N_HORIZON - 1);
-        let c = self.p2_coef[k];
-        for (dk, col) in d.iter_mut().zip(jt.iter()) {
-            let wk = match self.formulation {
-                Formulation::Paper => col.iter().take(k + 1).fold(T::ZERO, |a, v| a + *v),
-                Formulation::Capture if k == 0 => dot(self.first_row, col),
-                Formulation::Capture => col[k],
-            };
-            *dk = -sign * (wk - c * col[N_HORIZON]);
+        let wk = match self.formulation {
+            Formulation::Paper => x.iter().take(k + 1).fold(T::ZERO, |a, v| a + *v),
+            Formulation::Capture if k == 0 => dot(self.first_row, x),
+            Formulation::Capture => x[k],
+        };
+        sign * (wk - self.p2_coef[k] * x[N_HORIZON])
+    }
+
+    fn normal_in_basis(&self, i: usize, cols: &[[T; N_VAR]], d: &mut [T]) {
+        for (dk, col) in d.iter_mut().zip(cols.iter()) {
+            *dk = -self.row_dot(i, col);
+        }
+    }
+
+    fn minus_inv_times(&self, i: usize, cols: &[[T; N_VAR]; N_VAR], out: &mut [T; N_VAR]) {
+        fn add<T: Real>(acc: &mut [T; N_VAR], v: &[T; N_VAR], c: T) {
+            for (a, x) in acc.iter_mut().zip(v.iter()) {
+                *a += c * *x;
+            }
+        }
+        let sign = if i % 2 == 0 { T::ONE } else { -T::ONE };
+        let mut acc = [T::ZERO; N_VAR];
+        if i >= ROW_REACH {
+            add(&mut acc, &cols[N_HORIZON], T::ONE);
+        } else {
+            let k = (i / 2).min(N_HORIZON - 1);
+            match self.formulation {
+                Formulation::Paper => cols
+                    .iter()
+                    .take(k + 1)
+                    .for_each(|c| add(&mut acc, c, T::ONE)),
+                Formulation::Capture if k == 0 => add(&mut acc, self.first_row_times_inv, T::ONE),
+                Formulation::Capture => add(&mut acc, &cols[k], T::ONE),
+            }
+            let c = self.p2_coef[k];
+            if c != T::ZERO {
+                add(&mut acc, &cols[N_HORIZON], -c);
+            }
+        }
+        for (o, a) in out.iter_mut().zip(acc.iter()) {
+            *o = -sign * *a;
         }
     }
 
@@ -346,6 +402,15 @@ impl<T: Real> StepPlanner<T> {
             cap_grad_stance: cast_vector(&g::CAPTURE_GRAD_STANCE),
             cap_grad_ref: cast_vector(&g::CAPTURE_GRAD_REF),
             cap_first_row: cast_vector(&g::CAPTURE_FIRST_COP_ROW),
+            cap_inv: cast_matrix(&capture_inverse()),
+            cap_inv_first_row: {
+                let w = capture_inverse();
+                let mut v = [0.0; N_VAR];
+                for (vi, row) in v.iter_mut().zip(w.iter()) {
+                    *vi = dot(row, &g::CAPTURE_FIRST_COP_ROW);
+                }
+                cast_vector(&v)
+            },
             cap_unc: (
                 cast_matrix(&g::CAPTURE_UNC_STATE),
                 cast_vector(&g::CAPTURE_UNC_STANCE),
@@ -442,9 +507,11 @@ impl<T: Real> StepPlanner<T> {
             inv_chol_cols,
             f: &self.f[axis],
             unconstrained: (self.formulation == Formulation::Capture).then_some(&self.x_unc[axis]),
+            hessian_inv: short_directions::<T>(self.formulation).then_some(&self.cap_inv),
             rows: AxisRows {
                 formulation: self.formulation,
                 first_row: &self.cap_first_row,
+                first_row_times_inv: &self.cap_inv_first_row,
                 p2_coef: &self.p2_coef[axis],
                 b: &self.b[axis],
             },
@@ -734,6 +801,8 @@ impl<T: Real> StepPlanner<T> {
             cap_hessian,
             cap_inv_chol_cols,
             cap_first_row,
+            cap_inv,
+            cap_inv_first_row,
             f,
             x_unc,
             b,
@@ -750,9 +819,11 @@ impl<T: Real> StepPlanner<T> {
             inv_chol_cols,
             f: &f[axis],
             unconstrained: (*formulation == Formulation::Capture).then_some(&x_unc[axis]),
+            hessian_inv: short_directions::<T>(*formulation).then_some(&*cap_inv),
             rows: AxisRows {
                 formulation: *formulation,
                 first_row: cap_first_row,
+                first_row_times_inv: cap_inv_first_row,
                 p2_coef: &p2_coef[axis],
                 b: &b[axis],
             },

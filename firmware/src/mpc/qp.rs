@@ -121,8 +121,13 @@ pub type ActiveSet<const N: usize> = heapless::Vec<u16, N>;
 pub trait Constraints<T: Real, const N: usize, const M: usize> {
     /// `out[i] = aᵢᵀx − bᵢ` for every row (positive = violated).
     fn violations(&self, x: &[T; N], out: &mut [T; M]);
-    /// `d[k] = −aᵢᵀ J_k` for every column `J_k = jt[k]` of the current basis.
-    fn normal_in_basis(&self, i: usize, jt: &[[T; N]; N], d: &mut [T; N]);
+    /// aᵢᵀx for one row.
+    fn row_dot(&self, i: usize, x: &[T; N]) -> T;
+    /// `d[k] = −aᵢᵀ c_k` for each given column `c_k = cols[k]` (the normal in a basis).
+    fn normal_in_basis(&self, i: usize, cols: &[[T; N]], d: &mut [T]);
+    /// `out = −H⁻¹aᵢ`, where `inv` is the problem's [`Problem::hessian_inv`] (by columns; an
+    /// implementation may use products with it that it precomputed).
+    fn minus_inv_times(&self, i: usize, inv: &[[T; N]; N], out: &mut [T; N]);
     /// bᵢ (0 for `i ≥ M`).
     fn rhs(&self, i: usize) -> T;
     /// Every coefficient and right-hand side is finite.
@@ -144,10 +149,25 @@ impl<T: Real, const N: usize, const M: usize> Constraints<T, N, M> for DenseRows
             *o = dot(row, x) - *bi;
         }
     }
-    fn normal_in_basis(&self, i: usize, jt: &[[T; N]; N], d: &mut [T; N]) {
+    fn row_dot(&self, i: usize, x: &[T; N]) -> T {
+        self.a.get(i).map_or(T::ZERO, |row| dot(row, x))
+    }
+    fn normal_in_basis(&self, i: usize, cols: &[[T; N]], d: &mut [T]) {
         if let Some(row) = self.a.get(i) {
-            for (dk, col) in d.iter_mut().zip(jt.iter()) {
+            for (dk, col) in d.iter_mut().zip(cols.iter()) {
                 *dk = -dot(col, row);
+            }
+        }
+    }
+    fn minus_inv_times(&self, i: usize, cols: &[[T; N]; N], out: &mut [T; N]) {
+        *out = [T::ZERO; N];
+        if let Some(row) = self.a.get(i) {
+            for (aij, col) in row.iter().zip(cols.iter()) {
+                if *aij != T::ZERO {
+                    for (o, c) in out.iter_mut().zip(col.iter()) {
+                        *o -= *aij * *c;
+                    }
+                }
             }
         }
     }
@@ -175,6 +195,10 @@ pub struct Problem<'a, T, const N: usize, C> {
     /// The unconstrained minimiser −H⁻¹f if the caller has it cheaper than the O(N²) the solver
     /// would spend (PR-MPC: from generated maps, O(N)); `None` to let the solver compute it.
     pub unconstrained: Option<&'a [T; N]>,
+    /// H⁻¹ (symmetric, by columns) if available: while few constraints are active the solver
+    /// then forms a step direction as H⁻¹n − J₁d₁ (O(N·q) plus the row's sparsity) instead of
+    /// J₂d₂ (O(N·(N−q))). Same finiteness contract as `hessian`.
+    pub hessian_inv: Option<&'a [[T; N]; N]>,
     /// The constraint rows.
     pub rows: C,
 }
@@ -216,6 +240,13 @@ pub struct DualActiveSet<T, const N: usize, const M: usize> {
     z: [T; N],
     r: [T; N],
     viol: [T; M],
+    /// `jt` holds a basis (false until it is first needed: it is J₀ until then).
+    basis_ready: bool,
+    /// The last added row whose basis update (Householder reflection and R column) is deferred
+    /// until the basis is next needed, with the step direction it was added along in `pz`. A
+    /// solve that ends right after an addition never pays for it.
+    pending: Option<usize>,
+    pz: [T; N],
 }
 
 impl<T: Real, const N: usize, const M: usize> Default for DualActiveSet<T, N, M> {
@@ -277,6 +308,9 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
             z: [T::ZERO; N],
             r: [T::ZERO; N],
             viol: [T::ZERO; M],
+            basis_ready: false,
+            pending: None,
+            pz: [T::ZERO; N],
         }
     }
 
@@ -313,21 +347,37 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
         self.finish(p, status, iterations, false)
     }
 
-    /// J ← J₀, no active constraint, x ← −J₀J₀ᵀf (the unconstrained minimiser).
+    /// No active constraint, J = J₀ (not yet copied), x ← −J₀J₀ᵀf (the unconstrained minimiser).
     fn reset<C>(&mut self, p: &Problem<'_, T, N, C>) {
-        self.jt = *p.inv_chol_cols;
         self.q = 0;
         self.is_active = [false; M];
+        self.basis_ready = false;
+        self.pending = None;
         if let Some(x) = p.unconstrained {
             self.x = *x;
             return;
         }
         self.x = [T::ZERO; N];
-        for col in self.jt.iter() {
+        for col in p.inv_chol_cols.iter() {
             let t = dot(col, p.f);
             for (xi, c) in self.x.iter_mut().zip(col.iter()) {
                 *xi -= t * *c;
             }
+        }
+    }
+
+    /// Makes `jt` and R current: copies J₀ on first use, then applies a deferred addition.
+    fn ensure_basis<C: Constraints<T, N, M>>(&mut self, p: &Problem<'_, T, N, C>) {
+        if !self.basis_ready {
+            self.jt = *p.inv_chol_cols;
+            self.basis_ready = true;
+        }
+        if let Some(row) = self.pending.take() {
+            // The row occupies active position q − 1; its R column and the reflection of the
+            // free columns q − 1 .. N are computed now, from the current basis.
+            let q = self.q.saturating_sub(1);
+            p.rows.normal_in_basis(row, &self.jt, &mut self.d);
+            self.reflect(q);
         }
     }
 
@@ -357,36 +407,32 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
         }
     }
 
-    /// Adds the constraint `row` whose Jᵀn is in `d` and whose primal direction J₂d₂ is in `z`
-    /// (from [`Self::primal_direction`]): one Householder reflection P of the free columns maps
-    /// d₂ onto α·e₁ (J₂ ← J₂P, computed as a rank-one update from z), and R gains the column
-    /// (d₁, α). Returns false, changing nothing, if the normal depends on the active ones or the
-    /// set is full.
-    fn add_constraint(&mut self, row: usize, s: &Settings<T>) -> bool {
-        let q = self.q;
+    /// The basis update of an addition at active position q, with Jᵀn in `d` and the step
+    /// direction J₂d₂ in `pz`: one Householder reflection P of the free columns q.. maps d₂ onto
+    /// α·e₁ (J₂ ← J₂P, as a rank-one update from `pz`), and R gains the column (d₁, α).
+    fn reflect(&mut self, q: usize) {
         if q >= N {
-            return false;
+            return;
         }
-        let total: T = self.d.iter().fold(T::ZERO, |acc, v| acc + *v * *v);
         let free: T = self.d.iter().skip(q).fold(T::ZERO, |acc, v| acc + *v * *v);
-        if !(free > s.dependency_tol * total) || total == T::ZERO {
-            return false;
-        }
         let sigma = free.sqrt();
         let dq = self.d[q];
         let alpha = if dq > T::ZERO { -sigma } else { sigma };
-        // v = d₂ − α e₁ (v₁ = d_q − α, |v₁| ≥ σ); vᵀv = 2σ(σ + |d_q|); J₂v = z − α J_q.
-        let beta = T::ONE / (sigma * (sigma + dq.abs()));
-        let mut w = self.z;
-        for (wi, jq) in w.iter_mut().zip(self.jt[q].iter()) {
-            *wi -= alpha * *jq;
-        }
-        for (k, col) in self.jt.iter_mut().enumerate().skip(q) {
-            let vk = if k == q { dq - alpha } else { self.d[k] };
-            let g = beta * vk;
-            if g != T::ZERO {
-                for (c, wi) in col.iter_mut().zip(w.iter()) {
-                    *c -= g * *wi;
+        let denom = sigma * (sigma + dq.abs());
+        if denom > T::ZERO {
+            // v = d₂ − α e₁ (v₁ = d_q − α, |v₁| ≥ σ); vᵀv = 2σ(σ + |d_q|); J₂v = z − α J_q.
+            let beta = T::ONE / denom;
+            let mut w = self.pz;
+            for (wi, jq) in w.iter_mut().zip(self.jt[q].iter()) {
+                *wi -= alpha * *jq;
+            }
+            for (k, col) in self.jt.iter_mut().enumerate().skip(q) {
+                let vk = if k == q { dq - alpha } else { self.d[k] };
+                let g = beta * vk;
+                if g != T::ZERO {
+                    for (c, wi) in col.iter_mut().zip(w.iter()) {
+                        *c -= g * *wi;
+                    }
                 }
             }
         }
@@ -400,12 +446,54 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
                 T::ZERO
             };
         }
+    }
+
+    /// Records row `row` as active at position q with multiplier `u`, its basis update deferred
+    /// (the step direction it was added along must be in `z`).
+    fn activate(&mut self, row: usize, u: T) {
+        let q = self.q;
+        if q >= N {
+            return;
+        }
         self.act[q] = row;
+        self.u[q] = u;
         if let Some(flag) = self.is_active.get_mut(row) {
             *flag = true;
         }
+        self.pz = self.z;
+        self.pending = Some(row);
         self.q = q + 1;
-        true
+    }
+
+    /// For row `row`: d₁ = J₁ᵀn (into `d`), the step direction z = J₂J₂ᵀn (into `z`), and
+    /// returns (zᵀn, ‖Jᵀn‖²). Uses H⁻¹n − J₁d₁ while fewer than half the rows are active and
+    /// H⁻¹ is given, J₂d₂ otherwise. The basis must be current.
+    fn directions<C: Constraints<T, N, M>>(
+        &mut self,
+        p: &Problem<'_, T, N, C>,
+        row: usize,
+    ) -> (T, T) {
+        let q = self.q.min(N);
+        match p.hessian_inv {
+            Some(w) if 2 * q < N => {
+                p.rows.normal_in_basis(row, &self.jt[..q], &mut self.d[..q]);
+                p.rows.minus_inv_times(row, w, &mut self.z);
+                for (col, dk) in self.jt.iter().zip(self.d.iter()).take(q) {
+                    for (zi, c) in self.z.iter_mut().zip(col.iter()) {
+                        *zi -= *dk * *c;
+                    }
+                }
+                let znp = -p.rows.row_dot(row, &self.z);
+                let d1: T = self.d.iter().take(q).fold(T::ZERO, |acc, v| acc + *v * *v);
+                (znp, d1 + znp)
+            }
+            _ => {
+                p.rows.normal_in_basis(row, &self.jt, &mut self.d);
+                let znp = self.primal_direction();
+                let total: T = self.d.iter().fold(T::ZERO, |acc, v| acc + *v * *v);
+                (znp, total)
+            }
+        }
     }
 
     /// Drops the constraint at active position `l` and restores R to triangular form.
@@ -456,12 +544,14 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
             if self.is_active.get(i) != Some(&false) {
                 continue;
             }
-            p.rows.normal_in_basis(i, &self.jt, &mut self.d);
-            self.primal_direction();
-            if self.add_constraint(i, s) {
+            self.ensure_basis(p);
+            let (znp, total) = self.directions(p, i);
+            if znp > s.dependency_tol * total && self.q < N {
+                self.activate(i, T::ZERO);
                 iters += 1;
             }
         }
+        self.ensure_basis(p);
         // At most N drops: each removes one of at most N active rows.
         for _ in 0..=N {
             self.equality_solution(p);
@@ -546,8 +636,8 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
                 if *iterations >= s.max_iterations {
                     return Status::IterationLimit;
                 }
-                p.rows.normal_in_basis(pi, &self.jt, &mut self.d);
-                let znp = self.primal_direction();
+                self.ensure_basis(p);
+                let (znp, total) = self.directions(p, pi);
                 self.dual_direction();
                 // Dual step length: the first active multiplier to reach zero.
                 let mut t1 = T::INFINITY;
@@ -561,8 +651,7 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
                         }
                     }
                 }
-                let total: T = self.d.iter().fold(T::ZERO, |acc, v| acc + *v * *v);
-                let dependent = !(znp > s.dependency_tol * total);
+                let dependent = !(znp > s.dependency_tol * total) || self.q >= N;
                 // Primal step length: makes row p active.
                 let t2 = if dependent {
                     T::INFINITY
@@ -594,9 +683,7 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
                 u_new += t;
                 *iterations += 1;
                 if t2 <= t1 {
-                    if self.add_constraint(pi, s) {
-                        self.u[self.q - 1] = u_new;
-                    }
+                    self.activate(pi, u_new);
                     break;
                 }
                 match drop_at {
@@ -720,6 +807,7 @@ mod tests {
             inv_chol_cols: &j0,
             f: &f,
             unconstrained: None,
+            hessian_inv: None,
             rows: DenseRows { a: &a, b: &b },
         };
         DualActiveSet::<f64, 2, 3>::new().solve(&p, &Settings::default())
@@ -814,6 +902,7 @@ mod tests {
             inv_chol_cols: &j0,
             f: &f,
             unconstrained: None,
+            hessian_inv: None,
             rows: DenseRows { a: &a, b: &b },
         };
         let mut ws = DualActiveSet::<f64, 2, 3>::new();
@@ -841,6 +930,7 @@ mod tests {
             inv_chol_cols: &j0,
             f: &f,
             unconstrained: None,
+            hessian_inv: None,
             rows: DenseRows { a: &a, b: &b },
         };
         let s = DualActiveSet::<f64, 2, 3>::new().solve(
@@ -874,6 +964,7 @@ mod tests {
             inv_chol_cols: &j0,
             f: &f,
             unconstrained: None,
+            hessian_inv: None,
             rows: DenseRows { a: &a, b: &b },
         };
         let s = DualActiveSet::<f32, 2, 3>::new().solve(&p, &Settings::default());
