@@ -131,6 +131,17 @@ pub fn dot<T: Real, const N: usize>(a: &[T; N], b: &[T; N]) -> T {
     (s[0] + s[1]) + (s[2] + s[3]) + tail
 }
 
+/// True if every value is finite, branch-free: x·0 is 0 for finite x and NaN for ±∞ or NaN, so
+/// the sum of the products is 0 exactly when all are finite.
+#[inline]
+pub fn all_finite<T: Real>(v: &[T]) -> bool {
+    let mut s = T::ZERO;
+    for x in v {
+        s += *x * T::ZERO;
+    }
+    s == T::ZERO
+}
+
 /// Converts an f64 matrix to `T`.
 pub fn cast_matrix<T: Real, const R: usize, const C: usize>(m: &[[f64; C]; R]) -> [[T; C]; R] {
     let mut out = [[T::ZERO; C]; R];

@@ -45,14 +45,62 @@ fn quantile(v: &[f64], q: f64) -> f64 {
     s[i]
 }
 
-fn best_of<F: FnMut()>(mut f: F) -> f64 {
+fn best_of<F: FnMut()>(f: F) -> f64 {
+    best_of_n(REPEATS, f)
+}
+
+fn best_of_n<F: FnMut()>(repeats: usize, mut f: F) -> f64 {
     let mut best = f64::INFINITY;
-    for _ in 0..REPEATS {
+    for _ in 0..repeats {
         let t = Instant::now();
         f();
         best = best.min(t.elapsed().as_secs_f64());
     }
     best
+}
+
+/// One clarabel solve of a paper-form QP: (x, iterations).
+fn clarabel_once(h: &[Vec<f64>], q: &AxisQp) -> (Vec<f64>, usize) {
+    use clarabel::algebra::CscMatrix;
+    use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT};
+    let n = q.f.len();
+    let m = q.b.len();
+    let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+    for i in 0..n {
+        for j in i..n {
+            if h[i][j] != 0.0 {
+                pi.push(i);
+                pj.push(j);
+                pv.push(h[i][j]);
+            }
+        }
+    }
+    let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
+    for (i, r) in q.a.iter().enumerate() {
+        for (j, v) in r.iter().enumerate() {
+            if *v != 0.0 {
+                ai.push(i);
+                aj.push(j);
+                av.push(*v);
+            }
+        }
+    }
+    let p = CscMatrix::new_from_triplets(n, n, pi, pj, pv);
+    let a = CscMatrix::new_from_triplets(m, n, ai, aj, av);
+    let settings = DefaultSettings::<f64> {
+        verbose: false,
+        tol_gap_abs: 1e-10,
+        tol_gap_rel: 1e-10,
+        tol_feas: 1e-10,
+        ..DefaultSettings::default()
+    };
+    let mut solver = DefaultSolver::new(&p, &q.f, &a, &q.b, &[NonnegativeConeT(m)], settings)
+        .expect("valid problem");
+    solver.solve();
+    (
+        solver.solution.x.clone(),
+        solver.solution.iterations as usize,
+    )
 }
 
 fn dev(x: &[f64], r: &[f64]) -> f64 {
@@ -92,6 +140,90 @@ fn main() {
         (Formulation::Paper, "paper"),
     ] {
         firmware_rows(&mut rows, &set, &cases, formulation, fname);
+    }
+
+    // Clarabel (interior point, Rust): a fresh solver per QP, as it has no per-tick update of
+    // a factorisation for changing bounds. Tight tolerances so its deviation is comparable.
+    {
+        let mut row = Row {
+            note: "interior point, new solver per QP, tol 1e-10, unscaled paper form".into(),
+            ..Row::default()
+        };
+        for c in &cases {
+            let mut iters = [0usize; 2];
+            let mut xs: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
+            let t = best_of_n(5, || {
+                for (axis, q) in c.axes.iter().enumerate() {
+                    let (x, it) = clarabel_once(&h, q);
+                    xs[axis] = x;
+                    iters[axis] = it;
+                }
+            });
+            row.times.push(t);
+            row.iterations.extend(iters);
+            row.deviation.push(
+                (0..2)
+                    .map(|a| dev(&xs[a], &c.reference[a]))
+                    .fold(0.0, f64::max),
+            );
+        }
+        rows.insert("clarabel 0.11 (Rust)".into(), row);
+    }
+
+    // OSQP (ADMM, C via the `osqp` crate): set up once per QP (factorisation excluded, as for
+    // DAQP), then timed solves from a cold start with polishing.
+    {
+        let mut row = Row {
+            note: "ADMM + polish, eps 1e-7; setup (factorisation) excluded".into(),
+            ..Row::default()
+        };
+        for c in &cases {
+            let mut total = 0.0;
+            let mut d: f64 = 0.0;
+            for (axis, q) in c.axes.iter().enumerate() {
+                let n = q.f.len();
+                let p_mat = osqp::CscMatrix::from_row_iter_dense(n, n, h.iter().flatten().copied())
+                    .into_upper_tri();
+                let a_mat = osqp::CscMatrix::from_row_iter_dense(
+                    q.b.len(),
+                    n,
+                    q.a.iter().flatten().copied(),
+                );
+                let lower = vec![-1e30; q.b.len()];
+                let settings = osqp::Settings::default()
+                    .verbose(false)
+                    .eps_abs(1e-7)
+                    .eps_rel(1e-7)
+                    .max_iter(10_000)
+                    .polish(true)
+                    .warm_start(false);
+                let Ok(mut prob) = osqp::Problem::new(p_mat, &q.f, a_mat, &lower, &q.b, &settings)
+                else {
+                    row.failures += 1;
+                    continue;
+                };
+                let mut best = f64::INFINITY;
+                let mut x = Vec::new();
+                let mut it = 0;
+                for _ in 0..3 {
+                    let status = prob.solve();
+                    best = best.min(status.solve_time().as_secs_f64());
+                    it = status.iter() as usize;
+                    match status.x() {
+                        Some(sol) => x = sol.to_vec(),
+                        None => row.failures += 1,
+                    }
+                }
+                total += best;
+                row.iterations.push(it);
+                if !x.is_empty() {
+                    d = d.max(dev(&x, &c.reference[axis]));
+                }
+            }
+            row.times.push(total);
+            row.deviation.push(d);
+        }
+        rows.insert("OSQP 0.6 (C)".into(), row);
     }
 
     // External solvers through the Python script.
@@ -185,6 +317,10 @@ fn firmware_rows(
             note: "whole planner tick: build f, A, b + solve + rollout".into(),
             ..Row::default()
         };
+        let mut warm_row = Row {
+            note: "warm start from the active set of the tick 2.5 ms earlier; deviation relative to the cold solve".into(),
+            ..Row::default()
+        };
         let mut ws = DualActiveSet::<T, N_VAR, N_CON>::new();
         let settings = *planner.settings();
         for (inst, c) in set.iter().zip(cases) {
@@ -213,7 +349,41 @@ fn firmware_rows(
             }));
             plan_row.iterations.extend(plan.iterations);
             plan_row.deviation.push(d);
+            // The previous balance tick: the same push 2.5 ms earlier (state rolled back along the
+            // LIPM with the COP held), its active set as the warm start for this tick.
+            let prev = to_t(&verification::previous_tick(&inst.request(), 0.0025));
+            planner.plan(&prev).expect("valid");
+            let starts = [0, 1].map(|a| {
+                planner
+                    .last_solution(a)
+                    .map(|s| s.active.clone())
+                    .unwrap_or_default()
+            });
+            planner.plan(&req).expect("valid");
+            let problems = planner.problems();
+            let mut wd: f64 = 0.0;
+            warm_row.times.push(best_of(|| {
+                for (p, st) in problems.iter().zip(starts.iter()) {
+                    black_box(ws.solve_warm(black_box(p), &settings, st.as_slice()));
+                }
+            }));
+            for (axis, (p, st)) in problems.iter().zip(starts.iter()).enumerate() {
+                let sol = ws.solve_warm(p, &settings, st.as_slice());
+                warm_row.iterations.push(sol.iterations);
+                if sol.status != Status::Optimal {
+                    warm_row.failures += 1;
+                }
+                // Deviation from the cold solve, relative (the capture form's ξ̃_N reaches ~1e3 m
+                // on saturated pushes).
+                let cold = planner.last_solution(axis).unwrap();
+                for (a, b) in sol.x.iter().zip(cold.x.iter()) {
+                    let (a, b) = (a.to_f64(), b.to_f64());
+                    wd = wd.max((a - b).abs() / (1.0 + b.abs()));
+                }
+            }
+            warm_row.deviation.push(wd);
         }
+        rows.insert(format!("{name}, warm"), warm_row);
         rows.insert(name.clone(), row);
         rows.insert(format!("{name}, planner tick"), plan_row);
     }

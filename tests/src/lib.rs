@@ -369,3 +369,29 @@ pub fn to_f32(r: &PlanRequest<f64>) -> PlanRequest<f32> {
         elapsed_s: r.elapsed_s as f32,
     }
 }
+
+/// The same request `dt` seconds earlier: each axis' COM state rolled back along the LIPM with
+/// the COP and force held (exact for that motion), the elapsed time reduced (floored at 0).
+pub fn previous_tick(r: &PlanRequest<f64>, dt: f64) -> PlanRequest<f64> {
+    use firmware::generated as g;
+    let w = g::OMEGA_SQ.sqrt();
+    let back = |a: &AxisState<f64>| {
+        // c − c_p + f/(mω²) evolves as cosh/sinh; run it for −dt.
+        let off = a.force_n / (g::MASS_KG * g::OMEGA_SQ);
+        let e = a.com_m - a.cop_m + off;
+        let (ch, sh) = ((w * dt).cosh(), (-(w * dt)).sinh());
+        AxisState {
+            com_m: a.cop_m - off + e * ch + a.com_vel_mps * sh / w,
+            com_vel_mps: e * w * sh + a.com_vel_mps * ch,
+            ..*a
+        }
+    };
+    PlanRequest {
+        state: LipmState {
+            x: back(&r.state.x),
+            y: back(&r.state.y),
+        },
+        elapsed_s: (r.elapsed_s - dt).max(0.0),
+        ..*r
+    }
+}

@@ -26,7 +26,7 @@
 
 use super::qp::{Constraints, DualActiveSet, Problem, Settings, Solution, Status, transpose};
 use crate::generated as g;
-use crate::num::{Real, cast_matrix, cast_vector, dot};
+use crate::num::{Real, all_finite, cast_matrix, cast_vector, dot};
 use hal::Side;
 
 /// Horizon length N.
@@ -280,6 +280,34 @@ impl<T: Real> Constraints<T, N_VAR, N_CON> for AxisRows<'_, T> {
         out[ROW_REACH + 1] = -p2 - self.b[ROW_REACH + 1];
     }
 
+    fn most_violated(
+        &self,
+        x: &[T; N_VAR],
+        active: &[bool; N_CON],
+        tol: T,
+        _scratch: &mut [T; N_CON],
+    ) -> Option<(usize, T)> {
+        // One pass: per sample v = w_k − c_k p₂ against both of its bounds, then the reach rows.
+        let w = self.cop_displacements(x);
+        let p2 = x[N_HORIZON];
+        let mut worst = None;
+        let mut worst_v = tol;
+        let mut consider = |i: usize, v: T| {
+            if v > worst_v && !active[i] {
+                worst_v = v;
+                worst = Some(i);
+            }
+        };
+        for k in 0..N_HORIZON {
+            let v = w[k] - self.p2_coef[k] * p2;
+            consider(2 * k, v - self.b[2 * k]);
+            consider(2 * k + 1, -v - self.b[2 * k + 1]);
+        }
+        consider(ROW_REACH, p2 - self.b[ROW_REACH]);
+        consider(ROW_REACH + 1, -p2 - self.b[ROW_REACH + 1]);
+        worst.map(|i| (i, worst_v))
+    }
+
     fn row_dot(&self, i: usize, x: &[T; N_VAR]) -> T {
         let sign = if i % 2 == 0 { T::ONE } else { -T::ONE };
         if i >= ROW_REACH {
@@ -295,8 +323,28 @@ impl<T: Real> Constraints<T, N_VAR, N_CON> for AxisRows<'_, T> {
     }
 
     fn normal_in_basis(&self, i: usize, cols: &[[T; N_VAR]], d: &mut [T]) {
-        for (dk, col) in d.iter_mut().zip(cols.iter()) {
-            *dk = -self.row_dot(i, col);
+        // The row's shape is decided once, not per column.
+        let neg = if i % 2 == 0 { -T::ONE } else { T::ONE };
+        let pairs = d.iter_mut().zip(cols.iter());
+        if i >= ROW_REACH {
+            pairs.for_each(|(dk, col)| *dk = neg * col[N_HORIZON]);
+            return;
+        }
+        let k = (i / 2).min(N_HORIZON - 1);
+        let c = self.p2_coef[k];
+        match self.formulation {
+            Formulation::Capture if k == 0 => {
+                pairs.for_each(|(dk, col)| {
+                    *dk = neg * (dot(self.first_row, col) - c * col[N_HORIZON])
+                });
+            }
+            Formulation::Capture => {
+                pairs.for_each(|(dk, col)| *dk = neg * (col[k] - c * col[N_HORIZON]))
+            }
+            Formulation::Paper => pairs.for_each(|(dk, col)| {
+                let wk = col.iter().take(k + 1).fold(T::ZERO, |a, v| a + *v);
+                *dk = neg * (wk - c * col[N_HORIZON]);
+            }),
         }
     }
 
@@ -335,7 +383,7 @@ impl<T: Real> Constraints<T, N_VAR, N_CON> for AxisRows<'_, T> {
     }
 
     fn is_finite(&self) -> bool {
-        self.b.iter().all(|v| v.is_finite()) && self.p2_coef.iter().all(|v| v.is_finite())
+        all_finite(self.b) && all_finite(self.p2_coef)
     }
 }
 

@@ -43,7 +43,7 @@
 // `!(a > b)` is deliberate throughout: a NaN comparison must count as failure.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use crate::num::{Real, dot};
+use crate::num::{Real, all_finite, dot};
 
 /// Why a [`Settings`] is unusable.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -121,6 +121,26 @@ pub type ActiveSet<const N: usize> = heapless::Vec<u16, N>;
 pub trait Constraints<T: Real, const N: usize, const M: usize> {
     /// `out[i] = aᵢᵀx − bᵢ` for every row (positive = violated).
     fn violations(&self, x: &[T; N], out: &mut [T; M]);
+    /// The inactive row with the largest violation above `tol`, and that violation. The default
+    /// scans [`Self::violations`] (into `scratch`); structured rows can do it in one pass.
+    fn most_violated(
+        &self,
+        x: &[T; N],
+        active: &[bool; M],
+        tol: T,
+        scratch: &mut [T; M],
+    ) -> Option<(usize, T)> {
+        self.violations(x, scratch);
+        let mut worst = None;
+        let mut worst_v = tol;
+        for (i, (v, a)) in scratch.iter().zip(active.iter()).enumerate() {
+            if !*a && *v > worst_v {
+                worst_v = *v;
+                worst = Some(i);
+            }
+        }
+        worst.map(|i| (i, worst_v))
+    }
     /// aᵢᵀx for one row.
     fn row_dot(&self, i: usize, x: &[T; N]) -> T;
     /// `d[k] = −aᵢᵀ c_k` for each given column `c_k = cols[k]` (the normal in a basis).
@@ -175,8 +195,7 @@ impl<T: Real, const N: usize, const M: usize> Constraints<T, N, M> for DenseRows
         self.b.get(i).copied().unwrap_or(T::ZERO)
     }
     fn is_finite(&self) -> bool {
-        self.b.iter().all(|v| v.is_finite())
-            && self.a.iter().all(|r| r.iter().all(|v| v.is_finite()))
+        all_finite(self.b) && self.a.iter().all(|r| all_finite(r))
     }
 }
 
@@ -332,9 +351,7 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
         s: &Settings<T>,
         warm: &[u16],
     ) -> Solution<T, N, M> {
-        let finite = p.f.iter().all(|v| v.is_finite())
-            && p.unconstrained
-                .is_none_or(|x| x.iter().all(|v| v.is_finite()));
+        let finite = all_finite(p.f) && p.unconstrained.is_none_or(|x| all_finite(x));
         if s.validate().is_err() || !finite || !p.rows.is_finite() {
             return self.finish(p, Status::InvalidInput, 0, true);
         }
@@ -617,19 +634,12 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
     ) -> Status {
         loop {
             // Step 1: the most violated inactive constraint.
-            p.rows.violations(&self.x, &mut self.viol);
-            let mut worst = None;
-            let mut worst_v = s.primal_tol;
-            for (i, (v, active)) in self.viol.iter().zip(self.is_active.iter()).enumerate() {
-                if !*active && *v > worst_v {
-                    worst_v = *v;
-                    worst = Some(i);
-                }
-            }
-            let Some(pi) = worst else {
+            let Some((pi, mut violation)) =
+                p.rows
+                    .most_violated(&self.x, &self.is_active, s.primal_tol, &mut self.viol)
+            else {
                 return Status::Optimal;
             };
-            let mut violation = worst_v;
             let mut u_new = T::ZERO;
             // Step 2: partial steps (drops) until p can be added; at most N of them.
             loop {

@@ -1,11 +1,11 @@
 //! Deterministic instruction counts of the firmware QP solver (callgrind), per solve.
 //!
-//! `cargo run --release -p verification --bin qp-icount -- FORM` solves both axes of every
-//! instance of the benchmark set, cold and warm-started, each solve through the non-inlined
-//! [`solve_one`]. Run it under
-//! `valgrind --tool=callgrind --dump-after='*solve_one*' --collect-atstart=no --toggle-collect='*solve_one*'`
-//! (what `tests/scripts/qp_icount.sh` does) to get one instruction count per solve; run plainly
-//! it prints the iteration counts it will be compared with.
+//! `cargo run --release -p verification --bin qp-icount -- FORM [cold|warm]` solves both axes of
+//! every instance of the benchmark set, cold or warm-started from the previous balance tick's
+//! active set, each solve through the non-inlined [`solve_one`]. Under callgrind with
+//! `--toggle-collect=qp_icount::solve_one --dump-after=qp_icount::solve_one` (what
+//! `tests/scripts/qp_icount.sh` does) that gives one instruction count per solve; it also prints
+//! the iteration counts.
 
 use firmware::mpc::planner::{AxisRows, N_CON, N_VAR};
 use firmware::mpc::qp::{DualActiveSet, Problem, Settings, Solution};
@@ -27,7 +27,7 @@ pub fn solve_one<T: Real>(
 fn run<T: Real>(
     to_t: impl Fn(&firmware::mpc::PlanRequest<f64>) -> firmware::mpc::PlanRequest<T>,
     form: Formulation,
-    warm_too: bool,
+    warm: bool,
 ) {
     let set = verification::bench_set::load();
     let mut planner = StepPlanner::<T>::with_formulation(form);
@@ -35,22 +35,39 @@ fn run<T: Real>(
     let settings = *planner.settings();
     let mut iters = Vec::new();
     for inst in &set {
-        planner.plan(&to_t(&inst.request())).expect("valid");
-        for p in planner.problems() {
-            let cold = solve_one(&mut ws, &p, &settings, &[]);
-            let warm = if warm_too {
-                solve_one(&mut ws, &p, &settings, cold.active.as_slice()).iterations
-            } else {
-                0
-            };
-            iters.push((cold.iterations, warm));
+        let req = inst.request();
+        // Warm: the active sets of the same push one balance tick (2.5 ms) earlier.
+        let starts = if warm {
+            planner
+                .plan(&to_t(&verification::previous_tick(&req, 0.0025)))
+                .expect("valid");
+            [0, 1].map(|a| {
+                planner
+                    .last_solution(a)
+                    .map(|s| s.active.clone())
+                    .unwrap_or_default()
+            })
+        } else {
+            Default::default()
+        };
+        planner.plan(&to_t(&req)).expect("valid");
+        for (p, start) in planner.problems().iter().zip(starts.iter()) {
+            let sol = solve_one(&mut ws, p, &settings, start.as_slice());
+            iters.push(sol.iterations);
         }
     }
-    let cold_max = iters.iter().map(|i| i.0).max().unwrap_or(0);
-    let warm_max = iters.iter().map(|i| i.1).max().unwrap_or(0);
+    iters.sort_unstable();
     println!(
-        "{} solves: max iterations cold {cold_max}, warm (from its own optimal set) {warm_max}",
-        iters.len()
+        "{} solves ({}): iterations median {}, max {} (cap {})",
+        iters.len(),
+        if warm {
+            "warm from the previous tick"
+        } else {
+            "cold"
+        },
+        iters[iters.len() / 2],
+        iters[iters.len() - 1],
+        settings.max_iterations
     );
 }
 
@@ -58,7 +75,7 @@ fn main() {
     let arg = std::env::args()
         .nth(1)
         .unwrap_or_else(|| "capture-f64".into());
-    let warm = std::env::args().nth(2).as_deref() != Some("cold");
+    let warm = std::env::args().nth(2).as_deref() == Some("warm");
     match arg.as_str() {
         "capture-f64" => run::<f64>(|r| *r, Formulation::Capture, warm),
         "capture-f32" => run::<f32>(verification::to_f32, Formulation::Capture, warm),
