@@ -1,6 +1,6 @@
 //! PR-MPC QP benchmark: every solver on the same checked-in instances, in one run.
 //!
-//! `cargo bench -p verification --bench qp` — times, per instance (both axes' QPs):
+//! `cargo bench -p verification --bench qp --features osqp` — times, per instance (both axes' QPs):
 //! the firmware solver in f64 and f32 (paper form and the bound form it runs in the planner),
 //! clarabel and OSQP, and — through `tests/scripts/bench_external.py`, fed the same QPs as JSON —
 //! DAQP and quadprog. Prints a ratio table (median and p99 per solver, iterations, max deviation
@@ -172,6 +172,7 @@ fn main() {
 
     // OSQP (ADMM, C via the `osqp` crate): set up once per QP (factorisation excluded, as for
     // DAQP), then timed solves from a cold start with polishing.
+    #[cfg(feature = "osqp")]
     {
         let mut row = Row {
             note: "ADMM + polish, eps 1e-7; setup (factorisation) excluded".into(),
@@ -289,6 +290,10 @@ fn main() {
         );
     }
 
+    #[cfg(not(feature = "osqp"))]
+    eprintln!(
+        "note: the OSQP row needs `--features osqp` (which builds OSQP's C sources with cmake)"
+    );
     print_table(&rows, external_ok, cases.len());
 }
 

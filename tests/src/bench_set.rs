@@ -72,66 +72,76 @@ impl Instance {
     }
 }
 
-/// Generates the set (deterministic): 100 recoverable pushes, 100 saturated pushes, 40 no-step
-/// plans, each with a constant force, either swing foot and an elapsed time across the step.
+/// Generates the set (deterministic): 100 recoverable and 100 saturated step plans and 40 no-step
+/// plans. Candidates are drawn with pushes of 0–1.2 m/s in any direction, constant forces up to
+/// 60 N, either swing foot, feet offsets and elapsed times across the step; a step candidate is
+/// *recoverable* if its f64 plan brings the COM to rest (final speed < 1 cm/s) and *saturated*
+/// otherwise (the COP rides its bounds and the COM still moves at the horizon's end).
 pub fn generate() -> Vec<Instance> {
     use firmware::generated as g;
     let mut r = crate::rng(20101);
     let touch = (g::DOUBLE_SUPPORT_STEPS + g::SINGLE_SUPPORT_STEPS) as f64 * g::TIMESTEP_S;
-    let mut out = Vec::new();
-    for (kind, count, speed) in [
-        ("recoverable", 100, 0.0..0.25),
-        ("saturated", 100, 0.4..1.2),
-        ("no-step", 40, 0.0..0.2),
-    ] {
-        for _ in 0..count {
-            let v = r.random_range(speed.clone());
-            let dir: f64 = if kind == "recoverable" {
-                r.random_range(-0.6..0.6)
-            } else {
-                r.random_range(0.0..std::f64::consts::TAU)
-            };
-            let dir = if kind == "recoverable" && r.random_bool(0.3) {
-                dir + std::f64::consts::PI
-            } else {
-                dir
-            };
-            let force = r.random_range(0.0..60.0);
-            let fdir = r.random_range(0.0..std::f64::consts::TAU);
-            let half = 0.5 * g::STANCE_WIDTH_M + r.random_range(-0.02..0.03);
-            let dx = r.random_range(-0.08..0.08);
-            let left = [0.5 * dx, half];
-            let right = [-0.5 * dx, -half];
-            let swing = if r.random_bool(0.5) { "left" } else { "right" };
-            let step = kind != "no-step";
-            let elapsed = if step && r.random_bool(0.6) {
-                r.random_range(0.0..touch)
-            } else {
-                0.0
-            };
-            let com = [r.random_range(-0.02..0.02), r.random_range(-0.02..0.02)];
-            let cop = [
-                com[0] + r.random_range(-0.02..0.02),
-                com[1] + r.random_range(-0.02..0.02),
-            ];
-            let round = |x: f64| (x * 1e9).round() / 1e9;
-            out.push(Instance {
-                id: out.len(),
-                kind: kind.into(),
-                state_x: [com[0], v * dir.cos(), cop[0], force * fdir.cos()].map(round),
-                state_y: [com[1], v * dir.sin(), cop[1], force * fdir.sin()].map(round),
-                left_foot: left.map(round),
-                right_foot: right.map(round),
-                swing: swing.into(),
-                step_ref: if swing == "left" {
-                    left.map(round)
-                } else {
-                    right.map(round)
-                },
-                step,
-                elapsed_s: round(elapsed),
-            });
+    let mut planner = StepPlanner::<f64>::new();
+    let mut out: Vec<Instance> = Vec::new();
+    let (mut recoverable, mut saturated, mut no_step) = (0, 0, 0);
+    while recoverable < 100 || saturated < 100 || no_step < 40 {
+        let step = no_step >= 40 || r.random_bool(0.8);
+        let v: f64 = if step {
+            r.random_range(0.0..1.2)
+        } else {
+            r.random_range(0.0..0.2)
+        };
+        let dir = r.random_range(0.0..std::f64::consts::TAU);
+        let force = r.random_range(0.0..60.0);
+        let fdir = r.random_range(0.0..std::f64::consts::TAU);
+        let half = 0.5 * g::STANCE_WIDTH_M + r.random_range(-0.02..0.03);
+        let dx = r.random_range(-0.08..0.08);
+        let swing = if r.random_bool(0.5) { "left" } else { "right" };
+        let elapsed = if step && r.random_bool(0.6) {
+            r.random_range(0.0..touch)
+        } else {
+            0.0
+        };
+        let com = [r.random_range(-0.02..0.02), r.random_range(-0.02..0.02)];
+        let cop = [
+            com[0] + r.random_range(-0.02..0.02),
+            com[1] + r.random_range(-0.02..0.02),
+        ];
+        let round = |x: f64| (x * 1e9).round() / 1e9;
+        let (left, right) = ([0.5 * dx, half].map(round), [-0.5 * dx, -half].map(round));
+        let mut inst = Instance {
+            id: out.len(),
+            kind: String::new(),
+            state_x: [com[0], v * dir.cos(), cop[0], force * fdir.cos()].map(round),
+            state_y: [com[1], v * dir.sin(), cop[1], force * fdir.sin()].map(round),
+            left_foot: left,
+            right_foot: right,
+            swing: swing.into(),
+            step_ref: if swing == "left" { left } else { right },
+            step,
+            elapsed_s: round(elapsed),
+        };
+        let Ok(plan) = planner.plan(&inst.request()) else {
+            continue;
+        };
+        let end_speed = plan
+            .com_vel_mps
+            .map(|a| a[a.len() - 1].abs())
+            .into_iter()
+            .fold(0.0, f64::max);
+        let kind = match (step, end_speed < 0.01) {
+            (false, _) if no_step < 40 => "no-step",
+            (true, true) if recoverable < 100 => "recoverable",
+            (true, false) if saturated < 100 => "saturated",
+            _ => continue,
+        };
+        match kind {
+            "no-step" => no_step += 1,
+            "recoverable" => recoverable += 1,
+            _ => saturated += 1,
         }
+        inst.kind = kind.into();
+        out.push(inst);
     }
     out
 }

@@ -176,44 +176,29 @@ fn equality_kkt(
 ) -> Option<(Vec<f64>, Vec<f64>)> {
     let n = f.len();
     let k = n + active.len();
-    let mut m = vec![vec![0.0; k + 1]; k];
+    // K [x; λ] = r with K = [H A_Aᵀ; A_A 0], r = [−f; b_A].
+    let mut kk = vec![vec![0.0; k]; k];
+    let mut rhs = vec![0.0; k];
     for i in 0..n {
-        m[i][..n].copy_from_slice(&h[i]);
-        m[i][k] = -f[i];
+        kk[i][..n].copy_from_slice(&h[i]);
+        rhs[i] = -f[i];
     }
     for (r, &i) in active.iter().enumerate() {
         for j in 0..n {
-            m[n + r][j] = a[i][j];
-            m[j][n + r] = a[i][j];
+            kk[n + r][j] = a[i][j];
+            kk[j][n + r] = a[i][j];
         }
-        m[n + r][k] = b[i];
+        rhs[n + r] = b[i];
     }
-    let scale = m
-        .iter()
-        .flat_map(|r| r[..k].iter())
-        .fold(0.0f64, |acc, v| acc.max(v.abs()));
-    for c in 0..k {
-        let piv = (c..k).max_by(|&p, &q| m[p][c].abs().total_cmp(&m[q][c].abs()))?;
-        if m[piv][c].abs() <= 1e-14 * scale || m[piv][c].is_nan() {
-            return None;
-        }
-        m.swap(c, piv);
-        for r in c + 1..k {
-            let fac = m[r][c] / m[c][c];
-            if fac != 0.0 {
-                for j in c..=k {
-                    m[r][j] -= fac * m[c][j];
-                }
-            }
-        }
-    }
-    let mut sol = vec![0.0; k];
-    for r in (0..k).rev() {
-        let mut acc = m[r][k];
-        for j in r + 1..k {
-            acc -= m[r][j] * sol[j];
-        }
-        sol[r] = acc / m[r][r];
+    let lu = Lu::factor(&kk)?;
+    let mut sol = lu.solve(&rhs);
+    // Two steps of iterative refinement: K is as ill-conditioned as H (~1e8 on the paper form).
+    for _ in 0..2 {
+        let res: Vec<f64> = (0..k)
+            .map(|i| rhs[i] - kk[i].iter().zip(&sol).map(|(p, q)| p * q).sum::<f64>())
+            .collect();
+        let corr = lu.solve(&res);
+        sol.iter_mut().zip(&corr).for_each(|(s, c)| *s += c);
     }
     if !sol.iter().all(|v| v.is_finite()) {
         return None;
@@ -223,6 +208,56 @@ fn equality_kkt(
         zp[i] = sol[n + r];
     }
     Some((sol[..n].to_vec(), zp))
+}
+
+/// Dense LU with partial pivoting (for the reference polish only).
+struct Lu {
+    m: Vec<Vec<f64>>,
+    perm: Vec<usize>,
+}
+
+impl Lu {
+    fn factor(k: &[Vec<f64>]) -> Option<Lu> {
+        let n = k.len();
+        let mut m = k.to_vec();
+        let mut perm: Vec<usize> = (0..n).collect();
+        let scale = m.iter().flatten().fold(0.0f64, |acc, v| acc.max(v.abs()));
+        for c in 0..n {
+            let piv = (c..n).max_by(|&p, &q| m[p][c].abs().total_cmp(&m[q][c].abs()))?;
+            if m[piv][c].abs() <= 1e-14 * scale || m[piv][c].is_nan() {
+                return None;
+            }
+            m.swap(c, piv);
+            perm.swap(c, piv);
+            for r in c + 1..n {
+                let fac = m[r][c] / m[c][c];
+                m[r][c] = fac;
+                if fac != 0.0 {
+                    for j in c + 1..n {
+                        m[r][j] -= fac * m[c][j];
+                    }
+                }
+            }
+        }
+        Some(Lu { m, perm })
+    }
+
+    fn solve(&self, b: &[f64]) -> Vec<f64> {
+        let n = self.m.len();
+        let mut y: Vec<f64> = self.perm.iter().map(|&p| b[p]).collect();
+        for r in 0..n {
+            for j in 0..r {
+                y[r] -= self.m[r][j] * y[j];
+            }
+        }
+        for r in (0..n).rev() {
+            for j in r + 1..n {
+                y[r] -= self.m[r][j] * y[j];
+            }
+            y[r] /= self.m[r][r];
+        }
+        y
+    }
 }
 
 /// ½xᵀHx + fᵀx.

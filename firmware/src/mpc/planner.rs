@@ -24,6 +24,40 @@
 //! plan never cross-steps. In [`StepMode::NoStep`] every sample is phase 0 and p₂ is pinned to
 //! the swing foot's current position, which makes C_goal the centre of the current support.
 
+//!
+//! # Why the QP is solved in capture-point variables (f32 accuracy)
+//!
+//! Condensed in the paper's variables z = (u₀ … u_{N−1}, p₂) the Hessian has cond(H) ≈ 1.7e8
+//! (ZOH; 1.5e6 Euler). The cause is the LIPM's unstable mode: with ξ = c + ċ/ω the capture
+//! point, ξ̇ = ω(ξ − c_p + f/(mω²)), so a COP change at step j moves ξ at step k by a factor
+//! ~e^{ω(k−j)T} — up to e^{ωNT} ≈ 1.5e4 over the 3 s horizon — and the COM cost w₁‖C_goal − C‖²
+//! weights that one direction by ~2e8 while every other direction sees O(1). In f32 (ε ≈ 6e-8)
+//! a solve then carries no correct digit in that direction: measured on 1000 random instances the
+//! paper-form f32 plan misses the f64 footstep by up to 0.45 m.
+//!
+//! The cure is a change of variables that puts the unstable mode in one coordinate. Let
+//! w_k = c_p,k − c_p,0 = Σ_{j<k} u_j (u = D w, D the difference matrix) and let
+//! ξ̃_N = κᵀw be the input-driven part of the terminal capture point (κ = row N of the
+//! capture-point rows of B̄, times D; |κ₁| ≈ 5.4e3 ≫ |κ_N| ≈ 0.4). Take
+//!
+//! ```text
+//! y = (ξ̃_N, w₂, …, w_N, p₂),     w₁ = (ξ̃_N − Σ_{j≥2} κ_j w_j) / κ₁ = tᵀy,     z = P y
+//! ```
+//!
+//! i.e. eliminate w₁, the COP whose coefficient in ξ̃_N is the largest (a division by the largest
+//! pivot: the coefficients of t are ≤ 0.53, the one on ξ̃_N is 1.9e-4). P is invertible, so
+//! H_y = PᵀHP, f_y = Pᵀf describe the same QP; cond(H_y) ≈ 26 (`codegen`'s test checks < 100
+//! for both discretisations). The constraints get simpler, not harder: w_k = y_k for k ≥ 2 are
+//! bounds (minus ½p₂ after touchdown), and only w₁ = tᵀy is a dense row. The multipliers, the
+//! active set and the objective are unchanged by the change of variables, so solutions compare
+//! one to one with the paper form (and with clarabel on it).
+//!
+//! Measured (`tests/f32_accuracy.rs`, `tests/qp_vs_clarabel.rs`): on the 240-instance benchmark
+//! set the f32 plan's footstep and COP trajectory are within 0.16 mm of f64 with identical active
+//! sets (0.37 mm warm-started); on 1000 random instances within 0.2 mm, all Optimal. Scaling alone
+//! does not do it: Jacobi scaling of the paper form leaves cond ≈ 4e8 (the columns of the early
+//! COPs are nearly parallel, not just large).
+
 use super::qp::{Constraints, DualActiveSet, Problem, Settings, Solution, Status, transpose};
 use crate::generated as g;
 use crate::num::{Real, all_finite, cast_matrix, cast_vector, dot};
@@ -226,6 +260,11 @@ fn capture_inverse() -> [[f64; N_VAR]; N_VAR] {
     w
 }
 
+/// +1 for the upper-bound row of a pair (even index), −1 for the lower one.
+fn row_sign<T: Real>(i: usize) -> T {
+    if i.is_multiple_of(2) { T::ONE } else { -T::ONE }
+}
+
 /// One axis' QP rows, structured: row 2k is w_k − c_k p₂ ≤ b_2k and row 2k+1 its negation
 /// (w_k the COP displacement at sample k+1, c_k the goal's p₂ coefficient: ½ after touchdown,
 /// else 0), rows 2N and 2N+1 bound p₂. In the paper form w_k = Σ_{j≤k} u_j; in the capture form
@@ -309,7 +348,7 @@ impl<T: Real> Constraints<T, N_VAR, N_CON> for AxisRows<'_, T> {
     }
 
     fn row_dot(&self, i: usize, x: &[T; N_VAR]) -> T {
-        let sign = if i % 2 == 0 { T::ONE } else { -T::ONE };
+        let sign = row_sign::<T>(i);
         if i >= ROW_REACH {
             return sign * x[N_HORIZON];
         }
@@ -324,7 +363,7 @@ impl<T: Real> Constraints<T, N_VAR, N_CON> for AxisRows<'_, T> {
 
     fn normal_in_basis(&self, i: usize, cols: &[[T; N_VAR]], d: &mut [T]) {
         // The row's shape is decided once, not per column.
-        let neg = if i % 2 == 0 { -T::ONE } else { T::ONE };
+        let neg = -row_sign::<T>(i);
         let pairs = d.iter_mut().zip(cols.iter());
         if i >= ROW_REACH {
             pairs.for_each(|(dk, col)| *dk = neg * col[N_HORIZON]);
@@ -354,7 +393,7 @@ impl<T: Real> Constraints<T, N_VAR, N_CON> for AxisRows<'_, T> {
                 *a += c * *x;
             }
         }
-        let sign = if i % 2 == 0 { T::ONE } else { -T::ONE };
+        let sign = row_sign::<T>(i);
         let mut acc = [T::ZERO; N_VAR];
         if i >= ROW_REACH {
             add(&mut acc, &cols[N_HORIZON], T::ONE);

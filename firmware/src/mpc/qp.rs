@@ -67,6 +67,9 @@ pub struct Settings<T> {
     /// A new normal counts as linearly dependent on the active ones when the squared sine of its
     /// angle to their span (in the H⁻¹ metric) is below this. Default (1000ε)².
     pub dependency_tol: T,
+    /// Warm starts with fewer rows than this are ignored (solved cold): the cold iterations reach
+    /// a small active set for less than the warm start's O(N²) factorisation costs. Default 3.
+    pub warm_start_min_rows: usize,
 }
 
 impl<T: Real> Default for Settings<T> {
@@ -78,6 +81,7 @@ impl<T: Real> Default for Settings<T> {
             primal_tol: T::from_f64(primal),
             zero_tol: T::from_f64(16.0) * eps,
             dependency_tol: (T::from_f64(1000.0) * eps) * (T::from_f64(1000.0) * eps),
+            warm_start_min_rows: 3,
         }
     }
 }
@@ -357,7 +361,7 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
         }
         self.reset(p);
         let mut iterations = 0usize;
-        if !warm.is_empty() {
+        if !warm.is_empty() && warm.len() >= s.warm_start_min_rows {
             iterations = self.warm_start(p, s, warm);
         }
         let status = self.iterate(p, s, &mut iterations);
@@ -917,13 +921,21 @@ mod tests {
         };
         let mut ws = DualActiveSet::<f64, 2, 3>::new();
         let cold = ws.solve(&p, &Settings::default());
-        let warm = ws.solve_warm(&p, &Settings::default(), cold.active.as_slice());
+        let always = Settings {
+            warm_start_min_rows: 0,
+            ..Settings::default()
+        };
+        let warm = ws.solve_warm(&p, &always, cold.active.as_slice());
         assert_eq!(cold.status, Status::Optimal);
         assert_eq!(warm.status, Status::Optimal);
         assert!((cold.x[0] - warm.x[0]).abs() < 1e-14 && (cold.x[1] - warm.x[1]).abs() < 1e-14);
         assert_eq!(warm.iterations, cold.active.len());
         // A wrong warm start (a row that is not active at the optimum) still ends optimal.
-        let wrong = ws.solve_warm(&p, &Settings::default(), &[2, 7, 2]);
+        let always = Settings {
+            warm_start_min_rows: 0,
+            ..Settings::default()
+        };
+        let wrong = ws.solve_warm(&p, &always, &[2, 7, 2]);
         assert_eq!(wrong.status, Status::Optimal);
         assert!((cold.x[0] - wrong.x[0]).abs() < 1e-12 && (cold.x[1] - wrong.x[1]).abs() < 1e-12);
     }
