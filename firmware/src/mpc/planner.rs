@@ -53,8 +53,8 @@
 //! one to one with the paper form (and with clarabel on it).
 //!
 //! Measured (`tests/f32_accuracy.rs`, `tests/qp_vs_clarabel.rs`): on the 240-instance benchmark
-//! set the f32 plan's footstep and COP trajectory are within 0.16 mm of f64 with identical active
-//! sets (0.37 mm warm-started); on 1000 random instances within 0.2 mm, all Optimal. Scaling alone
+//! set the f32 plan's footstep and COP trajectory are within 0.18 mm of f64 with identical active
+//! sets (0.42 mm warm-started); on 1000 random instances within 0.2 mm, all Optimal. Scaling alone
 //! does not do it: Jacobi scaling of the paper form leaves cond ≈ 4e8 (the columns of the early
 //! COPs are nearly parallel, not just large).
 
