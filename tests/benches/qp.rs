@@ -59,48 +59,10 @@ fn best_of_n<F: FnMut()>(repeats: usize, mut f: F) -> f64 {
     best
 }
 
-/// One clarabel solve of a paper-form QP: (x, iterations).
+/// One clarabel solve of a paper-form QP, as a user would run it: (x, iterations).
 fn clarabel_once(h: &[Vec<f64>], q: &AxisQp) -> (Vec<f64>, usize) {
-    use clarabel::algebra::CscMatrix;
-    use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT};
-    let n = q.f.len();
-    let m = q.b.len();
-    let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
-    for i in 0..n {
-        for j in i..n {
-            if h[i][j] != 0.0 {
-                pi.push(i);
-                pj.push(j);
-                pv.push(h[i][j]);
-            }
-        }
-    }
-    let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
-    for (i, r) in q.a.iter().enumerate() {
-        for (j, v) in r.iter().enumerate() {
-            if *v != 0.0 {
-                ai.push(i);
-                aj.push(j);
-                av.push(*v);
-            }
-        }
-    }
-    let p = CscMatrix::new_from_triplets(n, n, pi, pj, pv);
-    let a = CscMatrix::new_from_triplets(m, n, ai, aj, av);
-    let settings = DefaultSettings::<f64> {
-        verbose: false,
-        tol_gap_abs: 1e-10,
-        tol_gap_rel: 1e-10,
-        tol_feas: 1e-10,
-        ..DefaultSettings::default()
-    };
-    let mut solver = DefaultSolver::new(&p, &q.f, &a, &q.b, &[NonnegativeConeT(m)], settings)
-        .expect("valid problem");
-    solver.solve();
-    (
-        solver.solution.x.clone(),
-        solver.solution.iterations as usize,
-    )
+    let (x, _, _, iterations) = verification::clarabel_raw(h, &q.f, &q.a, &q.b, 1e-10);
+    (x, iterations as usize)
 }
 
 fn dev(x: &[f64], r: &[f64]) -> f64 {

@@ -41,7 +41,7 @@ pub fn clarabel_solve(h: &[Vec<f64>], f: &[f64], a: &[Vec<f64>], b: &[f64]) -> R
         .iter()
         .map(|r| r.iter().zip(&d).map(|(p, q)| p * q).collect())
         .collect();
-    let raw = clarabel_raw(&hs, &fs, &as_, b);
+    let raw = clarabel_raw(&hs, &fs, &as_, b, 1e-11);
     let mut x: Vec<f64> = raw.0.iter().zip(&d).map(|(y, di)| y * di).collect();
     let mut z: Vec<f64> = raw.1.iter().map(|v| v / sigma).collect();
     let status = raw.2;
@@ -59,44 +59,41 @@ pub fn clarabel_solve(h: &[Vec<f64>], f: &[f64], a: &[Vec<f64>], b: &[f64]) -> R
     }
 }
 
-fn clarabel_raw(
+/// One plain clarabel solve of min ½xᵀHx + fᵀx s.t. Ax ≤ b (no scaling, no polish) at
+/// tolerance `tol`: (x, z, status, iterations).
+pub fn clarabel_raw(
     h: &[Vec<f64>],
     f: &[f64],
     a: &[Vec<f64>],
     b: &[f64],
-) -> (Vec<f64>, Vec<f64>, SolverStatus) {
+    tol: f64,
+) -> (Vec<f64>, Vec<f64>, SolverStatus, u32) {
     let n = f.len();
     let m = b.len();
-    let mut ti = Vec::new();
-    let mut tj = Vec::new();
-    let mut tv = Vec::new();
-    for (i, row) in h.iter().enumerate() {
-        for (j, v) in row.iter().enumerate() {
-            if j >= i && *v != 0.0 {
-                ti.push(i);
-                tj.push(j);
-                tv.push(*v);
+    // P upper triangle, A as triplets.
+    let triplets = |rows: &[Vec<f64>], upper: bool| {
+        let (mut ti, mut tj, mut tv) = (Vec::new(), Vec::new(), Vec::new());
+        for (i, row) in rows.iter().enumerate() {
+            for (j, v) in row.iter().enumerate() {
+                if (!upper || j >= i) && *v != 0.0 {
+                    ti.push(i);
+                    tj.push(j);
+                    tv.push(*v);
+                }
             }
         }
-    }
-    let p = CscMatrix::new_from_triplets(n, n, ti, tj, tv);
-    let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
-    for (i, row) in a.iter().enumerate() {
-        for (j, v) in row.iter().enumerate() {
-            if *v != 0.0 {
-                ai.push(i);
-                aj.push(j);
-                av.push(*v);
-            }
-        }
-    }
+        (ti, tj, tv)
+    };
+    let (pi, pj, pv) = triplets(h, true);
+    let (ai, aj, av) = triplets(a, false);
+    let p = CscMatrix::new_from_triplets(n, n, pi, pj, pv);
     let amat = CscMatrix::new_from_triplets(m, n, ai, aj, av);
     let settings = DefaultSettings::<f64> {
         verbose: false,
         max_iter: 500,
-        tol_gap_abs: 1e-11,
-        tol_gap_rel: 1e-11,
-        tol_feas: 1e-11,
+        tol_gap_abs: tol,
+        tol_gap_rel: tol,
+        tol_feas: tol,
         tol_ktratio: 1e-10,
         presolve_enable: false,
         ..DefaultSettings::default()
@@ -105,11 +102,8 @@ fn clarabel_raw(
     let mut solver = DefaultSolver::new(&p, f, &amat, b, &cones, settings)
         .expect("clarabel accepts the problem");
     solver.solve();
-    (
-        solver.solution.x.clone(),
-        solver.solution.z.clone(),
-        solver.solution.status,
-    )
+    let sol = &solver.solution;
+    (sol.x.clone(), sol.z.clone(), sol.status, sol.iterations)
 }
 
 /// Polishes an interior-point solution (as OSQP's polish does): takes the rows clarabel found

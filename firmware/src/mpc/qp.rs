@@ -814,17 +814,27 @@ pub fn transpose<T: Copy + Default, const N: usize>(m: &[[T; N]; N]) -> [[T; N];
 mod tests {
     use super::*;
 
-    fn solve2(h: [[f64; 2]; 2], f: [f64; 2], a: [[f64; 2]; 3], b: [f64; 3]) -> Solution<f64, 2, 3> {
-        let j0 = inverse_cholesky(&h).unwrap();
-        let p = Problem {
-            hessian: &h,
-            inv_chol_cols: &j0,
-            f: &f,
+    /// A dense problem with the solver computing everything itself.
+    fn dense<'a, T: Real, const N: usize, const M: usize>(
+        h: &'a [[T; N]; N],
+        j0: &'a [[T; N]; N],
+        f: &'a [T; N],
+        a: &'a [[T; N]; M],
+        b: &'a [T; M],
+    ) -> Problem<'a, T, N, DenseRows<'a, T, N, M>> {
+        Problem {
+            hessian: h,
+            inv_chol_cols: j0,
+            f,
             unconstrained: None,
             hessian_inv: None,
-            rows: DenseRows { a: &a, b: &b },
-        };
-        DualActiveSet::<f64, 2, 3>::new().solve(&p, &Settings::default())
+            rows: DenseRows { a, b },
+        }
+    }
+
+    fn solve2(h: [[f64; 2]; 2], f: [f64; 2], a: [[f64; 2]; 3], b: [f64; 3]) -> Solution<f64, 2, 3> {
+        let j0 = inverse_cholesky(&h).unwrap();
+        DualActiveSet::<f64, 2, 3>::new().solve(&dense(&h, &j0, &f, &a, &b), &Settings::default())
     }
 
     #[test]
@@ -911,14 +921,7 @@ mod tests {
         let a = [[1.0, 1.0], [1.0, 0.0], [0.0, 1.0]];
         let b = [1.0, 0.8, 0.9];
         let j0 = inverse_cholesky(&h).unwrap();
-        let p = Problem {
-            hessian: &h,
-            inv_chol_cols: &j0,
-            f: &f,
-            unconstrained: None,
-            hessian_inv: None,
-            rows: DenseRows { a: &a, b: &b },
-        };
+        let p = dense(&h, &j0, &f, &a, &b);
         let mut ws = DualActiveSet::<f64, 2, 3>::new();
         let cold = ws.solve(&p, &Settings::default());
         let always = Settings {
@@ -947,14 +950,7 @@ mod tests {
         let f = [-2.0, -2.0];
         let a = [[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]];
         let b = [0.3, 0.3, 0.8];
-        let p = Problem {
-            hessian: &h,
-            inv_chol_cols: &j0,
-            f: &f,
-            unconstrained: None,
-            hessian_inv: None,
-            rows: DenseRows { a: &a, b: &b },
-        };
+        let p = dense(&h, &j0, &f, &a, &b);
         let s = DualActiveSet::<f64, 2, 3>::new().solve(
             &p,
             &Settings {
@@ -981,14 +977,7 @@ mod tests {
         let f = [-1.0f32, -1.0];
         let a = [[1.0f32, 1.0], [-1.0, 0.0], [0.0, -1.0]];
         let b = [1.0f32, 5.0, 5.0];
-        let p = Problem {
-            hessian: &h,
-            inv_chol_cols: &j0,
-            f: &f,
-            unconstrained: None,
-            hessian_inv: None,
-            rows: DenseRows { a: &a, b: &b },
-        };
+        let p = dense(&h, &j0, &f, &a, &b);
         let s = DualActiveSet::<f32, 2, 3>::new().solve(&p, &Settings::default());
         assert_eq!(s.status, Status::Optimal);
         assert!((s.x[0] - 0.5).abs() < 1e-6);
