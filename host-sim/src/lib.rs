@@ -1,9 +1,11 @@
 //! Host side of the project: the `host-sim` tool's library.
 //!
 //! Today: one PR-MPC plan from a given LIPM state ([`plan`]), its Fig.-4-style plot ([`plot`])
-//! and a JSON dump of the QP ([`qp_dump`]) so any solver can be compared on it. The simulated
-//! Sarcos-class plant behind the HAL is a later issue.
+//! and a JSON dump of the QP ([`qp_dump`]) so any solver can be compared on it; and the start of
+//! the simulated Sarcos-class plant: its rigid-body dynamics from the URDF ([`dynamics`]). Contact,
+//! hydraulics, sensors and the HAL implementation are not built yet.
 
+pub mod dynamics;
 pub mod plan;
 pub mod plot;
 pub mod qp_dump;

@@ -1,0 +1,295 @@
+//! Floating-base rigid-body algorithms (Featherstone, *Rigid Body Dynamics Algorithms*, 2008):
+//! forward kinematics, RNEA (inverse dynamics), CRBA (mass matrix) and ABA (forward dynamics),
+//! with energy and momentum for checks. All work happens in a [`Workspace`] allocated once per
+//! model: no heap allocation per call.
+//!
+//! Gravity enters as a fictitious acceleration of the base, a₀′ = a₀ − a_g (Featherstone §5.3),
+//! so every algorithm includes it without per-body gravity forces.
+
+use super::model::Model;
+use super::spatial::{SVec, Xform, ang, cross_force, cross_motion, lin, svec};
+use nalgebra::{DMatrix, DVector, Matrix6, UnitQuaternion, Vector3, Vector6};
+
+/// Position and velocity of the whole robot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct State {
+    /// Base origin in world coordinates.
+    pub base_pos: Vector3<f64>,
+    /// Base orientation (base → world rotation).
+    pub base_rot: UnitQuaternion<f64>,
+    /// Joint angles.
+    pub q: DVector<f64>,
+    /// ν = (base [ω; v] in base coordinates, joint rates).
+    pub v: DVector<f64>,
+}
+
+impl State {
+    /// The model's zero configuration at rest, base at `base_pos`.
+    pub fn zero(model: &Model, base_pos: Vector3<f64>) -> State {
+        State {
+            base_pos,
+            base_rot: UnitQuaternion::identity(),
+            q: DVector::zeros(model.n_joints()),
+            v: DVector::zeros(model.nv()),
+        }
+    }
+}
+
+/// Scratch space for one model.
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    /// Parent → body transforms.
+    pub x_parent: Vec<Xform>,
+    /// World → body transforms.
+    pub x_world: Vec<Xform>,
+    /// Body spatial velocities (body coordinates).
+    pub vel: Vec<SVec>,
+    acc: Vec<SVec>,
+    force: Vec<SVec>,
+    c: Vec<SVec>,
+    ia: Vec<Matrix6<f64>>,
+    pa: Vec<SVec>,
+    u_vec: Vec<SVec>,
+    d: Vec<f64>,
+    u: Vec<f64>,
+    ic: Vec<Matrix6<f64>>,
+}
+
+impl Workspace {
+    /// Sized for `model`.
+    pub fn new(model: &Model) -> Workspace {
+        let n = model.bodies.len();
+        Workspace {
+            x_parent: vec![Xform::identity(); n],
+            x_world: vec![Xform::identity(); n],
+            vel: vec![SVec::zeros(); n],
+            acc: vec![SVec::zeros(); n],
+            force: vec![SVec::zeros(); n],
+            c: vec![SVec::zeros(); n],
+            ia: vec![Matrix6::zeros(); n],
+            pa: vec![SVec::zeros(); n],
+            u_vec: vec![SVec::zeros(); n],
+            d: vec![0.0; n],
+            u: vec![0.0; n],
+            ic: vec![Matrix6::zeros(); n],
+        }
+    }
+}
+
+/// Motion subspace of body i ≥ 1 (a revolute joint about its axis).
+fn s_of(model: &Model, i: usize) -> SVec {
+    svec(&model.bodies[i].axis, &Vector3::zeros())
+}
+
+/// Gravity as a spatial acceleration in base coordinates.
+fn gravity_base(model: &Model, ws: &Workspace) -> SVec {
+    ws.x_world[0].motion(&svec(&Vector3::zeros(), &model.gravity))
+}
+
+/// Forward kinematics: transforms and (if `with_velocity`) body velocities.
+pub fn kinematics(model: &Model, s: &State, ws: &mut Workspace, with_velocity: bool) {
+    let rot = s.base_rot.to_rotation_matrix().into_inner();
+    ws.x_world[0] = Xform {
+        e: rot.transpose(),
+        r: s.base_pos,
+    };
+    ws.x_parent[0] = ws.x_world[0];
+    if with_velocity {
+        ws.vel[0] = s.v.fixed_rows::<6>(0).into_owned();
+    }
+    for i in 1..model.bodies.len() {
+        let p = model.bodies[i].parent.unwrap_or(0);
+        ws.x_parent[i] = model.joint_xform(i, s.q[i - 1]);
+        ws.x_world[i] = ws.x_parent[i].compose(&ws.x_world[p]);
+        if with_velocity {
+            ws.vel[i] = ws.x_parent[i].motion(&ws.vel[p]) + s_of(model, i) * s.v[5 + i];
+        }
+    }
+}
+
+/// Inverse dynamics (RNEA): the generalised forces τ (base wrench in base coordinates, then joint
+/// torques) that produce accelerations `a` (same layout as ν) at state `s`, with external
+/// wrenches `f_ext[i]` on body i (body coordinates). Writes τ into `tau`.
+pub fn rnea(
+    model: &Model,
+    s: &State,
+    a: &DVector<f64>,
+    f_ext: &[SVec],
+    ws: &mut Workspace,
+    tau: &mut DVector<f64>,
+) {
+    kinematics(model, s, ws, true);
+    let ag = gravity_base(model, ws);
+    ws.acc[0] = a.fixed_rows::<6>(0).into_owned() - ag;
+    for i in 0..model.bodies.len() {
+        if i > 0 {
+            let p = model.bodies[i].parent.unwrap_or(0);
+            let si = s_of(model, i);
+            ws.acc[i] = ws.x_parent[i].motion(&ws.acc[p])
+                + si * a[5 + i]
+                + cross_motion(&ws.vel[i], &si) * s.v[5 + i];
+        }
+        let inr = &model.bodies[i].inertia;
+        ws.force[i] = inr * ws.acc[i] + cross_force(&ws.vel[i], &(inr * ws.vel[i]))
+            - f_ext.get(i).copied().unwrap_or_else(SVec::zeros);
+    }
+    for i in (1..model.bodies.len()).rev() {
+        tau[5 + i] = s_of(model, i).dot(&ws.force[i]);
+        let p = model.bodies[i].parent.unwrap_or(0);
+        let back = ws.x_parent[i].force_back(&ws.force[i]);
+        ws.force[p] += back;
+    }
+    tau.fixed_rows_mut::<6>(0).copy_from(&ws.force[0]);
+}
+
+/// Joint-space mass matrix (CRBA) into `m` (nv × nv).
+pub fn crba(model: &Model, s: &State, ws: &mut Workspace, m: &mut DMatrix<f64>) {
+    kinematics(model, s, ws, false);
+    let n = model.bodies.len();
+    for i in 0..n {
+        ws.ic[i] = model.bodies[i].inertia;
+    }
+    for i in (1..n).rev() {
+        let p = model.bodies[i].parent.unwrap_or(0);
+        let back = ws.x_parent[i].inertia_back(&ws.ic[i]);
+        ws.ic[p] += back;
+    }
+    m.fill(0.0);
+    m.fixed_view_mut::<6, 6>(0, 0).copy_from(&ws.ic[0]);
+    for i in 1..n {
+        let si = s_of(model, i);
+        let mut f = ws.ic[i] * si;
+        m[(5 + i, 5 + i)] = si.dot(&f);
+        let mut j = i;
+        while let Some(p) = model.bodies[j].parent {
+            f = ws.x_parent[j].force_back(&f);
+            if p == 0 {
+                for k in 0..6 {
+                    m[(5 + i, k)] = f[k];
+                    m[(k, 5 + i)] = f[k];
+                }
+            } else {
+                let v = s_of(model, p).dot(&f);
+                m[(5 + i, 5 + p)] = v;
+                m[(5 + p, 5 + i)] = v;
+            }
+            j = p;
+        }
+    }
+}
+
+/// Forward dynamics (floating-base ABA): accelerations ν̇ for generalised forces `tau` (the base
+/// entries are an external wrench on the base, normally zero) and external wrenches `f_ext`.
+/// Writes ν̇ into `acc`. Returns false if the base's articulated inertia is singular.
+pub fn aba(
+    model: &Model,
+    s: &State,
+    tau: &DVector<f64>,
+    f_ext: &[SVec],
+    ws: &mut Workspace,
+    acc: &mut DVector<f64>,
+) -> bool {
+    kinematics(model, s, ws, true);
+    let n = model.bodies.len();
+    for i in 0..n {
+        let inr = &model.bodies[i].inertia;
+        ws.ia[i] = *inr;
+        ws.pa[i] = cross_force(&ws.vel[i], &(inr * ws.vel[i]))
+            - f_ext.get(i).copied().unwrap_or_else(SVec::zeros);
+        ws.c[i] = if i == 0 {
+            SVec::zeros()
+        } else {
+            cross_motion(&ws.vel[i], &s_of(model, i)) * s.v[5 + i]
+        };
+    }
+    ws.pa[0] -= tau.fixed_rows::<6>(0).into_owned();
+    for i in (1..n).rev() {
+        let si = s_of(model, i);
+        ws.u_vec[i] = ws.ia[i] * si;
+        ws.d[i] = si.dot(&ws.u_vec[i]);
+        ws.u[i] = tau[5 + i] - si.dot(&ws.pa[i]);
+        let ui = ws.u_vec[i];
+        let ia = ws.ia[i] - ui * ui.transpose() / ws.d[i];
+        let pa = ws.pa[i] + ia * ws.c[i] + ui * (ws.u[i] / ws.d[i]);
+        let p = model.bodies[i].parent.unwrap_or(0);
+        let x = &ws.x_parent[i];
+        let ia_back = x.inertia_back(&ia);
+        let pa_back = x.force_back(&pa);
+        ws.ia[p] += ia_back;
+        ws.pa[p] += pa_back;
+    }
+    let Some(chol) = ws.ia[0].cholesky() else {
+        return false;
+    };
+    ws.acc[0] = -chol.solve(&ws.pa[0]);
+    for i in 1..n {
+        let p = model.bodies[i].parent.unwrap_or(0);
+        let a = ws.x_parent[i].motion(&ws.acc[p]) + ws.c[i];
+        let qdd = (ws.u[i] - ws.u_vec[i].dot(&a)) / ws.d[i];
+        ws.acc[i] = a + s_of(model, i) * qdd;
+        acc[5 + i] = qdd;
+    }
+    let ag = gravity_base(model, ws);
+    acc.fixed_rows_mut::<6>(0).copy_from(&(ws.acc[0] + ag));
+    true
+}
+
+/// Kinetic and potential energy (T, U) at `s` (U = −Σ mᵢ g·cᵢ).
+pub fn energy(model: &Model, s: &State, ws: &mut Workspace) -> (f64, f64) {
+    kinematics(model, s, ws, true);
+    let mut t = 0.0;
+    let mut u = 0.0;
+    for (i, b) in model.bodies.iter().enumerate() {
+        t += 0.5 * ws.vel[i].dot(&(b.inertia * ws.vel[i]));
+        let (m, c) = super::model::com_of(&b.inertia);
+        let c_world = ws.x_world[i].e.transpose() * c + ws.x_world[i].r;
+        u -= m * model.gravity.dot(&c_world);
+    }
+    (t, u)
+}
+
+/// Total spatial momentum [angular about the world origin; linear] in world coordinates.
+pub fn momentum(model: &Model, s: &State, ws: &mut Workspace) -> Vector6<f64> {
+    kinematics(model, s, ws, true);
+    let mut h = Vector6::zeros();
+    for (i, b) in model.bodies.iter().enumerate() {
+        h += ws.x_world[i].force_back(&(b.inertia * ws.vel[i]));
+    }
+    h
+}
+
+/// Whole-body COM in world coordinates.
+pub fn center_of_mass(model: &Model, s: &State, ws: &mut Workspace) -> Vector3<f64> {
+    kinematics(model, s, ws, false);
+    let mut mc = Vector3::zeros();
+    for (i, b) in model.bodies.iter().enumerate() {
+        let (m, c) = super::model::com_of(&b.inertia);
+        mc += m * (ws.x_world[i].e.transpose() * c + ws.x_world[i].r);
+    }
+    mc / model.total_mass()
+}
+
+/// Time derivative of the configuration: (ṗ, base angular velocity in base coordinates, q̇).
+pub fn config_rates(s: &State) -> (Vector3<f64>, Vector3<f64>, DVector<f64>) {
+    let v6: Vector6<f64> = s.v.fixed_rows::<6>(0).into_owned();
+    let pdot = s.base_rot * lin(&v6);
+    let n = s.q.len();
+    (pdot, ang(&v6), s.v.rows(6, n).into_owned())
+}
+
+/// Advances the configuration by `dt` with velocity-derived rates (p, R, q) and returns it.
+pub fn integrate_config(
+    s: &State,
+    pdot: &Vector3<f64>,
+    omega_body: &Vector3<f64>,
+    qdot: &DVector<f64>,
+    dt: f64,
+) -> State {
+    let dq = UnitQuaternion::from_scaled_axis(omega_body * dt);
+    State {
+        base_pos: s.base_pos + pdot * dt,
+        base_rot: s.base_rot * dq,
+        q: &s.q + qdot * dt,
+        v: s.v.clone(),
+    }
+}

@@ -1,0 +1,319 @@
+//! A floating-base kinematic tree read from URDF.
+//!
+//! Body 0 is the URDF's root link (the floating base, a free 6-DOF joint); every revolute or
+//! continuous joint adds a body with one DOF; fixed joints merge the child's inertia into its
+//! parent and are kept as named frames (e.g. the soles). Generalised coordinates:
+//! q = (base position in world, base orientation quaternion (w, x, y, z), joint angles) and
+//! ν = (base spatial velocity [ω; v] in base coordinates, joint rates).
+
+use super::spatial::{Xform, axis_angle, rpy, spatial_inertia};
+use nalgebra::{Matrix3, Matrix6, Vector3};
+use std::collections::HashMap;
+use std::fmt;
+
+/// One body of the tree (after merging fixed children).
+#[derive(Debug, Clone)]
+pub struct Body {
+    /// URDF link name.
+    pub name: String,
+    /// Parent body index (`None` for the floating base).
+    pub parent: Option<usize>,
+    /// Name of the joint that moves it (the base: "floating_base").
+    pub joint: String,
+    /// Parent-frame → joint-frame transform at q = 0.
+    pub tree: Xform,
+    /// Joint axis in the joint frame (unit).
+    pub axis: Vector3<f64>,
+    /// Spatial inertia in the body frame (merged fixed children included).
+    pub inertia: Matrix6<f64>,
+    /// Mass (merged fixed children included).
+    pub mass: f64,
+    /// Joint limits (lower, upper) in rad.
+    pub limits: (f64, f64),
+}
+
+/// A named frame rigidly attached to a body (from a fixed joint).
+#[derive(Debug, Clone)]
+pub struct Frame {
+    /// URDF link name.
+    pub name: String,
+    /// Body it is attached to.
+    pub body: usize,
+    /// Body frame → this frame.
+    pub offset: Xform,
+}
+
+/// The model.
+#[derive(Debug, Clone)]
+pub struct Model {
+    /// Bodies in topological order (parents before children); body 0 is the base.
+    pub bodies: Vec<Body>,
+    /// Fixed frames.
+    pub frames: Vec<Frame>,
+    /// Gravity in world coordinates (m/s²).
+    pub gravity: Vector3<f64>,
+}
+
+/// A URDF that cannot be used, with what is wrong.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelError(pub String);
+
+impl fmt::Display for ModelError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.0)
+    }
+}
+
+impl std::error::Error for ModelError {}
+
+fn pose(p: &urdf_rs::Pose) -> Xform {
+    // URDF gives the child's pose in the parent: position xyz, orientation R(rpy). Featherstone's
+    // parent → child transform has E = Rᵀ and r = xyz.
+    Xform {
+        e: rpy(p.rpy[0], p.rpy[1], p.rpy[2]).transpose(),
+        r: Vector3::new(p.xyz[0], p.xyz[1], p.xyz[2]),
+    }
+}
+
+fn link_inertia(l: &urdf_rs::Link) -> Result<(f64, Matrix6<f64>), ModelError> {
+    let inr = &l.inertial;
+    let m = inr.mass.value;
+    let i = &inr.inertia;
+    let i_origin = Matrix3::new(
+        i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+    );
+    if !m.is_finite() || m < 0.0 {
+        return Err(ModelError(format!(
+            "link `{}`: mass {m} is not a finite non-negative number",
+            l.name
+        )));
+    }
+    let eig = i_origin.symmetric_eigenvalues();
+    let (a, b, c) = (eig[0], eig[1], eig[2]);
+    if eig.iter().any(|v| *v < -1e-12) || a + b < c - 1e-9 || a + c < b - 1e-9 || b + c < a - 1e-9 {
+        return Err(ModelError(format!(
+            "link `{}`: inertia is not physically consistent (eigenvalues {a:.3e}, {b:.3e}, {c:.3e} violate the triangle inequality or are negative)",
+            l.name
+        )));
+    }
+    // Inertia given at the inertial origin frame; rotate into the link frame about the COM.
+    let o = &inr.origin;
+    let r = rpy(o.rpy[0], o.rpy[1], o.rpy[2]);
+    let c = Vector3::new(o.xyz[0], o.xyz[1], o.xyz[2]);
+    Ok((m, spatial_inertia(m, &c, &(r * i_origin * r.transpose()))))
+}
+
+impl Model {
+    /// Loads a URDF string.
+    pub fn from_urdf_str(text: &str) -> Result<Model, ModelError> {
+        let robot = urdf_rs::read_from_string(text)
+            .map_err(|e| ModelError(format!("URDF does not parse: {e}")))?;
+        Model::from_urdf(&robot)
+    }
+
+    /// Loads a URDF file.
+    pub fn from_urdf_file(path: &std::path::Path) -> Result<Model, ModelError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ModelError(format!("{}: {e}", path.display())))?;
+        Model::from_urdf_str(&text).map_err(|e| ModelError(format!("{}: {e}", path.display())))
+    }
+
+    /// Builds the tree from a parsed URDF.
+    pub fn from_urdf(robot: &urdf_rs::Robot) -> Result<Model, ModelError> {
+        let links: HashMap<&str, &urdf_rs::Link> =
+            robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
+        let mut children: HashMap<&str, Vec<&urdf_rs::Joint>> = HashMap::new();
+        let mut has_parent = std::collections::HashSet::new();
+        for j in &robot.joints {
+            for end in [&j.parent.link, &j.child.link] {
+                if !links.contains_key(end.as_str()) {
+                    return Err(ModelError(format!(
+                        "joint `{}` names unknown link `{end}`",
+                        j.name
+                    )));
+                }
+            }
+            if !has_parent.insert(j.child.link.as_str()) {
+                return Err(ModelError(format!(
+                    "link `{}` has two parent joints",
+                    j.child.link
+                )));
+            }
+            children.entry(j.parent.link.as_str()).or_default().push(j);
+        }
+        let roots: Vec<&str> = robot
+            .links
+            .iter()
+            .map(|l| l.name.as_str())
+            .filter(|n| !has_parent.contains(n))
+            .collect();
+        let [root] = roots.as_slice() else {
+            return Err(ModelError(format!(
+                "expected one root link, found {}: {roots:?}",
+                roots.len()
+            )));
+        };
+        let (m0, i0) = link_inertia(links[root])?;
+        let mut model = Model {
+            bodies: vec![Body {
+                name: root.to_string(),
+                parent: None,
+                joint: "floating_base".into(),
+                tree: Xform::identity(),
+                axis: Vector3::zeros(),
+                inertia: i0,
+                mass: m0,
+                limits: (f64::NEG_INFINITY, f64::INFINITY),
+            }],
+            frames: Vec::new(),
+            gravity: Vector3::new(0.0, 0.0, -9.80665),
+        };
+        // Depth-first over links: (link, body it belongs to, link frame → body frame offset).
+        let mut stack: Vec<(&str, usize, Xform)> = vec![(root, 0, Xform::identity())];
+        while let Some((link, body, offset)) = stack.pop() {
+            for j in children.get(link).map(Vec::as_slice).unwrap_or(&[]) {
+                let child = j.child.link.as_str();
+                let (m, inertia) = link_inertia(links[child])?;
+                // Body frame → child link frame (at q = 0).
+                let to_child = pose(&j.origin).compose(&offset);
+                match j.joint_type {
+                    urdf_rs::JointType::Fixed => {
+                        let b = &mut model.bodies[body];
+                        b.inertia += to_child.inertia_back(&inertia);
+                        b.mass += m;
+                        model.frames.push(Frame {
+                            name: child.to_string(),
+                            body,
+                            offset: to_child,
+                        });
+                        stack.push((child, body, to_child));
+                    }
+                    urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
+                        let a = Vector3::new(j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]);
+                        let norm = a.norm();
+                        if norm.is_nan() || norm <= 1e-9 {
+                            return Err(ModelError(format!("joint `{}`: zero axis", j.name)));
+                        }
+                        let limits = if j.joint_type == urdf_rs::JointType::Continuous {
+                            (f64::NEG_INFINITY, f64::INFINITY)
+                        } else {
+                            (j.limit.lower, j.limit.upper)
+                        };
+                        model.bodies.push(Body {
+                            name: child.to_string(),
+                            parent: Some(body),
+                            joint: j.name.clone(),
+                            tree: to_child,
+                            axis: a / norm,
+                            inertia,
+                            mass: m,
+                            limits,
+                        });
+                        stack.push((child, model.bodies.len() - 1, Xform::identity()));
+                    }
+                    ref other => {
+                        return Err(ModelError(format!(
+                            "joint `{}`: type {other:?} is not supported (revolute, continuous, fixed)",
+                            j.name
+                        )));
+                    }
+                }
+            }
+        }
+        for (i, b) in model.bodies.iter().enumerate().skip(1) {
+            if b.mass <= 0.0 && !model.bodies.iter().any(|c| c.parent == Some(i)) {
+                return Err(ModelError(format!(
+                    "link `{}` is a massless leaf of a moving joint",
+                    b.name
+                )));
+            }
+        }
+        Ok(model)
+    }
+
+    /// Number of actuated joints.
+    pub fn n_joints(&self) -> usize {
+        self.bodies.len() - 1
+    }
+
+    /// Velocity dimension (6 + joints).
+    pub fn nv(&self) -> usize {
+        6 + self.n_joints()
+    }
+
+    /// Total mass.
+    pub fn total_mass(&self) -> f64 {
+        self.bodies.iter().map(|b| b.mass).sum()
+    }
+
+    /// Joint names in order (DOF 6 + i is joint i).
+    pub fn joint_names(&self) -> Vec<&str> {
+        self.bodies
+            .iter()
+            .skip(1)
+            .map(|b| b.joint.as_str())
+            .collect()
+    }
+
+    /// Index of the body named `link`, or of the body a fixed frame named `link` is attached to.
+    pub fn body_of(&self, link: &str) -> Option<usize> {
+        self.bodies
+            .iter()
+            .position(|b| b.name == link)
+            .or_else(|| self.frames.iter().find(|f| f.name == link).map(|f| f.body))
+    }
+
+    /// Parent → body transform for joint angle `q` (body i ≥ 1).
+    pub fn joint_xform(&self, i: usize, q: f64) -> Xform {
+        let b = &self.bodies[i];
+        let xj = Xform {
+            e: axis_angle(&b.axis, q).transpose(),
+            r: Vector3::zeros(),
+        };
+        xj.compose(&b.tree)
+    }
+}
+
+/// The rotational inertia about the COM and the COM of a 6×6 spatial inertia (for reporting).
+pub fn com_of(i: &Matrix6<f64>) -> (f64, Vector3<f64>) {
+    let m = i[(5, 5)];
+    let mc = skew_inverse(&i.fixed_view::<3, 3>(0, 3).into_owned());
+    (m, if m > 0.0 { mc / m } else { Vector3::zeros() })
+}
+
+fn skew_inverse(s: &Matrix3<f64>) -> Vector3<f64> {
+    Vector3::new(s[(2, 1)], s[(0, 2)], s[(1, 0)])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const PRIMUS: &str = include_str!("../../../codegen/robot/primus.urdf");
+
+    #[test]
+    fn primus_loads_with_its_joints_and_mass() {
+        let m = Model::from_urdf_str(PRIMUS).unwrap();
+        assert_eq!(m.n_joints(), 15);
+        assert!((m.total_mass() - 95.0).abs() < 1e-9);
+        assert_eq!(m.bodies[0].name, "pelvis");
+        let names = m.joint_names();
+        for j in hal::JOINT_NAMES {
+            assert!(names.contains(&j), "joint {j} missing");
+        }
+        assert!(m.body_of("l_sole").is_some());
+    }
+
+    #[test]
+    fn bad_urdfs_are_rejected_with_the_reason() {
+        let e = Model::from_urdf_str("<robot name='x'><link name='a'/><joint name='j' type='fixed'><parent link='a'/><child link='nope'/></joint></robot>").unwrap_err();
+        assert!(e.0.contains("unknown link `nope`"), "{e}");
+        let bad = PRIMUS.replace("ixx=\"0.173333\"", "ixx=\"-5\"");
+        let e = Model::from_urdf_str(&bad).unwrap_err();
+        assert!(
+            e.0.contains("pelvis") && e.0.contains("physically consistent"),
+            "{e}"
+        );
+        assert!(Model::from_urdf_str("not xml").is_err());
+    }
+}

@@ -1,0 +1,181 @@
+//! Spatial (6-D) vector algebra in Featherstone's convention: motion vectors [ω; v] and force
+//! vectors [n; f], angular part first; Plücker transforms X = rot(E)·xlt(r) taking coordinates
+//! from a frame A to a frame B whose origin is at r (in A) and whose axes are E·(A's axes).
+
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+
+/// A spatial motion or force vector.
+pub type SVec = Vector6<f64>;
+
+/// The skew matrix with `skew(a)·b = a × b`.
+pub fn skew(a: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -a.z, a.y, a.z, 0.0, -a.x, -a.y, a.x, 0.0)
+}
+
+/// Angular part of a spatial vector.
+pub fn ang(v: &SVec) -> Vector3<f64> {
+    Vector3::new(v[0], v[1], v[2])
+}
+
+/// Linear part of a spatial vector.
+pub fn lin(v: &SVec) -> Vector3<f64> {
+    Vector3::new(v[3], v[4], v[5])
+}
+
+/// [a; b] as a spatial vector.
+pub fn svec(a: &Vector3<f64>, b: &Vector3<f64>) -> SVec {
+    Vector6::new(a.x, a.y, a.z, b.x, b.y, b.z)
+}
+
+/// Motion cross product v ×ₘ m.
+pub fn cross_motion(v: &SVec, m: &SVec) -> SVec {
+    let (w, u) = (ang(v), lin(v));
+    let (mw, mu) = (ang(m), lin(m));
+    svec(&w.cross(&mw), &(w.cross(&mu) + u.cross(&mw)))
+}
+
+/// Force cross product v ×_f f.
+pub fn cross_force(v: &SVec, f: &SVec) -> SVec {
+    let (w, u) = (ang(v), lin(v));
+    let (n, fl) = (ang(f), lin(f));
+    svec(&(w.cross(&n) + u.cross(&fl)), &w.cross(&fl))
+}
+
+/// A Plücker transform from frame A to frame B: `e` rotates A-coordinates into B-coordinates,
+/// `r` is B's origin in A-coordinates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Xform {
+    /// Rotation, A → B coordinates.
+    pub e: Matrix3<f64>,
+    /// Origin of B in A.
+    pub r: Vector3<f64>,
+}
+
+impl Xform {
+    /// The identity.
+    pub fn identity() -> Xform {
+        Xform {
+            e: Matrix3::identity(),
+            r: Vector3::zeros(),
+        }
+    }
+
+    /// Transforms a motion vector from A to B coordinates.
+    pub fn motion(&self, m: &SVec) -> SVec {
+        let (w, v) = (ang(m), lin(m));
+        svec(&(self.e * w), &(self.e * (v - self.r.cross(&w))))
+    }
+
+    /// Transforms a force vector from A to B coordinates.
+    pub fn force(&self, f: &SVec) -> SVec {
+        let (n, fl) = (ang(f), lin(f));
+        svec(&(self.e * (n - self.r.cross(&fl))), &(self.e * fl))
+    }
+
+    /// Xᵀ applied to a force in B coordinates: the same force in A coordinates.
+    pub fn force_back(&self, f: &SVec) -> SVec {
+        let (n, fl) = (ang(f), lin(f));
+        let (n_a, f_a) = (self.e.transpose() * n, self.e.transpose() * fl);
+        svec(&(n_a + self.r.cross(&f_a)), &f_a)
+    }
+
+    /// X⁻¹ applied to a motion in B coordinates: the same motion in A coordinates.
+    pub fn motion_back(&self, m: &SVec) -> SVec {
+        let (w, v) = (ang(m), lin(m));
+        let (w_a, v_a) = (self.e.transpose() * w, self.e.transpose() * v);
+        svec(&w_a, &(v_a + self.r.cross(&w_a)))
+    }
+
+    /// `self ∘ first`: first A → B (`first`), then B → C (`self`).
+    pub fn compose(&self, first: &Xform) -> Xform {
+        Xform {
+            e: self.e * first.e,
+            r: first.r + first.e.transpose() * self.r,
+        }
+    }
+
+    /// The 6×6 motion transform matrix.
+    pub fn matrix(&self) -> Matrix6<f64> {
+        let mut x = Matrix6::zeros();
+        let erx = -self.e * skew(&self.r);
+        x.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.e);
+        x.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.e);
+        x.fixed_view_mut::<3, 3>(3, 0).copy_from(&erx);
+        x
+    }
+
+    /// A 6×6 inertia I given in B coordinates, expressed in A coordinates: Xᵀ I X.
+    pub fn inertia_back(&self, i: &Matrix6<f64>) -> Matrix6<f64> {
+        let x = self.matrix();
+        x.transpose() * i * x
+    }
+}
+
+/// Rotation matrix of angle `q` about the unit axis `a` (Rodrigues).
+pub fn axis_angle(a: &Vector3<f64>, q: f64) -> Matrix3<f64> {
+    let k = skew(a);
+    Matrix3::identity() + k * q.sin() + k * k * (1.0 - q.cos())
+}
+
+/// Rotation matrix of URDF roll-pitch-yaw (fixed axes x, then y, then z): R = Rz·Ry·Rx.
+pub fn rpy(r: f64, p: f64, y: f64) -> Matrix3<f64> {
+    let rx = axis_angle(&Vector3::x(), r);
+    let ry = axis_angle(&Vector3::y(), p);
+    let rz = axis_angle(&Vector3::z(), y);
+    rz * ry * rx
+}
+
+/// The 6×6 spatial inertia of a body of mass `m`, COM `c` and rotational inertia `i_com` about
+/// the COM, all in the body frame.
+pub fn spatial_inertia(m: f64, c: &Vector3<f64>, i_com: &Matrix3<f64>) -> Matrix6<f64> {
+    let cx = skew(c);
+    let mut out = Matrix6::zeros();
+    out.fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&(i_com + m * cx * cx.transpose()));
+    out.fixed_view_mut::<3, 3>(0, 3).copy_from(&(m * cx));
+    out.fixed_view_mut::<3, 3>(3, 0)
+        .copy_from(&(m * cx.transpose()));
+    out.fixed_view_mut::<3, 3>(3, 3)
+        .copy_from(&(m * Matrix3::identity()));
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn some_xform() -> Xform {
+        Xform {
+            e: rpy(0.3, -0.7, 1.1),
+            r: Vector3::new(0.2, -0.5, 0.9),
+        }
+    }
+
+    #[test]
+    fn transforms_match_their_matrices_and_invert() {
+        let x = some_xform();
+        let m = Vector6::new(0.1, -0.4, 0.3, 1.0, 2.0, -0.5);
+        assert!((x.motion(&m) - x.matrix() * m).norm() < 1e-14);
+        assert!((x.motion_back(&x.motion(&m)) - m).norm() < 1e-14);
+        let f = Vector6::new(3.0, -1.0, 0.5, 10.0, 0.0, -2.0);
+        // Power is frame invariant: (X m)·(X* f) = m·f.
+        assert!((x.motion(&m).dot(&x.force(&f)) - m.dot(&f)).abs() < 1e-12);
+        assert!((x.force_back(&x.force(&f)) - f).norm() < 1e-13);
+        let y = Xform {
+            e: rpy(-0.2, 0.4, 0.1),
+            r: Vector3::new(-0.3, 0.1, 0.2),
+        };
+        assert!((y.compose(&x).motion(&m) - y.motion(&x.motion(&m))).norm() < 1e-13);
+    }
+
+    #[test]
+    fn spatial_inertia_gives_kinetic_energy_of_a_point_mass() {
+        // A 2 kg point mass at c, body spinning about z at ω with origin fixed: T = ½ m |ω × c|².
+        let c = Vector3::new(0.3, 0.0, 0.0);
+        let i = spatial_inertia(2.0, &c, &Matrix3::zeros());
+        let v = Vector6::new(0.0, 0.0, 1.5, 0.0, 0.0, 0.0);
+        let t = 0.5 * v.dot(&(i * v));
+        assert!((t - 0.5 * 2.0 * (1.5f64 * 0.3).powi(2)).abs() < 1e-14);
+        assert!(rpy(0.1, 0.2, 0.3).determinant() > 0.999_999);
+    }
+}
