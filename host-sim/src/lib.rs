@@ -2,10 +2,13 @@
 //!
 //! Today: one PR-MPC plan from a given LIPM state ([`plan`]), its Fig.-4-style plot ([`plot`])
 //! and a JSON dump of the QP ([`qp_dump`]) so any solver can be compared on it; and the start of
-//! the simulated Sarcos-class plant: its rigid-body dynamics from the URDF ([`dynamics`]). Contact,
-//! hydraulics, sensors and the HAL implementation are not built yet.
+//! the simulated Sarcos-class plant: its rigid-body dynamics from the URDF ([`dynamics`]), ground
+//! contact ([`contact`]) and the integrator ([`sim`]). Hydraulics, sensors and the HAL
+//! implementation are not built yet.
 
+pub mod contact;
 pub mod dynamics;
 pub mod plan;
 pub mod plot;
 pub mod qp_dump;
+pub mod sim;

@@ -8,18 +8,29 @@ use nalgebra::{DMatrix, DVector, Quaternion, UnitQuaternion, Vector3};
 
 #[test]
 fn mass_matrix_bias_and_forward_dynamics_match_pinocchio() {
-    let doc: serde_json::Value = serde_json::from_str(include_str!("fixtures/pinocchio_primus.json")).unwrap();
+    let doc: serde_json::Value =
+        serde_json::from_str(include_str!("fixtures/pinocchio_primus.json")).unwrap();
     let model = Model::from_urdf_str(PRIMUS_URDF).unwrap();
     let mut ws = Workspace::new(&model);
     let nv = model.nv();
-    let nums = |v: &serde_json::Value| -> Vec<f64> { v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect() };
+    let nums = |v: &serde_json::Value| -> Vec<f64> {
+        v.as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
     // Fixture joint k ↔ our DOF 6 + ours[k].
     let ours = model.joint_names();
     let map: Vec<usize> = doc["joint_names"]
         .as_array()
         .unwrap()
         .iter()
-        .map(|n| ours.iter().position(|o| *o == n.as_str().unwrap()).expect("joint in our model"))
+        .map(|n| {
+            ours.iter()
+                .position(|o| *o == n.as_str().unwrap())
+                .expect("joint in our model")
+        })
         .collect();
     let idx = |k: usize| if k < 6 { k } else { 6 + map[k - 6] };
     let (mut worst_m, mut worst_h, mut worst_a) = (0.0f64, 0.0f64, 0.0f64);
@@ -29,7 +40,13 @@ fn mass_matrix_bias_and_forward_dynamics_match_pinocchio() {
         let qw = nums(&case["base_quat_wxyz"]);
         let mut s = State::zero(&model, Vector3::new(p[0], p[1], p[2]));
         s.base_rot = UnitQuaternion::from_quaternion(Quaternion::new(qw[0], qw[1], qw[2], qw[3]));
-        let (qf, vf, tf, hf, af) = (nums(&case["q"]), nums(&case["v"]), nums(&case["tau"]), nums(&case["h"]), nums(&case["qdd"]));
+        let (qf, vf, tf, hf, af) = (
+            nums(&case["q"]),
+            nums(&case["v"]),
+            nums(&case["tau"]),
+            nums(&case["h"]),
+            nums(&case["qdd"]),
+        );
         let mut tau = DVector::zeros(nv);
         for k in 0..nv {
             if k >= 6 {
@@ -50,10 +67,18 @@ fn mass_matrix_bias_and_forward_dynamics_match_pinocchio() {
             worst_h = worst_h.max((h[idx(r)] - hf[r]).abs() / (1.0 + hf[r].abs()));
             worst_a = worst_a.max((a[idx(r)] - af[r]).abs() / (1.0 + af[r].abs()));
             for c in 0..nv {
-                worst_m = worst_m.max((m[(idx(r), idx(c))] - mf[r][c]).abs() / (1.0 + mf[r][c].abs()));
+                worst_m =
+                    worst_m.max((m[(idx(r), idx(c))] - mf[r][c]).abs() / (1.0 + mf[r][c].abs()));
             }
         }
     }
-    println!("vs {} over {} cases: max rel. difference M {worst_m:.2e}, h {worst_h:.2e}, q̈ {worst_a:.2e}", doc["generator"], cases.len());
-    assert!(worst_m < 1e-10 && worst_h < 1e-10 && worst_a < 1e-9, "M {worst_m:e}, h {worst_h:e}, q̈ {worst_a:e}");
+    println!(
+        "vs {} over {} cases: max rel. difference M {worst_m:.2e}, h {worst_h:.2e}, q̈ {worst_a:.2e}",
+        doc["generator"],
+        cases.len()
+    );
+    assert!(
+        worst_m < 1e-10 && worst_h < 1e-10 && worst_a < 1e-9,
+        "M {worst_m:e}, h {worst_h:e}, q̈ {worst_a:e}"
+    );
 }

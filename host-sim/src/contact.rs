@@ -1,0 +1,129 @@
+//! Ground contact at named points (the foot corners): a spring-damper normal force and a
+//! tangential spring to a stick anchor with Coulomb sliding.
+//!
+//! Per point, with penetration δ = −z (flat ground at z = 0) and velocity ṗ:
+//! * normal: F_n = max(0, k_n δ − b_n ż) while δ > 0, else 0 (and the anchor is released);
+//! * tangential: on touchdown an anchor a is set at the contact point; F_t = −k_t (p − a) − b_t ṗ_t;
+//!   if |F_t| > μ F_n the point slides: F_t is scaled to μ F_n and the anchor is moved to where the
+//!   spring alone would give that force (a = p + F_t / k_t), so sliding carries no stored energy.
+//!
+//! Stiff: the tests run semi-implicit Euler at 20 kHz with the default gains (ARCHITECTURE.md
+//! reports 5 kHz unstable with them; not re-measured here).
+
+use crate::dynamics::algorithms::Workspace;
+use crate::dynamics::spatial::{SVec, svec};
+use nalgebra::{Vector2, Vector3};
+use serde::Deserialize;
+
+/// Contact parameters (from the plant configuration).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactParams {
+    /// Normal stiffness (N/m).
+    pub normal_stiffness_npm: f64,
+    /// Normal damping (N·s/m).
+    pub normal_damping_nspm: f64,
+    /// Tangential stiffness of the stick spring (N/m).
+    pub tangential_stiffness_npm: f64,
+    /// Tangential damping (N·s/m).
+    pub tangential_damping_nspm: f64,
+    /// Coulomb friction coefficient.
+    pub friction: f64,
+}
+
+impl Default for ContactParams {
+    fn default() -> Self {
+        ContactParams {
+            normal_stiffness_npm: 2e6,
+            normal_damping_nspm: 8e3,
+            tangential_stiffness_npm: 2e6,
+            tangential_damping_nspm: 8e3,
+            friction: 0.9,
+        }
+    }
+}
+
+/// A contact point on a body.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactPoint {
+    /// Body index.
+    pub body: usize,
+    /// Position in the body frame (m).
+    pub point: Vector3<f64>,
+}
+
+/// Per-point contact state and the last forces (world frame).
+#[derive(Debug, Clone)]
+pub struct Contacts {
+    /// The points.
+    pub points: Vec<ContactPoint>,
+    /// Parameters.
+    pub params: ContactParams,
+    anchor: Vec<Option<Vector2<f64>>>,
+    /// Last force on each point, world frame (N).
+    pub force: Vec<Vector3<f64>>,
+    /// Last world position of each point (m).
+    pub position: Vec<Vector3<f64>>,
+    /// Whether each point slid in the last evaluation.
+    pub sliding: Vec<bool>,
+}
+
+impl Contacts {
+    /// Contacts at `points`.
+    pub fn new(points: Vec<ContactPoint>, params: ContactParams) -> Contacts {
+        let n = points.len();
+        Contacts {
+            points,
+            params,
+            anchor: vec![None; n],
+            force: vec![Vector3::zeros(); n],
+            position: vec![Vector3::zeros(); n],
+            sliding: vec![false; n],
+        }
+    }
+
+    /// Evaluates the contact forces for the kinematics in `ws` (transforms and body velocities
+    /// current) and adds them to `f_ext` as body-frame wrenches. Updates the anchors.
+    pub fn apply(&mut self, ws: &Workspace, f_ext: &mut [SVec]) {
+        let p = self.params;
+        for (k, cp) in self.points.iter().enumerate() {
+            let x = &ws.x_world[cp.body];
+            let v = &ws.vel[cp.body];
+            let pos = x.e.transpose() * cp.point + x.r;
+            let w = Vector3::new(v[0], v[1], v[2]);
+            let vb = Vector3::new(v[3], v[4], v[5]) + w.cross(&cp.point);
+            let vel = x.e.transpose() * vb;
+            self.position[k] = pos;
+            let depth = -pos.z;
+            let mut f = Vector3::zeros();
+            self.sliding[k] = false;
+            if depth > 0.0 {
+                let fn_ = (p.normal_stiffness_npm * depth - p.normal_damping_nspm * vel.z).max(0.0);
+                let here = Vector2::new(pos.x, pos.y);
+                let a = *self.anchor[k].get_or_insert(here);
+                let vt = Vector2::new(vel.x, vel.y);
+                let mut ft =
+                    -p.tangential_stiffness_npm * (here - a) - p.tangential_damping_nspm * vt;
+                let limit = p.friction * fn_;
+                let mag = ft.norm();
+                if mag > limit {
+                    ft *= if mag > 0.0 { limit / mag } else { 0.0 };
+                    self.anchor[k] = Some(here + ft / p.tangential_stiffness_npm);
+                    self.sliding[k] = true;
+                }
+                f = Vector3::new(ft.x, ft.y, fn_);
+            } else {
+                self.anchor[k] = None;
+            }
+            self.force[k] = f;
+            // Body-frame wrench about the body origin.
+            let fb = x.e * f;
+            f_ext[cp.body] += svec(&cp.point.cross(&fb), &fb);
+        }
+    }
+
+    /// Sum of the normal forces (N).
+    pub fn total_normal_force(&self) -> f64 {
+        self.force.iter().map(|f| f.z).sum()
+    }
+}

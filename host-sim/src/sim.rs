@@ -1,0 +1,84 @@
+//! The plant's integrator: rigid bodies + contacts, semi-implicit Euler at a fixed step.
+//!
+//! (Hydraulic actuators, sensors, pushes and the HAL scheduler are not built yet; joint torques
+//! are applied directly for now.)
+
+use crate::contact::Contacts;
+use crate::dynamics::Model;
+use crate::dynamics::algorithms::{self, State, Workspace};
+use crate::dynamics::spatial::SVec;
+use nalgebra::DVector;
+
+/// A simulated robot.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    /// The rigid-body model.
+    pub model: Model,
+    /// Kinematic workspace (current after each step).
+    pub ws: Workspace,
+    /// The state.
+    pub state: State,
+    /// Ground contacts.
+    pub contacts: Contacts,
+    /// External wrenches per body for the next step (body frame), e.g. a push; cleared by no one.
+    pub external: Vec<SVec>,
+    f_ext: Vec<SVec>,
+    tau: DVector<f64>,
+    acc: DVector<f64>,
+    /// Simulated time (s).
+    pub time_s: f64,
+}
+
+impl Plant {
+    /// A plant at `state`.
+    pub fn new(model: Model, state: State, contacts: Contacts) -> Plant {
+        let n = model.bodies.len();
+        let nv = model.nv();
+        Plant {
+            ws: Workspace::new(&model),
+            model,
+            state,
+            contacts,
+            external: vec![SVec::zeros(); n],
+            f_ext: vec![SVec::zeros(); n],
+            tau: DVector::zeros(nv),
+            acc: DVector::zeros(nv),
+            time_s: 0.0,
+        }
+    }
+
+    /// One step of `dt` with joint torques `joint_tau` (N·m, joint order). No allocation.
+    /// Returns false (state unchanged) if the dynamics became singular or non-finite.
+    pub fn step(&mut self, dt: f64, joint_tau: &[f64]) -> bool {
+        algorithms::kinematics(&self.model, &self.state, &mut self.ws, true);
+        self.f_ext.copy_from_slice(&self.external);
+        self.contacts.apply(&self.ws, &mut self.f_ext);
+        self.tau.fill(0.0);
+        for (t, j) in self.tau.iter_mut().skip(6).zip(joint_tau) {
+            *t = *j;
+        }
+        if !algorithms::aba(
+            &self.model,
+            &self.state,
+            &self.tau,
+            &self.f_ext,
+            &mut self.ws,
+            &mut self.acc,
+        ) || !self.acc.iter().all(|a| a.is_finite())
+        {
+            return false;
+        }
+        // Semi-implicit Euler: velocity first, then the configuration with the new velocity.
+        self.state.v += &self.acc * dt;
+        let (pd, w, _) = algorithms::config_rates(&self.state);
+        let n = self.state.q.len();
+        let qd = self.state.v.rows(6, n);
+        self.state.base_pos += pd * dt;
+        self.state.base_rot *= nalgebra::UnitQuaternion::from_scaled_axis(w * dt);
+        for (q, v) in self.state.q.iter_mut().zip(qd.iter()) {
+            *q += v * dt;
+        }
+        self.time_s += dt;
+        true
+    }
+}
