@@ -6,9 +6,12 @@
 //! contact ([`contact`]) and the integrator ([`sim`]). Hydraulics, sensors and the HAL
 //! implementation are not built yet.
 
+pub mod config;
 pub mod contact;
 pub mod dynamics;
+pub mod hydraulics;
 pub mod plan;
 pub mod plot;
 pub mod qp_dump;
+pub mod robot;
 pub mod sim;

@@ -1,0 +1,59 @@
+//! The plant configuration, `codegen/robot/plant.toml` (feet, contact corners, sensor sites,
+//! contact and hydraulic parameters), next to the URDF it completes.
+
+use crate::contact::ContactParams;
+use crate::hydraulics::HydraulicParams;
+use serde::Deserialize;
+
+/// `[feet]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Feet {
+    /// Left foot link.
+    pub left: String,
+    /// Right foot link.
+    pub right: String,
+    /// Contact corners in the foot link frame (m).
+    pub corners: Vec<[f64; 3]>,
+    /// Force/torque sensor origin in the foot link frame (m).
+    pub ft_sensor_origin: [f64; 3],
+}
+
+/// `[imu]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Imu {
+    /// Link carrying the IMU.
+    pub link: String,
+}
+
+/// The whole file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantConfig {
+    /// Feet and their contact corners.
+    pub feet: Feet,
+    /// IMU site.
+    pub imu: Imu,
+    /// Ground contact.
+    pub contact: ContactParams,
+    /// Hydraulic actuators (the same for every joint).
+    pub hydraulics: HydraulicParams,
+    /// Nominal standing pose: joint name → angle (rad); unlisted joints are 0.
+    pub nominal_pose: std::collections::BTreeMap<String, f64>,
+}
+
+/// The checked-in plant configuration text.
+pub const PLANT_TOML: &str = include_str!("../../codegen/robot/plant.toml");
+
+impl PlantConfig {
+    /// Parses TOML; the error names the line and the problem (`toml`'s report).
+    pub fn from_toml(text: &str) -> Result<PlantConfig, String> {
+        toml::from_str(text).map_err(|e| format!("plant config: {e}"))
+    }
+
+    /// The checked-in configuration.
+    pub fn checked_in() -> Result<PlantConfig, String> {
+        PlantConfig::from_toml(PLANT_TOML)
+    }
+}

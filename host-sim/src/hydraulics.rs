@@ -1,0 +1,176 @@
+//! Valve-controlled hydraulic actuators, one per joint (Merritt, *Hydraulic Control Systems*;
+//! the HyQ model of Boaventura et al.).
+//!
+//! * Servo valve spool, normalised x_v ∈ [−1, 1]: ẍ_v = ω_v²(u − x_v) − 2ζω_v ẋ_v.
+//! * Orifice flows, Q = K_v x_v √Δp (regularised near Δp = 0): x_v > 0 connects supply → A and
+//!   B → return, x_v < 0 the opposite.
+//! * Chamber pressures: ṗ_A = β/V_A (Q_A − A_A ẋ − Q_leak), ṗ_B = β/V_B (Q_B + A_B ẋ + Q_leak),
+//!   clamped to [0, 1.2 p_supply] (cavitation and relief).
+//! * Piston force F = p_A A_A − p_B A_B − friction(ẋ); the load cell reads F.
+//! * Linkage: the cylinder spans a triangle with sides a (parent), b (child) at angle θ₀ + q, so
+//!   its length is L(q) = √(a² + b² − 2ab cos(θ₀ + q)), the moment arm r(q) = dL/dq =
+//!   ab sin(θ₀ + q)/L, the piston velocity ẋ = r q̇ and the joint torque τ = r F.
+//!
+//! No end stops are modelled (the chamber volumes are floored at a tenth of the dead volume).
+
+use serde::Deserialize;
+
+/// Actuator parameters (`[hydraulics]` of `plant.toml`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HydraulicParams {
+    /// Supply pressure (Pa).
+    pub supply_pa: f64,
+    /// Return pressure (Pa).
+    pub return_pa: f64,
+    /// Effective bulk modulus (Pa).
+    pub bulk_modulus_pa: f64,
+    /// Spool natural frequency (Hz).
+    pub valve_hz: f64,
+    /// Spool damping ratio.
+    pub valve_damping: f64,
+    /// Flow at full opening and the rated drop (m³/s).
+    pub valve_rated_flow_m3ps: f64,
+    /// Rated pressure drop per land (Pa).
+    pub valve_rated_drop_pa: f64,
+    /// Regularisation of √Δp below this drop (Pa).
+    pub sqrt_regularisation_pa: f64,
+    /// Cross-piston leakage coefficient (m³/s/Pa).
+    pub leakage_m3pspa: f64,
+    /// Cap-side area (m²).
+    pub area_cap_m2: f64,
+    /// Rod-side area (m²).
+    pub area_rod_m2: f64,
+    /// Stroke (m).
+    pub stroke_m: f64,
+    /// Dead volume per chamber (m³).
+    pub dead_volume_m3: f64,
+    /// Coulomb friction (N).
+    pub coulomb_friction_n: f64,
+    /// Viscous friction (N·s/m).
+    pub viscous_friction_nspm: f64,
+    /// Mounting arm on the parent (m).
+    pub mount_parent_m: f64,
+    /// Mounting arm on the child (m).
+    pub mount_child_m: f64,
+    /// Angle between the arms at q = 0 (rad).
+    pub mount_angle_rad: f64,
+}
+
+impl HydraulicParams {
+    /// Valve flow gain K_v (m³/s/√Pa).
+    pub fn flow_gain(&self) -> f64 {
+        self.valve_rated_flow_m3ps / self.valve_rated_drop_pa.sqrt()
+    }
+
+    /// Cylinder length L(q) (m).
+    pub fn length(&self, q: f64) -> f64 {
+        let (a, b) = (self.mount_parent_m, self.mount_child_m);
+        (a * a + b * b - 2.0 * a * b * (self.mount_angle_rad + q).cos()).sqrt()
+    }
+
+    /// Moment arm r(q) = dL/dq (m).
+    pub fn moment_arm(&self, q: f64) -> f64 {
+        let (a, b) = (self.mount_parent_m, self.mount_child_m);
+        a * b * (self.mount_angle_rad + q).sin() / self.length(q)
+    }
+
+    /// These parameters with the mounting angle chosen for a joint of range `limits`: the arms
+    /// are perpendicular at mid-range (θ₀ = π/2 − q_mid), so the moment arm is largest there and
+    /// stays positive over the whole range. An unlimited joint keeps `mount_angle_rad`.
+    pub fn for_joint(&self, limits: (f64, f64)) -> HydraulicParams {
+        let (lo, hi) = limits;
+        let mount_angle_rad = if lo.is_finite() && hi.is_finite() {
+            std::f64::consts::FRAC_PI_2 - 0.5 * (lo + hi)
+        } else {
+            self.mount_angle_rad
+        };
+        HydraulicParams {
+            mount_angle_rad,
+            ..*self
+        }
+    }
+
+    /// Stall torque at q with the valve fully open (N·m): r(q)·(p_s A_A − p_r A_B).
+    pub fn stall_torque(&self, q: f64) -> f64 {
+        self.moment_arm(q) * (self.supply_pa * self.area_cap_m2 - self.return_pa * self.area_rod_m2)
+    }
+}
+
+/// The state of one actuator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Actuator {
+    /// Spool position (normalised).
+    pub spool: f64,
+    /// Spool velocity (1/s).
+    pub spool_rate: f64,
+    /// Cap-side pressure (Pa).
+    pub p_a: f64,
+    /// Rod-side pressure (Pa).
+    pub p_b: f64,
+    /// Last piston force (N), what the load cell reads.
+    pub force_n: f64,
+}
+
+impl Actuator {
+    /// At rest with both chambers at the pressures that balance a zero load.
+    pub fn new(p: &HydraulicParams) -> Actuator {
+        let p_b = 0.5 * (p.supply_pa + p.return_pa);
+        let p_a = p_b * p.area_rod_m2 / p.area_cap_m2;
+        Actuator {
+            spool: 0.0,
+            spool_rate: 0.0,
+            p_a,
+            p_b,
+            force_n: 0.0,
+        }
+    }
+
+    /// Advances by `dt` with valve command `u` ∈ [−1, 1] (clamped), joint angle `q` and rate
+    /// `qd`; returns the joint torque τ = r(q) F.
+    pub fn step(&mut self, p: &HydraulicParams, dt: f64, u: f64, q: f64, qd: f64) -> f64 {
+        let u = if u.is_finite() {
+            u.clamp(-1.0, 1.0)
+        } else {
+            0.0
+        };
+        let w = 2.0 * std::f64::consts::PI * p.valve_hz;
+        // Spool: semi-implicit Euler, then the travel limits.
+        self.spool_rate +=
+            dt * (w * w * (u - self.spool) - 2.0 * p.valve_damping * w * self.spool_rate);
+        self.spool += dt * self.spool_rate;
+        if self.spool.abs() > 1.0 {
+            self.spool = self.spool.clamp(-1.0, 1.0);
+            self.spool_rate = 0.0;
+        }
+        let kv = p.flow_gain();
+        let root = |dp: f64| dp / (dp.abs() + p.sqrt_regularisation_pa).sqrt();
+        let xv = self.spool;
+        let (q_a, q_b) = if xv >= 0.0 {
+            (
+                kv * xv * root(p.supply_pa - self.p_a),
+                -kv * xv * root(self.p_b - p.return_pa),
+            )
+        } else {
+            (
+                kv * xv * root(self.p_a - p.return_pa),
+                -kv * xv * root(p.supply_pa - self.p_b),
+            )
+        };
+        let r = p.moment_arm(q);
+        let xd = r * qd;
+        let s = p.length(q) - p.length(0.0);
+        let floor = 0.1 * p.dead_volume_m3;
+        let v_a = (p.dead_volume_m3 + p.area_cap_m2 * (0.5 * p.stroke_m + s)).max(floor);
+        let v_b = (p.dead_volume_m3 + p.area_rod_m2 * (0.5 * p.stroke_m - s)).max(floor);
+        let leak = p.leakage_m3pspa * (self.p_a - self.p_b);
+        let max_p = 1.2 * p.supply_pa;
+        self.p_a = (self.p_a + dt * p.bulk_modulus_pa / v_a * (q_a - p.area_cap_m2 * xd - leak))
+            .clamp(0.0, max_p);
+        self.p_b = (self.p_b + dt * p.bulk_modulus_pa / v_b * (q_b + p.area_rod_m2 * xd + leak))
+            .clamp(0.0, max_p);
+        let friction = p.coulomb_friction_n * (xd / 1e-3).tanh() + p.viscous_friction_nspm * xd;
+        self.force_n = self.p_a * p.area_cap_m2 - self.p_b * p.area_rod_m2 - friction;
+        r * self.force_n
+    }
+}

@@ -1,0 +1,126 @@
+//! The simulated robot: rigid bodies with foot contacts (from the URDF and `plant.toml`) driven
+//! through one hydraulic actuator per joint.
+
+use crate::config::PlantConfig;
+use crate::contact::{ContactPoint, Contacts};
+use crate::dynamics::algorithms::{self, State};
+use crate::dynamics::{Model, ModelError};
+use crate::hydraulics::{Actuator, HydraulicParams};
+use crate::sim::Plant;
+use nalgebra::Vector3;
+
+/// Plant + actuators.
+#[derive(Debug, Clone)]
+pub struct Robot {
+    /// Rigid bodies, contacts, integrator.
+    pub plant: Plant,
+    /// Per-joint actuator parameters (mounting angle per joint range).
+    pub params: Vec<HydraulicParams>,
+    /// Per-joint actuator states.
+    pub actuators: Vec<Actuator>,
+    /// Contact point ranges per foot (left, right) in `plant.contacts.points`.
+    pub foot_points: [std::ops::Range<usize>; 2],
+    tau: Vec<f64>,
+}
+
+impl Robot {
+    /// Builds the robot from a URDF and the plant configuration, in the nominal pose with its soles
+    /// at z = 0.
+    pub fn new(urdf: &str, cfg: &PlantConfig) -> Result<Robot, ModelError> {
+        let model = Model::from_urdf_str(urdf)?;
+        let mut points = Vec::new();
+        let mut ranges = Vec::new();
+        for link in [&cfg.feet.left, &cfg.feet.right] {
+            let body = model.body_of(link).ok_or_else(|| {
+                ModelError(format!(
+                    "plant config: foot link `{link}` is not in the URDF"
+                ))
+            })?;
+            let start = points.len();
+            for c in &cfg.feet.corners {
+                points.push(ContactPoint {
+                    body,
+                    point: Vector3::new(c[0], c[1], c[2]),
+                });
+            }
+            ranges.push(start..points.len());
+        }
+        let params: Vec<HydraulicParams> = model
+            .bodies
+            .iter()
+            .skip(1)
+            .map(|b| cfg.hydraulics.for_joint(b.limits))
+            .collect();
+        let actuators = params.iter().map(Actuator::new).collect();
+        let n = model.n_joints();
+        let mut state = State::zero(&model, Vector3::zeros());
+        let names = model.joint_names();
+        for (name, angle) in &cfg.nominal_pose {
+            let j = names.iter().position(|n| n == name).ok_or_else(|| {
+                ModelError(format!(
+                    "plant config: nominal_pose names unknown joint `{name}`"
+                ))
+            })?;
+            state.q[j] = *angle;
+        }
+        // Put the lowest corner on the ground.
+        let mut ws = algorithms::Workspace::new(&model);
+        algorithms::kinematics(&model, &state, &mut ws, false);
+        let lowest = points
+            .iter()
+            .map(|p| (ws.x_world[p.body].e.transpose() * p.point + ws.x_world[p.body].r).z)
+            .fold(f64::INFINITY, f64::min);
+        state.base_pos.z = -lowest;
+        let [left, right]: [std::ops::Range<usize>; 2] = ranges
+            .try_into()
+            .map_err(|_| ModelError("two feet expected".into()))?;
+        Ok(Robot {
+            plant: Plant::new(model, state, Contacts::new(points, cfg.contact)),
+            params,
+            actuators,
+            foot_points: [left, right],
+            tau: vec![0.0; n],
+        })
+    }
+
+    /// One step: every actuator advanced with its valve command (normalised, clamped to ±1),
+    /// then the rigid bodies. Returns false if the dynamics failed (state unchanged).
+    pub fn step(&mut self, dt: f64, valve: &[f64]) -> bool {
+        let s = &self.plant.state;
+        for (j, ((a, p), t)) in self
+            .actuators
+            .iter_mut()
+            .zip(&self.params)
+            .zip(self.tau.iter_mut())
+            .enumerate()
+        {
+            let u = valve.get(j).copied().unwrap_or(0.0);
+            *t = a.step(p, dt, u, s.q[j], s.v[6 + j]);
+        }
+        self.plant.step(dt, &self.tau)
+    }
+
+    /// The nominal pose's joint angles.
+    pub fn nominal(&self, cfg: &PlantConfig) -> Vec<f64> {
+        let names = self.plant.model.joint_names();
+        names
+            .iter()
+            .map(|n| cfg.nominal_pose.get(*n).copied().unwrap_or(0.0))
+            .collect()
+    }
+
+    /// Whole-body COM (world).
+    pub fn com(&mut self) -> Vector3<f64> {
+        algorithms::center_of_mass(&self.plant.model, &self.plant.state, &mut self.plant.ws)
+    }
+
+    /// Mean position of each foot's contact points (left, right), world, from the last step.
+    pub fn feet(&self) -> [Vector3<f64>; 2] {
+        self.foot_points.clone().map(|r| {
+            let n = r.len() as f64;
+            r.map(|k| self.plant.contacts.position[k])
+                .fold(Vector3::zeros(), |a, b| a + b)
+                / n
+        })
+    }
+}
