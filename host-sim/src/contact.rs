@@ -7,8 +7,11 @@
 //!   if |F_t| > μ F_n the point slides: F_t is scaled to μ F_n and the anchor is moved to where the
 //!   spring alone would give that force (a = p + F_t / k_t), so sliding carries no stored energy.
 //!
-//! Stiff: the tests run semi-implicit Euler at 20 kHz with the default gains (ARCHITECTURE.md
-//! reports 5 kHz unstable with them; not re-measured here).
+//! Stiff: the tests run semi-implicit Euler at 20 kHz. The damping must respect the explicit
+//! step's limit on the lightest body: on the 1.5 kg foot, 8e3 N·s/m per corner (ARCHITECTURE.md's
+//! figure) gives a foot-rotation damping rate Σbr²/I ≈ 5e4 1/s, beyond 2/dt = 4e4 1/s, and the feet
+//! chatter (measured: corners off the ground on a third of the steps, mm of slip in quiet stance);
+//! 2e3 N·s/m (1.2× critical per corner) is stable and slip-free.
 
 use crate::dynamics::algorithms::Workspace;
 use crate::dynamics::spatial::{SVec, svec};
@@ -35,9 +38,9 @@ impl Default for ContactParams {
     fn default() -> Self {
         ContactParams {
             normal_stiffness_npm: 2e6,
-            normal_damping_nspm: 8e3,
+            normal_damping_nspm: 2e3,
             tangential_stiffness_npm: 2e6,
-            tangential_damping_nspm: 8e3,
+            tangential_damping_nspm: 2e3,
             friction: 0.9,
         }
     }

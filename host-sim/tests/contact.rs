@@ -1,5 +1,6 @@
 //! Ground contact: quiet stance carries m·g, friction holds below μN and lets go above it.
 
+use host_sim::config::PlantConfig;
 use host_sim::contact::{ContactParams, ContactPoint, Contacts};
 use host_sim::dynamics::algorithms::State;
 use host_sim::dynamics::spatial::SVec;
@@ -27,13 +28,18 @@ fn box_plant(params: ContactParams) -> (Plant, f64) {
     )
 }
 
+/// The checked-in contact parameters.
+fn configured() -> ContactParams {
+    PlantConfig::checked_in().unwrap().contact
+}
+
 fn g() -> f64 {
     9.80665
 }
 
 #[test]
 fn a_resting_box_carries_its_weight() {
-    let (mut p, m) = box_plant(ContactParams::default());
+    let (mut p, m) = box_plant(configured());
     let mut sum = 0.0;
     let steps = (1.0 / DT) as usize;
     for k in 0..steps {

@@ -1,9 +1,11 @@
-//! Plant validation without the balance controller: a plain joint-space PD on the valve commands
-//! holds the nominal pose through the hydraulic actuators, and the robot stands for 10 s.
+//! Plant validation without the balance controller: a plain joint-space PD holds the nominal
+//! pose through the hydraulic actuators, and the robot stands for 10 s with its COM still and its
+//! feet planted.
 //!
-//! Not yet met: the plant issue's "no foot slip > 1 mm". The feet chatter under this plain valve
-//! PD (corners leave the ground on about half of the steps and re-anchor), so the mean corner
-//! position wanders by 1-2 mm; the slip is printed, not asserted, until the actuator loop damps it.
+//! The PD torque is realised by the actuators' load loop: valve = K_u (τ_PD / r(q) − F_load). A PD
+//! on the valve command itself (a position servo: the valve sets the piston *velocity*) is the
+//! wrong tool with both feet down: the closed chain cannot meet every joint's set point, the
+//! integrating servos wind up internal forces, and the feet slip (measured: 5 mm in 10 s).
 
 use host_sim::config::PlantConfig;
 use host_sim::dynamics::PRIMUS_URDF;
@@ -16,24 +18,28 @@ fn joint_pd_through_the_actuators_stands_for_ten_seconds() {
     let q0 = robot.nominal(&cfg);
     let n = q0.len();
     let dt = 5e-5; // 20 kHz
-    // Valve command per rad and per rad/s. The valve drives flow, so the joint is an integrator
-    // from valve to angle (≈ 5.5 rad/s at full opening): kp = 3 puts the loop crossover near
-    // 17 rad/s, well below the hydraulic and spool resonances; more gain chatters the feet.
-    let (kp, kd) = (3.0, 0.02);
+    // PD gains (N·m/rad, N·m·s/rad) and the load-loop gain (valve per newton of force error).
+    let (kp, kd, ku) = (3000.0, 30.0, 2e-4);
     let mut valve = vec![0.0; n];
-    // Settle onto the contacts for 0.5 s, then measure over 10 s.
-    let settle = (0.5 / dt) as usize;
+    // Settle onto the contacts for 2 s, then measure over 10 s.
+    let settle = (2.0 / dt) as usize;
     let steps = settle + (10.0 / dt) as usize;
     let (mut com0, mut feet0) = (Default::default(), [Default::default(); 2]);
+    let mut slid = 0usize;
     for k in 0..steps {
         let s = &robot.plant.state;
         for j in 0..n {
-            valve[j] = kp * (q0[j] - s.q[j]) - kd * s.v[6 + j];
+            let tau = kp * (q0[j] - s.q[j]) - kd * s.v[6 + j];
+            let r = robot.params[j].moment_arm(s.q[j]);
+            valve[j] = ku * (tau / r - robot.actuators[j].force_n);
         }
         assert!(robot.step(dt, &valve), "step {k}");
         if k == settle {
             com0 = robot.com();
             feet0 = robot.feet();
+        }
+        if k > settle {
+            slid += robot.plant.contacts.sliding.iter().filter(|s| **s).count();
         }
     }
     let com = robot.com();
@@ -43,13 +49,13 @@ fn joint_pd_through_the_actuators_stands_for_ten_seconds() {
         .map(|i| ((feet[i] - feet0[i]).xy()).norm())
         .fold(0.0, f64::max);
     println!(
-        "10 s quiet stance: COM at {:.4} m height, horizontal drift {:.3} mm, max foot slip {:.4} mm, normal force {:.1} N",
+        "10 s quiet stance: COM at {:.4} m height, horizontal drift {:.3} mm, max foot slip {:.4} mm ({slid} corner-steps sliding), normal force {:.1} N",
         com.z,
         drift * 1e3,
         slip * 1e3,
         robot.plant.contacts.total_normal_force()
     );
     assert!(drift < 0.01, "COM drift {drift} m");
-    assert!(slip < 0.01, "the feet walked: {slip} m");
+    assert!(slip < 0.001, "foot slip {slip} m");
     assert!((com.z - 0.95).abs() < 0.05, "COM height {} m", com.z);
 }
