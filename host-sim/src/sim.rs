@@ -69,14 +69,14 @@ impl Plant {
             return false;
         }
         // Semi-implicit Euler: velocity first, then the configuration with the new velocity.
-        self.state.v += &self.acc * dt;
-        let (pd, w, _) = algorithms::config_rates(&self.state);
-        let n = self.state.q.len();
-        let qd = self.state.v.rows(6, n);
-        self.state.base_pos += pd * dt;
+        self.state.v.axpy(dt, &self.acc, 1.0);
+        let v = &self.state.v;
+        let w = nalgebra::Vector3::new(v[0], v[1], v[2]);
+        let lin = nalgebra::Vector3::new(v[3], v[4], v[5]);
+        self.state.base_pos += (self.state.base_rot * lin) * dt;
         self.state.base_rot *= nalgebra::UnitQuaternion::from_scaled_axis(w * dt);
-        for (q, v) in self.state.q.iter_mut().zip(qd.iter()) {
-            *q += v * dt;
+        for (q, qd) in self.state.q.iter_mut().zip(v.iter().skip(6)) {
+            *q += qd * dt;
         }
         self.time_s += dt;
         true
