@@ -4,10 +4,26 @@
 use crate::config::PlantConfig;
 use crate::contact::{ContactPoint, Contacts};
 use crate::dynamics::algorithms::{self, State};
+use crate::dynamics::spatial::{SVec, svec};
 use crate::dynamics::{Model, ModelError};
 use crate::hydraulics::{Actuator, HydraulicParams};
 use crate::sim::Plant;
 use nalgebra::Vector3;
+
+/// An external push: a constant force at a point of a body over an interval.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Push {
+    /// Body index pushed.
+    pub body: usize,
+    /// Point of application in the body frame (m).
+    pub point: Vector3<f64>,
+    /// Force in the world frame (N).
+    pub force_n: Vector3<f64>,
+    /// Start time (s).
+    pub start_s: f64,
+    /// Duration (s).
+    pub duration_s: f64,
+}
 
 /// Plant + actuators.
 #[derive(Debug, Clone)]
@@ -20,6 +36,10 @@ pub struct Robot {
     pub actuators: Vec<Actuator>,
     /// Contact point ranges per foot (left, right) in `plant.contacts.points`.
     pub foot_points: [std::ops::Range<usize>; 2],
+    /// Pushes to apply (any number, may overlap).
+    pub pushes: Vec<Push>,
+    /// Impulse applied by the pushes so far, world frame (N·s).
+    pub applied_impulse_ns: Vector3<f64>,
     tau: Vec<f64>,
 }
 
@@ -79,6 +99,8 @@ impl Robot {
             params,
             actuators,
             foot_points: [left, right],
+            pushes: Vec::new(),
+            applied_impulse_ns: Vector3::zeros(),
             tau: vec![0.0; n],
         })
     }
@@ -86,6 +108,30 @@ impl Robot {
     /// One step: every actuator advanced with its valve command (normalised, clamped to ±1),
     /// then the rigid bodies. Returns false if the dynamics failed (state unchanged).
     pub fn step(&mut self, dt: f64, valve: &[f64]) -> bool {
+        // Pushes active over this step (judged at mid-step, so a push lasts a whole number of
+        // steps), as body-frame wrenches at the current configuration.
+        let t = self.plant.time_s + 0.5 * dt;
+        self.plant
+            .external
+            .iter_mut()
+            .for_each(|w| *w = SVec::zeros());
+        let active = |p: &Push| t >= p.start_s && t < p.start_s + p.duration_s;
+        if self.pushes.iter().any(active) {
+            algorithms::kinematics(
+                &self.plant.model,
+                &self.plant.state,
+                &mut self.plant.ws,
+                false,
+            );
+        }
+        for push in &self.pushes {
+            if active(push) {
+                let x = &self.plant.ws.x_world[push.body];
+                let fb = x.e * push.force_n;
+                self.plant.external[push.body] += svec(&push.point.cross(&fb), &fb);
+                self.applied_impulse_ns += push.force_n * dt;
+            }
+        }
         let s = &self.plant.state;
         for (j, ((a, p), t)) in self
             .actuators

@@ -21,5 +21,9 @@ fn a_robot_step_does_not_allocate() {
         assert!(robot.step(5e-5, &valve));
     }
     let stats = region.change();
-    assert_eq!(stats.allocations + stats.reallocations, 0, "{stats:?} in 1000 steps");
+    assert_eq!(
+        stats.allocations + stats.reallocations,
+        0,
+        "{stats:?} in 1000 steps"
+    );
 }
