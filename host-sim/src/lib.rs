@@ -10,6 +10,7 @@ pub mod config;
 pub mod contact;
 pub mod dynamics;
 pub mod hydraulics;
+pub mod model_info;
 pub mod plan;
 pub mod plot;
 pub mod qp_dump;

@@ -26,6 +26,16 @@ enum SwingArg {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Inspect the robot model: DOF names, total mass, COM, mass matrix and gravity torques at the
+    /// neutral pose (all joints 0, base at the origin, upright).
+    Model {
+        /// URDF to load (default: the project's codegen/robot/primus.urdf).
+        #[arg(long)]
+        urdf: Option<PathBuf>,
+        /// Print JSON (the only format for now).
+        #[arg(long)]
+        json: bool,
+    },
     /// One PR-MPC plan from a LIPM state and push: prints the footstep, writes a Fig.-4-style plot.
     Plan {
         /// Initial forward COM velocity [m/s].
@@ -70,6 +80,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Command::Model { urdf, json: _ } => model_command(urdf.as_deref()),
         Command::Plan {
             vx,
             vy,
@@ -156,4 +167,21 @@ fn plan_command(
 fn say(line: &str) {
     use std::io::Write;
     let _ = writeln!(std::io::stdout(), "{line}");
+}
+
+fn model_command(urdf: Option<&std::path::Path>) -> ExitCode {
+    let model = match urdf {
+        Some(path) => host_sim::dynamics::Model::from_urdf_file(path),
+        None => host_sim::dynamics::Model::from_urdf_str(host_sim::dynamics::PRIMUS_URDF),
+    };
+    let model = match model {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let json = host_sim::model_info::to_json(&model);
+    say(&serde_json::to_string_pretty(&json).unwrap_or_default());
+    ExitCode::SUCCESS
 }

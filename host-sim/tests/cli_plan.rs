@@ -121,3 +121,38 @@ fn bad_arguments_are_rejected_with_the_argument_named() {
     rejects(&["--vx", "50"], "--vx");
     rejects(&["--swing", "middle"], "--swing");
 }
+
+#[test]
+fn model_json_describes_the_robot_and_bad_urdfs_are_named() {
+    let o = bin().args(["model", "--json"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["dof_names"].as_array().unwrap().len(), 21);
+    assert!((j["total_mass_kg"].as_f64().unwrap() - 95.0).abs() < 1e-9);
+    let m = j["mass_matrix"].as_array().unwrap();
+    assert_eq!(m.len(), 21);
+    // The base's linear block is the total mass; gravity needs the weight on the base.
+    assert!((m[5][5].as_f64().unwrap() - 95.0).abs() < 1e-9);
+    let g = j["gravity_torques"].as_array().unwrap();
+    assert!(
+        (g[5].as_f64().unwrap() - 95.0 * 9.80665).abs() < 1e-6,
+        "{}",
+        g[5]
+    );
+    // A bad URDF: the file and the problem are named, exit code 2, no panic.
+    let dir = tmp("urdf");
+    let bad = dir.join("bad.urdf");
+    std::fs::write(&bad, "<robot name='x'><link name='a'/><joint name='j' type='prismatic'><parent link='a'/><child link='b'/></joint><link name='b'/></robot>").unwrap();
+    let o = bin()
+        .args(["model", "--json", "--urdf"])
+        .arg(&bad)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("bad.urdf") && err.contains("prismatic"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"));
+}
