@@ -151,7 +151,7 @@ fn model_json_describes_the_robot_and_bad_urdfs_are_named() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("bad.urdf") && err.contains("prismatic"),
+        err.contains("bad.urdf") && err.contains("Prismatic is not supported"),
         "{err}"
     );
     assert!(!err.contains("panicked"));
