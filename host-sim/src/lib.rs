@@ -15,4 +15,6 @@ pub mod plan;
 pub mod plot;
 pub mod qp_dump;
 pub mod robot;
+pub mod run;
+pub mod scenario;
 pub mod sim;

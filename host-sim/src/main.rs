@@ -36,6 +36,15 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Simulate a TOML scenario on the robot (joint PD stance, pushes); writes CSV and plots.
+    Run {
+        /// The scenario file.
+        #[arg(long)]
+        scenario: PathBuf,
+        /// Output folder.
+        #[arg(long, default_value = "out/run")]
+        out: PathBuf,
+    },
     /// One PR-MPC plan from a LIPM state and push: prints the footstep, writes a Fig.-4-style plot.
     Plan {
         /// Initial forward COM velocity [m/s].
@@ -81,6 +90,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Model { urdf, json: _ } => model_command(urdf.as_deref()),
+        Command::Run { scenario, out } => run_command(&scenario, &out),
         Command::Plan {
             vx,
             vy,
@@ -183,5 +193,73 @@ fn model_command(urdf: Option<&std::path::Path>) -> ExitCode {
     };
     let json = host_sim::model_info::to_json(&model);
     say(&serde_json::to_string_pretty(&json).unwrap_or_default());
+    ExitCode::SUCCESS
+}
+
+fn run_command(path: &std::path::Path, out: &std::path::Path) -> ExitCode {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: {}: {e}", path.display());
+            return ExitCode::from(2);
+        }
+    };
+    let scenario = match host_sim::scenario::Scenario::from_toml(&text, &path.display().to_string())
+    {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let cfg = match host_sim::config::PlantConfig::checked_in() {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let bar = indicatif::ProgressBar::new((scenario.duration_s * 1000.0) as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} ms simulated ({elapsed})")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let started = std::time::Instant::now();
+    let log = host_sim::run::run(host_sim::dynamics::PRIMUS_URDF, &cfg, &scenario, |t| {
+        bar.set_position((t * 1000.0) as u64)
+    });
+    bar.finish_and_clear();
+    let log = match log {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let wall = started.elapsed().as_secs_f64();
+    if let Err(e) = std::fs::create_dir_all(out) {
+        eprintln!("error: cannot create {}: {e}", out.display());
+        return ExitCode::FAILURE;
+    }
+    if let Err(e) = std::fs::write(out.join("log.csv"), log.csv()) {
+        eprintln!("error: cannot write the log: {e}");
+        return ExitCode::FAILURE;
+    }
+    if let Err(e) = host_sim::plot::write_run_plots(out, &log) {
+        eprintln!("error: plotting failed: {e}");
+        return ExitCode::FAILURE;
+    }
+    say(&format!(
+        "simulated {:.2} s in {wall:.2} s wall ({:.1}× real time); push impulse ({:.2}, {:.2}, {:.2}) N·s",
+        scenario.duration_s,
+        scenario.duration_s / wall,
+        log.impulse_ns[0],
+        log.impulse_ns[1],
+        log.impulse_ns[2]
+    ));
+    say(&format!(
+        "wrote {}/log.csv, com_cop.png/.svg, topdown.png/.svg",
+        out.display()
+    ));
     ExitCode::SUCCESS
 }

@@ -221,3 +221,195 @@ pub fn write_plan_plots(
     .map_err(|e| format!("{}: {e}", svg.display()))?;
     Ok(())
 }
+
+/// Plots of a simulation run: `com_cop.{png,svg}` (COM and COP in x and y against time, push
+/// force marked) and `topdown.{png,svg}` (COM and COP paths over the feet's final corners), in the
+/// style of the paper's Figs. 8-10.
+pub fn write_run_plots(dir: &Path, log: &crate::run::Log) -> Result<(), String> {
+    register_font();
+    for ext in ["png", "svg"] {
+        let p1 = dir.join(format!("com_cop.{ext}"));
+        let p2 = dir.join(format!("topdown.{ext}"));
+        let r1 = if ext == "png" {
+            draw_time(
+                BitMapBackend::new(&p1, (1000, 800)).into_drawing_area(),
+                log,
+            )
+        } else {
+            draw_time(SVGBackend::new(&p1, (1000, 800)).into_drawing_area(), log)
+        };
+        r1.map_err(|e| format!("{}: {e}", p1.display()))?;
+        let r2 = if ext == "png" {
+            draw_top(BitMapBackend::new(&p2, (800, 800)).into_drawing_area(), log)
+        } else {
+            draw_top(SVGBackend::new(&p2, (800, 800)).into_drawing_area(), log)
+        };
+        r2.map_err(|e| format!("{}: {e}", p2.display()))?;
+    }
+    Ok(())
+}
+
+fn column(log: &crate::run::Log, name: &str) -> Vec<f64> {
+    log.col(name)
+        .map(|c| log.rows.iter().map(|r| r[c]).collect())
+        .unwrap_or_default()
+}
+
+fn draw_time<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    log: &crate::run::Log,
+) -> Result<(), String> {
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    let t = column(log, "time");
+    let t_end = t.last().copied().unwrap_or(1.0);
+    for (panel, axis) in root.split_evenly((2, 1)).iter().zip(["x", "y"]) {
+        let com = column(log, &format!("com_{axis}"));
+        let cop = column(log, &format!("cop_{axis}"));
+        let push = column(log, &format!("push_{axis}"));
+        let vals = com.iter().chain(cop.iter()).filter(|v| v.is_finite());
+        let (lo, hi) = vals.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(*v), b.max(*v))
+        });
+        let pad = 0.1 * (hi - lo).max(0.02);
+        let mut chart = ChartBuilder::on(panel)
+            .caption(
+                format!("{axis}: COM and COP (simulated robot)"),
+                ("sans-serif", 20),
+            )
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))
+            .map_err(e)?;
+        chart
+            .configure_mesh()
+            .x_desc("time [s]")
+            .y_desc(format!("{axis} [m]"))
+            .draw()
+            .map_err(e)?;
+        chart
+            .draw_series(LineSeries::new(
+                t.iter().zip(&com).map(|(a, b)| (*a, *b)),
+                BLUE.stroke_width(2),
+            ))
+            .map_err(e)?
+            .label("COM")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+        chart
+            .draw_series(LineSeries::new(
+                t.iter()
+                    .zip(&cop)
+                    .filter(|(_, v)| v.is_finite())
+                    .map(|(a, b)| (*a, *b)),
+                RED.stroke_width(1),
+            ))
+            .map_err(e)?
+            .label("COP")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+        // Push intervals as a shaded band at the bottom.
+        let band = RGBColor(0, 140, 0).mix(0.3);
+        chart
+            .draw_series(
+                t.windows(2)
+                    .zip(push.iter())
+                    .filter(|(_, f)| f.abs() > 0.0)
+                    .map(|(w, _)| {
+                        Rectangle::new([(w[0], lo - pad), (w[1], lo - pad * 0.5)], band.filled())
+                    }),
+            )
+            .map_err(e)?;
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(e)?;
+    }
+    root.present().map_err(e)
+}
+
+fn draw_top<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    log: &crate::run::Log,
+) -> Result<(), String> {
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    let (cx, cy) = (column(log, "com_x"), column(log, "com_y"));
+    let (px, py) = (column(log, "cop_x"), column(log, "cop_y"));
+    let xs = cx
+        .iter()
+        .chain(&px)
+        .copied()
+        .chain(log.footprints.iter().map(|p| p[0]))
+        .filter(|v| v.is_finite());
+    let (xlo, xhi) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    let ys = cy
+        .iter()
+        .chain(&py)
+        .copied()
+        .chain(log.footprints.iter().map(|p| p[1]))
+        .filter(|v| v.is_finite());
+    let (ylo, yhi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    let span = (xhi - xlo).max(yhi - ylo) * 0.6 + 0.05;
+    let (mx, my) = (0.5 * (xlo + xhi), 0.5 * (ylo + yhi));
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "top-down: COM, COP and final foot corners",
+            ("sans-serif", 20),
+        )
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d((mx - span)..(mx + span), (my - span)..(my + span))
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc("x [m]")
+        .y_desc("y [m]")
+        .draw()
+        .map_err(e)?;
+    for foot in log.footprints.chunks(4) {
+        let mut pts: Vec<(f64, f64)> = foot.iter().map(|p| (p[0], p[1])).collect();
+        // Corners are listed front-left, front-right, back-left, back-right: draw the outline.
+        if pts.len() == 4 {
+            pts = vec![pts[0], pts[1], pts[3], pts[2], pts[0]];
+        }
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                pts,
+                BLACK.stroke_width(2),
+            )))
+            .map_err(e)?;
+    }
+    chart
+        .draw_series(LineSeries::new(
+            cx.iter().zip(&cy).map(|(a, b)| (*a, *b)),
+            BLUE.stroke_width(2),
+        ))
+        .map_err(e)?
+        .label("COM")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+    chart
+        .draw_series(LineSeries::new(
+            px.iter()
+                .zip(&py)
+                .filter(|(a, _)| a.is_finite())
+                .map(|(a, b)| (*a, *b)),
+            RED.stroke_width(1),
+        ))
+        .map_err(e)?
+        .label("COP")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(e)?;
+    root.present().map_err(e)
+}

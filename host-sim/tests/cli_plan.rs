@@ -156,3 +156,62 @@ fn model_json_describes_the_robot_and_bad_urdfs_are_named() {
     );
     assert!(!err.contains("panicked"));
 }
+
+#[test]
+fn run_simulates_a_scenario_and_bad_scenarios_are_named_with_the_line() {
+    let dir = tmp("run");
+    let sc = dir.join("s.toml");
+    std::fs::write(
+        &sc,
+        "duration_s = 0.3\n[[push]]\nlink = \"pelvis\"\npoint_m = [0.0, 0.0, 0.0]\nforce_n = [50.0, 0.0, 0.0]\nstart_s = 0.1\nduration_s = 0.1\n",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let o = bin()
+        .args(["run", "--scenario"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        stdout.contains("push impulse (5.00, 0.00, 0.00) N·s"),
+        "{stdout}"
+    );
+    let csv = std::fs::read_to_string(out.join("log.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert!(
+        header.starts_with("time (s),com_x (m)") && header.contains("valve_l_knee (1)"),
+        "{header}"
+    );
+    assert_eq!(
+        csv.lines().count(),
+        1 + 121,
+        "400 Hz rows over 0.3 s plus t = 0"
+    );
+    for f in ["com_cop.png", "topdown.png", "com_cop.svg", "topdown.svg"] {
+        assert!(std::fs::metadata(out.join(f)).unwrap().len() > 5_000, "{f}");
+    }
+    // A typo in a key: the file, the line and the key are named.
+    std::fs::write(&sc, "duration_s = 1.0\nphysics_hz = 20000\ndurration = 3\n").unwrap();
+    let o = bin().args(["run", "--scenario"]).arg(&sc).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("s.toml") && err.contains("line 3") && err.contains("durration"),
+        "{err}"
+    );
+    std::fs::write(&sc, "duration_s = 1.0\nphysics_hz = 5000\n").unwrap();
+    let o = bin().args(["run", "--scenario"]).arg(&sc).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("physics_hz") && !err.contains("panicked"),
+        "{err}"
+    );
+}

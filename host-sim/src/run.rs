@@ -1,0 +1,200 @@
+//! Runs a scenario on the simulated robot and logs every channel.
+
+use crate::config::PlantConfig;
+use crate::robot::{Push, Robot};
+use crate::scenario::Scenario;
+use nalgebra::Vector3;
+
+/// Logged at this rate (Hz).
+pub const LOG_HZ: f64 = 400.0;
+
+/// The log of a run: one row per 1/LOG_HZ.
+#[derive(Debug, Clone, Default)]
+pub struct Log {
+    /// Column names with units.
+    pub header: Vec<String>,
+    /// Rows.
+    pub rows: Vec<Vec<f64>>,
+    /// Impulse applied by the pushes (N·s, world).
+    pub impulse_ns: [f64; 3],
+    /// Foot corner positions at the end (for footprints), world.
+    pub footprints: Vec<[f64; 2]>,
+}
+
+impl Log {
+    /// Column index by name prefix (before the unit).
+    pub fn col(&self, name: &str) -> Option<usize> {
+        self.header
+            .iter()
+            .position(|h| h.split(' ').next() == Some(name))
+    }
+
+    /// CSV text.
+    pub fn csv(&self) -> String {
+        let mut s = self.header.join(",");
+        s.push('\n');
+        for r in &self.rows {
+            s.push_str(
+                &r.iter()
+                    .map(|v| format!("{v}"))
+                    .collect::<Vec<_>>()
+                    .join(","),
+            );
+            s.push('\n');
+        }
+        s
+    }
+}
+
+/// Simulates `scenario`; `progress(t)` is called at every log row.
+pub fn run(
+    urdf: &str,
+    cfg: &PlantConfig,
+    scenario: &Scenario,
+    mut progress: impl FnMut(f64),
+) -> Result<Log, String> {
+    let mut robot = Robot::new(urdf, cfg).map_err(|e| e.to_string())?;
+    for p in &scenario.pushes {
+        let body = robot
+            .plant
+            .model
+            .body_of(&p.link)
+            .ok_or_else(|| format!("push on unknown link `{}`", p.link))?;
+        robot.pushes.push(Push {
+            body,
+            point: Vector3::from(p.point_m),
+            force_n: Vector3::from(p.force_n),
+            start_s: p.start_s,
+            duration_s: p.duration_s,
+        });
+    }
+    let q0 = robot.nominal(cfg);
+    let n = q0.len();
+    let names: Vec<String> = robot
+        .plant
+        .model
+        .joint_names()
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let mut header: Vec<String> = [
+        "time (s)",
+        "com_x (m)",
+        "com_y (m)",
+        "com_z (m)",
+        "cop_x (m)",
+        "cop_y (m)",
+        "base_x (m)",
+        "base_y (m)",
+        "base_z (m)",
+    ]
+    .map(String::from)
+    .to_vec();
+    header.extend(
+        [
+            "fz_left (N)",
+            "fz_right (N)",
+            "push_x (N)",
+            "push_y (N)",
+            "push_z (N)",
+        ]
+        .map(String::from),
+    );
+    for nm in &names {
+        header.push(format!("q_{nm} (rad)"));
+    }
+    for nm in &names {
+        header.push(format!("tau_{nm} (N·m)"));
+    }
+    for nm in &names {
+        header.push(format!("valve_{nm} (1)"));
+    }
+    let dt = 1.0 / scenario.physics_hz;
+    let every = (scenario.physics_hz / LOG_HZ).round().max(1.0) as usize;
+    let steps = (scenario.duration_s / dt).round() as usize;
+    let (kp, kd, ku) = (3000.0, 30.0, 2e-4);
+    let mut valve = vec![0.0; n];
+    let mut tau_log = vec![0.0; n];
+    let mut rows = Vec::with_capacity(steps / every + 1);
+    for k in 0..=steps {
+        let s = &robot.plant.state;
+        for j in 0..n {
+            let tau = kp * (q0[j] - s.q[j]) - kd * s.v[6 + j];
+            tau_log[j] = tau;
+            let r = robot.params[j].moment_arm(s.q[j]);
+            valve[j] = ku * (tau / r - robot.actuators[j].force_n);
+        }
+        if k % every == 0 {
+            let com = robot.com();
+            let c = &robot.plant.contacts;
+            let fz: f64 = c.total_normal_force();
+            let (mut cx, mut cy) = (f64::NAN, f64::NAN);
+            if fz > 1.0 {
+                cx = c
+                    .position
+                    .iter()
+                    .zip(&c.force)
+                    .map(|(p, f)| p.x * f.z)
+                    .sum::<f64>()
+                    / fz;
+                cy = c
+                    .position
+                    .iter()
+                    .zip(&c.force)
+                    .map(|(p, f)| p.y * f.z)
+                    .sum::<f64>()
+                    / fz;
+            }
+            let side = |r: &std::ops::Range<usize>| r.clone().map(|i| c.force[i].z).sum::<f64>();
+            let t = robot.plant.time_s;
+            let push: Vector3<f64> = robot
+                .pushes
+                .iter()
+                .filter(|p| t >= p.start_s && t < p.start_s + p.duration_s)
+                .map(|p| p.force_n)
+                .sum();
+            let b = robot.plant.state.base_pos;
+            let mut row = vec![
+                t,
+                com.x,
+                com.y,
+                com.z,
+                cx,
+                cy,
+                b.x,
+                b.y,
+                b.z,
+                side(&robot.foot_points[0]),
+                side(&robot.foot_points[1]),
+                push.x,
+                push.y,
+                push.z,
+            ];
+            row.extend(robot.plant.state.q.iter());
+            row.extend(&tau_log);
+            row.extend(&valve);
+            rows.push(row);
+            progress(t);
+        }
+        if k < steps && !robot.step(dt, &valve) {
+            return Err(format!(
+                "the simulation became singular at t = {:.4} s",
+                robot.plant.time_s
+            ));
+        }
+    }
+    let footprints = robot
+        .plant
+        .contacts
+        .position
+        .iter()
+        .map(|p| [p.x, p.y])
+        .collect();
+    let i = robot.applied_impulse_ns;
+    Ok(Log {
+        header,
+        rows,
+        impulse_ns: [i.x, i.y, i.z],
+        footprints,
+    })
+}

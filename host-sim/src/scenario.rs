@@ -1,0 +1,98 @@
+//! `host-sim run --scenario FILE`: a TOML description of a simulation run.
+//!
+//! ```toml
+//! duration_s = 3.0
+//! physics_hz = 20000          # ≥ 20 kHz
+//! controller = "pd-stand"     # the joint PD through the actuators' load loop (no balance yet)
+//! [[push]]
+//! link = "pelvis"
+//! point_m = [-0.11, 0.0, 0.05] # in the link frame
+//! force_n = [100.0, 0.0, 0.0]  # world frame
+//! start_s = 1.0
+//! duration_s = 0.1
+//! ```
+
+use serde::Deserialize;
+
+/// A push in the scenario.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PushSpec {
+    /// Link pushed.
+    pub link: String,
+    /// Point of application, link frame (m).
+    pub point_m: [f64; 3],
+    /// Force, world frame (N).
+    pub force_n: [f64; 3],
+    /// Start (s).
+    pub start_s: f64,
+    /// Duration (s).
+    pub duration_s: f64,
+}
+
+/// A scenario.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Simulated time (s).
+    pub duration_s: f64,
+    /// Physics rate (Hz), at least 20 kHz.
+    #[serde(default = "default_hz")]
+    pub physics_hz: f64,
+    /// The controller: only "pd-stand" exists until the balance controller lands.
+    #[serde(default = "default_controller")]
+    pub controller: String,
+    /// Pushes.
+    #[serde(default, rename = "push")]
+    pub pushes: Vec<PushSpec>,
+}
+
+fn default_hz() -> f64 {
+    20_000.0
+}
+
+fn default_controller() -> String {
+    "pd-stand".into()
+}
+
+impl Scenario {
+    /// Parses and checks a scenario; errors name the file, the line (from the TOML parser) and
+    /// the problem.
+    pub fn from_toml(text: &str, file: &str) -> Result<Scenario, String> {
+        let s: Scenario = toml::from_str(text).map_err(|e| format!("{file}: {e}"))?;
+        let bad = |what: String| Err(format!("{file}: {what}"));
+        if !(s.duration_s > 0.0 && s.duration_s <= 600.0) {
+            return bad(format!(
+                "duration_s must be in (0, 600] s, got {}",
+                s.duration_s
+            ));
+        }
+        if !(s.physics_hz >= 20_000.0 && s.physics_hz <= 200_000.0) {
+            return bad(format!(
+                "physics_hz must be in [20000, 200000] (contact and hydraulics need ≥ 20 kHz), got {}",
+                s.physics_hz
+            ));
+        }
+        if s.controller != "pd-stand" {
+            return bad(format!(
+                "controller `{}` is unknown (available: pd-stand)",
+                s.controller
+            ));
+        }
+        for (i, p) in s.pushes.iter().enumerate() {
+            let finite = p
+                .point_m
+                .iter()
+                .chain(&p.force_n)
+                .chain([&p.start_s, &p.duration_s])
+                .all(|v| v.is_finite());
+            if !finite || p.duration_s <= 0.0 || p.start_s < 0.0 {
+                return bad(format!(
+                    "push {} needs finite values, start_s ≥ 0 and duration_s > 0",
+                    i + 1
+                ));
+            }
+        }
+        Ok(s)
+    }
+}
