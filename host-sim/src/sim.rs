@@ -57,7 +57,7 @@ impl Plant {
         for (t, j) in self.tau.iter_mut().skip(6).zip(joint_tau) {
             *t = *j;
         }
-        if !algorithms::aba(
+        if !algorithms::aba_prepared(
             &self.model,
             &self.state,
             &self.tau,

@@ -190,6 +190,20 @@ pub fn aba(
     acc: &mut DVector<f64>,
 ) -> bool {
     kinematics(model, s, ws, true);
+    aba_prepared(model, s, tau, f_ext, ws, acc)
+}
+
+/// [`aba`] for a workspace whose kinematics (with velocities) are already those of `s`, as after
+/// [`kinematics`]`(model, s, ws, true)`: saves the second pass when the caller needed the
+/// kinematics first (e.g. for contact forces).
+pub fn aba_prepared(
+    model: &Model,
+    s: &State,
+    tau: &DVector<f64>,
+    f_ext: &[SVec],
+    ws: &mut Workspace,
+    acc: &mut DVector<f64>,
+) -> bool {
     let n = model.bodies.len();
     for i in 0..n {
         let inr = &model.bodies[i].inertia;

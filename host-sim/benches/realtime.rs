@@ -1,0 +1,40 @@
+//! Real-time factor of the plant: simulated seconds per wall second, one thread, the full model
+//! (21 DOF floating base, 8 foot-corner contacts, 15 hydraulic actuators) at 20 kHz, standing
+//! under the joint PD of the plant-validation test.
+//! `cargo bench -p host-sim --bench realtime`
+
+use host_sim::config::PlantConfig;
+use host_sim::dynamics::PRIMUS_URDF;
+use host_sim::robot::Robot;
+use std::time::Instant;
+
+fn main() {
+    let cfg = PlantConfig::checked_in().expect("config");
+    let mut best: f64 = 0.0;
+    for _ in 0..3 {
+        let mut robot = Robot::new(PRIMUS_URDF, &cfg).expect("robot");
+        let q0 = robot.nominal(&cfg);
+        let n = q0.len();
+        let dt = 5e-5;
+        let sim_s = 5.0;
+        let mut valve = vec![0.0; n];
+        let t0 = Instant::now();
+        for _ in 0..(sim_s / dt) as usize {
+            let s = &robot.plant.state;
+            for j in 0..n {
+                let tau = 3000.0 * (q0[j] - s.q[j]) - 30.0 * s.v[6 + j];
+                valve[j] =
+                    2e-4 * (tau / robot.params[j].moment_arm(s.q[j]) - robot.actuators[j].force_n);
+            }
+            assert!(robot.step(dt, &valve));
+        }
+        let wall = t0.elapsed().as_secs_f64();
+        best = best.max(sim_s / wall);
+        println!(
+            "simulated {sim_s} s at 20 kHz in {wall:.3} s: real-time factor {:.1}× ({:.2} µs per physics step)",
+            sim_s / wall,
+            wall / (sim_s / dt) * 1e6
+        );
+    }
+    println!("best real-time factor: {best:.1}× (goal ≥ 20×)");
+}
