@@ -39,6 +39,8 @@ pub struct PlantConfig {
     pub contact: ContactParams,
     /// Hydraulic actuators (the same for every joint).
     pub hydraulics: HydraulicParams,
+    /// Sensor models.
+    pub sensors: crate::sensors::SensorParams,
     /// Nominal standing pose: joint name → angle (rad); unlisted joints are 0.
     pub nominal_pose: std::collections::BTreeMap<String, f64>,
 }

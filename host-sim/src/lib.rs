@@ -17,4 +17,5 @@ pub mod qp_dump;
 pub mod robot;
 pub mod run;
 pub mod scenario;
+pub mod sensors;
 pub mod sim;

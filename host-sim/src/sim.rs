@@ -47,6 +47,11 @@ impl Plant {
         }
     }
 
+    /// The base's spatial acceleration [α; a] (base frame) of the last step.
+    pub fn base_acceleration(&self) -> nalgebra::Vector6<f64> {
+        self.acc.fixed_rows::<6>(0).into_owned()
+    }
+
     /// One step of `dt` with joint torques `joint_tau` (N·m, joint order). No allocation.
     /// Returns false (state unchanged) if the dynamics became singular or non-finite.
     pub fn step(&mut self, dt: f64, joint_tau: &[f64]) -> bool {

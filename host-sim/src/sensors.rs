@@ -1,0 +1,222 @@
+//! The robot's sensors as the controller sees them: joint potentiometers (quantised, noisy,
+//! biased; no velocity), piston load cells, the hip IMU (orientation, rate, specific force, with
+//! biases) and the two 6-axis foot force/torque sensors; a configurable delay; all randomness from
+//! one seed, so a run is bit-reproducible. Frames are `hal::SensorFrame`s in `hal::JOINT_NAMES`
+//! order.
+
+use crate::robot::Robot;
+use hal::sensors::{SensorFrame, Wrench};
+use nalgebra::{UnitQuaternion, Vector3};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Deserialize;
+use std::collections::VecDeque;
+
+/// `[sensors]` of `plant.toml`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorParams {
+    /// RNG seed.
+    pub seed: u64,
+    /// Delay (s).
+    pub delay_s: f64,
+    /// Potentiometer quantisation (rad).
+    pub pot_resolution_rad: f64,
+    /// Potentiometer noise σ (rad).
+    pub pot_noise_rad: f64,
+    /// Potentiometer bias bound (rad).
+    pub pot_bias_rad: f64,
+    /// Load-cell quantisation (N).
+    pub load_resolution_n: f64,
+    /// Load-cell noise σ (N).
+    pub load_noise_n: f64,
+    /// Load-cell bias bound (N).
+    pub load_bias_n: f64,
+    /// IMU orientation noise σ (rad).
+    pub imu_orientation_noise_rad: f64,
+    /// Gyro noise σ (rad/s).
+    pub gyro_noise_rps: f64,
+    /// Gyro bias bound (rad/s).
+    pub gyro_bias_rps: f64,
+    /// Accelerometer noise σ (m/s²).
+    pub accel_noise_mps2: f64,
+    /// Accelerometer bias bound (m/s²).
+    pub accel_bias_mps2: f64,
+    /// F/T force noise σ (N).
+    pub ft_force_noise_n: f64,
+    /// F/T torque noise σ (N·m).
+    pub ft_torque_noise_nm: f64,
+}
+
+/// A standard normal sample (Box-Muller).
+fn gauss(r: &mut ChaCha8Rng) -> f64 {
+    let u1: f64 = r.random_range(f64::EPSILON..1.0);
+    let u2: f64 = r.random_range(0.0..1.0);
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+fn quantise(v: f64, step: f64) -> f64 {
+    if step > 0.0 {
+        (v / step).round() * step
+    } else {
+        v
+    }
+}
+
+/// The sensor suite of one robot.
+#[derive(Debug, Clone)]
+pub struct Sensors {
+    /// Parameters.
+    pub params: SensorParams,
+    rng: ChaCha8Rng,
+    /// Model joint index of each HAL joint.
+    map: [usize; hal::N_JOINTS],
+    pot_bias: [f64; hal::N_JOINTS],
+    load_bias: [f64; hal::N_JOINTS],
+    gyro_bias: Vector3<f64>,
+    accel_bias: Vector3<f64>,
+    /// Frames sampled but not yet delivered, with their sample times.
+    queue: VecDeque<(f64, SensorFrame)>,
+    seq: u32,
+    ft_origin: Vector3<f64>,
+}
+
+impl Sensors {
+    /// Sensors for `robot`; fails if a HAL joint is missing from the model.
+    pub fn new(
+        robot: &Robot,
+        params: SensorParams,
+        ft_origin: [f64; 3],
+    ) -> Result<Sensors, String> {
+        let names = robot.plant.model.joint_names();
+        let mut map = [0usize; hal::N_JOINTS];
+        for (m, hal_name) in map.iter_mut().zip(hal::JOINT_NAMES) {
+            *m = names
+                .iter()
+                .position(|n| *n == hal_name)
+                .ok_or_else(|| format!("the model has no joint `{hal_name}` the HAL expects"))?;
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
+        let mut uniform = |b: f64| {
+            if b > 0.0 {
+                rng.random_range(-b..b)
+            } else {
+                0.0
+            }
+        };
+        let pot_bias = [(); hal::N_JOINTS].map(|_| uniform(params.pot_bias_rad));
+        let load_bias = [(); hal::N_JOINTS].map(|_| uniform(params.load_bias_n));
+        let gyro_bias = Vector3::new(
+            uniform(params.gyro_bias_rps),
+            uniform(params.gyro_bias_rps),
+            uniform(params.gyro_bias_rps),
+        );
+        let accel_bias = Vector3::new(
+            uniform(params.accel_bias_mps2),
+            uniform(params.accel_bias_mps2),
+            uniform(params.accel_bias_mps2),
+        );
+        Ok(Sensors {
+            params,
+            rng,
+            map,
+            pot_bias,
+            load_bias,
+            gyro_bias,
+            accel_bias,
+            queue: VecDeque::new(),
+            seq: 0,
+            ft_origin: Vector3::from(ft_origin),
+        })
+    }
+
+    /// Samples the robot now (after a step: its kinematics and last acceleration are current) and
+    /// queues the frame for delivery `delay_s` later.
+    pub fn sample(&mut self, robot: &Robot) {
+        let p = self.params;
+        let s = &robot.plant.state;
+        let mut f = SensorFrame {
+            seq: self.seq,
+            ..SensorFrame::default()
+        };
+        self.seq = self.seq.wrapping_add(1);
+        for (k, &j) in self.map.iter().enumerate() {
+            let q = s.q[j] + self.pot_bias[k] + p.pot_noise_rad * gauss(&mut self.rng);
+            f.joint_position_rad[k] = quantise(q, p.pot_resolution_rad) as f32;
+            let load = robot.actuators[j].force_n
+                + self.load_bias[k]
+                + p.load_noise_n * gauss(&mut self.rng);
+            f.joint_load_n[k] = quantise(load, p.load_resolution_n) as f32;
+        }
+        // IMU on the base: orientation, body rate, specific force (a − g) in the base frame.
+        let noise = Vector3::new(
+            gauss(&mut self.rng),
+            gauss(&mut self.rng),
+            gauss(&mut self.rng),
+        ) * p.imu_orientation_noise_rad;
+        let q = s.base_rot * UnitQuaternion::from_scaled_axis(noise);
+        f.imu.orientation_wxyz = [q.w as f32, q.i as f32, q.j as f32, q.k as f32];
+        let w = Vector3::new(s.v[0], s.v[1], s.v[2]);
+        let v = Vector3::new(s.v[3], s.v[4], s.v[5]);
+        let acc = robot.plant.base_acceleration();
+        let a_origin = Vector3::new(acc[3], acc[4], acc[5]) + w.cross(&v);
+        let g_body = s.base_rot.inverse() * robot.plant.model.gravity;
+        let rate = w
+            + self.gyro_bias
+            + Vector3::new(
+                gauss(&mut self.rng),
+                gauss(&mut self.rng),
+                gauss(&mut self.rng),
+            ) * p.gyro_noise_rps;
+        let spec = a_origin - g_body
+            + self.accel_bias
+            + Vector3::new(
+                gauss(&mut self.rng),
+                gauss(&mut self.rng),
+                gauss(&mut self.rng),
+            ) * p.accel_noise_mps2;
+        f.imu.angular_rate_rps = [rate.x as f32, rate.y as f32, rate.z as f32];
+        f.imu.accel_mps2 = [spec.x as f32, spec.y as f32, spec.z as f32];
+        // Foot F/T: the corner forces on each foot, about the sensor origin, in the foot frame.
+        for (side, range) in robot.foot_points.iter().enumerate() {
+            let mut force = Vector3::zeros();
+            let mut torque = Vector3::zeros();
+            for k in range.clone() {
+                let cp = &robot.plant.contacts.points[k];
+                let e = robot.plant.ws.x_world[cp.body].e;
+                let fb = e * robot.plant.contacts.force[k];
+                force += fb;
+                torque += (cp.point - self.ft_origin).cross(&fb);
+            }
+            let fnz = Vector3::new(
+                gauss(&mut self.rng),
+                gauss(&mut self.rng),
+                gauss(&mut self.rng),
+            ) * p.ft_force_noise_n;
+            let tnz = Vector3::new(
+                gauss(&mut self.rng),
+                gauss(&mut self.rng),
+                gauss(&mut self.rng),
+            ) * p.ft_torque_noise_nm;
+            let (fo, to) = (force + fnz, torque + tnz);
+            f.feet[side] = Wrench {
+                force_n: [fo.x as f32, fo.y as f32, fo.z as f32],
+                torque_nm: [to.x as f32, to.y as f32, to.z as f32],
+            };
+        }
+        self.queue.push_back((robot.plant.time_s, f));
+    }
+
+    /// The newest frame sampled at least `delay_s` before `now_s`, if any; older ones are dropped.
+    pub fn deliver(&mut self, now_s: f64) -> Option<SensorFrame> {
+        let mut out = None;
+        while let Some((t, _)) = self.queue.front() {
+            if *t <= now_s - self.params.delay_s + 1e-9 {
+                out = self.queue.pop_front().map(|(_, f)| f);
+            } else {
+                break;
+            }
+        }
+        out
+    }
+}
