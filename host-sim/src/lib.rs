@@ -19,3 +19,4 @@ pub mod run;
 pub mod scenario;
 pub mod sensors;
 pub mod sim;
+pub mod sim_hal;

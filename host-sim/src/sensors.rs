@@ -207,6 +207,12 @@ impl Sensors {
         self.queue.push_back((robot.plant.time_s, f));
     }
 
+    /// The newest frame sampled, before any delay (what a sensor read locally, next to the joint,
+    /// would give: the 5 kHz load loop's view).
+    pub fn newest(&self) -> Option<&SensorFrame> {
+        self.queue.back().map(|(_, f)| f)
+    }
+
     /// The newest frame sampled at least `delay_s` before `now_s`, if any; older ones are dropped.
     pub fn deliver(&mut self, now_s: f64) -> Option<SensorFrame> {
         let mut out = None;
