@@ -6,6 +6,7 @@
 //! contact ([`contact`]) and the integrator ([`sim`]). Hydraulics, sensors and the HAL
 //! implementation are not built yet.
 
+pub mod animation;
 pub mod config;
 pub mod contact;
 pub mod dynamics;

@@ -245,6 +245,10 @@ fn run_command(path: &std::path::Path, out: &std::path::Path) -> ExitCode {
         eprintln!("error: cannot write the log: {e}");
         return ExitCode::FAILURE;
     }
+    if let Err(e) = std::fs::write(out.join("animation.html"), host_sim::animation::html(&log)) {
+        eprintln!("error: cannot write the animation: {e}");
+        return ExitCode::FAILURE;
+    }
     if let Err(e) = host_sim::plot::write_run_plots(out, &log) {
         eprintln!("error: plotting failed: {e}");
         return ExitCode::FAILURE;
@@ -258,7 +262,7 @@ fn run_command(path: &std::path::Path, out: &std::path::Path) -> ExitCode {
         log.impulse_ns[2]
     ));
     say(&format!(
-        "wrote {}/log.csv, com_cop.png/.svg, topdown.png/.svg",
+        "wrote {}/log.csv, com_cop.png/.svg, topdown.png/.svg, animation.html",
         out.display()
     ));
     ExitCode::SUCCESS

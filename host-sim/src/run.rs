@@ -19,6 +19,10 @@ pub struct Log {
     pub impulse_ns: [f64; 3],
     /// Foot corner positions at the end (for footprints), world.
     pub footprints: Vec<[f64; 2]>,
+    /// Body origins (world, m) at 50 Hz for the animation, with each body's parent index.
+    pub skeleton: Vec<(f64, Vec<[f64; 3]>)>,
+    /// Parent body of each body (`usize::MAX` for the base).
+    pub parents: Vec<usize>,
 }
 
 impl Log {
@@ -116,6 +120,7 @@ pub fn run(
     let mut valve = vec![0.0; n];
     let mut tau_log = vec![0.0; n];
     let mut rows = Vec::with_capacity(steps / every + 1);
+    let mut skeleton = Vec::new();
     for k in 0..=steps {
         let s = &robot.plant.state;
         for j in 0..n {
@@ -175,6 +180,16 @@ pub fn run(
             row.extend(&valve);
             rows.push(row);
             progress(t);
+            if k % (every * 8) == 0 {
+                let pts = robot
+                    .plant
+                    .ws
+                    .x_world
+                    .iter()
+                    .map(|x| [x.r.x, x.r.y, x.r.z])
+                    .collect();
+                skeleton.push((t, pts));
+            }
         }
         if k < steps && !robot.step(dt, &valve) {
             return Err(format!(
@@ -191,10 +206,19 @@ pub fn run(
         .map(|p| [p.x, p.y])
         .collect();
     let i = robot.applied_impulse_ns;
+    let parents = robot
+        .plant
+        .model
+        .bodies
+        .iter()
+        .map(|b| b.parent.unwrap_or(usize::MAX))
+        .collect();
     Ok(Log {
         header,
         rows,
         impulse_ns: [i.x, i.y, i.z],
         footprints,
+        skeleton,
+        parents,
     })
 }

@@ -88,7 +88,10 @@ fn a_controller_that_sees_only_the_hal_stands_the_robot() {
     assert!(com.z > 0.9, "COM height {}", com.z);
     assert!((com - com0).xy().norm() < 0.05);
     let mid = 0.5 * (feet[0] + feet[1]);
-    assert!((com.x - mid.x).abs() < 0.1 && (com.y - mid.y).abs() < 0.1, "COM over the support");
+    assert!(
+        (com.x - mid.x).abs() < 0.1 && (com.y - mid.y).abs() < 0.1,
+        "COM over the support"
+    );
     for i in 0..2 {
         assert!((feet[i] - feet0[i]).xy().norm() < 1e-3, "foot {i} slipped");
     }
