@@ -13,8 +13,8 @@ pub struct Feet {
     pub left: String,
     /// Right foot link.
     pub right: String,
-    /// Contact corners in the foot link frame (m).
-    pub corners: Vec<[f64; 3]>,
+    /// Named contact corners in the foot link frame (m), e.g. `front_left`.
+    pub corners: std::collections::BTreeMap<String, [f64; 3]>,
     /// Force/torque sensor origin in the foot link frame (m).
     pub ft_sensor_origin: [f64; 3],
 }
@@ -25,6 +25,14 @@ pub struct Feet {
 pub struct Imu {
     /// Link carrying the IMU.
     pub link: String,
+}
+
+/// `[hal]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HalTiming {
+    /// Valve command transport delay (s).
+    pub command_delay_s: f64,
 }
 
 /// The whole file.
@@ -41,6 +49,8 @@ pub struct PlantConfig {
     pub hydraulics: HydraulicParams,
     /// Sensor models.
     pub sensors: crate::sensors::SensorParams,
+    /// HAL timing.
+    pub hal: HalTiming,
     /// Nominal standing pose: joint name → angle (rad); unlisted joints are 0.
     pub nominal_pose: std::collections::BTreeMap<String, f64>,
 }

@@ -375,7 +375,7 @@ fn draw_top<DB: DrawingBackend>(
         .map_err(e)?;
     for foot in log.footprints.chunks(4) {
         let mut pts: Vec<(f64, f64)> = foot.iter().map(|p| (p[0], p[1])).collect();
-        // Corners are listed front-left, front-right, back-left, back-right: draw the outline.
+        // Corners come in name order (back_left, back_right, front_left, front_right): outline.
         if pts.len() == 4 {
             pts = vec![pts[0], pts[1], pts[3], pts[2], pts[0]];
         }

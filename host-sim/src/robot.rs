@@ -34,7 +34,8 @@ pub struct Robot {
     pub params: Vec<HydraulicParams>,
     /// Per-joint actuator states.
     pub actuators: Vec<Actuator>,
-    /// Contact point ranges per foot (left, right) in `plant.contacts.points`.
+    /// Contact point ranges per foot (left, right) in `plant.contacts.points`; within a foot the
+    /// corners are in `plant.toml`'s name order (back_left, back_right, front_left, front_right).
     pub foot_points: [std::ops::Range<usize>; 2],
     /// Pushes to apply (any number, may overlap).
     pub pushes: Vec<Push>,
@@ -57,7 +58,7 @@ impl Robot {
                 ))
             })?;
             let start = points.len();
-            for c in &cfg.feet.corners {
+            for c in cfg.feet.corners.values() {
                 points.push(ContactPoint {
                     body,
                     point: Vector3::new(c[0], c[1], c[2]),

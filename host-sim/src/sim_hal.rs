@@ -6,7 +6,7 @@
 //! Timing: every physics step samples the sensors; `SensorSource::read` delivers the newest frame
 //! that is `delay_s` old (default one balance tick); `LoadSource::read_loads` the newest raw loads
 //! without that delay (the load loop runs next to the joint; 1 count = 1 N); a valve command takes
-//! effect at the next physics step.
+//! effect `[hal] command_delay_s` later (at the first physics step at or after that time).
 
 use crate::config::PlantConfig;
 use crate::robot::Robot;
@@ -44,6 +44,10 @@ pub struct SimHal {
     map: [usize; hal::N_JOINTS],
     /// Valve commands in force, model joint order, normalised.
     valve: Vec<f64>,
+    /// Commands written but not yet at the valves: (due time in µs, counts per HAL joint).
+    pending: std::collections::VecDeque<(u64, [i16; hal::N_JOINTS])>,
+    /// Command transport delay (µs).
+    command_delay_us: u64,
     latest: Option<SensorFrame>,
     last_read_seq: Option<u32>,
     load_seq: u32,
@@ -83,9 +87,24 @@ impl SimHal {
         self.map[k.min(hal::N_JOINTS - 1)]
     }
 
-    /// One physics step with the valve commands in force; samples the sensors.
+    /// Simulated time in µs.
+    fn now_us(&self) -> u64 {
+        self.step * (1_000_000 / PHYSICS_HZ)
+    }
+
+    /// One physics step with the valve commands due by now; samples the sensors.
     pub fn physics_step(&mut self) -> Result<(), String> {
         let dt = 1.0 / PHYSICS_HZ as f64;
+        let now = self.now_us();
+        while let Some(&(due, counts)) = self.pending.front() {
+            if due > now {
+                break;
+            }
+            self.pending.pop_front();
+            for (k, c) in counts.iter().enumerate() {
+                self.valve[self.map[k]] = *c as f64 / VALVE_FULL_SCALE as f64;
+            }
+        }
         if !self.robot.step(dt, &self.valve) {
             return Err(format!(
                 "the simulation became singular at t = {:.4} s",
@@ -175,10 +194,8 @@ impl ValveSink for SimHal {
         if !cmd.in_range() {
             return Err(SimError(ErrorKind::OutOfRange));
         }
-        for (k, c) in cmd.valve_counts.iter().enumerate() {
-            let j = self.map[k];
-            self.valve[j] = *c as f64 / VALVE_FULL_SCALE as f64;
-        }
+        self.pending
+            .push_back((self.now_us() + self.command_delay_us, cmd.valve_counts));
         Ok(())
     }
 }

@@ -123,3 +123,30 @@ fn stale_frames_and_out_of_range_commands_are_errors() {
     cmd.valve_counts[0] = i16::MAX;
     assert_eq!(sim.write(&cmd).unwrap_err().kind(), ErrorKind::OutOfRange);
 }
+
+#[test]
+fn valve_commands_take_effect_after_the_configured_delay() {
+    let cfg = PlantConfig::checked_in().unwrap();
+    let delay_steps = (cfg.hal.command_delay_s * 20_000.0).round() as usize;
+    assert!(delay_steps >= 1);
+    let mut sim = SimHal::new(PRIMUS_URDF, &cfg).unwrap();
+    for _ in 0..10 {
+        sim.physics_step().unwrap();
+    }
+    let k = 3; // l_knee in HAL order
+    let j = sim.model_joint(k);
+    let mut cmd = ValveCommand::default();
+    cmd.valve_counts[k] = VALVE_FULL_SCALE;
+    sim.write(&cmd).unwrap();
+    // The spool only starts moving once the command reaches the valve.
+    for s in 0..delay_steps + 2 {
+        let before = sim.robot.actuators[j].spool;
+        sim.physics_step().unwrap();
+        let moved = sim.robot.actuators[j].spool != before;
+        assert_eq!(
+            moved,
+            s >= delay_steps,
+            "step {s} of the delay ({delay_steps} steps)"
+        );
+    }
+}
