@@ -39,6 +39,10 @@ pub struct Config {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Robot {
+    /// URDF file name, relative to `codegen/robot/`.
+    pub urdf: String,
+    /// Total mass (kg): the sum of the URDF's link masses, filled in by [`Config::from_toml`].
+    #[serde(skip)]
     pub mass_kg: f64,
     pub com_height_m: f64,
     pub gravity_mps2: f64,
@@ -108,13 +112,32 @@ impl fmt::Display for ConfigError {
 
 impl std::error::Error for ConfigError {}
 
+/// Sum of the link masses of a URDF (kg).
+pub fn urdf_total_mass(text: &str) -> Result<f64, String> {
+    let robot = urdf_rs::read_from_string(text).map_err(|e| format!("URDF does not parse: {e}"))?;
+    Ok(robot.links.iter().map(|l| l.inertial.mass.value).sum())
+}
+
 /// The horizon length the firmware is built for (the QP workspaces are sized by it).
 pub const SUPPORTED_HORIZON: usize = 15;
 
 impl Config {
-    /// Parses and validates TOML text.
+    /// Parses TOML text, reads the total mass from the URDF it names (in `codegen/robot/`) and
+    /// validates the result.
     pub fn from_toml(text: &str) -> Result<Config, ConfigError> {
-        let cfg: Config = toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        let mut cfg: Config =
+            toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("robot")
+            .join(&cfg.robot.urdf);
+        let urdf = std::fs::read_to_string(&path).map_err(|e| ConfigError::Invalid {
+            key: "robot.urdf",
+            why: format!("{}: {e}", path.display()),
+        })?;
+        cfg.robot.mass_kg = urdf_total_mass(&urdf).map_err(|why| ConfigError::Invalid {
+            key: "robot.urdf",
+            why,
+        })?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -142,7 +165,7 @@ impl Config {
             }
         }
         let r = &self.robot;
-        pos("robot.mass_kg", r.mass_kg)?;
+        pos("robot.urdf (total mass)", r.mass_kg)?;
         pos("robot.com_height_m", r.com_height_m)?;
         pos("robot.gravity_mps2", r.gravity_mps2)?;
         pos("robot.stance_width_m", r.stance_width_m)?;
@@ -220,15 +243,31 @@ mod tests {
     }
 
     #[test]
+    fn mass_comes_from_the_urdf() {
+        let urdf = include_str!("../robot/primus.urdf");
+        assert!((urdf_total_mass(urdf).unwrap() - 95.0).abs() < 1e-9);
+        let heavier = urdf.replace("<mass value=\"16.0\"/>", "<mass value=\"20.0\"/>");
+        assert!((urdf_total_mass(&heavier).unwrap() - 99.0).abs() < 1e-9);
+        let text = include_str!("../robot/controller.toml").replace("primus.urdf", "missing.urdf");
+        assert!(matches!(
+            Config::from_toml(&text),
+            Err(ConfigError::Invalid {
+                key: "robot.urdf",
+                ..
+            })
+        ));
+    }
+
+    #[test]
     fn bad_values_name_their_key() {
-        let text =
-            include_str!("../robot/controller.toml").replace("mass_kg = 95.0", "mass_kg = -1.0");
+        let text = include_str!("../robot/controller.toml")
+            .replace("com_height_m = 0.95", "com_height_m = -1.0");
         let e = Config::from_toml(&text).unwrap_err();
         assert!(
             matches!(
                 e,
                 ConfigError::Invalid {
-                    key: "robot.mass_kg",
+                    key: "robot.com_height_m",
                     ..
                 }
             ),

@@ -69,11 +69,15 @@ impl SimHal {
                 .ok_or_else(|| format!("no joint `{h}` in the model"))?;
         }
         let n = robot.plant.model.n_joints();
+        let command_delay_us = (cfg.hal.command_delay_s.max(0.0) * 1e6).round() as u64;
         Ok(SimHal {
             robot,
             sensors,
             map,
             valve: vec![0.0; n],
+            // Room for a second of 5 kHz commands: no allocation in the loop.
+            pending: std::collections::VecDeque::with_capacity(8192),
+            command_delay_us,
             latest: None,
             last_read_seq: None,
             load_seq: 0,

@@ -296,6 +296,8 @@ mod tests {
         let m = Model::from_urdf_str(PRIMUS).unwrap();
         assert_eq!(m.n_joints(), 15);
         assert!((m.total_mass() - 95.0).abs() < 1e-9);
+        // The controller's mass is this URDF's, through codegen, not a copy.
+        assert_eq!(m.total_mass(), firmware::generated::MASS_KG);
         assert_eq!(m.bodies[0].name, "pelvis");
         let names = m.joint_names();
         for j in hal::JOINT_NAMES {
