@@ -113,6 +113,23 @@ pub fn run(
     for nm in &names {
         header.push(format!("valve_{nm} (1)"));
     }
+    for nm in &names {
+        header.push(format!("load_{nm} (N)"));
+        header.push(format!("pa_{nm} (Pa)"));
+        header.push(format!("pb_{nm} (Pa)"));
+    }
+    header.extend(["base_qw (1)", "base_qx (1)", "base_qy (1)", "base_qz (1)"].map(String::from));
+    header.extend(
+        [
+            "base_wx (rad/s)",
+            "base_wy (rad/s)",
+            "base_wz (rad/s)",
+            "base_vx (m/s)",
+            "base_vy (m/s)",
+            "base_vz (m/s)",
+        ]
+        .map(String::from),
+    );
     let dt = 1.0 / scenario.physics_hz;
     let every = (scenario.physics_hz / LOG_HZ).round().max(1.0) as usize;
     let steps = (scenario.duration_s / dt).round() as usize;
@@ -178,6 +195,12 @@ pub fn run(
             row.extend(robot.plant.state.q.iter());
             row.extend(&tau_log);
             row.extend(&valve);
+            for a in &robot.actuators {
+                row.extend([a.force_n, a.p_a, a.p_b]);
+            }
+            let qr = robot.plant.state.base_rot;
+            row.extend([qr.w, qr.i, qr.j, qr.k]);
+            row.extend(robot.plant.state.v.iter().take(6));
             rows.push(row);
             progress(t);
             if k % (every * 8) == 0 {
