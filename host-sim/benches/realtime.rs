@@ -20,12 +20,7 @@ fn main() {
         let mut valve = vec![0.0; n];
         let t0 = Instant::now();
         for _ in 0..(sim_s / dt) as usize {
-            let s = &robot.plant.state;
-            for j in 0..n {
-                let tau = 3000.0 * (q0[j] - s.q[j]) - 30.0 * s.v[6 + j];
-                valve[j] =
-                    2e-4 * (tau / robot.params[j].moment_arm(s.q[j]) - robot.actuators[j].force_n);
-            }
+            robot.pd_stand(&q0, &mut valve);
             assert!(robot.step(dt, &valve));
         }
         let wall = t0.elapsed().as_secs_f64();

@@ -10,6 +10,10 @@ use crate::hydraulics::{Actuator, HydraulicParams};
 use crate::sim::Plant;
 use nalgebra::Vector3;
 
+/// Gains of [`Robot::pd_stand`]: stiffness (N·m/rad), damping (N·m·s/rad), load-loop gain (valve
+/// per N of force error).
+pub const PD_STAND_GAINS: (f64, f64, f64) = (3000.0, 30.0, 2e-4);
+
 /// An external push: a constant force at a point of a body over an interval.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Push {
@@ -145,6 +149,31 @@ impl Robot {
             *t = a.step(p, dt, u, s.q[j], s.v[6 + j]);
         }
         self.plant.step(dt, &self.tau)
+    }
+
+    /// Model joint index of each HAL joint (`hal::JOINT_NAMES` order), or the missing name.
+    pub fn hal_joint_map(&self) -> Result<[usize; hal::N_JOINTS], String> {
+        let names = self.plant.model.joint_names();
+        let mut map = [0usize; hal::N_JOINTS];
+        for (m, h) in map.iter_mut().zip(hal::JOINT_NAMES) {
+            *m = names
+                .iter()
+                .position(|n| *n == h)
+                .ok_or_else(|| format!("the model has no joint `{h}` the HAL expects"))?;
+        }
+        Ok(map)
+    }
+
+    /// The plant-validation controller (no balance control): a joint PD about `q0` realised
+    /// through each actuator's load loop, valve = K_u (τ_PD / r(q) − F_load), written to `valve`
+    /// (model joint order). Gains: [`PD_STAND_GAINS`].
+    pub fn pd_stand(&self, q0: &[f64], valve: &mut [f64]) {
+        let (kp, kd, ku) = PD_STAND_GAINS;
+        let s = &self.plant.state;
+        for (j, v) in valve.iter_mut().enumerate() {
+            let tau = kp * (q0[j] - s.q[j]) - kd * s.v[6 + j];
+            *v = ku * (tau / self.params[j].moment_arm(s.q[j]) - self.actuators[j].force_n);
+        }
     }
 
     /// The nominal pose's joint angles.

@@ -133,18 +133,15 @@ pub fn run(
     let dt = 1.0 / scenario.physics_hz;
     let every = (scenario.physics_hz / LOG_HZ).round().max(1.0) as usize;
     let steps = (scenario.duration_s / dt).round() as usize;
-    let (kp, kd, ku) = (3000.0, 30.0, 2e-4);
     let mut valve = vec![0.0; n];
     let mut tau_log = vec![0.0; n];
     let mut rows = Vec::with_capacity(steps / every + 1);
     let mut skeleton = Vec::new();
     for k in 0..=steps {
-        let s = &robot.plant.state;
-        for j in 0..n {
-            let tau = kp * (q0[j] - s.q[j]) - kd * s.v[6 + j];
-            tau_log[j] = tau;
-            let r = robot.params[j].moment_arm(s.q[j]);
-            valve[j] = ku * (tau / r - robot.actuators[j].force_n);
+        robot.pd_stand(&q0, &mut valve);
+        let (kp, kd, _) = crate::robot::PD_STAND_GAINS;
+        for (j, t) in tau_log.iter_mut().enumerate() {
+            *t = kp * (q0[j] - robot.plant.state.q[j]) - kd * robot.plant.state.v[6 + j];
         }
         if k % every == 0 {
             let com = robot.com();

@@ -88,14 +88,7 @@ impl Sensors {
         params: SensorParams,
         ft_origin: [f64; 3],
     ) -> Result<Sensors, String> {
-        let names = robot.plant.model.joint_names();
-        let mut map = [0usize; hal::N_JOINTS];
-        for (m, hal_name) in map.iter_mut().zip(hal::JOINT_NAMES) {
-            *m = names
-                .iter()
-                .position(|n| *n == hal_name)
-                .ok_or_else(|| format!("the model has no joint `{hal_name}` the HAL expects"))?;
-        }
+        let map = robot.hal_joint_map()?;
         let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
         let mut uniform = |b: f64| {
             if b > 0.0 {

@@ -60,14 +60,7 @@ impl SimHal {
     pub fn new(urdf: &str, cfg: &PlantConfig) -> Result<SimHal, String> {
         let robot = Robot::new(urdf, cfg).map_err(|e| e.to_string())?;
         let sensors = Sensors::new(&robot, cfg.sensors, cfg.feet.ft_sensor_origin)?;
-        let names = robot.plant.model.joint_names();
-        let mut map = [0usize; hal::N_JOINTS];
-        for (m, h) in map.iter_mut().zip(hal::JOINT_NAMES) {
-            *m = names
-                .iter()
-                .position(|n| *n == h)
-                .ok_or_else(|| format!("no joint `{h}` in the model"))?;
-        }
+        let map = robot.hal_joint_map()?;
         let n = robot.plant.model.n_joints();
         let command_delay_us = (cfg.hal.command_delay_s.max(0.0) * 1e6).round() as u64;
         Ok(SimHal {

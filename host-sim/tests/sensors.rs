@@ -31,12 +31,7 @@ fn stand(cfg: &PlantConfig, secs: f64) -> (Vec<hal::sensors::SensorFrame>, Vec<V
     let mut truth = Vec::new();
     let mut history: Vec<(f64, Vec<f64>)> = Vec::new();
     for _ in 0..(secs / DT) as usize {
-        let s = &robot.plant.state;
-        for j in 0..n {
-            let tau = 3000.0 * (q0[j] - s.q[j]) - 30.0 * s.v[6 + j];
-            valve[j] =
-                2e-4 * (tau / robot.params[j].moment_arm(s.q[j]) - robot.actuators[j].force_n);
-        }
+        robot.pd_stand(&q0, &mut valve);
         assert!(robot.step(DT, &valve));
         sensors.sample(&robot);
         history.push((

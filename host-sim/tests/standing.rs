@@ -2,7 +2,8 @@
 //! pose through the hydraulic actuators, and the robot stands for 10 s with its COM still and its
 //! feet planted.
 //!
-//! The PD torque is realised by the actuators' load loop: valve = K_u (τ_PD / r(q) − F_load). A PD
+//! The PD torque is realised by the actuators' load loop (`Robot::pd_stand`): valve =
+//! K_u (τ_PD / r(q) − F_load). A PD
 //! on the valve command itself (a position servo: the valve sets the piston *velocity*) is the
 //! wrong tool with both feet down: the closed chain cannot meet every joint's set point, the
 //! integrating servos wind up internal forces, and the feet slip (measured: 5 mm in 10 s).
@@ -18,8 +19,6 @@ fn joint_pd_through_the_actuators_stands_for_ten_seconds() {
     let q0 = robot.nominal(&cfg);
     let n = q0.len();
     let dt = 5e-5; // 20 kHz
-    // PD gains (N·m/rad, N·m·s/rad) and the load-loop gain (valve per newton of force error).
-    let (kp, kd, ku) = (3000.0, 30.0, 2e-4);
     let mut valve = vec![0.0; n];
     // Settle onto the contacts for 2 s, then measure over 10 s.
     let settle = (2.0 / dt) as usize;
@@ -27,12 +26,7 @@ fn joint_pd_through_the_actuators_stands_for_ten_seconds() {
     let (mut com0, mut feet0) = (Default::default(), [Default::default(); 2]);
     let mut slid = 0usize;
     for k in 0..steps {
-        let s = &robot.plant.state;
-        for j in 0..n {
-            let tau = kp * (q0[j] - s.q[j]) - kd * s.v[6 + j];
-            let r = robot.params[j].moment_arm(s.q[j]);
-            valve[j] = ku * (tau / r - robot.actuators[j].force_n);
-        }
+        robot.pd_stand(&q0, &mut valve);
         assert!(robot.step(dt, &valve), "step {k}");
         if k == settle {
             com0 = robot.com();
