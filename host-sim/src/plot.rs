@@ -6,6 +6,7 @@ use firmware::generated as g;
 use firmware::mpc::{Phase, Plan, PlanRequest};
 use hal::Side;
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::Once;
@@ -19,6 +20,34 @@ pub fn register_font() {
         // The bytes are a valid TTF shipped with the crate; failure would only lose text.
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
     });
+}
+
+/// The chart type of every plot here.
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draws the COM path (blue) and the COP path (red, `cop_width` px; non-finite points skipped),
+/// with their legend entries.
+fn com_cop_series<DB: DrawingBackend>(
+    chart: &mut Chart<'_, DB>,
+    com: impl Iterator<Item = (f64, f64)>,
+    cop: impl Iterator<Item = (f64, f64)>,
+    cop_width: u32,
+) -> Result<(), String> {
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
+    chart
+        .draw_series(LineSeries::new(com, BLUE.stroke_width(2)))
+        .map_err(e)?
+        .label("COM")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+    chart
+        .draw_series(LineSeries::new(
+            cop.filter(|(a, b)| a.is_finite() && b.is_finite()),
+            RED.stroke_width(cop_width),
+        ))
+        .map_err(e)?
+        .label("COP")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+    Ok(())
 }
 
 /// One axis' series, with t = 0 included.
@@ -126,22 +155,12 @@ fn draw_axis<DB: DrawingBackend>(
         .map_err(e)?
         .label("COP bounds")
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], bound));
-    chart
-        .draw_series(LineSeries::new(
-            s.t.iter().zip(&s.com).map(|(t, v)| (*t, *v)),
-            BLUE.stroke_width(2),
-        ))
-        .map_err(e)?
-        .label("COM")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
-    chart
-        .draw_series(LineSeries::new(
-            s.t.iter().zip(&s.cop).map(|(t, v)| (*t, *v)),
-            RED.stroke_width(2),
-        ))
-        .map_err(e)?
-        .label("COP")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+    com_cop_series(
+        &mut chart,
+        s.t.iter().zip(&s.com).map(|(t, v)| (*t, *v)),
+        s.t.iter().zip(&s.cop).map(|(t, v)| (*t, *v)),
+        2,
+    )?;
     chart
         .draw_series(
             s.t.iter()
@@ -288,25 +307,15 @@ fn draw_time<DB: DrawingBackend>(
             .y_desc(format!("{axis} [m]"))
             .draw()
             .map_err(e)?;
-        chart
-            .draw_series(LineSeries::new(
-                t.iter().zip(&com).map(|(a, b)| (*a, *b)),
-                BLUE.stroke_width(2),
-            ))
-            .map_err(e)?
-            .label("COM")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
-        chart
-            .draw_series(LineSeries::new(
-                t.iter()
-                    .zip(&cop)
-                    .filter(|(_, v)| v.is_finite())
-                    .map(|(a, b)| (*a, *b)),
-                RED.stroke_width(1),
-            ))
-            .map_err(e)?
-            .label("COP")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+        com_cop_series(
+            &mut chart,
+            t.iter().zip(&com).map(|(a, b)| (*a, *b)),
+            t.iter()
+                .zip(&cop)
+                .filter(|(_, v)| v.is_finite())
+                .map(|(a, b)| (*a, *b)),
+            1,
+        )?;
         // Push intervals as a shaded band at the bottom.
         let band = RGBColor(0, 140, 0).mix(0.3);
         chart
@@ -386,25 +395,15 @@ fn draw_top<DB: DrawingBackend>(
             )))
             .map_err(e)?;
     }
-    chart
-        .draw_series(LineSeries::new(
-            cx.iter().zip(&cy).map(|(a, b)| (*a, *b)),
-            BLUE.stroke_width(2),
-        ))
-        .map_err(e)?
-        .label("COM")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
-    chart
-        .draw_series(LineSeries::new(
-            px.iter()
-                .zip(&py)
-                .filter(|(a, _)| a.is_finite())
-                .map(|(a, b)| (*a, *b)),
-            RED.stroke_width(1),
-        ))
-        .map_err(e)?
-        .label("COP")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+    com_cop_series(
+        &mut chart,
+        cx.iter().zip(&cy).map(|(a, b)| (*a, *b)),
+        px.iter()
+            .zip(&py)
+            .filter(|(a, _)| a.is_finite())
+            .map(|(a, b)| (*a, *b)),
+        1,
+    )?;
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.8))

@@ -703,33 +703,22 @@ impl<T: Real> StepPlanner<T> {
                 stance[1] - c(g::MIN_STEP_WIDTH_M),
             ),
         };
-        let pinned = |p: T| (p, p);
-        let inputs = [
-            AxisInput {
-                s0: req.state.x.as_array(),
-                swing: swing[0],
-                stance: stance[0],
-                reference: req.step_ref_m[0],
-                reach: if req.mode == StepMode::NoStep {
-                    pinned(swing[0])
-                } else {
-                    reach_x
-                },
-                half: c(g::COP_HALF_LENGTH_M),
+        let states = [req.state.x.as_array(), req.state.y.as_array()];
+        let reaches = [reach_x, reach_y];
+        let halves = [c(g::COP_HALF_LENGTH_M), c(g::COP_HALF_WIDTH_M)];
+        let inputs: [AxisInput<T>; 2] = core::array::from_fn(|a| AxisInput {
+            s0: states[a],
+            swing: swing[a],
+            stance: stance[a],
+            reference: req.step_ref_m[a],
+            // Not stepping: p₂ is pinned to where the swing foot already is.
+            reach: if req.mode == StepMode::NoStep {
+                (swing[a], swing[a])
+            } else {
+                reaches[a]
             },
-            AxisInput {
-                s0: req.state.y.as_array(),
-                swing: swing[1],
-                stance: stance[1],
-                reference: req.step_ref_m[1],
-                reach: if req.mode == StepMode::NoStep {
-                    pinned(swing[1])
-                } else {
-                    reach_y
-                },
-                half: c(g::COP_HALF_WIDTH_M),
-            },
-        ];
+            half: halves[a],
+        });
         let mut plan = Plan {
             status: Status::Optimal,
             axis_status: [Status::Optimal; 2],
