@@ -39,3 +39,20 @@ fn floats_are_written_bit_exact() {
         assert_eq!(v.to_bits(), c.abar[(i / 4, i % 4)].to_bits(), "entry {i}");
     }
 }
+
+#[test]
+fn checked_in_robot_tables_are_fresh() {
+    let t = codegen::robot::checked_in().expect("robot description is valid");
+    let fresh = codegen::robot::generate(&t).expect("generation succeeds");
+    let path = codegen::workspace_root().join(codegen::robot::ROBOT_OUTPUT_PATH);
+    let on_disk = std::fs::read_to_string(&path).expect("generated robot file exists");
+    assert!(
+        on_disk == fresh,
+        "{} is stale: run `cargo run -p codegen` and commit the result",
+        path.display()
+    );
+    // The tables carry the URDF's mass, all of it.
+    let total = t.pelvis.0 + t.bodies.iter().map(|b| b.mass).sum::<f64>();
+    let urdf = std::fs::read_to_string(codegen::workspace_root().join("codegen/robot/primus.urdf")).unwrap();
+    assert!((total - codegen::config::urdf_total_mass(&urdf).unwrap()).abs() < 1e-12);
+}

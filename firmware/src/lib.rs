@@ -16,10 +16,13 @@
 //! # What is here
 //! * [`mpc`]: PR-MPC (paper Sec. III) — the step planner with the footstep as a decision variable
 //!   and the Goldfarb-Idnani dual active-set QP solver it runs on.
-//!
-//! The rest of the balance controller (estimation, stepping state machine, IK, DBFC, hydraulic
-//! loop; paper Sec. IV) is not built yet; it will sit behind the `hal` traits in a
-//! `Controller::step()` that reads sense → estimate → plan → act.
+//! * [`estimation`]: joint-velocity filters, floating base, COP, COM Kalman filter (Sec. IV-A/B).
+//! * [`stepping`]: stability regions, the stepping state machine, COM and swing splines
+//!   (Sec. IV-C/D).
+//! * [`wbc`]: the whole-body model, inverse kinematics and DBFC (Sec. IV-D/E).
+//! * [`servo`]: the hydraulic torque loop, its 5 kHz part in fixed point (Sec. IV-F).
+//! * [`controller`]: all of it behind the `hal` traits: [`controller::Controller::balance_tick`]
+//!   at 400 Hz and [`controller::Controller::servo_tick`] at 5 kHz.
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
@@ -28,6 +31,12 @@
     deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+pub mod controller;
+pub mod estimation;
 pub mod generated;
+pub mod generated_robot;
 pub mod mpc;
 pub mod num;
+pub mod servo;
+pub mod stepping;
+pub mod wbc;

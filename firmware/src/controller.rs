@@ -1,0 +1,725 @@
+//! The balance controller behind the HAL (paper Sec. IV, Fig. 7): every 400 Hz balance tick reads
+//! a sensor frame, estimates the floating base and the COM state, decides whether to step, runs
+//! the stepping state machine and PR-MPC, builds the COM and swing-foot references, solves the
+//! IK, distributes contact forces (DBFC), computes feed-forward torques by inverse dynamics, adds
+//! the low-gain PD and hands the hydraulic loop its feed-forward valve commands; every 5 kHz
+//! servo tick closes the fixed-point load loop.
+//!
+//! # Sensor trouble (documented safe behaviour)
+//! * A HAL read error, a stale frame or a frame with a non-finite value is a *bad tick*: the
+//!   servo keeps its last feed-forward for up to [`Tuning::hold_ticks`] bad ticks in a row.
+//! * After that the controller enters [`Mode::Safe`]: the servo centres every valve, which on a
+//!   valve-controlled hydraulic robot traps the oil and holds the joints where they are (a damped,
+//!   stiff stand); nothing is computed from sensor data.
+//! * After [`Tuning::recover_ticks`] good frames in a row it re-initialises the estimator, the
+//!   IK and the state machine from the measurements and balances again.
+//! * The servo tick: a failed load read holds the last valve command for up to
+//!   [`Tuning::servo_hold_ticks`] servo ticks, then centres the valves.
+//! No path writes a non-finite or out-of-range valve command: the servo is integer-only and every
+//! float-to-count conversion is checked.
+
+use crate::estimation::{
+    AxisMeasurement, BaseEstimator, BaseState, ComKalman, KalmanNoise, combined_cop, foot_cop,
+};
+use crate::generated as g;
+use crate::mpc::{
+    AxisState, LipmState, PlanRequest, Status, StepMode, StepPlanner, planner::N_HORIZON,
+};
+use crate::servo::{JointServo, TorqueLoop, TorqueSettings};
+use crate::stepping::{
+    COM_KNOTS, ComSpline, Event, StepMachine, StepPhase, StepTiming, SwingTrajectory,
+    capture_point,
+};
+use crate::wbc::dbfc::{ContactSettings, ContactSolver};
+use crate::wbc::ik::{Ik, IkSettings, IkTarget};
+use crate::wbc::math3::*;
+use crate::wbc::model::{Model, NJ, NV, Pose};
+use hal::sensors::{LoadFrame, LoadSource, SensorFrame, SensorSource};
+use hal::valves::{ValveCommand, ValveSink};
+use hal::Side;
+
+/// Balance-loop period (s).
+pub const BALANCE_DT_S: f32 = 1.0 / 400.0;
+
+/// The controller's tuning (defaults documented per field; none comes from the paper unless
+/// it says so).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tuning {
+    /// COM tracking gains of eq. 32 while stepping: K_p (1/s²), K_d (1/s).
+    pub com_gains: [f32; 2],
+    /// Capture-point regulator gain while standing (1/s): ξ̇ = −k(ξ − goal).
+    pub capture_gain: f32,
+    /// Vertical COM gains: K_p (1/s²), K_d (1/s).
+    pub height_gains: [f32; 2],
+    /// Pelvis orientation → angular momentum rate gains: (N·m/rad, N·m·s/rad).
+    pub posture_gains: [f32; 2],
+    /// Low-gain joint PD of eq. 38 for stance/standing legs and torso: K_p (N·m/rad), K_d.
+    pub joint_pd: [f32; 2],
+    /// Joint PD for the swing leg.
+    pub swing_pd: [f32; 2],
+    /// Margin inside the support's COP range for the no-step test (m): a step starts when the
+    /// capture point leaves the region shrunk by this much... negative values enlarge it.
+    pub step_margin_m: f32,
+    /// Swing height (m).
+    pub swing_height_m: f32,
+    /// Extra time the weight shift may take past the planned lift-off (s).
+    pub max_extra_shift_s: f32,
+    /// Twilight phases' length (s).
+    pub twilight_s: f32,
+    /// Replan every this many ticks during a step (0 = only at the push and touchdown, as the
+    /// paper's experiments).
+    pub replan_every_ticks: u32,
+    /// Joint velocity filter cut-off (Hz).
+    pub velocity_cutoff_hz: f32,
+    /// Bad balance ticks the last command is held (then the safe mode).
+    pub hold_ticks: u32,
+    /// Good frames needed to leave the safe mode.
+    pub recover_ticks: u32,
+    /// Failed load reads the servo holds its last command for.
+    pub servo_hold_ticks: u32,
+    /// Torque loop.
+    pub torque: TorqueSettings,
+    /// Contact limits.
+    pub contact: ContactSettings,
+    /// IK.
+    pub ik: IkSettings,
+    /// Kalman noise.
+    pub kalman: KalmanNoise,
+}
+
+impl Default for Tuning {
+    fn default() -> Self {
+        Tuning {
+            com_gains: [30.0, 10.0],
+            capture_gain: 2.0,
+            height_gains: [100.0, 20.0],
+            posture_gains: [800.0, 80.0],
+            joint_pd: [300.0, 10.0],
+            swing_pd: [600.0, 20.0],
+            step_margin_m: 0.0,
+            swing_height_m: 0.05,
+            max_extra_shift_s: 0.1,
+            twilight_s: 0.03,
+            replan_every_ticks: 0,
+            velocity_cutoff_hz: 30.0,
+            hold_ticks: 10,
+            recover_ticks: 40,
+            servo_hold_ticks: 25,
+            torque: TorqueSettings {
+                ku: 2e-4,
+                kv: 0.8 * TorqueSettings::nominal_kv(),
+                k_tau: 2.0,
+                integrator_limit_nm: 40.0,
+                n_per_count: 1.0,
+            },
+            contact: ContactSettings {
+                friction: 0.6,
+                yaw_coefficient: 0.02,
+                // Sole: 0.23 × 0.12 m centred on the sensor origin; keep 2 cm inside.
+                cop_box: [
+                    0.5 * g::FOOT_LENGTH_M as f32 - 0.02,
+                    0.5 * g::FOOT_LENGTH_M as f32 - 0.02,
+                    0.5 * g::FOOT_WIDTH_M as f32 - 0.015,
+                ],
+                max_normal_n: 2.0 * g::MASS_KG as f32 * g::GRAVITY_MPS2 as f32,
+                torque_weight: 1.0,
+                regularisation: 1e-5,
+            },
+            ik: IkSettings::default(),
+            kalman: KalmanNoise::default(),
+        }
+    }
+}
+
+/// The controller's operating mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// No good frame yet.
+    Starting,
+    /// Balancing (standing or stepping).
+    Balancing,
+    /// Bad ticks in a row (≤ hold_ticks): last command held.
+    Holding(u32),
+    /// Valves centred; counting good frames.
+    Safe(u32),
+}
+
+/// What the controller did in the last balance tick, for logs and plots.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Telemetry {
+    /// Stepping phase.
+    pub phase: StepPhase,
+    /// Estimated COM (x, y, z).
+    pub com: V3,
+    /// Estimated COM velocity (x, y, z).
+    pub com_vel: V3,
+    /// Kalman COM (x, y), velocity, COP, force per axis: (c, ċ, c_p, f).
+    pub kalman: [[f32; 4]; 2],
+    /// Measured COP (x, y); NaN in flight.
+    pub cop_measured: [f32; 2],
+    /// Desired COP of the contact solve (x, y).
+    pub cop_desired: [f32; 2],
+    /// Capture point (x, y) with the force estimate.
+    pub capture_point: [f32; 2],
+    /// COM reference (x, y, z).
+    pub com_ref: V3,
+    /// The active plan's footstep (x, y), NaN without a plan.
+    pub footstep: [f32; 2],
+    /// Feet (left, right) as the estimator holds them (x, y).
+    pub feet: [[f32; 2]; 2],
+    /// Plans made so far.
+    pub plans: u32,
+    /// Last plan's solver status is optimal.
+    pub plan_optimal: bool,
+    /// Steps taken since the last stand.
+    pub steps: u32,
+    /// Bad ticks seen so far.
+    pub bad_ticks: u32,
+    /// In safe mode.
+    pub safe: bool,
+    /// Contact solve succeeded.
+    pub contact_ok: bool,
+    /// IK solve succeeded.
+    pub ik_ok: bool,
+}
+
+/// The plan being executed (f32 copy for the references).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ActivePlan {
+    spline: ComSpline,
+    footstep: [f32; 2],
+    /// Step-clock time the spline starts at.
+    t0: f32,
+    /// Planned COP per sample (for plots).
+    cop: [[f32; N_HORIZON]; 2],
+}
+
+/// The balance controller. Large (the planner's QP workspaces): keep it in a `static` or a box.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    /// Tuning in force.
+    pub tuning: Tuning,
+    model: Model,
+    base: BaseEstimator,
+    kf: ComKalman,
+    planner: StepPlanner<f64>,
+    machine: StepMachine,
+    plan: Option<ActivePlan>,
+    swing: SwingTrajectory,
+    ik: Ik,
+    contact: ContactSolver,
+    torque: TorqueLoop,
+    /// The 5 kHz servo's state (its feed-forward is written by the balance tick).
+    pub servo: JointServo,
+    frame: SensorFrame,
+    mode: Mode,
+    fixed_foot: usize,
+    goal: [f32; 2],
+    com_height: f32,
+    last_cop_des: [f32; 2],
+    ticks: u32,
+    servo_bad: u32,
+    last_valve: [i16; NJ],
+    /// What happened in the last balance tick.
+    pub telemetry: Telemetry,
+}
+
+fn frame_finite(f: &SensorFrame) -> bool {
+    let a = f.joint_position_rad.iter().chain(f.joint_load_n.iter());
+    let imu = f
+        .imu
+        .orientation_wxyz
+        .iter()
+        .chain(f.imu.angular_rate_rps.iter())
+        .chain(f.imu.accel_mps2.iter());
+    let feet = f
+        .feet
+        .iter()
+        .flat_map(|w| w.force_n.iter().chain(w.torque_nm.iter()));
+    a.chain(imu).chain(feet).all(|v| v.is_finite())
+}
+
+impl Default for Controller {
+    fn default() -> Self {
+        Self::new(Tuning::default())
+    }
+}
+
+impl Controller {
+    /// A controller with `tuning`, waiting for its first frame.
+    pub fn new(tuning: Tuning) -> Controller {
+        let model = Model::new();
+        let omega_sq = g::OMEGA_SQ as f32;
+        let timing = StepTiming {
+            liftoff_s: (g::DOUBLE_SUPPORT_STEPS as f64 * g::TIMESTEP_S) as f32,
+            touchdown_s: ((g::DOUBLE_SUPPORT_STEPS + g::SINGLE_SUPPORT_STEPS) as f64
+                * g::TIMESTEP_S) as f32,
+            twilight_s: tuning.twilight_s,
+            max_extra_shift_s: tuning.max_extra_shift_s,
+            unload_n: 40.0,
+            contact_n: 100.0,
+            min_swing_fraction: 0.6,
+        };
+        Controller {
+            tuning,
+            kf: ComKalman::new(
+                omega_sq,
+                model.total_mass,
+                BALANCE_DT_S,
+                tuning.kalman,
+                [0.0; 2],
+            ),
+            base: BaseEstimator::new(tuning.velocity_cutoff_hz, BALANCE_DT_S),
+            ik: Ik::new(Pose::default(), [0.0; NJ], tuning.ik),
+            model,
+            planner: StepPlanner::new(),
+            machine: StepMachine::new(timing),
+            plan: None,
+            swing: SwingTrajectory::default(),
+            contact: ContactSolver::new(tuning.contact),
+            torque: TorqueLoop::new(tuning.torque),
+            servo: JointServo::new(tuning.torque.ku_q16()),
+            frame: SensorFrame::default(),
+            mode: Mode::Starting,
+            fixed_foot: 0,
+            goal: [0.0; 2],
+            com_height: g::COM_HEIGHT_M as f32,
+            last_cop_des: [0.0; 2],
+            ticks: 0,
+            servo_bad: 0,
+            last_valve: [0; NJ],
+            telemetry: Telemetry::default(),
+        }
+    }
+
+    /// The controller's robot model (e.g. to perturb its masses in a model-error test).
+    pub fn model_mut(&mut self) -> &mut Model {
+        &mut self.model
+    }
+
+    /// The operating mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// The 5 kHz servo tick: load counts in, valve counts out (fixed point only).
+    pub fn servo_tick<H: LoadSource + ValveSink>(&mut self, hal: &mut H) {
+        let mut loads = LoadFrame::default();
+        let mut cmd = ValveCommand::default();
+        match hal.read_loads(&mut loads) {
+            Ok(()) => {
+                self.servo_bad = 0;
+                self.servo.tick(&loads.load_counts, &mut cmd.valve_counts);
+            }
+            Err(_) => {
+                self.servo_bad = self.servo_bad.saturating_add(1);
+                if self.servo_bad <= self.tuning.servo_hold_ticks {
+                    cmd.valve_counts = self.last_valve;
+                }
+            }
+        }
+        self.last_valve = cmd.valve_counts;
+        let _ = hal.write(&cmd);
+    }
+
+    /// The 400 Hz balance tick.
+    pub fn balance_tick<H: SensorSource>(&mut self, hal: &mut H) {
+        let mut frame = self.frame;
+        let good = hal.read(&mut frame).is_ok() && frame_finite(&frame);
+        self.ticks = self.ticks.wrapping_add(1);
+        if !good {
+            self.telemetry.bad_ticks = self.telemetry.bad_ticks.saturating_add(1);
+            self.mode = match self.mode {
+                Mode::Starting => Mode::Starting,
+                Mode::Balancing => Mode::Holding(1),
+                Mode::Holding(n) if n < self.tuning.hold_ticks => Mode::Holding(n + 1),
+                Mode::Holding(_) | Mode::Safe(_) => Mode::Safe(0),
+            };
+            if matches!(self.mode, Mode::Safe(_) | Mode::Starting) {
+                self.servo.enabled = false;
+            }
+            self.telemetry.safe = matches!(self.mode, Mode::Safe(_));
+            return;
+        }
+        self.frame = frame;
+        match self.mode {
+            Mode::Safe(n) if n + 1 < self.tuning.recover_ticks => {
+                self.mode = Mode::Safe(n + 1);
+                return;
+            }
+            Mode::Safe(_) | Mode::Starting => {
+                self.restart();
+            }
+            _ => {}
+        }
+        self.mode = Mode::Balancing;
+        self.telemetry.safe = false;
+        self.control();
+    }
+
+    /// Re-initialises estimation, IK and the state machine from the current frame.
+    fn restart(&mut self) {
+        let t = self.tuning;
+        self.base = BaseEstimator::new(t.velocity_cutoff_hz, BALANCE_DT_S);
+        self.machine.stand();
+        self.plan = None;
+        self.fixed_foot = 0;
+        let est = self.estimate();
+        let com = est.kin.com;
+        self.kf.reset([com[0], com[1]]);
+        self.com_height = com[2];
+        self.goal = self.feet_mid();
+        self.ik = Ik::new(est.kin.pelvis, est.q, t.ik);
+        self.torque.integral = [0.0; NJ];
+        self.last_cop_des = [com[0], com[1]];
+        self.servo.enabled = true;
+    }
+
+    fn feet_mid(&self) -> [f32; 2] {
+        let f = &self.base.foot_world;
+        [
+            0.5 * (f[0].pos[0] + f[1].pos[0]),
+            0.5 * (f[0].pos[1] + f[1].pos[1]),
+        ]
+    }
+
+    fn estimate(&mut self) -> BaseState {
+        let f = &self.frame;
+        let q = f.joint_position_rad;
+        let rot = quat_to_mat(f.imu.orientation_wxyz);
+        self.base.update(
+            &self.model,
+            &q,
+            &rot,
+            f.imu.angular_rate_rps,
+            f.imu.accel_mps2,
+            self.fixed_foot,
+            g::GRAVITY_MPS2 as f32,
+        )
+    }
+
+    fn swing_index(&self) -> usize {
+        self.machine.swing.index()
+    }
+
+    /// The COP range of the current support (x, y) for the no-step test: the box over both feet
+    /// shrunk to the MPC's Δ.
+    fn support_box(&self) -> [[f32; 2]; 2] {
+        let f = &self.base.foot_world;
+        let dx = g::COP_HALF_LENGTH_M as f32 - self.tuning.step_margin_m;
+        let dy = g::COP_HALF_WIDTH_M as f32 - self.tuning.step_margin_m;
+        [
+            [
+                f[0].pos[0].min(f[1].pos[0]) - dx,
+                f[0].pos[0].max(f[1].pos[0]) + dx,
+            ],
+            [
+                f[0].pos[1].min(f[1].pos[1]) - dy,
+                f[0].pos[1].max(f[1].pos[1]) + dy,
+            ],
+        ]
+    }
+
+    fn plan_step(&mut self, elapsed: f32, replan: bool) -> bool {
+        let kf = &self.kf.axis;
+        let axis = |a: usize| AxisState {
+            com_m: kf[a].x[0] as f64,
+            com_vel_mps: kf[a].x[1] as f64,
+            cop_m: kf[a].x[2] as f64,
+            force_n: kf[a].x[3] as f64,
+        };
+        let f = &self.base.foot_world;
+        let swing = self.machine.swing;
+        let sp = f[swing.index()].pos;
+        let req = PlanRequest {
+            state: LipmState {
+                x: axis(0),
+                y: axis(1),
+            },
+            left_foot_m: [f[0].pos[0] as f64, f[0].pos[1] as f64],
+            right_foot_m: [f[1].pos[0] as f64, f[1].pos[1] as f64],
+            swing,
+            step_ref_m: [sp[0] as f64, sp[1] as f64],
+            mode: StepMode::Step,
+            elapsed_s: elapsed as f64,
+        };
+        let res = if replan {
+            self.planner.replan(&req)
+        } else {
+            self.planner.plan(&req)
+        };
+        let Ok(p) = res else {
+            return false;
+        };
+        if !(p.footstep_m.iter().all(|v| v.is_finite())) {
+            return false;
+        }
+        self.telemetry.plans = self.telemetry.plans.saturating_add(1);
+        self.telemetry.plan_optimal = p.status == Status::Optimal;
+        let (w2, m) = (g::OMEGA_SQ, g::MASS_KG);
+        let mut knots = [[[0.0f32; 3]; COM_KNOTS]; 2];
+        for a in 0..2 {
+            let s = &kf[a].x;
+            let acc0 = w2 * (s[0] - s[2]) as f64 + s[3] as f64 / m;
+            knots[a][0] = [s[0], s[1], acc0 as f32];
+            for k in 0..N_HORIZON {
+                let acc = w2 * (p.com_m[a][k] - p.cop_m[a][k]) + s[3] as f64 / m;
+                knots[a][k + 1] = [p.com_m[a][k] as f32, p.com_vel_mps[a][k] as f32, acc as f32];
+            }
+        }
+        let mut cop = [[0.0f32; N_HORIZON]; 2];
+        for a in 0..2 {
+            for k in 0..N_HORIZON {
+                cop[a][k] = p.cop_m[a][k] as f32;
+            }
+        }
+        self.plan = Some(ActivePlan {
+            spline: ComSpline::new(&knots, g::TIMESTEP_S as f32),
+            footstep: [p.footstep_m[0] as f32, p.footstep_m[1] as f32],
+            t0: elapsed,
+            cop,
+        });
+        true
+    }
+
+    fn control(&mut self) {
+        let t = self.tuning;
+        let frame = self.frame;
+        // --- Estimation (Sec. IV-B steps 1-7).
+        let est = self.estimate();
+        let feet_cop = [
+            foot_cop(frame.feet[0].force_n, frame.feet[0].torque_nm, 20.0),
+            foot_cop(frame.feet[1].force_n, frame.feet[1].torque_nm, 20.0),
+        ];
+        let cop = combined_cop(&feet_cop, &est.soles);
+        let com = est.kin.com;
+        let jc = self.model.com_jacobian(&est.kin);
+        let mut com_vel = [0.0f32; 3];
+        for a in 0..3 {
+            com_vel[a] = (0..NV).map(|c| jc[a][c] * est.nu[c]).sum();
+        }
+        let meas = [0, 1].map(|a| AxisMeasurement {
+            com_m: Some(com[a]),
+            cop_m: cop.map(|c| c[a]),
+            accel_mps2: Some(est.accel_w[a]),
+        });
+        let u = [
+            self.last_cop_des[0] - self.kf.axis[0].x[2],
+            self.last_cop_des[1] - self.kf.axis[1].x[2],
+        ];
+        // The COP input is a per-tick increment toward the commanded COP, limited to what the
+        // feet can do in a tick.
+        let u = u.map(|v| v.clamp(-0.02, 0.02));
+        self.kf.step(u, &meas);
+        let kf = self.kf.axis;
+        let (w2, mass) = (g::OMEGA_SQ as f32, self.model.total_mass);
+        let omega = libm::sqrtf(w2);
+        let xi = [
+            capture_point(kf[0].x[0], kf[0].x[1], kf[0].x[3], omega, mass),
+            capture_point(kf[1].x[0], kf[1].x[1], kf[1].x[3], omega, mass),
+        ];
+
+        // --- Stepping state machine (Fig. 6).
+        let sw = self.swing_index();
+        let swing_fz = frame.feet[sw].force_n[2];
+        let ev = self.machine.tick(BALANCE_DT_S, swing_fz);
+        match ev {
+            Event::Entered(StepPhase::Swing) => {
+                let target = self.plan.map_or([est.soles[sw].pos[0], est.soles[sw].pos[1]], |p| {
+                    p.footstep
+                });
+                let start = self.ik_sole(sw).pos;
+                self.swing = SwingTrajectory::new(
+                    start,
+                    [target[0], target[1], 0.0],
+                    t.swing_height_m,
+                    self.machine.swing_duration(),
+                );
+            }
+            Event::Entered(StepPhase::Touch) => {
+                // The foot is down where it is: it becomes a known, fixed foot.
+                self.base.set_foot(sw, &est.soles[sw]);
+            }
+            Event::Entered(StepPhase::Stand) => {
+                self.plan = None;
+                self.goal = self.feet_mid();
+            }
+            _ => {}
+        }
+        if self.machine.phase == StepPhase::Stand {
+            let b = self.support_box();
+            let inside = (0..2).all(|a| xi[a] >= b[a][0] && xi[a] <= b[a][1]);
+            if !inside {
+                // Step with the foot on the side the capture point left toward (laterally), or
+                // the less loaded foot for a push along the feet.
+                let mid = self.feet_mid();
+                let lateral = xi[1] - mid[1];
+                let swing = if lateral.abs() > 0.02 {
+                    if lateral > 0.0 { Side::Left } else { Side::Right }
+                } else if frame.feet[0].force_n[2] < frame.feet[1].force_n[2] {
+                    Side::Left
+                } else {
+                    Side::Right
+                };
+                self.machine.begin_step(swing);
+                self.fixed_foot = swing.other().index();
+                if !self.plan_step(0.0, false) {
+                    self.machine.stand();
+                }
+            }
+        } else if t.replan_every_ticks > 0
+            && self.ticks.is_multiple_of(t.replan_every_ticks)
+            && matches!(self.machine.phase, StepPhase::Shift | StepPhase::Lift)
+        {
+            let e = self.machine.t_step;
+            let _ = self.plan_step(e, true);
+        }
+
+        // --- References.
+        let phase = self.machine.phase;
+        let sw = self.swing_index();
+        let st = 1 - sw;
+        let (com_ref, com_vel_ref, mut com_acc) = match (phase, self.plan) {
+            (StepPhase::Stand, _) | (_, None) => {
+                // Capture-point regulator to the goal (eq. 32 with K_p = kω, K_d = ω + k).
+                let k = t.capture_gain;
+                let mut acc = [0.0f32; 2];
+                for a in 0..2 {
+                    let cp_des = xi[a] + k * (xi[a] - self.goal[a]) / omega;
+                    acc[a] = w2 * (kf[a].x[0] - cp_des) + kf[a].x[3] / mass;
+                }
+                (
+                    [self.goal[0], self.goal[1], self.com_height],
+                    [0.0; 3],
+                    [acc[0], acc[1], 0.0],
+                )
+            }
+            (_, Some(p)) => {
+                let r = p.spline.eval(self.machine.t_step - p.t0);
+                let mut acc = [0.0f32; 2];
+                for a in 0..2 {
+                    acc[a] = r[a][2]
+                        + t.com_gains[0] * (r[a][0] - kf[a].x[0])
+                        + t.com_gains[1] * (r[a][1] - kf[a].x[1]);
+                }
+                (
+                    [r[0][0], r[1][0], self.com_height],
+                    [r[0][1], r[1][1], 0.0],
+                    [acc[0], acc[1], 0.0],
+                )
+            }
+        };
+        com_acc[2] = t.height_gains[0] * (self.com_height - com[2]) - t.height_gains[1] * com_vel[2];
+        let mut soles = self.base.foot_world;
+        let mut sole_vel = [ZERO; 2];
+        let mut swing_acc = ZERO;
+        match phase {
+            StepPhase::Swing => {
+                let r = self.swing.eval(self.machine.t_step - self.machine.swing_start_s);
+                soles[sw].pos = [r[0][0], r[1][0], r[2][0]];
+                sole_vel[sw] = [r[0][1], r[1][1], r[2][1]];
+                swing_acc = [r[0][2], r[1][2], r[2][2]];
+            }
+            StepPhase::Touch => {
+                let r = self.swing.eval(self.swing.duration());
+                soles[sw].pos = [r[0][0], r[1][0], r[2][0]];
+            }
+            _ => {}
+        }
+        let _ = swing_acc;
+        let yaw = 0.5 * (yaw_of(&soles[0].rot) + yaw_of(&soles[1].rot));
+        let target = IkTarget {
+            soles,
+            sole_vel,
+            com: com_ref,
+            com_vel: com_vel_ref,
+            pelvis_rot: rot_z(yaw),
+        };
+        let ik_ok = self.ik.step(&self.model, &target, BALANCE_DT_S);
+
+        // --- DBFC: contact wrenches for the COM acceleration (eq. 1), then inverse dynamics.
+        let fext = [kf[0].x[3], kf[1].x[3], 0.0];
+        let gz = g::GRAVITY_MPS2 as f32;
+        let force = sub(scale(mass, add(com_acc, [0.0, 0.0, gz])), fext);
+        let rot_err = rotation_error(&mm(&target.pelvis_rot, &transpose(&est.kin.pelvis.rot)));
+        let omega_p = [est.nu[3], est.nu[4], est.nu[5]];
+        let torque = sub(
+            scale(t.posture_gains[0], rot_err),
+            scale(t.posture_gains[1], omega_p),
+        );
+        let load = self.machine.load_fraction();
+        let w = self.contact.solve(com, force, torque, &est.soles, load);
+        let contact_ok = w.status == Status::Optimal || w.status == Status::IterationLimit;
+        // Desired COP for the Kalman filter's input and the plots.
+        let fz = w.world[0].0[2] + w.world[1].0[2];
+        if fz > 1.0 {
+            let mut c = [0.0f32; 2];
+            for (i, s) in est.soles.iter().enumerate() {
+                let (f, tq) = w.world[i];
+                // COP of foot i in world: p + (−τy/fz, τx/fz).
+                if f[2] > 1e-3 {
+                    c[0] += (s.pos[0] - tq[1] / f[2]) * f[2];
+                    c[1] += (s.pos[1] + tq[0] / f[2]) * f[2];
+                }
+            }
+            self.last_cop_des = [c[0] / fz, c[1] / fz];
+        }
+        let mut dnu = [0.0f32; NV];
+        dnu[0..3].copy_from_slice(&com_acc);
+        let (tau_id, _residual) = self.model.inverse_dynamics(
+            &est.kin,
+            &est.nu,
+            &dnu,
+            [0.0, 0.0, -gz],
+            &w.world,
+        );
+
+        // --- Eq. 38: feed-forward plus low-gain PD, then the torque loop (eqs. 36-37).
+        let mut tau = [0.0f32; NJ];
+        let swing_leg = |j: usize| {
+            phase != StepPhase::Stand && phase != StepPhase::Shift && j / 6 == sw && j < 12
+        };
+        for j in 0..NJ {
+            let [kp, kd] = if swing_leg(j) { t.swing_pd } else { t.joint_pd };
+            let qd = est.nu[6 + j];
+            tau[j] = tau_id[j] + kp * (self.ik.q[j] - est.q[j]) + kd * (self.ik.qd[j] - qd);
+        }
+        let mut qd = [0.0f32; NJ];
+        qd.copy_from_slice(&est.nu[6..]);
+        let v_ff = self
+            .torque
+            .update(&tau, &est.q, &qd, &frame.joint_load_n, BALANCE_DT_S);
+        self.servo.v_ff = v_ff;
+        self.servo.enabled = true;
+
+        // --- Telemetry.
+        let tm = &mut self.telemetry;
+        tm.phase = phase;
+        tm.com = com;
+        tm.com_vel = com_vel;
+        tm.kalman = [kf[0].x, kf[1].x];
+        tm.cop_measured = cop.unwrap_or([f32::NAN; 2]);
+        tm.cop_desired = self.last_cop_des;
+        tm.capture_point = xi;
+        tm.com_ref = com_ref;
+        tm.footstep = self.plan.map_or([f32::NAN; 2], |p| p.footstep);
+        tm.feet = [
+            [self.base.foot_world[0].pos[0], self.base.foot_world[0].pos[1]],
+            [self.base.foot_world[1].pos[0], self.base.foot_world[1].pos[1]],
+        ];
+        tm.steps = self.machine.steps;
+        tm.contact_ok = contact_ok;
+        tm.ik_ok = ik_ok;
+        let _ = st;
+    }
+
+    fn ik_sole(&self, side: usize) -> Pose {
+        let k = self.model.kinematics(&self.ik.pelvis, &self.ik.q);
+        self.model.sole(&k, side)
+    }
+
+    /// The planned COP of the active plan per sample (x, y), for plots.
+    pub fn planned_cop(&self) -> Option<[[f32; N_HORIZON]; 2]> {
+        self.plan.map(|p| p.cop)
+    }
+}

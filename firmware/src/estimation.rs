@@ -1,0 +1,448 @@
+//! State estimation (paper Sec. IV-A, IV-B): joint velocities from 2nd-order Butterworth-filtered
+//! differences, the floating base from the fixed-foot assumption with IMU orientation and yaw
+//! correction, the centre of pressure from the foot force/torque sensors (eqs. 24-25), and the COM
+//! Kalman filter on the LIPM with external force (eqs. 22-27).
+
+use crate::wbc::math3::*;
+use crate::wbc::model::{Kinematics, Model, NJ, NV, Pose};
+
+/// A 2nd-order Butterworth low-pass (bilinear transform, prewarped), direct form II transposed.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Butterworth2 {
+    b: [f32; 3],
+    a: [f32; 2],
+    z: [f32; 2],
+}
+
+impl Butterworth2 {
+    /// Cut-off `fc` (Hz) at sample rate `fs` (Hz); `fc` is clamped below 0.45 fs.
+    pub fn new(fc: f32, fs: f32) -> Self {
+        let fc = fc.clamp(1e-3 * fs, 0.45 * fs);
+        let k = libm::tanf(core::f32::consts::PI * fc / fs);
+        let q = core::f32::consts::FRAC_1_SQRT_2;
+        let norm = 1.0 / (1.0 + k / q + k * k);
+        let b0 = k * k * norm;
+        Butterworth2 {
+            b: [b0, 2.0 * b0, b0],
+            a: [2.0 * (k * k - 1.0) * norm, (1.0 - k / q + k * k) * norm],
+            z: [0.0; 2],
+        }
+    }
+
+    /// Sets the state so a constant input `x` gives output `x` from now on.
+    pub fn reset(&mut self, x: f32) {
+        // Steady state of DF-II transposed with unit DC gain.
+        self.z[1] = x * (self.b[2] - self.a[1]);
+        self.z[0] = x * (self.b[1] - self.a[0]) + self.z[1];
+    }
+
+    /// Filters one sample.
+    pub fn step(&mut self, x: f32) -> f32 {
+        let y = self.b[0] * x + self.z[0];
+        self.z[0] = self.b[1] * x - self.a[0] * y + self.z[1];
+        self.z[1] = self.b[2] * x - self.a[1] * y;
+        if !y.is_finite() {
+            *self = Butterworth2 {
+                z: [0.0; 2],
+                ..*self
+            };
+            return 0.0;
+        }
+        y
+    }
+}
+
+/// The COP of one foot's wrench (force and torque about the sole origin, foot frame), in the
+/// foot frame, with its normal force; `None` below `min_fz` (N) of load.
+pub fn foot_cop(force: V3, torque: V3, min_fz: f32) -> Option<([f32; 2], f32)> {
+    let fz = force[2];
+    if !(fz.is_finite() && fz > min_fz) || !finite(torque) {
+        return None;
+    }
+    Some(([-torque[1] / fz, torque[0] / fz], fz))
+}
+
+/// Eqs. 24-25: the combined COP of both feet in the world, weighted by their normal forces, from
+/// each foot's COP in its own frame and the sole poses; `None` when neither foot is loaded.
+pub fn combined_cop(feet: &[Option<([f32; 2], f32)>; 2], soles: &[Pose; 2]) -> Option<[f32; 2]> {
+    let mut sum = [0.0f32; 2];
+    let mut fz = 0.0f32;
+    for (f, s) in feet.iter().zip(soles) {
+        if let Some((c, z)) = f {
+            let w = add(s.pos, mv(&s.rot, [c[0], c[1], 0.0]));
+            sum[0] += w[0] * z;
+            sum[1] += w[1] * z;
+            fz += z;
+        }
+    }
+    if fz > 0.0 {
+        Some([sum[0] / fz, sum[1] / fz])
+    } else {
+        None
+    }
+}
+
+/// Kalman filter noise settings (per axis, both axes alike).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KalmanNoise {
+    /// Process noise variances per tick of (c, ċ, c_p, f).
+    pub q: [f32; 4],
+    /// Measurement noise variances of (c from kinematics, c_p from the feet, c̈ from the IMU).
+    pub r: [f32; 3],
+}
+
+impl Default for KalmanNoise {
+    fn default() -> Self {
+        KalmanNoise {
+            // Estimates: the COM moves little per 2.5 ms tick, the velocity is driven by unmodelled
+            // accelerations (~1 m/s² → 2.5e-3 m/s per tick), the COP moves fast, the external
+            // force is a random walk (~100 N over 0.1 s).
+            q: [1e-8, 2e-5, 1e-4, 25.0],
+            r: [1e-5, 1e-4, 0.25],
+        }
+    }
+}
+
+/// The COM Kalman filter of one horizontal axis: state (c, ċ, c_p, f) (eq. 26, Euler at the
+/// balance rate), measurements (c, c_p, c̈) (eqs. 22-23), processed one scalar at a time (R is
+/// diagonal), so there is no matrix inverse.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisKalman {
+    /// State estimate (c, ċ, c_p, f).
+    pub x: [f32; 4],
+    /// Covariance.
+    pub p: [[f32; 4]; 4],
+}
+
+/// Both axes of the COM filter (the paper's 8-state filter is block-diagonal per axis).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ComKalman {
+    /// x and y axes.
+    pub axis: [AxisKalman; 2],
+    /// ω² (1/s²).
+    pub omega_sq: f32,
+    /// Mass (kg).
+    pub mass: f32,
+    /// Tick (s).
+    pub dt: f32,
+    /// Noise.
+    pub noise: KalmanNoise,
+}
+
+/// One tick's measurements of one axis; `None` for a missing one.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AxisMeasurement {
+    /// COM position from kinematics (m).
+    pub com_m: Option<f32>,
+    /// COP from the foot sensors (m).
+    pub cop_m: Option<f32>,
+    /// COM acceleration from the IMU (m/s²).
+    pub accel_mps2: Option<f32>,
+}
+
+impl ComKalman {
+    /// A filter at rest at `com` (x, y) with the COP under it and no force; covariance from the
+    /// noise settings.
+    pub fn new(omega_sq: f32, mass: f32, dt: f32, noise: KalmanNoise, com: [f32; 2]) -> Self {
+        let mut k = ComKalman {
+            axis: [AxisKalman {
+                x: [0.0; 4],
+                p: [[0.0; 4]; 4],
+            }; 2],
+            omega_sq,
+            mass,
+            dt,
+            noise,
+        };
+        k.reset(com);
+        k
+    }
+
+    /// Restarts at rest at `com`.
+    pub fn reset(&mut self, com: [f32; 2]) {
+        for (a, c) in self.axis.iter_mut().zip(com) {
+            a.x = [c, 0.0, c, 0.0];
+            a.p = [[0.0; 4]; 4];
+            a.p[0][0] = 1e-4;
+            a.p[1][1] = 1e-2;
+            a.p[2][2] = 1e-3;
+            a.p[3][3] = 1e4;
+        }
+    }
+
+    /// Predict with the COP increment `u` (x, y) then correct with `meas`.
+    pub fn step(&mut self, u: [f32; 2], meas: &[AxisMeasurement; 2]) {
+        let (w2, m, dt, n) = (self.omega_sq, self.mass, self.dt, self.noise);
+        for (a, (u, z)) in self.axis.iter_mut().zip(u.iter().zip(meas)) {
+            // Predict: eq. 10 with T = dt.
+            let am = [
+                [1.0, dt, 0.0, 0.0],
+                [w2 * dt, 1.0, -w2 * dt, dt / m],
+                [0.0, 0.0, 1.0, 0.0],
+                [0.0, 0.0, 0.0, 1.0],
+            ];
+            let x = a.x;
+            let mut xn = [0.0; 4];
+            for i in 0..4 {
+                xn[i] = (0..4).map(|j| am[i][j] * x[j]).sum();
+            }
+            xn[2] += if u.is_finite() { *u } else { 0.0 };
+            let mut ap = [[0.0f32; 4]; 4];
+            for i in 0..4 {
+                for j in 0..4 {
+                    ap[i][j] = (0..4).map(|k| am[i][k] * a.p[k][j]).sum();
+                }
+            }
+            let mut pn = [[0.0f32; 4]; 4];
+            for i in 0..4 {
+                for j in 0..4 {
+                    pn[i][j] = (0..4).map(|k| ap[i][k] * am[j][k]).sum();
+                }
+                pn[i][i] += n.q[i];
+            }
+            a.x = xn;
+            a.p = pn;
+            // Correct, one scalar measurement at a time.
+            let rows: [([f32; 4], Option<f32>, f32); 3] = [
+                ([1.0, 0.0, 0.0, 0.0], z.com_m, n.r[0]),
+                ([0.0, 0.0, 1.0, 0.0], z.cop_m, n.r[1]),
+                ([w2, 0.0, -w2, 1.0 / m], z.accel_mps2, n.r[2]),
+            ];
+            for (h, y, r) in rows {
+                let Some(y) = y.filter(|v| v.is_finite()) else {
+                    continue;
+                };
+                let mut ph = [0.0f32; 4];
+                for i in 0..4 {
+                    ph[i] = (0..4).map(|j| a.p[i][j] * h[j]).sum();
+                }
+                let s = (0..4).map(|i| h[i] * ph[i]).sum::<f32>() + r;
+                if !(s.is_finite() && s > 0.0) {
+                    continue;
+                }
+                let innov = y - (0..4).map(|i| h[i] * a.x[i]).sum::<f32>();
+                for i in 0..4 {
+                    a.x[i] += ph[i] / s * innov;
+                }
+                for i in 0..4 {
+                    for j in 0..4 {
+                        a.p[i][j] -= ph[i] * ph[j] / s;
+                    }
+                }
+            }
+            // Keep P symmetric with a non-negative diagonal.
+            for i in 0..4 {
+                for j in 0..i {
+                    let v = 0.5 * (a.p[i][j] + a.p[j][i]);
+                    a.p[i][j] = v;
+                    a.p[j][i] = v;
+                }
+                a.p[i][i] = a.p[i][i].max(0.0);
+            }
+            if !(a.x.iter().all(|v| v.is_finite()) && a.p.iter().flatten().all(|v| v.is_finite()))
+            {
+                let c = z.com_m.unwrap_or(0.0);
+                a.x = [c, 0.0, c, 0.0];
+                a.p = [[0.0; 4]; 4];
+                for i in 0..4 {
+                    a.p[i][i] = 1.0;
+                }
+            }
+        }
+    }
+}
+
+/// Floating-base estimate (Sec. IV-B).
+#[derive(Debug, Clone, Copy)]
+pub struct BaseState {
+    /// Joint angles (rad).
+    pub q: [f32; NJ],
+    /// Generalised velocity ν (pelvis linear and angular in the world, then q̇).
+    pub nu: [f32; NV],
+    /// Forward kinematics at the estimate.
+    pub kin: Kinematics,
+    /// Pelvis acceleration in the world from the IMU (m/s²).
+    pub accel_w: V3,
+    /// Sole poses (left, right).
+    pub soles: [Pose; 2],
+}
+
+/// The floating-base estimator: Butterworth-differenced joint velocities, IMU orientation, and
+/// the pelvis placed from the fixed foot.
+#[derive(Debug, Clone)]
+pub struct BaseEstimator {
+    q_prev: [f32; NJ],
+    dq_filter: [Butterworth2; NJ],
+    started: bool,
+    /// The known (flat) pose of each foot while it is on the ground.
+    pub foot_world: [Pose; 2],
+    dt: f32,
+}
+
+/// The pose flattened to its yaw (a foot assumed flat on the ground at height `z`).
+pub fn flatten(p: &Pose, z: f32) -> Pose {
+    Pose {
+        pos: [p.pos[0], p.pos[1], z],
+        rot: rot_z(yaw_of(&p.rot)),
+    }
+}
+
+impl BaseEstimator {
+    /// Velocities filtered at `cutoff_hz` for samples every `dt` s.
+    pub fn new(cutoff_hz: f32, dt: f32) -> Self {
+        BaseEstimator {
+            q_prev: [0.0; NJ],
+            dq_filter: [Butterworth2::new(cutoff_hz, 1.0 / dt); NJ],
+            started: false,
+            foot_world: [Pose::default(); 2],
+            dt,
+        }
+    }
+
+    /// Whether the first frame has been seen.
+    pub fn started(&self) -> bool {
+        self.started
+    }
+
+    /// One frame: joint angles, IMU orientation (world ← pelvis), angular rate and specific force
+    /// (pelvis frame), and which foot is fixed. On the first call the world frame is placed with
+    /// the feet's midpoint at the origin, the soles at z = 0 and both feet fixed where they are.
+    pub fn update(
+        &mut self,
+        model: &Model,
+        q: &[f32; NJ],
+        imu_rot: &M3,
+        gyro: V3,
+        specific_force: V3,
+        fixed: usize,
+        gravity: f32,
+    ) -> BaseState {
+        let fixed = fixed.min(1);
+        let mut rot = *imu_rot;
+        let mut dq = [0.0f32; NJ];
+        if !self.started {
+            self.q_prev = *q;
+            for (f, _) in self.dq_filter.iter_mut().zip(q) {
+                f.reset(0.0);
+            }
+        }
+        for j in 0..NJ {
+            let d = (q[j] - self.q_prev[j]) / self.dt;
+            dq[j] = self.dq_filter[j].step(if d.is_finite() { d } else { 0.0 });
+        }
+        self.q_prev = *q;
+        // Steps 1-3: orientation from the IMU, yaw corrected so the fixed foot has its known yaw.
+        let at_origin = Pose { pos: ZERO, rot };
+        let k0 = model.kinematics(&at_origin, q);
+        let sole0 = [model.sole(&k0, 0), model.sole(&k0, 1)];
+        if !self.started {
+            let mid = scale(0.5, add(sole0[0].pos, sole0[1].pos));
+            let z = 0.5 * (sole0[0].pos[2] + sole0[1].pos[2]);
+            for s in 0..2 {
+                let p = sub(sole0[s].pos, [mid[0], mid[1], z]);
+                self.foot_world[s] = flatten(&Pose { pos: p, ..sole0[s] }, 0.0);
+            }
+            self.started = true;
+        }
+        let yaw_err = yaw_of(&self.foot_world[fixed].rot) - yaw_of(&sole0[fixed].rot);
+        let fix = rot_z(yaw_err);
+        rot = mm(&fix, &rot);
+        let at_origin = Pose { pos: ZERO, rot };
+        let k0 = model.kinematics(&at_origin, q);
+        // Step 5: the pelvis from the fixed foot: p = p_foot − (foot relative to the pelvis).
+        let s = model.sole(&k0, fixed);
+        let pos = sub(self.foot_world[fixed].pos, s.pos);
+        let pelvis = Pose { pos, rot };
+        let kin = model.kinematics(&pelvis, q);
+        let omega = mv(&rot, gyro);
+        // Pelvis velocity so that the fixed sole does not move: v_sole = v + ω×r + J_q q̇ = 0.
+        let sole_p = model.sole(&kin, fixed).pos;
+        let jac = model.point_jacobian(&kin, Some(model.sole_body(fixed)), sole_p);
+        let mut nu = [0.0f32; NV];
+        nu[3..6].copy_from_slice(&omega);
+        nu[6..].copy_from_slice(&dq);
+        let mut v = [0.0f32; 3];
+        for a in 0..3 {
+            let mut s = 0.0;
+            for c in 3..NV {
+                s += jac[a][c] * nu[c];
+            }
+            v[a] = -s;
+        }
+        nu[0..3].copy_from_slice(&v);
+        // Step 4: IMU acceleration into the world frame (specific force + gravity).
+        let accel_w = add(mv(&rot, specific_force), [0.0, 0.0, -gravity]);
+        BaseState {
+            q: *q,
+            nu,
+            soles: [model.sole(&kin, 0), model.sole(&kin, 1)],
+            kin,
+            accel_w,
+        }
+    }
+
+    /// Records foot `side` as fixed at its current estimated pose (flattened onto the ground):
+    /// called at touchdown.
+    pub fn set_foot(&mut self, side: usize, pose: &Pose) {
+        self.foot_world[side.min(1)] = flatten(pose, 0.0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn butterworth_has_unit_dc_gain_and_minus_3db_at_cutoff() {
+        let mut f = Butterworth2::new(20.0, 400.0);
+        let mut y = 0.0;
+        for _ in 0..400 {
+            y = f.step(1.0);
+        }
+        assert!((y - 1.0).abs() < 1e-4, "dc {y}");
+        // Amplitude of a 20 Hz sine after settling.
+        let mut f = Butterworth2::new(20.0, 400.0);
+        let mut peak = 0.0f32;
+        for i in 0..4000 {
+            let t = i as f32 / 400.0;
+            let y = f.step(libm::sinf(2.0 * core::f32::consts::PI * 20.0 * t));
+            if i > 2000 {
+                peak = peak.max(y.abs());
+            }
+        }
+        assert!((peak - core::f32::consts::FRAC_1_SQRT_2).abs() < 0.01, "gain {peak}");
+    }
+
+    #[test]
+    fn butterworth_reset_holds_a_constant() {
+        let mut f = Butterworth2::new(30.0, 400.0);
+        f.reset(2.5);
+        for _ in 0..10 {
+            assert!((f.step(2.5) - 2.5).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn cop_of_two_feet_is_the_load_weighted_mean() {
+        // Left foot at y = +0.1 carries 300 N with its COP 2 cm forward; right at y = −0.1 carries
+        // 600 N centred. COP_y = (0.1·300 − 0.1·600)/900, COP_x = 0.02·300/900.
+        let soles = [
+            Pose {
+                pos: [0.0, 0.1, 0.0],
+                rot: IDENTITY,
+            },
+            Pose {
+                pos: [0.0, -0.1, 0.0],
+                rot: IDENTITY,
+            },
+        ];
+        // Torque about the sole origin of a 300 N load at x = +0.02: τ_y = −x·F.
+        let left = foot_cop([0.0, 0.0, 300.0], [0.0, -0.02 * 300.0, 0.0], 10.0);
+        let right = foot_cop([0.0, 0.0, 600.0], [0.0, 0.0, 0.0], 10.0);
+        let c = combined_cop(&[left, right], &soles).unwrap();
+        assert!((c[0] - 0.02 * 300.0 / 900.0).abs() < 1e-6);
+        assert!((c[1] - (0.1 * 300.0 - 0.1 * 600.0) / 900.0).abs() < 1e-6);
+        assert!(foot_cop([0.0, 0.0, 5.0], ZERO, 10.0).is_none());
+        assert!(combined_cop(&[None, None], &soles).is_none());
+    }
+}

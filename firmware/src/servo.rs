@@ -1,0 +1,224 @@
+//! The hydraulic torque loop (paper eqs. 34-37).
+//!
+//! * [`JointServo`] — the 5 kHz local load feedback, per joint, in fixed point only:
+//!   `v = v_ff − K_u·u` (eqs. 34-35), with `u` the load-cell count, `K_u` in Q16.16 valve counts
+//!   per load count, saturating i32 arithmetic and a saturated i16 valve command. No floats.
+//! * [`TorqueLoop`] — the 400 Hz part: desired torque → desired load through the actuator's
+//!   moment arm Φ(τ) = τ/r(q), the slow bias integrator on τ − Φ⁻¹(u) (eq. 37), and the
+//!   feed-forward valve command v_ff = K_u·u_des + K_v·Ψ(q̇) with Ψ(q̇) = r(q)·q̇ the piston
+//!   velocity (eq. 36).
+//!
+//! The linkage: the cylinder spans a triangle with arms a (parent) and b (child) at angle
+//! θ₀ + q, with θ₀ = π/2 − (middle of the joint range), so r(q) = ab·sin(θ₀+q)/L(q). The
+//! constants come from the robot description through codegen ([`crate::generated_robot`]).
+
+use crate::generated_robot as gr;
+use crate::wbc::model::NJ;
+use hal::valves::VALVE_FULL_SCALE;
+
+/// Q16.16 one.
+pub const Q16: i32 = 1 << 16;
+
+/// The 5 kHz load loop of all joints, fixed point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointServo {
+    /// K_u per joint, Q16.16 valve counts per load count.
+    pub ku_q16: [i32; NJ],
+    /// Feed-forward valve command v_ff per joint (counts), set by the balance loop.
+    pub v_ff: [i32; NJ],
+    /// When false the servo centres every valve (the hydraulics then hold the joints).
+    pub enabled: bool,
+}
+
+impl JointServo {
+    /// All joints with gain `ku_q16`, no feed-forward, disabled.
+    pub const fn new(ku_q16: i32) -> Self {
+        JointServo {
+            ku_q16: [ku_q16; NJ],
+            v_ff: [0; NJ],
+            enabled: false,
+        }
+    }
+
+    /// One servo tick: valve counts from the load counts. Bounded: one multiply, shift, add and
+    /// two clamps per joint.
+    pub fn tick(&self, loads: &[i32; NJ], out: &mut [i16; NJ]) {
+        for j in 0..NJ {
+            out[j] = if self.enabled {
+                Self::joint(self.ku_q16[j], self.v_ff[j], loads[j])
+            } else {
+                0
+            };
+        }
+    }
+
+    /// v = sat(v_ff − (K_u·u) >> 16) for one joint.
+    #[inline]
+    pub fn joint(ku_q16: i32, v_ff: i32, load: i32) -> i16 {
+        let fb = ((ku_q16 as i64 * load as i64) >> 16).clamp(i32::MIN as i64, i32::MAX as i64);
+        let v = v_ff.saturating_sub(fb as i32);
+        v.clamp(-VALVE_FULL_SCALE as i32, VALVE_FULL_SCALE as i32) as i16
+    }
+}
+
+/// Moment arm r(q) (m) of joint `j`'s actuator.
+pub fn moment_arm(j: usize, q: f32) -> f32 {
+    let j = j.min(NJ - 1);
+    let (a, b) = (gr::ACT_MOUNT_PARENT_M as f32, gr::ACT_MOUNT_CHILD_M as f32);
+    let mid = 0.5 * (gr::JOINT_LIMITS_RAD[j][0] + gr::JOINT_LIMITS_RAD[j][1]) as f32;
+    let theta = core::f32::consts::FRAC_PI_2 - mid + q;
+    let l = libm::sqrtf(a * a + b * b - 2.0 * a * b * libm::cosf(theta));
+    let r = a * b * libm::sinf(theta) / l.max(1e-6);
+    // Keep a usable arm near the singular ends of the linkage.
+    if r.abs() < 1e-3 { 1e-3 } else { r }
+}
+
+/// Settings of the 400 Hz torque loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TorqueSettings {
+    /// K_u: valve (normalised) per N of load error.
+    pub ku: f32,
+    /// K_v: valve (normalised) per m/s of piston velocity (the velocity compensation of eq. 36).
+    pub kv: f32,
+    /// K_τ: bias-integrator gain (1/s).
+    pub k_tau: f32,
+    /// Integrator clamp (N·m).
+    pub integrator_limit_nm: f32,
+    /// Load-cell scale (N per count).
+    pub n_per_count: f32,
+}
+
+impl TorqueSettings {
+    /// K_u in Q16.16 valve counts per load count.
+    pub fn ku_q16(&self) -> i32 {
+        let v = self.ku * VALVE_FULL_SCALE as f32 * self.n_per_count * Q16 as f32;
+        if v.is_finite() {
+            v.clamp(0.0, i32::MAX as f32) as i32
+        } else {
+            0
+        }
+    }
+
+    /// The velocity-compensation gain that makes the valve flow match a piston velocity at half
+    /// the supply-to-return drop: K_v = A_cap/(K_flow·√Δp).
+    pub fn nominal_kv() -> f32 {
+        let kflow = gr::ACT_VALVE_RATED_FLOW_M3PS / libm::sqrt(gr::ACT_VALVE_RATED_DROP_PA);
+        let dp = 0.5 * (gr::ACT_SUPPLY_PA - gr::ACT_RETURN_PA);
+        (gr::ACT_AREA_CAP_M2 / (kflow * libm::sqrt(dp))) as f32
+    }
+}
+
+/// The 400 Hz torque-to-valve part, per joint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TorqueLoop {
+    /// Settings.
+    pub settings: TorqueSettings,
+    /// Bias integrator state per joint (N·m).
+    pub integral: [f32; NJ],
+}
+
+impl TorqueLoop {
+    /// A loop with zeroed integrators.
+    pub fn new(settings: TorqueSettings) -> Self {
+        TorqueLoop {
+            settings,
+            integral: [0.0; NJ],
+        }
+    }
+
+    /// Eqs. 36-37: feed-forward valve counts per joint from desired torques, joint angles and
+    /// velocities and measured loads (N), over a tick of `dt`. Non-finite inputs give 0 for that
+    /// joint and leave its integrator alone.
+    pub fn update(
+        &mut self,
+        tau_des: &[f32; NJ],
+        q: &[f32; NJ],
+        qd: &[f32; NJ],
+        load_n: &[f32; NJ],
+        dt: f32,
+    ) -> [i32; NJ] {
+        let s = self.settings;
+        let mut out = [0i32; NJ];
+        for j in 0..NJ {
+            let (t, qj, qdj, u) = (tau_des[j], q[j], qd[j], load_n[j]);
+            if !(t.is_finite() && qj.is_finite() && qdj.is_finite() && u.is_finite()) {
+                continue;
+            }
+            let r = moment_arm(j, qj);
+            let lim = s.integrator_limit_nm;
+            self.integral[j] = (self.integral[j] + s.k_tau * (t - r * u) * dt).clamp(-lim, lim);
+            let u_des = (t + self.integral[j]) / r;
+            let v = s.ku * u_des + s.kv * r * qdj;
+            let counts = v * VALVE_FULL_SCALE as f32;
+            out[j] = if counts.is_finite() {
+                counts.clamp(-(VALVE_FULL_SCALE as f32), VALVE_FULL_SCALE as f32) as i32
+            } else {
+                0
+            };
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn servo_is_proportional_and_saturates() {
+        // K_u = 6.5 counts/N (exact in Q16.16).
+        let ku = 6 * Q16 + Q16 / 2;
+        assert_eq!(JointServo::joint(ku, 1000, 100), 1000 - 650);
+        assert_eq!(JointServo::joint(ku, 0, -100), 650);
+        assert_eq!(JointServo::joint(ku, 30000, -10_000), VALVE_FULL_SCALE);
+        assert_eq!(JointServo::joint(ku, i32::MIN, i32::MAX), -VALVE_FULL_SCALE);
+        assert_eq!(JointServo::joint(i32::MAX, i32::MAX, i32::MIN), VALVE_FULL_SCALE);
+        let s = JointServo::new(ku);
+        let mut out = [7i16; NJ];
+        s.tick(&[500; NJ], &mut out);
+        assert_eq!(out, [0; NJ], "a disabled servo centres the valves");
+    }
+
+    #[test]
+    fn moment_arm_is_the_derivative_of_the_cylinder_length() {
+        let (a, b) = (gr::ACT_MOUNT_PARENT_M, gr::ACT_MOUNT_CHILD_M);
+        for j in [0usize, 3, 4, 12] {
+            let mid = 0.5 * (gr::JOINT_LIMITS_RAD[j][0] + gr::JOINT_LIMITS_RAD[j][1]);
+            let len = |q: f64| {
+                let th = core::f64::consts::FRAC_PI_2 - mid + q;
+                libm::sqrt(a * a + b * b - 2.0 * a * b * libm::cos(th))
+            };
+            for q in [-0.3f64, 0.0, 0.4] {
+                let d = (len(q + 1e-6) - len(q - 1e-6)) / 2e-6;
+                assert!((moment_arm(j, q as f32) as f64 - d).abs() < 1e-5, "joint {j} q {q}");
+            }
+        }
+    }
+
+    #[test]
+    fn bias_integrator_removes_a_steady_torque_error() {
+        // A plant whose load is 80 % of what is asked (a valve bias / gain error): the integrator
+        // drives the measured torque to the desired one.
+        let mut l = TorqueLoop::new(TorqueSettings {
+            ku: 2e-4,
+            kv: 0.0,
+            k_tau: 5.0,
+            integrator_limit_nm: 100.0,
+            n_per_count: 1.0,
+        });
+        let q = [0.1f32; NJ];
+        let tau = [50.0f32; NJ];
+        let mut load = [0.0f32; NJ];
+        for _ in 0..2000 {
+            let v = l.update(&tau, &q, &[0.0; NJ], &load, 0.0025);
+            for j in 0..NJ {
+                // Steady load of the local loop: u = 0.8·v_ff/K_u.
+                load[j] = 0.8 * v[j] as f32 / (2e-4 * VALVE_FULL_SCALE as f32);
+            }
+        }
+        for j in 0..NJ {
+            let torque = moment_arm(j, 0.1) * load[j];
+            assert!((torque - 50.0).abs() < 0.5, "joint {j}: {torque}");
+        }
+    }
+}

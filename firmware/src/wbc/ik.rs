@@ -1,0 +1,254 @@
+//! Inverse kinematics (paper eqs. 28-30): joint velocities from feature velocities by damped
+//! least squares on the full-body (floating-base) Jacobian, integrated into an internal
+//! configuration whose feature error is fed back to prevent drift (eq. 30), with joint limits and
+//! a fixed number of Gauss-Newton passes per tick.
+//!
+//! Features (18): the stance sole's position and orientation (held), the swing sole's position and
+//! orientation (its trajectory), the COM position, and the pelvis orientation (upright, heading
+//! between the feet). A small weight keeps the torso joints near zero ("torso vertical").
+
+use super::math3::*;
+use super::model::{Kinematics, Model, NJ, NV, Pose};
+
+/// Feature rows.
+pub const NF: usize = 18;
+
+/// What the IK tracks this tick (world frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IkTarget {
+    /// Sole poses wanted (left, right).
+    pub soles: [Pose; 2],
+    /// Sole linear velocities wanted (left, right).
+    pub sole_vel: [V3; 2],
+    /// COM position wanted.
+    pub com: V3,
+    /// COM velocity wanted.
+    pub com_vel: V3,
+    /// Pelvis orientation wanted.
+    pub pelvis_rot: M3,
+}
+
+/// IK settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IkSettings {
+    /// Drift-correction gain K_pf of eq. 30 (1/s).
+    pub feature_gain: f32,
+    /// Damping λ of the least squares.
+    pub damping: f32,
+    /// Weight of the torso joints' pull to zero.
+    pub torso_weight: f32,
+    /// Feature weights: sole position, sole orientation, COM, pelvis orientation.
+    pub weights: [f32; 4],
+    /// Gauss-Newton passes per tick (capped at 4).
+    pub passes: usize,
+    /// Margin kept from the joint limits (rad).
+    pub limit_margin: f32,
+}
+
+impl Default for IkSettings {
+    fn default() -> Self {
+        IkSettings {
+            feature_gain: 20.0,
+            damping: 1e-4,
+            torso_weight: 0.05,
+            weights: [10.0, 1.0, 10.0, 1.0],
+            passes: 2,
+            limit_margin: 0.02,
+        }
+    }
+}
+
+/// The IK's internal configuration (the paper's X_f^int comes from it).
+#[derive(Debug, Clone, Copy)]
+pub struct Ik {
+    /// Internal pelvis pose.
+    pub pelvis: Pose,
+    /// Internal joint angles: the desired joint angles.
+    pub q: [f32; NJ],
+    /// Joint velocities of the last solve: the desired joint velocities.
+    pub qd: [f32; NJ],
+    /// Settings.
+    pub settings: IkSettings,
+}
+
+/// Solves the SPD system A x = b in place by Cholesky (A is overwritten); false if A is not
+/// positive definite to working precision.
+pub fn cholesky_solve<const N: usize>(a: &mut [[f32; N]; N], b: &mut [f32; N]) -> bool {
+    for j in 0..N {
+        let mut d = a[j][j];
+        for k in 0..j {
+            d -= a[j][k] * a[j][k];
+        }
+        if !(d > 0.0 && d.is_finite()) {
+            return false;
+        }
+        let d = libm::sqrtf(d);
+        a[j][j] = d;
+        for i in j + 1..N {
+            let mut s = a[i][j];
+            for k in 0..j {
+                s -= a[i][k] * a[j][k];
+            }
+            a[i][j] = s / d;
+        }
+    }
+    for i in 0..N {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= a[i][k] * b[k];
+        }
+        b[i] = s / a[i][i];
+    }
+    for i in (0..N).rev() {
+        let mut s = b[i];
+        for k in i + 1..N {
+            s -= a[k][i] * b[k];
+        }
+        b[i] = s / a[i][i];
+    }
+    true
+}
+
+impl Ik {
+    /// Starts from a configuration (normally the estimate).
+    pub fn new(pelvis: Pose, q: [f32; NJ], settings: IkSettings) -> Ik {
+        Ik {
+            pelvis,
+            q,
+            qd: [0.0; NJ],
+            settings,
+        }
+    }
+
+    /// One tick of `dt`: feature velocities from the target plus drift correction, damped least
+    /// squares, integration with joint limits. Returns false (and keeps the last configuration)
+    /// if the system could not be solved.
+    pub fn step(&mut self, model: &Model, target: &IkTarget, dt: f32) -> bool {
+        let st = self.settings;
+        let passes = st.passes.clamp(1, 4);
+        let mut ok = true;
+        let mut qd_total = [0.0f32; NJ];
+        for pass in 0..passes {
+            let kin = model.kinematics(&self.pelvis, &self.q);
+            let (jac, mut xd) = features(model, &kin, target, st.feature_gain);
+            if pass > 0 {
+                // Later passes only remove the remaining error (no feed-forward again).
+                for s in 0..2 {
+                    for a in 0..3 {
+                        xd[6 * s + a] -= target.sole_vel[s][a];
+                    }
+                }
+                for a in 0..3 {
+                    xd[12 + a] -= target.com_vel[a];
+                }
+            }
+            let w = [
+                st.weights[0], st.weights[0], st.weights[0], st.weights[1], st.weights[1],
+                st.weights[1], st.weights[0], st.weights[0], st.weights[0], st.weights[1],
+                st.weights[1], st.weights[1], st.weights[2], st.weights[2], st.weights[2],
+                st.weights[3], st.weights[3], st.weights[3],
+            ];
+            // Normal equations (JᵀWJ + λI + torso) ν = JᵀW ẋ.
+            let mut a = [[0.0f32; NV]; NV];
+            let mut b = [0.0f32; NV];
+            for r in 0..NF {
+                for i in 0..NV {
+                    let wi = w[r] * jac[r][i];
+                    if wi == 0.0 {
+                        continue;
+                    }
+                    b[i] += wi * xd[r];
+                    for j in 0..=i {
+                        a[i][j] += wi * jac[r][j];
+                    }
+                }
+            }
+            for i in 0..NV {
+                for j in 0..i {
+                    a[j][i] = a[i][j];
+                }
+                a[i][i] += st.damping;
+            }
+            for j in 12..NJ {
+                // Torso joints: pull to zero at the drift gain.
+                a[6 + j][6 + j] += st.torso_weight;
+                b[6 + j] -= st.torso_weight * st.feature_gain * self.q[j];
+            }
+            if !cholesky_solve(&mut a, &mut b) || !b.iter().all(|v| v.is_finite()) {
+                ok = false;
+                break;
+            }
+            let step = if pass == 0 { dt } else { 1.0 / st.feature_gain.max(1.0) };
+            self.integrate(model, &b, step);
+            for j in 0..NJ {
+                qd_total[j] += if pass == 0 { b[6 + j] } else { 0.0 };
+            }
+        }
+        self.qd = qd_total;
+        ok
+    }
+
+    fn integrate(&mut self, model: &Model, nu: &[f32; NV], dt: f32) {
+        self.pelvis.pos = add(self.pelvis.pos, scale(dt, [nu[0], nu[1], nu[2]]));
+        let w = [nu[3], nu[4], nu[5]];
+        let n = norm(w);
+        if n * dt > 1e-9 {
+            let r = axis_angle(scale(1.0 / n, w), n * dt);
+            self.pelvis.rot = orthonormalise(&mm(&r, &self.pelvis.rot));
+        }
+        for j in 0..NJ {
+            let [lo, hi] = model.limits[j];
+            let m = self.settings.limit_margin;
+            self.q[j] = (self.q[j] + dt * nu[6 + j]).clamp(lo + m, hi - m);
+        }
+    }
+}
+
+/// Re-orthonormalises a rotation (Gram-Schmidt on its columns).
+pub fn orthonormalise(r: &M3) -> M3 {
+    let t = transpose(r);
+    let x = t[0];
+    let nx = norm(x).max(1e-9);
+    let x = scale(1.0 / nx, x);
+    let y = sub(t[1], scale(dot(x, t[1]), x));
+    let ny = norm(y).max(1e-9);
+    let y = scale(1.0 / ny, y);
+    let z = cross(x, y);
+    transpose(&[x, y, z])
+}
+
+/// The feature Jacobian (18 × NV) and the desired feature velocities of eq. 30 at `kin`.
+pub fn features(
+    model: &Model,
+    kin: &Kinematics,
+    t: &IkTarget,
+    gain: f32,
+) -> ([[f32; NV]; NF], [f32; NF]) {
+    let mut jac = [[0.0f32; NV]; NF];
+    let mut xd = [0.0f32; NF];
+    for s in 0..2 {
+        let sole = model.sole(kin, s);
+        let body = model.sole_body(s);
+        let jp = model.point_jacobian(kin, Some(body), sole.pos);
+        let jr = model.rotation_jacobian(kin, Some(body));
+        let ep = sub(t.soles[s].pos, sole.pos);
+        let er = rotation_error(&mm(&t.soles[s].rot, &transpose(&sole.rot)));
+        for a in 0..3 {
+            jac[6 * s + a] = jp[a];
+            jac[6 * s + 3 + a] = jr[a];
+            xd[6 * s + a] = t.sole_vel[s][a] + gain * ep[a];
+            xd[6 * s + 3 + a] = gain * er[a];
+        }
+    }
+    let jc = model.com_jacobian(kin);
+    let ec = sub(t.com, kin.com);
+    let jr = model.rotation_jacobian(kin, None);
+    let er = rotation_error(&mm(&t.pelvis_rot, &transpose(&kin.pelvis.rot)));
+    for a in 0..3 {
+        jac[12 + a] = jc[a];
+        xd[12 + a] = t.com_vel[a] + gain * ec[a];
+        jac[15 + a] = jr[a];
+        xd[15 + a] = gain * er[a];
+    }
+    (jac, xd)
+}

@@ -1,0 +1,358 @@
+//! The whole-body model from the generated robot tables: forward kinematics, the COM, point and
+//! orientation Jacobians of the floating base, and Newton-Euler inverse dynamics with contact
+//! wrenches. All in the world frame, `f32`, fixed size.
+//!
+//! Generalised velocity ν = (v_pelvis (world, 3), ω_pelvis (world, 3), q̇ (HAL order, 15)).
+//! Body k is moved by HAL joint k; its parent is the pelvis or an earlier body.
+
+use super::math3::*;
+use crate::generated_robot as gr;
+
+/// Actuated joints (= bodies besides the pelvis).
+pub const NJ: usize = gr::N_BODIES;
+/// Generalised velocities: 6 for the floating base + NJ.
+pub const NV: usize = 6 + NJ;
+
+/// A rigid pose: world ← body.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose {
+    /// Origin in the world (m).
+    pub pos: V3,
+    /// Orientation: body axes in world coordinates.
+    pub rot: M3,
+}
+
+impl Default for Pose {
+    fn default() -> Self {
+        Pose {
+            pos: ZERO,
+            rot: IDENTITY,
+        }
+    }
+}
+
+/// The robot's constant tables in `f32` (built once from [`crate::generated_robot`]).
+#[derive(Debug, Clone)]
+pub struct Model {
+    parent: [Option<usize>; NJ],
+    origin: [V3; NJ],
+    origin_rot: [M3; NJ],
+    axis: [V3; NJ],
+    /// Joint limits (lower, upper) (rad).
+    pub limits: [[f32; 2]; NJ],
+    mass: [f32; NJ],
+    com: [V3; NJ],
+    inertia: [M3; NJ],
+    pelvis_mass: f32,
+    pelvis_com: V3,
+    pelvis_inertia: M3,
+    /// Total mass (kg).
+    pub total_mass: f32,
+    /// `ancestor[j][k]`: joint j moves body k (j = k or j is an ancestor of k).
+    ancestor: [[bool; NJ]; NJ],
+    sole_body: [usize; 2],
+    sole_offset: [V3; 2],
+}
+
+/// Forward kinematics at one configuration.
+#[derive(Debug, Clone, Copy)]
+pub struct Kinematics {
+    /// The pelvis pose.
+    pub pelvis: Pose,
+    /// Each body's pose (its joint frame).
+    pub body: [Pose; NJ],
+    /// Each joint's axis in the world.
+    pub axis_w: [V3; NJ],
+    /// Each body's COM in the world.
+    pub com_w: [V3; NJ],
+    /// Pelvis COM in the world.
+    pub pelvis_com_w: V3,
+    /// Whole-body COM.
+    pub com: V3,
+}
+
+impl Default for Model {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Model {
+    /// The model of the generated tables.
+    pub fn new() -> Model {
+        let mut m = Model {
+            parent: gr::BODY_PARENT,
+            origin: [ZERO; NJ],
+            origin_rot: [IDENTITY; NJ],
+            axis: [ZERO; NJ],
+            limits: [[0.0; 2]; NJ],
+            mass: [0.0; NJ],
+            com: [ZERO; NJ],
+            inertia: [IDENTITY; NJ],
+            pelvis_mass: gr::PELVIS_MASS_KG as f32,
+            pelvis_com: v3_from(&gr::PELVIS_COM_M),
+            pelvis_inertia: m3_from(&gr::PELVIS_INERTIA),
+            total_mass: gr::PELVIS_MASS_KG as f32,
+            ancestor: [[false; NJ]; NJ],
+            sole_body: gr::SOLE_BODY,
+            sole_offset: [v3_from(&gr::SOLE_OFFSET_M[0]), v3_from(&gr::SOLE_OFFSET_M[1])],
+        };
+        for k in 0..NJ {
+            m.origin[k] = v3_from(&gr::JOINT_ORIGIN_M[k]);
+            m.origin_rot[k] = m3_from(&gr::JOINT_ORIGIN_ROT[k]);
+            m.axis[k] = v3_from(&gr::JOINT_AXIS[k]);
+            m.limits[k] = [
+                gr::JOINT_LIMITS_RAD[k][0] as f32,
+                gr::JOINT_LIMITS_RAD[k][1] as f32,
+            ];
+            m.mass[k] = gr::BODY_MASS_KG[k] as f32;
+            m.com[k] = v3_from(&gr::BODY_COM_M[k]);
+            m.inertia[k] = m3_from(&gr::BODY_INERTIA[k]);
+            m.total_mass += m.mass[k];
+            // Walk up from k (at most NJ hops: parents precede children).
+            let mut b = Some(k);
+            for _ in 0..NJ {
+                match b {
+                    Some(j) if j < NJ => {
+                        m.ancestor[j][k] = true;
+                        b = m.parent[j];
+                    }
+                    _ => break,
+                }
+            }
+        }
+        m
+    }
+
+    /// Scales every mass and inertia by `factor` (a model-error knob for tests).
+    pub fn scale_masses(&mut self, factor: f32) {
+        self.pelvis_mass *= factor;
+        self.total_mass *= factor;
+        for k in 0..NJ {
+            self.mass[k] *= factor;
+            for r in 0..3 {
+                self.inertia[k][r] = scale(factor, self.inertia[k][r]);
+            }
+        }
+        for r in 0..3 {
+            self.pelvis_inertia[r] = scale(factor, self.pelvis_inertia[r]);
+        }
+    }
+
+    /// Forward kinematics with the pelvis at `pelvis` and joint angles `q`.
+    pub fn kinematics(&self, pelvis: &Pose, q: &[f32; NJ]) -> Kinematics {
+        let mut k = Kinematics {
+            pelvis: *pelvis,
+            body: [Pose::default(); NJ],
+            axis_w: [ZERO; NJ],
+            com_w: [ZERO; NJ],
+            pelvis_com_w: add(pelvis.pos, mv(&pelvis.rot, self.pelvis_com)),
+            com: ZERO,
+        };
+        let mut mc = scale(self.pelvis_mass, k.pelvis_com_w);
+        for j in 0..NJ {
+            let p = match self.parent[j] {
+                Some(i) if i < j => k.body[i],
+                _ => *pelvis,
+            };
+            let rot0 = mm(&p.rot, &self.origin_rot[j]);
+            let rot = mm(&rot0, &axis_angle(self.axis[j], q[j]));
+            let pos = add(p.pos, mv(&p.rot, self.origin[j]));
+            k.body[j] = Pose { pos, rot };
+            k.axis_w[j] = mv(&rot, self.axis[j]);
+            k.com_w[j] = add(pos, mv(&rot, self.com[j]));
+            mc = add(mc, scale(self.mass[j], k.com_w[j]));
+        }
+        k.com = scale(1.0 / self.total_mass, mc);
+        k
+    }
+
+    /// The pose of a sole frame (0 = left, 1 = right; the F/T sensor origin).
+    pub fn sole(&self, k: &Kinematics, side: usize) -> Pose {
+        let s = side.min(1);
+        let b = k.body[self.sole_body[s].min(NJ - 1)];
+        Pose {
+            pos: add(b.pos, mv(&b.rot, self.sole_offset[s])),
+            rot: b.rot,
+        }
+    }
+
+    /// Body carrying sole `side`.
+    pub fn sole_body(&self, side: usize) -> usize {
+        self.sole_body[side.min(1)].min(NJ - 1)
+    }
+
+    /// Translational Jacobian (3 × NV) of the world point `p` fixed to `body` (None = pelvis).
+    pub fn point_jacobian(&self, k: &Kinematics, body: Option<usize>, p: V3) -> [[f32; NV]; 3] {
+        let mut jac = [[0.0; NV]; 3];
+        let r = sub(p, k.pelvis.pos);
+        for a in 0..3 {
+            jac[a][a] = 1.0;
+        }
+        // v = ω × r  →  columns of −[r]×.
+        let cols = [[0.0, r[2], -r[1]], [-r[2], 0.0, r[0]], [r[1], -r[0], 0.0]];
+        for (c, col) in cols.iter().enumerate() {
+            for a in 0..3 {
+                jac[a][3 + c] = col[a];
+            }
+        }
+        if let Some(b) = body {
+            for j in 0..NJ {
+                if b < NJ && self.ancestor[j][b] {
+                    let col = cross(k.axis_w[j], sub(p, k.body[j].pos));
+                    for a in 0..3 {
+                        jac[a][6 + j] = col[a];
+                    }
+                }
+            }
+        }
+        jac
+    }
+
+    /// Angular-velocity Jacobian (3 × NV) of `body` (None = pelvis).
+    pub fn rotation_jacobian(&self, k: &Kinematics, body: Option<usize>) -> [[f32; NV]; 3] {
+        let mut jac = [[0.0; NV]; 3];
+        for a in 0..3 {
+            jac[a][3 + a] = 1.0;
+        }
+        if let Some(b) = body {
+            for j in 0..NJ {
+                if b < NJ && self.ancestor[j][b] {
+                    for a in 0..3 {
+                        jac[a][6 + j] = k.axis_w[j][a];
+                    }
+                }
+            }
+        }
+        jac
+    }
+
+    /// COM Jacobian (3 × NV): ċ = J ν.
+    pub fn com_jacobian(&self, k: &Kinematics) -> [[f32; NV]; 3] {
+        let mut jac = [[0.0; NV]; 3];
+        let r = sub(k.com, k.pelvis.pos);
+        for a in 0..3 {
+            jac[a][a] = 1.0;
+        }
+        let cols = [[0.0, r[2], -r[1]], [-r[2], 0.0, r[0]], [r[1], -r[0], 0.0]];
+        for (c, col) in cols.iter().enumerate() {
+            for a in 0..3 {
+                jac[a][3 + c] = col[a];
+            }
+        }
+        let inv_m = 1.0 / self.total_mass;
+        for j in 0..NJ {
+            // Mass-weighted COM of the subtree joint j moves.
+            let mut mc = ZERO;
+            let mut m = 0.0;
+            for b in 0..NJ {
+                if self.ancestor[j][b] {
+                    mc = add(mc, scale(self.mass[b], k.com_w[b]));
+                    m += self.mass[b];
+                }
+            }
+            if m > 0.0 {
+                let col = cross(k.axis_w[j], sub(mc, scale(m, k.body[j].pos)));
+                for a in 0..3 {
+                    jac[a][6 + j] = col[a] * inv_m;
+                }
+            }
+        }
+        jac
+    }
+
+    /// Floating-base inverse dynamics by Newton-Euler in world coordinates: the joint torques and
+    /// the residual wrench on the pelvis (force, torque about the pelvis origin) that produce the
+    /// accelerations `dnu` at velocity `nu` under gravity `g` (world, e.g. (0, 0, −9.81)) with
+    /// the given external wrenches (force, torque about the sole origin) at the soles. A residual
+    /// of zero means the contact wrenches are consistent with the base acceleration asked for.
+    pub fn inverse_dynamics(
+        &self,
+        k: &Kinematics,
+        nu: &[f32; NV],
+        dnu: &[f32; NV],
+        g: V3,
+        soles: &[(V3, V3); 2],
+    ) -> ([f32; NJ], (V3, V3)) {
+        // Forward pass: angular velocity/acceleration and origin acceleration of each body.
+        let w0 = [nu[3], nu[4], nu[5]];
+        let dw0 = [dnu[3], dnu[4], dnu[5]];
+        let a0 = [dnu[0], dnu[1], dnu[2]];
+        let mut w = [ZERO; NJ];
+        let mut dw = [ZERO; NJ];
+        let mut ao = [ZERO; NJ];
+        for j in 0..NJ {
+            let (wp, dwp, ap, op) = match self.parent[j] {
+                Some(i) if i < j => (w[i], dw[i], ao[i], k.body[i].pos),
+                _ => (w0, dw0, a0, k.pelvis.pos),
+            };
+            let r = sub(k.body[j].pos, op);
+            ao[j] = add(ap, add(cross(dwp, r), cross(wp, cross(wp, r))));
+            let s = k.axis_w[j];
+            w[j] = add(wp, scale(nu[6 + j], s));
+            dw[j] = add(
+                dwp,
+                add(scale(dnu[6 + j], s), cross(wp, scale(nu[6 + j], s))),
+            );
+        }
+        // Backward pass: force and torque (about the body origin) each body passes to its parent.
+        let mut f = [ZERO; NJ];
+        let mut n = [ZERO; NJ];
+        let body_wrench = |m: f32, c: V3, o: V3, ao: V3, w: V3, dw: V3, i_local: &M3, rot: &M3| {
+            let r = sub(c, o);
+            let ac = add(ao, add(cross(dw, r), cross(w, cross(w, r))));
+            let fi = scale(m, sub(ac, g));
+            let iw = rotate_inertia(rot, i_local);
+            let ni = add(add(mv(&iw, dw), cross(w, mv(&iw, w))), cross(r, fi));
+            (fi, ni)
+        };
+        for j in 0..NJ {
+            let (fi, ni) = body_wrench(
+                self.mass[j],
+                k.com_w[j],
+                k.body[j].pos,
+                ao[j],
+                w[j],
+                dw[j],
+                &self.inertia[j],
+                &k.body[j].rot,
+            );
+            f[j] = fi;
+            n[j] = ni;
+        }
+        for (s, (fe, te)) in soles.iter().enumerate() {
+            let b = self.sole_body(s);
+            let p = self.sole(k, s).pos;
+            f[b] = sub(f[b], *fe);
+            n[b] = sub(n[b], add(*te, cross(sub(p, k.body[b].pos), *fe)));
+        }
+        let mut tau = [0.0; NJ];
+        let (f0, n0) = body_wrench(
+            self.pelvis_mass,
+            k.pelvis_com_w,
+            k.pelvis.pos,
+            a0,
+            w0,
+            dw0,
+            &self.pelvis_inertia,
+            &k.pelvis.rot,
+        );
+        let (mut fb, mut nb) = (f0, n0);
+        for j in (0..NJ).rev() {
+            tau[j] = dot(k.axis_w[j], n[j]);
+            let (op, np) = match self.parent[j] {
+                Some(i) if i < j => (k.body[i].pos, i),
+                _ => (k.pelvis.pos, NJ),
+            };
+            let moment = add(n[j], cross(sub(k.body[j].pos, op), f[j]));
+            if np < NJ {
+                f[np] = add(f[np], f[j]);
+                n[np] = add(n[np], moment);
+            } else {
+                fb = add(fb, f[j]);
+                nb = add(nb, moment);
+            }
+        }
+        (tau, (fb, nb))
+    }
+}

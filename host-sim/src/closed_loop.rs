@@ -1,0 +1,274 @@
+//! The firmware's balance controller closed around the simulated robot through the HAL only:
+//! `SimHal` runs physics at 20 kHz and calls `Controller::servo_tick` at 5 kHz and
+//! `Controller::balance_tick` at 400 Hz. The firmware is used unchanged; the plant may differ
+//! from the controller's model (mass scale, sensor noise and delays from `plant.toml`).
+
+use crate::config::PlantConfig;
+use crate::robot::Push;
+use crate::sim_hal::SimHal;
+use firmware::controller::{Controller, Telemetry, Tuning};
+use firmware::stepping::StepPhase;
+use nalgebra::Vector3;
+
+/// A push in the world frame at a point of a named link.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PushSpec {
+    /// Link name.
+    pub link: String,
+    /// Application point in the link frame (m).
+    pub point_m: [f64; 3],
+    /// Force (N), world.
+    pub force_n: [f64; 3],
+    /// Start (s).
+    pub start_s: f64,
+    /// Duration (s).
+    pub duration_s: f64,
+}
+
+impl PushSpec {
+    /// A push at the pelvis, from behind (x > 0 pushes forward), of `impulse` N·s over `duration`
+    /// s starting at `start`, in the horizontal direction `heading` (rad, 0 = forward, π/2 = to
+    /// the robot's left).
+    pub fn at_pelvis(impulse_ns: f64, heading: f64, start_s: f64, duration_s: f64) -> PushSpec {
+        let f = impulse_ns / duration_s;
+        PushSpec {
+            link: "pelvis".into(),
+            point_m: [0.0, 0.0, 0.0],
+            force_n: [f * heading.cos(), f * heading.sin(), 0.0],
+            start_s,
+            duration_s,
+        }
+    }
+}
+
+/// One 400 Hz sample of a closed-loop run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// Time (s).
+    pub t: f64,
+    /// True whole-body COM (world).
+    pub com: [f64; 3],
+    /// True COM velocity (world).
+    pub com_vel: [f64; 3],
+    /// True COP of the ground forces (x, y), NaN in flight.
+    pub cop: [f64; 2],
+    /// True pelvis position.
+    pub pelvis: [f64; 3],
+    /// True foot centres (left, right) (x, y, z).
+    pub feet: [[f64; 3]; 2],
+    /// Total normal force per foot (N).
+    pub foot_fz: [f64; 2],
+    /// Push force being applied (world, N).
+    pub push_force: [f64; 3],
+    /// Largest valve command magnitude written (counts).
+    pub max_valve: i32,
+    /// What the controller reported.
+    pub telemetry: Telemetry,
+}
+
+/// How a run ended, by the issue's definition of "recovered".
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outcome {
+    /// Lowest pelvis height over the run as a fraction of its start height.
+    pub min_pelvis_fraction: f64,
+    /// Pelvis height at the end as a fraction of the start height.
+    pub end_pelvis_fraction: f64,
+    /// True COM speed over the last 0.5 s (max, m/s).
+    pub end_com_speed: f64,
+    /// Steps taken (touchdowns).
+    pub steps: u32,
+    /// Plans made.
+    pub plans: u32,
+    /// Horizontal COM travel from start to end (m).
+    pub com_travel: f64,
+    /// The robot stands at the end: pelvis above 80 % of its start height throughout, COM slower
+    /// than 5 cm/s at the end (only the feet have contact points, so nothing else touches).
+    pub recovered: bool,
+    /// Largest horizontal COM drift from its start (m).
+    pub max_com_drift: f64,
+}
+
+/// The closed loop.
+#[derive(Debug)]
+pub struct ClosedLoop {
+    /// The simulated robot behind the HAL.
+    pub hal: SimHal,
+    /// The firmware controller.
+    pub ctrl: Box<Controller>,
+    /// 400 Hz log.
+    pub log: Vec<Sample>,
+    touchdowns: u32,
+    last_phase: StepPhase,
+}
+
+fn arr(v: &Vector3<f64>) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+impl ClosedLoop {
+    /// The robot of `cfg` (masses scaled by `plant_mass_scale` relative to the URDF the
+    /// controller was generated from) with the firmware controller of `tuning`.
+    pub fn new(
+        urdf: &str,
+        cfg: &PlantConfig,
+        tuning: Tuning,
+        plant_mass_scale: f64,
+        pushes: &[PushSpec],
+    ) -> Result<ClosedLoop, String> {
+        let urdf = if (plant_mass_scale - 1.0).abs() > 0.0 {
+            scale_urdf_masses(urdf, plant_mass_scale)?
+        } else {
+            urdf.to_string()
+        };
+        let mut hal = SimHal::new(&urdf, cfg)?;
+        for p in pushes {
+            let body = hal
+                .robot
+                .plant
+                .model
+                .body_of(&p.link)
+                .ok_or_else(|| format!("push on unknown link `{}`", p.link))?;
+            hal.robot.pushes.push(Push {
+                body,
+                point: Vector3::from(p.point_m),
+                force_n: Vector3::from(p.force_n),
+                start_s: p.start_s,
+                duration_s: p.duration_s,
+            });
+        }
+        Ok(ClosedLoop {
+            hal,
+            ctrl: Box::new(Controller::new(tuning)),
+            log: Vec::new(),
+            touchdowns: 0,
+            last_phase: StepPhase::Stand,
+        })
+    }
+
+    /// Runs `seconds` more, logging at 400 Hz.
+    pub fn run(&mut self, seconds: f64) -> Result<(), String> {
+        // Both ticks drive the one controller (never at the same time).
+        let ctrl = std::cell::RefCell::new(&mut self.ctrl);
+        let log = &mut self.log;
+        let touchdowns = &mut self.touchdowns;
+        let last_phase = &mut self.last_phase;
+        self.hal.run(
+            seconds,
+            |hal| ctrl.borrow_mut().servo_tick(hal),
+            |hal| {
+                let mut ctrl = ctrl.borrow_mut();
+                ctrl.balance_tick(hal);
+                let ph = ctrl.telemetry.phase;
+                if *last_phase == StepPhase::Swing && ph == StepPhase::Touch {
+                    *touchdowns += 1;
+                }
+                *last_phase = ph;
+                log.push(sample(hal, &ctrl.telemetry));
+            },
+        )
+    }
+
+    /// The outcome so far (push-recovery criteria of the issue).
+    pub fn outcome(&self) -> Outcome {
+        let first = self.log.first();
+        let z0 = first.map_or(1.0, |s| s.pelvis[2]).max(1e-3);
+        let c0 = first.map_or([0.0; 3], |s| s.com);
+        let min_p = self
+            .log
+            .iter()
+            .map(|s| s.pelvis[2] / z0)
+            .fold(f64::INFINITY, f64::min);
+        let end = self.log.last();
+        let t_end = end.map_or(0.0, |s| s.t);
+        let end_speed = self
+            .log
+            .iter()
+            .filter(|s| s.t >= t_end - 0.5)
+            .map(|s| (s.com_vel[0].powi(2) + s.com_vel[1].powi(2) + s.com_vel[2].powi(2)).sqrt())
+            .fold(0.0, f64::max);
+        let drift = self
+            .log
+            .iter()
+            .map(|s| ((s.com[0] - c0[0]).powi(2) + (s.com[1] - c0[1]).powi(2)).sqrt())
+            .fold(0.0, f64::max);
+        let end_p = end.map_or(0.0, |s| s.pelvis[2] / z0);
+        let travel = end.map_or(0.0, |s| ((s.com[0] - c0[0]).powi(2) + (s.com[1] - c0[1]).powi(2)).sqrt());
+        Outcome {
+            min_pelvis_fraction: min_p,
+            end_pelvis_fraction: end_p,
+            end_com_speed: end_speed,
+            steps: self.touchdowns,
+            plans: end.map_or(0, |s| s.telemetry.plans),
+            com_travel: travel,
+            recovered: min_p > 0.8 && end_speed < 0.05,
+            max_com_drift: drift,
+        }
+    }
+}
+
+fn sample(hal: &mut SimHal, tm: &Telemetry) -> Sample {
+    let t = hal.robot.plant.time_s;
+    let com = hal.robot.com();
+    let m = hal.robot.plant.model.total_mass();
+    let p = algorithms_momentum(hal) / m;
+    let feet = hal.robot.feet();
+    let mut fz = [0.0; 2];
+    let mut cop = [0.0; 2];
+    for (side, r) in hal.robot.foot_points.clone().into_iter().enumerate() {
+        for k in r {
+            let f = hal.robot.plant.contacts.force[k];
+            let x = hal.robot.plant.contacts.position[k];
+            fz[side] += f.z;
+            cop[0] += x.x * f.z;
+            cop[1] += x.y * f.z;
+        }
+    }
+    let total = fz[0] + fz[1];
+    let cop = if total > 1.0 {
+        [cop[0] / total, cop[1] / total]
+    } else {
+        [f64::NAN; 2]
+    };
+    let push = hal
+        .robot
+        .pushes
+        .iter()
+        .filter(|p| t >= p.start_s && t < p.start_s + p.duration_s)
+        .fold(Vector3::zeros(), |a, p| a + p.force_n);
+    Sample {
+        t,
+        com: arr(&com),
+        com_vel: arr(&p),
+        cop,
+        pelvis: arr(&hal.robot.plant.state.base_pos),
+        feet: [arr(&feet[0]), arr(&feet[1])],
+        foot_fz: fz,
+        push_force: arr(&push),
+        max_valve: 0,
+        telemetry: *tm,
+    }
+}
+
+fn algorithms_momentum(hal: &mut SimHal) -> Vector3<f64> {
+    let r = &mut hal.robot.plant;
+    let h = crate::dynamics::algorithms::momentum(&r.model, &r.state, &mut r.ws);
+    Vector3::new(h[3], h[4], h[5])
+}
+
+/// The URDF text with every `<mass value="…">` multiplied by `s` (and every inertia entry): a
+/// plant heavier or lighter than the controller's model.
+pub fn scale_urdf_masses(urdf: &str, s: f64) -> Result<String, String> {
+    let mut robot =
+        urdf_rs::read_from_string(urdf).map_err(|e| format!("URDF does not parse: {e}"))?;
+    for l in &mut robot.links {
+        let i = &mut l.inertial;
+        i.mass.value *= s;
+        i.inertia.ixx *= s;
+        i.inertia.ixy *= s;
+        i.inertia.ixz *= s;
+        i.inertia.iyy *= s;
+        i.inertia.iyz *= s;
+        i.inertia.izz *= s;
+    }
+    urdf_rs::write_to_string(&robot).map_err(|e| format!("URDF does not serialise: {e}"))
+}
