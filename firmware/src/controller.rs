@@ -95,12 +95,12 @@ impl Default for Tuning {
             height_gains: [100.0, 20.0],
             posture_gains: [800.0, 80.0],
             joint_pd: [300.0, 10.0],
-            swing_pd: [600.0, 20.0],
+            swing_pd: [1200.0, 30.0],
             step_margin_m: 0.0,
             swing_height_m: 0.05,
             max_extra_shift_s: 0.1,
             twilight_s: 0.03,
-            replan_every_ticks: 0,
+            replan_every_ticks: 8,
             velocity_cutoff_hz: 30.0,
             hold_ticks: 10,
             recover_ticks: 40,
@@ -220,6 +220,7 @@ pub struct Controller {
     ticks: u32,
     servo_bad: u32,
     last_valve: [i16; NJ],
+    last_ik_qd: [f32; NJ],
     /// What happened in the last balance tick.
     pub telemetry: Telemetry,
 }
@@ -288,6 +289,7 @@ impl Controller {
             ticks: 0,
             servo_bad: 0,
             last_valve: [0; NJ],
+            last_ik_qd: [0.0; NJ],
             telemetry: Telemetry::default(),
         }
     }
@@ -370,6 +372,7 @@ impl Controller {
         self.com_height = com[2];
         self.goal = self.feet_mid();
         self.ik = Ik::new(est.kin.pelvis, est.q, t.ik);
+        self.last_ik_qd = [0.0; NJ];
         self.torque.integral = [0.0; NJ];
         self.last_cop_des = [com[0], com[1]];
         self.servo.enabled = true;
@@ -664,8 +667,20 @@ impl Controller {
             }
             self.last_cop_des = [c[0] / fz, c[1] / fz];
         }
+        // Eq. 33's accelerations: the COM's for the base, and the IK's joint accelerations (the
+        // swing foot's P̈ through the IK), by differencing its joint velocities.
         let mut dnu = [0.0f32; NV];
         dnu[0..3].copy_from_slice(&com_acc);
+        let swing_leg = |j: usize| {
+            phase != StepPhase::Stand && phase != StepPhase::Shift && j / 6 == sw && j < 12
+        };
+        for j in 0..NJ {
+            let a = (self.ik.qd[j] - self.last_ik_qd[j]) / BALANCE_DT_S;
+            if swing_leg(j) && a.is_finite() {
+                dnu[6 + j] = a.clamp(-100.0, 100.0);
+            }
+        }
+        self.last_ik_qd = self.ik.qd;
         let (tau_id, _residual) = self.model.inverse_dynamics(
             &est.kin,
             &est.nu,
@@ -676,9 +691,6 @@ impl Controller {
 
         // --- Eq. 38: feed-forward plus low-gain PD, then the torque loop (eqs. 36-37).
         let mut tau = [0.0f32; NJ];
-        let swing_leg = |j: usize| {
-            phase != StepPhase::Stand && phase != StepPhase::Shift && j / 6 == sw && j < 12
-        };
         for j in 0..NJ {
             let [kp, kd] = if swing_leg(j) { t.swing_pd } else { t.joint_pd };
             let qd = est.nu[6 + j];

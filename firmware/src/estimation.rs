@@ -96,9 +96,11 @@ impl Default for KalmanNoise {
         KalmanNoise {
             // Estimates: the COM moves little per 2.5 ms tick, the velocity is driven by unmodelled
             // accelerations (~1 m/s² → 2.5e-3 m/s per tick), the COP moves fast, the external
-            // force is a random walk (~100 N over 0.1 s).
-            q: [1e-8, 2e-5, 1e-4, 25.0],
-            r: [1e-5, 1e-4, 0.25],
+            // force is a slow random walk (1 N per tick: ~6 N over 0.1 s; a short push shows in
+            // the velocity instead), and the IMU's pelvis acceleration stands for the COM's only
+            // loosely (1 m/s²).
+            q: [1e-8, 2e-5, 1e-4, 1.0],
+            r: [1e-5, 1e-4, 1.0],
         }
     }
 }
