@@ -98,7 +98,7 @@ impl Default for Tuning {
             swing_pd: [1200.0, 30.0],
             step_margin_m: 0.0,
             swing_height_m: 0.05,
-            max_extra_shift_s: 0.1,
+            max_extra_shift_s: 0.05,
             twilight_s: 0.03,
             replan_every_ticks: 8,
             velocity_cutoff_hz: 30.0,

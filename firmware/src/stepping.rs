@@ -339,14 +339,22 @@ impl StepMachine {
         (self.timing.touchdown_s - self.swing_start_s).max(0.05)
     }
 
-    /// Normal-force caps (left, right) as a fraction of full load for the contact solve: the
-    /// swing foot unloads over LIFT, carries nothing in SWING and reloads over TOUCH.
+    /// Normal-force caps (left, right) as a fraction of the contact solve's largest normal force
+    /// (twice the weight): the swing foot's cap falls from half (the whole weight) to
+    /// [`SHIFT_END_FRACTION`] over SHIFT, so the weight moves onto the stance foot as planned, then
+    /// to zero over LIFT; nothing in SWING; back to full over TOUCH.
     pub fn load_fraction(&self) -> [f32; 2] {
         let tw = self.timing.twilight_s.max(1e-3);
         let s = ((self.t_step - self.t_phase) / tw).clamp(0.0, 1.0);
+        let shift_end = SHIFT_END_FRACTION;
+        let shift = |t: f32| {
+            let lift = self.timing.liftoff_s.max(1e-3);
+            (0.5 - (0.5 - shift_end) * (t / lift)).clamp(shift_end, 0.5)
+        };
         let swing = match self.phase {
-            StepPhase::Stand | StepPhase::Shift => 1.0,
-            StepPhase::Lift => 1.0 - s,
+            StepPhase::Stand => 1.0,
+            StepPhase::Shift => shift(self.t_step),
+            StepPhase::Lift => shift(self.t_phase) * (1.0 - s),
             StepPhase::Swing => 0.0,
             StepPhase::Touch => s,
         };
@@ -356,6 +364,10 @@ impl StepMachine {
         }
     }
 }
+
+/// The swing foot's load cap at the planned lift-off, as a fraction of the contact solve's
+/// largest normal force (0.03 ≈ 6 % of the weight).
+pub const SHIFT_END_FRACTION: f32 = 0.03;
 
 #[cfg(test)]
 mod tests {
@@ -560,11 +572,14 @@ mod tests {
     fn load_fraction_ramps_through_the_twilights() {
         let mut m = StepMachine::new(timing());
         m.begin_step(Side::Right);
-        assert_eq!(m.load_fraction(), [1.0, 1.0]);
-        run(&mut m, 0.415, |_| 0.0);
+        assert_eq!(m.load_fraction(), [1.0, 0.5]);
+        run(&mut m, 0.2, |_| 500.0);
+        let f = m.load_fraction()[1];
+        assert!((f - 0.5 * (0.5 + SHIFT_END_FRACTION)).abs() < 0.01, "half-way through SHIFT: {f}");
+        run(&mut m, 0.215, |_| 0.0);
         assert_eq!(m.phase, StepPhase::Lift);
         let f = m.load_fraction()[1];
-        assert!(f > 0.2 && f < 0.8, "half-way through LIFT: {f}");
+        assert!(f > 0.2 * SHIFT_END_FRACTION && f < 0.8 * SHIFT_END_FRACTION, "half-way through LIFT: {f}");
         run(&mut m, 0.1, |_| 0.0);
         assert_eq!(m.load_fraction(), [1.0, 0.0]);
     }

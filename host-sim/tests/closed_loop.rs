@@ -1,0 +1,241 @@
+//! Push recovery in closed loop: the firmware controller, unchanged, behind the HAL of the
+//! simulated robot, with the default sensor noise and delays and a plant 3 % heavier than the
+//! controller's model. "Recovered" (issue 4): 5 s after the push the pelvis has stayed above 80 %
+//! of its start height, the COM moves slower than 5 cm/s, and only the feet touch the ground (the
+//! plant has contact points on the feet only, so a fall shows as the pelvis dropping).
+
+use firmware::controller::{Controller, Mode, Tuning};
+use firmware::stepping::StepPhase;
+use hal::sensors::{LoadFrame, LoadSource, SensorFrame, SensorSource};
+use hal::valves::{VALVE_FULL_SCALE, ValveCommand, ValveSink};
+use hal::{ErrorKind, ErrorType};
+use host_sim::closed_loop::{ClosedLoop, Outcome, PushSpec};
+use host_sim::config::PlantConfig;
+use host_sim::dynamics::PRIMUS_URDF;
+use host_sim::sim_hal::{SimError, SimHal};
+
+/// Plant masses relative to the controller's model.
+const PLANT_MASS_SCALE: f64 = 1.03;
+
+fn run(pushes: &[PushSpec], seconds: f64) -> (ClosedLoop, Outcome) {
+    let cfg = PlantConfig::checked_in().unwrap();
+    let mut cl =
+        ClosedLoop::new(PRIMUS_URDF, &cfg, Tuning::default(), PLANT_MASS_SCALE, pushes).unwrap();
+    cl.run(seconds).unwrap();
+    let o = cl.outcome();
+    (cl, o)
+}
+
+fn phases(cl: &ClosedLoop) -> Vec<StepPhase> {
+    let mut v: Vec<StepPhase> = Vec::new();
+    for s in &cl.log {
+        if v.last() != Some(&s.telemetry.phase) {
+            v.push(s.telemetry.phase);
+        }
+    }
+    v
+}
+
+#[test]
+fn quiet_standing_for_30_s_drifts_less_than_5_mm() {
+    let (cl, o) = run(&[], 30.0);
+    assert!(o.recovered, "{o:?}");
+    // Drift: the COM's mean over the last second against its mean over the first second after
+    // start-up settles (0.5-1.5 s). The ±mm sway about it is reported, not the drift.
+    let mean = |a: f64, b: f64| {
+        let s: Vec<_> = cl.log.iter().filter(|s| s.t >= a && s.t < b).collect();
+        let n = s.len() as f64;
+        [0, 1].map(|k| s.iter().map(|x| x.com[k]).sum::<f64>() / n)
+    };
+    let (m0, m1) = (mean(0.5, 1.5), mean(29.0, 30.0));
+    let drift = ((m1[0] - m0[0]).powi(2) + (m1[1] - m0[1]).powi(2)).sqrt();
+    println!("30 s stand: COM drift {:.2} mm, sway (max from start) {:.2} mm", drift * 1e3, o.max_com_drift * 1e3);
+    assert!(drift < 5e-3, "drift {drift}");
+    assert!(o.max_com_drift < 0.02, "sway {o:?}");
+    assert_eq!(o.steps, 0);
+    assert!(cl.log.iter().all(|s| s.telemetry.phase == StepPhase::Stand));
+}
+
+#[test]
+fn push_below_the_no_step_threshold_is_recovered_without_stepping() {
+    // 12 N·s forward over 0.1 s at the pelvis.
+    let (cl, o) = run(&[PushSpec::at_pelvis(12.0, 0.0, 1.0, 0.1)], 6.0);
+    println!("12 N·s forward: {o:?}");
+    assert!(o.recovered, "{o:?}");
+    assert_eq!(o.steps, 0, "phases {:?}", phases(&cl));
+    assert_eq!(o.plans, 0);
+}
+
+#[test]
+fn push_from_behind_is_recovered_with_one_step() {
+    let (cl, o) = run(&[PushSpec::at_pelvis(23.0, 0.0, 1.0, 0.1)], 6.0);
+    println!("23 N·s forward: {o:?}");
+    assert!(o.recovered, "{o:?}");
+    assert_eq!(o.steps, 1, "phases {:?}", phases(&cl));
+    assert_eq!(
+        phases(&cl),
+        [StepPhase::Stand, StepPhase::Shift, StepPhase::Lift, StepPhase::Swing, StepPhase::Touch, StepPhase::Stand]
+    );
+    // The step went forward: the right or left foot ends ahead of where it started.
+    let first = cl.log.first().unwrap();
+    let last = cl.log.last().unwrap();
+    let moved = (0..2).map(|f| last.feet[f][0] - first.feet[f][0]).fold(0.0, f64::max);
+    assert!(moved > 0.05, "step length {moved}");
+}
+
+#[test]
+fn sideways_push_is_recovered_with_a_lateral_step() {
+    // 30 N·s to the robot's right: the right foot steps out to the right.
+    let (cl, o) = run(&[PushSpec::at_pelvis(30.0, -std::f64::consts::FRAC_PI_2, 1.0, 0.1)], 6.0);
+    println!("30 N·s sideways: {o:?}");
+    assert!(o.recovered, "{o:?}");
+    assert!(o.steps >= 1);
+    let first = cl.log.first().unwrap();
+    let last = cl.log.last().unwrap();
+    let right_dy = last.feet[1][1] - first.feet[1][1];
+    assert!(right_dy < -0.03, "right foot moved {right_dy} in y");
+}
+
+/// Injected sensor trouble.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Fault {
+    /// `read` returns a timeout error.
+    Error,
+    /// `read` returns the same frame again (stale).
+    Stale,
+    /// One joint angle is NaN.
+    NonFinite,
+}
+
+/// The simulated HAL with a fault injected into the sensor frames between `from` and `to` (s).
+struct Faulty<'a> {
+    hal: &'a mut SimHal,
+    fault: Fault,
+    window: (f64, f64),
+    last: SensorFrame,
+}
+
+impl ErrorType for Faulty<'_> {
+    type Error = SimError;
+}
+
+impl SensorSource for Faulty<'_> {
+    fn read(&mut self, frame: &mut SensorFrame) -> Result<(), SimError> {
+        let t = self.hal.robot.plant.time_s;
+        let active = t >= self.window.0 && t < self.window.1;
+        let r = self.hal.read(frame);
+        if r.is_ok() {
+            self.last = *frame;
+        }
+        if !active {
+            return r;
+        }
+        match self.fault {
+            Fault::Error => Err(SimError(ErrorKind::Timeout)),
+            Fault::Stale => {
+                *frame = self.last;
+                Err(SimError(ErrorKind::Stale))
+            }
+            Fault::NonFinite => {
+                frame.joint_position_rad[3] = f32::NAN;
+                r
+            }
+        }
+    }
+}
+
+/// Runs 4 s with `fault` between 1.0 s and `1.0 + length` s; returns the largest |valve command|
+/// and whether any was out of range, the modes seen, and the outcome.
+fn run_fault(fault: Fault, length: f64) -> (bool, Vec<Mode>, Outcome) {
+    let cfg = PlantConfig::checked_in().unwrap();
+    let mut cl = ClosedLoop::new(PRIMUS_URDF, &cfg, Tuning::default(), PLANT_MASS_SCALE, &[]).unwrap();
+    let ctrl = std::cell::RefCell::new(Controller::new(Tuning::default()));
+    let mut modes = Vec::new();
+    let mut bad = false;
+    let mut last = SensorFrame::default();
+    let window = (1.0, 1.0 + length);
+    let valve_ok = std::cell::Cell::new(true);
+    cl.hal
+        .run(
+            4.0,
+            |hal| {
+                // Check every command the servo writes.
+                let mut probe = Probe { hal, ok: true };
+                ctrl.borrow_mut().servo_tick(&mut probe);
+                if !probe.ok {
+                    valve_ok.set(false);
+                }
+            },
+            |hal| {
+                let mut f = Faulty { hal, fault, window, last };
+                ctrl.borrow_mut().balance_tick(&mut f);
+                last = f.last;
+                let m = ctrl.borrow().mode();
+                if modes.last() != Some(&m) {
+                    modes.push(m);
+                }
+                bad |= !ctrl.borrow().servo.v_ff.iter().all(|v| v.abs() <= VALVE_FULL_SCALE as i32);
+            },
+        )
+        .unwrap();
+    // Outcome from the plant directly (the ClosedLoop log was not used).
+    let z = cl.hal.robot.plant.state.base_pos.z;
+    let o = Outcome {
+        min_pelvis_fraction: z / 0.897,
+        end_pelvis_fraction: z / 0.897,
+        end_com_speed: 0.0,
+        steps: 0,
+        plans: 0,
+        com_travel: 0.0,
+        recovered: z > 0.8 * 0.897,
+        max_com_drift: 0.0,
+    };
+    (valve_ok.get() && !bad, modes, o)
+}
+
+/// Passes the servo's commands to the HAL and checks each one.
+struct Probe<'a> {
+    hal: &'a mut SimHal,
+    ok: bool,
+}
+
+impl ErrorType for Probe<'_> {
+    type Error = SimError;
+}
+
+impl LoadSource for Probe<'_> {
+    fn read_loads(&mut self, frame: &mut LoadFrame) -> Result<(), SimError> {
+        self.hal.read_loads(frame)
+    }
+}
+
+impl ValveSink for Probe<'_> {
+    fn write(&mut self, cmd: &ValveCommand) -> Result<(), SimError> {
+        self.ok &= cmd.in_range();
+        self.hal.write(cmd)
+    }
+}
+
+#[test]
+fn a_short_sensor_dropout_holds_the_last_command_and_keeps_balancing() {
+    // 10 ms of read errors (4 ticks, below hold_ticks): no safe mode, still standing.
+    let (ok, modes, o) = run_fault(Fault::Error, 0.01);
+    assert!(ok, "a valve command was out of range");
+    assert!(modes.iter().any(|m| matches!(m, Mode::Holding(_))), "{modes:?}");
+    assert!(!modes.iter().any(|m| matches!(m, Mode::Safe(_))), "{modes:?}");
+    assert_eq!(modes.last(), Some(&Mode::Balancing));
+    assert!(o.recovered, "{o:?}");
+}
+
+#[test]
+fn a_long_dropout_centres_the_valves_then_recovers() {
+    // 0.3 s of errors: hold, then safe mode (valves centred: the joints are held by the oil),
+    // then back to balancing after the recovery count; the robot still stands at the end.
+    for fault in [Fault::Error, Fault::Stale, Fault::NonFinite] {
+        let (ok, modes, o) = run_fault(fault, 0.3);
+        assert!(ok, "{fault:?}: a valve command was out of range");
+        assert!(modes.iter().any(|m| matches!(m, Mode::Safe(_))), "{fault:?}: {modes:?}");
+        assert_eq!(modes.last(), Some(&Mode::Balancing), "{fault:?}: {modes:?}");
+        assert!(o.recovered, "{fault:?}: {o:?}");
+    }
+}
