@@ -60,6 +60,8 @@ pub struct Tuning {
     /// Margin inside the support's COP range for the no-step test (m): a step starts when the
     /// capture point leaves the region shrunk by this much... negative values enlarge it.
     pub step_margin_m: f32,
+    /// Steps allowed after a start-up (0 = the no-step mode; `u32::MAX` = unlimited).
+    pub max_steps: u32,
     /// Swing height (m).
     pub swing_height_m: f32,
     /// Extra time the weight shift may take past the planned lift-off (s).
@@ -97,6 +99,7 @@ impl Default for Tuning {
             joint_pd: [300.0, 10.0],
             swing_pd: [1200.0, 30.0],
             step_margin_m: 0.0,
+            max_steps: u32::MAX,
             swing_height_m: 0.05,
             max_extra_shift_s: 0.05,
             twilight_s: 0.03,
@@ -221,6 +224,7 @@ pub struct Controller {
     servo_bad: u32,
     last_valve: [i16; NJ],
     last_ik_qd: [f32; NJ],
+    steps_begun: u32,
     /// What happened in the last balance tick.
     pub telemetry: Telemetry,
 }
@@ -290,6 +294,7 @@ impl Controller {
             servo_bad: 0,
             last_valve: [0; NJ],
             last_ik_qd: [0.0; NJ],
+            steps_begun: 0,
             telemetry: Telemetry::default(),
         }
     }
@@ -373,6 +378,7 @@ impl Controller {
         self.goal = self.feet_mid();
         self.ik = Ik::new(est.kin.pelvis, est.q, t.ik);
         self.last_ik_qd = [0.0; NJ];
+        self.steps_begun = 0;
         self.torque.integral = [0.0; NJ];
         self.last_cop_des = [com[0], com[1]];
         self.servo.enabled = true;
@@ -550,9 +556,16 @@ impl Controller {
             _ => {}
         }
         if self.machine.phase == StepPhase::Stand {
+            // In double support the fixed foot is the more loaded one (with 100 N hysteresis);
+            // both feet's poses are known, so switching keeps the estimate continuous.
+            let other = 1 - self.fixed_foot;
+            if frame.feet[other].force_n[2] > frame.feet[self.fixed_foot].force_n[2] + 100.0 {
+                self.fixed_foot = other;
+            }
             let b = self.support_box();
             let inside = (0..2).all(|a| xi[a] >= b[a][0] && xi[a] <= b[a][1]);
-            if !inside {
+            if !inside && self.steps_begun < t.max_steps {
+                self.steps_begun = self.steps_begun.saturating_add(1);
                 // Step with the foot on the side the capture point left toward (laterally), or
                 // the less loaded foot for a push along the feet.
                 let mid = self.feet_mid();

@@ -99,6 +99,8 @@ pub struct ClosedLoop {
     pub log: Vec<Sample>,
     touchdowns: u32,
     last_phase: StepPhase,
+    /// Body origins (world) at 50 Hz for the animation.
+    pub skeleton: Vec<(f64, Vec<[f64; 3]>)>,
 }
 
 fn arr(v: &Vector3<f64>) -> [f64; 3] {
@@ -142,6 +144,7 @@ impl ClosedLoop {
             log: Vec::new(),
             touchdowns: 0,
             last_phase: StepPhase::Stand,
+            skeleton: Vec::new(),
         })
     }
 
@@ -152,6 +155,7 @@ impl ClosedLoop {
         let log = &mut self.log;
         let touchdowns = &mut self.touchdowns;
         let last_phase = &mut self.last_phase;
+        let skeleton = &mut self.skeleton;
         self.hal.run(
             seconds,
             |hal| ctrl.borrow_mut().servo_tick(hal),
@@ -164,6 +168,17 @@ impl ClosedLoop {
                 }
                 *last_phase = ph;
                 log.push(sample(hal, &ctrl.telemetry));
+                if log.len() % 8 == 1 {
+                    let pts = hal
+                        .robot
+                        .plant
+                        .ws
+                        .x_world
+                        .iter()
+                        .map(|x| [x.r.x, x.r.y, x.r.z])
+                        .collect();
+                    skeleton.push((hal.robot.plant.time_s, pts));
+                }
             },
         )
     }
@@ -202,6 +217,75 @@ impl ClosedLoop {
             com_travel: travel,
             recovered: min_p > 0.8 && end_speed < 0.05,
             max_com_drift: drift,
+        }
+    }
+}
+
+impl ClosedLoop {
+    /// The run as a [`crate::run::Log`] (CSV columns with units, footprints, skeleton) for the
+    /// plots, the CSV and the animation. Controller estimates are in the controller's own frame
+    /// (origin between the feet at start-up); `est_offset_*` columns give that origin in the
+    /// world so plots can overlay them.
+    pub fn to_log(&self) -> crate::run::Log {
+        let header = [
+            "time (s)", "com_x (m)", "com_y (m)", "com_z (m)", "cop_x (m)", "cop_y (m)",
+            "com_vx (m/s)", "com_vy (m/s)", "pelvis_x (m)", "pelvis_y (m)", "pelvis_z (m)",
+            "fz_left (N)", "fz_right (N)", "push_x (N)", "push_y (N)", "push_z (N)",
+            "phase (0-4)", "com_ref_x (m)", "com_ref_y (m)", "cop_des_x (m)", "cop_des_y (m)",
+            "com_est_x (m)", "com_est_y (m)", "comvel_est_x (m/s)", "comvel_est_y (m/s)",
+            "force_est_x (N)", "force_est_y (N)", "cop_meas_x (m)", "cop_meas_y (m)",
+            "capture_x (m)", "capture_y (m)", "footstep_x (m)", "footstep_y (m)",
+            "left_x (m)", "left_y (m)", "right_x (m)", "right_y (m)", "plans (1)", "safe (1)",
+        ]
+        .map(String::from)
+        .to_vec();
+        // The controller's frame: origin at the feet's midpoint at the first sample.
+        let off = self.log.first().map_or([0.0; 2], |s| {
+            [0.5 * (s.feet[0][0] + s.feet[1][0]), 0.5 * (s.feet[0][1] + s.feet[1][1])]
+        });
+        let rows = self
+            .log
+            .iter()
+            .map(|s| {
+                let t = &s.telemetry;
+                let w = |v: f32, k: usize| v as f64 + off[k];
+                let phase = match t.phase {
+                    StepPhase::Stand => 0.0,
+                    StepPhase::Shift => 1.0,
+                    StepPhase::Lift => 2.0,
+                    StepPhase::Swing => 3.0,
+                    StepPhase::Touch => 4.0,
+                };
+                vec![
+                    s.t, s.com[0], s.com[1], s.com[2], s.cop[0], s.cop[1], s.com_vel[0],
+                    s.com_vel[1], s.pelvis[0], s.pelvis[1], s.pelvis[2], s.foot_fz[0],
+                    s.foot_fz[1], s.push_force[0], s.push_force[1], s.push_force[2], phase,
+                    w(t.com_ref[0], 0), w(t.com_ref[1], 1), w(t.cop_desired[0], 0),
+                    w(t.cop_desired[1], 1), w(t.kalman[0][0], 0), w(t.kalman[1][0], 1),
+                    t.kalman[0][1] as f64, t.kalman[1][1] as f64, t.kalman[0][3] as f64,
+                    t.kalman[1][3] as f64, w(t.cop_measured[0], 0), w(t.cop_measured[1], 1),
+                    w(t.capture_point[0], 0), w(t.capture_point[1], 1), w(t.footstep[0], 0),
+                    w(t.footstep[1], 1), w(t.feet[0][0], 0), w(t.feet[0][1], 1),
+                    w(t.feet[1][0], 0), w(t.feet[1][1], 1), t.plans as f64,
+                    if t.safe { 1.0 } else { 0.0 },
+                ]
+            })
+            .collect();
+        let r = &self.hal.robot;
+        let i = r.applied_impulse_ns;
+        crate::run::Log {
+            header,
+            rows,
+            impulse_ns: [i.x, i.y, i.z],
+            footprints: r.plant.contacts.position.iter().map(|p| [p.x, p.y]).collect(),
+            skeleton: self.skeleton.clone(),
+            parents: r
+                .plant
+                .model
+                .bodies
+                .iter()
+                .map(|b| b.parent.unwrap_or(usize::MAX))
+                .collect(),
         }
     }
 }

@@ -15,6 +15,7 @@ pub mod hydraulics;
 pub mod model_info;
 pub mod plan;
 pub mod plot;
+pub mod push;
 pub mod qp_dump;
 pub mod robot;
 pub mod run;

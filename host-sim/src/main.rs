@@ -25,7 +25,66 @@ enum SwingArg {
 }
 
 #[derive(Subcommand, Debug)]
+enum SweepKind {
+    /// Bisects the largest 0.1 s push impulse recovered without a step and with one step,
+    /// forward, backward and sideways; prints the table beside the paper's and writes it.
+    MaxImpulse {
+        /// Bisection iterations per case (resolution 80 N·s / 2^n).
+        #[arg(long, default_value_t = 7)]
+        iterations: usize,
+        /// Markdown file to write the table to.
+        #[arg(long, default_value = "host-sim/results/max_impulse.md")]
+        out: PathBuf,
+    },
+}
+
+#[derive(clap::Args, Debug, Clone)]
+struct PushCli {
+    /// Impulse [N·s] of the push (a constant force at the pelvis over --duration).
+    #[arg(long, default_value_t = 23.0, allow_negative_numbers = true)]
+    impulse: f64,
+    /// Direction [deg]: 0 from behind (forward), 90 toward the left, 180 backward, -90 right.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    heading: f64,
+    /// Push duration [s].
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
+    duration: f64,
+    /// Seconds simulated after the push starts.
+    #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
+    after: f64,
+    /// No-step mode: balance with the ankles only.
+    #[arg(long)]
+    no_step: bool,
+    /// Steps allowed (default unlimited; --no-step means 0).
+    #[arg(long)]
+    max_steps: Option<u32>,
+    /// Replan every N balance ticks during the weight shift (0 = only at the push).
+    #[arg(long)]
+    replan_every: Option<u32>,
+    /// Plant masses relative to the controller's model.
+    #[arg(long, default_value_t = 1.03, allow_negative_numbers = true)]
+    plant_mass_scale: f64,
+    /// Output folder (CSV, plots, animation).
+    #[arg(long, default_value = "out/push")]
+    out: PathBuf,
+}
+
+#[derive(Subcommand, Debug)]
 enum Command {
+    /// The main job: a ~23 N·s push from behind recovered with a step on the simulated robot;
+    /// prints the outcome and writes plots, CSV and an HTML animation.
+    Demo {
+        /// Output folder.
+        #[arg(long, default_value = "out/demo")]
+        out: PathBuf,
+    },
+    /// One closed-loop push on the simulated robot with the firmware controller.
+    Push(PushCli),
+    /// Searches and maps.
+    Sweep {
+        #[command(subcommand)]
+        kind: SweepKind,
+    },
     /// Inspect the robot model: DOF names, total mass, COM, mass matrix and gravity torques at the
     /// neutral pose (all joints 0, base at the origin, upright).
     Model {
@@ -89,6 +148,24 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Command::Demo { out } => push_command(&host_sim::push::PushArgs::default(), &out),
+        Command::Push(p) => {
+            let d = host_sim::push::PushArgs::default();
+            let a = host_sim::push::PushArgs {
+                impulse_ns: p.impulse,
+                heading_deg: p.heading,
+                duration_s: p.duration,
+                after_s: p.after,
+                max_steps: if p.no_step { 0 } else { p.max_steps.unwrap_or(d.max_steps) },
+                replan_every_ticks: p.replan_every.unwrap_or(d.replan_every_ticks),
+                plant_mass_scale: p.plant_mass_scale,
+                ..d
+            };
+            push_command(&a, &p.out)
+        }
+        Command::Sweep {
+            kind: SweepKind::MaxImpulse { iterations, out },
+        } => sweep_command(iterations, &out),
         Command::Model { urdf, json: _ } => model_command(urdf.as_deref()),
         Command::Run { scenario, out } => run_command(&scenario, &out),
         Command::Plan {
@@ -174,6 +251,54 @@ fn plan_command(
 }
 
 /// Prints a line; a closed stdout (e.g. piped into `head`) is not an error worth a panic.
+fn push_command(a: &host_sim::push::PushArgs, out: &std::path::Path) -> ExitCode {
+    say(&format!(
+        "simulating {:.1} s with the firmware controller behind the HAL (20 kHz physics, 5 kHz servo, 400 Hz balance)...",
+        a.start_s + a.after_s
+    ));
+    let (cl, o) = match host_sim::push::run_push(a) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    say(&host_sim::push::describe(a, &o));
+    if let Err(e) = host_sim::push::write_outputs(&cl, out) {
+        eprintln!("error: {e}");
+        return ExitCode::FAILURE;
+    }
+    say(&format!(
+        "wrote {0}/run.csv, {0}/com_cop.png|svg, {0}/topdown.png|svg, {0}/animation.html",
+        out.display()
+    ));
+    if o.recovered {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    }
+}
+
+fn sweep_command(iterations: usize, out: &std::path::Path) -> ExitCode {
+    if iterations == 0 || iterations > 12 {
+        eprintln!("error: --iterations {iterations} must be 1..=12");
+        return ExitCode::from(2);
+    }
+    say(&format!("bisecting 6 cases × {iterations} closed-loop runs on 2 threads..."));
+    let rows = host_sim::push::sweep_max_impulse(iterations);
+    let md = host_sim::push::sweep_markdown(&rows);
+    println!("{md}");
+    if let Some(dir) = out.parent() {
+        let _ = std::fs::create_dir_all(dir);
+    }
+    if let Err(e) = std::fs::write(out, &md) {
+        eprintln!("error: {}: {e}", out.display());
+        return ExitCode::FAILURE;
+    }
+    say(&format!("wrote {}", out.display()));
+    ExitCode::SUCCESS
+}
+
 fn say(line: &str) {
     use std::io::Write;
     let _ = writeln!(std::io::stdout(), "{line}");

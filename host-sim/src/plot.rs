@@ -251,11 +251,11 @@ pub fn write_run_plots(dir: &Path, log: &crate::run::Log) -> Result<(), String> 
         let p2 = dir.join(format!("topdown.{ext}"));
         let r1 = if ext == "png" {
             draw_time(
-                BitMapBackend::new(&p1, (1000, 800)).into_drawing_area(),
+                BitMapBackend::new(&p1, (1000, 1100)).into_drawing_area(),
                 log,
             )
         } else {
-            draw_time(SVGBackend::new(&p1, (1000, 800)).into_drawing_area(), log)
+            draw_time(SVGBackend::new(&p1, (1000, 1100)).into_drawing_area(), log)
         };
         r1.map_err(|e| format!("{}: {e}", p1.display()))?;
         let r2 = if ext == "png" {
@@ -282,7 +282,9 @@ fn draw_time<DB: DrawingBackend>(
     root.fill(&WHITE).map_err(e)?;
     let t = column(log, "time");
     let t_end = t.last().copied().unwrap_or(1.0);
-    for (panel, axis) in root.split_evenly((2, 1)).iter().zip(["x", "y"]) {
+    let panels = root.split_evenly((3, 1));
+    draw_push(&panels[2], log, &t, t_end)?;
+    for (panel, axis) in panels.iter().zip(["x", "y"]) {
         let com = column(log, &format!("com_{axis}"));
         let cop = column(log, &format!("cop_{axis}"));
         let push = column(log, &format!("push_{axis}"));
@@ -316,6 +318,30 @@ fn draw_time<DB: DrawingBackend>(
                 .map(|(a, b)| (*a, *b)),
             1,
         )?;
+        // The controller's plan, when the log has it: COM reference and desired COP (dashed).
+        let plan = [
+            (format!("com_ref_{axis}"), "planned COM", RGBColor(0, 0, 200)),
+            (format!("cop_des_{axis}"), "desired COP", RGBColor(200, 0, 0)),
+        ];
+        for (name, label, colour) in plan {
+            let v = column(log, &name);
+            if v.is_empty() {
+                continue;
+            }
+            chart
+                .draw_series(DashedLineSeries::new(
+                    t.iter()
+                        .zip(&v)
+                        .filter(|(_, v)| v.is_finite())
+                        .map(|(a, b)| (*a, *b)),
+                    6,
+                    4,
+                    colour.mix(0.7).stroke_width(1),
+                ))
+                .map_err(e)?
+                .label(label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
+        }
         // Push intervals as a shaded band at the bottom.
         let band = RGBColor(0, 140, 0).mix(0.3);
         chart
@@ -336,6 +362,41 @@ fn draw_time<DB: DrawingBackend>(
             .map_err(e)?;
     }
     root.present().map_err(e)
+}
+
+fn draw_push<DB: DrawingBackend>(
+    panel: &DrawingArea<DB, Shift>,
+    log: &crate::run::Log,
+    t: &[f64],
+    t_end: f64,
+) -> Result<(), String> {
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
+    let (fx, fy) = (column(log, "push_x"), column(log, "push_y"));
+    let mag: Vec<f64> = fx.iter().zip(&fy).map(|(a, b)| a.hypot(*b)).collect();
+    let hi = mag.iter().copied().fold(1.0, f64::max) * 1.15;
+    let mut chart = ChartBuilder::on(panel)
+        .caption(
+            format!("push force (impulse {:.1} N·s)", log.impulse_ns[0].hypot(log.impulse_ns[1])),
+            ("sans-serif", 20),
+        )
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..t_end, 0.0..hi)
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc("time [s]")
+        .y_desc("|F| [N]")
+        .draw()
+        .map_err(e)?;
+    chart
+        .draw_series(LineSeries::new(
+            t.iter().zip(&mag).map(|(a, b)| (*a, *b)),
+            RGBColor(0, 140, 0).stroke_width(2),
+        ))
+        .map_err(e)?;
+    Ok(())
 }
 
 fn draw_top<DB: DrawingBackend>(

@@ -85,9 +85,10 @@ fn push_from_behind_is_recovered_with_one_step() {
 
 #[test]
 fn sideways_push_is_recovered_with_a_lateral_step() {
-    // 30 N·s to the robot's right: the right foot steps out to the right.
-    let (cl, o) = run(&[PushSpec::at_pelvis(30.0, -std::f64::consts::FRAC_PI_2, 1.0, 0.1)], 6.0);
-    println!("30 N·s sideways: {o:?}");
+    // 28 N·s to the robot's right (above the lateral no-step threshold, ≈ 26 N·s): the right
+    // foot steps out to the right.
+    let (cl, o) = run(&[PushSpec::at_pelvis(28.0, -std::f64::consts::FRAC_PI_2, 1.0, 0.1)], 6.0);
+    println!("28 N·s sideways: {o:?}");
     assert!(o.recovered, "{o:?}");
     assert!(o.steps >= 1);
     let first = cl.log.first().unwrap();
