@@ -448,3 +448,99 @@ mod tests {
         assert!(combined_cop(&[None, None], &soles).is_none());
     }
 }
+
+#[cfg(test)]
+mod kalman_tests {
+    use super::*;
+
+    /// A deterministic normal sampler (Box-Muller over an LCG): the firmware has no rand.
+    struct Noise(u64);
+    impl Noise {
+        fn uniform(&mut self) -> f64 {
+            self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        }
+        fn normal(&mut self) -> f64 {
+            let (u, v) = (self.uniform(), self.uniform());
+            libm::sqrt(-2.0 * libm::log(u)) * libm::cos(2.0 * core::f64::consts::PI * v)
+        }
+    }
+
+    const W2: f64 = 9.80665 / 0.95;
+    const M: f64 = 95.0;
+    const DT: f64 = 0.0025;
+
+    /// Simulates the LIPM (fine steps) with the COP regulating the COM to 0 and a constant push
+    /// `f` from `t_push`; feeds the filter noisy c, c_p and c̈; returns RMS errors of the raw
+    /// measurements and of the filter for c and ċ (ċ's raw measurement: differenced c), and the
+    /// force estimate's error at the times in `probe`.
+    fn run(f: f64, t_push: f64, seconds: f64, probe: &[f64]) -> ([f64; 4], [f64; 4]) {
+        let mut kf = ComKalman::new(W2 as f32, M as f32, DT as f32, KalmanNoise::default(), [0.0; 2]);
+        let mut n = Noise(7);
+        let (sc, scp, sa) = (3e-3, 1e-2, 0.5);
+        let (mut c, mut v, mut cp) = (0.0f64, 0.0f64, 0.0f64);
+        let mut prev_meas = 0.0f64;
+        let (mut e_raw_c, mut e_kf_c, mut e_raw_v, mut e_kf_v) = (0.0, 0.0, 0.0, 0.0);
+        let mut force_err = [f64::NAN; 4];
+        let steps = (seconds / DT) as usize;
+        let mut count = 0.0;
+        for k in 0..steps {
+            let t = k as f64 * DT;
+            let push = if t >= t_push { f } else { 0.0 };
+            // Controller: COP at the capture point plus a pull to 0 (what the robot would do).
+            let xi = c + v / W2.sqrt() + push / (M * W2);
+            let cp_cmd = (xi + 0.5 * xi).clamp(-0.1, 0.1);
+            let du = (cp_cmd - cp).clamp(-0.01, 0.01);
+            for _ in 0..25 {
+                let a = W2 * (c - cp) + push / M;
+                v += a * DT / 25.0;
+                c += v * DT / 25.0;
+            }
+            cp += du;
+            let a = W2 * (c - cp) + push / M;
+            let zc = c + sc * n.normal();
+            let zcp = cp + scp * n.normal();
+            let za = a + sa * n.normal();
+            let meas = AxisMeasurement {
+                com_m: Some(zc as f32),
+                cop_m: Some(zcp as f32),
+                accel_mps2: Some(za as f32),
+            };
+            kf.step([du as f32, 0.0], &[meas, AxisMeasurement::default()]);
+            let x = kf.axis[0].x;
+            if t > 0.5 {
+                e_raw_c += (zc - c).powi(2);
+                e_kf_c += (x[0] as f64 - c).powi(2);
+                e_raw_v += ((zc - prev_meas) / DT - v).powi(2);
+                e_kf_v += (x[1] as f64 - v).powi(2);
+                count += 1.0;
+            }
+            prev_meas = zc;
+            for (p, e) in probe.iter().zip(force_err.iter_mut()) {
+                if (t - p).abs() < 0.5 * DT {
+                    *e = x[3] as f64 - push;
+                }
+            }
+        }
+        let rms = |s: f64| (s / count).sqrt();
+        ([rms(e_raw_c), rms(e_kf_c), rms(e_raw_v), rms(e_kf_v)], force_err)
+    }
+
+    #[test]
+    fn filtered_com_and_velocity_beat_the_raw_measurements() {
+        let ([raw_c, kf_c, raw_v, kf_v], _) = run(0.0, 10.0, 5.0, &[]);
+        assert!(kf_c < 0.5 * raw_c, "COM: filter {kf_c} vs raw {raw_c}");
+        assert!(kf_v < 0.1 * raw_v, "velocity: filter {kf_v} vs differenced {raw_v}");
+    }
+
+    #[test]
+    fn force_estimate_converges_to_a_constant_push() {
+        // A constant 40 N push from 1 s: within 1 s the estimate is within 10 % of it, and
+        // stays there.
+        let (_, err) = run(40.0, 1.0, 4.0, &[1.05, 2.0, 3.0, 3.9]);
+        assert!(err[0].abs() > 20.0, "not instant: {err:?}");
+        for e in &err[1..] {
+            assert!(e.abs() < 4.0, "force error {err:?}");
+        }
+    }
+}

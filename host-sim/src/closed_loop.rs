@@ -240,9 +240,16 @@ impl ClosedLoop {
         .map(String::from)
         .to_vec();
         // The controller's frame: origin at the feet's midpoint at the first sample.
-        let off = self.log.first().map_or([0.0; 2], |s| {
-            [0.5 * (s.feet[0][0] + s.feet[1][0]), 0.5 * (s.feet[0][1] + s.feet[1][1])]
-        });
+        let off = self
+            .log
+            .iter()
+            .find(|s| s.foot_fz[0] + s.foot_fz[1] > 100.0)
+            .map_or([0.0; 2], |s| {
+                [
+                    0.5 * (s.feet[0][0] + s.feet[1][0]),
+                    0.5 * (s.feet[0][1] + s.feet[1][1]),
+                ]
+            });
         let rows = self
             .log
             .iter()
