@@ -239,7 +239,14 @@ fn m3(m: &[[f64; 3]; 3]) -> String {
     format!("[{}, {}, {}]", v3(&m[0]), v3(&m[1]), v3(&m[2]))
 }
 
-fn table<T>(o: &mut String, doc: &str, name: &str, ty: &str, rows: &[T], item: impl Fn(&T) -> String) {
+fn table<T>(
+    o: &mut String,
+    doc: &str,
+    name: &str,
+    ty: &str,
+    rows: &[T],
+    item: impl Fn(&T) -> String,
+) {
     let items: Vec<String> = rows.iter().map(item).collect();
     let _ = writeln!(
         o,
@@ -271,23 +278,84 @@ pub fn render(t: &RobotTables) -> String {
         "/// Actuated bodies (= HAL joints).\npub const N_BODIES: usize = {};",
         b.len()
     );
-    table(&mut o, "Parent body of each body (None = pelvis).", "BODY_PARENT", "Option<usize>", b, |b| {
-        match b.parent {
+    table(
+        &mut o,
+        "Parent body of each body (None = pelvis).",
+        "BODY_PARENT",
+        "Option<usize>",
+        b,
+        |b| match b.parent {
             Some(p) => format!("Some({p})"),
             None => "None".into(),
-        }
+        },
+    );
+    table(
+        &mut o,
+        "Joint origin in the parent frame (m).",
+        "JOINT_ORIGIN_M",
+        "[f64; 3]",
+        b,
+        |b| v3(&b.origin_xyz),
+    );
+    table(
+        &mut o,
+        "Joint frame rotation at q = 0 (parent ← child).",
+        "JOINT_ORIGIN_ROT",
+        "[[f64; 3]; 3]",
+        b,
+        |b| m3(&b.origin_rot),
+    );
+    table(
+        &mut o,
+        "Joint axis in the child frame (unit).",
+        "JOINT_AXIS",
+        "[f64; 3]",
+        b,
+        |b| v3(&b.axis),
+    );
+    table(
+        &mut o,
+        "Joint limits (lower, upper) (rad).",
+        "JOINT_LIMITS_RAD",
+        "[f64; 2]",
+        b,
+        |b| format!("[{}, {}]", f(b.limits[0]), f(b.limits[1])),
+    );
+    table(&mut o, "Body mass (kg).", "BODY_MASS_KG", "f64", b, |b| {
+        f(b.mass)
     });
-    table(&mut o, "Joint origin in the parent frame (m).", "JOINT_ORIGIN_M", "[f64; 3]", b, |b| v3(&b.origin_xyz));
-    table(&mut o, "Joint frame rotation at q = 0 (parent ← child).", "JOINT_ORIGIN_ROT", "[[f64; 3]; 3]", b, |b| m3(&b.origin_rot));
-    table(&mut o, "Joint axis in the child frame (unit).", "JOINT_AXIS", "[f64; 3]", b, |b| v3(&b.axis));
-    table(&mut o, "Joint limits (lower, upper) (rad).", "JOINT_LIMITS_RAD", "[f64; 2]", b, |b| format!("[{}, {}]", f(b.limits[0]), f(b.limits[1])));
-    table(&mut o, "Body mass (kg).", "BODY_MASS_KG", "f64", b, |b| f(b.mass));
-    table(&mut o, "Body COM in the body frame (m).", "BODY_COM_M", "[f64; 3]", b, |b| v3(&b.com));
-    table(&mut o, "Body rotational inertia about its COM, body frame (kg·m²).", "BODY_INERTIA", "[[f64; 3]; 3]", b, |b| m3(&b.inertia));
+    table(
+        &mut o,
+        "Body COM in the body frame (m).",
+        "BODY_COM_M",
+        "[f64; 3]",
+        b,
+        |b| v3(&b.com),
+    );
+    table(
+        &mut o,
+        "Body rotational inertia about its COM, body frame (kg·m²).",
+        "BODY_INERTIA",
+        "[[f64; 3]; 3]",
+        b,
+        |b| m3(&b.inertia),
+    );
     let (pm, pc, pi) = &t.pelvis;
-    let _ = writeln!(o, "/// Pelvis mass (kg).\npub const PELVIS_MASS_KG: f64 = {};", f(*pm));
-    let _ = writeln!(o, "/// Pelvis COM in its frame (m).\npub const PELVIS_COM_M: [f64; 3] = {};", v3(pc));
-    let _ = writeln!(o, "/// Pelvis inertia about its COM (kg·m²).\npub const PELVIS_INERTIA: [[f64; 3]; 3] = {};", m3(pi));
+    let _ = writeln!(
+        o,
+        "/// Pelvis mass (kg).\npub const PELVIS_MASS_KG: f64 = {};",
+        f(*pm)
+    );
+    let _ = writeln!(
+        o,
+        "/// Pelvis COM in its frame (m).\npub const PELVIS_COM_M: [f64; 3] = {};",
+        v3(pc)
+    );
+    let _ = writeln!(
+        o,
+        "/// Pelvis inertia about its COM (kg·m²).\npub const PELVIS_INERTIA: [[f64; 3]; 3] = {};",
+        m3(pi)
+    );
     let _ = writeln!(
         o,
         "/// Body carrying each sole (left, right).\npub const SOLE_BODY: [usize; 2] = [{}, {}];",

@@ -53,6 +53,7 @@ fn checked_in_robot_tables_are_fresh() {
     );
     // The tables carry the URDF's mass, all of it.
     let total = t.pelvis.0 + t.bodies.iter().map(|b| b.mass).sum::<f64>();
-    let urdf = std::fs::read_to_string(codegen::workspace_root().join("codegen/robot/primus.urdf")).unwrap();
+    let urdf = std::fs::read_to_string(codegen::workspace_root().join("codegen/robot/primus.urdf"))
+        .unwrap();
     assert!((total - codegen::config::urdf_total_mass(&urdf).unwrap()).abs() < 1e-12);
 }

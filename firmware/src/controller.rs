@@ -15,11 +15,13 @@
 //!   IK and the state machine from the measurements and balances again.
 //! * The servo tick: a failed load read holds the last valve command for up to
 //!   [`Tuning::servo_hold_ticks`] servo ticks, then centres the valves.
+//!
 //! No path writes a non-finite or out-of-range valve command: the servo is integer-only and every
 //! float-to-count conversion is checked.
 
 use crate::estimation::{
-    AxisMeasurement, BaseEstimator, BaseState, ComKalman, KalmanNoise, combined_cop, foot_cop,
+    AxisMeasurement, BaseEstimator, BaseState, ComKalman, ImuInput, KalmanNoise, combined_cop,
+    foot_cop,
 };
 use crate::generated as g;
 use crate::mpc::{
@@ -27,16 +29,15 @@ use crate::mpc::{
 };
 use crate::servo::{JointServo, TorqueLoop, TorqueSettings};
 use crate::stepping::{
-    COM_KNOTS, ComSpline, Event, StepMachine, StepPhase, StepTiming, SwingTrajectory,
-    capture_point,
+    COM_KNOTS, ComSpline, Event, StepMachine, StepPhase, StepTiming, SwingTrajectory, capture_point,
 };
 use crate::wbc::dbfc::{ContactSettings, ContactSolver};
 use crate::wbc::ik::{Ik, IkSettings, IkTarget};
 use crate::wbc::math3::*;
 use crate::wbc::model::{Model, NJ, NV, Pose};
+use hal::Side;
 use hal::sensors::{LoadFrame, LoadSource, SensorFrame, SensorSource};
 use hal::valves::{ValveCommand, ValveSink};
-use hal::Side;
 
 /// Balance-loop period (s).
 pub const BALANCE_DT_S: f32 = 1.0 / 400.0;
@@ -396,12 +397,15 @@ impl Controller {
         let f = &self.frame;
         let q = f.joint_position_rad;
         let rot = quat_to_mat(f.imu.orientation_wxyz);
+        let imu = ImuInput {
+            rot,
+            gyro: f.imu.angular_rate_rps,
+            specific_force: f.imu.accel_mps2,
+        };
         self.base.update(
             &self.model,
             &q,
-            &rot,
-            f.imu.angular_rate_rps,
-            f.imu.accel_mps2,
+            &imu,
             self.fixed_foot,
             g::GRAVITY_MPS2 as f32,
         )
@@ -534,9 +538,9 @@ impl Controller {
         let ev = self.machine.tick(BALANCE_DT_S, swing_fz);
         match ev {
             Event::Entered(StepPhase::Swing) => {
-                let target = self.plan.map_or([est.soles[sw].pos[0], est.soles[sw].pos[1]], |p| {
-                    p.footstep
-                });
+                let target = self
+                    .plan
+                    .map_or([est.soles[sw].pos[0], est.soles[sw].pos[1]], |p| p.footstep);
                 let start = self.ik_sole(sw).pos;
                 self.swing = SwingTrajectory::new(
                     start,
@@ -571,7 +575,11 @@ impl Controller {
                 let mid = self.feet_mid();
                 let lateral = xi[1] - mid[1];
                 let swing = if lateral.abs() > 0.02 {
-                    if lateral > 0.0 { Side::Left } else { Side::Right }
+                    if lateral > 0.0 {
+                        Side::Left
+                    } else {
+                        Side::Right
+                    }
                 } else if frame.feet[0].force_n[2] < frame.feet[1].force_n[2] {
                     Side::Left
                 } else {
@@ -625,13 +633,16 @@ impl Controller {
                 )
             }
         };
-        com_acc[2] = t.height_gains[0] * (self.com_height - com[2]) - t.height_gains[1] * com_vel[2];
+        com_acc[2] =
+            t.height_gains[0] * (self.com_height - com[2]) - t.height_gains[1] * com_vel[2];
         let mut soles = self.base.foot_world;
         let mut sole_vel = [ZERO; 2];
         let mut swing_acc = ZERO;
         match phase {
             StepPhase::Swing => {
-                let r = self.swing.eval(self.machine.t_step - self.machine.swing_start_s);
+                let r = self
+                    .swing
+                    .eval(self.machine.t_step - self.machine.swing_start_s);
                 soles[sw].pos = [r[0][0], r[1][0], r[2][0]];
                 sole_vel[sw] = [r[0][1], r[1][1], r[2][1]];
                 swing_acc = [r[0][2], r[1][2], r[2][2]];
@@ -694,13 +705,9 @@ impl Controller {
             }
         }
         self.last_ik_qd = self.ik.qd;
-        let (tau_id, _residual) = self.model.inverse_dynamics(
-            &est.kin,
-            &est.nu,
-            &dnu,
-            [0.0, 0.0, -gz],
-            &w.world,
-        );
+        let (tau_id, _residual) =
+            self.model
+                .inverse_dynamics(&est.kin, &est.nu, &dnu, [0.0, 0.0, -gz], &w.world);
 
         // --- Eq. 38: feed-forward plus low-gain PD, then the torque loop (eqs. 36-37).
         let mut tau = [0.0f32; NJ];
@@ -729,8 +736,14 @@ impl Controller {
         tm.com_ref = com_ref;
         tm.footstep = self.plan.map_or([f32::NAN; 2], |p| p.footstep);
         tm.feet = [
-            [self.base.foot_world[0].pos[0], self.base.foot_world[0].pos[1]],
-            [self.base.foot_world[1].pos[0], self.base.foot_world[1].pos[1]],
+            [
+                self.base.foot_world[0].pos[0],
+                self.base.foot_world[0].pos[1],
+            ],
+            [
+                self.base.foot_world[1].pos[0],
+                self.base.foot_world[1].pos[1],
+            ],
         ];
         tm.steps = self.machine.steps;
         tm.contact_ok = contact_ok;

@@ -56,7 +56,7 @@ impl Butterworth2 {
 /// foot frame, with its normal force; `None` below `min_fz` (N) of load.
 pub fn foot_cop(force: V3, torque: V3, min_fz: f32) -> Option<([f32; 2], f32)> {
     let fz = force[2];
-    if !(fz.is_finite() && fz > min_fz) || !finite(torque) {
+    if !(fz.is_finite() && fz > min_fz && finite(torque)) {
         return None;
     }
     Some(([-torque[1] / fz, torque[0] / fz], fz))
@@ -241,8 +241,7 @@ impl ComKalman {
                 }
                 a.p[i][i] = a.p[i][i].max(0.0);
             }
-            if !(a.x.iter().all(|v| v.is_finite()) && a.p.iter().flatten().all(|v| v.is_finite()))
-            {
+            if !(a.x.iter().all(|v| v.is_finite()) && a.p.iter().flatten().all(|v| v.is_finite())) {
                 let c = z.com_m.unwrap_or(0.0);
                 a.x = [c, 0.0, c, 0.0];
                 a.p = [[0.0; 4]; 4];
@@ -252,6 +251,17 @@ impl ComKalman {
             }
         }
     }
+}
+
+/// One IMU reading (the IMU sits at the pelvis origin, axes along the pelvis').
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImuInput {
+    /// Orientation, world ← pelvis.
+    pub rot: M3,
+    /// Angular rate, pelvis frame (rad/s).
+    pub gyro: V3,
+    /// Specific force (acceleration minus gravity), pelvis frame (m/s²).
+    pub specific_force: V3,
 }
 
 /// Floating-base estimate (Sec. IV-B).
@@ -306,21 +316,19 @@ impl BaseEstimator {
         self.started
     }
 
-    /// One frame: joint angles, IMU orientation (world ← pelvis), angular rate and specific force
-    /// (pelvis frame), and which foot is fixed. On the first call the world frame is placed with
+    /// One frame: joint angles, the IMU reading, and which foot is fixed. On the first call the world frame is placed with
     /// the feet's midpoint at the origin, the soles at z = 0 and both feet fixed where they are.
     pub fn update(
         &mut self,
         model: &Model,
         q: &[f32; NJ],
-        imu_rot: &M3,
-        gyro: V3,
-        specific_force: V3,
+        imu: &ImuInput,
         fixed: usize,
         gravity: f32,
     ) -> BaseState {
         let fixed = fixed.min(1);
-        let mut rot = *imu_rot;
+        let (gyro, specific_force) = (imu.gyro, imu.specific_force);
+        let mut rot = imu.rot;
         let mut dq = [0.0f32; NJ];
         if !self.started {
             self.q_prev = *q;
@@ -412,7 +420,10 @@ mod tests {
                 peak = peak.max(y.abs());
             }
         }
-        assert!((peak - core::f32::consts::FRAC_1_SQRT_2).abs() < 0.01, "gain {peak}");
+        assert!(
+            (peak - core::f32::consts::FRAC_1_SQRT_2).abs() < 0.01,
+            "gain {peak}"
+        );
     }
 
     #[test]
@@ -457,7 +468,10 @@ mod kalman_tests {
     struct Noise(u64);
     impl Noise {
         fn uniform(&mut self) -> f64 {
-            self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
         }
         fn normal(&mut self) -> f64 {
@@ -475,7 +489,13 @@ mod kalman_tests {
     /// measurements and of the filter for c and ċ (ċ's raw measurement: differenced c), and the
     /// force estimate's error at the times in `probe`.
     fn run(f: f64, t_push: f64, seconds: f64, probe: &[f64]) -> ([f64; 4], [f64; 4]) {
-        let mut kf = ComKalman::new(W2 as f32, M as f32, DT as f32, KalmanNoise::default(), [0.0; 2]);
+        let mut kf = ComKalman::new(
+            W2 as f32,
+            M as f32,
+            DT as f32,
+            KalmanNoise::default(),
+            [0.0; 2],
+        );
         let mut n = Noise(7);
         let (sc, scp, sa) = (3e-3, 1e-2, 0.5);
         let (mut c, mut v, mut cp) = (0.0f64, 0.0f64, 0.0f64);
@@ -523,14 +543,20 @@ mod kalman_tests {
             }
         }
         let rms = |s: f64| (s / count).sqrt();
-        ([rms(e_raw_c), rms(e_kf_c), rms(e_raw_v), rms(e_kf_v)], force_err)
+        (
+            [rms(e_raw_c), rms(e_kf_c), rms(e_raw_v), rms(e_kf_v)],
+            force_err,
+        )
     }
 
     #[test]
     fn filtered_com_and_velocity_beat_the_raw_measurements() {
         let ([raw_c, kf_c, raw_v, kf_v], _) = run(0.0, 10.0, 5.0, &[]);
         assert!(kf_c < 0.5 * raw_c, "COM: filter {kf_c} vs raw {raw_c}");
-        assert!(kf_v < 0.1 * raw_v, "velocity: filter {kf_v} vs differenced {raw_v}");
+        assert!(
+            kf_v < 0.1 * raw_v,
+            "velocity: filter {kf_v} vs differenced {raw_v}"
+        );
     }
 
     #[test]

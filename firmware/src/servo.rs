@@ -172,7 +172,10 @@ mod tests {
         assert_eq!(JointServo::joint(ku, 0, -100), 650);
         assert_eq!(JointServo::joint(ku, 30000, -10_000), VALVE_FULL_SCALE);
         assert_eq!(JointServo::joint(ku, i32::MIN, i32::MAX), -VALVE_FULL_SCALE);
-        assert_eq!(JointServo::joint(i32::MAX, i32::MAX, i32::MIN), VALVE_FULL_SCALE);
+        assert_eq!(
+            JointServo::joint(i32::MAX, i32::MAX, i32::MIN),
+            VALVE_FULL_SCALE
+        );
         let s = JointServo::new(ku);
         let mut out = [7i16; NJ];
         s.tick(&[500; NJ], &mut out);
@@ -190,7 +193,10 @@ mod tests {
             };
             for q in [-0.3f64, 0.0, 0.4] {
                 let d = (len(q + 1e-6) - len(q - 1e-6)) / 2e-6;
-                assert!((moment_arm(j, q as f32) as f64 - d).abs() < 1e-5, "joint {j} q {q}");
+                assert!(
+                    (moment_arm(j, q as f32) as f64 - d).abs() < 1e-5,
+                    "joint {j} q {q}"
+                );
             }
         }
     }

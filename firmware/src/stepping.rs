@@ -60,7 +60,7 @@ pub struct Quintic {
 impl Quintic {
     /// The segment from (p0, v0, a0) to (p1, v1, a1) over `t` seconds (t ≤ 0 holds p1).
     pub fn new(p0: [f32; 3], p1: [f32; 3], t: f32) -> Quintic {
-        if !(t > 1e-6) {
+        if t.is_nan() || t <= 1e-6 {
             return Quintic {
                 c: [p1[0], 0.0, 0.0, 0.0, 0.0, 0.0],
                 duration: 0.0,
@@ -70,7 +70,8 @@ impl Quintic {
         let [x1, v1, a1] = p1;
         let (t2, t3) = (t * t, t * t * t);
         let (t4, t5) = (t3 * t, t3 * t2);
-        let c3 = (20.0 * (x1 - x0) - (8.0 * v1 + 12.0 * v0) * t - (3.0 * a0 - a1) * t2) / (2.0 * t3);
+        let c3 =
+            (20.0 * (x1 - x0) - (8.0 * v1 + 12.0 * v0) * t - (3.0 * a0 - a1) * t2) / (2.0 * t3);
         let c4 = (-30.0 * (x1 - x0) + (14.0 * v1 + 16.0 * v0) * t + (3.0 * a0 - 2.0 * a1) * t2)
             / (2.0 * t4);
         let c5 = (12.0 * (x1 - x0) - 6.0 * (v1 + v0) * t - (a0 - a1) * t2) / (2.0 * t5);
@@ -418,8 +419,16 @@ mod tests {
     #[test]
     fn no_step_region_is_the_capture_point_interval() {
         let w = omega();
-        assert!(no_step_recoverable(capture_point(0.0, 0.2, 0.0, w, 95.0), -0.08, 0.08));
-        assert!(!no_step_recoverable(capture_point(0.0, 0.3, 0.0, w, 95.0), -0.08, 0.08));
+        assert!(no_step_recoverable(
+            capture_point(0.0, 0.2, 0.0, w, 95.0),
+            -0.08,
+            0.08
+        ));
+        assert!(!no_step_recoverable(
+            capture_point(0.0, 0.3, 0.0, w, 95.0),
+            -0.08,
+            0.08
+        ));
         // A constant push forward shifts the capture point forward by f/(mω²).
         let b = capture_point(0.0, 0.0, 50.0, w, 95.0);
         assert!((b - 50.0 / (95.0 * w * w)).abs() < 1e-6);
@@ -433,7 +442,11 @@ mod tests {
         let t = 0.4;
         let p = step_location(0.0, 0.5 / w, 0.0, w, t);
         let (c, v) = lipm(0.0, 0.5, 0.0, 0.0, 0.0, t);
-        assert!((c + v / w - p).abs() < 1e-3, "capture point {} vs {p}", c + v / w);
+        assert!(
+            (c + v / w - p).abs() < 1e-3,
+            "capture point {} vs {p}",
+            c + v / w
+        );
     }
 
     #[test]
@@ -452,7 +465,11 @@ mod tests {
         let q = Quintic::new([0.1, -0.2, 0.5], [0.7, 0.3, -1.0], 0.4);
         let s = q.eval(0.0);
         let e = q.eval(0.4);
-        for (got, want) in s.iter().zip([0.1, -0.2, 0.5]).chain(e.iter().zip([0.7, 0.3, -1.0])) {
+        for (got, want) in s
+            .iter()
+            .zip([0.1, -0.2, 0.5])
+            .chain(e.iter().zip([0.7, 0.3, -1.0]))
+        {
             assert!((got - want).abs() < 1e-4, "{got} vs {want}");
         }
         // Velocity is the derivative of position (central difference).
@@ -497,7 +514,9 @@ mod tests {
         }
         assert!((s.eval(0.2)[2][0] - 0.05).abs() < 1e-5);
         assert!((s.eval(0.4)[0][0] - 0.3).abs() < 1e-5);
-        let max_z = (0..=40).map(|i| s.eval(i as f32 * 0.01)[2][0]).fold(0.0, f32::max);
+        let max_z = (0..=40)
+            .map(|i| s.eval(i as f32 * 0.01)[2][0])
+            .fold(0.0, f32::max);
         assert!(max_z <= 0.05 + 1e-5);
     }
 
@@ -513,7 +532,11 @@ mod tests {
         }
     }
 
-    fn run(m: &mut StepMachine, until: f32, fz: impl Fn(f32) -> f32) -> heapless::Vec<(StepPhase, f32), 8> {
+    fn run(
+        m: &mut StepMachine,
+        until: f32,
+        fz: impl Fn(f32) -> f32,
+    ) -> heapless::Vec<(StepPhase, f32), 8> {
         let mut out = heapless::Vec::new();
         let dt = 0.0025;
         for _ in 0..((until / dt) as usize) {
@@ -533,10 +556,18 @@ mod tests {
         let phases: heapless::Vec<StepPhase, 8> = ev.iter().map(|e| e.0).collect();
         assert_eq!(
             phases.as_slice(),
-            &[StepPhase::Lift, StepPhase::Swing, StepPhase::Touch, StepPhase::Stand]
+            &[
+                StepPhase::Lift,
+                StepPhase::Swing,
+                StepPhase::Touch,
+                StepPhase::Stand
+            ]
         );
         assert!((ev[0].1 - 0.4).abs() < 0.003, "lift at the planned time");
-        assert!((ev[2].1 - 0.8).abs() < 0.003, "touchdown at the planned time");
+        assert!(
+            (ev[2].1 - 0.8).abs() < 0.003,
+            "touchdown at the planned time"
+        );
         assert_eq!(m.steps, 1);
     }
 
@@ -546,7 +577,10 @@ mod tests {
         m.begin_step(Side::Left);
         // Still loaded until 0.45 s.
         let ev = run(&mut m, 1.0, |t| if t < 0.45 { 200.0 } else { 0.0 });
-        assert!((ev[0].1 - 0.45).abs() < 0.006, "lift delayed to unloading: {ev:?}");
+        assert!(
+            (ev[0].1 - 0.45).abs() < 0.006,
+            "lift delayed to unloading: {ev:?}"
+        );
         // Touchdown still at the planned time: single support shorter than planned.
         assert!((ev[2].1 - 0.8).abs() < 0.003);
         assert!(m.swing_duration() < 0.4);
@@ -562,7 +596,15 @@ mod tests {
         let mut m = StepMachine::new(timing());
         m.begin_step(Side::Right);
         // Contact reported from 0.5 s (before half the swing) and onwards: touch at half-swing.
-        let ev = run(&mut m, 1.0, |t| if t > 0.36 && t < 0.5 { 0.0 } else if t >= 0.5 { 300.0 } else { 0.0 });
+        let ev = run(&mut m, 1.0, |t| {
+            if t > 0.36 && t < 0.5 {
+                0.0
+            } else if t >= 0.5 {
+                300.0
+            } else {
+                0.0
+            }
+        });
         let touch = ev.iter().find(|e| e.0 == StepPhase::Touch).unwrap().1;
         let half = 0.43 + 0.5 * (0.8 - 0.43);
         assert!(touch >= half - 0.003 && touch < 0.8, "touch at {touch}");
@@ -575,11 +617,17 @@ mod tests {
         assert_eq!(m.load_fraction(), [1.0, 0.5]);
         run(&mut m, 0.2, |_| 500.0);
         let f = m.load_fraction()[1];
-        assert!((f - 0.5 * (0.5 + SHIFT_END_FRACTION)).abs() < 0.01, "half-way through SHIFT: {f}");
+        assert!(
+            (f - 0.5 * (0.5 + SHIFT_END_FRACTION)).abs() < 0.01,
+            "half-way through SHIFT: {f}"
+        );
         run(&mut m, 0.215, |_| 0.0);
         assert_eq!(m.phase, StepPhase::Lift);
         let f = m.load_fraction()[1];
-        assert!(f > 0.2 * SHIFT_END_FRACTION && f < 0.8 * SHIFT_END_FRACTION, "half-way through LIFT: {f}");
+        assert!(
+            f > 0.2 * SHIFT_END_FRACTION && f < 0.8 * SHIFT_END_FRACTION,
+            "half-way through LIFT: {f}"
+        );
         run(&mut m, 0.1, |_| 0.0);
         assert_eq!(m.load_fraction(), [1.0, 0.0]);
     }

@@ -207,7 +207,9 @@ impl ClosedLoop {
             .map(|s| ((s.com[0] - c0[0]).powi(2) + (s.com[1] - c0[1]).powi(2)).sqrt())
             .fold(0.0, f64::max);
         let end_p = end.map_or(0.0, |s| s.pelvis[2] / z0);
-        let travel = end.map_or(0.0, |s| ((s.com[0] - c0[0]).powi(2) + (s.com[1] - c0[1]).powi(2)).sqrt());
+        let travel = end.map_or(0.0, |s| {
+            ((s.com[0] - c0[0]).powi(2) + (s.com[1] - c0[1]).powi(2)).sqrt()
+        });
         Outcome {
             min_pelvis_fraction: min_p,
             end_pelvis_fraction: end_p,
@@ -228,14 +230,45 @@ impl ClosedLoop {
     /// world so plots can overlay them.
     pub fn to_log(&self) -> crate::run::Log {
         let header = [
-            "time (s)", "com_x (m)", "com_y (m)", "com_z (m)", "cop_x (m)", "cop_y (m)",
-            "com_vx (m/s)", "com_vy (m/s)", "pelvis_x (m)", "pelvis_y (m)", "pelvis_z (m)",
-            "fz_left (N)", "fz_right (N)", "push_x (N)", "push_y (N)", "push_z (N)",
-            "phase (0-4)", "com_ref_x (m)", "com_ref_y (m)", "cop_des_x (m)", "cop_des_y (m)",
-            "com_est_x (m)", "com_est_y (m)", "comvel_est_x (m/s)", "comvel_est_y (m/s)",
-            "force_est_x (N)", "force_est_y (N)", "cop_meas_x (m)", "cop_meas_y (m)",
-            "capture_x (m)", "capture_y (m)", "footstep_x (m)", "footstep_y (m)",
-            "left_x (m)", "left_y (m)", "right_x (m)", "right_y (m)", "plans (1)", "safe (1)",
+            "time (s)",
+            "com_x (m)",
+            "com_y (m)",
+            "com_z (m)",
+            "cop_x (m)",
+            "cop_y (m)",
+            "com_vx (m/s)",
+            "com_vy (m/s)",
+            "pelvis_x (m)",
+            "pelvis_y (m)",
+            "pelvis_z (m)",
+            "fz_left (N)",
+            "fz_right (N)",
+            "push_x (N)",
+            "push_y (N)",
+            "push_z (N)",
+            "phase (0-4)",
+            "com_ref_x (m)",
+            "com_ref_y (m)",
+            "cop_des_x (m)",
+            "cop_des_y (m)",
+            "com_est_x (m)",
+            "com_est_y (m)",
+            "comvel_est_x (m/s)",
+            "comvel_est_y (m/s)",
+            "force_est_x (N)",
+            "force_est_y (N)",
+            "cop_meas_x (m)",
+            "cop_meas_y (m)",
+            "capture_x (m)",
+            "capture_y (m)",
+            "footstep_x (m)",
+            "footstep_y (m)",
+            "left_x (m)",
+            "left_y (m)",
+            "right_x (m)",
+            "right_y (m)",
+            "plans (1)",
+            "safe (1)",
         ]
         .map(String::from)
         .to_vec();
@@ -264,16 +297,44 @@ impl ClosedLoop {
                     StepPhase::Touch => 4.0,
                 };
                 vec![
-                    s.t, s.com[0], s.com[1], s.com[2], s.cop[0], s.cop[1], s.com_vel[0],
-                    s.com_vel[1], s.pelvis[0], s.pelvis[1], s.pelvis[2], s.foot_fz[0],
-                    s.foot_fz[1], s.push_force[0], s.push_force[1], s.push_force[2], phase,
-                    w(t.com_ref[0], 0), w(t.com_ref[1], 1), w(t.cop_desired[0], 0),
-                    w(t.cop_desired[1], 1), w(t.kalman[0][0], 0), w(t.kalman[1][0], 1),
-                    t.kalman[0][1] as f64, t.kalman[1][1] as f64, t.kalman[0][3] as f64,
-                    t.kalman[1][3] as f64, w(t.cop_measured[0], 0), w(t.cop_measured[1], 1),
-                    w(t.capture_point[0], 0), w(t.capture_point[1], 1), w(t.footstep[0], 0),
-                    w(t.footstep[1], 1), w(t.feet[0][0], 0), w(t.feet[0][1], 1),
-                    w(t.feet[1][0], 0), w(t.feet[1][1], 1), t.plans as f64,
+                    s.t,
+                    s.com[0],
+                    s.com[1],
+                    s.com[2],
+                    s.cop[0],
+                    s.cop[1],
+                    s.com_vel[0],
+                    s.com_vel[1],
+                    s.pelvis[0],
+                    s.pelvis[1],
+                    s.pelvis[2],
+                    s.foot_fz[0],
+                    s.foot_fz[1],
+                    s.push_force[0],
+                    s.push_force[1],
+                    s.push_force[2],
+                    phase,
+                    w(t.com_ref[0], 0),
+                    w(t.com_ref[1], 1),
+                    w(t.cop_desired[0], 0),
+                    w(t.cop_desired[1], 1),
+                    w(t.kalman[0][0], 0),
+                    w(t.kalman[1][0], 1),
+                    t.kalman[0][1] as f64,
+                    t.kalman[1][1] as f64,
+                    t.kalman[0][3] as f64,
+                    t.kalman[1][3] as f64,
+                    w(t.cop_measured[0], 0),
+                    w(t.cop_measured[1], 1),
+                    w(t.capture_point[0], 0),
+                    w(t.capture_point[1], 1),
+                    w(t.footstep[0], 0),
+                    w(t.footstep[1], 1),
+                    w(t.feet[0][0], 0),
+                    w(t.feet[0][1], 1),
+                    w(t.feet[1][0], 0),
+                    w(t.feet[1][1], 1),
+                    t.plans as f64,
                     if t.safe { 1.0 } else { 0.0 },
                 ]
             })
@@ -284,7 +345,13 @@ impl ClosedLoop {
             header,
             rows,
             impulse_ns: [i.x, i.y, i.z],
-            footprints: r.plant.contacts.position.iter().map(|p| [p.x, p.y]).collect(),
+            footprints: r
+                .plant
+                .contacts
+                .position
+                .iter()
+                .map(|p| [p.x, p.y])
+                .collect(),
             skeleton: self.skeleton.clone(),
             parents: r
                 .plant

@@ -156,7 +156,11 @@ fn main() -> ExitCode {
                 heading_deg: p.heading,
                 duration_s: p.duration,
                 after_s: p.after,
-                max_steps: if p.no_step { 0 } else { p.max_steps.unwrap_or(d.max_steps) },
+                max_steps: if p.no_step {
+                    0
+                } else {
+                    p.max_steps.unwrap_or(d.max_steps)
+                },
                 replan_every_ticks: p.replan_every.unwrap_or(d.replan_every_ticks),
                 plant_mass_scale: p.plant_mass_scale,
                 ..d
@@ -284,7 +288,9 @@ fn sweep_command(iterations: usize, out: &std::path::Path) -> ExitCode {
         eprintln!("error: --iterations {iterations} must be 1..=12");
         return ExitCode::from(2);
     }
-    say(&format!("bisecting 6 cases × {iterations} closed-loop runs on 2 threads..."));
+    say(&format!(
+        "bisecting 6 cases × {iterations} closed-loop runs on 2 threads..."
+    ));
     let rows = host_sim::push::sweep_max_impulse(iterations);
     let md = host_sim::push::sweep_markdown(&rows);
     println!("{md}");

@@ -320,8 +320,16 @@ fn draw_time<DB: DrawingBackend>(
         )?;
         // The controller's plan, when the log has it: COM reference and desired COP (dashed).
         let plan = [
-            (format!("com_ref_{axis}"), "planned COM", RGBColor(0, 0, 200)),
-            (format!("cop_des_{axis}"), "desired COP", RGBColor(200, 0, 0)),
+            (
+                format!("com_ref_{axis}"),
+                "planned COM",
+                RGBColor(0, 0, 200),
+            ),
+            (
+                format!("cop_des_{axis}"),
+                "desired COP",
+                RGBColor(200, 0, 0),
+            ),
         ];
         for (name, label, colour) in plan {
             let v = column(log, &name);
@@ -376,7 +384,10 @@ fn draw_push<DB: DrawingBackend>(
     let hi = mag.iter().copied().fold(1.0, f64::max) * 1.15;
     let mut chart = ChartBuilder::on(panel)
         .caption(
-            format!("push force (impulse {:.1} N·s)", log.impulse_ns[0].hypot(log.impulse_ns[1])),
+            format!(
+                "push force (impulse {:.1} N·s)",
+                log.impulse_ns[0].hypot(log.impulse_ns[1])
+            ),
             ("sans-serif", 20),
         )
         .margin(10)

@@ -51,7 +51,11 @@ pub fn run_push(a: &PushArgs) -> Result<(ClosedLoop, Outcome), String> {
         ("duration", a.duration_s, a.duration_s > 0.0),
         ("start", a.start_s, a.start_s >= 0.0),
         ("after", a.after_s, a.after_s > 0.0),
-        ("plant-mass-scale", a.plant_mass_scale, a.plant_mass_scale > 0.0),
+        (
+            "plant-mass-scale",
+            a.plant_mass_scale,
+            a.plant_mass_scale > 0.0,
+        ),
         ("heading", a.heading_deg, true),
     ] {
         if !v.is_finite() || !ok {
@@ -99,7 +103,11 @@ pub fn describe(a: &PushArgs, o: &Outcome) -> String {
         a.impulse_ns,
         a.heading_deg,
         a.duration_s,
-        if o.recovered { "RECOVERED" } else { "FELL / NOT AT REST" },
+        if o.recovered {
+            "RECOVERED"
+        } else {
+            "FELL / NOT AT REST"
+        },
         o.steps,
         o.plans,
         100.0 * o.min_pelvis_fraction,
@@ -130,10 +138,13 @@ fn recovered(a: &PushArgs) -> bool {
     }
 }
 
+/// One sweep case: direction name, heading (deg), steps allowed.
+type Case = (&'static str, f64, u32);
+
 /// Bisects the 0.1 s push impulse for no-step and one-step modes in four directions, on two
 /// threads. Assumes recovery is monotone in the impulse between `lo` (recovered) and `hi`.
 pub fn sweep_max_impulse(iterations: usize) -> Vec<SweepRow> {
-    let cases: Vec<(&'static str, f64, u32)> = [
+    let cases: Vec<Case> = [
         ("forward", 0.0),
         ("backward", 180.0),
         ("sideways (right)", -90.0),
@@ -163,7 +174,7 @@ pub fn sweep_max_impulse(iterations: usize) -> Vec<SweepRow> {
     };
     let mut rows = vec![None; cases.len()];
     std::thread::scope(|s| {
-        let chunks: Vec<Vec<(usize, (&'static str, f64, u32))>> = [0, 1]
+        let chunks: Vec<Vec<(usize, Case)>> = [0, 1]
             .map(|k| {
                 cases
                     .iter()

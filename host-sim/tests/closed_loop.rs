@@ -19,8 +19,14 @@ const PLANT_MASS_SCALE: f64 = 1.03;
 
 fn run(pushes: &[PushSpec], seconds: f64) -> (ClosedLoop, Outcome) {
     let cfg = PlantConfig::checked_in().unwrap();
-    let mut cl =
-        ClosedLoop::new(PRIMUS_URDF, &cfg, Tuning::default(), PLANT_MASS_SCALE, pushes).unwrap();
+    let mut cl = ClosedLoop::new(
+        PRIMUS_URDF,
+        &cfg,
+        Tuning::default(),
+        PLANT_MASS_SCALE,
+        pushes,
+    )
+    .unwrap();
     cl.run(seconds).unwrap();
     let o = cl.outcome();
     (cl, o)
@@ -49,7 +55,11 @@ fn quiet_standing_for_30_s_drifts_less_than_5_mm() {
     };
     let (m0, m1) = (mean(0.5, 1.5), mean(29.0, 30.0));
     let drift = ((m1[0] - m0[0]).powi(2) + (m1[1] - m0[1]).powi(2)).sqrt();
-    println!("30 s stand: COM drift {:.2} mm, sway (max from start) {:.2} mm", drift * 1e3, o.max_com_drift * 1e3);
+    println!(
+        "30 s stand: COM drift {:.2} mm, sway (max from start) {:.2} mm",
+        drift * 1e3,
+        o.max_com_drift * 1e3
+    );
     assert!(drift < 5e-3, "drift {drift}");
     assert!(o.max_com_drift < 0.02, "sway {o:?}");
     assert_eq!(o.steps, 0);
@@ -74,12 +84,21 @@ fn push_from_behind_is_recovered_with_one_step() {
     assert_eq!(o.steps, 1, "phases {:?}", phases(&cl));
     assert_eq!(
         phases(&cl),
-        [StepPhase::Stand, StepPhase::Shift, StepPhase::Lift, StepPhase::Swing, StepPhase::Touch, StepPhase::Stand]
+        [
+            StepPhase::Stand,
+            StepPhase::Shift,
+            StepPhase::Lift,
+            StepPhase::Swing,
+            StepPhase::Touch,
+            StepPhase::Stand
+        ]
     );
     // The step went forward: the right or left foot ends ahead of where it started.
     let first = cl.log.first().unwrap();
     let last = cl.log.last().unwrap();
-    let moved = (0..2).map(|f| last.feet[f][0] - first.feet[f][0]).fold(0.0, f64::max);
+    let moved = (0..2)
+        .map(|f| last.feet[f][0] - first.feet[f][0])
+        .fold(0.0, f64::max);
     assert!(moved > 0.05, "step length {moved}");
 }
 
@@ -87,7 +106,15 @@ fn push_from_behind_is_recovered_with_one_step() {
 fn sideways_push_is_recovered_with_a_lateral_step() {
     // 28 N·s to the robot's right (above the lateral no-step threshold, ≈ 26 N·s): the right
     // foot steps out to the right.
-    let (cl, o) = run(&[PushSpec::at_pelvis(28.0, -std::f64::consts::FRAC_PI_2, 1.0, 0.1)], 6.0);
+    let (cl, o) = run(
+        &[PushSpec::at_pelvis(
+            28.0,
+            -std::f64::consts::FRAC_PI_2,
+            1.0,
+            0.1,
+        )],
+        6.0,
+    );
     println!("28 N·s sideways: {o:?}");
     assert!(o.recovered, "{o:?}");
     assert!(o.steps >= 1);
@@ -149,7 +176,8 @@ impl SensorSource for Faulty<'_> {
 /// and whether any was out of range, the modes seen, and the outcome.
 fn run_fault(fault: Fault, length: f64) -> (bool, Vec<Mode>, Outcome) {
     let cfg = PlantConfig::checked_in().unwrap();
-    let mut cl = ClosedLoop::new(PRIMUS_URDF, &cfg, Tuning::default(), PLANT_MASS_SCALE, &[]).unwrap();
+    let mut cl =
+        ClosedLoop::new(PRIMUS_URDF, &cfg, Tuning::default(), PLANT_MASS_SCALE, &[]).unwrap();
     let ctrl = std::cell::RefCell::new(Controller::new(Tuning::default()));
     let mut modes = Vec::new();
     let mut bad = false;
@@ -168,14 +196,24 @@ fn run_fault(fault: Fault, length: f64) -> (bool, Vec<Mode>, Outcome) {
                 }
             },
             |hal| {
-                let mut f = Faulty { hal, fault, window, last };
+                let mut f = Faulty {
+                    hal,
+                    fault,
+                    window,
+                    last,
+                };
                 ctrl.borrow_mut().balance_tick(&mut f);
                 last = f.last;
                 let m = ctrl.borrow().mode();
                 if modes.last() != Some(&m) {
                     modes.push(m);
                 }
-                bad |= !ctrl.borrow().servo.v_ff.iter().all(|v| v.abs() <= VALVE_FULL_SCALE as i32);
+                bad |= !ctrl
+                    .borrow()
+                    .servo
+                    .v_ff
+                    .iter()
+                    .all(|v| v.abs() <= VALVE_FULL_SCALE as i32);
             },
         )
         .unwrap();
@@ -222,8 +260,14 @@ fn a_short_sensor_dropout_holds_the_last_command_and_keeps_balancing() {
     // 10 ms of read errors (4 ticks, below hold_ticks): no safe mode, still standing.
     let (ok, modes, o) = run_fault(Fault::Error, 0.01);
     assert!(ok, "a valve command was out of range");
-    assert!(modes.iter().any(|m| matches!(m, Mode::Holding(_))), "{modes:?}");
-    assert!(!modes.iter().any(|m| matches!(m, Mode::Safe(_))), "{modes:?}");
+    assert!(
+        modes.iter().any(|m| matches!(m, Mode::Holding(_))),
+        "{modes:?}"
+    );
+    assert!(
+        !modes.iter().any(|m| matches!(m, Mode::Safe(_))),
+        "{modes:?}"
+    );
     assert_eq!(modes.last(), Some(&Mode::Balancing));
     assert!(o.recovered, "{o:?}");
 }
@@ -235,7 +279,10 @@ fn a_long_dropout_centres_the_valves_then_recovers() {
     for fault in [Fault::Error, Fault::Stale, Fault::NonFinite] {
         let (ok, modes, o) = run_fault(fault, 0.3);
         assert!(ok, "{fault:?}: a valve command was out of range");
-        assert!(modes.iter().any(|m| matches!(m, Mode::Safe(_))), "{fault:?}: {modes:?}");
+        assert!(
+            modes.iter().any(|m| matches!(m, Mode::Safe(_))),
+            "{fault:?}: {modes:?}"
+        );
         assert_eq!(modes.last(), Some(&Mode::Balancing), "{fault:?}: {modes:?}");
         assert!(o.recovered, "{fault:?}: {o:?}");
     }

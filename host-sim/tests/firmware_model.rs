@@ -4,8 +4,8 @@
 use firmware::wbc::math3::quat_to_mat;
 use firmware::wbc::model::{Model, NJ, NV, Pose};
 use host_sim::config::PlantConfig;
-use host_sim::dynamics::algorithms::{self, State, Workspace};
 use host_sim::dynamics::PRIMUS_URDF;
+use host_sim::dynamics::algorithms::{self, State, Workspace};
 use host_sim::robot::Robot;
 use nalgebra::{DVector, UnitQuaternion, Vector3};
 use rand::{RngExt, SeedableRng};
@@ -54,14 +54,23 @@ fn com_and_inverse_dynamics_match_host_sim() {
             worst[0] = worst[0].max((kin.com[i] as f64 - c[i]).abs());
         }
         // Base held still (zero base velocity and acceleration): joint torques must agree.
-        let (tau, _) = fw.inverse_dynamics(&kin, &nu, &dnu, [0.0, 0.0, -9.80665], &[([0.0; 3], [0.0; 3]); 2]);
+        let (tau, _) = fw.inverse_dynamics(
+            &kin,
+            &nu,
+            &dnu,
+            [0.0, 0.0, -9.80665],
+            &[([0.0; 3], [0.0; 3]); 2],
+        );
         let mut th = DVector::zeros(hm.nv());
         algorithms::rnea(hm, &s, &a, &[], &mut ws, &mut th);
         for k in 0..NJ {
             worst[1] = worst[1].max((tau[k] as f64 - th[6 + map[k]]).abs());
         }
     }
-    println!("firmware vs host-sim: COM {:.2e} m, joint torques {:.2e} N·m", worst[0], worst[1]);
+    println!(
+        "firmware vs host-sim: COM {:.2e} m, joint torques {:.2e} N·m",
+        worst[0], worst[1]
+    );
     assert!(worst[0] < 1e-5, "COM {}", worst[0]);
     assert!(worst[1] < 5e-2, "torques {}", worst[1]);
 }

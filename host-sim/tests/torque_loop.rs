@@ -59,7 +59,10 @@ fn controller_moment_arm_matches_the_plant_linkage() {
         let p = cfg.hydraulics.for_joint((l[0], l[1]));
         for q in [l[0] + 0.1, 0.5 * (l[0] + l[1]), l[1] - 0.1] {
             let (fw, plant) = (moment_arm(j, q as f32) as f64, p.moment_arm(q));
-            assert!((fw - plant).abs() < 1e-5, "joint {j} at {q}: {fw} vs {plant}");
+            assert!(
+                (fw - plant).abs() < 1e-5,
+                "joint {j} at {q}: {fw} vs {plant}"
+            );
         }
     }
 }
@@ -73,7 +76,10 @@ fn torque_step_is_tracked_within_tens_of_milliseconds() {
         .map(|(t, _, _)| t - 0.1)
         .expect("reaches 90 %");
     let end = log.last().unwrap().2;
-    println!("torque step 0→100 N·m: 90 % after {:.1} ms, final {end:.2} N·m", rise * 1e3);
+    println!(
+        "torque step 0→100 N·m: 90 % after {:.1} ms, final {end:.2} N·m",
+        rise * 1e3
+    );
     // A first-order loop reaching 90 % in t90 has bandwidth ≈ 2.3/(2π t90).
     let bandwidth_hz = 2.3 / (2.0 * std::f64::consts::PI * rise);
     println!("equivalent first-order bandwidth {bandwidth_hz:.1} Hz");
@@ -91,7 +97,12 @@ fn the_bias_integrator_removes_the_steady_error_of_a_valve_bias() {
         tail.iter().map(|(_, d, a)| a - d).sum::<f64>() / tail.len() as f64
     };
     let (without, with) = (err(0.0), err(2.0));
-    println!("steady torque error with a 2 % valve bias: {without:.2} N·m without the integrator, {with:.3} N·m with it");
-    assert!(without.abs() > 3.0, "the bias shows without the integrator: {without}");
+    println!(
+        "steady torque error with a 2 % valve bias: {without:.2} N·m without the integrator, {with:.3} N·m with it"
+    );
+    assert!(
+        without.abs() > 3.0,
+        "the bias shows without the integrator: {without}"
+    );
     assert!(with.abs() < 0.5, "integrator leaves {with}");
 }

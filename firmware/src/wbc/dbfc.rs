@@ -95,8 +95,17 @@ impl ContactSolver {
                 }
             }
         }
-        let want = [force[0], force[1], force[2], torque[0], torque[1], torque[2]];
-        let sw = [1.0, 1.0, 1.0, c.torque_weight, c.torque_weight, c.torque_weight];
+        let want = [
+            force[0], force[1], force[2], torque[0], torque[1], torque[2],
+        ];
+        let sw = [
+            1.0,
+            1.0,
+            1.0,
+            c.torque_weight,
+            c.torque_weight,
+            c.torque_weight,
+        ];
         let mut h = [[0.0f32; NX]; NX];
         let mut f = [0.0f32; NX];
         for i in 0..NX {
@@ -105,7 +114,11 @@ impl ContactSolver {
             }
             f[i] = -(0..6).map(|r| aw[r][i] * sw[r] * want[r]).sum::<f32>();
             let foot = i / 6;
-            h[i][i] += if load[foot] > 0.0 { c.regularisation } else { 1.0 };
+            h[i][i] += if load[foot] > 0.0 {
+                c.regularisation
+            } else {
+                1.0
+            };
         }
         // Rows per foot, local frame: fz ≥ 0, fz ≤ cap, friction pyramid, COP box, yaw torque.
         self.a = [[0.0; NX]; NR];
@@ -232,7 +245,13 @@ mod tests {
         let mut s = ContactSolver::new(settings());
         let com = [0.0, 0.0, 0.9];
         // Far too much horizontal force for μ = 0.6, and a large pitch moment.
-        let w = s.solve(com, [900.0, 0.0, 900.0], [0.0, 400.0, 0.0], &feet(), [1.0, 1.0]);
+        let w = s.solve(
+            com,
+            [900.0, 0.0, 900.0],
+            [0.0, 400.0, 0.0],
+            &feet(),
+            [1.0, 1.0],
+        );
         for (f, t) in w.world {
             assert!(f[2] >= -1e-3);
             assert!(f[0].abs() <= 0.6 * f[2] + 1e-2, "{f:?}");
@@ -249,7 +268,13 @@ mod tests {
         assert_eq!(w.world[1], (ZERO, ZERO));
         assert!((w.world[0].0[2] - 900.0).abs() < 0.5);
         // A half-loaded foot is capped.
-        let w = s.solve([0.0, -0.1, 0.9], [0.0, 0.0, 900.0], ZERO, &feet(), [1.0, 0.1]);
+        let w = s.solve(
+            [0.0, -0.1, 0.9],
+            [0.0, 0.0, 900.0],
+            ZERO,
+            &feet(),
+            [1.0, 0.1],
+        );
         assert!(w.world[1].0[2] <= 200.0 + 1e-2, "{:?}", w.world[1]);
     }
 }

@@ -143,10 +143,24 @@ impl Ik {
                 }
             }
             let w = [
-                st.weights[0], st.weights[0], st.weights[0], st.weights[1], st.weights[1],
-                st.weights[1], st.weights[0], st.weights[0], st.weights[0], st.weights[1],
-                st.weights[1], st.weights[1], st.weights[2], st.weights[2], st.weights[2],
-                st.weights[3], st.weights[3], st.weights[3],
+                st.weights[0],
+                st.weights[0],
+                st.weights[0],
+                st.weights[1],
+                st.weights[1],
+                st.weights[1],
+                st.weights[0],
+                st.weights[0],
+                st.weights[0],
+                st.weights[1],
+                st.weights[1],
+                st.weights[1],
+                st.weights[2],
+                st.weights[2],
+                st.weights[2],
+                st.weights[3],
+                st.weights[3],
+                st.weights[3],
             ];
             // Normal equations (JᵀWJ + λI + torso) ν = JᵀW ẋ.
             let mut a = [[0.0f32; NV]; NV];
@@ -178,7 +192,11 @@ impl Ik {
                 ok = false;
                 break;
             }
-            let step = if pass == 0 { dt } else { 1.0 / st.feature_gain.max(1.0) };
+            let step = if pass == 0 {
+                dt
+            } else {
+                1.0 / st.feature_gain.max(1.0)
+            };
             self.integrate(model, &b, step);
             for j in 0..NJ {
                 qd_total[j] += if pass == 0 { b[6 + j] } else { 0.0 };

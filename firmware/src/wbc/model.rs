@@ -95,7 +95,10 @@ impl Model {
             total_mass: gr::PELVIS_MASS_KG as f32,
             ancestor: [[false; NJ]; NJ],
             sole_body: gr::SOLE_BODY,
-            sole_offset: [v3_from(&gr::SOLE_OFFSET_M[0]), v3_from(&gr::SOLE_OFFSET_M[1])],
+            sole_offset: [
+                v3_from(&gr::SOLE_OFFSET_M[0]),
+                v3_from(&gr::SOLE_OFFSET_M[1]),
+            ],
         };
         for k in 0..NJ {
             m.origin[k] = v3_from(&gr::JOINT_ORIGIN_M[k]);
