@@ -4,42 +4,12 @@
 //! from the controller's model (mass scale, sensor noise and delays from `plant.toml`).
 
 use crate::config::PlantConfig;
-use crate::robot::Push;
 use crate::sim_hal::SimHal;
 use firmware::controller::{Controller, Telemetry, Tuning};
 use firmware::stepping::StepPhase;
 use nalgebra::Vector3;
 
-/// A push in the world frame at a point of a named link.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PushSpec {
-    /// Link name.
-    pub link: String,
-    /// Application point in the link frame (m).
-    pub point_m: [f64; 3],
-    /// Force (N), world.
-    pub force_n: [f64; 3],
-    /// Start (s).
-    pub start_s: f64,
-    /// Duration (s).
-    pub duration_s: f64,
-}
-
-impl PushSpec {
-    /// A push at the pelvis, from behind (x > 0 pushes forward), of `impulse` N·s over `duration`
-    /// s starting at `start`, in the horizontal direction `heading` (rad, 0 = forward, π/2 = to
-    /// the robot's left).
-    pub fn at_pelvis(impulse_ns: f64, heading: f64, start_s: f64, duration_s: f64) -> PushSpec {
-        let f = impulse_ns / duration_s;
-        PushSpec {
-            link: "pelvis".into(),
-            point_m: [0.0, 0.0, 0.0],
-            force_n: [f * heading.cos(), f * heading.sin(), 0.0],
-            start_s,
-            duration_s,
-        }
-    }
-}
+pub use crate::scenario::PushSpec;
 
 /// One 400 Hz sample of a closed-loop run.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -124,19 +94,7 @@ impl ClosedLoop {
         };
         let mut hal = SimHal::new(&urdf, cfg)?;
         for p in pushes {
-            let body = hal
-                .robot
-                .plant
-                .model
-                .body_of(&p.link)
-                .ok_or_else(|| format!("push on unknown link `{}`", p.link))?;
-            hal.robot.pushes.push(Push {
-                body,
-                point: Vector3::from(p.point_m),
-                force_n: Vector3::from(p.force_n),
-                start_s: p.start_s,
-                duration_s: p.duration_s,
-            });
+            hal.robot.add_push(p)?;
         }
         Ok(ClosedLoop {
             hal,
@@ -169,15 +127,7 @@ impl ClosedLoop {
                 *last_phase = ph;
                 log.push(sample(hal, &ctrl.telemetry));
                 if log.len() % 8 == 1 {
-                    let pts = hal
-                        .robot
-                        .plant
-                        .ws
-                        .x_world
-                        .iter()
-                        .map(|x| [x.r.x, x.r.y, x.r.z])
-                        .collect();
-                    skeleton.push((hal.robot.plant.time_s, pts));
+                    skeleton.push((hal.robot.plant.time_s, hal.robot.body_origins()));
                 }
             },
         )

@@ -151,6 +151,33 @@ impl Robot {
         self.plant.step(dt, &self.tau)
     }
 
+    /// Adds a push given by link name (world-frame force).
+    pub fn add_push(&mut self, p: &crate::scenario::PushSpec) -> Result<(), String> {
+        let body = self
+            .plant
+            .model
+            .body_of(&p.link)
+            .ok_or_else(|| format!("push on unknown link `{}`", p.link))?;
+        self.pushes.push(Push {
+            body,
+            point: Vector3::from(p.point_m),
+            force_n: Vector3::from(p.force_n),
+            start_s: p.start_s,
+            duration_s: p.duration_s,
+        });
+        Ok(())
+    }
+
+    /// Every body's origin in the world from the last kinematics pass (for the animation).
+    pub fn body_origins(&self) -> Vec<[f64; 3]> {
+        self.plant
+            .ws
+            .x_world
+            .iter()
+            .map(|x| [x.r.x, x.r.y, x.r.z])
+            .collect()
+    }
+
     /// Model joint index of each HAL joint (`hal::JOINT_NAMES` order), or the missing name.
     pub fn hal_joint_map(&self) -> Result<[usize; hal::N_JOINTS], String> {
         let names = self.plant.model.joint_names();

@@ -1,7 +1,7 @@
 //! Runs a scenario on the simulated robot and logs every channel.
 
 use crate::config::PlantConfig;
-use crate::robot::{Push, Robot};
+use crate::robot::Robot;
 use crate::scenario::Scenario;
 use nalgebra::Vector3;
 
@@ -59,18 +59,7 @@ pub fn run(
 ) -> Result<Log, String> {
     let mut robot = Robot::new(urdf, cfg).map_err(|e| e.to_string())?;
     for p in &scenario.pushes {
-        let body = robot
-            .plant
-            .model
-            .body_of(&p.link)
-            .ok_or_else(|| format!("push on unknown link `{}`", p.link))?;
-        robot.pushes.push(Push {
-            body,
-            point: Vector3::from(p.point_m),
-            force_n: Vector3::from(p.force_n),
-            start_s: p.start_s,
-            duration_s: p.duration_s,
-        });
+        robot.add_push(p)?;
     }
     let q0 = robot.nominal(cfg);
     let n = q0.len();
@@ -201,14 +190,7 @@ pub fn run(
             rows.push(row);
             progress(t);
             if k % (every * 8) == 0 {
-                let pts = robot
-                    .plant
-                    .ws
-                    .x_world
-                    .iter()
-                    .map(|x| [x.r.x, x.r.y, x.r.z])
-                    .collect();
-                skeleton.push((t, pts));
+                skeleton.push((t, robot.body_origins()));
             }
         }
         if k < steps && !robot.step(dt, &valve) {

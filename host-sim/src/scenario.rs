@@ -30,6 +30,22 @@ pub struct PushSpec {
     pub duration_s: f64,
 }
 
+impl PushSpec {
+    /// A push at the pelvis origin of `impulse_ns` N·s spread over `duration_s` from `start_s`, in
+    /// the horizontal direction `heading` (rad, 0 = forward / from behind, π/2 = toward the
+    /// robot's left).
+    pub fn at_pelvis(impulse_ns: f64, heading: f64, start_s: f64, duration_s: f64) -> PushSpec {
+        let f = impulse_ns / duration_s;
+        PushSpec {
+            link: "pelvis".into(),
+            point_m: [0.0, 0.0, 0.0],
+            force_n: [f * heading.cos(), f * heading.sin(), 0.0],
+            start_s,
+            duration_s,
+        }
+    }
+}
+
 /// A scenario.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]

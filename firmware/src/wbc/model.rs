@@ -31,6 +31,20 @@ impl Default for Pose {
     }
 }
 
+/// The floating-base columns of a point's Jacobian at offset `r` from the pelvis origin:
+/// v = v_pelvis + ω × r, i.e. [I, −[r]×]; the joint columns are zero.
+fn base_columns(r: V3) -> [[f32; NV]; 3] {
+    let mut jac = [[0.0; NV]; 3];
+    let cols = [[0.0, r[2], -r[1]], [-r[2], 0.0, r[0]], [r[1], -r[0], 0.0]];
+    for a in 0..3 {
+        jac[a][a] = 1.0;
+        for (c, col) in cols.iter().enumerate() {
+            jac[a][3 + c] = col[a];
+        }
+    }
+    jac
+}
+
 /// The robot's constant tables in `f32` (built once from [`crate::generated_robot`]).
 #[derive(Debug, Clone)]
 pub struct Model {
@@ -187,18 +201,7 @@ impl Model {
 
     /// Translational Jacobian (3 × NV) of the world point `p` fixed to `body` (None = pelvis).
     pub fn point_jacobian(&self, k: &Kinematics, body: Option<usize>, p: V3) -> [[f32; NV]; 3] {
-        let mut jac = [[0.0; NV]; 3];
-        let r = sub(p, k.pelvis.pos);
-        for a in 0..3 {
-            jac[a][a] = 1.0;
-        }
-        // v = ω × r  →  columns of −[r]×.
-        let cols = [[0.0, r[2], -r[1]], [-r[2], 0.0, r[0]], [r[1], -r[0], 0.0]];
-        for (c, col) in cols.iter().enumerate() {
-            for a in 0..3 {
-                jac[a][3 + c] = col[a];
-            }
-        }
+        let mut jac = base_columns(sub(p, k.pelvis.pos));
         if let Some(b) = body {
             for j in 0..NJ {
                 if b < NJ && self.ancestor[j][b] {
@@ -232,17 +235,7 @@ impl Model {
 
     /// COM Jacobian (3 × NV): ċ = J ν.
     pub fn com_jacobian(&self, k: &Kinematics) -> [[f32; NV]; 3] {
-        let mut jac = [[0.0; NV]; 3];
-        let r = sub(k.com, k.pelvis.pos);
-        for a in 0..3 {
-            jac[a][a] = 1.0;
-        }
-        let cols = [[0.0, r[2], -r[1]], [-r[2], 0.0, r[0]], [r[1], -r[0], 0.0]];
-        for (c, col) in cols.iter().enumerate() {
-            for a in 0..3 {
-                jac[a][3 + c] = col[a];
-            }
-        }
+        let mut jac = base_columns(sub(k.com, k.pelvis.pos));
         let inv_m = 1.0 / self.total_mass;
         for j in 0..NJ {
             // Mass-weighted COM of the subtree joint j moves.
