@@ -370,7 +370,7 @@ pub fn render(t: &RobotTables) -> String {
     for (k, v) in &t.actuator {
         let _ = writeln!(
             o,
-            "/// Actuator `{k}` (plant.toml [hydraulics]).\npub const ACT_{}: f64 = {};",
+            "/// Actuator `{k}` (plant.toml `[hydraulics]`).\npub const ACT_{}: f64 = {};",
             k.to_uppercase(),
             f(*v)
         );

@@ -175,19 +175,19 @@ pub const PELVIS_INERTIA: [[f64; 3]; 3] = [
 pub const SOLE_BODY: [usize; 2] = [5, 11];
 /// Sole frame origin (the F/T sensor origin) in its body's frame (left, right) (m).
 pub const SOLE_OFFSET_M: [[f64; 3]; 2] = [[0.02, 0.0, -0.08], [0.02, 0.0, -0.08]];
-/// Actuator `supply_pa` (plant.toml [hydraulics]).
+/// Actuator `supply_pa` (plant.toml `[hydraulics]`).
 pub const ACT_SUPPLY_PA: f64 = 20700000.0;
-/// Actuator `return_pa` (plant.toml [hydraulics]).
+/// Actuator `return_pa` (plant.toml `[hydraulics]`).
 pub const ACT_RETURN_PA: f64 = 300000.0;
-/// Actuator `valve_rated_flow_m3ps` (plant.toml [hydraulics]).
+/// Actuator `valve_rated_flow_m3ps` (plant.toml `[hydraulics]`).
 pub const ACT_VALVE_RATED_FLOW_M3PS: f64 = 0.0001;
-/// Actuator `valve_rated_drop_pa` (plant.toml [hydraulics]).
+/// Actuator `valve_rated_drop_pa` (plant.toml `[hydraulics]`).
 pub const ACT_VALVE_RATED_DROP_PA: f64 = 10000000.0;
-/// Actuator `area_cap_m2` (plant.toml [hydraulics]).
+/// Actuator `area_cap_m2` (plant.toml `[hydraulics]`).
 pub const ACT_AREA_CAP_M2: f64 = 0.0003;
-/// Actuator `area_rod_m2` (plant.toml [hydraulics]).
+/// Actuator `area_rod_m2` (plant.toml `[hydraulics]`).
 pub const ACT_AREA_ROD_M2: f64 = 0.0002;
-/// Actuator `mount_parent_m` (plant.toml [hydraulics]).
+/// Actuator `mount_parent_m` (plant.toml `[hydraulics]`).
 pub const ACT_MOUNT_PARENT_M: f64 = 0.06;
-/// Actuator `mount_child_m` (plant.toml [hydraulics]).
+/// Actuator `mount_child_m` (plant.toml `[hydraulics]`).
 pub const ACT_MOUNT_CHILD_M: f64 = 0.3;

@@ -118,8 +118,9 @@ pub fn quat_to_mat(q: [f32; 4]) -> M3 {
         ],
     ]
 }
-/// The rotation vector (axis × angle) of a small rotation R, from its skew part: for R = I + [θ]×
-/// + O(θ²) this is θ; exact in direction, and accurate in size to a few percent below 0.5 rad.
+/// The rotation vector (axis × angle) of a small rotation R, from its skew part: for
+/// R = I + `[θ]×` + O(θ²) this is θ; exact in direction, and accurate in size to a few percent
+/// below 0.5 rad.
 pub fn rotation_error(r: &M3) -> V3 {
     [
         0.5 * (r[2][1] - r[1][2]),
