@@ -602,7 +602,6 @@ impl Controller {
         // --- References.
         let phase = self.machine.phase;
         let sw = self.swing_index();
-        let st = 1 - sw;
         let (com_ref, com_vel_ref, mut com_acc) = match (phase, self.plan) {
             (StepPhase::Stand, _) | (_, None) => {
                 // Capture-point regulator to the goal (eq. 32 with K_p = kω, K_d = ω + k).
@@ -637,7 +636,6 @@ impl Controller {
             t.height_gains[0] * (self.com_height - com[2]) - t.height_gains[1] * com_vel[2];
         let mut soles = self.base.foot_world;
         let mut sole_vel = [ZERO; 2];
-        let mut swing_acc = ZERO;
         match phase {
             StepPhase::Swing => {
                 let r = self
@@ -645,7 +643,6 @@ impl Controller {
                     .eval(self.machine.t_step - self.machine.swing_start_s);
                 soles[sw].pos = [r[0][0], r[1][0], r[2][0]];
                 sole_vel[sw] = [r[0][1], r[1][1], r[2][1]];
-                swing_acc = [r[0][2], r[1][2], r[2][2]];
             }
             StepPhase::Touch => {
                 let r = self.swing.eval(self.swing.duration());
@@ -653,7 +650,6 @@ impl Controller {
             }
             _ => {}
         }
-        let _ = swing_acc;
         let yaw = 0.5 * (yaw_of(&soles[0].rot) + yaw_of(&soles[1].rot));
         let target = IkTarget {
             soles,
@@ -677,19 +673,15 @@ impl Controller {
         let load = self.machine.load_fraction();
         let w = self.contact.solve(com, force, torque, &est.soles, load);
         let contact_ok = w.status == Status::Optimal || w.status == Status::IterationLimit;
-        // Desired COP for the Kalman filter's input and the plots.
-        let fz = w.world[0].0[2] + w.world[1].0[2];
-        if fz > 1.0 {
-            let mut c = [0.0f32; 2];
-            for (i, s) in est.soles.iter().enumerate() {
-                let (f, tq) = w.world[i];
-                // COP of foot i in world: p + (−τy/fz, τx/fz).
-                if f[2] > 1e-3 {
-                    c[0] += (s.pos[0] - tq[1] / f[2]) * f[2];
-                    c[1] += (s.pos[1] + tq[0] / f[2]) * f[2];
-                }
-            }
-            self.last_cop_des = [c[0] / fz, c[1] / fz];
+        // Desired COP for the Kalman filter's input and the plots: eqs. 24-25 on the wrenches
+        // the contact solve chose, each taken back into its sole frame.
+        let local = |i: usize| {
+            let (f, tq) = w.world[i];
+            let r = &est.soles[i].rot;
+            foot_cop(mtv(r, f), mtv(r, tq), 1e-3)
+        };
+        if let Some(c) = combined_cop(&[local(0), local(1)], &est.soles) {
+            self.last_cop_des = c;
         }
         // Eq. 33's accelerations: the COM's for the base, and the IK's joint accelerations (the
         // swing foot's P̈ through the IK), by differencing its joint velocities.
@@ -748,7 +740,6 @@ impl Controller {
         tm.steps = self.machine.steps;
         tm.contact_ok = contact_ok;
         tm.ik_ok = ik_ok;
-        let _ = st;
     }
 
     fn ik_sole(&self, side: usize) -> Pose {

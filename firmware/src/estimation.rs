@@ -328,11 +328,10 @@ impl BaseEstimator {
     ) -> BaseState {
         let fixed = fixed.min(1);
         let (gyro, specific_force) = (imu.gyro, imu.specific_force);
-        let mut rot = imu.rot;
         let mut dq = [0.0f32; NJ];
         if !self.started {
             self.q_prev = *q;
-            for (f, _) in self.dq_filter.iter_mut().zip(q) {
+            for f in self.dq_filter.iter_mut() {
                 f.reset(0.0);
             }
         }
@@ -342,8 +341,14 @@ impl BaseEstimator {
         }
         self.q_prev = *q;
         // Steps 1-3: orientation from the IMU, yaw corrected so the fixed foot has its known yaw.
-        let at_origin = Pose { pos: ZERO, rot };
-        let k0 = model.kinematics(&at_origin, q);
+        // The tree is computed once with the pelvis at the origin and then moved rigidly.
+        let k0 = model.kinematics(
+            &Pose {
+                pos: ZERO,
+                rot: imu.rot,
+            },
+            q,
+        );
         let sole0 = [model.sole(&k0, 0), model.sole(&k0, 1)];
         if !self.started {
             let mid = scale(0.5, add(sole0[0].pos, sole0[1].pos));
@@ -354,16 +359,11 @@ impl BaseEstimator {
             }
             self.started = true;
         }
-        let yaw_err = yaw_of(&self.foot_world[fixed].rot) - yaw_of(&sole0[fixed].rot);
-        let fix = rot_z(yaw_err);
-        rot = mm(&fix, &rot);
-        let at_origin = Pose { pos: ZERO, rot };
-        let k0 = model.kinematics(&at_origin, q);
+        let fix = rot_z(yaw_of(&self.foot_world[fixed].rot) - yaw_of(&sole0[fixed].rot));
         // Step 5: the pelvis from the fixed foot: p = p_foot − (foot relative to the pelvis).
-        let s = model.sole(&k0, fixed);
-        let pos = sub(self.foot_world[fixed].pos, s.pos);
-        let pelvis = Pose { pos, rot };
-        let kin = model.kinematics(&pelvis, q);
+        let pos = sub(self.foot_world[fixed].pos, mv(&fix, sole0[fixed].pos));
+        let kin = k0.transformed(&Pose { pos, rot: fix });
+        let rot = kin.pelvis.rot;
         let omega = mv(&rot, gyro);
         // Pelvis velocity so that the fixed sole does not move: v_sole = v + ω×r + J_q q̇ = 0.
         let sole_p = model.sole(&kin, fixed).pos;

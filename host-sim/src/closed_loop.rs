@@ -30,8 +30,6 @@ pub struct Sample {
     pub foot_fz: [f64; 2],
     /// Push force being applied (world, N).
     pub push_force: [f64; 3],
-    /// Largest valve command magnitude written (counts).
-    pub max_valve: i32,
     /// What the controller reported.
     pub telemetry: Telemetry,
 }
@@ -175,9 +173,9 @@ impl ClosedLoop {
 
 impl ClosedLoop {
     /// The run as a [`crate::run::Log`] (CSV columns with units, footprints, skeleton) for the
-    /// plots, the CSV and the animation. Controller estimates are in the controller's own frame
-    /// (origin between the feet at start-up); `est_offset_*` columns give that origin in the
-    /// world so plots can overlay them.
+    /// plots, the CSV and the animation. The controller's estimates and references live in its
+    /// own frame (origin between the feet at start-up); they are shifted by that origin's world
+    /// position so they overlay the plant's columns.
     pub fn to_log(&self) -> crate::run::Log {
         let header = [
             "time (s)",
@@ -320,29 +318,8 @@ fn sample(hal: &mut SimHal, tm: &Telemetry) -> Sample {
     let m = hal.robot.plant.model.total_mass();
     let p = algorithms_momentum(hal) / m;
     let feet = hal.robot.feet();
-    let mut fz = [0.0; 2];
-    let mut cop = [0.0; 2];
-    for (side, r) in hal.robot.foot_points.clone().into_iter().enumerate() {
-        for k in r {
-            let f = hal.robot.plant.contacts.force[k];
-            let x = hal.robot.plant.contacts.position[k];
-            fz[side] += f.z;
-            cop[0] += x.x * f.z;
-            cop[1] += x.y * f.z;
-        }
-    }
-    let total = fz[0] + fz[1];
-    let cop = if total > 1.0 {
-        [cop[0] / total, cop[1] / total]
-    } else {
-        [f64::NAN; 2]
-    };
-    let push = hal
-        .robot
-        .pushes
-        .iter()
-        .filter(|p| t >= p.start_s && t < p.start_s + p.duration_s)
-        .fold(Vector3::zeros(), |a, p| a + p.force_n);
+    let (cop, fz) = hal.robot.ground_cop();
+    let push = hal.robot.active_push_force();
     Sample {
         t,
         com: arr(&com),
@@ -352,7 +329,6 @@ fn sample(hal: &mut SimHal, tm: &Telemetry) -> Sample {
         feet: [arr(&feet[0]), arr(&feet[1])],
         foot_fz: fz,
         push_force: arr(&push),
-        max_valve: 0,
         telemetry: *tm,
     }
 }

@@ -168,6 +168,39 @@ impl Robot {
         Ok(())
     }
 
+    /// The ground's centre of pressure (x, y) over both feet (NaN below 1 N of total load) and
+    /// each foot's normal load (left, right) (N), from the last step's contact forces.
+    pub fn ground_cop(&self) -> ([f64; 2], [f64; 2]) {
+        let c = &self.plant.contacts;
+        let mut fz = [0.0; 2];
+        let mut m = [0.0; 2];
+        for (side, r) in self.foot_points.iter().enumerate() {
+            for k in r.clone() {
+                let (f, x) = (c.force[k], c.position[k]);
+                fz[side] += f.z;
+                m[0] += x.x * f.z;
+                m[1] += x.y * f.z;
+            }
+        }
+        let total = fz[0] + fz[1];
+        let cop = if total > 1.0 {
+            [m[0] / total, m[1] / total]
+        } else {
+            [f64::NAN; 2]
+        };
+        (cop, fz)
+    }
+
+    /// The sum of the pushes active at the plant's current time (world, N).
+    pub fn active_push_force(&self) -> Vector3<f64> {
+        let t = self.plant.time_s;
+        self.pushes
+            .iter()
+            .filter(|p| t >= p.start_s && t < p.start_s + p.duration_s)
+            .map(|p| p.force_n)
+            .sum()
+    }
+
     /// Every body's origin in the world from the last kinematics pass (for the animation).
     pub fn body_origins(&self) -> Vec<[f64; 3]> {
         self.plant

@@ -3,7 +3,6 @@
 use crate::config::PlantConfig;
 use crate::robot::Robot;
 use crate::scenario::Scenario;
-use nalgebra::Vector3;
 
 /// Logged at this rate (Hz).
 pub const LOG_HZ: f64 = 400.0;
@@ -134,48 +133,12 @@ pub fn run(
         }
         if k % every == 0 {
             let com = robot.com();
-            let c = &robot.plant.contacts;
-            let fz: f64 = c.total_normal_force();
-            let (mut cx, mut cy) = (f64::NAN, f64::NAN);
-            if fz > 1.0 {
-                cx = c
-                    .position
-                    .iter()
-                    .zip(&c.force)
-                    .map(|(p, f)| p.x * f.z)
-                    .sum::<f64>()
-                    / fz;
-                cy = c
-                    .position
-                    .iter()
-                    .zip(&c.force)
-                    .map(|(p, f)| p.y * f.z)
-                    .sum::<f64>()
-                    / fz;
-            }
-            let side = |r: &std::ops::Range<usize>| r.clone().map(|i| c.force[i].z).sum::<f64>();
+            let ([cx, cy], [fz_left, fz_right]) = robot.ground_cop();
             let t = robot.plant.time_s;
-            let push: Vector3<f64> = robot
-                .pushes
-                .iter()
-                .filter(|p| t >= p.start_s && t < p.start_s + p.duration_s)
-                .map(|p| p.force_n)
-                .sum();
+            let push = robot.active_push_force();
             let b = robot.plant.state.base_pos;
             let mut row = vec![
-                t,
-                com.x,
-                com.y,
-                com.z,
-                cx,
-                cy,
-                b.x,
-                b.y,
-                b.z,
-                side(&robot.foot_points[0]),
-                side(&robot.foot_points[1]),
-                push.x,
-                push.y,
+                t, com.x, com.y, com.z, cx, cy, b.x, b.y, b.z, fz_left, fz_right, push.x, push.y,
                 push.z,
             ];
             row.extend(robot.plant.state.q.iter());

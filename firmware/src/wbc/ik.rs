@@ -142,26 +142,8 @@ impl Ik {
                     xd[12 + a] -= target.com_vel[a];
                 }
             }
-            let w = [
-                st.weights[0],
-                st.weights[0],
-                st.weights[0],
-                st.weights[1],
-                st.weights[1],
-                st.weights[1],
-                st.weights[0],
-                st.weights[0],
-                st.weights[0],
-                st.weights[1],
-                st.weights[1],
-                st.weights[1],
-                st.weights[2],
-                st.weights[2],
-                st.weights[2],
-                st.weights[3],
-                st.weights[3],
-                st.weights[3],
-            ];
+            // Weights per feature row: sole position, sole orientation (× 2 soles), COM, pelvis.
+            let w: [f32; NF] = core::array::from_fn(|r| st.weights[[0, 1, 0, 1, 2, 3][r / 3]]);
             // Normal equations (JᵀWJ + λI + torso) ν = JᵀW ẋ.
             let mut a = [[0.0f32; NV]; NV];
             let mut b = [0.0f32; NV];

@@ -85,6 +85,26 @@ pub struct Kinematics {
     pub com: V3,
 }
 
+impl Kinematics {
+    /// The same configuration moved rigidly by `t` (x ↦ R x + p for every point and frame): what
+    /// [`Model::kinematics`] gives with the pelvis at `t ∘ pelvis`, without recomputing the tree.
+    pub fn transformed(&self, t: &Pose) -> Kinematics {
+        let point = |x: V3| add(mv(&t.rot, x), t.pos);
+        let pose = |p: &Pose| Pose {
+            pos: point(p.pos),
+            rot: mm(&t.rot, &p.rot),
+        };
+        Kinematics {
+            pelvis: pose(&self.pelvis),
+            body: self.body.map(|b| pose(&b)),
+            axis_w: self.axis_w.map(|a| mv(&t.rot, a)),
+            com_w: self.com_w.map(point),
+            pelvis_com_w: point(self.pelvis_com_w),
+            com: point(self.com),
+        }
+    }
+}
+
 impl Default for Model {
     fn default() -> Self {
         Self::new()
@@ -350,5 +370,43 @@ impl Model {
             }
         }
         (tau, (fb, nb))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn moving_the_kinematics_rigidly_equals_recomputing_them() {
+        let m = Model::new();
+        let q = core::array::from_fn(|j| 0.1 * j as f32 - 0.5);
+        let rot = mm(&rot_z(0.7), &axis_angle([1.0, 0.0, 0.0], 0.2));
+        let base = Pose {
+            pos: ZERO,
+            rot: axis_angle([0.0, 1.0, 0.0], 0.1),
+        };
+        let t = Pose {
+            pos: [0.3, -0.2, 0.9],
+            rot,
+        };
+        let moved = m.kinematics(&base, &q).transformed(&t);
+        let direct = m.kinematics(
+            &Pose {
+                pos: t.pos,
+                rot: mm(&rot, &base.rot),
+            },
+            &q,
+        );
+        let close = |a: V3, b: V3| norm(sub(a, b)) < 1e-5;
+        assert!(close(moved.com, direct.com));
+        for j in 0..NJ {
+            assert!(close(moved.body[j].pos, direct.body[j].pos));
+            assert!(close(moved.com_w[j], direct.com_w[j]));
+            assert!(close(moved.axis_w[j], direct.axis_w[j]));
+            for r in 0..3 {
+                assert!(close(moved.body[j].rot[r], direct.body[j].rot[r]));
+            }
+        }
     }
 }
