@@ -37,6 +37,7 @@ pub mod generated;
 pub mod generated_robot;
 pub mod mpc;
 pub mod num;
+pub mod pil;
 pub mod servo;
 pub mod stepping;
 pub mod wbc;

@@ -23,6 +23,7 @@
 )]
 
 pub mod clock;
+pub mod link;
 pub mod sensors;
 pub mod valves;
 

@@ -1,0 +1,110 @@
+//! The controller firmware as an MCU image: boots with cortex-m-rt, keeps the controller in a
+//! static, and serves the processor-in-the-loop link on UART0 (see `firmware::pil`): every request
+//! is one tick's HAL traffic from the host's plant, answered with the controller's valve commands
+//! or telemetry and the tick's instruction count.
+//!
+//! Build and run: `cargo run --release` in this directory (QEMU mps2-an500, Cortex-M7); the host
+//! side is `host-sim pil`. The panic handler lives only here; with `--features panic-never` it
+//! refers to a symbol that does not exist, so a release image that links proves no panicking path
+//! is reachable.
+#![no_std]
+#![no_main]
+
+mod board;
+
+use core::mem::MaybeUninit;
+use cortex_m_rt::entry;
+use firmware::controller::{Controller, Tuning};
+use firmware::pil::{Bench, Server, Stopwatch};
+
+/// Which part's memory layout this image was linked for.
+#[cfg(not(feature = "part-f405"))]
+const PART: &str = "STM32H743-class Cortex-M7 (2 MB flash, 512 KB RAM)";
+#[cfg(feature = "part-f405")]
+const PART: &str = "STM32F405-class Cortex-M4F (1 MB flash, 128 KB RAM)";
+
+struct Clock(board::Counter);
+
+impl Stopwatch for Clock {
+    fn now(&mut self) -> u32 {
+        self.0.ticks().wrapping_mul(self.0.per_tick)
+    }
+    fn stack_high_water(&mut self) -> u32 {
+        board::stack_high_water()
+    }
+}
+
+#[entry]
+fn main() -> ! {
+    board::paint_stack();
+    let Some(cp) = cortex_m::Peripherals::take() else {
+        halt()
+    };
+    let mut clock = Clock(board::Counter::new(cp.SYST));
+    let mut uart = board::Uart::init();
+    let (ctrl, bench, server) = statics();
+    let running = clock.0.running();
+    cortex_m_semihosting::hprintln!(
+        "firmware-image: {}; stack {} bytes; {} instructions per SysTick tick; counter running: {}",
+        PART,
+        board::stack_size(),
+        clock.0.per_tick,
+        running
+    );
+    loop {
+        if let Some(b) = uart.try_read() {
+            if let Some(reply) = server.on_byte(b, ctrl, bench, &mut clock) {
+                uart.write_all(reply);
+            }
+        }
+    }
+}
+
+/// The controller, the audit's benchmark planner and the link server, constructed in place in
+/// statics at start-up (they are too large for the stack of a small part).
+#[allow(unsafe_code)]
+fn statics() -> (&'static mut Controller, &'static mut Bench, &'static mut Server) {
+    static mut CTRL: MaybeUninit<Controller> = MaybeUninit::uninit();
+    static mut BENCH: MaybeUninit<Bench> = MaybeUninit::uninit();
+    static mut SERVER: Server = Server::new();
+    // SAFETY: called once, from `main`, before any interrupt is enabled (none is); each static
+    // is written before the reference to it is made and never aliased afterwards.
+    unsafe {
+        let c = &mut *(&raw mut CTRL);
+        let b = &mut *(&raw mut BENCH);
+        (
+            c.write(Controller::new(Tuning::default())),
+            b.write(Bench::default()),
+            &mut *(&raw mut SERVER),
+        )
+    }
+}
+
+fn halt() -> ! {
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+#[cfg(not(feature = "panic-never"))]
+#[panic_handler]
+fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
+    // Valves are centred by the hardware watchdog on a real board; here, stop and tell QEMU.
+    cortex_m_semihosting::debug::exit(cortex_m_semihosting::debug::EXIT_FAILURE);
+    halt()
+}
+
+#[cfg(feature = "panic-never")]
+#[panic_handler]
+fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
+    unsafe extern "Rust" {
+        /// Deliberately undefined: any reachable panic makes the link fail with this name.
+        #[link_name = "\n\nerror: a panicking branch is linked into the release image (see firmware-image's panic-never feature)\n\n"]
+        fn panic_is_reachable() -> !;
+    }
+    // SAFETY: never executed in a successful link; the symbol does not exist.
+    #[allow(unsafe_code)]
+    unsafe {
+        panic_is_reachable()
+    }
+}
