@@ -562,8 +562,9 @@ impl Controller {
         if self.machine.phase == StepPhase::Stand {
             // In double support the fixed foot is the more loaded one (with 100 N hysteresis);
             // both feet's poses are known, so switching keeps the estimate continuous.
-            let other = 1 - self.fixed_foot;
-            if frame.feet[other].force_n[2] > frame.feet[self.fixed_foot].force_n[2] + 100.0 {
+            let fixed = self.fixed_foot.min(1);
+            let other = 1 - fixed;
+            if frame.feet[other].force_n[2] > frame.feet[fixed].force_n[2] + 100.0 {
                 self.fixed_foot = other;
             }
             let b = self.support_box();

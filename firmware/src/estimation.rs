@@ -17,7 +17,7 @@ pub struct Butterworth2 {
 impl Butterworth2 {
     /// Cut-off `fc` (Hz) at sample rate `fs` (Hz); `fc` is clamped below 0.45 fs.
     pub fn new(fc: f32, fs: f32) -> Self {
-        let fc = fc.clamp(1e-3 * fs, 0.45 * fs);
+        let fc = crate::num::clamp_f32(fc, 1e-3 * fs, 0.45 * fs);
         let k = libm::tanf(core::f32::consts::PI * fc / fs);
         let q = core::f32::consts::FRAC_1_SQRT_2;
         let norm = 1.0 / (1.0 + k / q + k * k);

@@ -161,3 +161,10 @@ pub fn cast_vector<T: Real, const N: usize>(v: &[f64; N]) -> [T; N] {
     }
     out
 }
+
+/// `v` limited to `[lo, hi]` without `f32::clamp`'s panic on `lo > hi` or NaN bounds: NaN `v`
+/// gives `lo`, and `lo > hi` gives `hi`. For bounds computed at run time (limits minus margins,
+/// durations).
+pub fn clamp_f32(v: f32, lo: f32, hi: f32) -> f32 {
+    v.max(lo).min(hi)
+}

@@ -146,7 +146,8 @@ impl TorqueLoop {
             }
             let r = moment_arm(j, qj);
             let lim = s.integrator_limit_nm;
-            self.integral[j] = (self.integral[j] + s.k_tau * (t - r * u) * dt).clamp(-lim, lim);
+            self.integral[j] =
+                crate::num::clamp_f32(self.integral[j] + s.k_tau * (t - r * u) * dt, -lim, lim);
             let u_des = (t + self.integral[j]) / r;
             let v = s.ku * u_des + s.kv * r * qdj;
             let counts = v * VALVE_FULL_SCALE as f32;

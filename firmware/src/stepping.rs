@@ -83,7 +83,7 @@ impl Quintic {
 
     /// (position, velocity, acceleration) at `t`, clamped to [0, T] (held at the ends).
     pub fn eval(&self, t: f32) -> [f32; 3] {
-        let t = t.clamp(0.0, self.duration);
+        let t = crate::num::clamp_f32(t, 0.0, self.duration);
         let c = &self.c;
         let p = c[0] + t * (c[1] + t * (c[2] + t * (c[3] + t * (c[4] + t * c[5]))));
         let v = c[1] + t * (2.0 * c[2] + t * (3.0 * c[3] + t * (4.0 * c[4] + t * 5.0 * c[5])));
@@ -350,7 +350,7 @@ impl StepMachine {
         let shift_end = SHIFT_END_FRACTION;
         let shift = |t: f32| {
             let lift = self.timing.liftoff_s.max(1e-3);
-            (0.5 - (0.5 - shift_end) * (t / lift)).clamp(shift_end, 0.5)
+            crate::num::clamp_f32(0.5 - (0.5 - shift_end) * (t / lift), shift_end, 0.5)
         };
         let swing = match self.phase {
             StepPhase::Stand => 1.0,

@@ -96,6 +96,7 @@ fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
 
 #[cfg(feature = "panic-never")]
 #[panic_handler]
+#[allow(unsafe_code)]
 fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
     unsafe extern "Rust" {
         /// Deliberately undefined: any reachable panic makes the link fail with this name.
@@ -103,7 +104,6 @@ fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
         fn panic_is_reachable() -> !;
     }
     // SAFETY: never executed in a successful link; the symbol does not exist.
-    #[allow(unsafe_code)]
     unsafe {
         panic_is_reachable()
     }

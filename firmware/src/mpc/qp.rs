@@ -447,8 +447,8 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
             for (wi, jq) in w.iter_mut().zip(self.jt[q].iter()) {
                 *wi -= alpha * *jq;
             }
-            for (k, col) in self.jt.iter_mut().enumerate().skip(q) {
-                let vk = if k == q { dq - alpha } else { self.d[k] };
+            for (k, (col, dk)) in self.jt.iter_mut().zip(self.d.iter()).enumerate().skip(q) {
+                let vk = if k == q { dq - alpha } else { *dk };
                 let g = beta * vk;
                 if g != T::ZERO {
                     for (c, wi) in col.iter_mut().zip(w.iter()) {
@@ -519,7 +519,7 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
 
     /// Drops the constraint at active position `l` and restores R to triangular form.
     fn drop_constraint(&mut self, l: usize) {
-        let q = self.q;
+        let q = self.q.min(N);
         if l >= q || q == 0 {
             return;
         }
@@ -604,16 +604,16 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
         let q = self.q.min(N);
         let mut y = [T::ZERO; N];
         // Forward substitution Rᵀy₁ = −b_A.
-        for i in 0..q {
-            let mut acc = -p.rows.rhs(self.act[i]);
+        for (i, &row) in self.act.iter().enumerate().take(q) {
+            let mut acc = -p.rows.rhs(row);
             for (j, yj) in y.iter().enumerate().take(i) {
                 acc -= self.rc[i][j] * *yj;
             }
             let diag = self.rc[i][i];
             y[i] = if diag == T::ZERO { T::ZERO } else { acc / diag };
         }
-        for (k, col) in self.jt.iter().enumerate().skip(q) {
-            y[k] = -dot(col, p.f);
+        for (yk, col) in y.iter_mut().zip(self.jt.iter()).skip(q) {
+            *yk = -dot(col, p.f);
         }
         self.x = [T::ZERO; N];
         for (col, yk) in self.jt.iter().zip(y.iter()) {
@@ -622,11 +622,13 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
             }
         }
         // u = R⁻¹(y₁ + J₁ᵀf), reusing d as the right-hand side and r as the result.
-        for k in 0..q {
-            self.d[k] = y[k] + dot(&self.jt[k], p.f);
+        for ((dk, yk), col) in self.d.iter_mut().zip(y.iter()).zip(self.jt.iter()).take(q) {
+            *dk = *yk + dot(col, p.f);
         }
         self.dual_direction();
-        self.u[..q].copy_from_slice(&self.r[..q]);
+        for (uk, rk) in self.u.iter_mut().zip(self.r.iter()).take(q) {
+            *uk = *rk;
+        }
     }
 
     /// The main Goldfarb-Idnani loop.

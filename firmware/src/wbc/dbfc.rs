@@ -144,10 +144,15 @@ impl ContactSolver {
                 ([(5, -1.0), (2, -c.yaw_coefficient)], 0.0),
             ];
             for (k, (terms, rhs)) in rows.iter().enumerate() {
+                let (Some(row), Some(b)) = (self.a.get_mut(r0 + k), self.b.get_mut(r0 + k)) else {
+                    continue;
+                };
                 for (v, coef) in terms {
-                    self.a[r0 + k][o + v] += coef;
+                    if let Some(x) = row.get_mut(o + v) {
+                        *x += coef;
+                    }
                 }
-                self.b[r0 + k] = *rhs;
+                *b = *rhs;
             }
         }
         let zero = ContactWrenches {

@@ -199,7 +199,7 @@ impl Ik {
         for j in 0..NJ {
             let [lo, hi] = model.limits[j];
             let m = self.settings.limit_margin;
-            self.q[j] = (self.q[j] + dt * nu[6 + j]).clamp(lo + m, hi - m);
+            self.q[j] = crate::num::clamp_f32(self.q[j] + dt * nu[6 + j], lo + m, hi - m);
         }
     }
 }
