@@ -56,6 +56,26 @@ pub struct Outcome {
     pub max_com_drift: f64,
 }
 
+/// Where the controller runs: its two ticks, given the plant's HAL.
+pub trait Brain {
+    /// The 5 kHz servo tick: reads loads from `hal`, writes a valve command to it.
+    fn servo(&mut self, hal: &mut SimHal) -> Result<(), String>;
+    /// The 400 Hz balance tick: reads a sensor frame from `hal`; returns the telemetry.
+    fn balance(&mut self, hal: &mut SimHal) -> Result<Telemetry, String>;
+}
+
+/// The firmware controller in this process.
+impl Brain for Controller {
+    fn servo(&mut self, hal: &mut SimHal) -> Result<(), String> {
+        self.servo_tick(hal);
+        Ok(())
+    }
+    fn balance(&mut self, hal: &mut SimHal) -> Result<Telemetry, String> {
+        self.balance_tick(hal);
+        Ok(self.telemetry)
+    }
+}
+
 /// The closed loop.
 #[derive(Debug)]
 pub struct ClosedLoop {
@@ -104,30 +124,32 @@ impl ClosedLoop {
         })
     }
 
-    /// Runs `seconds` more, logging at 400 Hz.
+    /// Runs `seconds` more with the controller in this process, logging at 400 Hz.
     pub fn run(&mut self, seconds: f64) -> Result<(), String> {
-        // Both ticks drive the one controller (never at the same time).
-        let ctrl = std::cell::RefCell::new(&mut self.ctrl);
-        let log = &mut self.log;
-        let touchdowns = &mut self.touchdowns;
-        let last_phase = &mut self.last_phase;
-        let skeleton = &mut self.skeleton;
-        self.hal.run(
+        let ctrl: &mut Controller = &mut self.ctrl;
+        drive(
+            &mut self.hal,
+            ctrl,
+            &mut self.log,
+            &mut self.touchdowns,
+            &mut self.last_phase,
+            &mut self.skeleton,
             seconds,
-            |hal| ctrl.borrow_mut().servo_tick(hal),
-            |hal| {
-                let mut ctrl = ctrl.borrow_mut();
-                ctrl.balance_tick(hal);
-                let ph = ctrl.telemetry.phase;
-                if *last_phase == StepPhase::Swing && ph == StepPhase::Touch {
-                    *touchdowns += 1;
-                }
-                *last_phase = ph;
-                log.push(sample(hal, &ctrl.telemetry));
-                if log.len() % 8 == 1 {
-                    skeleton.push((hal.robot.plant.time_s, hal.robot.body_origins()));
-                }
-            },
+        )
+    }
+
+    /// Runs `seconds` more with the controller behind `brain` (e.g. on an MCU across a link)
+    /// instead of [`ClosedLoop::ctrl`], logging at 400 Hz: the same plant, HAL and log as
+    /// [`ClosedLoop::run`].
+    pub fn run_with(&mut self, brain: &mut dyn Brain, seconds: f64) -> Result<(), String> {
+        drive(
+            &mut self.hal,
+            brain,
+            &mut self.log,
+            &mut self.touchdowns,
+            &mut self.last_phase,
+            &mut self.skeleton,
+            seconds,
         )
     }
 
@@ -310,6 +332,36 @@ impl ClosedLoop {
                 .collect(),
         }
     }
+}
+
+/// The closed loop's inner loop: both ticks drive the one brain (never at the same time).
+fn drive(
+    hal: &mut SimHal,
+    brain: &mut dyn Brain,
+    log: &mut Vec<Sample>,
+    touchdowns: &mut u32,
+    last_phase: &mut StepPhase,
+    skeleton: &mut Vec<(f64, Vec<[f64; 3]>)>,
+    seconds: f64,
+) -> Result<(), String> {
+    let brain = std::cell::RefCell::new(brain);
+    hal.try_run(
+        seconds,
+        |hal| brain.borrow_mut().servo(hal),
+        |hal| {
+            let tm = brain.borrow_mut().balance(hal)?;
+            let ph = tm.phase;
+            if *last_phase == StepPhase::Swing && ph == StepPhase::Touch {
+                *touchdowns += 1;
+            }
+            *last_phase = ph;
+            log.push(sample(hal, &tm));
+            if log.len() % 8 == 1 {
+                skeleton.push((hal.robot.plant.time_s, hal.robot.body_origins()));
+            }
+            Ok(())
+        },
+    )
 }
 
 fn sample(hal: &mut SimHal, tm: &Telemetry) -> Sample {

@@ -13,6 +13,7 @@ pub mod contact;
 pub mod dynamics;
 pub mod hydraulics;
 pub mod model_info;
+pub mod pil;
 pub mod plan;
 pub mod plot;
 pub mod push;

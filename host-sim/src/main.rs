@@ -69,6 +69,46 @@ struct PushCli {
     out: PathBuf,
 }
 
+#[derive(clap::Args, Debug, Clone)]
+struct PilCli {
+    /// Impulse [N·s] of the push (a constant force at the pelvis over --duration).
+    #[arg(long, default_value_t = 23.0, allow_negative_numbers = true)]
+    impulse: f64,
+    /// Direction [deg]: 0 from behind (forward), 90 toward the left, 180 backward, -90 right.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    heading: f64,
+    /// Push duration [s].
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
+    duration: f64,
+    /// Seconds simulated after the push starts.
+    #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
+    after: f64,
+    /// Plant masses relative to the controller's model.
+    #[arg(long, default_value_t = 1.03, allow_negative_numbers = true)]
+    plant_mass_scale: f64,
+    /// Emulated board: m7 (mps2-an500, the reference) or m4f (mps2-an386).
+    #[arg(long, value_enum, default_value_t = BoardArg::M7)]
+    board: BoardArg,
+    /// A prebuilt image (default: build firmware/image for the board).
+    #[arg(long)]
+    image: Option<PathBuf>,
+    /// Before every N-th request, send a copy with a flipped bit (the MCU must reject it).
+    #[arg(long, default_value_t = 0)]
+    corrupt_every: u32,
+    /// Before every N-th request, send a copy numbered out of order (the MCU must reject it).
+    #[arg(long, default_value_t = 0)]
+    reorder_every: u32,
+    /// Output folder (the PIL run's CSV, plots, animation, and pil.json with the counts).
+    #[arg(long, default_value = "out/pil")]
+    out: PathBuf,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum BoardArg {
+    M7,
+    M4f,
+}
+
 #[derive(Subcommand, Debug)]
 enum Command {
     /// The main job: a ~23 N·s push from behind recovered with a step on the simulated robot;
@@ -80,6 +120,10 @@ enum Command {
     },
     /// One closed-loop push on the simulated robot with the firmware controller.
     Push(PushCli),
+    /// Processor in the loop: the same push with the firmware image on QEMU (mps2-an500, or
+    /// mps2-an386), one framed request per tick over an emulated UART; runs it in process too and
+    /// prints how far the two trajectories are apart. Exit 0 only if both recover alike.
+    Pil(PilCli),
     /// Searches and maps.
     Sweep {
         #[command(subcommand)]
@@ -167,6 +211,7 @@ fn main() -> ExitCode {
             };
             push_command(&a, &p.out)
         }
+        Command::Pil(p) => pil_command(&p),
         Command::Sweep {
             kind: SweepKind::MaxImpulse { iterations, out },
         } => sweep_command(iterations, &out),
@@ -277,6 +322,101 @@ fn push_command(a: &host_sim::push::PushArgs, out: &std::path::Path) -> ExitCode
         out.display()
     ));
     if o.recovered {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    }
+}
+
+fn pil_command(p: &PilCli) -> ExitCode {
+    use host_sim::pil::{Board, Injection, PilOptions, median_max};
+    let a = host_sim::push::PushArgs {
+        impulse_ns: p.impulse,
+        heading_deg: p.heading,
+        duration_s: p.duration,
+        after_s: p.after,
+        plant_mass_scale: p.plant_mass_scale,
+        ..host_sim::push::PushArgs::default()
+    };
+    let o = PilOptions {
+        board: match p.board {
+            BoardArg::M7 => Board::CortexM7,
+            BoardArg::M4f => Board::CortexM4F,
+        },
+        image: p.image.clone(),
+        inject: Injection {
+            corrupt_every: p.corrupt_every,
+            reorder_every: p.reorder_every,
+        },
+    };
+    say(&format!(
+        "PIL: {:.1} s of simulation, in process and with the firmware on QEMU {} (one link exchange per 5 kHz and 400 Hz tick)...",
+        a.start_s + a.after_s,
+        o.board.qemu_machine().0
+    ));
+    let r = match host_sim::pil::run_pil(&a, &o) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    say(&r.banner);
+    say(&format!("in process: {}", host_sim::push::describe(&a, &r.host_outcome)));
+    say(&format!("on the MCU: {}", host_sim::push::describe(&a, &r.pil_outcome)));
+    let d = &r.diff;
+    say(&format!(
+        "trajectory difference over {} samples: COM {:.3e} m, pelvis {:.3e} m, feet {:.3e} m, estimated COM {:.3e} m; {} phase mismatches; {} ticks with telemetry not bit-identical",
+        d.samples, d.com_m, d.pelvis_m, d.feet_m, d.com_estimate_m, d.phase_mismatches, r.telemetry_mismatches
+    ));
+    let bal: Vec<u32> = r.counts.balance.iter().map(|b| b.0).collect();
+    let with: Vec<u32> = r.counts.balance.iter().filter(|b| b.1).map(|b| b.0).collect();
+    let without: Vec<u32> = r.counts.balance.iter().filter(|b| !b.1).map(|b| b.0).collect();
+    let (sm, sx) = median_max(&r.counts.servo);
+    let (bm, bx) = median_max(&bal);
+    let (wm, wx) = median_max(&with);
+    let (nm, nx) = median_max(&without);
+    say(&format!(
+        "instructions on the MCU: servo tick median {sm} / max {sx}; balance tick median {bm} / max {bx} ({} ticks with a plan: median {wm} / max {wx}; without: median {nm} / max {nx}); stack high-water {} bytes",
+        with.len(), r.stats.stack_high_water
+    ));
+    let l = &r.link;
+    say(&format!(
+        "link: {} requests, {} bytes; injected {} corrupt + {} out-of-order copies, MCU rejected {} ({} checksum + {} order NAKs), {} other NAKs, {} bad replies; wall {:.1} s ({:.2}x real time)",
+        l.requests, l.bytes, l.injected_corrupt, l.injected_reorder, r.stats.rejected, l.nak_checksum, l.nak_order, l.nak_other, l.bad_replies, r.wall_s, r.sim_s / r.wall_s
+    ));
+    if let Err(e) = host_sim::push::write_outputs(&r.pil, &p.out) {
+        eprintln!("error: {e}");
+        return ExitCode::FAILURE;
+    }
+    let json = serde_json::json!({
+        "board": o.board.qemu_machine().0,
+        "banner": r.banner,
+        "sim_s": r.sim_s,
+        "wall_s": r.wall_s,
+        "host_recovered": r.host_outcome.recovered,
+        "pil_recovered": r.pil_outcome.recovered,
+        "steps": [r.host_outcome.steps, r.pil_outcome.steps],
+        "diff": {"samples": d.samples, "com_m": d.com_m, "pelvis_m": d.pelvis_m, "feet_m": d.feet_m,
+                 "com_estimate_m": d.com_estimate_m, "phase_mismatches": d.phase_mismatches,
+                 "telemetry_mismatches": r.telemetry_mismatches},
+        "servo_instructions": r.counts.servo,
+        "balance_instructions": bal,
+        "balance_planned": r.counts.balance.iter().map(|b| b.1).collect::<Vec<_>>(),
+        "stack_high_water": r.stats.stack_high_water,
+        "rejected": r.stats.rejected,
+        "injected": l.injected_corrupt + l.injected_reorder,
+    });
+    if let Err(e) = std::fs::write(p.out.join("pil.json"), json.to_string()) {
+        eprintln!("error: {}: {e}", p.out.display());
+        return ExitCode::FAILURE;
+    }
+    say(&format!("wrote {0}/run.csv, plots, animation.html and pil.json", p.out.display()));
+    let injected = l.injected_corrupt + l.injected_reorder;
+    if r.host_outcome.recovered == r.pil_outcome.recovered
+        && r.host_outcome.steps == r.pil_outcome.steps
+        && r.stats.rejected as u64 == injected
+    {
         ExitCode::SUCCESS
     } else {
         ExitCode::FAILURE

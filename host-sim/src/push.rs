@@ -46,6 +46,14 @@ impl Default for PushArgs {
 
 /// Runs one push; errors name the invalid argument.
 pub fn run_push(a: &PushArgs) -> Result<(ClosedLoop, Outcome), String> {
+    let (mut cl, seconds) = setup_push(a)?;
+    cl.run(seconds)?;
+    let o = cl.outcome();
+    Ok((cl, o))
+}
+
+/// The closed loop of one push, not yet run, and the seconds to run it for.
+pub fn setup_push(a: &PushArgs) -> Result<(ClosedLoop, f64), String> {
     for (name, v, ok) in [
         ("impulse", a.impulse_ns, a.impulse_ns >= 0.0),
         ("duration", a.duration_s, a.duration_s > 0.0),
@@ -78,10 +86,8 @@ pub fn run_push(a: &PushArgs) -> Result<(ClosedLoop, Outcome), String> {
     } else {
         Vec::new()
     };
-    let mut cl = ClosedLoop::new(PRIMUS_URDF, &cfg, tuning, a.plant_mass_scale, &pushes)?;
-    cl.run(a.start_s + a.after_s)?;
-    let o = cl.outcome();
-    Ok((cl, o))
+    let cl = ClosedLoop::new(PRIMUS_URDF, &cfg, tuning, a.plant_mass_scale, &pushes)?;
+    Ok((cl, a.start_s + a.after_s))
 }
 
 /// Writes `run.csv`, `com_cop.{png,svg}`, `topdown.{png,svg}` and `animation.html` into `dir`.

@@ -126,13 +126,34 @@ impl SimHal {
         mut servo: impl FnMut(&mut SimHal),
         mut balance: impl FnMut(&mut SimHal),
     ) -> Result<(), String> {
+        self.try_run(
+            seconds,
+            |h| {
+                servo(h);
+                Ok(())
+            },
+            |h| {
+                balance(h);
+                Ok(())
+            },
+        )
+    }
+
+    /// [`SimHal::run`] with ticks that can fail (a controller across a link): stops at the first
+    /// error and returns it.
+    pub fn try_run(
+        &mut self,
+        seconds: f64,
+        mut servo: impl FnMut(&mut SimHal) -> Result<(), String>,
+        mut balance: impl FnMut(&mut SimHal) -> Result<(), String>,
+    ) -> Result<(), String> {
         let steps = (seconds * PHYSICS_HZ as f64).round() as u64;
         for _ in 0..steps {
             if self.step.is_multiple_of(PHYSICS_HZ / BALANCE_HZ) {
-                balance(self);
+                balance(self)?;
             }
             if self.step.is_multiple_of(PHYSICS_HZ / SERVO_HZ) {
-                servo(self);
+                servo(self)?;
             }
             self.physics_step()?;
         }
