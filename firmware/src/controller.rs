@@ -198,6 +198,51 @@ struct ActivePlan {
     cop: [[f32; N_HORIZON]; 2],
 }
 
+/// Bytes of the controller's parts on the target it is compiled for (the memory audit reads the
+/// image's copy of these sizes; the names are in the same order). The last entry is the rest:
+/// buffers, scalars and padding.
+pub const MEMORY_MAP: [(&str, usize); 12] = {
+    use core::mem::size_of;
+    let parts = [
+        (
+            "wbc::model (kinematic/inertial tables, FK state)",
+            size_of::<Model>(),
+        ),
+        (
+            "estimation::BaseEstimator (floating base, filters)",
+            size_of::<BaseEstimator>(),
+        ),
+        ("estimation::ComKalman", size_of::<ComKalman>()),
+        (
+            "mpc::StepPlanner<f64> (PR-MPC, QP workspaces)",
+            size_of::<StepPlanner<f64>>(),
+        ),
+        ("stepping::StepMachine", size_of::<StepMachine>()),
+        ("active plan (COM spline)", size_of::<Option<ActivePlan>>()),
+        ("stepping::SwingTrajectory", size_of::<SwingTrajectory>()),
+        ("wbc::ik::Ik", size_of::<Ik>()),
+        (
+            "wbc::dbfc::ContactSolver (contact QP)",
+            size_of::<ContactSolver>(),
+        ),
+        ("servo::TorqueLoop (400 Hz)", size_of::<TorqueLoop>()),
+        (
+            "servo::JointServo (5 kHz, fixed point)",
+            size_of::<JointServo>(),
+        ),
+    ];
+    let mut out = [("rest (frame, telemetry, scalars, padding)", 0); 12];
+    let mut sum = 0;
+    let mut i = 0;
+    while i < parts.len() {
+        out[i] = parts[i];
+        sum += parts[i].1;
+        i += 1;
+    }
+    out[11].1 = size_of::<Controller>() - sum;
+    out
+};
+
 /// The balance controller. Large (the planner's QP workspaces): keep it in a `static` or a box.
 #[derive(Debug, Clone)]
 pub struct Controller {

@@ -22,7 +22,9 @@ use crate::mpc::planner::{N_CON, N_VAR};
 use crate::mpc::qp::DualActiveSet;
 use crate::mpc::{AxisState, LipmState, PlanRequest, StepMode, StepPlanner};
 use crate::stepping::StepPhase;
-use hal::link::{self, Decoder, LinkError, MAX_FRAME, MAX_PAYLOAD, Reader, SeqCheck, SeqVerdict, Writer};
+use hal::link::{
+    self, Decoder, LinkError, MAX_FRAME, MAX_PAYLOAD, Reader, SeqCheck, SeqVerdict, Writer,
+};
 use hal::sensors::{LoadFrame, LoadSource, SensorFrame, SensorSource};
 use hal::valves::{ValveCommand, ValveSink};
 use hal::{ErrorKind, ErrorType, Side};
@@ -212,7 +214,11 @@ pub fn decode_request(kind: u8, payload: &[u8]) -> Result<Request, LinkError> {
             let mut right = [0.0; 2];
             r.f64s(&mut left)?;
             r.f64s(&mut right)?;
-            let swing = if r.u8()? != 0 { Side::Right } else { Side::Left };
+            let swing = if r.u8()? != 0 {
+                Side::Right
+            } else {
+                Side::Left
+            };
             let mut step_ref = [0.0; 2];
             r.f64s(&mut step_ref)?;
             let mode = if r.u8()? != 0 {
@@ -340,7 +346,11 @@ pub fn decode_tick_report(payload: &[u8]) -> Result<TickReport, LinkError> {
 }
 
 /// Encodes a servo tick's reply.
-pub fn encode_valves(instructions: u32, cmd: Option<&ValveCommand>, buf: &mut [u8; MAX_PAYLOAD]) -> Option<usize> {
+pub fn encode_valves(
+    instructions: u32,
+    cmd: Option<&ValveCommand>,
+    buf: &mut [u8; MAX_PAYLOAD],
+) -> Option<usize> {
     let mut w = Writer::new(buf);
     w.u32(instructions).u8(cmd.is_some() as u8);
     link::put_valve_command(&mut w, cmd.unwrap_or(&ValveCommand::default()));
@@ -525,7 +535,9 @@ impl Server {
         self.stats
     }
 
-    /// Feeds one received byte; returns the reply to transmit when a request completes.
+    /// Feeds one received byte; returns the reply to transmit when a request completes. Kept out
+    /// of line so the stack audit can bound one request's call tree on its own.
+    #[inline(never)]
     pub fn on_byte<S: Stopwatch>(
         &mut self,
         byte: u8,
@@ -623,7 +635,12 @@ impl Server {
 impl Bench {
     /// Plans `req` (warm: from the previous benchmark plan's active sets), then re-solves each
     /// axis' QP alone on the same workspace with the same start, timing both.
-    pub fn run<S: Stopwatch>(&mut self, req: &PlanRequest<f64>, warm: bool, sw: &mut S) -> PlanReport {
+    pub fn run<S: Stopwatch>(
+        &mut self,
+        req: &PlanRequest<f64>,
+        warm: bool,
+        sw: &mut S,
+    ) -> PlanReport {
         let starts = [0, 1].map(|a| {
             if warm {
                 self.planner

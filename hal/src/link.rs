@@ -74,9 +74,9 @@ impl LinkError {
 
 /// CRC-16/CCITT-FALSE of `data`, continuing from `crc` (start with `0xFFFF`).
 pub const fn crc16(mut crc: u16, data: &[u8]) -> u16 {
-    let mut i = 0;
-    while i < data.len() {
-        crc ^= (data[i] as u16) << 8;
+    let mut rest = data;
+    while let [byte, tail @ ..] = rest {
+        crc ^= (*byte as u16) << 8;
         let mut b = 0;
         while b < 8 {
             crc = if crc & 0x8000 != 0 {
@@ -86,7 +86,7 @@ pub const fn crc16(mut crc: u16, data: &[u8]) -> u16 {
             };
             b += 1;
         }
-        i += 1;
+        rest = tail;
     }
     crc
 }
@@ -546,7 +546,10 @@ mod tests {
         out[..n].to_vec()
     }
 
-    fn decode_all(bytes: &[u8]) -> Vec<Result<(u8, u16, Vec<u8>), LinkError>> {
+    /// (kind, seq, payload) of each decoded frame, or why it was rejected.
+    type Decoded = Result<(u8, u16, Vec<u8>), LinkError>;
+
+    fn decode_all(bytes: &[u8]) -> Vec<Decoded> {
         let mut d = Decoder::new();
         let mut got = Vec::new();
         for b in bytes {
@@ -594,7 +597,8 @@ mod tests {
                 // A flipped length field can swallow the next frame's bytes as payload; the
                 // decoder must still report an error, never a false frame.
                 assert!(
-                    got.iter().all(|r| r.is_err() || matches!(r, Ok((_, 301, _)))),
+                    got.iter()
+                        .all(|r| r.is_err() || matches!(r, Ok((_, 301, _)))),
                     "bit {bit}: {got:?}"
                 );
             } else {

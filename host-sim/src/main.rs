@@ -362,28 +362,63 @@ fn pil_command(p: &PilCli) -> ExitCode {
         }
     };
     say(&r.banner);
-    say(&format!("in process: {}", host_sim::push::describe(&a, &r.host_outcome)));
-    say(&format!("on the MCU: {}", host_sim::push::describe(&a, &r.pil_outcome)));
+    say(&format!(
+        "in process: {}",
+        host_sim::push::describe(&a, &r.host_outcome)
+    ));
+    say(&format!(
+        "on the MCU: {}",
+        host_sim::push::describe(&a, &r.pil_outcome)
+    ));
     let d = &r.diff;
     say(&format!(
         "trajectory difference over {} samples: COM {:.3e} m, pelvis {:.3e} m, feet {:.3e} m, estimated COM {:.3e} m; {} phase mismatches; {} ticks with telemetry not bit-identical",
-        d.samples, d.com_m, d.pelvis_m, d.feet_m, d.com_estimate_m, d.phase_mismatches, r.telemetry_mismatches
+        d.samples,
+        d.com_m,
+        d.pelvis_m,
+        d.feet_m,
+        d.com_estimate_m,
+        d.phase_mismatches,
+        r.telemetry_mismatches
     ));
     let bal: Vec<u32> = r.counts.balance.iter().map(|b| b.0).collect();
-    let with: Vec<u32> = r.counts.balance.iter().filter(|b| b.1).map(|b| b.0).collect();
-    let without: Vec<u32> = r.counts.balance.iter().filter(|b| !b.1).map(|b| b.0).collect();
+    let with: Vec<u32> = r
+        .counts
+        .balance
+        .iter()
+        .filter(|b| b.1)
+        .map(|b| b.0)
+        .collect();
+    let without: Vec<u32> = r
+        .counts
+        .balance
+        .iter()
+        .filter(|b| !b.1)
+        .map(|b| b.0)
+        .collect();
     let (sm, sx) = median_max(&r.counts.servo);
     let (bm, bx) = median_max(&bal);
     let (wm, wx) = median_max(&with);
     let (nm, nx) = median_max(&without);
     say(&format!(
         "instructions on the MCU: servo tick median {sm} / max {sx}; balance tick median {bm} / max {bx} ({} ticks with a plan: median {wm} / max {wx}; without: median {nm} / max {nx}); stack high-water {} bytes",
-        with.len(), r.stats.stack_high_water
+        with.len(),
+        r.stats.stack_high_water
     ));
     let l = &r.link;
     say(&format!(
         "link: {} requests, {} bytes; injected {} corrupt + {} out-of-order copies, MCU rejected {} ({} checksum + {} order NAKs), {} other NAKs, {} bad replies; wall {:.1} s ({:.2}x real time)",
-        l.requests, l.bytes, l.injected_corrupt, l.injected_reorder, r.stats.rejected, l.nak_checksum, l.nak_order, l.nak_other, l.bad_replies, r.wall_s, r.sim_s / r.wall_s
+        l.requests,
+        l.bytes,
+        l.injected_corrupt,
+        l.injected_reorder,
+        r.stats.rejected,
+        l.nak_checksum,
+        l.nak_order,
+        l.nak_other,
+        l.bad_replies,
+        r.wall_s,
+        r.sim_s / r.wall_s
     ));
     if let Err(e) = host_sim::push::write_outputs(&r.pil, &p.out) {
         eprintln!("error: {e}");
@@ -411,7 +446,10 @@ fn pil_command(p: &PilCli) -> ExitCode {
         eprintln!("error: {}: {e}", p.out.display());
         return ExitCode::FAILURE;
     }
-    say(&format!("wrote {0}/run.csv, plots, animation.html and pil.json", p.out.display()));
+    say(&format!(
+        "wrote {0}/run.csv, plots, animation.html and pil.json",
+        p.out.display()
+    ));
     let injected = l.injected_corrupt + l.injected_reorder;
     if r.host_outcome.recovered == r.pil_outcome.recovered
         && r.host_outcome.steps == r.pil_outcome.steps

@@ -176,16 +176,22 @@ impl<T: Read + Write> LinkClient<T> {
         let count = self.counters.requests + 1;
         // The very first request fixes the MCU's sequence origin, so faults start after it.
         if count > 1 {
-            if self.inject.corrupt_every > 0 && count.is_multiple_of(self.inject.corrupt_every as u64)
+            if self.inject.corrupt_every > 0
+                && count.is_multiple_of(self.inject.corrupt_every as u64)
             {
                 let mut bad = good.clone();
                 // Flip a bit in the middle of the payload (or in the checksum of an empty one).
-                let at = if n > 0 { HEADER_LEN + n / 2 } else { bad.len() - 1 };
+                let at = if n > 0 {
+                    HEADER_LEN + n / 2
+                } else {
+                    bad.len() - 1
+                };
                 bad[at] ^= 0x10;
                 self.counters.injected_corrupt += 1;
                 self.inject_bad(bad, LinkError::Checksum)?;
             }
-            if self.inject.reorder_every > 0 && count.is_multiple_of(self.inject.reorder_every as u64)
+            if self.inject.reorder_every > 0
+                && count.is_multiple_of(self.inject.reorder_every as u64)
             {
                 let ahead = Self::frame(kind_byte, self.seq.wrapping_add(2), &payload[..n])?;
                 self.counters.injected_reorder += 1;
@@ -385,25 +391,46 @@ pub fn qemu_binary() -> PathBuf {
 
 /// Builds the firmware image for `board` (release, LTO) and returns the ELF's path.
 pub fn build_image(board: Board, extra_features: &[&str]) -> Result<PathBuf, String> {
+    build_image_with(board, extra_features, false)
+}
+
+/// [`build_image`], optionally with `-Z emit-stack-sizes` (a `.stack_sizes` section per function;
+/// unstable, enabled on the stable toolchain with `RUSTC_BOOTSTRAP=1`). Each variant has its own
+/// target folder under `target/image/`.
+pub fn build_image_with(
+    board: Board,
+    extra_features: &[&str],
+    stack_sizes: bool,
+) -> Result<PathBuf, String> {
     let dir = repo_root().join("firmware/image");
     let mut features: Vec<&str> = extra_features.to_vec();
-    let (cpu, sub) = match board {
+    let (cpu, board_name) = match board {
         Board::CortexM7 => ("cortex-m7", "m7"),
         Board::CortexM4F => {
             features.push("part-f405");
             ("cortex-m4", "m4f")
         }
     };
+    let mut sub = board_name.to_string();
+    for f in extra_features {
+        sub.push('-');
+        sub.push_str(f);
+    }
+    let mut flags = format!("-C link-arg=-Tlink.x -C target-cpu={cpu}");
+    if stack_sizes {
+        sub.push_str("-stack-sizes");
+        flags.push_str(" -Z emit-stack-sizes");
+    }
     let target_dir = repo_root().join("target/image").join(sub);
     let mut cmd = Command::new(std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into()));
     cmd.current_dir(&dir)
         .args(["build", "--release", "--quiet", "--target-dir"])
         .arg(&target_dir)
-        .env(
-            // Replaces the config file's flags (cargo takes RUSTFLAGS over target.*.rustflags).
-            "RUSTFLAGS",
-            format!("-C link-arg=-Tlink.x -C target-cpu={cpu}"),
-        );
+        // Replaces the config file's flags (cargo takes RUSTFLAGS over target.*.rustflags).
+        .env("RUSTFLAGS", flags);
+    if stack_sizes {
+        cmd.env("RUSTC_BOOTSTRAP", "1");
+    }
     if !features.is_empty() {
         cmd.args(["--features", &features.join(",")]);
     }
@@ -411,7 +438,9 @@ pub fn build_image(board: Board, extra_features: &[&str]) -> Result<PathBuf, Str
         .status()
         .map_err(|e| format!("running cargo for the image: {e}"))?;
     if !status.success() {
-        return Err(format!("building the {sub} image failed ({status})"));
+        return Err(format!(
+            "building the {board_name} image with features {features:?} failed ({status})"
+        ));
     }
     Ok(target_dir.join("thumbv7em-none-eabihf/release/firmware-image"))
 }
@@ -427,7 +456,10 @@ pub struct QemuImage {
 impl QemuImage {
     /// Boots `elf` on `board` under `-icount shift=0` (one instruction = 1 ns of virtual time,
     /// so SysTick counts instructions) and connects to its UART0.
-    pub fn boot(elf: &Path, board: Board) -> Result<(QemuImage, std::os::unix::net::UnixStream), String> {
+    pub fn boot(
+        elf: &Path,
+        board: Board,
+    ) -> Result<(QemuImage, std::os::unix::net::UnixStream), String> {
         use std::os::unix::net::UnixListener;
         if !elf.exists() {
             return Err(format!("no image at {}", elf.display()));
@@ -445,9 +477,18 @@ impl QemuImage {
             .map_err(|e| format!("socket: {e}"))?;
         let (machine, cpu) = board.qemu_machine();
         let qemu = qemu_binary();
-        let out = std::fs::File::create(&console).map_err(|e| format!("{}: {e}", console.display()))?;
+        let out =
+            std::fs::File::create(&console).map_err(|e| format!("{}: {e}", console.display()))?;
         let child = Command::new(&qemu)
-            .args(["-machine", machine, "-cpu", cpu, "-nographic", "-monitor", "none"])
+            .args([
+                "-machine",
+                machine,
+                "-cpu",
+                cpu,
+                "-nographic",
+                "-monitor",
+                "none",
+            ])
             .args(["-semihosting-config", "enable=on,target=native"])
             .args(["-icount", "shift=0,align=off,sleep=off"])
             .arg("-chardev")

@@ -5,7 +5,9 @@
 use firmware::controller::Tuning;
 use firmware::mpc::StepPlanner;
 use firmware::pil::{self, Request, kind};
-use host_sim::pil::{Board, Injection, LinkClient, Loopback, QemuImage, compare, run_over, same_bits};
+use host_sim::pil::{
+    Board, Injection, LinkClient, Loopback, QemuImage, compare, run_over, same_bits,
+};
 use host_sim::push::{PushArgs, setup_push};
 
 fn args(after_s: f64) -> PushArgs {
@@ -31,20 +33,34 @@ fn loopback_link_reproduces_the_in_process_loop_and_rejects_injected_faults() {
 
     let d = compare(&host.log, &pil.log);
     assert_eq!(d.samples, host.log.len());
-    assert_eq!((d.com_m, d.pelvis_m, d.feet_m, d.com_estimate_m), (0.0, 0.0, 0.0, 0.0));
+    assert_eq!(
+        (d.com_m, d.pelvis_m, d.feet_m, d.com_estimate_m),
+        (0.0, 0.0, 0.0, 0.0)
+    );
     assert_eq!(d.phase_mismatches, 0);
-    assert!(host.log.iter().zip(&pil.log).all(|(h, p)| same_bits(&h.telemetry, &p.telemetry)));
+    assert!(
+        host.log
+            .iter()
+            .zip(&pil.log)
+            .all(|(h, p)| same_bits(&h.telemetry, &p.telemetry))
+    );
     // The scenario did something: the push made the controller plan a step.
     assert!(pil.outcome().plans > 0, "{:?}", pil.outcome());
 
     let l = brain.client.counters;
     let requests = (seconds * 5000.0).round() as u64 + (seconds * 400.0).round() as u64 + 1;
-    assert_eq!(l.requests, requests, "one request per tick plus the stats request");
+    assert_eq!(
+        l.requests, requests,
+        "one request per tick plus the stats request"
+    );
     assert_eq!(l.injected_corrupt, (requests - 1) / 7);
     assert_eq!(l.injected_reorder, (requests - 1) / 11);
     assert_eq!(l.nak_checksum, l.injected_corrupt);
     assert_eq!(l.nak_order, l.injected_reorder);
-    assert_eq!(stats.rejected as u64, l.injected_corrupt + l.injected_reorder);
+    assert_eq!(
+        stats.rejected as u64,
+        l.injected_corrupt + l.injected_reorder
+    );
     assert_eq!((l.nak_other, l.bad_replies), (0, 0));
     assert_eq!(stats.balance_ticks as usize, host.log.len());
 }
@@ -57,7 +73,7 @@ fn a_repeated_request_is_answered_from_the_cache_without_running_the_tick_again(
     let n = pil::encode_request(&Request::Stats, &mut payload).unwrap();
     let f = hal::link::encode(kind::STATS, 40, &payload[..n], &mut out).unwrap();
     use std::io::{Read, Write};
-    let mut read_all = |lb: &mut Loopback| {
+    let read_all = |lb: &mut Loopback| {
         let mut buf = [0u8; 4096];
         let n = lb.read(&mut buf).unwrap_or(0);
         buf[..n].to_vec()
@@ -78,7 +94,10 @@ fn a_repeated_request_is_answered_from_the_cache_without_running_the_tick_again(
     let f3 = hal::link::encode(0x55, 41, &[], &mut out).unwrap();
     lb.write_all(&out[..f3]).unwrap();
     let nak = read_all(&mut lb);
-    assert_eq!((nak[2], nak[7]), (kind::NAK, hal::link::LinkError::Kind.code()));
+    assert_eq!(
+        (nak[2], nak[7]),
+        (kind::NAK, hal::link::LinkError::Kind.code())
+    );
     // The next request in order is served: one repeat and two rejections so far.
     let f4 = hal::link::encode(kind::STATS, 41, &payload[..n], &mut out).unwrap();
     lb.write_all(&out[..f4]).unwrap();
@@ -127,11 +146,26 @@ fn qemu_image_reproduces_the_in_process_loop() {
     let stats = brain.client.stats().unwrap();
     let d = compare(&host.log, &pil.log);
     assert_eq!((d.com_m, d.pelvis_m, d.feet_m), (0.0, 0.0, 0.0), "{d:?}");
-    assert!(host.log.iter().zip(&pil.log).all(|(h, p)| same_bits(&h.telemetry, &p.telemetry)));
-    assert_eq!(stats.rejected as u64, brain.client.counters.injected_corrupt);
-    assert!(img.console().contains("instructions per SysTick tick"), "{}", img.console());
+    assert!(
+        host.log
+            .iter()
+            .zip(&pil.log)
+            .all(|(h, p)| same_bits(&h.telemetry, &p.telemetry))
+    );
+    assert_eq!(
+        stats.rejected as u64,
+        brain.client.counters.injected_corrupt
+    );
+    assert!(
+        img.console().contains("instructions per SysTick tick"),
+        "{}",
+        img.console()
+    );
     // The counts are real: a balance tick is far more work than a servo tick.
     let servo_max = brain.counts.servo.iter().copied().max().unwrap();
     let bal_max = brain.counts.balance.iter().map(|b| b.0).max().unwrap();
-    assert!(servo_max > 100 && bal_max > 50 * servo_max, "{servo_max} {bal_max}");
+    assert!(
+        servo_max > 100 && bal_max > 50 * servo_max,
+        "{servo_max} {bal_max}"
+    );
 }

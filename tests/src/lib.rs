@@ -1,6 +1,7 @@
 //! Shared helpers for the cross-crate verification tests: a clarabel reference solve, KKT
 //! residuals, and generators of PR-MPC and random QP instances.
 
+pub mod audit;
 pub mod bench_set;
 
 use clarabel::algebra::CscMatrix;

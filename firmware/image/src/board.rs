@@ -146,13 +146,14 @@ pub fn stack_size() -> u32 {
     (hi as usize - lo as usize) as u32
 }
 
-/// Paints the free stack, leaving 256 bytes below the current stack pointer alone.
+/// Paints the free stack, leaving 64 bytes below the current stack pointer alone (this leaf
+/// function's own frame); those bytes then count as used, so the mark over-states by ≤ 64 B.
 pub fn paint_stack() {
     let (lo, _) = stack_bounds();
-    let sp = cortex_m::register::msp::read() as usize - 256;
+    let sp = cortex_m::register::msp::read() as usize - 64;
     let mut p = lo;
     while (p as usize) < sp {
-        // SAFETY: [__sheap, sp − 256) is RAM that no static occupies and the stack has not
+        // SAFETY: [__sheap, sp − 64) is RAM that no static occupies and the stack has not
         // reached; the loop is bounded by the RAM size.
         unsafe {
             p.write_volatile(PAINT);

@@ -23,6 +23,21 @@ const PART: &str = "STM32H743-class Cortex-M7 (2 MB flash, 512 KB RAM)";
 #[cfg(feature = "part-f405")]
 const PART: &str = "STM32F405-class Cortex-M4F (1 MB flash, 128 KB RAM)";
 
+/// The controller's parts' sizes on this target, kept in the image for the memory audit (which
+/// reads this symbol from the ELF; names: `firmware::controller::MEMORY_MAP`).
+#[allow(unsafe_code)]
+#[used]
+#[unsafe(no_mangle)]
+static CONTROLLER_LAYOUT: [u32; 12] = {
+    let mut out = [0u32; 12];
+    let mut i = 0;
+    while i < 12 {
+        out[i] = firmware::controller::MEMORY_MAP[i].1 as u32;
+        i += 1;
+    }
+    out
+};
+
 struct Clock(board::Counter);
 
 impl Stopwatch for Clock {
@@ -57,32 +72,42 @@ fn main() -> ! {
         running
     );
     loop {
-        if let Some(b) = uart.try_read() {
-            if let Some(reply) = server.on_byte(b, ctrl, bench, &mut clock) {
-                uart.write_all(reply);
-            }
+        if let Some(b) = uart.try_read()
+            && let Some(reply) = server.on_byte(b, ctrl, bench, &mut clock)
+        {
+            uart.write_all(reply);
         }
     }
 }
 
-/// The controller, the audit's benchmark planner and the link server, constructed in place in
-/// statics at start-up (they are too large for the stack of a small part).
+/// The controller, the audit's benchmark planner and the link server, constructed at start-up in
+/// statics (they are too large for the stack of a small part).
 #[allow(unsafe_code)]
-fn statics() -> (&'static mut Controller, &'static mut Bench, &'static mut Server) {
+// `&mut *(&raw mut S)` is the 2024 edition's way to a `static mut` reference (`&mut S` is refused).
+#[allow(clippy::deref_addrof)]
+fn statics() -> (
+    &'static mut Controller,
+    &'static mut Bench,
+    &'static mut Server,
+) {
     static mut CTRL: MaybeUninit<Controller> = MaybeUninit::uninit();
     static mut BENCH: MaybeUninit<Bench> = MaybeUninit::uninit();
     static mut SERVER: Server = Server::new();
     // SAFETY: called once, from `main`, before any interrupt is enabled (none is); each static
     // is written before the reference to it is made and never aliased afterwards.
     unsafe {
-        let c = &mut *(&raw mut CTRL);
-        let b = &mut *(&raw mut BENCH);
         (
-            c.write(Controller::new(Tuning::default())),
-            b.write(Bench::default()),
+            init(&mut *(&raw mut CTRL), || Controller::new(Tuning::default())),
+            init(&mut *(&raw mut BENCH), Bench::default),
             &mut *(&raw mut SERVER),
         )
     }
+}
+
+/// Writes `make()` into `slot`, out of line so each value's temporaries are this frame's alone.
+#[inline(never)]
+fn init<T>(slot: &'static mut MaybeUninit<T>, make: impl FnOnce() -> T) -> &'static mut T {
+    slot.write(make())
 }
 
 fn halt() -> ! {
@@ -109,7 +134,5 @@ fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
         fn panic_is_reachable() -> !;
     }
     // SAFETY: never executed in a successful link; the symbol does not exist.
-    unsafe {
-        panic_is_reachable()
-    }
+    unsafe { panic_is_reachable() }
 }

@@ -748,12 +748,18 @@ impl<T: Real> StepPlanner<T> {
             u.copy_from_slice(&x[..N_HORIZON]);
             plan.cop_increment_m[axis] = u;
             for k in 0..N_HORIZON {
-                let row = |r: usize| {
-                    dot(&self.abar[NS * k + r], &inp.s0) + dot(&self.bbar[NS * k + r], &u)
-                };
-                plan.com_m[axis][k] = row(0);
-                plan.com_vel_mps[axis][k] = row(1);
-                plan.cop_m[axis][k] = row(2);
+                // Rows NS·k + (0, 1, 2) of X = Ā s₀ + B̄ u: COM, COM velocity, COP.
+                let mut s = [T::ZERO; 3];
+                for (r, v) in s.iter_mut().enumerate() {
+                    if let (Some(a), Some(b)) =
+                        (self.abar.get(NS * k + r), self.bbar.get(NS * k + r))
+                    {
+                        *v = dot(a, &inp.s0) + dot(b, &u);
+                    }
+                }
+                plan.com_m[axis][k] = s[0];
+                plan.com_vel_mps[axis][k] = s[1];
+                plan.cop_m[axis][k] = s[2];
             }
             self.last[axis] = Some(sol);
         }

@@ -1,0 +1,668 @@
+//! `cargo run --release -p verification --bin audit [-- --bless]`: the MCU image's static memory
+//! and timing audit, in one command.
+//!
+//! Builds the firmware image for the reference Cortex-M7 (STM32H743-class layout) and the
+//! Cortex-M4F (STM32F405-class), each also with `panic-never` (the link fails if a panicking
+//! branch is reachable) and with `-Z emit-stack-sizes` (the static stack bound). Runs on QEMU
+//! under `-icount shift=0`: the push-recovery scenario processor-in-the-loop (per-tick instruction
+//! counts, painted-stack high-water mark, trajectory against the in-process run) and the 240
+//! benchmark plans of `tests/data/prmpc_bench_set.json` (per-axis QP solve and whole plan, cold
+//! and warm). Writes `tests/audit/report.md` and `report.json`, compares every figure with its
+//! budget and with `tests/audit/blessed.json`, and exits non-zero on a gated budget overrun, a
+//! drift beyond a figure's tolerance, or a PIL run that does not reproduce the in-process one.
+//! `--bless` rewrites the blessed values from this run (after a deliberate change).
+
+use firmware::mpc::StepPlanner;
+use firmware::pil::{self, Request, kind};
+use host_sim::pil::{
+    Board, Injection, LinkClient, PilOptions, QemuImage, build_image, build_image_with, repo_root,
+    run_pil,
+};
+use std::collections::BTreeMap;
+use std::process::ExitCode;
+use verification::audit::{self, Figure, markdown_table, read_image, stack_bound, stats};
+
+/// Per-joint servo budget (ARCHITECTURE.md).
+const SERVO_PER_JOINT: f64 = 200.0;
+/// Balance tick worst case, instructions.
+const BALANCE_BUDGET: f64 = 1.2e6;
+/// QP solve worst case, instructions.
+const QP_BUDGET: f64 = 3.0e5;
+
+struct Part {
+    board: Board,
+    key: &'static str,
+    name: &'static str,
+    flash: f64,
+    ram: f64,
+    /// Budgets gate the audit (the reference target) or are reported only (the stretch target).
+    gated: bool,
+    /// Seconds simulated after the push in the PIL run.
+    pil_after_s: f64,
+}
+
+const PARTS: [Part; 2] = [
+    Part {
+        board: Board::CortexM7,
+        key: "m7",
+        name: "Cortex-M7, STM32H743-class (QEMU mps2-an500), hardware f64",
+        flash: 2048.0 * 1024.0,
+        ram: 512.0 * 1024.0,
+        gated: true,
+        pil_after_s: 2.5,
+    },
+    Part {
+        board: Board::CortexM4F,
+        key: "m4f",
+        name: "Cortex-M4F, STM32F405-class (QEMU mps2-an386), f64 in software",
+        flash: 1024.0 * 1024.0,
+        ram: 128.0 * 1024.0,
+        gated: false,
+        pil_after_s: 0.6,
+    },
+];
+
+struct Figures(Vec<Figure>);
+
+impl Figures {
+    #[allow(clippy::too_many_arguments)]
+    fn add(
+        &mut self,
+        key: String,
+        label: String,
+        value: f64,
+        unit: &str,
+        budget: Option<f64>,
+        gated: bool,
+        tolerance: f64,
+    ) {
+        self.0.push(Figure {
+            key,
+            label,
+            value,
+            unit: unit.into(),
+            budget,
+            gated,
+            tolerance,
+        });
+    }
+}
+
+/// Exact instruction counts drift only when code or toolchain change: 3 %.
+const TOL_INSTR: f64 = 0.03;
+/// Sizes: 2 %.
+const TOL_SIZE: f64 = 0.02;
+/// Stack figures: 10 %.
+const TOL_STACK: f64 = 0.10;
+
+fn main() -> ExitCode {
+    let bless = std::env::args().any(|a| a == "--bless");
+    match run(bless) {
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::FAILURE,
+        Err(e) => {
+            eprintln!("audit error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(bless: bool) -> Result<bool, String> {
+    let out_dir = repo_root().join("tests/audit");
+    std::fs::create_dir_all(&out_dir).map_err(|e| e.to_string())?;
+    let mut figs = Figures(Vec::new());
+    let mut md = String::new();
+    let mut details = serde_json::Map::new();
+    let mut hard_failures: Vec<String> = Vec::new();
+    let set = verification::bench_set::load();
+
+    for part in &PARTS {
+        let k = part.key;
+        eprintln!("== {}", part.name);
+        let elf = build_image(part.board, &[])?;
+        // 5. No panic path: this build fails to link if any panicking branch is reachable.
+        let never = build_image(part.board, &["panic-never"]);
+        let no_panic = never.is_ok();
+        if let Err(e) = &never {
+            hard_failures.push(format!("{k}: a panicking branch is linked: {e}"));
+        }
+        figs.add(
+            format!("{k}.panic_paths"),
+            format!("{k}: panicking branches linked (panic-never link)"),
+            if no_panic { 0.0 } else { 1.0 },
+            "",
+            Some(0.0),
+            true,
+            0.0,
+        );
+
+        // 4. Memory.
+        let img = read_image(&elf)?;
+        let s = &img.sections;
+        figs.add(
+            format!("{k}.flash"),
+            format!("{k}: flash (text + rodata + data)"),
+            s.flash() as f64,
+            "B",
+            Some(part.flash),
+            part.gated,
+            TOL_SIZE,
+        );
+        figs.add(
+            format!("{k}.text"),
+            format!("{k}: .text"),
+            s.text as f64,
+            "B",
+            None,
+            false,
+            TOL_SIZE,
+        );
+        figs.add(
+            format!("{k}.rodata"),
+            format!("{k}: .rodata"),
+            s.rodata as f64,
+            "B",
+            None,
+            false,
+            TOL_SIZE,
+        );
+        figs.add(
+            format!("{k}.data"),
+            format!("{k}: .data"),
+            s.data as f64,
+            "B",
+            None,
+            false,
+            TOL_SIZE,
+        );
+        figs.add(
+            format!("{k}.bss"),
+            format!("{k}: .bss + .uninit"),
+            s.bss as f64,
+            "B",
+            None,
+            false,
+            TOL_SIZE,
+        );
+        figs.add(
+            format!("{k}.heap_symbols"),
+            format!("{k}: heap allocator symbols linked"),
+            img.heap_symbols.len() as f64,
+            "",
+            Some(0.0),
+            true,
+            0.0,
+        );
+        let stack_room = part.ram - s.static_ram() as f64;
+
+        // Static stack bound: the same build with .stack_sizes.
+        let ss_elf = build_image_with(part.board, &[], true)?;
+        let ss = read_image(&ss_elf)?;
+        let reset = ss
+            .function("Reset")
+            .ok_or("no Reset handler in the image")?
+            .addr;
+        let bound = stack_bound(&ss, reset);
+        let on_byte = ss
+            .functions
+            .iter()
+            // Legacy or v0 mangling: `firmware::pil::Server::on_byte` / `<firmware::pil::Server>::on_byte::<…>`.
+            .find(|f| f.name.contains("firmware::pil::Server") && f.name.contains("::on_byte"))
+            .map(|f| stack_bound(&ss, f.addr));
+        if bound.recursive {
+            hard_failures.push(format!("{k}: the call graph has a cycle; no stack bound"));
+        }
+        figs.add(
+            format!("{k}.stack_bound"),
+            format!("{k}: stack bound from Reset (emit-stack-sizes + call graph)"),
+            bound.bytes as f64,
+            "B",
+            Some(stack_room),
+            part.gated,
+            TOL_STACK,
+        );
+        if let Some(b) = &on_byte {
+            figs.add(
+                format!("{k}.stack_bound_tick"),
+                format!("{k}: stack bound of one request (Server::on_byte)"),
+                b.bytes as f64,
+                "B",
+                Some(stack_room),
+                part.gated,
+                TOL_STACK,
+            );
+        }
+
+        // 2/3. PIL run: outcome vs in process, per-tick counts, painted stack.
+        eprintln!(
+            "   PIL push-recovery run ({:.1} s simulated)",
+            1.0 + part.pil_after_s
+        );
+        let a = host_sim::push::PushArgs {
+            after_s: part.pil_after_s,
+            ..Default::default()
+        };
+        let r = run_pil(
+            &a,
+            &PilOptions {
+                board: part.board,
+                image: Some(elf.clone()),
+                inject: Injection {
+                    corrupt_every: 499,
+                    reorder_every: 997,
+                },
+            },
+        )?;
+        let same = r.diff.com_m == 0.0
+            && r.diff.pelvis_m == 0.0
+            && r.diff.feet_m == 0.0
+            && r.telemetry_mismatches == 0;
+        let injected = r.link.injected_corrupt + r.link.injected_reorder;
+        if r.host_outcome.recovered != r.pil_outcome.recovered
+            || r.host_outcome.steps != r.pil_outcome.steps
+        {
+            hard_failures.push(format!("{k}: PIL outcome differs from in process"));
+        }
+        if r.stats.rejected as u64 != injected {
+            hard_failures.push(format!(
+                "{k}: MCU rejected {} of {injected} injected frames",
+                r.stats.rejected
+            ));
+        }
+        let servo: Vec<u32> = r.counts.servo.clone();
+        let with: Vec<u32> = r
+            .counts
+            .balance
+            .iter()
+            .filter(|b| b.1)
+            .map(|b| b.0)
+            .collect();
+        let without: Vec<u32> = r
+            .counts
+            .balance
+            .iter()
+            .filter(|b| !b.1)
+            .map(|b| b.0)
+            .collect();
+        let (sm, _, sx) = stats(&servo);
+        let (wm, _, wx) = stats(&with);
+        let (nm, _, nx) = stats(&without);
+        let nj = hal::N_JOINTS as f64;
+        figs.add(
+            format!("{k}.servo_max"),
+            format!("{k}: 5 kHz servo tick, worst"),
+            sx as f64,
+            "instr",
+            Some(SERVO_PER_JOINT * nj),
+            part.gated,
+            TOL_INSTR,
+        );
+        figs.add(
+            format!("{k}.servo_per_joint_max"),
+            format!("{k}: 5 kHz servo tick, worst per joint"),
+            (sx as f64 / nj).round(),
+            "instr",
+            Some(SERVO_PER_JOINT),
+            part.gated,
+            TOL_INSTR,
+        );
+        figs.add(
+            format!("{k}.servo_median"),
+            format!("{k}: 5 kHz servo tick, median"),
+            sm as f64,
+            "instr",
+            None,
+            false,
+            TOL_INSTR,
+        );
+        figs.add(
+            format!("{k}.balance_qp_max"),
+            format!(
+                "{k}: 400 Hz balance tick with a PR-MPC solve, worst ({} ticks)",
+                with.len()
+            ),
+            wx as f64,
+            "instr",
+            Some(BALANCE_BUDGET),
+            part.gated,
+            TOL_INSTR,
+        );
+        figs.add(
+            format!("{k}.balance_qp_median"),
+            format!("{k}: 400 Hz balance tick with a PR-MPC solve, median"),
+            wm as f64,
+            "instr",
+            None,
+            false,
+            TOL_INSTR,
+        );
+        figs.add(
+            format!("{k}.balance_noqp_max"),
+            format!(
+                "{k}: 400 Hz balance tick without a solve, worst ({} ticks)",
+                without.len()
+            ),
+            nx as f64,
+            "instr",
+            Some(BALANCE_BUDGET),
+            part.gated,
+            TOL_INSTR,
+        );
+        figs.add(
+            format!("{k}.balance_noqp_median"),
+            format!("{k}: 400 Hz balance tick without a solve, median"),
+            nm as f64,
+            "instr",
+            None,
+            false,
+            TOL_INSTR,
+        );
+        let startup = r
+            .banner
+            .split("start-up used ")
+            .nth(1)
+            .and_then(|t| t.split(')').next())
+            .and_then(|t| t.trim().parse::<f64>().ok())
+            .unwrap_or(f64::NAN);
+        figs.add(
+            format!("{k}.stack_painted_run"),
+            format!("{k}: painted-stack high-water, whole PIL run"),
+            r.stats.stack_high_water as f64,
+            "B",
+            Some(stack_room),
+            part.gated,
+            TOL_STACK,
+        );
+        figs.add(
+            format!("{k}.stack_painted_startup"),
+            format!("{k}: painted-stack high-water, start-up"),
+            startup,
+            "B",
+            Some(stack_room),
+            part.gated,
+            TOL_STACK,
+        );
+        // The measurement must not exceed the bound (the paint leaves 64 B under the stack pointer
+        // it starts from, which then count as used).
+        for (what, used) in [
+            ("run", r.stats.stack_high_water as f64),
+            ("start-up", startup),
+        ] {
+            if used.is_nan() || used > (bound.bytes + 64) as f64 {
+                hard_failures.push(format!(
+                    "{k}: painted stack ({what}) {used} B exceeds the static bound {} B",
+                    bound.bytes
+                ));
+            }
+        }
+
+        // 3. The QP over the fixed instance set.
+        eprintln!("   {} benchmark plans, cold and warm", set.len());
+        let (qemu, stream) = QemuImage::boot(&elf, part.board)?;
+        let mut c = LinkClient::new(stream, Injection::default());
+        let mut host = StepPlanner::<f64>::new();
+        let (mut qp_cold, mut qp_warm, mut plan_cold, mut plan_warm) =
+            (vec![], vec![], vec![], vec![]);
+        let mut mismatches = 0usize;
+        for inst in &set {
+            let req = inst.request();
+            let cold = bench(&mut c, req, false)?;
+            let want = host.plan(&req).map_err(|e| format!("{e:?}"))?;
+            if cold.footstep_m != want.footstep_m || cold.objective != want.objective {
+                mismatches += 1;
+            }
+            qp_cold.extend(cold.qp_instructions);
+            plan_cold.push(cold.plan_instructions);
+            bench(&mut c, verification::previous_tick(&req, 0.0025), false)?;
+            let warm = bench(&mut c, req, true)?;
+            qp_warm.extend(warm.qp_instructions);
+            plan_warm.push(warm.plan_instructions);
+        }
+        drop(qemu);
+        if mismatches > 0 {
+            hard_failures.push(format!(
+                "{k}: {mismatches} benchmark plans differ from the host's f64 planner"
+            ));
+        }
+        let (qm, qp99, qx) = stats(&qp_cold);
+        let (wqm, _, wqx) = stats(&qp_warm);
+        let (pm, _, px) = stats(&plan_cold);
+        let (wpm, _, wpx) = stats(&plan_warm);
+        figs.add(
+            format!("{k}.qp_cold_max"),
+            format!("{k}: QP solve (one axis), cold, worst of {}", qp_cold.len()),
+            qx as f64,
+            "instr",
+            Some(QP_BUDGET),
+            part.gated,
+            TOL_INSTR,
+        );
+        figs.add(
+            format!("{k}.qp_cold_p99"),
+            format!("{k}: QP solve (one axis), cold, p99"),
+            qp99 as f64,
+            "instr",
+            None,
+            false,
+            TOL_INSTR,
+        );
+        figs.add(
+            format!("{k}.qp_cold_median"),
+            format!("{k}: QP solve (one axis), cold, median"),
+            qm as f64,
+            "instr",
+            None,
+            false,
+            TOL_INSTR,
+        );
+        figs.add(
+            format!("{k}.qp_warm_max"),
+            format!("{k}: QP solve (one axis), warm from the previous tick, worst"),
+            wqx as f64,
+            "instr",
+            Some(QP_BUDGET),
+            part.gated,
+            TOL_INSTR,
+        );
+        figs.add(
+            format!("{k}.qp_warm_median"),
+            format!("{k}: QP solve (one axis), warm, median"),
+            wqm as f64,
+            "instr",
+            None,
+            false,
+            TOL_INSTR,
+        );
+        figs.add(
+            format!("{k}.plan_cold_max"),
+            format!("{k}: whole plan (both axes), cold, worst"),
+            px as f64,
+            "instr",
+            None,
+            false,
+            TOL_INSTR,
+        );
+        figs.add(
+            format!("{k}.plan_cold_median"),
+            format!("{k}: whole plan (both axes), cold, median"),
+            pm as f64,
+            "instr",
+            None,
+            false,
+            TOL_INSTR,
+        );
+        figs.add(
+            format!("{k}.plan_warm_max"),
+            format!("{k}: whole plan (both axes), warm, worst"),
+            wpx as f64,
+            "instr",
+            None,
+            false,
+            TOL_INSTR,
+        );
+        figs.add(
+            format!("{k}.plan_warm_median"),
+            format!("{k}: whole plan (both axes), warm, median"),
+            wpm as f64,
+            "instr",
+            None,
+            false,
+            TOL_INSTR,
+        );
+
+        // Details for the report.
+        let layout = img.words_of("CONTROLLER_LAYOUT", 12).unwrap_or_default();
+        let mut sect = format!(
+            "\n## {}\n\nImage: `{}`\n\n{}\n\nSections: .text {} B, .rodata {} B, .data {} B, .bss {} B → flash {} B of {} B, static RAM {} B of {} B (stack room {} B).\n\nStatics (RAM, from the symbol table):\n\n| symbol | bytes |\n|---|---:|\n",
+            part.name,
+            elf.strip_prefix(repo_root()).unwrap_or(&elf).display(),
+            r.banner,
+            s.text,
+            s.rodata,
+            s.data,
+            s.bss,
+            s.flash(),
+            part.flash,
+            s.static_ram(),
+            part.ram,
+            stack_room
+        );
+        for (n, b) in img.statics.iter().filter(|x| x.1 >= 16) {
+            sect.push_str(&format!("| `{n}` | {b} |\n"));
+        }
+        sect.push_str("\nThe controller static by module (sizes compiled into the image, `CONTROLLER_LAYOUT`):\n\n| part | bytes |\n|---|---:|\n");
+        for ((name, _), b) in firmware::controller::MEMORY_MAP.iter().zip(layout.iter()) {
+            sect.push_str(&format!("| {name} | {b} |\n"));
+        }
+        sect.push_str(&format!(
+            "\nStack: bound from Reset {} B{}; painted high-water {} B over the PIL run, {} B at start-up. Deepest path from Reset: {}.\nFunctions on reachable paths without a `.stack_sizes` entry (compiler intrinsics, taken as 0 B): {}.\nReachable functions with indirect calls (not followed; boot-banner formatting only): {}.\n",
+            bound.bytes,
+            on_byte.as_ref().map_or(String::new(), |b| format!(", of one request {} B", b.bytes)),
+            r.stats.stack_high_water,
+            startup,
+            bound.path.iter().map(|(n, b)| format!("`{n}` ({b})")).collect::<Vec<_>>().join(" → "),
+            if bound.unknown.is_empty() { "none".into() } else { bound.unknown.join(", ") },
+            if bound.indirect.is_empty() { "none".into() } else { bound.indirect.join(", ") },
+        ));
+        if let Some(b) = &on_byte
+            && !b.indirect.is_empty()
+        {
+            hard_failures.push(format!(
+                "{k}: a request's call graph has indirect calls: {:?}",
+                b.indirect
+            ));
+        }
+        sect.push_str(&format!(
+            "\nPIL (23 N·s push, {:.1} s): in process {} / on the MCU {}; trajectories {} (COM {:.1e} m, pelvis {:.1e} m, feet {:.1e} m, telemetry mismatches {}); link {} requests, {} injected faults, {} rejected; {:.0} s wall.\nBenchmark plans identical to the host's f64 planner: {} of {}.\n",
+            1.0 + part.pil_after_s,
+            if r.host_outcome.recovered { "recovered" } else { "not at rest" },
+            if r.pil_outcome.recovered { "recovered" } else { "not at rest" },
+            if same { "bit-identical" } else { "differ" },
+            r.diff.com_m, r.diff.pelvis_m, r.diff.feet_m, r.telemetry_mismatches,
+            r.link.requests, injected, r.stats.rejected, r.wall_s,
+            set.len() - mismatches, set.len()
+        ));
+        if !same {
+            hard_failures.push(format!(
+                "{k}: PIL trajectory differs from in process ({:?})",
+                r.diff
+            ));
+        }
+        md.push_str(&sect);
+        details.insert(
+            k.into(),
+            serde_json::json!({
+                "part": part.name,
+                "sections": s,
+                "statics": img.statics.iter().filter(|x| x.1 >= 16).collect::<Vec<_>>(),
+                "controller_layout": firmware::controller::MEMORY_MAP.iter().zip(layout.iter()).map(|((n, _), b)| (n.to_string(), *b)).collect::<Vec<_>>(),
+                "stack_bound": bound,
+                "stack_bound_request": on_byte,
+                "pil": {"banner": r.banner, "diff_com_m": r.diff.com_m, "diff_pelvis_m": r.diff.pelvis_m,
+                        "telemetry_mismatches": r.telemetry_mismatches, "host_recovered": r.host_outcome.recovered,
+                        "pil_recovered": r.pil_outcome.recovered, "requests": r.link.requests,
+                        "injected": injected, "rejected": r.stats.rejected, "wall_s": r.wall_s},
+                "bench_mismatches": mismatches,
+            }),
+        );
+    }
+
+    // 6. Judge, write, bless.
+    let blessed_path = out_dir.join("blessed.json");
+    let mut blessed: BTreeMap<String, f64> = std::fs::read_to_string(&blessed_path)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or_default();
+    if bless {
+        blessed = figs.0.iter().map(|f| (f.key.clone(), f.value)).collect();
+        let text = serde_json::to_string_pretty(&blessed).map_err(|e| e.to_string())?;
+        std::fs::write(&blessed_path, text + "\n").map_err(|e| e.to_string())?;
+        eprintln!(
+            "blessed {} figures into {}",
+            blessed.len(),
+            blessed_path.display()
+        );
+    }
+    let verdicts = audit::judge(&figs.0, &blessed);
+    let failing: Vec<&audit::Verdict> = verdicts.iter().filter(|v| v.fails()).collect();
+    let qemu_version = std::process::Command::new(host_sim::pil::qemu_binary())
+        .arg("--version")
+        .output()
+        .map(|o| {
+            String::from_utf8_lossy(&o.stdout)
+                .lines()
+                .next()
+                .unwrap_or("")
+                .to_string()
+        })
+        .unwrap_or_default();
+    let rustc = std::process::Command::new("rustc")
+        .arg("--version")
+        .output()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_default();
+    let mut report = format!(
+        "# MCU audit\n\nGenerated by `cargo run --release -p verification --bin audit` ({rustc}; {qemu_version}; `-icount shift=0,align=off,sleep=off`, SysTick calibrated against a loop of known length, resolution one SysTick tick = 40 instructions). Budgets from ARCHITECTURE.md gate the reference Cortex-M7; the Cortex-M4F is the stretch target and its budgets are reported, not gated. Every figure must also stay within its tolerance of `tests/audit/blessed.json` (re-bless after a deliberate change with `-- --bless`).\n\n"
+    );
+    report.push_str(&markdown_table(&verdicts));
+    if !hard_failures.is_empty() {
+        report.push_str("\n**Failures:**\n\n");
+        for f in &hard_failures {
+            report.push_str(&format!("- {f}\n"));
+        }
+    }
+    report.push_str(&md);
+    std::fs::write(out_dir.join("report.md"), &report).map_err(|e| e.to_string())?;
+    let json = serde_json::json!({
+        "rustc": rustc, "qemu": qemu_version, "verdicts": verdicts, "failures": hard_failures, "details": details,
+    });
+    std::fs::write(
+        out_dir.join("report.json"),
+        serde_json::to_string_pretty(&json).map_err(|e| e.to_string())? + "\n",
+    )
+    .map_err(|e| e.to_string())?;
+    println!("{}", markdown_table(&verdicts));
+    for f in &failing {
+        eprintln!(
+            "FAIL {}: {} {} (budget {:?}, blessed {:?})",
+            f.figure.key, f.figure.value, f.figure.unit, f.figure.budget, f.blessed
+        );
+    }
+    for f in &hard_failures {
+        eprintln!("FAIL {f}");
+    }
+    println!("wrote tests/audit/report.md and report.json");
+    Ok(failing.is_empty() && hard_failures.is_empty())
+}
+
+fn bench<T: std::io::Read + std::io::Write>(
+    c: &mut LinkClient<T>,
+    req: firmware::mpc::PlanRequest<f64>,
+    warm: bool,
+) -> Result<pil::PlanReport, String> {
+    let r = c.request(&Request::PlanBench { req, warm })?;
+    if r.kind != kind::PLAN_RESULT {
+        return Err(format!("expected a plan result, got kind {:#04x}", r.kind));
+    }
+    pil::decode_plan_report(&r.payload).map_err(|e| format!("plan result: {e:?}"))
+}
