@@ -366,7 +366,7 @@ fn run(bless: bool) -> Result<bool, String> {
             .unwrap_or(f64::NAN);
         figs.add(
             format!("{k}.stack_painted_run"),
-            format!("{k}: painted-stack high-water, whole PIL run"),
+            format!("{k}: painted-stack high-water, whole PIL run (≤ 64 B of it unpainted margin)"),
             r.stats.stack_high_water as f64,
             "B",
             Some(stack_room),
@@ -375,7 +375,7 @@ fn run(bless: bool) -> Result<bool, String> {
         );
         figs.add(
             format!("{k}.stack_painted_startup"),
-            format!("{k}: painted-stack high-water, start-up"),
+            format!("{k}: painted-stack high-water, start-up (≤ 64 B of it unpainted margin)"),
             startup,
             "B",
             Some(stack_room),
