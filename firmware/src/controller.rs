@@ -27,6 +27,7 @@ use crate::generated as g;
 use crate::mpc::{
     AxisState, LipmState, PlanRequest, Status, StepMode, StepPlanner, planner::N_HORIZON,
 };
+use crate::num::Real;
 use crate::servo::{JointServo, TorqueLoop, TorqueSettings};
 use crate::stepping::{
     COM_KNOTS, ComSpline, Event, StepMachine, StepPhase, StepTiming, SwingTrajectory, capture_point,
@@ -201,7 +202,10 @@ struct ActivePlan {
 /// Bytes of the controller's parts on the target it is compiled for (the memory audit reads the
 /// image's copy of these sizes; the names are in the same order). The last entry is the rest:
 /// buffers, scalars and padding.
-pub const MEMORY_MAP: [(&str, usize); 12] = {
+pub const MEMORY_MAP: [(&str, usize); 12] = memory_map::<f64>();
+
+/// [`MEMORY_MAP`] of a controller whose planner runs in `P`.
+pub const fn memory_map<P: Real>() -> [(&'static str, usize); 12] {
     use core::mem::size_of;
     let parts = [
         (
@@ -214,8 +218,8 @@ pub const MEMORY_MAP: [(&str, usize); 12] = {
         ),
         ("estimation::ComKalman", size_of::<ComKalman>()),
         (
-            "mpc::StepPlanner<f64> (PR-MPC, QP workspaces)",
-            size_of::<StepPlanner<f64>>(),
+            "mpc::StepPlanner (PR-MPC, QP workspaces)",
+            size_of::<StepPlanner<P>>(),
         ),
         ("stepping::StepMachine", size_of::<StepMachine>()),
         ("active plan (COM spline)", size_of::<Option<ActivePlan>>()),
@@ -239,19 +243,19 @@ pub const MEMORY_MAP: [(&str, usize); 12] = {
         sum += parts[i].1;
         i += 1;
     }
-    out[11].1 = size_of::<Controller>() - sum;
+    out[11].1 = size_of::<Controller<P>>() - sum;
     out
-};
+}
 
 /// The balance controller. Large (the planner's QP workspaces): keep it in a `static` or a box.
 #[derive(Debug, Clone)]
-pub struct Controller {
+pub struct Controller<P: Real = f64> {
     /// Tuning in force.
     pub tuning: Tuning,
     model: Model,
     base: BaseEstimator,
     kf: ComKalman,
-    planner: StepPlanner<f64>,
+    planner: StepPlanner<P>,
     machine: StepMachine,
     plan: Option<ActivePlan>,
     swing: SwingTrajectory,
@@ -290,15 +294,18 @@ fn frame_finite(f: &SensorFrame) -> bool {
     a.chain(imu).chain(feet).all(|v| v.is_finite())
 }
 
-impl Default for Controller {
+impl<P: Real> Default for Controller<P> {
     fn default() -> Self {
         Self::new(Tuning::default())
     }
 }
 
-impl Controller {
-    /// A controller with `tuning`, waiting for its first frame.
-    pub fn new(tuning: Tuning) -> Controller {
+impl<P: Real> Controller<P> {
+    /// A controller with `tuning`, waiting for its first frame. Always inlined, so a caller
+    /// constructing it in a static can have most of it written in place rather than through a
+    /// stack copy (the MCU image's start-up stack is audited).
+    #[inline(always)]
+    pub fn new(tuning: Tuning) -> Self {
         let model = Model::new();
         let omega_sq = g::OMEGA_SQ as f32;
         let timing = StepTiming {
@@ -480,11 +487,12 @@ impl Controller {
 
     fn plan_step(&mut self, elapsed: f32, replan: bool) -> bool {
         let kf = &self.kf.axis;
+        let r = |v: f32| P::from_f64(v as f64);
         let axis = |a: usize| AxisState {
-            com_m: kf[a].x[0] as f64,
-            com_vel_mps: kf[a].x[1] as f64,
-            cop_m: kf[a].x[2] as f64,
-            force_n: kf[a].x[3] as f64,
+            com_m: r(kf[a].x[0]),
+            com_vel_mps: r(kf[a].x[1]),
+            cop_m: r(kf[a].x[2]),
+            force_n: r(kf[a].x[3]),
         };
         let f = &self.base.foot_world;
         let swing = self.machine.swing;
@@ -494,12 +502,12 @@ impl Controller {
                 x: axis(0),
                 y: axis(1),
             },
-            left_foot_m: [f[0].pos[0] as f64, f[0].pos[1] as f64],
-            right_foot_m: [f[1].pos[0] as f64, f[1].pos[1] as f64],
+            left_foot_m: [r(f[0].pos[0]), r(f[0].pos[1])],
+            right_foot_m: [r(f[1].pos[0]), r(f[1].pos[1])],
             swing,
-            step_ref_m: [sp[0] as f64, sp[1] as f64],
+            step_ref_m: [r(sp[0]), r(sp[1])],
             mode: StepMode::Step,
-            elapsed_s: elapsed as f64,
+            elapsed_s: r(elapsed),
         };
         let res = if replan {
             self.planner.replan(&req)
@@ -521,19 +529,23 @@ impl Controller {
             let acc0 = w2 * (s[0] - s[2]) as f64 + s[3] as f64 / m;
             knots[a][0] = [s[0], s[1], acc0 as f32];
             for k in 0..N_HORIZON {
-                let acc = w2 * (p.com_m[a][k] - p.cop_m[a][k]) + s[3] as f64 / m;
-                knots[a][k + 1] = [p.com_m[a][k] as f32, p.com_vel_mps[a][k] as f32, acc as f32];
+                let (c, cp) = (p.com_m[a][k].to_f64(), p.cop_m[a][k].to_f64());
+                let acc = w2 * (c - cp) + s[3] as f64 / m;
+                knots[a][k + 1] = [c as f32, p.com_vel_mps[a][k].to_f64() as f32, acc as f32];
             }
         }
         let mut cop = [[0.0f32; N_HORIZON]; 2];
         for a in 0..2 {
             for k in 0..N_HORIZON {
-                cop[a][k] = p.cop_m[a][k] as f32;
+                cop[a][k] = p.cop_m[a][k].to_f64() as f32;
             }
         }
         self.plan = Some(ActivePlan {
             spline: ComSpline::new(&knots, g::TIMESTEP_S as f32),
-            footstep: [p.footstep_m[0] as f32, p.footstep_m[1] as f32],
+            footstep: [
+                p.footstep_m[0].to_f64() as f32,
+                p.footstep_m[1].to_f64() as f32,
+            ],
             t0: elapsed,
             cop,
         });

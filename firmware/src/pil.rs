@@ -21,6 +21,7 @@ use crate::controller::{Controller, Mode, Telemetry};
 use crate::mpc::planner::{N_CON, N_VAR};
 use crate::mpc::qp::DualActiveSet;
 use crate::mpc::{AxisState, LipmState, PlanRequest, StepMode, StepPlanner};
+use crate::num::Real;
 use crate::stepping::StepPhase;
 use hal::link::{
     self, Decoder, LinkError, MAX_FRAME, MAX_PAYLOAD, Reader, SeqCheck, SeqVerdict, Writer,
@@ -482,12 +483,12 @@ impl ValveSink for TickHal {
     }
 }
 
-/// The timing-audit planner and QP workspace (separate from the controller's, so a benchmark
-/// never disturbs the balance loop's warm starts).
+/// The timing-audit planner and QP workspace in the controller's planner precision `P`
+/// (separate from the controller's, so a benchmark never disturbs the balance loop's warm starts).
 #[derive(Debug, Clone, Default)]
-pub struct Bench {
-    planner: StepPlanner<f64>,
-    qp: DualActiveSet<f64, N_VAR, N_CON>,
+pub struct Bench<P: Real = f64> {
+    planner: StepPlanner<P>,
+    qp: DualActiveSet<P, N_VAR, N_CON>,
 }
 
 /// The MCU side of the link: decodes requests byte by byte, runs the controller and answers.
@@ -538,11 +539,11 @@ impl Server {
     /// Feeds one received byte; returns the reply to transmit when a request completes. Kept out
     /// of line so the stack audit can bound one request's call tree on its own.
     #[inline(never)]
-    pub fn on_byte<S: Stopwatch>(
+    pub fn on_byte<P: Real, S: Stopwatch>(
         &mut self,
         byte: u8,
-        ctrl: &mut Controller,
-        bench: &mut Bench,
+        ctrl: &mut Controller<P>,
+        bench: &mut Bench<P>,
         sw: &mut S,
     ) -> Option<&[u8]> {
         let parsed = match self.decoder.push(byte)? {
@@ -575,11 +576,11 @@ impl Server {
         self.nak.get(..n)
     }
 
-    fn serve<S: Stopwatch>(
+    fn serve<P: Real, S: Stopwatch>(
         &mut self,
         req: &Request,
-        ctrl: &mut Controller,
-        bench: &mut Bench,
+        ctrl: &mut Controller<P>,
+        bench: &mut Bench<P>,
         sw: &mut S,
         payload: &mut [u8; MAX_PAYLOAD],
     ) -> (u8, Option<usize>) {
@@ -632,15 +633,39 @@ impl Server {
     }
 }
 
-impl Bench {
-    /// Plans `req` (warm: from the previous benchmark plan's active sets), then re-solves each
-    /// axis' QP alone on the same workspace with the same start, timing both.
+/// `r` in precision `P`.
+pub fn cast_request<P: Real>(r: &PlanRequest<f64>) -> PlanRequest<P> {
+    let c = P::from_f64;
+    let ax = |a: &AxisState<f64>| AxisState {
+        com_m: c(a.com_m),
+        com_vel_mps: c(a.com_vel_mps),
+        cop_m: c(a.cop_m),
+        force_n: c(a.force_n),
+    };
+    PlanRequest {
+        state: LipmState {
+            x: ax(&r.state.x),
+            y: ax(&r.state.y),
+        },
+        left_foot_m: r.left_foot_m.map(c),
+        right_foot_m: r.right_foot_m.map(c),
+        swing: r.swing,
+        step_ref_m: r.step_ref_m.map(c),
+        mode: r.mode,
+        elapsed_s: c(r.elapsed_s),
+    }
+}
+
+impl<P: Real> Bench<P> {
+    /// Plans `req` (in `P`; warm: from the previous benchmark plan's active sets), then re-solves
+    /// each axis' QP alone on the same workspace with the same start, timing both.
     pub fn run<S: Stopwatch>(
         &mut self,
         req: &PlanRequest<f64>,
         warm: bool,
         sw: &mut S,
     ) -> PlanReport {
+        let req = &cast_request::<P>(req);
         let starts = [0, 1].map(|a| {
             if warm {
                 self.planner
@@ -682,8 +707,8 @@ impl Bench {
             qp_instructions,
             iterations: plan.iterations.map(|i| i as u32),
             optimal: plan.status == crate::mpc::Status::Optimal,
-            footstep_m: plan.footstep_m,
-            objective: plan.objective,
+            footstep_m: plan.footstep_m.map(P::to_f64),
+            objective: plan.objective.map(P::to_f64),
         }
     }
 }

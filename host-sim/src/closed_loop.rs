@@ -64,8 +64,8 @@ pub trait Brain {
     fn balance(&mut self, hal: &mut SimHal) -> Result<Telemetry, String>;
 }
 
-/// The firmware controller in this process.
-impl Brain for Controller {
+/// The firmware controller in this process (planner in f64 or f32).
+impl<P: firmware::num::Real> Brain for Controller<P> {
     fn servo(&mut self, hal: &mut SimHal) -> Result<(), String> {
         self.servo_tick(hal);
         Ok(())

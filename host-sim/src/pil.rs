@@ -10,6 +10,7 @@
 use crate::closed_loop::{Brain, ClosedLoop, Sample};
 use crate::sim_hal::SimHal;
 use firmware::controller::{Controller, Telemetry, Tuning};
+use firmware::num::Real;
 use firmware::pil::{self, Bench, Request, Server, Stats, TickReport, kind};
 use hal::link::{self, Decoder, HEADER_LEN, LinkError, MAX_FRAME, MAX_PAYLOAD};
 use hal::sensors::{LoadFrame, LoadSource, SensorFrame, SensorSource};
@@ -239,16 +240,16 @@ fn expect(r: &Reply, kind_byte: u8) -> Result<(), String> {
 /// The MCU side in this process: the firmware's link server, controller and benchmark planner
 /// behind an in-memory byte stream.
 #[derive(Debug)]
-pub struct Loopback {
-    ctrl: Box<Controller>,
-    bench: Box<Bench>,
+pub struct Loopback<P: Real = f64> {
+    ctrl: Box<Controller<P>>,
+    bench: Box<Bench<P>>,
     server: Box<Server>,
     out: std::collections::VecDeque<u8>,
 }
 
-impl Loopback {
-    /// A fresh controller of `tuning` behind the server.
-    pub fn new(tuning: Tuning) -> Loopback {
+impl<P: Real> Loopback<P> {
+    /// A fresh controller of `tuning` (planner in `P`) behind the server.
+    pub fn new(tuning: Tuning) -> Self {
         Loopback {
             ctrl: Box::new(Controller::new(tuning)),
             bench: Box::default(),
@@ -258,7 +259,7 @@ impl Loopback {
     }
 }
 
-impl Write for Loopback {
+impl<P: Real> Write for Loopback<P> {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
         for b in buf {
             if let Some(reply) =
@@ -275,7 +276,7 @@ impl Write for Loopback {
     }
 }
 
-impl Read for Loopback {
+impl<P: Real> Read for Loopback<P> {
     fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
         if self.out.is_empty() {
             return Err(std::io::ErrorKind::WouldBlock.into());
@@ -353,13 +354,20 @@ impl<T: Read + Write> Brain for PilBrain<T> {
 /// Which emulated board an image runs on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Board {
-    /// QEMU `mps2-an500`: Cortex-M7 with a double-precision FPU (the reference target).
+    /// QEMU `mps2-an500`: Cortex-M7 with a double-precision FPU (the reference target); the
+    /// image plans in f64.
     CortexM7,
-    /// QEMU `mps2-an386`: Cortex-M4F (single-precision FPU; f64 in software).
+    /// QEMU `mps2-an386`: Cortex-M4F with a single-precision FPU; the image plans in f32 (the
+    /// capture-point form, accurate in f32).
     CortexM4F,
 }
 
 impl Board {
+    /// The image's planner runs in f32.
+    pub fn plans_in_f32(self) -> bool {
+        self == Board::CortexM4F
+    }
+
     /// QEMU machine and CPU names.
     pub fn qemu_machine(self) -> (&'static str, &'static str) {
         match self {
@@ -663,8 +671,15 @@ pub fn run_pil(a: &crate::push::PushArgs, o: &PilOptions) -> Result<PilRun, Stri
         Some(p) => p.clone(),
         None => build_image(o.board, &[])?,
     };
+    // The in-process reference runs the same controller build as the image: planner in f64 on
+    // the M7, in f32 on the M4F.
     let (mut host, seconds) = crate::push::setup_push(a)?;
-    host.run(seconds)?;
+    if o.board.plans_in_f32() {
+        let mut c = Box::new(Controller::<f32>::new(host.ctrl.tuning));
+        host.run_with(&mut *c, seconds)?;
+    } else {
+        host.run(seconds)?;
+    }
     let host_outcome = host.outcome();
 
     let (mut pil, _) = crate::push::setup_push(a)?;

@@ -178,7 +178,7 @@ fn run_fault(fault: Fault, length: f64) -> (bool, Vec<Mode>, Outcome) {
     let cfg = PlantConfig::checked_in().unwrap();
     let mut cl =
         ClosedLoop::new(PRIMUS_URDF, &cfg, Tuning::default(), PLANT_MASS_SCALE, &[]).unwrap();
-    let ctrl = std::cell::RefCell::new(Controller::new(Tuning::default()));
+    let ctrl = std::cell::RefCell::new(Controller::<f64>::new(Tuning::default()));
     let mut modes = Vec::new();
     let mut bad = false;
     let mut last = SensorFrame::default();

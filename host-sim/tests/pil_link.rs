@@ -27,7 +27,7 @@ fn loopback_link_reproduces_the_in_process_loop_and_rejects_injected_faults() {
         corrupt_every: 7,
         reorder_every: 11,
     };
-    let client = LinkClient::new(Loopback::new(Tuning::default()), inject);
+    let client = LinkClient::new(Loopback::<f64>::new(Tuning::default()), inject);
     let mut brain = run_over(&mut pil, client, seconds).unwrap();
     let stats = brain.client.stats().unwrap();
 
@@ -109,7 +109,10 @@ fn a_repeated_request_is_answered_from_the_cache_without_running_the_tick_again(
 
 #[test]
 fn benchmark_plans_over_the_link_match_the_host_planner() {
-    let mut c = LinkClient::new(Loopback::new(Tuning::default()), Injection::default());
+    let mut c = LinkClient::new(
+        Loopback::<f64>::new(Tuning::default()),
+        Injection::default(),
+    );
     let mut planner = StepPlanner::<f64>::new();
     for vx in [0.2, 0.5, 0.8] {
         let req = host_sim::plan::PlanArgs {
@@ -168,4 +171,31 @@ fn qemu_image_reproduces_the_in_process_loop() {
         servo_max > 100 && bal_max > 50 * servo_max,
         "{servo_max} {bal_max}"
     );
+}
+
+/// The M4F image's controller (planner in f32) behind the link is the in-process f32 controller,
+/// and it recovers the demo push as the f64 one does.
+#[test]
+fn f32_planner_controller_over_the_link_matches_in_process_and_recovers() {
+    use firmware::controller::Controller;
+    let a = args(2.5);
+    let (mut host, seconds) = setup_push(&a).unwrap();
+    let mut c32 = Box::new(Controller::<f32>::new(Tuning::default()));
+    host.run_with(&mut *c32, seconds).unwrap();
+    let (mut pil, _) = setup_push(&a).unwrap();
+    let client = LinkClient::new(
+        Loopback::<f32>::new(Tuning::default()),
+        Injection::default(),
+    );
+    run_over(&mut pil, client, seconds).unwrap();
+    let d = compare(&host.log, &pil.log);
+    assert_eq!((d.com_m, d.pelvis_m, d.feet_m), (0.0, 0.0, 0.0), "{d:?}");
+    let o = host.outcome();
+    assert!(o.recovered && o.steps == 1, "{o:?}");
+    // Against the f64 planner: the same step, the COM within a centimetre throughout.
+    let (mut f64_run, _) = setup_push(&a).unwrap();
+    f64_run.run(seconds).unwrap();
+    let d = compare(&f64_run.log, &host.log);
+    assert_eq!(f64_run.outcome().steps, 1);
+    assert!(d.com_m < 0.01, "f32 vs f64 planner: {d:?}");
 }

@@ -19,9 +19,16 @@ use firmware::pil::{Bench, Server, Stopwatch};
 
 /// Which part's memory layout this image was linked for.
 #[cfg(not(feature = "part-f405"))]
-const PART: &str = "STM32H743-class Cortex-M7 (2 MB flash, 512 KB RAM)";
+const PART: &str = "STM32H743-class Cortex-M7 (2 MB flash, 512 KB RAM), planner in f64";
 #[cfg(feature = "part-f405")]
-const PART: &str = "STM32F405-class Cortex-M4F (1 MB flash, 128 KB RAM)";
+const PART: &str = "STM32F405-class Cortex-M4F (1 MB flash, 128 KB RAM), planner in f32";
+
+/// The PR-MPC planner's precision: f64 where the FPU has it (M7), f32 on the M4F (the
+/// capture-point form is accurate in f32; soft-float f64 would take ~5 M instructions a plan).
+#[cfg(not(feature = "part-f405"))]
+type PlanFloat = f64;
+#[cfg(feature = "part-f405")]
+type PlanFloat = f32;
 
 /// The controller's parts' sizes on this target, kept in the image for the memory audit (which
 /// reads this symbol from the ELF; names: `firmware::controller::MEMORY_MAP`).
@@ -32,7 +39,7 @@ static CONTROLLER_LAYOUT: [u32; 12] = {
     let mut out = [0u32; 12];
     let mut i = 0;
     while i < 12 {
-        out[i] = firmware::controller::MEMORY_MAP[i].1 as u32;
+        out[i] = firmware::controller::memory_map::<PlanFloat>()[i].1 as u32;
         i += 1;
     }
     out
@@ -86,12 +93,12 @@ fn main() -> ! {
 // `&mut *(&raw mut S)` is the 2024 edition's way to a `static mut` reference (`&mut S` is refused).
 #[allow(clippy::deref_addrof)]
 fn statics() -> (
-    &'static mut Controller,
-    &'static mut Bench,
+    &'static mut Controller<PlanFloat>,
+    &'static mut Bench<PlanFloat>,
     &'static mut Server,
 ) {
-    static mut CTRL: MaybeUninit<Controller> = MaybeUninit::uninit();
-    static mut BENCH: MaybeUninit<Bench> = MaybeUninit::uninit();
+    static mut CTRL: MaybeUninit<Controller<PlanFloat>> = MaybeUninit::uninit();
+    static mut BENCH: MaybeUninit<Bench<PlanFloat>> = MaybeUninit::uninit();
     static mut SERVER: Server = Server::new();
     // SAFETY: called once, from `main`, before any interrupt is enabled (none is); each static
     // is written before the reference to it is made and never aliased afterwards.

@@ -35,7 +35,8 @@ struct Part {
     name: &'static str,
     flash: f64,
     ram: f64,
-    /// Budgets gate the audit (the reference target) or are reported only (the stretch target).
+    /// Budgets gate the audit (both parts today; a part whose budgets are only reported would say
+    /// "not gated" in the report).
     gated: bool,
     /// Seconds simulated after the push in the PIL run.
     pil_after_s: f64,
@@ -45,7 +46,7 @@ const PARTS: [Part; 2] = [
     Part {
         board: Board::CortexM7,
         key: "m7",
-        name: "Cortex-M7, STM32H743-class (QEMU mps2-an500), hardware f64",
+        name: "Cortex-M7, STM32H743-class (QEMU mps2-an500), planner in f64",
         flash: 2048.0 * 1024.0,
         ram: 512.0 * 1024.0,
         gated: true,
@@ -54,11 +55,11 @@ const PARTS: [Part; 2] = [
     Part {
         board: Board::CortexM4F,
         key: "m4f",
-        name: "Cortex-M4F, STM32F405-class (QEMU mps2-an386), f64 in software",
+        name: "Cortex-M4F, STM32F405-class (QEMU mps2-an386), planner in f32",
         flash: 1024.0 * 1024.0,
         ram: 128.0 * 1024.0,
-        gated: false,
-        pil_after_s: 0.6,
+        gated: true,
+        pil_after_s: 2.5,
     },
 ];
 
@@ -115,6 +116,9 @@ fn run(bless: bool) -> Result<bool, String> {
     let mut details = serde_json::Map::new();
     let mut hard_failures: Vec<String> = Vec::new();
     let set = verification::bench_set::load();
+    // The in-process reference of the M7 run (f64 planner), to compare the M4F's f32 loop with.
+    let mut f64_log: Option<Vec<host_sim::closed_loop::Sample>> = None;
+    let mut reference_outcome: Option<host_sim::closed_loop::Outcome> = None;
 
     for part in &PARTS {
         let k = part.key;
@@ -400,15 +404,25 @@ fn run(bless: bool) -> Result<bool, String> {
         eprintln!("   {} benchmark plans, cold and warm", set.len());
         let (qemu, stream) = QemuImage::boot(&elf, part.board)?;
         let mut c = LinkClient::new(stream, Injection::default());
-        let mut host = StepPlanner::<f64>::new();
+        let mut host64 = StepPlanner::<f64>::new();
+        let mut host32 = StepPlanner::<f32>::new();
         let (mut qp_cold, mut qp_warm, mut plan_cold, mut plan_warm) =
             (vec![], vec![], vec![], vec![]);
         let mut mismatches = 0usize;
         for inst in &set {
             let req = inst.request();
             let cold = bench(&mut c, req, false)?;
-            let want = host.plan(&req).map_err(|e| format!("{e:?}"))?;
-            if cold.footstep_m != want.footstep_m || cold.objective != want.objective {
+            // The host's planner in the image's precision must give the same numbers, bit for bit.
+            let (foot, obj) = if part.board.plans_in_f32() {
+                let p = host32
+                    .plan(&pil::cast_request::<f32>(&req))
+                    .map_err(|e| format!("{e:?}"))?;
+                (p.footstep_m.map(f64::from), p.objective.map(f64::from))
+            } else {
+                let p = host64.plan(&req).map_err(|e| format!("{e:?}"))?;
+                (p.footstep_m, p.objective)
+            };
+            if cold.footstep_m != foot || cold.objective != obj {
                 mismatches += 1;
             }
             qp_cold.extend(cold.qp_instructions);
@@ -421,7 +435,7 @@ fn run(bless: bool) -> Result<bool, String> {
         drop(qemu);
         if mismatches > 0 {
             hard_failures.push(format!(
-                "{k}: {mismatches} benchmark plans differ from the host's f64 planner"
+                "{k}: {mismatches} benchmark plans differ from the host's planner"
             ));
         }
         let (qm, qp99, qx) = stats(&qp_cold);
@@ -553,7 +567,7 @@ fn run(bless: bool) -> Result<bool, String> {
             ));
         }
         sect.push_str(&format!(
-            "\nPIL (23 N·s push, {:.1} s): in process {} / on the MCU {}; trajectories {} (COM {:.1e} m, pelvis {:.1e} m, feet {:.1e} m, telemetry mismatches {}); link {} requests, {} injected faults, {} rejected; {:.0} s wall.\nBenchmark plans identical to the host's f64 planner: {} of {}.\n",
+            "\nPIL (23 N·s push, {:.1} s): in process {} / on the MCU {}; trajectories {} (COM {:.1e} m, pelvis {:.1e} m, feet {:.1e} m, telemetry mismatches {}); link {} requests, {} injected faults, {} rejected; {:.0} s wall.\nBenchmark plans identical to the host's planner in the same precision: {} of {}.\n",
             1.0 + part.pil_after_s,
             if r.host_outcome.recovered { "recovered" } else { "not at rest" },
             if r.pil_outcome.recovered { "recovered" } else { "not at rest" },
@@ -562,6 +576,18 @@ fn run(bless: bool) -> Result<bool, String> {
             r.link.requests, injected, r.stats.rejected, r.wall_s,
             set.len() - mismatches, set.len()
         ));
+        if let Some(reference) = &f64_log {
+            let d = host_sim::pil::compare(reference, &r.host.log);
+            sect.push_str(&format!(
+                "Planner in f32 against f64, same closed loop: COM within {:.2} mm, pelvis {:.2} mm, feet {:.2} mm; {} of {} samples in a different stepping phase; f64 {} / f32 {}.\n",
+                1e3 * d.com_m, 1e3 * d.pelvis_m, 1e3 * d.feet_m, d.phase_mismatches, d.samples,
+                f64_outcome_text(&reference_outcome), if r.host_outcome.recovered { "recovered" } else { "not at rest" }
+            ));
+        }
+        if !part.board.plans_in_f32() {
+            f64_log = Some(r.host.log.clone());
+            reference_outcome = Some(r.host_outcome);
+        }
         if !same {
             hard_failures.push(format!(
                 "{k}: PIL trajectory differs from in process ({:?})",
@@ -622,7 +648,7 @@ fn run(bless: bool) -> Result<bool, String> {
         .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
         .unwrap_or_default();
     let mut report = format!(
-        "# MCU audit\n\nGenerated by `cargo run --release -p verification --bin audit` ({rustc}; {qemu_version}; `-icount shift=0,align=off,sleep=off`, SysTick calibrated against a loop of known length, resolution one SysTick tick = 40 instructions). Budgets from ARCHITECTURE.md gate the reference Cortex-M7; the Cortex-M4F is the stretch target and its budgets are reported, not gated. Every figure must also stay within its tolerance of `tests/audit/blessed.json` (re-bless after a deliberate change with `-- --bless`).\n\n"
+        "# MCU audit\n\nGenerated by `cargo run --release -p verification --bin audit` ({rustc}; {qemu_version}; `-icount shift=0,align=off,sleep=off`, SysTick calibrated against a loop of known length, resolution one SysTick tick = 40 instructions). Budgets from ARCHITECTURE.md gate both images: the reference Cortex-M7 (planner in f64) and the Cortex-M4F stretch target (planner in f32, the capture-point form). Every figure must also stay within its tolerance of `tests/audit/blessed.json` (re-bless after a deliberate change with `-- --bless`).\n\n"
     );
     report.push_str(&markdown_table(&verdicts));
     if !hard_failures.is_empty() {
@@ -665,4 +691,12 @@ fn bench<T: std::io::Read + std::io::Write>(
         return Err(format!("expected a plan result, got kind {:#04x}", r.kind));
     }
     pil::decode_plan_report(&r.payload).map_err(|e| format!("plan result: {e:?}"))
+}
+
+fn f64_outcome_text(o: &Option<host_sim::closed_loop::Outcome>) -> &'static str {
+    match o {
+        Some(o) if o.recovered => "recovered",
+        Some(_) => "not at rest",
+        None => "not run",
+    }
 }
