@@ -38,8 +38,9 @@ enum SweepKind {
     },
 }
 
+/// The push itself, shared by `push` and `pil`.
 #[derive(clap::Args, Debug, Clone)]
-struct PushCli {
+struct PushShape {
     /// Impulse [N·s] of the push (a constant force at the pelvis over --duration).
     #[arg(long, default_value_t = 23.0, allow_negative_numbers = true)]
     impulse: f64,
@@ -49,6 +50,12 @@ struct PushCli {
     /// Push duration [s].
     #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
     duration: f64,
+}
+
+#[derive(clap::Args, Debug, Clone)]
+struct PushCli {
+    #[command(flatten)]
+    push: PushShape,
     /// Seconds simulated after the push starts.
     #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
     after: f64,
@@ -71,15 +78,8 @@ struct PushCli {
 
 #[derive(clap::Args, Debug, Clone)]
 struct PilCli {
-    /// Impulse [N·s] of the push (a constant force at the pelvis over --duration).
-    #[arg(long, default_value_t = 23.0, allow_negative_numbers = true)]
-    impulse: f64,
-    /// Direction [deg]: 0 from behind (forward), 90 toward the left, 180 backward, -90 right.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
-    heading: f64,
-    /// Push duration [s].
-    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
-    duration: f64,
+    #[command(flatten)]
+    push: PushShape,
     /// Seconds simulated after the push starts.
     #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
     after: f64,
@@ -196,9 +196,9 @@ fn main() -> ExitCode {
         Command::Push(p) => {
             let d = host_sim::push::PushArgs::default();
             let a = host_sim::push::PushArgs {
-                impulse_ns: p.impulse,
-                heading_deg: p.heading,
-                duration_s: p.duration,
+                impulse_ns: p.push.impulse,
+                heading_deg: p.push.heading,
+                duration_s: p.push.duration,
                 after_s: p.after,
                 max_steps: if p.no_step {
                     0
@@ -331,9 +331,9 @@ fn push_command(a: &host_sim::push::PushArgs, out: &std::path::Path) -> ExitCode
 fn pil_command(p: &PilCli) -> ExitCode {
     use host_sim::pil::{Board, Injection, PilOptions, median_max};
     let a = host_sim::push::PushArgs {
-        impulse_ns: p.impulse,
-        heading_deg: p.heading,
-        duration_s: p.duration,
+        impulse_ns: p.push.impulse,
+        heading_deg: p.push.heading,
+        duration_s: p.push.duration,
         after_s: p.after,
         plant_mass_scale: p.plant_mass_scale,
         ..host_sim::push::PushArgs::default()
@@ -382,20 +382,7 @@ fn pil_command(p: &PilCli) -> ExitCode {
         r.telemetry_mismatches
     ));
     let bal: Vec<u32> = r.counts.balance.iter().map(|b| b.0).collect();
-    let with: Vec<u32> = r
-        .counts
-        .balance
-        .iter()
-        .filter(|b| b.1)
-        .map(|b| b.0)
-        .collect();
-    let without: Vec<u32> = r
-        .counts
-        .balance
-        .iter()
-        .filter(|b| !b.1)
-        .map(|b| b.0)
-        .collect();
+    let (with, without) = r.counts.balance_split();
     let (sm, sx) = median_max(&r.counts.servo);
     let (bm, bx) = median_max(&bal);
     let (wm, wx) = median_max(&with);

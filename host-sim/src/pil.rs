@@ -298,6 +298,20 @@ pub struct TickCounts {
     pub servo: Vec<u32>,
 }
 
+impl TickCounts {
+    /// Balance-tick counts split into ticks that made a plan and ticks that did not.
+    pub fn balance_split(&self) -> (Vec<u32>, Vec<u32>) {
+        let pick = |planned: bool| {
+            self.balance
+                .iter()
+                .filter(|b| b.1 == planned)
+                .map(|b| b.0)
+                .collect()
+        };
+        (pick(true), pick(false))
+    }
+}
+
 /// The controller on the far end of a link, as a [`Brain`].
 #[derive(Debug)]
 pub struct PilBrain<T> {

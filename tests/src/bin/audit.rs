@@ -274,20 +274,7 @@ fn run(bless: bool) -> Result<bool, String> {
             ));
         }
         let servo: Vec<u32> = r.counts.servo.clone();
-        let with: Vec<u32> = r
-            .counts
-            .balance
-            .iter()
-            .filter(|b| b.1)
-            .map(|b| b.0)
-            .collect();
-        let without: Vec<u32> = r
-            .counts
-            .balance
-            .iter()
-            .filter(|b| !b.1)
-            .map(|b| b.0)
-            .collect();
+        let (with, without) = r.counts.balance_split();
         let (sm, _, sx) = stats(&servo);
         let (wm, _, wx) = stats(&with);
         let (nm, _, nx) = stats(&without);
