@@ -448,8 +448,10 @@ pub fn build_image_with(
     cmd.current_dir(&dir)
         .args(["build", "--release", "--quiet", "--target-dir"])
         .arg(&target_dir)
-        // Replaces the config file's flags (cargo takes RUSTFLAGS over target.*.rustflags).
-        .env("RUSTFLAGS", flags);
+        // Replaces the config file's flags (cargo takes RUSTFLAGS over target.*.rustflags; an
+        // inherited CARGO_ENCODED_RUSTFLAGS would take precedence over both).
+        .env("RUSTFLAGS", flags)
+        .env_remove("CARGO_ENCODED_RUSTFLAGS");
     if stack_sizes {
         cmd.env("RUSTC_BOOTSTRAP", "1");
     }

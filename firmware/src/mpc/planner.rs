@@ -58,9 +58,9 @@
 //! does not do it: Jacobi scaling of the paper form leaves cond ≈ 4e8 (the columns of the early
 //! COPs are nearly parallel, not just large).
 
-use super::qp::{Constraints, DualActiveSet, Problem, Settings, Solution, Status, transpose};
+use super::qp::{Constraints, DualActiveSet, Problem, Settings, Solution, Status};
 use crate::generated as g;
-use crate::num::{Real, all_finite, cast_matrix, cast_vector, dot};
+use crate::num::{Real, all_finite, dot};
 use hal::Side;
 
 /// Horizon length N.
@@ -203,10 +203,11 @@ pub struct Plan<T> {
     pub objective: [T; 2],
 }
 
-/// The step planner: the generated constants in the working float type, and one QP workspace per
-/// axis. Statically sized; construct once (e.g. in a `static`) and call [`StepPlanner::plan`].
-#[derive(Debug, Clone)]
-pub struct StepPlanner<T: Real> {
+/// The planner's constant tables in one precision: codegen's matrices, cast and derived (H⁻¹, its
+/// first row, transposed factors) at compile time into the `static`s [`TABLES_F64`] and
+/// [`TABLES_F32`], so they live in flash and cost the planner no RAM and no start-up work.
+#[derive(Debug)]
+pub struct Tables<T> {
     hessian: [[T; N_VAR]; N_VAR],
     inv_chol_cols: [[T; N_VAR]; N_VAR],
     grad_state: [[T; NS]; N_VAR],
@@ -225,6 +226,15 @@ pub struct StepPlanner<T: Real> {
     cap_inv_first_row: [T; N_VAR],
     /// Capture form's unconstrained-minimiser maps: −H_y⁻¹f_y = M_s s₀ + m_p p₁ + m_r p_ref.
     cap_unc: ([[T; NS]; N_VAR], [T; N_VAR], [T; N_VAR]),
+}
+
+/// The step planner: a reference to the constant [`Tables`] in its float type, and one QP
+/// workspace per axis. Statically sized; construct once (e.g. in a `static`) and call
+/// [`StepPlanner::plan`].
+#[derive(Debug, Clone)]
+pub struct StepPlanner<T: Real> {
+    /// The constant tables (in flash: a `static` built at compile time).
+    t: &'static Tables<T>,
     formulation: Formulation,
     settings: Settings<T>,
     solver: [DualActiveSet<T, N_VAR, N_CON>; 2],
@@ -248,17 +258,138 @@ fn short_directions<T: Real>(formulation: Formulation) -> bool {
     formulation == Formulation::Capture && T::EPSILON.to_f64() < 1e-10
 }
 
-/// H_y⁻¹ = J₀J₀ᵀ from the generated factor, in f64 whatever the planner's float type.
-fn capture_inverse() -> [[f64; N_VAR]; N_VAR] {
+/// [`crate::num::dot`] at compile time, with the same four partial sums (so the tables hold the
+/// values a run-time computation would).
+const fn const_dot<const N: usize>(a: &[f64; N], b: &[f64; N]) -> f64 {
+    let mut s = [0.0f64; 4];
+    let chunks = N / 4;
+    let mut c = 0;
+    while c < chunks {
+        let mut l = 0;
+        while l < 4 {
+            s[l] += a[4 * c + l] * b[4 * c + l];
+            l += 1;
+        }
+        c += 1;
+    }
+    let mut tail = 0.0;
+    let mut i = 4 * chunks;
+    while i < N {
+        tail += a[i] * b[i];
+        i += 1;
+    }
+    (s[0] + s[1]) + (s[2] + s[3]) + tail
+}
+
+/// H_y⁻¹ = J₀J₀ᵀ from the generated factor (f64, at compile time).
+const fn capture_inverse() -> [[f64; N_VAR]; N_VAR] {
     let j = &g::CAPTURE_INV_CHOL;
     let mut w = [[0.0; N_VAR]; N_VAR];
-    for (i, wi) in w.iter_mut().enumerate() {
-        for (k, wik) in wi.iter_mut().enumerate() {
-            *wik = dot(&j[i], &j[k]);
+    let mut i = 0;
+    while i < N_VAR {
+        let mut k = 0;
+        while k < N_VAR {
+            w[i][k] = const_dot(&j[i], &j[k]);
+            k += 1;
         }
+        i += 1;
     }
     w
 }
+
+const fn const_transpose(m: &[[f64; N_VAR]; N_VAR]) -> [[f64; N_VAR]; N_VAR] {
+    let mut out = [[0.0; N_VAR]; N_VAR];
+    let mut i = 0;
+    while i < N_VAR {
+        let mut j = 0;
+        while j < N_VAR {
+            out[j][i] = m[i][j];
+            j += 1;
+        }
+        i += 1;
+    }
+    out
+}
+
+/// The f64 tables, in flash.
+pub static TABLES_F64: Tables<f64> = {
+    let w = capture_inverse();
+    let mut first = [0.0; N_VAR];
+    let mut i = 0;
+    while i < N_VAR {
+        first[i] = const_dot(&w[i], &g::CAPTURE_FIRST_COP_ROW);
+        i += 1;
+    }
+    Tables {
+        hessian: g::HESSIAN,
+        inv_chol_cols: const_transpose(&g::HESSIAN_INV_CHOL),
+        grad_state: g::GRAD_STATE,
+        grad_stance: g::GRAD_STANCE,
+        grad_ref: g::GRAD_REF,
+        abar: g::A_BAR,
+        bbar: g::B_BAR,
+        cap_hessian: g::CAPTURE_HESSIAN,
+        cap_inv_chol_cols: const_transpose(&g::CAPTURE_INV_CHOL),
+        cap_grad_state: g::CAPTURE_GRAD_STATE,
+        cap_grad_stance: g::CAPTURE_GRAD_STANCE,
+        cap_grad_ref: g::CAPTURE_GRAD_REF,
+        cap_first_row: g::CAPTURE_FIRST_COP_ROW,
+        cap_inv: w,
+        cap_inv_first_row: first,
+        cap_unc: (
+            g::CAPTURE_UNC_STATE,
+            g::CAPTURE_UNC_STANCE,
+            g::CAPTURE_UNC_REF,
+        ),
+    }
+};
+
+const fn f32_vector<const N: usize>(v: &[f64; N]) -> [f32; N] {
+    let mut out = [0.0f32; N];
+    let mut i = 0;
+    while i < N {
+        out[i] = v[i] as f32;
+        i += 1;
+    }
+    out
+}
+
+const fn f32_matrix<const R: usize, const C: usize>(m: &[[f64; C]; R]) -> [[f32; C]; R] {
+    let mut out = [[0.0f32; C]; R];
+    let mut i = 0;
+    while i < R {
+        out[i] = f32_vector(&m[i]);
+        i += 1;
+    }
+    out
+}
+
+/// The f32 tables (each value the f64 table's rounded once), in flash.
+pub static TABLES_F32: Tables<f32> = {
+    let t = &TABLES_F64;
+    Tables {
+        hessian: f32_matrix(&t.hessian),
+        inv_chol_cols: f32_matrix(&t.inv_chol_cols),
+        grad_state: f32_matrix(&t.grad_state),
+        grad_stance: f32_vector(&t.grad_stance),
+        grad_ref: f32_vector(&t.grad_ref),
+        abar: f32_matrix(&t.abar),
+        bbar: f32_matrix(&t.bbar),
+        cap_hessian: f32_matrix(&t.cap_hessian),
+        cap_inv_chol_cols: f32_matrix(&t.cap_inv_chol_cols),
+        cap_grad_state: f32_matrix(&t.cap_grad_state),
+        cap_grad_stance: f32_vector(&t.cap_grad_stance),
+        cap_grad_ref: f32_vector(&t.cap_grad_ref),
+        cap_first_row: f32_vector(&t.cap_first_row),
+        cap_inv: f32_matrix(&t.cap_inv),
+        cap_inv_first_row: f32_vector(&t.cap_inv_first_row),
+        cap_unc: (
+            f32_matrix(&t.cap_unc.0),
+            f32_vector(&t.cap_unc.1),
+            f32_vector(&t.cap_unc.2),
+        ),
+    }
+};
 
 /// +1 for the upper-bound row of a pair (even index), −1 for the lower one.
 fn row_sign<T: Real>(i: usize) -> T {
@@ -476,33 +607,7 @@ impl<T: Real> StepPlanner<T> {
             ..Settings::default()
         };
         StepPlanner {
-            hessian: cast_matrix(&g::HESSIAN),
-            inv_chol_cols: transpose(&cast_matrix(&g::HESSIAN_INV_CHOL)),
-            grad_state: cast_matrix(&g::GRAD_STATE),
-            grad_stance: cast_vector(&g::GRAD_STANCE),
-            grad_ref: cast_vector(&g::GRAD_REF),
-            abar: cast_matrix(&g::A_BAR),
-            bbar: cast_matrix(&g::B_BAR),
-            cap_hessian: cast_matrix(&g::CAPTURE_HESSIAN),
-            cap_inv_chol_cols: transpose(&cast_matrix(&g::CAPTURE_INV_CHOL)),
-            cap_grad_state: cast_matrix(&g::CAPTURE_GRAD_STATE),
-            cap_grad_stance: cast_vector(&g::CAPTURE_GRAD_STANCE),
-            cap_grad_ref: cast_vector(&g::CAPTURE_GRAD_REF),
-            cap_first_row: cast_vector(&g::CAPTURE_FIRST_COP_ROW),
-            cap_inv: cast_matrix(&capture_inverse()),
-            cap_inv_first_row: {
-                let w = capture_inverse();
-                let mut v = [0.0; N_VAR];
-                for (vi, row) in v.iter_mut().zip(w.iter()) {
-                    *vi = dot(row, &g::CAPTURE_FIRST_COP_ROW);
-                }
-                cast_vector(&v)
-            },
-            cap_unc: (
-                cast_matrix(&g::CAPTURE_UNC_STATE),
-                cast_vector(&g::CAPTURE_UNC_STANCE),
-                cast_vector(&g::CAPTURE_UNC_REF),
-            ),
+            t: T::planner_tables(),
             formulation: Formulation::default(),
             settings,
             solver: [DualActiveSet::new(), DualActiveSet::new()],
@@ -542,7 +647,7 @@ impl<T: Real> StepPlanner<T> {
 
     /// The paper-form condensed Hessian H (both axes).
     pub fn hessian(&self) -> &[[T; N_VAR]; N_VAR] {
-        &self.hessian
+        &self.t.hessian
     }
 
     /// The last plan's QP for `axis` (0 = x, 1 = y) in the paper's variables z = (u, p₂), dense,
@@ -559,9 +664,9 @@ impl<T: Real> StepPlanner<T> {
         let mut coef = [T::ZERO; N_HORIZON];
         Self::fill_rows(inp, &phases, &mut out.b, &mut coef);
         Self::fill_gradient(
-            &self.grad_state,
-            &self.grad_stance,
-            &self.grad_ref,
+            &self.t.grad_state,
+            &self.t.grad_stance,
+            &self.t.grad_ref,
             inp,
             &mut out.f,
         );
@@ -586,19 +691,19 @@ impl<T: Real> StepPlanner<T> {
     fn problem(&self, axis: usize) -> Problem<'_, T, N_VAR, AxisRows<'_, T>> {
         let axis = axis.min(1);
         let (hessian, inv_chol_cols) = match self.formulation {
-            Formulation::Paper => (&self.hessian, &self.inv_chol_cols),
-            Formulation::Capture => (&self.cap_hessian, &self.cap_inv_chol_cols),
+            Formulation::Paper => (&self.t.hessian, &self.t.inv_chol_cols),
+            Formulation::Capture => (&self.t.cap_hessian, &self.t.cap_inv_chol_cols),
         };
         Problem {
             hessian,
             inv_chol_cols,
             f: &self.f[axis],
             unconstrained: (self.formulation == Formulation::Capture).then_some(&self.x_unc[axis]),
-            hessian_inv: short_directions::<T>(self.formulation).then_some(&self.cap_inv),
+            hessian_inv: short_directions::<T>(self.formulation).then_some(&self.t.cap_inv),
             rows: AxisRows {
                 formulation: self.formulation,
-                first_row: &self.cap_first_row,
-                first_row_times_inv: &self.cap_inv_first_row,
+                first_row: &self.t.cap_first_row,
+                first_row_times_inv: &self.t.cap_inv_first_row,
                 p2_coef: &self.p2_coef[axis],
                 b: &self.b[axis],
             },
@@ -752,7 +857,7 @@ impl<T: Real> StepPlanner<T> {
                 let mut s = [T::ZERO; 3];
                 for (r, v) in s.iter_mut().enumerate() {
                     if let (Some(a), Some(b)) =
-                        (self.abar.get(NS * k + r), self.bbar.get(NS * k + r))
+                        (self.t.abar.get(NS * k + r), self.t.bbar.get(NS * k + r))
                     {
                         *v = dot(a, &inp.s0) + dot(b, &u);
                     }
@@ -778,7 +883,7 @@ impl<T: Real> StepPlanner<T> {
         let mut prev = T::ZERO;
         for k in 0..N_HORIZON {
             let w = if k == 0 {
-                dot(&self.cap_first_row, y)
+                dot(&self.t.cap_first_row, y)
             } else {
                 y[k]
             };
@@ -851,16 +956,16 @@ impl<T: Real> StepPlanner<T> {
         Self::fill_rows(inp, phases, &mut self.b[axis], &mut self.p2_coef[axis]);
         match self.formulation {
             Formulation::Paper => Self::fill_gradient(
-                &self.grad_state,
-                &self.grad_stance,
-                &self.grad_ref,
+                &self.t.grad_state,
+                &self.t.grad_stance,
+                &self.t.grad_ref,
                 inp,
                 &mut self.f[axis],
             ),
             Formulation::Capture => Self::fill_gradient(
-                &self.cap_grad_state,
-                &self.cap_grad_stance,
-                &self.cap_grad_ref,
+                &self.t.cap_grad_state,
+                &self.t.cap_grad_stance,
+                &self.t.cap_grad_ref,
                 inp,
                 &mut self.f[axis],
             ),
@@ -868,7 +973,7 @@ impl<T: Real> StepPlanner<T> {
         // The capture form's unconstrained minimiser from its generated maps (O(N) instead of the
         // solver's O(N²)). Not for the paper form: there −H⁻¹f is a difference of numbers ~1e8
         // times larger than itself, and the solver's own J₀J₀ᵀf is the more accurate route.
-        let (ms, mp, mr) = &self.cap_unc;
+        let (ms, mp, mr) = &self.t.cap_unc;
         Self::fill_gradient(ms, mp, mr, inp, &mut self.x_unc[axis]);
         let prev = match (&self.last[axis], warm) {
             (Some(s), true) => s.active.clone(),
@@ -876,15 +981,9 @@ impl<T: Real> StepPlanner<T> {
         };
         // Disjoint field borrows: the workspace mutably, the problem data immutably.
         let StepPlanner {
+            t,
             solver,
             settings,
-            hessian,
-            inv_chol_cols,
-            cap_hessian,
-            cap_inv_chol_cols,
-            cap_first_row,
-            cap_inv,
-            cap_inv_first_row,
             f,
             x_unc,
             b,
@@ -892,20 +991,21 @@ impl<T: Real> StepPlanner<T> {
             formulation,
             ..
         } = self;
+        let t: &'static Tables<T> = t;
         let (hessian, inv_chol_cols) = match formulation {
-            Formulation::Paper => (&*hessian, &*inv_chol_cols),
-            Formulation::Capture => (&*cap_hessian, &*cap_inv_chol_cols),
+            Formulation::Paper => (&t.hessian, &t.inv_chol_cols),
+            Formulation::Capture => (&t.cap_hessian, &t.cap_inv_chol_cols),
         };
         let problem = Problem {
             hessian,
             inv_chol_cols,
             f: &f[axis],
             unconstrained: (*formulation == Formulation::Capture).then_some(&x_unc[axis]),
-            hessian_inv: short_directions::<T>(*formulation).then_some(&*cap_inv),
+            hessian_inv: short_directions::<T>(*formulation).then_some(&t.cap_inv),
             rows: AxisRows {
                 formulation: *formulation,
-                first_row: cap_first_row,
-                first_row_times_inv: cap_inv_first_row,
+                first_row: &t.cap_first_row,
+                first_row_times_inv: &t.cap_inv_first_row,
                 p2_coef: &p2_coef[axis],
                 b: &b[axis],
             },
