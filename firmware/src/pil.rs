@@ -427,7 +427,8 @@ pub fn decode_stats(payload: &[u8]) -> Result<Stats, LinkError> {
     Ok(s)
 }
 
-/// A NAK's contents: (sequence number expected, why).
+/// Why a request was rejected, from a NAK's payload (the frame's sequence number is the one the
+/// MCU expects next).
 pub fn decode_nak(payload: &[u8]) -> Result<LinkError, LinkError> {
     let mut r = Reader::new(payload);
     let c = r.u8()?;

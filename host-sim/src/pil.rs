@@ -656,8 +656,7 @@ pub struct PilRun {
     pub pil_outcome: crate::closed_loop::Outcome,
     /// Sample-by-sample difference.
     pub diff: TrajectoryDiff,
-    /// Largest valve-command difference is not observable from the host log; the count of
-    /// balance ticks whose telemetry differs bit for bit is.
+    /// Balance ticks whose telemetry differs bit for bit between the two runs.
     pub telemetry_mismatches: usize,
     /// Per-tick instruction counts from the MCU.
     pub counts: TickCounts,
