@@ -177,3 +177,27 @@ pub fn cast_vector<T: Real, const N: usize>(v: &[f64; N]) -> [T; N] {
 pub fn clamp_f32(v: f32, lo: f32, hi: f32) -> f32 {
     v.max(lo).min(hi)
 }
+
+/// Cholesky factor A = LLᵀ in place: L in the lower triangle and diagonal of `a` (the strict upper
+/// triangle is left as it was); false if A is not positive definite or not finite. O(N³/6).
+pub fn cholesky_in_place<T: Real, const N: usize>(a: &mut [[T; N]; N]) -> bool {
+    for j in 0..N {
+        let mut d = a[j][j];
+        for k in 0..j {
+            d -= a[j][k] * a[j][k];
+        }
+        if !(d > T::ZERO && d.is_finite()) {
+            return false;
+        }
+        let d = d.sqrt();
+        a[j][j] = d;
+        for i in j + 1..N {
+            let mut s = a[i][j];
+            for k in 0..j {
+                s -= a[i][k] * a[j][k];
+            }
+            a[i][j] = s / d;
+        }
+    }
+    true
+}

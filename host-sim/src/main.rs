@@ -329,7 +329,7 @@ fn push_command(a: &host_sim::push::PushArgs, out: &std::path::Path) -> ExitCode
 }
 
 fn pil_command(p: &PilCli) -> ExitCode {
-    use host_sim::pil::{Board, Injection, PilOptions, median_max};
+    use host_sim::pil::{Board, Injection, PilOptions, percentiles};
     let a = host_sim::push::PushArgs {
         impulse_ns: p.push.impulse,
         heading_deg: p.push.heading,
@@ -383,10 +383,10 @@ fn pil_command(p: &PilCli) -> ExitCode {
     ));
     let bal: Vec<u32> = r.counts.balance.iter().map(|b| b.0).collect();
     let (with, without) = r.counts.balance_split();
-    let (sm, sx) = median_max(&r.counts.servo);
-    let (bm, bx) = median_max(&bal);
-    let (wm, wx) = median_max(&with);
-    let (nm, nx) = median_max(&without);
+    let (sm, _, sx) = percentiles(&r.counts.servo);
+    let (bm, _, bx) = percentiles(&bal);
+    let (wm, _, wx) = percentiles(&with);
+    let (nm, _, nx) = percentiles(&without);
     say(&format!(
         "instructions on the MCU: servo tick median {sm} / max {sx}; balance tick median {bm} / max {bx} ({} ticks with a plan: median {wm} / max {wx}; without: median {nm} / max {nx}); stack high-water {} bytes",
         with.len(),

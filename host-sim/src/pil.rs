@@ -92,11 +92,6 @@ impl<T: Read + Write> LinkClient<T> {
         }
     }
 
-    /// The transport.
-    pub fn io_mut(&mut self) -> &mut T {
-        &mut self.io
-    }
-
     fn frame(kind: u8, seq: u16, payload: &[u8]) -> Result<Vec<u8>, String> {
         let mut out = [0u8; MAX_FRAME];
         let n = link::encode(kind, seq, payload, &mut out).ok_or("request too long")?;
@@ -319,8 +314,6 @@ pub struct PilBrain<T> {
     pub client: LinkClient<T>,
     /// What the MCU reported per tick.
     pub counts: TickCounts,
-    /// The last balance tick's report.
-    pub last: TickReport,
 }
 
 impl<T: Read + Write> PilBrain<T> {
@@ -329,7 +322,6 @@ impl<T: Read + Write> PilBrain<T> {
         PilBrain {
             client,
             counts: TickCounts::default(),
-            last: TickReport::default(),
         }
     }
 }
@@ -360,7 +352,6 @@ impl<T: Read + Write> Brain for PilBrain<T> {
         let rep =
             pil::decode_tick_report(&r.payload).map_err(|e| format!("telemetry reply: {e:?}"))?;
         self.counts.balance.push((rep.instructions, rep.planned));
-        self.last = rep;
         Ok(rep.telemetry)
     }
 }
@@ -742,12 +733,13 @@ pub fn same_bits(a: &Telemetry, b: &Telemetry) -> bool {
     enc(a) == enc(b)
 }
 
-/// Median and maximum of `v` (0 for none).
-pub fn median_max(v: &[u32]) -> (u32, u32) {
+/// Median, 99th percentile and maximum of `v` (zeros for none).
+pub fn percentiles(v: &[u32]) -> (u32, u32, u32) {
     let mut s = v.to_vec();
     s.sort_unstable();
-    (
-        s.get(s.len() / 2).copied().unwrap_or(0),
-        s.last().copied().unwrap_or(0),
-    )
+    if s.is_empty() {
+        return (0, 0, 0);
+    }
+    let p99 = s[((s.len() - 1) as f64 * 0.99).round() as usize];
+    (s[s.len() / 2], p99, s[s.len() - 1])
 }

@@ -450,17 +450,6 @@ pub fn markdown_table(verdicts: &[Verdict]) -> String {
     s
 }
 
-/// Median, 99th percentile and maximum.
-pub fn stats(v: &[u32]) -> (u32, u32, u32) {
-    let mut s = v.to_vec();
-    s.sort_unstable();
-    if s.is_empty() {
-        return (0, 0, 0);
-    }
-    let p99 = s[((s.len() - 1) as f64 * 0.99).round() as usize];
-    (s[s.len() / 2], p99, s[s.len() - 1])
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -66,7 +66,8 @@ impl Uart {
 /// by a boot-time calibration against a loop of known length.
 #[allow(missing_debug_implementations)]
 pub struct Counter {
-    syst: SYST,
+    /// Owned so nothing else reconfigures it; only read through `SYST::get_current`.
+    _syst: SYST,
     last: u32,
     ticks: u32,
     /// Instructions per SysTick tick (QEMU `-icount shift=0` and a 25 MHz SysTick: 40).
@@ -83,7 +84,7 @@ impl Counter {
         syst.clear_current();
         syst.enable_counter();
         let mut c = Counter {
-            syst,
+            _syst: syst,
             last: SYST::get_current(),
             ticks: 0,
             per_tick: 1,
@@ -118,11 +119,6 @@ impl Counter {
         }
         let dt = self.ticks().wrapping_sub(t0).max(1);
         ((2 * LOOPS + dt / 2) / dt).max(1)
-    }
-
-    /// Whether the SysTick is still enabled (it always is; keeps `syst` owned and used).
-    pub fn running(&mut self) -> bool {
-        self.syst.is_counter_enabled()
     }
 }
 

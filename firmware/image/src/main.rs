@@ -65,18 +65,16 @@ fn main() -> ! {
     let mut clock = Clock(board::Counter::new(cp.SYST));
     let mut uart = board::Uart::init();
     let (ctrl, bench, server) = statics();
-    let running = clock.0.running();
     // Start-up (constructing the statics) and the tick loop have separate stack figures: the
     // loop's high-water mark, reported over the link, is measured from a fresh paint.
     let init_stack = board::stack_high_water();
     board::paint_stack();
     cortex_m_semihosting::hprintln!(
-        "firmware-image: {}; stack {} bytes (start-up used {}); {} instructions per SysTick tick; counter running: {}",
+        "firmware-image: {}; stack {} bytes (start-up used {}); {} instructions per SysTick tick",
         PART,
         board::stack_size(),
         init_stack,
-        clock.0.per_tick,
-        running
+        clock.0.per_tick
     );
     loop {
         if let Some(b) = uart.try_read()

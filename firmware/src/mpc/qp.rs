@@ -768,24 +768,9 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
 /// H = LLᵀ, or `None` if H is not positive definite or not finite. O(N³); for run-time
 /// factorisation of problems whose factor is not generated offline.
 pub fn inverse_cholesky<T: Real, const N: usize>(h: &[[T; N]; N]) -> Option<[[T; N]; N]> {
-    let mut l = [[T::ZERO; N]; N];
-    for j in 0..N {
-        let mut dj = h[j][j];
-        for k in 0..j {
-            dj -= l[j][k] * l[j][k];
-        }
-        if !(dj > T::ZERO) || !dj.is_finite() {
-            return None;
-        }
-        let djj = dj.sqrt();
-        l[j][j] = djj;
-        for i in j + 1..N {
-            let mut acc = h[i][j];
-            for k in 0..j {
-                acc -= l[i][k] * l[j][k];
-            }
-            l[i][j] = acc / djj;
-        }
+    let mut l = *h;
+    if !crate::num::cholesky_in_place(&mut l) {
+        return None;
     }
     let mut linv = [[T::ZERO; N]; N];
     for j in 0..N {

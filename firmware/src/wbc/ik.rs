@@ -74,23 +74,8 @@ pub struct Ik {
 /// Solves the SPD system A x = b in place by Cholesky (A is overwritten); false if A is not
 /// positive definite to working precision.
 pub fn cholesky_solve<const N: usize>(a: &mut [[f32; N]; N], b: &mut [f32; N]) -> bool {
-    for j in 0..N {
-        let mut d = a[j][j];
-        for k in 0..j {
-            d -= a[j][k] * a[j][k];
-        }
-        if !(d > 0.0 && d.is_finite()) {
-            return false;
-        }
-        let d = libm::sqrtf(d);
-        a[j][j] = d;
-        for i in j + 1..N {
-            let mut s = a[i][j];
-            for k in 0..j {
-                s -= a[i][k] * a[j][k];
-            }
-            a[i][j] = s / d;
-        }
+    if !crate::num::cholesky_in_place(a) {
+        return false;
     }
     for i in 0..N {
         let mut s = b[i];

@@ -15,12 +15,12 @@
 use firmware::mpc::StepPlanner;
 use firmware::pil::{self, Request, kind};
 use host_sim::pil::{
-    Board, Injection, LinkClient, PilOptions, QemuImage, build_image, build_image_with, repo_root,
-    run_pil,
+    Board, Injection, LinkClient, PilOptions, QemuImage, build_image, build_image_with,
+    percentiles, repo_root, run_pil,
 };
 use std::collections::BTreeMap;
 use std::process::ExitCode;
-use verification::audit::{self, Figure, markdown_table, read_image, stack_bound, stats};
+use verification::audit::{self, Figure, markdown_table, read_image, stack_bound};
 
 /// Per-joint servo budget (ARCHITECTURE.md).
 const SERVO_PER_JOINT: f64 = 200.0;
@@ -275,9 +275,9 @@ fn run(bless: bool) -> Result<bool, String> {
         }
         let servo: Vec<u32> = r.counts.servo.clone();
         let (with, without) = r.counts.balance_split();
-        let (sm, _, sx) = stats(&servo);
-        let (wm, _, wx) = stats(&with);
-        let (nm, _, nx) = stats(&without);
+        let (sm, _, sx) = percentiles(&servo);
+        let (wm, _, wx) = percentiles(&with);
+        let (nm, _, nx) = percentiles(&without);
         let nj = hal::N_JOINTS as f64;
         figs.add(
             format!("{k}.servo_max"),
@@ -425,10 +425,10 @@ fn run(bless: bool) -> Result<bool, String> {
                 "{k}: {mismatches} benchmark plans differ from the host's planner"
             ));
         }
-        let (qm, qp99, qx) = stats(&qp_cold);
-        let (wqm, _, wqx) = stats(&qp_warm);
-        let (pm, _, px) = stats(&plan_cold);
-        let (wpm, _, wpx) = stats(&plan_warm);
+        let (qm, qp99, qx) = percentiles(&qp_cold);
+        let (wqm, _, wqx) = percentiles(&qp_warm);
+        let (pm, _, px) = percentiles(&plan_cold);
+        let (wpm, _, wpx) = percentiles(&plan_warm);
         figs.add(
             format!("{k}.qp_cold_max"),
             format!("{k}: QP solve (one axis), cold, worst of {}", qp_cold.len()),
