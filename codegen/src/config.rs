@@ -60,8 +60,13 @@ pub struct Mpc {
     pub discretisation: Discretisation,
     pub cop_half_length_m: f64,
     pub cop_half_width_m: f64,
-    pub double_support_steps: usize,
-    pub single_support_steps: usize,
+    /// Planned initial double support (weight shift) of a step (s).
+    pub shift_s: f64,
+    /// Planned single support (swing) of a step (s).
+    pub swing_s: f64,
+    /// Time constant of the external force's decay in the plan's model (s); 0 keeps the force
+    /// constant over the horizon (the paper's model).
+    pub force_decay_s: f64,
     pub weights: Weights,
     pub reach: Reach,
 }
@@ -148,6 +153,15 @@ impl Config {
     }
 
     /// ω² = g / z₀.
+    /// Decay rate 1/τ of the external force in the plan's model (1/s); 0 = constant force.
+    pub fn force_decay_rate(&self) -> f64 {
+        if self.mpc.force_decay_s > 0.0 {
+            1.0 / self.mpc.force_decay_s
+        } else {
+            0.0
+        }
+    }
+
     pub fn omega_sq(&self) -> f64 {
         self.robot.gravity_mps2 / self.robot.com_height_m
     }
@@ -203,16 +217,28 @@ impl Config {
                 why: "must be smaller than half the real foot width".into(),
             });
         }
-        if m.double_support_steps + m.single_support_steps >= m.horizon_steps {
+        if !(m.shift_s >= 0.0) {
             return Err(ConfigError::Invalid {
-                key: "mpc.single_support_steps",
-                why: "the step (double + single support) must end inside the horizon".into(),
+                key: "mpc.shift_s",
+                why: "must be >= 0".into(),
             });
         }
-        if m.single_support_steps == 0 {
+        if !(m.swing_s >= 0.1) {
             return Err(ConfigError::Invalid {
-                key: "mpc.single_support_steps",
-                why: "must be at least 1".into(),
+                key: "mpc.swing_s",
+                why: "must be at least 0.1 s".into(),
+            });
+        }
+        if m.shift_s + m.swing_s >= m.horizon_steps as f64 * m.timestep_s {
+            return Err(ConfigError::Invalid {
+                key: "mpc.swing_s",
+                why: "the step (shift + swing) must end inside the horizon".into(),
+            });
+        }
+        if !(m.force_decay_s >= 0.0) || !m.force_decay_s.is_finite() {
+            return Err(ConfigError::Invalid {
+                key: "mpc.force_decay_s",
+                why: "must be finite and >= 0".into(),
             });
         }
         if m.reach.min_step_width_m >= m.reach.max_step_width_m {

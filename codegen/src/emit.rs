@@ -108,18 +108,6 @@ pub fn render(cfg: &Config, c: &Condensed) -> String {
     );
     int(
         &mut o,
-        "Timesteps of initial double support (phase 0).",
-        "DOUBLE_SUPPORT_STEPS",
-        m.double_support_steps,
-    );
-    int(
-        &mut o,
-        "Timesteps of single support (phase 1).",
-        "SINGLE_SUPPORT_STEPS",
-        m.single_support_steps,
-    );
-    int(
-        &mut o,
         "Iteration cap of the QP solver.",
         "QP_MAX_ITERATIONS",
         cfg.qp.max_iterations,
@@ -128,6 +116,24 @@ pub fn render(cfg: &Config, c: &Condensed) -> String {
         o,
         "/// Discretisation of the LIPM the tables use.\npub const DISCRETISATION: &str = {:?};",
         m.discretisation.name()
+    );
+    scalar(
+        &mut o,
+        "Planned initial double support of a step (s).",
+        "SHIFT_S",
+        m.shift_s,
+    );
+    scalar(
+        &mut o,
+        "Planned single support of a step (s).",
+        "SWING_S",
+        m.swing_s,
+    );
+    scalar(
+        &mut o,
+        "Decay time constant of the external force in the plan's model (s); 0 = constant.",
+        "FORCE_DECAY_S",
+        m.force_decay_s,
     );
     scalar(&mut o, "Total mass m (kg).", "MASS_KG", r.mass_kg);
     scalar(&mut o, "COM height z₀ (m).", "COM_HEIGHT_M", r.com_height_m);

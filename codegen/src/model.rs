@@ -46,7 +46,14 @@ pub fn euler(omega_sq: f64, mass_kg: f64, t: f64) -> AxisModel {
 /// Exact discretisation of eqs. 5 and 7 with the COP rate r = u/T held over the step, by the
 /// matrix exponential of the augmented matrix [[A_c, B_c/T], [0, 0]] (Van Loan).
 pub fn zoh(omega_sq: f64, mass_kg: f64, t: f64) -> AxisModel {
-    let (ac, bc) = continuous(omega_sq, mass_kg);
+    zoh_decaying(omega_sq, mass_kg, t, 0.0)
+}
+
+/// [`zoh`] with the external force decaying at `rate` (1/s): ḟ = −rate·f, so a push the
+/// estimator sees is planned as an impulse that fades, not as a force that lasts the horizon.
+pub fn zoh_decaying(omega_sq: f64, mass_kg: f64, t: f64, rate: f64) -> AxisModel {
+    let (mut ac, bc) = continuous(omega_sq, mass_kg);
+    ac[(3, 3)] = -rate;
     let mut aug = Mat::zeros(NS + 1, NS + 1);
     aug.set_block(0, 0, &ac);
     aug.set_block(0, NS, &bc.scale(1.0 / t));
@@ -60,9 +67,15 @@ pub fn zoh(omega_sq: f64, mass_kg: f64, t: f64) -> AxisModel {
 /// The model the configuration selects.
 pub fn axis_model(cfg: &Config) -> AxisModel {
     let (w2, m, t) = (cfg.omega_sq(), cfg.robot.mass_kg, cfg.mpc.timestep_s);
+    let rate = cfg.force_decay_rate();
     match cfg.mpc.discretisation {
-        Discretisation::Euler => euler(w2, m, t),
-        Discretisation::Zoh => zoh(w2, m, t),
+        Discretisation::Euler => {
+            // The paper's eq. 10 with the force's exact per-step decay in place of its 1.
+            let mut m = euler(w2, m, t);
+            m.a[(3, 3)] = (-rate * t).exp();
+            m
+        }
+        Discretisation::Zoh => zoh_decaying(w2, m, t, rate),
     }
 }
 

@@ -24,8 +24,10 @@ use crate::estimation::{
     foot_cop,
 };
 use crate::generated as g;
+use crate::mpc::planner::force_offset_m;
 use crate::mpc::{
-    AxisState, LipmState, PlanRequest, Status, StepMode, StepPlanner, planner::N_HORIZON,
+    AxisState, LipmState, PlanRequest, Status, StepMode, StepPlanner, StepSchedule,
+    planner::N_HORIZON,
 };
 use crate::num::Real;
 use crate::servo::{JointServo, TorqueLoop, TorqueSettings};
@@ -42,6 +44,11 @@ use hal::valves::{ValveCommand, ValveSink};
 
 /// Balance-loop period (s).
 pub const BALANCE_DT_S: f32 = 1.0 / 400.0;
+
+/// Speed at which a swing foot that is late for touchdown reaches below its target (m/s).
+const REACH_DOWN_MPS: f32 = 0.2;
+/// How far below its target a late swing foot may reach (m).
+const REACH_DOWN_MAX_M: f32 = 0.03;
 
 /// The controller's tuning (defaults documented per field; none comes from the paper unless
 /// it says so).
@@ -100,7 +107,7 @@ impl Default for Tuning {
             posture_gains: [800.0, 80.0],
             joint_pd: [300.0, 10.0],
             swing_pd: [1200.0, 30.0],
-            step_margin_m: 0.0,
+            step_margin_m: -0.05,
             max_steps: u32::MAX,
             swing_height_m: 0.05,
             max_extra_shift_s: 0.05,
@@ -275,6 +282,8 @@ pub struct Controller<P: Real = f64> {
     last_valve: [i16; NJ],
     last_ik_qd: [f32; NJ],
     steps_begun: u32,
+    /// A foot that reached TOUCH without measured contact: not yet known where it is.
+    landing_unconfirmed: Option<Side>,
     /// What happened in the last balance tick.
     pub telemetry: Telemetry,
 }
@@ -309,14 +318,14 @@ impl<P: Real> Controller<P> {
         let model = Model::new();
         let omega_sq = g::OMEGA_SQ as f32;
         let timing = StepTiming {
-            liftoff_s: (g::DOUBLE_SUPPORT_STEPS as f64 * g::TIMESTEP_S) as f32,
-            touchdown_s: ((g::DOUBLE_SUPPORT_STEPS + g::SINGLE_SUPPORT_STEPS) as f64
-                * g::TIMESTEP_S) as f32,
+            liftoff_s: StepSchedule::CONFIGURED.liftoff_s as f32,
+            touchdown_s: StepSchedule::CONFIGURED.touchdown_s as f32,
             twilight_s: tuning.twilight_s,
             max_extra_shift_s: tuning.max_extra_shift_s,
             unload_n: 40.0,
             contact_n: 100.0,
             min_swing_fraction: 0.6,
+            max_late_touchdown_s: 0.1,
         };
         Controller {
             tuning,
@@ -348,6 +357,7 @@ impl<P: Real> Controller<P> {
             last_valve: [0; NJ],
             last_ik_qd: [0.0; NJ],
             steps_begun: 0,
+            landing_unconfirmed: None,
             telemetry: Telemetry::default(),
         }
     }
@@ -432,6 +442,7 @@ impl<P: Real> Controller<P> {
         self.ik = Ik::new(est.kin.pelvis, est.q, t.ik);
         self.last_ik_qd = [0.0; NJ];
         self.steps_begun = 0;
+        self.landing_unconfirmed = None;
         self.torque.integral = [0.0; NJ];
         self.last_cop_des = [com[0], com[1]];
         self.servo.enabled = true;
@@ -588,6 +599,12 @@ impl<P: Real> Controller<P> {
             capture_point(kf[0].x[0], kf[0].x[1], kf[0].x[3], omega, mass),
             capture_point(kf[1].x[0], kf[1].x[1], kf[1].x[3], omega, mass),
         ];
+        // The step trigger's capture point sees the force estimate as the plan does: a push in
+        // progress that fades, not a force that lasts.
+        let xi_step = [0, 1].map(|a| {
+            capture_point(kf[a].x[0], kf[a].x[1], 0.0, omega, mass)
+                + force_offset_m(kf[a].x[3] as f64) as f32
+        });
 
         // --- Stepping state machine (Fig. 6).
         let sw = self.swing_index();
@@ -607,8 +624,9 @@ impl<P: Real> Controller<P> {
                 );
             }
             Event::Entered(StepPhase::Touch) => {
-                // The foot is down where it is: it becomes a known, fixed foot.
-                self.base.set_foot(sw, &est.soles[sw]);
+                // The foot is down where it is (only with contact evidence): it becomes a known,
+                // fixed foot. Without contact it stays unknown until contact is measured.
+                self.landing_unconfirmed = Some(self.machine.swing);
             }
             Event::Entered(StepPhase::Stand) => {
                 self.plan = None;
@@ -616,22 +634,31 @@ impl<P: Real> Controller<P> {
             }
             _ => {}
         }
+        if let Some(side) = self.landing_unconfirmed {
+            let i = side.index();
+            if frame.feet[i].force_n[2] > self.machine.timing.contact_n {
+                self.base.set_foot(i, &est.soles[i]);
+                self.landing_unconfirmed = None;
+            }
+        }
         if self.machine.phase == StepPhase::Stand {
             // In double support the fixed foot is the more loaded one (with 100 N hysteresis);
             // both feet's poses are known, so switching keeps the estimate continuous.
             let fixed = self.fixed_foot.min(1);
             let other = 1 - fixed;
-            if frame.feet[other].force_n[2] > frame.feet[fixed].force_n[2] + 100.0 {
+            if frame.feet[other].force_n[2] > frame.feet[fixed].force_n[2] + 100.0
+                && self.landing_unconfirmed.is_none()
+            {
                 self.fixed_foot = other;
             }
             let b = self.support_box();
-            let inside = (0..2).all(|a| xi[a] >= b[a][0] && xi[a] <= b[a][1]);
+            let inside = (0..2).all(|a| xi_step[a] >= b[a][0] && xi_step[a] <= b[a][1]);
             if !inside && self.steps_begun < t.max_steps {
                 self.steps_begun = self.steps_begun.saturating_add(1);
                 // Step with the foot on the side the capture point left toward (laterally), or
                 // the less loaded foot for a push along the feet.
                 let mid = self.feet_mid();
-                let lateral = xi[1] - mid[1];
+                let lateral = xi_step[1] - mid[1];
                 let swing = if lateral.abs() > 0.02 {
                     if lateral > 0.0 {
                         Side::Left
@@ -651,10 +678,18 @@ impl<P: Real> Controller<P> {
             }
         } else if t.replan_every_ticks > 0
             && self.ticks.is_multiple_of(t.replan_every_ticks)
-            && matches!(self.machine.phase, StepPhase::Shift | StepPhase::Lift)
+            && matches!(
+                self.machine.phase,
+                StepPhase::Shift | StepPhase::Lift | StepPhase::Swing
+            )
         {
             let e = self.machine.t_step;
-            let _ = self.plan_step(e, true);
+            if self.plan_step(e, true) && self.machine.phase == StepPhase::Swing {
+                if let Some(p) = self.plan {
+                    let ts = e - self.machine.swing_start_s;
+                    self.swing.retarget(ts, p.footstep);
+                }
+            }
         }
 
         // --- References.
@@ -696,11 +731,16 @@ impl<P: Real> Controller<P> {
         let mut sole_vel = [ZERO; 2];
         match phase {
             StepPhase::Swing => {
-                let r = self
-                    .swing
-                    .eval(self.machine.t_step - self.machine.swing_start_s);
+                let ts = self.machine.t_step - self.machine.swing_start_s;
+                let r = self.swing.eval(ts);
                 soles[sw].pos = [r[0][0], r[1][0], r[2][0]];
                 sole_vel[sw] = [r[0][1], r[1][1], r[2][1]];
+                // Past the planned touchdown without contact: reach down for the ground.
+                let late = ts - self.swing.duration();
+                if late > 0.0 {
+                    soles[sw].pos[2] -= (REACH_DOWN_MPS * late).min(REACH_DOWN_MAX_M);
+                    sole_vel[sw][2] = -REACH_DOWN_MPS;
+                }
             }
             StepPhase::Touch => {
                 let r = self.swing.eval(self.swing.duration());

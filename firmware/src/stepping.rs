@@ -138,10 +138,14 @@ impl ComSpline {
 }
 
 /// The swing foot's path: quintic in x and y from lift-off to the footstep, and in z up to the
-/// swing height and down again (two quintics), each starting and ending at rest.
+/// swing height and down again (two quintics), each starting and ending at rest. A replan moves
+/// the footstep mid-swing with [`SwingTrajectory::retarget`]: x and y continue from where and how
+/// fast the foot is going (position, velocity and acceleration continuous); z is unchanged.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SwingTrajectory {
     xy: [Quintic; 2],
+    /// Swing time the x/y quintics start at (0, or the time of the last retarget).
+    xy_start: f32,
     up: Quintic,
     down: Quintic,
     z_end: f32,
@@ -150,19 +154,48 @@ pub struct SwingTrajectory {
 
 impl SwingTrajectory {
     /// From `start` (x, y, z) to `end` over `duration` s, clearing `height` above the higher end.
+    /// The foot rises for the first [`SWING_XY_DELAY`] of the swing before it travels, so a toe
+    /// that the stance leg's lean brings close to the floor does not stub.
     pub fn new(start: [f32; 3], end: [f32; 3], height: f32, duration: f32) -> SwingTrajectory {
         let top = start[2].max(end[2]) + height;
         let half = 0.5 * duration;
+        let delay = SWING_XY_DELAY * duration;
         SwingTrajectory {
             xy: [
-                Quintic::new([start[0], 0.0, 0.0], [end[0], 0.0, 0.0], duration),
-                Quintic::new([start[1], 0.0, 0.0], [end[1], 0.0, 0.0], duration),
+                Quintic::new([start[0], 0.0, 0.0], [end[0], 0.0, 0.0], duration - delay),
+                Quintic::new([start[1], 0.0, 0.0], [end[1], 0.0, 0.0], duration - delay),
             ],
+            xy_start: delay,
             up: Quintic::new([start[2], 0.0, 0.0], [top, 0.0, 0.0], half),
             down: Quintic::new([top, 0.0, 0.0], [end[2], 0.0, 0.0], half),
             z_end: end[2],
             duration,
         }
+    }
+
+    /// Moves the footstep to `end` (x, y) from swing time `t` on: the x/y quintics restart from
+    /// their state at `t` and reach `end` at rest at the original end of the swing. Past the end
+    /// of the swing nothing changes.
+    pub fn retarget(&mut self, t: f32, end: [f32; 2]) {
+        let t = t.max(self.xy_start);
+        let left = self.duration - t;
+        if !(left > 1e-3) || !end.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        let now = [
+            self.xy[0].eval(t - self.xy_start),
+            self.xy[1].eval(t - self.xy_start),
+        ];
+        self.xy = [0, 1].map(|a| Quintic::new(now[a], [end[a], 0.0, 0.0], left));
+        self.xy_start = t;
+    }
+
+    /// The footstep (x, y) the swing ends at.
+    pub fn target(&self) -> [f32; 2] {
+        [
+            self.xy[0].eval(self.duration - self.xy_start)[0],
+            self.xy[1].eval(self.duration - self.xy_start)[0],
+        ]
     }
 
     /// (position, velocity, acceleration) per axis x, y, z at `t` s after lift-off.
@@ -175,7 +208,8 @@ impl SwingTrajectory {
         } else {
             self.down.eval(t - half)
         };
-        [self.xy[0].eval(t), self.xy[1].eval(t), z]
+        let txy = t - self.xy_start;
+        [self.xy[0].eval(txy), self.xy[1].eval(txy), z]
     }
 
     /// Duration (s).
@@ -183,6 +217,9 @@ impl SwingTrajectory {
         self.duration
     }
 }
+
+/// Part of the swing during which the foot only rises, before it travels in x and y.
+pub const SWING_XY_DELAY: f32 = 0.15;
 
 /// Phase of the stepping state machine (Fig. 6).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -217,6 +254,10 @@ pub struct StepTiming {
     pub contact_n: f32,
     /// Touchdown by contact is accepted only after this fraction of the swing.
     pub min_swing_fraction: f32,
+    /// How long past the planned touchdown the swing may go on reaching for the ground while no
+    /// contact force is measured (s); then TOUCH is entered anyway (the controller still treats
+    /// the foot as fixed only once it measures contact).
+    pub max_late_touchdown_s: f32,
 }
 
 /// What happened in a tick.
@@ -228,9 +269,10 @@ pub enum Event {
     Entered(StepPhase),
 }
 
-/// The stepping state machine: clock-driven with contact-force early transitions; single support
-/// is never longer than planned (touchdown at the planned time at the latest) and lift-off may be
-/// delayed while the weight is still shifting.
+/// The stepping state machine: clock-driven with contact-force transitions. Lift-off may be
+/// delayed while the weight is still shifting; touchdown is declared on measured contact (after
+/// a minimum part of the swing), and without contact at most `max_late_touchdown_s` after the
+/// planned time.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepMachine {
     /// Current phase.
@@ -316,7 +358,7 @@ impl StepMachine {
                 let span = (tm.touchdown_s - self.swing_start_s).max(0.0);
                 let frac = (t - self.swing_start_s) / span.max(1e-3);
                 let contact = fz > tm.contact_n && frac >= tm.min_swing_fraction;
-                if contact || t >= tm.touchdown_s {
+                if contact || t >= tm.touchdown_s + tm.max_late_touchdown_s {
                     self.enter(StepPhase::Touch)
                 } else {
                     Event::None
@@ -367,8 +409,9 @@ impl StepMachine {
 }
 
 /// The swing foot's load cap at the planned lift-off, as a fraction of the contact solve's
-/// largest normal force (0.03 ≈ 6 % of the weight).
-pub const SHIFT_END_FRACTION: f32 = 0.03;
+/// largest normal force (0.01 ≈ 2 % of the weight: 19 N, below the 40 N at which the foot
+/// counts as unloaded, so lift-off is on time when the force loop tracks the cap).
+pub const SHIFT_END_FRACTION: f32 = 0.01;
 
 #[cfg(test)]
 mod tests {
@@ -520,6 +563,40 @@ mod tests {
         assert!(max_z <= 0.05 + 1e-5);
     }
 
+    #[test]
+    fn retargeting_mid_swing_is_smooth_and_lands_on_the_new_footstep() {
+        let mut s = SwingTrajectory::new([0.0, -0.1, 0.0], [0.2, -0.1, 0.0], 0.05, 0.4);
+        let t = 0.15;
+        let before = s.eval(t);
+        s.retarget(t, [0.45, -0.2]);
+        let after = s.eval(t);
+        for a in 0..3 {
+            for d in 0..3 {
+                assert!(
+                    (before[a][d] - after[a][d]).abs() < 1e-4,
+                    "axis {a} derivative {d}: {} -> {}",
+                    before[a][d],
+                    after[a][d]
+                );
+            }
+        }
+        let end = s.eval(0.4);
+        assert!((end[0][0] - 0.45).abs() < 1e-5 && (end[1][0] + 0.2).abs() < 1e-5);
+        assert!(end[0][1].abs() < 1e-4 && end[1][1].abs() < 1e-4, "lands at rest");
+        assert!((s.target()[0] - 0.45).abs() < 1e-5);
+        // No jump anywhere: 1 ms apart the position moves less than the top speed allows.
+        let mut last = s.eval(t)[0][0];
+        for i in 1..=250 {
+            let p = s.eval(t + i as f32 * 1e-3)[0][0];
+            assert!((p - last).abs() < 4e-3, "jump at {i} ms");
+            last = p;
+        }
+        // Past the end nothing changes.
+        let held = s;
+        s.retarget(0.5, [1.0, 1.0]);
+        assert_eq!(s, held);
+    }
+
     fn timing() -> StepTiming {
         StepTiming {
             liftoff_s: 0.4,
@@ -529,6 +606,7 @@ mod tests {
             unload_n: 30.0,
             contact_n: 80.0,
             min_swing_fraction: 0.5,
+            max_late_touchdown_s: 0.1,
         }
     }
 
@@ -551,8 +629,8 @@ mod tests {
     fn clock_driven_step_visits_every_phase_in_order() {
         let mut m = StepMachine::new(timing());
         m.begin_step(Side::Right);
-        // Foot unloads when asked, no early contact.
-        let ev = run(&mut m, 1.0, |_| 0.0);
+        // Foot unloads when asked, contact from the planned touchdown on.
+        let ev = run(&mut m, 1.0, |t| if t >= 0.8 { 300.0 } else { 0.0 });
         let phases: heapless::Vec<StepPhase, 8> = ev.iter().map(|e| e.0).collect();
         assert_eq!(
             phases.as_slice(),
@@ -565,24 +643,42 @@ mod tests {
         );
         assert!((ev[0].1 - 0.4).abs() < 0.003, "lift at the planned time");
         assert!(
-            (ev[2].1 - 0.8).abs() < 0.003,
+            (ev[2].1 - 0.8).abs() < 0.006,
             "touchdown at the planned time"
         );
         assert_eq!(m.steps, 1);
     }
 
     #[test]
+    fn touchdown_waits_for_contact_up_to_the_late_limit() {
+        // Contact 50 ms late: TOUCH then, not at the planned time with the foot in the air.
+        let mut m = StepMachine::new(timing());
+        m.begin_step(Side::Right);
+        let ev = run(&mut m, 1.2, |t| if t >= 0.85 { 300.0 } else { 0.0 });
+        let touch = ev.iter().find(|e| e.0 == StepPhase::Touch).unwrap().1;
+        assert!((touch - 0.85).abs() < 0.006, "touch at {touch}");
+        // No contact at all: TOUCH at the late limit (the controller keeps the foot unknown).
+        let mut m = StepMachine::new(timing());
+        m.begin_step(Side::Right);
+        let ev = run(&mut m, 1.2, |_| 0.0);
+        let touch = ev.iter().find(|e| e.0 == StepPhase::Touch).unwrap().1;
+        assert!((touch - 0.9).abs() < 0.006, "touch at {touch}");
+    }
+
+    #[test]
     fn liftoff_waits_while_the_foot_is_loaded_and_single_support_shrinks() {
         let mut m = StepMachine::new(timing());
         m.begin_step(Side::Left);
-        // Still loaded until 0.45 s.
-        let ev = run(&mut m, 1.0, |t| if t < 0.45 { 200.0 } else { 0.0 });
+        // Still loaded until 0.45 s, contact again from the planned touchdown.
+        let ev = run(&mut m, 1.0, |t| {
+            if t < 0.45 || t >= 0.8 { 200.0 } else { 0.0 }
+        });
         assert!(
             (ev[0].1 - 0.45).abs() < 0.006,
             "lift delayed to unloading: {ev:?}"
         );
         // Touchdown still at the planned time: single support shorter than planned.
-        assert!((ev[2].1 - 0.8).abs() < 0.003);
+        assert!((ev[2].1 - 0.8).abs() < 0.006);
         assert!(m.swing_duration() < 0.4);
         // A foot that never unloads lifts at the cap.
         let mut m = StepMachine::new(timing());

@@ -239,6 +239,12 @@ impl ClosedLoop {
             "right_y (m)",
             "plans (1)",
             "safe (1)",
+            "foot_left_x (m)",
+            "foot_left_y (m)",
+            "foot_left_z (m)",
+            "foot_right_x (m)",
+            "foot_right_y (m)",
+            "foot_right_z (m)",
         ]
         .map(String::from)
         .to_vec();
@@ -306,6 +312,12 @@ impl ClosedLoop {
                     w(t.feet[1][1], 1),
                     t.plans as f64,
                     if t.safe { 1.0 } else { 0.0 },
+                    s.feet[0][0],
+                    s.feet[0][1],
+                    s.feet[0][2],
+                    s.feet[1][0],
+                    s.feet[1][1],
+                    s.feet[1][2],
                 ]
             })
             .collect();

@@ -106,7 +106,7 @@ impl PlanArgs {
                 ),
             });
         }
-        let touch = (g::DOUBLE_SUPPORT_STEPS + g::SINGLE_SUPPORT_STEPS) as f64 * g::TIMESTEP_S;
+        let touch = firmware::mpc::planner::StepSchedule::CONFIGURED.touchdown_s;
         if !(0.0..=touch).contains(&self.elapsed_s) {
             return Err(ArgError {
                 arg: "--elapsed",

@@ -80,7 +80,7 @@ impl Instance {
 pub fn generate() -> Vec<Instance> {
     use firmware::generated as g;
     let mut r = crate::rng(20101);
-    let touch = (g::DOUBLE_SUPPORT_STEPS + g::SINGLE_SUPPORT_STEPS) as f64 * g::TIMESTEP_S;
+    let touch = firmware::mpc::planner::StepSchedule::CONFIGURED.touchdown_s;
     let mut planner = StepPlanner::<f64>::new();
     let mut out: Vec<Instance> = Vec::new();
     let (mut recoverable, mut saturated, mut no_step) = (0, 0, 0);

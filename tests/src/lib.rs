@@ -331,7 +331,7 @@ pub fn random_request(rng: &mut ChaCha8Rng) -> PlanRequest<f64> {
     } else {
         Side::Right
     };
-    let touch = (g::DOUBLE_SUPPORT_STEPS + g::SINGLE_SUPPORT_STEPS) as f64 * g::TIMESTEP_S;
+    let touch = firmware::mpc::planner::StepSchedule::CONFIGURED.touchdown_s;
     let elapsed = if rng.random_bool(0.3) {
         0.0
     } else {

@@ -5,5 +5,6 @@ pub mod qp;
 
 pub use planner::{
     AxisState, Formulation, LipmState, Phase, Plan, PlanError, PlanRequest, StepMode, StepPlanner,
+    StepSchedule,
 };
 pub use qp::{DualActiveSet, Problem, Settings, Solution, Status};

@@ -128,6 +128,47 @@ pub enum Phase {
     FinalDoubleSupport,
 }
 
+/// When a step's single support begins and ends, on the step clock (s since the step began). The
+/// QP's Hessian does not depend on it (only which COP bound each sample gets does), so the
+/// controller may change it per plan, e.g. to try candidate swing durations in one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepSchedule {
+    /// End of the initial double support (weight shift) (s).
+    pub liftoff_s: f64,
+    /// Touchdown: start of the final double support (s).
+    pub touchdown_s: f64,
+}
+
+impl StepSchedule {
+    /// The schedule of `controller.toml` (`mpc.shift_s`, `mpc.swing_s`).
+    pub const CONFIGURED: StepSchedule = StepSchedule {
+        liftoff_s: g::SHIFT_S,
+        touchdown_s: g::SHIFT_S + g::SWING_S,
+    };
+
+    /// A schedule is usable if 0 ≤ liftoff < touchdown and touchdown lies inside the horizon
+    /// (at least one sample of final double support).
+    pub fn validate(&self) -> Result<(), PlanError> {
+        let horizon = (N_HORIZON - 1) as f64 * g::TIMESTEP_S;
+        let ok = self.liftoff_s.is_finite()
+            && self.touchdown_s.is_finite()
+            && self.liftoff_s >= 0.0
+            && self.touchdown_s > self.liftoff_s + PHASE_EPS_S
+            && self.touchdown_s <= horizon;
+        if ok {
+            Ok(())
+        } else {
+            Err(PlanError::BadSchedule)
+        }
+    }
+}
+
+impl Default for StepSchedule {
+    fn default() -> Self {
+        Self::CONFIGURED
+    }
+}
+
 /// The inputs of one plan.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlanRequest<T> {
@@ -174,6 +215,8 @@ pub enum PlanError {
     FeetOutOfReach,
     /// `elapsed_s` is negative or past touchdown.
     ElapsedOutOfRange,
+    /// A [`StepSchedule`] that is not increasing or does not end inside the horizon.
+    BadSchedule,
 }
 
 /// A PR-MPC plan.
@@ -237,6 +280,7 @@ pub struct StepPlanner<T: Real> {
     t: &'static Tables<T>,
     formulation: Formulation,
     settings: Settings<T>,
+    schedule: StepSchedule,
     solver: [DualActiveSet<T, N_VAR, N_CON>; 2],
     /// The QP of each axis as solved: gradient (in the active formulation's variables), the
     /// right-hand sides and the p₂ coefficient of each sample's COP rows (the only part of the
@@ -244,7 +288,7 @@ pub struct StepPlanner<T: Real> {
     f: [[T; N_VAR]; 2],
     x_unc: [[T; N_VAR]; 2],
     b: [[T; N_CON]; 2],
-    p2_coef: [[T; N_HORIZON]; 2],
+    p2_coef: [[T; ROW_REACH]; 2],
     /// The inputs of the last plan, to rebuild its paper-form QP on demand.
     last_inputs: Option<([AxisInput<T>; 2], [Phase; N_HORIZON])>,
     last: [Option<Solution<T, N_VAR, N_CON>>; 2],
@@ -396,9 +440,10 @@ fn row_sign<T: Real>(i: usize) -> T {
     if i.is_multiple_of(2) { T::ONE } else { -T::ONE }
 }
 
-/// One axis' QP rows, structured: row 2k is w_k − c_k p₂ ≤ b_2k and row 2k+1 its negation
-/// (w_k the COP displacement at sample k+1, c_k the goal's p₂ coefficient: ½ after touchdown,
-/// else 0), rows 2N and 2N+1 bound p₂. In the paper form w_k = Σ_{j≤k} u_j; in the capture form
+/// One axis' QP rows, structured: row 2k is w_k − c_2k p₂ ≤ b_2k and row 2k+1 is
+/// −(w_k − c_2k+1 p₂) ≤ b_2k+1 (w_k the COP displacement at sample k+1, c_i the row's p₂
+/// coefficient: 1 on the bound that the landed foot sets after touchdown, else 0), rows 2N and
+/// 2N+1 bound p₂. In the paper form w_k = Σ_{j≤k} u_j; in the capture form
 /// w₀ = tᵀy and w_k = y_k. A violation scan is O(N) and a normal in the J basis O(N) (O(N²) for
 /// the capture form's first row and for the paper form's cumulative sums).
 #[derive(Debug, Clone, Copy)]
@@ -410,8 +455,8 @@ pub struct AxisRows<'a, T> {
     /// Capture form: H_y⁻¹t, so that [`Constraints::minus_inv_times`] on the dense first row is
     /// O(N) (it must then be called with H_y⁻¹, as the solver does).
     pub first_row_times_inv: &'a [T; N_VAR],
-    /// c_k per sample.
-    pub p2_coef: &'a [T; N_HORIZON],
+    /// c_i per COP row.
+    pub p2_coef: &'a [T; ROW_REACH],
     /// Right-hand sides.
     pub b: &'a [T; N_CON],
 }
@@ -442,9 +487,8 @@ impl<T: Real> Constraints<T, N_VAR, N_CON> for AxisRows<'_, T> {
         let w = self.cop_displacements(x);
         let p2 = x[N_HORIZON];
         for k in 0..N_HORIZON {
-            let v = w[k] - self.p2_coef[k] * p2;
-            out[2 * k] = v - self.b[2 * k];
-            out[2 * k + 1] = -v - self.b[2 * k + 1];
+            out[2 * k] = w[k] - self.p2_coef[2 * k] * p2 - self.b[2 * k];
+            out[2 * k + 1] = self.p2_coef[2 * k + 1] * p2 - w[k] - self.b[2 * k + 1];
         }
         out[ROW_REACH] = p2 - self.b[ROW_REACH];
         out[ROW_REACH + 1] = -p2 - self.b[ROW_REACH + 1];
@@ -457,7 +501,7 @@ impl<T: Real> Constraints<T, N_VAR, N_CON> for AxisRows<'_, T> {
         tol: T,
         _scratch: &mut [T; N_CON],
     ) -> Option<(usize, T)> {
-        // One pass: per sample v = w_k − c_k p₂ against both of its bounds, then the reach rows.
+        // One pass: per sample w_k against both of its bounds, then the reach rows.
         let w = self.cop_displacements(x);
         let p2 = x[N_HORIZON];
         let mut worst = None;
@@ -469,9 +513,11 @@ impl<T: Real> Constraints<T, N_VAR, N_CON> for AxisRows<'_, T> {
             }
         };
         for k in 0..N_HORIZON {
-            let v = w[k] - self.p2_coef[k] * p2;
-            consider(2 * k, v - self.b[2 * k]);
-            consider(2 * k + 1, -v - self.b[2 * k + 1]);
+            consider(2 * k, w[k] - self.p2_coef[2 * k] * p2 - self.b[2 * k]);
+            consider(
+                2 * k + 1,
+                self.p2_coef[2 * k + 1] * p2 - w[k] - self.b[2 * k + 1],
+            );
         }
         consider(ROW_REACH, p2 - self.b[ROW_REACH]);
         consider(ROW_REACH + 1, -p2 - self.b[ROW_REACH + 1]);
@@ -489,7 +535,7 @@ impl<T: Real> Constraints<T, N_VAR, N_CON> for AxisRows<'_, T> {
             Formulation::Capture if k == 0 => dot(self.first_row, x),
             Formulation::Capture => x[k],
         };
-        sign * (wk - self.p2_coef[k] * x[N_HORIZON])
+        sign * (wk - self.p2_coef[i] * x[N_HORIZON])
     }
 
     fn normal_in_basis(&self, i: usize, cols: &[[T; N_VAR]], d: &mut [T]) {
@@ -501,7 +547,7 @@ impl<T: Real> Constraints<T, N_VAR, N_CON> for AxisRows<'_, T> {
             return;
         }
         let k = (i / 2).min(N_HORIZON - 1);
-        let c = self.p2_coef[k];
+        let c = self.p2_coef.get(i).copied().unwrap_or(T::ZERO);
         match self.formulation {
             Formulation::Capture if k == 0 => {
                 pairs.for_each(|(dk, col)| {
@@ -538,7 +584,7 @@ impl<T: Real> Constraints<T, N_VAR, N_CON> for AxisRows<'_, T> {
                 Formulation::Capture if k == 0 => add(&mut acc, self.first_row_times_inv, T::ONE),
                 Formulation::Capture => add(&mut acc, &cols[k], T::ONE),
             }
-            let c = self.p2_coef[k];
+            let c = self.p2_coef.get(i).copied().unwrap_or(T::ZERO);
             if c != T::ZERO {
                 add(&mut acc, &cols[N_HORIZON], -c);
             }
@@ -597,6 +643,23 @@ struct AxisInput<T> {
     /// Reach bounds on p₂: (lower, upper).
     reach: (T, T),
     half: T,
+    /// The step goes toward +axis (p₂ ≥ p₁): after touchdown the COP may use the support from
+    /// the stance foot's back edge to the landed foot's front edge (else the mirror image).
+    step_positive: bool,
+}
+
+/// The capture-point offset b of an external force `force_n` as the plan's model sees it: a
+/// force decaying with time constant τ = [`g::FORCE_DECAY_S`] holds the COM at rest with the COP
+/// b = f/(mω²)·ωτ/(1 + ωτ) ahead of the capture point c + ċ/ω (τ = 0: a constant force, f/(mω²)).
+pub fn force_offset_m(force_n: f64) -> f64 {
+    let omega = libm::sqrt(g::OMEGA_SQ);
+    let tau = g::FORCE_DECAY_S;
+    let fade = if tau > 0.0 {
+        omega * tau / (1.0 + omega * tau)
+    } else {
+        1.0
+    };
+    force_n / (g::MASS_KG * g::OMEGA_SQ) * fade
 }
 
 impl<T: Real> StepPlanner<T> {
@@ -610,11 +673,12 @@ impl<T: Real> StepPlanner<T> {
             t: T::planner_tables(),
             formulation: Formulation::default(),
             settings,
+            schedule: StepSchedule::CONFIGURED,
             solver: [DualActiveSet::new(), DualActiveSet::new()],
             f: [[T::ZERO; N_VAR]; 2],
             x_unc: [[T::ZERO; N_VAR]; 2],
             b: [[T::ZERO; N_CON]; 2],
-            p2_coef: [[T::ZERO; N_HORIZON]; 2],
+            p2_coef: [[T::ZERO; ROW_REACH]; 2],
             last_inputs: None,
             last: [None, None],
         }
@@ -661,7 +725,7 @@ impl<T: Real> StepPlanner<T> {
             a: [[T::ZERO; N_VAR]; N_CON],
             b: [T::ZERO; N_CON],
         };
-        let mut coef = [T::ZERO; N_HORIZON];
+        let mut coef = [T::ZERO; ROW_REACH];
         Self::fill_rows(inp, &phases, &mut out.b, &mut coef);
         Self::fill_gradient(
             &self.t.grad_state,
@@ -675,8 +739,8 @@ impl<T: Real> StepPlanner<T> {
                 out.a[2 * k][j] = T::ONE;
                 out.a[2 * k + 1][j] = -T::ONE;
             }
-            out.a[2 * k][N_HORIZON] = -coef[k];
-            out.a[2 * k + 1][N_HORIZON] = coef[k];
+            out.a[2 * k][N_HORIZON] = -coef[2 * k];
+            out.a[2 * k + 1][N_HORIZON] = coef[2 * k + 1];
         }
         out.a[ROW_REACH][N_HORIZON] = T::ONE;
         out.a[ROW_REACH + 1][N_HORIZON] = -T::ONE;
@@ -716,15 +780,26 @@ impl<T: Real> StepPlanner<T> {
         self.last.get(axis)?.as_ref()
     }
 
+    /// The phase schedule in use.
+    pub fn schedule(&self) -> StepSchedule {
+        self.schedule
+    }
+
+    /// Replaces the phase schedule of the following plans (rejected if invalid).
+    pub fn set_schedule(&mut self, s: StepSchedule) -> Result<(), PlanError> {
+        s.validate()?;
+        self.schedule = s;
+        Ok(())
+    }
+
     /// The phase of each horizon sample k = 1..N for a step that began `elapsed_s` ago.
-    pub fn phases(mode: StepMode, elapsed_s: T) -> [Phase; N_HORIZON] {
+    pub fn phases(&self, mode: StepMode, elapsed_s: T) -> [Phase; N_HORIZON] {
         let mut out = [Phase::DoubleSupport; N_HORIZON];
         if mode == StepMode::NoStep {
             return out;
         }
         let t = g::TIMESTEP_S;
-        let lift = g::DOUBLE_SUPPORT_STEPS as f64 * t;
-        let touch = (g::DOUBLE_SUPPORT_STEPS + g::SINGLE_SUPPORT_STEPS) as f64 * t;
+        let (lift, touch) = (self.schedule.liftoff_s, self.schedule.touchdown_s);
         let e = elapsed_s.to_f64();
         for (k, ph) in out.iter_mut().enumerate() {
             let tau = e + (k + 1) as f64 * t;
@@ -739,7 +814,7 @@ impl<T: Real> StepPlanner<T> {
         out
     }
 
-    fn check(req: &PlanRequest<T>) -> Result<(), PlanError> {
+    fn check(&self, req: &PlanRequest<T>) -> Result<(), PlanError> {
         let fin = |v: &[T]| v.iter().all(|x| x.is_finite());
         let sx = req.state.x.as_array();
         let sy = req.state.y.as_array();
@@ -767,7 +842,7 @@ impl<T: Real> StepPlanner<T> {
             return Err(PlanError::FeetOutOfReach);
         }
         if req.mode == StepMode::Step {
-            let touch = (g::DOUBLE_SUPPORT_STEPS + g::SINGLE_SUPPORT_STEPS) as f64 * g::TIMESTEP_S;
+            let touch = self.schedule.touchdown_s;
             let e = req.elapsed_s.to_f64();
             if !(0.0..=touch + PHASE_EPS_S).contains(&e) {
                 return Err(PlanError::ElapsedOutOfRange);
@@ -787,8 +862,8 @@ impl<T: Real> StepPlanner<T> {
     }
 
     fn plan_inner(&mut self, req: &PlanRequest<T>, warm: bool) -> Result<Plan<T>, PlanError> {
-        Self::check(req)?;
-        let phases = Self::phases(req.mode, req.elapsed_s);
+        self.check(req)?;
+        let phases = self.phases(req.mode, req.elapsed_s);
         let (swing, stance) = match req.swing {
             Side::Left => (req.left_foot_m, req.right_foot_m),
             Side::Right => (req.right_foot_m, req.left_foot_m),
@@ -823,6 +898,14 @@ impl<T: Real> StepPlanner<T> {
                 reaches[a]
             },
             half: halves[a],
+            step_positive: if a == 0 {
+                let s = &states[a];
+                let omega = libm::sqrt(g::OMEGA_SQ);
+                let xi = s[0].to_f64() + s[1].to_f64() / omega + force_offset_m(s[3].to_f64());
+                xi >= stance[a].to_f64()
+            } else {
+                req.swing == Side::Left
+            },
         });
         let mut plan = Plan {
             status: Status::Optimal,
@@ -894,38 +977,44 @@ impl<T: Real> StepPlanner<T> {
         z
     }
 
-    /// COP bounds of sample k (lo, hi, p₂ coefficient of the goal term) for a phase.
-    fn cop_bounds(inp: &AxisInput<T>, ph: Phase) -> (T, T, T) {
-        let half_c = T::from_f64(0.5);
+    /// COP bounds of a sample for a phase: (lo, hi, p₂ coefficient of lo, of hi), meaning
+    /// lo + c_lo·p₂ ≤ c_p ≤ hi + c_hi·p₂. After touchdown the region is the support of both feet
+    /// along the axis, from the stance foot's far edge to the landed foot's: conservative like
+    /// the paper's Z₂ (it is inside the feet's hull whatever p₂ turns out to be), but not
+    /// limited to Δ around their midpoint, so a long step buys what the LIPM says it does.
+    fn cop_bounds(inp: &AxisInput<T>, ph: Phase) -> (T, T, T, T) {
+        let (zero, one) = (T::ZERO, T::ONE);
         match ph {
             Phase::DoubleSupport => (
                 inp.swing.min(inp.stance) - inp.half,
                 inp.swing.max(inp.stance) + inp.half,
-                T::ZERO,
+                zero,
+                zero,
             ),
-            Phase::SingleSupport => (inp.stance - inp.half, inp.stance + inp.half, T::ZERO),
-            Phase::FinalDoubleSupport => (
-                half_c * inp.stance - inp.half,
-                half_c * inp.stance + inp.half,
-                half_c,
-            ),
+            Phase::SingleSupport => (inp.stance - inp.half, inp.stance + inp.half, zero, zero),
+            Phase::FinalDoubleSupport if inp.step_positive => {
+                (inp.stance - inp.half, inp.half, zero, one)
+            }
+            Phase::FinalDoubleSupport => (-inp.half, inp.stance + inp.half, one, zero),
         }
     }
 
-    /// The right-hand sides and the goal's p₂ coefficient per sample (the same in both
-    /// formulations): c_p,k − c_p,0 ∈ [lo − c_p,0, hi − c_p,0] and p₂ within reach.
+    /// The right-hand sides and the p₂ coefficient of every row (the same in both
+    /// formulations): c_p,k − c_p,0 ∈ [lo − c_p,0, hi − c_p,0] (plus the rows' p₂ terms) and p₂
+    /// within reach.
     fn fill_rows(
         inp: &AxisInput<T>,
         phases: &[Phase; N_HORIZON],
         b: &mut [T; N_CON],
-        coef: &mut [T; N_HORIZON],
+        coef: &mut [T; ROW_REACH],
     ) {
         let cp0 = inp.s0[2];
         for (k, ph) in phases.iter().enumerate() {
-            let (lo, hi, c) = Self::cop_bounds(inp, *ph);
+            let (lo, hi, c_lo, c_hi) = Self::cop_bounds(inp, *ph);
             b[2 * k] = hi - cp0;
             b[2 * k + 1] = cp0 - lo;
-            coef[k] = c;
+            coef[2 * k] = c_hi;
+            coef[2 * k + 1] = c_lo;
         }
         b[ROW_REACH] = inp.reach.1;
         b[ROW_REACH + 1] = -inp.reach.0;
@@ -1081,36 +1170,50 @@ mod tests {
 
     #[test]
     fn phase_schedule_follows_the_configured_step_and_shifts_with_elapsed_time() {
-        let ph = StepPlanner::<f64>::phases(StepMode::Step, 0.0);
-        let ds = g::DOUBLE_SUPPORT_STEPS;
-        let ss = g::SINGLE_SUPPORT_STEPS;
+        let p = StepPlanner::<f64>::new();
+        let ph = p.phases(StepMode::Step, 0.0);
+        let s = StepSchedule::CONFIGURED;
         // Samples k = 1..N at t = kT: DS up to and including liftoff, SS strictly between, then
         // final DS from touchdown.
-        for (i, p) in ph.iter().enumerate() {
-            let k = i + 1;
-            let want = if k <= ds {
+        for (i, got) in ph.iter().enumerate() {
+            let t = (i + 1) as f64 * g::TIMESTEP_S;
+            let want = if t <= s.liftoff_s + 1e-9 {
                 Phase::DoubleSupport
-            } else if k < ds + ss {
+            } else if t < s.touchdown_s - 1e-9 {
                 Phase::SingleSupport
             } else {
                 Phase::FinalDoubleSupport
             };
-            assert_eq!(*p, want, "sample {k}");
+            assert_eq!(*got, want, "sample at {t} s");
         }
         // Replanning one timestep into the step shifts the schedule by one sample.
-        let later = StepPlanner::<f64>::phases(StepMode::Step, g::TIMESTEP_S);
+        let later = p.phases(StepMode::Step, g::TIMESTEP_S);
         assert_eq!(&later[..N_HORIZON - 1], &ph[1..]);
-        // Half a timestep in, liftoff falls between samples.
-        let half = StepPlanner::<f64>::phases(StepMode::Step, 0.5 * g::TIMESTEP_S);
-        assert_eq!(
-            half.iter().filter(|p| **p == Phase::SingleSupport).count(),
-            ss
-        );
+        // Another schedule: lift-off at 0.1 s, touchdown at 0.5 s: samples 0.2 and 0.4 s are
+        // single support, 0.6 s onwards final double support.
+        let mut q = StepPlanner::<f64>::new();
+        q.set_schedule(StepSchedule {
+            liftoff_s: 0.1,
+            touchdown_s: 0.5,
+        })
+        .unwrap();
+        let ph = q.phases(StepMode::Step, 0.0);
+        assert_eq!(ph[0], Phase::SingleSupport);
+        assert_eq!(ph[1], Phase::SingleSupport);
+        assert_eq!(ph[2], Phase::FinalDoubleSupport);
         assert!(
-            StepPlanner::<f64>::phases(StepMode::NoStep, 0.3)
+            p.phases(StepMode::NoStep, 0.3)
                 .iter()
                 .all(|p| *p == Phase::DoubleSupport)
         );
+        // Unusable schedules are refused.
+        for (l, t) in [(0.3, 0.2), (-0.1, 0.4), (0.2, 10.0), (f64::NAN, 0.5)] {
+            let bad = StepSchedule {
+                liftoff_s: l,
+                touchdown_s: t,
+            };
+            assert_eq!(q.set_schedule(bad), Err(PlanError::BadSchedule), "{l} {t}");
+        }
     }
 
     #[test]
