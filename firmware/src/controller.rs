@@ -80,6 +80,9 @@ pub struct Tuning {
     /// Replan every this many ticks during a step (0 = only at the push and touchdown, as the
     /// paper's experiments).
     pub replan_every_ticks: u32,
+    /// The step's phase schedule (planned lift-off and touchdown): the state machine's clock and
+    /// the plan's phases (invalid schedules fall back to the configured one).
+    pub schedule: StepSchedule,
     /// Joint velocity filter cut-off (Hz).
     pub velocity_cutoff_hz: f32,
     /// Bad balance ticks the last command is held (then the safe mode).
@@ -113,6 +116,7 @@ impl Default for Tuning {
             max_extra_shift_s: 0.05,
             twilight_s: 0.03,
             replan_every_ticks: 8,
+            schedule: StepSchedule::CONFIGURED,
             velocity_cutoff_hz: 30.0,
             hold_ticks: 10,
             recover_ticks: 40,
@@ -317,9 +321,14 @@ impl<P: Real> Controller<P> {
     pub fn new(tuning: Tuning) -> Self {
         let model = Model::new();
         let omega_sq = g::OMEGA_SQ as f32;
+        let mut planner = StepPlanner::new();
+        let schedule = match planner.set_schedule(tuning.schedule) {
+            Ok(()) => tuning.schedule,
+            Err(_) => StepSchedule::CONFIGURED,
+        };
         let timing = StepTiming {
-            liftoff_s: StepSchedule::CONFIGURED.liftoff_s as f32,
-            touchdown_s: StepSchedule::CONFIGURED.touchdown_s as f32,
+            liftoff_s: schedule.liftoff_s as f32,
+            touchdown_s: schedule.touchdown_s as f32,
             twilight_s: tuning.twilight_s,
             max_extra_shift_s: tuning.max_extra_shift_s,
             unload_n: 40.0,
@@ -339,7 +348,7 @@ impl<P: Real> Controller<P> {
             base: BaseEstimator::new(tuning.velocity_cutoff_hz, BALANCE_DT_S),
             ik: Ik::new(Pose::default(), [0.0; NJ], tuning.ik),
             model,
-            planner: StepPlanner::new(),
+            planner,
             machine: StepMachine::new(timing),
             plan: None,
             swing: SwingTrajectory::default(),

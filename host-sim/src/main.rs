@@ -26,16 +26,42 @@ enum SwingArg {
 
 #[derive(Subcommand, Debug)]
 enum SweepKind {
-    /// Bisects the largest 0.1 s push impulse recovered without a step and with one step,
-    /// forward, backward and sideways; prints the table beside the paper's and writes it.
-    MaxImpulse {
-        /// Bisection iterations per case (resolution 80 N·s / 2^n).
-        #[arg(long, default_value_t = 7)]
-        iterations: usize,
-        /// Markdown file to write the table to.
-        #[arg(long, default_value = "host-sim/results/max_impulse.md")]
+    /// The paper's Fig. 14 as success rates: five stepping modes x forward, backward, sideways x
+    /// an impulse grid x trials (noise seed x plant mass scale); writes the table, a CSV and the
+    /// success-rate plot, beside the paper's numbers and the LIPM N-step bound.
+    Fig14 {
+        /// Impulse grid: first, last, step [N·s].
+        #[arg(long, num_args = 3, value_names = ["FIRST", "LAST", "STEP"], default_values_t = [20.0, 80.0, 5.0])]
+        impulses: Vec<f64>,
+        /// Sensor-noise seeds of the trials.
+        #[arg(long, num_args = 1.., default_values_t = [1u64, 2])]
+        seeds: Vec<u64>,
+        /// Plant mass scales of the trials (each seed runs each).
+        #[arg(long, num_args = 1.., default_values_t = [1.00, 1.02, 1.04, 1.06])]
+        mass_scales: Vec<f64>,
+        /// Only these directions (default: forward, backward, sideways).
+        #[arg(long, value_enum, num_args = 1..)]
+        directions: Vec<DirectionArg>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Output folder (fig14.md, fig14.csv, fig14.png|svg).
+        #[arg(long, default_value = "out/fig14")]
         out: PathBuf,
     },
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, ValueEnum)]
+enum DirectionArg {
+    Forward,
+    Backward,
+    Sideways,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, ValueEnum)]
+enum OnOff {
+    Off,
+    On,
 }
 
 /// The push itself, shared by `push` and `pil`.
@@ -65,9 +91,13 @@ struct PushCli {
     /// Steps allowed (default unlimited; --no-step means 0).
     #[arg(long)]
     max_steps: Option<u32>,
-    /// Replan every N balance ticks during the weight shift (0 = only at the push).
+    /// Replanning during the step (every 8 balance ticks through the shift and the swing), or
+    /// only when the step is triggered (the paper's experiments).
+    #[arg(long, value_enum, default_value_t = OnOff::On)]
+    replan: OnOff,
+    /// Sensor-noise seed (default: the one in plant.toml).
     #[arg(long)]
-    replan_every: Option<u32>,
+    seed: Option<u64>,
     /// Plant masses relative to the controller's model.
     #[arg(long, default_value_t = 1.03, allow_negative_numbers = true)]
     plant_mass_scale: f64,
@@ -205,16 +235,18 @@ fn main() -> ExitCode {
                 } else {
                     p.max_steps.unwrap_or(d.max_steps)
                 },
-                replan_every_ticks: p.replan_every.unwrap_or(d.replan_every_ticks),
+                replan_every_ticks: match p.replan {
+                    OnOff::On => d.replan_every_ticks,
+                    OnOff::Off => 0,
+                },
                 plant_mass_scale: p.plant_mass_scale,
+                seed: p.seed,
                 ..d
             };
             push_command(&a, &p.out)
         }
         Command::Pil(p) => pil_command(&p),
-        Command::Sweep {
-            kind: SweepKind::MaxImpulse { iterations, out },
-        } => sweep_command(iterations, &out),
+        Command::Sweep { kind } => sweep_command(kind),
         Command::Model { urdf, json: _ } => model_command(urdf.as_deref()),
         Command::Run { scenario, out } => run_command(&scenario, &out),
         Command::Plan {
@@ -448,25 +480,79 @@ fn pil_command(p: &PilCli) -> ExitCode {
     }
 }
 
-fn sweep_command(iterations: usize, out: &std::path::Path) -> ExitCode {
-    if iterations == 0 || iterations > 12 {
-        eprintln!("error: --iterations {iterations} must be 1..=12");
+fn sweep_command(kind: SweepKind) -> ExitCode {
+    let SweepKind::Fig14 {
+        impulses,
+        seeds,
+        mass_scales,
+        directions,
+        threads,
+        out,
+    } = kind;
+    let [first, last, step] = [impulses[0], impulses[1], impulses[2]];
+    if !(first.is_finite() && last >= first && step > 0.0 && first >= 0.0) {
+        eprintln!("error: --impulses {first} {last} {step}: need 0 <= FIRST <= LAST and STEP > 0");
         return ExitCode::from(2);
     }
-    say(&format!(
-        "bisecting 6 cases × {iterations} closed-loop runs on 2 threads..."
-    ));
-    let rows = host_sim::push::sweep_max_impulse(iterations);
-    let md = host_sim::push::sweep_markdown(&rows);
-    println!("{md}");
-    if let Some(dir) = out.parent() {
-        let _ = std::fs::create_dir_all(dir);
+    if mass_scales.iter().any(|m| !(m.is_finite() && *m > 0.0)) {
+        eprintln!("error: --mass-scales must be positive");
+        return ExitCode::from(2);
     }
-    if let Err(e) = std::fs::write(out, &md) {
+    let mut spec = host_sim::fig14::Spec::full();
+    let n = ((last - first) / step + 1e-9).floor() as usize + 1;
+    spec.impulses = (0..n).map(|k| first + step * k as f64).collect();
+    spec.trials = host_sim::fig14::trials(&seeds, &mass_scales);
+    if !directions.is_empty() {
+        spec.directions = host_sim::fig14::DIRECTIONS
+            .iter()
+            .copied()
+            .filter(|(name, _)| {
+                directions.iter().any(|d| {
+                    matches!(
+                        (d, *name),
+                        (DirectionArg::Forward, "forward")
+                            | (DirectionArg::Backward, "backward")
+                            | (DirectionArg::Sideways, "sideways")
+                    )
+                })
+            })
+            .collect();
+    }
+    if let Some(t) = threads {
+        spec.threads = t.max(1);
+    }
+    let total = spec.modes.len() * spec.directions.len() * spec.impulses.len() * spec.trials.len();
+    say(&format!(
+        "fig14: {total} closed-loop pushes of 6 s on {} threads...",
+        spec.threads
+    ));
+    let start = std::time::Instant::now();
+    let progress = |done: usize, total: usize| {
+        if done % 20 == 0 || done == total {
+            let el = start.elapsed().as_secs_f64();
+            let eta = el / done as f64 * (total - done) as f64;
+            eprint!("\r  {done}/{total} runs, {el:.0} s elapsed, ETA {eta:.0} s   ");
+        }
+    };
+    let f = host_sim::fig14::run(&spec, &progress);
+    eprintln!();
+    let md = f.markdown();
+    println!("{md}");
+    if let Err(e) = std::fs::create_dir_all(&out)
+        .and_then(|_| std::fs::write(out.join("fig14.md"), &md))
+        .and_then(|_| std::fs::write(out.join("fig14.csv"), f.csv()))
+    {
         eprintln!("error: {}: {e}", out.display());
         return ExitCode::FAILURE;
     }
-    say(&format!("wrote {}", out.display()));
+    if let Err(e) = host_sim::plot::write_fig14_plots(&out, &f) {
+        eprintln!("error: {e}");
+        return ExitCode::FAILURE;
+    }
+    say(&format!(
+        "wrote {0}/fig14.md, {0}/fig14.csv, {0}/fig14.png|svg",
+        out.display()
+    ));
     ExitCode::SUCCESS
 }
 

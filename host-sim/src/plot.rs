@@ -484,3 +484,81 @@ fn draw_top<DB: DrawingBackend>(
         .map_err(e)?;
     root.present().map_err(e)
 }
+
+/// Writes `fig14.png` and `fig14.svg` into `dir`: success rate against impulse, one line per
+/// mode, one panel per direction (the paper's Fig. 14 as rates over trials).
+pub fn write_fig14_plots(dir: &Path, f: &crate::fig14::Fig14) -> Result<(), String> {
+    register_font();
+    let h = 340 * f.spec.directions.len().max(1) as u32;
+    let png = dir.join("fig14.png");
+    draw_fig14(BitMapBackend::new(&png, (1000, h)).into_drawing_area(), f)?;
+    let svg = dir.join("fig14.svg");
+    draw_fig14(SVGBackend::new(&svg, (1000, h)).into_drawing_area(), f)
+}
+
+fn draw_fig14<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    f: &crate::fig14::Fig14,
+) -> Result<(), String> {
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    let colors = [
+        RGBColor(90, 90, 90),
+        RGBColor(31, 119, 180),
+        RGBColor(44, 160, 44),
+        RGBColor(255, 127, 14),
+        RGBColor(214, 39, 40),
+    ];
+    let lo = f.spec.impulses.first().copied().unwrap_or(0.0);
+    let hi = f.spec.impulses.last().copied().unwrap_or(1.0).max(lo + 1.0);
+    let panels = root.split_evenly((f.spec.directions.len().max(1), 1));
+    for ((dir, _), panel) in f.spec.directions.iter().zip(panels.iter()) {
+        let mut chart = ChartBuilder::on(panel)
+            .caption(
+                format!("{dir} pushes: recovered fraction of trials"),
+                ("sans-serif", 20),
+            )
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(50)
+            .build_cartesian_2d(lo..hi, 0.0..1.05)
+            .map_err(e)?;
+        chart
+            .configure_mesh()
+            .x_desc("impulse [N·s] (0.1 s push at the pelvis)")
+            .y_desc("success rate")
+            .draw()
+            .map_err(e)?;
+        for (k, mode) in f.spec.modes.iter().enumerate() {
+            let Some(c) = f.curve(mode.name, dir) else {
+                continue;
+            };
+            let color = colors[k % colors.len()];
+            let pts: Vec<(f64, f64)> = f
+                .spec
+                .impulses
+                .iter()
+                .copied()
+                .zip(c.rates())
+                .collect();
+            chart
+                .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
+                .map_err(e)?
+                .label(mode.name)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+            chart
+                .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, color.filled())))
+                .map_err(e)?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(e)?;
+    }
+    root.present().map_err(e)
+}

@@ -1,5 +1,5 @@
 //! Closed-loop pushes on the simulated robot: one push with its outputs (`host-sim push`,
-//! `host-sim demo`) and the max-recoverable-impulse sweep (`host-sim sweep max-impulse`).
+//! `host-sim demo`). The sweep over many of them is [`crate::fig14`].
 
 use crate::closed_loop::{ClosedLoop, Outcome, PushSpec};
 use crate::config::PlantConfig;
@@ -27,6 +27,8 @@ pub struct PushArgs {
     pub replan_every_ticks: u32,
     /// Plant masses relative to the controller's model.
     pub plant_mass_scale: f64,
+    /// Sensor-noise seed (None: the one in `plant.toml`).
+    pub seed: Option<u64>,
 }
 
 impl Default for PushArgs {
@@ -40,6 +42,7 @@ impl Default for PushArgs {
             max_steps: u32::MAX,
             replan_every_ticks: Tuning::default().replan_every_ticks,
             plant_mass_scale: 1.03,
+            seed: None,
         }
     }
 }
@@ -70,7 +73,10 @@ pub fn setup_push(a: &PushArgs) -> Result<(ClosedLoop, f64), String> {
             return Err(format!("--{name} {v} is out of range"));
         }
     }
-    let cfg = PlantConfig::checked_in()?;
+    let mut cfg = PlantConfig::checked_in()?;
+    if let Some(seed) = a.seed {
+        cfg.sensors.seed = seed;
+    }
     let tuning = Tuning {
         max_steps: a.max_steps,
         replan_every_ticks: a.replan_every_ticks,
@@ -120,133 +126,4 @@ pub fn describe(a: &PushArgs, o: &Outcome) -> String {
         o.end_com_speed,
         o.com_travel
     )
-}
-
-/// One row of the max-impulse table.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SweepRow {
-    /// Direction name.
-    pub direction: &'static str,
-    /// Heading (deg).
-    pub heading_deg: f64,
-    /// Steps allowed (0 or 1).
-    pub max_steps: u32,
-    /// Largest impulse recovered (N·s).
-    pub max_recovered_ns: f64,
-    /// Smallest impulse not recovered (N·s).
-    pub min_failed_ns: f64,
-}
-
-fn recovered(a: &PushArgs) -> bool {
-    match run_push(a) {
-        Ok((_, o)) => o.recovered && o.steps <= a.max_steps,
-        Err(_) => false,
-    }
-}
-
-/// One sweep case: direction name, heading (deg), steps allowed.
-type Case = (&'static str, f64, u32);
-
-/// Bisects the 0.1 s push impulse for no-step and one-step modes in four directions, on two
-/// threads. Assumes recovery is monotone in the impulse between `lo` (recovered) and `hi`.
-pub fn sweep_max_impulse(iterations: usize) -> Vec<SweepRow> {
-    let cases: Vec<Case> = [
-        ("forward", 0.0),
-        ("backward", 180.0),
-        ("sideways (right)", -90.0),
-    ]
-    .iter()
-    .flat_map(|&(n, h)| [(n, h, 0u32), (n, h, 1u32)])
-    .collect();
-    let bisect = |heading: f64, steps: u32| {
-        let base = PushArgs {
-            heading_deg: heading,
-            max_steps: steps,
-            ..PushArgs::default()
-        };
-        let (mut lo, mut hi) = (0.0f64, 80.0f64);
-        for _ in 0..iterations {
-            let mid = 0.5 * (lo + hi);
-            if recovered(&PushArgs {
-                impulse_ns: mid,
-                ..base
-            }) {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
-        (lo, hi)
-    };
-    let mut rows = vec![None; cases.len()];
-    std::thread::scope(|s| {
-        let chunks: Vec<Vec<(usize, Case)>> = [0, 1]
-            .map(|k| {
-                cases
-                    .iter()
-                    .copied()
-                    .enumerate()
-                    .filter(|(i, _)| i % 2 == k)
-                    .collect()
-            })
-            .to_vec();
-        let handles: Vec<_> = chunks
-            .into_iter()
-            .map(|chunk| {
-                s.spawn(move || {
-                    chunk
-                        .into_iter()
-                        .map(|(i, (n, h, st))| {
-                            let (lo, hi) = bisect(h, st);
-                            (
-                                i,
-                                SweepRow {
-                                    direction: n,
-                                    heading_deg: h,
-                                    max_steps: st,
-                                    max_recovered_ns: lo,
-                                    min_failed_ns: hi,
-                                },
-                            )
-                        })
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        for h in handles {
-            if let Ok(v) = h.join() {
-                for (i, r) in v {
-                    rows[i] = Some(r);
-                }
-            }
-        }
-    });
-    rows.into_iter().flatten().collect()
-}
-
-/// The sweep as a Markdown table beside the paper's figures.
-pub fn sweep_markdown(rows: &[SweepRow]) -> String {
-    let mut s = String::from(
-        "| direction | mode | max recovered (N·s) | first failure (N·s) | paper, simulation | paper, robot |\n|---|---|---|---|---|---|\n",
-    );
-    for r in rows {
-        let (mode, sim, robot) = if r.max_steps == 0 {
-            ("no step", "18", "22")
-        } else {
-            ("1 step", "21", "23")
-        };
-        let (sim, robot) = if r.direction == "forward" {
-            (sim, robot)
-        } else {
-            ("—", "—")
-        };
-        s.push_str(&format!(
-            "| {} | {} | {:.1} | {:.1} | {} | {} |\n",
-            r.direction, mode, r.max_recovered_ns, r.min_failed_ns, sim, robot
-        ));
-    }
-    s.push_str(
-        "\n0.1 s constant-force pushes at the pelvis; plant 3 % heavier than the controller's model, default sensor noise and delays; \"recovered\": pelvis above 80 % of its start height and COM slower than 5 cm/s 5 s after the push, with at most the mode's steps. The paper's numbers are for forward pushes from behind.\n",
-    );
-    s
 }

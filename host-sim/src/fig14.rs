@@ -1,0 +1,338 @@
+//! The paper's Fig. 14 measured as a success rate: `host-sim sweep fig14` runs closed-loop pushes
+//! for each stepping mode over a grid of impulses and directions, each impulse on several trials
+//! (sensor-noise seed × plant mass scale), and reports per mode and direction the largest impulse
+//! up to which the success rate stays at or above 90 % and 50 %, beside the paper's numbers and
+//! the LIPM N-step capture bound for the controller's own timing and reach.
+//!
+//! Outcomes near a threshold are not monotone in the impulse (a harder push can land a luckier
+//! step), so the sweep never bisects: every grid point is run, and a threshold is the last grid
+//! impulse before the first one whose rate falls below it.
+
+use crate::push::{PushArgs, run_push};
+use firmware::generated as g;
+use firmware::mpc::StepSchedule;
+use firmware::stepping::n_step_capture_offset;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// One stepping mode of Fig. 14.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mode {
+    /// Name in tables and plots.
+    pub name: &'static str,
+    /// Steps allowed after the push.
+    pub max_steps: u32,
+    /// Replanning during the step (every 8 balance ticks) or only at the trigger.
+    pub replan: bool,
+    /// The paper's simulation figure for this mode, forward (N·s).
+    pub paper_ns: f64,
+}
+
+/// The five modes in the paper's order. The planner looks one step ahead (M = 1) in every mode;
+/// the two-step modes plan their second step when the first lands (the M = 2 planner of the
+/// paper's 2-step rows is not built yet).
+pub const MODES: [Mode; 5] = [
+    Mode {
+        name: "no step",
+        max_steps: 0,
+        replan: false,
+        paper_ns: 18.0,
+    },
+    Mode {
+        name: "1 step",
+        max_steps: 1,
+        replan: false,
+        paper_ns: 21.0,
+    },
+    Mode {
+        name: "1 step + replanning",
+        max_steps: 1,
+        replan: true,
+        paper_ns: 29.0,
+    },
+    Mode {
+        name: "2 steps",
+        max_steps: 2,
+        replan: false,
+        paper_ns: 36.0,
+    },
+    Mode {
+        name: "2 steps + replanning",
+        max_steps: 2,
+        replan: true,
+        paper_ns: 42.0,
+    },
+];
+
+/// Push directions: name and heading (deg; 0 = from behind).
+pub const DIRECTIONS: [(&str, f64); 3] = [
+    ("forward", 0.0),
+    ("backward", 180.0),
+    ("sideways", -90.0),
+];
+
+/// One trial's model error and noise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Trial {
+    /// Sensor-noise seed.
+    pub seed: u64,
+    /// Plant masses relative to the controller's model.
+    pub mass_scale: f64,
+}
+
+/// What to run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Spec {
+    /// Modes (rows).
+    pub modes: Vec<Mode>,
+    /// Directions.
+    pub directions: Vec<(&'static str, f64)>,
+    /// Impulses (N·s), ascending.
+    pub impulses: Vec<f64>,
+    /// Trials per grid point.
+    pub trials: Vec<Trial>,
+    /// Worker threads.
+    pub threads: usize,
+}
+
+impl Spec {
+    /// The full sweep: five modes, three directions, 20-80 N·s every 5 N·s, eight trials (seeds
+    /// 1-2 × mass scale 1.00, 1.02, 1.04, 1.06).
+    pub fn full() -> Spec {
+        Spec {
+            modes: MODES.to_vec(),
+            directions: DIRECTIONS.to_vec(),
+            impulses: (4..=16).map(|k| 5.0 * k as f64).collect(),
+            trials: trials(&[1, 2], &[1.00, 1.02, 1.04, 1.06]),
+            threads: std::thread::available_parallelism().map_or(2, |n| n.get()),
+        }
+    }
+}
+
+/// Every combination of `seeds` × `mass_scales`.
+pub fn trials(seeds: &[u64], mass_scales: &[f64]) -> Vec<Trial> {
+    seeds
+        .iter()
+        .flat_map(|&seed| {
+            mass_scales
+                .iter()
+                .map(move |&mass_scale| Trial { seed, mass_scale })
+        })
+        .collect()
+}
+
+/// Successes per grid point of one (mode, direction).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Curve {
+    /// Mode.
+    pub mode: Mode,
+    /// Direction name.
+    pub direction: &'static str,
+    /// Recovered trials per impulse (same order as [`Spec::impulses`]).
+    pub recovered: Vec<usize>,
+    /// Trials per impulse.
+    pub trials: usize,
+}
+
+impl Curve {
+    /// Success rate per impulse.
+    pub fn rates(&self) -> Vec<f64> {
+        let n = self.trials.max(1) as f64;
+        self.recovered.iter().map(|&r| r as f64 / n).collect()
+    }
+
+    /// The largest grid impulse before the first one whose success rate is below `level`
+    /// (None if already the first is).
+    pub fn threshold(&self, impulses: &[f64], level: f64) -> Option<f64> {
+        let rates = self.rates();
+        let first_bad = rates
+            .iter()
+            .position(|&r| r < level)
+            .unwrap_or(rates.len());
+        first_bad.checked_sub(1).and_then(|i| impulses.get(i).copied())
+    }
+}
+
+/// A sweep's result.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fig14 {
+    /// What was run.
+    pub spec: Spec,
+    /// One curve per (mode, direction), modes outermost.
+    pub curves: Vec<Curve>,
+}
+
+/// Whether one run counts as recovered in `mode`: the criteria (pelvis above 80 % of its
+/// start height, COM slower than 5 cm/s at the end) with at most the mode's steps.
+fn recovered(mode: &Mode, heading: f64, impulse: f64, trial: Trial) -> bool {
+    let d = PushArgs::default();
+    let a = PushArgs {
+        impulse_ns: impulse,
+        heading_deg: heading,
+        max_steps: mode.max_steps,
+        replan_every_ticks: if mode.replan {
+            d.replan_every_ticks.max(1)
+        } else {
+            0
+        },
+        plant_mass_scale: trial.mass_scale,
+        seed: Some(trial.seed),
+        ..d
+    };
+    match run_push(&a) {
+        Ok((_, o)) => o.recovered && o.steps <= mode.max_steps,
+        Err(_) => false,
+    }
+}
+
+/// Runs every (mode, direction, impulse, trial) on `spec.threads` threads; `progress` is called
+/// after each run with (done, total).
+pub fn run(spec: &Spec, progress: &(dyn Fn(usize, usize) + Sync)) -> Fig14 {
+    let nd = spec.directions.len();
+    let ni = spec.impulses.len();
+    let nt = spec.trials.len();
+    let total = spec.modes.len() * nd * ni * nt;
+    let counts = Mutex::new(vec![0usize; spec.modes.len() * nd * ni]);
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    std::thread::scope(|s| {
+        for _ in 0..spec.threads.max(1) {
+            s.spawn(|| {
+                loop {
+                    let job = next.fetch_add(1, Ordering::Relaxed);
+                    if job >= total {
+                        break;
+                    }
+                    let (cell, t) = (job / nt, job % nt);
+                    let (m, rest) = (cell / (nd * ni), cell % (nd * ni));
+                    let (d, i) = (rest / ni, rest % ni);
+                    let ok = recovered(
+                        &spec.modes[m],
+                        spec.directions[d].1,
+                        spec.impulses[i],
+                        spec.trials[t],
+                    );
+                    if ok && let Ok(mut c) = counts.lock() {
+                        c[cell] += 1;
+                    }
+                    progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+                }
+            });
+        }
+    });
+    let counts = counts.into_inner().unwrap_or_default();
+    let mut curves = Vec::new();
+    for (m, mode) in spec.modes.iter().enumerate() {
+        for (d, (name, _)) in spec.directions.iter().enumerate() {
+            let base = (m * nd + d) * ni;
+            curves.push(Curve {
+                mode: *mode,
+                direction: name,
+                recovered: counts[base..base + ni].to_vec(),
+                trials: nt,
+            });
+        }
+    }
+    Fig14 {
+        spec: spec.clone(),
+        curves,
+    }
+}
+
+/// The LIPM N-step capture bound (Koolen et al. 2012) as an impulse from rest: the largest
+/// instantaneous push m·ω·d_N whose capture point can be stopped with `steps` steps, with the
+/// real foot's half-length as COP reach, the planner's maximum step length, and the first
+/// touchdown at the controller's planned touchdown time after the trigger.
+pub fn lipm_bound_ns(steps: u32, schedule: &StepSchedule) -> f64 {
+    let omega = g::OMEGA_SQ.sqrt();
+    let r = 0.5 * g::FOOT_LENGTH_M;
+    let d = n_step_capture_offset(
+        r as f32,
+        g::MAX_STEP_LENGTH_M as f32,
+        omega as f32,
+        schedule.touchdown_s as f32,
+        steps as usize,
+    );
+    g::MASS_KG * omega * d as f64
+}
+
+impl Fig14 {
+    /// The curve of `mode` (by name) and `direction`.
+    pub fn curve(&self, mode: &str, direction: &str) -> Option<&Curve> {
+        self.curves
+            .iter()
+            .find(|c| c.mode.name == mode && c.direction == direction)
+    }
+
+    /// The table: per direction and mode the 90 % and 50 % impulses, the paper's figure and the
+    /// LIPM bound (forward and backward: the bound is for a push along the feet).
+    pub fn markdown(&self) -> String {
+        let sched = StepSchedule::CONFIGURED;
+        let fmt = |v: Option<f64>| match v {
+            Some(x) => format!("{x:.0}"),
+            None => format!("< {:.0}", self.spec.impulses.first().copied().unwrap_or(0.0)),
+        };
+        let mut s = String::from(
+            "| direction | mode | ≥ 90 % up to (N·s) | ≥ 50 % up to (N·s) | paper, simulation (N·s) | LIPM N-step bound (N·s) |\n|---|---|---|---|---|---|\n",
+        );
+        for (dir, _) in &self.spec.directions {
+            for mode in &self.spec.modes {
+                let Some(c) = self.curve(mode.name, dir) else {
+                    continue;
+                };
+                let paper = if *dir == "forward" {
+                    format!("{:.0}", mode.paper_ns)
+                } else {
+                    "—".into()
+                };
+                let bound = if *dir == "sideways" {
+                    "—".into()
+                } else {
+                    format!("{:.0}", lipm_bound_ns(mode.max_steps, &sched))
+                };
+                s.push_str(&format!(
+                    "| {dir} | {} | {} | {} | {paper} | {bound} |\n",
+                    mode.name,
+                    fmt(c.threshold(&self.spec.impulses, 0.9)),
+                    fmt(c.threshold(&self.spec.impulses, 0.5)),
+                ));
+            }
+        }
+        let t = &self.spec.trials;
+        let scales: Vec<String> = t.iter().map(|x| format!("{:.2}", x.mass_scale)).collect();
+        let mut scales_u = scales.clone();
+        scales_u.dedup();
+        scales_u.sort();
+        scales_u.dedup();
+        s.push_str(&format!(
+            "\n0.1 s constant-force pushes at the pelvis; impulses {:.0}-{:.0} N·s every {:.0} N·s; {} trials per impulse (sensor-noise seeds × plant mass scales {}); \"recovered\": pelvis above 80 % of its start height and COM slower than 5 cm/s 5 s after the push, with at most the mode's steps. A threshold is the last impulse before the first whose success rate falls below it. LIPM bound: m·ω·d_N with d₀ = r = {:.3} m (half the real foot), ℓ = {:.2} m, first touchdown {:.2} s after the trigger (Koolen et al. 2012); the planner looks one step ahead in every mode.\n",
+            self.spec.impulses.first().copied().unwrap_or(0.0),
+            self.spec.impulses.last().copied().unwrap_or(0.0),
+            self.spec
+                .impulses
+                .get(1)
+                .zip(self.spec.impulses.first())
+                .map_or(0.0, |(b, a)| b - a),
+            t.len(),
+            scales_u.join(", "),
+            0.5 * g::FOOT_LENGTH_M,
+            g::MAX_STEP_LENGTH_M,
+            sched.touchdown_s,
+        ));
+        s
+    }
+
+    /// Every grid point as CSV: mode, direction, impulse, recovered, trials, rate.
+    pub fn csv(&self) -> String {
+        let mut s = String::from("mode,direction,impulse_ns,recovered,trials,success_rate\n");
+        for c in &self.curves {
+            for (i, (imp, rate)) in self.spec.impulses.iter().zip(c.rates()).enumerate() {
+                s.push_str(&format!(
+                    "{},{},{imp},{},{},{rate:.4}\n",
+                    c.mode.name, c.direction, c.recovered[i], c.trials
+                ));
+            }
+        }
+        s
+    }
+}
