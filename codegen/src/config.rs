@@ -67,6 +67,10 @@ pub struct Mpc {
     /// Time constant of the external force's decay in the plan's model (s); 0 keeps the force
     /// constant over the horizon (the paper's model).
     pub force_decay_s: f64,
+    /// After touchdown, how long the plan's COP region stays centred on the landed foot (s).
+    pub landing_hold_s: f64,
+    /// Then how long the region takes to move to the feet's midpoint (s).
+    pub settle_s: f64,
     pub weights: Weights,
     pub reach: Reach,
 }
@@ -234,6 +238,17 @@ impl Config {
                 key: "mpc.swing_s",
                 why: "the step (shift + swing) must end inside the horizon".into(),
             });
+        }
+        for (key, v) in [
+            ("mpc.landing_hold_s", m.landing_hold_s),
+            ("mpc.settle_s", m.settle_s),
+        ] {
+            if !(v >= 0.0) || !v.is_finite() {
+                return Err(ConfigError::Invalid {
+                    key,
+                    why: "must be finite and >= 0".into(),
+                });
+            }
         }
         if !(m.force_decay_s >= 0.0) || !m.force_decay_s.is_finite() {
             return Err(ConfigError::Invalid {

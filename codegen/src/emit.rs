@@ -135,6 +135,18 @@ pub fn render(cfg: &Config, c: &Condensed) -> String {
         "FORCE_DECAY_S",
         m.force_decay_s,
     );
+    scalar(
+        &mut o,
+        "After touchdown, how long the plan's COP region stays on the landed foot (s).",
+        "LANDING_HOLD_S",
+        m.landing_hold_s,
+    );
+    scalar(
+        &mut o,
+        "Then how long the region takes to reach the feet's midpoint (s).",
+        "SETTLE_S",
+        m.settle_s,
+    );
     scalar(&mut o, "Total mass m (kg).", "MASS_KG", r.mass_kg);
     scalar(&mut o, "COM height z₀ (m).", "COM_HEIGHT_M", r.com_height_m);
     scalar(&mut o, "Gravity g (m/s²).", "GRAVITY_MPS2", r.gravity_mps2);

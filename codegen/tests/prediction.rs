@@ -134,3 +134,56 @@ fn zoh_model_matches_analytic_lipm_solution() {
         }
     }
 }
+
+/// Closed-form LIPM with the COP moving at rate r and a force decaying as f₀e^{−λt}:
+/// c̈ = ω²(c − c_p0 − r t) + f₀e^{−λt}/m. Particular part A e^{−λt} with A = f₀/(m(λ² − ω²));
+/// c(t) = c_p0 + r t + α cosh ωt + β sinh(ωt)/ω + A e^{−λt}, α = c₀ − c_p0 − A, β = ċ₀ − r + λA.
+fn analytic_decaying(s0: [f64; 4], r: f64, lambda: f64, t: f64) -> [f64; 4] {
+    let w = W2.sqrt();
+    let a = s0[3] / (M * (lambda * lambda - W2));
+    let alpha = s0[0] - s0[2] - a;
+    let beta = s0[1] - r + lambda * a;
+    let (ch, sh, e) = ((w * t).cosh(), (w * t).sinh(), (-lambda * t).exp());
+    [
+        s0[2] + r * t + alpha * ch + beta * sh / w + a * e,
+        r + alpha * w * sh + beta * ch - lambda * a * e,
+        s0[2] + r * t,
+        s0[3] * e,
+    ]
+}
+
+#[test]
+fn decaying_force_model_matches_analytic_lipm_solution() {
+    // τ = 0.15 s (the configured decay) and a slower one; λ ≠ ω in both.
+    for tau in [0.15, 0.6] {
+        let lambda = 1.0 / tau;
+        let m = model::zoh_decaying(W2, M, T, lambda);
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        for _ in 0..200 {
+            let s0 = [
+                rng.random_range(-0.3..0.3),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-0.1..0.1),
+                rng.random_range(-200.0..200.0),
+            ];
+            let u = rng.random_range(-0.1..0.1);
+            let a = m.a.mul_vec(&s0);
+            let want = analytic_decaying(s0, u / T, lambda, T);
+            for i in 0..4 {
+                let got = a[i] + m.b[(i, 0)] * u;
+                assert!(
+                    (got - want[i]).abs() <= 1e-11 * 1f64.max(want[i].abs()),
+                    "τ {tau} state {i}: {got} vs {}",
+                    want[i]
+                );
+            }
+        }
+    }
+    // Rate 0 is the constant-force model exactly.
+    let z = model::zoh(W2, M, T);
+    let d = model::zoh_decaying(W2, M, T, 0.0);
+    assert_eq!(
+        z.a.mul_vec(&[0.1, 0.2, 0.0, 50.0]),
+        d.a.mul_vec(&[0.1, 0.2, 0.0, 50.0])
+    );
+}

@@ -110,9 +110,9 @@ impl Default for Tuning {
             posture_gains: [800.0, 80.0],
             joint_pd: [300.0, 10.0],
             swing_pd: [1200.0, 30.0],
-            step_margin_m: -0.05,
+            step_margin_m: -0.03,
             max_steps: u32::MAX,
-            swing_height_m: 0.05,
+            swing_height_m: 0.12,
             max_extra_shift_s: 0.05,
             twilight_s: 0.03,
             replan_every_ticks: 8,
@@ -751,7 +751,9 @@ impl<P: Real> Controller<P> {
                     sole_vel[sw][2] = -REACH_DOWN_MPS;
                 }
             }
-            StepPhase::Touch => {
+            // Landed with contact: the foot is held where it landed (`foot_world`); until contact
+            // is measured it keeps reaching for the planned footstep.
+            StepPhase::Touch if self.landing_unconfirmed.is_some() => {
                 let r = self.swing.eval(self.swing.duration());
                 soles[sw].pos = [r[0][0], r[1][0], r[2][0]];
             }
@@ -794,9 +796,11 @@ impl<P: Real> Controller<P> {
         // swing foot's P̈ through the IK), by differencing its joint velocities.
         let mut dnu = [0.0f32; NV];
         dnu[0..3].copy_from_slice(&com_acc);
-        let swing_leg = |j: usize| {
-            phase != StepPhase::Stand && phase != StepPhase::Shift && j / 6 == sw && j < 12
-        };
+        // The swing leg's stiff gains and feed-forward only while the foot is in the air: from
+        // touchdown the leg is a stance leg again (stiff gains there would press a foot that
+        // landed on its heel or toe flat with a jolt that bounces the robot off the ground).
+        let swing_leg =
+            |j: usize| matches!(phase, StepPhase::Lift | StepPhase::Swing) && j / 6 == sw && j < 12;
         for j in 0..NJ {
             let a = (self.ik.qd[j] - self.last_ik_qd[j]) / BALANCE_DT_S;
             if swing_leg(j) && a.is_finite() {

@@ -20,11 +20,15 @@ pub const QP_MAX_ITERATIONS: usize = 200;
 /// Discretisation of the LIPM the tables use.
 pub const DISCRETISATION: &str = "zoh";
 /// Planned initial double support of a step (s).
-pub const SHIFT_S: f64 = 0.2;
+pub const SHIFT_S: f64 = 0.05;
 /// Planned single support of a step (s).
 pub const SWING_S: f64 = 0.4;
 /// Decay time constant of the external force in the plan's model (s); 0 = constant.
 pub const FORCE_DECAY_S: f64 = 0.15;
+/// After touchdown, how long the plan's COP region stays on the landed foot (s).
+pub const LANDING_HOLD_S: f64 = 0.4;
+/// Then how long the region takes to reach the feet's midpoint (s).
+pub const SETTLE_S: f64 = 0.6;
 /// Total mass m (kg).
 pub const MASS_KG: f64 = 95.0;
 /// COM height z₀ (m).

@@ -582,7 +582,10 @@ mod tests {
         }
         let end = s.eval(0.4);
         assert!((end[0][0] - 0.45).abs() < 1e-5 && (end[1][0] + 0.2).abs() < 1e-5);
-        assert!(end[0][1].abs() < 1e-4 && end[1][1].abs() < 1e-4, "lands at rest");
+        assert!(
+            end[0][1].abs() < 1e-4 && end[1][1].abs() < 1e-4,
+            "lands at rest"
+        );
         assert!((s.target()[0] - 0.45).abs() < 1e-5);
         // No jump anywhere: 1 ms apart the position moves less than the top speed allows.
         let mut last = s.eval(t)[0][0];
@@ -670,9 +673,13 @@ mod tests {
         let mut m = StepMachine::new(timing());
         m.begin_step(Side::Left);
         // Still loaded until 0.45 s, contact again from the planned touchdown.
-        let ev = run(&mut m, 1.0, |t| {
-            if t < 0.45 || t >= 0.8 { 200.0 } else { 0.0 }
-        });
+        let ev = run(
+            &mut m,
+            1.0,
+            |t| {
+                if t < 0.45 || t >= 0.8 { 200.0 } else { 0.0 }
+            },
+        );
         assert!(
             (ev[0].1 - 0.45).abs() < 0.006,
             "lift delayed to unloading: {ev:?}"

@@ -65,11 +65,8 @@ pub const MODES: [Mode; 5] = [
 ];
 
 /// Push directions: name and heading (deg; 0 = from behind).
-pub const DIRECTIONS: [(&str, f64); 3] = [
-    ("forward", 0.0),
-    ("backward", 180.0),
-    ("sideways", -90.0),
-];
+pub const DIRECTIONS: [(&str, f64); 3] =
+    [("forward", 0.0), ("backward", 180.0), ("sideways", -90.0)];
 
 /// One trial's model error and noise.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -145,11 +142,10 @@ impl Curve {
     /// (None if already the first is).
     pub fn threshold(&self, impulses: &[f64], level: f64) -> Option<f64> {
         let rates = self.rates();
-        let first_bad = rates
-            .iter()
-            .position(|&r| r < level)
-            .unwrap_or(rates.len());
-        first_bad.checked_sub(1).and_then(|i| impulses.get(i).copied())
+        let first_bad = rates.iter().position(|&r| r < level).unwrap_or(rates.len());
+        first_bad
+            .checked_sub(1)
+            .and_then(|i| impulses.get(i).copied())
     }
 }
 
@@ -270,7 +266,10 @@ impl Fig14 {
         let sched = StepSchedule::CONFIGURED;
         let fmt = |v: Option<f64>| match v {
             Some(x) => format!("{x:.0}"),
-            None => format!("< {:.0}", self.spec.impulses.first().copied().unwrap_or(0.0)),
+            None => format!(
+                "< {:.0}",
+                self.spec.impulses.first().copied().unwrap_or(0.0)
+            ),
         };
         let mut s = String::from(
             "| direction | mode | ≥ 90 % up to (N·s) | ≥ 50 % up to (N·s) | paper, simulation (N·s) | LIPM N-step bound (N·s) |\n|---|---|---|---|---|---|\n",

@@ -534,13 +534,7 @@ fn draw_fig14<DB: DrawingBackend>(
                 continue;
             };
             let color = colors[k % colors.len()];
-            let pts: Vec<(f64, f64)> = f
-                .spec
-                .impulses
-                .iter()
-                .copied()
-                .zip(c.rates())
-                .collect();
+            let pts: Vec<(f64, f64)> = f.spec.impulses.iter().copied().zip(c.rates()).collect();
             chart
                 .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
                 .map_err(e)?

@@ -218,3 +218,101 @@ fn lateral_push_to_the_swing_side_steps_out_never_across() {
         );
     }
 }
+
+#[test]
+fn after_touchdown_the_cop_may_use_the_landed_foot_and_that_recovers_larger_pushes() {
+    // A forward push beyond what the paper's final region (Δ around the feet's midpoint) can
+    // stop: the landed foot's front edge is what the LIPM needs. The plan uses the support
+    // between the stance foot's back edge and the landed foot's front edge, never beyond it,
+    // and brings the COM to rest.
+    let vx = 0.35;
+    let p = plan(&request([vx, 0.0], [0.0, 0.0], Side::Left, StepMode::Step));
+    let stance = RIGHT[0];
+    let step = p.footstep_m[0];
+    let mid = 0.5 * (stance + step);
+    let d = g::COP_HALF_LENGTH_M;
+    let mut beyond_mid = false;
+    for k in 0..g::N_HORIZON {
+        if p.phases[k] != firmware::mpc::Phase::FinalDoubleSupport {
+            continue;
+        }
+        let cop = p.cop_m[0][k];
+        assert!(
+            cop >= stance - d - 1e-9 && cop <= step + d + 1e-9,
+            "sample {k}: COP {cop} outside [{}, {}]",
+            stance - d,
+            step + d
+        );
+        beyond_mid |= cop > mid + d + 1e-3;
+    }
+    assert!(beyond_mid, "the plan needed the landed foot's support");
+    assert!(
+        last(&p.com_vel_mps[0]).abs() < 0.01,
+        "{:?}",
+        p.com_vel_mps[0]
+    );
+    // The same state is not recoverable when the final COP is held within Δ of the midpoint:
+    // the LIPM from the planned touchdown state diverges with the COP at mid + Δ.
+    let w = omega();
+    let k_td = p
+        .phases
+        .iter()
+        .position(|ph| *ph == firmware::mpc::Phase::FinalDoubleSupport)
+        .expect("a touchdown inside the horizon");
+    let xi_td = p.com_m[0][k_td] + p.com_vel_mps[0][k_td] / w;
+    assert!(
+        xi_td > mid + d,
+        "capture point at touchdown {xi_td} would be inside the midpoint region {}",
+        mid + d
+    );
+}
+
+#[test]
+fn an_impulsive_force_estimate_is_planned_as_fading() {
+    // The plan's model lets the external force decay with τ = FORCE_DECAY_S: the predicted COM
+    // follows c̈ = ω²(c − c_p) + f₀e^{−t/τ}/m (checked by integrating the plan's own COP, piecewise
+    // linear between samples, with a fine Euler step).
+    assert!(g::FORCE_DECAY_S > 0.0);
+    let f0 = 150.0;
+    let p = plan(&request([0.15, 0.0], [f0, 0.0], Side::Left, StepMode::Step));
+    let w2 = g::OMEGA_SQ;
+    let (mut c, mut v) = (0.0f64, 0.15f64);
+    let dt = 1e-5;
+    let steps = (g::TIMESTEP_S / dt).round() as usize;
+    let mut cop_prev = 0.0;
+    let mut t = 0.0;
+    for k in 0..g::N_HORIZON {
+        let cop_next = p.cop_m[0][k];
+        for i in 0..steps {
+            let cop = cop_prev + (cop_next - cop_prev) * (i as f64 + 0.5) / steps as f64;
+            let f = f0 * (-(t + 0.5 * dt) / g::FORCE_DECAY_S).exp();
+            let a = w2 * (c - cop) + f / g::MASS_KG;
+            c += v * dt + 0.5 * a * dt * dt;
+            v += a * dt;
+            t += dt;
+        }
+        cop_prev = cop_next;
+        assert!(
+            (c - p.com_m[0][k]).abs() < 2e-4,
+            "sample {k}: integrated {c} vs planned {}",
+            p.com_m[0][k]
+        );
+    }
+    // The fading-force offset of the capture point is f/(mω²)·ωτ/(1 + ωτ): holding the COP there
+    // from rest stops the COM (integrated as above, 3 s).
+    let b = firmware::mpc::planner::force_offset_m(f0);
+    let wt = omega() * g::FORCE_DECAY_S;
+    assert!((b - f0 / (g::MASS_KG * w2) * wt / (1.0 + wt)).abs() < 1e-12);
+    let (mut c, mut v, mut t) = (0.0f64, 0.0f64, 0.0f64);
+    for _ in 0..300_000 {
+        let f = f0 * (-t / g::FORCE_DECAY_S).exp();
+        let a = w2 * (c - b) + f / g::MASS_KG;
+        c += v * dt + 0.5 * a * dt * dt;
+        v += a * dt;
+        t += dt;
+    }
+    assert!(
+        v.abs() < 1e-3 && (c - b).abs() < 2e-3,
+        "c {c} v {v} vs rest at {b}"
+    );
+}

@@ -290,7 +290,7 @@ pub struct StepPlanner<T: Real> {
     b: [[T; N_CON]; 2],
     p2_coef: [[T; ROW_REACH]; 2],
     /// The inputs of the last plan, to rebuild its paper-form QP on demand.
-    last_inputs: Option<([AxisInput<T>; 2], [Phase; N_HORIZON])>,
+    last_inputs: Option<([AxisInput<T>; 2], Schedule)>,
     last: [Option<Solution<T, N_VAR, N_CON>>; 2],
 }
 
@@ -643,10 +643,11 @@ struct AxisInput<T> {
     /// Reach bounds on p₂: (lower, upper).
     reach: (T, T),
     half: T,
-    /// The step goes toward +axis (p₂ ≥ p₁): after touchdown the COP may use the support from
-    /// the stance foot's back edge to the landed foot's front edge (else the mirror image).
-    step_positive: bool,
 }
+
+/// Per sample: its phase and, after touchdown, the stance foot's weight λ of the COP region
+/// λ·p₁ + (1 − λ)·p₂ ± Δ (see [`StepPlanner::stance_weights`]).
+type Schedule = ([Phase; N_HORIZON], [f64; N_HORIZON]);
 
 /// The capture-point offset b of an external force `force_n` as the plan's model sees it: a
 /// force decaying with time constant τ = [`g::FORCE_DECAY_S`] holds the COM at rest with the COP
@@ -864,6 +865,7 @@ impl<T: Real> StepPlanner<T> {
     fn plan_inner(&mut self, req: &PlanRequest<T>, warm: bool) -> Result<Plan<T>, PlanError> {
         self.check(req)?;
         let phases = self.phases(req.mode, req.elapsed_s);
+        let sched: Schedule = (phases, self.stance_weights(req.mode, req.elapsed_s));
         let (swing, stance) = match req.swing {
             Side::Left => (req.left_foot_m, req.right_foot_m),
             Side::Right => (req.right_foot_m, req.left_foot_m),
@@ -898,14 +900,6 @@ impl<T: Real> StepPlanner<T> {
                 reaches[a]
             },
             half: halves[a],
-            step_positive: if a == 0 {
-                let s = &states[a];
-                let omega = libm::sqrt(g::OMEGA_SQ);
-                let xi = s[0].to_f64() + s[1].to_f64() / omega + force_offset_m(s[3].to_f64());
-                xi >= stance[a].to_f64()
-            } else {
-                req.swing == Side::Left
-            },
         });
         let mut plan = Plan {
             status: Status::Optimal,
@@ -920,9 +914,9 @@ impl<T: Real> StepPlanner<T> {
             iterations: [0; 2],
             objective: [T::ZERO; 2],
         };
-        self.last_inputs = Some((inputs, phases));
+        self.last_inputs = Some((inputs, sched));
         for (axis, inp) in inputs.iter().enumerate() {
-            let sol = self.solve_axis(axis, inp, &phases, warm);
+            let sol = self.solve_axis(axis, inp, &sched, warm);
             let x = match self.formulation {
                 Formulation::Paper => sol.x,
                 Formulation::Capture => self.capture_to_paper(&sol.x),
@@ -977,25 +971,28 @@ impl<T: Real> StepPlanner<T> {
         z
     }
 
-    /// COP bounds of a sample for a phase: (lo, hi, p₂ coefficient of lo, of hi), meaning
-    /// lo + c_lo·p₂ ≤ c_p ≤ hi + c_hi·p₂. After touchdown the region is the support of both feet
-    /// along the axis, from the stance foot's far edge to the landed foot's: conservative like
-    /// the paper's Z₂ (it is inside the feet's hull whatever p₂ turns out to be), but not
-    /// limited to Δ around their midpoint, so a long step buys what the LIPM says it does.
-    fn cop_bounds(inp: &AxisInput<T>, ph: Phase) -> (T, T, T, T) {
-        let (zero, one) = (T::ZERO, T::ONE);
+    /// COP bounds of a sample for a phase: (lo, hi, p₂ coefficient), meaning
+    /// lo + c·p₂ ≤ c_p ≤ hi + c·p₂. After touchdown the region is λ·p₁ + (1 − λ)·p₂ ± Δ with the
+    /// sample's stance weight λ: a Δ-box on the segment between the two feet, inside their
+    /// convex hull whatever p₂ turns out to be (conservative like the paper's Z₂, which is the
+    /// case λ = ½), and with λ = 0 on the landed foot itself, so a long step buys what the LIPM
+    /// says it does.
+    fn cop_bounds(inp: &AxisInput<T>, ph: Phase, stance_weight: f64) -> (T, T, T) {
         match ph {
             Phase::DoubleSupport => (
                 inp.swing.min(inp.stance) - inp.half,
                 inp.swing.max(inp.stance) + inp.half,
-                zero,
-                zero,
+                T::ZERO,
             ),
-            Phase::SingleSupport => (inp.stance - inp.half, inp.stance + inp.half, zero, zero),
-            Phase::FinalDoubleSupport if inp.step_positive => {
-                (inp.stance - inp.half, inp.half, zero, one)
+            Phase::SingleSupport => (inp.stance - inp.half, inp.stance + inp.half, T::ZERO),
+            Phase::FinalDoubleSupport => {
+                let l = T::from_f64(stance_weight);
+                (
+                    l * inp.stance - inp.half,
+                    l * inp.stance + inp.half,
+                    T::ONE - l,
+                )
             }
-            Phase::FinalDoubleSupport => (-inp.half, inp.stance + inp.half, one, zero),
         }
     }
 
@@ -1004,20 +1001,47 @@ impl<T: Real> StepPlanner<T> {
     /// within reach.
     fn fill_rows(
         inp: &AxisInput<T>,
-        phases: &[Phase; N_HORIZON],
+        sched: &Schedule,
         b: &mut [T; N_CON],
         coef: &mut [T; ROW_REACH],
     ) {
         let cp0 = inp.s0[2];
-        for (k, ph) in phases.iter().enumerate() {
-            let (lo, hi, c_lo, c_hi) = Self::cop_bounds(inp, *ph);
+        let (phases, weights) = sched;
+        for (k, (ph, w)) in phases.iter().zip(weights.iter()).enumerate() {
+            let (lo, hi, c) = Self::cop_bounds(inp, *ph, *w);
             b[2 * k] = hi - cp0;
             b[2 * k + 1] = cp0 - lo;
-            coef[2 * k] = c_hi;
-            coef[2 * k + 1] = c_lo;
+            coef[2 * k] = c;
+            coef[2 * k + 1] = c;
         }
         b[ROW_REACH] = inp.reach.1;
         b[ROW_REACH + 1] = -inp.reach.0;
+    }
+
+    /// The stance foot's weight λ in the COP region of each sample after touchdown: 0 (the COP
+    /// on the landed foot, which catches the push) for [`g::LANDING_HOLD_S`] after touchdown,
+    /// then rising linearly to ½ (the paper's region, centred between the feet, where the COM
+    /// comes to rest) over [`g::SETTLE_S`]. Samples before touchdown get ½ (unused).
+    pub fn stance_weights(&self, mode: StepMode, elapsed_s: T) -> [f64; N_HORIZON] {
+        let mut out = [0.5; N_HORIZON];
+        if mode == StepMode::NoStep {
+            return out;
+        }
+        let e = elapsed_s.to_f64();
+        for (k, w) in out.iter_mut().enumerate() {
+            let after = e + (k + 1) as f64 * g::TIMESTEP_S - self.schedule.touchdown_s;
+            if after >= -PHASE_EPS_S {
+                let ramp = if g::SETTLE_S > 0.0 {
+                    ((after - g::LANDING_HOLD_S) / g::SETTLE_S).clamp(0.0, 1.0)
+                } else if after > g::LANDING_HOLD_S {
+                    1.0
+                } else {
+                    0.0
+                };
+                *w = 0.5 * ramp;
+            }
+        }
+        out
     }
 
     /// f = G_s s₀ + g_p p₁ + g_r p_ref with the given maps.
@@ -1038,11 +1062,11 @@ impl<T: Real> StepPlanner<T> {
         &mut self,
         axis: usize,
         inp: &AxisInput<T>,
-        phases: &[Phase; N_HORIZON],
+        sched: &Schedule,
         warm: bool,
     ) -> Solution<T, N_VAR, N_CON> {
         let axis = axis.min(1);
-        Self::fill_rows(inp, phases, &mut self.b[axis], &mut self.p2_coef[axis]);
+        Self::fill_rows(inp, sched, &mut self.b[axis], &mut self.p2_coef[axis]);
         match self.formulation {
             Formulation::Paper => Self::fill_gradient(
                 &self.t.grad_state,
