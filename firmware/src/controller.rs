@@ -45,6 +45,9 @@ use hal::valves::{ValveCommand, ValveSink};
 /// Balance-loop period (s).
 pub const BALANCE_DT_S: f32 = 1.0 / 400.0;
 
+/// Part of the swing during which a replan moves the footstep.
+const RETARGET_UNTIL: f32 = 0.75;
+
 /// Speed at which a swing foot that is late for touchdown reaches below its target (m/s).
 const REACH_DOWN_MPS: f32 = 0.2;
 /// How far below its target a late swing foot may reach (m).
@@ -110,7 +113,7 @@ impl Default for Tuning {
             posture_gains: [800.0, 80.0],
             joint_pd: [300.0, 10.0],
             swing_pd: [1200.0, 30.0],
-            step_margin_m: -0.03,
+            step_margin_m: -0.05,
             max_steps: u32::MAX,
             swing_height_m: 0.12,
             max_extra_shift_s: 0.05,
@@ -204,8 +207,8 @@ pub struct Telemetry {
 struct ActivePlan {
     spline: ComSpline,
     footstep: [f32; 2],
-    /// Step-clock time the spline starts at.
-    t0: f32,
+    /// Time since the spline's first knot (s), advanced every balance tick.
+    age_s: f32,
     /// Planned COP per sample (for plots).
     cop: [[f32; N_HORIZON]; 2],
 }
@@ -505,7 +508,7 @@ impl<P: Real> Controller<P> {
         ]
     }
 
-    fn plan_step(&mut self, elapsed: f32, replan: bool) -> bool {
+    fn plan_step(&mut self, mode: StepMode, elapsed: f32, replan: bool) -> bool {
         let kf = &self.kf.axis;
         let r = |v: f32| P::from_f64(v as f64);
         let axis = |a: usize| AxisState {
@@ -526,7 +529,7 @@ impl<P: Real> Controller<P> {
             right_foot_m: [r(f[1].pos[0]), r(f[1].pos[1])],
             swing,
             step_ref_m: [r(sp[0]), r(sp[1])],
-            mode: StepMode::Step,
+            mode,
             elapsed_s: r(elapsed),
         };
         let res = if replan {
@@ -566,7 +569,7 @@ impl<P: Real> Controller<P> {
                 p.footstep_m[0].to_f64() as f32,
                 p.footstep_m[1].to_f64() as f32,
             ],
-            t0: elapsed,
+            age_s: 0.0,
             cop,
         });
         true
@@ -681,7 +684,7 @@ impl<P: Real> Controller<P> {
                 };
                 self.machine.begin_step(swing);
                 self.fixed_foot = swing.other().index();
-                if !self.plan_step(0.0, false) {
+                if !self.plan_step(StepMode::Step, 0.0, false) {
                     self.machine.stand();
                 }
             }
@@ -693,9 +696,13 @@ impl<P: Real> Controller<P> {
             )
         {
             let e = self.machine.t_step;
-            if self.plan_step(e, true) && self.machine.phase == StepPhase::Swing {
-                if let Some(p) = self.plan {
-                    let ts = e - self.machine.swing_start_s;
+            if self.plan_step(StepMode::Step, e, true) && self.machine.phase == StepPhase::Swing {
+                // The footstep follows the replan until the foot starts its descent; later the
+                // leg could not reach a moved target anyway.
+                let ts = e - self.machine.swing_start_s;
+                if let Some(p) = self.plan
+                    && ts < RETARGET_UNTIL * self.swing.duration()
+                {
                     self.swing.retarget(ts, p.footstep);
                 }
             }
@@ -704,8 +711,8 @@ impl<P: Real> Controller<P> {
         // --- References.
         let phase = self.machine.phase;
         let sw = self.swing_index();
-        let (com_ref, com_vel_ref, mut com_acc) = match (phase, self.plan) {
-            (StepPhase::Stand, _) | (_, None) => {
+        let (com_ref, com_vel_ref, mut com_acc) = match self.plan {
+            None => {
                 // Capture-point regulator to the goal (eq. 32 with K_p = kω, K_d = ω + k).
                 let k = t.capture_gain;
                 let mut acc = [0.0f32; 2];
@@ -719,8 +726,8 @@ impl<P: Real> Controller<P> {
                     [acc[0], acc[1], 0.0],
                 )
             }
-            (_, Some(p)) => {
-                let r = p.spline.eval(self.machine.t_step - p.t0);
+            Some(p) => {
+                let r = p.spline.eval(p.age_s);
                 let mut acc = [0.0f32; 2];
                 for a in 0..2 {
                     acc[a] = r[a][2]
@@ -734,6 +741,9 @@ impl<P: Real> Controller<P> {
                 )
             }
         };
+        if let Some(p) = &mut self.plan {
+            p.age_s += BALANCE_DT_S;
+        }
         com_acc[2] =
             t.height_gains[0] * (self.com_height - com[2]) - t.height_gains[1] * com_vel[2];
         let mut soles = self.base.foot_world;

@@ -163,7 +163,11 @@ pub fn encode_request(r: &Request, buf: &mut [u8; MAX_PAYLOAD]) -> Option<usize>
             w.f64s(&req.left_foot_m).f64s(&req.right_foot_m);
             w.u8(matches!(req.swing, Side::Right) as u8);
             w.f64s(&req.step_ref_m);
-            w.u8(matches!(req.mode, StepMode::Step) as u8);
+            w.u8(match req.mode {
+                StepMode::NoStep => 0,
+                StepMode::Step => 1,
+                StepMode::Landed => 2,
+            });
             w.f64(req.elapsed_s);
         }
         Request::Stats => {}
@@ -222,10 +226,10 @@ pub fn decode_request(kind: u8, payload: &[u8]) -> Result<Request, LinkError> {
             };
             let mut step_ref = [0.0; 2];
             r.f64s(&mut step_ref)?;
-            let mode = if r.u8()? != 0 {
-                StepMode::Step
-            } else {
-                StepMode::NoStep
+            let mode = match r.u8()? {
+                0 => StepMode::NoStep,
+                1 => StepMode::Step,
+                _ => StepMode::Landed,
             };
             let elapsed_s = r.f64()?;
             Request::PlanBench {

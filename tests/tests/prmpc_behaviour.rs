@@ -222,37 +222,49 @@ fn lateral_push_to_the_swing_side_steps_out_never_across() {
 #[test]
 fn after_touchdown_the_cop_may_use_the_landed_foot_and_that_recovers_larger_pushes() {
     // A forward push beyond what the paper's final region (Δ around the feet's midpoint) can
-    // stop: the landed foot's front edge is what the LIPM needs. The plan uses the support
-    // between the stance foot's back edge and the landed foot's front edge, never beyond it,
-    // and brings the COM to rest.
+    // stop: the landed foot is what the LIPM needs. After touchdown every sample's COP lies in
+    // λ·p₁ + (1 − λ)·p₂ ± Δ with the planner's stance weight λ (0 on the landed foot, rising to
+    // ½), a box inside the feet's hull, and the plan brings the COM to rest.
     let vx = 0.35;
-    let p = plan(&request([vx, 0.0], [0.0, 0.0], Side::Left, StepMode::Step));
+    let req = request([vx, 0.0], [0.0, 0.0], Side::Left, StepMode::Step);
+    let planner = StepPlanner::<f64>::new();
+    let weights = planner.stance_weights(&req);
+    let p = plan(&req);
     let stance = RIGHT[0];
     let step = p.footstep_m[0];
     let mid = 0.5 * (stance + step);
     let d = g::COP_HALF_LENGTH_M;
     let mut beyond_mid = false;
+    let mut final_samples = 0;
     for k in 0..g::N_HORIZON {
         if p.phases[k] != firmware::mpc::Phase::FinalDoubleSupport {
             continue;
         }
+        final_samples += 1;
+        let l = weights[k];
+        assert!((0.0..=0.5).contains(&l), "sample {k}: λ = {l}");
+        let centre = l * stance + (1.0 - l) * step;
         let cop = p.cop_m[0][k];
         assert!(
-            cop >= stance - d - 1e-9 && cop <= step + d + 1e-9,
-            "sample {k}: COP {cop} outside [{}, {}]",
-            stance - d,
-            step + d
+            (cop - centre).abs() <= d + 1e-9,
+            "sample {k}: COP {cop} outside {centre} ± {d}"
         );
         beyond_mid |= cop > mid + d + 1e-3;
     }
+    assert!(final_samples > 5);
+    assert_eq!(
+        weights[g::N_HORIZON - 1],
+        0.5,
+        "the region ends at the midpoint"
+    );
     assert!(beyond_mid, "the plan needed the landed foot's support");
     assert!(
         last(&p.com_vel_mps[0]).abs() < 0.01,
         "{:?}",
         p.com_vel_mps[0]
     );
-    // The same state is not recoverable when the final COP is held within Δ of the midpoint:
-    // the LIPM from the planned touchdown state diverges with the COP at mid + Δ.
+    // With the paper's region the touchdown state would diverge: its capture point lies beyond
+    // the midpoint region's front edge.
     let w = omega();
     let k_td = p
         .phases

@@ -114,6 +114,11 @@ pub enum StepMode {
     NoStep,
     /// One step with the configured double/single support schedule.
     Step,
+    /// The step has landed: the swing foot's position is where it now stands (p₂ is pinned
+    /// there), every sample is final double support, and `elapsed_s` is the time since
+    /// touchdown, which continues the stance-weight schedule ([`StepPlanner::stance_weights`]).
+    /// Replanning in this mode brings the COM to rest from the estimated state after the catch.
+    Landed,
 }
 
 /// Phase of a horizon sample.
@@ -796,8 +801,10 @@ impl<T: Real> StepPlanner<T> {
     /// The phase of each horizon sample k = 1..N for a step that began `elapsed_s` ago.
     pub fn phases(&self, mode: StepMode, elapsed_s: T) -> [Phase; N_HORIZON] {
         let mut out = [Phase::DoubleSupport; N_HORIZON];
-        if mode == StepMode::NoStep {
-            return out;
+        match mode {
+            StepMode::NoStep => return out,
+            StepMode::Landed => return [Phase::FinalDoubleSupport; N_HORIZON],
+            StepMode::Step => {}
         }
         let t = g::TIMESTEP_S;
         let (lift, touch) = (self.schedule.liftoff_s, self.schedule.touchdown_s);
@@ -842,12 +849,14 @@ impl<T: Real> StepPlanner<T> {
         if gap_y > g::MAX_STEP_WIDTH_M || gap_x.abs() > g::MAX_STEP_LENGTH_M {
             return Err(PlanError::FeetOutOfReach);
         }
-        if req.mode == StepMode::Step {
-            let touch = self.schedule.touchdown_s;
-            let e = req.elapsed_s.to_f64();
-            if !(0.0..=touch + PHASE_EPS_S).contains(&e) {
-                return Err(PlanError::ElapsedOutOfRange);
-            }
+        let e = req.elapsed_s.to_f64();
+        let last = match req.mode {
+            StepMode::NoStep => f64::INFINITY,
+            StepMode::Step => self.schedule.touchdown_s + PHASE_EPS_S,
+            StepMode::Landed => N_HORIZON as f64 * g::TIMESTEP_S,
+        };
+        if req.mode != StepMode::NoStep && !(0.0..=last).contains(&e) {
+            return Err(PlanError::ElapsedOutOfRange);
         }
         Ok(())
     }
@@ -865,7 +874,7 @@ impl<T: Real> StepPlanner<T> {
     fn plan_inner(&mut self, req: &PlanRequest<T>, warm: bool) -> Result<Plan<T>, PlanError> {
         self.check(req)?;
         let phases = self.phases(req.mode, req.elapsed_s);
-        let sched: Schedule = (phases, self.stance_weights(req.mode, req.elapsed_s));
+        let sched: Schedule = (phases, self.stance_weights(req));
         let (swing, stance) = match req.swing {
             Side::Left => (req.left_foot_m, req.right_foot_m),
             Side::Right => (req.right_foot_m, req.left_foot_m),
@@ -894,7 +903,7 @@ impl<T: Real> StepPlanner<T> {
             stance: stance[a],
             reference: req.step_ref_m[a],
             // Not stepping: p₂ is pinned to where the swing foot already is.
-            reach: if req.mode == StepMode::NoStep {
+            reach: if req.mode != StepMode::Step {
                 (swing[a], swing[a])
             } else {
                 reaches[a]
@@ -1018,18 +1027,22 @@ impl<T: Real> StepPlanner<T> {
         b[ROW_REACH + 1] = -inp.reach.0;
     }
 
-    /// The stance foot's weight λ in the COP region of each sample after touchdown: 0 (the COP
-    /// on the landed foot, which catches the push) for [`g::LANDING_HOLD_S`] after touchdown,
-    /// then rising linearly to ½ (the paper's region, centred between the feet, where the COM
-    /// comes to rest) over [`g::SETTLE_S`]. Samples before touchdown get ½ (unused).
-    pub fn stance_weights(&self, mode: StepMode, elapsed_s: T) -> [f64; N_HORIZON] {
+    /// The stance foot's weight λ in the COP region of each sample after touchdown. At
+    /// touchdown λ₀: for a step being planned 0 (the COP on the landed foot, which catches the
+    /// push; the plan places the foot to make that consistent); for a step that has landed
+    /// ([`StepMode::Landed`]) the point of the segment p₁p₂ nearest the capture point (the COP
+    /// can hold the COM where it is going). λ₀ holds for [`g::LANDING_HOLD_S`] after
+    /// touchdown, then moves linearly to ½ (the paper's region, centred between the feet, where
+    /// the COM comes to rest) over [`g::SETTLE_S`]. Samples before touchdown get ½ (unused).
+    pub fn stance_weights(&self, req: &PlanRequest<T>) -> [f64; N_HORIZON] {
         let mut out = [0.5; N_HORIZON];
-        if mode == StepMode::NoStep {
-            return out;
-        }
-        let e = elapsed_s.to_f64();
+        let (since_touchdown, l0) = match req.mode {
+            StepMode::NoStep => return out,
+            StepMode::Step => (req.elapsed_s.to_f64() - self.schedule.touchdown_s, 0.0),
+            StepMode::Landed => (req.elapsed_s.to_f64(), Self::landed_weight(req)),
+        };
         for (k, w) in out.iter_mut().enumerate() {
-            let after = e + (k + 1) as f64 * g::TIMESTEP_S - self.schedule.touchdown_s;
+            let after = since_touchdown + (k + 1) as f64 * g::TIMESTEP_S;
             if after >= -PHASE_EPS_S {
                 let ramp = if g::SETTLE_S > 0.0 {
                     ((after - g::LANDING_HOLD_S) / g::SETTLE_S).clamp(0.0, 1.0)
@@ -1038,10 +1051,37 @@ impl<T: Real> StepPlanner<T> {
                 } else {
                     0.0
                 };
-                *w = 0.5 * ramp;
+                *w = l0 + (0.5 - l0) * ramp;
             }
         }
         out
+    }
+
+    /// λ of the point of the segment from the stance foot (λ = 1) to the landed foot (λ = 0)
+    /// nearest the capture point c + ċ/ω + b(f).
+    fn landed_weight(req: &PlanRequest<T>) -> f64 {
+        let (landed, stance) = match req.swing {
+            Side::Left => (req.left_foot_m, req.right_foot_m),
+            Side::Right => (req.right_foot_m, req.left_foot_m),
+        };
+        let omega = libm::sqrt(g::OMEGA_SQ);
+        let xi = |a: &AxisState<T>| {
+            a.com_m.to_f64() + a.com_vel_mps.to_f64() / omega + force_offset_m(a.force_n.to_f64())
+        };
+        let d = [
+            landed[0].to_f64() - stance[0].to_f64(),
+            landed[1].to_f64() - stance[1].to_f64(),
+        ];
+        let q = [
+            xi(&req.state.x) - stance[0].to_f64(),
+            xi(&req.state.y) - stance[1].to_f64(),
+        ];
+        let len2 = d[0] * d[0] + d[1] * d[1];
+        if !(len2 > 1e-9) {
+            return 0.5;
+        }
+        let s = ((q[0] * d[0] + q[1] * d[1]) / len2).clamp(0.0, 1.0);
+        1.0 - s
     }
 
     /// f = G_s s₀ + g_p p₁ + g_r p_ref with the given maps.
@@ -1141,6 +1181,74 @@ mod tests {
             mode: StepMode::Step,
             elapsed_s: 0.0,
         }
+    }
+
+    #[test]
+    fn a_landed_step_is_replanned_with_the_foot_where_it_is() {
+        // Left foot landed 0.375 m ahead, 0.3 m to the left of the right foot; the COM between
+        // them still moving forward. The plan keeps p₂ on the landed foot, starts with the COP
+        // on it and brings the COM to rest at the midpoint.
+        let mut p = StepPlanner::<f64>::new();
+        let mut r = standing();
+        r.left_foot_m = [0.375, 0.2];
+        r.right_foot_m = [0.02, -0.1];
+        r.step_ref_m = r.left_foot_m;
+        r.state.x = AxisState {
+            com_m: 0.19,
+            com_vel_mps: 0.3,
+            cop_m: 0.3,
+            force_n: 0.0,
+        };
+        r.state.y = AxisState {
+            com_m: 0.05,
+            com_vel_mps: 0.2,
+            cop_m: 0.15,
+            force_n: 0.0,
+        };
+        r.mode = StepMode::Landed;
+        let plan = p.plan(&r).unwrap();
+        assert_eq!(plan.status, Status::Optimal, "{plan:?}");
+        assert!(
+            plan.phases
+                .iter()
+                .all(|ph| *ph == Phase::FinalDoubleSupport)
+        );
+        for a in 0..2 {
+            assert!((plan.footstep_m[a] - r.left_foot_m[a]).abs() < 1e-9);
+            let mid = 0.5 * (r.left_foot_m[a] + r.right_foot_m[a]);
+            let end = plan.com_m[a][N_HORIZON - 1];
+            assert!(
+                (end - mid).abs() < 0.02,
+                "axis {a}: ends at {end}, midpoint {mid}"
+            );
+            assert!(plan.com_vel_mps[a][N_HORIZON - 1].abs() < 0.01);
+        }
+        // Every sample's COP lies in its Δ-box on the segment between the feet, which starts at
+        // the point nearest the capture point and ends at the midpoint.
+        let w = p.stance_weights(&r);
+        let xi = [
+            0.19 + 0.3 / libm::sqrt(g::OMEGA_SQ),
+            0.05 + 0.2 / libm::sqrt(g::OMEGA_SQ),
+        ];
+        let (p1, p2) = (r.right_foot_m, r.left_foot_m);
+        let d = [p2[0] - p1[0], p2[1] - p1[1]];
+        let s = ((xi[0] - p1[0]) * d[0] + (xi[1] - p1[1]) * d[1]) / (d[0] * d[0] + d[1] * d[1]);
+        assert!((w[0] - (1.0 - s)).abs() < 1e-12, "{} vs {}", w[0], 1.0 - s);
+        assert_eq!(w[N_HORIZON - 1], 0.5);
+        let half = [g::COP_HALF_LENGTH_M, g::COP_HALF_WIDTH_M];
+        for k in 0..N_HORIZON {
+            for a in 0..2 {
+                let centre = w[k] * p1[a] + (1.0 - w[k]) * p2[a];
+                let cop = plan.cop_m[a][k];
+                assert!(
+                    (cop - centre).abs() <= half[a] + 1e-9,
+                    "k {k} axis {a}: {cop}"
+                );
+            }
+        }
+        // Elapsed past the horizon is refused.
+        r.elapsed_s = 10.0;
+        assert_eq!(p.plan(&r), Err(PlanError::ElapsedOutOfRange));
     }
 
     #[test]

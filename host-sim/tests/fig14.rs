@@ -1,0 +1,52 @@
+//! A coarse `sweep fig14`: forward pushes over a few impulses and trials (noise seed × plant mass
+//! scale). Asserts the ordering the paper's Fig. 14 is about: stepping adds capability, and
+//! replanning adds more, measured as the impulse up to which at least half the trials recover.
+
+use host_sim::fig14::{self, MODES, Spec};
+
+#[test]
+fn stepping_and_replanning_raise_the_recoverable_impulse() {
+    let spec = Spec {
+        modes: vec![MODES[0], MODES[1], MODES[2]],
+        directions: vec![fig14::DIRECTIONS[0]],
+        impulses: vec![40.0, 45.0, 50.0, 55.0, 60.0],
+        trials: fig14::trials(&[1], &[1.00, 1.03]),
+        threads: 2,
+    };
+    let f = fig14::run(&spec, &|_, _| {});
+    println!("{}", f.markdown());
+    let at50 = |mode: &str| {
+        f.curve(mode, "forward")
+            .and_then(|c| c.threshold(&spec.impulses, 0.5))
+            .unwrap_or(0.0)
+    };
+    let (none, one, replan) = (at50("no step"), at50("1 step"), at50("1 step + replanning"));
+    println!("50 % points: no step {none}, 1 step {one}, 1 step + replanning {replan} N·s");
+    // Standing itself holds 40-45 N·s (the hip strategy); not weakened to flatter stepping.
+    assert!(none >= 40.0, "no step {none}");
+    assert!(one > none, "1 step {one} <= no step {none}");
+    assert!(replan > one, "1 step + replanning {replan} <= 1 step {one}");
+    // The bound is computed, not typed: one step at the configured timing beats none.
+    let s = firmware::mpc::StepSchedule::CONFIGURED;
+    assert!(fig14::lipm_bound_ns(1, &s) > fig14::lipm_bound_ns(0, &s));
+    assert!(fig14::lipm_bound_ns(2, &s) > fig14::lipm_bound_ns(1, &s));
+}
+
+#[test]
+fn thresholds_are_read_from_the_first_failing_grid_point() {
+    // Non-monotone outcomes: the threshold stops at the first rate below the level.
+    let c = fig14::Curve {
+        mode: MODES[1],
+        direction: "forward",
+        recovered: vec![4, 4, 1, 4, 0],
+        trials: 4,
+    };
+    let imp = [10.0, 20.0, 30.0, 40.0, 50.0];
+    assert_eq!(c.threshold(&imp, 0.5), Some(20.0));
+    assert_eq!(c.threshold(&imp, 0.2), Some(40.0));
+    let none = fig14::Curve {
+        recovered: vec![1, 4, 4, 4, 4],
+        ..c.clone()
+    };
+    assert_eq!(none.threshold(&imp, 0.5), None);
+}
