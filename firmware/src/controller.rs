@@ -69,9 +69,12 @@ pub struct Tuning {
     pub joint_pd: [f32; 2],
     /// Joint PD for the swing leg.
     pub swing_pd: [f32; 2],
-    /// Margin inside the support's COP range for the no-step test (m): a step starts when the
-    /// capture point leaves the region shrunk by this much... negative values enlarge it.
-    pub step_margin_m: f32,
+    /// Margin (x, y) inside the support's COP range for the step trigger (m): a step starts when
+    /// the capture point leaves the support box (over both feet, Δ beyond them) shrunk by this
+    /// much; negative values enlarge it. Negative by default: the contact solve's hip strategy
+    /// holds pushes whose LIPM capture point is beyond the box, so the trigger waits for the
+    /// capture point the standing controller measurably cannot hold (`sweep fig14`, no-step row).
+    pub step_margin_m: [f32; 2],
     /// Steps allowed after a start-up (0 = the no-step mode; `u32::MAX` = unlimited).
     pub max_steps: u32,
     /// Swing height (m).
@@ -113,7 +116,7 @@ impl Default for Tuning {
             posture_gains: [800.0, 80.0],
             joint_pd: [300.0, 10.0],
             swing_pd: [1200.0, 30.0],
-            step_margin_m: -0.05,
+            step_margin_m: [-0.05, -0.07],
             max_steps: u32::MAX,
             swing_height_m: 0.12,
             max_extra_shift_s: 0.05,
@@ -494,8 +497,8 @@ impl<P: Real> Controller<P> {
     /// shrunk to the MPC's Δ.
     fn support_box(&self) -> [[f32; 2]; 2] {
         let f = &self.base.foot_world;
-        let dx = g::COP_HALF_LENGTH_M as f32 - self.tuning.step_margin_m;
-        let dy = g::COP_HALF_WIDTH_M as f32 - self.tuning.step_margin_m;
+        let dx = g::COP_HALF_LENGTH_M as f32 - self.tuning.step_margin_m[0];
+        let dy = g::COP_HALF_WIDTH_M as f32 - self.tuning.step_margin_m[1];
         [
             [
                 f[0].pos[0].min(f[1].pos[0]) - dx,

@@ -18,15 +18,12 @@ use host_sim::sim_hal::{SimError, SimHal};
 const PLANT_MASS_SCALE: f64 = 1.03;
 
 fn run(pushes: &[PushSpec], seconds: f64) -> (ClosedLoop, Outcome) {
+    run_with(pushes, seconds, Tuning::default())
+}
+
+fn run_with(pushes: &[PushSpec], seconds: f64, tuning: Tuning) -> (ClosedLoop, Outcome) {
     let cfg = PlantConfig::checked_in().unwrap();
-    let mut cl = ClosedLoop::new(
-        PRIMUS_URDF,
-        &cfg,
-        Tuning::default(),
-        PLANT_MASS_SCALE,
-        pushes,
-    )
-    .unwrap();
+    let mut cl = ClosedLoop::new(PRIMUS_URDF, &cfg, tuning, PLANT_MASS_SCALE, pushes).unwrap();
     cl.run(seconds).unwrap();
     let o = cl.outcome();
     (cl, o)
@@ -67,19 +64,32 @@ fn quiet_standing_for_30_s_drifts_less_than_5_mm() {
 }
 
 #[test]
-fn push_below_the_no_step_threshold_is_recovered_without_stepping() {
-    // 12 N·s forward over 0.1 s at the pelvis.
-    let (cl, o) = run(&[PushSpec::at_pelvis(12.0, 0.0, 1.0, 0.1)], 6.0);
-    println!("12 N·s forward: {o:?}");
+fn push_the_standing_controller_recovers_starts_no_step() {
+    // 40 N·s forward over 0.1 s at the pelvis: the ankle and hip strategies hold it (the no-step
+    // mode recovers up to 45 N·s, `sweep fig14`), so the stepping controller must not step.
+    let (cl, o) = run(&[PushSpec::at_pelvis(40.0, 0.0, 1.0, 0.1)], 6.0);
+    println!("40 N·s forward: {o:?}");
     assert!(o.recovered, "{o:?}");
     assert_eq!(o.steps, 0, "phases {:?}", phases(&cl));
     assert_eq!(o.plans, 0);
 }
 
 #[test]
-fn push_from_behind_is_recovered_with_one_step() {
-    let (cl, o) = run(&[PushSpec::at_pelvis(23.0, 0.0, 1.0, 0.1)], 6.0);
-    println!("23 N·s forward: {o:?}");
+fn push_beyond_the_no_step_limit_is_recovered_with_one_step() {
+    // 52 N·s from behind: the no-step mode falls, one step recovers it.
+    let push = [PushSpec::at_pelvis(52.0, 0.0, 1.0, 0.1)];
+    let (_, standing) = run_with(
+        &push,
+        6.0,
+        Tuning {
+            max_steps: 0,
+            ..Tuning::default()
+        },
+    );
+    println!("52 N·s forward, no step: {standing:?}");
+    assert!(!standing.recovered, "{standing:?}");
+    let (cl, o) = run(&push, 6.0);
+    println!("52 N·s forward: {o:?}");
     assert!(o.recovered, "{o:?}");
     assert_eq!(o.steps, 1, "phases {:?}", phases(&cl));
     assert_eq!(
@@ -93,36 +103,106 @@ fn push_from_behind_is_recovered_with_one_step() {
             StepPhase::Stand
         ]
     );
-    // The step went forward: the right or left foot ends ahead of where it started.
+    // The step went forward: one foot ends well ahead of where it started.
     let first = cl.log.first().unwrap();
     let last = cl.log.last().unwrap();
     let moved = (0..2)
         .map(|f| last.feet[f][0] - first.feet[f][0])
         .fold(0.0, f64::max);
-    assert!(moved > 0.05, "step length {moved}");
+    assert!(moved > 0.2, "step length {moved}");
+    // Touchdown was declared with the foot on the ground: at the TOUCH tick the swing foot
+    // carries load and its sole is within 2 cm of the floor.
+    let touch = cl
+        .log
+        .iter()
+        .position(|s| s.telemetry.phase == StepPhase::Touch)
+        .unwrap();
+    let s = &cl.log[touch + 2];
+    let foot = (0..2)
+        .max_by(|a, b| s.feet[*a][0].total_cmp(&s.feet[*b][0]))
+        .unwrap();
+    assert!(
+        s.foot_fz[foot] > 50.0,
+        "landing foot load {}",
+        s.foot_fz[foot]
+    );
+    assert!(
+        s.feet[foot][2] < 0.02,
+        "landing foot height {}",
+        s.feet[foot][2]
+    );
+}
+
+#[test]
+fn a_second_push_during_the_swing_is_recovered_by_replanning() {
+    // 45 N·s starts a step; 25 N·s more from behind while the foot is in the air moves the
+    // capture point after the footstep was chosen. Replanning through the swing re-targets the
+    // foot; with the footstep frozen at the trigger (the paper's execution) the robot falls.
+    let pushes = [
+        PushSpec::at_pelvis(48.0, 0.0, 1.0, 0.1),
+        PushSpec::at_pelvis(25.0, 0.0, 1.22, 0.1),
+    ];
+    let (frozen_cl, frozen) = run_with(
+        &pushes,
+        6.0,
+        Tuning {
+            replan_every_ticks: 0,
+            ..Tuning::default()
+        },
+    );
+    println!("frozen footstep: {frozen:?}");
+    let (cl, o) = run(&pushes, 6.0);
+    println!("replanning: {o:?}");
+    // The second push lands in the swing.
+    let swing = |c: &ClosedLoop| {
+        c.log
+            .iter()
+            .any(|s| s.telemetry.phase == StepPhase::Swing && s.push_force[0] > 1.0)
+    };
+    assert!(
+        swing(&cl) && swing(&frozen_cl),
+        "second push not during the swing"
+    );
+    assert!(o.recovered, "{o:?}");
+    assert!(!frozen.recovered, "{frozen:?}");
+    // The replanned footstep moved during the swing.
+    let steps: Vec<f32> = cl
+        .log
+        .iter()
+        .filter(|s| s.telemetry.phase == StepPhase::Swing)
+        .map(|s| s.telemetry.footstep[0])
+        .collect();
+    let spread = steps.iter().copied().fold(f32::MIN, f32::max)
+        - steps.iter().copied().fold(f32::MAX, f32::min);
+    assert!(spread > 0.03, "footstep moved {spread} m during the swing");
 }
 
 #[test]
 fn sideways_push_is_recovered_with_a_lateral_step() {
-    // 28 N·s to the robot's right (above the lateral no-step threshold, ≈ 26 N·s): the right
-    // foot steps out to the right.
-    let (cl, o) = run(
-        &[PushSpec::at_pelvis(
-            28.0,
-            -std::f64::consts::FRAC_PI_2,
-            1.0,
-            0.1,
-        )],
-        6.0,
-    );
-    println!("28 N·s sideways: {o:?}");
+    // SIDEWAYS_NS to the robot's right, beyond what standing holds: the right foot steps out
+    // to the right, never across.
+    let push = [PushSpec::at_pelvis(
+        SIDEWAYS_NS,
+        -std::f64::consts::FRAC_PI_2,
+        1.0,
+        0.1,
+    )];
+    let (cl, o) = run(&push, 6.0);
+    println!("{SIDEWAYS_NS} N·s sideways: {o:?}");
     assert!(o.recovered, "{o:?}");
     assert!(o.steps >= 1);
     let first = cl.log.first().unwrap();
     let last = cl.log.last().unwrap();
     let right_dy = last.feet[1][1] - first.feet[1][1];
     assert!(right_dy < -0.03, "right foot moved {right_dy} in y");
+    assert!(
+        cl.log.iter().all(|s| s.feet[0][1] - s.feet[1][1] > 0.05),
+        "the feet crossed"
+    );
 }
+
+/// The sideways push of the lateral-step test (N·s).
+const SIDEWAYS_NS: f64 = 75.0;
 
 /// Injected sensor trouble.
 #[derive(Debug, Clone, Copy, PartialEq)]
