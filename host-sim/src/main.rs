@@ -68,7 +68,7 @@ enum OnOff {
 #[derive(clap::Args, Debug, Clone)]
 struct PushShape {
     /// Impulse [N·s] of the push (a constant force at the pelvis over --duration).
-    #[arg(long, default_value_t = 23.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = host_sim::push::DEMO_IMPULSE_NS, allow_negative_numbers = true)]
     impulse: f64,
     /// Direction [deg]: 0 from behind (forward), 90 toward the left, 180 backward, -90 right.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
@@ -141,7 +141,7 @@ enum BoardArg {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// The main job: a ~23 N·s push from behind recovered with a step on the simulated robot;
+    /// The main job: a 52 N·s push from behind (beyond what standing holds) recovered with a step;
     /// prints the outcome and writes plots, CSV and an HTML animation.
     Demo {
         /// Output folder.

@@ -668,7 +668,7 @@ pub fn run_pil(a: &crate::push::PushArgs, o: &PilOptions) -> Result<PilRun, Stri
     let d = crate::push::PushArgs::default();
     if a.max_steps != d.max_steps || a.replan_every_ticks != d.replan_every_ticks {
         return Err(
-            "the image runs the default tuning: --no-step, --max-steps and --replan-every are \
+            "the image runs the default tuning: --no-step, --max-steps and --replan are \
              in-process options (host-sim push)"
                 .into(),
         );

@@ -7,6 +7,10 @@ use crate::dynamics::PRIMUS_URDF;
 use firmware::controller::Tuning;
 use std::path::Path;
 
+/// The demo's push (N·s): from behind at the pelvis over 0.1 s, beyond what the robot holds
+/// standing (`sweep fig14`, no-step row), recovered with one step.
+pub const DEMO_IMPULSE_NS: f64 = 52.0;
+
 /// One closed-loop push.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PushArgs {
@@ -34,7 +38,7 @@ pub struct PushArgs {
 impl Default for PushArgs {
     fn default() -> Self {
         PushArgs {
-            impulse_ns: 23.0,
+            impulse_ns: DEMO_IMPULSE_NS,
             heading_deg: 0.0,
             duration_s: 0.1,
             start_s: 1.0,

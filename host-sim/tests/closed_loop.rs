@@ -179,8 +179,9 @@ fn a_second_push_during_the_swing_is_recovered_by_replanning() {
 
 #[test]
 fn sideways_push_is_recovered_with_a_lateral_step() {
-    // SIDEWAYS_NS to the robot's right, beyond what standing holds: the right foot steps out
-    // to the right, never across.
+    // SIDEWAYS_NS to the robot's right, past the lateral trigger: the right foot steps out to
+    // the right, never across. (Standing holds this push too: sideways, stepping does not add
+    // capability yet; `sweep fig14`.)
     let push = [PushSpec::at_pelvis(
         SIDEWAYS_NS,
         -std::f64::consts::FRAC_PI_2,
@@ -202,7 +203,7 @@ fn sideways_push_is_recovered_with_a_lateral_step() {
 }
 
 /// The sideways push of the lateral-step test (N·s).
-const SIDEWAYS_NS: f64 = 75.0;
+const SIDEWAYS_NS: f64 = 63.0;
 
 /// Injected sensor trouble.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -328,3 +328,20 @@ fn an_impulsive_force_estimate_is_planned_as_fading() {
         "c {c} v {v} vs rest at {b}"
     );
 }
+
+#[test]
+fn one_step_recovers_a_forward_push_up_to_half_a_metre_per_second() {
+    // With the configured timing (touchdown 0.45 s after the trigger) and reach (0.55 m) one
+    // step stops the LIPM from 0.50 m/s but not from 0.55 m/s (the README's figure); below the
+    // N-step closed form with the plan's COP reach Δ, ℓ·e^{−ωT_td} + Δ, times ω.
+    let at = |vx: f64| {
+        let p = plan(&request([vx, 0.0], [0.0, 0.0], Side::Left, StepMode::Step));
+        last(&p.com_vel_mps[0]).abs() < 0.01
+    };
+    assert!(at(0.50), "0.50 m/s is recoverable");
+    assert!(!at(0.55), "0.55 m/s is not");
+    let s = firmware::mpc::StepSchedule::CONFIGURED;
+    let bound = (g::MAX_STEP_LENGTH_M * (-omega() * s.touchdown_s).exp() + g::COP_HALF_LENGTH_M)
+        * omega();
+    assert!(bound > 0.55, "the closed form {bound} m/s bounds the plan");
+}

@@ -554,7 +554,8 @@ fn run(bless: bool) -> Result<bool, String> {
             ));
         }
         sect.push_str(&format!(
-            "\nPIL (23 N·s push, {:.1} s): in process {} / on the MCU {}; trajectories {} (COM {:.1e} m, pelvis {:.1e} m, feet {:.1e} m, telemetry mismatches {}); link {} requests, {} injected faults, {} rejected; {:.0} s wall.\nBenchmark plans identical to the host's planner in the same precision: {} of {}.\n",
+            "\nPIL ({} N·s push, {:.1} s): in process {} / on the MCU {}; trajectories {} (COM {:.1e} m, pelvis {:.1e} m, feet {:.1e} m, telemetry mismatches {}); link {} requests, {} injected faults, {} rejected; {:.0} s wall.\nBenchmark plans identical to the host's planner in the same precision: {} of {}.\n",
+            a.impulse_ns,
             1.0 + part.pil_after_s,
             if r.host_outcome.recovered { "recovered" } else { "not at rest" },
             if r.pil_outcome.recovered { "recovered" } else { "not at rest" },
