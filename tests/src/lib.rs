@@ -42,7 +42,16 @@ pub fn clarabel_solve(h: &[Vec<f64>], f: &[f64], a: &[Vec<f64>], b: &[f64]) -> R
         .iter()
         .map(|r| r.iter().zip(&d).map(|(p, q)| p * q).collect())
         .collect();
-    let raw = clarabel_raw(&hs, &fs, &as_, b, 1e-11);
+    // Tight tolerance first; an instance where the interior point stalls there (insufficient
+    // progress on a badly scaled saturated plan) is re-solved looser: the polish below restores
+    // full accuracy on clarabel's own active set either way.
+    let mut raw = clarabel_raw(&hs, &fs, &as_, b, 1e-11);
+    for tol in [1e-9, 1e-7] {
+        if matches!(raw.2, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+            break;
+        }
+        raw = clarabel_raw(&hs, &fs, &as_, b, tol);
+    }
     let mut x: Vec<f64> = raw.0.iter().zip(&d).map(|(y, di)| y * di).collect();
     let mut z: Vec<f64> = raw.1.iter().map(|v| v / sigma).collect();
     let status = raw.2;

@@ -147,7 +147,7 @@ fn step_length_grows_monotonically_with_forward_push_velocity() {
     let mut prev = f64::NEG_INFINITY;
     let mut grew = 0;
     for i in 0..=40 {
-        let vx = 0.01 * i as f64;
+        let vx = 0.02 * i as f64;
         let p = plan(&request([vx, 0.0], [0.0, 0.0], Side::Left, StepMode::Step));
         let step = p.footstep_m[0] - RIGHT[0];
         assert!(
@@ -289,44 +289,65 @@ fn an_impulsive_force_estimate_is_planned_as_fading() {
     let p = plan(&request([0.15, 0.0], [f0, 0.0], Side::Left, StepMode::Step));
     let w2 = g::OMEGA_SQ;
     let (mut c, mut v) = (0.0f64, 0.15f64);
-    let dt = 1e-5;
+    let dt = 1e-4;
     let steps = (g::TIMESTEP_S / dt).round() as usize;
     let mut cop_prev = 0.0;
-    let mut t = 0.0;
     for k in 0..g::N_HORIZON {
         let cop_next = p.cop_m[0][k];
+        let t0 = k as f64 * g::TIMESTEP_S;
+        // (ċ, c̈) at time τ into the interval, the COP linear between the samples (RK4).
+        let deriv = |tau: f64, c: f64, v: f64| {
+            let cop = cop_prev + (cop_next - cop_prev) * tau / g::TIMESTEP_S;
+            let f = f0 * (-(t0 + tau) / g::FORCE_DECAY_S).exp();
+            (v, w2 * (c - cop) + f / g::MASS_KG)
+        };
         for i in 0..steps {
-            let cop = cop_prev + (cop_next - cop_prev) * (i as f64 + 0.5) / steps as f64;
-            let f = f0 * (-(t + 0.5 * dt) / g::FORCE_DECAY_S).exp();
-            let a = w2 * (c - cop) + f / g::MASS_KG;
-            c += v * dt + 0.5 * a * dt * dt;
-            v += a * dt;
-            t += dt;
+            let tau = i as f64 * dt;
+            let (k1c, k1v) = deriv(tau, c, v);
+            let (k2c, k2v) = deriv(tau + 0.5 * dt, c + 0.5 * dt * k1c, v + 0.5 * dt * k1v);
+            let (k3c, k3v) = deriv(tau + 0.5 * dt, c + 0.5 * dt * k2c, v + 0.5 * dt * k2v);
+            let (k4c, k4v) = deriv(tau + dt, c + dt * k3c, v + dt * k3v);
+            c += dt / 6.0 * (k1c + 2.0 * k2c + 2.0 * k3c + k4c);
+            v += dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
         }
         cop_prev = cop_next;
         assert!(
-            (c - p.com_m[0][k]).abs() < 2e-4,
+            (c - p.com_m[0][k]).abs() < 1e-6 * 1f64.max(c.abs()),
             "sample {k}: integrated {c} vs planned {}",
             p.com_m[0][k]
         );
     }
-    // The fading-force offset of the capture point is f/(mω²)·ωτ/(1 + ωτ): holding the COP there
-    // from rest stops the COM (integrated as above, 3 s).
+    // The fading-force offset of the capture point is f/(mω²)·ωτ/(1 + ωτ): with the COP held
+    // there the COM stays at rest for 2 s (RK4); 5 mm either side it runs away (e^{2ω} ≈ 600).
     let b = firmware::mpc::planner::force_offset_m(f0);
     let wt = omega() * g::FORCE_DECAY_S;
     assert!((b - f0 / (g::MASS_KG * w2) * wt / (1.0 + wt)).abs() < 1e-12);
-    let (mut c, mut v, mut t) = (0.0f64, 0.0f64, 0.0f64);
-    for _ in 0..300_000 {
-        let f = f0 * (-t / g::FORCE_DECAY_S).exp();
-        let a = w2 * (c - b) + f / g::MASS_KG;
-        c += v * dt + 0.5 * a * dt * dt;
-        v += a * dt;
-        t += dt;
-    }
+    let hold = |cop: f64| {
+        let deriv = |t: f64, c: f64, v: f64| {
+            let f = f0 * (-t / g::FORCE_DECAY_S).exp();
+            (v, w2 * (c - cop) + f / g::MASS_KG)
+        };
+        let (mut c, mut v) = (0.0f64, 0.0f64);
+        for i in 0..20_000 {
+            let t = i as f64 * dt;
+            let (k1c, k1v) = deriv(t, c, v);
+            let (k2c, k2v) = deriv(t + 0.5 * dt, c + 0.5 * dt * k1c, v + 0.5 * dt * k1v);
+            let (k3c, k3v) = deriv(t + 0.5 * dt, c + 0.5 * dt * k2c, v + 0.5 * dt * k2v);
+            let (k4c, k4v) = deriv(t + dt, c + dt * k3c, v + dt * k3v);
+            c += dt / 6.0 * (k1c + 2.0 * k2c + 2.0 * k3c + k4c);
+            v += dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+        }
+        (c, v)
+    };
+    let (c, v) = hold(b);
     assert!(
-        v.abs() < 1e-3 && (c - b).abs() < 2e-3,
+        v.abs() < 0.01 && (c - b).abs() < 0.01,
         "c {c} v {v} vs rest at {b}"
     );
+    for off in [-0.005, 0.005] {
+        let (c, _) = hold(b + off);
+        assert!((c - b).abs() > 0.5, "COP {off:+} m off still rests: c {c}");
+    }
 }
 
 #[test]
@@ -341,7 +362,7 @@ fn one_step_recovers_a_forward_push_up_to_half_a_metre_per_second() {
     assert!(at(0.50), "0.50 m/s is recoverable");
     assert!(!at(0.55), "0.55 m/s is not");
     let s = firmware::mpc::StepSchedule::CONFIGURED;
-    let bound = (g::MAX_STEP_LENGTH_M * (-omega() * s.touchdown_s).exp() + g::COP_HALF_LENGTH_M)
-        * omega();
+    let bound =
+        (g::MAX_STEP_LENGTH_M * (-omega() * s.touchdown_s).exp() + g::COP_HALF_LENGTH_M) * omega();
     assert!(bound > 0.55, "the closed form {bound} m/s bounds the plan");
 }

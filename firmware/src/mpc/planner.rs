@@ -14,7 +14,7 @@
 //! |---|---|---|
 //! | 0, initial double support | up to liftoff | [min(p₀,p₁) − Δ, max(p₀,p₁) + Δ] |
 //! | 1, single support | after liftoff, before touchdown | [p₁ − Δ, p₁ + Δ] |
-//! | 2, final double support | from touchdown | [½(p₁+p₂) − Δ, ½(p₁+p₂) + Δ] |
+//! | 2, final double support | from touchdown | λ·p₁ + (1 − λ)·p₂ ± Δ, λ per sample ([`StepPlanner::stance_weights`]) |
 //!
 //! A sample exactly at liftoff still belongs to double support and a sample exactly at touchdown
 //! already to the final double support, as in the paper: execution keeps single support inside
@@ -22,7 +22,15 @@
 //! down on contact, possibly early), so the COP the plan asks for at those instants is available. Two more rows bound the step: in x
 //! |p₂ − p₁| ≤ L; in y the swing foot lands on its own side, w_min ≤ ±(p₂ − p₁) ≤ w_max, so the
 //! plan never cross-steps. In [`StepMode::NoStep`] every sample is phase 0 and p₂ is pinned to
-//! the swing foot's current position, which makes C_goal the centre of the current support.
+//! the swing foot's current position, which makes C_goal the centre of the current support; in
+//! [`StepMode::Landed`] every sample is phase 2 with p₂ pinned where the foot landed.
+//!
+//! The final region departs from the paper's Z₂ (the λ = ½ box around the feet's midpoint): a
+//! Δ-box on the segment between the two feet is inside their convex hull for any λ ∈ [0, 1]
+//! whatever p₂ turns out to be, so it stays conservative (also for diagonal steps, unlike a
+//! per-axis hull of the feet), and λ = 0 — the COP on the landed foot — is what a step that
+//! catches a push needs. The phase times come from a [`StepSchedule`] per plan (not multiples of
+//! T), and the model's external force decays with τ = `FORCE_DECAY_S` (generated tables).
 
 //!
 //! # Why the QP is solved in capture-point variables (f32 accuracy)
