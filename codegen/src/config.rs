@@ -221,13 +221,13 @@ impl Config {
                 why: "must be smaller than half the real foot width".into(),
             });
         }
-        if !(m.shift_s >= 0.0) {
+        if !m.shift_s.is_finite() || m.shift_s < 0.0 {
             return Err(ConfigError::Invalid {
                 key: "mpc.shift_s",
                 why: "must be >= 0".into(),
             });
         }
-        if !(m.swing_s >= 0.1) {
+        if !m.swing_s.is_finite() || m.swing_s < 0.1 {
             return Err(ConfigError::Invalid {
                 key: "mpc.swing_s",
                 why: "must be at least 0.1 s".into(),
@@ -243,14 +243,14 @@ impl Config {
             ("mpc.landing_hold_s", m.landing_hold_s),
             ("mpc.settle_s", m.settle_s),
         ] {
-            if !(v >= 0.0) || !v.is_finite() {
+            if !v.is_finite() || v < 0.0 {
                 return Err(ConfigError::Invalid {
                     key,
                     why: "must be finite and >= 0".into(),
                 });
             }
         }
-        if !(m.force_decay_s >= 0.0) || !m.force_decay_s.is_finite() {
+        if !m.force_decay_s.is_finite() || m.force_decay_s < 0.0 {
             return Err(ConfigError::Invalid {
                 key: "mpc.force_decay_s",
                 why: "must be finite and >= 0".into(),

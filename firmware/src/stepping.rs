@@ -179,7 +179,7 @@ impl SwingTrajectory {
     pub fn retarget(&mut self, t: f32, end: [f32; 2]) {
         let t = t.max(self.xy_start);
         let left = self.duration - t;
-        if !(left > 1e-3) || !end.iter().all(|v| v.is_finite()) {
+        if left.is_nan() || left <= 1e-3 || !end.iter().all(|v| v.is_finite()) {
             return;
         }
         let now = [
@@ -673,13 +673,9 @@ mod tests {
         let mut m = StepMachine::new(timing());
         m.begin_step(Side::Left);
         // Still loaded until 0.45 s, contact again from the planned touchdown.
-        let ev = run(
-            &mut m,
-            1.0,
-            |t| {
-                if t < 0.45 || t >= 0.8 { 200.0 } else { 0.0 }
-            },
-        );
+        let ev = run(&mut m, 1.0, |t| {
+            if (0.45..0.8).contains(&t) { 0.0 } else { 200.0 }
+        });
         assert!(
             (ev[0].1 - 0.45).abs() < 0.006,
             "lift delayed to unloading: {ev:?}"

@@ -528,7 +528,7 @@ fn sweep_command(kind: SweepKind) -> ExitCode {
     ));
     let start = std::time::Instant::now();
     let progress = |done: usize, total: usize| {
-        if done % 20 == 0 || done == total {
+        if done.is_multiple_of(20) || done == total {
             let el = start.elapsed().as_secs_f64();
             let eta = el / done as f64 * (total - done) as f64;
             eprint!("\r  {done}/{total} runs, {el:.0} s elapsed, ETA {eta:.0} s   ");

@@ -284,7 +284,7 @@ fn an_impulsive_force_estimate_is_planned_as_fading() {
     // The plan's model lets the external force decay with τ = FORCE_DECAY_S: the predicted COM
     // follows c̈ = ω²(c − c_p) + f₀e^{−t/τ}/m (checked by integrating the plan's own COP, piecewise
     // linear between samples, with a fine Euler step).
-    assert!(g::FORCE_DECAY_S > 0.0);
+    const { assert!(g::FORCE_DECAY_S > 0.0) };
     let f0 = 150.0;
     let p = plan(&request([0.15, 0.0], [f0, 0.0], Side::Left, StepMode::Step));
     let w2 = g::OMEGA_SQ;

@@ -1085,7 +1085,7 @@ impl<T: Real> StepPlanner<T> {
             xi(&req.state.y) - stance[1].to_f64(),
         ];
         let len2 = d[0] * d[0] + d[1] * d[1];
-        if !(len2 > 1e-9) {
+        if len2.is_nan() || len2 <= 1e-9 {
             return 0.5;
         }
         let s = ((q[0] * d[0] + q[1] * d[1]) / len2).clamp(0.0, 1.0);
