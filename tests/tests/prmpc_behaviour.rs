@@ -279,11 +279,23 @@ fn after_touchdown_the_cop_may_use_the_landed_foot_and_that_recovers_larger_push
     );
 }
 
+/// One RK4 step of (c, v) under (ċ, v̇) = deriv(t, c, v).
+fn rk4(deriv: &dyn Fn(f64, f64, f64) -> (f64, f64), t: f64, c: f64, v: f64, dt: f64) -> (f64, f64) {
+    let (k1c, k1v) = deriv(t, c, v);
+    let (k2c, k2v) = deriv(t + 0.5 * dt, c + 0.5 * dt * k1c, v + 0.5 * dt * k1v);
+    let (k3c, k3v) = deriv(t + 0.5 * dt, c + 0.5 * dt * k2c, v + 0.5 * dt * k2v);
+    let (k4c, k4v) = deriv(t + dt, c + dt * k3c, v + dt * k3v);
+    (
+        c + dt / 6.0 * (k1c + 2.0 * k2c + 2.0 * k3c + k4c),
+        v + dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v),
+    )
+}
+
 #[test]
 fn an_impulsive_force_estimate_is_planned_as_fading() {
     // The plan's model lets the external force decay with τ = FORCE_DECAY_S: the predicted COM
     // follows c̈ = ω²(c − c_p) + f₀e^{−t/τ}/m (checked by integrating the plan's own COP, piecewise
-    // linear between samples, with a fine Euler step).
+    // linear between samples, by RK4).
     const { assert!(g::FORCE_DECAY_S > 0.0) };
     let f0 = 150.0;
     let p = plan(&request([0.15, 0.0], [f0, 0.0], Side::Left, StepMode::Step));
@@ -303,12 +315,7 @@ fn an_impulsive_force_estimate_is_planned_as_fading() {
         };
         for i in 0..steps {
             let tau = i as f64 * dt;
-            let (k1c, k1v) = deriv(tau, c, v);
-            let (k2c, k2v) = deriv(tau + 0.5 * dt, c + 0.5 * dt * k1c, v + 0.5 * dt * k1v);
-            let (k3c, k3v) = deriv(tau + 0.5 * dt, c + 0.5 * dt * k2c, v + 0.5 * dt * k2v);
-            let (k4c, k4v) = deriv(tau + dt, c + dt * k3c, v + dt * k3v);
-            c += dt / 6.0 * (k1c + 2.0 * k2c + 2.0 * k3c + k4c);
-            v += dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+            (c, v) = rk4(&deriv, tau, c, v, dt);
         }
         cop_prev = cop_next;
         assert!(
@@ -330,12 +337,7 @@ fn an_impulsive_force_estimate_is_planned_as_fading() {
         let (mut c, mut v) = (0.0f64, 0.0f64);
         for i in 0..20_000 {
             let t = i as f64 * dt;
-            let (k1c, k1v) = deriv(t, c, v);
-            let (k2c, k2v) = deriv(t + 0.5 * dt, c + 0.5 * dt * k1c, v + 0.5 * dt * k1v);
-            let (k3c, k3v) = deriv(t + 0.5 * dt, c + 0.5 * dt * k2c, v + 0.5 * dt * k2v);
-            let (k4c, k4v) = deriv(t + dt, c + dt * k3c, v + dt * k3v);
-            c += dt / 6.0 * (k1c + 2.0 * k2c + 2.0 * k3c + k4c);
-            v += dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+            (c, v) = rk4(&deriv, t, c, v, dt);
         }
         (c, v)
     };
