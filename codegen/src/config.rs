@@ -33,6 +33,22 @@ pub struct Config {
     pub mpc: Mpc,
     /// Solver settings.
     pub qp: Qp,
+    /// The stepping controller's trigger and swing.
+    pub stepping: Stepping,
+}
+
+/// `[stepping]`: when a step starts and how the swing foot moves.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stepping {
+    pub trigger_margin_x_m: f64,
+    pub trigger_margin_y_m: f64,
+    pub swing_height_m: f64,
+    pub swing_xy_delay: f64,
+    pub retarget_until: f64,
+    pub max_late_touchdown_s: f64,
+    pub reach_down_mps: f64,
+    pub reach_down_max_m: f64,
 }
 
 /// `[robot]`.
@@ -261,6 +277,39 @@ impl Config {
                 key: "mpc.reach.min_step_width_m",
                 why: "must be below mpc.reach.max_step_width_m".into(),
             });
+        }
+        let st = &self.stepping;
+        for (key, v, lo, hi) in [
+            (
+                "stepping.trigger_margin_x_m",
+                st.trigger_margin_x_m,
+                0.0,
+                0.5,
+            ),
+            (
+                "stepping.trigger_margin_y_m",
+                st.trigger_margin_y_m,
+                0.0,
+                0.5,
+            ),
+            ("stepping.swing_height_m", st.swing_height_m, 0.01, 0.3),
+            ("stepping.swing_xy_delay", st.swing_xy_delay, 0.0, 0.5),
+            ("stepping.retarget_until", st.retarget_until, 0.0, 1.0),
+            (
+                "stepping.max_late_touchdown_s",
+                st.max_late_touchdown_s,
+                0.0,
+                0.5,
+            ),
+            ("stepping.reach_down_mps", st.reach_down_mps, 0.0, 2.0),
+            ("stepping.reach_down_max_m", st.reach_down_max_m, 0.0, 0.1),
+        ] {
+            if !v.is_finite() || v < lo || v > hi {
+                return Err(ConfigError::Invalid {
+                    key,
+                    why: format!("must be in [{lo}, {hi}]"),
+                });
+            }
         }
         if self.qp.max_iterations == 0 || self.qp.max_iterations > 10_000 {
             return Err(ConfigError::Invalid {

@@ -147,6 +147,51 @@ pub fn render(cfg: &Config, c: &Condensed) -> String {
         "SETTLE_S",
         m.settle_s,
     );
+    let st = &cfg.stepping;
+    for (doc, name, v) in [
+        (
+            "Step trigger: how far beyond the support box the capture point may go in x (m).",
+            "TRIGGER_MARGIN_X_M",
+            st.trigger_margin_x_m,
+        ),
+        (
+            "Step trigger: how far beyond the support box the capture point may go in y (m).",
+            "TRIGGER_MARGIN_Y_M",
+            st.trigger_margin_y_m,
+        ),
+        (
+            "Swing foot clearance (m).",
+            "SWING_HEIGHT_M",
+            st.swing_height_m,
+        ),
+        (
+            "Part of the swing the foot only rises before it travels in x and y.",
+            "SWING_XY_DELAY",
+            st.swing_xy_delay,
+        ),
+        (
+            "Part of the swing during which a replan moves the footstep.",
+            "RETARGET_UNTIL",
+            st.retarget_until,
+        ),
+        (
+            "Longest wait for contact past the planned touchdown (s).",
+            "MAX_LATE_TOUCHDOWN_S",
+            st.max_late_touchdown_s,
+        ),
+        (
+            "Speed at which a late swing foot reaches below its target (m/s).",
+            "REACH_DOWN_MPS",
+            st.reach_down_mps,
+        ),
+        (
+            "How far below its target a late swing foot may reach (m).",
+            "REACH_DOWN_MAX_M",
+            st.reach_down_max_m,
+        ),
+    ] {
+        scalar(&mut o, doc, name, v);
+    }
     scalar(&mut o, "Total mass m (kg).", "MASS_KG", r.mass_kg);
     scalar(&mut o, "COM height z₀ (m).", "COM_HEIGHT_M", r.com_height_m);
     scalar(&mut o, "Gravity g (m/s²).", "GRAVITY_MPS2", r.gravity_mps2);

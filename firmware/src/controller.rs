@@ -45,13 +45,13 @@ use hal::valves::{ValveCommand, ValveSink};
 /// Balance-loop period (s).
 pub const BALANCE_DT_S: f32 = 1.0 / 400.0;
 
-/// Part of the swing during which a replan moves the footstep.
-const RETARGET_UNTIL: f32 = 0.75;
+/// Part of the swing during which a replan moves the footstep (`controller.toml`).
+const RETARGET_UNTIL: f32 = g::RETARGET_UNTIL as f32;
 
 /// Speed at which a swing foot that is late for touchdown reaches below its target (m/s).
-const REACH_DOWN_MPS: f32 = 0.2;
+const REACH_DOWN_MPS: f32 = g::REACH_DOWN_MPS as f32;
 /// How far below its target a late swing foot may reach (m).
-const REACH_DOWN_MAX_M: f32 = 0.03;
+const REACH_DOWN_MAX_M: f32 = g::REACH_DOWN_MAX_M as f32;
 
 /// The controller's tuning (defaults documented per field; none comes from the paper unless
 /// it says so).
@@ -116,9 +116,9 @@ impl Default for Tuning {
             posture_gains: [800.0, 80.0],
             joint_pd: [300.0, 10.0],
             swing_pd: [1200.0, 30.0],
-            step_margin_m: [-0.05, -0.07],
+            step_margin_m: [-g::TRIGGER_MARGIN_X_M as f32, -g::TRIGGER_MARGIN_Y_M as f32],
             max_steps: u32::MAX,
-            swing_height_m: 0.12,
+            swing_height_m: g::SWING_HEIGHT_M as f32,
             max_extra_shift_s: 0.05,
             twilight_s: 0.03,
             replan_every_ticks: 8,
@@ -340,7 +340,7 @@ impl<P: Real> Controller<P> {
             unload_n: 40.0,
             contact_n: 100.0,
             min_swing_fraction: 0.6,
-            max_late_touchdown_s: 0.1,
+            max_late_touchdown_s: g::MAX_LATE_TOUCHDOWN_S as f32,
         };
         Controller {
             tuning,

@@ -29,6 +29,22 @@ pub const FORCE_DECAY_S: f64 = 0.15;
 pub const LANDING_HOLD_S: f64 = 0.4;
 /// Then how long the region takes to reach the feet's midpoint (s).
 pub const SETTLE_S: f64 = 0.6;
+/// Step trigger: how far beyond the support box the capture point may go in x (m).
+pub const TRIGGER_MARGIN_X_M: f64 = 0.05;
+/// Step trigger: how far beyond the support box the capture point may go in y (m).
+pub const TRIGGER_MARGIN_Y_M: f64 = 0.07;
+/// Swing foot clearance (m).
+pub const SWING_HEIGHT_M: f64 = 0.12;
+/// Part of the swing the foot only rises before it travels in x and y.
+pub const SWING_XY_DELAY: f64 = 0.15;
+/// Part of the swing during which a replan moves the footstep.
+pub const RETARGET_UNTIL: f64 = 0.75;
+/// Longest wait for contact past the planned touchdown (s).
+pub const MAX_LATE_TOUCHDOWN_S: f64 = 0.1;
+/// Speed at which a late swing foot reaches below its target (m/s).
+pub const REACH_DOWN_MPS: f64 = 0.2;
+/// How far below its target a late swing foot may reach (m).
+pub const REACH_DOWN_MAX_M: f64 = 0.03;
 /// Total mass m (kg).
 pub const MASS_KG: f64 = 95.0;
 /// COM height z₀ (m).

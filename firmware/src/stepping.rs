@@ -219,7 +219,7 @@ impl SwingTrajectory {
 }
 
 /// Part of the swing during which the foot only rises, before it travels in x and y.
-pub const SWING_XY_DELAY: f32 = 0.15;
+pub const SWING_XY_DELAY: f32 = crate::generated::SWING_XY_DELAY as f32;
 
 /// Phase of the stepping state machine (Fig. 6).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
