@@ -198,6 +198,16 @@ impl Config {
                 })
             }
         }
+        fn within(key: &'static str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
+            if v.is_finite() && v >= lo && v <= hi {
+                Ok(())
+            } else {
+                Err(ConfigError::Invalid {
+                    key,
+                    why: format!("must be in [{lo}, {hi}], is {v}"),
+                })
+            }
+        }
         let r = &self.robot;
         pos("robot.urdf (total mass)", r.mass_kg)?;
         pos("robot.com_height_m", r.com_height_m)?;
@@ -237,41 +247,17 @@ impl Config {
                 why: "must be smaller than half the real foot width".into(),
             });
         }
-        if !m.shift_s.is_finite() || m.shift_s < 0.0 {
-            return Err(ConfigError::Invalid {
-                key: "mpc.shift_s",
-                why: "must be >= 0".into(),
-            });
-        }
-        if !m.swing_s.is_finite() || m.swing_s < 0.1 {
-            return Err(ConfigError::Invalid {
-                key: "mpc.swing_s",
-                why: "must be at least 0.1 s".into(),
-            });
-        }
+        within("mpc.shift_s", m.shift_s, 0.0, f64::MAX)?;
+        within("mpc.swing_s", m.swing_s, 0.1, f64::MAX)?;
         if m.shift_s + m.swing_s >= m.horizon_steps as f64 * m.timestep_s {
             return Err(ConfigError::Invalid {
                 key: "mpc.swing_s",
                 why: "the step (shift + swing) must end inside the horizon".into(),
             });
         }
-        for (key, v) in [
-            ("mpc.landing_hold_s", m.landing_hold_s),
-            ("mpc.settle_s", m.settle_s),
-        ] {
-            if !v.is_finite() || v < 0.0 {
-                return Err(ConfigError::Invalid {
-                    key,
-                    why: "must be finite and >= 0".into(),
-                });
-            }
-        }
-        if !m.force_decay_s.is_finite() || m.force_decay_s < 0.0 {
-            return Err(ConfigError::Invalid {
-                key: "mpc.force_decay_s",
-                why: "must be finite and >= 0".into(),
-            });
-        }
+        within("mpc.landing_hold_s", m.landing_hold_s, 0.0, f64::MAX)?;
+        within("mpc.settle_s", m.settle_s, 0.0, f64::MAX)?;
+        within("mpc.force_decay_s", m.force_decay_s, 0.0, f64::MAX)?;
         if m.reach.min_step_width_m >= m.reach.max_step_width_m {
             return Err(ConfigError::Invalid {
                 key: "mpc.reach.min_step_width_m",
@@ -279,38 +265,29 @@ impl Config {
             });
         }
         let st = &self.stepping;
-        for (key, v, lo, hi) in [
-            (
-                "stepping.trigger_margin_x_m",
-                st.trigger_margin_x_m,
-                0.0,
-                0.5,
-            ),
-            (
-                "stepping.trigger_margin_y_m",
-                st.trigger_margin_y_m,
-                0.0,
-                0.5,
-            ),
-            ("stepping.swing_height_m", st.swing_height_m, 0.01, 0.3),
-            ("stepping.swing_xy_delay", st.swing_xy_delay, 0.0, 0.5),
-            ("stepping.retarget_until", st.retarget_until, 0.0, 1.0),
-            (
-                "stepping.max_late_touchdown_s",
-                st.max_late_touchdown_s,
-                0.0,
-                0.5,
-            ),
-            ("stepping.reach_down_mps", st.reach_down_mps, 0.0, 2.0),
-            ("stepping.reach_down_max_m", st.reach_down_max_m, 0.0, 0.1),
-        ] {
-            if !v.is_finite() || v < lo || v > hi {
-                return Err(ConfigError::Invalid {
-                    key,
-                    why: format!("must be in [{lo}, {hi}]"),
-                });
-            }
-        }
+        within(
+            "stepping.trigger_margin_x_m",
+            st.trigger_margin_x_m,
+            0.0,
+            0.5,
+        )?;
+        within(
+            "stepping.trigger_margin_y_m",
+            st.trigger_margin_y_m,
+            0.0,
+            0.5,
+        )?;
+        within("stepping.swing_height_m", st.swing_height_m, 0.01, 0.3)?;
+        within("stepping.swing_xy_delay", st.swing_xy_delay, 0.0, 0.5)?;
+        within("stepping.retarget_until", st.retarget_until, 0.0, 1.0)?;
+        within(
+            "stepping.max_late_touchdown_s",
+            st.max_late_touchdown_s,
+            0.0,
+            0.5,
+        )?;
+        within("stepping.reach_down_mps", st.reach_down_mps, 0.0, 2.0)?;
+        within("stepping.reach_down_max_m", st.reach_down_max_m, 0.0, 0.1)?;
         if self.qp.max_iterations == 0 || self.qp.max_iterations > 10_000 {
             return Err(ConfigError::Invalid {
                 key: "qp.max_iterations",

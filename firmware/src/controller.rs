@@ -511,7 +511,7 @@ impl<P: Real> Controller<P> {
         ]
     }
 
-    fn plan_step(&mut self, mode: StepMode, elapsed: f32, replan: bool) -> bool {
+    fn plan_step(&mut self, elapsed: f32, replan: bool) -> bool {
         let kf = &self.kf.axis;
         let r = |v: f32| P::from_f64(v as f64);
         let axis = |a: usize| AxisState {
@@ -532,7 +532,7 @@ impl<P: Real> Controller<P> {
             right_foot_m: [r(f[1].pos[0]), r(f[1].pos[1])],
             swing,
             step_ref_m: [r(sp[0]), r(sp[1])],
-            mode,
+            mode: StepMode::Step,
             elapsed_s: r(elapsed),
         };
         let res = if replan {
@@ -687,7 +687,7 @@ impl<P: Real> Controller<P> {
                 };
                 self.machine.begin_step(swing);
                 self.fixed_foot = swing.other().index();
-                if !self.plan_step(StepMode::Step, 0.0, false) {
+                if !self.plan_step(0.0, false) {
                     self.machine.stand();
                 }
             }
@@ -699,7 +699,7 @@ impl<P: Real> Controller<P> {
             )
         {
             let e = self.machine.t_step;
-            if self.plan_step(StepMode::Step, e, true) && self.machine.phase == StepPhase::Swing {
+            if self.plan_step(e, true) && self.machine.phase == StepPhase::Swing {
                 // The footstep follows the replan until the foot starts its descent; later the
                 // leg could not reach a moved target anyway.
                 let ts = e - self.machine.swing_start_s;

@@ -190,14 +190,6 @@ impl SwingTrajectory {
         self.xy_start = t;
     }
 
-    /// The footstep (x, y) the swing ends at.
-    pub fn target(&self) -> [f32; 2] {
-        [
-            self.xy[0].eval(self.duration - self.xy_start)[0],
-            self.xy[1].eval(self.duration - self.xy_start)[0],
-        ]
-    }
-
     /// (position, velocity, acceleration) per axis x, y, z at `t` s after lift-off.
     pub fn eval(&self, t: f32) -> [[f32; 3]; 3] {
         let half = 0.5 * self.duration;
@@ -586,7 +578,6 @@ mod tests {
             end[0][1].abs() < 1e-4 && end[1][1].abs() < 1e-4,
             "lands at rest"
         );
-        assert!((s.target()[0] - 0.45).abs() < 1e-5);
         // No jump anywhere: 1 ms apart the position moves less than the top speed allows.
         let mut last = s.eval(t)[0][0];
         for i in 1..=250 {

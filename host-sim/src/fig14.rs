@@ -298,11 +298,9 @@ impl Fig14 {
             }
         }
         let t = &self.spec.trials;
-        let scales: Vec<String> = t.iter().map(|x| format!("{:.2}", x.mass_scale)).collect();
-        let mut scales_u = scales.clone();
-        scales_u.dedup();
-        scales_u.sort();
-        scales_u.dedup();
+        let mut scales: Vec<String> = t.iter().map(|x| format!("{:.2}", x.mass_scale)).collect();
+        scales.sort();
+        scales.dedup();
         s.push_str(&format!(
             "\n0.1 s constant-force pushes at the pelvis; impulses {:.0}-{:.0} N·s every {:.0} N·s; {} trials per impulse (sensor-noise seeds × plant mass scales {}); \"recovered\": pelvis above 80 % of its start height and COM slower than 5 cm/s 5 s after the push, with at most the mode's steps. A threshold is the last impulse before the first whose success rate falls below it. LIPM bound: m·ω·d_N with d₀ = r = {:.3} m (half the real foot), ℓ = {:.2} m, first touchdown {:.2} s after the trigger (Koolen et al. 2012); the planner looks one step ahead in every mode.\n",
             self.spec.impulses.first().copied().unwrap_or(0.0),
@@ -313,7 +311,7 @@ impl Fig14 {
                 .zip(self.spec.impulses.first())
                 .map_or(0.0, |(b, a)| b - a),
             t.len(),
-            scales_u.join(", "),
+            scales.join(", "),
             0.5 * g::FOOT_LENGTH_M,
             g::MAX_STEP_LENGTH_M,
             sched.touchdown_s,

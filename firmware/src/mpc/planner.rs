@@ -303,7 +303,7 @@ pub struct StepPlanner<T: Real> {
     b: [[T; N_CON]; 2],
     p2_coef: [[T; ROW_REACH]; 2],
     /// The inputs of the last plan, to rebuild its paper-form QP on demand.
-    last_inputs: Option<([AxisInput<T>; 2], Schedule)>,
+    last_inputs: Option<([AxisInput<T>; 2], SampleRegions)>,
     last: [Option<Solution<T, N_VAR, N_CON>>; 2],
 }
 
@@ -660,7 +660,7 @@ struct AxisInput<T> {
 
 /// Per sample: its phase and, after touchdown, the stance foot's weight λ of the COP region
 /// λ·p₁ + (1 − λ)·p₂ ± Δ (see [`StepPlanner::stance_weights`]).
-type Schedule = ([Phase; N_HORIZON], [f64; N_HORIZON]);
+type SampleRegions = ([Phase; N_HORIZON], [f64; N_HORIZON]);
 
 /// The capture-point offset b of an external force `force_n` as the plan's model sees it: a
 /// force decaying with time constant τ = [`g::FORCE_DECAY_S`] holds the COM at rest with the COP
@@ -882,7 +882,7 @@ impl<T: Real> StepPlanner<T> {
     fn plan_inner(&mut self, req: &PlanRequest<T>, warm: bool) -> Result<Plan<T>, PlanError> {
         self.check(req)?;
         let phases = self.phases(req.mode, req.elapsed_s);
-        let sched: Schedule = (phases, self.stance_weights(req));
+        let sched: SampleRegions = (phases, self.stance_weights(req));
         let (swing, stance) = match req.swing {
             Side::Left => (req.left_foot_m, req.right_foot_m),
             Side::Right => (req.right_foot_m, req.left_foot_m),
@@ -1018,7 +1018,7 @@ impl<T: Real> StepPlanner<T> {
     /// within reach.
     fn fill_rows(
         inp: &AxisInput<T>,
-        sched: &Schedule,
+        sched: &SampleRegions,
         b: &mut [T; N_CON],
         coef: &mut [T; ROW_REACH],
     ) {
@@ -1110,7 +1110,7 @@ impl<T: Real> StepPlanner<T> {
         &mut self,
         axis: usize,
         inp: &AxisInput<T>,
-        sched: &Schedule,
+        sched: &SampleRegions,
         warm: bool,
     ) -> Solution<T, N_VAR, N_CON> {
         let axis = axis.min(1);
