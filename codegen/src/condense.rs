@@ -1,18 +1,22 @@
 //! The condensed PR-MPC QP of one axis (paper eqs. 15-21): what is constant.
 //!
-//! Decision vector per axis z = (u₀ … u_{N−1}, p₂): N COP increments and the next footstep
-//! (M = 1 step of lookahead). With S̄ = Ā s₀ + B̄ Ū, write the COM rows as C = P_c s₀ + U_c Ū,
-//! the COM-velocity rows as Ċ = P_v s₀ + U_v Ū and the COP rows as Z = P_z s₀ + U_z Ū. The goal
-//! is C_goal = ½(p₁ + p₂)·1 (eq. 16), so with E = [−U_c, ½·1] the position residual is
-//! C_goal − C = E z + (½p₁·1 − P_c s₀). Eq. 15 per axis is then ½zᵀHz + fᵀz + const with
+//! Decision vector per axis z = (u₀ … u_{N−1}, p₂ … p_{M+1}): N COP increments and the next M
+//! footsteps (M = 1 or 2 steps of lookahead, [`LOOKAHEADS`]). With S̄ = Ā s₀ + B̄ Ū, write the
+//! COM rows as C = P_c s₀ + U_c Ū, the COM-velocity rows as Ċ = P_v s₀ + U_v Ū and the COP rows
+//! as Z = P_z s₀ + U_z Ū. The goal is the midpoint of the final two feet (eq. 16):
+//! C_goal = ½(p_M + p_{M+1})·1 with p₁ the stance foot, a constant. With E = [−U_c, e] (e the
+//! goal's ½·1 columns on the footsteps that enter it) the position residual is
+//! C_goal − C = E z + (g₁ p₁·1 − P_c s₀), g₁ = ½ for M = 1 and 0 for M = 2. Eq. 15 per axis is
+//! then ½zᵀHz + fᵀz + const with
 //!
 //! ```text
-//! H = w₁ EᵀE + w₂ VᵀV + w₃ diag(1,…,1,0) + w₄ e_p e_pᵀ,     V = [U_v, 0]
-//! f = (−w₁ EᵀP_c + w₂ VᵀP_v) s₀ + (½w₁ Eᵀ1) p₁ − (w₄ e_p) p_ref
+//! H = w₁ EᵀE + w₂ VᵀV + w₃ diag(1,…,1,0…0) + w₄ Σ_j e_j e_jᵀ,     V = [U_v, 0]
+//! f = (−w₁ EᵀP_c + w₂ VᵀP_v) s₀ + (g₁w₁ Eᵀ1) p₁ − Σ_j (w₄ e_j) p_ref,j
 //! ```
 //!
 //! H does not depend on the state, the feet or the phase schedule, so it and its inverse Cholesky
-//! factor are generated; per tick only f (three generated maps) and the bounds change.
+//! factor are generated; per tick only f (generated maps, one reference column per footstep)
+//! and the bounds change.
 
 use crate::config::Config;
 use crate::linalg::Mat;
@@ -25,12 +29,14 @@ pub const ROW_VEL: usize = 1;
 /// COP row.
 pub const ROW_COP: usize = 2;
 
-/// Footsteps of lookahead (M of the paper).
-pub const STEPS_AHEAD: usize = 1;
+/// The footstep lookaheads M the firmware is built with (paper Sec. III; a table set for each).
+pub const LOOKAHEADS: [usize; 2] = [1, 2];
 
 /// Everything constant about the per-axis QP.
 #[derive(Debug, Clone)]
 pub struct Condensed {
+    /// Footsteps of lookahead M.
+    pub steps: usize,
     /// The per-axis discrete model.
     pub model: AxisModel,
     /// Ā (4N×4).
@@ -45,7 +51,7 @@ pub struct Condensed {
     pub grad_state: Mat,
     /// ∂f/∂p₁ ((N+M)×1).
     pub grad_stance: Mat,
-    /// ∂f/∂p_ref ((N+M)×1).
+    /// ∂f/∂p_ref,j ((N+M)×M): column j for footstep j's reference.
     pub grad_ref: Mat,
     /// P_z: COP rows of Ā (N×4).
     pub cop_state: Mat,
@@ -55,7 +61,7 @@ pub struct Condensed {
     pub capture: CaptureForm,
 }
 
-/// The QP in the well-conditioned *capture-point variables* y = (ξ̃_N, w₂, …, w_N, p₂).
+/// The QP in the well-conditioned *capture-point variables* y = (ξ̃_N, w₂, …, w_N, p₂ …).
 ///
 /// With w_k = c_p,k − c_p,0 the COP displacement (w = cumsum u, so u = D w), the terminal capture
 /// point's input-driven part is ξ̃_N = κᵀw, κ = (U_c + U_v/ω)_N D (last row of the capture-point rows
@@ -79,9 +85,9 @@ pub struct CaptureForm {
     pub grad_state: Mat,
     /// Pᵀ g_p.
     pub grad_stance: Mat,
-    /// Pᵀ g_r.
+    /// Pᵀ G_r.
     pub grad_ref: Mat,
-    /// −H_y⁻¹ f_y as maps of (s₀, p₁, p_ref).
+    /// −H_y⁻¹ f_y as maps of (s₀, p₁, p_ref,j).
     pub unconstrained: [Mat; 3],
 }
 
@@ -106,6 +112,7 @@ fn symmetric(m: &Mat) -> Mat {
 /// Builds the capture-point form from the paper-form data (see [`CaptureForm`]).
 pub fn capture_form(
     cfg: &Config,
+    steps: usize,
     bbar: &Mat,
     h: &Mat,
     g_s: &Mat,
@@ -113,7 +120,7 @@ pub fn capture_form(
     g_r: &Mat,
 ) -> CaptureForm {
     let n = cfg.mpc.horizon_steps;
-    let nv = n + STEPS_AHEAD;
+    let nv = n + steps;
     let omega = cfg.omega_sq().sqrt();
     // Capture-point row of B̄ at sample N, times D (u = D w).
     let last = NS * (n - 1);
@@ -130,14 +137,16 @@ pub fn capture_form(
         t[(0, j)] = -kappa[j] / kappa[0];
         t[(j, j)] = 1.0;
     }
-    // P = [[D T], [e_pᵀ]].
+    // P = [[D T], [0 I]]: the footsteps are unchanged.
     let mut p = Mat::zeros(nv, nv);
     for k in 0..n {
         for c in 0..nv {
             p[(k, c)] = t[(k, c)] - if k > 0 { t[(k - 1, c)] } else { 0.0 };
         }
     }
-    p[(n, n)] = 1.0;
+    for j in n..nv {
+        p[(j, j)] = 1.0;
+    }
     let pt = p.t();
     let hy = symmetric(&pt.mul(h).mul(&p));
     let l = hy.cholesky().unwrap_or_else(|| Mat::zeros(nv, nv));
@@ -166,10 +175,11 @@ fn rows_of(m: &Mat, row: usize, n: usize) -> Mat {
     out
 }
 
-/// Builds the constant QP data from a validated configuration.
-pub fn condense(cfg: &Config) -> Condensed {
+/// Builds the constant QP data with `steps` footsteps of lookahead (1 or 2) from a validated
+/// configuration.
+pub fn condense(cfg: &Config, steps: usize) -> Condensed {
     let n = cfg.mpc.horizon_steps;
-    let nv = n + STEPS_AHEAD;
+    let nv = n + steps;
     let w = &cfg.mpc.weights;
     let axis = model::axis_model(cfg);
     let (abar, bbar) = model::prediction(&axis, n);
@@ -185,11 +195,18 @@ pub fn condense(cfg: &Config) -> Condensed {
     for i in 0..n {
         u_sel[(i, i)] = 1.0;
     }
-    let mut ep = Mat::zeros(nv, 1);
-    ep[(n, 0)] = 1.0;
-    for k in 0..n {
-        e[(k, n)] = 0.5;
+    // e_j selects footstep j; the goal is the midpoint of the last two feet of p₁, p₂ … p_{M+1}.
+    let mut ep = Mat::zeros(nv, steps);
+    for j in 0..steps {
+        ep[(n + j, j)] = 1.0;
     }
+    let goal_cols = if steps == 1 { n..n + 1 } else { nv - 2..nv };
+    for k in 0..n {
+        for c in goal_cols.clone() {
+            e[(k, c)] = 0.5;
+        }
+    }
+    let stance_in_goal = if steps == 1 { 0.5 } else { 0.0 };
     let et = e.t();
     let vt = v.t();
     let hessian = et
@@ -205,11 +222,12 @@ pub fn condense(cfg: &Config) -> Condensed {
 
     let grad_state = et.mul(&pc).scale(-w.w1).add_scaled(w.w2, &vt.mul(&pv));
     let ones = Mat::from_rows(&vec![&[1.0][..]; n]);
-    let grad_stance = et.mul(&ones).scale(0.5 * w.w1);
+    let grad_stance = et.mul(&ones).scale(stance_in_goal * w.w1);
     let grad_ref = ep.scale(-w.w4);
-    let capture = capture_form(cfg, &bbar, &h, &grad_state, &grad_stance, &grad_ref);
+    let capture = capture_form(cfg, steps, &bbar, &h, &grad_state, &grad_stance, &grad_ref);
 
     Condensed {
+        steps,
         model: axis,
         abar,
         bbar,
@@ -279,26 +297,31 @@ mod tests {
                 &format!("discretisation = \"{disc}\""),
             );
             let cfg = Config::from_toml(&text).unwrap();
-            let c = condense(&cfg);
-            let paper = spd_condition(&c.hessian);
-            let capture = spd_condition(&c.capture.hessian);
-            println!("{disc}: cond(H) = {paper:.3e}, cond(H_y) = {capture:.3e}");
-            assert!(
-                paper > 1e6,
-                "{disc}: the paper form is ill-conditioned: {paper:e}"
-            );
-            assert!(capture < 100.0, "{disc}: capture form cond {capture:e}");
-            // H_y = PᵀHP exactly describes the same objective: P invertible and consistent.
-            let back = c
-                .capture
-                .var_map
-                .t()
-                .mul(&c.hessian)
-                .mul(&c.capture.var_map);
-            assert!(
-                back.add_scaled(-1.0, &c.capture.hessian).max_abs()
-                    <= 1e-9 * c.capture.hessian.max_abs()
-            );
+            for m in LOOKAHEADS {
+                let c = condense(&cfg, m);
+                let paper = spd_condition(&c.hessian);
+                let capture = spd_condition(&c.capture.hessian);
+                println!("{disc}, M = {m}: cond(H) = {paper:.3e}, cond(H_y) = {capture:.3e}");
+                assert!(
+                    paper > 1e6,
+                    "{disc}: the paper form is ill-conditioned: {paper:e}"
+                );
+                assert!(
+                    capture < 100.0,
+                    "{disc}, M = {m}: capture form cond {capture:e}"
+                );
+                // H_y = PᵀHP exactly describes the same objective: P invertible and consistent.
+                let back = c
+                    .capture
+                    .var_map
+                    .t()
+                    .mul(&c.hessian)
+                    .mul(&c.capture.var_map);
+                assert!(
+                    back.add_scaled(-1.0, &c.capture.hessian).max_abs()
+                        <= 1e-9 * c.capture.hessian.max_abs()
+                );
+            }
         }
     }
 
@@ -307,7 +330,7 @@ mod tests {
         // For y with ξ̃_N = 0.3 and arbitrary w₂.., the COP increments z = P y drive the input part
         // of the terminal capture point (c + ċ/ω at sample N) to exactly 0.3.
         let cfg = Config::checked_in().unwrap();
-        let c = condense(&cfg);
+        let c = condense(&cfg, 1);
         let n = cfg.mpc.horizon_steps;
         let omega = cfg.omega_sq().sqrt();
         let mut y = vec![0.0; n + 1];
@@ -337,74 +360,83 @@ mod tests {
     #[test]
     fn hessian_is_spd_and_factor_inverts_it() {
         let cfg = Config::checked_in().unwrap();
-        let c = condense(&cfg);
-        let h = &c.hessian;
-        assert!(h.cholesky().is_some());
-        // J Jᵀ H = I
-        let jjt = c.inv_chol.mul(&c.inv_chol.t());
-        let err = jjt
-            .mul(h)
-            .add_scaled(-1.0, &Mat::identity(h.rows()))
-            .max_abs();
-        assert!(err < 1e-6, "J Jᵀ H − I = {err}");
-        // J upper triangular
-        for i in 0..h.rows() {
-            for j in 0..i {
-                assert_eq!(c.inv_chol[(i, j)], 0.0);
+        for m in LOOKAHEADS {
+            let c = condense(&cfg, m);
+            let h = &c.hessian;
+            assert!(h.cholesky().is_some());
+            // J Jᵀ H = I
+            let jjt = c.inv_chol.mul(&c.inv_chol.t());
+            let err = jjt
+                .mul(h)
+                .add_scaled(-1.0, &Mat::identity(h.rows()))
+                .max_abs();
+            assert!(err < 1e-6, "J Jᵀ H − I = {err}");
+            // J upper triangular
+            for i in 0..h.rows() {
+                for j in 0..i {
+                    assert_eq!(c.inv_chol[(i, j)], 0.0);
+                }
             }
         }
     }
 
     #[test]
     fn gradient_maps_reproduce_the_objective_gradient() {
-        // Finite-difference check: the cost (15) evaluated directly from the rollout has gradient
+        // Finite-difference check: the cost (15) evaluated directly from the rollout, with the goal
+        // at the midpoint of the final two feet (p₁, p₂ for M = 1; p₂, p₃ for M = 2), has gradient
         // H z + f at any z.
         let cfg = Config::checked_in().unwrap();
-        let c = condense(&cfg);
-        let n = cfg.mpc.horizon_steps;
-        let w = &cfg.mpc.weights;
-        let s0 = [0.03, 0.4, -0.02, 20.0];
-        let (p1, pref) = (0.05, 0.25);
-        let cost = |z: &[f64]| -> f64 {
-            let u = &z[..n];
-            let p2 = z[n];
-            let mut s = s0;
-            let mut j = 0.5 * w.w4 * (pref - p2).powi(2);
-            for uk in u {
-                let mut nx = [0.0; 4];
-                for i in 0..4 {
-                    nx[i] = (0..4).map(|k| c.model.a[(i, k)] * s[k]).sum::<f64>()
-                        + c.model.b[(i, 0)] * uk;
+        for m in LOOKAHEADS {
+            let c = condense(&cfg, m);
+            let n = cfg.mpc.horizon_steps;
+            let nv = n + m;
+            let w = &cfg.mpc.weights;
+            let s0 = [0.03, 0.4, -0.02, 20.0];
+            let p1 = 0.05;
+            let pref = [0.25, 0.4];
+            let cost = |z: &[f64]| -> f64 {
+                let u = &z[..n];
+                let feet: Vec<f64> = core::iter::once(p1).chain(z[n..].iter().copied()).collect();
+                let goal = 0.5 * (feet[m - 1] + feet[m]);
+                let mut s = s0;
+                let mut j: f64 = (0..m)
+                    .map(|i| 0.5 * w.w4 * (pref[i] - z[n + i]).powi(2))
+                    .sum();
+                for uk in u {
+                    let mut nx = [0.0; 4];
+                    for i in 0..4 {
+                        nx[i] = (0..4).map(|k| c.model.a[(i, k)] * s[k]).sum::<f64>()
+                            + c.model.b[(i, 0)] * uk;
+                    }
+                    s = nx;
+                    j += 0.5 * w.w1 * (goal - s[0]).powi(2)
+                        + 0.5 * w.w2 * s[1].powi(2)
+                        + 0.5 * w.w3 * uk * uk;
                 }
-                s = nx;
-                let goal = 0.5 * (p1 + p2);
-                j += 0.5 * w.w1 * (goal - s[0]).powi(2)
-                    + 0.5 * w.w2 * s[1].powi(2)
-                    + 0.5 * w.w3 * uk * uk;
+                j
+            };
+            let z: Vec<f64> = (0..nv).map(|i| 0.01 * (i as f64).sin()).collect();
+            let f: Vec<f64> = (0..nv)
+                .map(|i| {
+                    (0..4).map(|k| c.grad_state[(i, k)] * s0[k]).sum::<f64>()
+                        + c.grad_stance[(i, 0)] * p1
+                        + (0..m).map(|j| c.grad_ref[(i, j)] * pref[j]).sum::<f64>()
+                })
+                .collect();
+            let hz = c.hessian.mul_vec(&z);
+            for i in 0..nv {
+                let hstep = 1e-6;
+                let mut zp = z.clone();
+                zp[i] += hstep;
+                let mut zm = z.clone();
+                zm[i] -= hstep;
+                let fd = (cost(&zp) - cost(&zm)) / (2.0 * hstep);
+                let an = hz[i] + f[i];
+                assert!(
+                    (fd - an).abs() < 1e-6 * (1.0 + an.abs()),
+                    "M = {m}, i = {i}: fd {fd} vs {an}"
+                );
             }
-            j
-        };
-        let z: Vec<f64> = (0..=n).map(|i| 0.01 * (i as f64).sin()).collect();
-        let f: Vec<f64> = (0..=n)
-            .map(|i| {
-                (0..4).map(|k| c.grad_state[(i, k)] * s0[k]).sum::<f64>()
-                    + c.grad_stance[(i, 0)] * p1
-                    + c.grad_ref[(i, 0)] * pref
-            })
-            .collect();
-        let hz = c.hessian.mul_vec(&z);
-        for i in 0..=n {
-            let hstep = 1e-6;
-            let mut zp = z.clone();
-            zp[i] += hstep;
-            let mut zm = z.clone();
-            zm[i] -= hstep;
-            let fd = (cost(&zp) - cost(&zm)) / (2.0 * hstep);
-            let an = hz[i] + f[i];
-            assert!(
-                (fd - an).abs() < 1e-6 * (1.0 + an.abs()),
-                "i={i}: fd {fd} vs {an}"
-            );
         }
     }
 }

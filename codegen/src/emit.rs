@@ -4,7 +4,7 @@
 //! bits, so the tables are bit-exact; no timestamp is written, so regeneration is reproducible;
 //! the result is passed through `rustfmt` so the checked-in file is formatted.
 
-use crate::condense::{Condensed, STEPS_AHEAD};
+use crate::condense::Condensed;
 use crate::config::Config;
 use crate::linalg::Mat;
 use std::fmt::Write as _;
@@ -52,8 +52,12 @@ fn matrix(out: &mut String, doc: &str, name: &str, rows: &str, cols: &str, m: &M
     let _ = writeln!(out, "];");
 }
 
-/// The generated module's text before formatting.
-pub fn render(cfg: &Config, c: &Condensed) -> String {
+/// The generated module's text before formatting: the tables shared by every lookahead (from
+/// `cs[0]`) and a module `m<M>` per lookahead with its QP tables.
+pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
+    let Some(c) = cs.first() else {
+        return String::new();
+    };
     let mut o = String::new();
     let _ = writeln!(o, "{HEADER}");
     let _ = writeln!(o, "//");
@@ -73,7 +77,8 @@ pub fn render(cfg: &Config, c: &Condensed) -> String {
     );
     let _ = writeln!(
         o,
-        "//! s = (c, ċ, c_p, f) and the QP variable is z = (u₀ … u_{{N−1}}, p₂)."
+        "//! s = (c, ċ, c_p, f) and the QP variable is z = (u₀ … u_{{N−1}}, p₂ … p_{{M+1}}); the tables\n\
+         //! that depend on the lookahead M are in the modules `m1` and `m2`."
     );
     let _ = writeln!(
         o,
@@ -90,21 +95,9 @@ pub fn render(cfg: &Config, c: &Condensed) -> String {
     );
     int(
         &mut o,
-        "Footsteps of lookahead M.",
-        "N_STEPS_AHEAD",
-        STEPS_AHEAD,
-    );
-    int(
-        &mut o,
         "LIPM states per axis: (c, ċ, c_p, f).",
         "N_STATE",
         4,
-    );
-    int(
-        &mut o,
-        "QP variables per axis: N COP increments and M footsteps.",
-        "N_VAR_AXIS",
-        m.horizon_steps + STEPS_AHEAD,
     );
     int(
         &mut o,
@@ -298,44 +291,6 @@ pub fn render(cfg: &Config, c: &Condensed) -> String {
     );
     matrix(
         &mut o,
-        "Condensed Hessian H (symmetric positive definite), identical for both axes.",
-        "HESSIAN",
-        "N_VAR_AXIS",
-        "N_VAR_AXIS",
-        &c.hessian,
-    );
-    matrix(
-        &mut o,
-        "Inverse Cholesky factor J₀ = L⁻ᵀ (upper triangular), H = L Lᵀ, J₀J₀ᵀ = H⁻¹.",
-        "HESSIAN_INV_CHOL",
-        "N_VAR_AXIS",
-        "N_VAR_AXIS",
-        &c.inv_chol,
-    );
-    matrix(
-        &mut o,
-        "Gradient map ∂f/∂s₀: f = G_s s₀ + g_p p₁ + g_r p_ref.",
-        "GRAD_STATE",
-        "N_VAR_AXIS",
-        "N_STATE",
-        &c.grad_state,
-    );
-    vector(
-        &mut o,
-        "Gradient map ∂f/∂p₁ (stance foot).",
-        "GRAD_STANCE",
-        "N_VAR_AXIS",
-        &c.grad_stance,
-    );
-    vector(
-        &mut o,
-        "Gradient map ∂f/∂p_ref (reference footstep).",
-        "GRAD_REF",
-        "N_VAR_AXIS",
-        &c.grad_ref,
-    );
-    matrix(
-        &mut o,
         "COP rows of Ā: predicted COP c_p,k = P_z s₀ + U_z Ū (constraint constant part).",
         "COP_STATE",
         "N_HORIZON",
@@ -350,13 +305,72 @@ pub fn render(cfg: &Config, c: &Condensed) -> String {
         "N_HORIZON",
         &c.cop_input,
     );
+    for c in cs {
+        lookahead_module(&mut o, cfg, c);
+    }
+    o
+}
+
+/// The tables of one lookahead M as `pub mod m<M>`.
+fn lookahead_module(o: &mut String, cfg: &Config, c: &Condensed) {
+    let m = c.steps;
+    let _ = writeln!(
+        o,
+        "\n/// The PR-MPC tables for M = {m} footstep(s) of lookahead.\npub mod m{m} {{\nuse super::N_STATE;"
+    );
+    int(o, "Footsteps of lookahead M.", "N_STEPS_AHEAD", m);
+    int(
+        o,
+        "QP variables per axis: N COP increments and M footsteps.",
+        "N_VAR_AXIS",
+        cfg.mpc.horizon_steps + m,
+    );
+    matrix(
+        o,
+        "Condensed Hessian H (symmetric positive definite), identical for both axes.",
+        "HESSIAN",
+        "N_VAR_AXIS",
+        "N_VAR_AXIS",
+        &c.hessian,
+    );
+    matrix(
+        o,
+        "Inverse Cholesky factor J₀ = L⁻ᵀ (upper triangular), H = L Lᵀ, J₀J₀ᵀ = H⁻¹.",
+        "HESSIAN_INV_CHOL",
+        "N_VAR_AXIS",
+        "N_VAR_AXIS",
+        &c.inv_chol,
+    );
+    matrix(
+        o,
+        "Gradient map ∂f/∂s₀: f = G_s s₀ + g_p p₁ + g_r p_ref.",
+        "GRAD_STATE",
+        "N_VAR_AXIS",
+        "N_STATE",
+        &c.grad_state,
+    );
+    vector(
+        o,
+        "Gradient map ∂f/∂p₁ (stance foot).",
+        "GRAD_STANCE",
+        "N_VAR_AXIS",
+        &c.grad_stance,
+    );
+    matrix(
+        o,
+        "Gradient map ∂f/∂p_ref,j (reference of footstep j, one column each).",
+        "GRAD_REF",
+        "N_VAR_AXIS",
+        "N_STEPS_AHEAD",
+        &c.grad_ref,
+    );
     let y = &c.capture;
     let _ = writeln!(
         o,
-        "\n// Capture-point form: y = (ξ̃_N, w₂ … w_N, p₂), z = P y (see codegen::condense::CaptureForm)."
+        "\n// Capture-point form: y = (ξ̃_N, w₂ … w_N, p₂ …), z = P y (see codegen::condense::CaptureForm)."
     );
     matrix(
-        &mut o,
+        o,
         "Capture form: P with z = P y.",
         "CAPTURE_VAR_MAP",
         "N_VAR_AXIS",
@@ -364,14 +378,14 @@ pub fn render(cfg: &Config, c: &Condensed) -> String {
         &y.var_map,
     );
     vector(
-        &mut o,
+        o,
         "Capture form: w₁ = tᵀy (the first COP displacement).",
         "CAPTURE_FIRST_COP_ROW",
         "N_VAR_AXIS",
         &y.first_cop_row.t(),
     );
     matrix(
-        &mut o,
+        o,
         "Capture form: H_y = PᵀHP (cond ≈ 26, against ≈ 1.7e8 for H).",
         "CAPTURE_HESSIAN",
         "N_VAR_AXIS",
@@ -379,7 +393,7 @@ pub fn render(cfg: &Config, c: &Condensed) -> String {
         &y.hessian,
     );
     matrix(
-        &mut o,
+        o,
         "Capture form: inverse Cholesky factor of H_y (upper triangular).",
         "CAPTURE_INV_CHOL",
         "N_VAR_AXIS",
@@ -387,7 +401,7 @@ pub fn render(cfg: &Config, c: &Condensed) -> String {
         &y.inv_chol,
     );
     matrix(
-        &mut o,
+        o,
         "Capture form: Pᵀ G_s.",
         "CAPTURE_GRAD_STATE",
         "N_VAR_AXIS",
@@ -395,21 +409,22 @@ pub fn render(cfg: &Config, c: &Condensed) -> String {
         &y.grad_state,
     );
     vector(
-        &mut o,
+        o,
         "Capture form: Pᵀ g_p.",
         "CAPTURE_GRAD_STANCE",
         "N_VAR_AXIS",
         &y.grad_stance,
     );
-    vector(
-        &mut o,
-        "Capture form: Pᵀ g_r.",
+    matrix(
+        o,
+        "Capture form: Pᵀ G_r.",
         "CAPTURE_GRAD_REF",
         "N_VAR_AXIS",
+        "N_STEPS_AHEAD",
         &y.grad_ref,
     );
     matrix(
-        &mut o,
+        o,
         "Capture form: unconstrained minimiser map −H_y⁻¹f_y for s₀.",
         "CAPTURE_UNC_STATE",
         "N_VAR_AXIS",
@@ -417,20 +432,21 @@ pub fn render(cfg: &Config, c: &Condensed) -> String {
         &y.unconstrained[0],
     );
     vector(
-        &mut o,
+        o,
         "Capture form: unconstrained minimiser map for p₁.",
         "CAPTURE_UNC_STANCE",
         "N_VAR_AXIS",
         &y.unconstrained[1],
     );
-    vector(
-        &mut o,
-        "Capture form: unconstrained minimiser map for p_ref.",
+    matrix(
+        o,
+        "Capture form: unconstrained minimiser map for p_ref,j.",
         "CAPTURE_UNC_REF",
         "N_VAR_AXIS",
+        "N_STEPS_AHEAD",
         &y.unconstrained[2],
     );
-    o
+    let _ = writeln!(o, "}}");
 }
 
 /// Formats Rust source with the toolchain's `rustfmt`.

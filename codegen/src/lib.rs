@@ -17,10 +17,17 @@ pub use config::{Config, ConfigError, Discretisation};
 
 /// The formatted generated module for a configuration.
 pub fn generate(cfg: &Config) -> Result<String, String> {
-    let c = condense::condense(cfg);
-    if c.hessian.cholesky().is_none() || c.capture.hessian.cholesky().is_none() {
+    let cs: Vec<condense::Condensed> = condense::LOOKAHEADS
+        .iter()
+        .map(|m| condense::condense(cfg, *m))
+        .collect();
+    if cs
+        .iter()
+        .any(|c| c.hessian.cholesky().is_none() || c.capture.hessian.cholesky().is_none())
+    {
         return Err("the condensed Hessian is not positive definite".into());
     }
+    let c = &cs[0];
     // The firmware's constraint rows rely on c_p,k = c_p,0 + Σ_{j<k} u_j (true for both
     // discretisations: the input integrates into the COP exactly).
     let n = cfg.mpc.horizon_steps;
@@ -37,7 +44,7 @@ pub fn generate(cfg: &Config) -> Result<String, String> {
             }
         }
     }
-    emit::rustfmt(&emit::render(cfg, &c))
+    emit::rustfmt(&emit::render(cfg, &cs))
 }
 
 /// Absolute path of the workspace root (this crate's parent).

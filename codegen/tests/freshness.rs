@@ -22,7 +22,7 @@ fn checked_in_tables_are_fresh() {
 fn floats_are_written_bit_exact() {
     // Every literal in the generated Ā parses back to the exact bits codegen computed.
     let cfg = codegen::Config::checked_in().unwrap();
-    let c = codegen::condense::condense(&cfg);
+    let c = codegen::condense::condense(&cfg, 1);
     let text = codegen::generate(&cfg).unwrap();
     let start = text.find("pub const A_BAR").unwrap();
     let body = &text[start..];

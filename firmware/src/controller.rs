@@ -26,10 +26,9 @@ use crate::estimation::{
 use crate::generated as g;
 use crate::mpc::planner::force_offset_m;
 use crate::mpc::{
-    AxisState, LipmState, PlanRequest, Status, StepMode, StepPlanner, StepSchedule,
+    AxisState, LipmState, PlanRequest, PlannerFloat, Status, StepMode, StepPlanner, StepSchedule,
     planner::N_HORIZON,
 };
-use crate::num::Real;
 use crate::servo::{JointServo, TorqueLoop, TorqueSettings};
 use crate::stepping::{
     COM_KNOTS, ComSpline, Event, StepMachine, StepPhase, StepTiming, SwingTrajectory, capture_point,
@@ -222,7 +221,7 @@ struct ActivePlan {
 pub const MEMORY_MAP: [(&str, usize); 12] = memory_map::<f64>();
 
 /// [`MEMORY_MAP`] of a controller whose planner runs in `P`.
-pub const fn memory_map<P: Real>() -> [(&'static str, usize); 12] {
+pub const fn memory_map<P: PlannerFloat>() -> [(&'static str, usize); 12] {
     use core::mem::size_of;
     let parts = [
         (
@@ -266,7 +265,7 @@ pub const fn memory_map<P: Real>() -> [(&'static str, usize); 12] {
 
 /// The balance controller. Large (the planner's QP workspaces): keep it in a `static` or a box.
 #[derive(Debug, Clone)]
-pub struct Controller<P: Real = f64> {
+pub struct Controller<P: PlannerFloat = f64> {
     /// Tuning in force.
     pub tuning: Tuning,
     model: Model,
@@ -313,13 +312,13 @@ fn frame_finite(f: &SensorFrame) -> bool {
     a.chain(imu).chain(feet).all(|v| v.is_finite())
 }
 
-impl<P: Real> Default for Controller<P> {
+impl<P: PlannerFloat> Default for Controller<P> {
     fn default() -> Self {
         Self::new(Tuning::default())
     }
 }
 
-impl<P: Real> Controller<P> {
+impl<P: PlannerFloat> Controller<P> {
     /// A controller with `tuning`, waiting for its first frame. Always inlined, so a caller
     /// constructing it in a static can have most of it written in place rather than through a
     /// stack copy (the MCU image's start-up stack is audited).

@@ -32,8 +32,6 @@ pub trait Real:
     const INFINITY: Self;
     /// Nearest value of this type to `v`.
     fn from_f64(v: f64) -> Self;
-    /// The PR-MPC planner's constant tables in this precision (a `static`, in flash).
-    fn planner_tables() -> &'static crate::mpc::planner::Tables<Self>;
     /// Widening to f64 (exact).
     fn to_f64(self) -> f64;
     /// Square root (NaN for negative input).
@@ -51,9 +49,6 @@ pub trait Real:
 }
 
 impl Real for f64 {
-    fn planner_tables() -> &'static crate::mpc::planner::Tables<Self> {
-        &crate::mpc::planner::TABLES_F64
-    }
     const ZERO: Self = 0.0;
     const ONE: Self = 1.0;
     const EPSILON: Self = f64::EPSILON;
@@ -85,9 +80,6 @@ impl Real for f64 {
 }
 
 impl Real for f32 {
-    fn planner_tables() -> &'static crate::mpc::planner::Tables<Self> {
-        &crate::mpc::planner::TABLES_F32
-    }
     const ZERO: Self = 0.0;
     const ONE: Self = 1.0;
     const EPSILON: Self = f32::EPSILON;

@@ -20,7 +20,7 @@
 use crate::controller::{Controller, Mode, Telemetry};
 use crate::mpc::planner::{N_CON, N_VAR};
 use crate::mpc::qp::DualActiveSet;
-use crate::mpc::{AxisState, LipmState, PlanRequest, StepMode, StepPlanner};
+use crate::mpc::{AxisState, LipmState, PlanRequest, PlannerFloat, StepMode, StepPlanner};
 use crate::num::Real;
 use crate::stepping::StepPhase;
 use hal::link::{
@@ -491,7 +491,7 @@ impl ValveSink for TickHal {
 /// The timing-audit planner and QP workspace in the controller's planner precision `P`
 /// (separate from the controller's, so a benchmark never disturbs the balance loop's warm starts).
 #[derive(Debug, Clone, Default)]
-pub struct Bench<P: Real = f64> {
+pub struct Bench<P: PlannerFloat = f64> {
     planner: StepPlanner<P>,
     qp: DualActiveSet<P, N_VAR, N_CON>,
 }
@@ -544,7 +544,7 @@ impl Server {
     /// Feeds one received byte; returns the reply to transmit when a request completes. Kept out
     /// of line so the stack audit can bound one request's call tree on its own.
     #[inline(never)]
-    pub fn on_byte<P: Real, S: Stopwatch>(
+    pub fn on_byte<P: PlannerFloat, S: Stopwatch>(
         &mut self,
         byte: u8,
         ctrl: &mut Controller<P>,
@@ -581,7 +581,7 @@ impl Server {
         self.nak.get(..n)
     }
 
-    fn serve<P: Real, S: Stopwatch>(
+    fn serve<P: PlannerFloat, S: Stopwatch>(
         &mut self,
         req: &Request,
         ctrl: &mut Controller<P>,
@@ -661,7 +661,7 @@ pub fn cast_request<P: Real>(r: &PlanRequest<f64>) -> PlanRequest<P> {
     }
 }
 
-impl<P: Real> Bench<P> {
+impl<P: PlannerFloat> Bench<P> {
     /// Plans `req` (in `P`; warm: from the previous benchmark plan's active sets), then re-solves
     /// each axis' QP alone on the same workspace with the same start, timing both.
     pub fn run<S: Stopwatch>(

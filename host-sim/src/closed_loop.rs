@@ -65,7 +65,7 @@ pub trait Brain {
 }
 
 /// The firmware controller in this process (planner in f64 or f32).
-impl<P: firmware::num::Real> Brain for Controller<P> {
+impl<P: firmware::mpc::PlannerFloat> Brain for Controller<P> {
     fn servo(&mut self, hal: &mut SimHal) -> Result<(), String> {
         self.servo_tick(hal);
         Ok(())

@@ -309,7 +309,11 @@ fn plan_command(
         return ExitCode::FAILURE;
     }
     let stem = out.join("plan");
-    match host_sim::plot::write_plan_plots(&stem, &req, &plan) {
+    let Some(regions) = planner.cop_regions(&plan) else {
+        eprintln!("error: the planner kept no regions for its plan");
+        return ExitCode::FAILURE;
+    };
+    match host_sim::plot::write_plan_plots(&stem, &req, &plan, &regions) {
         Ok(()) => say(&format!(
             "plot: {} (and .svg)",
             stem.with_extension("png").display()

@@ -10,7 +10,7 @@
 use crate::closed_loop::{Brain, ClosedLoop, Sample};
 use crate::sim_hal::SimHal;
 use firmware::controller::{Controller, Telemetry, Tuning};
-use firmware::num::Real;
+use firmware::mpc::PlannerFloat;
 use firmware::pil::{self, Bench, Request, Server, Stats, TickReport, kind};
 use hal::link::{self, Decoder, HEADER_LEN, LinkError, MAX_FRAME, MAX_PAYLOAD};
 use hal::sensors::{LoadFrame, LoadSource, SensorFrame, SensorSource};
@@ -235,14 +235,14 @@ fn expect(r: &Reply, kind_byte: u8) -> Result<(), String> {
 /// The MCU side in this process: the firmware's link server, controller and benchmark planner
 /// behind an in-memory byte stream.
 #[derive(Debug)]
-pub struct Loopback<P: Real = f64> {
+pub struct Loopback<P: PlannerFloat = f64> {
     ctrl: Box<Controller<P>>,
     bench: Box<Bench<P>>,
     server: Box<Server>,
     out: std::collections::VecDeque<u8>,
 }
 
-impl<P: Real> Loopback<P> {
+impl<P: PlannerFloat> Loopback<P> {
     /// A fresh controller of `tuning` (planner in `P`) behind the server.
     pub fn new(tuning: Tuning) -> Self {
         Loopback {
@@ -254,7 +254,7 @@ impl<P: Real> Loopback<P> {
     }
 }
 
-impl<P: Real> Write for Loopback<P> {
+impl<P: PlannerFloat> Write for Loopback<P> {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
         for b in buf {
             if let Some(reply) =
@@ -271,7 +271,7 @@ impl<P: Real> Write for Loopback<P> {
     }
 }
 
-impl<P: Real> Read for Loopback<P> {
+impl<P: PlannerFloat> Read for Loopback<P> {
     fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
         if self.out.is_empty() {
             return Err(std::io::ErrorKind::WouldBlock.into());

@@ -3,8 +3,8 @@
 //! see `assets/DejaVuSans-LICENSE.txt`) so nothing from the system is needed.
 
 use firmware::generated as g;
+use firmware::mpc::planner::N_HORIZON;
 use firmware::mpc::{Phase, Plan, PlanRequest};
-use hal::Side;
 use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
@@ -59,18 +59,8 @@ struct Series {
     hi: Vec<f64>,
 }
 
-fn series(req: &PlanRequest<f64>, plan: &Plan<f64>, axis: usize) -> Series {
+fn series(req: &PlanRequest<f64>, plan: &Plan<f64>, regions: &Regions, axis: usize) -> Series {
     let s0 = if axis == 0 { req.state.x } else { req.state.y };
-    let (swing, stance) = match req.swing {
-        Side::Left => (req.left_foot_m[axis], req.right_foot_m[axis]),
-        Side::Right => (req.right_foot_m[axis], req.left_foot_m[axis]),
-    };
-    let half = if axis == 0 {
-        g::COP_HALF_LENGTH_M
-    } else {
-        g::COP_HALF_WIDTH_M
-    };
-    let p2 = plan.footstep_m[axis];
     let n = plan.com_m[axis].len();
     let mut s = Series {
         t: vec![0.0],
@@ -83,11 +73,7 @@ fn series(req: &PlanRequest<f64>, plan: &Plan<f64>, axis: usize) -> Series {
         s.t.push((k + 1) as f64 * g::TIMESTEP_S);
         s.com.push(plan.com_m[axis][k]);
         s.cop.push(plan.cop_m[axis][k]);
-        let (lo, hi) = match plan.phases[k] {
-            Phase::DoubleSupport => (swing.min(stance) - half, swing.max(stance) + half),
-            Phase::SingleSupport => (stance - half, stance + half),
-            Phase::FinalDoubleSupport => (0.5 * (stance + p2) - half, 0.5 * (stance + p2) + half),
-        };
+        let (lo, hi) = regions[axis][k];
         s.lo.push(lo);
         s.hi.push(hi);
     }
@@ -193,6 +179,7 @@ fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     req: &PlanRequest<f64>,
     plan: &Plan<f64>,
+    regions: &Regions,
 ) -> Result<(), String> {
     root.fill(&WHITE).map_err(|x| x.to_string())?;
     let panels = root.split_evenly((2, 1));
@@ -208,7 +195,7 @@ fn draw<DB: DrawingBackend>(
     {
         draw_axis(
             panel,
-            &series(req, plan, axis),
+            &series(req, plan, regions, axis),
             plan.footstep_m[axis],
             touchdown,
             label,
@@ -217,11 +204,15 @@ fn draw<DB: DrawingBackend>(
     root.present().map_err(|x| x.to_string())
 }
 
+/// Per axis and sample, the COP bounds the plan's rows set (`StepPlanner::cop_regions`).
+pub type Regions = [[(f64, f64); N_HORIZON]; 2];
+
 /// Writes `stem.png` and `stem.svg`.
 pub fn write_plan_plots(
     stem: &Path,
     req: &PlanRequest<f64>,
     plan: &Plan<f64>,
+    regions: &Regions,
 ) -> Result<(), String> {
     register_font();
     let png = stem.with_extension("png");
@@ -230,12 +221,14 @@ pub fn write_plan_plots(
         BitMapBackend::new(&png, (1000, 800)).into_drawing_area(),
         req,
         plan,
+        regions,
     )
     .map_err(|e| format!("{}: {e}", png.display()))?;
     draw(
         SVGBackend::new(&svg, (1000, 800)).into_drawing_area(),
         req,
         plan,
+        regions,
     )
     .map_err(|e| format!("{}: {e}", svg.display()))?;
     Ok(())

@@ -267,7 +267,7 @@ fn firmware_rows(
     formulation: Formulation,
     fname: &str,
 ) {
-    fn one<T: firmware::num::Real>(
+    fn one<T: firmware::mpc::PlannerFloat>(
         rows: &mut BTreeMap<String, Row>,
         set: &[bench_set::Instance],
         cases: &[Case],

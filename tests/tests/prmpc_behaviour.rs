@@ -1,7 +1,9 @@
 //! PR-MPC behaviour with physical meaning: what a plan must do for pushes of known size.
 
 use firmware::generated as g;
-use firmware::mpc::{AxisState, LipmState, Plan, PlanRequest, Status, StepMode, StepPlanner};
+use firmware::mpc::{
+    AxisState, LipmState, Phase, Plan, PlanRequest, Status, StepMode, StepPlanner, StepPlanner2,
+};
 use hal::Side;
 
 const HALF: f64 = 0.5 * g::STANCE_WIDTH_M;
@@ -367,4 +369,131 @@ fn one_step_recovers_a_forward_push_up_to_half_a_metre_per_second() {
     let bound =
         (g::MAX_STEP_LENGTH_M * (-omega() * s.touchdown_s).exp() + g::COP_HALF_LENGTH_M) * omega();
     assert!(bound > 0.55, "the closed form {bound} m/s bounds the plan");
+}
+
+fn plan2(req: &PlanRequest<f64>) -> Plan<f64, { firmware::mpc::planner::N_VAR2 }> {
+    let p = StepPlanner2::<f64>::new().plan(req).expect("valid request");
+    assert_eq!(p.status, Status::Optimal);
+    p
+}
+
+#[test]
+fn two_steps_recover_forward_pushes_one_step_cannot() {
+    // The two-step plan (second touchdown 0.9 s after the trigger) stops the LIPM from 0.60 m/s,
+    // which one step cannot (0.55 m/s is already beyond it, see above), and not from 0.70 m/s;
+    // the COM comes to rest at the midpoint of the two new footsteps. Both limits are below the
+    // closed form: Koolen et al.'s N-step capture offsets with the plan's COP reach Δ, reach ℓ
+    // and the same step times, d₁ = ℓe^{−ωt₁} + Δ, d₂ = (d₁ − Δ + ℓ)e^{−ω(t₂ − t₁)} + Δ, times ω.
+    let rests = |vx: f64| {
+        let p = plan2(&request([vx, 0.0], [0.0, 0.0], Side::Left, StepMode::Step));
+        let second = p.second_footstep_m.expect("two footsteps");
+        for a in 0..2 {
+            let mid = 0.5 * (p.footstep_m[a] + second[a]);
+            if last(&p.com_vel_mps[a]).abs() >= 0.01 || (last(&p.com_m[a]) - mid).abs() >= 0.02 {
+                return false;
+            }
+        }
+        true
+    };
+    let one = |vx: f64| {
+        let p = plan(&request([vx, 0.0], [0.0, 0.0], Side::Left, StepMode::Step));
+        last(&p.com_vel_mps[0]).abs() < 0.01
+    };
+    assert!(
+        rests(0.30) && rests(0.60),
+        "two steps stop 0.30 and 0.60 m/s"
+    );
+    assert!(!one(0.60), "one step does not stop 0.60 m/s");
+    assert!(!rests(0.70), "two steps do not stop 0.70 m/s");
+    let s = firmware::mpc::StepSchedule::CONFIGURED;
+    let (t1, t2) = (s.touchdown_s, s.second_step().1);
+    let (l, d, w) = (g::MAX_STEP_LENGTH_M, g::COP_HALF_LENGTH_M, omega());
+    let d1 = l * (-w * t1).exp() + d;
+    let d2 = (d1 - d + l) * (-w * (t2 - t1)).exp() + d;
+    assert!(
+        d2 * w > 0.70,
+        "the closed form {} m/s bounds the plan",
+        d2 * w
+    );
+}
+
+#[test]
+fn a_two_step_plan_alternates_feet_within_reach_and_keeps_every_cop_in_its_region() {
+    // Forward-left pushes with the left foot swinging: p₂ lands left of the stance (right) foot
+    // and p₃ (the right foot's next place) right of p₂, within the step length; every planned
+    // COP lies in the region its phase allows (the planner's own regions, checked here against
+    // the feet: stance foot, landed foot, the segment between the final two).
+    for (vx, vy) in [(0.4, 0.0), (0.5, 0.15), (-0.3, 0.1), (0.2, 0.3)] {
+        let mut planner = StepPlanner2::<f64>::new();
+        let req = request([vx, vy], [0.0, 0.0], Side::Left, StepMode::Step);
+        let p = planner.plan(&req).expect("valid request");
+        assert_eq!(p.status, Status::Optimal, "{vx} {vy}");
+        let (p2, p3) = (p.footstep_m, p.second_footstep_m.expect("two footsteps"));
+        let w = p2[1] - RIGHT[1];
+        assert!(
+            (g::MIN_STEP_WIDTH_M - 1e-9..=g::MAX_STEP_WIDTH_M + 1e-9).contains(&w),
+            "{w}"
+        );
+        let w2 = p2[1] - p3[1];
+        assert!(
+            (g::MIN_STEP_WIDTH_M - 1e-9..=g::MAX_STEP_WIDTH_M + 1e-9).contains(&w2),
+            "{w2}"
+        );
+        assert!((p2[0] - RIGHT[0]).abs() <= g::MAX_STEP_LENGTH_M + 1e-9);
+        assert!((p3[0] - p2[0]).abs() <= g::MAX_STEP_LENGTH_M + 1e-9);
+        let regions = planner.cop_regions(&p).expect("a plan was made");
+        let half = [g::COP_HALF_LENGTH_M, g::COP_HALF_WIDTH_M];
+        let weights = planner.stance_weights(&req);
+        for k in 0..g::N_HORIZON {
+            for a in 0..2 {
+                let (lo, hi) = regions[a][k];
+                let cop = p.cop_m[a][k];
+                assert!(
+                    cop >= lo - 1e-9 && cop <= hi + 1e-9,
+                    "k {k} axis {a}: {cop}"
+                );
+                let centre = match p.phases[k] {
+                    Phase::DoubleSupport => 0.5 * (LEFT[a] + RIGHT[a]),
+                    Phase::SingleSupport => RIGHT[a],
+                    Phase::StepDoubleSupport | Phase::SecondSingleSupport => p2[a],
+                    Phase::FinalDoubleSupport => weights[k] * p2[a] + (1.0 - weights[k]) * p3[a],
+                };
+                let span = if p.phases[k] == Phase::DoubleSupport {
+                    0.5 * (LEFT[a] - RIGHT[a]).abs() + half[a]
+                } else {
+                    half[a]
+                };
+                assert!(
+                    (lo - (centre - span)).abs() < 1e-9 && (hi - (centre + span)).abs() < 1e-9,
+                    "k {k} axis {a} {:?}: [{lo}, {hi}] vs {centre} ± {span}",
+                    p.phases[k]
+                );
+            }
+        }
+        // Every phase of the two-step schedule occurs, in order.
+        let order = |ph: Phase| match ph {
+            Phase::DoubleSupport => 0,
+            Phase::SingleSupport => 1,
+            Phase::StepDoubleSupport => 2,
+            Phase::SecondSingleSupport => 3,
+            Phase::FinalDoubleSupport => 4,
+        };
+        assert!(p.phases.windows(2).all(|w| order(w[0]) <= order(w[1])));
+        for ph in [
+            Phase::SingleSupport,
+            Phase::SecondSingleSupport,
+            Phase::FinalDoubleSupport,
+        ] {
+            assert!(p.phases.contains(&ph), "{ph:?} missing");
+        }
+    }
+    // A two-step planner makes stepping plans only.
+    let mut planner = StepPlanner2::<f64>::new();
+    for mode in [StepMode::NoStep, StepMode::Landed] {
+        let req = request([0.1, 0.0], [0.0, 0.0], Side::Left, mode);
+        assert_eq!(
+            planner.plan(&req),
+            Err(firmware::mpc::PlanError::NothingToLookAhead)
+        );
+    }
 }

@@ -1,13 +1,13 @@
 //! The firmware's dual active-set solver against clarabel (an interior-point solver, an
 //! independent method and implementation).
 //!
-//! (a) 1000 random PR-MPC instances: primal solutions agree to 1e-6, objectives to 1e-8
-//!     relative; (b) 1000 random strictly convex QPs of the same sizes, including degenerate and
+//! (a) 1000 random PR-MPC instances, each planned with one and with two footsteps of lookahead
+//!     (M = 1, M = 2): primal solutions agree to 1e-6, objectives to 1e-8 relative; (b) 1000 random strictly convex QPs of the same sizes, including degenerate and
 //!     infeasible ones: same statuses, same solutions, and firmware KKT residuals ≤ 1e-9;
 //! (c) the f32 build's accuracy on the PR-MPC set is measured and printed.
 
 use clarabel::solver::SolverStatus;
-use firmware::mpc::planner::{N_CON, N_VAR};
+use firmware::mpc::planner::{Lookahead, N_CON, N_CON2, N_VAR, N_VAR2};
 use firmware::mpc::qp::{DenseRows, DualActiveSet, Problem, Settings, Status, inverse_cholesky};
 use firmware::mpc::{Formulation, PlanRequest, StepPlanner};
 use rand::RngExt;
@@ -27,12 +27,30 @@ fn prmpc_set() -> Vec<PlanRequest<f64>> {
         .collect()
 }
 
-fn prmpc_instances_match_clarabel(formulation: Formulation) {
-    let mut planner = StepPlanner::<f64>::with_formulation(formulation);
+/// [`prmpc_set`] for `steps` footsteps of lookahead: two-step plans are stepping plans only
+/// (NoStep and Landed are the one-step planner's), so for M = 2 the generator runs until it has
+/// [`PRMPC_INSTANCES`] of them.
+fn prmpc_set_for(steps: usize) -> Vec<PlanRequest<f64>> {
+    if steps == 1 {
+        return prmpc_set();
+    }
+    let mut r = rng(2010);
+    std::iter::repeat_with(|| random_request(&mut r))
+        .filter(|q| q.mode == firmware::mpc::StepMode::Step)
+        .take(PRMPC_INSTANCES)
+        .collect()
+}
+
+fn prmpc_instances_match_clarabel<const V: usize, const C: usize>(formulation: Formulation)
+where
+    f64: Lookahead<V>,
+{
+    let mut planner = StepPlanner::<f64, V, C>::with_formulation(formulation);
+    let m = V - firmware::mpc::planner::N_HORIZON;
     let h = to_vecs(planner.hessian());
     let (mut worst_x, mut worst_obj, mut worst_kkt) = (0.0f64, 0.0f64, 0.0f64);
     let mut iters_max = 0;
-    for (n, req) in prmpc_set().iter().enumerate() {
+    for (n, req) in prmpc_set_for(m).iter().enumerate() {
         let plan = planner.plan(req).expect("generated requests are valid");
         for axis in 0..2 {
             let ours = planner.last_solution(axis).unwrap().clone();
@@ -56,11 +74,11 @@ fn prmpc_instances_match_clarabel(formulation: Formulation) {
             let k = kkt(&h, f, &to_vecs(a), b, z, &ours.multipliers);
             assert!(
                 dx <= 1e-6,
-                "{formulation:?} instance {n} axis {axis}: |x − x_ref|∞ = {dx:e}, ours {k:?}"
+                "{formulation:?} M = {m} instance {n} axis {axis}: |x − x_ref|∞ = {dx:e}, ours {k:?}"
             );
             assert!(
                 dobj <= 1e-8,
-                "{formulation:?} instance {n} axis {axis}: objective rel. diff {dobj:e}"
+                "{formulation:?} M = {m} instance {n} axis {axis}: objective rel. diff {dobj:e}"
             );
             worst_x = worst_x.max(dx);
             worst_obj = worst_obj.max(dobj);
@@ -69,18 +87,28 @@ fn prmpc_instances_match_clarabel(formulation: Formulation) {
         }
     }
     println!(
-        "PR-MPC ({formulation:?} form) vs clarabel over {PRMPC_INSTANCES} instances × 2 axes: max |Δz|∞ = {worst_x:.2e}, max rel Δobj = {worst_obj:.2e}, max primal/dual/compl. residual = {worst_kkt:.2e}, max iterations = {iters_max}"
+        "PR-MPC ({formulation:?} form, M = {m}) vs clarabel over {PRMPC_INSTANCES} instances × 2 axes: max |Δz|∞ = {worst_x:.2e}, max rel Δobj = {worst_obj:.2e}, max primal/dual/compl. residual = {worst_kkt:.2e}, max iterations = {iters_max}"
     );
 }
 
 #[test]
 fn prmpc_instances_match_clarabel_paper_form() {
-    prmpc_instances_match_clarabel(Formulation::Paper);
+    prmpc_instances_match_clarabel::<N_VAR, N_CON>(Formulation::Paper);
 }
 
 #[test]
 fn prmpc_instances_match_clarabel_capture_form() {
-    prmpc_instances_match_clarabel(Formulation::Capture);
+    prmpc_instances_match_clarabel::<N_VAR, N_CON>(Formulation::Capture);
+}
+
+#[test]
+fn two_step_prmpc_instances_match_clarabel_paper_form() {
+    prmpc_instances_match_clarabel::<N_VAR2, N_CON2>(Formulation::Paper);
+}
+
+#[test]
+fn two_step_prmpc_instances_match_clarabel_capture_form() {
+    prmpc_instances_match_clarabel::<N_VAR2, N_CON2>(Formulation::Capture);
 }
 
 /// Kinds of random QP in (b).
@@ -284,13 +312,38 @@ fn random_qps_match_clarabel_stacked_size() {
 /// (its accuracy goal is asserted in `tests/f32_accuracy.rs`).
 #[test]
 fn f32_accuracy_on_prmpc_set_is_measured() {
+    f32_accuracy_measured::<N_VAR, N_CON>();
+}
+
+/// (c) for two footsteps of lookahead. Here the capture form's f32 plans are also held to the
+/// accuracy goal of one step's (`tests/f32_accuracy.rs`): every instance Optimal, both footsteps
+/// and the COP trajectory within 1 mm of f64.
+#[test]
+fn two_step_f32_accuracy_on_prmpc_set() {
+    let (statuses, step, cop) = f32_accuracy_measured::<N_VAR2, N_CON2>();
+    assert_eq!(statuses.len(), 1, "{statuses:?}");
+    assert_eq!(statuses.get("Optimal"), Some(&PRMPC_INSTANCES));
+    assert!(step <= 1e-3, "footstep error {:.3} mm", step * 1e3);
+    assert!(cop <= 1e-3, "COP error {:.3} mm", cop * 1e3);
+}
+
+/// Prints the f32 accuracy per formulation; returns the capture form's statuses and worst
+/// footstep and COP errors (m).
+fn f32_accuracy_measured<const V: usize, const C: usize>()
+-> (std::collections::BTreeMap<String, usize>, f64, f64)
+where
+    f64: Lookahead<V>,
+    f32: Lookahead<V>,
+{
+    let m = V - firmware::mpc::planner::N_HORIZON;
+    let mut out = Default::default();
     for formulation in [Formulation::Paper, Formulation::Capture] {
-        let mut p64 = StepPlanner::<f64>::with_formulation(formulation);
-        let mut p32 = StepPlanner::<f32>::with_formulation(formulation);
+        let mut p64 = StepPlanner::<f64, V, C>::with_formulation(formulation);
+        let mut p32 = StepPlanner::<f32, V, C>::with_formulation(formulation);
         let (mut worst_step, mut worst_cop) = (0.0f64, 0.0f64);
         let mut same_active = 0;
         let mut statuses = std::collections::BTreeMap::new();
-        let set = prmpc_set();
+        let set = prmpc_set_for(m);
         for req in &set {
             let plan64 = p64.plan(req).unwrap();
             let plan32 = p32.plan(&verification::to_f32(req)).unwrap();
@@ -300,12 +353,15 @@ fn f32_accuracy_on_prmpc_set_is_measured() {
                 assert!(plan32.cop_m[axis].iter().all(|v| v.is_finite()));
                 worst_step = worst_step
                     .max((plan32.footstep_m[axis] as f64 - plan64.footstep_m[axis]).abs());
+                if let (Some(a), Some(b)) = (plan32.second_footstep_m, plan64.second_footstep_m) {
+                    worst_step = worst_step.max((a[axis] as f64 - b[axis]).abs());
+                }
                 for k in 0..plan64.cop_m[axis].len() {
                     worst_cop =
                         worst_cop.max((plan32.cop_m[axis][k] as f64 - plan64.cop_m[axis][k]).abs());
                 }
             }
-            let sorted = |s: &firmware::mpc::qp::ActiveSet<N_VAR>| {
+            let sorted = |s: &firmware::mpc::qp::ActiveSet<V>| {
                 let mut v = s.as_slice().to_vec();
                 v.sort_unstable();
                 v
@@ -317,7 +373,10 @@ fn f32_accuracy_on_prmpc_set_is_measured() {
                 same_active += 1;
             }
         }
-        println!("f32 PR-MPC, {formulation:?} form, {} instances:", set.len());
+        println!(
+            "f32 PR-MPC, {formulation:?} form, M = {m}, {} instances:",
+            set.len()
+        );
         println!("  statuses: {statuses:?}");
         println!("  max footstep error vs f64: {:.4} mm", worst_step * 1e3);
         println!(
@@ -325,5 +384,9 @@ fn f32_accuracy_on_prmpc_set_is_measured() {
             worst_cop * 1e3
         );
         println!("  same active set as f64: {same_active}/{}", set.len());
+        if formulation == Formulation::Capture {
+            out = (statuses, worst_step, worst_cop);
+        }
     }
+    out
 }

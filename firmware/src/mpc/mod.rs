@@ -4,7 +4,7 @@ pub mod planner;
 pub mod qp;
 
 pub use planner::{
-    AxisState, Formulation, LipmState, Phase, Plan, PlanError, PlanRequest, StepMode, StepPlanner,
-    StepSchedule,
+    AxisState, Formulation, LipmState, Phase, Plan, PlanError, PlanRequest, PlannerFloat, StepMode,
+    StepPlanner, StepPlanner2, StepSchedule,
 };
 pub use qp::{DualActiveSet, Problem, Settings, Solution, Status};

@@ -73,10 +73,17 @@ use hal::Side;
 
 /// Horizon length N.
 pub const N_HORIZON: usize = g::N_HORIZON;
-/// QP variables per axis: N COP increments + M footsteps.
-pub const N_VAR: usize = g::N_VAR_AXIS;
-/// QP rows per axis: two COP bounds per sample and two reach bounds per footstep.
-pub const N_CON: usize = 2 * g::N_HORIZON + 2 * g::N_STEPS_AHEAD;
+/// The most footsteps of lookahead a planner is built for (M = 1 and M = 2 have tables).
+pub const MAX_STEPS: usize = 2;
+/// QP variables per axis with one footstep of lookahead: N COP increments + 1 footstep.
+pub const N_VAR: usize = g::m1::N_VAR_AXIS;
+/// QP rows per axis with one footstep: two COP bounds per sample and two reach bounds per
+/// footstep.
+pub const N_CON: usize = 2 * N_VAR;
+/// QP variables per axis with two footsteps of lookahead.
+pub const N_VAR2: usize = g::m2::N_VAR_AXIS;
+/// QP rows per axis with two footsteps.
+pub const N_CON2: usize = 2 * N_VAR2;
 /// Row index of the first reach bound.
 pub const ROW_REACH: usize = 2 * g::N_HORIZON;
 
@@ -85,7 +92,8 @@ const NS: usize = g::N_STATE;
 const PHASE_EPS_S: f64 = 1e-6;
 
 /// One axis' QP data as built for the last plan: (f, A, b) with A z ≤ b.
-pub type AxisQp<'a, T> = (&'a [T; N_VAR], &'a [[T; N_VAR]; N_CON], &'a [T; N_CON]);
+pub type AxisQp<'a, T, const V: usize = N_VAR, const C: usize = N_CON> =
+    (&'a [T; V], &'a [[T; V]; C], &'a [T; C]);
 
 /// One horizontal axis of the LIPM state.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -137,7 +145,12 @@ pub enum Phase {
     DoubleSupport,
     /// Single support on the stance foot.
     SingleSupport,
-    /// Double support after touchdown.
+    /// Two-step plans: from the first touchdown to the second lift-off, the weight moving onto
+    /// the landed foot p₂.
+    StepDoubleSupport,
+    /// Two-step plans: single support on p₂ while the other foot swings to p₃.
+    SecondSingleSupport,
+    /// Double support after the last planned touchdown.
     FinalDoubleSupport,
 }
 
@@ -153,6 +166,13 @@ pub struct StepSchedule {
 }
 
 impl StepSchedule {
+    /// A two-step plan's second step: it begins at the first touchdown and takes the same weight
+    /// shift and swing times as the first, (lift-off, touchdown) on the first step's clock (s).
+    pub fn second_step(&self) -> (f64, f64) {
+        let lift = self.touchdown_s + self.liftoff_s;
+        (lift, lift + (self.touchdown_s - self.liftoff_s))
+    }
+
     /// The schedule of `controller.toml` (`mpc.shift_s`, `mpc.swing_s`).
     pub const CONFIGURED: StepSchedule = StepSchedule {
         liftoff_s: g::SHIFT_S,
@@ -230,17 +250,24 @@ pub enum PlanError {
     ElapsedOutOfRange,
     /// A [`StepSchedule`] that is not increasing or does not end inside the horizon.
     BadSchedule,
+    /// A two-step planner was asked for a [`StepMode::NoStep`] or [`StepMode::Landed`] plan:
+    /// those have no footstep to look ahead to (pinning both footsteps leaves the f32 solve a
+    /// full active set of nearly dependent rows); the one-step planner makes them.
+    NothingToLookAhead,
 }
 
-/// A PR-MPC plan.
+/// A PR-MPC plan (`V` = N + M QP variables per axis).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Plan<T> {
+pub struct Plan<T, const V: usize = N_VAR> {
     /// Optimal if both axes solved to optimality, else the first axis' failure.
     pub status: Status,
     /// Per-axis solver status (x, y).
     pub axis_status: [Status; 2],
     /// The next footstep p₂ (x, y) (m).
     pub footstep_m: [T; 2],
+    /// Two-step plans: the footstep after it, p₃ (x, y) (m), where the foot that is the stance
+    /// foot now lands; `None` with one footstep of lookahead.
+    pub second_footstep_m: Option<[T; 2]>,
     /// Planned COP at samples 1..N, per axis (m).
     pub cop_m: [[T; N_HORIZON]; 2],
     /// Planned COM at samples 1..N, per axis (m).
@@ -251,61 +278,120 @@ pub struct Plan<T> {
     pub phases: [Phase; N_HORIZON],
     /// The COP increments (QP inputs u), per axis (m).
     pub cop_increment_m: [[T; N_HORIZON]; 2],
-    /// The QP solution in the paper's variables z = (u₀ … u_{N−1}, p₂), per axis.
-    pub decision: [[T; N_VAR]; 2],
+    /// The QP solution in the paper's variables z = (u₀ … u_{N−1}, p₂ …), per axis.
+    pub decision: [[T; V]; 2],
     /// Solver iterations, per axis.
     pub iterations: [usize; 2],
     /// Objective value per axis (without constant terms).
     pub objective: [T; 2],
 }
 
-/// The planner's constant tables in one precision: codegen's matrices, cast and derived (H⁻¹, its
-/// first row, transposed factors) at compile time into the `static`s [`TABLES_F64`] and
-/// [`TABLES_F32`], so they live in flash and cost the planner no RAM and no start-up work.
+/// The planner's constant tables for one lookahead (`V` = N + M variables per axis) in one
+/// precision: codegen's matrices, cast and derived (H⁻¹, its first row, transposed factors) at
+/// compile time into `static`s ([`TABLES_F64`], [`TABLES2_F64`], [`TABLES_F32`],
+/// [`TABLES2_F32`]), so they live in flash and cost the planner no RAM and no start-up work.
+/// Reference maps have a column per footstep ([`MAX_STEPS`]; unused columns are zero).
 #[derive(Debug)]
-pub struct Tables<T> {
-    hessian: [[T; N_VAR]; N_VAR],
-    inv_chol_cols: [[T; N_VAR]; N_VAR],
-    grad_state: [[T; NS]; N_VAR],
-    grad_stance: [T; N_VAR],
-    grad_ref: [T; N_VAR],
-    abar: [[T; NS]; NS * N_HORIZON],
-    bbar: [[T; N_HORIZON]; NS * N_HORIZON],
-    cap_hessian: [[T; N_VAR]; N_VAR],
-    cap_inv_chol_cols: [[T; N_VAR]; N_VAR],
-    cap_grad_state: [[T; NS]; N_VAR],
-    cap_grad_stance: [T; N_VAR],
-    cap_grad_ref: [T; N_VAR],
-    cap_first_row: [T; N_VAR],
+pub struct Tables<T, const V: usize> {
+    hessian: [[T; V]; V],
+    inv_chol_cols: [[T; V]; V],
+    grad_state: [[T; NS]; V],
+    grad_stance: [T; V],
+    grad_ref: [[T; MAX_STEPS]; V],
+    cap_hessian: [[T; V]; V],
+    cap_inv_chol_cols: [[T; V]; V],
+    cap_grad_state: [[T; NS]; V],
+    cap_grad_stance: [T; V],
+    cap_grad_ref: [[T; MAX_STEPS]; V],
+    cap_first_row: [T; V],
     /// H_y⁻¹ (symmetric) and H_y⁻¹t, for the solver's short step directions.
-    cap_inv: [[T; N_VAR]; N_VAR],
-    cap_inv_first_row: [T; N_VAR],
-    /// Capture form's unconstrained-minimiser maps: −H_y⁻¹f_y = M_s s₀ + m_p p₁ + m_r p_ref.
-    cap_unc: ([[T; NS]; N_VAR], [T; N_VAR], [T; N_VAR]),
+    cap_inv: [[T; V]; V],
+    cap_inv_first_row: [T; V],
+    /// Capture form's unconstrained-minimiser maps: −H_y⁻¹f_y = M_s s₀ + m_p p₁ + M_r p_ref.
+    cap_unc: ([[T; NS]; V], [T; V], [[T; MAX_STEPS]; V]),
 }
 
-/// The step planner: a reference to the constant [`Tables`] in its float type, and one QP
-/// workspace per axis. Statically sized; construct once (e.g. in a `static`) and call
-/// [`StepPlanner::plan`].
+/// The prediction matrices Ā, B̄ (eq. 12) in one precision, shared by every lookahead.
+#[derive(Debug)]
+pub struct Prediction<T> {
+    abar: [[T; NS]; NS * N_HORIZON],
+    bbar: [[T; N_HORIZON]; NS * N_HORIZON],
+}
+
+/// A float type the planner runs in: its [`Prediction`] and a [`Tables`] set per lookahead, all
+/// `static`s.
+pub trait PlannerFloat: Real + Lookahead<N_VAR> + Lookahead<N_VAR2> {
+    /// Ā and B̄ in this precision.
+    fn prediction() -> &'static Prediction<Self>;
+}
+
+/// The tables of the lookahead with `V` variables per axis, in this precision.
+pub trait Lookahead<const V: usize>: Real {
+    /// The `static` tables.
+    fn tables() -> &'static Tables<Self, V>;
+}
+
+impl PlannerFloat for f64 {
+    fn prediction() -> &'static Prediction<f64> {
+        &PREDICTION_F64
+    }
+}
+impl PlannerFloat for f32 {
+    fn prediction() -> &'static Prediction<f32> {
+        &PREDICTION_F32
+    }
+}
+impl Lookahead<N_VAR> for f64 {
+    fn tables() -> &'static Tables<f64, N_VAR> {
+        &TABLES_F64
+    }
+}
+impl Lookahead<N_VAR2> for f64 {
+    fn tables() -> &'static Tables<f64, N_VAR2> {
+        &TABLES2_F64
+    }
+}
+impl Lookahead<N_VAR> for f32 {
+    fn tables() -> &'static Tables<f32, N_VAR> {
+        &TABLES_F32
+    }
+}
+impl Lookahead<N_VAR2> for f32 {
+    fn tables() -> &'static Tables<f32, N_VAR2> {
+        &TABLES2_F32
+    }
+}
+
+/// The step planner with `V` = N + M QP variables per axis (`C` = 2V rows): a reference to its
+/// constant [`Tables`], and one QP workspace per axis. Statically sized; construct once (e.g. in
+/// a `static`) and call [`StepPlanner::plan`]. `StepPlanner<T>` plans one footstep ahead (the
+/// paper's M = 1); [`StepPlanner2`] two.
 #[derive(Debug, Clone)]
-pub struct StepPlanner<T: Real> {
-    /// The constant tables (in flash: a `static` built at compile time).
-    t: &'static Tables<T>,
+pub struct StepPlanner<T: Real, const V: usize = N_VAR, const C: usize = N_CON> {
+    /// The constant tables (in flash: `static`s built at compile time).
+    t: &'static Tables<T, V>,
+    pred: &'static Prediction<T>,
     formulation: Formulation,
     settings: Settings<T>,
     schedule: StepSchedule,
-    solver: [DualActiveSet<T, N_VAR, N_CON>; 2],
+    solver: [DualActiveSet<T, V, C>; 2],
     /// The QP of each axis as solved: gradient (in the active formulation's variables), the
-    /// right-hand sides and the p₂ coefficient of each sample's COP rows (the only part of the
-    /// rows that changes per tick).
-    f: [[T; N_VAR]; 2],
-    x_unc: [[T; N_VAR]; 2],
-    b: [[T; N_CON]; 2],
-    p2_coef: [[T; ROW_REACH]; 2],
+    /// right-hand sides and the footstep coefficients of each sample's COP rows (the only part
+    /// of the rows that changes per tick).
+    f: [[T; V]; 2],
+    x_unc: [[T; V]; 2],
+    b: [[T; C]; 2],
+    step_coef: [StepCoefficients<T>; 2],
     /// The inputs of the last plan, to rebuild its paper-form QP on demand.
     last_inputs: Option<([AxisInput<T>; 2], SampleRegions)>,
-    last: [Option<Solution<T, N_VAR, N_CON>>; 2],
+    last: [Option<Solution<T, V, C>>; 2],
 }
+
+/// A planner with two footsteps of lookahead (M = 2).
+pub type StepPlanner2<T> = StepPlanner<T, N_VAR2, N_CON2>;
+
+/// Per COP row, the coefficient of each footstep in the row's region centre.
+pub type StepCoefficients<T> = [[T; MAX_STEPS]; ROW_REACH];
 
 /// Whether the solver gets H⁻¹ for its short step directions (H⁻¹n − J₁d₁): in the capture form
 /// and in double precision only. In f32 the difference loses enough digits to misjudge nearly
@@ -339,13 +425,12 @@ const fn const_dot<const N: usize>(a: &[f64; N], b: &[f64; N]) -> f64 {
 }
 
 /// H_y⁻¹ = J₀J₀ᵀ from the generated factor (f64, at compile time).
-const fn capture_inverse() -> [[f64; N_VAR]; N_VAR] {
-    let j = &g::CAPTURE_INV_CHOL;
-    let mut w = [[0.0; N_VAR]; N_VAR];
+const fn capture_inverse<const V: usize>(j: &[[f64; V]; V]) -> [[f64; V]; V] {
+    let mut w = [[0.0; V]; V];
     let mut i = 0;
-    while i < N_VAR {
+    while i < V {
         let mut k = 0;
-        while k < N_VAR {
+        while k < V {
             w[i][k] = const_dot(&j[i], &j[k]);
             k += 1;
         }
@@ -354,12 +439,12 @@ const fn capture_inverse() -> [[f64; N_VAR]; N_VAR] {
     w
 }
 
-const fn const_transpose(m: &[[f64; N_VAR]; N_VAR]) -> [[f64; N_VAR]; N_VAR] {
-    let mut out = [[0.0; N_VAR]; N_VAR];
+const fn const_transpose<const V: usize>(m: &[[f64; V]; V]) -> [[f64; V]; V] {
+    let mut out = [[0.0; V]; V];
     let mut i = 0;
-    while i < N_VAR {
+    while i < V {
         let mut j = 0;
-        while j < N_VAR {
+        while j < V {
             out[j][i] = m[i][j];
             j += 1;
         }
@@ -368,37 +453,63 @@ const fn const_transpose(m: &[[f64; N_VAR]; N_VAR]) -> [[f64; N_VAR]; N_VAR] {
     out
 }
 
-/// The f64 tables, in flash.
-pub static TABLES_F64: Tables<f64> = {
-    let w = capture_inverse();
-    let mut first = [0.0; N_VAR];
+/// A generated reference map (one column per footstep of its lookahead) widened to
+/// [`MAX_STEPS`] columns, the missing ones zero.
+const fn ref_columns<const V: usize, const M: usize>(m: &[[f64; M]; V]) -> [[f64; MAX_STEPS]; V] {
+    let mut out = [[0.0; MAX_STEPS]; V];
     let mut i = 0;
-    while i < N_VAR {
-        first[i] = const_dot(&w[i], &g::CAPTURE_FIRST_COP_ROW);
+    while i < V {
+        let mut j = 0;
+        while j < M {
+            out[i][j] = m[i][j];
+            j += 1;
+        }
         i += 1;
     }
-    Tables {
-        hessian: g::HESSIAN,
-        inv_chol_cols: const_transpose(&g::HESSIAN_INV_CHOL),
-        grad_state: g::GRAD_STATE,
-        grad_stance: g::GRAD_STANCE,
-        grad_ref: g::GRAD_REF,
-        abar: g::A_BAR,
-        bbar: g::B_BAR,
-        cap_hessian: g::CAPTURE_HESSIAN,
-        cap_inv_chol_cols: const_transpose(&g::CAPTURE_INV_CHOL),
-        cap_grad_state: g::CAPTURE_GRAD_STATE,
-        cap_grad_stance: g::CAPTURE_GRAD_STANCE,
-        cap_grad_ref: g::CAPTURE_GRAD_REF,
-        cap_first_row: g::CAPTURE_FIRST_COP_ROW,
-        cap_inv: w,
-        cap_inv_first_row: first,
-        cap_unc: (
-            g::CAPTURE_UNC_STATE,
-            g::CAPTURE_UNC_STANCE,
-            g::CAPTURE_UNC_REF,
-        ),
-    }
+    out
+}
+
+/// The f64 [`Tables`] of one generated lookahead module.
+macro_rules! f64_tables {
+    ($m:ident) => {{
+        let w = capture_inverse(&g::$m::CAPTURE_INV_CHOL);
+        let mut first = [0.0; g::$m::N_VAR_AXIS];
+        let mut i = 0;
+        while i < g::$m::N_VAR_AXIS {
+            first[i] = const_dot(&w[i], &g::$m::CAPTURE_FIRST_COP_ROW);
+            i += 1;
+        }
+        Tables {
+            hessian: g::$m::HESSIAN,
+            inv_chol_cols: const_transpose(&g::$m::HESSIAN_INV_CHOL),
+            grad_state: g::$m::GRAD_STATE,
+            grad_stance: g::$m::GRAD_STANCE,
+            grad_ref: ref_columns(&g::$m::GRAD_REF),
+            cap_hessian: g::$m::CAPTURE_HESSIAN,
+            cap_inv_chol_cols: const_transpose(&g::$m::CAPTURE_INV_CHOL),
+            cap_grad_state: g::$m::CAPTURE_GRAD_STATE,
+            cap_grad_stance: g::$m::CAPTURE_GRAD_STANCE,
+            cap_grad_ref: ref_columns(&g::$m::CAPTURE_GRAD_REF),
+            cap_first_row: g::$m::CAPTURE_FIRST_COP_ROW,
+            cap_inv: w,
+            cap_inv_first_row: first,
+            cap_unc: (
+                g::$m::CAPTURE_UNC_STATE,
+                g::$m::CAPTURE_UNC_STANCE,
+                ref_columns(&g::$m::CAPTURE_UNC_REF),
+            ),
+        }
+    }};
+}
+
+/// The f64 tables, one footstep of lookahead, in flash.
+pub static TABLES_F64: Tables<f64, N_VAR> = f64_tables!(m1);
+/// The f64 tables, two footsteps of lookahead, in flash.
+pub static TABLES2_F64: Tables<f64, N_VAR2> = f64_tables!(m2);
+/// Ā and B̄ in f64, in flash.
+pub static PREDICTION_F64: Prediction<f64> = Prediction {
+    abar: g::A_BAR,
+    bbar: g::B_BAR,
 };
 
 const fn f32_vector<const N: usize>(v: &[f64; N]) -> [f32; N] {
@@ -421,31 +532,38 @@ const fn f32_matrix<const R: usize, const C: usize>(m: &[[f64; C]; R]) -> [[f32;
     out
 }
 
-/// The f32 tables (each value the f64 table's rounded once), in flash.
-pub static TABLES_F32: Tables<f32> = {
-    let t = &TABLES_F64;
+/// The f32 tables of an f64 set: each value the f64 table's, rounded once.
+const fn f32_tables<const V: usize>(t: &Tables<f64, V>) -> Tables<f32, V> {
     Tables {
         hessian: f32_matrix(&t.hessian),
         inv_chol_cols: f32_matrix(&t.inv_chol_cols),
         grad_state: f32_matrix(&t.grad_state),
         grad_stance: f32_vector(&t.grad_stance),
-        grad_ref: f32_vector(&t.grad_ref),
-        abar: f32_matrix(&t.abar),
-        bbar: f32_matrix(&t.bbar),
+        grad_ref: f32_matrix(&t.grad_ref),
         cap_hessian: f32_matrix(&t.cap_hessian),
         cap_inv_chol_cols: f32_matrix(&t.cap_inv_chol_cols),
         cap_grad_state: f32_matrix(&t.cap_grad_state),
         cap_grad_stance: f32_vector(&t.cap_grad_stance),
-        cap_grad_ref: f32_vector(&t.cap_grad_ref),
+        cap_grad_ref: f32_matrix(&t.cap_grad_ref),
         cap_first_row: f32_vector(&t.cap_first_row),
         cap_inv: f32_matrix(&t.cap_inv),
         cap_inv_first_row: f32_vector(&t.cap_inv_first_row),
         cap_unc: (
             f32_matrix(&t.cap_unc.0),
             f32_vector(&t.cap_unc.1),
-            f32_vector(&t.cap_unc.2),
+            f32_matrix(&t.cap_unc.2),
         ),
     }
+}
+
+/// The f32 tables, one footstep of lookahead, in flash.
+pub static TABLES_F32: Tables<f32, N_VAR> = f32_tables(&TABLES_F64);
+/// The f32 tables, two footsteps of lookahead, in flash.
+pub static TABLES2_F32: Tables<f32, N_VAR2> = f32_tables(&TABLES2_F64);
+/// Ā and B̄ in f32, in flash.
+pub static PREDICTION_F32: Prediction<f32> = Prediction {
+    abar: f32_matrix(&PREDICTION_F64.abar),
+    bbar: f32_matrix(&PREDICTION_F64.bbar),
 };
 
 /// +1 for the upper-bound row of a pair (even index), −1 for the lower one.
@@ -453,30 +571,52 @@ fn row_sign<T: Real>(i: usize) -> T {
     if i.is_multiple_of(2) { T::ONE } else { -T::ONE }
 }
 
-/// One axis' QP rows, structured: row 2k is w_k − c_2k p₂ ≤ b_2k and row 2k+1 is
-/// −(w_k − c_2k+1 p₂) ≤ b_2k+1 (w_k the COP displacement at sample k+1, c_i the row's p₂
-/// coefficient: 1 on the bound that the landed foot sets after touchdown, else 0), rows 2N and
-/// 2N+1 bound p₂. In the paper form w_k = Σ_{j≤k} u_j; in the capture form
-/// w₀ = tᵀy and w_k = y_k. A violation scan is O(N) and a normal in the J basis O(N) (O(N²) for
-/// the capture form's first row and for the paper form's cumulative sums).
+/// One axis' QP rows, structured. With w_k the COP displacement at sample k+1 and p_j the
+/// footsteps (variable N + j), COP row 2k is w_k − Σ_j c_2k,j p_j ≤ b_2k and row 2k+1 is
+/// −(w_k − Σ_j c_2k+1,j p_j) ≤ b_2k+1 (c the rows' footstep coefficients: the weight of a
+/// planned foot in the centre of the sample's region); reach rows 2N + 2j and 2N + 2j + 1 bound
+/// ±d_j, the step d₀ = p₂ (the stance foot's position is in b) and d_j = p_{j+2} − p_{j+1} for the
+/// steps after it. In the paper form w_k = Σ_{j≤k} u_j; in the capture form w₀ = tᵀy and
+/// w_k = y_k. A violation scan is O(N·M) and a normal in the J basis O(N) (O(N²) for the
+/// capture form's first row and for the paper form's cumulative sums).
 #[derive(Debug, Clone, Copy)]
-pub struct AxisRows<'a, T> {
+pub struct AxisRows<'a, T, const V: usize = N_VAR, const C: usize = N_CON> {
     /// The variables the rows are written in.
     pub formulation: Formulation,
     /// Capture form: w₀ = tᵀy.
-    pub first_row: &'a [T; N_VAR],
+    pub first_row: &'a [T; V],
     /// Capture form: H_y⁻¹t, so that [`Constraints::minus_inv_times`] on the dense first row is
     /// O(N) (it must then be called with H_y⁻¹, as the solver does).
-    pub first_row_times_inv: &'a [T; N_VAR],
-    /// c_i per COP row.
-    pub p2_coef: &'a [T; ROW_REACH],
+    pub first_row_times_inv: &'a [T; V],
+    /// c_i,j per COP row i and footstep j.
+    pub step_coef: &'a StepCoefficients<T>,
     /// Right-hand sides.
-    pub b: &'a [T; N_CON],
+    pub b: &'a [T; C],
 }
 
-impl<T: Real> AxisRows<'_, T> {
+/// What one constraint row constrains (before its sign).
+#[derive(Debug, Clone, Copy)]
+enum RowKind {
+    /// w_k − Σ_j c_j p_j, for sample index k.
+    Cop(usize),
+    /// d_j: footstep j minus the one before it (the stance foot, a constant, for j = 0).
+    Reach(usize),
+}
+
+impl<T: Real, const V: usize, const C: usize> AxisRows<'_, T, V, C> {
+    /// Footsteps M.
+    const STEPS: usize = V - N_HORIZON;
+
+    fn kind(i: usize) -> RowKind {
+        if i >= ROW_REACH {
+            RowKind::Reach(((i - ROW_REACH) / 2).min(Self::STEPS - 1))
+        } else {
+            RowKind::Cop((i / 2).min(N_HORIZON - 1))
+        }
+    }
+
     /// w_k(x) for every sample.
-    fn cop_displacements(&self, x: &[T; N_VAR]) -> [T; N_HORIZON] {
+    fn cop_displacements(&self, x: &[T; V]) -> [T; N_HORIZON] {
         let mut w = [T::ZERO; N_HORIZON];
         match self.formulation {
             Formulation::Paper => {
@@ -493,30 +633,65 @@ impl<T: Real> AxisRows<'_, T> {
         }
         w
     }
+
+    /// Σ_j c_i,j p_j for COP row i.
+    fn step_part(&self, i: usize, x: &[T; V]) -> T {
+        let c = self
+            .step_coef
+            .get(i)
+            .copied()
+            .unwrap_or([T::ZERO; MAX_STEPS]);
+        (0..Self::STEPS).fold(T::ZERO, |a, j| a + c[j] * x[N_HORIZON + j])
+    }
+
+    /// d_j(x).
+    fn step_length(x: &[T; V], j: usize) -> T {
+        if j == 0 {
+            x[N_HORIZON]
+        } else {
+            x[N_HORIZON + j] - x[N_HORIZON + j - 1]
+        }
+    }
+
+    /// Row i's unsigned functional of x (w_k − Σ c p, or d_j).
+    fn functional(&self, i: usize, x: &[T; V]) -> T {
+        match Self::kind(i) {
+            RowKind::Reach(j) => Self::step_length(x, j),
+            RowKind::Cop(k) => {
+                let wk = match self.formulation {
+                    Formulation::Paper => x.iter().take(k + 1).fold(T::ZERO, |a, v| a + *v),
+                    Formulation::Capture if k == 0 => dot(self.first_row, x),
+                    Formulation::Capture => x[k],
+                };
+                wk - self.step_part(i, x)
+            }
+        }
+    }
 }
 
-impl<T: Real> Constraints<T, N_VAR, N_CON> for AxisRows<'_, T> {
-    fn violations(&self, x: &[T; N_VAR], out: &mut [T; N_CON]) {
+impl<T: Real, const V: usize, const C: usize> Constraints<T, V, C> for AxisRows<'_, T, V, C> {
+    fn violations(&self, x: &[T; V], out: &mut [T; C]) {
         let w = self.cop_displacements(x);
-        let p2 = x[N_HORIZON];
         for k in 0..N_HORIZON {
-            out[2 * k] = w[k] - self.p2_coef[2 * k] * p2 - self.b[2 * k];
-            out[2 * k + 1] = self.p2_coef[2 * k + 1] * p2 - w[k] - self.b[2 * k + 1];
+            out[2 * k] = w[k] - self.step_part(2 * k, x) - self.b[2 * k];
+            out[2 * k + 1] = self.step_part(2 * k + 1, x) - w[k] - self.b[2 * k + 1];
         }
-        out[ROW_REACH] = p2 - self.b[ROW_REACH];
-        out[ROW_REACH + 1] = -p2 - self.b[ROW_REACH + 1];
+        for j in 0..Self::STEPS {
+            let d = Self::step_length(x, j);
+            out[ROW_REACH + 2 * j] = d - self.b[ROW_REACH + 2 * j];
+            out[ROW_REACH + 2 * j + 1] = -d - self.b[ROW_REACH + 2 * j + 1];
+        }
     }
 
     fn most_violated(
         &self,
-        x: &[T; N_VAR],
-        active: &[bool; N_CON],
+        x: &[T; V],
+        active: &[bool; C],
         tol: T,
-        _scratch: &mut [T; N_CON],
+        _scratch: &mut [T; C],
     ) -> Option<(usize, T)> {
         // One pass: per sample w_k against both of its bounds, then the reach rows.
         let w = self.cop_displacements(x);
-        let p2 = x[N_HORIZON];
         let mut worst = None;
         let mut worst_v = tol;
         let mut consider = |i: usize, v: T| {
@@ -526,80 +701,86 @@ impl<T: Real> Constraints<T, N_VAR, N_CON> for AxisRows<'_, T> {
             }
         };
         for k in 0..N_HORIZON {
-            consider(2 * k, w[k] - self.p2_coef[2 * k] * p2 - self.b[2 * k]);
+            consider(2 * k, w[k] - self.step_part(2 * k, x) - self.b[2 * k]);
             consider(
                 2 * k + 1,
-                self.p2_coef[2 * k + 1] * p2 - w[k] - self.b[2 * k + 1],
+                self.step_part(2 * k + 1, x) - w[k] - self.b[2 * k + 1],
             );
         }
-        consider(ROW_REACH, p2 - self.b[ROW_REACH]);
-        consider(ROW_REACH + 1, -p2 - self.b[ROW_REACH + 1]);
+        for j in 0..Self::STEPS {
+            let d = Self::step_length(x, j);
+            consider(ROW_REACH + 2 * j, d - self.b[ROW_REACH + 2 * j]);
+            consider(ROW_REACH + 2 * j + 1, -d - self.b[ROW_REACH + 2 * j + 1]);
+        }
         worst.map(|i| (i, worst_v))
     }
 
-    fn row_dot(&self, i: usize, x: &[T; N_VAR]) -> T {
-        let sign = row_sign::<T>(i);
-        if i >= ROW_REACH {
-            return sign * x[N_HORIZON];
-        }
-        let k = (i / 2).min(N_HORIZON - 1);
-        let wk = match self.formulation {
-            Formulation::Paper => x.iter().take(k + 1).fold(T::ZERO, |a, v| a + *v),
-            Formulation::Capture if k == 0 => dot(self.first_row, x),
-            Formulation::Capture => x[k],
-        };
-        sign * (wk - self.p2_coef[i] * x[N_HORIZON])
+    fn row_dot(&self, i: usize, x: &[T; V]) -> T {
+        row_sign::<T>(i) * self.functional(i, x)
     }
 
-    fn normal_in_basis(&self, i: usize, cols: &[[T; N_VAR]], d: &mut [T]) {
+    fn normal_in_basis(&self, i: usize, cols: &[[T; V]], d: &mut [T]) {
         // The row's shape is decided once, not per column.
         let neg = -row_sign::<T>(i);
         let pairs = d.iter_mut().zip(cols.iter());
-        if i >= ROW_REACH {
-            pairs.for_each(|(dk, col)| *dk = neg * col[N_HORIZON]);
-            return;
-        }
-        let k = (i / 2).min(N_HORIZON - 1);
-        let c = self.p2_coef.get(i).copied().unwrap_or(T::ZERO);
-        match self.formulation {
-            Formulation::Capture if k == 0 => {
-                pairs.for_each(|(dk, col)| {
-                    *dk = neg * (dot(self.first_row, col) - c * col[N_HORIZON])
-                });
+        let k = match Self::kind(i) {
+            RowKind::Reach(j) => {
+                pairs.for_each(|(dk, col)| *dk = neg * Self::step_length(col, j));
+                return;
             }
+            RowKind::Cop(k) => k,
+        };
+        match self.formulation {
+            Formulation::Capture if k == 0 => pairs.for_each(|(dk, col)| {
+                *dk = neg * (dot(self.first_row, col) - self.step_part(i, col))
+            }),
             Formulation::Capture => {
-                pairs.for_each(|(dk, col)| *dk = neg * (col[k] - c * col[N_HORIZON]))
+                pairs.for_each(|(dk, col)| *dk = neg * (col[k] - self.step_part(i, col)))
             }
             Formulation::Paper => pairs.for_each(|(dk, col)| {
                 let wk = col.iter().take(k + 1).fold(T::ZERO, |a, v| a + *v);
-                *dk = neg * (wk - c * col[N_HORIZON]);
+                *dk = neg * (wk - self.step_part(i, col));
             }),
         }
     }
 
-    fn minus_inv_times(&self, i: usize, cols: &[[T; N_VAR]; N_VAR], out: &mut [T; N_VAR]) {
-        fn add<T: Real>(acc: &mut [T; N_VAR], v: &[T; N_VAR], c: T) {
+    fn minus_inv_times(&self, i: usize, cols: &[[T; V]; V], out: &mut [T; V]) {
+        fn add<T: Real, const V: usize>(acc: &mut [T; V], v: &[T; V], c: T) {
             for (a, x) in acc.iter_mut().zip(v.iter()) {
                 *a += c * *x;
             }
         }
+        // H⁻¹n for the row's normal n (H⁻¹ symmetric: a combination of its rows).
         let sign = row_sign::<T>(i);
-        let mut acc = [T::ZERO; N_VAR];
-        if i >= ROW_REACH {
-            add(&mut acc, &cols[N_HORIZON], T::ONE);
-        } else {
-            let k = (i / 2).min(N_HORIZON - 1);
-            match self.formulation {
-                Formulation::Paper => cols
-                    .iter()
-                    .take(k + 1)
-                    .for_each(|c| add(&mut acc, c, T::ONE)),
-                Formulation::Capture if k == 0 => add(&mut acc, self.first_row_times_inv, T::ONE),
-                Formulation::Capture => add(&mut acc, &cols[k], T::ONE),
+        let mut acc = [T::ZERO; V];
+        match Self::kind(i) {
+            RowKind::Reach(j) => {
+                add(&mut acc, &cols[N_HORIZON + j], T::ONE);
+                if j > 0 {
+                    add(&mut acc, &cols[N_HORIZON + j - 1], -T::ONE);
+                }
             }
-            let c = self.p2_coef.get(i).copied().unwrap_or(T::ZERO);
-            if c != T::ZERO {
-                add(&mut acc, &cols[N_HORIZON], -c);
+            RowKind::Cop(k) => {
+                match self.formulation {
+                    Formulation::Paper => cols
+                        .iter()
+                        .take(k + 1)
+                        .for_each(|c| add(&mut acc, c, T::ONE)),
+                    Formulation::Capture if k == 0 => {
+                        add(&mut acc, self.first_row_times_inv, T::ONE)
+                    }
+                    Formulation::Capture => add(&mut acc, &cols[k], T::ONE),
+                }
+                let c = self
+                    .step_coef
+                    .get(i)
+                    .copied()
+                    .unwrap_or([T::ZERO; MAX_STEPS]);
+                for (j, cj) in c.iter().enumerate().take(Self::STEPS) {
+                    if *cj != T::ZERO {
+                        add(&mut acc, &cols[N_HORIZON + j], -*cj);
+                    }
+                }
             }
         }
         for (o, a) in out.iter_mut().zip(acc.iter()) {
@@ -612,35 +793,38 @@ impl<T: Real> Constraints<T, N_VAR, N_CON> for AxisRows<'_, T> {
     }
 
     fn is_finite(&self) -> bool {
-        all_finite(self.b) && all_finite(self.p2_coef)
+        all_finite(self.b) && self.step_coef.iter().all(|c| all_finite(c))
     }
 }
 
 /// One axis' QP in the paper's variables, dense: minimise ½zᵀHz + fᵀz s.t. A z ≤ b.
 #[derive(Debug, Clone, PartialEq)]
-pub struct PaperQp<T> {
+pub struct PaperQp<T, const V: usize = N_VAR, const C: usize = N_CON> {
     /// Linear term.
-    pub f: [T; N_VAR],
+    pub f: [T; V],
     /// Constraint matrix.
-    pub a: [[T; N_VAR]; N_CON],
+    pub a: [[T; V]; C],
     /// Right-hand side.
-    pub b: [T; N_CON],
+    pub b: [T; C],
 }
 
 /// The variables the planner's QP is solved in. Both describe the same QP (same minimiser, same
 /// constraint rows in the same order, same multipliers); they differ in conditioning.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Formulation {
-    /// The paper's z = (u₀ … u_{N−1}, p₂). cond(H) ≈ 1.7e8 (ZOH): fine in f64, not in f32.
+    /// The paper's z = (u₀ … u_{N−1}, p₂ …). cond(H) ≈ 1.7e8 (ZOH, M = 1; 1.2e9 for M = 2): fine
+    /// in f64, not in f32.
     Paper,
-    /// The capture-point variables y = (ξ̃_N, w₂ … w_N, p₂) of `codegen::condense::CaptureForm`:
-    /// the LIPM's unstable mode isolated in one coordinate, cond(H_y) ≈ 26, and the COP rows
-    /// sparse (bounds on w₂ … w_N, one dense row for w₁).
+    /// The capture-point variables y = (ξ̃_N, w₂ … w_N, p₂ …) of `codegen::condense::CaptureForm`:
+    /// the LIPM's unstable mode isolated in one coordinate, cond(H_y) ≈ 26 (84 for M = 2), and
+    /// the COP rows sparse (bounds on w₂ … w_N, one dense row for w₁).
     #[default]
     Capture,
 }
 
-impl<T: Real> Default for StepPlanner<T> {
+impl<T: PlannerFloat + Lookahead<V>, const V: usize, const C: usize> Default
+    for StepPlanner<T, V, C>
+{
     fn default() -> Self {
         Self::new()
     }
@@ -652,14 +836,19 @@ struct AxisInput<T> {
     s0: [T; NS],
     swing: T,
     stance: T,
-    reference: T,
-    /// Reach bounds on p₂: (lower, upper).
-    reach: (T, T),
+    /// Per footstep its reference (eq. 15's p_ref).
+    reference: [T; MAX_STEPS],
+    /// Per footstep bounds on its step d_j: (lower, upper).
+    reach: [(T, T); MAX_STEPS],
     half: T,
+    /// The final double support is between two planned footsteps (a two-step plan), not between
+    /// the stance foot and the first footstep.
+    final_between_footsteps: bool,
 }
 
-/// Per sample: its phase and, after touchdown, the stance foot's weight λ of the COP region
-/// λ·p₁ + (1 − λ)·p₂ ± Δ (see [`StepPlanner::stance_weights`]).
+/// Per sample: its phase and, after the last touchdown, the weight λ of the foot that was
+/// standing before it in the COP region λ·p_prev + (1 − λ)·p_last ± Δ (see
+/// [`StepPlanner::stance_weights`]).
 type SampleRegions = ([Phase; N_HORIZON], [f64; N_HORIZON]);
 
 /// The capture-point offset b of an external force `force_n` as the plan's model sees it: a
@@ -676,23 +865,30 @@ pub fn force_offset_m(force_n: f64) -> f64 {
     force_n / (g::MASS_KG * g::OMEGA_SQ) * fade
 }
 
-impl<T: Real> StepPlanner<T> {
+impl<T: PlannerFloat + Lookahead<V>, const V: usize, const C: usize> StepPlanner<T, V, C> {
+    /// Footsteps of lookahead M.
+    pub const STEPS: usize = V - N_HORIZON;
+    /// The shape is one the rows describe: 1 ≤ M ≤ [`MAX_STEPS`], two rows per variable.
+    const SHAPE_OK: () = assert!(V > N_HORIZON && V - N_HORIZON <= MAX_STEPS && C == 2 * V);
+
     /// A planner over the generated constants, with the configured iteration cap.
     pub fn new() -> Self {
+        let () = Self::SHAPE_OK;
         let settings = Settings {
             max_iterations: g::QP_MAX_ITERATIONS,
             ..Settings::default()
         };
         StepPlanner {
-            t: T::planner_tables(),
+            t: <T as Lookahead<V>>::tables(),
+            pred: T::prediction(),
             formulation: Formulation::default(),
             settings,
             schedule: StepSchedule::CONFIGURED,
             solver: [DualActiveSet::new(), DualActiveSet::new()],
-            f: [[T::ZERO; N_VAR]; 2],
-            x_unc: [[T::ZERO; N_VAR]; 2],
-            b: [[T::ZERO; N_CON]; 2],
-            p2_coef: [[T::ZERO; ROW_REACH]; 2],
+            f: [[T::ZERO; V]; 2],
+            x_unc: [[T::ZERO; V]; 2],
+            b: [[T::ZERO; C]; 2],
+            step_coef: [[[T::ZERO; MAX_STEPS]; ROW_REACH]; 2],
             last_inputs: None,
             last: [None, None],
         }
@@ -724,22 +920,22 @@ impl<T: Real> StepPlanner<T> {
     }
 
     /// The paper-form condensed Hessian H (both axes).
-    pub fn hessian(&self) -> &[[T; N_VAR]; N_VAR] {
+    pub fn hessian(&self) -> &[[T; V]; V] {
         &self.t.hessian
     }
 
-    /// The last plan's QP for `axis` (0 = x, 1 = y) in the paper's variables z = (u, p₂), dense,
-    /// with Hessian [`Self::hessian`]; `None` before the first plan. Rebuilt on demand (the
-    /// planner solves it in structured form, possibly in other variables).
-    pub fn paper_qp(&self, axis: usize) -> Option<PaperQp<T>> {
+    /// The last plan's QP for `axis` (0 = x, 1 = y) in the paper's variables z = (u, p₂ …),
+    /// dense, with Hessian [`Self::hessian`]; `None` before the first plan. Rebuilt on demand
+    /// (the planner solves it in structured form, possibly in other variables).
+    pub fn paper_qp(&self, axis: usize) -> Option<PaperQp<T, V, C>> {
         let (inputs, phases) = self.last_inputs?;
         let inp = inputs.get(axis)?;
         let mut out = PaperQp {
-            f: [T::ZERO; N_VAR],
-            a: [[T::ZERO; N_VAR]; N_CON],
-            b: [T::ZERO; N_CON],
+            f: [T::ZERO; V],
+            a: [[T::ZERO; V]; C],
+            b: [T::ZERO; C],
         };
-        let mut coef = [T::ZERO; ROW_REACH];
+        let mut coef = [[T::ZERO; MAX_STEPS]; ROW_REACH];
         Self::fill_rows(inp, &phases, &mut out.b, &mut coef);
         Self::fill_gradient(
             &self.t.grad_state,
@@ -753,44 +949,88 @@ impl<T: Real> StepPlanner<T> {
                 out.a[2 * k][j] = T::ONE;
                 out.a[2 * k + 1][j] = -T::ONE;
             }
-            out.a[2 * k][N_HORIZON] = -coef[2 * k];
-            out.a[2 * k + 1][N_HORIZON] = coef[2 * k + 1];
+            for j in 0..Self::STEPS {
+                out.a[2 * k][N_HORIZON + j] = -coef[2 * k][j];
+                out.a[2 * k + 1][N_HORIZON + j] = coef[2 * k + 1][j];
+            }
         }
-        out.a[ROW_REACH][N_HORIZON] = T::ONE;
-        out.a[ROW_REACH + 1][N_HORIZON] = -T::ONE;
+        for j in 0..Self::STEPS {
+            let (up, lo) = (ROW_REACH + 2 * j, ROW_REACH + 2 * j + 1);
+            out.a[up][N_HORIZON + j] = T::ONE;
+            out.a[lo][N_HORIZON + j] = -T::ONE;
+            if j > 0 {
+                out.a[up][N_HORIZON + j - 1] = -T::ONE;
+                out.a[lo][N_HORIZON + j - 1] = T::ONE;
+            }
+        }
+        Some(out)
+    }
+
+    /// The COP region (lo, hi) of every sample of `plan` (the last plan) per axis, with its
+    /// footsteps filled in: what the rows asked of the planned COP. `None` before the first plan.
+    pub fn cop_regions(&self, plan: &Plan<T, V>) -> Option<[[(T, T); N_HORIZON]; 2]> {
+        let (inputs, (phases, weights)) = self.last_inputs?;
+        let mut out = [[(T::ZERO, T::ZERO); N_HORIZON]; 2];
+        for (axis, inp) in inputs.iter().enumerate() {
+            let feet = &plan.decision[axis][N_HORIZON..];
+            for k in 0..N_HORIZON {
+                let (lo, hi, c) = Self::cop_bounds(inp, phases[k], weights[k]);
+                let shift = c.iter().zip(feet).fold(T::ZERO, |a, (c, p)| a + *c * *p);
+                out[axis][k] = (lo + shift, hi + shift);
+            }
+        }
         Some(out)
     }
 
     /// The two per-axis QPs of the last plan exactly as the solver saw them (active formulation).
-    pub fn problems(&self) -> [Problem<'_, T, N_VAR, AxisRows<'_, T>>; 2] {
+    pub fn problems(&self) -> [Problem<'_, T, V, AxisRows<'_, T, V, C>>; 2] {
         [0, 1].map(|axis| self.problem(axis))
     }
 
-    fn problem(&self, axis: usize) -> Problem<'_, T, N_VAR, AxisRows<'_, T>> {
+    fn problem(&self, axis: usize) -> Problem<'_, T, V, AxisRows<'_, T, V, C>> {
         let axis = axis.min(1);
-        let (hessian, inv_chol_cols) = match self.formulation {
-            Formulation::Paper => (&self.t.hessian, &self.t.inv_chol_cols),
-            Formulation::Capture => (&self.t.cap_hessian, &self.t.cap_inv_chol_cols),
+        Self::problem_of(
+            self.t,
+            self.formulation,
+            &self.f[axis],
+            &self.x_unc[axis],
+            &self.step_coef[axis],
+            &self.b[axis],
+        )
+    }
+
+    /// One axis' problem from its parts (disjoint borrows of the planner's fields).
+    fn problem_of<'a>(
+        t: &'static Tables<T, V>,
+        formulation: Formulation,
+        f: &'a [T; V],
+        x_unc: &'a [T; V],
+        step_coef: &'a StepCoefficients<T>,
+        b: &'a [T; C],
+    ) -> Problem<'a, T, V, AxisRows<'a, T, V, C>> {
+        let (hessian, inv_chol_cols) = match formulation {
+            Formulation::Paper => (&t.hessian, &t.inv_chol_cols),
+            Formulation::Capture => (&t.cap_hessian, &t.cap_inv_chol_cols),
         };
         Problem {
             hessian,
             inv_chol_cols,
-            f: &self.f[axis],
-            unconstrained: (self.formulation == Formulation::Capture).then_some(&self.x_unc[axis]),
-            hessian_inv: short_directions::<T>(self.formulation).then_some(&self.t.cap_inv),
+            f,
+            unconstrained: (formulation == Formulation::Capture).then_some(x_unc),
+            hessian_inv: short_directions::<T>(formulation).then_some(&t.cap_inv),
             rows: AxisRows {
-                formulation: self.formulation,
-                first_row: &self.t.cap_first_row,
-                first_row_times_inv: &self.t.cap_inv_first_row,
-                p2_coef: &self.p2_coef[axis],
-                b: &self.b[axis],
+                formulation,
+                first_row: &t.cap_first_row,
+                first_row_times_inv: &t.cap_inv_first_row,
+                step_coef,
+                b,
             },
         }
     }
 
     /// The last solution for `axis` (0 = x, 1 = y), in the active formulation's variables (its
     /// multipliers and active set are the same in every formulation).
-    pub fn last_solution(&self, axis: usize) -> Option<&Solution<T, N_VAR, N_CON>> {
+    pub fn last_solution(&self, axis: usize) -> Option<&Solution<T, V, C>> {
         self.last.get(axis)?.as_ref()
     }
 
@@ -806,7 +1046,8 @@ impl<T: Real> StepPlanner<T> {
         Ok(())
     }
 
-    /// The phase of each horizon sample k = 1..N for a step that began `elapsed_s` ago.
+    /// The phase of each horizon sample k = 1..N for a step that began `elapsed_s` ago. A
+    /// two-step plan's second step follows the first's touchdown ([`StepSchedule::second_step`]).
     pub fn phases(&self, mode: StepMode, elapsed_s: T) -> [Phase; N_HORIZON] {
         let mut out = [Phase::DoubleSupport; N_HORIZON];
         match mode {
@@ -816,6 +1057,8 @@ impl<T: Real> StepPlanner<T> {
         }
         let t = g::TIMESTEP_S;
         let (lift, touch) = (self.schedule.liftoff_s, self.schedule.touchdown_s);
+        let (lift2, touch2) = self.schedule.second_step();
+        let two = Self::STEPS >= 2;
         let e = elapsed_s.to_f64();
         for (k, ph) in out.iter_mut().enumerate() {
             let tau = e + (k + 1) as f64 * t;
@@ -823,6 +1066,10 @@ impl<T: Real> StepPlanner<T> {
                 Phase::DoubleSupport
             } else if tau < touch - PHASE_EPS_S {
                 Phase::SingleSupport
+            } else if two && tau <= lift2 + PHASE_EPS_S {
+                Phase::StepDoubleSupport
+            } else if two && tau < touch2 - PHASE_EPS_S {
+                Phase::SecondSingleSupport
             } else {
                 Phase::FinalDoubleSupport
             };
@@ -857,6 +1104,9 @@ impl<T: Real> StepPlanner<T> {
         if gap_y > g::MAX_STEP_WIDTH_M || gap_x.abs() > g::MAX_STEP_LENGTH_M {
             return Err(PlanError::FeetOutOfReach);
         }
+        if Self::STEPS >= 2 && req.mode != StepMode::Step {
+            return Err(PlanError::NothingToLookAhead);
+        }
         let e = req.elapsed_s.to_f64();
         let last = match req.mode {
             StepMode::NoStep => f64::INFINITY,
@@ -870,67 +1120,87 @@ impl<T: Real> StepPlanner<T> {
     }
 
     /// Plans from scratch (cold-started QPs).
-    pub fn plan(&mut self, req: &PlanRequest<T>) -> Result<Plan<T>, PlanError> {
+    pub fn plan(&mut self, req: &PlanRequest<T>) -> Result<Plan<T, V>, PlanError> {
         self.plan_inner(req, false)
     }
 
     /// Plans, warm-starting each axis' QP from the active set of the previous plan.
-    pub fn replan(&mut self, req: &PlanRequest<T>) -> Result<Plan<T>, PlanError> {
+    pub fn replan(&mut self, req: &PlanRequest<T>) -> Result<Plan<T, V>, PlanError> {
         self.plan_inner(req, true)
     }
 
-    fn plan_inner(&mut self, req: &PlanRequest<T>, warm: bool) -> Result<Plan<T>, PlanError> {
-        self.check(req)?;
-        let phases = self.phases(req.mode, req.elapsed_s);
-        let sched: SampleRegions = (phases, self.stance_weights(req));
+    /// The per-axis inputs of a checked request: the feet, the references and the reach bounds
+    /// of every footstep. The second footstep (M = 2) is the stance foot's next position: its
+    /// reference is the stance foot moved as the first footstep's reference moves the swing
+    /// foot, and it lands on its own side of p₂. Not stepping (or landed; one footstep only), p₂
+    /// is pinned where the swing foot is.
+    fn axis_inputs(req: &PlanRequest<T>) -> [AxisInput<T>; 2] {
         let (swing, stance) = match req.swing {
             Side::Left => (req.left_foot_m, req.right_foot_m),
             Side::Right => (req.right_foot_m, req.left_foot_m),
         };
         let c = |v: f64| T::from_f64(v);
-        let reach_x = (
-            stance[0] - c(g::MAX_STEP_LENGTH_M),
-            stance[0] + c(g::MAX_STEP_LENGTH_M),
+        let (len, wmin, wmax) = (
+            c(g::MAX_STEP_LENGTH_M),
+            c(g::MIN_STEP_WIDTH_M),
+            c(g::MAX_STEP_WIDTH_M),
         );
-        let reach_y = match req.swing {
-            Side::Left => (
-                stance[1] + c(g::MIN_STEP_WIDTH_M),
-                stance[1] + c(g::MAX_STEP_WIDTH_M),
-            ),
-            Side::Right => (
-                stance[1] - c(g::MAX_STEP_WIDTH_M),
-                stance[1] - c(g::MIN_STEP_WIDTH_M),
-            ),
+        // Lateral step bounds (lower, upper) for a foot of side `s` landing beside `from`.
+        let lateral = |s: Side, from: T| match s {
+            Side::Left => (from + wmin, from + wmax),
+            Side::Right => (from - wmax, from - wmin),
         };
-        let states = [req.state.x.as_array(), req.state.y.as_array()];
-        let reaches = [reach_x, reach_y];
+        let stepping = req.mode == StepMode::Step;
         let halves = [c(g::COP_HALF_LENGTH_M), c(g::COP_HALF_WIDTH_M)];
-        let inputs: [AxisInput<T>; 2] = core::array::from_fn(|a| AxisInput {
-            s0: states[a],
-            swing: swing[a],
-            stance: stance[a],
-            reference: req.step_ref_m[a],
-            // Not stepping: p₂ is pinned to where the swing foot already is.
-            reach: if req.mode != StepMode::Step {
+        let states = [req.state.x.as_array(), req.state.y.as_array()];
+        core::array::from_fn(|a| {
+            let first = if !stepping {
                 (swing[a], swing[a])
+            } else if a == 0 {
+                (stance[0] - len, stance[0] + len)
             } else {
-                reaches[a]
-            },
-            half: halves[a],
-        });
+                lateral(req.swing, stance[1])
+            };
+            let gap = stance[a] - swing[a];
+            let second = if !stepping {
+                (gap, gap)
+            } else if a == 0 {
+                (-len, len)
+            } else {
+                lateral(req.swing.other(), T::ZERO)
+            };
+            AxisInput {
+                s0: states[a],
+                swing: swing[a],
+                stance: stance[a],
+                reference: [req.step_ref_m[a], req.step_ref_m[a] + gap],
+                reach: [first, second],
+                half: halves[a],
+                final_between_footsteps: stepping && Self::STEPS >= 2,
+            }
+        })
+    }
+
+    fn plan_inner(&mut self, req: &PlanRequest<T>, warm: bool) -> Result<Plan<T, V>, PlanError> {
+        self.check(req)?;
+        let phases = self.phases(req.mode, req.elapsed_s);
+        let sched: SampleRegions = (phases, self.stance_weights(req));
+        let inputs = Self::axis_inputs(req);
         let mut plan = Plan {
             status: Status::Optimal,
             axis_status: [Status::Optimal; 2],
             footstep_m: [T::ZERO; 2],
+            second_footstep_m: None,
             cop_m: [[T::ZERO; N_HORIZON]; 2],
             com_m: [[T::ZERO; N_HORIZON]; 2],
             com_vel_mps: [[T::ZERO; N_HORIZON]; 2],
             phases,
             cop_increment_m: [[T::ZERO; N_HORIZON]; 2],
-            decision: [[T::ZERO; N_VAR]; 2],
+            decision: [[T::ZERO; V]; 2],
             iterations: [0; 2],
             objective: [T::ZERO; 2],
         };
+        let mut second = [T::ZERO; 2];
         self.last_inputs = Some((inputs, sched));
         for (axis, inp) in inputs.iter().enumerate() {
             let sol = self.solve_axis(axis, inp, &sched, warm);
@@ -942,6 +1212,7 @@ impl<T: Real> StepPlanner<T> {
             plan.iterations[axis] = sol.iterations;
             plan.objective[axis] = sol.objective;
             plan.footstep_m[axis] = x[N_HORIZON];
+            second[axis] = x[V - 1];
             plan.decision[axis] = x;
             let mut u = [T::ZERO; N_HORIZON];
             u.copy_from_slice(&x[..N_HORIZON]);
@@ -950,9 +1221,10 @@ impl<T: Real> StepPlanner<T> {
                 // Rows NS·k + (0, 1, 2) of X = Ā s₀ + B̄ u: COM, COM velocity, COP.
                 let mut s = [T::ZERO; 3];
                 for (r, v) in s.iter_mut().enumerate() {
-                    if let (Some(a), Some(b)) =
-                        (self.t.abar.get(NS * k + r), self.t.bbar.get(NS * k + r))
-                    {
+                    if let (Some(a), Some(b)) = (
+                        self.pred.abar.get(NS * k + r),
+                        self.pred.bbar.get(NS * k + r),
+                    ) {
                         *v = dot(a, &inp.s0) + dot(b, &u);
                     }
                 }
@@ -961,6 +1233,9 @@ impl<T: Real> StepPlanner<T> {
                 plan.cop_m[axis][k] = s[2];
             }
             self.last[axis] = Some(sol);
+        }
+        if Self::STEPS >= 2 {
+            plan.second_footstep_m = Some(second);
         }
         plan.status = if plan.axis_status[0] != Status::Optimal {
             plan.axis_status[0]
@@ -971,9 +1246,9 @@ impl<T: Real> StepPlanner<T> {
     }
 
     /// z = P y for the capture form, using P's structure: w₁ = tᵀy, w_k = y_k (k ≥ 2),
-    /// u₀ = w₁, u_k = w_{k+1} − w_k, p₂ = y_N.
-    fn capture_to_paper(&self, y: &[T; N_VAR]) -> [T; N_VAR] {
-        let mut z = [T::ZERO; N_VAR];
+    /// u₀ = w₁, u_k = w_{k+1} − w_k, footsteps unchanged.
+    fn capture_to_paper(&self, y: &[T; V]) -> [T; V] {
+        let mut z = [T::ZERO; V];
         let mut prev = T::ZERO;
         for k in 0..N_HORIZON {
             let w = if k == 0 {
@@ -984,43 +1259,53 @@ impl<T: Real> StepPlanner<T> {
             z[k] = w - prev;
             prev = w;
         }
-        z[N_HORIZON] = y[N_HORIZON];
+        z[N_HORIZON..].copy_from_slice(&y[N_HORIZON..]);
         z
     }
 
-    /// COP bounds of a sample for a phase: (lo, hi, p₂ coefficient), meaning
-    /// lo + c·p₂ ≤ c_p ≤ hi + c·p₂. After touchdown the region is λ·p₁ + (1 − λ)·p₂ ± Δ with the
-    /// sample's stance weight λ: a Δ-box on the segment between the two feet, inside their
-    /// convex hull whatever p₂ turns out to be (conservative like the paper's Z₂, which is the
-    /// case λ = ½), and with λ = 0 on the landed foot itself, so a long step buys what the LIPM
-    /// says it does.
-    fn cop_bounds(inp: &AxisInput<T>, ph: Phase, stance_weight: f64) -> (T, T, T) {
+    /// COP bounds of a sample for a phase: (lo, hi, footstep coefficients c), meaning
+    /// lo + Σ_j c_j p_j ≤ c_p ≤ hi + Σ_j c_j p_j. Between a two-step plan's touchdowns the COP is
+    /// on the landed foot p₂. After the last touchdown the region is λ·p_prev + (1 − λ)·p_last ± Δ
+    /// with the sample's weight λ (p_prev the stance foot p₁ for M = 1 and for a landed step,
+    /// p₂ for M = 2): a Δ-box on the segment between the two feet, inside their convex hull
+    /// whatever the footsteps turn out to be (conservative like the paper's Z₂, which is the case
+    /// λ = ½), and with λ = 0 on the landed foot itself, so a long step buys what the LIPM says
+    /// it does.
+    fn cop_bounds(inp: &AxisInput<T>, ph: Phase, weight: f64) -> (T, T, [T; MAX_STEPS]) {
+        let none = [T::ZERO; MAX_STEPS];
+        let mut first = none;
+        first[0] = T::ONE;
         match ph {
             Phase::DoubleSupport => (
                 inp.swing.min(inp.stance) - inp.half,
                 inp.swing.max(inp.stance) + inp.half,
-                T::ZERO,
+                none,
             ),
-            Phase::SingleSupport => (inp.stance - inp.half, inp.stance + inp.half, T::ZERO),
+            Phase::SingleSupport => (inp.stance - inp.half, inp.stance + inp.half, none),
+            Phase::StepDoubleSupport | Phase::SecondSingleSupport => (-inp.half, inp.half, first),
             Phase::FinalDoubleSupport => {
-                let l = T::from_f64(stance_weight);
-                (
-                    l * inp.stance - inp.half,
-                    l * inp.stance + inp.half,
-                    T::ONE - l,
-                )
+                let l = T::from_f64(weight);
+                let mut c = none;
+                if inp.final_between_footsteps {
+                    c[0] = l;
+                    c[MAX_STEPS - 1] = T::ONE - l;
+                    (-inp.half, inp.half, c)
+                } else {
+                    c[0] = T::ONE - l;
+                    (l * inp.stance - inp.half, l * inp.stance + inp.half, c)
+                }
             }
         }
     }
 
-    /// The right-hand sides and the p₂ coefficient of every row (the same in both
-    /// formulations): c_p,k − c_p,0 ∈ [lo − c_p,0, hi − c_p,0] (plus the rows' p₂ terms) and p₂
-    /// within reach.
+    /// The right-hand sides and the footstep coefficients of every row (the same in both
+    /// formulations): c_p,k − c_p,0 ∈ [lo − c_p,0, hi − c_p,0] (plus the rows' footstep terms)
+    /// and each step d_j within reach.
     fn fill_rows(
         inp: &AxisInput<T>,
         sched: &SampleRegions,
-        b: &mut [T; N_CON],
-        coef: &mut [T; ROW_REACH],
+        b: &mut [T; C],
+        coef: &mut StepCoefficients<T>,
     ) {
         let cp0 = inp.s0[2];
         let (phases, weights) = sched;
@@ -1031,22 +1316,29 @@ impl<T: Real> StepPlanner<T> {
             coef[2 * k] = c;
             coef[2 * k + 1] = c;
         }
-        b[ROW_REACH] = inp.reach.1;
-        b[ROW_REACH + 1] = -inp.reach.0;
+        for j in 0..Self::STEPS {
+            b[ROW_REACH + 2 * j] = inp.reach[j].1;
+            b[ROW_REACH + 2 * j + 1] = -inp.reach[j].0;
+        }
     }
 
-    /// The stance foot's weight λ in the COP region of each sample after touchdown. At
-    /// touchdown λ₀: for a step being planned 0 (the COP on the landed foot, which catches the
-    /// push; the plan places the foot to make that consistent); for a step that has landed
-    /// ([`StepMode::Landed`]) the point of the segment p₁p₂ nearest the capture point (the COP
-    /// can hold the COM where it is going). λ₀ holds for [`g::LANDING_HOLD_S`] after
+    /// The weight λ of the foot standing before the last touchdown in the COP region of each
+    /// sample after it. At touchdown λ₀: for a step being planned 0 (the COP on the landed foot,
+    /// which catches the push; the plan places the foot to make that consistent); for a step that
+    /// has landed ([`StepMode::Landed`]) the point of the segment p₁p₂ nearest the capture point
+    /// (the COP can hold the COM where it is going). λ₀ holds for [`g::LANDING_HOLD_S`] after
     /// touchdown, then moves linearly to ½ (the paper's region, centred between the feet, where
     /// the COM comes to rest) over [`g::SETTLE_S`]. Samples before touchdown get ½ (unused).
     pub fn stance_weights(&self, req: &PlanRequest<T>) -> [f64; N_HORIZON] {
         let mut out = [0.5; N_HORIZON];
+        let last_touchdown = if Self::STEPS >= 2 {
+            self.schedule.second_step().1
+        } else {
+            self.schedule.touchdown_s
+        };
         let (since_touchdown, l0) = match req.mode {
             StepMode::NoStep => return out,
-            StepMode::Step => (req.elapsed_s.to_f64() - self.schedule.touchdown_s, 0.0),
+            StepMode::Step => (req.elapsed_s.to_f64() - last_touchdown, 0.0),
             StepMode::Landed => (req.elapsed_s.to_f64(), Self::landed_weight(req)),
         };
         for (k, w) in out.iter_mut().enumerate() {
@@ -1092,41 +1384,43 @@ impl<T: Real> StepPlanner<T> {
         1.0 - s
     }
 
-    /// f = G_s s₀ + g_p p₁ + g_r p_ref with the given maps.
+    /// f = G_s s₀ + g_p p₁ + Σ_j g_r,j p_ref,j with the given maps.
     fn fill_gradient(
-        gs: &[[T; NS]; N_VAR],
-        gp: &[T; N_VAR],
-        gr: &[T; N_VAR],
+        gs: &[[T; NS]; V],
+        gp: &[T; V],
+        gr: &[[T; MAX_STEPS]; V],
         inp: &AxisInput<T>,
-        f: &mut [T; N_VAR],
+        f: &mut [T; V],
     ) {
         for (i, fi) in f.iter_mut().enumerate() {
-            *fi = dot(&gs[i], &inp.s0) + gp[i] * inp.stance + gr[i] * inp.reference;
+            *fi = dot(&gs[i], &inp.s0) + gp[i] * inp.stance + dot(&gr[i], &inp.reference);
         }
     }
 
-    /// Fills f, b and the p₂ coefficients of one axis in the active formulation and solves it.
+    /// Fills f, b and the footstep coefficients of one axis in the active formulation and
+    /// solves it.
     fn solve_axis(
         &mut self,
         axis: usize,
         inp: &AxisInput<T>,
         sched: &SampleRegions,
         warm: bool,
-    ) -> Solution<T, N_VAR, N_CON> {
+    ) -> Solution<T, V, C> {
         let axis = axis.min(1);
-        Self::fill_rows(inp, sched, &mut self.b[axis], &mut self.p2_coef[axis]);
+        Self::fill_rows(inp, sched, &mut self.b[axis], &mut self.step_coef[axis]);
+        let t = self.t;
         match self.formulation {
             Formulation::Paper => Self::fill_gradient(
-                &self.t.grad_state,
-                &self.t.grad_stance,
-                &self.t.grad_ref,
+                &t.grad_state,
+                &t.grad_stance,
+                &t.grad_ref,
                 inp,
                 &mut self.f[axis],
             ),
             Formulation::Capture => Self::fill_gradient(
-                &self.t.cap_grad_state,
-                &self.t.cap_grad_stance,
-                &self.t.cap_grad_ref,
+                &t.cap_grad_state,
+                &t.cap_grad_stance,
+                &t.cap_grad_ref,
                 inp,
                 &mut self.f[axis],
             ),
@@ -1134,44 +1428,21 @@ impl<T: Real> StepPlanner<T> {
         // The capture form's unconstrained minimiser from its generated maps (O(N) instead of the
         // solver's O(N²)). Not for the paper form: there −H⁻¹f is a difference of numbers ~1e8
         // times larger than itself, and the solver's own J₀J₀ᵀf is the more accurate route.
-        let (ms, mp, mr) = &self.t.cap_unc;
+        let (ms, mp, mr) = &t.cap_unc;
         Self::fill_gradient(ms, mp, mr, inp, &mut self.x_unc[axis]);
         let prev = match (&self.last[axis], warm) {
             (Some(s), true) => s.active.clone(),
             _ => Default::default(),
         };
-        // Disjoint field borrows: the workspace mutably, the problem data immutably.
-        let StepPlanner {
+        let problem = Self::problem_of(
             t,
-            solver,
-            settings,
-            f,
-            x_unc,
-            b,
-            p2_coef,
-            formulation,
-            ..
-        } = self;
-        let t: &'static Tables<T> = t;
-        let (hessian, inv_chol_cols) = match formulation {
-            Formulation::Paper => (&t.hessian, &t.inv_chol_cols),
-            Formulation::Capture => (&t.cap_hessian, &t.cap_inv_chol_cols),
-        };
-        let problem = Problem {
-            hessian,
-            inv_chol_cols,
-            f: &f[axis],
-            unconstrained: (*formulation == Formulation::Capture).then_some(&x_unc[axis]),
-            hessian_inv: short_directions::<T>(*formulation).then_some(&t.cap_inv),
-            rows: AxisRows {
-                formulation: *formulation,
-                first_row: &t.cap_first_row,
-                first_row_times_inv: &t.cap_inv_first_row,
-                p2_coef: &p2_coef[axis],
-                b: &b[axis],
-            },
-        };
-        solver[axis].solve_warm(&problem, settings, prev.as_slice())
+            self.formulation,
+            &self.f[axis],
+            &self.x_unc[axis],
+            &self.step_coef[axis],
+            &self.b[axis],
+        );
+        self.solver[axis].solve_warm(&problem, &self.settings, prev.as_slice())
     }
 }
 
@@ -1354,6 +1625,39 @@ mod tests {
             };
             assert_eq!(q.set_schedule(bad), Err(PlanError::BadSchedule), "{l} {t}");
         }
+    }
+
+    #[test]
+    fn a_two_step_schedule_has_its_second_step_after_the_first_touchdown() {
+        let p = StepPlanner2::<f64>::new();
+        let s = StepSchedule::CONFIGURED;
+        let (lift2, touch2) = s.second_step();
+        assert!((lift2 - (s.touchdown_s + s.liftoff_s)).abs() < 1e-12);
+        assert!((touch2 - lift2 - (s.touchdown_s - s.liftoff_s)).abs() < 1e-12);
+        for e in [0.0, 0.1, 0.3] {
+            for (i, got) in p.phases(StepMode::Step, e).iter().enumerate() {
+                let t = e + (i + 1) as f64 * g::TIMESTEP_S;
+                let want = if t <= s.liftoff_s + 1e-9 {
+                    Phase::DoubleSupport
+                } else if t < s.touchdown_s - 1e-9 {
+                    Phase::SingleSupport
+                } else if t <= lift2 + 1e-9 {
+                    Phase::StepDoubleSupport
+                } else if t < touch2 - 1e-9 {
+                    Phase::SecondSingleSupport
+                } else {
+                    Phase::FinalDoubleSupport
+                };
+                assert_eq!(*got, want, "elapsed {e}, sample at {t} s");
+            }
+        }
+        // The one-step planner's schedule has no second step.
+        assert!(
+            StepPlanner::<f64>::new()
+                .phases(StepMode::Step, 0.0)
+                .iter()
+                .all(|ph| !matches!(ph, Phase::StepDoubleSupport | Phase::SecondSingleSupport))
+        );
     }
 
     #[test]

@@ -7,15 +7,15 @@
 //! `tests/scripts/qp_icount.sh` does) that gives one instruction count per solve; it also prints
 //! the iteration counts.
 
+use firmware::mpc::PlannerFloat;
 use firmware::mpc::planner::{AxisRows, N_CON, N_VAR};
 use firmware::mpc::qp::{DualActiveSet, Problem, Settings, Solution};
 use firmware::mpc::{Formulation, StepPlanner};
-use firmware::num::Real;
 use std::hint::black_box;
 
 /// One solve, kept out of line so callgrind can count it alone.
 #[inline(never)]
-pub fn solve_one<T: Real>(
+pub fn solve_one<T: PlannerFloat>(
     ws: &mut DualActiveSet<T, N_VAR, N_CON>,
     p: &Problem<'_, T, N_VAR, AxisRows<'_, T>>,
     s: &Settings<T>,
@@ -24,7 +24,7 @@ pub fn solve_one<T: Real>(
     ws.solve_warm(black_box(p), s, warm)
 }
 
-fn run<T: Real>(
+fn run<T: PlannerFloat>(
     to_t: impl Fn(&firmware::mpc::PlanRequest<f64>) -> firmware::mpc::PlanRequest<T>,
     form: Formulation,
     warm: bool,
