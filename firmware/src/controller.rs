@@ -26,8 +26,8 @@ use crate::estimation::{
 use crate::generated as g;
 use crate::mpc::planner::force_offset_m;
 use crate::mpc::{
-    AxisState, LipmState, PlanRequest, PlannerFloat, Status, StepMode, StepPlanner, StepSchedule,
-    planner::N_HORIZON,
+    AxisState, LipmState, Plan, PlanRequest, PlannerFloat, Status, StepMode, StepPlanner,
+    StepPlanner2, StepSchedule, planner::N_HORIZON,
 };
 use crate::servo::{JointServo, TorqueLoop, TorqueSettings};
 use crate::stepping::{
@@ -76,6 +76,10 @@ pub struct Tuning {
     pub step_margin_m: [f32; 2],
     /// Steps allowed after a start-up (0 = the no-step mode; `u32::MAX` = unlimited).
     pub max_steps: u32,
+    /// Footsteps the PR-MPC looks ahead (1 or 2; other values plan one step). A step plans with
+    /// two only while at least two steps remain of `max_steps`: the last step allowed is planned
+    /// to stop.
+    pub lookahead: u8,
     /// Swing height (m).
     pub swing_height_m: f32,
     /// Extra time the weight shift may take past the planned lift-off (s).
@@ -117,6 +121,7 @@ impl Default for Tuning {
             swing_pd: [1200.0, 30.0],
             step_margin_m: [-g::TRIGGER_MARGIN_X_M as f32, -g::TRIGGER_MARGIN_Y_M as f32],
             max_steps: u32::MAX,
+            lookahead: 1,
             swing_height_m: g::SWING_HEIGHT_M as f32,
             max_extra_shift_s: 0.05,
             twilight_s: 0.03,
@@ -213,6 +218,30 @@ struct ActivePlan {
     age_s: f32,
     /// Planned COP per sample (for plots).
     cop: [[f32; N_HORIZON]; 2],
+    /// Footsteps looked ahead (1 or 2); replans of this step keep it.
+    lookahead: u8,
+}
+
+/// What the controller takes from a plan of either lookahead: its status, the next footstep
+/// and the COM, COM velocity and COP samples.
+struct PlanSamples<P> {
+    status: Status,
+    footstep: [P; 2],
+    com_m: [[P; N_HORIZON]; 2],
+    com_vel_mps: [[P; N_HORIZON]; 2],
+    cop_m: [[P; N_HORIZON]; 2],
+}
+
+impl<P, const V: usize> From<Plan<P, V>> for PlanSamples<P> {
+    fn from(p: Plan<P, V>) -> Self {
+        PlanSamples {
+            status: p.status,
+            footstep: p.footstep_m,
+            com_m: p.com_m,
+            com_vel_mps: p.com_vel_mps,
+            cop_m: p.cop_m,
+        }
+    }
 }
 
 /// Bytes of the controller's parts on the target it is compiled for (the memory audit reads the
@@ -234,8 +263,8 @@ pub const fn memory_map<P: PlannerFloat>() -> [(&'static str, usize); 12] {
         ),
         ("estimation::ComKalman", size_of::<ComKalman>()),
         (
-            "mpc::StepPlanner (PR-MPC, QP workspaces)",
-            size_of::<StepPlanner<P>>(),
+            "mpc::StepPlanner (PR-MPC, M = 1 and M = 2, QP workspaces)",
+            size_of::<StepPlanner<P>>() + size_of::<StepPlanner2<P>>(),
         ),
         ("stepping::StepMachine", size_of::<StepMachine>()),
         ("active plan (COM spline)", size_of::<Option<ActivePlan>>()),
@@ -272,6 +301,7 @@ pub struct Controller<P: PlannerFloat = f64> {
     base: BaseEstimator,
     kf: ComKalman,
     planner: StepPlanner<P>,
+    planner2: StepPlanner2<P>,
     machine: StepMachine,
     plan: Option<ActivePlan>,
     swing: SwingTrajectory,
@@ -327,10 +357,13 @@ impl<P: PlannerFloat> Controller<P> {
         let model = Model::new();
         let omega_sq = g::OMEGA_SQ as f32;
         let mut planner = StepPlanner::new();
+        let mut planner2 = StepPlanner2::new();
         let schedule = match planner.set_schedule(tuning.schedule) {
             Ok(()) => tuning.schedule,
             Err(_) => StepSchedule::CONFIGURED,
         };
+        // The same (validated) schedule for both lookaheads.
+        let _ = planner2.set_schedule(schedule);
         let timing = StepTiming {
             liftoff_s: schedule.liftoff_s as f32,
             touchdown_s: schedule.touchdown_s as f32,
@@ -354,6 +387,7 @@ impl<P: PlannerFloat> Controller<P> {
             ik: Ik::new(Pose::default(), [0.0; NJ], tuning.ik),
             model,
             planner,
+            planner2,
             machine: StepMachine::new(timing),
             plan: None,
             swing: SwingTrajectory::default(),
@@ -510,7 +544,8 @@ impl<P: PlannerFloat> Controller<P> {
         ]
     }
 
-    fn plan_step(&mut self, elapsed: f32, replan: bool) -> bool {
+    /// Plans (or replans, warm-started) the current step, looking `lookahead` footsteps ahead.
+    fn plan_step(&mut self, elapsed: f32, replan: bool, lookahead: u8) -> bool {
         let kf = &self.kf.axis;
         let r = |v: f32| P::from_f64(v as f64);
         let axis = |a: usize| AxisState {
@@ -534,19 +569,27 @@ impl<P: PlannerFloat> Controller<P> {
             mode: StepMode::Step,
             elapsed_s: r(elapsed),
         };
-        let res = if replan {
-            self.planner.replan(&req)
-        } else {
-            self.planner.plan(&req)
+        let res = match (lookahead >= 2, replan) {
+            (false, false) => self.planner.plan(&req).map(PlanSamples::from),
+            (false, true) => self.planner.replan(&req).map(PlanSamples::from),
+            (true, false) => self.planner2.plan(&req).map(PlanSamples::from),
+            (true, true) => self.planner2.replan(&req).map(PlanSamples::from),
         };
-        let Ok(p) = res else {
+        let Ok(PlanSamples {
+            status,
+            footstep,
+            com_m,
+            com_vel_mps,
+            cop_m,
+        }) = res
+        else {
             return false;
         };
-        if !(p.footstep_m.iter().all(|v| v.is_finite())) {
+        if !(footstep.iter().all(|v| v.is_finite())) {
             return false;
         }
         self.telemetry.plans = self.telemetry.plans.saturating_add(1);
-        self.telemetry.plan_optimal = p.status == Status::Optimal;
+        self.telemetry.plan_optimal = status == Status::Optimal;
         let (w2, m) = (g::OMEGA_SQ, g::MASS_KG);
         let mut knots = [[[0.0f32; 3]; COM_KNOTS]; 2];
         for a in 0..2 {
@@ -554,25 +597,23 @@ impl<P: PlannerFloat> Controller<P> {
             let acc0 = w2 * (s[0] - s[2]) as f64 + s[3] as f64 / m;
             knots[a][0] = [s[0], s[1], acc0 as f32];
             for k in 0..N_HORIZON {
-                let (c, cp) = (p.com_m[a][k].to_f64(), p.cop_m[a][k].to_f64());
+                let (c, cp) = (com_m[a][k].to_f64(), cop_m[a][k].to_f64());
                 let acc = w2 * (c - cp) + s[3] as f64 / m;
-                knots[a][k + 1] = [c as f32, p.com_vel_mps[a][k].to_f64() as f32, acc as f32];
+                knots[a][k + 1] = [c as f32, com_vel_mps[a][k].to_f64() as f32, acc as f32];
             }
         }
         let mut cop = [[0.0f32; N_HORIZON]; 2];
         for a in 0..2 {
             for k in 0..N_HORIZON {
-                cop[a][k] = p.cop_m[a][k].to_f64() as f32;
+                cop[a][k] = cop_m[a][k].to_f64() as f32;
             }
         }
         self.plan = Some(ActivePlan {
             spline: ComSpline::new(&knots, g::TIMESTEP_S as f32),
-            footstep: [
-                p.footstep_m[0].to_f64() as f32,
-                p.footstep_m[1].to_f64() as f32,
-            ],
+            footstep: [footstep[0].to_f64() as f32, footstep[1].to_f64() as f32],
             age_s: 0.0,
             cop,
+            lookahead,
         });
         true
     }
@@ -668,7 +709,6 @@ impl<P: PlannerFloat> Controller<P> {
             let b = self.support_box();
             let inside = (0..2).all(|a| xi_step[a] >= b[a][0] && xi_step[a] <= b[a][1]);
             if !inside && self.steps_begun < t.max_steps {
-                self.steps_begun = self.steps_begun.saturating_add(1);
                 // Step with the foot on the side the capture point left toward (laterally), or
                 // the less loaded foot for a push along the feet.
                 let mid = self.feet_mid();
@@ -686,7 +726,15 @@ impl<P: PlannerFloat> Controller<P> {
                 };
                 self.machine.begin_step(swing);
                 self.fixed_foot = swing.other().index();
-                if !self.plan_step(0.0, false) {
+                // Two footsteps ahead only while two steps remain: the last one must stop.
+                let remaining = t.max_steps - self.steps_begun;
+                let lookahead = if t.lookahead >= 2 && remaining >= 2 {
+                    2
+                } else {
+                    1
+                };
+                self.steps_begun = self.steps_begun.saturating_add(1);
+                if !self.plan_step(0.0, false, lookahead) {
                     self.machine.stand();
                 }
             }
@@ -698,7 +746,8 @@ impl<P: PlannerFloat> Controller<P> {
             )
         {
             let e = self.machine.t_step;
-            if self.plan_step(e, true) && self.machine.phase == StepPhase::Swing {
+            let lookahead = self.plan.map_or(1, |p| p.lookahead);
+            if self.plan_step(e, true, lookahead) && self.machine.phase == StepPhase::Swing {
                 // The footstep follows the replan until the foot starts its descent; later the
                 // leg could not reach a moved target anyway.
                 let ts = e - self.machine.swing_start_s;

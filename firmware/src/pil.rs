@@ -8,7 +8,7 @@
 //! |-------------------------------|-----------------------------------------------------|
 //! | [`kind::SENSOR`]: read result + [`SensorFrame`] | [`kind::TELEMETRY`]: instructions, mode, [`Telemetry`] |
 //! | [`kind::LOADS`]: read result + [`LoadFrame`]    | [`kind::VALVES`]: instructions, the command written (or none) |
-//! | [`kind::PLAN_BENCH`]: a [`PlanRequest`] (timing audit) | [`kind::PLAN_RESULT`]: plan and per-axis QP instructions |
+//! | [`kind::PLAN_BENCH`]: a [`PlanRequest`] and its lookahead (timing audit) | [`kind::PLAN_RESULT`]: plan and per-axis QP instructions |
 //! | [`kind::STATS`]                | [`kind::STATS_REPLY`]: rejected frames, worst ticks, stack |
 //!
 //! A request that fails its checksum, its payload check or the sequence order is answered with
@@ -18,7 +18,7 @@
 //! image provides (SysTick under QEMU's `-icount`); on the host it may read zero.
 
 use crate::controller::{Controller, Mode, Telemetry};
-use crate::mpc::planner::{N_CON, N_VAR};
+use crate::mpc::planner::{Lookahead, N_CON, N_CON2, N_VAR, N_VAR2};
 use crate::mpc::qp::DualActiveSet;
 use crate::mpc::{AxisState, LipmState, PlanRequest, PlannerFloat, StepMode, StepPlanner};
 use crate::num::Real;
@@ -102,8 +102,10 @@ pub enum Request {
     PlanBench {
         /// The request.
         req: PlanRequest<f64>,
-        /// Warm-start from the previous benchmark plan.
+        /// Warm-start from the previous benchmark plan (of the same lookahead).
         warm: bool,
+        /// Footsteps of lookahead: 1, or 2 for the two-step planner.
+        lookahead: u8,
     },
     /// Report the counters.
     Stats,
@@ -135,6 +137,8 @@ pub struct PlanReport {
     pub optimal: bool,
     /// Footstep (x, y).
     pub footstep_m: [f64; 2],
+    /// A two-step plan's second footstep (x, y); zero for one step.
+    pub second_footstep_m: [f64; 2],
     /// Objective per axis.
     pub objective: [f64; 2],
 }
@@ -155,8 +159,12 @@ pub fn encode_request(r: &Request, buf: &mut [u8; MAX_PAYLOAD]) -> Option<usize>
             put_status(&mut w, l);
             link::put_load_frame(&mut w, l.as_ref().unwrap_or(&LoadFrame::default()));
         }
-        Request::PlanBench { req, warm } => {
-            w.u8(*warm as u8);
+        Request::PlanBench {
+            req,
+            warm,
+            lookahead,
+        } => {
+            w.u8(*warm as u8).u8(*lookahead);
             for a in [&req.state.x, &req.state.y] {
                 w.f64s(&[a.com_m, a.com_vel_mps, a.cop_m, a.force_n]);
             }
@@ -205,6 +213,7 @@ pub fn decode_request(kind: u8, payload: &[u8]) -> Result<Request, LinkError> {
         }
         kind::PLAN_BENCH => {
             let warm = r.u8()? != 0;
+            let lookahead = r.u8()?;
             let mut ax = [[0.0; 4]; 2];
             for a in ax.iter_mut() {
                 r.f64s(a)?;
@@ -246,6 +255,7 @@ pub fn decode_request(kind: u8, payload: &[u8]) -> Result<Request, LinkError> {
                     elapsed_s,
                 },
                 warm,
+                lookahead,
             }
         }
         kind::STATS => Request::Stats,
@@ -382,6 +392,7 @@ pub fn encode_plan_report(p: &PlanReport, buf: &mut [u8; MAX_PAYLOAD]) -> Option
         .u32(p.iterations[1])
         .u8(p.optimal as u8)
         .f64s(&p.footstep_m)
+        .f64s(&p.second_footstep_m)
         .f64s(&p.objective);
     w.finish()
 }
@@ -397,6 +408,7 @@ pub fn decode_plan_report(payload: &[u8]) -> Result<PlanReport, LinkError> {
         ..PlanReport::default()
     };
     r.f64s(&mut p.footstep_m)?;
+    r.f64s(&mut p.second_footstep_m)?;
     r.f64s(&mut p.objective)?;
     r.end()?;
     Ok(p)
@@ -488,12 +500,31 @@ impl ValveSink for TickHal {
     }
 }
 
-/// The timing-audit planner and QP workspace in the controller's planner precision `P`
-/// (separate from the controller's, so a benchmark never disturbs the balance loop's warm starts).
+/// The timing-audit planners and QP workspaces (one and two footsteps of lookahead) in the
+/// controller's planner precision `P` (separate from the controller's, so a benchmark never
+/// disturbs the balance loop's warm starts).
 #[derive(Debug, Clone, Default)]
 pub struct Bench<P: PlannerFloat = f64> {
-    planner: StepPlanner<P>,
-    qp: DualActiveSet<P, N_VAR, N_CON>,
+    one: BenchPlanner<P, N_VAR, N_CON>,
+    two: BenchPlanner<P, N_VAR2, N_CON2>,
+}
+
+/// A benchmark planner of one lookahead and its QP workspace.
+#[derive(Debug, Clone)]
+struct BenchPlanner<P: Real, const V: usize, const C: usize> {
+    planner: StepPlanner<P, V, C>,
+    qp: DualActiveSet<P, V, C>,
+}
+
+impl<P: PlannerFloat + Lookahead<V>, const V: usize, const C: usize> Default
+    for BenchPlanner<P, V, C>
+{
+    fn default() -> Self {
+        BenchPlanner {
+            planner: StepPlanner::new(),
+            qp: DualActiveSet::new(),
+        }
+    }
 }
 
 /// The MCU side of the link: decodes requests byte by byte, runs the controller and answers.
@@ -626,8 +657,12 @@ impl Server {
                     encode_valves(instructions, h.written.as_ref(), payload),
                 )
             }
-            Request::PlanBench { req, warm } => {
-                let r = bench.run(req, *warm, sw);
+            Request::PlanBench {
+                req,
+                warm,
+                lookahead,
+            } => {
+                let r = bench.run(req, *warm, *lookahead, sw);
                 (kind::PLAN_RESULT, encode_plan_report(&r, payload))
             }
             Request::Stats => {
@@ -662,14 +697,26 @@ pub fn cast_request<P: Real>(r: &PlanRequest<f64>) -> PlanRequest<P> {
 }
 
 impl<P: PlannerFloat> Bench<P> {
-    /// Plans `req` (in `P`; warm: from the previous benchmark plan's active sets), then re-solves
-    /// each axis' QP alone on the same workspace with the same start, timing both.
+    /// Plans `req` with `lookahead` footsteps (2, else 1) in `P` (warm: from the previous
+    /// benchmark plan's active sets), then re-solves each axis' QP alone on the same workspace
+    /// with the same start, timing both.
     pub fn run<S: Stopwatch>(
         &mut self,
         req: &PlanRequest<f64>,
         warm: bool,
+        lookahead: u8,
         sw: &mut S,
     ) -> PlanReport {
+        if lookahead >= 2 {
+            self.two.run(req, warm, sw)
+        } else {
+            self.one.run(req, warm, sw)
+        }
+    }
+}
+
+impl<P: PlannerFloat + Lookahead<V>, const V: usize, const C: usize> BenchPlanner<P, V, C> {
+    fn run<S: Stopwatch>(&mut self, req: &PlanRequest<f64>, warm: bool, sw: &mut S) -> PlanReport {
         let req = &cast_request::<P>(req);
         let starts = [0, 1].map(|a| {
             if warm {
@@ -713,6 +760,9 @@ impl<P: PlannerFloat> Bench<P> {
             iterations: plan.iterations.map(|i| i as u32),
             optimal: plan.status == crate::mpc::Status::Optimal,
             footstep_m: plan.footstep_m.map(P::to_f64),
+            second_footstep_m: plan
+                .second_footstep_m
+                .map_or([0.0; 2], |f| f.map(P::to_f64)),
             objective: plan.objective.map(P::to_f64),
         }
     }

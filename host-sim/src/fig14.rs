@@ -22,43 +22,64 @@ pub struct Mode {
     pub name: &'static str,
     /// Steps allowed after the push.
     pub max_steps: u32,
+    /// Footsteps the planner looks ahead.
+    pub lookahead: u8,
     /// Replanning during the step (every 8 balance ticks) or only at the trigger.
     pub replan: bool,
     /// The paper's simulation figure for this mode, forward (N·s).
     pub paper_ns: f64,
 }
 
-/// The five modes in the paper's order. The planner looks one step ahead (M = 1) in every mode;
-/// the two-step modes plan their second step when the first lands (the M = 2 planner of the
-/// paper's 2-step rows is not built yet).
-pub const MODES: [Mode; 5] = [
+/// The paper's five modes in its order, the two-step ones twice: planning each step one footstep
+/// ahead (M = 1; the second step is planned when the first lands), and planning the first step
+/// two footsteps ahead (M = 2, the paper's 2-step planner; the second, last step with M = 1).
+pub const MODES: [Mode; 7] = [
     Mode {
         name: "no step",
         max_steps: 0,
+        lookahead: 1,
         replan: false,
         paper_ns: 18.0,
     },
     Mode {
         name: "1 step",
         max_steps: 1,
+        lookahead: 1,
         replan: false,
         paper_ns: 21.0,
     },
     Mode {
         name: "1 step + replanning",
         max_steps: 1,
+        lookahead: 1,
         replan: true,
         paper_ns: 29.0,
     },
     Mode {
         name: "2 steps",
         max_steps: 2,
+        lookahead: 1,
         replan: false,
         paper_ns: 36.0,
     },
     Mode {
         name: "2 steps + replanning",
         max_steps: 2,
+        lookahead: 1,
+        replan: true,
+        paper_ns: 42.0,
+    },
+    Mode {
+        name: "2 steps, 2-step plan",
+        max_steps: 2,
+        lookahead: 2,
+        replan: false,
+        paper_ns: 36.0,
+    },
+    Mode {
+        name: "2 steps, 2-step plan + replanning",
+        max_steps: 2,
+        lookahead: 2,
         replan: true,
         paper_ns: 42.0,
     },
@@ -93,7 +114,7 @@ pub struct Spec {
 }
 
 impl Spec {
-    /// The full sweep: five modes, three directions, 20-80 N·s every 5 N·s, eight trials (seeds
+    /// The full sweep: seven modes, three directions, 20-80 N·s every 5 N·s, eight trials (seeds
     /// 1-2 × mass scale 1.00, 1.02, 1.04, 1.06).
     pub fn full() -> Spec {
         Spec {
@@ -166,6 +187,7 @@ fn recovered(mode: &Mode, heading: f64, impulse: f64, trial: Trial) -> bool {
         impulse_ns: impulse,
         heading_deg: heading,
         max_steps: mode.max_steps,
+        lookahead: mode.lookahead,
         replan_every_ticks: if mode.replan {
             d.replan_every_ticks.max(1)
         } else {
@@ -302,7 +324,7 @@ impl Fig14 {
         scales.sort();
         scales.dedup();
         s.push_str(&format!(
-            "\n0.1 s constant-force pushes at the pelvis; impulses {:.0}-{:.0} N·s every {:.0} N·s; {} trials per impulse (sensor-noise seeds × plant mass scales {}); \"recovered\": pelvis above 80 % of its start height and COM slower than 5 cm/s 5 s after the push, with at most the mode's steps. A threshold is the last impulse before the first whose success rate falls below it. LIPM bound: m·ω·d_N with d₀ = r = {:.3} m (half the real foot), ℓ = {:.2} m, first touchdown {:.2} s after the trigger (Koolen et al. 2012); the planner looks one step ahead in every mode.\n",
+            "\n0.1 s constant-force pushes at the pelvis; impulses {:.0}-{:.0} N·s every {:.0} N·s; {} trials per impulse (sensor-noise seeds × plant mass scales {}); \"recovered\": pelvis above 80 % of its start height and COM slower than 5 cm/s 5 s after the push, with at most the mode's steps. A threshold is the last impulse before the first whose success rate falls below it. LIPM bound: m·ω·d_N with d₀ = r = {:.3} m (half the real foot), ℓ = {:.2} m, first touchdown {:.2} s after the trigger (Koolen et al. 2012). \"2-step plan\": the first step is planned two footsteps ahead (M = 2); otherwise every step is planned one footstep ahead (M = 1) when it starts.\n",
             self.spec.impulses.first().copied().unwrap_or(0.0),
             self.spec.impulses.last().copied().unwrap_or(0.0),
             self.spec

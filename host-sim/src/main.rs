@@ -26,7 +26,8 @@ enum SwingArg {
 
 #[derive(Subcommand, Debug)]
 enum SweepKind {
-    /// The paper's Fig. 14 as success rates: five stepping modes x forward, backward, sideways x
+    /// The paper's Fig. 14 as success rates: its five stepping modes (the two-step ones planned one
+    /// and two footsteps ahead) x forward, backward, sideways x
     /// an impulse grid x trials (noise seed x plant mass scale); writes the table, a CSV and the
     /// success-rate plot, beside the paper's numbers and the LIPM N-step bound.
     Fig14 {
@@ -91,6 +92,10 @@ struct PushCli {
     /// Steps allowed (default unlimited; --no-step means 0).
     #[arg(long)]
     max_steps: Option<u32>,
+    /// Footsteps the PR-MPC plans ahead: 1 (the paper's 1-step rows) or 2 (its 2-step rows;
+    /// the last step allowed is planned with 1).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
+    lookahead: u8,
     /// Replanning during the step (every 8 balance ticks through the shift and the swing), or
     /// only when the step is triggered (the paper's experiments).
     #[arg(long, value_enum, default_value_t = OnOff::On)]
@@ -235,6 +240,7 @@ fn main() -> ExitCode {
                 } else {
                     p.max_steps.unwrap_or(d.max_steps)
                 },
+                lookahead: p.lookahead,
                 replan_every_ticks: match p.replan {
                     OnOff::On => d.replan_every_ticks,
                     OnOff::Off => 0,

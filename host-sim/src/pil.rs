@@ -666,10 +666,13 @@ pub struct PilRun {
 /// Runs the push of `a` in process and on the emulated MCU, and compares.
 pub fn run_pil(a: &crate::push::PushArgs, o: &PilOptions) -> Result<PilRun, String> {
     let d = crate::push::PushArgs::default();
-    if a.max_steps != d.max_steps || a.replan_every_ticks != d.replan_every_ticks {
+    if a.max_steps != d.max_steps
+        || a.replan_every_ticks != d.replan_every_ticks
+        || a.lookahead != d.lookahead
+    {
         return Err(
-            "the image runs the default tuning: --no-step, --max-steps and --replan are \
-             in-process options (host-sim push)"
+            "the image runs the default tuning: --no-step, --max-steps, --lookahead and --replan \
+             are in-process options (host-sim push)"
                 .into(),
         );
     }

@@ -501,6 +501,8 @@ fn draw_fig14<DB: DrawingBackend>(
         RGBColor(44, 160, 44),
         RGBColor(255, 127, 14),
         RGBColor(214, 39, 40),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
     ];
     let lo = f.spec.impulses.first().copied().unwrap_or(0.0);
     let hi = f.spec.impulses.last().copied().unwrap_or(1.0).max(lo + 1.0);

@@ -27,6 +27,8 @@ pub struct PushArgs {
     pub after_s: f64,
     /// Steps allowed (0 = no-step mode).
     pub max_steps: u32,
+    /// Footsteps the planner looks ahead (1 or 2).
+    pub lookahead: u8,
     /// Replan every this many balance ticks during the weight shift (0 = only at the push).
     pub replan_every_ticks: u32,
     /// Plant masses relative to the controller's model.
@@ -44,6 +46,7 @@ impl Default for PushArgs {
             start_s: 1.0,
             after_s: 5.0,
             max_steps: u32::MAX,
+            lookahead: Tuning::default().lookahead,
             replan_every_ticks: Tuning::default().replan_every_ticks,
             plant_mass_scale: 1.03,
             seed: None,
@@ -72,6 +75,11 @@ pub fn setup_push(a: &PushArgs) -> Result<(ClosedLoop, f64), String> {
             a.plant_mass_scale > 0.0,
         ),
         ("heading", a.heading_deg, true),
+        (
+            "lookahead",
+            f64::from(a.lookahead),
+            matches!(a.lookahead, 1 | 2),
+        ),
     ] {
         if !v.is_finite() || !ok {
             return Err(format!("--{name} {v} is out of range"));
@@ -83,6 +91,7 @@ pub fn setup_push(a: &PushArgs) -> Result<(ClosedLoop, f64), String> {
     }
     let tuning = Tuning {
         max_steps: a.max_steps,
+        lookahead: a.lookahead,
         replan_every_ticks: a.replan_every_ticks,
         ..Tuning::default()
     };

@@ -121,7 +121,13 @@ fn benchmark_plans_over_the_link_match_the_host_planner() {
         }
         .request()
         .unwrap();
-        let r = c.request(&Request::PlanBench { req, warm: false }).unwrap();
+        let r = c
+            .request(&Request::PlanBench {
+                req,
+                warm: false,
+                lookahead: 1,
+            })
+            .unwrap();
         assert_eq!(r.kind, kind::PLAN_RESULT);
         let rep = pil::decode_plan_report(&r.payload).unwrap();
         let p = planner.plan(&req).unwrap();

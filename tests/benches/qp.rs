@@ -10,7 +10,7 @@
 //! scheduler noise), then median and p99 over the instances.
 
 use clarabel::solver::SolverStatus;
-use firmware::mpc::planner::{N_CON, N_VAR};
+use firmware::mpc::planner::{Lookahead, N_CON, N_CON2, N_VAR, N_VAR2};
 use firmware::mpc::qp::{DualActiveSet, Status};
 use firmware::mpc::{Formulation, StepPlanner};
 use std::collections::BTreeMap;
@@ -77,7 +77,29 @@ struct Case {
 }
 
 fn main() {
-    let set = bench_set::load();
+    let mut out = String::new();
+    for (set, file, label) in [
+        (
+            bench_set::load(),
+            "prmpc_bench_set.json",
+            "one footstep ahead (M = 1)",
+        ),
+        (
+            bench_set::load_two_step(),
+            "prmpc_bench_set_m2.json",
+            "two footsteps ahead (M = 2)",
+        ),
+    ] {
+        out += &run_set(&set, file, label);
+    }
+    println!("{out}");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/bench/qp.md");
+    let _ = std::fs::write(path, out);
+}
+
+/// Every solver on one benchmark set; returns its table.
+fn run_set(set: &[bench_set::Instance], file: &str, label: &str) -> String {
+    let lookahead = set.first().map_or(1, |i| i.lookahead);
     let (h, _) = bench_set::paper_qp(&set[0]);
     let cases: Vec<Case> = set
         .iter()
@@ -101,7 +123,11 @@ fn main() {
         (Formulation::Capture, "capture"),
         (Formulation::Paper, "paper"),
     ] {
-        firmware_rows(&mut rows, &set, &cases, formulation, fname);
+        if lookahead >= 2 {
+            firmware_rows::<N_VAR2, N_CON2>(&mut rows, set, &cases, formulation, fname);
+        } else {
+            firmware_rows::<N_VAR, N_CON>(&mut rows, set, &cases, formulation, fname);
+        }
     }
 
     // Clarabel (interior point, Rust): a fresh solver per QP, as it has no per-tick update of
@@ -190,7 +216,8 @@ fn main() {
     }
 
     // External solvers through the Python script.
-    let export = Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/bench/qps.json");
+    let export = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join(format!("../target/bench/qps_m{lookahead}.json"));
     let results = export.with_file_name("external.json");
     std::fs::create_dir_all(export.parent().unwrap()).unwrap();
     let mut doc_qps = Vec::new();
@@ -256,18 +283,21 @@ fn main() {
     eprintln!(
         "note: the OSQP row needs `--features osqp` (which builds OSQP's C sources with cmake)"
     );
-    print_table(&rows, external_ok, cases.len());
+    table(&rows, external_ok, cases.len(), file, label)
 }
 
 /// Times the firmware solver (both axes, cold start) on the QPs the planner builds, in f64 and f32.
-fn firmware_rows(
+fn firmware_rows<const V: usize, const C: usize>(
     rows: &mut BTreeMap<String, Row>,
     set: &[bench_set::Instance],
     cases: &[Case],
     formulation: Formulation,
     fname: &str,
-) {
-    fn one<T: firmware::mpc::PlannerFloat>(
+) where
+    f64: Lookahead<V>,
+    f32: Lookahead<V>,
+{
+    fn one<T: firmware::mpc::PlannerFloat + Lookahead<V>, const V: usize, const C: usize>(
         rows: &mut BTreeMap<String, Row>,
         set: &[bench_set::Instance],
         cases: &[Case],
@@ -275,9 +305,9 @@ fn firmware_rows(
         name: String,
         to_t: impl Fn(&firmware::mpc::PlanRequest<f64>) -> firmware::mpc::PlanRequest<T>,
     ) {
-        let mut planner = StepPlanner::<T>::with_formulation(formulation);
+        let mut planner = StepPlanner::<T, V, C>::with_formulation(formulation);
         let mut row = Row {
-            note: format!("{formulation:?} form, per-axis 16 × 32, cold start; solve only"),
+            note: format!("{formulation:?} form, per-axis {V} × {C}, cold start; solve only"),
             ..Row::default()
         };
         let mut plan_row = Row {
@@ -288,7 +318,7 @@ fn firmware_rows(
             note: "warm start from the active set of the tick 2.5 ms earlier; deviation relative to the cold solve".into(),
             ..Row::default()
         };
-        let mut ws = DualActiveSet::<T, N_VAR, N_CON>::new();
+        let mut ws = DualActiveSet::<T, V, C>::new();
         let settings = *planner.settings();
         for (inst, c) in set.iter().zip(cases) {
             let req = to_t(&inst.request());
@@ -354,7 +384,7 @@ fn firmware_rows(
         rows.insert(name.clone(), row);
         rows.insert(format!("{name}, planner tick"), plan_row);
     }
-    one::<f64>(
+    one::<f64, V, C>(
         rows,
         set,
         cases,
@@ -362,7 +392,7 @@ fn firmware_rows(
         format!("firmware f64 ({fname})"),
         |r| *r,
     );
-    one::<f32>(
+    one::<f32, V, C>(
         rows,
         set,
         cases,
@@ -372,13 +402,19 @@ fn firmware_rows(
     );
 }
 
-fn print_table(rows: &BTreeMap<String, Row>, external: bool, n: usize) {
+fn table(
+    rows: &BTreeMap<String, Row>,
+    external: bool,
+    n: usize,
+    file: &str,
+    label: &str,
+) -> String {
     let daqp = rows
         .get("DAQP (PyPI, C)")
         .map(|r| (quantile(&r.times, 0.5), quantile(&r.times, 0.99)));
     let mut out = String::new();
     out += &format!(
-        "PR-MPC QP benchmark: {n} instances (tests/data/prmpc_bench_set.json), time per instance = both axes' QPs, best of {REPEATS} runs\n\n"
+        "PR-MPC QP benchmark, {label}: {n} instances (tests/data/{file}), time per instance = both axes' QPs, best of {REPEATS} runs\n\n"
     );
     out += "| solver | median µs | p99 µs | median / DAQP | p99 / DAQP | iterations median (max) | max deviation | failures | note |\n|---|---|---|---|---|---|---|---|---|\n";
     for (name, r) in rows {
@@ -403,7 +439,5 @@ fn print_table(rows: &BTreeMap<String, Row>, external: bool, n: usize) {
             r.note
         );
     }
-    println!("{out}");
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/bench/qp.md");
-    let _ = std::fs::write(path, out);
+    out + "\n"
 }

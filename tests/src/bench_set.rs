@@ -4,16 +4,19 @@
 //! The set is defined by the requests, not by QP matrices, so it stays meaningful if the firmware's
 //! internal formulation changes; every solver is given the same per-axis QP of the paper's form
 //! (min ½zᵀHz + fᵀz s.t. Az ≤ b, z = (u₀…u₁₄, p₂), 16 variables, 32 rows), built by
-//! [`paper_qp`].
+//! [`paper_qp`]. A second set, `tests/data/prmpc_bench_set_m2.json`, holds two-step plans
+//! (M = 2: z = (u₀…u₁₄, p₂, p₃), 17 variables, 34 rows), [`load_two_step`].
 
-use firmware::mpc::planner::{N_CON, N_VAR};
-use firmware::mpc::{AxisState, LipmState, PlanRequest, StepMode, StepPlanner};
+use firmware::mpc::planner::{Lookahead, N_CON, N_CON2, N_VAR, N_VAR2};
+use firmware::mpc::{AxisState, LipmState, PlanRequest, StepMode, StepPlanner, StepPlanner2};
 use hal::Side;
 use rand::RngExt;
 use serde::{Deserialize, Serialize};
 
 /// Where the checked-in set lives.
 pub const SET_PATH: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/prmpc_bench_set.json");
+/// Where the checked-in two-step set lives.
+pub const SET2_PATH: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/prmpc_bench_set_m2.json");
 
 /// One benchmark instance.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -38,6 +41,13 @@ pub struct Instance {
     pub step: bool,
     /// Time elapsed in the step.
     pub elapsed_s: f64,
+    /// Footsteps of lookahead the instance is planned with (1 when absent).
+    #[serde(default = "one_step")]
+    pub lookahead: u8,
+}
+
+fn one_step() -> u8 {
+    1
 }
 
 impl Instance {
@@ -78,14 +88,32 @@ impl Instance {
 /// *recoverable* if its f64 plan brings the COM to rest (final speed < 1 cm/s) and *saturated*
 /// otherwise (the COP rides its bounds and the COM still moves at the horizon's end).
 pub fn generate() -> Vec<Instance> {
+    generate_with(&mut StepPlanner::<f64>::new(), 20101, 1, 40)
+}
+
+/// Generates the two-step set (deterministic, its own seed): 100 recoverable and 100 saturated
+/// step plans with two footsteps of lookahead, drawn as [`generate`] draws (a two-step planner
+/// makes stepping plans only, so no no-step ones).
+pub fn generate_two_step() -> Vec<Instance> {
+    generate_with(&mut StepPlanner2::<f64>::new(), 20102, 2, 0)
+}
+
+fn generate_with<const V: usize, const C: usize>(
+    planner: &mut StepPlanner<f64, V, C>,
+    seed: u64,
+    lookahead: u8,
+    no_steps: usize,
+) -> Vec<Instance>
+where
+    f64: Lookahead<V>,
+{
     use firmware::generated as g;
-    let mut r = crate::rng(20101);
+    let mut r = crate::rng(seed);
     let touch = firmware::mpc::planner::StepSchedule::CONFIGURED.touchdown_s;
-    let mut planner = StepPlanner::<f64>::new();
     let mut out: Vec<Instance> = Vec::new();
     let (mut recoverable, mut saturated, mut no_step) = (0, 0, 0);
-    while recoverable < 100 || saturated < 100 || no_step < 40 {
-        let step = no_step >= 40 || r.random_bool(0.8);
+    while recoverable < 100 || saturated < 100 || no_step < no_steps {
+        let step = no_step >= no_steps || r.random_bool(0.8);
         let v: f64 = if step {
             r.random_range(0.0..1.2)
         } else {
@@ -120,6 +148,7 @@ pub fn generate() -> Vec<Instance> {
             step_ref: if swing == "left" { left } else { right },
             step,
             elapsed_s: round(elapsed),
+            lookahead,
         };
         let Ok(plan) = planner.plan(&inst.request()) else {
             continue;
@@ -130,7 +159,7 @@ pub fn generate() -> Vec<Instance> {
             .into_iter()
             .fold(0.0, f64::max);
         let kind = match (step, end_speed < 0.01) {
-            (false, _) if no_step < 40 => "no-step",
+            (false, _) if no_step < no_steps => "no-step",
             (true, true) if recoverable < 100 => "recoverable",
             (true, false) if saturated < 100 => "saturated",
             _ => continue,
@@ -148,8 +177,17 @@ pub fn generate() -> Vec<Instance> {
 
 /// Loads the checked-in set.
 pub fn load() -> Vec<Instance> {
-    let text = std::fs::read_to_string(SET_PATH).unwrap_or_else(|e| panic!("{SET_PATH}: {e}"));
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{SET_PATH}: {e}"))
+    load_from(SET_PATH)
+}
+
+/// Loads the checked-in two-step set.
+pub fn load_two_step() -> Vec<Instance> {
+    load_from(SET2_PATH)
+}
+
+fn load_from(path: &str) -> Vec<Instance> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{path}: {e}"))
 }
 
 /// One per-axis QP of the paper's form.
@@ -163,9 +201,23 @@ pub struct AxisQp {
     pub b: Vec<f64>,
 }
 
-/// H (shared by every QP) and the two per-axis QPs of an instance, as the f64 planner builds them.
+/// H (shared by every QP of the instance's lookahead) and the two per-axis QPs of an instance, as
+/// the f64 planner of its lookahead builds them.
 pub fn paper_qp(inst: &Instance) -> (Vec<Vec<f64>>, [AxisQp; 2]) {
-    let mut p = StepPlanner::<f64>::new();
+    if inst.lookahead >= 2 {
+        paper_qp_with(&mut StepPlanner::<f64, N_VAR2, N_CON2>::new(), inst)
+    } else {
+        paper_qp_with(&mut StepPlanner::<f64, N_VAR, N_CON>::new(), inst)
+    }
+}
+
+fn paper_qp_with<const V: usize, const C: usize>(
+    p: &mut StepPlanner<f64, V, C>,
+    inst: &Instance,
+) -> (Vec<Vec<f64>>, [AxisQp; 2])
+where
+    f64: Lookahead<V>,
+{
     p.plan(&inst.request())
         .unwrap_or_else(|e| panic!("instance {}: {e:?}", inst.id));
     let h = crate::to_vecs(p.hessian());
@@ -173,7 +225,7 @@ pub fn paper_qp(inst: &Instance) -> (Vec<Vec<f64>>, [AxisQp; 2]) {
         let q = p.paper_qp(i).expect("axis exists");
         AxisQp {
             f: q.f.to_vec(),
-            a: crate::to_vecs::<N_CON, N_VAR>(&q.a),
+            a: crate::to_vecs::<C, V>(&q.a),
             b: q.b.to_vec(),
         }
     };

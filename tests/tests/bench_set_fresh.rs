@@ -48,3 +48,34 @@ fn checked_in_set_matches_its_generator_and_covers_the_cases() {
         }
     }
 }
+
+#[test]
+fn checked_in_two_step_set_matches_its_generator_and_covers_the_cases() {
+    let set = bench_set::load_two_step();
+    assert_eq!(
+        set,
+        bench_set::generate_two_step(),
+        "regenerate with `cargo run -p verification --bin bench-set -- generate`"
+    );
+    let count = |k: &str| set.iter().filter(|i| i.kind == k).count();
+    assert_eq!((count("recoverable"), count("saturated")), (100, 100));
+    assert!(set.iter().all(|i| i.lookahead == 2 && i.step));
+    assert!(set.iter().any(|i| i.swing == "left") && set.iter().any(|i| i.swing == "right"));
+    assert!(set.iter().filter(|i| i.elapsed_s > 0.0).count() > 50);
+    // The labels hold for the two-step plan: recoverable ones end at rest, saturated ones not.
+    let mut planner = firmware::mpc::StepPlanner2::<f64>::new();
+    for inst in &set {
+        let p = planner.plan(&inst.request()).unwrap();
+        let v = p
+            .com_vel_mps
+            .map(|a| a[a.len() - 1].abs())
+            .into_iter()
+            .fold(0.0, f64::max);
+        assert_eq!(
+            v < 0.01,
+            inst.kind == "recoverable",
+            "instance {}: {v} m/s",
+            inst.id
+        );
+    }
+}

@@ -12,7 +12,8 @@
 //! drift beyond a figure's tolerance, or a PIL run that does not reproduce the in-process one.
 //! `--bless` rewrites the blessed values from this run (after a deliberate change).
 
-use firmware::mpc::StepPlanner;
+use firmware::mpc::planner::Lookahead;
+use firmware::mpc::{StepPlanner, StepPlanner2};
 use firmware::pil::{self, Request, kind};
 use host_sim::pil::{
     Board, Injection, LinkClient, PilOptions, QemuImage, build_image, build_image_with,
@@ -116,6 +117,7 @@ fn run(bless: bool) -> Result<bool, String> {
     let mut details = serde_json::Map::new();
     let mut hard_failures: Vec<String> = Vec::new();
     let set = verification::bench_set::load();
+    let set2 = verification::bench_set::load_two_step();
     // The in-process reference of the M7 run (f64 planner), to compare the M4F's f32 loop with.
     let mut f64_log: Option<Vec<host_sim::closed_loop::Sample>> = None;
     let mut reference_outcome: Option<host_sim::closed_loop::Outcome> = None;
@@ -387,129 +389,114 @@ fn run(bless: bool) -> Result<bool, String> {
             }
         }
 
-        // 3. The QP over the fixed instance set.
-        eprintln!("   {} benchmark plans, cold and warm", set.len());
+        // 3. The QP over the fixed instance sets: one and two footsteps of lookahead.
         let (qemu, stream) = QemuImage::boot(&elf, part.board)?;
         let mut c = LinkClient::new(stream, Injection::default());
-        let mut host64 = StepPlanner::<f64>::new();
-        let mut host32 = StepPlanner::<f32>::new();
-        let (mut qp_cold, mut qp_warm, mut plan_cold, mut plan_warm) =
-            (vec![], vec![], vec![], vec![]);
-        let mut mismatches = 0usize;
-        for inst in &set {
-            let req = inst.request();
-            let cold = bench(&mut c, req, false)?;
-            // The host's planner in the image's precision must give the same numbers, bit for bit.
-            let (foot, obj) = if part.board.plans_in_f32() {
-                let p = host32
-                    .plan(&pil::cast_request::<f32>(&req))
-                    .map_err(|e| format!("{e:?}"))?;
-                (p.footstep_m.map(f64::from), p.objective.map(f64::from))
-            } else {
-                let p = host64.plan(&req).map_err(|e| format!("{e:?}"))?;
-                (p.footstep_m, p.objective)
-            };
-            if cold.footstep_m != foot || cold.objective != obj {
-                mismatches += 1;
-            }
-            qp_cold.extend(cold.qp_instructions);
-            plan_cold.push(cold.plan_instructions);
-            bench(&mut c, verification::previous_tick(&req, 0.0025), false)?;
-            let warm = bench(&mut c, req, true)?;
-            qp_warm.extend(warm.qp_instructions);
-            plan_warm.push(warm.plan_instructions);
-        }
+        eprintln!("   {} benchmark plans, cold and warm", set.len());
+        let one = bench_set_on_mcu(&mut c, &set, 1, part.board.plans_in_f32())?;
+        eprintln!("   {} two-step benchmark plans, cold and warm", set2.len());
+        let two = bench_set_on_mcu(&mut c, &set2, 2, part.board.plans_in_f32())?;
         drop(qemu);
-        if mismatches > 0 {
-            hard_failures.push(format!(
-                "{k}: {mismatches} benchmark plans differ from the host's planner"
-            ));
+        for (b, what) in [(&one, "benchmark"), (&two, "two-step benchmark")] {
+            if b.mismatches > 0 {
+                hard_failures.push(format!(
+                    "{k}: {} {what} plans differ from the host's planner",
+                    b.mismatches
+                ));
+            }
         }
-        let (qm, qp99, qx) = percentiles(&qp_cold);
-        let (wqm, _, wqx) = percentiles(&qp_warm);
-        let (pm, _, px) = percentiles(&plan_cold);
-        let (wpm, _, wpx) = percentiles(&plan_warm);
+        for (b, tag, what) in [(&one, "", ""), (&two, "2", ", M = 2")] {
+            let (qm, qp99, qx) = percentiles(&b.qp_cold);
+            let (wqm, _, wqx) = percentiles(&b.qp_warm);
+            let (pm, _, px) = percentiles(&b.plan_cold);
+            let (wpm, _, wpx) = percentiles(&b.plan_warm);
+            let rows: [(&str, String, u32, Option<f64>); 9] = [
+                (
+                    "qp_cold_max",
+                    format!(
+                        "QP solve (one axis{what}), cold, worst of {}",
+                        b.qp_cold.len()
+                    ),
+                    qx,
+                    Some(QP_BUDGET),
+                ),
+                (
+                    "qp_cold_p99",
+                    format!("QP solve (one axis{what}), cold, p99"),
+                    qp99,
+                    None,
+                ),
+                (
+                    "qp_cold_median",
+                    format!("QP solve (one axis{what}), cold, median"),
+                    qm,
+                    None,
+                ),
+                (
+                    "qp_warm_max",
+                    format!("QP solve (one axis{what}), warm from the previous tick, worst"),
+                    wqx,
+                    Some(QP_BUDGET),
+                ),
+                (
+                    "qp_warm_median",
+                    format!("QP solve (one axis{what}), warm, median"),
+                    wqm,
+                    None,
+                ),
+                (
+                    "plan_cold_max",
+                    format!("whole plan (both axes{what}), cold, worst"),
+                    px,
+                    None,
+                ),
+                (
+                    "plan_cold_median",
+                    format!("whole plan (both axes{what}), cold, median"),
+                    pm,
+                    None,
+                ),
+                (
+                    "plan_warm_max",
+                    format!("whole plan (both axes{what}), warm, worst"),
+                    wpx,
+                    None,
+                ),
+                (
+                    "plan_warm_median",
+                    format!("whole plan (both axes{what}), warm, median"),
+                    wpm,
+                    None,
+                ),
+            ];
+            for (key, label, value, budget) in rows {
+                let key = key.replacen('_', &format!("{tag}_"), 1);
+                figs.add(
+                    format!("{k}.{key}"),
+                    format!("{k}: {label}"),
+                    value as f64,
+                    "instr",
+                    budget,
+                    part.gated && budget.is_some(),
+                    TOL_INSTR,
+                );
+            }
+        }
+        // The PIL run plans one footstep ahead (the default tuning); a tick planning two is
+        // bounded by the worst tick without a solve plus the worst two-step plan call.
+        let (_, _, two_plan) =
+            percentiles(&[two.plan_cold.clone(), two.plan_warm.clone()].concat());
         figs.add(
-            format!("{k}.qp_cold_max"),
-            format!("{k}: QP solve (one axis), cold, worst of {}", qp_cold.len()),
-            qx as f64,
+            format!("{k}.balance_qp2_bound"),
+            format!("{k}: 400 Hz balance tick with an M = 2 PR-MPC solve, bound (worst tick without a solve + worst M = 2 plan)"),
+            (nx + two_plan) as f64,
             "instr",
-            Some(QP_BUDGET),
+            Some(BALANCE_BUDGET),
             part.gated,
             TOL_INSTR,
         );
-        figs.add(
-            format!("{k}.qp_cold_p99"),
-            format!("{k}: QP solve (one axis), cold, p99"),
-            qp99 as f64,
-            "instr",
-            None,
-            false,
-            TOL_INSTR,
-        );
-        figs.add(
-            format!("{k}.qp_cold_median"),
-            format!("{k}: QP solve (one axis), cold, median"),
-            qm as f64,
-            "instr",
-            None,
-            false,
-            TOL_INSTR,
-        );
-        figs.add(
-            format!("{k}.qp_warm_max"),
-            format!("{k}: QP solve (one axis), warm from the previous tick, worst"),
-            wqx as f64,
-            "instr",
-            Some(QP_BUDGET),
-            part.gated,
-            TOL_INSTR,
-        );
-        figs.add(
-            format!("{k}.qp_warm_median"),
-            format!("{k}: QP solve (one axis), warm, median"),
-            wqm as f64,
-            "instr",
-            None,
-            false,
-            TOL_INSTR,
-        );
-        figs.add(
-            format!("{k}.plan_cold_max"),
-            format!("{k}: whole plan (both axes), cold, worst"),
-            px as f64,
-            "instr",
-            None,
-            false,
-            TOL_INSTR,
-        );
-        figs.add(
-            format!("{k}.plan_cold_median"),
-            format!("{k}: whole plan (both axes), cold, median"),
-            pm as f64,
-            "instr",
-            None,
-            false,
-            TOL_INSTR,
-        );
-        figs.add(
-            format!("{k}.plan_warm_max"),
-            format!("{k}: whole plan (both axes), warm, worst"),
-            wpx as f64,
-            "instr",
-            None,
-            false,
-            TOL_INSTR,
-        );
-        figs.add(
-            format!("{k}.plan_warm_median"),
-            format!("{k}: whole plan (both axes), warm, median"),
-            wpm as f64,
-            "instr",
-            None,
-            false,
-            TOL_INSTR,
-        );
+        let mismatches = one.mismatches;
+        let mismatches2 = two.mismatches;
 
         // Details for the report.
         let layout = img.words_of("CONTROLLER_LAYOUT", 12).unwrap_or_default();
@@ -554,7 +541,7 @@ fn run(bless: bool) -> Result<bool, String> {
             ));
         }
         sect.push_str(&format!(
-            "\nPIL ({} N·s push, {:.1} s): in process {} / on the MCU {}; trajectories {} (COM {:.1e} m, pelvis {:.1e} m, feet {:.1e} m, telemetry mismatches {}); link {} requests, {} injected faults, {} rejected; {:.0} s wall.\nBenchmark plans identical to the host's planner in the same precision: {} of {}.\n",
+            "\nPIL ({} N·s push, {:.1} s): in process {} / on the MCU {}; trajectories {} (COM {:.1e} m, pelvis {:.1e} m, feet {:.1e} m, telemetry mismatches {}); link {} requests, {} injected faults, {} rejected; {:.0} s wall.\nBenchmark plans identical to the host's planner in the same precision: {} of {} (one footstep ahead), {} of {} (two).\n",
             a.impulse_ns,
             1.0 + part.pil_after_s,
             if r.host_outcome.recovered { "recovered" } else { "not at rest" },
@@ -562,7 +549,7 @@ fn run(bless: bool) -> Result<bool, String> {
             if same { "bit-identical" } else { "differ" },
             r.diff.com_m, r.diff.pelvis_m, r.diff.feet_m, r.telemetry_mismatches,
             r.link.requests, injected, r.stats.rejected, r.wall_s,
-            set.len() - mismatches, set.len()
+            set.len() - mismatches, set.len(), set2.len() - mismatches2, set2.len()
         ));
         if let Some(reference) = &f64_log {
             let d = host_sim::pil::compare(reference, &r.host.log);
@@ -669,12 +656,94 @@ fn run(bless: bool) -> Result<bool, String> {
     Ok(failing.is_empty() && hard_failures.is_empty())
 }
 
+/// Instruction counts of one benchmark set on the MCU.
+struct BenchCounts {
+    qp_cold: Vec<u32>,
+    qp_warm: Vec<u32>,
+    plan_cold: Vec<u32>,
+    plan_warm: Vec<u32>,
+    /// Plans that differ from the host planner's in the image's precision.
+    mismatches: usize,
+}
+
+/// Runs every instance of `set` on the MCU with `lookahead` footsteps, cold and warm (from the
+/// tick 2.5 ms earlier), and compares each cold plan with the host's planner bit for bit.
+fn bench_set_on_mcu<T: std::io::Read + std::io::Write>(
+    c: &mut LinkClient<T>,
+    set: &[verification::bench_set::Instance],
+    lookahead: u8,
+    f32_planner: bool,
+) -> Result<BenchCounts, String> {
+    fn host<P: firmware::mpc::PlannerFloat + Lookahead<V>, const V: usize, const C: usize>(
+        p: &mut StepPlanner<P, V, C>,
+        req: &firmware::mpc::PlanRequest<f64>,
+    ) -> Result<[f64; 6], String> {
+        let p = p
+            .plan(&pil::cast_request::<P>(req))
+            .map_err(|e| format!("{e:?}"))?;
+        let f = p.footstep_m.map(|v| v.to_f64());
+        let s = p
+            .second_footstep_m
+            .map_or([0.0; 2], |v| v.map(|x| x.to_f64()));
+        let o = p.objective.map(|v| v.to_f64());
+        Ok([f[0], f[1], s[0], s[1], o[0], o[1]])
+    }
+    let mut out = BenchCounts {
+        qp_cold: vec![],
+        qp_warm: vec![],
+        plan_cold: vec![],
+        plan_warm: vec![],
+        mismatches: 0,
+    };
+    let (mut h64, mut h32) = (StepPlanner::<f64>::new(), StepPlanner::<f32>::new());
+    let (mut h64b, mut h32b) = (StepPlanner2::<f64>::new(), StepPlanner2::<f32>::new());
+    for inst in set {
+        let req = inst.request();
+        let cold = bench(c, req, false, lookahead)?;
+        // The host's planner in the image's precision must give the same numbers, bit for bit.
+        let want = match (lookahead >= 2, f32_planner) {
+            (false, false) => host(&mut h64, &req)?,
+            (false, true) => host(&mut h32, &req)?,
+            (true, false) => host(&mut h64b, &req)?,
+            (true, true) => host(&mut h32b, &req)?,
+        };
+        let got = [
+            cold.footstep_m[0],
+            cold.footstep_m[1],
+            cold.second_footstep_m[0],
+            cold.second_footstep_m[1],
+            cold.objective[0],
+            cold.objective[1],
+        ];
+        if got != want {
+            out.mismatches += 1;
+        }
+        out.qp_cold.extend(cold.qp_instructions);
+        out.plan_cold.push(cold.plan_instructions);
+        bench(
+            c,
+            verification::previous_tick(&req, 0.0025),
+            false,
+            lookahead,
+        )?;
+        let warm = bench(c, req, true, lookahead)?;
+        out.qp_warm.extend(warm.qp_instructions);
+        out.plan_warm.push(warm.plan_instructions);
+    }
+    Ok(out)
+}
+
 fn bench<T: std::io::Read + std::io::Write>(
     c: &mut LinkClient<T>,
     req: firmware::mpc::PlanRequest<f64>,
     warm: bool,
+    lookahead: u8,
 ) -> Result<pil::PlanReport, String> {
-    let r = c.request(&Request::PlanBench { req, warm })?;
+    let r = c.request(&Request::PlanBench {
+        req,
+        warm,
+        lookahead,
+    })?;
     if r.kind != kind::PLAN_RESULT {
         return Err(format!("expected a plan result, got kind {:#04x}", r.kind));
     }

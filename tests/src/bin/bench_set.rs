@@ -8,10 +8,14 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     match args.get(1).map(String::as_str) {
         Some("generate") => {
-            let set = bench_set::generate();
-            let text = serde_json::to_string_pretty(&set).expect("serialisable");
-            std::fs::write(bench_set::SET_PATH, text + "\n").expect("writable");
-            println!("wrote {} instances to {}", set.len(), bench_set::SET_PATH);
+            for (set, path) in [
+                (bench_set::generate(), bench_set::SET_PATH),
+                (bench_set::generate_two_step(), bench_set::SET2_PATH),
+            ] {
+                let text = serde_json::to_string_pretty(&set).expect("serialisable");
+                std::fs::write(path, text + "\n").expect("writable");
+                println!("wrote {} instances to {path}", set.len());
+            }
         }
         Some("export") => {
             let Some(path) = args.get(2) else {
