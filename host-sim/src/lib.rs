@@ -11,6 +11,7 @@ pub mod closed_loop;
 pub mod config;
 pub mod contact;
 pub mod dynamics;
+pub mod fig12;
 pub mod fig14;
 pub mod hydraulics;
 pub mod model_info;

@@ -3,7 +3,7 @@
 use clap::{Parser, Subcommand, ValueEnum};
 use hal::Side;
 use host_sim::plan::PlanArgs;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
@@ -50,6 +50,169 @@ enum SweepKind {
         #[arg(long, default_value = "out/fig14")]
         out: PathBuf,
     },
+    /// The paper's Fig. 12: the step distance the planner chooses and the closed loop executes
+    /// over initial forward COM velocity x constant forward force (heat maps; one step allowed).
+    Fig12 {
+        /// Initial velocity grid: first, last, step [m/s].
+        #[arg(long, num_args = 3, value_names = ["FIRST", "LAST", "STEP"], default_values_t = [0.0, 0.8, 0.1])]
+        velocities: Vec<f64>,
+        /// Constant force grid: first, last, step [N].
+        #[arg(long, num_args = 3, value_names = ["FIRST", "LAST", "STEP"], default_values_t = [0.0, 60.0, 10.0])]
+        forces: Vec<f64>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Output folder (fig12.md, fig12.csv, fig12.png|svg).
+        #[arg(long, default_value = "out/fig12")]
+        out: PathBuf,
+    },
+    /// The paper's Fig. 2: the LIPM's analytic no-step region in the (COM offset, COM velocity)
+    /// plane with closed-loop no-step pushes (impulse x duration) on it.
+    PhasePlane {
+        /// Impulse grid: first, last, step [N·s].
+        #[arg(long, num_args = 3, value_names = ["FIRST", "LAST", "STEP"], default_values_t = [10.0, 70.0, 5.0])]
+        impulses: Vec<f64>,
+        /// Push lengths [s].
+        #[arg(long, num_args = 1.., default_values_t = [0.05, 0.1, 0.2])]
+        durations: Vec<f64>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Output folder (phase_plane.csv, phase_plane.png|svg).
+        #[arg(long, default_value = "out/phase-plane")]
+        out: PathBuf,
+    },
+}
+
+/// FIRST, LAST, STEP as a grid (None if not 0 ≤ FIRST ≤ LAST with STEP > 0, all finite).
+fn grid(v: &[f64], min: f64) -> Option<Vec<f64>> {
+    let [first, last, step] = [*v.first()?, *v.get(1)?, *v.get(2)?];
+    if !(first.is_finite() && last.is_finite() && last >= first && step > 0.0 && first >= min) {
+        return None;
+    }
+    let n = ((last - first) / step + 1e-9).floor() as usize + 1;
+    Some((0..n).map(|k| first + step * k as f64).collect())
+}
+
+/// A progress line with ETA on stderr.
+fn progress_line(start: std::time::Instant) -> impl Fn(usize, usize) + Sync {
+    move |done: usize, total: usize| {
+        if done.is_multiple_of(10) || done == total {
+            let el = start.elapsed().as_secs_f64();
+            let eta = el / done as f64 * (total - done) as f64;
+            eprint!("\r  {done}/{total} runs, {el:.0} s elapsed, ETA {eta:.0} s   ");
+        }
+    }
+}
+
+fn fig12_command(
+    velocities: &[f64],
+    forces: &[f64],
+    threads: Option<usize>,
+    out: &Path,
+) -> ExitCode {
+    let (Some(velocities), Some(forces)) = (grid(velocities, 0.0), grid(forces, 0.0)) else {
+        eprintln!("error: --velocities and --forces need 0 <= FIRST <= LAST and STEP > 0");
+        return ExitCode::from(2);
+    };
+    let mut spec = host_sim::fig12::Fig12Spec {
+        velocities,
+        forces,
+        ..Default::default()
+    };
+    if let Some(t) = threads {
+        spec.threads = t.max(1);
+    }
+    let n = spec.velocities.len() * spec.forces.len();
+    say(&format!(
+        "fig12: {n} closed-loop runs of 6 s on {} threads...",
+        spec.threads
+    ));
+    let f = host_sim::fig12::run(&spec, &progress_line(std::time::Instant::now()));
+    eprintln!();
+    let md = f.markdown();
+    println!("{md}");
+    if let Err(e) = std::fs::create_dir_all(out)
+        .and_then(|_| std::fs::write(out.join("fig12.md"), &md))
+        .and_then(|_| std::fs::write(out.join("fig12.csv"), f.csv()))
+    {
+        eprintln!("error: {}: {e}", out.display());
+        return ExitCode::FAILURE;
+    }
+    if let Err(e) = host_sim::plot::write_fig12_plots(out, &f) {
+        eprintln!("error: {e}");
+        return ExitCode::FAILURE;
+    }
+    say(&format!(
+        "plot: {} (and .svg)",
+        out.join("fig12.png").display()
+    ));
+    ExitCode::SUCCESS
+}
+
+fn phase_plane_command(
+    impulses: &[f64],
+    durations: &[f64],
+    threads: Option<usize>,
+    out: &Path,
+) -> ExitCode {
+    let Some(impulses) = grid(impulses, 0.0) else {
+        eprintln!("error: --impulses needs 0 <= FIRST <= LAST and STEP > 0");
+        return ExitCode::from(2);
+    };
+    if durations.iter().any(|d| !(d.is_finite() && *d > 0.0)) {
+        eprintln!("error: --durations must be positive");
+        return ExitCode::from(2);
+    }
+    let threads =
+        threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
+    say(&format!(
+        "phase plane: {} no-step runs on {threads} threads...",
+        impulses.len() * durations.len()
+    ));
+    let pts = host_sim::fig12::phase_plane(
+        &impulses,
+        durations,
+        threads,
+        &progress_line(std::time::Instant::now()),
+    );
+    eprintln!();
+    let (omega, r) = host_sim::fig12::no_step_region();
+    let mut csv =
+        String::from("impulse_ns,duration_s,com_m,com_vel_mps,capture_point_m,recovered\n");
+    let (mut inside_ok, mut inside, mut outside_ok, mut outside) = (0, 0, 0, 0);
+    for p in &pts {
+        let xi = p.com_m + p.com_vel_mps / omega;
+        csv.push_str(&format!(
+            "{},{},{:.4},{:.4},{:.4},{}\n",
+            p.impulse_ns, p.duration_s, p.com_m, p.com_vel_mps, xi, p.recovered
+        ));
+        if xi.abs() <= r {
+            inside += 1;
+            inside_ok += p.recovered as usize;
+        } else {
+            outside += 1;
+            outside_ok += p.recovered as usize;
+        }
+    }
+    say(&format!(
+        "inside the LIPM no-step region (|c + ċ/ω| ≤ {r:.3} m): {inside_ok} of {inside} recovered; outside: {outside_ok} of {outside} (the hip strategy's margin)"
+    ));
+    if let Err(e) =
+        std::fs::create_dir_all(out).and_then(|_| std::fs::write(out.join("phase_plane.csv"), &csv))
+    {
+        eprintln!("error: {}: {e}", out.display());
+        return ExitCode::FAILURE;
+    }
+    if let Err(e) = host_sim::plot::write_phase_plane_plots(out, &pts) {
+        eprintln!("error: {e}");
+        return ExitCode::FAILURE;
+    }
+    say(&format!(
+        "plot: {} (and .svg)",
+        out.join("phase_plane.png").display()
+    ));
+    ExitCode::SUCCESS
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, ValueEnum)]
@@ -491,14 +654,28 @@ fn pil_command(p: &PilCli) -> ExitCode {
 }
 
 fn sweep_command(kind: SweepKind) -> ExitCode {
-    let SweepKind::Fig14 {
-        impulses,
-        seeds,
-        mass_scales,
-        directions,
-        threads,
-        out,
-    } = kind;
+    let (impulses, seeds, mass_scales, directions, threads, out) = match kind {
+        SweepKind::Fig14 {
+            impulses,
+            seeds,
+            mass_scales,
+            directions,
+            threads,
+            out,
+        } => (impulses, seeds, mass_scales, directions, threads, out),
+        SweepKind::Fig12 {
+            velocities,
+            forces,
+            threads,
+            out,
+        } => return fig12_command(&velocities, &forces, threads, &out),
+        SweepKind::PhasePlane {
+            impulses,
+            durations,
+            threads,
+            out,
+        } => return phase_plane_command(&impulses, &durations, threads, &out),
+    };
     let [first, last, step] = [impulses[0], impulses[1], impulses[2]];
     if !(first.is_finite() && last >= first && step > 0.0 && first >= 0.0) {
         eprintln!("error: --impulses {first} {last} {step}: need 0 <= FIRST <= LAST and STEP > 0");
