@@ -49,6 +49,52 @@ pub fn n_step_capture_offset(r: f32, l: f32, omega: f32, dt: f32, n: usize) -> f
     d
 }
 
+/// The step trigger's region (x, y): the COP range over both feet (`feet`, (x, y) each), Δ
+/// (`half`) beyond them, enlarged per axis by `margin` (m). A step is needed when the trigger's
+/// capture point leaves it ([`step_needed`]).
+pub fn trigger_box(feet: [[f32; 2]; 2], half: [f32; 2], margin: [f32; 2]) -> [[f32; 2]; 2] {
+    [0, 1].map(|a| {
+        let d = half[a] + margin[a];
+        [
+            feet[0][a].min(feet[1][a]) - d,
+            feet[0][a].max(feet[1][a]) + d,
+        ]
+    })
+}
+
+/// Whether the capture point `xi` (x, y) is outside `region` ([`trigger_box`]) on either axis
+/// (a NaN capture point counts as outside: stepping is the safe response to an unknown state).
+pub fn step_needed(xi: [f32; 2], region: [[f32; 2]; 2]) -> bool {
+    !(0..2).all(|a| xi[a] >= region[a][0] && xi[a] <= region[a][1])
+}
+
+/// Which foot steps: the one on the side the capture point left toward (`lateral`, its offset
+/// from the feet's midpoint, beyond 2 cm), else the less loaded one (`fz`: left, right normal
+/// forces, N) for a push along the feet.
+pub fn choose_swing(lateral: f32, fz: [f32; 2]) -> Side {
+    if lateral.abs() > 0.02 {
+        if lateral > 0.0 {
+            Side::Left
+        } else {
+            Side::Right
+        }
+    } else if fz[0] < fz[1] {
+        Side::Left
+    } else {
+        Side::Right
+    }
+}
+
+/// Footsteps to look ahead for a step: two (if asked for) only while at least two of the
+/// allowed steps remain, so the last allowed step is planned to stop.
+pub fn lookahead_for(asked: u8, remaining_steps: u32) -> u8 {
+    if asked >= 2 && remaining_steps >= 2 {
+        2
+    } else {
+        1
+    }
+}
+
 /// A quintic polynomial segment p(t), t ∈ [0, T], matching position, velocity and acceleration at
 /// both ends.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -408,6 +454,32 @@ pub const SHIFT_END_FRACTION: f32 = 0.01;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_trigger_fires_outside_the_enlarged_support_and_picks_the_foot() {
+        // Feet at (0, ±0.1), Δ = (0.08, 0.04), margins (0.05, 0.07): the region is x ∈ [−0.13,
+        // 0.13], y ∈ [−0.21, 0.21].
+        let b = trigger_box([[0.0, 0.1], [0.0, -0.1]], [0.08, 0.04], [0.05, 0.07]);
+        assert!((b[0][0] + 0.13).abs() < 1e-6 && (b[0][1] - 0.13).abs() < 1e-6);
+        assert!((b[1][0] + 0.21).abs() < 1e-6 && (b[1][1] - 0.21).abs() < 1e-6);
+        assert!(!step_needed([0.12, 0.2], b));
+        assert!(step_needed([0.14, 0.0], b));
+        assert!(step_needed([0.0, -0.22], b));
+        assert!(
+            step_needed([f32::NAN, 0.0], b),
+            "an unknown capture point steps"
+        );
+        // Laterally the foot on the capture point's side; along the feet the less loaded one.
+        assert_eq!(choose_swing(0.05, [400.0, 500.0]), Side::Left);
+        assert_eq!(choose_swing(-0.05, [400.0, 500.0]), Side::Right);
+        assert_eq!(choose_swing(0.01, [600.0, 300.0]), Side::Right);
+        assert_eq!(choose_swing(0.01, [300.0, 600.0]), Side::Left);
+        // Two footsteps ahead only while two steps remain.
+        assert_eq!(lookahead_for(2, u32::MAX), 2);
+        assert_eq!(lookahead_for(2, 2), 2);
+        assert_eq!(lookahead_for(2, 1), 1);
+        assert_eq!(lookahead_for(1, 5), 1);
+    }
 
     const G: f32 = 9.80665;
     const Z0: f32 = 0.95;

@@ -23,7 +23,11 @@ fn the_planned_step_jumps_where_the_trigger_fires_and_grows_with_velocity_and_fo
         let mut last = 0.0;
         for k in 0..=16 {
             let d = planned_distance(0.05 * k as f64, force);
-            assert!(d + 1e-9 >= last, "force {force}, v {}: {d} < {last}", 0.05 * k as f64);
+            assert!(
+                d + 1e-9 >= last,
+                "force {force}, v {}: {d} < {last}",
+                0.05 * k as f64
+            );
             last = d;
         }
     }

@@ -1,0 +1,118 @@
+//! Stage 2, the step decision: the stepping state machine (paper Fig. 6) advanced on the swing
+//! foot's load, its events (swing trajectory, touchdown, back to standing), which foot is the
+//! estimator's fixed foot, the trigger (`stepping::step_needed`) and the plans it starts, and
+//! the replans during the step.
+
+use super::estimate::Estimate;
+use super::{BALANCE_DT_S, Controller, RETARGET_UNTIL};
+use crate::generated as g;
+use crate::mpc::PlannerFloat;
+use crate::stepping::{
+    Event, StepPhase, SwingTrajectory, choose_swing, lookahead_for, step_needed, trigger_box,
+};
+
+impl<P: PlannerFloat> Controller<P> {
+    /// Stage 2: state machine, events, trigger and (re)plans.
+    pub(super) fn decide_step(&mut self, e: &Estimate) {
+        let t = self.tuning;
+        let frame = self.frame;
+        let sw = self.machine.swing.index();
+        let ev = self.machine.tick(BALANCE_DT_S, frame.feet[sw].force_n[2]);
+        match ev {
+            Event::Entered(StepPhase::Swing) => {
+                let target = self
+                    .plan
+                    .map_or([e.est.soles[sw].pos[0], e.est.soles[sw].pos[1]], |p| {
+                        p.footstep
+                    });
+                let start = self.ik_sole(self.machine.swing).pos;
+                self.swing = SwingTrajectory::new(
+                    start,
+                    [target[0], target[1], 0.0],
+                    t.swing_height_m,
+                    self.machine.swing_duration(),
+                );
+            }
+            Event::Entered(StepPhase::Touch) => {
+                // The foot is down where it is (only with contact evidence): it becomes a known,
+                // fixed foot. Without contact it stays unknown until contact is measured.
+                self.landing_unconfirmed = Some(self.machine.swing);
+            }
+            Event::Entered(StepPhase::Stand) => {
+                self.plan = None;
+                self.goal = self.feet_mid();
+            }
+            _ => {}
+        }
+        if let Some(side) = self.landing_unconfirmed {
+            let i = side.index();
+            if frame.feet[i].force_n[2] > self.machine.timing.contact_n {
+                self.base.set_foot(i, &e.est.soles[i]);
+                self.landing_unconfirmed = None;
+            }
+        }
+        if self.machine.phase == StepPhase::Stand {
+            self.stand_decision(e);
+        } else if t.replan_every_ticks > 0
+            && self.ticks.is_multiple_of(t.replan_every_ticks)
+            && matches!(
+                self.machine.phase,
+                StepPhase::Shift | StepPhase::Lift | StepPhase::Swing
+            )
+        {
+            self.replan_step();
+        }
+    }
+
+    /// Standing: keep the more loaded foot fixed, and start a step when the trigger's capture
+    /// point leaves the support.
+    fn stand_decision(&mut self, e: &Estimate) {
+        let t = self.tuning;
+        let frame = self.frame;
+        // In double support the fixed foot is the more loaded one (with 100 N hysteresis); both
+        // feet's poses are known, so switching keeps the estimate continuous.
+        let (fixed, other) = (self.fixed_foot, self.fixed_foot.other());
+        if frame.feet[other.index()].force_n[2] > frame.feet[fixed.index()].force_n[2] + 100.0
+            && self.landing_unconfirmed.is_none()
+        {
+            self.fixed_foot = other;
+        }
+        let f = &self.base.foot_world;
+        let region = trigger_box(
+            [[f[0].pos[0], f[0].pos[1]], [f[1].pos[0], f[1].pos[1]]],
+            [g::COP_HALF_LENGTH_M as f32, g::COP_HALF_WIDTH_M as f32],
+            t.step_margin_m.map(|m| -m),
+        );
+        if !step_needed(e.xi_step, region) || self.steps_begun >= t.max_steps {
+            return;
+        }
+        let lateral = e.xi_step[1] - self.feet_mid()[1];
+        let swing = choose_swing(
+            lateral,
+            [frame.feet[0].force_n[2], frame.feet[1].force_n[2]],
+        );
+        self.machine.begin_step(swing);
+        self.fixed_foot = swing.other();
+        let lookahead = lookahead_for(t.lookahead, t.max_steps - self.steps_begun);
+        self.steps_begun = self.steps_begun.saturating_add(1);
+        if !self.plan_step(0.0, false, lookahead) {
+            self.machine.stand();
+        }
+    }
+
+    /// During SHIFT, LIFT and SWING: replan warm-started from the estimated state; the swing foot
+    /// follows the new footstep until it starts its descent (later the leg could not reach a
+    /// moved target anyway).
+    fn replan_step(&mut self) {
+        let elapsed = self.machine.t_step;
+        let lookahead = self.plan.map_or(1, |p| p.lookahead);
+        if self.plan_step(elapsed, true, lookahead) && self.machine.phase == StepPhase::Swing {
+            let ts = elapsed - self.machine.swing_start_s;
+            if let Some(p) = self.plan
+                && ts < RETARGET_UNTIL * self.swing.duration()
+            {
+                self.swing.retarget(ts, p.footstep);
+            }
+        }
+    }
+}

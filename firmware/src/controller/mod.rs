@@ -1,0 +1,513 @@
+//! The balance controller behind the HAL (paper Sec. IV, Fig. 7): every 400 Hz balance tick reads
+//! a sensor frame, estimates the floating base and the COM state, decides whether to step, runs
+//! the stepping state machine and PR-MPC, builds the COM and swing-foot references, solves the
+//! IK, distributes contact forces (DBFC), computes feed-forward torques by inverse dynamics, adds
+//! the low-gain PD and hands the hydraulic loop its feed-forward valve commands; every 5 kHz
+//! servo tick closes the fixed-point load loop.
+//!
+//! # Sensor trouble (documented safe behaviour)
+//! * A HAL read error, a stale frame or a frame with a non-finite value is a *bad tick*: the
+//!   servo keeps its last feed-forward for up to [`Tuning::hold_ticks`] bad ticks in a row.
+//! * After that the controller enters [`Mode::Safe`]: the servo centres every valve, which on a
+//!   valve-controlled hydraulic robot traps the oil and holds the joints where they are (a damped,
+//!   stiff stand); nothing is computed from sensor data.
+//! * After [`Tuning::recover_ticks`] good frames in a row it re-initialises the estimator, the
+//!   IK and the state machine from the measurements and balances again.
+//! * The servo tick: a failed load read holds the last valve command for up to
+//!   [`Tuning::servo_hold_ticks`] servo ticks, then centres the valves.
+//!
+//! No path writes a non-finite or out-of-range valve command: the servo is integer-only and every
+//! float-to-count conversion is checked.
+//!
+//! # The balance tick, stage by stage
+//!
+//! `Controller::control` is the paper's Fig. 7 in order, one function per stage (private modules
+//! of `firmware/src/controller/`):
+//!
+//! | stage | function | module |
+//! |---|---|---|
+//! | 1 estimate: floating base, COP, COM Kalman filter, capture points | `estimate` | `estimate` |
+//! | 2 decide the step: state machine, trigger, (re)plans | `decide_step` | `decide` (rules in [`crate::stepping`]) |
+//! | plan: PR-MPC one or two footsteps ahead, the COM spline | `plan_step` | `plan` |
+//! | 3 references: COM (regulator or spline), feet | `references` | `references` |
+//! | 4 IK | `Ik::step` | [`crate::wbc::ik`] |
+//! | 5 contact wrenches (DBFC) | `contact_forces` | `whole_body` |
+//! | 6 inverse dynamics + PD | `joint_torques` | `whole_body` |
+//! | 7 torque loop → servo feed-forward | `torque_loop` | `whole_body` |
+//! | 8 telemetry | `record` | `telemetry` |
+
+mod decide;
+mod estimate;
+mod plan;
+mod references;
+mod telemetry;
+mod whole_body;
+
+pub use whole_body::{LEG_JOINTS, leg_of};
+
+use crate::estimation::{BaseEstimator, ComKalman, KalmanNoise};
+use crate::generated as g;
+use crate::mpc::planner::N_HORIZON;
+use crate::mpc::{PlannerFloat, StepPlanner, StepPlanner2, StepSchedule};
+use crate::servo::{JointServo, TorqueLoop, TorqueSettings};
+use crate::stepping::{StepMachine, StepPhase, StepTiming, SwingTrajectory};
+use crate::wbc::dbfc::{ContactSettings, ContactSolver};
+use crate::wbc::ik::{Ik, IkSettings};
+use crate::wbc::math3::V3;
+use crate::wbc::model::{Model, NJ, Pose};
+use hal::Side;
+use hal::sensors::{LoadFrame, LoadSource, SensorFrame, SensorSource};
+use hal::valves::{ValveCommand, ValveSink};
+use plan::ActivePlan;
+
+/// Balance-loop period (s).
+pub const BALANCE_DT_S: f32 = 1.0 / 400.0;
+
+/// Part of the swing during which a replan moves the footstep (`controller.toml`).
+const RETARGET_UNTIL: f32 = g::RETARGET_UNTIL as f32;
+
+/// Speed at which a swing foot that is late for touchdown reaches below its target (m/s).
+const REACH_DOWN_MPS: f32 = g::REACH_DOWN_MPS as f32;
+/// How far below its target a late swing foot may reach (m).
+const REACH_DOWN_MAX_M: f32 = g::REACH_DOWN_MAX_M as f32;
+
+/// The controller's tuning (defaults documented per field; none comes from the paper unless
+/// it says so).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tuning {
+    /// COM tracking gains of eq. 32 while stepping: K_p (1/s²), K_d (1/s).
+    pub com_gains: [f32; 2],
+    /// Capture-point regulator gain while standing (1/s): ξ̇ = −k(ξ − goal).
+    pub capture_gain: f32,
+    /// Vertical COM gains: K_p (1/s²), K_d (1/s).
+    pub height_gains: [f32; 2],
+    /// Pelvis orientation → angular momentum rate gains: (N·m/rad, N·m·s/rad).
+    pub posture_gains: [f32; 2],
+    /// Low-gain joint PD of eq. 38 for stance/standing legs and torso: K_p (N·m/rad), K_d.
+    pub joint_pd: [f32; 2],
+    /// Joint PD for the swing leg.
+    pub swing_pd: [f32; 2],
+    /// Margin (x, y) inside the support's COP range for the step trigger (m): a step starts when
+    /// the capture point leaves the support box (over both feet, Δ beyond them) shrunk by this
+    /// much; negative values enlarge it. Negative by default: the contact solve's hip strategy
+    /// holds pushes whose LIPM capture point is beyond the box, so the trigger waits for the
+    /// capture point the standing controller measurably cannot hold (`sweep fig14`, no-step row).
+    pub step_margin_m: [f32; 2],
+    /// Steps allowed after a start-up (0 = the no-step mode; `u32::MAX` = unlimited).
+    pub max_steps: u32,
+    /// Footsteps the PR-MPC looks ahead (1 or 2; other values plan one step). A step plans with
+    /// two only while at least two steps remain of `max_steps`: the last step allowed is planned
+    /// to stop.
+    pub lookahead: u8,
+    /// Swing height (m).
+    pub swing_height_m: f32,
+    /// Extra time the weight shift may take past the planned lift-off (s).
+    pub max_extra_shift_s: f32,
+    /// Twilight phases' length (s).
+    pub twilight_s: f32,
+    /// Replan every this many ticks during a step (0 = only at the push and touchdown, as the
+    /// paper's experiments).
+    pub replan_every_ticks: u32,
+    /// The step's phase schedule (planned lift-off and touchdown): the state machine's clock and
+    /// the plan's phases (invalid schedules fall back to the configured one).
+    pub schedule: StepSchedule,
+    /// Joint velocity filter cut-off (Hz).
+    pub velocity_cutoff_hz: f32,
+    /// Bad balance ticks the last command is held (then the safe mode).
+    pub hold_ticks: u32,
+    /// Good frames needed to leave the safe mode.
+    pub recover_ticks: u32,
+    /// Failed load reads the servo holds its last command for.
+    pub servo_hold_ticks: u32,
+    /// Torque loop.
+    pub torque: TorqueSettings,
+    /// Contact limits.
+    pub contact: ContactSettings,
+    /// IK.
+    pub ik: IkSettings,
+    /// Kalman noise.
+    pub kalman: KalmanNoise,
+}
+
+impl Default for Tuning {
+    fn default() -> Self {
+        Tuning {
+            com_gains: [30.0, 10.0],
+            capture_gain: 2.0,
+            height_gains: [100.0, 20.0],
+            posture_gains: [800.0, 80.0],
+            joint_pd: [300.0, 10.0],
+            swing_pd: [1200.0, 30.0],
+            step_margin_m: [-g::TRIGGER_MARGIN_X_M as f32, -g::TRIGGER_MARGIN_Y_M as f32],
+            max_steps: u32::MAX,
+            lookahead: 1,
+            swing_height_m: g::SWING_HEIGHT_M as f32,
+            max_extra_shift_s: 0.05,
+            twilight_s: 0.03,
+            replan_every_ticks: 8,
+            schedule: StepSchedule::CONFIGURED,
+            velocity_cutoff_hz: 30.0,
+            hold_ticks: 10,
+            recover_ticks: 40,
+            servo_hold_ticks: 25,
+            torque: TorqueSettings {
+                ku: 2e-4,
+                kv: 0.8 * TorqueSettings::nominal_kv(),
+                k_tau: 2.0,
+                integrator_limit_nm: 40.0,
+                n_per_count: 1.0,
+            },
+            contact: ContactSettings {
+                friction: 0.6,
+                yaw_coefficient: 0.02,
+                // Sole: 0.23 × 0.12 m centred on the sensor origin; keep 2 cm inside.
+                cop_box: [
+                    0.5 * g::FOOT_LENGTH_M as f32 - 0.02,
+                    0.5 * g::FOOT_LENGTH_M as f32 - 0.02,
+                    0.5 * g::FOOT_WIDTH_M as f32 - 0.015,
+                ],
+                max_normal_n: 2.0 * g::MASS_KG as f32 * g::GRAVITY_MPS2 as f32,
+                torque_weight: 1.0,
+                regularisation: 1e-5,
+            },
+            ik: IkSettings::default(),
+            kalman: KalmanNoise::default(),
+        }
+    }
+}
+
+/// The controller's operating mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// No good frame yet.
+    Starting,
+    /// Balancing (standing or stepping).
+    Balancing,
+    /// Bad ticks in a row (≤ hold_ticks): last command held.
+    Holding(u32),
+    /// Valves centred; counting good frames.
+    Safe(u32),
+}
+
+/// What the controller did in the last balance tick, for logs and plots.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Telemetry {
+    /// Stepping phase.
+    pub phase: StepPhase,
+    /// Estimated COM (x, y, z).
+    pub com: V3,
+    /// Estimated COM velocity (x, y, z).
+    pub com_vel: V3,
+    /// Kalman COM (x, y), velocity, COP, force per axis: (c, ċ, c_p, f).
+    pub kalman: [[f32; 4]; 2],
+    /// Measured COP (x, y); NaN in flight.
+    pub cop_measured: [f32; 2],
+    /// Desired COP of the contact solve (x, y).
+    pub cop_desired: [f32; 2],
+    /// Capture point (x, y) with the force estimate.
+    pub capture_point: [f32; 2],
+    /// COM reference (x, y, z).
+    pub com_ref: V3,
+    /// The active plan's footstep (x, y), NaN without a plan.
+    pub footstep: [f32; 2],
+    /// Feet (left, right) as the estimator holds them (x, y).
+    pub feet: [[f32; 2]; 2],
+    /// Plans made so far.
+    pub plans: u32,
+    /// Last plan's solver status is optimal.
+    pub plan_optimal: bool,
+    /// Steps taken since the last stand.
+    pub steps: u32,
+    /// Bad ticks seen so far.
+    pub bad_ticks: u32,
+    /// In safe mode.
+    pub safe: bool,
+    /// Contact solve succeeded.
+    pub contact_ok: bool,
+    /// IK solve succeeded.
+    pub ik_ok: bool,
+}
+
+/// Bytes of the controller's parts on the target it is compiled for (the memory audit reads the
+/// image's copy of these sizes; the names are in the same order). The last entry is the rest:
+/// buffers, scalars and padding.
+pub const MEMORY_MAP: [(&str, usize); 12] = memory_map::<f64>();
+
+/// [`MEMORY_MAP`] of a controller whose planner runs in `P`.
+pub const fn memory_map<P: PlannerFloat>() -> [(&'static str, usize); 12] {
+    use core::mem::size_of;
+    let parts = [
+        (
+            "wbc::model (kinematic/inertial tables, FK state)",
+            size_of::<Model>(),
+        ),
+        (
+            "estimation::BaseEstimator (floating base, filters)",
+            size_of::<BaseEstimator>(),
+        ),
+        ("estimation::ComKalman", size_of::<ComKalman>()),
+        (
+            "mpc::StepPlanner (PR-MPC, M = 1 and M = 2, QP workspaces)",
+            size_of::<StepPlanner<P>>() + size_of::<StepPlanner2<P>>(),
+        ),
+        ("stepping::StepMachine", size_of::<StepMachine>()),
+        ("active plan (COM spline)", size_of::<Option<ActivePlan>>()),
+        ("stepping::SwingTrajectory", size_of::<SwingTrajectory>()),
+        ("wbc::ik::Ik", size_of::<Ik>()),
+        (
+            "wbc::dbfc::ContactSolver (contact QP)",
+            size_of::<ContactSolver>(),
+        ),
+        ("servo::TorqueLoop (400 Hz)", size_of::<TorqueLoop>()),
+        (
+            "servo::JointServo (5 kHz, fixed point)",
+            size_of::<JointServo>(),
+        ),
+    ];
+    let mut out = [("rest (frame, telemetry, scalars, padding)", 0); 12];
+    let mut sum = 0;
+    let mut i = 0;
+    while i < parts.len() {
+        out[i] = parts[i];
+        sum += parts[i].1;
+        i += 1;
+    }
+    out[11].1 = size_of::<Controller<P>>() - sum;
+    out
+}
+
+/// The balance controller. Large (the planner's QP workspaces): keep it in a `static` or a box.
+#[derive(Debug, Clone)]
+pub struct Controller<P: PlannerFloat = f64> {
+    /// Tuning in force.
+    pub tuning: Tuning,
+    model: Model,
+    base: BaseEstimator,
+    kf: ComKalman,
+    planner: StepPlanner<P>,
+    planner2: StepPlanner2<P>,
+    machine: StepMachine,
+    plan: Option<ActivePlan>,
+    swing: SwingTrajectory,
+    ik: Ik,
+    contact: ContactSolver,
+    torque: TorqueLoop,
+    /// The 5 kHz servo's state (its feed-forward is written by the balance tick).
+    pub servo: JointServo,
+    frame: SensorFrame,
+    mode: Mode,
+    /// The foot the floating-base estimate is anchored to.
+    fixed_foot: Side,
+    goal: [f32; 2],
+    com_height: f32,
+    last_cop_des: [f32; 2],
+    ticks: u32,
+    servo_bad: u32,
+    last_valve: [i16; NJ],
+    last_ik_qd: [f32; NJ],
+    steps_begun: u32,
+    /// A foot that reached TOUCH without measured contact: not yet known where it is.
+    landing_unconfirmed: Option<Side>,
+    /// What happened in the last balance tick.
+    pub telemetry: Telemetry,
+}
+
+fn frame_finite(f: &SensorFrame) -> bool {
+    let a = f.joint_position_rad.iter().chain(f.joint_load_n.iter());
+    let imu = f
+        .imu
+        .orientation_wxyz
+        .iter()
+        .chain(f.imu.angular_rate_rps.iter())
+        .chain(f.imu.accel_mps2.iter());
+    let feet = f
+        .feet
+        .iter()
+        .flat_map(|w| w.force_n.iter().chain(w.torque_nm.iter()));
+    a.chain(imu).chain(feet).all(|v| v.is_finite())
+}
+
+impl<P: PlannerFloat> Default for Controller<P> {
+    fn default() -> Self {
+        Self::new(Tuning::default())
+    }
+}
+
+impl<P: PlannerFloat> Controller<P> {
+    /// A controller with `tuning`, waiting for its first frame. Always inlined, so a caller
+    /// constructing it in a static can have most of it written in place rather than through a
+    /// stack copy (the MCU image's start-up stack is audited).
+    #[inline(always)]
+    pub fn new(tuning: Tuning) -> Self {
+        let model = Model::new();
+        let omega_sq = g::OMEGA_SQ as f32;
+        let mut planner = StepPlanner::new();
+        let mut planner2 = StepPlanner2::new();
+        let schedule = match planner.set_schedule(tuning.schedule) {
+            Ok(()) => tuning.schedule,
+            Err(_) => StepSchedule::CONFIGURED,
+        };
+        // The same (validated) schedule for both lookaheads.
+        let _ = planner2.set_schedule(schedule);
+        let timing = StepTiming {
+            liftoff_s: schedule.liftoff_s as f32,
+            touchdown_s: schedule.touchdown_s as f32,
+            twilight_s: tuning.twilight_s,
+            max_extra_shift_s: tuning.max_extra_shift_s,
+            unload_n: 40.0,
+            contact_n: 100.0,
+            min_swing_fraction: 0.6,
+            max_late_touchdown_s: g::MAX_LATE_TOUCHDOWN_S as f32,
+        };
+        Controller {
+            tuning,
+            kf: ComKalman::new(
+                omega_sq,
+                model.total_mass,
+                BALANCE_DT_S,
+                tuning.kalman,
+                [0.0; 2],
+            ),
+            base: BaseEstimator::new(tuning.velocity_cutoff_hz, BALANCE_DT_S),
+            ik: Ik::new(Pose::default(), [0.0; NJ], tuning.ik),
+            model,
+            planner,
+            planner2,
+            machine: StepMachine::new(timing),
+            plan: None,
+            swing: SwingTrajectory::default(),
+            contact: ContactSolver::new(tuning.contact),
+            torque: TorqueLoop::new(tuning.torque),
+            servo: JointServo::new(tuning.torque.ku_q16()),
+            frame: SensorFrame::default(),
+            mode: Mode::Starting,
+            fixed_foot: Side::Left,
+            goal: [0.0; 2],
+            com_height: g::COM_HEIGHT_M as f32,
+            last_cop_des: [0.0; 2],
+            ticks: 0,
+            servo_bad: 0,
+            last_valve: [0; NJ],
+            last_ik_qd: [0.0; NJ],
+            steps_begun: 0,
+            landing_unconfirmed: None,
+            telemetry: Telemetry::default(),
+        }
+    }
+
+    /// The controller's robot model (e.g. to perturb its masses in a model-error test).
+    pub fn model_mut(&mut self) -> &mut Model {
+        &mut self.model
+    }
+
+    /// The operating mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// The 5 kHz servo tick: load counts in, valve counts out (fixed point only).
+    pub fn servo_tick<H: LoadSource + ValveSink>(&mut self, hal: &mut H) {
+        let mut loads = LoadFrame::default();
+        let mut cmd = ValveCommand::default();
+        match hal.read_loads(&mut loads) {
+            Ok(()) => {
+                self.servo_bad = 0;
+                self.servo.tick(&loads.load_counts, &mut cmd.valve_counts);
+            }
+            Err(_) => {
+                self.servo_bad = self.servo_bad.saturating_add(1);
+                if self.servo_bad <= self.tuning.servo_hold_ticks {
+                    cmd.valve_counts = self.last_valve;
+                }
+            }
+        }
+        self.last_valve = cmd.valve_counts;
+        let _ = hal.write(&cmd);
+    }
+
+    /// The 400 Hz balance tick.
+    pub fn balance_tick<H: SensorSource>(&mut self, hal: &mut H) {
+        let mut frame = self.frame;
+        let good = hal.read(&mut frame).is_ok() && frame_finite(&frame);
+        self.ticks = self.ticks.wrapping_add(1);
+        if !good {
+            self.telemetry.bad_ticks = self.telemetry.bad_ticks.saturating_add(1);
+            self.mode = match self.mode {
+                Mode::Starting => Mode::Starting,
+                Mode::Balancing => Mode::Holding(1),
+                Mode::Holding(n) if n < self.tuning.hold_ticks => Mode::Holding(n + 1),
+                Mode::Holding(_) | Mode::Safe(_) => Mode::Safe(0),
+            };
+            if matches!(self.mode, Mode::Safe(_) | Mode::Starting) {
+                self.servo.enabled = false;
+            }
+            self.telemetry.safe = matches!(self.mode, Mode::Safe(_));
+            return;
+        }
+        self.frame = frame;
+        match self.mode {
+            Mode::Safe(n) if n + 1 < self.tuning.recover_ticks => {
+                self.mode = Mode::Safe(n + 1);
+                return;
+            }
+            Mode::Safe(_) | Mode::Starting => {
+                self.restart();
+            }
+            _ => {}
+        }
+        self.mode = Mode::Balancing;
+        self.telemetry.safe = false;
+        self.control();
+    }
+
+    /// Re-initialises estimation, IK and the state machine from the current frame.
+    fn restart(&mut self) {
+        let t = self.tuning;
+        self.base = BaseEstimator::new(t.velocity_cutoff_hz, BALANCE_DT_S);
+        self.machine.stand();
+        self.plan = None;
+        self.fixed_foot = Side::Left;
+        let est = self.estimate_base();
+        let com = est.kin.com;
+        self.kf.reset([com[0], com[1]]);
+        self.com_height = com[2];
+        self.goal = self.feet_mid();
+        self.ik = Ik::new(est.kin.pelvis, est.q, t.ik);
+        self.last_ik_qd = [0.0; NJ];
+        self.steps_begun = 0;
+        self.landing_unconfirmed = None;
+        self.torque.integral = [0.0; NJ];
+        self.last_cop_des = [com[0], com[1]];
+        self.servo.enabled = true;
+    }
+
+    fn feet_mid(&self) -> [f32; 2] {
+        let f = &self.base.foot_world;
+        [
+            0.5 * (f[0].pos[0] + f[1].pos[0]),
+            0.5 * (f[0].pos[1] + f[1].pos[1]),
+        ]
+    }
+
+    /// One balance tick on a good frame: the paper's control structure (Fig. 7), stage by stage.
+    fn control(&mut self) {
+        let e = self.estimate();
+        self.decide_step(&e);
+        let r = self.references(&e);
+        let ik_ok = self.ik.step(&self.model, &r.target, BALANCE_DT_S);
+        let w = self.contact_forces(&e, &r);
+        let tau = self.joint_torques(&e, &r, &w);
+        self.torque_loop(&e, &tau);
+        self.record(&e, &r, ik_ok, w.ok);
+    }
+
+    fn ik_sole(&self, side: Side) -> Pose {
+        let k = self.model.kinematics(&self.ik.pelvis, &self.ik.q);
+        self.model.sole(&k, side.index())
+    }
+
+    /// The planned COP of the active plan per sample (x, y), for plots.
+    pub fn planned_cop(&self) -> Option<[[f32; N_HORIZON]; 2]> {
+        self.plan.map(|p| p.cop)
+    }
+}

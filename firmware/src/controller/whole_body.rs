@@ -1,0 +1,130 @@
+//! Stages 5-7, whole-body control (paper Sec. IV-C, IV-E): DBFC's contact wrenches for the
+//! desired COM acceleration and posture (eq. 1), the feed-forward joint torques by inverse
+//! dynamics (eq. 33) plus the low-gain PD (eq. 38), and the hydraulic torque loop's feed-forward
+//! valve commands (eqs. 36-37) for the 5 kHz servo. (Stage 4, the IK, is one call in
+//! [`Controller::control`].)
+
+use super::estimate::Estimate;
+use super::references::References;
+use super::{BALANCE_DT_S, Controller};
+use crate::estimation::{combined_cop, foot_cop};
+use crate::generated as g;
+use crate::mpc::{PlannerFloat, Status};
+use crate::stepping::StepPhase;
+use crate::wbc::math3::{add, mm, mtv, rotation_error, scale, sub, transpose};
+use crate::wbc::model::{NJ, NV};
+use hal::Side;
+
+/// Joints per leg, legs first in the joint order (left, then right), then the torso.
+pub const LEG_JOINTS: usize = 6;
+
+/// The leg a joint belongs to (`None` for the torso joints).
+pub fn leg_of(joint: usize) -> Option<Side> {
+    match joint / LEG_JOINTS {
+        0 => Some(Side::Left),
+        1 => Some(Side::Right),
+        _ => None,
+    }
+}
+
+/// The contact solve's result.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Wrenches {
+    /// Per foot (left, right): force and torque about the sole origin, world frame.
+    pub world: [([f32; 3], [f32; 3]); 2],
+    /// Solved (optimal or at its iteration cap with a usable answer).
+    pub ok: bool,
+}
+
+impl<P: PlannerFloat> Controller<P> {
+    /// Stage 5: contact wrenches for the COM acceleration and the pelvis posture (eq. 1); their
+    /// COP becomes the Kalman filter's next input.
+    pub(super) fn contact_forces(&mut self, e: &Estimate, r: &References) -> Wrenches {
+        let t = self.tuning;
+        let est = &e.est;
+        let fext = [e.kf[0][3], e.kf[1][3], 0.0];
+        let gz = g::GRAVITY_MPS2 as f32;
+        let force = sub(scale(e.mass, add(r.com_acc, [0.0, 0.0, gz])), fext);
+        let rot_err = rotation_error(&mm(&r.target.pelvis_rot, &transpose(&est.kin.pelvis.rot)));
+        let omega_p = [est.nu[3], est.nu[4], est.nu[5]];
+        let torque = sub(
+            scale(t.posture_gains[0], rot_err),
+            scale(t.posture_gains[1], omega_p),
+        );
+        let load = self.machine.load_fraction();
+        let w = self.contact.solve(e.com, force, torque, &est.soles, load);
+        // Desired COP for the Kalman filter's input and the plots: eqs. 24-25 on the wrenches
+        // the contact solve chose, each taken back into its sole frame.
+        let local = |i: usize| {
+            let (f, tq) = w.world[i];
+            let r = &est.soles[i].rot;
+            foot_cop(mtv(r, f), mtv(r, tq), 1e-3)
+        };
+        if let Some(c) = combined_cop(&[local(0), local(1)], &est.soles) {
+            self.last_cop_des = c;
+        }
+        Wrenches {
+            world: w.world,
+            ok: w.status == Status::Optimal || w.status == Status::IterationLimit,
+        }
+    }
+
+    /// The swing leg gets stiff gains and its feed-forward acceleration only while the foot is in
+    /// the air: from touchdown the leg is a stance leg again (stiff gains there would press a foot
+    /// that landed on its heel or toe flat with a jolt that bounces the robot off the ground).
+    fn in_swing_leg(&self, joint: usize) -> bool {
+        matches!(self.machine.phase, StepPhase::Lift | StepPhase::Swing)
+            && leg_of(joint) == Some(self.machine.swing)
+    }
+
+    /// Stage 6: joint torques, inverse dynamics with the contact wrenches (eq. 33) plus the PD
+    /// toward the IK's joint targets (eq. 38).
+    pub(super) fn joint_torques(
+        &mut self,
+        e: &Estimate,
+        r: &References,
+        w: &Wrenches,
+    ) -> [f32; NJ] {
+        let t = self.tuning;
+        let est = &e.est;
+        let gz = g::GRAVITY_MPS2 as f32;
+        // Eq. 33's accelerations: the COM's for the base, and the IK's joint accelerations (the
+        // swing foot's P̈ through the IK), by differencing its joint velocities.
+        let mut dnu = [0.0f32; NV];
+        dnu[0..3].copy_from_slice(&r.com_acc);
+        for j in 0..NJ {
+            let a = (self.ik.qd[j] - self.last_ik_qd[j]) / BALANCE_DT_S;
+            if self.in_swing_leg(j) && a.is_finite() {
+                dnu[6 + j] = a.clamp(-100.0, 100.0);
+            }
+        }
+        self.last_ik_qd = self.ik.qd;
+        let (tau_id, _residual) =
+            self.model
+                .inverse_dynamics(&est.kin, &est.nu, &dnu, [0.0, 0.0, -gz], &w.world);
+        let mut tau = [0.0f32; NJ];
+        for j in 0..NJ {
+            let [kp, kd] = if self.in_swing_leg(j) {
+                t.swing_pd
+            } else {
+                t.joint_pd
+            };
+            let qd = est.nu[6 + j];
+            tau[j] = tau_id[j] + kp * (self.ik.q[j] - est.q[j]) + kd * (self.ik.qd[j] - qd);
+        }
+        tau
+    }
+
+    /// Stage 7: the torque loop (eqs. 36-37) turns the joint torques into the servo's
+    /// feed-forward valve commands.
+    pub(super) fn torque_loop(&mut self, e: &Estimate, tau: &[f32; NJ]) {
+        let est = &e.est;
+        let mut qd = [0.0f32; NJ];
+        qd.copy_from_slice(&est.nu[6..]);
+        let v_ff = self
+            .torque
+            .update(tau, &est.q, &qd, &self.frame.joint_load_n, BALANCE_DT_S);
+        self.servo.v_ff = v_ff;
+        self.servo.enabled = true;
+    }
+}
