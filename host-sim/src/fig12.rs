@@ -37,7 +37,7 @@ pub struct Fig12Spec {
 impl Default for Fig12Spec {
     fn default() -> Self {
         Fig12Spec {
-            velocities: (0..=8).map(|k| 0.1 * k as f64).collect(),
+            velocities: (0..=16).map(|k| 0.05 * k as f64).collect(),
             forces: (0..=6).map(|k| 10.0 * k as f64).collect(),
             threads: std::thread::available_parallelism().map_or(2, |n| n.get()),
         }
@@ -205,7 +205,7 @@ impl Fig12 {
         let head = |title: &str| {
             let mut h = format!("{title}\n\n| force (N) \\ v₀ (m/s) |");
             for v in &self.spec.velocities {
-                h.push_str(&format!(" {v:.1} |"));
+                h.push_str(&format!(" {v:.2} |"));
             }
             h.push_str("\n|---|");
             h.push_str(&"---|".repeat(self.spec.velocities.len()));

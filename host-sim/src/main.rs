@@ -54,7 +54,7 @@ enum SweepKind {
     /// over initial forward COM velocity x constant forward force (heat maps; one step allowed).
     Fig12 {
         /// Initial velocity grid: first, last, step [m/s].
-        #[arg(long, num_args = 3, value_names = ["FIRST", "LAST", "STEP"], default_values_t = [0.0, 0.8, 0.1])]
+        #[arg(long, num_args = 3, value_names = ["FIRST", "LAST", "STEP"], default_values_t = [0.0, 0.8, 0.05])]
         velocities: Vec<f64>,
         /// Constant force grid: first, last, step [N].
         #[arg(long, num_args = 3, value_names = ["FIRST", "LAST", "STEP"], default_values_t = [0.0, 60.0, 10.0])]

@@ -676,7 +676,7 @@ fn draw_phase_plane<DB: DrawingBackend>(
         .map(|p| p.com_vel_mps.abs())
         .fold(1.2 * omega * r, f64::max)
         * 1.1;
-    let xmax = 0.25;
+    let (xmin, xmax) = (-0.1, 0.2);
     let mut chart = ChartBuilder::on(&root)
         .caption(
             "No-step region (LIPM, COP on the foot) and closed-loop no-step pushes",
@@ -685,7 +685,7 @@ fn draw_phase_plane<DB: DrawingBackend>(
         .margin(10)
         .x_label_area_size(40)
         .y_label_area_size(55)
-        .build_cartesian_2d(-xmax..xmax, -0.2 * vmax..vmax)
+        .build_cartesian_2d(xmin..xmax, -0.2 * vmax..vmax)
         .map_err(e)?;
     chart
         .configure_mesh()
@@ -695,10 +695,10 @@ fn draw_phase_plane<DB: DrawingBackend>(
         .map_err(e)?;
     // |ċ + ωc| ≤ ωr: the band between two lines of slope −ω.
     let band: Vec<(f64, f64)> = vec![
-        (-xmax, omega * (r + xmax)),
+        (xmin, omega * (r - xmin)),
         (xmax, omega * (r - xmax)),
         (xmax, omega * (-r - xmax)),
-        (-xmax, omega * (-r + xmax)),
+        (xmin, omega * (-r - xmin)),
     ];
     chart
         .draw_series(std::iter::once(Polygon::new(
