@@ -32,6 +32,10 @@ pub struct Sample {
     pub push_force: [f64; 3],
     /// What the controller reported.
     pub telemetry: Telemetry,
+    /// Joint rates (rad/s), HAL joint order.
+    pub joint_speed: [f64; hal::N_JOINTS],
+    /// Valve spool positions (fraction of full opening, ±1), HAL joint order.
+    pub valve_opening: [f64; hal::N_JOINTS],
 }
 
 /// How a run ended, by the definition of "recovered".
@@ -190,6 +194,75 @@ impl ClosedLoop {
             recovered: min_p > 0.8 && end_speed < 0.05,
             max_com_drift: drift,
         }
+    }
+}
+
+/// One joint of the swing leg over the swings of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SwingJoint {
+    /// HAL joint name.
+    pub name: &'static str,
+    /// Largest |q̇| while a foot swings (rad/s).
+    pub peak_speed: f64,
+    /// The actuator's no-load joint speed at full opening (rad/s): k_v·√((p_s − p_r)/2) / A_cap /
+    /// r(0), the flow of the fully open valve with equal pressure drops across both lands, through
+    /// the cap-side area and the moment arm at the joint's zero angle.
+    pub no_load_speed: f64,
+    /// Largest |spool| while a foot swings (fraction of full opening).
+    pub peak_opening: f64,
+}
+
+impl ClosedLoop {
+    /// The stepping legs' joints over every SWING of the run (empty without a step): how close
+    /// the swing comes to what the hydraulics can do.
+    pub fn swing_report(&self) -> Vec<SwingJoint> {
+        let mut out = Vec::new();
+        for side in [hal::Side::Left, hal::Side::Right] {
+            let swings: Vec<&Sample> = self
+                .log
+                .iter()
+                .filter(|s| {
+                    s.telemetry.phase == StepPhase::Swing && firmware_swing(s) == Some(side)
+                })
+                .collect();
+            if swings.is_empty() {
+                continue;
+            }
+            for k in 0..hal::N_JOINTS {
+                if firmware::controller::leg_of(k) != Some(side) {
+                    continue;
+                }
+                let j = self.hal.model_joint(k);
+                let Some(p) = self.hal.robot.params.get(j) else {
+                    continue;
+                };
+                let flow = p.flow_gain() * (0.5 * (p.supply_pa - p.return_pa)).sqrt();
+                let arm = p.moment_arm(0.0).abs().max(1e-6);
+                out.push(SwingJoint {
+                    name: hal::JOINT_NAMES[k],
+                    peak_speed: swings
+                        .iter()
+                        .map(|s| s.joint_speed[k].abs())
+                        .fold(0.0, f64::max),
+                    no_load_speed: flow / p.area_cap_m2 / arm,
+                    peak_opening: swings
+                        .iter()
+                        .map(|s| s.valve_opening[k].abs())
+                        .fold(0.0, f64::max),
+                });
+            }
+        }
+        out
+    }
+}
+
+/// The swinging foot of a sample: the one lifted off the ground (the higher foot), as the
+/// telemetry does not carry the side.
+fn firmware_swing(s: &Sample) -> Option<hal::Side> {
+    if s.feet[0][2] > s.feet[1][2] {
+        Some(hal::Side::Left)
+    } else {
+        Some(hal::Side::Right)
     }
 }
 
@@ -384,8 +457,24 @@ fn sample(hal: &mut SimHal, tm: &Telemetry) -> Sample {
     let feet = hal.robot.feet();
     let (cop, fz) = hal.robot.ground_cop();
     let push = hal.robot.active_push_force();
+    let mut joint_speed = [0.0; hal::N_JOINTS];
+    let mut valve_opening = [0.0; hal::N_JOINTS];
+    for k in 0..hal::N_JOINTS {
+        let j = hal.model_joint(k);
+        joint_speed[k] = hal
+            .robot
+            .plant
+            .state
+            .v
+            .get(6 + j)
+            .copied()
+            .unwrap_or(f64::NAN);
+        valve_opening[k] = hal.robot.actuators.get(j).map_or(f64::NAN, |a| a.spool);
+    }
     Sample {
         t,
+        joint_speed,
+        valve_opening,
         com: arr(&com),
         com_vel: arr(&p),
         cop,

@@ -518,6 +518,22 @@ fn push_command(a: &host_sim::push::PushArgs, out: &std::path::Path) -> ExitCode
         }
     };
     say(&host_sim::push::describe(a, &o));
+    let swing = cl.swing_report();
+    if !swing.is_empty() {
+        say(
+            "swing leg, peak over the swings against the hydraulics (no-load speed at full opening):",
+        );
+        for j in &swing {
+            say(&format!(
+                "  {:<14} {:5.2} rad/s of {:5.2} ({:3.0} %), valve {:3.0} % open",
+                j.name,
+                j.peak_speed,
+                j.no_load_speed,
+                100.0 * j.peak_speed / j.no_load_speed,
+                100.0 * j.peak_opening
+            ));
+        }
+    }
     if let Err(e) = host_sim::push::write_outputs(&cl, out) {
         eprintln!("error: {e}");
         return ExitCode::FAILURE;
