@@ -259,6 +259,10 @@ struct PushCli {
     /// the last step allowed is planned with 1).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
     lookahead: u8,
+    /// Swing durations [s] to choose from per step (up to 4): the PR-MPC is solved for each at
+    /// the trigger and the step takes the cheapest optimal one (default: the configured swing).
+    #[arg(long, num_args = 1..=4)]
+    swing_candidates: Vec<f64>,
     /// Replanning during the step (every 8 balance ticks through the shift and the swing), or
     /// only when the step is triggered (the paper's experiments).
     #[arg(long, value_enum, default_value_t = OnOff::On)]
@@ -404,6 +408,13 @@ fn main() -> ExitCode {
                     p.max_steps.unwrap_or(d.max_steps)
                 },
                 lookahead: p.lookahead,
+                swing_candidates_s: {
+                    let mut c = [0.0; firmware::controller::SWING_CANDIDATES];
+                    for (slot, v) in c.iter_mut().zip(&p.swing_candidates) {
+                        *slot = *v;
+                    }
+                    c
+                },
                 replan_every_ticks: match p.replan {
                     OnOff::On => d.replan_every_ticks,
                     OnOff::Off => 0,

@@ -669,10 +669,11 @@ pub fn run_pil(a: &crate::push::PushArgs, o: &PilOptions) -> Result<PilRun, Stri
     if a.max_steps != d.max_steps
         || a.replan_every_ticks != d.replan_every_ticks
         || a.lookahead != d.lookahead
+        || a.swing_candidates_s != d.swing_candidates_s
     {
         return Err(
-            "the image runs the default tuning: --no-step, --max-steps, --lookahead and --replan \
-             are in-process options (host-sim push)"
+            "the image runs the default tuning: --no-step, --max-steps, --lookahead, --replan and \
+             --swing-candidates are in-process options (host-sim push)"
                 .into(),
         );
     }

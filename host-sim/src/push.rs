@@ -29,6 +29,9 @@ pub struct PushArgs {
     pub max_steps: u32,
     /// Footsteps the planner looks ahead (1 or 2).
     pub lookahead: u8,
+    /// Swing durations the controller chooses from per step (s; 0 = unused; all 0: the configured
+    /// schedule), [`Tuning::swing_candidates_s`].
+    pub swing_candidates_s: [f64; firmware::controller::SWING_CANDIDATES],
     /// Replan every this many balance ticks during the weight shift (0 = only at the push).
     pub replan_every_ticks: u32,
     /// Plant masses relative to the controller's model.
@@ -47,6 +50,7 @@ impl Default for PushArgs {
             after_s: 5.0,
             max_steps: u32::MAX,
             lookahead: Tuning::default().lookahead,
+            swing_candidates_s: [0.0; firmware::controller::SWING_CANDIDATES],
             replan_every_ticks: Tuning::default().replan_every_ticks,
             plant_mass_scale: 1.03,
             seed: None,
@@ -92,6 +96,7 @@ pub fn setup_push(a: &PushArgs) -> Result<(ClosedLoop, f64), String> {
     let tuning = Tuning {
         max_steps: a.max_steps,
         lookahead: a.lookahead,
+        swing_candidates_s: a.swing_candidates_s.map(|v| v as f32),
         replan_every_ticks: a.replan_every_ticks,
         ..Tuning::default()
     };

@@ -372,3 +372,30 @@ fn a_long_dropout_centres_the_valves_then_recovers() {
         assert!(o.recovered, "{fault:?}: {o:?}");
     }
 }
+
+#[test]
+fn the_step_takes_the_swing_time_chosen_online() {
+    // Online timing with a single candidate of 0.6 s: the plan and the state machine take that
+    // schedule, so the swing lasts about 0.6 s (from the end of LIFT to touchdown, on contact or
+    // up to 0.1 s late), not the configured 0.4 s. (The slower step then does not catch this
+    // push: the later touchdown is what the LIPM bounds say costs capability.)
+    let push = [PushSpec::at_pelvis(52.0, 0.0, 1.0, 0.1)];
+    let swing_time = |cl: &ClosedLoop| {
+        let t: Vec<f64> = cl
+            .log
+            .iter()
+            .filter(|s| s.telemetry.phase == StepPhase::Swing)
+            .map(|s| s.t)
+            .collect();
+        t.last().zip(t.first()).map_or(0.0, |(b, a)| b - a)
+    };
+    let (configured, fast) = run(&push, 6.0);
+    let mut tuning = Tuning::default();
+    tuning.swing_candidates_s[0] = 0.6;
+    let (chosen, o) = run_with(&push, 6.0, tuning);
+    let (a, b) = (swing_time(&configured), swing_time(&chosen));
+    println!("swing: configured {a:.3} s, chosen 0.6 s candidate {b:.3} s; {o:?}");
+    assert!(a < 0.42 && fast.recovered, "configured swing {a}, {fast:?}");
+    assert!(b > a + 0.15 && b < 0.71, "chosen swing {b}");
+    assert_eq!(o.steps, 1);
+}

@@ -6,7 +6,7 @@
 use super::estimate::Estimate;
 use super::{BALANCE_DT_S, Controller, RETARGET_UNTIL};
 use crate::generated as g;
-use crate::mpc::PlannerFloat;
+use crate::mpc::{PlannerFloat, StepSchedule};
 use crate::stepping::{
     Event, StepPhase, SwingTrajectory, choose_swing, lookahead_for, step_needed, trigger_box,
 };
@@ -95,8 +95,39 @@ impl<P: PlannerFloat> Controller<P> {
         self.fixed_foot = swing.other();
         let lookahead = lookahead_for(t.lookahead, t.max_steps - self.steps_begun);
         self.steps_begun = self.steps_begun.saturating_add(1);
+        self.choose_timing(lookahead);
         if !self.plan_step(0.0, false, lookahead) {
             self.machine.stand();
+        }
+    }
+
+    /// Online step timing: solves the step's plan for every candidate swing duration and takes
+    /// the schedule of the cheapest optimal one (both axes' objectives; their constant terms are
+    /// the same for every candidate) for the planners and the state machine. Without candidates
+    /// the configured schedule stays.
+    fn choose_timing(&mut self, lookahead: u8) {
+        let base = self.tuning.schedule;
+        let mut best: Option<(f64, StepSchedule)> = None;
+        for s in self.tuning.swing_candidates_s {
+            if !(s > 0.0) {
+                continue;
+            }
+            let cand = StepSchedule {
+                liftoff_s: base.liftoff_s,
+                touchdown_s: base.liftoff_s + s as f64,
+            };
+            if self.set_schedule(cand).is_err() {
+                continue;
+            }
+            if let Some(cost) = self.plan_cost(lookahead)
+                && best.is_none_or(|(c, _)| cost < c)
+            {
+                best = Some((cost, cand));
+            }
+        }
+        let chosen = best.map_or(base, |(_, s)| s);
+        if self.set_schedule(chosen).is_err() {
+            let _ = self.set_schedule(base);
         }
     }
 

@@ -63,6 +63,9 @@ use plan::ActivePlan;
 /// Balance-loop period (s).
 pub const BALANCE_DT_S: f32 = 1.0 / 400.0;
 
+/// Slots of [`Tuning::swing_candidates_s`].
+pub const SWING_CANDIDATES: usize = 4;
+
 /// Part of the swing during which a replan moves the footstep (`controller.toml`).
 const RETARGET_UNTIL: f32 = g::RETARGET_UNTIL as f32;
 
@@ -111,6 +114,10 @@ pub struct Tuning {
     /// The step's phase schedule (planned lift-off and touchdown): the state machine's clock and
     /// the plan's phases (invalid schedules fall back to the configured one).
     pub schedule: StepSchedule,
+    /// Swing durations to choose from per step (s; 0 = unused slot): at the trigger the PR-MPC is
+    /// solved for each (same weight shift) and the step takes the cheapest optimal plan's. All
+    /// zero: always the configured schedule.
+    pub swing_candidates_s: [f32; SWING_CANDIDATES],
     /// Joint velocity filter cut-off (Hz).
     pub velocity_cutoff_hz: f32,
     /// Bad balance ticks the last command is held (then the safe mode).
@@ -146,6 +153,7 @@ impl Default for Tuning {
             twilight_s: 0.03,
             replan_every_ticks: 8,
             schedule: StepSchedule::CONFIGURED,
+            swing_candidates_s: [0.0; SWING_CANDIDATES],
             velocity_cutoff_hz: 30.0,
             hold_ticks: 10,
             recover_ticks: 40,

@@ -4,7 +4,10 @@
 use super::Controller;
 use crate::generated as g;
 use crate::mpc::planner::N_HORIZON;
-use crate::mpc::{AxisState, LipmState, Plan, PlanRequest, PlannerFloat, Status, StepMode};
+use crate::mpc::{
+    AxisState, LipmState, Plan, PlanError, PlanRequest, PlannerFloat, Status, StepMode,
+    StepSchedule,
+};
 use crate::stepping::{COM_KNOTS, ComSpline};
 
 /// The plan being executed (f32 copy for the references).
@@ -43,31 +46,37 @@ impl<P, const V: usize> From<Plan<P, V>> for PlanSamples<P> {
 }
 
 impl<P: PlannerFloat> Controller<P> {
+    /// Uses `s` for the next plans (both lookaheads) and the state machine's clock.
+    pub(super) fn set_schedule(&mut self, s: StepSchedule) -> Result<(), PlanError> {
+        self.planner.set_schedule(s)?;
+        self.planner2.set_schedule(s)?;
+        self.machine.timing.liftoff_s = s.liftoff_s as f32;
+        self.machine.timing.touchdown_s = s.touchdown_s as f32;
+        Ok(())
+    }
+
+    /// The objective of the current step's plan (both axes) from scratch, if it solves to
+    /// optimality; the plan itself is not kept.
+    pub(super) fn plan_cost(&mut self, lookahead: u8) -> Option<f64> {
+        let req = self.plan_request(0.0);
+        let (status, obj) = if lookahead >= 2 {
+            self.planner2
+                .plan(&req)
+                .map(|p| (p.status, p.objective))
+                .ok()?
+        } else {
+            self.planner
+                .plan(&req)
+                .map(|p| (p.status, p.objective))
+                .ok()?
+        };
+        (status == Status::Optimal).then(|| obj[0].to_f64() + obj[1].to_f64())
+    }
+
     /// Plans (or replans, warm-started) the current step, looking `lookahead` footsteps ahead.
     pub(super) fn plan_step(&mut self, elapsed: f32, replan: bool, lookahead: u8) -> bool {
+        let req = self.plan_request(elapsed);
         let kf = &self.kf.axis;
-        let r = |v: f32| P::from_f64(v as f64);
-        let axis = |a: usize| AxisState {
-            com_m: r(kf[a].x[0]),
-            com_vel_mps: r(kf[a].x[1]),
-            cop_m: r(kf[a].x[2]),
-            force_n: r(kf[a].x[3]),
-        };
-        let f = &self.base.foot_world;
-        let swing = self.machine.swing;
-        let sp = f[swing.index()].pos;
-        let req = PlanRequest {
-            state: LipmState {
-                x: axis(0),
-                y: axis(1),
-            },
-            left_foot_m: [r(f[0].pos[0]), r(f[0].pos[1])],
-            right_foot_m: [r(f[1].pos[0]), r(f[1].pos[1])],
-            swing,
-            step_ref_m: [r(sp[0]), r(sp[1])],
-            mode: StepMode::Step,
-            elapsed_s: r(elapsed),
-        };
         let res = match (lookahead >= 2, replan) {
             (false, false) => self.planner.plan(&req).map(PlanSamples::from),
             (false, true) => self.planner.replan(&req).map(PlanSamples::from),
@@ -115,5 +124,33 @@ impl<P: PlannerFloat> Controller<P> {
             lookahead,
         });
         true
+    }
+
+    /// The PR-MPC request of the current step from the Kalman state and the feet, `elapsed`
+    /// seconds into it.
+    fn plan_request(&self, elapsed: f32) -> PlanRequest<P> {
+        let kf = &self.kf.axis;
+        let r = |v: f32| P::from_f64(v as f64);
+        let axis = |a: usize| AxisState {
+            com_m: r(kf[a].x[0]),
+            com_vel_mps: r(kf[a].x[1]),
+            cop_m: r(kf[a].x[2]),
+            force_n: r(kf[a].x[3]),
+        };
+        let f = &self.base.foot_world;
+        let swing = self.machine.swing;
+        let sp = f[swing.index()].pos;
+        PlanRequest {
+            state: LipmState {
+                x: axis(0),
+                y: axis(1),
+            },
+            left_foot_m: [r(f[0].pos[0]), r(f[0].pos[1])],
+            right_foot_m: [r(f[1].pos[0]), r(f[1].pos[1])],
+            swing,
+            step_ref_m: [r(sp[0]), r(sp[1])],
+            mode: StepMode::Step,
+            elapsed_s: r(elapsed),
+        }
     }
 }

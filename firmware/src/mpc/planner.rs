@@ -634,14 +634,29 @@ impl<T: Real, const V: usize, const C: usize> AxisRows<'_, T, V, C> {
         w
     }
 
-    /// Σ_j c_i,j p_j for COP row i.
-    fn step_part(&self, i: usize, x: &[T; V]) -> T {
-        let c = self
-            .step_coef
+    /// Row i's footstep coefficients (zero for a reach row).
+    #[inline(always)]
+    fn coefs(&self, i: usize) -> [T; MAX_STEPS] {
+        self.step_coef
             .get(i)
             .copied()
-            .unwrap_or([T::ZERO; MAX_STEPS]);
-        (0..Self::STEPS).fold(T::ZERO, |a, j| a + c[j] * x[N_HORIZON + j])
+            .unwrap_or([T::ZERO; MAX_STEPS])
+    }
+
+    /// Σ_j c_j p_j (the lookahead is a constant: one or two products).
+    #[inline(always)]
+    fn step_sum(c: &[T; MAX_STEPS], x: &[T; V]) -> T {
+        let mut s = c[0] * x[N_HORIZON];
+        if Self::STEPS >= 2 {
+            s += c[1] * x[N_HORIZON + 1];
+        }
+        s
+    }
+
+    /// Σ_j c_i,j p_j for COP row i.
+    #[inline(always)]
+    fn step_part(&self, i: usize, x: &[T; V]) -> T {
+        Self::step_sum(&self.coefs(i), x)
     }
 
     /// d_j(x).
@@ -730,16 +745,17 @@ impl<T: Real, const V: usize, const C: usize> Constraints<T, V, C> for AxisRows<
             }
             RowKind::Cop(k) => k,
         };
+        let c = self.coefs(i);
         match self.formulation {
             Formulation::Capture if k == 0 => pairs.for_each(|(dk, col)| {
-                *dk = neg * (dot(self.first_row, col) - self.step_part(i, col))
+                *dk = neg * (dot(self.first_row, col) - Self::step_sum(&c, col))
             }),
             Formulation::Capture => {
-                pairs.for_each(|(dk, col)| *dk = neg * (col[k] - self.step_part(i, col)))
+                pairs.for_each(|(dk, col)| *dk = neg * (col[k] - Self::step_sum(&c, col)))
             }
             Formulation::Paper => pairs.for_each(|(dk, col)| {
                 let wk = col.iter().take(k + 1).fold(T::ZERO, |a, v| a + *v);
-                *dk = neg * (wk - self.step_part(i, col));
+                *dk = neg * (wk - Self::step_sum(&c, col));
             }),
         }
     }
@@ -793,7 +809,7 @@ impl<T: Real, const V: usize, const C: usize> Constraints<T, V, C> for AxisRows<
     }
 
     fn is_finite(&self) -> bool {
-        all_finite(self.b) && self.step_coef.iter().all(|c| all_finite(c))
+        all_finite(self.b) && all_finite(self.step_coef.as_flattened())
     }
 }
 
