@@ -111,6 +111,8 @@ pub struct Spec {
     pub trials: Vec<Trial>,
     /// Worker threads.
     pub threads: usize,
+    /// Swing durations the controller chooses from per step (s; all 0: the configured swing).
+    pub swing_candidates_s: [f64; firmware::controller::SWING_CANDIDATES],
 }
 
 impl Spec {
@@ -123,6 +125,7 @@ impl Spec {
             impulses: (4..=16).map(|k| 5.0 * k as f64).collect(),
             trials: trials(&[1, 2], &[1.00, 1.02, 1.04, 1.06]),
             threads: std::thread::available_parallelism().map_or(2, |n| n.get()),
+            swing_candidates_s: [0.0; firmware::controller::SWING_CANDIDATES],
         }
     }
 }
@@ -181,7 +184,7 @@ pub struct Fig14 {
 
 /// Whether one run counts as recovered in `mode`: the criteria (pelvis above 80 % of its
 /// start height, COM slower than 5 cm/s at the end) with at most the mode's steps.
-fn recovered(mode: &Mode, heading: f64, impulse: f64, trial: Trial) -> bool {
+fn recovered(spec: &Spec, mode: &Mode, heading: f64, impulse: f64, trial: Trial) -> bool {
     let d = PushArgs::default();
     let a = PushArgs {
         impulse_ns: impulse,
@@ -195,6 +198,7 @@ fn recovered(mode: &Mode, heading: f64, impulse: f64, trial: Trial) -> bool {
         },
         plant_mass_scale: trial.mass_scale,
         seed: Some(trial.seed),
+        swing_candidates_s: spec.swing_candidates_s,
         ..d
     };
     match run_push(&a) {
@@ -225,6 +229,7 @@ pub fn run(spec: &Spec, progress: &(dyn Fn(usize, usize) + Sync)) -> Fig14 {
                     let (m, rest) = (cell / (nd * ni), cell % (nd * ni));
                     let (d, i) = (rest / ni, rest % ni);
                     let ok = recovered(
+                        spec,
                         &spec.modes[m],
                         spec.directions[d].1,
                         spec.impulses[i],

@@ -46,6 +46,10 @@ enum SweepKind {
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Swing durations [s] the controller chooses from per step (up to 4; default: the
+        /// configured swing).
+        #[arg(long, num_args = 1..=4)]
+        swing_candidates: Vec<f64>,
         /// Output folder (fig14.md, fig14.csv, fig14.png|svg).
         #[arg(long, default_value = "out/fig14")]
         out: PathBuf,
@@ -681,15 +685,24 @@ fn pil_command(p: &PilCli) -> ExitCode {
 }
 
 fn sweep_command(kind: SweepKind) -> ExitCode {
-    let (impulses, seeds, mass_scales, directions, threads, out) = match kind {
+    let (impulses, seeds, mass_scales, directions, threads, swing_candidates, out) = match kind {
         SweepKind::Fig14 {
             impulses,
             seeds,
             mass_scales,
             directions,
             threads,
+            swing_candidates,
             out,
-        } => (impulses, seeds, mass_scales, directions, threads, out),
+        } => (
+            impulses,
+            seeds,
+            mass_scales,
+            directions,
+            threads,
+            swing_candidates,
+            out,
+        ),
         SweepKind::Fig12 {
             velocities,
             forces,
@@ -734,6 +747,13 @@ fn sweep_command(kind: SweepKind) -> ExitCode {
     }
     if let Some(t) = threads {
         spec.threads = t.max(1);
+    }
+    if swing_candidates.iter().any(|s| !(0.1..=2.0).contains(s)) {
+        eprintln!("error: --swing-candidates must lie in 0.1-2.0 s");
+        return ExitCode::from(2);
+    }
+    for (slot, v) in spec.swing_candidates_s.iter_mut().zip(&swing_candidates) {
+        *slot = *v;
     }
     let total = spec.modes.len() * spec.directions.len() * spec.impulses.len() * spec.trials.len();
     say(&format!(

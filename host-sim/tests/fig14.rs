@@ -12,6 +12,7 @@ fn stepping_and_replanning_raise_the_recoverable_impulse() {
         impulses: vec![40.0, 45.0, 50.0, 55.0, 60.0],
         trials: fig14::trials(&[1], &[1.00, 1.03]),
         threads: 2,
+        swing_candidates_s: Default::default(),
     };
     let f = fig14::run(&spec, &|_, _| {});
     println!("{}", f.markdown());
