@@ -109,7 +109,7 @@ impl<P: PlannerFloat> Controller<P> {
         let base = self.tuning.schedule;
         let mut best: Option<(f64, StepSchedule)> = None;
         for s in self.tuning.swing_candidates_s {
-            if !(s > 0.0) {
+            if s.is_nan() || s <= 0.0 {
                 continue;
             }
             let cand = StepSchedule {
