@@ -20,8 +20,6 @@ use firmware::mpc::planner::force_offset_m;
 use firmware::mpc::{AxisState, LipmState, PlanRequest, StepMode, StepPlanner};
 use firmware::stepping::StepPhase;
 use hal::Side;
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// The Fig. 12 grid.
 #[derive(Debug, Clone, PartialEq)]
@@ -147,28 +145,10 @@ pub fn run(spec: &Fig12Spec, progress: &(dyn Fn(usize, usize) + Sync)) -> Fig12 
                 .collect()
         })
         .collect();
-    let cells = Mutex::new(vec![(f64::NAN, false); nf * nv]);
-    let next = AtomicUsize::new(0);
-    let done = AtomicUsize::new(0);
-    std::thread::scope(|s| {
-        for _ in 0..spec.threads.max(1) {
-            s.spawn(|| {
-                loop {
-                    let job = next.fetch_add(1, Ordering::Relaxed);
-                    if job >= nf * nv {
-                        break;
-                    }
-                    let r = executed_distance(spec.velocities[job % nv], spec.forces[job / nv])
-                        .unwrap_or((f64::NAN, false));
-                    if let Ok(mut c) = cells.lock() {
-                        c[job] = r;
-                    }
-                    progress(done.fetch_add(1, Ordering::Relaxed) + 1, nf * nv);
-                }
-            });
-        }
+    let cells = crate::sweep::parallel_map(nf * nv, spec.threads, progress, &|job| {
+        executed_distance(spec.velocities[job % nv], spec.forces[job / nv])
+            .unwrap_or((f64::NAN, false))
     });
-    let cells = cells.into_inner().unwrap_or_default();
     let row = |i: usize| &cells[i * nv..(i + 1) * nv];
     Fig12 {
         spec: spec.clone(),
@@ -266,49 +246,31 @@ pub fn phase_plane(
         .iter()
         .flat_map(|d| impulses.iter().map(move |i| (*i, *d)))
         .collect();
-    let out = Mutex::new(vec![None; jobs.len()]);
-    let next = AtomicUsize::new(0);
-    let done = AtomicUsize::new(0);
-    std::thread::scope(|s| {
-        for _ in 0..threads.max(1) {
-            s.spawn(|| {
-                loop {
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(&(impulse, duration)) = jobs.get(k) else {
-                        break;
-                    };
-                    let a = PushArgs {
-                        impulse_ns: impulse,
-                        duration_s: duration,
-                        max_steps: 0,
-                        ..PushArgs::default()
-                    };
-                    let p = run_push(&a).ok().and_then(|(cl, o)| {
-                        let end = a.start_s + duration;
-                        let s = cl.log.iter().find(|s| s.t >= end)?;
-                        let first = cl.log.first()?;
-                        let mid = 0.5 * (first.feet[0][0] + first.feet[1][0]);
-                        Some(PhasePoint {
-                            impulse_ns: impulse,
-                            duration_s: duration,
-                            com_m: s.com[0] - mid,
-                            com_vel_mps: s.com_vel[0],
-                            recovered: o.recovered && o.steps == 0,
-                        })
-                    });
-                    if let Ok(mut o) = out.lock() {
-                        o[k] = p;
-                    }
-                    progress(done.fetch_add(1, Ordering::Relaxed) + 1, jobs.len());
-                }
-            });
-        }
-    });
-    out.into_inner()
-        .unwrap_or_default()
-        .into_iter()
-        .flatten()
-        .collect()
+    crate::sweep::parallel_map(jobs.len(), threads, progress, &|k| {
+        let (impulse, duration) = jobs[k];
+        let a = PushArgs {
+            impulse_ns: impulse,
+            duration_s: duration,
+            max_steps: 0,
+            ..PushArgs::default()
+        };
+        run_push(&a).ok().and_then(|(cl, o)| {
+            let end = a.start_s + duration;
+            let s = cl.log.iter().find(|s| s.t >= end)?;
+            let first = cl.log.first()?;
+            let mid = 0.5 * (first.feet[0][0] + first.feet[1][0]);
+            Some(PhasePoint {
+                impulse_ns: impulse,
+                duration_s: duration,
+                com_m: s.com[0] - mid,
+                com_vel_mps: s.com_vel[0],
+                recovered: o.recovered && o.steps == 0,
+            })
+        })
+    })
+    .into_iter()
+    .flatten()
+    .collect()
 }
 
 /// The LIPM's no-step region with the COP anywhere on the real foot (half-length r): the capture

@@ -12,8 +12,6 @@ use crate::push::{PushArgs, run_push};
 use firmware::generated as g;
 use firmware::mpc::StepSchedule;
 use firmware::stepping::n_step_capture_offset;
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// One stepping mode of Fig. 14.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -214,36 +212,23 @@ pub fn run(spec: &Spec, progress: &(dyn Fn(usize, usize) + Sync)) -> Fig14 {
     let ni = spec.impulses.len();
     let nt = spec.trials.len();
     let total = spec.modes.len() * nd * ni * nt;
-    let counts = Mutex::new(vec![0usize; spec.modes.len() * nd * ni]);
-    let next = AtomicUsize::new(0);
-    let done = AtomicUsize::new(0);
-    std::thread::scope(|s| {
-        for _ in 0..spec.threads.max(1) {
-            s.spawn(|| {
-                loop {
-                    let job = next.fetch_add(1, Ordering::Relaxed);
-                    if job >= total {
-                        break;
-                    }
-                    let (cell, t) = (job / nt, job % nt);
-                    let (m, rest) = (cell / (nd * ni), cell % (nd * ni));
-                    let (d, i) = (rest / ni, rest % ni);
-                    let ok = recovered(
-                        spec,
-                        &spec.modes[m],
-                        spec.directions[d].1,
-                        spec.impulses[i],
-                        spec.trials[t],
-                    );
-                    if ok && let Ok(mut c) = counts.lock() {
-                        c[cell] += 1;
-                    }
-                    progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
-                }
-            });
-        }
+    let ok = crate::sweep::parallel_map(total, spec.threads, progress, &|job| {
+        let (cell, t) = (job / nt, job % nt);
+        let (m, rest) = (cell / (nd * ni), cell % (nd * ni));
+        let (d, i) = (rest / ni, rest % ni);
+        recovered(
+            spec,
+            &spec.modes[m],
+            spec.directions[d].1,
+            spec.impulses[i],
+            spec.trials[t],
+        )
     });
-    let counts = counts.into_inner().unwrap_or_default();
+    let mut counts = vec![0usize; spec.modes.len() * nd * ni];
+    for (job, r) in ok.iter().enumerate() {
+        counts[job / nt] += usize::from(*r);
+    }
+
     let mut curves = Vec::new();
     for (m, mode) in spec.modes.iter().enumerate() {
         for (d, (name, _)) in spec.directions.iter().enumerate() {

@@ -26,3 +26,4 @@ pub mod scenario;
 pub mod sensors;
 pub mod sim;
 pub mod sim_hal;
+pub mod sweep;

@@ -136,21 +136,35 @@ fn fig12_command(
     eprintln!();
     let md = f.markdown();
     println!("{md}");
-    if let Err(e) = std::fs::create_dir_all(out)
-        .and_then(|_| std::fs::write(out.join("fig12.md"), &md))
-        .and_then(|_| std::fs::write(out.join("fig12.csv"), f.csv()))
-    {
+    write_sweep(
+        out,
+        &[("fig12.md", md), ("fig12.csv", f.csv())],
+        || host_sim::plot::write_fig12_plots(out, &f),
+        "fig12.png",
+    )
+}
+
+/// Writes a sweep's text files and plots into `out` and says where the plot went.
+fn write_sweep(
+    out: &Path,
+    files: &[(&str, String)],
+    plot: impl FnOnce() -> Result<(), String>,
+    png: &str,
+) -> ExitCode {
+    let written = std::fs::create_dir_all(out).and_then(|_| {
+        files
+            .iter()
+            .try_for_each(|(name, text)| std::fs::write(out.join(name), text))
+    });
+    if let Err(e) = written {
         eprintln!("error: {}: {e}", out.display());
         return ExitCode::FAILURE;
     }
-    if let Err(e) = host_sim::plot::write_fig12_plots(out, &f) {
+    if let Err(e) = plot() {
         eprintln!("error: {e}");
         return ExitCode::FAILURE;
     }
-    say(&format!(
-        "plot: {} (and .svg)",
-        out.join("fig12.png").display()
-    ));
+    say(&format!("plot: {} (and .svg)", out.join(png).display()));
     ExitCode::SUCCESS
 }
 
@@ -202,21 +216,12 @@ fn phase_plane_command(
     say(&format!(
         "inside the LIPM no-step region (|c + ċ/ω| ≤ {r:.3} m): {inside_ok} of {inside} recovered; outside: {outside_ok} of {outside} (the hip strategy's margin)"
     ));
-    if let Err(e) =
-        std::fs::create_dir_all(out).and_then(|_| std::fs::write(out.join("phase_plane.csv"), &csv))
-    {
-        eprintln!("error: {}: {e}", out.display());
-        return ExitCode::FAILURE;
-    }
-    if let Err(e) = host_sim::plot::write_phase_plane_plots(out, &pts) {
-        eprintln!("error: {e}");
-        return ExitCode::FAILURE;
-    }
-    say(&format!(
-        "plot: {} (and .svg)",
-        out.join("phase_plane.png").display()
-    ));
-    ExitCode::SUCCESS
+    write_sweep(
+        out,
+        &[("phase_plane.csv", csv)],
+        || host_sim::plot::write_phase_plane_plots(out, &pts),
+        "phase_plane.png",
+    )
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, ValueEnum)]
@@ -760,34 +765,16 @@ fn sweep_command(kind: SweepKind) -> ExitCode {
         "fig14: {total} closed-loop pushes of 6 s on {} threads...",
         spec.threads
     ));
-    let start = std::time::Instant::now();
-    let progress = |done: usize, total: usize| {
-        if done.is_multiple_of(20) || done == total {
-            let el = start.elapsed().as_secs_f64();
-            let eta = el / done as f64 * (total - done) as f64;
-            eprint!("\r  {done}/{total} runs, {el:.0} s elapsed, ETA {eta:.0} s   ");
-        }
-    };
-    let f = host_sim::fig14::run(&spec, &progress);
+    let f = host_sim::fig14::run(&spec, &progress_line(std::time::Instant::now()));
     eprintln!();
     let md = f.markdown();
     println!("{md}");
-    if let Err(e) = std::fs::create_dir_all(&out)
-        .and_then(|_| std::fs::write(out.join("fig14.md"), &md))
-        .and_then(|_| std::fs::write(out.join("fig14.csv"), f.csv()))
-    {
-        eprintln!("error: {}: {e}", out.display());
-        return ExitCode::FAILURE;
-    }
-    if let Err(e) = host_sim::plot::write_fig14_plots(&out, &f) {
-        eprintln!("error: {e}");
-        return ExitCode::FAILURE;
-    }
-    say(&format!(
-        "wrote {0}/fig14.md, {0}/fig14.csv, {0}/fig14.png|svg",
-        out.display()
-    ));
-    ExitCode::SUCCESS
+    write_sweep(
+        &out,
+        &[("fig14.md", md), ("fig14.csv", f.csv())],
+        || host_sim::plot::write_fig14_plots(&out, &f),
+        "fig14.png",
+    )
 }
 
 fn say(line: &str) {
