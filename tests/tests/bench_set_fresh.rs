@@ -4,14 +4,20 @@
 
 use verification::bench_set;
 
+const REGENERATE: &str = "regenerate with `cargo run -p verification --bin bench-set -- generate`";
+
+/// The larger axis' COM speed at the end of a plan's horizon (m/s).
+fn final_speed(com_vel: &[[f64; firmware::generated::N_HORIZON]; 2]) -> f64 {
+    com_vel
+        .iter()
+        .map(|a| a[a.len() - 1].abs())
+        .fold(0.0, f64::max)
+}
+
 #[test]
 fn checked_in_set_matches_its_generator_and_covers_the_cases() {
     let set = bench_set::load();
-    assert_eq!(
-        set,
-        bench_set::generate(),
-        "regenerate with `cargo run -p verification --bin bench-set -- generate`"
-    );
+    assert_eq!(set, bench_set::generate(), "{REGENERATE}");
     assert!(set.len() >= 200);
     let count = |k: &str| set.iter().filter(|i| i.kind == k).count();
     assert_eq!(
@@ -25,11 +31,7 @@ fn checked_in_set_matches_its_generator_and_covers_the_cases() {
     let mut planner = firmware::mpc::StepPlanner::<f64>::new();
     for inst in &set {
         let p = planner.plan(&inst.request()).unwrap();
-        let v = p
-            .com_vel_mps
-            .map(|a| a[a.len() - 1].abs())
-            .into_iter()
-            .fold(0.0, f64::max);
+        let v = final_speed(&p.com_vel_mps);
         match inst.kind.as_str() {
             "recoverable" => assert!(v < 0.01, "instance {}: {v} m/s", inst.id),
             "saturated" => {
@@ -52,11 +54,7 @@ fn checked_in_set_matches_its_generator_and_covers_the_cases() {
 #[test]
 fn checked_in_two_step_set_matches_its_generator_and_covers_the_cases() {
     let set = bench_set::load_two_step();
-    assert_eq!(
-        set,
-        bench_set::generate_two_step(),
-        "regenerate with `cargo run -p verification --bin bench-set -- generate`"
-    );
+    assert_eq!(set, bench_set::generate_two_step(), "{REGENERATE}");
     let count = |k: &str| set.iter().filter(|i| i.kind == k).count();
     assert_eq!((count("recoverable"), count("saturated")), (100, 100));
     assert!(set.iter().all(|i| i.lookahead == 2 && i.step));
@@ -66,11 +64,7 @@ fn checked_in_two_step_set_matches_its_generator_and_covers_the_cases() {
     let mut planner = firmware::mpc::StepPlanner2::<f64>::new();
     for inst in &set {
         let p = planner.plan(&inst.request()).unwrap();
-        let v = p
-            .com_vel_mps
-            .map(|a| a[a.len() - 1].abs())
-            .into_iter()
-            .fold(0.0, f64::max);
+        let v = final_speed(&p.com_vel_mps);
         assert_eq!(
             v < 0.01,
             inst.kind == "recoverable",
