@@ -300,6 +300,10 @@ struct PilCli {
     /// Emulated board: m7 (mps2-an500, the reference) or m4f (mps2-an386).
     #[arg(long, value_enum, default_value_t = BoardArg::M7)]
     board: BoardArg,
+    /// Footsteps the controller plans ahead, in process and on the MCU (2: the image is built
+    /// with the `lookahead2` feature).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
+    lookahead: u8,
     /// A prebuilt image (default: build firmware/image for the board).
     #[arg(long)]
     image: Option<PathBuf>,
@@ -577,6 +581,7 @@ fn pil_command(p: &PilCli) -> ExitCode {
         duration_s: p.push.duration,
         after_s: p.after,
         plant_mass_scale: p.plant_mass_scale,
+        lookahead: p.lookahead,
         ..host_sim::push::PushArgs::default()
     };
     let o = PilOptions {

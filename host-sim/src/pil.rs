@@ -628,7 +628,8 @@ pub fn run_over<T: Read + Write>(
 pub struct PilOptions {
     /// The emulated board.
     pub board: Board,
-    /// A prebuilt image (default: build it).
+    /// A prebuilt image (default: build it, with the `lookahead2` feature for a push planned two
+    /// footsteps ahead; a prebuilt one must match the push's lookahead).
     pub image: Option<PathBuf>,
     /// Link faults to inject.
     pub inject: Injection,
@@ -668,17 +669,18 @@ pub fn run_pil(a: &crate::push::PushArgs, o: &PilOptions) -> Result<PilRun, Stri
     let d = crate::push::PushArgs::default();
     if a.max_steps != d.max_steps
         || a.replan_every_ticks != d.replan_every_ticks
-        || a.lookahead != d.lookahead
         || a.swing_candidates_s != d.swing_candidates_s
+        || !matches!(a.lookahead, 1 | 2)
     {
         return Err(
-            "the image runs the default tuning: --no-step, --max-steps, --lookahead, --replan and \
-             --swing-candidates are in-process options (host-sim push)"
+            "the image runs the default tuning (one or two footsteps ahead): --no-step, \
+             --max-steps, --replan and --swing-candidates are in-process options (host-sim push)"
                 .into(),
         );
     }
     let elf = match &o.image {
         Some(p) => p.clone(),
+        None if a.lookahead == 2 => build_image(o.board, &["lookahead2"])?,
         None => build_image(o.board, &[])?,
     };
     // The in-process reference runs the same controller build as the image: planner in f64 on

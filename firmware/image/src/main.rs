@@ -96,13 +96,21 @@ fn statics() -> (
     &'static mut Server,
 ) {
     static mut CTRL: MaybeUninit<Controller<PlanFloat>> = MaybeUninit::uninit();
+    /// The default tuning, two footsteps ahead with the `lookahead2` feature.
+    #[inline(always)]
+    fn tuning() -> Tuning {
+        Tuning {
+            lookahead: if cfg!(feature = "lookahead2") { 2 } else { 1 },
+            ..Tuning::default()
+        }
+    }
     static mut BENCH: MaybeUninit<Bench<PlanFloat>> = MaybeUninit::uninit();
     static mut SERVER: Server = Server::new();
     // SAFETY: called once, from `main`, before any interrupt is enabled (none is); each static
     // is written before the reference to it is made and never aliased afterwards.
     unsafe {
         (
-            init(&mut *(&raw mut CTRL), || Controller::new(Tuning::default())),
+            init(&mut *(&raw mut CTRL), || Controller::new(tuning())),
             init(&mut *(&raw mut BENCH), Bench::default),
             &mut *(&raw mut SERVER),
         )

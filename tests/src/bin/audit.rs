@@ -29,6 +29,9 @@ const SERVO_PER_JOINT: f64 = 200.0;
 const BALANCE_BUDGET: f64 = 1.2e6;
 /// QP solve worst case, instructions.
 const QP_BUDGET: f64 = 3.0e5;
+/// The push of the PIL run planned two footsteps ahead (N·s, from behind): one the M = 2
+/// controller catches (`host-sim push --impulse 48 --lookahead 2`).
+const LOOKAHEAD2_PUSH_NS: f64 = 48.0;
 
 struct Part {
     board: Board,
@@ -482,17 +485,54 @@ fn run(bless: bool) -> Result<bool, String> {
                 );
             }
         }
-        // The PIL run plans one footstep ahead (the default tuning); a tick planning two is
-        // bounded by the worst tick without a solve plus the worst two-step plan call.
-        let (_, _, two_plan) =
-            percentiles(&[two.plan_cold.clone(), two.plan_warm.clone()].concat());
+        // A second PIL run with the controller planning two footsteps ahead (the image built
+        // with `lookahead2`): a push it catches with an M = 2 plan, bit-identical in process.
+        eprintln!("   PIL run planning two footsteps ahead");
+        let elf2 = build_image(part.board, &["lookahead2"])?;
+        let a2 = host_sim::push::PushArgs {
+            impulse_ns: LOOKAHEAD2_PUSH_NS,
+            lookahead: 2,
+            after_s: part.pil_after_s,
+            ..Default::default()
+        };
+        let r2 = run_pil(
+            &a2,
+            &PilOptions {
+                board: part.board,
+                image: Some(elf2),
+                inject: Injection::default(),
+            },
+        )?;
+        let same2 = r2.diff.com_m == 0.0
+            && r2.diff.pelvis_m == 0.0
+            && r2.diff.feet_m == 0.0
+            && r2.telemetry_mismatches == 0;
+        if !same2 || r2.host_outcome.steps != r2.pil_outcome.steps {
+            hard_failures.push(format!(
+                "{k}: the two-footstep PIL run differs from in process"
+            ));
+        }
+        let (with2, _) = r2.counts.balance_split();
+        let (wm2, _, wx2) = percentiles(&with2);
         figs.add(
-            format!("{k}.balance_qp2_bound"),
-            format!("{k}: 400 Hz balance tick with an M = 2 PR-MPC solve, bound (worst tick without a solve + worst M = 2 plan)"),
-            (nx + two_plan) as f64,
+            format!("{k}.balance_qp2_max"),
+            format!(
+                "{k}: 400 Hz balance tick with an M = 2 PR-MPC solve, worst ({} ticks, {LOOKAHEAD2_PUSH_NS} N·s push planned two footsteps ahead)",
+                with2.len()
+            ),
+            wx2 as f64,
             "instr",
             Some(BALANCE_BUDGET),
             part.gated,
+            TOL_INSTR,
+        );
+        figs.add(
+            format!("{k}.balance_qp2_median"),
+            format!("{k}: 400 Hz balance tick with an M = 2 PR-MPC solve, median"),
+            wm2 as f64,
+            "instr",
+            None,
+            false,
             TOL_INSTR,
         );
         let mismatches = one.mismatches;
