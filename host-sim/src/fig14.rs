@@ -331,13 +331,14 @@ impl Fig14 {
         s
     }
 
-    /// Every grid point as CSV: mode, direction, impulse, recovered, trials, rate.
+    /// Every grid point as CSV: mode (quoted: names may hold commas), direction, impulse,
+    /// recovered, trials, rate.
     pub fn csv(&self) -> String {
         let mut s = String::from("mode,direction,impulse_ns,recovered,trials,success_rate\n");
         for c in &self.curves {
             for (i, (imp, rate)) in self.spec.impulses.iter().zip(c.rates()).enumerate() {
                 s.push_str(&format!(
-                    "{},{},{imp},{},{},{rate:.4}\n",
+                    "\"{}\",{},{imp},{},{},{rate:.4}\n",
                     c.mode.name, c.direction, c.recovered[i], c.trials
                 ));
             }

@@ -51,3 +51,33 @@ fn thresholds_are_read_from_the_first_failing_grid_point() {
     };
     assert_eq!(none.threshold(&imp, 0.5), None);
 }
+
+#[test]
+fn the_csv_keeps_mode_names_with_commas_in_one_field() {
+    let spec = Spec {
+        modes: vec![MODES[5]],
+        directions: vec![fig14::DIRECTIONS[0]],
+        impulses: vec![40.0, 45.0],
+        trials: fig14::trials(&[1], &[1.0]),
+        threads: 1,
+        swing_candidates_s: Default::default(),
+    };
+    let f = fig14::Fig14 {
+        curves: vec![fig14::Curve {
+            mode: MODES[5],
+            direction: "forward",
+            recovered: vec![1, 0],
+            trials: 1,
+        }],
+        spec,
+    };
+    let csv = f.csv();
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    assert!(MODES[5].name.contains(','));
+    assert_eq!(rows.len(), 2);
+    for row in rows {
+        let name_end = row.rfind('"').unwrap();
+        assert_eq!(&row[1..name_end], MODES[5].name);
+        assert_eq!(row[name_end + 2..].split(',').count(), 5, "{row}");
+    }
+}
