@@ -421,12 +421,12 @@ fn main() -> ExitCode {
                     p.max_steps.unwrap_or(d.max_steps)
                 },
                 lookahead: p.lookahead,
-                swing_candidates_s: {
-                    let mut c = [0.0; firmware::controller::SWING_CANDIDATES];
-                    for (slot, v) in c.iter_mut().zip(&p.swing_candidates) {
-                        *slot = *v;
+                swing_candidates_s: match host_sim::push::swing_candidates(&p.swing_candidates) {
+                    Ok(c) => c,
+                    Err(e) => {
+                        eprintln!("error: {e}");
+                        return ExitCode::from(2);
                     }
-                    c
                 },
                 replan_every_ticks: match p.replan {
                     OnOff::On => d.replan_every_ticks,
@@ -758,13 +758,13 @@ fn sweep_command(kind: SweepKind) -> ExitCode {
     if let Some(t) = threads {
         spec.threads = t.max(1);
     }
-    if swing_candidates.iter().any(|s| !(0.1..=2.0).contains(s)) {
-        eprintln!("error: --swing-candidates must lie in 0.1-2.0 s");
-        return ExitCode::from(2);
-    }
-    for (slot, v) in spec.swing_candidates_s.iter_mut().zip(&swing_candidates) {
-        *slot = *v;
-    }
+    spec.swing_candidates_s = match host_sim::push::swing_candidates(&swing_candidates) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
     let total = spec.modes.len() * spec.directions.len() * spec.impulses.len() * spec.trials.len();
     say(&format!(
         "fig14: {total} closed-loop pushes of 6 s on {} threads...",

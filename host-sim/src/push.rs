@@ -58,6 +58,30 @@ impl Default for PushArgs {
     }
 }
 
+/// Usable swing-time candidates (s).
+pub const SWING_CANDIDATE_RANGE_S: std::ops::RangeInclusive<f64> = 0.1..=2.0;
+
+/// Up to [`firmware::controller::SWING_CANDIDATES`] swing times as the fixed slots of
+/// [`PushArgs::swing_candidates_s`] (unused slots 0); an error names a time out of range or one
+/// too many.
+pub fn swing_candidates(
+    times_s: &[f64],
+) -> Result<[f64; firmware::controller::SWING_CANDIDATES], String> {
+    let mut c = [0.0; firmware::controller::SWING_CANDIDATES];
+    if times_s.len() > c.len() {
+        return Err(format!("--swing-candidates: at most {} times", c.len()));
+    }
+    for (slot, v) in c.iter_mut().zip(times_s) {
+        if !SWING_CANDIDATE_RANGE_S.contains(v) {
+            return Err(format!(
+                "--swing-candidates {v} is out of range (0.1-2.0 s)"
+            ));
+        }
+        *slot = *v;
+    }
+    Ok(c)
+}
+
 /// Runs one push; errors name the invalid argument.
 pub fn run_push(a: &PushArgs) -> Result<(ClosedLoop, Outcome), String> {
     let (mut cl, seconds) = setup_push(a)?;
@@ -83,6 +107,13 @@ pub fn setup_push(a: &PushArgs) -> Result<(ClosedLoop, f64), String> {
             "lookahead",
             f64::from(a.lookahead),
             matches!(a.lookahead, 1 | 2),
+        ),
+        (
+            "swing-candidates",
+            a.swing_candidates_s.iter().fold(0.0, |m: f64, v| m.max(*v)),
+            a.swing_candidates_s
+                .iter()
+                .all(|v| *v == 0.0 || SWING_CANDIDATE_RANGE_S.contains(v)),
         ),
     ] {
         if !v.is_finite() || !ok {
