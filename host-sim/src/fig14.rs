@@ -264,6 +264,28 @@ pub fn lipm_bound_ns(steps: u32, schedule: &StepSchedule) -> f64 {
     g::MASS_KG * omega * d as f64
 }
 
+/// The LIPM bound for a sideways push, as an impulse from rest, at the controller's stance
+/// width, real foot width, step width limit and first touchdown time. Standing (`steps` = 0) the
+/// capture point may reach the outer edge of the downwind foot: d₀ = w/2 + r_y. Stepping, the
+/// downwind foot swings: from the trigger to its touchdown the COP is at best at the inner edge of
+/// the upwind stance foot (p = w/2 − r_y on the far side) and the swing foot lands at most
+/// ℓ_y = `MAX_STEP_WIDTH_M` beyond the stance foot, so ξ(T) = p + (ξ₀ − p)e^{ωT} must stay
+/// within that foot's outer edge: d₁ = ℓ_y·e^{−ωT} − (w/2 − r_y). A second step is the upwind
+/// foot closing up (it lands inside the first footstep, no cross-step), which moves the support
+/// no further out: d₂ = d₁. (The weight shift's first 0.05 s, when the COP could still be on the
+/// downwind foot, is counted as single support: a few per cent.)
+pub fn lipm_lateral_bound_ns(steps: u32, schedule: &StepSchedule) -> f64 {
+    let omega = g::OMEGA_SQ.sqrt();
+    let half_stance = 0.5 * g::STANCE_WIDTH_M;
+    let r = 0.5 * g::FOOT_WIDTH_M;
+    let d = if steps == 0 {
+        half_stance + r
+    } else {
+        g::MAX_STEP_WIDTH_M * (-omega * schedule.touchdown_s).exp() - (half_stance - r)
+    };
+    g::MASS_KG * omega * d.max(0.0)
+}
+
 impl Fig14 {
     /// The curve of `mode` (by name) and `direction`.
     pub fn curve(&self, mode: &str, direction: &str) -> Option<&Curve> {
@@ -297,10 +319,11 @@ impl Fig14 {
                     "—".into()
                 };
                 let bound = if *dir == "sideways" {
-                    "—".into()
+                    lipm_lateral_bound_ns(mode.max_steps, &sched)
                 } else {
-                    format!("{:.0}", lipm_bound_ns(mode.max_steps, &sched))
+                    lipm_bound_ns(mode.max_steps, &sched)
                 };
+                let bound = format!("{bound:.0}");
                 s.push_str(&format!(
                     "| {dir} | {} | {} | {} | {paper} | {bound} |\n",
                     mode.name,
@@ -314,7 +337,7 @@ impl Fig14 {
         scales.sort();
         scales.dedup();
         s.push_str(&format!(
-            "\n0.1 s constant-force pushes at the pelvis; impulses {:.0}-{:.0} N·s every {:.0} N·s; {} trials per impulse (sensor-noise seeds × plant mass scales {}); \"recovered\": pelvis above 80 % of its start height and COM slower than 5 cm/s 5 s after the push, with at most the mode's steps. A threshold is the last impulse before the first whose success rate falls below it. LIPM bound: m·ω·d_N with d₀ = r = {:.3} m (half the real foot), ℓ = {:.2} m, first touchdown {:.2} s after the trigger (Koolen et al. 2012). \"2-step plan\": the first step is planned two footsteps ahead (M = 2); otherwise every step is planned one footstep ahead (M = 1) when it starts.\n",
+            "\n0.1 s constant-force pushes at the pelvis; impulses {:.0}-{:.0} N·s every {:.0} N·s; {} trials per impulse (sensor-noise seeds × plant mass scales {}); \"recovered\": pelvis above 80 % of its start height and COM slower than 5 cm/s 5 s after the push, with at most the mode's steps. A threshold is the last impulse before the first whose success rate falls below it. LIPM bound: m·ω·d_N with d₀ = r = {:.3} m (half the real foot), ℓ = {:.2} m, first touchdown {:.2} s after the trigger (Koolen et al. 2012); sideways the downwind foot steps out at most {:.2} m from the upwind one while the COP stays on that foot (`fig14::lipm_lateral_bound_ns`). \"2-step plan\": the first step is planned two footsteps ahead (M = 2); otherwise every step is planned one footstep ahead (M = 1) when it starts.\n",
             self.spec.impulses.first().copied().unwrap_or(0.0),
             self.spec.impulses.last().copied().unwrap_or(0.0),
             self.spec
@@ -327,6 +350,7 @@ impl Fig14 {
             0.5 * g::FOOT_LENGTH_M,
             g::MAX_STEP_LENGTH_M,
             sched.touchdown_s,
+            g::MAX_STEP_WIDTH_M,
         ));
         s
     }

@@ -76,7 +76,8 @@ fn push_the_standing_controller_recovers_starts_no_step() {
 
 #[test]
 fn push_beyond_the_no_step_limit_is_recovered_with_one_step() {
-    // 52 N·s from behind: the no-step mode falls, one step recovers it.
+    // 52 N·s from behind: the no-step mode falls, one step recovers it (the paper's 1-step
+    // mode, with replanning; with more steps allowed the rear foot closes up after it).
     let push = [PushSpec::at_pelvis(52.0, 0.0, 1.0, 0.1)];
     let (_, standing) = run_with(
         &push,
@@ -88,7 +89,14 @@ fn push_beyond_the_no_step_limit_is_recovered_with_one_step() {
     );
     println!("52 N·s forward, no step: {standing:?}");
     assert!(!standing.recovered, "{standing:?}");
-    let (cl, o) = run(&push, 6.0);
+    let (cl, o) = run_with(
+        &push,
+        6.0,
+        Tuning {
+            max_steps: 1,
+            ..Tuning::default()
+        },
+    );
     println!("52 N·s forward: {o:?}");
     assert!(o.recovered, "{o:?}");
     assert_eq!(o.steps, 1, "phases {:?}", phases(&cl));
@@ -179,10 +187,74 @@ fn a_second_push_during_the_swing_is_recovered_by_replanning() {
 }
 
 #[test]
-fn sideways_push_is_recovered_with_a_lateral_step() {
-    // SIDEWAYS_NS to the robot's right, past the lateral trigger: the right foot steps out to
-    // the right, never across. (Standing holds this push too: sideways, stepping does not add
-    // capability yet; `sweep fig14`.)
+fn two_steps_recover_a_push_one_step_does_not() {
+    // 64 N·s forward, above the 1-step mode's 50 % point (60 N·s, `sweep fig14`): with one step
+    // allowed the robot falls; with two, the rear foot, which the long first step leaves
+    // unloaded and lifted behind, closes up (the feet alternate) and the robot recovers.
+    let push = [PushSpec::at_pelvis(64.0, 0.0, 1.0, 0.1)];
+    let with = |max_steps| {
+        run_with(
+            &push,
+            6.0,
+            Tuning {
+                max_steps,
+                ..Tuning::default()
+            },
+        )
+    };
+    let (_, one) = with(1);
+    println!("64 N·s forward, one step: {one:?}");
+    assert!(!one.recovered, "{one:?}");
+    let (cl, two) = with(2);
+    println!("64 N·s forward, two steps: {two:?}");
+    assert!(two.recovered, "{two:?}");
+    assert_eq!(two.steps, 2);
+    // The foot in the air in each swing: first one foot, then the other.
+    let airborne: Vec<usize> = cl
+        .log
+        .windows(2)
+        .filter(|w| {
+            w[0].telemetry.phase == StepPhase::Lift && w[1].telemetry.phase == StepPhase::Swing
+        })
+        .map(|w| {
+            let i = cl.log.iter().position(|s| s.t > w[1].t + 0.15).unwrap();
+            let s = &cl.log[i];
+            (0..2)
+                .max_by(|a, b| s.feet[*a][2].total_cmp(&s.feet[*b][2]))
+                .unwrap()
+        })
+        .collect();
+    assert_eq!(airborne.len(), 2);
+    assert_ne!(airborne[0], airborne[1], "the same foot stepped twice");
+    // Both feet moved forward, and where the estimator holds them is where they are: the
+    // lifted rear foot was recorded again where it came down (left minus right, x and y,
+    // within 2 cm of the plant's).
+    let (first, last) = (cl.log.first().unwrap(), cl.log.last().unwrap());
+    for f in 0..2 {
+        assert!(
+            last.feet[f][0] - first.feet[f][0] > 0.15,
+            "foot {f} did not step"
+        );
+    }
+    for a in 0..2 {
+        let est = (last.telemetry.feet[0][a] - last.telemetry.feet[1][a]) as f64;
+        let truth = last.feet[0][a] - last.feet[1][a];
+        println!("feet apart, axis {a}: estimated {est:.4} m, plant {truth:.4} m");
+        assert!(
+            (est - truth).abs() < 0.02,
+            "axis {a}: estimated {est}, plant {truth}"
+        );
+    }
+}
+
+#[test]
+fn sideways_steps_go_out_then_close_up_and_never_cross() {
+    // SIDEWAYS_NS to the robot's right, past what standing holds (60 N·s, `sweep fig14`): the
+    // right (downwind) foot steps out to the right, then the left foot closes up beside it, at
+    // least the minimum step width away (no cross-step). The robot still falls: sideways a step
+    // catches less than standing holds at this timing (LIPM: 24 against 49 N·s,
+    // `fig14::lipm_lateral_bound_ns`), so this push is beyond both; the test is about where the
+    // feet go.
     let push = [PushSpec::at_pelvis(
         SIDEWAYS_NS,
         -std::f64::consts::FRAC_PI_2,
@@ -191,23 +263,43 @@ fn sideways_push_is_recovered_with_a_lateral_step() {
     )];
     let (cl, o) = run(&push, 6.0);
     println!("{SIDEWAYS_NS} N·s sideways: {o:?}");
-    assert!(o.recovered, "{o:?}");
-    assert!(o.steps >= 1);
-    let first = cl.log.first().unwrap();
-    let last = cl.log.last().unwrap();
-    let right_dy = last.feet[1][1] - first.feet[1][1];
-    assert!(right_dy < -0.03, "right foot moved {right_dy} in y");
+    assert!(o.steps >= 2, "{o:?}");
+    // Each step's footstep (y) and the estimator's feet, read at its touchdown.
+    let steps: Vec<(f32, [[f32; 2]; 2])> = cl
+        .log
+        .windows(2)
+        .filter(|w| {
+            w[0].telemetry.phase == StepPhase::Swing && w[1].telemetry.phase == StepPhase::Touch
+        })
+        .map(|w| (w[1].telemetry.footstep[1], w[1].telemetry.feet))
+        .collect();
+    let first_y = cl.log[0].feet;
+    let (step1, _) = steps[0];
+    let (step2, feet2) = steps[1];
+    println!("footsteps y: first {step1:.3}, second {step2:.3}; feet {feet2:?}");
+    // First the right foot, out to the right.
+    let right_landed = cl
+        .log
+        .iter()
+        .find(|s| s.telemetry.phase == StepPhase::Touch)
+        .map(|s| s.feet[1][1] - first_y[1][1])
+        .unwrap();
     assert!(
-        cl.log
-            .iter()
-            .filter(|s| s.t > 0.1)
-            .all(|s| s.feet[0][1] - s.feet[1][1] > 0.05),
-        "the feet crossed"
+        right_landed < -0.15,
+        "right foot moved {right_landed} m in y"
+    );
+    assert!(step1 < -0.3, "first footstep {step1}");
+    // Then the left foot, beside the right one where it landed, not across it.
+    let right_y = feet2[1][1];
+    let min_width = firmware::generated::MIN_STEP_WIDTH_M as f32;
+    assert!(
+        step2 - right_y >= min_width - 1e-3,
+        "second footstep {step2} against the right foot at {right_y}"
     );
 }
 
 /// The sideways push of the lateral-step test (N·s).
-const SIDEWAYS_NS: f64 = 63.0;
+const SIDEWAYS_NS: f64 = 64.0;
 
 /// Injected sensor trouble.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -380,11 +472,13 @@ fn the_step_takes_the_swing_time_chosen_online() {
     // up to 0.1 s late), not the configured 0.4 s. (The slower step then does not catch this
     // push: the later touchdown is what the LIPM bounds say costs capability.)
     let push = [PushSpec::at_pelvis(52.0, 0.0, 1.0, 0.1)];
+    // The first swing's length (a closing step may follow it).
     let swing_time = |cl: &ClosedLoop| {
         let t: Vec<f64> = cl
             .log
             .iter()
-            .filter(|s| s.telemetry.phase == StepPhase::Swing)
+            .skip_while(|s| s.telemetry.phase != StepPhase::Swing)
+            .take_while(|s| s.telemetry.phase == StepPhase::Swing)
             .map(|s| s.t)
             .collect();
         t.last().zip(t.first()).map_or(0.0, |(b, a)| b - a)

@@ -81,3 +81,43 @@ fn the_csv_keeps_mode_names_with_commas_in_one_field() {
         assert_eq!(row[name_end + 2..].split(',').count(), 5, "{row}");
     }
 }
+
+#[test]
+fn the_sideways_bound_is_where_the_lipm_step_lands_its_capture_point_on_the_foot_edge() {
+    // Integrate the LIPM ẍ = ω²(x − p) sideways from the push (x₀ = 0, ẋ₀ = −I/m) with the COP
+    // at the upwind stance foot's inner edge until the planned touchdown; the capture point
+    // x + ẋ/ω must then be on the downwind foot, stepped the widest allowed from the stance
+    // foot. Just below the bound it is; just above it is beyond the foot's outer edge.
+    use firmware::generated as g;
+    let s = firmware::mpc::StepSchedule::CONFIGURED;
+    let omega = g::OMEGA_SQ.sqrt();
+    let (half, r) = (0.5 * g::STANCE_WIDTH_M, 0.5 * g::FOOT_WIDTH_M);
+    let p = half - r;
+    let outer_edge = half - g::MAX_STEP_WIDTH_M - r;
+    let capture_at_touchdown = |impulse: f64| {
+        let (mut x, mut v) = (0.0, -impulse / g::MASS_KG);
+        let n = 100_000;
+        let dt = s.touchdown_s / n as f64;
+        for _ in 0..n {
+            // Semi-implicit Euler at 4.5 µs: error far below the 1 % margins tested.
+            v += g::OMEGA_SQ * (x - p) * dt;
+            x += v * dt;
+        }
+        x + v / omega
+    };
+    let b = fig14::lipm_lateral_bound_ns(1, &s);
+    println!(
+        "sideways LIPM bounds: no step {:.1}, one step {b:.1}, two steps {:.1} N·s",
+        fig14::lipm_lateral_bound_ns(0, &s),
+        fig14::lipm_lateral_bound_ns(2, &s)
+    );
+    assert!(capture_at_touchdown(0.99 * b) > outer_edge);
+    assert!(capture_at_touchdown(1.01 * b) < outer_edge);
+    // Standing: the capture point of the bound impulse is the downwind foot's outer edge.
+    let standing = fig14::lipm_lateral_bound_ns(0, &s);
+    let xi0 = -standing / (g::MASS_KG * omega);
+    assert!((xi0 + half + r).abs() < 1e-12);
+    // On this robot, at this timing, a sideways step catches less than standing holds.
+    assert!(b < standing);
+    assert_eq!(fig14::lipm_lateral_bound_ns(2, &s), b);
+}

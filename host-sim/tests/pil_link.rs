@@ -184,7 +184,7 @@ fn qemu_image_reproduces_the_in_process_loop() {
 #[test]
 fn f32_planner_controller_over_the_link_matches_in_process_and_recovers() {
     use firmware::controller::Controller;
-    let a = args(2.5);
+    let a = args(3.5);
     let (mut host, seconds) = setup_push(&a).unwrap();
     let mut c32 = Box::new(Controller::<f32>::new(Tuning::default()));
     host.run_with(&mut *c32, seconds).unwrap();
@@ -197,11 +197,17 @@ fn f32_planner_controller_over_the_link_matches_in_process_and_recovers() {
     let d = compare(&host.log, &pil.log);
     assert_eq!((d.com_m, d.pelvis_m, d.feet_m), (0.0, 0.0, 0.0), "{d:?}");
     let o = host.outcome();
-    assert!(o.recovered && o.steps == 1, "{o:?}");
-    // Against the f64 planner: the same step, the COM within a centimetre throughout.
+    // The step and the rear foot's closing step.
+    assert!(o.recovered && o.steps == 2, "{o:?}");
+    // Against the f64 planner: the same steps, the COM within 15 mm and the feet within 30 mm
+    // throughout (README: 13 mm, 26 mm; most of it in the closing step).
     let (mut f64_run, _) = setup_push(&a).unwrap();
     f64_run.run(seconds).unwrap();
     let d = compare(&f64_run.log, &host.log);
-    assert_eq!(f64_run.outcome().steps, 1);
-    assert!(d.com_m < 0.01, "f32 vs f64 planner: {d:?}");
+    println!("f32 vs f64 planner: {d:?}");
+    assert_eq!(f64_run.outcome().steps, 2);
+    assert!(
+        d.com_m < 0.015 && d.feet_m < 0.03,
+        "f32 vs f64 planner: {d:?}"
+    );
 }

@@ -4,7 +4,7 @@
 //! the replans during the step.
 
 use super::estimate::Estimate;
-use super::{BALANCE_DT_S, Controller, RETARGET_UNTIL};
+use super::{BALANCE_DT_S, CLOSING_STEP_TICKS, Controller, LIFTED_M, LIFTED_TICKS, RETARGET_UNTIL};
 use crate::generated as g;
 use crate::mpc::{PlannerFloat, StepSchedule};
 use crate::stepping::{
@@ -39,10 +39,15 @@ impl<P: PlannerFloat> Controller<P> {
                 self.landing_unconfirmed = Some(self.machine.swing);
             }
             Event::Entered(StepPhase::Stand) => {
+                self.stand_ticks = 0;
                 self.plan = None;
                 self.goal = self.feet_mid();
             }
             _ => {}
+        }
+        if self.machine.phase == StepPhase::Stand {
+            self.stand_ticks = self.stand_ticks.saturating_add(1);
+            self.watch_stance_lift(e);
         }
         if let Some(side) = self.landing_unconfirmed {
             let i = side.index();
@@ -61,6 +66,29 @@ impl<P: PlannerFloat> Controller<P> {
             )
         {
             self.replan_step();
+        }
+    }
+
+    /// Standing: the foot that is not the estimator's anchor can be lifted off the ground by the
+    /// legs' motion when the contact solve gives it no load (after a long step the rear foot
+    /// carries nothing while the COM is braked over the front foot). Unloaded and more than
+    /// [`LIFTED_M`] above the floor for [`LIFTED_TICKS`] ticks (not a bounce at touchdown), it is
+    /// no longer where it was recorded: its pose becomes
+    /// unknown, as after an unconfirmed touchdown, and is recorded anew when it measures contact
+    /// again (the estimate never jumps to a stale foot record).
+    fn watch_stance_lift(&mut self, e: &Estimate) {
+        let other = self.fixed_foot.other();
+        let i = other.index();
+        let unloaded = self.frame.feet[i].force_n[2] < self.machine.timing.unload_n;
+        let floor = self.base.foot_world[self.fixed_foot.index()].pos[2];
+        let off = unloaded && e.est.soles[i].pos[2] - floor > LIFTED_M;
+        self.lifted_ticks = if off {
+            self.lifted_ticks.saturating_add(1)
+        } else {
+            0
+        };
+        if self.landing_unconfirmed.is_none() && self.lifted_ticks >= LIFTED_TICKS {
+            self.landing_unconfirmed = Some(other);
         }
     }
 
@@ -83,14 +111,28 @@ impl<P: PlannerFloat> Controller<P> {
             [g::COP_HALF_LENGTH_M as f32, g::COP_HALF_WIDTH_M as f32],
             t.step_margin_m.map(|m| -m),
         );
-        if !step_needed(e.xi_step, region) || self.steps_begun >= t.max_steps {
+        // Settling after a step, a foot that lifted off steps even when the capture point is
+        // inside the support (the closing step: it supports nothing where it is). Not while
+        // standing otherwise: a sideways push lifts the upwind foot, and stepping it inward
+        // would be wrong.
+        let settling = self.steps_begun > 0 && self.stand_ticks < CLOSING_STEP_TICKS;
+        let lifted = settling && self.landing_unconfirmed.is_some();
+        if !(step_needed(e.xi_step, region) || lifted) || self.steps_begun >= t.max_steps {
             return;
         }
         let lateral = e.xi_step[1] - self.feet_mid()[1];
-        let swing = choose_swing(
-            lateral,
-            [frame.feet[0].force_n[2], frame.feet[1].force_n[2]],
-        );
+        // Settling after a step the feet alternate: the foot that just landed carries the COM
+        // the step caught (stepping it again would take that support away), and the other one
+        // is the foot that lifts off behind a long step. Otherwise the foot on the side the
+        // capture point leaves to.
+        let swing = if settling {
+            self.machine.swing.other()
+        } else {
+            choose_swing(
+                lateral,
+                [frame.feet[0].force_n[2], frame.feet[1].force_n[2]],
+            )
+        };
         self.machine.begin_step(swing);
         self.fixed_foot = swing.other();
         let lookahead = lookahead_for(t.lookahead, t.max_steps - self.steps_begun);

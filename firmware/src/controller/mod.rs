@@ -69,6 +69,17 @@ pub const SWING_CANDIDATES: usize = 4;
 /// Part of the swing during which a replan moves the footstep (`controller.toml`).
 const RETARGET_UNTIL: f32 = g::RETARGET_UNTIL as f32;
 
+/// A standing foot without load this far above the floor has lifted off (m): 1 cm, well above
+/// the estimator's foot-height error while standing (sub-millimetre) and below any swing.
+const LIFTED_M: f32 = 0.01;
+/// Balance ticks a standing foot must stay lifted before it counts as lifted off (50 ms: a
+/// landing foot's bounce is shorter; a rear foot that the legs cannot keep down stays up for
+/// hundreds of milliseconds).
+const LIFTED_TICKS: u32 = 20;
+/// How long after a step's touchdown a lifted foot takes a closing step (balance ticks, 1 s:
+/// the rear foot of a long step lifts within 0.1-0.3 s of the touchdown).
+const CLOSING_STEP_TICKS: u32 = 400;
+
 /// Speed at which a swing foot that is late for touchdown reaches below its target (m/s).
 const REACH_DOWN_MPS: f32 = g::REACH_DOWN_MPS as f32;
 /// How far below its target a late swing foot may reach (m).
@@ -316,6 +327,10 @@ pub struct Controller<P: PlannerFloat = f64> {
     steps_begun: u32,
     /// A foot that reached TOUCH without measured contact: not yet known where it is.
     landing_unconfirmed: Option<Side>,
+    /// Balance ticks the standing, non-fixed foot has been unloaded and off the floor.
+    lifted_ticks: u32,
+    /// Balance ticks since the last step ended (saturating).
+    stand_ticks: u32,
     /// What happened in the last balance tick.
     pub telemetry: Telemetry,
 }
@@ -399,6 +414,8 @@ impl<P: PlannerFloat> Controller<P> {
             last_ik_qd: [0.0; NJ],
             steps_begun: 0,
             landing_unconfirmed: None,
+            lifted_ticks: 0,
+            stand_ticks: u32::MAX,
             telemetry: Telemetry::default(),
         }
     }
@@ -484,6 +501,8 @@ impl<P: PlannerFloat> Controller<P> {
         self.last_ik_qd = [0.0; NJ];
         self.steps_begun = 0;
         self.landing_unconfirmed = None;
+        self.lifted_ticks = 0;
+        self.stand_ticks = u32::MAX;
         self.torque.integral = [0.0; NJ];
         self.last_cop_des = [com[0], com[1]];
         self.servo.enabled = true;

@@ -72,9 +72,15 @@ impl<P: PlannerFloat> Controller<P> {
     /// The swing leg gets stiff gains and its feed-forward acceleration only while the foot is in
     /// the air: from touchdown the leg is a stance leg again (stiff gains there would press a foot
     /// that landed on its heel or toe flat with a jolt that bounces the robot off the ground).
+    /// A standing foot that lifted off is flown back to its place the same way.
     fn in_swing_leg(&self, joint: usize) -> bool {
-        matches!(self.machine.phase, StepPhase::Lift | StepPhase::Swing)
-            && leg_of(joint) == Some(self.machine.swing)
+        let leg = leg_of(joint);
+        let swinging = matches!(self.machine.phase, StepPhase::Lift | StepPhase::Swing)
+            && leg == Some(self.machine.swing);
+        let lifted = self.machine.phase == StepPhase::Stand
+            && leg.is_some()
+            && leg == self.landing_unconfirmed;
+        swinging || lifted
     }
 
     /// Stage 6: joint torques, inverse dynamics with the contact wrenches (eq. 33) plus the PD
