@@ -49,6 +49,9 @@ pub struct Stepping {
     pub max_late_touchdown_s: f64,
     pub reach_down_mps: f64,
     pub reach_down_max_m: f64,
+    pub lifted_height_m: f64,
+    pub lifted_s: f64,
+    pub closing_step_window_s: f64,
 }
 
 /// `[robot]`.
@@ -288,6 +291,14 @@ impl Config {
         )?;
         within("stepping.reach_down_mps", st.reach_down_mps, 0.0, 2.0)?;
         within("stepping.reach_down_max_m", st.reach_down_max_m, 0.0, 0.1)?;
+        within("stepping.lifted_height_m", st.lifted_height_m, 0.002, 0.1)?;
+        within("stepping.lifted_s", st.lifted_s, 0.0, 0.5)?;
+        within(
+            "stepping.closing_step_window_s",
+            st.closing_step_window_s,
+            0.0,
+            5.0,
+        )?;
         if self.qp.max_iterations == 0 || self.qp.max_iterations > 10_000 {
             return Err(ConfigError::Invalid {
                 key: "qp.max_iterations",

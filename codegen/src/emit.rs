@@ -182,6 +182,21 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
             "REACH_DOWN_MAX_M",
             st.reach_down_max_m,
         ),
+        (
+            "A standing foot without load this far above the floor has lifted off (m).",
+            "LIFTED_HEIGHT_M",
+            st.lifted_height_m,
+        ),
+        (
+            "How long it must stay up to count as lifted off (s).",
+            "LIFTED_S",
+            st.lifted_s,
+        ),
+        (
+            "How long after a touchdown a lifted foot takes the closing step (s).",
+            "CLOSING_STEP_WINDOW_S",
+            st.closing_step_window_s,
+        ),
     ] {
         scalar(&mut o, doc, name, v);
     }

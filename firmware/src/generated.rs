@@ -42,6 +42,12 @@ pub const MAX_LATE_TOUCHDOWN_S: f64 = 0.1;
 pub const REACH_DOWN_MPS: f64 = 0.2;
 /// How far below its target a late swing foot may reach (m).
 pub const REACH_DOWN_MAX_M: f64 = 0.03;
+/// A standing foot without load this far above the floor has lifted off (m).
+pub const LIFTED_HEIGHT_M: f64 = 0.01;
+/// How long it must stay up to count as lifted off (s).
+pub const LIFTED_S: f64 = 0.05;
+/// How long after a touchdown a lifted foot takes the closing step (s).
+pub const CLOSING_STEP_WINDOW_S: f64 = 1.0;
 /// Total mass m (kg).
 pub const MASS_KG: f64 = 95.0;
 /// COM height z₀ (m).

@@ -73,9 +73,9 @@ impl<P: PlannerFloat> Controller<P> {
     /// legs' motion when the contact solve gives it no load (after a long step the rear foot
     /// carries nothing while the COM is braked over the front foot). Unloaded and more than
     /// [`LIFTED_M`] above the floor for [`LIFTED_TICKS`] ticks (not a bounce at touchdown), it is
-    /// no longer where it was recorded: its pose becomes
-    /// unknown, as after an unconfirmed touchdown, and is recorded anew when it measures contact
-    /// again (the estimate never jumps to a stale foot record).
+    /// no longer where it was recorded: its pose becomes unknown, as after an unconfirmed
+    /// touchdown, and is recorded anew when it measures contact again (the estimate never jumps
+    /// to a stale foot record).
     fn watch_stance_lift(&mut self, e: &Estimate) {
         let other = self.fixed_foot.other();
         let i = other.index();

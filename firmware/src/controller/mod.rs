@@ -69,16 +69,12 @@ pub const SWING_CANDIDATES: usize = 4;
 /// Part of the swing during which a replan moves the footstep (`controller.toml`).
 const RETARGET_UNTIL: f32 = g::RETARGET_UNTIL as f32;
 
-/// A standing foot without load this far above the floor has lifted off (m): 1 cm, well above
-/// the estimator's foot-height error while standing (sub-millimetre) and below any swing.
-const LIFTED_M: f32 = 0.01;
-/// Balance ticks a standing foot must stay lifted before it counts as lifted off (50 ms: a
-/// landing foot's bounce is shorter; a rear foot that the legs cannot keep down stays up for
-/// hundreds of milliseconds).
-const LIFTED_TICKS: u32 = 20;
-/// How long after a step's touchdown a lifted foot takes a closing step (balance ticks, 1 s:
-/// the rear foot of a long step lifts within 0.1-0.3 s of the touchdown).
-const CLOSING_STEP_TICKS: u32 = 400;
+/// A standing foot without load this far above the floor has lifted off (m, `controller.toml`).
+const LIFTED_M: f32 = g::LIFTED_HEIGHT_M as f32;
+/// Balance ticks a standing foot must stay up to count as lifted off (not a landing's bounce).
+const LIFTED_TICKS: u32 = (g::LIFTED_S / BALANCE_DT_S as f64 + 0.5) as u32;
+/// Balance ticks after a touchdown during which a lifted foot takes the closing step.
+const CLOSING_STEP_TICKS: u32 = (g::CLOSING_STEP_WINDOW_S / BALANCE_DT_S as f64 + 0.5) as u32;
 
 /// Speed at which a swing foot that is late for touchdown reaches below its target (m/s).
 const REACH_DOWN_MPS: f32 = g::REACH_DOWN_MPS as f32;
