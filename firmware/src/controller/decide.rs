@@ -115,7 +115,8 @@ impl<P: PlannerFloat> Controller<P> {
         // inside the support (the closing step: it supports nothing where it is). Not while
         // standing otherwise: a sideways push lifts the upwind foot, and stepping it inward
         // would be wrong.
-        let settling = self.steps_begun > 0 && self.stand_ticks < CLOSING_STEP_TICKS;
+        // (`stand_ticks` restarts only when a step ends; it starts saturated.)
+        let settling = self.stand_ticks < CLOSING_STEP_TICKS;
         let lifted = settling && self.landing_unconfirmed.is_some();
         if !(step_needed(e.xi_step, region) || lifted) || self.steps_begun >= t.max_steps {
             return;
