@@ -26,6 +26,10 @@ pub struct Sample {
     pub pelvis: [f64; 3],
     /// True foot centres (left, right) (x, y, z).
     pub feet: [[f64; 3]; 2],
+    /// Height of each foot's lowest sole corner (left, right) (m).
+    pub feet_lowest_z: [f64; 2],
+    /// Pelvis pitch (rad, positive leaning forward) and roll (rad, positive leaning right).
+    pub pelvis_tilt: [f64; 2],
     /// Total normal force per foot (N).
     pub foot_fz: [f64; 2],
     /// Push force being applied (world, N).
@@ -318,6 +322,10 @@ impl ClosedLoop {
             "foot_right_x (m)",
             "foot_right_y (m)",
             "foot_right_z (m)",
+            "sole_low_left_z (m)",
+            "sole_low_right_z (m)",
+            "pelvis_pitch (rad)",
+            "pelvis_roll (rad)",
         ]
         .map(String::from)
         .to_vec();
@@ -391,6 +399,10 @@ impl ClosedLoop {
                     s.feet[1][0],
                     s.feet[1][1],
                     s.feet[1][2],
+                    s.feet_lowest_z[0],
+                    s.feet_lowest_z[1],
+                    s.pelvis_tilt[0],
+                    s.pelvis_tilt[1],
                 ]
             })
             .collect();
@@ -480,6 +492,11 @@ fn sample(hal: &mut SimHal, tm: &Telemetry) -> Sample {
         cop,
         pelvis: arr(&hal.robot.plant.state.base_pos),
         feet: [arr(&feet[0]), arr(&feet[1])],
+        feet_lowest_z: hal.robot.feet_lowest_z(),
+        pelvis_tilt: {
+            let (roll, pitch, _) = hal.robot.plant.state.base_rot.euler_angles();
+            [pitch, roll]
+        },
         foot_fz: fz,
         push_force: arr(&push),
         telemetry: *tm,

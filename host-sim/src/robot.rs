@@ -250,6 +250,15 @@ impl Robot {
         algorithms::center_of_mass(&self.plant.model, &self.plant.state, &mut self.plant.ws)
     }
 
+    /// Height of each foot's lowest contact point (left, right), world, from the last step: on a
+    /// flat foot the sole's height, on a tilted one its heel's or toe's.
+    pub fn feet_lowest_z(&self) -> [f64; 2] {
+        self.foot_points.clone().map(|r| {
+            r.map(|k| self.plant.contacts.position[k].z)
+                .fold(f64::INFINITY, f64::min)
+        })
+    }
+
     /// Mean position of each foot's contact points (left, right), world, from the last step.
     pub fn feet(&self) -> [Vector3<f64>; 2] {
         self.foot_points.clone().map(|r| {

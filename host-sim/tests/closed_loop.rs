@@ -61,6 +61,14 @@ fn quiet_standing_for_30_s_drifts_less_than_5_mm() {
     assert!(o.max_com_drift < 0.02, "sway {o:?}");
     assert_eq!(o.steps, 0);
     assert!(cl.log.iter().all(|s| s.telemetry.phase == StepPhase::Stand));
+    // Standing flat and upright: each sole's lowest corner is where its mean is, within 2 mm,
+    // and the pelvis tilts less than 0.02 rad (the log's diagnostic columns).
+    for s in cl.log.iter().filter(|s| s.t > 0.5) {
+        for f in 0..2 {
+            assert!((s.feet_lowest_z[f] - s.feet[f][2]).abs() < 2e-3, "{s:?}");
+        }
+        assert!(s.pelvis_tilt.iter().all(|a| a.abs() < 0.02), "{s:?}");
+    }
 }
 
 #[test]
@@ -118,6 +126,20 @@ fn push_beyond_the_no_step_limit_is_recovered_with_one_step() {
         .map(|f| last.feet[f][0] - first.feet[f][0])
         .fold(0.0, f64::max);
     assert!(moved > 0.2, "step length {moved}");
+    // The log's tilt column has the sign it says: the swinging leg's reaction pitches the
+    // pelvis forward (positive) during a forward step (0.07-0.1 rad measured at 60 N·s), and
+    // the swing foot's lowest corner clears the floor.
+    let swing = || {
+        cl.log
+            .iter()
+            .filter(|s| s.telemetry.phase == StepPhase::Swing)
+    };
+    let pitch = swing().map(|s| s.pelvis_tilt[0]).fold(f64::MIN, f64::max);
+    assert!(pitch > 0.02, "pelvis pitch in the swing {pitch}");
+    let clear = swing()
+        .map(|s| s.feet_lowest_z[0].max(s.feet_lowest_z[1]))
+        .fold(f64::MIN, f64::max);
+    assert!(clear > 0.05, "swing sole clearance {clear}");
     // Touchdown was declared with the foot on the ground: just after the TOUCH tick the swing
     // foot carries load and its centre is within 5 cm of the floor (it lands on its heel or toe,
     // tilted by up to ~15°; in the swing it clears 12 cm).
