@@ -26,6 +26,9 @@ pub struct Sample {
     pub pelvis: [f64; 3],
     /// True foot centres (left, right) (x, y, z).
     pub feet: [[f64; 3]; 2],
+    /// Horizontal ground force on each foot (left, right) (x, y) (N): with `foot_fz`, whether
+    /// a foot is inside its friction cone.
+    pub foot_fxy: [[f64; 2]; 2],
     /// Height of each foot's lowest sole corner (left, right) (m).
     pub feet_lowest_z: [f64; 2],
     /// Pelvis pitch (rad, positive leaning forward) and roll (rad, positive leaning right).
@@ -322,6 +325,10 @@ impl ClosedLoop {
             "foot_right_x (m)",
             "foot_right_y (m)",
             "foot_right_z (m)",
+            "fx_left (N)",
+            "fy_left (N)",
+            "fx_right (N)",
+            "fy_right (N)",
             "sole_low_left_z (m)",
             "sole_low_right_z (m)",
             "pelvis_pitch (rad)",
@@ -399,6 +406,10 @@ impl ClosedLoop {
                     s.feet[1][0],
                     s.feet[1][1],
                     s.feet[1][2],
+                    s.foot_fxy[0][0],
+                    s.foot_fxy[0][1],
+                    s.foot_fxy[1][0],
+                    s.foot_fxy[1][1],
                     s.feet_lowest_z[0],
                     s.feet_lowest_z[1],
                     s.pelvis_tilt[0],
@@ -492,6 +503,7 @@ fn sample(hal: &mut SimHal, tm: &Telemetry) -> Sample {
         cop,
         pelvis: arr(&hal.robot.plant.state.base_pos),
         feet: [arr(&feet[0]), arr(&feet[1])],
+        foot_fxy: hal.robot.foot_forces().map(|f| [f.x, f.y]),
         feet_lowest_z: hal.robot.feet_lowest_z(),
         pelvis_tilt: {
             let (roll, pitch, _) = hal.robot.plant.state.base_rot.euler_angles();

@@ -250,6 +250,14 @@ impl Robot {
         algorithms::center_of_mass(&self.plant.model, &self.plant.state, &mut self.plant.ws)
     }
 
+    /// Total ground force on each foot (left, right), world, from the last step (N).
+    pub fn foot_forces(&self) -> [Vector3<f64>; 2] {
+        self.foot_points.clone().map(|r| {
+            r.map(|k| self.plant.contacts.force[k])
+                .fold(Vector3::zeros(), |a, b| a + b)
+        })
+    }
+
     /// Height of each foot's lowest contact point (left, right), world, from the last step: on a
     /// flat foot the sole's height, on a tilted one its heel's or toe's.
     pub fn feet_lowest_z(&self) -> [f64; 2] {

@@ -68,6 +68,11 @@ fn quiet_standing_for_30_s_drifts_less_than_5_mm() {
             assert!((s.feet_lowest_z[f] - s.feet[f][2]).abs() < 2e-3, "{s:?}");
         }
         assert!(s.pelvis_tilt.iter().all(|a| a.abs() < 0.02), "{s:?}");
+        // No internal squeeze between the feet: each carries under 30 N horizontally (3 % of
+        // the weight; 11 N measured), far inside its friction cone.
+        for f in &s.foot_fxy {
+            assert!(f[0].hypot(f[1]) < 30.0, "{s:?}");
+        }
     }
 }
 
