@@ -61,6 +61,8 @@ fn quiet_standing_for_30_s_drifts_less_than_5_mm() {
     assert!(o.max_com_drift < 0.02, "sway {o:?}");
     assert_eq!(o.steps, 0);
     assert!(cl.log.iter().all(|s| s.telemetry.phase == StepPhase::Stand));
+    // The run log has the 53 channels the README lists.
+    assert_eq!(cl.to_log().header.len(), 53);
     // Standing flat and upright: each sole's lowest corner is where its mean is, within 2 mm,
     // and the pelvis tilts less than 0.02 rad (the log's diagnostic columns).
     for s in cl.log.iter().filter(|s| s.t > 0.5) {
@@ -497,7 +499,8 @@ fn the_step_takes_the_swing_time_chosen_online() {
     // Online timing with a single candidate of 0.6 s: the plan and the state machine take that
     // schedule, so the swing lasts about 0.6 s (from the end of LIFT to touchdown, on contact or
     // up to 0.1 s late), not the configured 0.4 s. (The slower step then does not catch this
-    // push: the later touchdown is what the LIPM bounds say costs capability.)
+    // push: the later touchdown is what the LIPM bounds say costs capability; the robot keeps
+    // stepping as it falls, so only the first swing is timed.)
     let push = [PushSpec::at_pelvis(52.0, 0.0, 1.0, 0.1)];
     // The first swing's length (a closing step may follow it).
     let swing_time = |cl: &ClosedLoop| {
@@ -518,5 +521,5 @@ fn the_step_takes_the_swing_time_chosen_online() {
     println!("swing: configured {a:.3} s, chosen 0.6 s candidate {b:.3} s; {o:?}");
     assert!(a < 0.42 && fast.recovered, "configured swing {a}, {fast:?}");
     assert!(b > a + 0.15 && b < 0.71, "chosen swing {b}");
-    assert_eq!(o.steps, 1);
+    assert!(o.steps >= 1 && !o.recovered, "{o:?}");
 }

@@ -1117,7 +1117,11 @@ impl<T: PlannerFloat + Lookahead<V>, const V: usize, const C: usize> StepPlanner
         if gap_y <= 0.0 {
             return Err(PlanError::FeetCrossed);
         }
-        if gap_y > g::MAX_STEP_WIDTH_M || gap_x.abs() > g::MAX_STEP_LENGTH_M {
+        // A step's footstep is bounded relative to the stance foot, whatever the gap is now
+        // (the closing step after a step that landed beyond the reach box); only a plan that
+        // pins p₂ where the swing foot stands needs the feet inside it.
+        let pinned = req.mode != StepMode::Step;
+        if pinned && (gap_y > g::MAX_STEP_WIDTH_M || gap_x.abs() > g::MAX_STEP_LENGTH_M) {
             return Err(PlanError::FeetOutOfReach);
         }
         if Self::STEPS >= 2 && req.mode != StepMode::Step {
@@ -1578,12 +1582,28 @@ mod tests {
         r.left_foot_m = [0.0, -0.1];
         r.right_foot_m = [0.0, 0.1];
         assert_eq!(p.plan(&r), Err(PlanError::FeetCrossed));
-        let mut r = standing();
-        r.left_foot_m = [0.0, 0.6];
-        assert_eq!(p.plan(&r), Err(PlanError::FeetOutOfReach));
-        let mut r = standing();
-        r.left_foot_m = [g::MAX_STEP_LENGTH_M + 0.1, 0.1];
-        assert_eq!(p.plan(&r), Err(PlanError::FeetOutOfReach));
+        // Feet beyond the reach box: a plan that pins p₂ at the swing foot is refused, a step
+        // is planned (its footstep is bounded from the stance foot, not from where the swing
+        // foot is: the closing step after a step that landed that far).
+        for far in [[0.0, 0.6], [g::MAX_STEP_LENGTH_M + 0.1, 0.1]] {
+            let mut r = standing();
+            r.left_foot_m = far;
+            r.mode = StepMode::NoStep;
+            assert_eq!(p.plan(&r), Err(PlanError::FeetOutOfReach), "{far:?}");
+            r.mode = StepMode::Step;
+            let plan = p.plan(&r).unwrap();
+            assert_eq!(plan.status, Status::Optimal, "{far:?}");
+            let (step, stance) = (plan.footstep_m, r.right_foot_m);
+            assert!(
+                (step[0] - stance[0]).abs() <= g::MAX_STEP_LENGTH_M + 1e-9,
+                "{step:?}"
+            );
+            let width = step[1] - stance[1];
+            assert!(
+                (g::MIN_STEP_WIDTH_M - 1e-9..=g::MAX_STEP_WIDTH_M + 1e-9).contains(&width),
+                "{step:?}"
+            );
+        }
         let mut r = standing();
         r.elapsed_s = -0.01;
         assert_eq!(p.plan(&r), Err(PlanError::ElapsedOutOfRange));
