@@ -7,7 +7,8 @@ use super::{BALANCE_DT_S, Controller, REACH_DOWN_MAX_M, REACH_DOWN_MPS};
 use crate::mpc::PlannerFloat;
 use crate::stepping::StepPhase;
 use crate::wbc::ik::IkTarget;
-use crate::wbc::math3::{V3, ZERO, rot_z, yaw_of};
+use crate::wbc::math3::{V3, ZERO, add, finite, mm, mv, rot_z, sub, transpose, yaw_of};
+use crate::wbc::model::Pose;
 
 /// The tick's references.
 #[derive(Debug, Clone, Copy)]
@@ -82,6 +83,10 @@ impl<P: PlannerFloat> Controller<P> {
             }
             _ => {}
         }
+        if self.machine.phase == StepPhase::Swing {
+            (soles[sw], sole_vel[sw]) =
+                self.in_ik_frame(&e.est.kin.pelvis, &soles[sw], sole_vel[sw]);
+        }
         let yaw = 0.5 * (yaw_of(&soles[0].rot) + yaw_of(&soles[1].rot));
         References {
             com_acc,
@@ -93,5 +98,25 @@ impl<P: PlannerFloat> Controller<P> {
                 pelvis_rot: rot_z(yaw),
             },
         }
+    }
+
+    /// The swing sole's world target (and velocity) moved into the frame of the IK's internal
+    /// pelvis. The leg's joints are servoed to the IK's angles, so the foot lands where those
+    /// angles put it from the *real* pelvis: when the pelvis pitches forward under the swinging
+    /// leg's reaction (0.07 rad in a fast forward step), a target given in the world would come
+    /// out centimetres behind and below where it was asked for, and the foot would touch down
+    /// early and short. Relative to the estimated pelvis, the foot is where it was asked for.
+    fn in_ik_frame(&self, pelvis: &Pose, sole: &Pose, vel: V3) -> (Pose, V3) {
+        let ik = &self.ik.pelvis;
+        let rel = mm(&ik.rot, &transpose(&pelvis.rot));
+        let pos = add(mv(&rel, sub(sole.pos, pelvis.pos)), ik.pos);
+        if !finite(pos) {
+            return (*sole, vel);
+        }
+        let moved = Pose {
+            pos,
+            rot: mm(&rel, &sole.rot),
+        };
+        (moved, mv(&rel, vel))
     }
 }

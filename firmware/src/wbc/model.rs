@@ -35,7 +35,8 @@ impl Default for Pose {
 /// v = v_pelvis + ω × r, i.e. [I, −[r]×]; the joint columns are zero.
 fn base_columns(r: V3) -> [[f32; NV]; 3] {
     let mut jac = [[0.0; NV]; 3];
-    let cols = [[0.0, r[2], -r[1]], [-r[2], 0.0, r[0]], [r[1], -r[0], 0.0]];
+    // Column c is e_c × r: v = v₀ + ω × r.
+    let cols = [[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]];
     for a in 0..3 {
         jac[a][a] = 1.0;
         for (c, col) in cols.iter().enumerate() {
@@ -406,6 +407,63 @@ mod tests {
             assert!(close(moved.axis_w[j], direct.axis_w[j]));
             for r in 0..3 {
                 assert!(close(moved.body[j].rot[r], direct.body[j].rot[r]));
+            }
+        }
+    }
+
+    /// Every column of the sole-point and COM Jacobians (base translation, base rotation about
+    /// world axes, each joint) against central differences of the forward kinematics.
+    #[test]
+    fn point_and_com_jacobians_match_finite_differences() {
+        let m = Model::new();
+        let q0: [f32; NJ] = core::array::from_fn(|j| 0.05 * j as f32 - 0.3);
+        let rot0 = mm(&rot_z(0.4), &axis_angle([1.0, 0.0, 0.0], 0.15));
+        let base = Pose {
+            pos: [0.1, -0.2, 0.9],
+            rot: rot0,
+        };
+        let k0 = m.kinematics(&base, &q0);
+        let side = 1;
+        let p0 = m.sole(&k0, side).pos;
+        let jp = m.point_jacobian(&k0, Some(m.sole_body(side)), p0);
+        let jc = m.com_jacobian(&k0);
+        let h = 1e-3f32;
+        for c in 0..NV {
+            // The configuration moved by ±h along generalised velocity c.
+            let at = |s: f32| {
+                let mut pelvis = base;
+                let mut q = q0;
+                match c {
+                    0..3 => pelvis.pos[c] += s,
+                    3..6 => {
+                        let mut axis = ZERO;
+                        axis[c - 3] = 1.0;
+                        pelvis.rot = mm(&axis_angle(axis, s), &rot0);
+                    }
+                    _ => q[c - 6] += s,
+                }
+                let k = m.kinematics(&pelvis, &q);
+                // The sole point fixed in its body, and the COM.
+                let b = &k.body[m.sole_body(side)];
+                let b0 = &k0.body[m.sole_body(side)];
+                let local = mtv(&b0.rot, sub(p0, b0.pos));
+                (add(mv(&b.rot, local), b.pos), k.com)
+            };
+            let (pp, cp) = at(h);
+            let (pm, cm) = at(-h);
+            for a in 0..3 {
+                let dp = (pp[a] - pm[a]) / (2.0 * h);
+                let dc = (cp[a] - cm[a]) / (2.0 * h);
+                assert!(
+                    (dp - jp[a][c]).abs() < 2e-3,
+                    "sole J[{a}][{c}] {} vs {dp}",
+                    jp[a][c]
+                );
+                assert!(
+                    (dc - jc[a][c]).abs() < 2e-3,
+                    "COM J[{a}][{c}] {} vs {dc}",
+                    jc[a][c]
+                );
             }
         }
     }
