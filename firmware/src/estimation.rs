@@ -87,8 +87,9 @@ pub fn combined_cop(feet: &[Option<([f32; 2], f32)>; 2], soles: &[Pose; 2]) -> O
 pub struct KalmanNoise {
     /// Process noise variances per tick of (c, ċ, c_p, f).
     pub q: [f32; 4],
-    /// Measurement noise variances of (c from kinematics, c_p from the feet, c̈ from the IMU).
-    pub r: [f32; 3],
+    /// Measurement noise variances of (c from kinematics, c_p from the feet, c̈ from the IMU, ċ
+    /// from the kinematics).
+    pub r: [f32; 4],
 }
 
 impl Default for KalmanNoise {
@@ -100,7 +101,7 @@ impl Default for KalmanNoise {
             // the velocity instead), and the IMU's pelvis acceleration stands for the COM's only
             // loosely (1 m/s²).
             q: [1e-8, 2e-5, 1e-4, 1.0],
-            r: [1e-5, 1e-4, 1.0],
+            r: [1e-5, 1e-4, 1.0, 1e-2],
         }
     }
 }
@@ -140,6 +141,8 @@ pub struct AxisMeasurement {
     pub cop_m: Option<f32>,
     /// COM acceleration from the IMU (m/s²).
     pub accel_mps2: Option<f32>,
+    /// COM velocity from the kinematics (m/s).
+    pub com_vel_mps: Option<f32>,
 }
 
 impl ComKalman {
@@ -205,8 +208,9 @@ impl ComKalman {
             a.x = xn;
             a.p = pn;
             // Correct, one scalar measurement at a time.
-            let rows: [([f32; 4], Option<f32>, f32); 3] = [
+            let rows: [([f32; 4], Option<f32>, f32); 4] = [
                 ([1.0, 0.0, 0.0, 0.0], z.com_m, n.r[0]),
+                ([0.0, 1.0, 0.0, 0.0], z.com_vel_mps, n.r[3]),
                 ([0.0, 0.0, 1.0, 0.0], z.cop_m, n.r[1]),
                 ([w2, 0.0, -w2, 1.0 / m], z.accel_mps2, n.r[2]),
             ];
@@ -525,6 +529,7 @@ mod kalman_tests {
                 com_m: Some(zc as f32),
                 cop_m: Some(zcp as f32),
                 accel_mps2: Some(za as f32),
+                com_vel_mps: None,
             };
             kf.step([du as f32, 0.0], &[meas, AxisMeasurement::default()]);
             let x = kf.axis[0].x;

@@ -75,6 +75,7 @@ impl<P: PlannerFloat> Controller<P> {
             com_m: Some(com[a]),
             cop_m: cop.map(|c| c[a]),
             accel_mps2: Some(est.accel_w[a]),
+            com_vel_mps: Some(com_vel[a]),
         });
         let u = [
             self.last_cop_des[0] - self.kf.axis[0].x[2],
