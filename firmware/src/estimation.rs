@@ -101,7 +101,7 @@ impl Default for KalmanNoise {
             // the velocity instead), and the IMU's pelvis acceleration stands for the COM's only
             // loosely (1 m/s²).
             q: [1e-8, 2e-5, 1e-4, 1.0],
-            r: [1e-5, 1e-4, 1.0, 1e-2],
+            r: [1e-5, 1e-4, 1.0, 3e-2],
         }
     }
 }
