@@ -52,6 +52,7 @@ pub struct Stepping {
     pub lifted_height_m: f64,
     pub lifted_s: f64,
     pub closing_step_window_s: f64,
+    pub landing_settle_s: f64,
 }
 
 /// `[robot]`.
@@ -293,6 +294,7 @@ impl Config {
         within("stepping.reach_down_max_m", st.reach_down_max_m, 0.0, 0.1)?;
         within("stepping.lifted_height_m", st.lifted_height_m, 0.002, 0.1)?;
         within("stepping.lifted_s", st.lifted_s, 0.0, 0.5)?;
+        within("stepping.landing_settle_s", st.landing_settle_s, 0.0, 0.5)?;
         within(
             "stepping.closing_step_window_s",
             st.closing_step_window_s,

@@ -193,6 +193,11 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
             st.lifted_s,
         ),
         (
+            "How long after its first contact a landed foot is recorded again every tick (s).",
+            "LANDING_SETTLE_S",
+            st.landing_settle_s,
+        ),
+        (
             "How long after a touchdown a lifted foot takes the closing step (s).",
             "CLOSING_STEP_WINDOW_S",
             st.closing_step_window_s,

@@ -46,6 +46,8 @@ pub const REACH_DOWN_MAX_M: f64 = 0.03;
 pub const LIFTED_HEIGHT_M: f64 = 0.01;
 /// How long it must stay up to count as lifted off (s).
 pub const LIFTED_S: f64 = 0.05;
+/// How long after its first contact a landed foot is recorded again every tick (s).
+pub const LANDING_SETTLE_S: f64 = 0.1;
 /// How long after a touchdown a lifted foot takes the closing step (s).
 pub const CLOSING_STEP_WINDOW_S: f64 = 1.0;
 /// Total mass m (kg).

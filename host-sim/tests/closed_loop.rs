@@ -173,12 +173,14 @@ fn push_beyond_the_no_step_limit_is_recovered_with_one_step() {
 
 #[test]
 fn a_second_push_during_the_swing_is_recovered_by_replanning() {
-    // 45 N·s starts a step; 25 N·s more from behind while the foot is in the air moves the
+    // 48 N·s starts a step; 35 N·s more from behind while the foot is in the air moves the
     // capture point after the footstep was chosen. Replanning through the swing re-targets the
     // foot; with the footstep frozen at the trigger (the paper's execution) the robot falls.
+    // Measured over 4 seeds × plant masses 1.00-1.06: replanning recovers 4 of 4, the frozen
+    // footstep 1 of 4.
     let pushes = [
         PushSpec::at_pelvis(48.0, 0.0, 1.0, 0.1),
-        PushSpec::at_pelvis(25.0, 0.0, 1.22, 0.1),
+        PushSpec::at_pelvis(35.0, 0.0, 1.25, 0.1),
     ];
     let (frozen_cl, frozen) = run_with(
         &pushes,
@@ -217,10 +219,10 @@ fn a_second_push_during_the_swing_is_recovered_by_replanning() {
 
 #[test]
 fn two_steps_recover_a_push_one_step_does_not() {
-    // 64 N·s forward, above the 1-step mode's 50 % point (60 N·s, `sweep fig14`): with one step
-    // allowed the robot falls; with two, the rear foot, which the long first step leaves
+    // 68 N·s forward, above the 1-step + replanning mode's 50 % point (`sweep fig14`): with one
+    // step allowed the robot falls; with two, the rear foot, which the long first step leaves
     // unloaded and lifted behind, closes up (the feet alternate) and the robot recovers.
-    let push = [PushSpec::at_pelvis(64.0, 0.0, 1.0, 0.1)];
+    let push = [PushSpec::at_pelvis(68.0, 0.0, 1.0, 0.1)];
     let with = |max_steps| {
         run_with(
             &push,
@@ -232,10 +234,10 @@ fn two_steps_recover_a_push_one_step_does_not() {
         )
     };
     let (_, one) = with(1);
-    println!("64 N·s forward, one step: {one:?}");
+    println!("68 N·s forward, one step: {one:?}");
     assert!(!one.recovered, "{one:?}");
     let (cl, two) = with(2);
-    println!("64 N·s forward, two steps: {two:?}");
+    println!("68 N·s forward, two steps: {two:?}");
     assert!(two.recovered, "{two:?}");
     assert_eq!(two.steps, 2);
     // The foot in the air in each swing: first one foot, then the other.

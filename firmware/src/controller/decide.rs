@@ -4,7 +4,10 @@
 //! the replans during the step.
 
 use super::estimate::Estimate;
-use super::{BALANCE_DT_S, CLOSING_STEP_TICKS, Controller, LIFTED_M, LIFTED_TICKS, RETARGET_UNTIL};
+use super::{
+    BALANCE_DT_S, CLOSING_STEP_TICKS, Controller, LANDING_SETTLE_TICKS, LIFTED_M, LIFTED_TICKS,
+    RETARGET_UNTIL,
+};
 use crate::generated as g;
 use crate::mpc::{PlannerFloat, StepSchedule};
 use crate::stepping::{
@@ -54,8 +57,10 @@ impl<P: PlannerFloat> Controller<P> {
             if frame.feet[i].force_n[2] > self.machine.timing.contact_n {
                 self.base.set_foot(i, &e.est.soles[i]);
                 self.landing_unconfirmed = None;
+                self.landing_settle = Some((side, LANDING_SETTLE_TICKS));
             }
         }
+        self.settle_landed_foot(e);
         if self.machine.phase == StepPhase::Stand {
             self.stand_decision(e);
         } else if t.replan_every_ticks > 0
@@ -188,5 +193,22 @@ impl<P: PlannerFloat> Controller<P> {
                 self.swing.retarget(ts, p.footstep);
             }
         }
+    }
+
+    /// A foot that just landed may still slide before it stops: for the settling ticks after its
+    /// first contact it is recorded again where the kinematics from the fixed foot put it (the
+    /// fixed foot itself needs no update).
+    fn settle_landed_foot(&mut self, e: &Estimate) {
+        let Some((side, left)) = self.landing_settle else {
+            return;
+        };
+        if left == 0 || self.landing_unconfirmed == Some(side) {
+            self.landing_settle = None;
+            return;
+        }
+        if side != self.fixed_foot {
+            self.base.set_foot(side.index(), &e.est.soles[side.index()]);
+        }
+        self.landing_settle = Some((side, left - 1));
     }
 }

@@ -75,6 +75,8 @@ const LIFTED_M: f32 = g::LIFTED_HEIGHT_M as f32;
 const LIFTED_TICKS: u32 = (g::LIFTED_S / BALANCE_DT_S as f64 + 0.5) as u32;
 /// Balance ticks after a touchdown during which a lifted foot takes the closing step.
 const CLOSING_STEP_TICKS: u32 = (g::CLOSING_STEP_WINDOW_S / BALANCE_DT_S as f64 + 0.5) as u32;
+/// Ticks after its first contact that a landed foot is recorded again (it may still slide).
+const LANDING_SETTLE_TICKS: u32 = (g::LANDING_SETTLE_S / BALANCE_DT_S as f64 + 0.5) as u32;
 
 /// Speed at which a swing foot that is late for touchdown reaches below its target (m/s).
 const REACH_DOWN_MPS: f32 = g::REACH_DOWN_MPS as f32;
@@ -323,6 +325,8 @@ pub struct Controller<P: PlannerFloat = f64> {
     steps_begun: u32,
     /// A foot that reached TOUCH without measured contact: not yet known where it is.
     landing_unconfirmed: Option<Side>,
+    /// A foot that landed and may still be sliding, and the ticks it is recorded again for.
+    landing_settle: Option<(Side, u32)>,
     /// Balance ticks the standing, non-fixed foot has been unloaded and off the floor.
     lifted_ticks: u32,
     /// Balance ticks since the last step ended (saturating).
@@ -410,6 +414,7 @@ impl<P: PlannerFloat> Controller<P> {
             last_ik_qd: [0.0; NJ],
             steps_begun: 0,
             landing_unconfirmed: None,
+            landing_settle: None,
             lifted_ticks: 0,
             stand_ticks: u32::MAX,
             telemetry: Telemetry::default(),
@@ -497,6 +502,7 @@ impl<P: PlannerFloat> Controller<P> {
         self.last_ik_qd = [0.0; NJ];
         self.steps_begun = 0;
         self.landing_unconfirmed = None;
+        self.landing_settle = None;
         self.lifted_ticks = 0;
         self.stand_ticks = u32::MAX;
         self.torque.integral = [0.0; NJ];
