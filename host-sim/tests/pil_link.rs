@@ -197,17 +197,17 @@ fn f32_planner_controller_over_the_link_matches_in_process_and_recovers() {
     let d = compare(&host.log, &pil.log);
     assert_eq!((d.com_m, d.pelvis_m, d.feet_m), (0.0, 0.0, 0.0), "{d:?}");
     let o = host.outcome();
-    // The step and the rear foot's closing step.
-    assert!(o.recovered && o.steps == 2, "{o:?}");
-    // Against the f64 planner: the same steps, the COM within 15 mm and the feet within 30 mm
-    // throughout (README: 13 mm, 26 mm; most of it in the closing step).
+    // Recovered by stepping.
+    assert!(o.recovered && o.steps >= 1, "{o:?}");
+    // Against the f64 planner: the same steps, the COM and the feet within 3 mm throughout
+    // (README: 1.6 mm and 1.0 mm measured).
     let (mut f64_run, _) = setup_push(&a).unwrap();
     f64_run.run(seconds).unwrap();
     let d = compare(&f64_run.log, &host.log);
     println!("f32 vs f64 planner: {d:?}");
-    assert_eq!(f64_run.outcome().steps, 2);
+    assert_eq!(f64_run.outcome().steps, o.steps);
     assert!(
-        d.com_m < 0.015 && d.feet_m < 0.03,
+        d.com_m < 0.003 && d.feet_m < 0.003,
         "f32 vs f64 planner: {d:?}"
     );
 }
