@@ -74,6 +74,8 @@ impl<P: PlannerFloat> Controller<P> {
                     soles[sw].pos[2] -= (REACH_DOWN_MPS * late).min(REACH_DOWN_MAX_M);
                     sole_vel[sw][2] = -REACH_DOWN_MPS;
                 }
+                (soles[sw], sole_vel[sw]) =
+                    self.in_ik_frame(&e.est.kin.pelvis, &soles[sw], sole_vel[sw]);
             }
             // Landed with contact: the foot is held where it landed (`foot_world`); until contact
             // is measured it keeps reaching for the planned footstep.
@@ -82,10 +84,6 @@ impl<P: PlannerFloat> Controller<P> {
                 soles[sw].pos = [r[0][0], r[1][0], r[2][0]];
             }
             _ => {}
-        }
-        if self.machine.phase == StepPhase::Swing {
-            (soles[sw], sole_vel[sw]) =
-                self.in_ik_frame(&e.est.kin.pelvis, &soles[sw], sole_vel[sw]);
         }
         let yaw = 0.5 * (yaw_of(&soles[0].rot) + yaw_of(&soles[1].rot));
         References {
