@@ -369,6 +369,12 @@ impl Verdict {
     }
 }
 
+/// The instruction counts' resolution: one SysTick tick of the emulated core (the audit prints the
+/// calibrated 40 instructions per tick). Runs of the same image differ by a tick, which on a
+/// ~760-instruction servo tick is more than the 3 % tolerance, so a count within one tick of its
+/// blessed value is within tolerance.
+pub const INSTR_RESOLUTION: f64 = 40.0;
+
 /// Judges figures against budgets and the blessed values.
 pub fn judge(figures: &[Figure], blessed: &BTreeMap<String, f64>) -> Vec<Verdict> {
     figures
@@ -378,7 +384,14 @@ pub fn judge(figures: &[Figure], blessed: &BTreeMap<String, f64>) -> Vec<Verdict
             let within_budget = f.budget.is_none_or(|lim| f.value <= lim);
             let within_tolerance = match b {
                 Some(0.0) => f.value == 0.0,
-                Some(b) => ((f.value - b) / b).abs() <= f.tolerance,
+                Some(b) => {
+                    let slack = if f.unit == "instr" {
+                        INSTR_RESOLUTION
+                    } else {
+                        0.0
+                    };
+                    (f.value - b).abs() <= (f.tolerance * b.abs()).max(slack)
+                }
                 None => false,
             };
             Verdict {
@@ -490,6 +503,22 @@ mod tests {
         assert_eq!(stack_bound(&img, 0x10).bytes, 88, "root → b → c");
         img.calls.insert(0x40, vec![0x10]);
         assert!(stack_bound(&img, 0x10).recursive);
+    }
+
+    #[test]
+    fn instruction_counts_may_differ_by_one_systick_tick() {
+        let f = |v: f64| Figure {
+            key: "k".into(),
+            label: "l".into(),
+            value: v,
+            unit: "instr".into(),
+            budget: None,
+            gated: false,
+            tolerance: 0.03,
+        };
+        let blessed: BTreeMap<String, f64> = [("k".to_string(), 800.0)].into();
+        assert!(!judge(&[f(760.0)], &blessed)[0].fails(), "one tick");
+        assert!(judge(&[f(720.0)], &blessed)[0].fails(), "two ticks");
     }
 
     #[test]
