@@ -53,6 +53,7 @@ pub struct Stepping {
     pub lifted_s: f64,
     pub closing_step_window_s: f64,
     pub landing_settle_s: f64,
+    pub ik_rot_blend_s: f64,
 }
 
 /// `[robot]`.
@@ -295,6 +296,8 @@ impl Config {
         within("stepping.lifted_height_m", st.lifted_height_m, 0.002, 0.1)?;
         within("stepping.lifted_s", st.lifted_s, 0.0, 0.5)?;
         within("stepping.landing_settle_s", st.landing_settle_s, 0.0, 0.5)?;
+        // At least one balance tick (2.5 ms): the blend is a fraction ≤ 1 per tick.
+        within("stepping.ik_rot_blend_s", st.ik_rot_blend_s, 0.0025, 1.0)?;
         within(
             "stepping.closing_step_window_s",
             st.closing_step_window_s,

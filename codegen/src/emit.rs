@@ -198,6 +198,11 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
             st.landing_settle_s,
         ),
         (
+            "Time constant of the IK orientation's return to the estimated pelvis after a swing (s).",
+            "IK_ROT_BLEND_S",
+            st.ik_rot_blend_s,
+        ),
+        (
             "How long after a touchdown a lifted foot takes the closing step (s).",
             "CLOSING_STEP_WINDOW_S",
             st.closing_step_window_s,

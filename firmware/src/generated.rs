@@ -29,7 +29,7 @@ pub const SETTLE_S: f64 = 0.6;
 /// Step trigger: how far beyond the support box the capture point may go in x (m).
 pub const TRIGGER_MARGIN_X_M: f64 = 0.05;
 /// Step trigger: how far beyond the support box the capture point may go in y (m).
-pub const TRIGGER_MARGIN_Y_M: f64 = 0.07;
+pub const TRIGGER_MARGIN_Y_M: f64 = 0.09;
 /// Swing foot clearance (m).
 pub const SWING_HEIGHT_M: f64 = 0.12;
 /// Part of the swing the foot only rises before it travels in x and y.
@@ -48,6 +48,8 @@ pub const LIFTED_HEIGHT_M: f64 = 0.01;
 pub const LIFTED_S: f64 = 0.05;
 /// How long after its first contact a landed foot is recorded again every tick (s).
 pub const LANDING_SETTLE_S: f64 = 0.1;
+/// Time constant of the IK orientation's return to the estimated pelvis after a swing (s).
+pub const IK_ROT_BLEND_S: f64 = 0.01;
 /// How long after a touchdown a lifted foot takes the closing step (s).
 pub const CLOSING_STEP_WINDOW_S: f64 = 1.0;
 /// Total mass m (kg).

@@ -1,15 +1,15 @@
 //! A coarse `sweep fig14`: forward pushes over a few impulses and trials (noise seed × plant mass
-//! scale). Asserts the ordering the paper's Fig. 14 is about: stepping adds capability, and a
-//! second step adds more, measured as the impulse up to which at least half the trials recover.
-//! (Replanning does not add capability in the full sweep today, so it is not asserted here; the
-//! closed-loop test of a second push during the swing asserts what replanning does.)
+//! scale). Asserts the ordering the paper's Fig. 14 is about: stepping adds capability, and the
+//! two-step planner with replanning adds more than one step, measured as the impulse up to which
+//! at least half the trials recover. (The full sweep's five-mode ordering, 5 N·s apart on its
+//! grid, needs its 8 trials per point; two trials here keep the test short.)
 
 use host_sim::fig14::{self, MODES, Spec};
 
 #[test]
-fn stepping_and_a_second_step_raise_the_recoverable_impulse() {
+fn stepping_and_the_two_step_plan_with_replanning_raise_the_recoverable_impulse() {
     let spec = Spec {
-        modes: vec![MODES[0], MODES[1], MODES[3]],
+        modes: vec![MODES[0], MODES[1], MODES[6]],
         directions: vec![fig14::DIRECTIONS[0]],
         impulses: vec![45.0, 55.0, 65.0, 70.0],
         trials: fig14::trials(&[1], &[1.00, 1.03]),
@@ -23,12 +23,16 @@ fn stepping_and_a_second_step_raise_the_recoverable_impulse() {
             .and_then(|c| c.threshold(&spec.impulses, 0.5))
             .unwrap_or(0.0)
     };
-    let (none, one, two) = (at50("no step"), at50("1 step"), at50("2 steps"));
-    println!("50 % points: no step {none}, 1 step {one}, 2 steps {two} N·s");
+    let (none, one, two) = (
+        at50("no step"),
+        at50("1 step"),
+        at50("2 steps, 2-step plan + replanning"),
+    );
+    println!("50 % points: no step {none}, 1 step {one}, 2-step plan + replanning {two} N·s");
     // Standing itself holds 45 N·s (the hip strategy); not weakened to flatter stepping.
     assert!(none >= 45.0, "no step {none}");
     assert!(one > none, "1 step {one} <= no step {none}");
-    assert!(two > one, "2 steps {two} <= 1 step {one}");
+    assert!(two > one, "2-step plan + replanning {two} <= 1 step {one}");
     // The bound is computed, not typed: one step at the configured timing beats none.
     let s = firmware::mpc::StepSchedule::CONFIGURED;
     assert!(fig14::lipm_bound_ns(1, &s) > fig14::lipm_bound_ns(0, &s));

@@ -52,8 +52,8 @@ use crate::mpc::{PlannerFloat, StepPlanner, StepPlanner2, StepSchedule};
 use crate::servo::{JointServo, TorqueLoop, TorqueSettings};
 use crate::stepping::{StepMachine, StepPhase, StepTiming, SwingTrajectory};
 use crate::wbc::dbfc::{ContactSettings, ContactSolver};
-use crate::wbc::ik::{Ik, IkSettings};
-use crate::wbc::math3::V3;
+use crate::wbc::ik::{Ik, IkSettings, orthonormalise};
+use crate::wbc::math3::{V3, axis_angle, finite, mm, norm, rotation_error, scale, transpose};
 use crate::wbc::model::{Model, NJ, Pose};
 use hal::Side;
 use hal::sensors::{LoadFrame, LoadSource, SensorFrame, SensorSource};
@@ -77,6 +77,10 @@ const LIFTED_TICKS: u32 = (g::LIFTED_S / BALANCE_DT_S as f64 + 0.5) as u32;
 const CLOSING_STEP_TICKS: u32 = (g::CLOSING_STEP_WINDOW_S / BALANCE_DT_S as f64 + 0.5) as u32;
 /// Ticks after its first contact that a landed foot is recorded again (it may still slide).
 const LANDING_SETTLE_TICKS: u32 = (g::LANDING_SETTLE_S / BALANCE_DT_S as f64 + 0.5) as u32;
+/// Fraction of the IK's orientation error to the estimated pelvis removed per balance tick
+/// outside the swing (time constant `ik_rot_blend_s`): after a swing, in which the IK kept its own
+/// orientation, it comes back without a jump in the stance legs' joint targets.
+const IK_ROT_BLEND: f32 = (BALANCE_DT_S as f64 / g::IK_ROT_BLEND_S) as f32;
 
 /// Speed at which a swing foot that is late for touchdown reaches below its target (m/s).
 const REACH_DOWN_MPS: f32 = g::REACH_DOWN_MPS as f32;
@@ -97,6 +101,10 @@ pub struct Tuning {
     pub posture_gains: [f32; 2],
     /// Low-gain joint PD of eq. 38 for stance/standing legs and torso: K_p (N·m/rad), K_d.
     pub joint_pd: [f32; 2],
+    /// The IK's floating base starts each tick at the estimated pelvis (position always,
+    /// orientation outside the swing; see `Controller::anchor_ik`). Off: the IK integrates its own
+    /// base, as before (kept to compare).
+    pub ik_anchored: bool,
     /// Joint PD for the swing leg.
     pub swing_pd: [f32; 2],
     /// Margin (x, y) inside the support's COP range for the step trigger (m): a step starts when
@@ -153,6 +161,7 @@ impl Default for Tuning {
             height_gains: [100.0, 20.0],
             posture_gains: [800.0, 80.0],
             joint_pd: [300.0, 10.0],
+            ik_anchored: true,
             swing_pd: [1200.0, 30.0],
             step_margin_m: [-g::TRIGGER_MARGIN_X_M as f32, -g::TRIGGER_MARGIN_Y_M as f32],
             max_steps: u32::MAX,
@@ -522,12 +531,43 @@ impl<P: PlannerFloat> Controller<P> {
     fn control(&mut self) {
         let e = self.estimate();
         self.decide_step(&e);
+        self.anchor_ik(&e);
         let r = self.references(&e);
         let ik_ok = self.ik.step(&self.model, &r.target, BALANCE_DT_S);
         let w = self.contact_forces(&e, &r);
         let tau = self.joint_torques(&e, &r, &w);
         self.torque_loop(&e, &tau);
         self.record(&e, &r, ik_ok, w.ok);
+    }
+
+    /// The IK's floating base starts every tick at the estimated pelvis: its position always,
+    /// its orientation except while a foot is in the air (after a swing the orientation returns
+    /// to the estimate with the time constant `ik_rot_blend_s`, not in a jump). The joints are servoed to the IK's
+    /// angles, so a stance leg whose IK angles come from a pelvis the robot is not at pushes
+    /// the robot toward it: after a long step the real pelvis stood 5 mm higher and 8 mm
+    /// further back than the IK's (whose COM model is the controller's, not the plant's), the
+    /// front knee's PD flexed with 68 N·m, the front foot rolled onto its edge, then lifted and
+    /// the robot fell (a 40 N·s backward push, one step). From the estimated pelvis the stance
+    /// legs' IK angles are the angles that keep the feet where they are, and the contact solve's
+    /// forces are what moves the COM. In the swing the IK keeps its own orientation: the
+    /// pelvis pitches under the swinging leg's reaction, and the swing target is moved into the
+    /// IK's frame (`references::in_ik_frame`) so the foot lands where it was asked relative to
+    /// the estimated pelvis (followed there too, forward one-step pushes landed 11 cm short).
+    fn anchor_ik(&mut self, e: &estimate::Estimate) {
+        let p = &e.est.kin.pelvis;
+        if !self.tuning.ik_anchored || !(finite(p.pos) && p.rot.iter().all(|r| finite(*r))) {
+            return;
+        }
+        self.ik.pelvis.pos = p.pos;
+        if !matches!(self.machine.phase, StepPhase::Lift | StepPhase::Swing) {
+            let ik = &mut self.ik.pelvis;
+            let w = rotation_error(&mm(&p.rot, &transpose(&ik.rot)));
+            let n = norm(w);
+            if n > 1e-7 && n.is_finite() {
+                let r = axis_angle(scale(1.0 / n, w), IK_ROT_BLEND * n);
+                ik.rot = orthonormalise(&mm(&r, &ik.rot));
+            }
+        }
     }
 
     fn ik_sole(&self, side: Side) -> Pose {
