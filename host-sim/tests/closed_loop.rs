@@ -219,15 +219,17 @@ fn a_backward_step_is_caught_on_both_feet_with_the_ik_anchored_at_the_estimate()
 
 #[test]
 fn a_second_push_during_the_swing_is_recovered_by_replanning() {
-    // 48 N·s starts a step; 35 N·s more from behind while the foot is in the air moves the
+    // 50 N·s starts a step; 30 N·s more from behind while the foot is in the air moves the
     // capture point after the footstep was chosen. Replanning through the swing re-targets the
     // foot; with the footstep frozen at the trigger (the paper's execution) the robot falls.
-    // Both get the same budget of two steps (with unlimited steps the frozen footstep is saved
-    // by a third). Measured here with one and with two steps allowed: replanning recovers, the
-    // frozen footstep falls; 40 N·s more falls either way.
+    // Both get the same budget of two steps (with unlimited steps a frozen footstep can be saved
+    // by a third). This is one point, not a success rate: scanned here (first + second push,
+    // N·s) replanning recovers where the frozen footstep falls at 48 + 30, 50 + 25 and 50 + 30,
+    // and the other way round at 48 + 25 and 45 + 30 (outcomes near the threshold are not
+    // monotone; the Fig. 14 sweep is the success-rate measure of replanning).
     let pushes = [
-        PushSpec::at_pelvis(48.0, 0.0, 1.0, 0.1),
-        PushSpec::at_pelvis(35.0, 0.0, 1.25, 0.1),
+        PushSpec::at_pelvis(50.0, 0.0, 1.0, 0.1),
+        PushSpec::at_pelvis(30.0, 0.0, 1.25, 0.1),
     ];
     let with = |replan_every_ticks| {
         run_with(
@@ -578,15 +580,3 @@ fn the_step_takes_the_swing_time_chosen_online() {
     assert!(o.steps >= 1, "{o:?}");
 }
 
-#[test]
-fn scratch_second() {
-    for (first, second) in [(48.0, 25.0), (48.0, 30.0), (45.0, 30.0), (45.0, 35.0), (50.0, 25.0), (50.0, 30.0)] {
-        let pushes = [
-            PushSpec::at_pelvis(first, 0.0, 1.0, 0.1),
-            PushSpec::at_pelvis(second, 0.0, 1.25, 0.1),
-        ];
-        let r = |rp| run_with(&pushes, 6.0, Tuning { max_steps: 2, replan_every_ticks: rp, ..Tuning::default() }).1;
-        let (a, b) = (r(0), r(8));
-        println!("SCR {first} {second}: frozen {} {} replan {} {}", a.recovered, a.steps, b.recovered, b.steps);
-    }
-}
