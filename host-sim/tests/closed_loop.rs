@@ -579,4 +579,3 @@ fn the_step_takes_the_swing_time_chosen_online() {
     assert!(b > a + 0.1 && b < 0.71, "chosen swing {b}");
     assert!(o.steps >= 1, "{o:?}");
 }
-

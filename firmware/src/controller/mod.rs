@@ -555,7 +555,7 @@ impl<P: PlannerFloat> Controller<P> {
     /// the estimated pelvis (followed there too, forward one-step pushes landed 11 cm short).
     fn anchor_ik(&mut self, e: &estimate::Estimate) {
         let p = &e.est.kin.pelvis;
-        if !self.tuning.ik_anchored || !(finite(p.pos) && p.rot.iter().all(|r| finite(*r))) {
+        if !(self.tuning.ik_anchored && finite(p.pos) && p.rot.iter().all(|r| finite(*r))) {
             return;
         }
         self.ik.pelvis.pos = p.pos;
