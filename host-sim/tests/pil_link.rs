@@ -199,15 +199,17 @@ fn f32_planner_controller_over_the_link_matches_in_process_and_recovers() {
     let o = host.outcome();
     // Recovered by stepping.
     assert!(o.recovered && o.steps >= 1, "{o:?}");
-    // Against the f64 planner: the same steps, the COM and the feet within 3 mm throughout
-    // (README: 1.6 mm and 1.0 mm measured).
+    // Against the f64 planner: the same steps, the COM within 1 cm and the feet within 3 mm
+    // throughout (README: 8.7 mm and 0.6 mm measured; the COM differed by 1.6 mm before the IK's
+    // base was anchored at the estimated pelvis, which took the joint PD's pull toward the IK's
+    // own pelvis out of the COM's regulation).
     let (mut f64_run, _) = setup_push(&a).unwrap();
     f64_run.run(seconds).unwrap();
     let d = compare(&f64_run.log, &host.log);
     println!("f32 vs f64 planner: {d:?}");
     assert_eq!(f64_run.outcome().steps, o.steps);
     assert!(
-        d.com_m < 0.003 && d.feet_m < 0.003,
+        d.com_m < 0.01 && d.feet_m < 0.003,
         "f32 vs f64 planner: {d:?}"
     );
 }
