@@ -52,8 +52,8 @@ use crate::mpc::{PlannerFloat, StepPlanner, StepPlanner2, StepSchedule};
 use crate::servo::{JointServo, TorqueLoop, TorqueSettings};
 use crate::stepping::{StepMachine, StepPhase, StepTiming, SwingTrajectory};
 use crate::wbc::dbfc::{ContactSettings, ContactSolver};
-use crate::wbc::ik::{Ik, IkSettings, orthonormalise};
-use crate::wbc::math3::{V3, axis_angle, finite, mm, norm, rotation_error, scale, transpose};
+use crate::wbc::ik::{Ik, IkSettings};
+use crate::wbc::math3::{V3, finite};
 use crate::wbc::model::{Model, NJ, Pose};
 use hal::Side;
 use hal::sensors::{LoadFrame, LoadSource, SensorFrame, SensorSource};
@@ -540,34 +540,22 @@ impl<P: PlannerFloat> Controller<P> {
         self.record(&e, &r, ik_ok, w.ok);
     }
 
-    /// The IK's floating base starts every tick at the estimated pelvis: its position always,
-    /// its orientation except while a foot is in the air (after a swing the orientation returns
-    /// to the estimate with the time constant `ik_rot_blend_s`, not in a jump). The joints are servoed to the IK's
-    /// angles, so a stance leg whose IK angles come from a pelvis the robot is not at pushes
-    /// the robot toward it: after a long step the real pelvis stood 5 mm higher and 8 mm
-    /// further back than the IK's (whose COM model is the controller's, not the plant's), the
-    /// front knee's PD flexed with 68 N·m, the front foot rolled onto its edge, then lifted and
-    /// the robot fell (a 40 N·s backward push, one step). From the estimated pelvis the stance
-    /// legs' IK angles are the angles that keep the feet where they are, and the contact solve's
-    /// forces are what moves the COM. In the swing the IK keeps its own orientation: the
-    /// pelvis pitches under the swinging leg's reaction, and the swing target is moved into the
-    /// IK's frame (`references::in_ik_frame`) so the foot lands where it was asked relative to
-    /// the estimated pelvis (followed there too, forward one-step pushes landed 11 cm short).
+    /// The IK's floating base starts every tick at the estimated pelvis: its position always, its
+    /// orientation outside LIFT and SWING (afterwards it returns with the time constant
+    /// `ik_rot_blend_s`, not in a jump). The joints are servoed to the IK's angles, so stance-leg
+    /// angles computed from a pelvis the robot is not at push the robot toward it (after a
+    /// backward step the front foot rolled, lifted and the robot fell); from the estimated pelvis
+    /// they keep the feet where they are, and the contact solve's forces move the COM. In the
+    /// swing the IK keeps its own orientation, and the swing target is moved into its frame
+    /// (`references::in_ik_frame`); following the estimate there too, forward steps landed 11 cm
+    /// short.
     fn anchor_ik(&mut self, e: &estimate::Estimate) {
         let p = &e.est.kin.pelvis;
         if !(self.tuning.ik_anchored && finite(p.pos) && p.rot.iter().all(|r| finite(*r))) {
             return;
         }
-        self.ik.pelvis.pos = p.pos;
-        if !matches!(self.machine.phase, StepPhase::Lift | StepPhase::Swing) {
-            let ik = &mut self.ik.pelvis;
-            let w = rotation_error(&mm(&p.rot, &transpose(&ik.rot)));
-            let n = norm(w);
-            if n > 1e-7 && n.is_finite() {
-                let r = axis_angle(scale(1.0 / n, w), IK_ROT_BLEND * n);
-                ik.rot = orthonormalise(&mm(&r, &ik.rot));
-            }
-        }
+        let swinging = matches!(self.machine.phase, StepPhase::Lift | StepPhase::Swing);
+        self.ik.anchor(p, if swinging { 0.0 } else { IK_ROT_BLEND });
     }
 
     fn ik_sole(&self, side: Side) -> Pose {

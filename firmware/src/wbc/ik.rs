@@ -173,13 +173,32 @@ impl Ik {
         ok
     }
 
+    /// Moves the internal pelvis to `pelvis`'s position and turns it `rot_fraction` of the way
+    /// to `pelvis`'s orientation (0: keeps its own).
+    pub fn anchor(&mut self, pelvis: &Pose, rot_fraction: f32) {
+        self.pelvis.pos = pelvis.pos;
+        if rot_fraction <= 0.0 {
+            return;
+        }
+        let w = rotation_error(&mm(&pelvis.rot, &transpose(&self.pelvis.rot)));
+        let n = norm(w);
+        if n > 1e-7 && n.is_finite() {
+            self.turn(scale(1.0 / n, w), rot_fraction * n);
+        }
+    }
+
+    /// Turns the internal pelvis by `angle` about the unit vector `axis` (world frame).
+    fn turn(&mut self, axis: V3, angle: f32) {
+        let r = axis_angle(axis, angle);
+        self.pelvis.rot = orthonormalise(&mm(&r, &self.pelvis.rot));
+    }
+
     fn integrate(&mut self, model: &Model, nu: &[f32; NV], dt: f32) {
         self.pelvis.pos = add(self.pelvis.pos, scale(dt, [nu[0], nu[1], nu[2]]));
         let w = [nu[3], nu[4], nu[5]];
         let n = norm(w);
         if n * dt > 1e-9 {
-            let r = axis_angle(scale(1.0 / n, w), n * dt);
-            self.pelvis.rot = orthonormalise(&mm(&r, &self.pelvis.rot));
+            self.turn(scale(1.0 / n, w), n * dt);
         }
         for j in 0..NJ {
             let [lo, hi] = model.limits[j];
