@@ -35,6 +35,15 @@ pub struct Config {
     pub qp: Qp,
     /// The stepping controller's trigger and swing.
     pub stepping: Stepping,
+    /// The balance loop's contact-force settings.
+    pub balance: Balance,
+}
+
+/// `[balance]`: the whole-body balance loop (contact forces).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Balance {
+    pub min_normal_force_n: f64,
 }
 
 /// `[stepping]`: when a step starts and how the swing foot moves.
@@ -296,6 +305,12 @@ impl Config {
         within("stepping.lifted_height_m", st.lifted_height_m, 0.002, 0.1)?;
         within("stepping.lifted_s", st.lifted_s, 0.0, 0.5)?;
         within("stepping.landing_settle_s", st.landing_settle_s, 0.0, 0.5)?;
+        within(
+            "balance.min_normal_force_n",
+            self.balance.min_normal_force_n,
+            0.0,
+            0.25 * self.robot.mass_kg * self.robot.gravity_mps2,
+        )?;
         // At least one balance tick (2.5 ms): the blend is a fraction ≤ 1 per tick.
         within("stepping.ik_rot_blend_s", st.ik_rot_blend_s, 0.0025, 1.0)?;
         within(

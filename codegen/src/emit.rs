@@ -210,6 +210,12 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
     ] {
         scalar(&mut o, doc, name, v);
     }
+    scalar(
+        &mut o,
+        "Least normal force of each foot in double support (N).",
+        "MIN_NORMAL_FORCE_N",
+        cfg.balance.min_normal_force_n,
+    );
     scalar(&mut o, "Total mass m (kg).", "MASS_KG", r.mass_kg);
     scalar(&mut o, "COM height z₀ (m).", "COM_HEIGHT_M", r.com_height_m);
     scalar(&mut o, "Gravity g (m/s²).", "GRAVITY_MPS2", r.gravity_mps2);

@@ -52,6 +52,8 @@ pub const LANDING_SETTLE_S: f64 = 0.1;
 pub const IK_ROT_BLEND_S: f64 = 0.01;
 /// How long after a touchdown a lifted foot takes the closing step (s).
 pub const CLOSING_STEP_WINDOW_S: f64 = 1.0;
+/// Least normal force of each foot in double support (N).
+pub const MIN_NORMAL_FORCE_N: f64 = 30.0;
 /// Total mass m (kg).
 pub const MASS_KG: f64 = 95.0;
 /// COM height z₀ (m).

@@ -39,6 +39,8 @@ pub struct Sample {
     pub push_force: [f64; 3],
     /// What the controller reported.
     pub telemetry: Telemetry,
+    /// Joint angles (rad), HAL joint order.
+    pub joint_pos: [f64; hal::N_JOINTS],
     /// Joint rates (rad/s), HAL joint order.
     pub joint_speed: [f64; hal::N_JOINTS],
     /// Valve spool positions (fraction of full opening, ±1), HAL joint order.
@@ -336,6 +338,8 @@ impl ClosedLoop {
         ]
         .map(String::from)
         .to_vec();
+        let mut header = header;
+        header.extend(hal::JOINT_NAMES.map(|n| format!("q_{n} (rad)")));
         // The controller's frame: origin at the feet's midpoint at the first sample.
         let off = self
             .log
@@ -415,6 +419,9 @@ impl ClosedLoop {
                     s.pelvis_tilt[0],
                     s.pelvis_tilt[1],
                 ]
+                .into_iter()
+                .chain(s.joint_pos)
+                .collect()
             })
             .collect();
         let r = &self.hal.robot;
@@ -480,10 +487,12 @@ fn sample(hal: &mut SimHal, tm: &Telemetry) -> Sample {
     let feet = hal.robot.feet();
     let (cop, fz) = hal.robot.ground_cop();
     let push = hal.robot.active_push_force();
+    let mut joint_pos = [0.0; hal::N_JOINTS];
     let mut joint_speed = [0.0; hal::N_JOINTS];
     let mut valve_opening = [0.0; hal::N_JOINTS];
     for k in 0..hal::N_JOINTS {
         let j = hal.model_joint(k);
+        joint_pos[k] = hal.robot.plant.state.q.get(j).copied().unwrap_or(f64::NAN);
         joint_speed[k] = hal
             .robot
             .plant
@@ -496,6 +505,7 @@ fn sample(hal: &mut SimHal, tm: &Telemetry) -> Sample {
     }
     Sample {
         t,
+        joint_pos,
         joint_speed,
         valve_opening,
         com: arr(&com),

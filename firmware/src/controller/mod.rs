@@ -195,6 +195,7 @@ impl Default for Tuning {
                 max_normal_n: 2.0 * g::MASS_KG as f32 * g::GRAVITY_MPS2 as f32,
                 torque_weight: 1.0,
                 regularisation: 1e-5,
+                min_normal_n: g::MIN_NORMAL_FORCE_N as f32,
             },
             ik: IkSettings::default(),
             kalman: KalmanNoise::default(),

@@ -27,6 +27,11 @@ pub struct ContactSettings {
     pub torque_weight: f32,
     /// Regularisation of the wrench variables.
     pub regularisation: f32,
+    /// Least normal force of each foot while both are full contacts (N; `controller.toml`
+    /// `balance.min_normal_force_n`): a foot the solve would leave unloaded in double support
+    /// (the rear foot while the COM is braked over the front one) stays pressed to the floor
+    /// instead of being lifted by its leg's servo. At most a quarter of the largest normal force.
+    pub min_normal_n: f32,
 }
 
 /// The contact-force solver's workspace.
@@ -127,8 +132,14 @@ impl ContactSolver {
             let o = 6 * i;
             let r0 = 12 * i;
             let cap = (load[i].clamp(0.0, 1.0) * c.max_normal_n).max(1.0);
+            // NaN or negative: no floor.
+            let floor = if load[0] >= 1.0 && load[1] >= 1.0 && c.min_normal_n > 0.0 {
+                -c.min_normal_n.min(0.25 * c.max_normal_n)
+            } else {
+                0.0
+            };
             let rows: [([(usize, f32); 2], f32); 12] = [
-                ([(2, -1.0), (2, 0.0)], 0.0),
+                ([(2, -1.0), (2, 0.0)], floor),
                 ([(2, 1.0), (2, 0.0)], cap),
                 ([(0, 1.0), (2, -c.friction)], 0.0),
                 ([(0, -1.0), (2, -c.friction)], 0.0),
@@ -207,6 +218,7 @@ mod tests {
 
     fn settings() -> ContactSettings {
         ContactSettings {
+            min_normal_n: 0.0,
             friction: 0.6,
             yaw_coefficient: 0.02,
             cop_box: [0.08, 0.1, 0.05],
@@ -281,5 +293,42 @@ mod tests {
             [1.0, 0.1],
         );
         assert!(w.world[1].0[2] <= 200.0 + 1e-2, "{:?}", w.world[1]);
+    }
+
+    /// A long step: the front foot 0.4 m ahead, the COM over its toe. Without a floor the rear
+    /// foot gets nothing (all the load where the COP must be); with a 30 N floor it carries
+    /// exactly 30 N and the front foot the rest, in double support only.
+    #[test]
+    fn the_normal_force_floor_keeps_the_rear_foot_loaded_in_double_support() {
+        let feet = [
+            Pose {
+                pos: [0.4, 0.1, 0.0],
+                rot: IDENTITY,
+            },
+            Pose {
+                pos: [0.0, -0.1, 0.0],
+                rot: IDENTITY,
+            },
+        ];
+        let com = [0.5, 0.1, 0.9];
+        let rear = |min: f32, load: [f32; 2]| {
+            let mut s = ContactSolver::new(ContactSettings {
+                min_normal_n: min,
+                ..settings()
+            });
+            let w = s.solve(com, [0.0, 0.0, 900.0], ZERO, &feet, load);
+            (w.world[1].0[2], w.world[0].0[2])
+        };
+        let (r0, _) = rear(0.0, [1.0, 1.0]);
+        assert!(r0 < 1.0, "no floor: rear foot {r0} N");
+        let (r30, f30) = rear(30.0, [1.0, 1.0]);
+        assert!((r30 - 30.0).abs() < 0.5, "floor: rear foot {r30} N");
+        assert!((r30 + f30 - 900.0).abs() < 1.0, "total {}", r30 + f30);
+        // Weight shift (the rear foot's load capped below 1): no floor.
+        let (r_shift, _) = rear(30.0, [1.0, 0.5]);
+        assert!(r_shift < 1.0, "shifting: rear foot {r_shift} N");
+        // A NaN floor is no floor.
+        let (r_nan, _) = rear(f32::NAN, [1.0, 1.0]);
+        assert!(r_nan < 1.0, "NaN floor: rear foot {r_nan} N");
     }
 }
