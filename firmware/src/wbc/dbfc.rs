@@ -228,17 +228,13 @@ mod tests {
         }
     }
 
+    /// Flat feet at `left` and `right`.
+    fn feet_at(left: V3, right: V3) -> [Pose; 2] {
+        [left, right].map(|pos| Pose { pos, rot: IDENTITY })
+    }
+
     fn feet() -> [Pose; 2] {
-        [
-            Pose {
-                pos: [0.0, 0.1, 0.0],
-                rot: IDENTITY,
-            },
-            Pose {
-                pos: [0.0, -0.1, 0.0],
-                rot: IDENTITY,
-            },
-        ]
+        feet_at([0.0, 0.1, 0.0], [0.0, -0.1, 0.0])
     }
 
     #[test]
@@ -300,16 +296,7 @@ mod tests {
     /// exactly 30 N and the front foot the rest, in double support only.
     #[test]
     fn the_normal_force_floor_keeps_the_rear_foot_loaded_in_double_support() {
-        let feet = [
-            Pose {
-                pos: [0.4, 0.1, 0.0],
-                rot: IDENTITY,
-            },
-            Pose {
-                pos: [0.0, -0.1, 0.0],
-                rot: IDENTITY,
-            },
-        ];
+        let feet = feet_at([0.4, 0.1, 0.0], [0.0, -0.1, 0.0]);
         let com = [0.5, 0.1, 0.9];
         let rear = |min: f32, load: [f32; 2]| {
             let mut s = ContactSolver::new(ContactSettings {
