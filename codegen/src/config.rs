@@ -384,6 +384,24 @@ mod tests {
             ),
             "{e}"
         );
+        // The normal-force floor: at most a quarter of the weight (95 kg: 233 N).
+        for bad in ["-1.0", "300.0"] {
+            let text = include_str!("../robot/controller.toml").replace(
+                "min_normal_force_n = 30.0",
+                &format!("min_normal_force_n = {bad}"),
+            );
+            let e = Config::from_toml(&text).unwrap_err();
+            assert!(
+                matches!(
+                    e,
+                    ConfigError::Invalid {
+                        key: "balance.min_normal_force_n",
+                        ..
+                    }
+                ),
+                "{bad}: {e}"
+            );
+        }
         let e = Config::from_toml("[robot]\nmass_kg = 1.0\n").unwrap_err();
         assert!(matches!(e, ConfigError::Parse(_)));
     }
