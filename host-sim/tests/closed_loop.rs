@@ -5,6 +5,7 @@
 //! plant has contact points on the feet only, so a fall shows as the pelvis dropping).
 
 use firmware::controller::{Controller, Mode, Tuning};
+use firmware::generated as g;
 use firmware::stepping::StepPhase;
 use hal::sensors::{LoadFrame, LoadSource, SensorFrame, SensorSource};
 use hal::valves::{VALVE_FULL_SCALE, ValveCommand, ValveSink};
@@ -215,6 +216,59 @@ fn a_backward_step_is_caught_on_both_feet_with_the_ik_anchored_at_the_estimate()
             later.foot_fz[f]
         );
     }
+}
+
+#[test]
+fn after_a_long_step_the_normal_force_floor_keeps_the_rear_foot_down() {
+    // 56 N·s forward, one step, no replanning: the step lands ~0.4 m ahead and the COM is braked
+    // over the front toe. Without a floor the contact solve gives the rear foot nothing and its
+    // leg's servo lifts it; when the COM comes back there is no support behind it. With the 30 N
+    // floor (`balance.min_normal_force_n`) the rear foot stays lower and loaded longer. One
+    // point, not a rate (scanned with `push --max-steps 1 --replan off`: at 56, 58, 60 and 62 N·s
+    // the rear foot rose 2.7/4.4/11.0/3.7 cm without and 0.7/1.7/5.7/2.6 cm with the floor; only
+    // at 56 does the outcome differ, falling without). Measured here: 2.7 against 0.7 cm, unloaded
+    // 0.12 against 0.06 s of the 0.6 s after touchdown.
+    let push = [PushSpec::at_pelvis(56.0, 0.0, 1.0, 0.1)];
+    let with = |min_normal_n| {
+        let mut tuning = Tuning {
+            max_steps: 1,
+            replan_every_ticks: 0,
+            ..Tuning::default()
+        };
+        tuning.contact.min_normal_n = min_normal_n;
+        let (cl, o) = run_with(&push, 6.0, tuning);
+        // The rear foot: the one behind 0.1 s after touchdown; its highest sole centre and the
+        // time it carries < 10 N over the 0.6 s after touchdown.
+        let touch = cl
+            .log
+            .iter()
+            .position(|s| s.telemetry.phase == StepPhase::Touch)
+            .unwrap();
+        let settled = &cl.log[touch + 40];
+        let rear = usize::from(settled.feet[1][0] < settled.feet[0][0]);
+        let window = &cl.log[touch..touch + 240];
+        let rise = window
+            .iter()
+            .map(|s| s.feet[rear][2])
+            .fold(f64::MIN, f64::max);
+        let unloaded = window.iter().filter(|s| s.foot_fz[rear] < 10.0).count() as f64 / 400.0;
+        (o, rise, unloaded)
+    };
+    let (free, rise_free, unloaded_free) = with(0.0);
+    let (floor, rise_floor, unloaded_floor) = with(g::MIN_NORMAL_FORCE_N as f32);
+    println!(
+        "56 N·s, one step: rear foot up {:.1} / {:.1} cm, unloaded {unloaded_free:.2} / {unloaded_floor:.2} s (no floor / floor)",
+        rise_free * 100.0,
+        rise_floor * 100.0
+    );
+    assert!(!free.recovered, "{free:?}");
+    assert!(floor.recovered, "{floor:?}");
+    assert_eq!(floor.steps, 1);
+    assert!(rise_floor < 0.5 * rise_free, "{rise_floor} vs {rise_free}");
+    assert!(
+        unloaded_floor < unloaded_free,
+        "{unloaded_floor} vs {unloaded_free}"
+    );
 }
 
 #[test]
