@@ -356,50 +356,34 @@ mod tests {
         ));
     }
 
+    /// The key the checked-in configuration with `from` replaced by `to` is rejected for.
+    fn rejected_key(from: &str, to: &str) -> &'static str {
+        let text = include_str!("../robot/controller.toml").replace(from, to);
+        match Config::from_toml(&text) {
+            Err(ConfigError::Invalid { key, .. }) => key,
+            other => panic!("{from} → {to}: {other:?}"),
+        }
+    }
+
     #[test]
     fn bad_values_name_their_key() {
-        let text = include_str!("../robot/controller.toml")
-            .replace("com_height_m = 0.95", "com_height_m = -1.0");
-        let e = Config::from_toml(&text).unwrap_err();
-        assert!(
-            matches!(
-                e,
-                ConfigError::Invalid {
-                    key: "robot.com_height_m",
-                    ..
-                }
-            ),
-            "{e}"
+        assert_eq!(
+            rejected_key("com_height_m = 0.95", "com_height_m = -1.0"),
+            "robot.com_height_m"
         );
-        let text = include_str!("../robot/controller.toml")
-            .replace("horizon_steps = 15", "horizon_steps = 12");
-        let e = Config::from_toml(&text).unwrap_err();
-        assert!(
-            matches!(
-                e,
-                ConfigError::Invalid {
-                    key: "mpc.horizon_steps",
-                    ..
-                }
-            ),
-            "{e}"
+        assert_eq!(
+            rejected_key("horizon_steps = 15", "horizon_steps = 12"),
+            "mpc.horizon_steps"
         );
         // The normal-force floor: at most a quarter of the weight (95 kg: 233 N).
         for bad in ["-1.0", "300.0"] {
-            let text = include_str!("../robot/controller.toml").replace(
-                "min_normal_force_n = 30.0",
-                &format!("min_normal_force_n = {bad}"),
-            );
-            let e = Config::from_toml(&text).unwrap_err();
-            assert!(
-                matches!(
-                    e,
-                    ConfigError::Invalid {
-                        key: "balance.min_normal_force_n",
-                        ..
-                    }
+            assert_eq!(
+                rejected_key(
+                    "min_normal_force_n = 30.0",
+                    &format!("min_normal_force_n = {bad}")
                 ),
-                "{bad}: {e}"
+                "balance.min_normal_force_n",
+                "{bad}"
             );
         }
         let e = Config::from_toml("[robot]\nmass_kg = 1.0\n").unwrap_err();

@@ -30,6 +30,14 @@ fn run_with(pushes: &[PushSpec], seconds: f64, tuning: Tuning) -> (ClosedLoop, O
     (cl, o)
 }
 
+/// Index of the first log sample in TOUCH (the run must have stepped).
+fn first_touch(cl: &ClosedLoop) -> usize {
+    cl.log
+        .iter()
+        .position(|s| s.telemetry.phase == StepPhase::Touch)
+        .expect("a touchdown")
+}
+
 fn phases(cl: &ClosedLoop) -> Vec<StepPhase> {
     let mut v: Vec<StepPhase> = Vec::new();
     for s in &cl.log {
@@ -151,11 +159,7 @@ fn push_beyond_the_no_step_limit_is_recovered_with_one_step() {
     // Touchdown was declared with the foot on the ground: just after the TOUCH tick the swing
     // foot carries load and its centre is within 5 cm of the floor (it lands on its heel or toe,
     // tilted by up to ~15°; in the swing it clears 12 cm).
-    let touch = cl
-        .log
-        .iter()
-        .position(|s| s.telemetry.phase == StepPhase::Touch)
-        .unwrap();
+    let touch = first_touch(&cl);
     let s = &cl.log[touch + 2];
     let foot = (0..2)
         .max_by(|a, b| s.feet[*a][0].total_cmp(&s.feet[*b][0]))
@@ -202,11 +206,7 @@ fn a_backward_step_is_caught_on_both_feet_with_the_ik_anchored_at_the_estimate()
     assert_eq!(o.steps, 1);
     // After the step both feet carry load (the front foot did not lift): 1 s after touchdown
     // each carries at least 20 % of the weight.
-    let touch = cl
-        .log
-        .iter()
-        .position(|s| s.telemetry.phase == StepPhase::Touch)
-        .unwrap();
+    let touch = first_touch(&cl);
     let later = cl.log.iter().find(|s| s.t > cl.log[touch].t + 1.0).unwrap();
     let total = later.foot_fz[0] + later.foot_fz[1];
     for f in 0..2 {
@@ -239,11 +239,7 @@ fn after_a_long_step_the_normal_force_floor_keeps_the_rear_foot_down() {
         let (cl, o) = run_with(&push, 6.0, tuning);
         // The rear foot: the one behind 0.1 s after touchdown; its highest sole centre and the
         // time it carries < 10 N over the 0.6 s after touchdown.
-        let touch = cl
-            .log
-            .iter()
-            .position(|s| s.telemetry.phase == StepPhase::Touch)
-            .unwrap();
+        let touch = first_touch(&cl);
         let settled = &cl.log[touch + 40];
         let rear = usize::from(settled.feet[1][0] < settled.feet[0][0]);
         let window = &cl.log[touch..touch + 240];
