@@ -18,7 +18,7 @@
 //! factor are generated; per tick only f (generated maps, one reference column per footstep)
 //! and the bounds change.
 
-use crate::config::Config;
+use crate::config::{Config, Weights};
 use crate::linalg::Mat;
 use crate::model::{self, AxisModel, NS};
 
@@ -175,6 +175,12 @@ fn rows_of(m: &Mat, row: usize, n: usize) -> Mat {
     out
 }
 
+/// Eq. 15's footstep weight of footstep `j`: w₄ for the first, `w4_second` for the second
+/// footstep of a two-step plan (taken by the foot that is the stance foot of the first step).
+pub fn footstep_weight(w: &Weights, j: usize) -> f64 {
+    if j == 0 { w.w4 } else { w.w4_second }
+}
+
 /// Builds the constant QP data with `steps` footsteps of lookahead (1 or 2) from a validated
 /// configuration.
 pub fn condense(cfg: &Config, steps: usize) -> Condensed {
@@ -197,8 +203,11 @@ pub fn condense(cfg: &Config, steps: usize) -> Condensed {
     }
     // e_j selects footstep j; the goal is the midpoint of the last two feet of p₁, p₂ … p_{M+1}.
     let mut ep = Mat::zeros(nv, steps);
+    // The same selection scaled by each footstep's weight: w₄ for the first, w₄' after it.
+    let mut ep_w = Mat::zeros(nv, steps);
     for j in 0..steps {
         ep[(n + j, j)] = 1.0;
+        ep_w[(n + j, j)] = footstep_weight(w, j);
     }
     let goal_cols = if steps == 1 { n..n + 1 } else { nv - 2..nv };
     for k in 0..n {
@@ -214,7 +223,7 @@ pub fn condense(cfg: &Config, steps: usize) -> Condensed {
         .scale(w.w1)
         .add_scaled(w.w2, &vt.mul(&v))
         .add_scaled(w.w3, &u_sel)
-        .add_scaled(w.w4, &ep.mul(&ep.t()));
+        .add_scaled(1.0, &ep_w.mul(&ep.t()));
     // Exact symmetry (the products above are symmetric up to rounding).
     let h = symmetric(&hessian);
     let l = h.cholesky().unwrap_or_else(|| Mat::zeros(nv, nv));
@@ -223,7 +232,7 @@ pub fn condense(cfg: &Config, steps: usize) -> Condensed {
     let grad_state = et.mul(&pc).scale(-w.w1).add_scaled(w.w2, &vt.mul(&pv));
     let ones = Mat::from_rows(&vec![&[1.0][..]; n]);
     let grad_stance = et.mul(&ones).scale(stance_in_goal * w.w1);
-    let grad_ref = ep.scale(-w.w4);
+    let grad_ref = ep_w.scale(-1.0);
     let capture = capture_form(cfg, steps, &bbar, &h, &grad_state, &grad_stance, &grad_ref);
 
     Condensed {
@@ -383,8 +392,8 @@ mod tests {
     #[test]
     fn gradient_maps_reproduce_the_objective_gradient() {
         // Finite-difference check: the cost (15) evaluated directly from the rollout, with the goal
-        // at the midpoint of the final two feet (p₁, p₂ for M = 1; p₂, p₃ for M = 2), has gradient
-        // H z + f at any z.
+        // at the midpoint of the final two feet (p₁, p₂ for M = 1; p₂, p₃ for M = 2) and the
+        // footstep terms weighted w₄ (first) and w₄' (second), has gradient H z + f at any z.
         let cfg = Config::checked_in().unwrap();
         for m in LOOKAHEADS {
             let c = condense(&cfg, m);
@@ -400,7 +409,7 @@ mod tests {
                 let goal = 0.5 * (feet[m - 1] + feet[m]);
                 let mut s = s0;
                 let mut j: f64 = (0..m)
-                    .map(|i| 0.5 * w.w4 * (pref[i] - z[n + i]).powi(2))
+                    .map(|i| 0.5 * [w.w4, w.w4_second][i] * (pref[i] - z[n + i]).powi(2))
                     .sum();
                 for uk in u {
                     let mut nx = [0.0; 4];

@@ -113,6 +113,7 @@ pub struct Weights {
     pub w2: f64,
     pub w3: f64,
     pub w4: f64,
+    pub w4_second: f64,
 }
 
 /// `[mpc.reach]`: step reachability.
@@ -237,6 +238,7 @@ impl Config {
         pos("mpc.weights.w2", m.weights.w2)?;
         pos("mpc.weights.w3", m.weights.w3)?;
         pos("mpc.weights.w4", m.weights.w4)?;
+        pos("mpc.weights.w4_second", m.weights.w4_second)?;
         pos("mpc.reach.max_step_length_m", m.reach.max_step_length_m)?;
         pos("mpc.reach.min_step_width_m", m.reach.min_step_width_m)?;
         pos("mpc.reach.max_step_width_m", m.reach.max_step_width_m)?;
@@ -374,6 +376,10 @@ mod tests {
         assert_eq!(
             rejected_key("horizon_steps = 15", "horizon_steps = 12"),
             "mpc.horizon_steps"
+        );
+        assert_eq!(
+            rejected_key("w4_second = 3.0", "w4_second = 0.0"),
+            "mpc.weights.w4_second"
         );
         // The normal-force floor: at most a quarter of the weight (95 kg: 233 N).
         for bad in ["-1.0", "300.0"] {

@@ -272,6 +272,12 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
     );
     scalar(
         &mut o,
+        "Weight of a two-step plan's second footstep to its reference.",
+        "W4_SECOND",
+        m.weights.w4_second,
+    );
+    scalar(
+        &mut o,
         "Max forward/backward step |p₂x − p₁x| (m).",
         "MAX_STEP_LENGTH_M",
         m.reach.max_step_length_m,
