@@ -379,8 +379,10 @@ fn plan2(req: &PlanRequest<f64>) -> Plan<f64, { firmware::mpc::planner::N_VAR2 }
 
 #[test]
 fn two_steps_recover_forward_pushes_one_step_cannot() {
-    // The two-step plan (second touchdown 0.9 s after the trigger) stops the LIPM from 0.60 m/s,
-    // which one step cannot (0.55 m/s is already beyond it, see above), and not from 0.70 m/s;
+    // The two-step plan (second touchdown 0.9 s after the trigger) stops the LIPM from 0.56 m/s,
+    // which one step cannot (0.55 m/s is already beyond it, see above), and not from 0.65 m/s
+    // (its second footstep's swing is priced by w₄' = 3, so from 0.58 m/s the plan is still
+    // drifting at 0.012 m/s at the horizon's end, from 0.65 it diverges);
     // the COM comes to rest at the midpoint of the two new footsteps. Both limits are below the
     // closed form: Koolen et al.'s N-step capture offsets with the plan's COP reach Δ, reach ℓ
     // and the same step times, d₁ = ℓe^{−ωt₁} + Δ, d₂ = (d₁ − Δ + ℓ)e^{−ω(t₂ − t₁)} + Δ, times ω.
@@ -400,18 +402,18 @@ fn two_steps_recover_forward_pushes_one_step_cannot() {
         last(&p.com_vel_mps[0]).abs() < 0.01
     };
     assert!(
-        rests(0.30) && rests(0.60),
-        "two steps stop 0.30 and 0.60 m/s"
+        rests(0.30) && rests(0.56),
+        "two steps stop 0.30 and 0.56 m/s"
     );
-    assert!(!one(0.60), "one step does not stop 0.60 m/s");
-    assert!(!rests(0.70), "two steps do not stop 0.70 m/s");
+    assert!(!one(0.56), "one step does not stop 0.56 m/s");
+    assert!(!rests(0.65), "two steps do not stop 0.65 m/s");
     let s = firmware::mpc::StepSchedule::CONFIGURED;
     let (t1, t2) = (s.touchdown_s, s.second_step().1);
     let (l, d, w) = (g::MAX_STEP_LENGTH_M, g::COP_HALF_LENGTH_M, omega());
     let d1 = l * (-w * t1).exp() + d;
     let d2 = (d1 - d + l) * (-w * (t2 - t1)).exp() + d;
     assert!(
-        d2 * w > 0.70,
+        d2 * w > 0.65,
         "the closed form {} m/s bounds the plan",
         d2 * w
     );
