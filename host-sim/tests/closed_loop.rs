@@ -13,6 +13,7 @@ use hal::{ErrorKind, ErrorType};
 use host_sim::closed_loop::{ClosedLoop, Outcome, PushSpec};
 use host_sim::config::PlantConfig;
 use host_sim::dynamics::PRIMUS_URDF;
+use host_sim::run::LOG_HZ;
 use host_sim::sim_hal::{SimError, SimHal};
 
 /// Plant masses relative to the controller's model.
@@ -239,15 +240,16 @@ fn after_a_long_step_the_normal_force_floor_keeps_the_rear_foot_down() {
         let (cl, o) = run_with(&push, 6.0, tuning);
         // The rear foot: the one behind 0.1 s after touchdown; its highest sole centre and the
         // time it carries < 10 N over the 0.6 s after touchdown.
+        let samples = |seconds: f64| (seconds * LOG_HZ).round() as usize;
         let touch = first_touch(&cl);
-        let settled = &cl.log[touch + 40];
+        let settled = &cl.log[touch + samples(0.1)];
         let rear = usize::from(settled.feet[1][0] < settled.feet[0][0]);
-        let window = &cl.log[touch..touch + 240];
+        let window = &cl.log[touch..touch + samples(0.6)];
         let rise = window
             .iter()
             .map(|s| s.feet[rear][2])
             .fold(f64::MIN, f64::max);
-        let unloaded = window.iter().filter(|s| s.foot_fz[rear] < 10.0).count() as f64 / 400.0;
+        let unloaded = window.iter().filter(|s| s.foot_fz[rear] < 10.0).count() as f64 / LOG_HZ;
         (o, rise, unloaded)
     };
     let (free, rise_free, unloaded_free) = with(0.0);
