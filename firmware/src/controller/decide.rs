@@ -44,7 +44,6 @@ impl<P: PlannerFloat> Controller<P> {
             Event::Entered(StepPhase::Stand) => {
                 self.stand_ticks = 0;
                 self.plan = None;
-                self.goal = self.feet_mid();
             }
             _ => {}
         }

@@ -325,7 +325,6 @@ pub struct Controller<P: PlannerFloat = f64> {
     mode: Mode,
     /// The foot the floating-base estimate is anchored to.
     fixed_foot: Side,
-    goal: [f32; 2],
     com_height: f32,
     last_cop_des: [f32; 2],
     ticks: u32,
@@ -415,7 +414,6 @@ impl<P: PlannerFloat> Controller<P> {
             frame: SensorFrame::default(),
             mode: Mode::Starting,
             fixed_foot: Side::Left,
-            goal: [0.0; 2],
             com_height: g::COM_HEIGHT_M as f32,
             last_cop_des: [0.0; 2],
             ticks: 0,
@@ -507,7 +505,6 @@ impl<P: PlannerFloat> Controller<P> {
         let com = est.kin.com;
         self.kf.reset([com[0], com[1]]);
         self.com_height = com[2];
-        self.goal = self.feet_mid();
         self.ik = Ik::new(est.kin.pelvis, est.q, t.ik);
         self.last_ik_qd = [0.0; NJ];
         self.steps_begun = 0;

@@ -26,15 +26,20 @@ impl<P: PlannerFloat> Controller<P> {
         let (kf, w2, omega, mass) = (&e.kf, e.w2, e.omega, e.mass);
         let (com_ref, com_vel_ref, mut com_acc) = match self.plan {
             None => {
-                // Capture-point regulator to the goal (eq. 32 with K_p = kω, K_d = ω + k).
+                // Capture-point regulator to the goal (eq. 32 with K_p = kω, K_d = ω + k), the
+                // midpoint of the feet as they are recorded now: a foot that lifted off and came
+                // down elsewhere moves the goal with it. (A goal kept from the touchdown once
+                // stood 6 cm behind both feet after the rear foot was dragged forward 0.36 m,
+                // and the regulator walked the COM off the back of the support.)
+                let goal = self.feet_mid();
                 let k = t.capture_gain;
                 let mut acc = [0.0f32; 2];
                 for a in 0..2 {
-                    let cp_des = e.xi[a] + k * (e.xi[a] - self.goal[a]) / omega;
+                    let cp_des = e.xi[a] + k * (e.xi[a] - goal[a]) / omega;
                     acc[a] = w2 * (kf[a][0] - cp_des) + kf[a][3] / mass;
                 }
                 (
-                    [self.goal[0], self.goal[1], self.com_height],
+                    [goal[0], goal[1], self.com_height],
                     [0.0; 3],
                     [acc[0], acc[1], 0.0],
                 )
