@@ -5,6 +5,7 @@
 
 use crate::wbc::math3::*;
 use crate::wbc::model::{Kinematics, Model, NJ, NV, Pose};
+use hal::Side;
 
 /// A 2nd-order Butterworth low-pass (bilinear transform, prewarped), direct form II transposed.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -327,10 +328,9 @@ impl BaseEstimator {
         model: &Model,
         q: &[f32; NJ],
         imu: &ImuInput,
-        fixed: usize,
+        fixed: Side,
         gravity: f32,
     ) -> BaseState {
-        let fixed = fixed.min(1);
         let (gyro, specific_force) = (imu.gyro, imu.specific_force);
         let mut dq = [0.0f32; NJ];
         if !self.started {
@@ -353,7 +353,7 @@ impl BaseEstimator {
             },
             q,
         );
-        let sole0 = [model.sole(&k0, 0), model.sole(&k0, 1)];
+        let sole0 = Side::BOTH.map(|s| model.sole(&k0, s));
         if !self.started {
             let mid = scale(0.5, add(sole0[0].pos, sole0[1].pos));
             let z = 0.5 * (sole0[0].pos[2] + sole0[1].pos[2]);
@@ -363,9 +363,10 @@ impl BaseEstimator {
             }
             self.started = true;
         }
-        let fix = rot_z(yaw_of(&self.foot_world[fixed].rot) - yaw_of(&sole0[fixed].rot));
+        let f = fixed.index();
+        let fix = rot_z(yaw_of(&self.foot_world[f].rot) - yaw_of(&sole0[f].rot));
         // Step 5: the pelvis from the fixed foot: p = p_foot − (foot relative to the pelvis).
-        let pos = sub(self.foot_world[fixed].pos, mv(&fix, sole0[fixed].pos));
+        let pos = sub(self.foot_world[f].pos, mv(&fix, sole0[f].pos));
         let kin = k0.transformed(&Pose { pos, rot: fix });
         let rot = kin.pelvis.rot;
         let omega = mv(&rot, gyro);
@@ -389,7 +390,7 @@ impl BaseEstimator {
         BaseState {
             q: *q,
             nu,
-            soles: [model.sole(&kin, 0), model.sole(&kin, 1)],
+            soles: Side::BOTH.map(|s| model.sole(&kin, s)),
             kin,
             accel_w,
         }
@@ -397,8 +398,8 @@ impl BaseEstimator {
 
     /// Records foot `side` as fixed at its current estimated pose (flattened onto the ground):
     /// called at touchdown.
-    pub fn set_foot(&mut self, side: usize, pose: &Pose) {
-        self.foot_world[side.min(1)] = flatten(pose, 0.0);
+    pub fn set_foot(&mut self, side: Side, pose: &Pose) {
+        self.foot_world[side.index()] = flatten(pose, 0.0);
     }
 }
 

@@ -63,6 +63,9 @@ pub enum Side {
 }
 
 impl Side {
+    /// Both feet, in index order (left, right).
+    pub const BOTH: [Side; 2] = [Side::Left, Side::Right];
+
     /// Position in per-foot arrays: left 0, right 1.
     pub const fn index(self) -> usize {
         match self {

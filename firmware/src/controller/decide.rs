@@ -54,7 +54,7 @@ impl<P: PlannerFloat> Controller<P> {
         if let Some(side) = self.landing_unconfirmed {
             let i = side.index();
             if frame.feet[i].force_n[2] > self.machine.timing.contact_n {
-                self.base.set_foot(i, &e.est.soles[i]);
+                self.base.set_foot(side, &e.est.soles[i]);
                 self.landing_unconfirmed = None;
                 self.landing_settle = Some((side, LANDING_SETTLE_TICKS));
             }
@@ -206,7 +206,7 @@ impl<P: PlannerFloat> Controller<P> {
             return;
         }
         if side != self.fixed_foot {
-            self.base.set_foot(side.index(), &e.est.soles[side.index()]);
+            self.base.set_foot(side, &e.est.soles[side.index()]);
         }
         self.landing_settle = Some((side, left - 1));
     }

@@ -51,7 +51,7 @@ impl<P: PlannerFloat> Controller<P> {
             &self.model,
             &q,
             &imu,
-            self.fixed_foot.index(),
+            self.fixed_foot,
             g::GRAVITY_MPS2 as f32,
         )
     }

@@ -558,7 +558,7 @@ impl<P: PlannerFloat> Controller<P> {
 
     fn ik_sole(&self, side: Side) -> Pose {
         let k = self.model.kinematics(&self.ik.pelvis, &self.ik.q);
-        self.model.sole(&k, side.index())
+        self.model.sole(&k, side)
     }
 
     /// The planned COP of the active plan per sample (x, y), for plots.

@@ -9,6 +9,7 @@
 
 use super::math3::*;
 use super::model::{Kinematics, Model, NJ, NV, Pose};
+use hal::Side;
 
 /// Feature rows.
 pub const NF: usize = 18;
@@ -230,9 +231,10 @@ pub fn features(
 ) -> ([[f32; NV]; NF], [f32; NF]) {
     let mut jac = [[0.0f32; NV]; NF];
     let mut xd = [0.0f32; NF];
-    for s in 0..2 {
-        let sole = model.sole(kin, s);
-        let body = model.sole_body(s);
+    for side in Side::BOTH {
+        let s = side.index();
+        let sole = model.sole(kin, side);
+        let body = model.sole_body(side);
         let jp = model.point_jacobian(kin, Some(body), sole.pos);
         let jr = model.rotation_jacobian(kin, Some(body));
         let ep = sub(t.soles[s].pos, sole.pos);

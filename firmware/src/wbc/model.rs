@@ -7,6 +7,7 @@
 
 use super::math3::*;
 use crate::generated_robot as gr;
+use hal::Side;
 
 /// Actuated joints (= bodies besides the pelvis).
 pub const NJ: usize = gr::N_BODIES;
@@ -205,10 +206,10 @@ impl Model {
         k
     }
 
-    /// The pose of a sole frame (0 = left, 1 = right; the F/T sensor origin).
-    pub fn sole(&self, k: &Kinematics, side: usize) -> Pose {
-        let s = side.min(1);
-        let b = k.body[self.sole_body[s].min(NJ - 1)];
+    /// The pose of a sole frame (the F/T sensor origin).
+    pub fn sole(&self, k: &Kinematics, side: Side) -> Pose {
+        let s = side.index();
+        let b = k.body[self.sole_body(side)];
         Pose {
             pos: add(b.pos, mv(&b.rot, self.sole_offset[s])),
             rot: b.rot,
@@ -216,8 +217,8 @@ impl Model {
     }
 
     /// Body carrying sole `side`.
-    pub fn sole_body(&self, side: usize) -> usize {
-        self.sole_body[side.min(1)].min(NJ - 1)
+    pub fn sole_body(&self, side: Side) -> usize {
+        self.sole_body[side.index()].min(NJ - 1)
     }
 
     /// Translational Jacobian (3 × NV) of the world point `p` fixed to `body` (None = pelvis).
@@ -337,9 +338,9 @@ impl Model {
             f[j] = fi;
             n[j] = ni;
         }
-        for (s, (fe, te)) in soles.iter().enumerate() {
-            let b = self.sole_body(s);
-            let p = self.sole(k, s).pos;
+        for (side, (fe, te)) in Side::BOTH.into_iter().zip(soles) {
+            let b = self.sole_body(side);
+            let p = self.sole(k, side).pos;
             f[b] = sub(f[b], *fe);
             n[b] = sub(n[b], add(*te, cross(sub(p, k.body[b].pos), *fe)));
         }
@@ -423,7 +424,7 @@ mod tests {
             rot: rot0,
         };
         let k0 = m.kinematics(&base, &q0);
-        let side = 1;
+        let side = Side::Right;
         let p0 = m.sole(&k0, side).pos;
         let jp = m.point_jacobian(&k0, Some(m.sole_body(side)), p0);
         let jc = m.com_jacobian(&k0);
