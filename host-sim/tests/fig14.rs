@@ -1,18 +1,19 @@
 //! A coarse `sweep fig14`: forward pushes over a few impulses and trials (noise seed × plant mass
-//! scale). Asserts the ordering the paper's Fig. 14 is about: stepping adds capability, and the
-//! two-step planner with replanning adds more than one step, measured as the impulse up to which
-//! at least half the trials recover. (The full sweep's five-mode ordering, 5 N·s apart on its
-//! grid, needs its 8 trials per point; two trials here keep the test short.)
+//! scale). Asserts the ordering the paper's Fig. 14 is about, measured as the impulse up to which
+//! at least half the trials recover: stepping adds capability, replanning adds to one step, and
+//! the two-step planner with replanning adds more than one step. (The full sweep's five-mode
+//! ordering needs its 8 trials per point; two of them keep the test short: the sweep's first
+//! seed at its first two plant mass scales.)
 
 use host_sim::fig14::{self, MODES, Spec};
 
 #[test]
-fn stepping_and_the_two_step_plan_with_replanning_raise_the_recoverable_impulse() {
+fn stepping_replanning_and_the_two_step_plan_each_raise_the_recoverable_impulse() {
     let spec = Spec {
-        modes: vec![MODES[0], MODES[1], MODES[6]],
+        modes: vec![MODES[0], MODES[1], MODES[2], MODES[6]],
         directions: vec![fig14::DIRECTIONS[0]],
-        impulses: vec![45.0, 55.0, 65.0, 70.0],
-        trials: fig14::trials(&[1], &[1.00, 1.03]),
+        impulses: vec![45.0, 60.0, 65.0, 70.0, 75.0, 80.0],
+        trials: fig14::trials(&[1], &[1.00, 1.02]),
         threads: 2,
         swing_candidates_s: Default::default(),
     };
@@ -23,16 +24,27 @@ fn stepping_and_the_two_step_plan_with_replanning_raise_the_recoverable_impulse(
             .and_then(|c| c.threshold(&spec.impulses, 0.5))
             .unwrap_or(0.0)
     };
-    let (none, one, two) = (
+    let (none, one, one_replan, two) = (
         at50("no step"),
         at50("1 step"),
+        at50("1 step + replanning"),
         at50("2 steps, 2-step plan + replanning"),
     );
-    println!("50 % points: no step {none}, 1 step {one}, 2-step plan + replanning {two} N·s");
+    println!(
+        "50 % points: no step {none}, 1 step {one}, 1 step + replanning {one_replan}, \
+         2-step plan + replanning {two} N·s"
+    );
     // Standing itself holds 45 N·s (the hip strategy); not weakened to flatter stepping.
     assert!(none >= 45.0, "no step {none}");
     assert!(one > none, "1 step {one} <= no step {none}");
-    assert!(two > one, "2-step plan + replanning {two} <= 1 step {one}");
+    assert!(
+        one_replan > one,
+        "1 step + replanning {one_replan} <= 1 step {one}"
+    );
+    assert!(
+        two > one_replan,
+        "2-step plan + replanning {two} <= 1 step + replanning {one_replan}"
+    );
     // The bound is computed, not typed: one step at the configured timing beats none.
     let s = firmware::mpc::StepSchedule::CONFIGURED;
     assert!(fig14::lipm_bound_ns(1, &s) > fig14::lipm_bound_ns(0, &s));
