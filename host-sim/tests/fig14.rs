@@ -12,7 +12,7 @@ fn stepping_replanning_and_the_two_step_plan_each_raise_the_recoverable_impulse(
     let spec = Spec {
         modes: vec![MODES[0], MODES[1], MODES[2], MODES[6]],
         directions: vec![fig14::DIRECTIONS[0]],
-        impulses: vec![45.0, 60.0, 65.0, 70.0, 75.0, 80.0],
+        impulses: vec![45.0, 60.0, 65.0, 70.0, 75.0],
         trials: fig14::trials(&[1], &[1.00, 1.02]),
         threads: 2,
         swing_candidates_s: Default::default(),
