@@ -280,7 +280,7 @@ struct PushCli {
     #[arg(long)]
     seed: Option<u64>,
     /// Plant masses relative to the controller's model.
-    #[arg(long, default_value_t = 1.03, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = host_sim::push::DEFAULT_PLANT_MASS_SCALE, allow_negative_numbers = true)]
     plant_mass_scale: f64,
     /// Output folder (CSV, plots, animation).
     #[arg(long, default_value = "out/push")]
@@ -295,7 +295,7 @@ struct PilCli {
     #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
     after: f64,
     /// Plant masses relative to the controller's model.
-    #[arg(long, default_value_t = 1.03, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = host_sim::push::DEFAULT_PLANT_MASS_SCALE, allow_negative_numbers = true)]
     plant_mass_scale: f64,
     /// Emulated board: m7 (mps2-an500, the reference) or m4f (mps2-an386).
     #[arg(long, value_enum, default_value_t = BoardArg::M7)]

@@ -11,6 +11,11 @@ use std::path::Path;
 /// standing (`sweep fig14`, no-step row), recovered with one step.
 pub const DEMO_IMPULSE_NS: f64 = 52.0;
 
+/// The simulated plant's masses relative to the controller's model, unless a run says otherwise
+/// (`push`, `demo`, `pil`, the closed-loop tests): 3 % heavier, a model error the controller must
+/// tolerate.
+pub const DEFAULT_PLANT_MASS_SCALE: f64 = 1.03;
+
 /// One closed-loop push.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PushArgs {
@@ -52,7 +57,7 @@ impl Default for PushArgs {
             lookahead: Tuning::default().lookahead,
             swing_candidates_s: [0.0; firmware::controller::SWING_CANDIDATES],
             replan_every_ticks: Tuning::default().replan_every_ticks,
-            plant_mass_scale: 1.03,
+            plant_mass_scale: DEFAULT_PLANT_MASS_SCALE,
             seed: None,
         }
     }

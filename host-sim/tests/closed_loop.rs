@@ -16,8 +16,8 @@ use host_sim::dynamics::PRIMUS_URDF;
 use host_sim::run::LOG_HZ;
 use host_sim::sim_hal::{SimError, SimHal};
 
-/// Plant masses relative to the controller's model.
-const PLANT_MASS_SCALE: f64 = 1.03;
+/// Plant masses relative to the controller's model (the host's default).
+const PLANT_MASS_SCALE: f64 = host_sim::push::DEFAULT_PLANT_MASS_SCALE;
 
 fn run(pushes: &[PushSpec], seconds: f64) -> (ClosedLoop, Outcome) {
     run_with(pushes, seconds, Tuning::default())
