@@ -25,7 +25,18 @@ fn run(pushes: &[PushSpec], seconds: f64) -> (ClosedLoop, Outcome) {
 
 fn run_with(pushes: &[PushSpec], seconds: f64, tuning: Tuning) -> (ClosedLoop, Outcome) {
     let cfg = PlantConfig::checked_in().unwrap();
-    let mut cl = ClosedLoop::new(PRIMUS_URDF, &cfg, tuning, PLANT_MASS_SCALE, pushes).unwrap();
+    run_on(&cfg, PLANT_MASS_SCALE, pushes, seconds, tuning)
+}
+
+/// A run on a given plant configuration and plant mass scale.
+fn run_on(
+    cfg: &PlantConfig,
+    mass_scale: f64,
+    pushes: &[PushSpec],
+    seconds: f64,
+    tuning: Tuning,
+) -> (ClosedLoop, Outcome) {
+    let mut cl = ClosedLoop::new(PRIMUS_URDF, cfg, tuning, mass_scale, pushes).unwrap();
     cl.run(seconds).unwrap();
     let o = cl.outcome();
     (cl, o)
@@ -287,9 +298,7 @@ fn a_rear_foot_dragged_forward_after_a_long_step_moves_the_standing_goal_with_it
         ..Tuning::default()
     };
     let push = [PushSpec::at_pelvis(65.0, 0.0, 1.0, 0.1)];
-    let mut cl = ClosedLoop::new(PRIMUS_URDF, &cfg, tuning, 1.00, &push).unwrap();
-    cl.run(6.0).unwrap();
-    let o = cl.outcome();
+    let (cl, o) = run_on(&cfg, 1.00, &push, 6.0, tuning);
     let touch = &cl.log[first_touch(&cl)];
     let end = cl.log.last().unwrap();
     let rear = usize::from(touch.feet[1][0] < touch.feet[0][0]);
