@@ -313,6 +313,10 @@ struct PilCli {
     /// Before every N-th request, send a copy numbered out of order (the MCU must reject it).
     #[arg(long, default_value_t = 0)]
     reorder_every: u32,
+    /// The link's transport: semihosting block transfers over host FIFOs, or UART0 on a socket
+    /// (one byte per QEMU event-loop turn, as a serial line; the same frames either way).
+    #[arg(long, value_enum, default_value_t = host_sim::pil::Transport::Semihosting)]
+    link: host_sim::pil::Transport,
     /// Output folder (the PIL run's CSV, plots, animation, and pil.json with the counts).
     #[arg(long, default_value = "out/pil")]
     out: PathBuf,
@@ -594,6 +598,7 @@ fn pil_command(p: &PilCli) -> ExitCode {
             corrupt_every: p.corrupt_every,
             reorder_every: p.reorder_every,
         },
+        transport: p.link,
     };
     say(&format!(
         "PIL: {:.1} s of simulation, in process and with the firmware on QEMU {} (one link exchange per 5 kHz and 400 Hz tick)...",

@@ -460,41 +460,188 @@ pub fn build_image_with(
     Ok(target_dir.join("thumbv7em-none-eabihf/release/firmware-image"))
 }
 
-/// An image running on QEMU with its UART0 on a Unix socket. Killed when dropped.
+/// The byte transport between this process and the image on QEMU.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Transport {
+    /// Semihosting block transfers over two host FIFOs: a frame per call (the default; see the
+    /// README's profile for the measured speed-up).
+    #[default]
+    Semihosting,
+    /// UART0 on a Unix socket: the emulated CMSDK UART moves one byte per QEMU event-loop turn,
+    /// as a serial line would (the real board's link, kept as the reference).
+    Uart,
+}
+
+/// An open link to the image: the frames and their bytes are the same over either transport.
+#[derive(Debug)]
+pub enum Link {
+    /// UART0's socket.
+    Uart(std::os::unix::net::UnixStream),
+    /// The semihosting FIFOs.
+    Fifos(FifoLink),
+}
+
+impl Read for Link {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        match self {
+            Link::Uart(s) => s.read(buf),
+            Link::Fifos(f) => f.read(buf),
+        }
+    }
+}
+
+impl Write for Link {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        match self {
+            Link::Uart(s) => s.write(buf),
+            Link::Fifos(f) => f.tx.write(buf),
+        }
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        match self {
+            Link::Uart(s) => s.flush(),
+            Link::Fifos(f) => f.tx.flush(),
+        }
+    }
+}
+
+/// The host ends of the semihosting FIFOs: writes go straight to `pil.to-mcu`; a reader thread
+/// drains `pil.from-mcu` into a channel, so a read waits at most 200 ms (the client's timeout
+/// then decides) and a hung image never blocks this process.
+#[derive(Debug)]
+pub struct FifoLink {
+    tx: std::fs::File,
+    rx: std::sync::mpsc::Receiver<Vec<u8>>,
+    pending: Vec<u8>,
+    at: usize,
+}
+
+impl Read for FifoLink {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        use std::sync::mpsc::RecvTimeoutError;
+        if self.at == self.pending.len() {
+            match self.rx.recv_timeout(Duration::from_millis(200)) {
+                Ok(chunk) => {
+                    self.pending = chunk;
+                    self.at = 0;
+                }
+                Err(RecvTimeoutError::Timeout) => {
+                    return Err(std::io::ErrorKind::TimedOut.into());
+                }
+                Err(RecvTimeoutError::Disconnected) => return Ok(0),
+            }
+        }
+        let n = buf.len().min(self.pending.len() - self.at);
+        buf[..n].copy_from_slice(&self.pending[self.at..self.at + n]);
+        self.at += n;
+        Ok(n)
+    }
+}
+
+impl FifoLink {
+    /// Makes the FIFOs in `dir` and opens the host ends without blocking (the image opens its
+    /// ends when it boots). `stop` ends the reader thread once QEMU has gone.
+    fn create(
+        dir: &Path,
+        stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    ) -> Result<FifoLink, String> {
+        use nix::fcntl::{FcntlArg, OFlag, fcntl};
+        use nix::sys::stat::Mode;
+        use std::os::unix::fs::OpenOptionsExt;
+        let (to, from) = (dir.join("pil.to-mcu"), dir.join("pil.from-mcu"));
+        for p in [&to, &from] {
+            nix::unistd::mkfifo(p, Mode::S_IRUSR | Mode::S_IWUSR)
+                .map_err(|e| format!("mkfifo {}: {e}", p.display()))?;
+        }
+        // Read-write: on Linux opening a FIFO so never waits for the other end.
+        let tx = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(&to)
+            .map_err(|e| format!("{}: {e}", to.display()))?;
+        // Read-only, opened non-blocking (no writer yet), then switched to blocking reads.
+        let mut rx_file = std::fs::OpenOptions::new()
+            .read(true)
+            .custom_flags(OFlag::O_NONBLOCK.bits())
+            .open(&from)
+            .map_err(|e| format!("{}: {e}", from.display()))?;
+        fcntl(&rx_file, FcntlArg::F_SETFL(OFlag::empty())).map_err(|e| format!("fcntl: {e}"))?;
+        let (send, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let mut buf = vec![0u8; 4096];
+            loop {
+                match rx_file.read(&mut buf) {
+                    Ok(n) if n > 0 => {
+                        if send.send(buf[..n].to_vec()).is_err() {
+                            return;
+                        }
+                    }
+                    // No writer: not connected yet, or QEMU has gone.
+                    Ok(_) => {
+                        if stop.load(std::sync::atomic::Ordering::Relaxed) {
+                            return;
+                        }
+                        std::thread::sleep(Duration::from_millis(1));
+                    }
+                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                    Err(_) => return,
+                }
+            }
+        });
+        Ok(FifoLink {
+            tx,
+            rx,
+            pending: Vec::new(),
+            at: 0,
+        })
+    }
+}
+
+/// An image running on QEMU, linked over `Transport`. Killed when dropped.
 #[derive(Debug)]
 pub struct QemuImage {
     child: Child,
-    socket: PathBuf,
-    console: PathBuf,
+    /// The run's folder: the socket or FIFOs, and the console log.
+    dir: PathBuf,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
 }
 
 impl QemuImage {
     /// Boots `elf` on `board` under `-icount shift=0` (one instruction = 1 ns of virtual time,
-    /// so SysTick counts instructions) and connects to its UART0.
+    /// so SysTick counts instructions) and connects to it over `transport`.
     pub fn boot(
         elf: &Path,
         board: Board,
-    ) -> Result<(QemuImage, std::os::unix::net::UnixStream), String> {
+        transport: Transport,
+    ) -> Result<(QemuImage, Link), String> {
         use std::os::unix::net::UnixListener;
-        if !elf.exists() {
-            return Err(format!("no image at {}", elf.display()));
-        }
+        let elf = elf
+            .canonicalize()
+            .map_err(|e| format!("no image at {}: {e}", elf.display()))?;
         static NEXT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
         let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let tmp = std::env::temp_dir();
-        let socket = tmp.join(format!("pil-{}-{n}.sock", std::process::id()));
-        let console = tmp.join(format!("pil-{}-{n}.console", std::process::id()));
-        let _ = std::fs::remove_file(&socket);
-        let listener =
-            UnixListener::bind(&socket).map_err(|e| format!("{}: {e}", socket.display()))?;
-        listener
-            .set_nonblocking(true)
-            .map_err(|e| format!("socket: {e}"))?;
+        let dir = std::env::temp_dir().join(format!("pil-{}-{n}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let socket = dir.join("uart.sock");
+        let (listener, fifos) = match transport {
+            Transport::Uart => {
+                let l = UnixListener::bind(&socket)
+                    .map_err(|e| format!("{}: {e}", socket.display()))?;
+                l.set_nonblocking(true)
+                    .map_err(|e| format!("socket: {e}"))?;
+                (Some(l), None)
+            }
+            Transport::Semihosting => (None, Some(FifoLink::create(&dir, stop.clone())?)),
+        };
         let (machine, cpu) = board.qemu_machine();
         let qemu = qemu_binary();
+        let console = dir.join("console");
         let out =
             std::fs::File::create(&console).map_err(|e| format!("{}: {e}", console.display()))?;
-        let child = Command::new(&qemu)
+        let mut cmd = Command::new(&qemu);
+        cmd.current_dir(&dir)
             .args([
                 "-machine",
                 machine,
@@ -505,11 +652,17 @@ impl QemuImage {
                 "none",
             ])
             .args(["-semihosting-config", "enable=on,target=native"])
-            .args(["-icount", "shift=0,align=off,sleep=off"])
-            .arg("-chardev")
-            .arg(format!("socket,id=pil,path={}", socket.display()))
-            .args(["-serial", "chardev:pil", "-kernel"])
-            .arg(elf)
+            .args(["-icount", "shift=0,align=off,sleep=off"]);
+        if listener.is_some() {
+            cmd.arg("-chardev")
+                .arg(format!("socket,id=pil,path={}", socket.display()))
+                .args(["-serial", "chardev:pil"]);
+        } else {
+            cmd.args(["-serial", "null"]);
+        }
+        let child = cmd
+            .arg("-kernel")
+            .arg(&elf)
             .stdin(Stdio::null())
             .stdout(out)
             .stderr(Stdio::piped())
@@ -520,10 +673,10 @@ impl QemuImage {
                     qemu.display()
                 )
             })?;
-        let mut img = QemuImage {
-            child,
-            socket,
-            console,
+        let mut img = QemuImage { child, dir, stop };
+        let Some(listener) = listener else {
+            let link = fifos.ok_or("no transport")?;
+            return Ok((img, Link::Fifos(link)));
         };
         let start = Instant::now();
         let stream = loop {
@@ -549,21 +702,21 @@ impl QemuImage {
             .set_nonblocking(false)
             .and_then(|_| stream.set_read_timeout(Some(Duration::from_millis(200))))
             .map_err(|e| format!("socket: {e}"))?;
-        Ok((img, stream))
+        Ok((img, Link::Uart(stream)))
     }
 
     /// What the image printed on its semihosting console so far (the boot banner).
     pub fn console(&self) -> String {
-        std::fs::read_to_string(&self.console).unwrap_or_default()
+        std::fs::read_to_string(self.dir.join("console")).unwrap_or_default()
     }
 }
 
 impl Drop for QemuImage {
     fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
         let _ = self.child.kill();
         let _ = self.child.wait();
-        let _ = std::fs::remove_file(&self.socket);
-        let _ = std::fs::remove_file(&self.console);
+        let _ = std::fs::remove_dir_all(&self.dir);
     }
 }
 
@@ -633,6 +786,8 @@ pub struct PilOptions {
     pub image: Option<PathBuf>,
     /// Link faults to inject.
     pub inject: Injection,
+    /// The byte transport to QEMU.
+    pub transport: Transport,
 }
 
 /// A push run twice, in process and processor-in-the-loop, and how they compare.
@@ -695,7 +850,7 @@ pub fn run_pil(a: &crate::push::PushArgs, o: &PilOptions) -> Result<PilRun, Stri
     let host_outcome = host.outcome();
 
     let (mut pil, _) = crate::push::setup_push(a)?;
-    let (img, stream) = QemuImage::boot(&elf, o.board)?;
+    let (img, stream) = QemuImage::boot(&elf, o.board, o.transport)?;
     let t0 = Instant::now();
     let client = LinkClient::new(stream, o.inject);
     let mut brain = run_over(&mut pil, client, seconds)?;

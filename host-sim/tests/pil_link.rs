@@ -6,7 +6,7 @@ use firmware::controller::Tuning;
 use firmware::mpc::StepPlanner;
 use firmware::pil::{self, Request, kind};
 use host_sim::pil::{
-    Board, Injection, LinkClient, Loopback, QemuImage, compare, run_over, same_bits,
+    Board, Injection, LinkClient, Loopback, QemuImage, Transport, compare, run_over, same_bits,
 };
 use host_sim::push::{PushArgs, setup_push};
 
@@ -137,15 +137,30 @@ fn benchmark_plans_over_the_link_match_the_host_planner() {
     }
 }
 
-/// QEMU's Cortex-M7 board with the release image: the same closed loop, bit for bit.
+/// QEMU's Cortex-M7 board with the release image over the semihosting FIFOs: the same closed loop
+/// through the push and the step, bit for bit.
 #[test]
 #[ignore = "needs qemu-system-arm (.ci/install-qemu) and the thumbv7em target; CI runs it with --ignored"]
 fn qemu_image_reproduces_the_in_process_loop() {
-    let a = args(0.4);
+    qemu_run_matches_in_process(Transport::Semihosting, 1.0, 1);
+}
+
+/// The same over the emulated UART (byte by byte, the real board's link; a shorter run, as it is
+/// ~20× slower).
+#[test]
+#[ignore = "needs qemu-system-arm (.ci/install-qemu) and the thumbv7em target; CI runs it with --ignored"]
+fn qemu_image_over_the_uart_reproduces_the_in_process_loop() {
+    qemu_run_matches_in_process(Transport::Uart, 0.4, 0);
+}
+
+/// Runs the demo push for `after_s` past its start on the image over `transport`; the run must
+/// plan, and take at least `min_steps` steps.
+fn qemu_run_matches_in_process(transport: Transport, after_s: f64, min_steps: u32) {
+    let a = args(after_s);
     let (mut host, seconds) = setup_push(&a).unwrap();
     host.run(seconds).unwrap();
     let elf = host_sim::pil::build_image(Board::CortexM7, &[]).unwrap();
-    let (img, stream) = QemuImage::boot(&elf, Board::CortexM7).unwrap();
+    let (img, stream) = QemuImage::boot(&elf, Board::CortexM7, transport).unwrap();
     let (mut pil, _) = setup_push(&a).unwrap();
     let inject = Injection {
         corrupt_every: 50,
@@ -161,6 +176,8 @@ fn qemu_image_reproduces_the_in_process_loop() {
             .zip(&pil.log)
             .all(|(h, p)| same_bits(&h.telemetry, &p.telemetry))
     );
+    let o = pil.outcome();
+    assert!(o.plans > 0 && o.steps >= min_steps, "{o:?}");
     assert_eq!(
         stats.rejected as u64,
         brain.client.counters.injected_corrupt

@@ -1,7 +1,7 @@
-//! The board: the CMSDK APB UART0 of the MPS2 FPGA images (the PIL link), SysTick as an
-//! instruction counter under QEMU's `-icount`, and the painted stack. The only `unsafe` in the
-//! image is here: volatile access to memory-mapped registers and to the stack region the linker
-//! script bounds.
+//! The board: the PIL link (the CMSDK APB UART0 of the MPS2 FPGA images, or semihosting block
+//! transfers over two host FIFOs), SysTick as an instruction counter under QEMU's `-icount`, and
+//! the painted stack. The only `unsafe` in the image is here: volatile access to memory-mapped
+//! registers and to the stack region the linker script bounds, and the semihosting calls.
 #![allow(unsafe_code)]
 
 use cortex_m::peripheral::SYST;
@@ -58,6 +58,87 @@ impl Uart {
                 while reg(STATE).read_volatile() & STATE_TX_FULL != 0 {}
                 reg(DATA).write_volatile(*b as u32);
             }
+        }
+    }
+}
+
+/// The link's byte transport: the UART (one byte per QEMU event-loop turn, as a real serial line
+/// delivers them one at a time) or semihosting block transfers (a whole frame per call).
+pub trait Transport {
+    /// Waits for received bytes and writes them into `buf`; returns how many (0 if none came).
+    fn read_some(&mut self, buf: &mut [u8]) -> usize;
+    /// Sends `bytes`.
+    fn write_all(&mut self, bytes: &[u8]);
+}
+
+impl Transport for Uart {
+    fn read_some(&mut self, buf: &mut [u8]) -> usize {
+        match (buf.first_mut(), self.try_read()) {
+            (Some(slot), Some(b)) => {
+                *slot = b;
+                1
+            }
+            _ => 0,
+        }
+    }
+    fn write_all(&mut self, bytes: &[u8]) {
+        Uart::write_all(self, bytes)
+    }
+}
+
+/// The host FIFOs of the semihosting link, relative to QEMU's working directory (`host-sim`
+/// creates them there; NUL-terminated for `SYS_OPEN`).
+const TO_MCU: &[u8] = b"pil.to-mcu\0";
+const FROM_MCU: &[u8] = b"pil.from-mcu\0";
+
+/// The link over semihosting `SYS_READ` / `SYS_WRITE` on two host FIFOs: a frame moves in one
+/// call instead of one QEMU event-loop turn per byte. Only under QEMU (or a debugger): on a bare
+/// board the `bkpt` of a semihosting call would stop the core.
+#[derive(Debug)]
+pub struct HostFifos {
+    rx: usize,
+    tx: usize,
+}
+
+fn sh_open(name: &[u8], mode: usize) -> Option<usize> {
+    // SAFETY: SYS_OPEN reads `name.len() - 1` bytes of a NUL-terminated name we own.
+    let fd = unsafe {
+        cortex_m_semihosting::syscall!(OPEN, name.as_ptr(), mode, name.len().saturating_sub(1))
+    };
+    (fd as isize >= 0).then_some(fd)
+}
+
+impl HostFifos {
+    /// Opens the FIFOs if the host made them (receive first: the host creates both before it
+    /// starts QEMU), else `None` (the UART is the link).
+    pub fn open() -> Option<HostFifos> {
+        use cortex_m_semihosting::nr::open;
+        let rx = sh_open(TO_MCU, open::R_BINARY)?;
+        let tx = sh_open(FROM_MCU, open::W_TRUNC_BINARY)?;
+        Some(HostFifos { rx, tx })
+    }
+}
+
+impl Transport for HostFifos {
+    fn read_some(&mut self, buf: &mut [u8]) -> usize {
+        // SAFETY: SYS_READ writes at most `buf.len()` bytes into `buf`, and returns how many of
+        // them it did not write (one host `read`, which blocks until the host sends).
+        let left =
+            unsafe { cortex_m_semihosting::syscall!(READ, self.rx, buf.as_mut_ptr(), buf.len()) };
+        buf.len().saturating_sub(left)
+    }
+    fn write_all(&mut self, mut bytes: &[u8]) {
+        // Bounded: each call writes at least one byte or fails (the loop then stops).
+        while !bytes.is_empty() {
+            // SAFETY: SYS_WRITE reads `bytes.len()` bytes of `bytes`; it returns how many it did
+            // not write.
+            let left = unsafe {
+                cortex_m_semihosting::syscall!(WRITE, self.tx, bytes.as_ptr(), bytes.len())
+            };
+            if left == 0 || left >= bytes.len() {
+                return;
+            }
+            bytes = bytes.get(bytes.len() - left..).unwrap_or(&[]);
         }
     }
 }

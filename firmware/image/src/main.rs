@@ -63,6 +63,7 @@ fn main() -> ! {
         halt()
     };
     let mut clock = Clock(board::Counter::new(cp.SYST));
+    // The UART is always set up; the semihosting FIFOs replace it when the host made them.
     let mut uart = board::Uart::init();
     let (ctrl, bench, server) = statics();
     // Start-up (constructing the statics) and the tick loop have separate stack figures: the
@@ -76,11 +77,27 @@ fn main() -> ! {
         init_stack,
         clock.0.per_tick
     );
+    match board::HostFifos::open() {
+        Some(mut fifos) => serve(&mut fifos, ctrl, bench, server, &mut clock),
+        None => serve(&mut uart, ctrl, bench, server, &mut clock),
+    }
+}
+
+/// Answers requests from `link` for ever.
+fn serve(
+    link: &mut impl board::Transport,
+    ctrl: &mut Controller<PlanFloat>,
+    bench: &mut Bench<PlanFloat>,
+    server: &mut Server,
+    clock: &mut Clock,
+) -> ! {
+    let mut buf = [0u8; hal::link::MAX_FRAME];
     loop {
-        if let Some(b) = uart.try_read()
-            && let Some(reply) = server.on_byte(b, ctrl, bench, &mut clock)
-        {
-            uart.write_all(reply);
+        let n = link.read_some(&mut buf).min(buf.len());
+        for &b in &buf[..n] {
+            if let Some(reply) = server.on_byte(b, ctrl, bench, clock) {
+                link.write_all(reply);
+            }
         }
     }
 }

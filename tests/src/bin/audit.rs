@@ -16,7 +16,7 @@ use firmware::mpc::planner::Lookahead;
 use firmware::mpc::{StepPlanner, StepPlanner2};
 use firmware::pil::{self, Request, kind};
 use host_sim::pil::{
-    Board, Injection, LinkClient, PilOptions, QemuImage, build_image, build_image_with,
+    Board, Injection, LinkClient, PilOptions, QemuImage, Transport, build_image, build_image_with,
     percentiles, repo_root, run_pil,
 };
 use std::collections::BTreeMap;
@@ -260,6 +260,7 @@ fn run(bless: bool) -> Result<bool, String> {
                     corrupt_every: 499,
                     reorder_every: 997,
                 },
+                transport: Transport::Semihosting,
             },
         )?;
         let same = r.diff.com_m == 0.0
@@ -393,7 +394,7 @@ fn run(bless: bool) -> Result<bool, String> {
         }
 
         // 3. The QP over the fixed instance sets: one and two footsteps of lookahead.
-        let (qemu, stream) = QemuImage::boot(&elf, part.board)?;
+        let (qemu, stream) = QemuImage::boot(&elf, part.board, Transport::Semihosting)?;
         let mut c = LinkClient::new(stream, Injection::default());
         eprintln!("   {} benchmark plans, cold and warm", set.len());
         let one = bench_set_on_mcu(&mut c, &set, 1, part.board.plans_in_f32())?;
@@ -501,6 +502,7 @@ fn run(bless: bool) -> Result<bool, String> {
                 board: part.board,
                 image: Some(elf2),
                 inject: Injection::default(),
+                transport: Transport::Semihosting,
             },
         )?;
         let same2 = r2.diff.com_m == 0.0
