@@ -1,7 +1,9 @@
 //! Real-time factor of the plant: simulated seconds per wall second, one thread, the full model
 //! (21 DOF floating base, 8 foot-corner contacts, 15 hydraulic actuators) at 20 kHz, standing
 //! under the joint PD of the plant-validation test.
-//! `cargo bench -p host-sim --bench realtime`
+//! `cargo bench -p host-sim --bench realtime`; `REALTIME_SECONDS=0.05 REALTIME_REPEATS=1` makes a
+//! short run for an instruction count (`valgrind --tool=callgrind`), the figure to compare on a
+//! noisy machine.
 
 use host_sim::config::PlantConfig;
 use host_sim::dynamics::PRIMUS_URDF;
@@ -10,13 +12,20 @@ use std::time::Instant;
 
 fn main() {
     let cfg = PlantConfig::checked_in().expect("config");
+    let env = |k: &str, d: f64| {
+        std::env::var(k)
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(d)
+    };
+    let sim_s = env("REALTIME_SECONDS", 5.0);
+    let repeats = env("REALTIME_REPEATS", 3.0) as usize;
     let mut best: f64 = 0.0;
-    for _ in 0..3 {
+    for _ in 0..repeats {
         let mut robot = Robot::new(PRIMUS_URDF, &cfg).expect("robot");
         let q0 = robot.nominal(&cfg);
         let n = q0.len();
         let dt = 5e-5;
-        let sim_s = 5.0;
         let mut valve = vec![0.0; n];
         let t0 = Instant::now();
         for _ in 0..(sim_s / dt) as usize {

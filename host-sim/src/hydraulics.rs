@@ -110,6 +110,14 @@ pub struct Actuator {
     pub p_b: f64,
     /// Last piston force (N), what the load cell reads.
     pub force_n: f64,
+    /// Moment arm r(q) at the last step's joint angle (m).
+    pub moment_arm_m: f64,
+    /// Cylinder length at q = 0 (m; constant, kept so a step computes one sine and cosine).
+    length0_m: f64,
+    /// Valve flow gain K_v (m³/s/√Pa; constant).
+    flow_gain: f64,
+    /// (sin θ₀, cos θ₀) of the mounting angle (constant).
+    mount_trig: (f64, f64),
 }
 
 impl Actuator {
@@ -123,12 +131,28 @@ impl Actuator {
             p_a,
             p_b,
             force_n: 0.0,
+            moment_arm_m: p.moment_arm(0.0),
+            length0_m: p.length(0.0),
+            flow_gain: p.flow_gain(),
+            mount_trig: p.mount_angle_rad.sin_cos(),
         }
     }
 
     /// Advances by `dt` with valve command `u` ∈ [−1, 1] (clamped), joint angle `q` and rate
     /// `qd`; returns the joint torque τ = r(q) F.
     pub fn step(&mut self, p: &HydraulicParams, dt: f64, u: f64, q: f64, qd: f64) -> f64 {
+        self.step_trig(p, dt, u, q.sin_cos(), qd)
+    }
+
+    /// [`Actuator::step`] from the joint angle's (sin q, cos q), e.g. those of the kinematics pass.
+    pub fn step_trig(
+        &mut self,
+        p: &HydraulicParams,
+        dt: f64,
+        u: f64,
+        (sin_q, cos_q): (f64, f64),
+        qd: f64,
+    ) -> f64 {
         let u = if u.is_finite() {
             u.clamp(-1.0, 1.0)
         } else {
@@ -143,7 +167,7 @@ impl Actuator {
             self.spool = self.spool.clamp(-1.0, 1.0);
             self.spool_rate = 0.0;
         }
-        let kv = p.flow_gain();
+        let kv = self.flow_gain;
         let root = |dp: f64| dp / (dp.abs() + p.sqrt_regularisation_pa).sqrt();
         let xv = self.spool;
         let (q_a, q_b) = if xv >= 0.0 {
@@ -157,9 +181,16 @@ impl Actuator {
                 -kv * xv * root(p.supply_pa - self.p_b),
             )
         };
-        let r = p.moment_arm(q);
+        // The linkage (as `HydraulicParams::length` / `moment_arm`), with the angle sum
+        // θ₀ + q from the sines and cosines of both.
+        let (s0, c0) = self.mount_trig;
+        let (sin, cos) = (s0 * cos_q + c0 * sin_q, c0 * cos_q - s0 * sin_q);
+        let (a, b) = (p.mount_parent_m, p.mount_child_m);
+        let length = (a * a + b * b - 2.0 * a * b * cos).sqrt();
+        let r = a * b * sin / length;
+        self.moment_arm_m = r;
         let xd = r * qd;
-        let s = p.length(q) - p.length(0.0);
+        let s = length - self.length0_m;
         let floor = 0.1 * p.dead_volume_m3;
         let v_a = (p.dead_volume_m3 + p.area_cap_m2 * (0.5 * p.stroke_m + s)).max(floor);
         let v_b = (p.dead_volume_m3 + p.area_rod_m2 * (0.5 * p.stroke_m - s)).max(floor);

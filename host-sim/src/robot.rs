@@ -76,7 +76,7 @@ impl Robot {
             .skip(1)
             .map(|b| cfg.hydraulics.for_joint(b.limits))
             .collect();
-        let actuators = params.iter().map(Actuator::new).collect();
+        let mut actuators: Vec<Actuator> = params.iter().map(Actuator::new).collect();
         let n = model.n_joints();
         let mut state = State::zero(&model, Vector3::zeros());
         let names = model.joint_names();
@@ -96,6 +96,9 @@ impl Robot {
             .map(|p| (ws.x_world[p.body].e.transpose() * p.point + ws.x_world[p.body].r).z)
             .fold(f64::INFINITY, f64::min);
         state.base_pos.z = -lowest;
+        for ((a, p), q) in actuators.iter_mut().zip(&params).zip(state.q.iter()) {
+            a.moment_arm_m = p.moment_arm(*q);
+        }
         let [left, right]: [std::ops::Range<usize>; 2] = ranges
             .try_into()
             .map_err(|_| ModelError("two feet expected".into()))?;
@@ -121,14 +124,8 @@ impl Robot {
             .iter_mut()
             .for_each(|w| *w = SVec::zeros());
         let active = |p: &Push| t >= p.start_s && t < p.start_s + p.duration_s;
-        if self.pushes.iter().any(active) {
-            algorithms::kinematics(
-                &self.plant.model,
-                &self.plant.state,
-                &mut self.plant.ws,
-                false,
-            );
-        }
+        // One kinematics pass serves the pushes, the actuators' linkages and the dynamics.
+        self.plant.update_kinematics();
         for push in &self.pushes {
             if active(push) {
                 let x = &self.plant.ws.x_world[push.body];
@@ -138,6 +135,7 @@ impl Robot {
             }
         }
         let s = &self.plant.state;
+        let trig = &self.plant.ws.joint_trig;
         for (j, ((a, p), t)) in self
             .actuators
             .iter_mut()
@@ -146,9 +144,9 @@ impl Robot {
             .enumerate()
         {
             let u = valve.get(j).copied().unwrap_or(0.0);
-            *t = a.step(p, dt, u, s.q[j], s.v[6 + j]);
+            *t = a.step_trig(p, dt, u, trig[j + 1], s.v[6 + j]);
         }
-        self.plant.step(dt, &self.tau)
+        self.plant.step_prepared(dt, &self.tau)
     }
 
     /// Adds a push given by link name (world-frame force).
@@ -226,13 +224,15 @@ impl Robot {
 
     /// The plant-validation controller (no balance control): a joint PD about `q0` realised
     /// through each actuator's load loop, valve = K_u (τ_PD / r(q) − F_load), written to `valve`
-    /// (model joint order). Gains: [`PD_STAND_GAINS`].
+    /// (model joint order), with r(q) the moment arm of the actuator's last step (what a joint
+    /// controller has from the last sample). Gains: [`PD_STAND_GAINS`].
     pub fn pd_stand(&self, q0: &[f64], valve: &mut [f64]) {
         let (kp, kd, ku) = PD_STAND_GAINS;
         let s = &self.plant.state;
         for (j, v) in valve.iter_mut().enumerate() {
             let tau = kp * (q0[j] - s.q[j]) - kd * s.v[6 + j];
-            *v = ku * (tau / self.params[j].moment_arm(s.q[j]) - self.actuators[j].force_n);
+            let a = &self.actuators[j];
+            *v = ku * (tau / a.moment_arm_m - a.force_n);
         }
     }
 

@@ -48,11 +48,11 @@ pub struct SensorParams {
     pub ft_torque_noise_nm: f64,
 }
 
-/// A standard normal sample (Box-Muller).
+/// A standard normal sample (the ziggurat method of `rand_distr`: a table lookup and a compare
+/// for ~99 % of the samples; Box-Muller's logarithm and cosine per sample were a fifth of a
+/// closed-loop run).
 fn gauss(r: &mut ChaCha8Rng) -> f64 {
-    let u1: f64 = r.random_range(f64::EPSILON..1.0);
-    let u2: f64 = r.random_range(0.0..1.0);
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    r.sample(rand_distr::StandardNormal)
 }
 
 fn quantise(v: f64, step: f64) -> f64 {

@@ -55,7 +55,20 @@ impl Plant {
     /// One step of `dt` with joint torques `joint_tau` (N·m, joint order). No allocation.
     /// Returns false (state unchanged) if the dynamics became singular or non-finite.
     pub fn step(&mut self, dt: f64, joint_tau: &[f64]) -> bool {
+        self.update_kinematics();
+        self.step_prepared(dt, joint_tau)
+    }
+
+    /// The kinematics (transforms, velocities, joint sines and cosines) of the current state, in
+    /// `ws`.
+    pub fn update_kinematics(&mut self) {
         algorithms::kinematics(&self.model, &self.state, &mut self.ws, true);
+    }
+
+    /// [`Plant::step`] when `ws` already holds the current state's kinematics
+    /// ([`Plant::update_kinematics`] since the state last changed): saves the pass when the
+    /// caller needed them first (pushes, the actuators' linkages).
+    pub fn step_prepared(&mut self, dt: f64, joint_tau: &[f64]) -> bool {
         self.f_ext.copy_from_slice(&self.external);
         self.contacts.apply(&self.ws, &mut self.f_ext);
         self.tau.fill(0.0);

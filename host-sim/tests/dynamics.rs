@@ -12,9 +12,12 @@ use rand_chacha::ChaCha8Rng;
 fn models() -> Vec<(String, Model)> {
     // The robot and a second, different description: every link 30 % heavier, inertias scaled
     // with it (mass and inertia attributes are the only numbers multiplied).
+    // And the robot on the general path (no coordinate-axis or translation-only shortcuts).
     let heavy = scale_masses(PRIMUS_URDF, 1.3);
+    let primus = Model::from_urdf_str(PRIMUS_URDF).unwrap();
     vec![
-        ("primus".into(), Model::from_urdf_str(PRIMUS_URDF).unwrap()),
+        ("primus, general path".into(), primus.without_fast_paths()),
+        ("primus".into(), primus),
         ("primus×1.3".into(), Model::from_urdf_str(&heavy).unwrap()),
     ]
 }
@@ -121,6 +124,53 @@ fn rnea_inverts_aba_and_crba_matches_rnea() {
             let resid = (&mm * &acc + &h - &tau).amax();
             assert!(resid < 1e-9, "{name}: |M q̈ + h − τ| = {resid:e}");
         }
+    }
+}
+
+/// The coordinate-axis and translation-only fast paths (plane rotations, column picks) give the
+/// general path's kinematics, accelerations, inverse dynamics and mass matrix.
+#[test]
+fn fast_paths_match_the_general_path() {
+    let fast = Model::from_urdf_str(PRIMUS_URDF).unwrap();
+    assert!(
+        fast.bodies
+            .iter()
+            .skip(1)
+            .all(|b| b.axis_index.is_some() && b.tree_is_translation),
+        "the robot's joints all take the fast path"
+    );
+    let general = fast.without_fast_paths();
+    let mut r = ChaCha8Rng::seed_from_u64(5);
+    let (mut wf, mut wg) = (Workspace::new(&fast), Workspace::new(&general));
+    let nv = fast.nv();
+    let (mut af, mut ag) = (DVector::zeros(nv), DVector::zeros(nv));
+    let (mut tf, mut tg) = (DVector::zeros(nv), DVector::zeros(nv));
+    let (mut mf, mut mg) = (DMatrix::zeros(nv, nv), DMatrix::zeros(nv, nv));
+    for _ in 0..50 {
+        let s = random_state(&fast, &mut r);
+        let f_ext = random_wrenches(&fast, &mut r);
+        let tau = DVector::from_fn(nv, |i, _| {
+            if i < 6 {
+                0.0
+            } else {
+                r.random_range(-100.0..100.0)
+            }
+        });
+        assert!(algorithms::aba(&fast, &s, &tau, &f_ext, &mut wf, &mut af));
+        assert!(algorithms::aba(
+            &general, &s, &tau, &f_ext, &mut wg, &mut ag
+        ));
+        for (x, y) in wf.x_world.iter().zip(&wg.x_world) {
+            assert!((x.e - y.e).amax() < 1e-14 && (x.r - y.r).amax() < 1e-14);
+        }
+        let e = (&af - &ag).amax() / ag.amax();
+        assert!(e < 1e-11, "ABA: relative difference {e:e}");
+        algorithms::rnea(&fast, &s, &af, &f_ext, &mut wf, &mut tf);
+        algorithms::rnea(&general, &s, &af, &f_ext, &mut wg, &mut tg);
+        assert!((&tf - &tg).amax() < 1e-9 * tg.amax().max(1.0));
+        algorithms::crba(&fast, &s, &mut wf, &mut mf);
+        algorithms::crba(&general, &s, &mut wg, &mut mg);
+        assert!((&mf - &mg).amax() < 1e-12 * mg.amax());
     }
 }
 

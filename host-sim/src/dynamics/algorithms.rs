@@ -44,6 +44,9 @@ pub struct Workspace {
     pub x_world: Vec<Xform>,
     /// Body spatial velocities (body coordinates).
     pub vel: Vec<SVec>,
+    /// (sin q, cos q) of each body's joint angle (entry 0, the base, unused), from the last
+    /// kinematics pass: the actuators' linkages reuse them.
+    pub joint_trig: Vec<(f64, f64)>,
     acc: Vec<SVec>,
     force: Vec<SVec>,
     c: Vec<SVec>,
@@ -63,6 +66,7 @@ impl Workspace {
             x_parent: vec![Xform::identity(); n],
             x_world: vec![Xform::identity(); n],
             vel: vec![SVec::zeros(); n],
+            joint_trig: vec![(0.0, 1.0); n],
             acc: vec![SVec::zeros(); n],
             force: vec![SVec::zeros(); n],
             c: vec![SVec::zeros(); n],
@@ -79,6 +83,30 @@ impl Workspace {
 /// Motion subspace of body i ≥ 1 (a revolute joint about its axis).
 fn s_of(model: &Model, i: usize) -> SVec {
     svec(&model.bodies[i].axis, &Vector3::zeros())
+}
+
+/// `m · S` for body i's motion subspace S: column k of `m` for a coordinate axis.
+fn times_s(model: &Model, i: usize, m: &Matrix6<f64>) -> SVec {
+    match model.bodies[i].axis_index {
+        Some(k) => m.column(k).into_owned(),
+        None => m * s_of(model, i),
+    }
+}
+
+/// `Sᵀ · f` for body i's motion subspace S: entry k of `f` for a coordinate axis.
+fn s_dot(model: &Model, i: usize, f: &SVec) -> f64 {
+    match model.bodies[i].axis_index {
+        Some(k) => f[k],
+        None => s_of(model, i).dot(f),
+    }
+}
+
+/// `S · q̇` for body i: the joint's spatial velocity (or acceleration) in body coordinates.
+fn s_times(model: &Model, i: usize, qd: f64) -> SVec {
+    match model.bodies[i].axis_index {
+        Some(k) => SVec::ith(k, qd),
+        None => s_of(model, i) * qd,
+    }
 }
 
 /// Gravity as a spatial acceleration in base coordinates.
@@ -99,10 +127,11 @@ pub fn kinematics(model: &Model, s: &State, ws: &mut Workspace, with_velocity: b
     }
     for i in 1..model.bodies.len() {
         let p = model.bodies[i].parent.unwrap_or(0);
-        ws.x_parent[i] = model.joint_xform(i, s.q[i - 1]);
+        ws.joint_trig[i] = s.q[i - 1].sin_cos();
+        ws.x_parent[i] = model.joint_xform_trig(i, ws.joint_trig[i]);
         ws.x_world[i] = ws.x_parent[i].compose(&ws.x_world[p]);
         if with_velocity {
-            ws.vel[i] = ws.x_parent[i].motion(&ws.vel[p]) + s_of(model, i) * s.v[5 + i];
+            ws.vel[i] = ws.x_parent[i].motion(&ws.vel[p]) + s_times(model, i, s.v[5 + i]);
         }
     }
 }
@@ -213,21 +242,24 @@ pub fn aba_prepared(
         ws.c[i] = if i == 0 {
             SVec::zeros()
         } else {
-            cross_motion(&ws.vel[i], &s_of(model, i)) * s.v[5 + i]
+            cross_motion(&ws.vel[i], &s_times(model, i, s.v[5 + i]))
         };
     }
     ws.pa[0] -= tau.fixed_rows::<6>(0).into_owned();
     for i in (1..n).rev() {
-        let si = s_of(model, i);
-        ws.u_vec[i] = ws.ia[i] * si;
-        ws.d[i] = si.dot(&ws.u_vec[i]);
-        ws.u[i] = tau[5 + i] - si.dot(&ws.pa[i]);
+        ws.u_vec[i] = times_s(model, i, &ws.ia[i]);
+        ws.d[i] = s_dot(model, i, &ws.u_vec[i]);
+        ws.u[i] = tau[5 + i] - s_dot(model, i, &ws.pa[i]);
         let ui = ws.u_vec[i];
-        let ia = ws.ia[i] - ui * ui.transpose() / ws.d[i];
+        let ia = ws.ia[i] - ui * (ui.transpose() / ws.d[i]);
         let pa = ws.pa[i] + ia * ws.c[i] + ui * (ws.u[i] / ws.d[i]);
         let p = model.bodies[i].parent.unwrap_or(0);
         let x = &ws.x_parent[i];
-        let ia_back = x.inertia_back(&ia);
+        let b = &model.bodies[i];
+        let ia_back = match b.axis_index {
+            Some(k) if b.tree_is_translation => x.inertia_back_plane(&ia, k, ws.joint_trig[i]),
+            _ => x.inertia_back(&ia),
+        };
         let pa_back = x.force_back(&pa);
         ws.ia[p] += ia_back;
         ws.pa[p] += pa_back;
@@ -240,7 +272,7 @@ pub fn aba_prepared(
         let p = model.bodies[i].parent.unwrap_or(0);
         let a = ws.x_parent[i].motion(&ws.acc[p]) + ws.c[i];
         let qdd = (ws.u[i] - ws.u_vec[i].dot(&a)) / ws.d[i];
-        ws.acc[i] = a + s_of(model, i) * qdd;
+        ws.acc[i] = a + s_times(model, i, qdd);
         acc[5 + i] = qdd;
     }
     let ag = gravity_base(model, ws);

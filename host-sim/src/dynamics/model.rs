@@ -6,7 +6,7 @@
 //! q = (base position in world, base orientation quaternion (w, x, y, z), joint angles) and
 //! ν = (base spatial velocity [ω; v] in base coordinates, joint rates).
 
-use super::spatial::{Xform, axis_angle, rpy, spatial_inertia};
+use super::spatial::{Xform, axis_angle_trig, rpy, spatial_inertia};
 use nalgebra::{Matrix3, Matrix6, Vector3};
 use std::collections::HashMap;
 use std::fmt;
@@ -24,6 +24,12 @@ pub struct Body {
     pub tree: Xform,
     /// Joint axis in the joint frame (unit).
     pub axis: Vector3<f64>,
+    /// `Some(k)` when the axis is the k-th coordinate axis: the algorithms then take column k
+    /// instead of multiplying by the motion subspace, and the joint rotation is a plane rotation
+    /// (as Pinocchio's RX/RY/RZ joints). `None` takes the general path.
+    pub axis_index: Option<usize>,
+    /// Whether `tree` is a pure translation (its rotation exactly the identity).
+    pub tree_is_translation: bool,
     /// Spatial inertia in the body frame (merged fixed children included).
     pub inertia: Matrix6<f64>,
     /// Mass (merged fixed children included).
@@ -161,6 +167,8 @@ impl Model {
                 joint: "floating_base".into(),
                 tree: Xform::identity(),
                 axis: Vector3::zeros(),
+                axis_index: None,
+                tree_is_translation: true,
                 inertia: i0,
                 mass: m0,
                 limits: (f64::NEG_INFINITY, f64::INFINITY),
@@ -199,12 +207,15 @@ impl Model {
                         } else {
                             (j.limit.lower, j.limit.upper)
                         };
+                        let axis = a / norm;
                         model.bodies.push(Body {
                             name: child.to_string(),
                             parent: Some(body),
                             joint: j.name.clone(),
                             tree: to_child,
-                            axis: a / norm,
+                            axis,
+                            axis_index: (0..3).find(|&k| axis == Vector3::ith(k, 1.0)),
+                            tree_is_translation: to_child.e == Matrix3::identity(),
                             inertia,
                             mass: m,
                             limits,
@@ -265,12 +276,45 @@ impl Model {
 
     /// Parent → body transform for joint angle `q` (body i ≥ 1).
     pub fn joint_xform(&self, i: usize, q: f64) -> Xform {
+        self.joint_xform_trig(i, q.sin_cos())
+    }
+
+    /// [`Model::joint_xform`] from the joint angle's (sin q, cos q).
+    pub fn joint_xform_trig(&self, i: usize, (s, c): (f64, f64)) -> Xform {
         let b = &self.bodies[i];
-        let xj = Xform {
-            e: axis_angle(&b.axis, q).transpose(),
-            r: Vector3::zeros(),
+        // The joint's rotation Eⱼ = R(axis, q)ᵀ, then the tree's: X = Xⱼ ∘ X_tree (Xⱼ has no
+        // translation, so the origin stays the tree's).
+        let ej = match b.axis_index {
+            Some(k) => {
+                let (u, v) = ((k + 1) % 3, (k + 2) % 3);
+                let mut e = Matrix3::identity();
+                e[(u, u)] = c;
+                e[(v, v)] = c;
+                e[(u, v)] = s;
+                e[(v, u)] = -s;
+                e
+            }
+            None => axis_angle_trig(&b.axis, s, c).transpose(),
         };
-        xj.compose(&b.tree)
+        Xform {
+            e: if b.tree_is_translation {
+                ej
+            } else {
+                ej * b.tree.e
+            },
+            r: b.tree.r,
+        }
+    }
+
+    /// This model with every body on the general path (`axis_index = None`, the tree's
+    /// rotation always applied): the reference the fast paths are tested against.
+    pub fn without_fast_paths(&self) -> Model {
+        let mut m = self.clone();
+        for b in &mut m.bodies {
+            b.axis_index = None;
+            b.tree_is_translation = false;
+        }
+        m
     }
 }
 

@@ -104,8 +104,109 @@ impl Xform {
         x
     }
 
-    /// A 6×6 inertia I given in B coordinates, expressed in A coordinates: Xᵀ I X.
+    /// A symmetric 6×6 inertia I (rigid or articulated) given in B coordinates, expressed in A
+    /// coordinates: Xᵀ I X, by 3×3 blocks. With I = [A B; Bᵀ C], the rotated blocks
+    /// Ā = EᵀAE, B̄ = EᵀBE, C̄ = EᵀCE and R = r×:
+    /// Xᵀ I X = [Ā + R B̄ᵀ − B̄ R − R C̄ R, B̄ + R C̄; (B̄ + R C̄)ᵀ, C̄]
+    /// (about 40 % of the products of the dense form, which [`Xform::inertia_back_dense`] keeps
+    /// as the reference).
     pub fn inertia_back(&self, i: &Matrix6<f64>) -> Matrix6<f64> {
+        // Plain arrays: the 3×3 products unroll completely (nalgebra's generic ones did not).
+        let e: [[f64; 3]; 3] = std::array::from_fn(|r| std::array::from_fn(|c| self.e[(r, c)]));
+        // Eᵀ M E.
+        let rotate = |m: [[f64; 3]; 3]| -> [[f64; 3]; 3] {
+            let me: [[f64; 3]; 3] = std::array::from_fn(|r| {
+                std::array::from_fn(|c| m[r][0] * e[0][c] + m[r][1] * e[1][c] + m[r][2] * e[2][c])
+            });
+            std::array::from_fn(|r| {
+                std::array::from_fn(|c| {
+                    e[0][r] * me[0][c] + e[1][r] * me[1][c] + e[2][r] * me[2][c]
+                })
+            })
+        };
+        self.inertia_back_rotated(i, rotate)
+    }
+
+    /// [`Xform::inertia_back`] for a transform whose rotation is a plane rotation about
+    /// coordinate axis `k` by the angle of (sin, cos) (as `Model::joint_xform` builds for a
+    /// coordinate-axis joint on a translation-only tree): each rotated block mixes two rows and
+    /// two columns only. `self.e` must be that rotation.
+    pub fn inertia_back_plane(
+        &self,
+        i: &Matrix6<f64>,
+        k: usize,
+        (s, c): (f64, f64),
+    ) -> Matrix6<f64> {
+        let (u, v) = ((k + 1) % 3, (k + 2) % 3);
+        #[inline(always)]
+        fn plane(mut m: [[f64; 3]; 3], u: usize, v: usize, s: f64, c: f64) -> [[f64; 3]; 3] {
+            // M E: columns u, v mix (E[u][u] = E[v][v] = c, E[u][v] = s, E[v][u] = −s).
+            for row in &mut m {
+                let (a, b) = (row[u], row[v]);
+                row[u] = a * c - b * s;
+                row[v] = a * s + b * c;
+            }
+            // Eᵀ (M E): rows u, v mix the same way.
+            for col in 0..3 {
+                let (a, b) = (m[u][col], m[v][col]);
+                m[u][col] = a * c - b * s;
+                m[v][col] = a * s + b * c;
+            }
+            m
+        }
+        self.inertia_back_rotated(i, |m| plane(m, u, v, s, c))
+    }
+
+    /// Xᵀ I X given the block rotation M ↦ Eᵀ M E.
+    #[inline(always)]
+    fn inertia_back_rotated(
+        &self,
+        i: &Matrix6<f64>,
+        rotate: impl Fn([[f64; 3]; 3]) -> [[f64; 3]; 3],
+    ) -> Matrix6<f64> {
+        // nalgebra's storage is column-major: cols[c][r] = I(r, c).
+        let cols = &i.data.0;
+        let block = |r0: usize, c0: usize| -> [[f64; 3]; 3] {
+            std::array::from_fn(|r| std::array::from_fn(|c| cols[c0 + c][r0 + r]))
+        };
+        let (a, b, c) = (
+            rotate(block(0, 0)),
+            rotate(block(0, 3)),
+            rotate(block(3, 3)),
+        );
+        let r = [self.r.x, self.r.y, self.r.z];
+        // r × (column j of m), for every j: the matrix R·m.
+        let cross_cols = |m: &[[f64; 3]; 3]| -> [[f64; 3]; 3] {
+            let mut out = [[0.0; 3]; 3];
+            for j in 0..3 {
+                out[0][j] = r[1] * m[2][j] - r[2] * m[1][j];
+                out[1][j] = r[2] * m[0][j] - r[0] * m[2][j];
+                out[2][j] = r[0] * m[1][j] - r[1] * m[0][j];
+            }
+            out
+        };
+        let rc = cross_cols(&c);
+        let bt: [[f64; 3]; 3] = std::array::from_fn(|x| std::array::from_fn(|y| b[y][x]));
+        let rbt = cross_cols(&bt);
+        // −R C̄ R = R (R C̄)ᵀ, as C̄ is symmetric and Rᵀ = −R.
+        let rct: [[f64; 3]; 3] = std::array::from_fn(|x| std::array::from_fn(|y| rc[y][x]));
+        let rcr = cross_cols(&rct);
+        let mut out = [[0.0; 6]; 6];
+        for x in 0..3 {
+            for y in 0..3 {
+                let tr = b[x][y] + rc[x][y];
+                // out[col][row]
+                out[y][x] = a[x][y] + rbt[x][y] + rbt[y][x] + rcr[x][y];
+                out[3 + y][x] = tr;
+                out[x][3 + y] = tr;
+                out[3 + y][3 + x] = c[x][y];
+            }
+        }
+        Matrix6::from_data(nalgebra::ArrayStorage(out))
+    }
+
+    /// [`Xform::inertia_back`] as the dense product Xᵀ I X (the reference for its test).
+    pub fn inertia_back_dense(&self, i: &Matrix6<f64>) -> Matrix6<f64> {
         let x = self.matrix();
         x.transpose() * i * x
     }
@@ -113,8 +214,13 @@ impl Xform {
 
 /// Rotation matrix of angle `q` about the unit axis `a` (Rodrigues).
 pub fn axis_angle(a: &Vector3<f64>, q: f64) -> Matrix3<f64> {
+    axis_angle_trig(a, q.sin(), q.cos())
+}
+
+/// [`axis_angle`] from (sin q, cos q).
+pub fn axis_angle_trig(a: &Vector3<f64>, sin: f64, cos: f64) -> Matrix3<f64> {
     let k = skew(a);
-    Matrix3::identity() + k * q.sin() + k * k * (1.0 - q.cos())
+    Matrix3::identity() + k * sin + k * k * (1.0 - cos)
 }
 
 /// Rotation matrix of URDF roll-pitch-yaw (fixed axes x, then y, then z): R = Rz·Ry·Rx.
@@ -166,6 +272,30 @@ mod tests {
             r: Vector3::new(-0.3, 0.1, 0.2),
         };
         assert!((y.compose(&x).motion(&m) - y.motion(&x.motion(&m))).norm() < 1e-13);
+    }
+
+    #[test]
+    fn block_inertia_transform_matches_the_dense_product() {
+        let x = some_xform();
+        // A symmetric, non-rigid-body 6×6 (as ABA's articulated inertias are).
+        let m = Matrix6::from_fn(|r, c| ((r * 7 + c * 3) % 11) as f64 - 4.0 + (r * c) as f64 * 0.1);
+        let sym = m + m.transpose() + Matrix6::identity() * 20.0;
+        let d = x.inertia_back(&sym) - x.inertia_back_dense(&sym);
+        assert!(d.norm() < 1e-12 * sym.norm(), "{d}");
+        let rigid = spatial_inertia(3.0, &Vector3::new(0.1, -0.2, 0.05), &Matrix3::identity());
+        let d = x.inertia_back(&rigid) - x.inertia_back_dense(&rigid);
+        assert!(d.norm() < 1e-13 * rigid.norm(), "{d}");
+        // Plane rotations about each coordinate axis (the joints' fast path).
+        for k in 0..3 {
+            let q: f64 = 0.7 - 0.4 * k as f64;
+            let e = axis_angle(&Vector3::ith(k, 1.0), q).transpose();
+            let x = Xform {
+                e,
+                r: Vector3::new(0.1, -0.3, 0.25),
+            };
+            let d = x.inertia_back_plane(&sym, k, q.sin_cos()) - x.inertia_back_dense(&sym);
+            assert!(d.norm() < 1e-12 * sym.norm(), "axis {k}: {d}");
+        }
     }
 
     #[test]
