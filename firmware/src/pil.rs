@@ -17,7 +17,7 @@
 //! running the tick twice (the reply was lost). Instruction counts come from a [`Stopwatch`] the
 //! image provides (SysTick under QEMU's `-icount`); on the host it may read zero.
 
-use crate::controller::{Controller, Mode, Telemetry};
+use crate::controller::{Controller, Mode, N_STAGES, Telemetry, TickClock};
 use crate::mpc::planner::{Lookahead, N_CON, N_CON2, N_VAR, N_VAR2};
 use crate::mpc::qp::DualActiveSet;
 use crate::mpc::{AxisState, LipmState, PlanRequest, PlannerFloat, StepMode, StepPlanner};
@@ -59,6 +59,16 @@ pub trait Stopwatch {
     /// Stack bytes ever used (painted-stack high-water mark), 0 if unknown.
     fn stack_high_water(&mut self) -> u32 {
         0
+    }
+}
+
+/// A [`Stopwatch`] as the controller's per-stage clock.
+struct StageClock<'a, S>(&'a mut S);
+
+impl<S: Stopwatch> TickClock for StageClock<'_, S> {
+    #[inline(always)]
+    fn now(&mut self) -> u32 {
+        self.0.now()
     }
 }
 
@@ -122,6 +132,9 @@ pub struct TickReport {
     pub mode: u8,
     /// The controller's telemetry after the tick.
     pub telemetry: Telemetry,
+    /// Instructions per stage of the tick (`controller::STAGES`; the clock reads between them
+    /// are in `instructions`, not here).
+    pub stages: [u32; N_STAGES],
 }
 
 /// What the MCU reports for one benchmark plan.
@@ -317,6 +330,9 @@ pub fn encode_tick_report(t: &TickReport, buf: &mut [u8; MAX_PAYLOAD]) -> Option
         .u32(tm.steps)
         .u32(tm.bad_ticks);
     w.u8(tm.safe as u8 | (tm.contact_ok as u8) << 1 | (tm.ik_ok as u8) << 2);
+    for s in &t.stages {
+        w.u32(*s);
+    }
     w.finish()
 }
 
@@ -351,12 +367,17 @@ pub fn decode_tick_report(payload: &[u8]) -> Result<TickReport, LinkError> {
     tm.safe = flags & 1 != 0;
     tm.contact_ok = flags & 2 != 0;
     tm.ik_ok = flags & 4 != 0;
+    let mut stages = [0u32; N_STAGES];
+    for s in &mut stages {
+        *s = r.u32()?;
+    }
     r.end()?;
     Ok(TickReport {
         instructions,
         planned,
         mode,
         telemetry: tm,
+        stages,
     })
 }
 
@@ -629,7 +650,7 @@ impl Server {
                 };
                 let plans = ctrl.telemetry.plans;
                 let t0 = sw.now();
-                ctrl.balance_tick(&mut h);
+                ctrl.balance_tick_timed(&mut h, &mut StageClock(sw));
                 let instructions = sw.now().wrapping_sub(t0);
                 self.stats.balance_ticks = self.stats.balance_ticks.wrapping_add(1);
                 self.stats.worst_balance = self.stats.worst_balance.max(instructions);
@@ -638,6 +659,7 @@ impl Server {
                     planned: ctrl.telemetry.plans != plans,
                     mode: mode_code(ctrl.mode()),
                     telemetry: ctrl.telemetry,
+                    stages: ctrl.stage_counts,
                 };
                 (kind::TELEMETRY, encode_tick_report(&r, payload))
             }

@@ -67,8 +67,9 @@ pub fn moment_arm(j: usize, q: f32) -> f32 {
     let (a, b) = (gr::ACT_MOUNT_PARENT_M as f32, gr::ACT_MOUNT_CHILD_M as f32);
     let mid = 0.5 * (gr::JOINT_LIMITS_RAD[j][0] + gr::JOINT_LIMITS_RAD[j][1]) as f32;
     let theta = core::f32::consts::FRAC_PI_2 - mid + q;
-    let l = libm::sqrtf(a * a + b * b - 2.0 * a * b * libm::cosf(theta));
-    let r = a * b * libm::sinf(theta) / l.max(1e-6);
+    let (sin, cos) = crate::num::sin_cos_f32(theta);
+    let l = libm::sqrtf(a * a + b * b - 2.0 * a * b * cos);
+    let r = a * b * sin / l.max(1e-6);
     // Keep a usable arm near the singular ends of the linkage.
     if r.abs() < 1e-3 { 1e-3 } else { r }
 }

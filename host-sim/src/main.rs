@@ -632,7 +632,7 @@ fn pil_command(p: &PilCli) -> ExitCode {
         d.phase_mismatches,
         r.telemetry_mismatches
     ));
-    let bal: Vec<u32> = r.counts.balance.iter().map(|b| b.0).collect();
+    let bal: Vec<u32> = r.counts.balance.iter().map(|b| b.instructions).collect();
     let (with, without) = r.counts.balance_split();
     let (sm, _, sx) = percentiles(&r.counts.servo);
     let (bm, _, bx) = percentiles(&bal);
@@ -643,6 +643,23 @@ fn pil_command(p: &PilCli) -> ExitCode {
         with.len(),
         r.stats.stack_high_water
     ));
+    if let Some(w) = r
+        .counts
+        .balance
+        .iter()
+        .filter(|b| b.planned)
+        .max_by_key(|b| b.instructions)
+    {
+        let parts: Vec<String> = firmware::controller::STAGES
+            .iter()
+            .zip(w.stages)
+            .map(|(n, c)| format!("{n} {c}"))
+            .collect();
+        say(&format!(
+            "the worst balance tick with a plan by stage: {}",
+            parts.join(", ")
+        ));
+    }
     let l = &r.link;
     say(&format!(
         "link: {} requests, {} bytes; injected {} corrupt + {} out-of-order copies, MCU rejected {} ({} checksum + {} order NAKs), {} other NAKs, {} bad replies; wall {:.1} s ({:.2}x real time)",
@@ -675,7 +692,7 @@ fn pil_command(p: &PilCli) -> ExitCode {
                  "telemetry_mismatches": r.telemetry_mismatches},
         "servo_instructions": r.counts.servo,
         "balance_instructions": bal,
-        "balance_planned": r.counts.balance.iter().map(|b| b.1).collect::<Vec<_>>(),
+        "balance_planned": r.counts.balance.iter().map(|b| b.planned).collect::<Vec<_>>(),
         "stack_high_water": r.stats.stack_high_water,
         "rejected": r.stats.rejected,
         "injected": l.injected_corrupt + l.injected_reorder,

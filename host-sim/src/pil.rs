@@ -287,10 +287,21 @@ impl<P: PlannerFloat> Read for Loopback<P> {
 /// Per-tick instruction counts the MCU reported.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct TickCounts {
-    /// Balance ticks: (instructions, a plan was made).
-    pub balance: Vec<(u32, bool)>,
+    /// Balance ticks.
+    pub balance: Vec<BalanceCount>,
     /// Servo ticks: instructions.
     pub servo: Vec<u32>,
+}
+
+/// One balance tick's instruction counts.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct BalanceCount {
+    /// The whole tick.
+    pub instructions: u32,
+    /// A plan was made in it.
+    pub planned: bool,
+    /// Per stage (`firmware::controller::STAGES`).
+    pub stages: [u32; firmware::controller::N_STAGES],
 }
 
 impl TickCounts {
@@ -299,8 +310,8 @@ impl TickCounts {
         let pick = |planned: bool| {
             self.balance
                 .iter()
-                .filter(|b| b.1 == planned)
-                .map(|b| b.0)
+                .filter(|b| b.planned == planned)
+                .map(|b| b.instructions)
                 .collect()
         };
         (pick(true), pick(false))
@@ -351,7 +362,11 @@ impl<T: Read + Write> Brain for PilBrain<T> {
         expect(&r, kind::TELEMETRY)?;
         let rep =
             pil::decode_tick_report(&r.payload).map_err(|e| format!("telemetry reply: {e:?}"))?;
-        self.counts.balance.push((rep.instructions, rep.planned));
+        self.counts.balance.push(BalanceCount {
+            instructions: rep.instructions,
+            planned: rep.planned,
+            stages: rep.stages,
+        });
         Ok(rep.telemetry)
     }
 }

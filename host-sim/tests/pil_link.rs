@@ -189,7 +189,13 @@ fn qemu_run_matches_in_process(transport: Transport, after_s: f64, min_steps: u3
     );
     // The counts are real: a balance tick is far more work than a servo tick.
     let servo_max = brain.counts.servo.iter().copied().max().unwrap();
-    let bal_max = brain.counts.balance.iter().map(|b| b.0).max().unwrap();
+    let bal_max = brain
+        .counts
+        .balance
+        .iter()
+        .map(|b| b.instructions)
+        .max()
+        .unwrap();
     assert!(
         servo_max > 100 && bal_max > 50 * servo_max,
         "{servo_max} {bal_max}"

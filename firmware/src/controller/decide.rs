@@ -6,7 +6,7 @@
 use super::estimate::Estimate;
 use super::{
     BALANCE_DT_S, CLOSING_STEP_TICKS, Controller, LANDING_SETTLE_TICKS, LIFTED_M, LIFTED_TICKS,
-    RETARGET_UNTIL,
+    RETARGET_UNTIL, TickClock,
 };
 use crate::generated as g;
 use crate::mpc::{PlannerFloat, StepSchedule};
@@ -16,7 +16,9 @@ use crate::stepping::{
 
 impl<P: PlannerFloat> Controller<P> {
     /// Stage 2: state machine, events, trigger and (re)plans.
-    pub(super) fn decide_step(&mut self, e: &Estimate) {
+    /// The trigger and the plans (`stand_decision`, `replan_step`) are counted on `clock` into
+    /// the PR-MPC stage.
+    pub(super) fn decide_step<C: TickClock>(&mut self, e: &Estimate, clock: &mut C) {
         let t = self.tuning;
         let frame = self.frame;
         let sw = self.machine.swing.index();
@@ -60,6 +62,7 @@ impl<P: PlannerFloat> Controller<P> {
             }
         }
         self.settle_landed_foot(e);
+        let t0 = clock.now();
         if self.machine.phase == StepPhase::Stand {
             self.stand_decision(e);
         } else if t.replan_every_ticks > 0
@@ -71,6 +74,7 @@ impl<P: PlannerFloat> Controller<P> {
         {
             self.replan_step();
         }
+        self.stage_counts[2] = clock.now().wrapping_sub(t0);
     }
 
     /// Standing: the foot that is not the estimator's anchor can be lifted off the ground by the

@@ -63,6 +63,42 @@ use plan::ActivePlan;
 /// Balance-loop period (s).
 pub const BALANCE_DT_S: f32 = 1.0 / 400.0;
 
+/// An instruction or cycle counter read between the balance tick's stages
+/// ([`Controller::balance_tick_timed`]); wrapping differences are taken.
+pub trait TickClock {
+    /// The counter now.
+    fn now(&mut self) -> u32;
+}
+
+/// No counter (what [`Controller::balance_tick`] uses): every stage reads 0.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoClock;
+
+impl TickClock for NoClock {
+    #[inline(always)]
+    fn now(&mut self) -> u32 {
+        0
+    }
+}
+
+/// Stages of [`Controller::stage_counts`].
+pub const N_STAGES: usize = 9;
+
+/// The balance tick's stages in the order of [`Controller::stage_counts`] (the table above; the
+/// PR-MPC stage is the trigger check and every plan of the tick: timing candidates, replans and
+/// the COM spline fit).
+pub const STAGES: [&str; N_STAGES] = [
+    "estimation",
+    "step decision",
+    "PR-MPC",
+    "references",
+    "IK",
+    "contact QP",
+    "inverse dynamics + PD",
+    "torque loop",
+    "telemetry",
+];
+
 /// Slots of [`Tuning::swing_candidates_s`].
 pub const SWING_CANDIDATES: usize = 4;
 
@@ -342,6 +378,9 @@ pub struct Controller<P: PlannerFloat = f64> {
     stand_ticks: u32,
     /// What happened in the last balance tick.
     pub telemetry: Telemetry,
+    /// The last balance tick's counts per stage ([`STAGES`]; all 0 without a clock or when the
+    /// tick ran no control).
+    pub stage_counts: [u32; N_STAGES],
 }
 
 fn frame_finite(f: &SensorFrame) -> bool {
@@ -426,6 +465,7 @@ impl<P: PlannerFloat> Controller<P> {
             lifted_ticks: 0,
             stand_ticks: u32::MAX,
             telemetry: Telemetry::default(),
+            stage_counts: [0; N_STAGES],
         }
     }
 
@@ -461,6 +501,17 @@ impl<P: PlannerFloat> Controller<P> {
 
     /// The 400 Hz balance tick.
     pub fn balance_tick<H: SensorSource>(&mut self, hal: &mut H) {
+        self.balance_tick_timed(hal, &mut NoClock);
+    }
+
+    /// [`Controller::balance_tick`], reading `clock` between the stages into
+    /// [`Controller::stage_counts`].
+    pub fn balance_tick_timed<H: SensorSource, C: TickClock>(
+        &mut self,
+        hal: &mut H,
+        clock: &mut C,
+    ) {
+        self.stage_counts = [0; N_STAGES];
         let mut frame = self.frame;
         let good = hal.read(&mut frame).is_ok() && frame_finite(&frame);
         self.ticks = self.ticks.wrapping_add(1);
@@ -491,7 +542,7 @@ impl<P: PlannerFloat> Controller<P> {
         }
         self.mode = Mode::Balancing;
         self.telemetry.safe = false;
-        self.control();
+        self.control(clock);
     }
 
     /// Re-initialises estimation, IK and the state machine from the current frame.
@@ -526,16 +577,33 @@ impl<P: PlannerFloat> Controller<P> {
     }
 
     /// One balance tick on a good frame: the paper's control structure (Fig. 7), stage by stage.
-    fn control(&mut self) {
+    /// `clock` is read between the stages ([`STAGES`]).
+    fn control<C: TickClock>(&mut self, clock: &mut C) {
+        let mut t = clock.now();
+        let mut mark = |c: &mut Self, clock: &mut C, stage: usize| {
+            let now = clock.now();
+            c.stage_counts[stage] = c.stage_counts[stage].wrapping_add(now.wrapping_sub(t));
+            t = now;
+        };
         let e = self.estimate();
-        self.decide_step(&e);
+        mark(self, clock, 0);
+        // The PR-MPC stage's counts are taken inside (its calls); the rest is the decision.
+        self.decide_step(&e, clock);
+        mark(self, clock, 1);
+        self.stage_counts[1] = self.stage_counts[1].wrapping_sub(self.stage_counts[2]);
         self.anchor_ik(&e);
         let r = self.references(&e);
+        mark(self, clock, 3);
         let ik_ok = self.ik.step(&self.model, &r.target, BALANCE_DT_S);
+        mark(self, clock, 4);
         let w = self.contact_forces(&e, &r);
+        mark(self, clock, 5);
         let tau = self.joint_torques(&e, &r, &w);
+        mark(self, clock, 6);
         self.torque_loop(&e, &tau);
+        mark(self, clock, 7);
         self.record(&e, &r, ik_ok, w.ok);
+        mark(self, clock, 8);
     }
 
     /// The IK's floating base starts every tick at the estimated pelvis: its position always, its

@@ -130,25 +130,39 @@ impl Ik {
             }
             // Weights per feature row: sole position, sole orientation (× 2 soles), COM, pelvis.
             let w: [f32; NF] = core::array::from_fn(|r| st.weights[[0, 1, 0, 1, 2, 3][r / 3]]);
-            // Normal equations (JᵀWJ + λI + torso) ν = JᵀW ẋ.
+            // Normal equations (JᵀWJ + λI + torso) ν = JᵀW ẋ, lower triangle only (all the
+            // Cholesky reads). Each row adds over its nonzero columns only (a sole's row has the
+            // base and its leg, the pelvis rows the base's rotation): the sums are those of the
+            // dense loop, which added zeros.
             let mut a = [[0.0f32; NV]; NV];
             let mut b = [0.0f32; NV];
             for r in 0..NF {
-                for i in 0..NV {
+                // Indices clamped to the array (always in range; no panic path on the MCU).
+                let mut nz = [0usize; NV];
+                let mut n = 0;
+                for (i, v) in jac[r].iter().enumerate() {
+                    if *v != 0.0
+                        && let Some(slot) = nz.get_mut(n)
+                    {
+                        *slot = i;
+                        n += 1;
+                    }
+                }
+                let nz = nz.get(..n).unwrap_or(&[]);
+                for (p, &i) in nz.iter().enumerate() {
+                    let i = i.min(NV - 1);
                     let wi = w[r] * jac[r][i];
                     if wi == 0.0 {
                         continue;
                     }
                     b[i] += wi * xd[r];
-                    for j in 0..=i {
+                    for &j in nz.get(..=p).unwrap_or(&[]) {
+                        let j = j.min(NV - 1);
                         a[i][j] += wi * jac[r][j];
                     }
                 }
             }
             for i in 0..NV {
-                for j in 0..i {
-                    a[j][i] = a[i][j];
-                }
                 a[i][i] += st.damping;
             }
             for j in 12..NJ {

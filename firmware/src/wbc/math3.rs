@@ -75,7 +75,7 @@ pub fn rotate_inertia(r: &M3, i: &M3) -> M3 {
 }
 /// Rotation by `angle` about the unit `axis` (Rodrigues).
 pub fn axis_angle(axis: V3, angle: f32) -> M3 {
-    let (s, c) = (libm::sinf(angle), libm::cosf(angle));
+    let (s, c) = crate::num::sin_cos_f32(angle);
     let t = 1.0 - c;
     let [x, y, z] = axis;
     [

@@ -54,6 +54,10 @@ pub struct Model {
     origin: [V3; NJ],
     origin_rot: [M3; NJ],
     axis: [V3; NJ],
+    /// `Some(k)` when joint j's axis is the k-th coordinate axis and its origin has no rotation:
+    /// the kinematics then turns two columns of the parent's rotation (a plane rotation) instead
+    /// of two 3×3 products. `None`: the general path (Rodrigues).
+    plane_axis: [Option<u8>; NJ],
     /// Joint limits (lower, upper) (rad).
     pub limits: [[f32; 2]; NJ],
     mass: [f32; NJ],
@@ -121,6 +125,7 @@ impl Model {
             origin: [ZERO; NJ],
             origin_rot: [IDENTITY; NJ],
             axis: [ZERO; NJ],
+            plane_axis: [None; NJ],
             limits: [[0.0; 2]; NJ],
             mass: [0.0; NJ],
             com: [ZERO; NJ],
@@ -140,6 +145,15 @@ impl Model {
             m.origin[k] = v3_from(&gr::JOINT_ORIGIN_M[k]);
             m.origin_rot[k] = m3_from(&gr::JOINT_ORIGIN_ROT[k]);
             m.axis[k] = v3_from(&gr::JOINT_AXIS[k]);
+            m.plane_axis[k] = if m.origin_rot[k] == IDENTITY {
+                (0..3u8).find(|&c| {
+                    let mut e = ZERO;
+                    e[c as usize] = 1.0;
+                    m.axis[k] == e
+                })
+            } else {
+                None
+            };
             m.limits[k] = [
                 gr::JOINT_LIMITS_RAD[k][0] as f32,
                 gr::JOINT_LIMITS_RAD[k][1] as f32,
@@ -194,11 +208,29 @@ impl Model {
                 Some(i) if i < j => k.body[i],
                 _ => *pelvis,
             };
-            let rot0 = mm(&p.rot, &self.origin_rot[j]);
-            let rot = mm(&rot0, &axis_angle(self.axis[j], q[j]));
+            let (rot, axis_w) = match self.plane_axis[j] {
+                Some(c) => {
+                    // R · Rot_c(q): columns u, v of R turn; the axis is column c.
+                    let c = (c as usize).min(2);
+                    let (u, v) = ((c + 1) % 3, (c + 2) % 3);
+                    let (sn, cs) = crate::num::sin_cos_f32(q[j]);
+                    let mut r = p.rot;
+                    for row in &mut r {
+                        let (a, b) = (row[u], row[v]);
+                        row[u] = a * cs + b * sn;
+                        row[v] = b * cs - a * sn;
+                    }
+                    (r, [r[0][c], r[1][c], r[2][c]])
+                }
+                None => {
+                    let rot0 = mm(&p.rot, &self.origin_rot[j]);
+                    let r = mm(&rot0, &axis_angle(self.axis[j], q[j]));
+                    (r, mv(&r, self.axis[j]))
+                }
+            };
             let pos = add(p.pos, mv(&p.rot, self.origin[j]));
             k.body[j] = Pose { pos, rot };
-            k.axis_w[j] = mv(&rot, self.axis[j]);
+            k.axis_w[j] = axis_w;
             k.com_w[j] = add(pos, mv(&rot, self.com[j]));
             mc = add(mc, scale(self.mass[j], k.com_w[j]));
         }
@@ -259,16 +291,22 @@ impl Model {
     pub fn com_jacobian(&self, k: &Kinematics) -> [[f32; NV]; 3] {
         let mut jac = base_columns(sub(k.com, k.pelvis.pos));
         let inv_m = 1.0 / self.total_mass;
-        for j in 0..NJ {
-            // Mass-weighted COM of the subtree joint j moves.
-            let mut mc = ZERO;
-            let mut m = 0.0;
-            for b in 0..NJ {
-                if self.ancestor[j][b] {
-                    mc = add(mc, scale(self.mass[b], k.com_w[b]));
-                    m += self.mass[b];
-                }
+        // Mass and mass-weighted COM of the subtree each joint moves, accumulated from the leaves
+        // (parents precede children).
+        let mut sub_mc = [ZERO; NJ];
+        let mut sub_m = [0.0f32; NJ];
+        for b in (0..NJ).rev() {
+            sub_mc[b] = add(sub_mc[b], scale(self.mass[b], k.com_w[b]));
+            sub_m[b] += self.mass[b];
+            if let Some(p) = self.parent[b]
+                && p < b
+            {
+                sub_mc[p] = add(sub_mc[p], sub_mc[b]);
+                sub_m[p] += sub_m[b];
             }
+        }
+        for j in 0..NJ {
+            let (mc, m) = (sub_mc[j], sub_m[j]);
             if m > 0.0 {
                 let col = cross(k.axis_w[j], sub(mc, scale(m, k.body[j].pos)));
                 for a in 0..3 {
@@ -408,6 +446,32 @@ mod tests {
             assert!(close(moved.axis_w[j], direct.axis_w[j]));
             for r in 0..3 {
                 assert!(close(moved.body[j].rot[r], direct.body[j].rot[r]));
+            }
+        }
+    }
+
+    /// The plane-rotation path of coordinate-axis joints gives the general (Rodrigues) path's
+    /// kinematics; the robot's joints all take it.
+    #[test]
+    fn plane_rotation_kinematics_match_the_general_path() {
+        let fast = Model::new();
+        assert!(fast.plane_axis.iter().all(|a| a.is_some()));
+        let mut general = fast.clone();
+        general.plane_axis = [None; NJ];
+        let base = Pose {
+            pos: [0.1, -0.2, 0.9],
+            rot: mm(&rot_z(0.4), &axis_angle([1.0, 0.0, 0.0], 0.15)),
+        };
+        for t in 0..20 {
+            let q: [f32; NJ] = core::array::from_fn(|j| 0.3 * libm::sinf(0.7 * (j + 3 * t) as f32));
+            let (a, b) = (fast.kinematics(&base, &q), general.kinematics(&base, &q));
+            let close = |x: V3, y: V3| norm(sub(x, y)) < 2e-6;
+            assert!(close(a.com, b.com));
+            for j in 0..NJ {
+                assert!(close(a.body[j].pos, b.body[j].pos) && close(a.axis_w[j], b.axis_w[j]));
+                for r in 0..3 {
+                    assert!(close(a.body[j].rot[r], b.body[j].rot[r]), "joint {j}");
+                }
             }
         }
     }

@@ -593,6 +593,10 @@ fn run(bless: bool) -> Result<bool, String> {
             r.link.requests, injected, r.stats.rejected, r.wall_s,
             set.len() - mismatches, set.len(), set2.len() - mismatches2, set2.len()
         ));
+        sect.push_str(&stage_table(&[
+            ("M = 1 run", &r.counts),
+            ("M = 2 run", &r2.counts),
+        ]));
         if let Some(reference) = &f64_log {
             let d = host_sim::pil::compare(reference, &r.host.log);
             sect.push_str(&format!(
@@ -790,6 +794,62 @@ fn bench<T: std::io::Read + std::io::Write>(
         return Err(format!("expected a plan result, got kind {:#04x}", r.kind));
     }
     pil::decode_plan_report(&r.payload).map_err(|e| format!("plan result: {e:?}"))
+}
+
+/// The balance tick by controller stage: for each run, the breakdown of its worst tick with a
+/// PR-MPC solve, and per stage the median and the worst over all its ticks.
+fn stage_table(runs: &[(&str, &host_sim::pil::TickCounts)]) -> String {
+    use firmware::controller::{N_STAGES, STAGES};
+    let mut out = String::from(
+        "\nThe 400 Hz balance tick by controller stage (instructions; `Controller::stage_counts`, read from SysTick between the stages; the whole tick also counts the ~10 clock reads):\n\n| stage |",
+    );
+    for (name, _) in runs {
+        out.push_str(&format!(
+            " {name}: worst tick with a solve | {name}: median | {name}: worst |"
+        ));
+    }
+    out.push_str("\n|---|");
+    for _ in runs {
+        out.push_str("---:|---:|---:|");
+    }
+    out.push('\n');
+    let worst: Vec<Option<&host_sim::pil::BalanceCount>> = runs
+        .iter()
+        .map(|(_, c)| {
+            c.balance
+                .iter()
+                .filter(|b| b.planned)
+                .max_by_key(|b| b.instructions)
+        })
+        .collect();
+    for k in 0..=N_STAGES {
+        out.push_str(&format!(
+            "| {} |",
+            STAGES.get(k).copied().unwrap_or("**whole tick**")
+        ));
+        for ((_, c), w) in runs.iter().zip(&worst) {
+            let pick = |b: &host_sim::pil::BalanceCount| {
+                if k < N_STAGES {
+                    b.stages[k]
+                } else {
+                    b.instructions
+                }
+            };
+            let all: Vec<u32> = c
+                .balance
+                .iter()
+                .filter(|b| b.stages.iter().any(|s| *s > 0))
+                .map(pick)
+                .collect();
+            let (med, _, max) = percentiles(&all);
+            out.push_str(&format!(
+                " {} | {med} | {max} |",
+                w.map_or("—".to_string(), |b| pick(b).to_string())
+            ));
+        }
+        out.push('\n');
+    }
+    out
 }
 
 fn f64_outcome_text(o: &Option<host_sim::closed_loop::Outcome>) -> &'static str {
