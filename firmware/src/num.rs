@@ -201,7 +201,7 @@ pub fn cholesky_in_place<T: Real, const N: usize>(a: &mut [[T; N]; N]) -> bool {
 /// rounded true values for |x| ≤ 100 (tested below); libm's for |x| > 8192 and non-finite x.
 pub fn sin_cos_f32(x: f32) -> (f32, f32) {
     let ax = libm::fabsf(x);
-    if !(ax <= 8192.0) {
+    if ax.is_nan() || ax > 8192.0 {
         return (libm::sinf(x), libm::cosf(x));
     }
     const FOUR_OVER_PI: f32 = 1.273_239_5;
