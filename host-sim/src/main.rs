@@ -538,6 +538,7 @@ fn push_command(a: &host_sim::push::PushArgs, out: &std::path::Path) -> ExitCode
         "simulating {:.1} s with the firmware controller behind the HAL (20 kHz physics, 5 kHz servo, 400 Hz balance)...",
         a.start_s + a.after_s
     ));
+    let started = std::time::Instant::now();
     let (cl, o) = match host_sim::push::run_push(a) {
         Ok(r) => r,
         Err(e) => {
@@ -545,6 +546,7 @@ fn push_command(a: &host_sim::push::PushArgs, out: &std::path::Path) -> ExitCode
             return ExitCode::from(2);
         }
     };
+    let run_s = started.elapsed().as_secs_f64();
     say(&host_sim::push::describe(a, &o));
     let swing = cl.swing_report();
     if !swing.is_empty() {
@@ -566,9 +568,17 @@ fn push_command(a: &host_sim::push::PushArgs, out: &std::path::Path) -> ExitCode
         eprintln!("error: {e}");
         return ExitCode::FAILURE;
     }
+    let total_s = started.elapsed().as_secs_f64();
+    let sim_s = a.start_s + a.after_s;
     say(&format!(
         "wrote {0}/run.csv, {0}/com_cop.png|svg, {0}/topdown.png|svg, {0}/animation.html",
         out.display()
+    ));
+    say(&format!(
+        "wall time: closed loop {run_s:.2} s ({:.1}× real time), outputs {:.2} s; {:.1}× real time in all",
+        sim_s / run_s,
+        total_s - run_s,
+        sim_s / total_s
     ));
     if o.recovered {
         ExitCode::SUCCESS

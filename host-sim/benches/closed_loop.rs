@@ -1,0 +1,36 @@
+//! Real-time factor of the closed loop: the demo push (4 s simulated: plant at 20 kHz with its
+//! sensors, the firmware controller's 5 kHz servo and 400 Hz balance ticks behind the HAL), one
+//! thread, without writing outputs (`host-sim push` prints its own figure with them).
+//! `cargo bench -p host-sim --bench closed_loop`; `CLOSED_LOOP_AFTER=0.5 CLOSED_LOOP_REPEATS=1`
+//! makes a short run for an instruction count under callgrind.
+
+use host_sim::push::{PushArgs, run_push};
+use std::time::Instant;
+
+fn main() {
+    let env = |k: &str, d: f64| {
+        std::env::var(k)
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(d)
+    };
+    let a = PushArgs {
+        after_s: env("CLOSED_LOOP_AFTER", PushArgs::default().after_s),
+        ..PushArgs::default()
+    };
+    let repeats = env("CLOSED_LOOP_REPEATS", 3.0) as usize;
+    let sim_s = a.start_s + a.after_s;
+    let mut best: f64 = 0.0;
+    for _ in 0..repeats {
+        let t0 = Instant::now();
+        let (_, o) = run_push(&a).expect("push");
+        let wall = t0.elapsed().as_secs_f64();
+        best = best.max(sim_s / wall);
+        println!(
+            "demo push, {sim_s} s simulated in {wall:.3} s: real-time factor {:.1}× ({})",
+            sim_s / wall,
+            if o.recovered { "recovered" } else { "fell" }
+        );
+    }
+    println!("best real-time factor: {best:.1}× (goal ≥ 10×)");
+}

@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# Instructions per 20 kHz plant step and per simulated second of the closed loop (valgrind
+# callgrind): the speed figures that repeat on a noisy machine. Each is the difference of a long
+# and a short run, so start-up (URDF parsing, tables) cancels.
+# Usage: tests/scripts/sim_icount.sh   (needs valgrind)
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+cargo build -q --release -p host-sim --bench realtime --bench closed_loop
+bench() { ls -t target/release/deps/"$1"-* | grep -v '\.d$' | head -1; }
+count() { valgrind --tool=callgrind --callgrind-out-file=/dev/null "$@" 2>&1 | awk '/Collected/ {print $4}'; }
+plant=$(bench realtime)
+a=$(REALTIME_SECONDS=0.1 REALTIME_REPEATS=1 count "$plant")
+b=$(REALTIME_SECONDS=0.2 REALTIME_REPEATS=1 count "$plant")
+echo "plant: $(( (b - a) / 2000 )) instructions per 20 kHz step (PD stand, 8 contacts, 15 actuators)"
+loop=$(bench closed_loop)
+a=$(CLOSED_LOOP_AFTER=0.5 CLOSED_LOOP_REPEATS=1 count "$loop")
+b=$(CLOSED_LOOP_AFTER=1.5 CLOSED_LOOP_REPEATS=1 count "$loop")
+echo "closed loop: $(( (b - a) / 1000000 )) M instructions per simulated second (demo push, 1.5 s to 2.5 s)"
