@@ -65,14 +65,20 @@ impl HydraulicParams {
 
     /// Cylinder length L(q) (m).
     pub fn length(&self, q: f64) -> f64 {
-        let (a, b) = (self.mount_parent_m, self.mount_child_m);
-        (a * a + b * b - 2.0 * a * b * (self.mount_angle_rad + q).cos()).sqrt()
+        self.linkage((self.mount_angle_rad + q).sin_cos()).0
     }
 
     /// Moment arm r(q) = dL/dq (m).
     pub fn moment_arm(&self, q: f64) -> f64 {
+        self.linkage((self.mount_angle_rad + q).sin_cos()).1
+    }
+
+    /// Cylinder length and moment arm (L, r) (m) at the arms' angle θ₀ + q given by its
+    /// (sin, cos): L = √(a² + b² − 2ab cos), r = ab sin / L.
+    pub fn linkage(&self, (sin, cos): (f64, f64)) -> (f64, f64) {
         let (a, b) = (self.mount_parent_m, self.mount_child_m);
-        a * b * (self.mount_angle_rad + q).sin() / self.length(q)
+        let l = (a * a + b * b - 2.0 * a * b * cos).sqrt();
+        (l, a * b * sin / l)
     }
 
     /// These parameters with the mounting angle chosen for a joint of range `limits`: the arms
@@ -181,13 +187,9 @@ impl Actuator {
                 -kv * xv * root(p.supply_pa - self.p_b),
             )
         };
-        // The linkage (as `HydraulicParams::length` / `moment_arm`), with the angle sum
-        // θ₀ + q from the sines and cosines of both.
+        // The linkage at θ₀ + q, its sine and cosine by the angle sum.
         let (s0, c0) = self.mount_trig;
-        let (sin, cos) = (s0 * cos_q + c0 * sin_q, c0 * cos_q - s0 * sin_q);
-        let (a, b) = (p.mount_parent_m, p.mount_child_m);
-        let length = (a * a + b * b - 2.0 * a * b * cos).sqrt();
-        let r = a * b * sin / length;
+        let (length, r) = p.linkage((s0 * cos_q + c0 * sin_q, c0 * cos_q - s0 * sin_q));
         self.moment_arm_m = r;
         let xd = r * qd;
         let s = length - self.length0_m;

@@ -640,15 +640,21 @@ impl QemuImage {
         std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let socket = dir.join("uart.sock");
-        let (listener, fifos) = match transport {
+        // The host end, before QEMU starts: a listening socket (the UART connects to it) or the
+        // FIFOs (ready as they are).
+        enum HostEnd {
+            Uart(UnixListener),
+            Fifos(FifoLink),
+        }
+        let host_end = match transport {
             Transport::Uart => {
                 let l = UnixListener::bind(&socket)
                     .map_err(|e| format!("{}: {e}", socket.display()))?;
                 l.set_nonblocking(true)
                     .map_err(|e| format!("socket: {e}"))?;
-                (Some(l), None)
+                HostEnd::Uart(l)
             }
-            Transport::Semihosting => (None, Some(FifoLink::create(&dir, stop.clone())?)),
+            Transport::Semihosting => HostEnd::Fifos(FifoLink::create(&dir, stop.clone())?),
         };
         let (machine, cpu) = board.qemu_machine();
         let qemu = qemu_binary();
@@ -668,13 +674,13 @@ impl QemuImage {
             ])
             .args(["-semihosting-config", "enable=on,target=native"])
             .args(["-icount", "shift=0,align=off,sleep=off"]);
-        if listener.is_some() {
-            cmd.arg("-chardev")
+        match host_end {
+            HostEnd::Uart(_) => cmd
+                .arg("-chardev")
                 .arg(format!("socket,id=pil,path={}", socket.display()))
-                .args(["-serial", "chardev:pil"]);
-        } else {
-            cmd.args(["-serial", "null"]);
-        }
+                .args(["-serial", "chardev:pil"]),
+            HostEnd::Fifos(_) => cmd.args(["-serial", "null"]),
+        };
         let child = cmd
             .arg("-kernel")
             .arg(&elf)
@@ -689,9 +695,9 @@ impl QemuImage {
                 )
             })?;
         let mut img = QemuImage { child, dir, stop };
-        let Some(listener) = listener else {
-            let link = fifos.ok_or("no transport")?;
-            return Ok((img, Link::Fifos(link)));
+        let listener = match host_end {
+            HostEnd::Uart(l) => l,
+            HostEnd::Fifos(f) => return Ok((img, Link::Fifos(f))),
         };
         let start = Instant::now();
         let stream = loop {

@@ -582,7 +582,7 @@ impl<P: PlannerFloat> Controller<P> {
         let mut t = clock.now();
         let mut mark = |c: &mut Self, clock: &mut C, stage: usize| {
             let now = clock.now();
-            c.stage_counts[stage] = c.stage_counts[stage].wrapping_add(now.wrapping_sub(t));
+            c.stage_counts[stage] = now.wrapping_sub(t);
             t = now;
         };
         let e = self.estimate();
