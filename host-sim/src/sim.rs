@@ -71,8 +71,11 @@ impl Plant {
     pub fn step_prepared(&mut self, dt: f64, joint_tau: &[f64]) -> bool {
         self.f_ext.copy_from_slice(&self.external);
         self.contacts.apply(&self.ws, &mut self.f_ext);
-        self.tau.fill(0.0);
-        for (t, j) in self.tau.iter_mut().skip(6).zip(joint_tau) {
+        // Plain slices: nalgebra's iterators over a DVector (skip, zip) cost more than the
+        // arithmetic here.
+        let tau = self.tau.as_mut_slice();
+        tau.fill(0.0);
+        for (t, j) in tau.iter_mut().skip(6).zip(joint_tau) {
             *t = *j;
         }
         if !algorithms::aba_prepared(
@@ -82,7 +85,7 @@ impl Plant {
             &self.f_ext,
             &mut self.ws,
             &mut self.acc,
-        ) || !self.acc.iter().all(|a| a.is_finite())
+        ) || !self.acc.as_slice().iter().all(|a| a.is_finite())
         {
             return false;
         }
@@ -93,7 +96,13 @@ impl Plant {
         let lin = nalgebra::Vector3::new(v[3], v[4], v[5]);
         self.state.base_pos += (self.state.base_rot * lin) * dt;
         self.state.base_rot *= nalgebra::UnitQuaternion::from_scaled_axis(w * dt);
-        for (q, qd) in self.state.q.iter_mut().zip(v.iter().skip(6)) {
+        for (q, qd) in self
+            .state
+            .q
+            .as_mut_slice()
+            .iter_mut()
+            .zip(v.as_slice().iter().skip(6))
+        {
             *q += qd * dt;
         }
         self.time_s += dt;

@@ -137,24 +137,35 @@ impl Xform {
         k: usize,
         (s, c): (f64, f64),
     ) -> Matrix6<f64> {
-        let (u, v) = ((k + 1) % 3, (k + 2) % 3);
+        // Each axis its own instance: the rows and columns are constants, so the rotation
+        // unrolls into registers (a run-time index kept it in memory).
         #[inline(always)]
-        fn plane(mut m: [[f64; 3]; 3], u: usize, v: usize, s: f64, c: f64) -> [[f64; 3]; 3] {
-            // M E: columns u, v mix (E[u][u] = E[v][v] = c, E[u][v] = s, E[v][u] = −s).
+        fn plane<const U: usize, const V: usize>(
+            mut m: [[f64; 3]; 3],
+            s: f64,
+            c: f64,
+        ) -> [[f64; 3]; 3] {
+            // M E: columns U, V mix (E[U][U] = E[V][V] = c, E[U][V] = s, E[V][U] = −s).
             for row in &mut m {
-                let (a, b) = (row[u], row[v]);
-                row[u] = a * c - b * s;
-                row[v] = a * s + b * c;
+                let (a, b) = (row[U], row[V]);
+                row[U] = a * c - b * s;
+                row[V] = a * s + b * c;
             }
-            // Eᵀ (M E): rows u, v mix the same way.
+            // Eᵀ (M E): rows U, V mix the same way.
             for col in 0..3 {
-                let (a, b) = (m[u][col], m[v][col]);
-                m[u][col] = a * c - b * s;
-                m[v][col] = a * s + b * c;
+                let (a, b) = (m[U][col], m[V][col]);
+                m[U][col] = a * c - b * s;
+                m[V][col] = a * s + b * c;
             }
             m
         }
-        self.inertia_back_rotated(i, |m| plane(m, u, v, s, c))
+        match k {
+            0 => self.inertia_back_rotated(i, |m| plane::<1, 2>(m, s, c)),
+            1 => self.inertia_back_rotated(i, |m| plane::<2, 0>(m, s, c)),
+            2 => self.inertia_back_rotated(i, |m| plane::<0, 1>(m, s, c)),
+            // Not a coordinate axis: the general product (same result).
+            _ => self.inertia_back(i),
+        }
     }
 
     /// Xᵀ I X given the block rotation M ↦ Eᵀ M E.
