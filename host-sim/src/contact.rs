@@ -12,10 +12,15 @@
 //! figure) gives a foot-rotation damping rate Σbr²/I ≈ 5e4 1/s, beyond 2/dt = 4e4 1/s, and the feet
 //! chatter (measured: corners off the ground on a third of the steps, mm of slip in quiet stance);
 //! 2e3 N·s/m (1.2× critical per corner) is stable and slip-free.
+//!
+//! [`Contacts::apply_implicit`] evaluates the dampers at the end-of-step velocity instead, for
+//! the 10 kHz step: on a sole's roll the four corners' dampers alone reach Σbr²/I ≈ 1.2e4 1/s,
+//! above the 1/dt = 1e4 1/s an explicit 10 kHz step follows without ringing.
 
+use crate::dynamics::Model;
 use crate::dynamics::algorithms::Workspace;
-use crate::dynamics::spatial::{SVec, svec};
-use nalgebra::{Vector2, Vector3};
+use crate::dynamics::spatial::{SVec, skew, svec};
+use nalgebra::{Matrix3, Matrix3x6, Matrix6, Vector2, Vector3};
 use serde::Deserialize;
 
 /// Contact parameters (from the plant configuration).
@@ -69,12 +74,21 @@ pub struct Contacts {
     pub position: Vec<Vector3<f64>>,
     /// Whether each point slid in the last evaluation.
     pub sliding: Vec<bool>,
+    /// The bodies that carry points, each once.
+    bodies: Vec<usize>,
+    /// Per body index: the velocity the dampers see (body coordinates; scratch of
+    /// [`Contacts::apply_implicit`]).
+    damped_vel: Vec<SVec>,
 }
 
 impl Contacts {
     /// Contacts at `points`.
     pub fn new(points: Vec<ContactPoint>, params: ContactParams) -> Contacts {
         let n = points.len();
+        let mut bodies: Vec<usize> = points.iter().map(|p| p.body).collect();
+        bodies.sort_unstable();
+        bodies.dedup();
+        let slots = bodies.last().map_or(0, |b| b + 1);
         Contacts {
             points,
             params,
@@ -82,16 +96,64 @@ impl Contacts {
             force: vec![Vector3::zeros(); n],
             position: vec![Vector3::zeros(); n],
             sliding: vec![false; n],
+            bodies,
+            damped_vel: vec![SVec::zeros(); slots],
         }
     }
 
     /// Evaluates the contact forces for the kinematics in `ws` (transforms and body velocities
     /// current) and adds them to `f_ext` as body-frame wrenches. Updates the anchors.
     pub fn apply(&mut self, ws: &Workspace, f_ext: &mut [SVec]) {
+        for &b in &self.bodies {
+            self.damped_vel[b] = ws.vel[b];
+        }
+        self.evaluate(ws, f_ext);
+    }
+
+    /// [`Contacts::apply`] with the dampers implicit over a step of `dt`: they see each body's
+    /// velocity at the step's end as the dampers alone would leave it on the body's own rigid
+    /// inertia I (`model`), v⁺ = (I + dt B)⁻¹ I v, where B = Σ Jᵀ D J sums the damping
+    /// D = diag(b_t, b_t, b_n) of the body's points below the ground (J: body velocity → point
+    /// velocity). The springs stay explicit. The body's real (articulated) inertia is larger, so
+    /// v⁺ errs toward more damping, and the scheme is first-order consistent like the explicit
+    /// one (v⁺ − v = O(dt)).
+    pub fn apply_implicit(&mut self, ws: &Workspace, f_ext: &mut [SVec], model: &Model, dt: f64) {
+        let p = self.params;
+        let d_world = Matrix3::from_diagonal(&Vector3::new(
+            p.tangential_damping_nspm,
+            p.tangential_damping_nspm,
+            p.normal_damping_nspm,
+        ));
+        for &b in &self.bodies {
+            let x = &ws.x_world[b];
+            let v = ws.vel[b];
+            let d_body = x.e * d_world * x.e.transpose();
+            let mut damping = Matrix6::zeros();
+            for cp in self.points.iter().filter(|cp| cp.body == b) {
+                if (x.e.transpose() * cp.point + x.r).z >= 0.0 {
+                    continue;
+                }
+                let mut j = Matrix3x6::zeros();
+                j.fixed_view_mut::<3, 3>(0, 0)
+                    .copy_from(&(-skew(&cp.point)));
+                j.fixed_view_mut::<3, 3>(0, 3)
+                    .copy_from(&Matrix3::identity());
+                damping += j.transpose() * d_body * j;
+            }
+            let inertia = &model.bodies[b].inertia;
+            self.damped_vel[b] = (inertia + damping * dt)
+                .cholesky()
+                .map_or(v, |c| c.solve(&(inertia * v)));
+        }
+        self.evaluate(ws, f_ext);
+    }
+
+    /// The forces with the dampers at `damped_vel`.
+    fn evaluate(&mut self, ws: &Workspace, f_ext: &mut [SVec]) {
         let p = self.params;
         for (k, cp) in self.points.iter().enumerate() {
             let x = &ws.x_world[cp.body];
-            let v = &ws.vel[cp.body];
+            let v = &self.damped_vel[cp.body];
             let pos = x.e.transpose() * cp.point + x.r;
             let w = Vector3::new(v[0], v[1], v[2]);
             let vb = Vector3::new(v[3], v[4], v[5]) + w.cross(&cp.point);

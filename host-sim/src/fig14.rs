@@ -111,6 +111,8 @@ pub struct Spec {
     pub threads: usize,
     /// Swing durations the controller chooses from per step (s; all 0: the configured swing).
     pub swing_candidates_s: [f64; firmware::controller::SWING_CANDIDATES],
+    /// Physics rate (Hz), [`PushArgs::physics_hz`].
+    pub physics_hz: u64,
 }
 
 impl Spec {
@@ -124,6 +126,7 @@ impl Spec {
             trials: trials(&[1, 2], &[1.00, 1.02, 1.04, 1.06]),
             threads: std::thread::available_parallelism().map_or(2, |n| n.get()),
             swing_candidates_s: [0.0; firmware::controller::SWING_CANDIDATES],
+            physics_hz: crate::sim_hal::PHYSICS_HZ,
         }
     }
 }
@@ -197,6 +200,7 @@ fn recovered(spec: &Spec, mode: &Mode, heading: f64, impulse: f64, trial: Trial)
         plant_mass_scale: trial.mass_scale,
         seed: Some(trial.seed),
         swing_candidates_s: spec.swing_candidates_s,
+        physics_hz: spec.physics_hz,
         ..d
     };
     match run_push(&a) {

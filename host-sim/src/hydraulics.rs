@@ -103,6 +103,9 @@ impl HydraulicParams {
     }
 }
 
+/// Velocity over which the seal's Coulomb friction is smoothed, F_c tanh(ẋ/v₀) (m/s).
+pub const FRICTION_SMOOTHING_MPS: f64 = 1e-3;
+
 /// The state of one actuator.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Actuator {
@@ -147,10 +150,18 @@ impl Actuator {
     /// Advances by `dt` with valve command `u` ∈ [−1, 1] (clamped), joint angle `q` and rate
     /// `qd`; returns the joint torque τ = r(q) F.
     pub fn step(&mut self, p: &HydraulicParams, dt: f64, u: f64, q: f64, qd: f64) -> f64 {
-        self.step_trig(p, dt, u, q.sin_cos(), qd)
+        self.step_trig(p, dt, u, q.sin_cos(), qd, None)
     }
 
     /// [`Actuator::step`] from the joint angle's (sin q, cos q), e.g. those of the kinematics pass.
+    ///
+    /// `joint_inertia`: `None` takes the seal friction explicitly (the reference). `Some(m)`, the
+    /// inertia m (kg·m²) the joint's torque drives, takes it semi-implicitly: the friction
+    /// f(ẋ) = F_c tanh(ẋ/v₀) + b ẋ is scaled by 1/(1 + dt r² f′(ẋ)/m), what implicit Euler gives
+    /// a linear damper of slope f′ on that inertia (so the scaled force never overshoots zero
+    /// velocity in a step, at any dt). Near rest the smoothed Coulomb slope F_c/v₀ = 3e4 N·s/m
+    /// drives a foot at ~1e4 1/s, beyond what an explicit 10 kHz step follows without ringing;
+    /// sliding (|ẋ| ≫ v₀, f′ → b) leaves the force almost unchanged.
     pub fn step_trig(
         &mut self,
         p: &HydraulicParams,
@@ -158,6 +169,7 @@ impl Actuator {
         u: f64,
         (sin_q, cos_q): (f64, f64),
         qd: f64,
+        joint_inertia: Option<f64>,
     ) -> f64 {
         let u = if u.is_finite() {
             u.clamp(-1.0, 1.0)
@@ -202,7 +214,13 @@ impl Actuator {
             .clamp(0.0, max_p);
         self.p_b = (self.p_b + dt * p.bulk_modulus_pa / v_b * (q_b + p.area_rod_m2 * xd + leak))
             .clamp(0.0, max_p);
-        let friction = p.coulomb_friction_n * (xd / 1e-3).tanh() + p.viscous_friction_nspm * xd;
+        let v0 = FRICTION_SMOOTHING_MPS;
+        let t = (xd / v0).tanh();
+        let mut friction = p.coulomb_friction_n * t + p.viscous_friction_nspm * xd;
+        if let Some(m) = joint_inertia.filter(|m| *m > 0.0 && m.is_finite()) {
+            let slope = p.coulomb_friction_n / v0 * (1.0 - t * t) + p.viscous_friction_nspm;
+            friction /= 1.0 + dt * r * r * slope / m;
+        }
         self.force_n = self.p_a * p.area_cap_m2 - self.p_b * p.area_rod_m2 - friction;
         r * self.force_n
     }

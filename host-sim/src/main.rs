@@ -50,6 +50,10 @@ enum SweepKind {
         /// configured swing).
         #[arg(long, num_args = 1..=4)]
         swing_candidates: Vec<f64>,
+        /// Physics rate [Hz] (20000: the reference; 10000 about twice as fast, see `push
+        /// --compare-reference`).
+        #[arg(long, default_value_t = host_sim::sim_hal::PHYSICS_HZ, value_parser = physics_rate)]
+        physics_hz: u64,
         /// Output folder (fig14.md, fig14.csv, fig14.png|svg).
         #[arg(long, default_value = "out/fig14")]
         out: PathBuf,
@@ -282,9 +286,32 @@ struct PushCli {
     /// Plant masses relative to the controller's model.
     #[arg(long, default_value_t = host_sim::push::DEFAULT_PLANT_MASS_SCALE, allow_negative_numbers = true)]
     plant_mass_scale: f64,
+    /// Physics rate [Hz]: 20000 is the reference; 10000 runs the same model at twice the step,
+    /// about twice as fast (compare with --compare-reference). Multiples of 10 kHz that divide
+    /// 1 MHz, up to 200000.
+    #[arg(long, default_value_t = host_sim::sim_hal::PHYSICS_HZ, value_parser = physics_rate)]
+    physics_hz: u64,
+    /// Also run the push at the 20 kHz reference, and there once more with the next sensor-noise
+    /// seed, and print how far the trajectories are apart (the second difference is the closed
+    /// loop's own run-to-run spread, the scale to judge the first by).
+    #[arg(long)]
+    compare_reference: bool,
     /// Output folder (CSV, plots, animation).
     #[arg(long, default_value = "out/push")]
     out: PathBuf,
+}
+
+/// A `--physics-hz` value: one of the scheduler's rates.
+fn physics_rate(s: &str) -> Result<u64, String> {
+    let hz: u64 = s.parse().map_err(|e| format!("{e}"))?;
+    if host_sim::sim_hal::PHYSICS_RATES_HZ.contains(&hz) {
+        Ok(hz)
+    } else {
+        Err(format!(
+            "not one of {:?}",
+            host_sim::sim_hal::PHYSICS_RATES_HZ
+        ))
+    }
 }
 
 #[derive(clap::Args, Debug, Clone)]
@@ -411,7 +438,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Demo { out } => push_command(&host_sim::push::PushArgs::default(), &out),
+        Command::Demo { out } => push_command(&host_sim::push::PushArgs::default(), &out, false),
         Command::Push(p) => {
             let d = host_sim::push::PushArgs::default();
             let a = host_sim::push::PushArgs {
@@ -438,9 +465,10 @@ fn main() -> ExitCode {
                 },
                 plant_mass_scale: p.plant_mass_scale,
                 seed: p.seed,
+                physics_hz: p.physics_hz,
                 ..d
             };
-            push_command(&a, &p.out)
+            push_command(&a, &p.out, p.compare_reference)
         }
         Command::Pil(p) => pil_command(&p),
         Command::Sweep { kind } => sweep_command(kind),
@@ -533,10 +561,11 @@ fn plan_command(
 }
 
 /// Prints a line; a closed stdout (e.g. piped into `head`) is not an error worth a panic.
-fn push_command(a: &host_sim::push::PushArgs, out: &std::path::Path) -> ExitCode {
+fn push_command(a: &host_sim::push::PushArgs, out: &std::path::Path, compare: bool) -> ExitCode {
     say(&format!(
-        "simulating {:.1} s with the firmware controller behind the HAL (20 kHz physics, 5 kHz servo, 400 Hz balance)...",
-        a.start_s + a.after_s
+        "simulating {:.1} s with the firmware controller behind the HAL ({} kHz physics, 5 kHz servo, 400 Hz balance)...",
+        a.start_s + a.after_s,
+        a.physics_hz as f64 / 1000.0
     ));
     let started = std::time::Instant::now();
     let (cl, o) = match host_sim::push::run_push(a) {
@@ -580,11 +609,81 @@ fn push_command(a: &host_sim::push::PushArgs, out: &std::path::Path) -> ExitCode
         total_s - run_s,
         sim_s / total_s
     ));
+    if compare && !print_reference_comparison(a, &cl, &o) {
+        return ExitCode::FAILURE;
+    }
     if o.recovered {
         ExitCode::SUCCESS
     } else {
         ExitCode::FAILURE
     }
+}
+
+/// `push --compare-reference`: the run against the 20 kHz reference and the reference's own
+/// spread; false if a run failed or the outcomes differ.
+fn print_reference_comparison(
+    a: &host_sim::push::PushArgs,
+    cl: &host_sim::closed_loop::ClosedLoop,
+    o: &host_sim::closed_loop::Outcome,
+) -> bool {
+    let c = match host_sim::push::compare_with_reference(a, &cl.log) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return false;
+        }
+    };
+    let kind = |o: &host_sim::closed_loop::Outcome| {
+        format!(
+            "{}, {} step(s)",
+            if o.recovered { "recovered" } else { "fell" },
+            o.steps
+        )
+    };
+    let ref_khz = host_sim::sim_hal::PHYSICS_HZ as f64 / 1000.0;
+    say(&format!(
+        "against the {ref_khz} kHz reference ({}): this run at {} kHz, and for scale the reference with seed {} ({})",
+        kind(&c.reference),
+        a.physics_hz as f64 / 1000.0,
+        c.next_seed_value,
+        kind(&c.next_seed)
+    ));
+    let (r, s) = (&c.rate, &c.seed);
+    for (name, unit, x, y) in [
+        ("COM position", "mm", 1e3 * r.com_m, 1e3 * s.com_m),
+        (
+            "COM velocity",
+            "mm/s",
+            1e3 * r.com_vel_mps,
+            1e3 * s.com_vel_mps,
+        ),
+        ("pelvis position", "mm", 1e3 * r.pelvis_m, 1e3 * s.pelvis_m),
+        ("pelvis tilt", "mrad", 1e3 * r.tilt_rad, 1e3 * s.tilt_rad),
+        (
+            "foot normal forces (RMS)",
+            "N",
+            r.foot_fz_rms_n,
+            s.foot_fz_rms_n,
+        ),
+        (
+            "touchdown times",
+            "ms",
+            1e3 * r.touchdown_s,
+            1e3 * s.touchdown_s,
+        ),
+    ] {
+        say(&format!(
+            "  {name:<26} max |Δ| {x:8.2} {unit:<5} (next seed {y:8.2} {unit})"
+        ));
+    }
+    let same = o.recovered == c.reference.recovered && o.steps == c.reference.steps;
+    say(&format!(
+        "  outcome: {} ({} here, {} at the reference)",
+        if same { "identical" } else { "DIFFERENT" },
+        kind(o),
+        kind(&c.reference)
+    ));
+    same
 }
 
 fn pil_command(p: &PilCli) -> ExitCode {
@@ -727,37 +826,40 @@ fn pil_command(p: &PilCli) -> ExitCode {
 }
 
 fn sweep_command(kind: SweepKind) -> ExitCode {
-    let (impulses, seeds, mass_scales, directions, threads, swing_candidates, out) = match kind {
-        SweepKind::Fig14 {
-            impulses,
-            seeds,
-            mass_scales,
-            directions,
-            threads,
-            swing_candidates,
-            out,
-        } => (
-            impulses,
-            seeds,
-            mass_scales,
-            directions,
-            threads,
-            swing_candidates,
-            out,
-        ),
-        SweepKind::Fig12 {
-            velocities,
-            forces,
-            threads,
-            out,
-        } => return fig12_command(&velocities, &forces, threads, &out),
-        SweepKind::PhasePlane {
-            impulses,
-            durations,
-            threads,
-            out,
-        } => return phase_plane_command(&impulses, &durations, threads, &out),
-    };
+    let (impulses, seeds, mass_scales, directions, threads, swing_candidates, physics_hz, out) =
+        match kind {
+            SweepKind::Fig14 {
+                impulses,
+                seeds,
+                mass_scales,
+                directions,
+                threads,
+                swing_candidates,
+                physics_hz,
+                out,
+            } => (
+                impulses,
+                seeds,
+                mass_scales,
+                directions,
+                threads,
+                swing_candidates,
+                physics_hz,
+                out,
+            ),
+            SweepKind::Fig12 {
+                velocities,
+                forces,
+                threads,
+                out,
+            } => return fig12_command(&velocities, &forces, threads, &out),
+            SweepKind::PhasePlane {
+                impulses,
+                durations,
+                threads,
+                out,
+            } => return phase_plane_command(&impulses, &durations, threads, &out),
+        };
     let [first, last, step] = [impulses[0], impulses[1], impulses[2]];
     if !(first.is_finite() && last >= first && step > 0.0 && first >= 0.0) {
         eprintln!("error: --impulses {first} {last} {step}: need 0 <= FIRST <= LAST and STEP > 0");
@@ -797,9 +899,11 @@ fn sweep_command(kind: SweepKind) -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    spec.physics_hz = physics_hz;
     let total = spec.modes.len() * spec.directions.len() * spec.impulses.len() * spec.trials.len();
     say(&format!(
-        "fig14: {total} closed-loop pushes of 6 s on {} threads...",
+        "fig14: {total} closed-loop pushes of 6 s at {} kHz physics on {} threads...",
+        physics_hz as f64 / 1000.0,
         spec.threads
     ));
     let f = host_sim::fig14::run(&spec, &progress_line(std::time::Instant::now()));

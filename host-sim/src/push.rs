@@ -1,10 +1,11 @@
 //! Closed-loop pushes on the simulated robot: one push with its outputs (`host-sim push`,
 //! `host-sim demo`). The sweep over many of them is [`crate::fig14`].
 
-use crate::closed_loop::{ClosedLoop, Outcome, PushSpec};
+use crate::closed_loop::{ClosedLoop, Outcome, PushSpec, Sample};
 use crate::config::PlantConfig;
 use crate::dynamics::PRIMUS_URDF;
 use firmware::controller::Tuning;
+use firmware::stepping::StepPhase;
 use std::path::Path;
 
 /// The demo's push (N·s): from behind at the pelvis over 0.1 s, beyond what the robot holds
@@ -43,6 +44,9 @@ pub struct PushArgs {
     pub plant_mass_scale: f64,
     /// Sensor-noise seed (None: the one in `plant.toml`).
     pub seed: Option<u64>,
+    /// Physics rate (Hz), one of [`crate::sim_hal::PHYSICS_RATES_HZ`]; the reference is
+    /// [`crate::sim_hal::PHYSICS_HZ`].
+    pub physics_hz: u64,
 }
 
 impl Default for PushArgs {
@@ -59,6 +63,7 @@ impl Default for PushArgs {
             replan_every_ticks: Tuning::default().replan_every_ticks,
             plant_mass_scale: DEFAULT_PLANT_MASS_SCALE,
             seed: None,
+            physics_hz: crate::sim_hal::PHYSICS_HZ,
         }
     }
 }
@@ -126,9 +131,7 @@ pub fn setup_push(a: &PushArgs) -> Result<(ClosedLoop, f64), String> {
         }
     }
     let mut cfg = PlantConfig::checked_in()?;
-    if let Some(seed) = a.seed {
-        cfg.sensors.seed = seed;
-    }
+    cfg.sensors.seed = seed_of(a, &cfg);
     let tuning = Tuning {
         max_steps: a.max_steps,
         lookahead: a.lookahead,
@@ -146,7 +149,8 @@ pub fn setup_push(a: &PushArgs) -> Result<(ClosedLoop, f64), String> {
     } else {
         Vec::new()
     };
-    let cl = ClosedLoop::new(PRIMUS_URDF, &cfg, tuning, a.plant_mass_scale, &pushes)?;
+    let mut cl = ClosedLoop::new(PRIMUS_URDF, &cfg, tuning, a.plant_mass_scale, &pushes)?;
+    cl.hal.set_physics_hz(a.physics_hz)?;
     Ok((cl, a.start_s + a.after_s))
 }
 
@@ -180,4 +184,114 @@ pub fn describe(a: &PushArgs, o: &Outcome) -> String {
         o.end_com_speed,
         o.com_travel
     )
+}
+
+/// The sensor-noise seed of a push: its own, else the plant configuration's.
+fn seed_of(a: &PushArgs, cfg: &PlantConfig) -> u64 {
+    a.seed.unwrap_or(cfg.sensors.seed)
+}
+
+/// How far two closed-loop runs of the same push are apart. Both are logged at 400 Hz from the
+/// same start, so their k-th samples are the same instant; differences are Euclidean norms.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunDifference {
+    /// Largest COM position difference (m).
+    pub com_m: f64,
+    /// Largest COM velocity difference (m/s).
+    pub com_vel_mps: f64,
+    /// Largest pelvis position difference (m).
+    pub pelvis_m: f64,
+    /// Largest pelvis tilt difference (pitch, roll) (rad).
+    pub tilt_rad: f64,
+    /// RMS difference of the two feet's normal forces over the run (N).
+    pub foot_fz_rms_n: f64,
+    /// Largest difference between the k-th touchdowns of the two runs (s); NaN if they took a
+    /// different number of steps.
+    pub touchdown_s: f64,
+}
+
+fn dist<const N: usize>(a: &[f64; N], b: &[f64; N]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// Times of the touchdowns (swing → touch) in a log (s).
+pub fn touchdown_times(log: &[Sample]) -> Vec<f64> {
+    log.windows(2)
+        .filter(|w| {
+            w[0].telemetry.phase == StepPhase::Swing && w[1].telemetry.phase == StepPhase::Touch
+        })
+        .map(|w| w[1].t)
+        .collect()
+}
+
+/// [`RunDifference`] of two logs of the same push (compared over the shorter one).
+pub fn run_difference(a: &[Sample], b: &[Sample]) -> RunDifference {
+    let max = |f: &dyn Fn(&Sample, &Sample) -> f64| {
+        a.iter().zip(b).map(|(x, y)| f(x, y)).fold(0.0, f64::max)
+    };
+    let n = a.len().min(b.len()).max(1) as f64;
+    let fz2: f64 = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| dist(&x.foot_fz, &y.foot_fz).powi(2))
+        .sum();
+    let (ta, tb) = (touchdown_times(a), touchdown_times(b));
+    RunDifference {
+        com_m: max(&|x, y| dist(&x.com, &y.com)),
+        com_vel_mps: max(&|x, y| dist(&x.com_vel, &y.com_vel)),
+        pelvis_m: max(&|x, y| dist(&x.pelvis, &y.pelvis)),
+        tilt_rad: max(&|x, y| dist(&x.pelvis_tilt, &y.pelvis_tilt)),
+        foot_fz_rms_n: (fz2 / n).sqrt(),
+        touchdown_s: if ta.len() == tb.len() {
+            ta.iter()
+                .zip(&tb)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max)
+        } else {
+            f64::NAN
+        },
+    }
+}
+
+/// A push at a physics rate against the same push at the reference rate
+/// ([`crate::sim_hal::PHYSICS_HZ`]), with the closed loop's own spread for scale: the reference
+/// again with the next sensor-noise seed.
+#[derive(Debug, Clone)]
+pub struct ReferenceComparison {
+    /// The reference run's outcome.
+    pub reference: Outcome,
+    /// The reference with the next seed: its outcome.
+    pub next_seed: Outcome,
+    /// That seed.
+    pub next_seed_value: u64,
+    /// The run at `a.physics_hz` against the reference.
+    pub rate: RunDifference,
+    /// The next-seed run against the reference.
+    pub seed: RunDifference,
+}
+
+/// Runs `a` at the reference rate, and there with the next seed, and compares `run` (the log of
+/// `a` at its own rate) with both.
+pub fn compare_with_reference(a: &PushArgs, run: &[Sample]) -> Result<ReferenceComparison, String> {
+    let reference_args = PushArgs {
+        physics_hz: crate::sim_hal::PHYSICS_HZ,
+        ..*a
+    };
+    let (reference, ref_outcome) = run_push(&reference_args)?;
+    let next_seed_value = seed_of(a, &PlantConfig::checked_in()?).wrapping_add(1);
+    let (other, next_seed) = run_push(&PushArgs {
+        seed: Some(next_seed_value),
+        ..reference_args
+    })?;
+    Ok(ReferenceComparison {
+        reference: ref_outcome,
+        next_seed,
+        next_seed_value,
+        rate: run_difference(run, &reference.log),
+        seed: run_difference(&other.log, &reference.log),
+    })
 }

@@ -14,6 +14,33 @@ use nalgebra::Vector3;
 /// per N of force error).
 pub const PD_STAND_GAINS: (f64, f64, f64) = (3000.0, 30.0, 2e-4);
 
+/// How [`Robot::step`] integrates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Integrator {
+    /// Every force explicit, semi-implicit Euler on the rigid bodies: the reference, run at
+    /// 20 kHz.
+    Explicit,
+    /// The two stiff dampings implicit, everything else as [`Integrator::Explicit`]: the
+    /// actuators' seal friction against each joint's articulated inertia of the last step
+    /// ([`crate::hydraulics::Actuator::step_trig`]) and the contact dampers against each foot's
+    /// inertia ([`crate::contact::Contacts::apply_implicit`]). On a sole's roll they reach
+    /// ~1.6e4 and ~1.2e4 1/s, beyond the 1/dt an explicit 10 kHz step follows: there the
+    /// contact forces ring at 5 kHz and the corners stick-slip.
+    SemiImplicit,
+}
+
+impl Integrator {
+    /// The integrator a physics rate runs: the reference at 20 kHz and above, the semi-implicit
+    /// friction below.
+    pub fn for_rate_hz(hz: u64) -> Integrator {
+        if hz >= 20_000 {
+            Integrator::Explicit
+        } else {
+            Integrator::SemiImplicit
+        }
+    }
+}
+
 /// An external push: a constant force at a point of a body over an interval.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Push {
@@ -45,6 +72,7 @@ pub struct Robot {
     pub pushes: Vec<Push>,
     /// Impulse applied by the pushes so far, world frame (N·s).
     pub applied_impulse_ns: Vector3<f64>,
+    integrator: Integrator,
     tau: Vec<f64>,
 }
 
@@ -109,6 +137,7 @@ impl Robot {
             foot_points: [left, right],
             pushes: Vec::new(),
             applied_impulse_ns: Vector3::zeros(),
+            integrator: Integrator::Explicit,
             tau: vec![0.0; n],
         })
     }
@@ -135,7 +164,9 @@ impl Robot {
             }
         }
         let s = &self.plant.state;
-        let trig = &self.plant.ws.joint_trig;
+        let ws = &self.plant.ws;
+        let trig = &ws.joint_trig;
+        let implicit = self.integrator == Integrator::SemiImplicit;
         for (j, ((a, p), t)) in self
             .actuators
             .iter_mut()
@@ -144,9 +175,21 @@ impl Robot {
             .enumerate()
         {
             let u = valve.get(j).copied().unwrap_or(0.0);
-            *t = a.step_trig(p, dt, u, trig[j + 1], s.v[6 + j]);
+            let inertia = implicit.then(|| ws.joint_inertia(j + 1));
+            *t = a.step_trig(p, dt, u, trig[j + 1], s.v[6 + j], inertia);
         }
         self.plant.step_prepared(dt, &self.tau)
+    }
+
+    /// How a step integrates (from [`Robot::new`]: the reference, [`Integrator::Explicit`]).
+    pub fn integrator(&self) -> Integrator {
+        self.integrator
+    }
+
+    /// Sets how a step integrates.
+    pub fn set_integrator(&mut self, i: Integrator) {
+        self.integrator = i;
+        self.plant.implicit_contact_damping = i == Integrator::SemiImplicit;
     }
 
     /// Adds a push given by link name (world-frame force).

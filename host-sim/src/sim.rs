@@ -27,6 +27,9 @@ pub struct Plant {
     acc: DVector<f64>,
     /// Simulated time (s).
     pub time_s: f64,
+    /// The contact dampers implicit ([`Contacts::apply_implicit`]) instead of explicit (the
+    /// reference).
+    pub implicit_contact_damping: bool,
 }
 
 impl Plant {
@@ -44,6 +47,7 @@ impl Plant {
             tau: DVector::zeros(nv),
             acc: DVector::zeros(nv),
             time_s: 0.0,
+            implicit_contact_damping: false,
         }
     }
 
@@ -70,7 +74,12 @@ impl Plant {
     /// caller needed them first (pushes, the actuators' linkages).
     pub fn step_prepared(&mut self, dt: f64, joint_tau: &[f64]) -> bool {
         self.f_ext.copy_from_slice(&self.external);
-        self.contacts.apply(&self.ws, &mut self.f_ext);
+        if self.implicit_contact_damping {
+            self.contacts
+                .apply_implicit(&self.ws, &mut self.f_ext, &self.model, dt);
+        } else {
+            self.contacts.apply(&self.ws, &mut self.f_ext);
+        }
         // Plain slices: nalgebra's iterators over a DVector (skip, zip) cost more than the
         // arithmetic here.
         let tau = self.tau.as_mut_slice();

@@ -3,6 +3,12 @@
 //! scheduler that runs physics at 20 kHz, a 5 kHz joint-servo tick and a 400 Hz balance tick as
 //! on the robot.
 //!
+//! Physics rate: 20 kHz ([`PHYSICS_HZ`]) is the reference every fidelity figure is checked at.
+//! [`SimHal::set_physics_hz`] selects another of [`PHYSICS_RATES_HZ`], e.g. 10 kHz: the same
+//! model at twice the step, with the actuators' seal friction and the contact dampers taken
+//! implicitly ([`crate::robot::Integrator::SemiImplicit`]; explicit, they ring at 5 kHz there),
+//! validated against 20 kHz by `host-sim push --compare-reference` and `tests/physics_rate.rs`.
+//!
 //! Timing: every physics step samples the sensors; `SensorSource::read` delivers the newest frame
 //! that is `delay_s` old (default one balance tick); `LoadSource::read_loads` the newest raw loads
 //! without that delay (the load loop runs next to the joint; 1 count = 1 N); a valve command takes
@@ -16,8 +22,12 @@ use hal::sensors::{LoadFrame, LoadSource, SensorFrame, SensorSource};
 use hal::valves::{VALVE_FULL_SCALE, ValveCommand, ValveSink};
 use hal::{ErrorKind, ErrorType};
 
-/// Physics rate (Hz).
+/// The reference physics rate (Hz).
 pub const PHYSICS_HZ: u64 = 20_000;
+/// Physics rates the scheduler runs (Hz): multiples of 10 kHz, so that every 5 kHz servo and
+/// 400 Hz balance tick falls on a physics step, and divisors of 1 MHz, so that a step is a whole
+/// number of µs.
+pub const PHYSICS_RATES_HZ: [u64; 6] = [10_000, 20_000, 40_000, 50_000, 100_000, 200_000];
 /// Joint-servo rate (Hz).
 pub const SERVO_HZ: u64 = 5_000;
 /// Balance-loop rate (Hz).
@@ -53,6 +63,8 @@ pub struct SimHal {
     load_seq: u32,
     last_load_seq: Option<u32>,
     step: u64,
+    /// Physics rate (Hz), one of [`PHYSICS_RATES_HZ`].
+    physics_hz: u64,
 }
 
 impl SimHal {
@@ -76,7 +88,30 @@ impl SimHal {
             load_seq: 0,
             last_load_seq: None,
             step: 0,
+            physics_hz: PHYSICS_HZ,
         })
+    }
+
+    /// Selects the physics rate (Hz) before the first step; an error names a rate that is not
+    /// one of [`PHYSICS_RATES_HZ`] or a simulation already under way.
+    pub fn set_physics_hz(&mut self, hz: u64) -> Result<(), String> {
+        if !PHYSICS_RATES_HZ.contains(&hz) {
+            return Err(format!(
+                "physics rate {hz} Hz is not one of {PHYSICS_RATES_HZ:?} (multiples of 10 kHz that divide 1 MHz)"
+            ));
+        }
+        if self.step != 0 {
+            return Err("the physics rate is chosen before the first step".into());
+        }
+        self.physics_hz = hz;
+        self.robot
+            .set_integrator(crate::robot::Integrator::for_rate_hz(hz));
+        Ok(())
+    }
+
+    /// The physics rate (Hz).
+    pub fn physics_hz(&self) -> u64 {
+        self.physics_hz
     }
 
     /// Model joint index of HAL joint `k`.
@@ -86,12 +121,12 @@ impl SimHal {
 
     /// Simulated time in µs.
     fn now_us(&self) -> u64 {
-        self.step * (1_000_000 / PHYSICS_HZ)
+        self.step * (1_000_000 / self.physics_hz)
     }
 
     /// One physics step with the valve commands due by now; samples the sensors.
     pub fn physics_step(&mut self) -> Result<(), String> {
-        let dt = 1.0 / PHYSICS_HZ as f64;
+        let dt = 1.0 / self.physics_hz as f64;
         let now = self.now_us();
         while let Some(&(due, counts)) = self.pending.front() {
             if due > now {
@@ -117,7 +152,7 @@ impl SimHal {
         Ok(())
     }
 
-    /// Runs for `seconds` of simulated time: physics at 20 kHz, `servo` at 5 kHz and `balance`
+    /// Runs for `seconds` of simulated time: physics at its rate, `servo` at 5 kHz and `balance`
     /// at 400 Hz, each called with the HAL between physics steps (balance first when both fall
     /// due), as the robot's computers would see it.
     pub fn run(
@@ -147,12 +182,13 @@ impl SimHal {
         mut servo: impl FnMut(&mut SimHal) -> Result<(), String>,
         mut balance: impl FnMut(&mut SimHal) -> Result<(), String>,
     ) -> Result<(), String> {
-        let steps = (seconds * PHYSICS_HZ as f64).round() as u64;
+        let hz = self.physics_hz;
+        let steps = (seconds * hz as f64).round() as u64;
         for _ in 0..steps {
-            if self.step.is_multiple_of(PHYSICS_HZ / BALANCE_HZ) {
+            if self.step.is_multiple_of(hz / BALANCE_HZ) {
                 balance(self)?;
             }
-            if self.step.is_multiple_of(PHYSICS_HZ / SERVO_HZ) {
+            if self.step.is_multiple_of(hz / SERVO_HZ) {
                 servo(self)?;
             }
             self.physics_step()?;
@@ -170,7 +206,7 @@ impl Clock for SimHal {
     const TICKS_PER_SECOND: u64 = 1_000_000;
     fn now(&mut self) -> Instant {
         Instant {
-            ticks: self.step * (1_000_000 / PHYSICS_HZ),
+            ticks: self.now_us(),
         }
     }
 }
@@ -181,7 +217,7 @@ impl SensorSource for SimHal {
             Some(f) if Some(f.seq) != self.last_read_seq => {
                 *frame = f;
                 frame.stamp = Instant {
-                    ticks: self.step * (1_000_000 / PHYSICS_HZ),
+                    ticks: self.now_us(),
                 };
                 self.last_read_seq = Some(f.seq);
                 Ok(())
