@@ -2,7 +2,8 @@
 //! sensors, the firmware controller's 5 kHz servo and 400 Hz balance ticks behind the HAL), one
 //! thread, without writing outputs (`host-sim push` prints its own figure with them).
 //! `cargo bench -p host-sim --bench closed_loop`; `CLOSED_LOOP_AFTER=0.5 CLOSED_LOOP_REPEATS=1`
-//! makes a short run for an instruction count under callgrind.
+//! makes a short run for an instruction count under callgrind; `CLOSED_LOOP_HZ=10000` runs the
+//! plant at 10 kHz (semi-implicit, `host-sim push --physics-hz`).
 
 use host_sim::push::{PushArgs, run_push};
 use std::time::Instant;
@@ -16,6 +17,7 @@ fn main() {
     };
     let a = PushArgs {
         after_s: env("CLOSED_LOOP_AFTER", PushArgs::default().after_s),
+        physics_hz: env("CLOSED_LOOP_HZ", host_sim::sim_hal::PHYSICS_HZ as f64) as u64,
         ..PushArgs::default()
     };
     let repeats = env("CLOSED_LOOP_REPEATS", 3.0) as usize;
@@ -27,7 +29,8 @@ fn main() {
         let wall = t0.elapsed().as_secs_f64();
         best = best.max(sim_s / wall);
         println!(
-            "demo push, {sim_s} s simulated in {wall:.3} s: real-time factor {:.1}× ({})",
+            "demo push at {} kHz physics, {sim_s} s simulated in {wall:.3} s: real-time factor {:.1}× ({})",
+            a.physics_hz as f64 / 1000.0,
             sim_s / wall,
             if o.recovered { "recovered" } else { "fell" }
         );

@@ -3,11 +3,12 @@
 //! under the joint PD of the plant-validation test.
 //! `cargo bench -p host-sim --bench realtime`; `REALTIME_SECONDS=0.05 REALTIME_REPEATS=1` makes a
 //! short run for an instruction count (`valgrind --tool=callgrind`), the figure to compare on a
-//! noisy machine.
+//! noisy machine; `REALTIME_HZ=10000` steps at 10 kHz with the semi-implicit integrator
+//! (`host-sim push --physics-hz`).
 
 use host_sim::config::PlantConfig;
 use host_sim::dynamics::PRIMUS_URDF;
-use host_sim::robot::Robot;
+use host_sim::robot::{Integrator, Robot};
 use std::time::Instant;
 
 fn main() {
@@ -20,12 +21,14 @@ fn main() {
     };
     let sim_s = env("REALTIME_SECONDS", 5.0);
     let repeats = env("REALTIME_REPEATS", 3.0) as usize;
+    let hz = env("REALTIME_HZ", host_sim::sim_hal::PHYSICS_HZ as f64) as u64;
     let mut best: f64 = 0.0;
     for _ in 0..repeats {
         let mut robot = Robot::new(PRIMUS_URDF, &cfg).expect("robot");
+        robot.set_integrator(Integrator::for_rate_hz(hz));
         let q0 = robot.nominal(&cfg);
         let n = q0.len();
-        let dt = 5e-5;
+        let dt = 1.0 / hz as f64;
         let mut valve = vec![0.0; n];
         let t0 = Instant::now();
         for _ in 0..(sim_s / dt) as usize {
@@ -35,7 +38,8 @@ fn main() {
         let wall = t0.elapsed().as_secs_f64();
         best = best.max(sim_s / wall);
         println!(
-            "simulated {sim_s} s at 20 kHz in {wall:.3} s: real-time factor {:.1}× ({:.2} µs per physics step)",
+            "simulated {sim_s} s at {} kHz in {wall:.3} s: real-time factor {:.1}× ({:.2} µs per physics step)",
+            hz as f64 / 1000.0,
             sim_s / wall,
             wall / (sim_s / dt) * 1e6
         );

@@ -154,16 +154,25 @@ pub fn setup_push(a: &PushArgs) -> Result<(ClosedLoop, f64), String> {
     Ok((cl, a.start_s + a.after_s))
 }
 
-/// Writes `run.csv`, `com_cop.{png,svg}`, `topdown.{png,svg}` and `animation.html` into `dir`.
+/// Writes `run.csv`, `com_cop.{png,svg}`, `topdown.{png,svg}` and `animation.html` into `dir`,
+/// the three kinds at once on their own threads (the CSV's number formatting and the plots'
+/// rasterising each take about as long).
 pub fn write_outputs(cl: &ClosedLoop, dir: &Path) -> Result<(), String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let log = cl.to_log();
-    std::fs::write(dir.join("run.csv"), log.csv())
-        .map_err(|e| format!("{}: {e}", dir.display()))?;
-    crate::plot::write_run_plots(dir, &log)?;
-    std::fs::write(dir.join("animation.html"), crate::animation::html(&log))
-        .map_err(|e| format!("{}: {e}", dir.display()))?;
-    Ok(())
+    let write = |name: &str, text: String| {
+        std::fs::write(dir.join(name), text).map_err(|e| format!("{}: {e}", dir.display()))
+    };
+    std::thread::scope(|s| {
+        let csv = s.spawn(|| write("run.csv", log.csv()));
+        let animation = s.spawn(|| write("animation.html", crate::animation::html(&log)));
+        let plots = crate::plot::write_run_plots(dir, &log);
+        let join = |h: std::thread::ScopedJoinHandle<'_, Result<(), String>>| {
+            h.join()
+                .unwrap_or_else(|_| Err("an output thread panicked".into()))
+        };
+        join(csv).and(join(animation)).and(plots)
+    })
 }
 
 /// A one-line description of an outcome.

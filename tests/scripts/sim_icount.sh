@@ -11,8 +11,14 @@ count() { valgrind --tool=callgrind --callgrind-out-file=/dev/null "$@" 2>&1 | a
 plant=$(bench realtime)
 a=$(REALTIME_SECONDS=0.1 REALTIME_REPEATS=1 count "$plant")
 b=$(REALTIME_SECONDS=0.2 REALTIME_REPEATS=1 count "$plant")
-echo "plant: $(( (b - a) / 2000 )) instructions per 20 kHz step (PD stand, 8 contacts, 15 actuators)"
+echo "plant: $(( (b - a) / 2000 )) instructions per 20 kHz step (PD stand, 8 contacts, 15 actuators), $(( (b - a) / 100000 )) M per simulated second"
+a=$(REALTIME_HZ=10000 REALTIME_SECONDS=0.1 REALTIME_REPEATS=1 count "$plant")
+b=$(REALTIME_HZ=10000 REALTIME_SECONDS=0.2 REALTIME_REPEATS=1 count "$plant")
+echo "plant at 10 kHz (semi-implicit): $(( (b - a) / 1000 )) instructions per step, $(( (b - a) / 100000 )) M per simulated second"
 loop=$(bench closed_loop)
 a=$(CLOSED_LOOP_AFTER=0.5 CLOSED_LOOP_REPEATS=1 count "$loop")
 b=$(CLOSED_LOOP_AFTER=1.5 CLOSED_LOOP_REPEATS=1 count "$loop")
 echo "closed loop: $(( (b - a) / 1000000 )) M instructions per simulated second (demo push, 1.5 s to 2.5 s)"
+a=$(CLOSED_LOOP_HZ=10000 CLOSED_LOOP_AFTER=0.5 CLOSED_LOOP_REPEATS=1 count "$loop")
+b=$(CLOSED_LOOP_HZ=10000 CLOSED_LOOP_AFTER=1.5 CLOSED_LOOP_REPEATS=1 count "$loop")
+echo "closed loop at 10 kHz physics: $(( (b - a) / 1000000 )) M instructions per simulated second"
