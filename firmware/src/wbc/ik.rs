@@ -8,11 +8,14 @@
 //! between the feet). A small weight keeps the torso joints near zero ("torso vertical").
 
 use super::math3::*;
-use super::model::{Kinematics, Model, NJ, NV, Pose};
+use super::model::{Kinematics, Model, NJ, NV, Pose, Rows3};
 use hal::Side;
 
 /// Feature rows.
-pub const NF: usize = 18;
+pub const NF: usize = 3 * NFEAT;
+/// Features of three rows each: left sole position and orientation, right sole position and
+/// orientation, COM position, pelvis orientation.
+pub const NFEAT: usize = 6;
 
 /// What the IK tracks this tick (world frame).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -114,9 +117,17 @@ impl Ik {
         let passes = st.passes.clamp(1, 4);
         let mut ok = true;
         let mut qd_total = [0.0f32; NJ];
+        // Work arrays, set up once per tick: `features` and the normal equations overwrite what
+        // they read in every pass.
+        let mut jac = [[[0.0f32; NV]; 3]; NFEAT];
+        let mut xd = [0.0f32; NF];
+        let mut a = [[0.0f32; NV]; NV];
+        let mut nz = [0usize; NV];
+        // Weights per feature row: sole position, sole orientation (× 2 soles), COM, pelvis.
+        let w: [f32; NFEAT] = [0, 1, 0, 1, 2, 3].map(|k| st.weights[k]);
         for pass in 0..passes {
             let kin = model.kinematics(&self.pelvis, &self.q);
-            let (jac, mut xd) = features(model, &kin, target, st.feature_gain);
+            features(model, &kin, target, st.feature_gain, &mut jac, &mut xd);
             if pass > 0 {
                 // Later passes only remove the remaining error (no feed-forward again).
                 for s in 0..2 {
@@ -128,37 +139,38 @@ impl Ik {
                     xd[12 + a] -= target.com_vel[a];
                 }
             }
-            // Weights per feature row: sole position, sole orientation (× 2 soles), COM, pelvis.
-            let w: [f32; NF] = core::array::from_fn(|r| st.weights[[0, 1, 0, 1, 2, 3][r / 3]]);
             // Normal equations (JᵀWJ + λI + torso) ν = JᵀW ẋ, lower triangle only (all the
             // Cholesky reads). Each row adds over its nonzero columns only (a sole's row has the
             // base and its leg, the pelvis rows the base's rotation): the sums are those of the
             // dense loop, which added zeros.
-            let mut a = [[0.0f32; NV]; NV];
+            for (i, row) in a.iter_mut().enumerate() {
+                row.iter_mut().take(i + 1).for_each(|v| *v = 0.0);
+            }
             let mut b = [0.0f32; NV];
-            for r in 0..NF {
-                // Indices clamped to the array (always in range; no panic path on the MCU).
-                let mut nz = [0usize; NV];
-                let mut n = 0;
-                for (i, v) in jac[r].iter().enumerate() {
-                    if *v != 0.0
-                        && let Some(slot) = nz.get_mut(n)
-                    {
-                        *slot = i;
-                        n += 1;
+            for ((block, &wr), xd3) in jac.iter().zip(w.iter()).zip(xd.chunks_exact(3)) {
+                for (row, &x) in block.iter().zip(xd3) {
+                    // Indices clamped to the array (always in range; no panic path on the MCU).
+                    let mut n = 0;
+                    for (i, v) in row.iter().enumerate() {
+                        if *v != 0.0
+                            && let Some(slot) = nz.get_mut(n)
+                        {
+                            *slot = i;
+                            n += 1;
+                        }
                     }
-                }
-                let nz = nz.get(..n).unwrap_or(&[]);
-                for (p, &i) in nz.iter().enumerate() {
-                    let i = i.min(NV - 1);
-                    let wi = w[r] * jac[r][i];
-                    if wi == 0.0 {
-                        continue;
-                    }
-                    b[i] += wi * xd[r];
-                    for &j in nz.get(..=p).unwrap_or(&[]) {
-                        let j = j.min(NV - 1);
-                        a[i][j] += wi * jac[r][j];
+                    let nz = nz.get(..n).unwrap_or(&[]);
+                    for (p, &i) in nz.iter().enumerate() {
+                        let i = i.min(NV - 1);
+                        let wi = wr * row[i];
+                        if wi == 0.0 {
+                            continue;
+                        }
+                        b[i] += wi * x;
+                        for &j in nz.get(..=p).unwrap_or(&[]) {
+                            let j = j.min(NV - 1);
+                            a[i][j] += wi * row[j];
+                        }
                     }
                 }
             }
@@ -236,39 +248,35 @@ pub fn orthonormalise(r: &M3) -> M3 {
     transpose(&[x, y, z])
 }
 
-/// The feature Jacobian (18 × NV) and the desired feature velocities of eq. 30 at `kin`.
+/// The feature Jacobian (18 × NV, as [`NFEAT`] blocks of three rows) and the desired feature
+/// velocities of eq. 30 at `kin`, written into `jac` and `xd` (every entry).
 pub fn features(
     model: &Model,
     kin: &Kinematics,
     t: &IkTarget,
     gain: f32,
-) -> ([[f32; NV]; NF], [f32; NF]) {
-    let mut jac = [[0.0f32; NV]; NF];
-    let mut xd = [0.0f32; NF];
+    jac: &mut [Rows3; NFEAT],
+    xd: &mut [f32; NF],
+) {
     for side in Side::BOTH {
         let s = side.index();
         let sole = model.sole(kin, side);
         let body = model.sole_body(side);
-        let jp = model.point_jacobian(kin, Some(body), sole.pos);
-        let jr = model.rotation_jacobian(kin, Some(body));
+        model.point_jacobian_into(kin, Some(body), sole.pos, &mut jac[2 * s]);
+        model.rotation_jacobian_into(kin, Some(body), &mut jac[2 * s + 1]);
         let ep = sub(t.soles[s].pos, sole.pos);
         let er = rotation_error(&mm(&t.soles[s].rot, &transpose(&sole.rot)));
         for a in 0..3 {
-            jac[6 * s + a] = jp[a];
-            jac[6 * s + 3 + a] = jr[a];
             xd[6 * s + a] = t.sole_vel[s][a] + gain * ep[a];
             xd[6 * s + 3 + a] = gain * er[a];
         }
     }
-    let jc = model.com_jacobian(kin);
+    model.com_jacobian_into(kin, &mut jac[4]);
+    model.rotation_jacobian_into(kin, None, &mut jac[5]);
     let ec = sub(t.com, kin.com);
-    let jr = model.rotation_jacobian(kin, None);
     let er = rotation_error(&mm(&t.pelvis_rot, &transpose(&kin.pelvis.rot)));
     for a in 0..3 {
-        jac[12 + a] = jc[a];
         xd[12 + a] = t.com_vel[a] + gain * ec[a];
-        jac[15 + a] = jr[a];
         xd[15 + a] = gain * er[a];
     }
-    (jac, xd)
 }

@@ -32,19 +32,21 @@ impl Default for Pose {
     }
 }
 
-/// The floating-base columns of a point's Jacobian at offset `r` from the pelvis origin:
-/// v = v_pelvis + ω × r, i.e. [I, −[r]×]; the joint columns are zero.
-fn base_columns(r: V3) -> [[f32; NV]; 3] {
-    let mut jac = [[0.0; NV]; 3];
+/// Three Jacobian rows (3 × NV): a point's velocity or a body's angular velocity.
+pub type Rows3 = [[f32; NV]; 3];
+
+/// Writes the floating-base columns of a point's Jacobian at offset `r` from the pelvis origin,
+/// v = v_pelvis + ω × r, i.e. [I, −[r]×], and zeroes the joint columns.
+fn base_columns(r: V3, jac: &mut Rows3) {
     // Column c is e_c × r: v = v₀ + ω × r.
     let cols = [[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]];
-    for a in 0..3 {
-        jac[a][a] = 1.0;
+    for (a, row) in jac.iter_mut().enumerate() {
+        *row = [0.0; NV];
+        row[a] = 1.0;
         for (c, col) in cols.iter().enumerate() {
-            jac[a][3 + c] = col[a];
+            row[3 + c] = col[a];
         }
     }
-    jac
 }
 
 /// The robot's constant tables in `f32` (built once from [`crate::generated_robot`]).
@@ -254,8 +256,15 @@ impl Model {
     }
 
     /// Translational Jacobian (3 × NV) of the world point `p` fixed to `body` (None = pelvis).
-    pub fn point_jacobian(&self, k: &Kinematics, body: Option<usize>, p: V3) -> [[f32; NV]; 3] {
-        let mut jac = base_columns(sub(p, k.pelvis.pos));
+    pub fn point_jacobian(&self, k: &Kinematics, body: Option<usize>, p: V3) -> Rows3 {
+        let mut jac = [[0.0; NV]; 3];
+        self.point_jacobian_into(k, body, p, &mut jac);
+        jac
+    }
+
+    /// [`Model::point_jacobian`] written into `jac` (every entry: no zeroing needed before).
+    pub fn point_jacobian_into(&self, k: &Kinematics, body: Option<usize>, p: V3, jac: &mut Rows3) {
+        base_columns(sub(p, k.pelvis.pos), jac);
         if let Some(b) = body {
             for j in 0..NJ {
                 if b < NJ && self.ancestor[j][b] {
@@ -266,14 +275,14 @@ impl Model {
                 }
             }
         }
-        jac
     }
 
-    /// Angular-velocity Jacobian (3 × NV) of `body` (None = pelvis).
-    pub fn rotation_jacobian(&self, k: &Kinematics, body: Option<usize>) -> [[f32; NV]; 3] {
-        let mut jac = [[0.0; NV]; 3];
-        for a in 0..3 {
-            jac[a][3 + a] = 1.0;
+    /// Angular-velocity Jacobian (3 × NV) of `body` (None = pelvis), written into `jac` (every
+    /// entry).
+    pub fn rotation_jacobian_into(&self, k: &Kinematics, body: Option<usize>, jac: &mut Rows3) {
+        for (a, row) in jac.iter_mut().enumerate() {
+            *row = [0.0; NV];
+            row[3 + a] = 1.0;
         }
         if let Some(b) = body {
             for j in 0..NJ {
@@ -284,12 +293,18 @@ impl Model {
                 }
             }
         }
-        jac
     }
 
     /// COM Jacobian (3 × NV): ċ = J ν.
-    pub fn com_jacobian(&self, k: &Kinematics) -> [[f32; NV]; 3] {
-        let mut jac = base_columns(sub(k.com, k.pelvis.pos));
+    pub fn com_jacobian(&self, k: &Kinematics) -> Rows3 {
+        let mut jac = [[0.0; NV]; 3];
+        self.com_jacobian_into(k, &mut jac);
+        jac
+    }
+
+    /// [`Model::com_jacobian`] written into `jac` (every entry).
+    pub fn com_jacobian_into(&self, k: &Kinematics, jac: &mut Rows3) {
+        base_columns(sub(k.com, k.pelvis.pos), jac);
         let inv_m = 1.0 / self.total_mass;
         // Mass and mass-weighted COM of the subtree each joint moves, accumulated from the leaves
         // (parents precede children).
@@ -314,7 +329,6 @@ impl Model {
                 }
             }
         }
-        jac
     }
 
     /// Floating-base inverse dynamics by Newton-Euler in world coordinates: the joint torques and
