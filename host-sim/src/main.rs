@@ -381,7 +381,7 @@ enum Command {
         /// URDF to load (default: the project's codegen/robot/primus.urdf).
         #[arg(long)]
         urdf: Option<PathBuf>,
-        /// Print JSON (the only format for now).
+        /// Print JSON (every figure, the mass matrix included) instead of the text summary.
         #[arg(long)]
         json: bool,
     },
@@ -472,7 +472,7 @@ fn main() -> ExitCode {
         }
         Command::Pil(p) => pil_command(&p),
         Command::Sweep { kind } => sweep_command(kind),
-        Command::Model { urdf, json: _ } => model_command(urdf.as_deref()),
+        Command::Model { urdf, json } => model_command(urdf.as_deref(), json),
         Command::Run { scenario, out } => run_command(&scenario, &out),
         Command::Plan {
             vx,
@@ -923,7 +923,7 @@ fn say(line: &str) {
     let _ = writeln!(std::io::stdout(), "{line}");
 }
 
-fn model_command(urdf: Option<&std::path::Path>) -> ExitCode {
+fn model_command(urdf: Option<&std::path::Path>, json: bool) -> ExitCode {
     let model = match urdf {
         Some(path) => host_sim::dynamics::Model::from_urdf_file(path),
         None => host_sim::dynamics::Model::from_urdf_str(host_sim::dynamics::PRIMUS_URDF),
@@ -935,8 +935,12 @@ fn model_command(urdf: Option<&std::path::Path>) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let json = host_sim::model_info::to_json(&model);
-    say(&serde_json::to_string_pretty(&json).unwrap_or_default());
+    if json {
+        let json = host_sim::model_info::to_json(&model);
+        say(&serde_json::to_string_pretty(&json).unwrap_or_default());
+    } else {
+        say(host_sim::model_info::to_text(&model).trim_end());
+    }
     ExitCode::SUCCESS
 }
 

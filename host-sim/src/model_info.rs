@@ -1,4 +1,4 @@
-//! `host-sim model --json`: what a user checks a robot description by.
+//! `host-sim model [--json]`: what a user checks a robot description by.
 
 use crate::dynamics::Model;
 use crate::dynamics::algorithms::{self, State, Workspace};
@@ -40,4 +40,40 @@ pub fn to_json(model: &Model) -> Value {
         "gravity_torques": g.iter().copied().collect::<Vec<_>>(),
         "gravity_convention": "generalised forces that hold the neutral pose against gravity (base wrench first)",
     })
+}
+
+/// The same facts as [`to_json`] as text: DOF names with their gravity torques, total mass and
+/// COM (the mass matrix only in JSON).
+pub fn to_text(model: &Model) -> String {
+    let v = to_json(model);
+    let num = |x: &Value| x.as_f64().unwrap_or(f64::NAN);
+    let mut out = String::new();
+    let com: Vec<f64> = v["com_m"]
+        .as_array()
+        .map(|a| a.iter().map(num).collect())
+        .unwrap_or_default();
+    out.push_str(&format!(
+        "total mass {:.3} kg; COM ({:.4}, {:.4}, {:.4}) m ({})\n",
+        num(&v["total_mass_kg"]),
+        com.first().copied().unwrap_or(f64::NAN),
+        com.get(1).copied().unwrap_or(f64::NAN),
+        com.get(2).copied().unwrap_or(f64::NAN),
+        v["com_frame"].as_str().unwrap_or("")
+    ));
+    out.push_str(&format!(
+        "{} DOF ({}); gravity torques at the neutral pose (N·m, N for the base's linear rows):\n",
+        v["dof_names"].as_array().map_or(0, Vec::len),
+        v["velocity_convention"].as_str().unwrap_or("")
+    ));
+    let names = v["dof_names"].as_array().cloned().unwrap_or_default();
+    let g = v["gravity_torques"].as_array().cloned().unwrap_or_default();
+    for (n, t) in names.iter().zip(&g) {
+        out.push_str(&format!(
+            "  {:<24} {:>12.4}\n",
+            n.as_str().unwrap_or("?"),
+            num(t)
+        ));
+    }
+    out.push_str("(--json adds the joint-space mass matrix)\n");
+    out
 }

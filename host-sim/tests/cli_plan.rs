@@ -123,6 +123,31 @@ fn bad_arguments_are_rejected_with_the_argument_named() {
 }
 
 #[test]
+fn model_without_json_prints_the_same_facts_as_text() {
+    // `--json` selects the format: without it a text summary, not JSON, with the JSON's mass,
+    // DOF count and base weight.
+    let text = bin().args(["model"]).output().unwrap();
+    assert!(text.status.success());
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(
+        serde_json::from_str::<serde_json::Value>(&text).is_err(),
+        "{text}"
+    );
+    let o = bin().args(["model", "--json"]).output().unwrap();
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let mass = j["total_mass_kg"].as_f64().unwrap();
+    assert!(text.contains(&format!("total mass {mass:.3} kg")), "{text}");
+    assert!(text.contains("21 DOF"), "{text}");
+    let weight = j["gravity_torques"][5].as_f64().unwrap();
+    let line = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("base_vz"))
+        .unwrap();
+    let v: f64 = line.split_whitespace().last().unwrap().parse().unwrap();
+    assert!((v - weight).abs() < 1e-4, "{line} against {weight}");
+}
+
+#[test]
 fn model_json_describes_the_robot_and_bad_urdfs_are_named() {
     let o = bin().args(["model", "--json"]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -4,13 +4,13 @@
 //! of its start height, the COM moves slower than 5 cm/s, and only the feet touch the ground (the
 //! plant has contact points on the feet only, so a fall shows as the pelvis dropping).
 
-use firmware::controller::{Controller, Mode, Tuning};
+use firmware::controller::{Controller, Mode, Telemetry, Tuning};
 use firmware::generated as g;
 use firmware::stepping::StepPhase;
 use hal::sensors::{LoadFrame, LoadSource, SensorFrame, SensorSource};
 use hal::valves::{VALVE_FULL_SCALE, ValveCommand, ValveSink};
 use hal::{ErrorKind, ErrorType};
-use host_sim::closed_loop::{ClosedLoop, Outcome, PushSpec};
+use host_sim::closed_loop::{Brain, ClosedLoop, Outcome, PushSpec};
 use host_sim::config::PlantConfig;
 use host_sim::dynamics::PRIMUS_URDF;
 use host_sim::run::LOG_HZ;
@@ -539,64 +539,68 @@ impl SensorSource for Faulty<'_> {
     }
 }
 
-/// Runs 4 s with `fault` between 1.0 s and `1.0 + length` s; returns the largest |valve command|
-/// and whether any was out of range, the modes seen, and the outcome.
+/// The in-process controller with `fault` injected into its sensor frames and every valve
+/// command checked, as a [`Brain`]: the closed loop logs the plant as for any run.
+struct FaultyBrain {
+    ctrl: Controller<f64>,
+    fault: Fault,
+    window: (f64, f64),
+    last: SensorFrame,
+    /// Modes in the order seen.
+    modes: Vec<Mode>,
+    /// Every valve command written was in range, and every feed-forward command finite and in
+    /// range.
+    commands_ok: bool,
+}
+
+impl Brain for FaultyBrain {
+    fn servo(&mut self, hal: &mut SimHal) -> Result<(), String> {
+        let mut probe = Probe { hal, ok: true };
+        self.ctrl.servo_tick(&mut probe);
+        self.commands_ok &= probe.ok;
+        Ok(())
+    }
+
+    fn balance(&mut self, hal: &mut SimHal) -> Result<Telemetry, String> {
+        let mut f = Faulty {
+            hal,
+            fault: self.fault,
+            window: self.window,
+            last: self.last,
+        };
+        self.ctrl.balance_tick(&mut f);
+        self.last = f.last;
+        let m = self.ctrl.mode();
+        if self.modes.last() != Some(&m) {
+            self.modes.push(m);
+        }
+        self.commands_ok &= self
+            .ctrl
+            .servo
+            .v_ff
+            .iter()
+            .all(|v| v.abs() <= VALVE_FULL_SCALE as i32);
+        Ok(self.ctrl.telemetry)
+    }
+}
+
+/// Runs 4 s with `fault` between 1.0 s and `1.0 + length` s; returns whether every valve
+/// command was in range, the modes seen, and the outcome measured on the plant's log (pelvis
+/// height against its first sample, COM speed over the last 0.5 s), as for every closed-loop run.
 fn run_fault(fault: Fault, length: f64) -> (bool, Vec<Mode>, Outcome) {
     let cfg = PlantConfig::checked_in().unwrap();
     let mut cl =
         ClosedLoop::new(PRIMUS_URDF, &cfg, Tuning::default(), PLANT_MASS_SCALE, &[]).unwrap();
-    let ctrl = std::cell::RefCell::new(Controller::<f64>::new(Tuning::default()));
-    let mut modes = Vec::new();
-    let mut bad = false;
-    let mut last = SensorFrame::default();
-    let window = (1.0, 1.0 + length);
-    let valve_ok = std::cell::Cell::new(true);
-    cl.hal
-        .run(
-            4.0,
-            |hal| {
-                // Check every command the servo writes.
-                let mut probe = Probe { hal, ok: true };
-                ctrl.borrow_mut().servo_tick(&mut probe);
-                if !probe.ok {
-                    valve_ok.set(false);
-                }
-            },
-            |hal| {
-                let mut f = Faulty {
-                    hal,
-                    fault,
-                    window,
-                    last,
-                };
-                ctrl.borrow_mut().balance_tick(&mut f);
-                last = f.last;
-                let m = ctrl.borrow().mode();
-                if modes.last() != Some(&m) {
-                    modes.push(m);
-                }
-                bad |= !ctrl
-                    .borrow()
-                    .servo
-                    .v_ff
-                    .iter()
-                    .all(|v| v.abs() <= VALVE_FULL_SCALE as i32);
-            },
-        )
-        .unwrap();
-    // Outcome from the plant directly (the ClosedLoop log was not used).
-    let z = cl.hal.robot.plant.state.base_pos.z;
-    let o = Outcome {
-        min_pelvis_fraction: z / 0.897,
-        end_pelvis_fraction: z / 0.897,
-        end_com_speed: 0.0,
-        steps: 0,
-        plans: 0,
-        com_travel: 0.0,
-        recovered: z > 0.8 * 0.897,
-        max_com_drift: 0.0,
+    let mut brain = FaultyBrain {
+        ctrl: Controller::<f64>::new(Tuning::default()),
+        fault,
+        window: (1.0, 1.0 + length),
+        last: SensorFrame::default(),
+        modes: Vec::new(),
+        commands_ok: true,
     };
-    (valve_ok.get() && !bad, modes, o)
+    cl.run_with(&mut brain, 4.0).unwrap();
+    (brain.commands_ok, brain.modes, cl.outcome())
 }
 
 /// Passes the servo's commands to the HAL and checks each one.

@@ -2,7 +2,7 @@
 # Instructions per 20 kHz plant step and per simulated second of the closed loop (valgrind
 # callgrind): the speed figures that repeat on a noisy machine. Each is the difference of a long
 # and a short run, so start-up (URDF parsing, tables) cancels.
-# Usage: tests/scripts/sim_icount.sh   (needs valgrind)
+# Usage: tests/scripts/sim_icount.sh   (needs valgrind; about 15 min)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 cargo build -q --release -p host-sim --bench realtime --bench closed_loop
@@ -22,3 +22,12 @@ echo "closed loop: $(( (b - a) / 1000000 )) M instructions per simulated second 
 a=$(CLOSED_LOOP_HZ=10000 CLOSED_LOOP_AFTER=0.5 CLOSED_LOOP_REPEATS=1 count "$loop")
 b=$(CLOSED_LOOP_HZ=10000 CLOSED_LOOP_AFTER=1.5 CLOSED_LOOP_REPEATS=1 count "$loop")
 echo "closed loop at 10 kHz physics: $(( (b - a) / 1000000 )) M instructions per simulated second"
+# The whole `host-sim push` (the demo push, 6 s simulated, outputs included; every thread's
+# instructions: the outputs run beside each other, off the closed loop's path).
+cargo build -q --release -p host-sim --bin host-sim
+out=$(mktemp -d)
+for hz in 20000 10000; do
+  n=$(count target/release/host-sim push --physics-hz "$hz" --out "$out/$hz")
+  echo "host-sim push --physics-hz $hz (6 s with outputs): $(( n / 1000000 )) M instructions"
+done
+rm -rf "$out"
