@@ -30,10 +30,11 @@ fn stall_torque_is_supply_pressure_times_area_times_moment_arm() {
                 "q = {q:+.1}, u = {u:+.0}: stall torque {tau:+8.2} N·m, p_s·A·r = {want:+8.2} N·m (r = {:.4} m)",
                 r
             );
-            // Within 0.5 %: at stall the chambers sit a little short of supply and return, where
-            // the cross-piston leakage balances the (regularised) orifice flow.
+            // Within 0.3 % (the README's figure; 0.27 % the worst): at stall the chambers sit a
+            // little short of supply and return, where the cross-piston leakage balances the
+            // (regularised) orifice flow.
             assert!(
-                (tau - want).abs() < 5e-3 * want.abs(),
+                (tau - want).abs() < 3e-3 * want.abs(),
                 "q {q} u {u}: {tau} vs {want}"
             );
         }
@@ -91,7 +92,9 @@ fn blocked_load_valve_step_follows_the_closed_form_pressure_build_up() {
         lag * 1e3,
         worst * 100.0
     );
-    assert!(worst < 0.02, "deviation {worst}");
+    // The README's figures: within 0.4 % of stall, 10-90 % rise 17 ms.
+    assert!(worst < 0.004, "deviation {worst}");
+    assert!((0.0165..0.0175).contains(&rise), "rise {rise}");
 }
 
 /// Blocked piston, small valve sine u = ε sin ωt about chambers at the mid pressure
@@ -153,6 +156,7 @@ fn blocked_load_20_hz_valve_sine_matches_the_linearised_model() {
         got_phase.to_degrees(),
         want_phase.to_degrees()
     );
-    assert!((got_amp - amp).abs() < 0.05 * amp);
-    assert!((got_phase - want_phase).abs() < 2f64.to_radians());
+    // The README's figures: 1 % in amplitude, 1° in phase.
+    assert!((got_amp - amp).abs() < 0.01 * amp);
+    assert!((got_phase - want_phase).abs() < 1f64.to_radians());
 }

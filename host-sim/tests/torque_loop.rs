@@ -68,7 +68,7 @@ fn controller_moment_arm_matches_the_plant_linkage() {
 }
 
 #[test]
-fn torque_step_is_tracked_within_tens_of_milliseconds() {
+fn torque_step_reaches_90_percent_in_5_ms() {
     let log = run(|t| if t >= 0.1 { 100.0 } else { 0.0 }, 0.0, 2.0, 0.6);
     let rise = log
         .iter()
@@ -83,8 +83,13 @@ fn torque_step_is_tracked_within_tens_of_milliseconds() {
     // A first-order loop reaching 90 % in t90 has bandwidth ≈ 2.3/(2π t90).
     let bandwidth_hz = 2.3 / (2.0 * std::f64::consts::PI * rise);
     println!("equivalent first-order bandwidth {bandwidth_hz:.1} Hz");
-    assert!(rise < 0.03, "rise {rise}");
-    assert!((end - 100.0).abs() < 2.0, "final {end}");
+    // The README's figures: 90 % in 5 ms (one 0.2 ms servo tick of slack), ≈ 70 Hz, on target.
+    assert!(rise <= 0.0052, "rise {rise}");
+    assert!(
+        (65.0..80.0).contains(&bandwidth_hz),
+        "bandwidth {bandwidth_hz}"
+    );
+    assert!((end - 100.0).abs() < 0.5, "final {end}");
 }
 
 #[test]
@@ -100,9 +105,10 @@ fn the_bias_integrator_removes_the_steady_error_of_a_valve_bias() {
     println!(
         "steady torque error with a 2 % valve bias: {without:.2} N·m without the integrator, {with:.3} N·m with it"
     );
+    // The README's figures: 5.9 N·m without the integrator, 0.03 N·m with it.
     assert!(
-        without.abs() > 3.0,
+        (5.8..6.0).contains(&without.abs()),
         "the bias shows without the integrator: {without}"
     );
-    assert!(with.abs() < 0.5, "integrator leaves {with}");
+    assert!(with.abs() < 0.035, "integrator leaves {with}");
 }

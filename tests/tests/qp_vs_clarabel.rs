@@ -2,8 +2,8 @@
 //! independent method and implementation).
 //!
 //! (a) 1000 random PR-MPC instances, each planned with one and with two footsteps of lookahead
-//!     (M = 1, M = 2): primal solutions agree to 1e-6, objectives to 1e-8 relative; (b) 1000 random strictly convex QPs of the same sizes, including degenerate and
-//!     infeasible ones: same statuses, same solutions, and firmware KKT residuals ≤ 1e-9;
+//!     (M = 1, M = 2): primal solutions agree to 1e-8, objectives to 1e-10 relative; (b) 1000 random strictly convex QPs of the same sizes, including degenerate and
+//!     infeasible ones: same statuses, same solutions, and firmware KKT residuals ≤ 2e-11;
 //! (c) the f32 build's accuracy on the PR-MPC set is measured and printed.
 
 use clarabel::solver::SolverStatus;
@@ -72,12 +72,13 @@ where
             let dobj =
                 (ours.objective - reference.objective).abs() / reference.objective.abs().max(1.0);
             let k = kkt(&h, f, &to_vecs(a), b, z, &ours.multipliers);
+            // The README's figures: 8.8e-9 and 9e-11 the worst (M = 1 and 2, both forms).
             assert!(
-                dx <= 1e-6,
+                dx <= 1e-8,
                 "{formulation:?} M = {m} instance {n} axis {axis}: |x − x_ref|∞ = {dx:e}, ours {k:?}"
             );
             assert!(
-                dobj <= 1e-8,
+                dobj <= 1e-10,
                 "{formulation:?} M = {m} instance {n} axis {axis}: objective rel. diff {dobj:e}"
             );
             worst_x = worst_x.max(dx);
@@ -259,7 +260,8 @@ fn run_random<const N: usize, const M: usize>(
                     .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
                 assert!(dx <= 1e-6, "QP {n} ({:?}): |x − x_ref|∞ = {dx:e}", qp.kind);
                 let k = kkt(&qp.h, &qp.f, &qp.a, &qp.b, &ours.x, &ours.multipliers);
-                assert!(k.max() <= 1e-9, "QP {n} ({:?}): KKT {k:?}", qp.kind);
+                // The README's figure: worst KKT residual 1.8e-11.
+                assert!(k.max() <= 2e-11, "QP {n} ({:?}): KKT {k:?}", qp.kind);
                 worst_kkt = worst_kkt.max(k.max());
                 if qp.kind == Kind::Degenerate {
                     n_deg += 1;
