@@ -255,10 +255,33 @@ struct PushShape {
     duration: f64,
 }
 
+/// The simulated plant's description at run time (the controller keeps its compiled-in model).
+#[derive(clap::Args, Debug, Clone)]
+struct PlantFilesCli {
+    /// A plant.toml for the simulated robot (default: the compiled-in codegen/robot/plant.toml).
+    #[arg(long, value_name = "FILE")]
+    plant: Option<PathBuf>,
+    /// A URDF for the simulated robot (default: the compiled-in codegen/robot/primus.urdf); the
+    /// controller keeps the model codegen generated from the checked-in one.
+    #[arg(long, value_name = "FILE")]
+    urdf: Option<PathBuf>,
+}
+
+impl PlantFilesCli {
+    fn files(&self) -> host_sim::push::PlantFiles {
+        host_sim::push::PlantFiles {
+            urdf: self.urdf.clone(),
+            plant: self.plant.clone(),
+        }
+    }
+}
+
 #[derive(clap::Args, Debug, Clone)]
 struct PushCli {
     #[command(flatten)]
     push: PushShape,
+    #[command(flatten)]
+    files: PlantFilesCli,
     /// Seconds simulated after the push starts.
     #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
     after: f64,
@@ -318,6 +341,8 @@ fn physics_rate(s: &str) -> Result<u64, String> {
 struct PilCli {
     #[command(flatten)]
     push: PushShape,
+    #[command(flatten)]
+    files: PlantFilesCli,
     /// Seconds simulated after the push starts.
     #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
     after: f64,
@@ -360,6 +385,11 @@ enum Command {
     /// The main job: a 52 N·s push from behind (beyond what standing holds) recovered with a step;
     /// prints the outcome and writes plots, CSV and an HTML animation.
     Demo {
+        #[command(flatten)]
+        files: PlantFilesCli,
+        /// Sensor-noise seed (default: the one in plant.toml).
+        #[arg(long)]
+        seed: Option<u64>,
         /// Output folder.
         #[arg(long, default_value = "out/demo")]
         out: PathBuf,
@@ -438,7 +468,15 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Demo { out } => push_command(&host_sim::push::PushArgs::default(), &out, false),
+        Command::Demo { files, seed, out } => push_command(
+            &host_sim::push::PushArgs {
+                plant_files: files.files(),
+                seed,
+                ..host_sim::push::PushArgs::default()
+            },
+            &out,
+            false,
+        ),
         Command::Push(p) => {
             let d = host_sim::push::PushArgs::default();
             let a = host_sim::push::PushArgs {
@@ -466,6 +504,7 @@ fn main() -> ExitCode {
                 plant_mass_scale: p.plant_mass_scale,
                 seed: p.seed,
                 physics_hz: p.physics_hz,
+                plant_files: p.files.files(),
                 ..d
             };
             push_command(&a, &p.out, p.compare_reference)
@@ -695,6 +734,7 @@ fn pil_command(p: &PilCli) -> ExitCode {
         after_s: p.after,
         plant_mass_scale: p.plant_mass_scale,
         lookahead: p.lookahead,
+        plant_files: p.files.files(),
         ..host_sim::push::PushArgs::default()
     };
     let o = PilOptions {

@@ -18,7 +18,7 @@ pub const DEMO_IMPULSE_NS: f64 = 52.0;
 pub const DEFAULT_PLANT_MASS_SCALE: f64 = 1.03;
 
 /// One closed-loop push.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct PushArgs {
     /// Impulse (N·s), applied as a constant force at the pelvis over `duration_s`.
     pub impulse_ns: f64,
@@ -47,6 +47,41 @@ pub struct PushArgs {
     /// Physics rate (Hz), one of [`crate::sim_hal::PHYSICS_RATES_HZ`]; the reference is
     /// [`crate::sim_hal::PHYSICS_HZ`].
     pub physics_hz: u64,
+    /// The simulated plant's description, if not the checked-in one.
+    pub plant_files: PlantFiles,
+}
+
+/// Files that describe the simulated plant at run time instead of the compiled-in
+/// `codegen/robot/primus.urdf` and `plant.toml`. The controller keeps its own model (generated
+/// from the checked-in files by codegen): a different plant is a model error it must cope with.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PlantFiles {
+    /// A URDF for the plant.
+    pub urdf: Option<std::path::PathBuf>,
+    /// A `plant.toml` for the plant (feet, contacts, hydraulics, sensors, HAL timing, pose).
+    pub plant: Option<std::path::PathBuf>,
+}
+
+impl PlantFiles {
+    /// The plant configuration: the file's, or the checked-in one.
+    pub fn config(&self) -> Result<PlantConfig, String> {
+        match &self.plant {
+            Some(p) => {
+                let text =
+                    std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
+                PlantConfig::from_toml(&text).map_err(|e| format!("{}: {e}", p.display()))
+            }
+            None => PlantConfig::checked_in(),
+        }
+    }
+
+    /// The URDF text: the file's, or the checked-in one.
+    pub fn urdf(&self) -> Result<String, String> {
+        match &self.urdf {
+            Some(p) => std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display())),
+            None => Ok(PRIMUS_URDF.to_string()),
+        }
+    }
 }
 
 impl Default for PushArgs {
@@ -64,6 +99,7 @@ impl Default for PushArgs {
             plant_mass_scale: DEFAULT_PLANT_MASS_SCALE,
             seed: None,
             physics_hz: crate::sim_hal::PHYSICS_HZ,
+            plant_files: PlantFiles::default(),
         }
     }
 }
@@ -130,7 +166,7 @@ pub fn setup_push(a: &PushArgs) -> Result<(ClosedLoop, f64), String> {
             return Err(format!("--{name} {v} is out of range"));
         }
     }
-    let mut cfg = PlantConfig::checked_in()?;
+    let mut cfg = a.plant_files.config()?;
     cfg.sensors.seed = seed_of(a, &cfg);
     let tuning = Tuning {
         max_steps: a.max_steps,
@@ -149,7 +185,15 @@ pub fn setup_push(a: &PushArgs) -> Result<(ClosedLoop, f64), String> {
     } else {
         Vec::new()
     };
-    let mut cl = ClosedLoop::new(PRIMUS_URDF, &cfg, tuning, a.plant_mass_scale, &pushes)?;
+    let urdf = a.plant_files.urdf()?;
+    let mut cl =
+        ClosedLoop::new(&urdf, &cfg, tuning, a.plant_mass_scale, &pushes).map_err(|e| match &a
+            .plant_files
+            .urdf
+        {
+            Some(p) => format!("{}: {e}", p.display()),
+            None => e,
+        })?;
     cl.hal.set_physics_hz(a.physics_hz)?;
     Ok((cl, a.start_s + a.after_s))
 }
@@ -288,13 +332,13 @@ pub struct ReferenceComparison {
 pub fn compare_with_reference(a: &PushArgs, run: &[Sample]) -> Result<ReferenceComparison, String> {
     let reference_args = PushArgs {
         physics_hz: crate::sim_hal::PHYSICS_HZ,
-        ..*a
+        ..a.clone()
     };
     let (reference, ref_outcome) = run_push(&reference_args)?;
-    let next_seed_value = seed_of(a, &PlantConfig::checked_in()?).wrapping_add(1);
+    let next_seed_value = seed_of(a, &a.plant_files.config()?).wrapping_add(1);
     let (other, next_seed) = run_push(&PushArgs {
         seed: Some(next_seed_value),
-        ..reference_args
+        ..reference_args.clone()
     })?;
     Ok(ReferenceComparison {
         reference: ref_outcome,

@@ -20,6 +20,7 @@ fn stepping_and_replanning_raise_the_recoverable_impulse_and_the_two_step_plan_k
         trials: fig14::trials(&[1], &[1.00, 1.02]),
         threads: 2,
         swing_candidates_s: Default::default(),
+        physics_hz: host_sim::sim_hal::PHYSICS_HZ,
     };
     let f = fig14::run(&spec, &|_, _| {});
     println!("{}", f.markdown());
@@ -83,6 +84,7 @@ fn the_csv_keeps_mode_names_with_commas_in_one_field() {
         trials: fig14::trials(&[1], &[1.0]),
         threads: 1,
         swing_candidates_s: Default::default(),
+        physics_hz: host_sim::sim_hal::PHYSICS_HZ,
     };
     let f = fig14::Fig14 {
         curves: vec![fig14::Curve {

@@ -38,3 +38,109 @@ fn a_push_changes_the_momentum_of_a_free_robot_by_its_reported_impulse() {
     // robot's gyroscopic terms make the momentum update exact only as dt → 0 (measured 2e-5).
     assert!((dp - imp).norm() < 1e-4 * imp.norm());
 }
+
+/// A short push run's trajectory (COM and pelvis of every logged sample).
+fn trajectory(a: &host_sim::push::PushArgs) -> Vec<[f64; 6]> {
+    let (cl, _) = host_sim::push::run_push(a).unwrap();
+    cl.log
+        .iter()
+        .map(|s| {
+            [
+                s.com[0],
+                s.com[1],
+                s.com[2],
+                s.pelvis[0],
+                s.pelvis[1],
+                s.pelvis[2],
+            ]
+        })
+        .collect()
+}
+
+#[test]
+fn the_plant_files_given_at_run_time_replace_the_compiled_in_ones() {
+    use host_sim::closed_loop::scale_urdf_masses;
+    use host_sim::push::{PlantFiles, PushArgs};
+    let dir = std::env::temp_dir().join(format!("host-sim-plant-files-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let short = PushArgs {
+        start_s: 0.1,
+        after_s: 0.3,
+        ..PushArgs::default()
+    };
+    let reference = trajectory(&short);
+    assert!(reference.len() > 100);
+    // A URDF with the masses 3 % up, at plant mass scale 1: the default run (scale 1.03 of the
+    // checked-in URDF) bit for bit, so the file is what the plant was built from.
+    let urdf = dir.join("heavier.urdf");
+    std::fs::write(
+        &urdf,
+        scale_urdf_masses(PRIMUS_URDF, short.plant_mass_scale).unwrap(),
+    )
+    .unwrap();
+    let from_urdf = trajectory(&PushArgs {
+        plant_mass_scale: 1.0,
+        plant_files: PlantFiles {
+            urdf: Some(urdf.clone()),
+            plant: None,
+        },
+        ..short.clone()
+    });
+    assert_eq!(from_urdf, reference);
+    // A plant.toml with another sensor seed: the run of `--seed` with that seed, not the
+    // default's.
+    let toml = host_sim::config::PLANT_TOML.replace("seed = 2010", "seed = 77");
+    assert_ne!(toml, host_sim::config::PLANT_TOML);
+    let plant = dir.join("plant.toml");
+    std::fs::write(&plant, toml).unwrap();
+    let from_toml = trajectory(&PushArgs {
+        plant_files: PlantFiles {
+            urdf: None,
+            plant: Some(plant.clone()),
+        },
+        ..short.clone()
+    });
+    let seeded = trajectory(&PushArgs {
+        seed: Some(77),
+        ..short.clone()
+    });
+    assert_eq!(from_toml, seeded);
+    assert_ne!(from_toml, reference);
+    // Bad files: the error names the file and the problem.
+    let missing = dir.join("missing.toml");
+    let err = host_sim::push::run_push(&PushArgs {
+        plant_files: PlantFiles {
+            urdf: None,
+            plant: Some(missing.clone()),
+        },
+        ..short.clone()
+    })
+    .unwrap_err();
+    assert!(err.contains("missing.toml"), "{err}");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[feet]\nleft = 3\n").unwrap();
+    let err = host_sim::push::run_push(&PushArgs {
+        plant_files: PlantFiles {
+            urdf: None,
+            plant: Some(bad),
+        },
+        ..short.clone()
+    })
+    .unwrap_err();
+    assert!(
+        err.contains("bad.toml") && err.contains("plant config"),
+        "{err}"
+    );
+    let bad_urdf = dir.join("bad.urdf");
+    std::fs::write(&bad_urdf, "<robot name='x'>").unwrap();
+    let err = host_sim::push::run_push(&PushArgs {
+        plant_files: PlantFiles {
+            urdf: Some(bad_urdf),
+            plant: None,
+        },
+        ..short
+    })
+    .unwrap_err();
+    assert!(err.contains("bad.urdf"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
