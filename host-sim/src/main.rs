@@ -30,34 +30,7 @@ enum SweepKind {
     /// and two footsteps ahead) x forward, backward, sideways x
     /// an impulse grid x trials (noise seed x plant mass scale); writes the table, a CSV and the
     /// success-rate plot, beside the paper's numbers and the LIPM N-step bound.
-    Fig14 {
-        /// Impulse grid: first, last, step [N·s].
-        #[arg(long, num_args = 3, value_names = ["FIRST", "LAST", "STEP"], default_values_t = [20.0, 80.0, 5.0])]
-        impulses: Vec<f64>,
-        /// Sensor-noise seeds of the trials.
-        #[arg(long, num_args = 1.., default_values_t = [1u64, 2])]
-        seeds: Vec<u64>,
-        /// Plant mass scales of the trials (each seed runs each).
-        #[arg(long, num_args = 1.., default_values_t = [1.00, 1.02, 1.04, 1.06])]
-        mass_scales: Vec<f64>,
-        /// Only these directions (default: forward, backward, sideways).
-        #[arg(long, value_enum, num_args = 1..)]
-        directions: Vec<DirectionArg>,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Swing durations [s] the controller chooses from per step (up to 4; default: the
-        /// configured swing).
-        #[arg(long, num_args = 1..=4)]
-        swing_candidates: Vec<f64>,
-        /// Physics rate [Hz] (20000: the reference; 10000 about twice as fast, see `push
-        /// --compare-reference`).
-        #[arg(long, default_value_t = host_sim::sim_hal::PHYSICS_HZ, value_parser = physics_rate)]
-        physics_hz: u64,
-        /// Output folder (fig14.md, fig14.csv, fig14.png|svg).
-        #[arg(long, default_value = "out/fig14")]
-        out: PathBuf,
-    },
+    Fig14(Fig14Cli),
     /// The paper's Fig. 12: the step distance the planner chooses and the closed loop executes
     /// over initial forward COM velocity x constant forward force (heat maps; one step allowed).
     Fig12 {
@@ -274,6 +247,37 @@ impl PlantFilesCli {
             plant: self.plant.clone(),
         }
     }
+}
+
+/// `sweep fig14`'s options.
+#[derive(clap::Args, Debug, Clone)]
+struct Fig14Cli {
+    /// Impulse grid: first, last, step [N·s].
+    #[arg(long, num_args = 3, value_names = ["FIRST", "LAST", "STEP"], default_values_t = [20.0, 80.0, 5.0])]
+    impulses: Vec<f64>,
+    /// Sensor-noise seeds of the trials.
+    #[arg(long, num_args = 1.., default_values_t = [1u64, 2])]
+    seeds: Vec<u64>,
+    /// Plant mass scales of the trials (each seed runs each).
+    #[arg(long, num_args = 1.., default_values_t = [1.00, 1.02, 1.04, 1.06])]
+    mass_scales: Vec<f64>,
+    /// Only these directions (default: forward, backward, sideways).
+    #[arg(long, value_enum, num_args = 1..)]
+    directions: Vec<DirectionArg>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Swing durations [s] the controller chooses from per step (up to 4; default: the
+    /// configured swing).
+    #[arg(long, num_args = 1..=4)]
+    swing_candidates: Vec<f64>,
+    /// Physics rate [Hz] (20000: the reference; 10000 about twice as fast, see `push
+    /// --compare-reference`).
+    #[arg(long, default_value_t = host_sim::sim_hal::PHYSICS_HZ, value_parser = physics_rate)]
+    physics_hz: u64,
+    /// Output folder (fig14.md, fig14.csv, fig14.png|svg).
+    #[arg(long, default_value = "out/fig14")]
+    out: PathBuf,
 }
 
 #[derive(clap::Args, Debug, Clone)]
@@ -866,40 +870,35 @@ fn pil_command(p: &PilCli) -> ExitCode {
 }
 
 fn sweep_command(kind: SweepKind) -> ExitCode {
-    let (impulses, seeds, mass_scales, directions, threads, swing_candidates, physics_hz, out) =
-        match kind {
-            SweepKind::Fig14 {
-                impulses,
-                seeds,
-                mass_scales,
-                directions,
-                threads,
-                swing_candidates,
-                physics_hz,
-                out,
-            } => (
-                impulses,
-                seeds,
-                mass_scales,
-                directions,
-                threads,
-                swing_candidates,
-                physics_hz,
-                out,
-            ),
-            SweepKind::Fig12 {
-                velocities,
-                forces,
-                threads,
-                out,
-            } => return fig12_command(&velocities, &forces, threads, &out),
-            SweepKind::PhasePlane {
-                impulses,
-                durations,
-                threads,
-                out,
-            } => return phase_plane_command(&impulses, &durations, threads, &out),
-        };
+    match kind {
+        SweepKind::Fig14(c) => fig14_command(&c),
+        SweepKind::Fig12 {
+            velocities,
+            forces,
+            threads,
+            out,
+        } => fig12_command(&velocities, &forces, threads, &out),
+        SweepKind::PhasePlane {
+            impulses,
+            durations,
+            threads,
+            out,
+        } => phase_plane_command(&impulses, &durations, threads, &out),
+    }
+}
+
+fn fig14_command(c: &Fig14Cli) -> ExitCode {
+    let Fig14Cli {
+        impulses,
+        seeds,
+        mass_scales,
+        directions,
+        threads,
+        swing_candidates,
+        physics_hz,
+        out,
+    } = c;
+    let (threads, physics_hz) = (*threads, *physics_hz);
     let [first, last, step] = [impulses[0], impulses[1], impulses[2]];
     if !(first.is_finite() && last >= first && step > 0.0 && first >= 0.0) {
         eprintln!("error: --impulses {first} {last} {step}: need 0 <= FIRST <= LAST and STEP > 0");
@@ -912,7 +911,7 @@ fn sweep_command(kind: SweepKind) -> ExitCode {
     let mut spec = host_sim::fig14::Spec::full();
     let n = ((last - first) / step + 1e-9).floor() as usize + 1;
     spec.impulses = (0..n).map(|k| first + step * k as f64).collect();
-    spec.trials = host_sim::fig14::trials(&seeds, &mass_scales);
+    spec.trials = host_sim::fig14::trials(seeds, mass_scales);
     if !directions.is_empty() {
         spec.directions = host_sim::fig14::DIRECTIONS
             .iter()
@@ -932,7 +931,7 @@ fn sweep_command(kind: SweepKind) -> ExitCode {
     if let Some(t) = threads {
         spec.threads = t.max(1);
     }
-    spec.swing_candidates_s = match host_sim::push::swing_candidates(&swing_candidates) {
+    spec.swing_candidates_s = match host_sim::push::swing_candidates(swing_candidates) {
         Ok(c) => c,
         Err(e) => {
             eprintln!("error: {e}");
@@ -951,9 +950,9 @@ fn sweep_command(kind: SweepKind) -> ExitCode {
     let md = f.markdown();
     println!("{md}");
     write_sweep(
-        &out,
+        out,
         &[("fig14.md", md), ("fig14.csv", f.csv())],
-        || host_sim::plot::write_fig14_plots(&out, &f),
+        || host_sim::plot::write_fig14_plots(out, &f),
         "fig14.png",
     )
 }
