@@ -1,7 +1,8 @@
 //! The board: the PIL link (the CMSDK APB UART0 of the MPS2 FPGA images, or semihosting block
 //! transfers over two host FIFOs), SysTick as an instruction counter under QEMU's `-icount`, and
 //! the painted stack. The only `unsafe` in the image is here: volatile access to memory-mapped
-//! registers and to the stack region the linker script bounds, and the semihosting calls.
+//! registers and to the stack region the linker script bounds, the semihosting calls, the
+//! unmangled layout symbol the audit reads and the panic-never handler's undefined symbol.
 #![allow(unsafe_code)]
 
 use cortex_m::peripheral::SYST;
@@ -252,4 +253,33 @@ pub fn stack_high_water() -> u32 {
         p = unsafe { p.add(1) };
     }
     (hi as usize - p as usize) as u32
+}
+
+/// The controller's parts' sizes on this target, kept in the image for the memory audit (which
+/// reads this symbol from the ELF; names: `firmware::controller::MEMORY_MAP`). Unmangled, so
+/// the audit finds it by name.
+#[used]
+#[unsafe(no_mangle)]
+static CONTROLLER_LAYOUT: [u32; 12] = {
+    let mut out = [0u32; 12];
+    let mut i = 0;
+    while i < 12 {
+        out[i] = firmware::controller::memory_map::<crate::PlanFloat>()[i].1 as u32;
+        i += 1;
+    }
+    out
+};
+
+/// With `--features panic-never`: a panic handler that refers to a symbol that does not exist,
+/// so a release image that links proves no panicking branch is reachable.
+#[cfg(feature = "panic-never")]
+#[panic_handler]
+fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
+    unsafe extern "Rust" {
+        /// Deliberately undefined: any reachable panic makes the link fail with this name.
+        #[link_name = "\n\nerror: a panicking branch is linked into the release image (see firmware-image's panic-never feature)\n\n"]
+        fn panic_is_reachable() -> !;
+    }
+    // SAFETY: never executed in a successful link; the symbol does not exist.
+    unsafe { panic_is_reachable() }
 }

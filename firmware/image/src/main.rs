@@ -12,10 +12,10 @@
 
 mod board;
 
-use core::mem::MaybeUninit;
 use cortex_m_rt::entry;
 use firmware::controller::{Controller, Tuning};
 use firmware::pil::{Bench, Server, Stopwatch};
+use static_cell::StaticCell;
 
 /// Which part's memory layout this image was linked for.
 #[cfg(not(feature = "part-f405"))]
@@ -29,21 +29,6 @@ const PART: &str = "STM32F405-class Cortex-M4F (1 MB flash, 128 KB RAM), planner
 type PlanFloat = f64;
 #[cfg(feature = "part-f405")]
 type PlanFloat = f32;
-
-/// The controller's parts' sizes on this target, kept in the image for the memory audit (which
-/// reads this symbol from the ELF; names: `firmware::controller::MEMORY_MAP`).
-#[allow(unsafe_code)]
-#[used]
-#[unsafe(no_mangle)]
-static CONTROLLER_LAYOUT: [u32; 12] = {
-    let mut out = [0u32; 12];
-    let mut i = 0;
-    while i < 12 {
-        out[i] = firmware::controller::memory_map::<PlanFloat>()[i].1 as u32;
-        i += 1;
-    }
-    out
-};
 
 struct Clock(board::Counter);
 
@@ -65,7 +50,9 @@ fn main() -> ! {
     let mut clock = Clock(board::Counter::new(cp.SYST));
     // The UART is always set up; the semihosting FIFOs replace it when the host made them.
     let mut uart = board::Uart::init();
-    let (ctrl, bench, server) = statics();
+    let Some((ctrl, bench, server)) = statics() else {
+        halt()
+    };
     // Start-up (constructing the statics) and the tick loop have separate stack figures: the
     // loop's high-water mark, reported over the link, is measured from a fresh paint.
     let init_stack = board::stack_high_water();
@@ -103,16 +90,16 @@ fn serve(
 }
 
 /// The controller, the audit's benchmark planner and the link server, constructed at start-up in
-/// statics (they are too large for the stack of a small part).
-#[allow(unsafe_code)]
-// `&mut *(&raw mut S)` is the 2024 edition's way to a `static mut` reference (`&mut S` is refused).
-#[allow(clippy::deref_addrof)]
-fn statics() -> (
+/// statics (they are too large for the stack of a small part); `None` if called twice (it is
+/// called once, from `main`).
+fn statics() -> Option<(
     &'static mut Controller<PlanFloat>,
     &'static mut Bench<PlanFloat>,
     &'static mut Server,
-) {
-    static mut CTRL: MaybeUninit<Controller<PlanFloat>> = MaybeUninit::uninit();
+)> {
+    static CTRL: StaticCell<Controller<PlanFloat>> = StaticCell::new();
+    static BENCH: StaticCell<Bench<PlanFloat>> = StaticCell::new();
+    static SERVER: StaticCell<Server> = StaticCell::new();
     /// The default tuning, two footsteps ahead with the `lookahead2` feature.
     #[inline(always)]
     fn tuning() -> Tuning {
@@ -121,23 +108,18 @@ fn statics() -> (
             ..Tuning::default()
         }
     }
-    static mut BENCH: MaybeUninit<Bench<PlanFloat>> = MaybeUninit::uninit();
-    static mut SERVER: Server = Server::new();
-    // SAFETY: called once, from `main`, before any interrupt is enabled (none is); each static
-    // is written before the reference to it is made and never aliased afterwards.
-    unsafe {
-        (
-            init(&mut *(&raw mut CTRL), || Controller::new(tuning())),
-            init(&mut *(&raw mut BENCH), Bench::default),
-            &mut *(&raw mut SERVER),
-        )
-    }
+    Some((
+        init(&CTRL, || Controller::new(tuning()))?,
+        init(&BENCH, Bench::default)?,
+        init(&SERVER, Server::new)?,
+    ))
 }
 
-/// Writes `make()` into `slot`, out of line so each value's temporaries are this frame's alone.
+/// Initialises `cell` with `make()`, out of line so each value's temporaries are this frame's
+/// alone.
 #[inline(never)]
-fn init<T>(slot: &'static mut MaybeUninit<T>, make: impl FnOnce() -> T) -> &'static mut T {
-    slot.write(make())
+fn init<T>(cell: &'static StaticCell<T>, make: impl FnOnce() -> T) -> Option<&'static mut T> {
+    cell.try_init_with(make)
 }
 
 fn halt() -> ! {
@@ -152,17 +134,4 @@ fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
     // Valves are centred by the hardware watchdog on a real board; here, stop and tell QEMU.
     cortex_m_semihosting::debug::exit(cortex_m_semihosting::debug::EXIT_FAILURE);
     halt()
-}
-
-#[cfg(feature = "panic-never")]
-#[panic_handler]
-#[allow(unsafe_code)]
-fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
-    unsafe extern "Rust" {
-        /// Deliberately undefined: any reachable panic makes the link fail with this name.
-        #[link_name = "\n\nerror: a panicking branch is linked into the release image (see firmware-image's panic-never feature)\n\n"]
-        fn panic_is_reachable() -> !;
-    }
-    // SAFETY: never executed in a successful link; the symbol does not exist.
-    unsafe { panic_is_reachable() }
 }
