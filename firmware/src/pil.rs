@@ -17,7 +17,7 @@
 //! running the tick twice (the reply was lost). Instruction counts come from a [`Stopwatch`] the
 //! image provides (SysTick under QEMU's `-icount`); on the host it may read zero.
 
-use crate::controller::{Controller, Mode, N_STAGES, Telemetry, TickClock};
+use crate::controller::{Controller, Mode, N_STAGES, NoClock, Telemetry, TickClock};
 use crate::mpc::planner::{Lookahead, N_CON, N_CON2, N_VAR, N_VAR2};
 use crate::mpc::qp::DualActiveSet;
 use crate::mpc::{AxisState, LipmState, PlanRequest, PlannerFloat, StepMode, StepPlanner};
@@ -52,35 +52,19 @@ pub mod kind {
     pub const NAK: u8 = 0xFF;
 }
 
-/// A monotonic instruction (or cycle) counter, wrapping at `u32::MAX`.
-pub trait Stopwatch {
-    /// The current count.
-    fn now(&mut self) -> u32;
+/// The image's instruction (or cycle) counter: the controller's [`TickClock`] (wrapping at
+/// `u32::MAX`), which also knows the painted stack.
+pub trait Stopwatch: TickClock {
     /// Stack bytes ever used (painted-stack high-water mark), 0 if unknown.
     fn stack_high_water(&mut self) -> u32 {
         0
     }
 }
 
-/// A [`Stopwatch`] as the controller's per-stage clock.
-struct StageClock<'a, S>(&'a mut S);
+/// A stopwatch that reads zero (host loopback): the controller's [`NoClock`].
+pub use crate::controller::NoClock as NoStopwatch;
 
-impl<S: Stopwatch> TickClock for StageClock<'_, S> {
-    #[inline(always)]
-    fn now(&mut self) -> u32 {
-        self.0.now()
-    }
-}
-
-/// A stopwatch that reads zero (host loopback).
-#[derive(Debug, Clone, Copy, Default)]
-pub struct NoStopwatch;
-
-impl Stopwatch for NoStopwatch {
-    fn now(&mut self) -> u32 {
-        0
-    }
-}
+impl Stopwatch for NoClock {}
 
 /// The counters of a [`kind::STATS_REPLY`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -650,7 +634,7 @@ impl Server {
                 };
                 let plans = ctrl.telemetry.plans;
                 let t0 = sw.now();
-                ctrl.balance_tick_timed(&mut h, &mut StageClock(sw));
+                ctrl.balance_tick_timed(&mut h, sw);
                 let instructions = sw.now().wrapping_sub(t0);
                 self.stats.balance_ticks = self.stats.balance_ticks.wrapping_add(1);
                 self.stats.worst_balance = self.stats.worst_balance.max(instructions);

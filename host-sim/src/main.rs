@@ -228,27 +228,6 @@ struct PushShape {
     duration: f64,
 }
 
-/// The simulated plant's description at run time (the controller keeps its compiled-in model).
-#[derive(clap::Args, Debug, Clone)]
-struct PlantFilesCli {
-    /// A plant.toml for the simulated robot (default: the compiled-in codegen/robot/plant.toml).
-    #[arg(long, value_name = "FILE")]
-    plant: Option<PathBuf>,
-    /// A URDF for the simulated robot (default: the compiled-in codegen/robot/primus.urdf); the
-    /// controller keeps the model codegen generated from the checked-in one.
-    #[arg(long, value_name = "FILE")]
-    urdf: Option<PathBuf>,
-}
-
-impl PlantFilesCli {
-    fn files(&self) -> host_sim::push::PlantFiles {
-        host_sim::push::PlantFiles {
-            urdf: self.urdf.clone(),
-            plant: self.plant.clone(),
-        }
-    }
-}
-
 /// `sweep fig14`'s options.
 #[derive(clap::Args, Debug, Clone)]
 struct Fig14Cli {
@@ -285,7 +264,7 @@ struct PushCli {
     #[command(flatten)]
     push: PushShape,
     #[command(flatten)]
-    files: PlantFilesCli,
+    files: host_sim::push::PlantFiles,
     /// Seconds simulated after the push starts.
     #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
     after: f64,
@@ -330,15 +309,7 @@ struct PushCli {
 
 /// A `--physics-hz` value: one of the scheduler's rates.
 fn physics_rate(s: &str) -> Result<u64, String> {
-    let hz: u64 = s.parse().map_err(|e| format!("{e}"))?;
-    if host_sim::sim_hal::PHYSICS_RATES_HZ.contains(&hz) {
-        Ok(hz)
-    } else {
-        Err(format!(
-            "not one of {:?}",
-            host_sim::sim_hal::PHYSICS_RATES_HZ
-        ))
-    }
+    host_sim::sim_hal::check_physics_hz(s.parse().map_err(|e| format!("{e}"))?)
 }
 
 #[derive(clap::Args, Debug, Clone)]
@@ -346,7 +317,7 @@ struct PilCli {
     #[command(flatten)]
     push: PushShape,
     #[command(flatten)]
-    files: PlantFilesCli,
+    files: host_sim::push::PlantFiles,
     /// Seconds simulated after the push starts.
     #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
     after: f64,
@@ -390,7 +361,7 @@ enum Command {
     /// prints the outcome and writes plots, CSV and an HTML animation.
     Demo {
         #[command(flatten)]
-        files: PlantFilesCli,
+        files: host_sim::push::PlantFiles,
         /// Sensor-noise seed (default: the one in plant.toml).
         #[arg(long)]
         seed: Option<u64>,
@@ -474,7 +445,7 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Demo { files, seed, out } => push_command(
             &host_sim::push::PushArgs {
-                plant_files: files.files(),
+                plant_files: files,
                 seed,
                 ..host_sim::push::PushArgs::default()
             },
@@ -508,7 +479,7 @@ fn main() -> ExitCode {
                 plant_mass_scale: p.plant_mass_scale,
                 seed: p.seed,
                 physics_hz: p.physics_hz,
-                plant_files: p.files.files(),
+                plant_files: p.files.clone(),
                 ..d
             };
             push_command(&a, &p.out, p.compare_reference)
@@ -738,7 +709,7 @@ fn pil_command(p: &PilCli) -> ExitCode {
         after_s: p.after,
         plant_mass_scale: p.plant_mass_scale,
         lookahead: p.lookahead,
-        plant_files: p.files.files(),
+        plant_files: p.files.clone(),
         ..host_sim::push::PushArgs::default()
     };
     let o = PilOptions {
@@ -871,7 +842,7 @@ fn pil_command(p: &PilCli) -> ExitCode {
 
 fn sweep_command(kind: SweepKind) -> ExitCode {
     match kind {
-        SweepKind::Fig14(c) => fig14_command(&c),
+        SweepKind::Fig14(c) => fig14_command(c),
         SweepKind::Fig12 {
             velocities,
             forces,
@@ -887,7 +858,7 @@ fn sweep_command(kind: SweepKind) -> ExitCode {
     }
 }
 
-fn fig14_command(c: &Fig14Cli) -> ExitCode {
+fn fig14_command(c: Fig14Cli) -> ExitCode {
     let Fig14Cli {
         impulses,
         seeds,
@@ -898,7 +869,6 @@ fn fig14_command(c: &Fig14Cli) -> ExitCode {
         physics_hz,
         out,
     } = c;
-    let (threads, physics_hz) = (*threads, *physics_hz);
     let [first, last, step] = [impulses[0], impulses[1], impulses[2]];
     if !(first.is_finite() && last >= first && step > 0.0 && first >= 0.0) {
         eprintln!("error: --impulses {first} {last} {step}: need 0 <= FIRST <= LAST and STEP > 0");
@@ -911,7 +881,7 @@ fn fig14_command(c: &Fig14Cli) -> ExitCode {
     let mut spec = host_sim::fig14::Spec::full();
     let n = ((last - first) / step + 1e-9).floor() as usize + 1;
     spec.impulses = (0..n).map(|k| first + step * k as f64).collect();
-    spec.trials = host_sim::fig14::trials(seeds, mass_scales);
+    spec.trials = host_sim::fig14::trials(&seeds, &mass_scales);
     if !directions.is_empty() {
         spec.directions = host_sim::fig14::DIRECTIONS
             .iter()
@@ -931,7 +901,7 @@ fn fig14_command(c: &Fig14Cli) -> ExitCode {
     if let Some(t) = threads {
         spec.threads = t.max(1);
     }
-    spec.swing_candidates_s = match host_sim::push::swing_candidates(swing_candidates) {
+    spec.swing_candidates_s = match host_sim::push::swing_candidates(&swing_candidates) {
         Ok(c) => c,
         Err(e) => {
             eprintln!("error: {e}");
@@ -950,9 +920,9 @@ fn fig14_command(c: &Fig14Cli) -> ExitCode {
     let md = f.markdown();
     println!("{md}");
     write_sweep(
-        out,
+        &out,
         &[("fig14.md", md), ("fig14.csv", f.csv())],
-        || host_sim::plot::write_fig14_plots(out, &f),
+        || host_sim::plot::write_fig14_plots(&out, &f),
         "fig14.png",
     )
 }

@@ -760,9 +760,7 @@ pub struct TrajectoryDiff {
 
 /// Compares two 400 Hz logs sample by sample.
 pub fn compare(a: &[Sample], b: &[Sample]) -> TrajectoryDiff {
-    let d3 = |p: &[f64; 3], q: &[f64; 3]| {
-        ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
-    };
+    let d3 = crate::push::dist::<3>;
     let mut d = TrajectoryDiff {
         samples: a.len().min(b.len()),
         ..TrajectoryDiff::default()

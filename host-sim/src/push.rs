@@ -54,11 +54,16 @@ pub struct PushArgs {
 /// Files that describe the simulated plant at run time instead of the compiled-in
 /// `codegen/robot/primus.urdf` and `plant.toml`. The controller keeps its own model (generated
 /// from the checked-in files by codegen): a different plant is a model error it must cope with.
-#[derive(Debug, Clone, Default, PartialEq)]
+/// Also the command line's `--plant FILE` / `--urdf FILE`.
+#[derive(Debug, Clone, Default, PartialEq, clap::Args)]
 pub struct PlantFiles {
-    /// A URDF for the plant.
+    /// A URDF for the simulated robot (default: the compiled-in codegen/robot/primus.urdf); the
+    /// controller keeps the model codegen generated from the checked-in one.
+    #[arg(long, value_name = "FILE")]
     pub urdf: Option<std::path::PathBuf>,
-    /// A `plant.toml` for the plant (feet, contacts, hydraulics, sensors, HAL timing, pose).
+    /// A plant.toml for the simulated robot (default: the compiled-in codegen/robot/plant.toml):
+    /// feet, contacts, hydraulics, sensors, HAL timing, pose.
+    #[arg(long, value_name = "FILE")]
     pub plant: Option<std::path::PathBuf>,
 }
 
@@ -263,7 +268,8 @@ pub struct RunDifference {
     pub touchdown_s: f64,
 }
 
-fn dist<const N: usize>(a: &[f64; N], b: &[f64; N]) -> f64 {
+/// Euclidean distance of two points.
+pub(crate) fn dist<const N: usize>(a: &[f64; N], b: &[f64; N]) -> f64 {
     a.iter()
         .zip(b)
         .map(|(x, y)| (x - y) * (x - y))

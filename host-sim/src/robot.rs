@@ -72,7 +72,6 @@ pub struct Robot {
     pub pushes: Vec<Push>,
     /// Impulse applied by the pushes so far, world frame (N·s).
     pub applied_impulse_ns: Vector3<f64>,
-    integrator: Integrator,
     tau: Vec<f64>,
 }
 
@@ -137,7 +136,6 @@ impl Robot {
             foot_points: [left, right],
             pushes: Vec::new(),
             applied_impulse_ns: Vector3::zeros(),
-            integrator: Integrator::Explicit,
             tau: vec![0.0; n],
         })
     }
@@ -166,7 +164,7 @@ impl Robot {
         let s = &self.plant.state;
         let ws = &self.plant.ws;
         let trig = &ws.joint_trig;
-        let implicit = self.integrator == Integrator::SemiImplicit;
+        let implicit = self.integrator() == Integrator::SemiImplicit;
         for (j, ((a, p), t)) in self
             .actuators
             .iter_mut()
@@ -181,14 +179,18 @@ impl Robot {
         self.plant.step_prepared(dt, &self.tau)
     }
 
-    /// How a step integrates (from [`Robot::new`]: the reference, [`Integrator::Explicit`]).
+    /// How a step integrates (from [`Robot::new`]: the reference, [`Integrator::Explicit`]). The
+    /// plant's `implicit_contact_damping` is the one state: the actuators follow it.
     pub fn integrator(&self) -> Integrator {
-        self.integrator
+        if self.plant.implicit_contact_damping {
+            Integrator::SemiImplicit
+        } else {
+            Integrator::Explicit
+        }
     }
 
     /// Sets how a step integrates.
     pub fn set_integrator(&mut self, i: Integrator) {
-        self.integrator = i;
         self.plant.implicit_contact_damping = i == Integrator::SemiImplicit;
     }
 

@@ -28,7 +28,8 @@ pub struct Plant {
     /// Simulated time (s).
     pub time_s: f64,
     /// The contact dampers implicit ([`Contacts::apply_implicit`]) instead of explicit (the
-    /// reference).
+    /// reference); a [`crate::robot::Robot`] takes its actuators' friction the same way
+    /// ([`crate::robot::Robot::set_integrator`] sets it).
     pub implicit_contact_damping: bool,
 }
 

@@ -28,6 +28,16 @@ pub const PHYSICS_HZ: u64 = 20_000;
 /// 400 Hz balance tick falls on a physics step, and divisors of 1 MHz, so that a step is a whole
 /// number of µs.
 pub const PHYSICS_RATES_HZ: [u64; 6] = [10_000, 20_000, 40_000, 50_000, 100_000, 200_000];
+/// `hz` if it is one of [`PHYSICS_RATES_HZ`], else an error naming them.
+pub fn check_physics_hz(hz: u64) -> Result<u64, String> {
+    if PHYSICS_RATES_HZ.contains(&hz) {
+        Ok(hz)
+    } else {
+        Err(format!(
+            "physics rate {hz} Hz is not one of {PHYSICS_RATES_HZ:?} (multiples of 10 kHz that divide 1 MHz)"
+        ))
+    }
+}
 /// Joint-servo rate (Hz).
 pub const SERVO_HZ: u64 = 5_000;
 /// Balance-loop rate (Hz).
@@ -95,11 +105,7 @@ impl SimHal {
     /// Selects the physics rate (Hz) before the first step; an error names a rate that is not
     /// one of [`PHYSICS_RATES_HZ`] or a simulation already under way.
     pub fn set_physics_hz(&mut self, hz: u64) -> Result<(), String> {
-        if !PHYSICS_RATES_HZ.contains(&hz) {
-            return Err(format!(
-                "physics rate {hz} Hz is not one of {PHYSICS_RATES_HZ:?} (multiples of 10 kHz that divide 1 MHz)"
-            ));
-        }
+        check_physics_hz(hz)?;
         if self.step != 0 {
             return Err("the physics rate is chosen before the first step".into());
         }

@@ -8,20 +8,22 @@ cd "$(dirname "$0")/../.."
 cargo build -q --release -p host-sim --bench realtime --bench closed_loop
 bench() { ls -t target/release/deps/"$1"-* | grep -v '\.d$' | head -1; }
 count() { valgrind --tool=callgrind --callgrind-out-file=/dev/null "$@" 2>&1 | awk '/Collected/ {print $4}'; }
+# delta "VARS" "VARS" CMD: instructions of CMD with the second environment minus the first.
+delta() { echo $(( $( (export $2; count "${@:3}") ) - $( (export $1; count "${@:3}") ) )); }
 plant=$(bench realtime)
-a=$(REALTIME_SECONDS=0.1 REALTIME_REPEATS=1 count "$plant")
-b=$(REALTIME_SECONDS=0.2 REALTIME_REPEATS=1 count "$plant")
-echo "plant: $(( (b - a) / 2000 )) instructions per 20 kHz step (PD stand, 8 contacts, 15 actuators), $(( (b - a) / 100000 )) M per simulated second"
-a=$(REALTIME_HZ=10000 REALTIME_SECONDS=0.1 REALTIME_REPEATS=1 count "$plant")
-b=$(REALTIME_HZ=10000 REALTIME_SECONDS=0.2 REALTIME_REPEATS=1 count "$plant")
-echo "plant at 10 kHz (semi-implicit): $(( (b - a) / 1000 )) instructions per step, $(( (b - a) / 100000 )) M per simulated second"
+for hz in 20000 10000; do
+  # 0.1 s more simulated in the second run.
+  d=$(delta "REALTIME_HZ=$hz REALTIME_SECONDS=0.1 REALTIME_REPEATS=1" \
+    "REALTIME_HZ=$hz REALTIME_SECONDS=0.2 REALTIME_REPEATS=1" "$plant")
+  echo "plant at $(( hz / 1000 )) kHz: $(( d * 10 / hz )) instructions per step (PD stand, 8 contacts, 15 actuators), $(( d / 100000 )) M per simulated second"
+done
 loop=$(bench closed_loop)
-a=$(CLOSED_LOOP_AFTER=0.5 CLOSED_LOOP_REPEATS=1 count "$loop")
-b=$(CLOSED_LOOP_AFTER=1.5 CLOSED_LOOP_REPEATS=1 count "$loop")
-echo "closed loop: $(( (b - a) / 1000000 )) M instructions per simulated second (demo push, 1.5 s to 2.5 s)"
-a=$(CLOSED_LOOP_HZ=10000 CLOSED_LOOP_AFTER=0.5 CLOSED_LOOP_REPEATS=1 count "$loop")
-b=$(CLOSED_LOOP_HZ=10000 CLOSED_LOOP_AFTER=1.5 CLOSED_LOOP_REPEATS=1 count "$loop")
-echo "closed loop at 10 kHz physics: $(( (b - a) / 1000000 )) M instructions per simulated second"
+for hz in 20000 10000; do
+  # 1 s more simulated in the second run (the demo push, 1.5 s to 2.5 s).
+  d=$(delta "CLOSED_LOOP_HZ=$hz CLOSED_LOOP_AFTER=0.5 CLOSED_LOOP_REPEATS=1" \
+    "CLOSED_LOOP_HZ=$hz CLOSED_LOOP_AFTER=1.5 CLOSED_LOOP_REPEATS=1" "$loop")
+  echo "closed loop at $(( hz / 1000 )) kHz: $(( d / 1000000 )) M instructions per simulated second"
+done
 # The whole `host-sim push` (the demo push, 6 s simulated, outputs included; every thread's
 # instructions: the outputs run beside each other, off the closed loop's path).
 cargo build -q --release -p host-sim --bin host-sim

@@ -13,7 +13,7 @@
 mod board;
 
 use cortex_m_rt::entry;
-use firmware::controller::{Controller, Tuning};
+use firmware::controller::{Controller, TickClock, Tuning};
 use firmware::pil::{Bench, Server, Stopwatch};
 use static_cell::StaticCell;
 
@@ -32,10 +32,13 @@ type PlanFloat = f32;
 
 struct Clock(board::Counter);
 
-impl Stopwatch for Clock {
+impl TickClock for Clock {
     fn now(&mut self) -> u32 {
         self.0.ticks().wrapping_mul(self.0.per_tick)
     }
+}
+
+impl Stopwatch for Clock {
     fn stack_high_water(&mut self) -> u32 {
         board::stack_high_water()
     }
