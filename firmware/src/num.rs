@@ -172,23 +172,68 @@ pub fn clamp_f32(v: f32, lo: f32, hi: f32) -> f32 {
 
 /// Cholesky factor A = LLᵀ in place: L in the lower triangle and diagonal of `a` (the strict upper
 /// triangle is left as it was); false if A is not positive definite or not finite. O(N³/6).
+///
+/// Left-looking: column j of L from the rows above, L_ij = (A_ij − Σ_k<j L_ik L_jk) / L_jj with
+/// the sum taken in k order. Four rows i at a time share each load of row j (the loop is bound
+/// by loads and its short trip counts otherwise); every entry gets the same operations in the
+/// same order as one row at a time, so the factor is the same to the bit. The rows left over go
+/// two, then one at a time.
 pub fn cholesky_in_place<T: Real, const N: usize>(a: &mut [[T; N]; N]) -> bool {
     for j in 0..N {
-        let mut d = a[j][j];
-        for k in 0..j {
-            d -= a[j][k] * a[j][k];
+        let (head, below) = a.split_at_mut(j + 1);
+        let Some(rj) = head.last_mut() else {
+            return false;
+        };
+        let (lj, diag) = rj.split_at_mut(j);
+        let Some(djj) = diag.first_mut() else {
+            return false;
+        };
+        let mut d = *djj;
+        for l in lj.iter() {
+            d -= *l * *l;
         }
         if !(d > T::ZERO && d.is_finite()) {
             return false;
         }
         let d = d.sqrt();
-        a[j][j] = d;
-        for i in j + 1..N {
-            let mut s = a[i][j];
-            for k in 0..j {
-                s -= a[i][k] * a[j][k];
+        *djj = d;
+        let lj = &*lj;
+        let mut quads = below.chunks_exact_mut(4);
+        for quad in &mut quads {
+            let [r0, r1, r2, r3] = quad else {
+                continue;
+            };
+            let mut s = [r0[j], r1[j], r2[j], r3[j]];
+            for ((((l, x0), x1), x2), x3) in lj.iter().zip(&*r0).zip(&*r1).zip(&*r2).zip(&*r3) {
+                s[0] -= *x0 * *l;
+                s[1] -= *x1 * *l;
+                s[2] -= *x2 * *l;
+                s[3] -= *x3 * *l;
             }
-            a[i][j] = s / d;
+            r0[j] = s[0] / d;
+            r1[j] = s[1] / d;
+            r2[j] = s[2] / d;
+            r3[j] = s[3] / d;
+        }
+        let mut pairs = quads.into_remainder().chunks_exact_mut(2);
+        for pair in &mut pairs {
+            let [r0, r1] = pair else {
+                continue;
+            };
+            let mut s = [r0[j], r1[j]];
+            for ((l, x0), x1) in lj.iter().zip(&*r0).zip(&*r1) {
+                s[0] -= *x0 * *l;
+                s[1] -= *x1 * *l;
+            }
+            r0[j] = s[0] / d;
+            r1[j] = s[1] / d;
+        }
+        for ri in pairs.into_remainder() {
+            let mut s = ri[j];
+            for (l, x) in lj.iter().zip(ri.iter()) {
+                s -= *x * *l;
+            }
+            ri[j] = s / d;
         }
     }
     true

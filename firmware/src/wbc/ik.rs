@@ -81,7 +81,28 @@ pub fn cholesky_solve<const N: usize>(a: &mut [[f32; N]; N], b: &mut [f32; N]) -
     if !crate::num::cholesky_in_place(a) {
         return false;
     }
-    for i in 0..N {
+    // Forward: y_i = (b_i − Σ_k<i L_ik y_k) / L_ii, the sum in k order. Four rows at a time share
+    // the loads of y_k for k below the first of them; the three later rows then add their terms
+    // of the rows in the group, in order (the same operations as row by row).
+    let mut i0 = 0;
+    while i0 + 4 <= N {
+        let mut s = [b[i0], b[i0 + 1], b[i0 + 2], b[i0 + 3]];
+        for k in 0..i0 {
+            let y = b[k];
+            for r in 0..4 {
+                s[r] -= a[i0 + r][k] * y;
+            }
+        }
+        for r in 0..4 {
+            let i = i0 + r;
+            for k in i0..i {
+                s[r] -= a[i][k] * b[k];
+            }
+            b[i] = s[r] / a[i][i];
+        }
+        i0 += 4;
+    }
+    for i in i0..N {
         let mut s = b[i];
         for k in 0..i {
             s -= a[i][k] * b[k];
@@ -96,6 +117,54 @@ pub fn cholesky_solve<const N: usize>(a: &mut [[f32; N]; N], b: &mut [f32; N]) -
         b[i] = s / a[i][i];
     }
     true
+}
+
+/// Adds one feature block (three Jacobian rows J_r of weight w, desired velocities ẋ_r) to the
+/// normal equations: a[i][j] += Σ_r (w J_ri) J_rj for j ≤ i and b[i] += Σ_r (w J_ri) ẋ_r, over the
+/// columns where one of the three rows is nonzero (a sole's rows have the base and its leg, the
+/// pelvis rows the base's rotation), the rows added in order.
+///
+/// The sums are those of adding the rows one at a time over every column: each entry gets the
+/// same products in the same order, and a product with a zero factor adds an exact zero. Each
+/// entry of `a` is read and written once per block instead of once per row. `cols` is work room.
+fn add_normal_block(
+    a: &mut [[f32; NV]; NV],
+    b: &mut [f32; NV],
+    rows: &Rows3,
+    w: f32,
+    x: &[f32; 3],
+    cols: &mut [usize; NV],
+) {
+    let [r0, r1, r2] = rows;
+    // The block's nonzero columns, and its rows gathered on them (weighted and not).
+    let mut n = 0;
+    let mut g = [[0.0f32; NV]; 3];
+    let mut wg = [[0.0f32; NV]; 3];
+    for c in 0..NV {
+        let v = [r0[c], r1[c], r2[c]];
+        if v != [0.0; 3]
+            && let Some(slot) = cols.get_mut(n)
+        {
+            *slot = c;
+            for r in 0..3 {
+                g[r][n] = v[r];
+                wg[r][n] = w * v[r];
+            }
+            n += 1;
+        }
+    }
+    let n = n.min(NV);
+    for p in 0..n {
+        // Indices clamped to the array (always in range; no panic path on the MCU).
+        let i = cols[p].min(NV - 1);
+        let (w0, w1, w2) = (wg[0][p], wg[1][p], wg[2][p]);
+        b[i] = b[i] + w0 * x[0] + w1 * x[1] + w2 * x[2];
+        let ai = &mut a[i];
+        for q in 0..p + 1 {
+            let j = cols[q].min(NV - 1);
+            ai[j] = ai[j] + w0 * g[0][q] + w1 * g[1][q] + w2 * g[2][q];
+        }
+    }
 }
 
 impl Ik {
@@ -140,39 +209,14 @@ impl Ik {
                 }
             }
             // Normal equations (JᵀWJ + λI + torso) ν = JᵀW ẋ, lower triangle only (all the
-            // Cholesky reads). Each row adds over its nonzero columns only (a sole's row has the
-            // base and its leg, the pelvis rows the base's rotation): the sums are those of the
-            // dense loop, which added zeros.
+            // Cholesky reads), one feature block at a time.
             for (i, row) in a.iter_mut().enumerate() {
                 row.iter_mut().take(i + 1).for_each(|v| *v = 0.0);
             }
             let mut b = [0.0f32; NV];
             for ((block, &wr), xd3) in jac.iter().zip(w.iter()).zip(xd.chunks_exact(3)) {
-                for (row, &x) in block.iter().zip(xd3) {
-                    // Indices clamped to the array (always in range; no panic path on the MCU).
-                    let mut n = 0;
-                    for (i, v) in row.iter().enumerate() {
-                        if *v != 0.0
-                            && let Some(slot) = nz.get_mut(n)
-                        {
-                            *slot = i;
-                            n += 1;
-                        }
-                    }
-                    let nz = nz.get(..n).unwrap_or(&[]);
-                    for (p, &i) in nz.iter().enumerate() {
-                        let i = i.min(NV - 1);
-                        let wi = wr * row[i];
-                        if wi == 0.0 {
-                            continue;
-                        }
-                        b[i] += wi * x;
-                        for &j in nz.get(..=p).unwrap_or(&[]) {
-                            let j = j.min(NV - 1);
-                            a[i][j] += wi * row[j];
-                        }
-                    }
-                }
+                let x = [xd3.first(), xd3.get(1), xd3.get(2)].map(|v| v.copied().unwrap_or(0.0));
+                add_normal_block(&mut a, &mut b, block, wr, &x, &mut nz);
             }
             for i in 0..NV {
                 a[i][i] += st.damping;
@@ -278,5 +322,156 @@ pub fn features(
     for a in 0..3 {
         xd[12 + a] = t.com_vel[a] + gain * ec[a];
         xd[15 + a] = gain * er[a];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small deterministic generator for test data (uniform in [−1, 1)).
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> f32 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((self.0 >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+        }
+    }
+
+    /// The textbook loops, one row at a time: the reference the blocked code must equal.
+    fn cholesky_solve_row_by_row<const N: usize>(a: &mut [[f32; N]; N], b: &mut [f32; N]) {
+        for j in 0..N {
+            let mut d = a[j][j];
+            for k in 0..j {
+                d -= a[j][k] * a[j][k];
+            }
+            let d = libm::sqrtf(d);
+            a[j][j] = d;
+            for i in j + 1..N {
+                let mut s = a[i][j];
+                for k in 0..j {
+                    s -= a[i][k] * a[j][k];
+                }
+                a[i][j] = s / d;
+            }
+        }
+        for i in 0..N {
+            let mut s = b[i];
+            for k in 0..i {
+                s -= a[i][k] * b[k];
+            }
+            b[i] = s / a[i][i];
+        }
+        for i in (0..N).rev() {
+            let mut s = b[i];
+            for k in i + 1..N {
+                s -= a[k][i] * b[k];
+            }
+            b[i] = s / a[i][i];
+        }
+    }
+
+    fn check_cholesky<const N: usize>(rng: &mut Lcg) {
+        // A = M Mᵀ + 0.1 I, summed in f64 and rounded: symmetric positive definite.
+        let m: [[f32; N]; N] = core::array::from_fn(|_| core::array::from_fn(|_| rng.next()));
+        let a: [[f32; N]; N] = core::array::from_fn(|i| {
+            core::array::from_fn(|j| {
+                let s: f64 = (0..N).map(|k| m[i][k] as f64 * m[j][k] as f64).sum();
+                (s + if i == j { 0.1 } else { 0.0 }) as f32
+            })
+        });
+        let b: [f32; N] = core::array::from_fn(|_| rng.next());
+        let (mut a1, mut b1) = (a, b);
+        let (mut a2, mut b2) = (a, b);
+        assert!(cholesky_solve(&mut a1, &mut b1));
+        cholesky_solve_row_by_row(&mut a2, &mut b2);
+        for i in 0..N {
+            assert_eq!(b1[i].to_bits(), b2[i].to_bits(), "N = {N}: x[{i}]");
+            for j in 0..=i {
+                assert_eq!(
+                    a1[i][j].to_bits(),
+                    a2[i][j].to_bits(),
+                    "N = {N}: L[{i}][{j}]"
+                );
+            }
+        }
+    }
+
+    /// The blocked factor and forward solve (four, two and one rows at a time) give the textbook
+    /// loops' results to the bit, for every size that exercises a different mix of the blocks.
+    #[test]
+    fn blocked_cholesky_solve_equals_the_row_by_row_loops_to_the_bit() {
+        let mut rng = Lcg(7);
+        for _ in 0..20 {
+            check_cholesky::<1>(&mut rng);
+            check_cholesky::<2>(&mut rng);
+            check_cholesky::<3>(&mut rng);
+            check_cholesky::<4>(&mut rng);
+            check_cholesky::<5>(&mut rng);
+            check_cholesky::<6>(&mut rng);
+            check_cholesky::<7>(&mut rng);
+            check_cholesky::<8>(&mut rng);
+            check_cholesky::<9>(&mut rng);
+            check_cholesky::<NV>(&mut rng);
+        }
+    }
+
+    /// The normal equations added a block at a time equal those added a row at a time over every
+    /// column (the dense sum, zeros included), to the bit, on the IK's own feature Jacobians at
+    /// random configurations.
+    #[test]
+    fn normal_equations_by_block_equal_the_dense_row_by_row_sums_to_the_bit() {
+        let model = Model::new();
+        let mut rng = Lcg(11);
+        for _ in 0..50 {
+            let q: [f32; NJ] = core::array::from_fn(|_| 0.5 * rng.next());
+            let pelvis = Pose {
+                pos: [0.1 * rng.next(), 0.1 * rng.next(), 0.9],
+                rot: axis_angle([0.0, 0.0, 1.0], rng.next()),
+            };
+            let kin = model.kinematics(&pelvis, &q);
+            let target = IkTarget {
+                soles: [0, 1].map(|_| Pose {
+                    pos: [0.2 * rng.next(), 0.2 * rng.next(), 0.05 * rng.next()],
+                    rot: axis_angle([0.0, 0.0, 1.0], 0.3 * rng.next()),
+                }),
+                sole_vel: [[rng.next(), rng.next(), rng.next()]; 2],
+                com: [0.05 * rng.next(), 0.05 * rng.next(), 0.85],
+                com_vel: [rng.next(), rng.next(), 0.0],
+                pelvis_rot: IDENTITY,
+            };
+            let mut jac = [[[0.0f32; NV]; 3]; NFEAT];
+            let mut xd = [0.0f32; NF];
+            features(&model, &kin, &target, 20.0, &mut jac, &mut xd);
+            let w = [10.0, 1.0, 10.0, 1.0, 10.0, 1.0];
+            let (mut a1, mut b1) = ([[0.0f32; NV]; NV], [0.0f32; NV]);
+            let mut cols = [0usize; NV];
+            for f in 0..NFEAT {
+                let x = [xd[3 * f], xd[3 * f + 1], xd[3 * f + 2]];
+                add_normal_block(&mut a1, &mut b1, &jac[f], w[f], &x, &mut cols);
+            }
+            let (mut a2, mut b2) = ([[0.0f32; NV]; NV], [0.0f32; NV]);
+            for f in 0..NFEAT {
+                for r in 0..3 {
+                    let row = &jac[f][r];
+                    for i in 0..NV {
+                        let wi = w[f] * row[i];
+                        b2[i] += wi * xd[3 * f + r];
+                        for j in 0..=i {
+                            a2[i][j] += wi * row[j];
+                        }
+                    }
+                }
+            }
+            for i in 0..NV {
+                assert_eq!(b1[i].to_bits(), b2[i].to_bits(), "b[{i}]");
+                for j in 0..=i {
+                    assert_eq!(a1[i][j].to_bits(), a2[i][j].to_bits(), "a[{i}][{j}]");
+                }
+            }
+        }
     }
 }
