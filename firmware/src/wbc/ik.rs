@@ -122,47 +122,61 @@ pub fn cholesky_solve<const N: usize>(a: &mut [[f32; N]; N], b: &mut [f32; N]) -
 /// Adds one feature block (three Jacobian rows J_r of weight w, desired velocities ẋ_r) to the
 /// normal equations: a[i][j] += Σ_r (w J_ri) J_rj for j ≤ i and b[i] += Σ_r (w J_ri) ẋ_r, over the
 /// columns where one of the three rows is nonzero (a sole's rows have the base and its leg, the
-/// pelvis rows the base's rotation), the rows added in order.
+/// pelvis rows the base's rotation: a few runs of adjacent columns), the rows added in order.
 ///
 /// The sums are those of adding the rows one at a time over every column: each entry gets the
 /// same products in the same order, and a product with a zero factor adds an exact zero. Each
-/// entry of `a` is read and written once per block instead of once per row. `cols` is work room.
+/// entry of `a` is read and written once per block instead of once per row. `runs` is work room.
 fn add_normal_block(
     a: &mut [[f32; NV]; NV],
     b: &mut [f32; NV],
     rows: &Rows3,
     w: f32,
     x: &[f32; 3],
-    cols: &mut [usize; NV],
+    runs: &mut [(usize, usize); NV],
 ) {
     let [r0, r1, r2] = rows;
-    // The block's nonzero columns, and its rows gathered on them (weighted and not).
+    let nonzero = |c: usize| r0[c] != 0.0 || r1[c] != 0.0 || r2[c] != 0.0;
+    // The runs [start, end) of nonzero columns (each pass of the loop moves c on).
     let mut n = 0;
-    let mut g = [[0.0f32; NV]; 3];
-    let mut wg = [[0.0f32; NV]; 3];
-    for c in 0..NV {
-        let v = [r0[c], r1[c], r2[c]];
-        if v != [0.0; 3]
-            && let Some(slot) = cols.get_mut(n)
-        {
-            *slot = c;
-            for r in 0..3 {
-                g[r][n] = v[r];
-                wg[r][n] = w * v[r];
-            }
+    let mut c = 0;
+    while c < NV {
+        if !nonzero(c) {
+            c += 1;
+            continue;
+        }
+        let start = c;
+        while c < NV && nonzero(c) {
+            c += 1;
+        }
+        if let Some(slot) = runs.get_mut(n) {
+            *slot = (start, c);
             n += 1;
         }
     }
-    let n = n.min(NV);
-    for p in 0..n {
-        // Indices clamped to the array (always in range; no panic path on the MCU).
-        let i = cols[p].min(NV - 1);
-        let (w0, w1, w2) = (wg[0][p], wg[1][p], wg[2][p]);
-        b[i] = b[i] + w0 * x[0] + w1 * x[1] + w2 * x[2];
-        let ai = &mut a[i];
-        for q in 0..p + 1 {
-            let j = cols[q].min(NV - 1);
-            ai[j] = ai[j] + w0 * g[0][q] + w1 * g[1][q] + w2 * g[2][q];
+    let runs = runs.get(..n).unwrap_or(&[]);
+    // a[i][lo..hi] += w0 J_0 + w1 J_1 + w2 J_2 (in that order), over the rows' columns lo..hi.
+    let add_row = |ai: &mut [f32; NV], (lo, hi): (usize, usize), w: [f32; 3]| {
+        if let (Some(ai), Some(y0), Some(y1), Some(y2)) = (
+            ai.get_mut(lo..hi),
+            r0.get(lo..hi),
+            r1.get(lo..hi),
+            r2.get(lo..hi),
+        ) {
+            for (aij, ((y0, y1), y2)) in ai.iter_mut().zip(y0.iter().zip(y1).zip(y2)) {
+                *aij = *aij + w[0] * *y0 + w[1] * *y1 + w[2] * *y2;
+            }
+        }
+    };
+    for (k, &(start, end)) in runs.iter().enumerate() {
+        for i in start..end.min(NV) {
+            let wi = [w * r0[i], w * r1[i], w * r2[i]];
+            b[i] = b[i] + wi[0] * x[0] + wi[1] * x[1] + wi[2] * x[2];
+            let ai = &mut a[i];
+            for &run in runs.get(..k).unwrap_or(&[]) {
+                add_row(ai, run, wi);
+            }
+            add_row(ai, (start, i + 1), wi);
         }
     }
 }
@@ -191,7 +205,7 @@ impl Ik {
         let mut jac = [[[0.0f32; NV]; 3]; NFEAT];
         let mut xd = [0.0f32; NF];
         let mut a = [[0.0f32; NV]; NV];
-        let mut nz = [0usize; NV];
+        let mut runs = [(0usize, 0usize); NV];
         // Weights per feature row: sole position, sole orientation (× 2 soles), COM, pelvis.
         let w: [f32; NFEAT] = [0, 1, 0, 1, 2, 3].map(|k| st.weights[k]);
         for pass in 0..passes {
@@ -216,7 +230,7 @@ impl Ik {
             let mut b = [0.0f32; NV];
             for ((block, &wr), xd3) in jac.iter().zip(w.iter()).zip(xd.chunks_exact(3)) {
                 let x = [xd3.first(), xd3.get(1), xd3.get(2)].map(|v| v.copied().unwrap_or(0.0));
-                add_normal_block(&mut a, &mut b, block, wr, &x, &mut nz);
+                add_normal_block(&mut a, &mut b, block, wr, &x, &mut runs);
             }
             for i in 0..NV {
                 a[i][i] += st.damping;
@@ -448,10 +462,10 @@ mod tests {
             features(&model, &kin, &target, 20.0, &mut jac, &mut xd);
             let w = [10.0, 1.0, 10.0, 1.0, 10.0, 1.0];
             let (mut a1, mut b1) = ([[0.0f32; NV]; NV], [0.0f32; NV]);
-            let mut cols = [0usize; NV];
+            let mut runs = [(0usize, 0usize); NV];
             for f in 0..NFEAT {
                 let x = [xd[3 * f], xd[3 * f + 1], xd[3 * f + 2]];
-                add_normal_block(&mut a1, &mut b1, &jac[f], w[f], &x, &mut cols);
+                add_normal_block(&mut a1, &mut b1, &jac[f], w[f], &x, &mut runs);
             }
             let (mut a2, mut b2) = ([[0.0f32; NV]; NV], [0.0f32; NV]);
             for f in 0..NFEAT {
