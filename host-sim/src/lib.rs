@@ -7,6 +7,7 @@
 //! implementation are not built yet.
 
 pub mod animation;
+pub mod campaign;
 pub mod closed_loop;
 pub mod config;
 pub mod contact;

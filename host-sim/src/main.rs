@@ -349,6 +349,51 @@ struct PilCli {
     out: PathBuf,
 }
 
+#[derive(clap::Args, Debug)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+struct CampaignCli {
+    #[command(subcommand)]
+    merge: Option<CampaignSub>,
+    /// The campaign spec (TOML; tests/campaigns/ has the checked-in ones).
+    #[arg(required = true)]
+    spec: Option<PathBuf>,
+    /// Runs (default: the spec's).
+    #[arg(long)]
+    runs: Option<usize>,
+    /// Campaign seed (default: the spec's).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Run only the K-th of N interleaved slices (runs k with k mod N = K); `campaign merge`
+    /// joins the slices' folders.
+    #[arg(long, value_name = "K/N", value_parser = host_sim::campaign::Shard::parse)]
+    shard: Option<host_sim::campaign::Shard>,
+    /// Run only run K and write its full outputs (run.csv, plots, animation): the command the
+    /// summary prints for each of the worst runs.
+    #[arg(long, value_name = "K")]
+    only_run: Option<usize>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    #[command(flatten)]
+    files: host_sim::push::PlantFiles,
+    /// Output folder.
+    #[arg(long, default_value = "out/campaign")]
+    out: PathBuf,
+}
+
+#[derive(Subcommand, Debug)]
+enum CampaignSub {
+    /// Joins the folders of a campaign's `--shard K/N` slices into the summary one process gives.
+    Merge {
+        /// The slices' folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output folder.
+        #[arg(long, default_value = "out/campaign")]
+        out: PathBuf,
+    },
+}
+
 #[derive(Clone, Copy, Debug, ValueEnum)]
 enum BoardArg {
     M7,
@@ -375,6 +420,10 @@ enum Command {
     /// mps2-an386), one framed request per tick over an emulated UART; runs it in process too and
     /// prints how far the two trajectories are apart. Exit 0 only if both recover alike.
     Pil(PilCli),
+    /// A Monte Carlo push campaign: runs a TOML spec's sampled pushes and model errors (all
+    /// cores) and writes runs.jsonl, runs.csv, summary.json, summary.md and plots into --out;
+    /// `campaign merge DIR...` joins the folders of `--shard K/N` slices.
+    Campaign(CampaignCli),
     /// Searches and maps.
     Sweep {
         #[command(subcommand)]
@@ -485,6 +534,7 @@ fn main() -> ExitCode {
             push_command(&a, &p.out, p.compare_reference)
         }
         Command::Pil(p) => pil_command(&p),
+        Command::Campaign(c) => report(campaign_command(c)),
         Command::Sweep { kind } => sweep_command(kind),
         Command::Model { urdf, json } => model_command(urdf.as_deref(), json),
         Command::Run { scenario, out } => run_command(&scenario, &out),
@@ -925,6 +975,127 @@ fn fig14_command(c: Fig14Cli) -> ExitCode {
         || host_sim::plot::write_fig14_plots(&out, &f),
         "fig14.png",
     )
+}
+
+/// Exit status of a command that returns an error message.
+fn report(r: Result<(), String>) -> ExitCode {
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn campaign_command(c: CampaignCli) -> Result<(), String> {
+    use host_sim::campaign::{self as camp, Manifest, Shard};
+    if let Some(CampaignSub::Merge { dirs, out }) = c.merge {
+        let (manifest, records) = camp::merge(&dirs)?;
+        camp::write_outputs(&out, &manifest, &records)?;
+        return print_campaign(&out, &manifest, &records);
+    }
+    let path = c.spec.ok_or("campaign: a SPEC.toml is needed")?;
+    let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut spec = camp::Spec::from_toml(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    if let Some(n) = c.runs {
+        spec.runs = n;
+    }
+    if let Some(s) = c.seed {
+        spec.seed = s;
+    }
+    spec.validate()?;
+    let manifest = Manifest {
+        spec,
+        shard: c.shard.unwrap_or(Shard::ALL),
+        spec_path: path.display().to_string(),
+        runs_override: c.runs,
+        seed_override: c.seed,
+        files: c.files.clone(),
+    };
+    let base = camp::Base::load(&c.files)?;
+    if let Some(k) = c.only_run {
+        if k >= manifest.spec.runs {
+            return Err(format!(
+                "--only-run {k}: the campaign has {} runs",
+                manifest.spec.runs
+            ));
+        }
+        let params = camp::sample(&manifest.spec, k, &base.links);
+        let (mut cl, seconds) = camp::setup_run(&manifest.spec, &base, &params)?;
+        cl.run(seconds)?;
+        let record = camp::record_of(k, params, &cl);
+        host_sim::push::write_outputs(&cl, &c.out)?;
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&record).map_err(|e| e.to_string())?
+        );
+        say(&format!(
+            "run {k}: {}; wrote {}",
+            if record.outcome.recovered {
+                "RECOVERED"
+            } else {
+                "FELL / NOT AT REST"
+            },
+            c.out.display()
+        ));
+        return Ok(());
+    }
+    let threads = c
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    let n = manifest.shard.runs(manifest.spec.runs).len();
+    say(&format!(
+        "campaign {}: {n} of {} runs (shard {}/{}) of {:.1} s on {threads} threads...",
+        manifest.spec_path,
+        manifest.spec.runs,
+        manifest.shard.index,
+        manifest.shard.count,
+        manifest.spec.push.start_s[1] + manifest.spec.after_s
+    ));
+    let t0 = std::time::Instant::now();
+    let records = camp::run(
+        &manifest.spec,
+        &base,
+        manifest.shard,
+        threads,
+        &progress_line(t0),
+    );
+    eprintln!();
+    let wall = t0.elapsed().as_secs_f64();
+    camp::write_outputs(&c.out, &manifest, &records)?;
+    print_campaign(&c.out, &manifest, &records)?;
+    say(&format!(
+        "{n} runs in {wall:.0} s on {threads} threads: {:.1} runs per core-minute",
+        n as f64 / (wall / 60.0) / threads as f64
+    ));
+    Ok(())
+}
+
+fn print_campaign(
+    out: &Path,
+    m: &host_sim::campaign::Manifest,
+    records: &[host_sim::campaign::Record],
+) -> Result<(), String> {
+    let s = host_sim::campaign::summarise(&m.spec, records);
+    println!(
+        "{} runs, {} recovered: {:.1} % (Wilson 95 % {:.1}-{:.1} %); {} non-finite valve openings, {} out-of-range valve commands, {} panics, {} errors",
+        s.runs,
+        s.recovered,
+        100.0 * s.success_rate,
+        100.0 * s.wilson95_low,
+        100.0 * s.wilson95_high,
+        s.nan_commands,
+        s.out_of_range_commands,
+        s.panics,
+        s.errors
+    );
+    say(&format!(
+        "wrote {}/{{runs.jsonl, runs.csv, summary.json, summary.md, success_vs_impulse.png, polar.png}}",
+        out.display()
+    ));
+    Ok(())
 }
 
 fn say(line: &str) {

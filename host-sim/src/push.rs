@@ -55,7 +55,7 @@ pub struct PushArgs {
 /// `codegen/robot/primus.urdf` and `plant.toml`. The controller keeps its own model (generated
 /// from the checked-in files by codegen): a different plant is a model error it must cope with.
 /// Also the command line's `--plant FILE` / `--urdf FILE`.
-#[derive(Debug, Clone, Default, PartialEq, clap::Args)]
+#[derive(Debug, Clone, Default, PartialEq, clap::Args, serde::Serialize, serde::Deserialize)]
 pub struct PlantFiles {
     /// A URDF for the simulated robot (default: the compiled-in codegen/robot/primus.urdf); the
     /// controller keeps the model codegen generated from the checked-in one.
@@ -143,6 +143,14 @@ pub fn run_push(a: &PushArgs) -> Result<(ClosedLoop, Outcome), String> {
 
 /// The closed loop of one push, not yet run, and the seconds to run it for.
 pub fn setup_push(a: &PushArgs) -> Result<(ClosedLoop, f64), String> {
+    check_args(a)?;
+    let cfg = a.plant_files.config()?;
+    let urdf = a.plant_files.urdf()?;
+    setup_push_with(a, &urdf, cfg)
+}
+
+/// The error of the first argument of `a` out of range.
+fn check_args(a: &PushArgs) -> Result<(), String> {
     for (name, v, ok) in [
         ("impulse", a.impulse_ns, a.impulse_ns >= 0.0),
         ("duration", a.duration_s, a.duration_s > 0.0),
@@ -171,7 +179,17 @@ pub fn setup_push(a: &PushArgs) -> Result<(ClosedLoop, f64), String> {
             return Err(format!("--{name} {v} is out of range"));
         }
     }
-    let mut cfg = a.plant_files.config()?;
+    Ok(())
+}
+
+/// [`setup_push`] on a plant given as URDF text and configuration (`a.plant_files` only names
+/// the URDF in errors): the campaigns' perturbed plants.
+pub fn setup_push_with(
+    a: &PushArgs,
+    urdf: &str,
+    mut cfg: PlantConfig,
+) -> Result<(ClosedLoop, f64), String> {
+    check_args(a)?;
     cfg.sensors.seed = seed_of(a, &cfg);
     let tuning = Tuning {
         max_steps: a.max_steps,
@@ -190,15 +208,12 @@ pub fn setup_push(a: &PushArgs) -> Result<(ClosedLoop, f64), String> {
     } else {
         Vec::new()
     };
-    let urdf = a.plant_files.urdf()?;
-    let mut cl =
-        ClosedLoop::new(&urdf, &cfg, tuning, a.plant_mass_scale, &pushes).map_err(|e| match &a
-            .plant_files
-            .urdf
-        {
+    let mut cl = ClosedLoop::new(urdf, &cfg, tuning, a.plant_mass_scale, &pushes).map_err(|e| {
+        match &a.plant_files.urdf {
             Some(p) => format!("{}: {e}", p.display()),
             None => e,
-        })?;
+        }
+    })?;
     cl.hal.set_physics_hz(a.physics_hz)?;
     Ok((cl, a.start_s + a.after_s))
 }

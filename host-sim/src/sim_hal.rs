@@ -75,6 +75,8 @@ pub struct SimHal {
     step: u64,
     /// Physics rate (Hz), one of [`PHYSICS_RATES_HZ`].
     physics_hz: u64,
+    /// Valve commands rejected as out of range.
+    rejected_commands: u64,
 }
 
 impl SimHal {
@@ -99,7 +101,13 @@ impl SimHal {
             last_load_seq: None,
             step: 0,
             physics_hz: PHYSICS_HZ,
+            rejected_commands: 0,
         })
+    }
+
+    /// Valve commands rejected so far because a joint's count was beyond full scale.
+    pub fn rejected_commands(&self) -> u64 {
+        self.rejected_commands
     }
 
     /// Selects the physics rate (Hz) before the first step; an error names a rate that is not
@@ -252,6 +260,7 @@ impl LoadSource for SimHal {
 impl ValveSink for SimHal {
     fn write(&mut self, cmd: &ValveCommand) -> Result<(), SimError> {
         if !cmd.in_range() {
+            self.rejected_commands += 1;
             return Err(SimError(ErrorKind::OutOfRange));
         }
         self.pending

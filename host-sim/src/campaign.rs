@@ -1,0 +1,1026 @@
+//! Monte Carlo push campaigns: many closed-loop pushes, each with its own sampled push and model
+//! errors, and what fraction the controller recovers from.
+//!
+//! A campaign is a TOML spec of uniform ranges (`[lo, hi]`; `lo == hi` is a constant) for the
+//! push and for the plant's departures from the controller's model. Run `k` of a campaign draws
+//! every one of its values from its own generator, seeded from the campaign seed and `k` alone,
+//! so any run is reproduced by its index (`host-sim campaign SPEC --only-run K`) and any slice of
+//! the runs (`--shard K/N`) gives the same records as the whole campaign does. [`summarise`]
+//! depends on the sorted records only: merged shards give the single process's summary to the
+//! byte.
+
+use crate::closed_loop::{ClosedLoop, Outcome};
+use crate::config::PlantConfig;
+use crate::push::PushArgs;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// A uniform range `[lo, hi]` (`lo == hi`: that value).
+pub type Range = [f64; 2];
+
+/// The push of each run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PushDist {
+    /// Impulse (N·s), a constant force at the pelvis over the duration.
+    pub impulse_ns: Range,
+    /// Direction (deg): 0 from behind (forward), 90 toward the left.
+    pub heading_deg: Range,
+    /// Duration (s).
+    pub duration_s: Range,
+    /// Start (s after the run starts, standing).
+    pub start_s: Range,
+}
+
+/// The plant's departures from the controller's model. Every field defaults to none.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelDist {
+    /// Every link's mass and inertia scaled by its own factor in 1 ± this.
+    pub link_mass_spread: f64,
+    /// Every link's COM moved by up to ± this along each axis of its frame (m).
+    pub link_com_offset_m: f64,
+    /// Every link's inertia tensor scaled by a further factor in 1 ± this.
+    pub link_inertia_spread: f64,
+    /// All plant masses relative to the controller's model, on top of the per-link factors.
+    pub plant_mass_scale: Range,
+    /// Every sensor noise level (potentiometers, load cells, IMU, F/T) times this.
+    pub sensor_noise_scale: Range,
+    /// Sensor delay (s).
+    pub sensor_delay_s: Range,
+    /// Valve command transport delay (s).
+    pub command_delay_s: Range,
+    /// Coulomb friction coefficient of the ground.
+    pub friction: Range,
+    /// Ground contact stiffness (normal and tangential) relative to `plant.toml`'s.
+    pub contact_stiffness_scale: Range,
+}
+
+impl Default for ModelDist {
+    fn default() -> Self {
+        let cfg = PlantConfig::checked_in().ok();
+        let s = crate::push::DEFAULT_PLANT_MASS_SCALE;
+        let (delay, cmd, mu) = cfg.map_or((0.0025, 2e-4, 0.9), |c| {
+            (c.sensors.delay_s, c.hal.command_delay_s, c.contact.friction)
+        });
+        ModelDist {
+            link_mass_spread: 0.0,
+            link_com_offset_m: 0.0,
+            link_inertia_spread: 0.0,
+            plant_mass_scale: [s, s],
+            sensor_noise_scale: [1.0, 1.0],
+            sensor_delay_s: [delay, delay],
+            command_delay_s: [cmd, cmd],
+            friction: [mu, mu],
+            contact_stiffness_scale: [1.0, 1.0],
+        }
+    }
+}
+
+/// The controller every run uses.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerSpec {
+    /// Footsteps planned ahead (1 or 2).
+    pub lookahead: u8,
+    /// Replan every this many balance ticks during the weight shift (0: only at the push).
+    pub replan_every_ticks: u32,
+    /// Steps allowed (0: no-step mode).
+    pub max_steps: u32,
+}
+
+impl Default for ControllerSpec {
+    fn default() -> Self {
+        let a = PushArgs::default();
+        ControllerSpec {
+            lookahead: a.lookahead,
+            replan_every_ticks: a.replan_every_ticks,
+            max_steps: a.max_steps,
+        }
+    }
+}
+
+/// A campaign (`SPEC.toml`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Spec {
+    /// Runs.
+    pub runs: usize,
+    /// Campaign seed: run k's values come from (seed, k) only.
+    pub seed: u64,
+    /// Seconds simulated after each push starts.
+    pub after_s: f64,
+    /// The controller.
+    #[serde(default)]
+    pub controller: ControllerSpec,
+    /// The pushes.
+    pub push: PushDist,
+    /// The model errors.
+    #[serde(default)]
+    pub model: ModelDist,
+}
+
+impl Spec {
+    /// Parses and validates a spec; errors name the field.
+    pub fn from_toml(text: &str) -> Result<Spec, String> {
+        let s: Spec = toml::from_str(text).map_err(|e| format!("campaign spec: {e}"))?;
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// Checks every range: finite, `lo ≤ hi`, and inside what the plant and controller accept.
+    pub fn validate(&self) -> Result<(), String> {
+        let p = &self.push;
+        let m = &self.model;
+        let ranges: [(&str, Range, f64, f64); 12] = [
+            ("push.impulse_ns", p.impulse_ns, 0.0, 1e3),
+            ("push.heading_deg", p.heading_deg, -360.0, 360.0),
+            ("push.duration_s", p.duration_s, 1e-3, 2.0),
+            ("push.start_s", p.start_s, 0.0, 30.0),
+            ("model.plant_mass_scale", m.plant_mass_scale, 0.1, 10.0),
+            ("model.sensor_noise_scale", m.sensor_noise_scale, 0.0, 100.0),
+            ("model.sensor_delay_s", m.sensor_delay_s, 0.0, 0.05),
+            ("model.command_delay_s", m.command_delay_s, 0.0, 0.05),
+            ("model.friction", m.friction, 0.05, 5.0),
+            (
+                "model.contact_stiffness_scale",
+                m.contact_stiffness_scale,
+                0.1,
+                10.0,
+            ),
+            ("model.link_mass_spread", [m.link_mass_spread; 2], 0.0, 0.9),
+            (
+                "model.link_inertia_spread",
+                [m.link_inertia_spread; 2],
+                0.0,
+                0.9,
+            ),
+        ];
+        for (name, [lo, hi], min, max) in ranges {
+            if !(lo.is_finite() && hi.is_finite() && lo <= hi && lo >= min && hi <= max) {
+                return Err(format!(
+                    "campaign spec: {name} = [{lo}, {hi}] must be finite, ordered and within [{min}, {max}]"
+                ));
+            }
+        }
+        if !(m.link_com_offset_m.is_finite() && (0.0..=0.1).contains(&m.link_com_offset_m)) {
+            return Err("campaign spec: model.link_com_offset_m must be within [0, 0.1] m".into());
+        }
+        if !(self.after_s.is_finite() && self.after_s > 0.0 && self.after_s <= 60.0) {
+            return Err("campaign spec: after_s must be within (0, 60] s".into());
+        }
+        if self.runs == 0 {
+            return Err("campaign spec: runs must be at least 1".into());
+        }
+        if !matches!(self.controller.lookahead, 1 | 2) {
+            return Err("campaign spec: controller.lookahead must be 1 or 2".into());
+        }
+        Ok(())
+    }
+}
+
+/// SplitMix64: the generator of each run (small, and the same on every platform).
+#[derive(Debug, Clone)]
+struct SplitMix(u64);
+
+impl SplitMix {
+    /// The generator of run `k` of a campaign seeded `seed`.
+    fn of_run(seed: u64, k: usize) -> SplitMix {
+        let mut g = SplitMix(seed ^ 0x5EED_CA4F_A16E_0001);
+        let _ = g.next_u64();
+        SplitMix(g.next_u64() ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+    }
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [0, 1).
+    fn unit(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+    fn in_range(&mut self, [lo, hi]: Range) -> f64 {
+        // Drawn even for a constant, so adding a range to a spec moves no other draw.
+        let u = self.unit();
+        if hi > lo { lo + (hi - lo) * u } else { lo }
+    }
+}
+
+/// One link's sampled departure from the model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LinkError {
+    /// Mass (and inertia) factor.
+    pub mass: f64,
+    /// Further inertia factor.
+    pub inertia: f64,
+    /// COM offset in the link frame (m).
+    pub com_offset_m: [f64; 3],
+}
+
+/// Everything sampled for one run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Params {
+    /// Impulse (N·s).
+    pub impulse_ns: f64,
+    /// Heading (deg).
+    pub heading_deg: f64,
+    /// Push duration (s).
+    pub duration_s: f64,
+    /// Push start (s).
+    pub start_s: f64,
+    /// Plant mass scale.
+    pub plant_mass_scale: f64,
+    /// Sensor noise factor.
+    pub sensor_noise_scale: f64,
+    /// Sensor delay (s).
+    pub sensor_delay_s: f64,
+    /// Command delay (s).
+    pub command_delay_s: f64,
+    /// Friction coefficient.
+    pub friction: f64,
+    /// Contact stiffness factor.
+    pub contact_stiffness_scale: f64,
+    /// Sensor-noise seed.
+    pub sensor_seed: u64,
+    /// Per-link errors, by URDF link name (links with mass only).
+    pub links: BTreeMap<String, LinkError>,
+}
+
+/// What one run did (a measurement is `None` when the run did not finish or it is not finite).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunOutcome {
+    /// Stands at the end (pelvis above 80 % of its start height throughout, COM slower than
+    /// 5 cm/s over the last 0.5 s): [`Outcome::recovered`].
+    pub recovered: bool,
+    /// Touchdowns.
+    pub steps: u32,
+    /// Largest true COM speed (m/s).
+    pub max_com_speed_mps: Option<f64>,
+    /// Lowest pelvis height (m).
+    pub min_pelvis_height_m: Option<f64>,
+    /// Largest pelvis tilt, pitch or roll (rad).
+    pub max_pelvis_tilt_rad: Option<f64>,
+    /// Largest horizontal travel of a loaded foot (normal force above 100 N) (m).
+    pub max_foot_slip_m: Option<f64>,
+    /// Times the controller entered safe mode.
+    pub safe_mode_entries: u32,
+    /// Valve commands the plant rejected as out of range.
+    pub out_of_range_commands: u64,
+    /// Logged samples with a non-finite valve opening (the state the commands drive; the HAL's
+    /// command is an integer count, so a non-finite command cannot reach the valves as such).
+    pub nan_commands: u64,
+    /// The run panicked (caught; the campaign goes on).
+    pub panicked: bool,
+    /// The run stopped with an error (the message).
+    pub error: Option<String>,
+}
+
+/// One line of `runs.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Record {
+    /// Run index in the campaign.
+    pub run: usize,
+    /// What was sampled.
+    pub params: Params,
+    /// What happened.
+    pub outcome: RunOutcome,
+}
+
+/// The URDF's links that have mass, in file order.
+fn massive_links(urdf: &str) -> Result<Vec<String>, String> {
+    let robot = urdf_rs::read_from_string(urdf).map_err(|e| format!("URDF does not parse: {e}"))?;
+    Ok(robot
+        .links
+        .iter()
+        .filter(|l| l.inertial.mass.value > 0.0)
+        .map(|l| l.name.clone())
+        .collect())
+}
+
+/// Run `k`'s values (`links`: the URDF's links with mass).
+pub fn sample(spec: &Spec, k: usize, links: &[String]) -> Params {
+    let mut g = SplitMix::of_run(spec.seed, k);
+    let (p, m) = (&spec.push, &spec.model);
+    let mut params = Params {
+        impulse_ns: g.in_range(p.impulse_ns),
+        heading_deg: g.in_range(p.heading_deg),
+        duration_s: g.in_range(p.duration_s),
+        start_s: g.in_range(p.start_s),
+        plant_mass_scale: g.in_range(m.plant_mass_scale),
+        sensor_noise_scale: g.in_range(m.sensor_noise_scale),
+        sensor_delay_s: g.in_range(m.sensor_delay_s),
+        command_delay_s: g.in_range(m.command_delay_s),
+        friction: g.in_range(m.friction),
+        contact_stiffness_scale: g.in_range(m.contact_stiffness_scale),
+        sensor_seed: g.next_u64(),
+        links: BTreeMap::new(),
+    };
+    let spread = |g: &mut SplitMix, s: f64| g.in_range([1.0 - s, 1.0 + s]);
+    for name in links {
+        let e = LinkError {
+            mass: spread(&mut g, m.link_mass_spread),
+            inertia: spread(&mut g, m.link_inertia_spread),
+            com_offset_m: [0; 3].map(|_| g.in_range([-m.link_com_offset_m, m.link_com_offset_m])),
+        };
+        params.links.insert(name.clone(), e);
+    }
+    params
+}
+
+/// The URDF with each link's sampled error applied.
+fn perturbed_urdf(urdf: &str, links: &BTreeMap<String, LinkError>) -> Result<String, String> {
+    let mut robot =
+        urdf_rs::read_from_string(urdf).map_err(|e| format!("URDF does not parse: {e}"))?;
+    for l in &mut robot.links {
+        let Some(e) = links.get(&l.name) else {
+            continue;
+        };
+        let i = &mut l.inertial;
+        i.mass.value *= e.mass;
+        let s = e.mass * e.inertia;
+        for v in [
+            &mut i.inertia.ixx,
+            &mut i.inertia.ixy,
+            &mut i.inertia.ixz,
+            &mut i.inertia.iyy,
+            &mut i.inertia.iyz,
+            &mut i.inertia.izz,
+        ] {
+            *v *= s;
+        }
+        for (x, d) in i.origin.xyz.0.iter_mut().zip(e.com_offset_m) {
+            *x += d;
+        }
+    }
+    urdf_rs::write_to_string(&robot).map_err(|e| format!("URDF does not serialise: {e}"))
+}
+
+/// The plant configuration of one run.
+fn perturbed_config(base: &PlantConfig, p: &Params) -> PlantConfig {
+    let mut c = base.clone();
+    c.contact.friction = p.friction;
+    c.contact.normal_stiffness_npm *= p.contact_stiffness_scale;
+    c.contact.tangential_stiffness_npm *= p.contact_stiffness_scale;
+    let s = &mut c.sensors;
+    s.seed = p.sensor_seed;
+    s.delay_s = p.sensor_delay_s;
+    for v in [
+        &mut s.pot_noise_rad,
+        &mut s.load_noise_n,
+        &mut s.imu_orientation_noise_rad,
+        &mut s.gyro_noise_rps,
+        &mut s.accel_noise_mps2,
+        &mut s.ft_force_noise_n,
+        &mut s.ft_torque_noise_nm,
+    ] {
+        *v *= p.sensor_noise_scale;
+    }
+    c.hal.command_delay_s = p.command_delay_s;
+    c
+}
+
+/// The plant every run starts from: the checked-in URDF and configuration (or `files`).
+#[derive(Debug, Clone)]
+pub struct Base {
+    /// URDF text.
+    pub urdf: String,
+    /// Configuration.
+    pub config: PlantConfig,
+    /// Links with mass, in file order.
+    pub links: Vec<String>,
+}
+
+impl Base {
+    /// From the run-time files, or the compiled-in ones.
+    pub fn load(files: &crate::push::PlantFiles) -> Result<Base, String> {
+        let urdf = files.urdf()?;
+        let links = massive_links(&urdf)?;
+        Ok(Base {
+            config: files.config()?,
+            urdf,
+            links,
+        })
+    }
+}
+
+/// The closed loop of run `p`, set up and not yet run, and the seconds to run.
+pub fn setup_run(spec: &Spec, base: &Base, p: &Params) -> Result<(ClosedLoop, f64), String> {
+    let args = PushArgs {
+        impulse_ns: p.impulse_ns,
+        heading_deg: p.heading_deg,
+        duration_s: p.duration_s,
+        start_s: p.start_s,
+        after_s: spec.after_s,
+        max_steps: spec.controller.max_steps,
+        lookahead: spec.controller.lookahead,
+        replan_every_ticks: spec.controller.replan_every_ticks,
+        plant_mass_scale: p.plant_mass_scale,
+        seed: Some(p.sensor_seed),
+        ..PushArgs::default()
+    };
+    let urdf = perturbed_urdf(&base.urdf, &p.links)?;
+    crate::push::setup_push_with(&args, &urdf, perturbed_config(&base.config, p))
+}
+
+/// What the log of a finished run shows.
+fn measure(cl: &ClosedLoop, o: &Outcome) -> RunOutcome {
+    let log = &cl.log;
+    let speed = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let mut slip: f64 = 0.0;
+    for foot in 0..2 {
+        // Horizontal travel from where a foot was when it took load, while it carries load.
+        let mut anchor: Option<[f64; 2]> = None;
+        for s in log {
+            let loaded = s.foot_fz[foot] > 100.0;
+            let at = [s.feet[foot][0], s.feet[foot][1]];
+            match (loaded, anchor) {
+                (true, None) => anchor = Some(at),
+                (true, Some(a)) => slip = slip.max((at[0] - a[0]).hypot(at[1] - a[1])),
+                (false, _) => anchor = None,
+            }
+        }
+    }
+    let safe_entries = log
+        .windows(2)
+        .filter(|w| !w[0].telemetry.safe && w[1].telemetry.safe)
+        .count()
+        + usize::from(log.first().is_some_and(|s| s.telemetry.safe));
+    RunOutcome {
+        recovered: o.recovered,
+        steps: o.steps,
+        max_com_speed_mps: finite(log.iter().map(|s| speed(&s.com_vel)).fold(0.0, f64::max)),
+        min_pelvis_height_m: finite(
+            log.iter()
+                .map(|s| s.pelvis[2])
+                .fold(f64::INFINITY, f64::min),
+        ),
+        max_pelvis_tilt_rad: finite(
+            log.iter()
+                .map(|s| s.pelvis_tilt[0].abs().max(s.pelvis_tilt[1].abs()))
+                .fold(0.0, f64::max),
+        ),
+        max_foot_slip_m: finite(slip),
+        safe_mode_entries: safe_entries as u32,
+        out_of_range_commands: cl.hal.rejected_commands(),
+        nan_commands: log
+            .iter()
+            .filter(|s| s.valve_opening.iter().any(|v| !v.is_finite()))
+            .count() as u64,
+        panicked: false,
+        error: None,
+    }
+}
+
+/// `Some(x)` for a finite `x` (JSON has no NaN).
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+/// A run that did not finish: what it says instead of an outcome.
+fn failed(panicked: bool, error: Option<String>) -> RunOutcome {
+    RunOutcome {
+        recovered: false,
+        steps: 0,
+        max_com_speed_mps: None,
+        min_pelvis_height_m: None,
+        max_pelvis_tilt_rad: None,
+        max_foot_slip_m: None,
+        safe_mode_entries: 0,
+        out_of_range_commands: 0,
+        nan_commands: 0,
+        panicked,
+        error,
+    }
+}
+
+/// Runs run `k` to the end (a panic is caught and recorded).
+pub fn run_one(spec: &Spec, base: &Base, k: usize) -> Record {
+    let params = sample(spec, k, &base.links);
+    let go = || -> Result<RunOutcome, String> {
+        let (mut cl, seconds) = setup_run(spec, base, &params)?;
+        cl.run(seconds)?;
+        Ok(measure(&cl, &cl.outcome()))
+    };
+    let outcome = match std::panic::catch_unwind(std::panic::AssertUnwindSafe(go)) {
+        Ok(Ok(o)) => o,
+        Ok(Err(e)) => failed(false, Some(e)),
+        Err(p) => failed(
+            true,
+            p.downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string())),
+        ),
+    };
+    Record {
+        run: k,
+        params,
+        outcome,
+    }
+}
+
+/// Which runs a process takes: `index`-th of `count` interleaved slices (runs k with
+/// k mod count = index).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// This slice, 0-based.
+    pub index: usize,
+    /// Slices in all.
+    pub count: usize,
+}
+
+impl Shard {
+    /// The whole campaign.
+    pub const ALL: Shard = Shard { index: 0, count: 1 };
+
+    /// Parses `K/N` (0 ≤ K < N).
+    pub fn parse(s: &str) -> Result<Shard, String> {
+        let bad = || format!("--shard {s}: expected K/N with 0 <= K < N");
+        let (k, n) = s.split_once('/').ok_or_else(bad)?;
+        let (index, count) = (
+            k.trim().parse().map_err(|_| bad())?,
+            n.trim().parse().map_err(|_| bad())?,
+        );
+        if count == 0 || index >= count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// The run indices of this slice.
+    pub fn runs(&self, total: usize) -> Vec<usize> {
+        (self.index..total).step_by(self.count.max(1)).collect()
+    }
+}
+
+/// Runs a slice of a campaign on `threads` threads; records in run order.
+pub fn run(
+    spec: &Spec,
+    base: &Base,
+    shard: Shard,
+    threads: usize,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Vec<Record> {
+    let runs = shard.runs(spec.runs);
+    crate::sweep::parallel_map(runs.len(), threads, progress, &|i| {
+        run_one(spec, base, runs[i])
+    })
+}
+
+/// Recovered runs in one impulse bin.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Bin {
+    /// Lower edge (N·s).
+    pub impulse_lo_ns: f64,
+    /// Upper edge (N·s).
+    pub impulse_hi_ns: f64,
+    /// Runs in the bin.
+    pub runs: usize,
+    /// Of them recovered.
+    pub recovered: usize,
+}
+
+/// How one sampled parameter separates failures from recoveries.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Sensitivity {
+    /// Parameter (a `Params` field, or `mass:LINK`).
+    pub parameter: String,
+    /// Mean over the runs that failed.
+    pub mean_failed: f64,
+    /// Mean over the runs that recovered.
+    pub mean_recovered: f64,
+    /// Probability that a failed run's value exceeds a recovered run's (ties count half): 0.5
+    /// when the parameter does not matter, toward 1 when large values fail, toward 0 when small
+    /// ones do (the Mann-Whitney statistic as a fraction).
+    pub auc_failed_above: f64,
+}
+
+/// `summary.json`: everything is a function of the sorted records.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Runs recorded.
+    pub runs: usize,
+    /// Of them recovered.
+    pub recovered: usize,
+    /// recovered / runs.
+    pub success_rate: f64,
+    /// Wilson score interval (95 %) of the success rate: lower end.
+    pub wilson95_low: f64,
+    /// Upper end.
+    pub wilson95_high: f64,
+    /// Samples with a non-finite valve opening, over every run.
+    pub nan_commands: u64,
+    /// Valve commands rejected as out of range, over every run.
+    pub out_of_range_commands: u64,
+    /// Runs that panicked.
+    pub panics: usize,
+    /// Runs that stopped with an error.
+    pub errors: usize,
+    /// Safe-mode entries over every run.
+    pub safe_mode_entries: u64,
+    /// Success by impulse, ten bins over the spec's range.
+    pub by_impulse: Vec<Bin>,
+    /// Parameters by how well they separate failures from recoveries (|AUC − 0.5| first).
+    pub sensitivity: Vec<Sensitivity>,
+}
+
+/// The Wilson score interval of `k` successes in `n` trials at z = 1.96.
+pub fn wilson95(k: usize, n: usize) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let (n, p, z) = (n as f64, k as f64 / n as f64, 1.959_963_984_540_054);
+    let d = 1.0 + z * z / n;
+    let c = (p + z * z / (2.0 * n)) / d;
+    let h = z / d * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
+    ((c - h).max(0.0), (c + h).min(1.0))
+}
+
+/// The sampled scalars of a run by name (the sensitivity table's rows).
+fn scalars(p: &Params) -> Vec<(String, f64)> {
+    let mut v = vec![
+        ("impulse_ns".to_string(), p.impulse_ns),
+        ("heading_deg".into(), p.heading_deg),
+        ("duration_s".into(), p.duration_s),
+        ("start_s".into(), p.start_s),
+        ("plant_mass_scale".into(), p.plant_mass_scale),
+        ("sensor_noise_scale".into(), p.sensor_noise_scale),
+        ("sensor_delay_s".into(), p.sensor_delay_s),
+        ("command_delay_s".into(), p.command_delay_s),
+        ("friction".into(), p.friction),
+        ("contact_stiffness_scale".into(), p.contact_stiffness_scale),
+    ];
+    for (name, e) in &p.links {
+        v.push((format!("mass:{name}"), e.mass));
+        v.push((format!("inertia:{name}"), e.inertia));
+        for (a, d) in ["x", "y", "z"].iter().zip(e.com_offset_m) {
+            v.push((format!("com_{a}:{name}"), d));
+        }
+    }
+    v
+}
+
+/// The fraction of (failed, recovered) pairs where the failed value is larger, ties half.
+fn auc(failed: &[f64], recovered: &[f64]) -> f64 {
+    if failed.is_empty() || recovered.is_empty() {
+        return 0.5;
+    }
+    let mut all: Vec<(f64, bool)> = failed
+        .iter()
+        .map(|v| (*v, true))
+        .chain(recovered.iter().map(|v| (*v, false)))
+        .collect();
+    all.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // Mid-ranks (1-based) over ties; the failed runs' rank sum gives the statistic.
+    let mut rank_sum = 0.0;
+    let mut i = 0;
+    while i < all.len() {
+        let mut j = i;
+        while j + 1 < all.len() && all[j + 1].0 == all[i].0 {
+            j += 1;
+        }
+        let mid = (i + j) as f64 / 2.0 + 1.0;
+        rank_sum += mid * all[i..=j].iter().filter(|x| x.1).count() as f64;
+        i = j + 1;
+    }
+    let (nf, nr) = (failed.len() as f64, recovered.len() as f64);
+    (rank_sum - nf * (nf + 1.0) / 2.0) / (nf * nr)
+}
+
+/// The summary of a campaign's records (any order: they are sorted by run first).
+pub fn summarise(spec: &Spec, records: &[Record]) -> Summary {
+    let mut rs: Vec<&Record> = records.iter().collect();
+    rs.sort_by_key(|r| r.run);
+    let n = rs.len();
+    let k = rs.iter().filter(|r| r.outcome.recovered).count();
+    let (lo, hi) = wilson95(k, n);
+    let [i0, i1] = spec.push.impulse_ns;
+    let width = ((i1 - i0) / 10.0).max(1e-9);
+    let mut by_impulse: Vec<Bin> = (0..10)
+        .map(|b| Bin {
+            impulse_lo_ns: i0 + width * b as f64,
+            impulse_hi_ns: i0 + width * (b + 1) as f64,
+            runs: 0,
+            recovered: 0,
+        })
+        .collect();
+    for r in &rs {
+        let b = (((r.params.impulse_ns - i0) / width).floor().max(0.0) as usize).min(9);
+        by_impulse[b].runs += 1;
+        by_impulse[b].recovered += usize::from(r.outcome.recovered);
+    }
+    by_impulse.retain(|b| b.runs > 0 || i1 > i0);
+    let mut columns: BTreeMap<String, (Vec<f64>, Vec<f64>)> = BTreeMap::new();
+    for r in &rs {
+        for (name, v) in scalars(&r.params) {
+            let c = columns.entry(name).or_default();
+            if r.outcome.recovered {
+                &mut c.1
+            } else {
+                &mut c.0
+            }
+            .push(v);
+        }
+    }
+    let mean = |v: &[f64]| {
+        if v.is_empty() {
+            0.0
+        } else {
+            v.iter().sum::<f64>() / v.len() as f64
+        }
+    };
+    let mut sensitivity: Vec<Sensitivity> = columns
+        .into_iter()
+        .map(|(parameter, (f, r))| Sensitivity {
+            mean_failed: mean(&f),
+            mean_recovered: mean(&r),
+            auc_failed_above: auc(&f, &r),
+            parameter,
+        })
+        .collect();
+    sensitivity.sort_by(|a, b| {
+        (b.auc_failed_above - 0.5)
+            .abs()
+            .total_cmp(&(a.auc_failed_above - 0.5).abs())
+            .then_with(|| a.parameter.cmp(&b.parameter))
+    });
+    Summary {
+        runs: n,
+        recovered: k,
+        success_rate: if n > 0 { k as f64 / n as f64 } else { 0.0 },
+        wilson95_low: lo,
+        wilson95_high: hi,
+        nan_commands: rs.iter().map(|r| r.outcome.nan_commands).sum(),
+        out_of_range_commands: rs.iter().map(|r| r.outcome.out_of_range_commands).sum(),
+        panics: rs.iter().filter(|r| r.outcome.panicked).count(),
+        errors: rs.iter().filter(|r| r.outcome.error.is_some()).count(),
+        safe_mode_entries: rs
+            .iter()
+            .map(|r| u64::from(r.outcome.safe_mode_entries))
+            .sum(),
+        by_impulse,
+        sensitivity,
+    }
+}
+
+/// `campaign.json` in an output folder: what the records there are of.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// The spec, with `--runs`/`--seed` applied.
+    pub spec: Spec,
+    /// The slice this folder holds.
+    pub shard: Shard,
+    /// The spec's file as given on the command line (for the reproduce commands).
+    pub spec_path: String,
+    /// `--runs`, if given.
+    pub runs_override: Option<usize>,
+    /// `--seed`, if given.
+    pub seed_override: Option<u64>,
+    /// `--urdf` / `--plant`, if given.
+    pub files: crate::push::PlantFiles,
+}
+
+impl Manifest {
+    /// The command that reruns run `k` with its full outputs.
+    pub fn reproduce(&self, k: usize) -> String {
+        let mut c = format!("host-sim campaign {} --only-run {k}", self.spec_path);
+        if let Some(n) = self.runs_override {
+            c.push_str(&format!(" --runs {n}"));
+        }
+        if let Some(s) = self.seed_override {
+            c.push_str(&format!(" --seed {s}"));
+        }
+        if let Some(p) = &self.files.urdf {
+            c.push_str(&format!(" --urdf {}", p.display()));
+        }
+        if let Some(p) = &self.files.plant {
+            c.push_str(&format!(" --plant {}", p.display()));
+        }
+        c.push_str(&format!(" --out out/campaign-run-{k}"));
+        c
+    }
+}
+
+/// The record of run `k` from its finished closed loop.
+pub fn record_of(k: usize, params: Params, cl: &ClosedLoop) -> Record {
+    Record {
+        run: k,
+        params,
+        outcome: measure(cl, &cl.outcome()),
+    }
+}
+
+/// Writes `campaign.json`, `runs.jsonl`, `runs.csv`, `summary.json`, `summary.md` and the plots
+/// into `dir`.
+pub fn write_outputs(
+    dir: &std::path::Path,
+    m: &Manifest,
+    records: &[Record],
+) -> Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let s = summarise(&m.spec, records);
+    let files = [
+        ("campaign.json", pretty(m)?),
+        ("runs.jsonl", jsonl(records)?),
+        ("runs.csv", csv(records)),
+        ("summary.json", pretty(&s)?),
+        ("summary.md", markdown(&s, records, &|k| m.reproduce(k))),
+    ];
+    for (name, text) in files {
+        std::fs::write(dir.join(name), text)
+            .map_err(|e| format!("{}: {e}", dir.join(name).display()))?;
+    }
+    crate::plot::write_campaign_plots(dir, &m.spec, records)
+}
+
+/// Pretty JSON with a trailing newline.
+fn pretty<T: Serialize>(v: &T) -> Result<String, String> {
+    serde_json::to_string_pretty(v)
+        .map(|s| s + "\n")
+        .map_err(|e| e.to_string())
+}
+
+/// Reads the folders of a campaign's slices: their manifests must agree (spec, files) and their
+/// runs must cover the campaign once each. Returns the whole campaign's manifest and the
+/// records in run order.
+pub fn merge(dirs: &[std::path::PathBuf]) -> Result<(Manifest, Vec<Record>), String> {
+    let mut manifest: Option<Manifest> = None;
+    let mut records = Vec::new();
+    for d in dirs {
+        let read = |name: &str| {
+            std::fs::read_to_string(d.join(name))
+                .map_err(|e| format!("{}: {e}", d.join(name).display()))
+        };
+        let m: Manifest = serde_json::from_str(&read("campaign.json")?)
+            .map_err(|e| format!("{}: {e}", d.join("campaign.json").display()))?;
+        match &manifest {
+            None => manifest = Some(m.clone()),
+            Some(first) => {
+                let same = Manifest {
+                    shard: first.shard,
+                    ..m.clone()
+                } == *first;
+                if !same {
+                    return Err(format!(
+                        "{}: not a slice of the same campaign as {} (spec, seed, runs or plant files differ)",
+                        d.display(),
+                        dirs[0].display()
+                    ));
+                }
+            }
+        }
+        let rs = read_jsonl(&read("runs.jsonl")?)
+            .map_err(|e| format!("{}: {e}", d.join("runs.jsonl").display()))?;
+        records.extend(
+            rs.into_iter()
+                .filter(|r| m.shard.runs(m.spec.runs).contains(&r.run)),
+        );
+    }
+    let mut m = manifest.ok_or("campaign merge: no folders")?;
+    records.sort_by_key(|r| r.run);
+    let runs: Vec<usize> = records.iter().map(|r| r.run).collect();
+    if let Some(w) = runs.windows(2).find(|w| w[0] == w[1]) {
+        return Err(format!("campaign merge: run {} is in two folders", w[0]));
+    }
+    if let Some(k) = (0..m.spec.runs).find(|k| runs.binary_search(k).is_err()) {
+        return Err(format!(
+            "campaign merge: run {k} of {} is in no folder (a slice is missing or unfinished)",
+            m.spec.runs
+        ));
+    }
+    m.shard = Shard::ALL;
+    Ok((m, records))
+}
+
+/// `runs.jsonl` text: one record per line, sorted by run.
+pub fn jsonl(records: &[Record]) -> Result<String, String> {
+    let mut rs: Vec<&Record> = records.iter().collect();
+    rs.sort_by_key(|r| r.run);
+    let mut out = String::new();
+    for r in rs {
+        out.push_str(&serde_json::to_string(r).map_err(|e| e.to_string())?);
+        out.push('\n');
+    }
+    Ok(out)
+}
+
+/// Reads `runs.jsonl`; errors name the line.
+pub fn read_jsonl(text: &str) -> Result<Vec<Record>, String> {
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| serde_json::from_str(l).map_err(|e| format!("line {}: {e}", i + 1)))
+        .collect()
+}
+
+/// `runs.csv` text: one row per run, every sampled value and outcome as a column.
+pub fn csv(records: &[Record]) -> String {
+    let mut rs: Vec<&Record> = records.iter().collect();
+    rs.sort_by_key(|r| r.run);
+    let names: Vec<String> = rs.first().map_or_else(Vec::new, |r| {
+        scalars(&r.params).into_iter().map(|(n, _)| n).collect()
+    });
+    let mut out = format!(
+        "run,sensor_seed,{},recovered,steps,max_com_speed_mps,min_pelvis_height_m,max_pelvis_tilt_rad,max_foot_slip_m,safe_mode_entries,out_of_range_commands,nan_commands,panicked,error\n",
+        names.join(",")
+    );
+    let opt = |v: Option<f64>| v.map_or(String::new(), |x| x.to_string());
+    for r in rs {
+        let o = &r.outcome;
+        let vals: Vec<String> = scalars(&r.params)
+            .iter()
+            .map(|(_, v)| v.to_string())
+            .collect();
+        out.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            r.run,
+            r.params.sensor_seed,
+            vals.join(","),
+            o.recovered,
+            o.steps,
+            opt(o.max_com_speed_mps),
+            opt(o.min_pelvis_height_m),
+            opt(o.max_pelvis_tilt_rad),
+            opt(o.max_foot_slip_m),
+            o.safe_mode_entries,
+            o.out_of_range_commands,
+            o.nan_commands,
+            o.panicked,
+            o.error.as_deref().unwrap_or("").replace([',', '\n'], " "),
+        ));
+    }
+    out
+}
+
+/// The runs that fared worst: failures first (lowest pelvis first), then the recovered runs
+/// with the lowest pelvis.
+pub fn worst(records: &[Record], n: usize) -> Vec<&Record> {
+    let mut rs: Vec<&Record> = records.iter().collect();
+    let key = |r: &Record| r.outcome.min_pelvis_height_m.unwrap_or(f64::NEG_INFINITY);
+    rs.sort_by(|a, b| {
+        a.outcome
+            .recovered
+            .cmp(&b.outcome.recovered)
+            .then_with(|| key(a).total_cmp(&key(b)))
+            .then_with(|| a.run.cmp(&b.run))
+    });
+    rs.truncate(n);
+    rs
+}
+
+/// `summary.md`: the figures, success by impulse, the worst runs with the command that
+/// reproduces each, and the sensitivity table. `reproduce(k)` is the command line of run k.
+pub fn markdown(s: &Summary, records: &[Record], reproduce: &dyn Fn(usize) -> String) -> String {
+    let mut m = format!(
+        "# Push campaign\n\n{} runs, {} recovered: success {:.1} % (Wilson 95 % interval {:.1}-{:.1} %); \
+         {} non-finite valve openings, {} out-of-range valve commands, {} panics, {} errors, {} safe-mode entries.\n\n",
+        s.runs,
+        s.recovered,
+        100.0 * s.success_rate,
+        100.0 * s.wilson95_low,
+        100.0 * s.wilson95_high,
+        s.nan_commands,
+        s.out_of_range_commands,
+        s.panics,
+        s.errors,
+        s.safe_mode_entries
+    );
+    m.push_str("| impulse (N·s) | runs | recovered | rate |\n|---|---:|---:|---:|\n");
+    for b in &s.by_impulse {
+        let rate = if b.runs > 0 {
+            format!("{:.0} %", 100.0 * b.recovered as f64 / b.runs as f64)
+        } else {
+            "—".into()
+        };
+        m.push_str(&format!(
+            "| {:.1}-{:.1} | {} | {} | {rate} |\n",
+            b.impulse_lo_ns, b.impulse_hi_ns, b.runs, b.recovered
+        ));
+    }
+    m.push_str("\nWorst runs (failures first, lowest pelvis first):\n\n| run | impulse (N·s) | heading (°) | duration (s) | recovered | steps | lowest pelvis (m) | reproduce |\n|---:|---:|---:|---:|---|---:|---:|---|\n");
+    for r in worst(records, 10) {
+        let p = &r.params;
+        m.push_str(&format!(
+            "| {} | {:.1} | {:.0} | {:.2} | {} | {} | {} | `{}` |\n",
+            r.run,
+            p.impulse_ns,
+            p.heading_deg,
+            p.duration_s,
+            r.outcome.recovered,
+            r.outcome.steps,
+            r.outcome
+                .min_pelvis_height_m
+                .map_or("—".into(), |z| format!("{z:.3}")),
+            reproduce(r.run)
+        ));
+    }
+    m.push_str("\nSensitivity: how well each sampled parameter separates failures from recoveries (AUC: the chance a failed run's value is above a recovered run's; 0.5 = no effect). Top 15:\n\n| parameter | mean, failed | mean, recovered | AUC |\n|---|---:|---:|---:|\n");
+    for x in s.sensitivity.iter().take(15) {
+        m.push_str(&format!(
+            "| {} | {:.4} | {:.4} | {:.3} |\n",
+            x.parameter, x.mean_failed, x.mean_recovered, x.auc_failed_above
+        ));
+    }
+    m
+}
