@@ -625,6 +625,28 @@ pub struct Summary {
     pub sensitivity: Vec<Sensitivity>,
 }
 
+impl Summary {
+    /// One sentence of the figures: runs, recovered, the rate and its interval, the bad
+    /// commands, panics, errors and safe-mode entries.
+    pub fn headline(&self) -> String {
+        format!(
+            "{} runs, {} recovered: success {:.1} % (Wilson 95 % interval {:.1}-{:.1} %); \
+             {} non-finite valve openings, {} out-of-range valve commands, {} panics, {} errors, \
+             {} safe-mode entries",
+            self.runs,
+            self.recovered,
+            100.0 * self.success_rate,
+            100.0 * self.wilson95_low,
+            100.0 * self.wilson95_high,
+            self.nan_commands,
+            self.out_of_range_commands,
+            self.panics,
+            self.errors,
+            self.safe_mode_entries
+        )
+    }
+}
+
 /// The Wilson score interval of `k` successes in `n` trials at z = 1.96.
 pub fn wilson95(k: usize, n: usize) -> (f64, f64) {
     if n == 0 {
@@ -972,20 +994,7 @@ pub fn worst(records: &[Record], n: usize) -> Vec<&Record> {
 /// `summary.md`: the figures, success by impulse, the worst runs with the command that
 /// reproduces each, and the sensitivity table. `reproduce(k)` is the command line of run k.
 pub fn markdown(s: &Summary, records: &[Record], reproduce: &dyn Fn(usize) -> String) -> String {
-    let mut m = format!(
-        "# Push campaign\n\n{} runs, {} recovered: success {:.1} % (Wilson 95 % interval {:.1}-{:.1} %); \
-         {} non-finite valve openings, {} out-of-range valve commands, {} panics, {} errors, {} safe-mode entries.\n\n",
-        s.runs,
-        s.recovered,
-        100.0 * s.success_rate,
-        100.0 * s.wilson95_low,
-        100.0 * s.wilson95_high,
-        s.nan_commands,
-        s.out_of_range_commands,
-        s.panics,
-        s.errors,
-        s.safe_mode_entries
-    );
+    let mut m = format!("# Push campaign\n\n{}.\n\n", s.headline());
     m.push_str("| impulse (N·s) | runs | recovered | rate |\n|---|---:|---:|---:|\n");
     for b in &s.by_impulse {
         let rate = if b.runs > 0 {

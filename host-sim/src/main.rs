@@ -1078,18 +1078,9 @@ fn print_campaign(
     m: &host_sim::campaign::Manifest,
     records: &[host_sim::campaign::Record],
 ) -> Result<(), String> {
-    let s = host_sim::campaign::summarise(&m.spec, records);
     println!(
-        "{} runs, {} recovered: {:.1} % (Wilson 95 % {:.1}-{:.1} %); {} non-finite valve openings, {} out-of-range valve commands, {} panics, {} errors",
-        s.runs,
-        s.recovered,
-        100.0 * s.success_rate,
-        100.0 * s.wilson95_low,
-        100.0 * s.wilson95_high,
-        s.nan_commands,
-        s.out_of_range_commands,
-        s.panics,
-        s.errors
+        "{}",
+        host_sim::campaign::summarise(&m.spec, records).headline()
     );
     say(&format!(
         "wrote {}/{{runs.jsonl, runs.csv, summary.json, summary.md, success_vs_impulse.png, polar.png}}",
