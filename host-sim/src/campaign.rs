@@ -1033,3 +1033,20 @@ pub fn markdown(s: &Summary, records: &[Record], reproduce: &dyn Fn(usize) -> St
     }
     m
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The rank statistic against counting the pairs by hand.
+    #[test]
+    fn auc_counts_the_pairs_where_the_failed_value_is_larger() {
+        assert_eq!(auc(&[3.0, 4.0], &[1.0, 2.0]), 1.0);
+        assert_eq!(auc(&[1.0, 2.0], &[3.0, 4.0]), 0.0);
+        // (1, 3) against (2, 4): only 3 > 2 of the four pairs.
+        assert_eq!(auc(&[1.0, 3.0], &[2.0, 4.0]), 0.25);
+        // Ties count half: (2) against (2, 1): 0.5 + 1 of 2 pairs.
+        assert_eq!(auc(&[2.0], &[2.0, 1.0]), 0.75);
+        assert_eq!(auc(&[], &[1.0]), 0.5);
+    }
+}
