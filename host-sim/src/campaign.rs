@@ -266,6 +266,8 @@ pub struct RunOutcome {
     pub max_foot_slip_m: Option<f64>,
     /// Times the controller entered safe mode.
     pub safe_mode_entries: u32,
+    /// PR-MPC plans the controller used although the QP did not report them optimal.
+    pub non_optimal_plans: u32,
     /// Valve commands the plant rejected as out of range.
     pub out_of_range_commands: u64,
     /// Logged samples with a non-finite valve opening (the state the commands drive; the HAL's
@@ -463,6 +465,10 @@ fn measure(cl: &ClosedLoop, o: &Outcome) -> RunOutcome {
         ),
         max_foot_slip_m: finite(slip),
         safe_mode_entries: safe_entries as u32,
+        non_optimal_plans: log
+            .windows(2)
+            .filter(|w| w[1].telemetry.plans > w[0].telemetry.plans && !w[1].telemetry.plan_optimal)
+            .count() as u32,
         out_of_range_commands: cl.hal.rejected_commands(),
         nan_commands: log
             .iter()
@@ -488,6 +494,7 @@ fn failed(panicked: bool, error: Option<String>) -> RunOutcome {
         max_pelvis_tilt_rad: None,
         max_foot_slip_m: None,
         safe_mode_entries: 0,
+        non_optimal_plans: 0,
         out_of_range_commands: 0,
         nan_commands: 0,
         panicked,
@@ -619,6 +626,8 @@ pub struct Summary {
     pub errors: usize,
     /// Safe-mode entries over every run.
     pub safe_mode_entries: u64,
+    /// Plans used although not optimal, over every run.
+    pub non_optimal_plans: u64,
     /// Success by impulse, ten bins over the spec's range.
     pub by_impulse: Vec<Bin>,
     /// Parameters by how well they separate failures from recoveries (|AUC − 0.5| first).
@@ -632,7 +641,7 @@ impl Summary {
         format!(
             "{} runs, {} recovered: success {:.1} % (Wilson 95 % interval {:.1}-{:.1} %); \
              {} non-finite valve openings, {} out-of-range valve commands, {} panics, {} errors, \
-             {} safe-mode entries",
+             {} safe-mode entries; {} plans used though not optimal",
             self.runs,
             self.recovered,
             100.0 * self.success_rate,
@@ -642,7 +651,8 @@ impl Summary {
             self.out_of_range_commands,
             self.panics,
             self.errors,
-            self.safe_mode_entries
+            self.safe_mode_entries,
+            self.non_optimal_plans
         )
     }
 }
@@ -780,6 +790,10 @@ pub fn summarise(spec: &Spec, records: &[Record]) -> Summary {
         safe_mode_entries: rs
             .iter()
             .map(|r| u64::from(r.outcome.safe_mode_entries))
+            .sum(),
+        non_optimal_plans: rs
+            .iter()
+            .map(|r| u64::from(r.outcome.non_optimal_plans))
             .sum(),
         by_impulse,
         sensitivity,
@@ -944,7 +958,7 @@ pub fn csv(records: &[Record]) -> String {
         scalars(&r.params).into_iter().map(|(n, _)| n).collect()
     });
     let mut out = format!(
-        "run,sensor_seed,{},recovered,steps,max_com_speed_mps,min_pelvis_height_m,max_pelvis_tilt_rad,max_foot_slip_m,safe_mode_entries,out_of_range_commands,nan_commands,panicked,error\n",
+        "run,sensor_seed,{},recovered,steps,max_com_speed_mps,min_pelvis_height_m,max_pelvis_tilt_rad,max_foot_slip_m,safe_mode_entries,non_optimal_plans,out_of_range_commands,nan_commands,panicked,error\n",
         names.join(",")
     );
     let opt = |v: Option<f64>| v.map_or(String::new(), |x| x.to_string());
@@ -955,7 +969,7 @@ pub fn csv(records: &[Record]) -> String {
             .map(|(_, v)| v.to_string())
             .collect();
         out.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             r.run,
             r.params.sensor_seed,
             vals.join(","),
@@ -966,6 +980,7 @@ pub fn csv(records: &[Record]) -> String {
             opt(o.max_pelvis_tilt_rad),
             opt(o.max_foot_slip_m),
             o.safe_mode_entries,
+            o.non_optimal_plans,
             o.out_of_range_commands,
             o.nan_commands,
             o.panicked,
