@@ -12,6 +12,8 @@
 use crate::closed_loop::{ClosedLoop, Outcome};
 use crate::config::PlantConfig;
 use crate::push::PushArgs;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -179,33 +181,19 @@ impl Spec {
     }
 }
 
-/// SplitMix64: the generator of each run (small, and the same on every platform).
-#[derive(Debug, Clone)]
-struct SplitMix(u64);
+/// The generator of run `k` of a campaign seeded `seed`: ChaCha8 (as the sensor noise), one
+/// stream per run.
+fn run_rng(seed: u64, k: usize) -> ChaCha8Rng {
+    let mut g = ChaCha8Rng::seed_from_u64(seed);
+    g.set_stream(k as u64);
+    g
+}
 
-impl SplitMix {
-    /// The generator of run `k` of a campaign seeded `seed`.
-    fn of_run(seed: u64, k: usize) -> SplitMix {
-        let mut g = SplitMix(seed ^ 0x5EED_CA4F_A16E_0001);
-        let _ = g.next_u64();
-        SplitMix(g.next_u64() ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15))
-    }
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-    fn in_range(&mut self, [lo, hi]: Range) -> f64 {
-        // Drawn even for a constant, so adding a range to a spec moves no other draw.
-        let u = self.unit();
-        if hi > lo { lo + (hi - lo) * u } else { lo }
-    }
+/// Uniform in `[lo, hi]`; drawn even for a constant, so adding a range to a spec moves no other
+/// draw.
+fn in_range(g: &mut ChaCha8Rng, [lo, hi]: Range) -> f64 {
+    let u: f64 = g.random();
+    if hi > lo { lo + (hi - lo) * u } else { lo }
 }
 
 /// One link's sampled departure from the model.
@@ -303,28 +291,29 @@ fn massive_links(urdf: &str) -> Result<Vec<String>, String> {
 
 /// Run `k`'s values (`links`: the URDF's links with mass).
 pub fn sample(spec: &Spec, k: usize, links: &[String]) -> Params {
-    let mut g = SplitMix::of_run(spec.seed, k);
+    let mut g = run_rng(spec.seed, k);
     let (p, m) = (&spec.push, &spec.model);
     let mut params = Params {
-        impulse_ns: g.in_range(p.impulse_ns),
-        heading_deg: g.in_range(p.heading_deg),
-        duration_s: g.in_range(p.duration_s),
-        start_s: g.in_range(p.start_s),
-        plant_mass_scale: g.in_range(m.plant_mass_scale),
-        sensor_noise_scale: g.in_range(m.sensor_noise_scale),
-        sensor_delay_s: g.in_range(m.sensor_delay_s),
-        command_delay_s: g.in_range(m.command_delay_s),
-        friction: g.in_range(m.friction),
-        contact_stiffness_scale: g.in_range(m.contact_stiffness_scale),
-        sensor_seed: g.next_u64(),
+        impulse_ns: in_range(&mut g, p.impulse_ns),
+        heading_deg: in_range(&mut g, p.heading_deg),
+        duration_s: in_range(&mut g, p.duration_s),
+        start_s: in_range(&mut g, p.start_s),
+        plant_mass_scale: in_range(&mut g, m.plant_mass_scale),
+        sensor_noise_scale: in_range(&mut g, m.sensor_noise_scale),
+        sensor_delay_s: in_range(&mut g, m.sensor_delay_s),
+        command_delay_s: in_range(&mut g, m.command_delay_s),
+        friction: in_range(&mut g, m.friction),
+        contact_stiffness_scale: in_range(&mut g, m.contact_stiffness_scale),
+        sensor_seed: g.random(),
         links: BTreeMap::new(),
     };
-    let spread = |g: &mut SplitMix, s: f64| g.in_range([1.0 - s, 1.0 + s]);
+    let spread = |g: &mut ChaCha8Rng, s: f64| in_range(g, [1.0 - s, 1.0 + s]);
     for name in links {
         let e = LinkError {
             mass: spread(&mut g, m.link_mass_spread),
             inertia: spread(&mut g, m.link_inertia_spread),
-            com_offset_m: [0; 3].map(|_| g.in_range([-m.link_com_offset_m, m.link_com_offset_m])),
+            com_offset_m: [0; 3]
+                .map(|_| in_range(&mut g, [-m.link_com_offset_m, m.link_com_offset_m])),
         };
         params.links.insert(name.clone(), e);
     }
@@ -848,12 +837,12 @@ pub fn record_of(k: usize, params: Params, cl: &ClosedLoop) -> Record {
 }
 
 /// Writes `campaign.json`, `runs.jsonl`, `runs.csv`, `summary.json`, `summary.md` and the plots
-/// into `dir`.
+/// into `dir`; returns the summary.
 pub fn write_outputs(
     dir: &std::path::Path,
     m: &Manifest,
     records: &[Record],
-) -> Result<(), String> {
+) -> Result<Summary, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let s = summarise(&m.spec, records);
     let files = [
@@ -867,7 +856,8 @@ pub fn write_outputs(
         std::fs::write(dir.join(name), text)
             .map_err(|e| format!("{}: {e}", dir.join(name).display()))?;
     }
-    crate::plot::write_campaign_plots(dir, &m.spec, records)
+    crate::plot::write_campaign_plots(dir, &m.spec, &s, records)?;
+    Ok(s)
 }
 
 /// Pretty JSON with a trailing newline.

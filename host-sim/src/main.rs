@@ -992,8 +992,8 @@ fn campaign_command(c: CampaignCli) -> Result<(), String> {
     use host_sim::campaign::{self as camp, Manifest, Shard};
     if let Some(CampaignSub::Merge { dirs, out }) = c.merge {
         let (manifest, records) = camp::merge(&dirs)?;
-        camp::write_outputs(&out, &manifest, &records)?;
-        return print_campaign(&out, &manifest, &records);
+        print_campaign(&out, &camp::write_outputs(&out, &manifest, &records)?);
+        return Ok(());
     }
     let path = c.spec.ok_or("campaign: a SPEC.toml is needed")?;
     let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -1064,8 +1064,7 @@ fn campaign_command(c: CampaignCli) -> Result<(), String> {
     );
     eprintln!();
     let wall = t0.elapsed().as_secs_f64();
-    camp::write_outputs(&c.out, &manifest, &records)?;
-    print_campaign(&c.out, &manifest, &records)?;
+    print_campaign(&c.out, &camp::write_outputs(&c.out, &manifest, &records)?);
     say(&format!(
         "{n} runs in {wall:.0} s on {threads} threads: {:.1} runs per core-minute",
         n as f64 / (wall / 60.0) / threads as f64
@@ -1073,20 +1072,12 @@ fn campaign_command(c: CampaignCli) -> Result<(), String> {
     Ok(())
 }
 
-fn print_campaign(
-    out: &Path,
-    m: &host_sim::campaign::Manifest,
-    records: &[host_sim::campaign::Record],
-) -> Result<(), String> {
-    println!(
-        "{}",
-        host_sim::campaign::summarise(&m.spec, records).headline()
-    );
+fn print_campaign(out: &Path, summary: &host_sim::campaign::Summary) {
+    println!("{}", summary.headline());
     say(&format!(
         "wrote {}/{{runs.jsonl, runs.csv, summary.json, summary.md, success_vs_impulse.png, polar.png}}",
         out.display()
     ));
-    Ok(())
 }
 
 fn say(line: &str) {

@@ -478,6 +478,32 @@ fn draw_top<DB: DrawingBackend>(
     root.present().map_err(e)
 }
 
+/// A success-rate chart (0 to 1.05) over impulses `x` on `area`, with its caption and its mesh
+/// drawn: the Fig. 14 panels and the campaign's success plot.
+fn rate_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    x: std::ops::Range<f64>,
+    x_desc: &str,
+    y_desc: &str,
+) -> Result<Chart<'a, DB>, String> {
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(50)
+        .build_cartesian_2d(x, 0.0..1.05)
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .draw()
+        .map_err(e)?;
+    Ok(chart)
+}
+
 /// Writes `fig14.png` and `fig14.svg` into `dir`: success rate against impulse, one line per
 /// mode, one panel per direction (the paper's Fig. 14 as rates over trials).
 pub fn write_fig14_plots(dir: &Path, f: &crate::fig14::Fig14) -> Result<(), String> {
@@ -508,22 +534,13 @@ fn draw_fig14<DB: DrawingBackend>(
     let hi = f.spec.impulses.last().copied().unwrap_or(1.0).max(lo + 1.0);
     let panels = root.split_evenly((f.spec.directions.len().max(1), 1));
     for ((dir, _), panel) in f.spec.directions.iter().zip(panels.iter()) {
-        let mut chart = ChartBuilder::on(panel)
-            .caption(
-                format!("{dir} pushes: recovered fraction of trials"),
-                ("sans-serif", 20),
-            )
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(50)
-            .build_cartesian_2d(lo..hi, 0.0..1.05)
-            .map_err(e)?;
-        chart
-            .configure_mesh()
-            .x_desc("impulse [N·s] (0.1 s push at the pelvis)")
-            .y_desc("success rate")
-            .draw()
-            .map_err(e)?;
+        let mut chart = rate_chart(
+            panel,
+            &format!("{dir} pushes: recovered fraction of trials"),
+            lo..hi,
+            "impulse [N·s] (0.1 s push at the pelvis)",
+            "success rate",
+        )?;
         for (k, mode) in f.spec.modes.iter().enumerate() {
             let Some(c) = f.curve(mode.name, dir) else {
                 continue;
@@ -752,20 +769,17 @@ fn draw_phase_plane<DB: DrawingBackend>(
 pub fn write_campaign_plots(
     dir: &Path,
     spec: &crate::campaign::Spec,
+    summary: &crate::campaign::Summary,
     records: &[crate::campaign::Record],
 ) -> Result<(), String> {
     register_font();
-    let summary = crate::campaign::summarise(spec, records);
     let p = dir.join("success_vs_impulse.png");
     draw_success(
         BitMapBackend::new(&p, (900, 500)).into_drawing_area(),
-        &summary,
+        summary,
     )?;
     let p = dir.join("success_vs_impulse.svg");
-    draw_success(
-        SVGBackend::new(&p, (900, 500)).into_drawing_area(),
-        &summary,
-    )?;
+    draw_success(SVGBackend::new(&p, (900, 500)).into_drawing_area(), summary)?;
     let p = dir.join("polar.png");
     draw_polar(
         BitMapBackend::new(&p, (700, 700)).into_drawing_area(),
@@ -792,28 +806,19 @@ fn draw_success<DB: DrawingBackend>(
         .last()
         .map_or(1.0, |b| b.impulse_hi_ns)
         .max(lo + 1.0);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!(
-                "{} runs: {:.1} % recovered (Wilson 95 % {:.1}-{:.1} %)",
-                s.runs,
-                100.0 * s.success_rate,
-                100.0 * s.wilson95_low,
-                100.0 * s.wilson95_high
-            ),
-            ("sans-serif", 20),
-        )
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(50)
-        .build_cartesian_2d(lo..hi, 0.0..1.05)
-        .map_err(e)?;
-    chart
-        .configure_mesh()
-        .x_desc("impulse [N·s]")
-        .y_desc("recovered fraction (bars: Wilson 95 %)")
-        .draw()
-        .map_err(e)?;
+    let mut chart = rate_chart(
+        &root,
+        &format!(
+            "{} runs: {:.1} % recovered (Wilson 95 % {:.1}-{:.1} %)",
+            s.runs,
+            100.0 * s.success_rate,
+            100.0 * s.wilson95_low,
+            100.0 * s.wilson95_high
+        ),
+        lo..hi,
+        "impulse [N·s]",
+        "recovered fraction (bars: Wilson 95 %)",
+    )?;
     let blue = RGBColor(31, 119, 180);
     let pts: Vec<(f64, f64, f64, f64)> = s
         .by_impulse

@@ -228,9 +228,9 @@ impl Ik {
                 row.iter_mut().take(i + 1).for_each(|v| *v = 0.0);
             }
             let mut b = [0.0f32; NV];
-            for ((block, &wr), xd3) in jac.iter().zip(w.iter()).zip(xd.chunks_exact(3)) {
-                let x = [xd3.first(), xd3.get(1), xd3.get(2)].map(|v| v.copied().unwrap_or(0.0));
-                add_normal_block(&mut a, &mut b, block, wr, &x, &mut runs);
+            let (xd3, _) = xd.as_chunks::<3>();
+            for ((block, &wr), x) in jac.iter().zip(w.iter()).zip(xd3) {
+                add_normal_block(&mut a, &mut b, block, wr, x, &mut runs);
             }
             for i in 0..NV {
                 a[i][i] += st.damping;
