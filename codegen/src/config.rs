@@ -44,6 +44,10 @@ pub struct Config {
 #[serde(deny_unknown_fields)]
 pub struct Balance {
     pub min_normal_force_n: f64,
+    pub ft_dropout_s: f64,
+    pub touch_height_m: f64,
+    pub stuck_load_s: f64,
+    pub stuck_joint_bandwidth_rps: f64,
 }
 
 /// `[stepping]`: when a step starts and how the swing foot moves.
@@ -312,6 +316,31 @@ impl Config {
             self.balance.min_normal_force_n,
             0.0,
             0.25 * self.robot.mass_kg * self.robot.gravity_mps2,
+        )?;
+        // At least one balance tick (2.5 ms) / one servo tick (0.2 ms), at most a second.
+        within(
+            "balance.ft_dropout_s",
+            self.balance.ft_dropout_s,
+            0.0025,
+            1.0,
+        )?;
+        within(
+            "balance.touch_height_m",
+            self.balance.touch_height_m,
+            0.0,
+            0.05,
+        )?;
+        within(
+            "balance.stuck_load_s",
+            self.balance.stuck_load_s,
+            0.0002,
+            1.0,
+        )?;
+        within(
+            "balance.stuck_joint_bandwidth_rps",
+            self.balance.stuck_joint_bandwidth_rps,
+            0.0,
+            200.0,
         )?;
         // At least one balance tick (2.5 ms): the blend is a fraction ≤ 1 per tick.
         within("stepping.ik_rot_blend_s", st.ik_rot_blend_s, 0.0025, 1.0)?;

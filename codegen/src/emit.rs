@@ -216,6 +216,30 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
         "MIN_NORMAL_FORCE_N",
         cfg.balance.min_normal_force_n,
     );
+    for (doc, name, v) in [
+        (
+            "A foot F/T reading all zero or frozen this long has dropped out (s).",
+            "FT_DROPOUT_S",
+            cfg.balance.ft_dropout_s,
+        ),
+        (
+            "A foot with a dropped-out F/T within this of the floor is taken as loaded (m).",
+            "TOUCH_HEIGHT_M",
+            cfg.balance.touch_height_m,
+        ),
+        (
+            "A joint load count unchanged this long is a stuck load cell (s).",
+            "STUCK_LOAD_S",
+            cfg.balance.stuck_load_s,
+        ),
+        (
+            "Position-servo bandwidth of a joint whose load cell is stuck (rad/s).",
+            "STUCK_JOINT_BANDWIDTH_RPS",
+            cfg.balance.stuck_joint_bandwidth_rps,
+        ),
+    ] {
+        scalar(&mut o, doc, name, v);
+    }
     scalar(&mut o, "Total mass m (kg).", "MASS_KG", r.mass_kg);
     scalar(&mut o, "COM height z₀ (m).", "COM_HEIGHT_M", r.com_height_m);
     scalar(&mut o, "Gravity g (m/s²).", "GRAVITY_MPS2", r.gravity_mps2);

@@ -54,6 +54,14 @@ pub const IK_ROT_BLEND_S: f64 = 0.01;
 pub const CLOSING_STEP_WINDOW_S: f64 = 1.0;
 /// Least normal force of each foot in double support (N).
 pub const MIN_NORMAL_FORCE_N: f64 = 30.0;
+/// A foot F/T reading all zero or frozen this long has dropped out (s).
+pub const FT_DROPOUT_S: f64 = 0.005;
+/// A foot with a dropped-out F/T within this of the floor is taken as loaded (m).
+pub const TOUCH_HEIGHT_M: f64 = 0.005;
+/// A joint load count unchanged this long is a stuck load cell (s).
+pub const STUCK_LOAD_S: f64 = 0.01;
+/// Position-servo bandwidth of a joint whose load cell is stuck (rad/s).
+pub const STUCK_JOINT_BANDWIDTH_RPS: f64 = 20.0;
 /// Total mass m (kg).
 pub const MASS_KG: f64 = 95.0;
 /// COM height z₀ (m).

@@ -9,7 +9,7 @@
 //! depends on the sorted records only: merged shards give the single process's summary to the
 //! byte.
 
-use crate::closed_loop::{ClosedLoop, Outcome};
+use crate::closed_loop::{ClosedLoop, Outcome, PushSpec};
 use crate::config::PlantConfig;
 use crate::push::PushArgs;
 use rand::{RngExt, SeedableRng};
@@ -32,6 +32,24 @@ pub struct PushDist {
     pub duration_s: Range,
     /// Start (s after the run starts, standing).
     pub start_s: Range,
+    /// Fraction of the runs pushed at the torso (its COM, 0.43 m above the pelvis) instead of
+    /// the pelvis.
+    #[serde(default)]
+    pub torso_fraction: f64,
+}
+
+/// A second push, some time after the first one starts (e.g. during the step it causes).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SecondPushDist {
+    /// Impulse (N·s), at the pelvis.
+    pub impulse_ns: Range,
+    /// Direction (deg), as the first push's.
+    pub heading_deg: Range,
+    /// Duration (s).
+    pub duration_s: Range,
+    /// Start after the first push starts (s).
+    pub delay_s: Range,
 }
 
 /// The plant's departures from the controller's model. Every field defaults to none.
@@ -56,6 +74,17 @@ pub struct ModelDist {
     pub friction: Range,
     /// Ground contact stiffness (normal and tangential) relative to `plant.toml`'s.
     pub contact_stiffness_scale: Range,
+    /// Delay of the balance computer's commands (the servo's feed-forward, sent at 400 Hz) to
+    /// the 5 kHz joint servos (s): the paper's off-board link.
+    pub balance_command_delay_s: Range,
+    /// Every valve's null bias within ± this (fraction of full opening), one draw per joint.
+    pub valve_bias: f64,
+    /// The plant's whole-body COM this much higher than the controller's model puts it (m): the
+    /// torso's COM moved up by this × total mass / torso mass.
+    pub com_height_error_m: Range,
+    /// The floor under each foot moved by this (m) from where it lands after the push starts
+    /// (positive: higher, the foot lands early).
+    pub floor_step_m: Range,
 }
 
 impl Default for ModelDist {
@@ -75,6 +104,10 @@ impl Default for ModelDist {
             command_delay_s: [cmd, cmd],
             friction: [mu, mu],
             contact_stiffness_scale: [1.0, 1.0],
+            balance_command_delay_s: [0.0, 0.0],
+            valve_bias: 0.0,
+            com_height_error_m: [0.0, 0.0],
+            floor_step_m: [0.0, 0.0],
         }
     }
 }
@@ -120,6 +153,9 @@ pub struct Spec {
     /// The model errors.
     #[serde(default)]
     pub model: ModelDist,
+    /// A second push in every run (none without).
+    #[serde(default)]
+    pub second_push: Option<SecondPushDist>,
 }
 
 impl Spec {
@@ -134,7 +170,9 @@ impl Spec {
     pub fn validate(&self) -> Result<(), String> {
         let p = &self.push;
         let m = &self.model;
-        let ranges: [(&str, Range, f64, f64); 12] = [
+        let second = self.second_push.as_ref();
+        let none = [0.0, 0.0];
+        let ranges: [(&str, Range, f64, f64); 21] = [
             ("push.impulse_ns", p.impulse_ns, 0.0, 1e3),
             ("push.heading_deg", p.heading_deg, -360.0, 360.0),
             ("push.duration_s", p.duration_s, 1e-3, 2.0),
@@ -151,6 +189,40 @@ impl Spec {
                 10.0,
             ),
             ("model.link_mass_spread", [m.link_mass_spread; 2], 0.0, 0.9),
+            (
+                "model.balance_command_delay_s",
+                m.balance_command_delay_s,
+                0.0,
+                0.05,
+            ),
+            ("model.valve_bias", [m.valve_bias; 2], 0.0, 0.2),
+            ("model.com_height_error_m", m.com_height_error_m, -0.1, 0.1),
+            ("model.floor_step_m", m.floor_step_m, -0.05, 0.05),
+            ("push.torso_fraction", [p.torso_fraction; 2], 0.0, 1.0),
+            (
+                "second_push.impulse_ns",
+                second.map_or(none, |s| s.impulse_ns),
+                0.0,
+                1e3,
+            ),
+            (
+                "second_push.heading_deg",
+                second.map_or(none, |s| s.heading_deg),
+                -360.0,
+                360.0,
+            ),
+            (
+                "second_push.duration_s",
+                second.map_or([0.1; 2], |s| s.duration_s),
+                1e-3,
+                2.0,
+            ),
+            (
+                "second_push.delay_s",
+                second.map_or(none, |s| s.delay_s),
+                0.0,
+                10.0,
+            ),
             (
                 "model.link_inertia_spread",
                 [m.link_inertia_spread; 2],
@@ -234,6 +306,24 @@ pub struct Params {
     pub sensor_seed: u64,
     /// Per-link errors, by URDF link name (links with mass only).
     pub links: BTreeMap<String, LinkError>,
+    /// Delay of the balance commands to the joint servos (s).
+    #[serde(default)]
+    pub balance_command_delay_s: f64,
+    /// Valve null bias per HAL joint (fraction of full opening).
+    #[serde(default)]
+    pub valve_bias: [f64; hal::N_JOINTS],
+    /// Whole-body COM height error of the plant against the model (m).
+    #[serde(default)]
+    pub com_height_error_m: f64,
+    /// Floor step under a landing foot (m).
+    #[serde(default)]
+    pub floor_step_m: f64,
+    /// The push is at the torso (else the pelvis).
+    #[serde(default)]
+    pub torso_push: bool,
+    /// The second push: (impulse N·s, heading deg, duration s, start s), if any.
+    #[serde(default)]
+    pub second_push: Option<[f64; 4]>,
 }
 
 /// What one run did (a measurement is `None` when the run did not finish or it is not finite).
@@ -306,6 +396,12 @@ pub fn sample(spec: &Spec, k: usize, links: &[String]) -> Params {
         contact_stiffness_scale: in_range(&mut g, m.contact_stiffness_scale),
         sensor_seed: g.random(),
         links: BTreeMap::new(),
+        balance_command_delay_s: 0.0,
+        valve_bias: [0.0; hal::N_JOINTS],
+        com_height_error_m: 0.0,
+        floor_step_m: 0.0,
+        torso_push: false,
+        second_push: None,
     };
     let spread = |g: &mut ChaCha8Rng, s: f64| in_range(g, [1.0 - s, 1.0 + s]);
     for name in links {
@@ -317,13 +413,50 @@ pub fn sample(spec: &Spec, k: usize, links: &[String]) -> Params {
         };
         params.links.insert(name.clone(), e);
     }
+    // Drawn after every earlier value, so a spec without these gives the same runs as before.
+    params.balance_command_delay_s = in_range(&mut g, m.balance_command_delay_s);
+    for b in &mut params.valve_bias {
+        *b = in_range(&mut g, [-m.valve_bias, m.valve_bias]);
+    }
+    params.com_height_error_m = in_range(&mut g, m.com_height_error_m);
+    params.floor_step_m = in_range(&mut g, m.floor_step_m);
+    params.torso_push = g.random::<f64>() < p.torso_fraction;
+    params.second_push = spec.second_push.as_ref().map(|s| {
+        [
+            in_range(&mut g, s.impulse_ns),
+            in_range(&mut g, s.heading_deg),
+            in_range(&mut g, s.duration_s),
+            params.start_s + in_range(&mut g, s.delay_s),
+        ]
+    });
     params
 }
 
-/// The URDF with each link's sampled error applied.
-fn perturbed_urdf(urdf: &str, links: &BTreeMap<String, LinkError>) -> Result<String, String> {
+/// The link whose COM carries the whole-body COM height error, and where a torso push lands
+/// (its COM, in its frame).
+const TORSO: &str = "torso";
+const TORSO_PUSH_POINT_M: [f64; 3] = [0.0, 0.0, 0.28];
+
+/// The URDF with each link's sampled error applied, and the torso's COM raised by
+/// `com_height_error_m` × total mass / torso mass.
+fn perturbed_urdf(
+    urdf: &str,
+    links: &BTreeMap<String, LinkError>,
+    com_height_error_m: f64,
+) -> Result<String, String> {
     let mut robot =
         urdf_rs::read_from_string(urdf).map_err(|e| format!("URDF does not parse: {e}"))?;
+    if com_height_error_m != 0.0 {
+        let total: f64 = robot.links.iter().map(|l| l.inertial.mass.value).sum();
+        let torso = robot
+            .links
+            .iter_mut()
+            .find(|l| l.name == TORSO)
+            .ok_or_else(|| format!("a COM height error needs a link `{TORSO}` in the URDF"))?;
+        let m = torso.inertial.mass.value.max(1e-9);
+        // Raised before the per-link errors scale the masses: the error is against the model.
+        torso.inertial.origin.xyz.0[2] += com_height_error_m * total / m;
+    }
     for l in &mut robot.links {
         let Some(e) = links.get(&l.name) else {
             continue;
@@ -411,8 +544,35 @@ pub fn setup_run(spec: &Spec, base: &Base, p: &Params) -> Result<(ClosedLoop, f6
         seed: Some(p.sensor_seed),
         ..PushArgs::default()
     };
-    let urdf = perturbed_urdf(&base.urdf, &p.links)?;
-    crate::push::setup_push_with(&args, &urdf, perturbed_config(&base.config, p))
+    let urdf = perturbed_urdf(&base.urdf, &p.links, p.com_height_error_m)?;
+    let (mut cl, seconds) =
+        crate::push::setup_push_with(&args, &urdf, perturbed_config(&base.config, p))?;
+    if p.torso_push {
+        let mut push = PushSpec::at_pelvis(
+            p.impulse_ns,
+            p.heading_deg.to_radians(),
+            p.start_s,
+            p.duration_s,
+        );
+        push.link = TORSO.into();
+        push.point_m = TORSO_PUSH_POINT_M;
+        cl.hal.robot.pushes.clear();
+        cl.hal.robot.add_push(&push)?;
+    }
+    if let Some([impulse, heading, duration, start]) = p.second_push {
+        let push = PushSpec::at_pelvis(impulse, heading.to_radians(), start, duration);
+        cl.hal.robot.add_push(&push)?;
+    }
+    cl.link.command_delay_s = p.balance_command_delay_s;
+    cl.hal.faults.valve_bias = p.valve_bias;
+    if p.floor_step_m != 0.0 {
+        cl.hal.faults.floor_step = Some(crate::faults::FloorStep {
+            height_m: p.floor_step_m,
+            from_s: p.start_s,
+        });
+    }
+    let end = p.second_push.map_or(0.0, |s| s[3] - p.start_s);
+    Ok((cl, seconds + end))
 }
 
 /// What the log of a finished run shows.
@@ -671,7 +831,20 @@ fn scalars(p: &Params) -> Vec<(String, f64)> {
         ("command_delay_s".into(), p.command_delay_s),
         ("friction".into(), p.friction),
         ("contact_stiffness_scale".into(), p.contact_stiffness_scale),
+        ("balance_command_delay_s".into(), p.balance_command_delay_s),
+        (
+            "valve_bias_max_abs".into(),
+            p.valve_bias.iter().fold(0.0, |a, b| a.max(b.abs())),
+        ),
+        ("com_height_error_m".into(), p.com_height_error_m),
+        ("floor_step_m".into(), p.floor_step_m),
+        ("torso_push".into(), f64::from(u8::from(p.torso_push))),
     ];
+    if let Some([impulse, heading, _, start]) = p.second_push {
+        v.push(("second_push_impulse_ns".into(), impulse));
+        v.push(("second_push_heading_deg".into(), heading));
+        v.push(("second_push_start_s".into(), start));
+    }
     for (name, e) in &p.links {
         v.push((format!("mass:{name}"), e.mass));
         v.push((format!("inertia:{name}"), e.inertia));

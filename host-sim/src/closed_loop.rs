@@ -89,6 +89,57 @@ impl<P: firmware::mpc::PlannerFloat> Brain for Controller<P> {
     }
 }
 
+/// The link from the 400 Hz balance computer to the 5 kHz joint servos, as on the paper's robot
+/// (the feed-forward v_ff is computed off-board and sent at 400 Hz; the load feedback runs next
+/// to the joints). Only the controller in this process ([`ClosedLoop::run`]) goes through it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct OffboardLink {
+    /// A balance tick's servo settings (v_ff, enable) reach the servos this much later (s).
+    pub command_delay_s: f64,
+    /// Balance ticks due within `[from, from + duration)` (s) do not run: the tick due at `from`
+    /// misses its deadline by `duration` and runs with the next one after it.
+    pub stall: Option<(f64, f64)>,
+}
+
+/// The controller in this process behind an [`OffboardLink`].
+struct Offboard<'a> {
+    ctrl: &'a mut Controller,
+    delay_us: u64,
+    stall_us: Option<(u64, u64)>,
+    /// Servo settings sent and not yet in force: (due µs, settings).
+    queue: &'a mut std::collections::VecDeque<(u64, firmware::servo::JointServo)>,
+}
+
+fn now_us(hal: &mut SimHal) -> u64 {
+    hal::clock::Clock::now(hal).ticks
+}
+
+impl Brain for Offboard<'_> {
+    fn servo(&mut self, hal: &mut SimHal) -> Result<(), String> {
+        let now = now_us(hal);
+        while let Some(&(due, s)) = self.queue.front() {
+            if due > now {
+                break;
+            }
+            self.ctrl.servo = s;
+            self.queue.pop_front();
+        }
+        self.ctrl.servo_tick(hal);
+        Ok(())
+    }
+    fn balance(&mut self, hal: &mut SimHal) -> Result<Telemetry, String> {
+        let now = now_us(hal);
+        if self.stall_us.is_some_and(|(a, b)| now >= a && now < b) {
+            return Ok(self.ctrl.telemetry);
+        }
+        let in_force = self.ctrl.servo;
+        self.ctrl.balance_tick(hal);
+        self.queue.push_back((now + self.delay_us, self.ctrl.servo));
+        self.ctrl.servo = in_force;
+        Ok(self.ctrl.telemetry)
+    }
+}
+
 /// The closed loop.
 #[derive(Debug)]
 pub struct ClosedLoop {
@@ -102,6 +153,9 @@ pub struct ClosedLoop {
     last_phase: StepPhase,
     /// Body origins (world) at 50 Hz for the animation.
     pub skeleton: Vec<(f64, Vec<[f64; 3]>)>,
+    /// The balance-to-servo link of [`ClosedLoop::run`] (ideal by default).
+    pub link: OffboardLink,
+    servo_queue: std::collections::VecDeque<(u64, firmware::servo::JointServo)>,
 }
 
 fn arr(v: &Vector3<f64>) -> [f64; 3] {
@@ -134,12 +188,32 @@ impl ClosedLoop {
             touchdowns: 0,
             last_phase: StepPhase::Stand,
             skeleton: Vec::new(),
+            link: OffboardLink::default(),
+            servo_queue: std::collections::VecDeque::with_capacity(64),
         })
     }
 
     /// Runs `seconds` more with the controller in this process, logging at 400 Hz.
     pub fn run(&mut self, seconds: f64) -> Result<(), String> {
         let ctrl: &mut Controller = &mut self.ctrl;
+        if self.link != OffboardLink::default() {
+            let us = |s: f64| (s.max(0.0) * 1e6).round() as u64;
+            let mut brain = Offboard {
+                ctrl,
+                delay_us: us(self.link.command_delay_s),
+                stall_us: self.link.stall.map(|(a, d)| (us(a), us(a) + us(d))),
+                queue: &mut self.servo_queue,
+            };
+            return drive(
+                &mut self.hal,
+                &mut brain,
+                &mut self.log,
+                &mut self.touchdowns,
+                &mut self.last_phase,
+                &mut self.skeleton,
+                seconds,
+            );
+        }
         drive(
             &mut self.hal,
             ctrl,

@@ -1,7 +1,9 @@
 //! Ground contact at named points (the foot corners): a spring-damper normal force and a
 //! tangential spring to a stick anchor with Coulomb sliding.
 //!
-//! Per point, with penetration δ = −z (flat ground at z = 0) and velocity ṗ:
+//! Per point, with penetration δ = z_g − z below its ground height z_g (flat ground at z_g = 0
+//! unless a test or campaign moves the floor under a foot, [`Contacts::ground_z`]) and
+//! velocity ṗ:
 //! * normal: F_n = max(0, k_n δ − b_n ż) while δ > 0, else 0 (and the anchor is released);
 //! * tangential: on touchdown an anchor a is set at the contact point; F_t = −k_t (p − a) − b_t ṗ_t;
 //!   if |F_t| > μ F_n the point slides: F_t is scaled to μ F_n and the anchor is moved to where the
@@ -74,6 +76,9 @@ pub struct Contacts {
     pub position: Vec<Vector3<f64>>,
     /// Whether each point slid in the last evaluation.
     pub sliding: Vec<bool>,
+    /// The floor's height under each point (m; 0 unless moved, e.g. a floor step under a
+    /// landing foot).
+    pub ground_z: Vec<f64>,
     /// The bodies that carry points, each once.
     bodies: Vec<usize>,
     /// Per body index: the velocity the dampers see (body coordinates; scratch of
@@ -96,6 +101,7 @@ impl Contacts {
             force: vec![Vector3::zeros(); n],
             position: vec![Vector3::zeros(); n],
             sliding: vec![false; n],
+            ground_z: vec![0.0; n],
             bodies,
             damped_vel: vec![SVec::zeros(); slots],
         }
@@ -129,8 +135,13 @@ impl Contacts {
             let v = ws.vel[b];
             let d_body = x.e * d_world * x.e.transpose();
             let mut damping = Matrix6::zeros();
-            for cp in self.points.iter().filter(|cp| cp.body == b) {
-                if (x.e.transpose() * cp.point + x.r).z >= 0.0 {
+            for (cp, g) in self
+                .points
+                .iter()
+                .zip(&self.ground_z)
+                .filter(|(cp, _)| cp.body == b)
+            {
+                if (x.e.transpose() * cp.point + x.r).z >= *g {
                     continue;
                 }
                 let mut j = Matrix3x6::zeros();
@@ -159,7 +170,8 @@ impl Contacts {
             let vb = Vector3::new(v[3], v[4], v[5]) + w.cross(&cp.point);
             let vel = x.e.transpose() * vb;
             self.position[k] = pos;
-            let depth = -pos.z;
+            // δ = z_g − z; bit for bit −z on the flat floor (z_g = +0).
+            let depth = self.ground_z[k] - pos.z;
             let mut f = Vector3::zeros();
             self.sliding[k] = false;
             if depth > 0.0 {

@@ -12,6 +12,7 @@ pub mod closed_loop;
 pub mod config;
 pub mod contact;
 pub mod dynamics;
+pub mod faults;
 pub mod fig12;
 pub mod fig14;
 pub mod hydraulics;

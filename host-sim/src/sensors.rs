@@ -75,8 +75,14 @@ pub struct Sensors {
     load_bias: [f64; hal::N_JOINTS],
     gyro_bias: Vector3<f64>,
     accel_bias: Vector3<f64>,
-    /// Frames sampled but not yet delivered, with their sample times.
+    /// Frames sampled but not yet delivered, with their sample times (with jitter: the times
+    /// they would be sampled at to arrive when they do).
     queue: VecDeque<(f64, SensorFrame)>,
+    /// Frame jitter: each frame's delay lengthened by up to this (s), from its own generator;
+    /// frames keep their order (an in-order link).
+    jitter: Option<(f64, ChaCha8Rng)>,
+    /// The last frame's queue time under jitter.
+    last_queued_s: f64,
     seq: u32,
     ft_origin: Vector3<f64>,
 }
@@ -118,6 +124,8 @@ impl Sensors {
             gyro_bias,
             accel_bias,
             queue: VecDeque::new(),
+            jitter: None,
+            last_queued_s: f64::NEG_INFINITY,
             seq: 0,
             ft_origin: Vector3::from(ft_origin),
         })
@@ -197,7 +205,26 @@ impl Sensors {
                 torque_nm: [to.x as f32, to.y as f32, to.z as f32],
             };
         }
-        self.queue.push_back((robot.plant.time_s, f));
+        let t = match &mut self.jitter {
+            None => robot.plant.time_s,
+            Some((max_s, rng)) => {
+                let late = robot.plant.time_s + *max_s * rng.random::<f64>();
+                self.last_queued_s = late.max(self.last_queued_s);
+                self.last_queued_s
+            }
+        };
+        self.queue.push_back((t, f));
+    }
+
+    /// Delays every frame from now on by a further uniform 0..`max_s` (s), drawn from a generator
+    /// seeded `seed` (the noise draws are unchanged); frames still arrive in order.
+    pub fn set_jitter(&mut self, max_s: f64, seed: u64) {
+        self.jitter = (max_s > 0.0).then(|| (max_s, ChaCha8Rng::seed_from_u64(seed)));
+    }
+
+    /// The newest frame sampled, to change (a fault injected at the sensor).
+    pub fn newest_mut(&mut self) -> Option<&mut SensorFrame> {
+        self.queue.back_mut().map(|(_, f)| f)
     }
 
     /// The newest frame sampled, before any delay (what a sensor read locally, next to the joint,

@@ -15,6 +15,7 @@
 //! effect `[hal] command_delay_s` later (at the first physics step at or after that time).
 
 use crate::config::PlantConfig;
+use crate::faults::{FaultState, Faults};
 use crate::robot::Robot;
 use crate::sensors::Sensors;
 use hal::clock::{Clock, Instant};
@@ -77,6 +78,10 @@ pub struct SimHal {
     physics_hz: u64,
     /// Valve commands rejected as out of range.
     rejected_commands: u64,
+    /// Faults injected (none by default).
+    pub faults: Faults,
+    /// What the faults have done.
+    pub fault_state: FaultState,
 }
 
 impl SimHal {
@@ -102,6 +107,8 @@ impl SimHal {
             step: 0,
             physics_hz: PHYSICS_HZ,
             rejected_commands: 0,
+            faults: Faults::default(),
+            fault_state: FaultState::default(),
         })
     }
 
@@ -147,9 +154,15 @@ impl SimHal {
                 break;
             }
             self.pending.pop_front();
-            for (k, c) in counts.iter().enumerate() {
-                self.valve[self.map[k]] = *c as f64 / VALVE_FULL_SCALE as f64;
+            for (k, (c, b)) in counts.iter().zip(self.faults.valve_bias).enumerate() {
+                let u = *c as f64 / VALVE_FULL_SCALE as f64;
+                // Only a set bias is added (keeps a command's −0 a −0 without one).
+                self.valve[self.map[k]] = if b != 0.0 { u + b } else { u };
             }
+        }
+        let t_now = self.robot.plant.time_s;
+        if let Some(v) = self.faults.stuck_valve.filter(|v| t_now >= v.from_s) {
+            self.valve[self.map[v.joint.min(hal::N_JOINTS - 1)]] = v.opening;
         }
         if !self.robot.step(dt, &self.valve) {
             return Err(format!(
@@ -160,10 +173,43 @@ impl SimHal {
         self.step += 1;
         self.load_seq = self.load_seq.wrapping_add(1);
         self.sensors.sample(&self.robot);
+        if self.faults.touches_sensors() {
+            let t = self.robot.plant.time_s;
+            if let Some(f) = self.sensors.newest_mut() {
+                self.faults.corrupt_frame(&mut self.fault_state, t, f);
+            }
+        }
+        if self.faults.floor_step.is_some() {
+            self.move_floor();
+        }
         if let Some(f) = self.sensors.deliver(self.robot.plant.time_s) {
             self.latest = Some(f);
         }
         Ok(())
+    }
+
+    /// The floor step of [`Faults::floor_step`]: under each foot, once armed, the first time the
+    /// foot carries no load (and, for a higher floor, all its corners are above it).
+    fn move_floor(&mut self) {
+        let Some(step) = self.faults.floor_step else {
+            return;
+        };
+        if self.robot.plant.time_s < step.from_s {
+            return;
+        }
+        let lowest = self.robot.feet_lowest_z();
+        for side in 0..2 {
+            let range = self.robot.foot_points[side].clone();
+            let c = &mut self.robot.plant.contacts;
+            let unloaded = range.clone().all(|k| c.force[k].z == 0.0);
+            let clear = step.height_m <= 0.0 || lowest[side] > step.height_m;
+            if !self.fault_state.floor_moved[side] && unloaded && clear {
+                for k in range {
+                    c.ground_z[k] = step.height_m;
+                }
+                self.fault_state.floor_moved[side] = true;
+            }
+        }
     }
 
     /// Runs for `seconds` of simulated time: physics at its rate, `servo` at 5 kHz and `balance`

@@ -107,6 +107,13 @@ fn sampled_values_depend_on_the_seed_and_the_index_only_and_stay_in_range() {
         assert!(within(p.duration_s, s.push.duration_s));
         assert!(within(p.sensor_delay_s, s.model.sensor_delay_s));
         assert!(within(p.friction, s.model.friction));
+        assert!(within(
+            p.balance_command_delay_s,
+            s.model.balance_command_delay_s
+        ));
+        assert!(within(p.com_height_error_m, s.model.com_height_error_m));
+        assert!(within(p.floor_step_m, s.model.floor_step_m));
+        assert!(p.valve_bias.iter().all(|b| b.abs() <= s.model.valve_bias));
         assert_eq!(p.links.len(), base.links.len());
         for e in p.links.values() {
             assert!((e.mass - 1.0).abs() <= s.model.link_mass_spread + 1e-12);
@@ -158,6 +165,11 @@ fn bad_specs_are_refused_with_the_field_named() {
             "push.impulse_ns",
         ),
         ("runs = 6", "runs = 0", "runs"),
+        (
+            "friction = [0.5, 1.0]",
+            "friction = [0.5, 1.0]\nfloor_step_m = [0.0, 0.2]",
+            "model.floor_step_m",
+        ),
         ("seed = 1", "seed = 1\nwind = 3", "unknown field `wind`"),
     ] {
         assert!(good.contains(from), "{from}");
@@ -167,11 +179,12 @@ fn bad_specs_are_refused_with_the_field_named() {
 }
 
 /// Issue 12's targets on the CI campaign (`tests/campaigns/ci.toml`: the first 200 runs of
-/// `envelope.toml`, random-direction pushes up to 70 % of the best mode's forward 50 % limit
-/// under the model errors with valve command delays up to 1.5 ms): at least 95 % recovered with
-/// the Wilson interval's lower end at 92 % or more, and no non-finite valve state, out-of-range
-/// valve command, panic or error in any run. The same campaign with the issue's 0-5 ms command
-/// delays (`default.toml`) misses the rate; the README gives both.
+/// `default.toml`, random-direction pelvis pushes up to 70 % of the best mode's forward 50 %
+/// limit under the model errors, the off-board balance commands and the sensors 0-5 ms late):
+/// at least 95 % recovered with the Wilson interval's lower end at 92 % or more, and no
+/// non-finite valve state, out-of-range valve command, panic or error in any run. With the
+/// valve command itself 0-5 ms late (`valve_delay.toml`) the rate is missed; the README gives
+/// both.
 #[test]
 fn the_ci_campaign_recovers_95_percent_without_a_bad_command_or_a_panic() {
     let s = spec("ci.toml");

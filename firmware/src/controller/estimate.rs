@@ -37,6 +37,50 @@ pub(super) struct Estimate {
 }
 
 impl<P: PlannerFloat> Controller<P> {
+    /// Finds F/T sensors that have dropped out (all six readings zero, or bit for bit the last
+    /// tick's, for [`super::FT_DROPOUT_TICKS`] ticks) and writes a stand-in wrench into the frame
+    /// for each: on the floor (sole within [`super::TOUCH_HEIGHT_M`] of the fixed foot's floor,
+    /// by the kinematics) the weight the other foot's reading leaves (at least the touchdown
+    /// threshold), else nothing; the COP under the sensor (no torque).
+    fn stand_in_for_dropped_ft(&mut self, est: &BaseState) {
+        let weight = self.model.total_mass * g::GRAVITY_MPS2 as f32;
+        let floor = self.base.foot_world[self.fixed_foot.index()].pos[2];
+        let raw = self.frame.feet;
+        let mut dead = [false; 2];
+        for (i, d) in dead.iter_mut().enumerate() {
+            let w = &raw[i];
+            let zero = w.force_n.iter().chain(&w.torque_nm).all(|v| *v == 0.0);
+            let frozen = *w == self.ft_last[i];
+            self.ft_dead_ticks[i] = if zero || frozen {
+                self.ft_dead_ticks[i].saturating_add(1)
+            } else {
+                0
+            };
+            *d = self.ft_dead_ticks[i] >= super::FT_DROPOUT_TICKS;
+        }
+        self.ft_last = raw;
+        for i in 0..2 {
+            if !dead[i] {
+                continue;
+            }
+            let other = if dead[1 - i] {
+                0.5 * weight
+            } else {
+                raw[1 - i].force_n[2]
+            };
+            let down = est.soles[i].pos[2] - floor <= super::TOUCH_HEIGHT_M;
+            let fz = if down {
+                (weight - other).max(self.machine.timing.contact_n + 1.0)
+            } else {
+                0.0
+            };
+            self.frame.feet[i] = hal::sensors::Wrench {
+                force_n: [0.0, 0.0, fz],
+                torque_nm: [0.0; 3],
+            };
+        }
+    }
+
     /// The floating base from the current frame, the IMU and the fixed foot.
     pub(super) fn estimate_base(&mut self) -> BaseState {
         let f = &self.frame;
@@ -58,8 +102,9 @@ impl<P: PlannerFloat> Controller<P> {
 
     /// Stage 1: base, COP, COM Kalman filter (its input the last commanded COP) and capture points.
     pub(super) fn estimate(&mut self) -> Estimate {
-        let frame = self.frame;
         let est = self.estimate_base();
+        self.stand_in_for_dropped_ft(&est);
+        let frame = self.frame;
         let feet_cop = [
             foot_cop(frame.feet[0].force_n, frame.feet[0].torque_nm, 20.0),
             foot_cop(frame.feet[1].force_n, frame.feet[1].torque_nm, 20.0),

@@ -123,6 +123,15 @@ const REACH_DOWN_MPS: f32 = g::REACH_DOWN_MPS as f32;
 /// How far below its target a late swing foot may reach (m).
 const REACH_DOWN_MAX_M: f32 = g::REACH_DOWN_MAX_M as f32;
 
+/// Balance ticks of all-zero or frozen F/T readings that make a dropout (`controller.toml`).
+const FT_DROPOUT_TICKS: u32 = (g::FT_DROPOUT_S / BALANCE_DT_S as f64 + 0.5) as u32;
+/// A foot whose F/T has dropped out is taken as on the floor within this height of it (m).
+const TOUCH_HEIGHT_M: f32 = g::TOUCH_HEIGHT_M as f32;
+/// The servo's rate (Hz).
+pub const SERVO_HZ: u32 = 5_000;
+/// Servo ticks of one unchanged load count that make a stuck load cell (`controller.toml`).
+const STUCK_LOAD_TICKS: u16 = (g::STUCK_LOAD_S * SERVO_HZ as f64 + 0.5) as u16;
+
 /// The controller's tuning (defaults documented per field; none comes from the paper unless
 /// it says so).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -381,6 +390,15 @@ pub struct Controller<P: PlannerFloat = f64> {
     /// The last balance tick's counts per stage ([`STAGES`]; all 0 without a clock or when the
     /// tick ran no control).
     pub stage_counts: [u32; N_STAGES],
+    /// Per foot: the last raw F/T reading, and the ticks in a row it has read all zero or the
+    /// same as the tick before (≥ [`FT_DROPOUT_TICKS`]: dropped out).
+    ft_last: [hal::sensors::Wrench; 2],
+    ft_dead_ticks: [u32; 2],
+    /// Per joint: the last load count and the servo ticks in a row it has repeated.
+    load_last: [i32; NJ],
+    load_same: [u16; NJ],
+    /// The first joint whose load cell was found stuck: position-servoed from then on.
+    stuck_load: Option<u8>,
 }
 
 fn frame_finite(f: &SensorFrame) -> bool {
@@ -466,7 +484,24 @@ impl<P: PlannerFloat> Controller<P> {
             stand_ticks: u32::MAX,
             telemetry: Telemetry::default(),
             stage_counts: [0; N_STAGES],
+            ft_last: [hal::sensors::Wrench::default(); 2],
+            ft_dead_ticks: [0; 2],
+            load_last: [0; NJ],
+            load_same: [0; NJ],
+            stuck_load: None,
         }
+    }
+
+    /// The HAL joint whose load cell the servo found stuck (latched: that joint is
+    /// position-servoed from then on, until the controller is made anew).
+    pub fn stuck_load_cell(&self) -> Option<usize> {
+        self.stuck_load.map(usize::from)
+    }
+
+    /// Whether each foot's F/T sensor (left, right) has dropped out (its load then comes from
+    /// the kinematics).
+    pub fn ft_dropped(&self) -> [bool; 2] {
+        self.ft_dead_ticks.map(|n| n >= FT_DROPOUT_TICKS)
     }
 
     /// The controller's robot model (e.g. to perturb its masses in a model-error test).
@@ -486,7 +521,17 @@ impl<P: PlannerFloat> Controller<P> {
         match hal.read_loads(&mut loads) {
             Ok(()) => {
                 self.servo_bad = 0;
-                self.servo.tick(&loads.load_counts, &mut cmd.valve_counts);
+                self.watch_load_cells(&loads.load_counts);
+                match self.stuck_load {
+                    None => self.servo.tick(&loads.load_counts, &mut cmd.valve_counts),
+                    Some(j) => {
+                        // No load feedback on the stuck cell's joint: it takes v_ff alone (a
+                        // position servo, `torque_loop`).
+                        let mut s = self.servo;
+                        s.ku_q16[usize::from(j)] = 0;
+                        s.tick(&loads.load_counts, &mut cmd.valve_counts);
+                    }
+                }
             }
             Err(_) => {
                 self.servo_bad = self.servo_bad.saturating_add(1);
@@ -497,6 +542,23 @@ impl<P: PlannerFloat> Controller<P> {
         }
         self.last_valve = cmd.valve_counts;
         let _ = hal.write(&cmd);
+    }
+
+    /// A load count that repeats for [`STUCK_LOAD_TICKS`] servo ticks is a stuck cell: the load
+    /// loop of its joint is open, so the joint is position-servoed from then on (latched).
+    fn watch_load_cells(&mut self, counts: &[i32; NJ]) {
+        for j in 0..NJ {
+            let same = counts[j] == self.load_last[j];
+            self.load_same[j] = if same {
+                self.load_same[j].saturating_add(1)
+            } else {
+                0
+            };
+            if self.load_same[j] >= STUCK_LOAD_TICKS && self.stuck_load.is_none() {
+                self.stuck_load = Some(j as u8);
+            }
+        }
+        self.load_last = *counts;
     }
 
     /// The 400 Hz balance tick.

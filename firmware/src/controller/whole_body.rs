@@ -14,6 +14,7 @@ use crate::stepping::StepPhase;
 use crate::wbc::math3::{add, mm, mtv, rotation_error, scale, sub, transpose};
 use crate::wbc::model::{NJ, NV};
 use hal::Side;
+use hal::valves::VALVE_FULL_SCALE;
 
 /// Joints per leg, legs first in the joint order (left, then right), then the torso.
 pub const LEG_JOINTS: usize = 6;
@@ -127,9 +128,23 @@ impl<P: PlannerFloat> Controller<P> {
         let est = &e.est;
         let mut qd = [0.0f32; NJ];
         qd.copy_from_slice(&est.nu[6..]);
-        let v_ff = self
+        let mut v_ff = self
             .torque
             .update(tau, &est.q, &qd, &self.frame.joint_load_n, BALANCE_DT_S);
+        if let Some(j) = self.stuck_load.map(usize::from) {
+            // A stuck load cell: the joint follows the IK by flow alone (the servo gives it no
+            // load feedback).
+            let w = g::STUCK_JOINT_BANDWIDTH_RPS as f32;
+            let r = crate::servo::moment_arm(j, est.q[j]);
+            let speed = self.ik.qd[j] + w * (self.ik.q[j] - est.q[j]);
+            let counts = self.torque.settings.kv * r * speed * VALVE_FULL_SCALE as f32;
+            let full = VALVE_FULL_SCALE as f32;
+            v_ff[j] = if counts.is_finite() {
+                counts.clamp(-full, full) as i32
+            } else {
+                0
+            };
+        }
         self.servo.v_ff = v_ff;
         self.servo.enabled = true;
     }

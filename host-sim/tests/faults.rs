@@ -1,0 +1,309 @@
+//! Fault injection in closed loop (issue 12, item 5): the firmware controller behind the
+//! simulated robot's HAL with one fault each, injected on the plant's side
+//! (`host_sim::faults`, `ClosedLoop::link`). Every outcome asserted is measured from the run: the
+//! push tests' "recovered" (pelvis above 80 % of its start height throughout, COM slower than
+//! 5 cm/s over the last 0.5 s, 5 s after the push), and what the controller reports. README,
+//! "Faults", documents each behaviour; a stuck valve is the one fault the controller cannot
+//! handle, and its test pins down where the robot still recovers and where it falls.
+
+use firmware::controller::Telemetry;
+use firmware::stepping::StepPhase;
+use hal::Side;
+use host_sim::closed_loop::{ClosedLoop, OffboardLink, Outcome};
+use host_sim::faults::{FloorStep, FtDropout, ImuFault, StuckLoadCell, StuckValve};
+use host_sim::push::{PushArgs, setup_push};
+
+/// A forward pelvis push of `impulse_ns` over 0.1 s at 1 s, then 5 s (above ~47 N·s the
+/// controller steps).
+fn push(impulse_ns: f64) -> PushArgs {
+    PushArgs {
+        impulse_ns,
+        after_s: 5.0,
+        ..PushArgs::default()
+    }
+}
+
+/// The stepping push of the fault tests: 52 N·s, which the controller answers with one step.
+const STEP_PUSH_NS: f64 = 52.0;
+
+/// The closed loop of `a`, set up and not yet run, and the seconds it runs.
+fn setup(a: &PushArgs) -> (ClosedLoop, f64) {
+    setup_push(a).expect("the push sets up")
+}
+
+/// Runs until the controller reports SWING (at most `limit_s`); the time it did.
+fn run_until_swing(cl: &mut ClosedLoop, limit_s: f64) -> f64 {
+    while cl.hal.robot.plant.time_s < limit_s {
+        cl.run(1.0 / 400.0).unwrap();
+        if cl
+            .log
+            .last()
+            .is_some_and(|s| s.telemetry.phase == StepPhase::Swing)
+        {
+            return cl.hal.robot.plant.time_s;
+        }
+    }
+    panic!("no swing within {limit_s} s");
+}
+
+/// Runs to `end_s` of simulated time.
+fn run_to(cl: &mut ClosedLoop, end_s: f64) {
+    let left = end_s - cl.hal.robot.plant.time_s;
+    if left > 0.0 {
+        cl.run(left).unwrap();
+    }
+}
+
+/// The swinging foot (the higher one).
+fn swing_side(cl: &ClosedLoop) -> Side {
+    let z = cl.hal.robot.feet_lowest_z();
+    if z[0] > z[1] { Side::Left } else { Side::Right }
+}
+
+fn assert_recovered(what: &str, o: &Outcome) {
+    assert!(o.recovered, "{what}: {o:?}");
+}
+
+#[test]
+fn an_ft_dropout_through_the_touchdown_is_bridged_by_the_kinematics_and_recovers() {
+    // The swing foot's F/T reads zero from mid-swing for 0.5 s, through the touchdown: the
+    // controller finds the dropout, takes the foot's contact from the kinematics, lands, and
+    // the sensor is trusted again once it reads.
+    let (mut cl, seconds) = setup(&push(STEP_PUSH_NS));
+    run_until_swing(&mut cl, 2.0);
+    cl.run(0.05).unwrap();
+    let side = swing_side(&cl);
+    let t = cl.hal.robot.plant.time_s;
+    cl.hal.faults.ft_dropout = Some(FtDropout {
+        side,
+        from_s: t,
+        until_s: t + 0.5,
+    });
+    cl.run(0.1).unwrap();
+    assert!(
+        cl.ctrl.ft_dropped()[side.index()],
+        "the dropout was not found"
+    );
+    run_to(&mut cl, seconds);
+    assert!(!cl.ctrl.ft_dropped()[side.index()], "the sensor came back");
+    let o = cl.outcome();
+    assert!(o.steps >= 1, "{o:?}");
+    assert_recovered("F/T dropout", &o);
+}
+
+#[test]
+fn a_touchdown_early_or_late_on_a_floor_two_cm_off_recovers() {
+    // From the push on, the floor under a foot that lifts is 2 cm higher (the foot meets it
+    // early) or lower (late, reaching down): the robot steps onto it and stands there.
+    for h in [0.02, -0.02] {
+        let a = push(STEP_PUSH_NS);
+        let (mut cl, seconds) = setup(&a);
+        cl.hal.faults.floor_step = Some(FloorStep {
+            height_m: h,
+            from_s: a.start_s,
+        });
+        cl.run(seconds).unwrap();
+        let o = cl.outcome();
+        let moved = cl.hal.fault_state.floor_moved;
+        assert!(moved.iter().any(|m| *m), "{h}: no foot left the floor");
+        // A foot over the moved floor stands on it at the end (its lowest corner within 5 mm).
+        let z = cl.hal.robot.feet_lowest_z();
+        for side in 0..2 {
+            if moved[side] {
+                assert!(
+                    (z[side] - h).abs() < 0.005,
+                    "{h}: foot {side} at {}",
+                    z[side]
+                );
+            }
+        }
+        assert_recovered(&format!("floor {h:+} m"), &o);
+    }
+}
+
+#[test]
+fn an_imu_bias_step_and_a_slow_drift_are_ridden_out() {
+    // From 0.5 s: a 2° pitch step with a rate bias of 0.02 rad/s per axis, or a drift of 0.5°/s
+    // in pitch and 0.2°/s in roll (2.8° and 1.1° by the end); a 40 N·s push at 1 s.
+    let faults = [
+        ImuFault {
+            from_s: 0.5,
+            rate_bias_rps: [0.02, -0.02, 0.02],
+            tilt_rad: [0.0, 2f64.to_radians()],
+            tilt_drift_rps: [0.0; 2],
+        },
+        ImuFault {
+            from_s: 0.5,
+            rate_bias_rps: [0.0; 3],
+            tilt_rad: [0.0; 2],
+            tilt_drift_rps: [0.2f64.to_radians(), 0.5f64.to_radians()],
+        },
+    ];
+    for f in faults {
+        let (mut cl, seconds) = setup(&push(40.0));
+        cl.hal.faults.imu = Some(f);
+        cl.run(seconds).unwrap();
+        assert_recovered(&format!("{f:?}"), &cl.outcome());
+    }
+}
+
+#[test]
+fn a_stuck_load_cell_is_found_within_its_window_and_its_joint_position_servoed() {
+    // Each joint's load cell in turn sticks at 0.5 s. The servo finds it once the count has
+    // repeated for 10 ms (controller.toml, stuck_load_s) and position-servoes that joint; the
+    // robot then recovers the 52 N·s stepping push, or, with the torso-pitch cell stuck, a
+    // 45 N·s standing push (the 52 N·s one it does not: measured, README "Faults").
+    for j in 0..hal::N_JOINTS {
+        let torso_pitch = hal::JOINT_NAMES[j] == "torso_pitch";
+        let impulse = if torso_pitch { 45.0 } else { STEP_PUSH_NS };
+        let (mut cl, seconds) = setup(&push(impulse));
+        cl.hal.faults.stuck_load_cell = Some(StuckLoadCell {
+            joint: j,
+            from_s: 0.5,
+        });
+        run_to(&mut cl, 0.508);
+        assert_eq!(cl.ctrl.stuck_load_cell(), None, "joint {j}: found early");
+        run_to(&mut cl, 0.5125);
+        assert_eq!(cl.ctrl.stuck_load_cell(), Some(j), "joint {j}: not found");
+        run_to(&mut cl, seconds);
+        assert_recovered(
+            &format!("stuck load cell {}", hal::JOINT_NAMES[j]),
+            &cl.outcome(),
+        );
+    }
+}
+
+/// Whether the robot recovers the 30 N·s push with HAL joint `joint`'s spool stuck at
+/// `opening` from 0.5 s.
+fn recovers_with_stuck_valve(joint: usize, opening: f64) -> bool {
+    let (mut cl, seconds) = setup(&push(30.0));
+    cl.hal.faults.stuck_valve = Some(StuckValve {
+        joint,
+        opening,
+        from_s: 0.5,
+    });
+    cl.run(seconds).unwrap();
+    cl.outcome().recovered
+}
+
+#[test]
+fn a_stuck_valve_is_recovered_where_the_balance_can_absorb_it_and_not_beyond() {
+    // Every valve in turn stuck at ±1 % and ±2 % of full opening from 0.5 s, a 30 N·s push at
+    // 1 s. Nothing in the controller sees a spool (no spool sensor, no supply shut-off in the
+    // HAL): the other joints absorb the stuck joint's force, or do not. README, "Faults": 20 of
+    // the 60 fall, among them every knee and ankle-pitch valve stuck at +1 %; every yaw valve
+    // and the knees at −1 % and −2 % recover.
+    let cases: Vec<(usize, f64)> = (0..hal::N_JOINTS)
+        .flat_map(|j| [0.01, -0.01, 0.02, -0.02].map(|v| (j, v)))
+        .collect();
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let mut results = vec![None; cases.len()];
+    let slots: Vec<std::sync::Mutex<&mut Option<bool>>> =
+        results.iter_mut().map(std::sync::Mutex::new).collect();
+    std::thread::scope(|s| {
+        for _ in 0..threads {
+            s.spawn(|| {
+                loop {
+                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(&(j, v)) = cases.get(k) else { break };
+                    **slots[k].lock().unwrap() = Some(recovers_with_stuck_valve(j, v));
+                }
+            });
+        }
+    });
+    drop(slots);
+    let recovered: Vec<bool> = results.into_iter().map(|r| r.unwrap()).collect();
+    let outcome = |name: &str, v: f64| {
+        let j = hal::JOINT_NAMES.iter().position(|n| *n == name).unwrap();
+        let k = cases.iter().position(|c| *c == (j, v)).unwrap();
+        recovered[k]
+    };
+    for ((j, v), r) in cases.iter().zip(&recovered) {
+        println!(
+            "{:>14} {v:+.2}: {}",
+            hal::JOINT_NAMES[*j],
+            if *r { "recovered" } else { "fell" }
+        );
+    }
+    for (name, v) in [
+        ("l_hip_yaw", 0.02),
+        ("r_hip_yaw", -0.02),
+        ("torso_yaw", 0.02),
+        ("l_knee", -0.02),
+        ("r_knee", -0.01),
+    ] {
+        assert!(outcome(name, v), "{name} {v:+}: fell");
+    }
+    for name in ["l_knee", "r_knee", "l_ankle_pitch", "r_ankle_pitch"] {
+        assert!(!outcome(name, 0.01), "{name} +0.01: recovered");
+    }
+    let fell = recovered.iter().filter(|r| !**r).count();
+    assert_eq!(fell, 20, "the README's count of falls");
+}
+
+#[test]
+fn sensor_frames_delayed_with_jitter_are_ridden_out() {
+    // Every frame up to 3 ms later than the configured 2.5 ms, in order: some balance ticks
+    // find no new frame (the controller holds its last command through them).
+    let (mut cl, seconds) = setup(&push(STEP_PUSH_NS));
+    cl.hal.sensors.set_jitter(0.003, 7);
+    cl.run(seconds).unwrap();
+    let stale = cl.log.last().map_or(0, |s| s.telemetry.bad_ticks);
+    assert!(stale > 0, "the jitter left no tick without a frame");
+    let o = cl.outcome();
+    assert!(o.steps >= 1, "{o:?}");
+    assert_recovered("jittered frames", &o);
+}
+
+/// The longest run of consecutive log samples with the same telemetry (a balance tick that did
+/// not run reports the last one again; every tick that runs changes its estimates). Compared as
+/// printed, so that a NaN field (no plan yet) equals itself.
+fn longest_repeat(log: &[Telemetry]) -> usize {
+    let text: Vec<String> = log.iter().map(|t| format!("{t:?}")).collect();
+    let (mut best, mut run) = (1, 1);
+    for w in text.windows(2) {
+        run = if w[0] == w[1] { run + 1 } else { 1 };
+        best = best.max(run);
+    }
+    best
+}
+
+#[test]
+fn a_balance_tick_that_misses_its_deadline_by_10_ms_is_ridden_out() {
+    // The balance tick due during the push (1.05 s) or mid-swing runs 10 ms late (the four
+    // ticks in between do not run); the servos keep the last feed-forward meanwhile.
+    for during_swing in [false, true] {
+        let (mut cl, seconds) = setup(&push(STEP_PUSH_NS));
+        let at = if during_swing {
+            run_until_swing(&mut cl, 2.0) + 0.05
+        } else {
+            1.05
+        };
+        cl.link = OffboardLink {
+            command_delay_s: 0.0,
+            stall: Some((at, 0.010)),
+        };
+        run_to(&mut cl, seconds);
+        let tm: Vec<Telemetry> = cl.log.iter().map(|s| s.telemetry).collect();
+        // The last tick before the stall, reported again for the four that did not run.
+        assert_eq!(longest_repeat(&tm), 5, "swing {during_swing}");
+        assert_recovered(&format!("stall, swing {during_swing}"), &cl.outcome());
+    }
+}
+
+#[test]
+fn balance_commands_5_ms_late_still_recover_the_stepping_push() {
+    // The off-board link of the paper's robot: the 400 Hz feed-forward reaches the joint servos
+    // 5 ms (two ticks) late. The run differs from the ideal link's and still recovers.
+    let (mut ideal, seconds) = setup(&push(STEP_PUSH_NS));
+    ideal.run(seconds).unwrap();
+    let (mut late, _) = setup(&push(STEP_PUSH_NS));
+    late.link.command_delay_s = 0.005;
+    late.run(seconds).unwrap();
+    let pelvis = |cl: &ClosedLoop| cl.log.iter().map(|s| s.pelvis).collect::<Vec<_>>();
+    assert_ne!(pelvis(&ideal), pelvis(&late), "the delay changed nothing");
+    let o = late.outcome();
+    assert!(o.steps >= 1, "{o:?}");
+    assert_recovered("balance commands 5 ms late", &o);
+}
