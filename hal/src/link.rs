@@ -91,8 +91,9 @@ pub const fn crc16(mut crc: u16, data: &[u8]) -> u16 {
     crc
 }
 
-/// One received frame.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// One received frame. Two frames are equal when their kind, sequence number and valid payload
+/// bytes are (the buffer past `len` holds whatever an earlier frame left there).
+#[derive(Debug, Clone, Copy)]
 pub struct Frame {
     /// Message kind.
     pub kind: u8,
@@ -103,6 +104,17 @@ pub struct Frame {
     /// Payload (the first `len` bytes are valid).
     pub payload: [u8; MAX_PAYLOAD],
 }
+
+impl PartialEq for Frame {
+    fn eq(&self, other: &Frame) -> bool {
+        self.kind == other.kind
+            && self.seq == other.seq
+            && self.len == other.len
+            && self.payload() == other.payload()
+    }
+}
+
+impl Eq for Frame {}
 
 impl Frame {
     /// The valid payload bytes.
@@ -548,6 +560,33 @@ mod tests {
 
     /// (kind, seq, payload) of each decoded frame, or why it was rejected.
     type Decoded = Result<(u8, u16, Vec<u8>), LinkError>;
+
+    /// The last frame a decoder yields for `bytes`.
+    fn last_frame(d: &mut Decoder, bytes: &[u8]) -> Option<Frame> {
+        let mut last = None;
+        for &b in bytes {
+            if let Some(Ok(f)) = d.push(b) {
+                last = Some(*f);
+            }
+        }
+        last
+    }
+
+    #[test]
+    fn frames_compare_by_their_valid_bytes_only() {
+        // Found by the link_decoder fuzz target: a short frame decoded after a long one kept the
+        // long one's bytes past its length in the buffer, and compared unequal to the same
+        // frame decoded fresh.
+        let mut used = Decoder::new();
+        last_frame(&mut used, &frame_bytes(2, 0, &[7; 60])).unwrap();
+        let short = frame_bytes(4, 1, &[1, 2]);
+        let a = last_frame(&mut used, &short).unwrap();
+        let b = last_frame(&mut Decoder::new(), &short).unwrap();
+        assert_ne!(a.payload, b.payload, "the buffers differ past the length");
+        assert_eq!(a, b);
+        let other = last_frame(&mut Decoder::new(), &frame_bytes(4, 1, &[1, 3])).unwrap();
+        assert_ne!(a, other);
+    }
 
     fn decode_all(bytes: &[u8]) -> Vec<Decoded> {
         let mut d = Decoder::new();

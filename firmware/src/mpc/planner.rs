@@ -237,11 +237,18 @@ pub enum Field {
     Elapsed,
 }
 
+/// Largest magnitude the planner takes for any request value (m, m/s, N, s): far beyond
+/// anything a robot measures, and far below where the QP's products overflow (the fuzz target
+/// `planner` found a finite 3e307 COP that made the linear term infinite).
+pub const MAX_REQUEST_VALUE: f64 = 1e5;
+
 /// A request the planner refuses to solve on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PlanError {
     /// A value is NaN or infinite.
     NonFinite(Field),
+    /// A finite value beyond ±[`MAX_REQUEST_VALUE`].
+    TooLarge(Field),
     /// The left foot is not to the left of the right foot (crossed legs).
     FeetCrossed,
     /// The feet are further apart than a step can reach, so the step limits cannot describe them.
@@ -1112,6 +1119,18 @@ impl<T: PlannerFloat + Lookahead<V>, const V: usize, const C: usize> StepPlanner
         if !req.elapsed_s.is_finite() {
             return Err(PlanError::NonFinite(Field::Elapsed));
         }
+        let small = |v: &[T]| v.iter().all(|x| x.to_f64().abs() <= MAX_REQUEST_VALUE);
+        for (ok, field) in [
+            (small(&sx) && small(&sy), Field::State),
+            (small(&req.left_foot_m), Field::LeftFoot),
+            (small(&req.right_foot_m), Field::RightFoot),
+            (small(&req.step_ref_m), Field::StepRef),
+            (small(&[req.elapsed_s]), Field::Elapsed),
+        ] {
+            if !ok {
+                return Err(PlanError::TooLarge(field));
+            }
+        }
         let gap_y = (req.left_foot_m[1] - req.right_foot_m[1]).to_f64();
         let gap_x = (req.left_foot_m[0] - req.right_foot_m[0]).to_f64();
         if gap_y <= 0.0 {
@@ -1573,6 +1592,26 @@ mod tests {
         assert_eq!(p.plan(&r), Err(PlanError::NonFinite(Field::Elapsed)));
         // A refused request leaves no solution behind.
         assert!(p.last_solution(0).is_none());
+    }
+
+    #[test]
+    fn huge_finite_inputs_are_refused_by_field() {
+        // The planner fuzz target's find: a COP of −3.4e307 is finite, but the QP's linear term
+        // overflowed and the plan came back with infinities in it.
+        let mut p = StepPlanner::<f64>::new();
+        let mut r = standing();
+        r.state.y.cop_m = -3.4e307;
+        assert_eq!(p.plan(&r), Err(PlanError::TooLarge(Field::State)));
+        let mut r = standing();
+        r.step_ref_m[0] = 2.0 * MAX_REQUEST_VALUE;
+        assert_eq!(p.plan(&r), Err(PlanError::TooLarge(Field::StepRef)));
+        let mut r = standing();
+        r.left_foot_m[1] = MAX_REQUEST_VALUE * 1.5;
+        assert_eq!(p.plan(&r), Err(PlanError::TooLarge(Field::LeftFoot)));
+        // At the bound itself the request is taken (and refused only for what it says).
+        let mut r = standing();
+        r.state.x.force_n = MAX_REQUEST_VALUE;
+        assert!(p.plan(&r).is_ok());
     }
 
     #[test]
