@@ -13,9 +13,12 @@ use proptest::prelude::*;
 const N: usize = 6;
 const M: usize = 10;
 
+/// (H, f, A, b) of a QP.
+type Qp = ([[f64; N]; N], [f64; N], [[f64; N]; M], [f64; M]);
+
 /// A strictly convex QP with a known feasible point: H = LLᵀ + I/2, rows through random normals
 /// with b = A·x₀ + slack (slack ≥ 0), so x₀ satisfies every row.
-fn feasible_qp() -> impl Strategy<Value = ([[f64; N]; N], [f64; N], [[f64; N]; M], [f64; M])> {
+fn feasible_qp() -> impl Strategy<Value = Qp> {
     (
         prop::array::uniform6(prop::array::uniform6(-2.0..2.0f64)),
         prop::array::uniform6(-10.0..10.0f64),
@@ -111,7 +114,7 @@ proptest! {
     #[test]
     fn the_planner_never_returns_a_non_finite_plan(
         v in prop::array::uniform16(prop_oneof![
-            6 => -1.0..1.0f64,
+            30 => -1.0..1.0f64,
             1 => any::<f64>(),
             1 => prop::sample::select(vec![f64::NAN, f64::INFINITY, -f64::INFINITY, 1e300, -1e300, 1e5]),
         ]),

@@ -59,14 +59,14 @@ impl<P: PlannerFloat> Controller<P> {
             *d = self.ft_dead_ticks[i] >= super::FT_DROPOUT_TICKS;
         }
         self.ft_last = raw;
-        for i in 0..2 {
+        for (i, o) in [(0, 1), (1, 0)] {
             if !dead[i] {
                 continue;
             }
-            let other = if dead[1 - i] {
+            let other = if dead[o] {
                 0.5 * weight
             } else {
-                raw[1 - i].force_n[2]
+                raw[o].force_n[2]
             };
             let down = est.soles[i].pos[2] - floor <= super::TOUCH_HEIGHT_M;
             let fz = if down {

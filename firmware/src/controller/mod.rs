@@ -528,7 +528,9 @@ impl<P: PlannerFloat> Controller<P> {
                         // No load feedback on the stuck cell's joint: it takes v_ff alone (a
                         // position servo, `torque_loop`).
                         let mut s = self.servo;
-                        s.ku_q16[usize::from(j)] = 0;
+                        if let Some(k) = s.ku_q16.get_mut(usize::from(j)) {
+                            *k = 0;
+                        }
                         s.tick(&loads.load_counts, &mut cmd.valve_counts);
                     }
                 }

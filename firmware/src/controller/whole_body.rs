@@ -131,12 +131,13 @@ impl<P: PlannerFloat> Controller<P> {
         let mut v_ff = self
             .torque
             .update(tau, &est.q, &qd, &self.frame.joint_load_n, BALANCE_DT_S);
-        if let Some(j) = self.stuck_load.map(usize::from) {
+        if let Some(j) = self.stuck_load.map(usize::from).filter(|j| *j < NJ) {
             // A stuck load cell: the joint follows the IK by flow alone (the servo gives it no
             // load feedback).
             let w = g::STUCK_JOINT_BANDWIDTH_RPS as f32;
-            let r = crate::servo::moment_arm(j, est.q[j]);
-            let speed = self.ik.qd[j] + w * (self.ik.q[j] - est.q[j]);
+            let (q, q_ik, qd_ik) = (est.q[j], self.ik.q[j], self.ik.qd[j]);
+            let r = crate::servo::moment_arm(j, q);
+            let speed = qd_ik + w * (q_ik - q);
             let counts = self.torque.settings.kv * r * speed * VALVE_FULL_SCALE as f32;
             let full = VALVE_FULL_SCALE as f32;
             v_ff[j] = if counts.is_finite() {
