@@ -12,6 +12,7 @@
 use crate::closed_loop::{ClosedLoop, Outcome, PushSpec};
 use crate::config::PlantConfig;
 use crate::push::PushArgs;
+use firmware::controller::Telemetry;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -346,6 +347,14 @@ pub struct RunOutcome {
     pub safe_mode_entries: u32,
     /// PR-MPC plans the controller used although the QP did not report them optimal.
     pub non_optimal_plans: u32,
+    /// Balance ticks that ran control and whose contact-force QP failed (neither optimal nor at
+    /// its iteration cap: `Telemetry::contact_ok` false).
+    #[serde(default)]
+    pub contact_failures: u32,
+    /// Balance ticks that ran control and whose IK least-squares system could not be solved
+    /// (`Telemetry::ik_ok` false: the IK kept its last configuration).
+    #[serde(default)]
+    pub ik_failures: u32,
     /// Valve commands the plant rejected as out of range.
     pub out_of_range_commands: u64,
     /// Logged samples with a non-finite valve opening (the state the commands drive; the HAL's
@@ -618,6 +627,8 @@ fn measure(cl: &ClosedLoop, o: &Outcome) -> RunOutcome {
             .windows(2)
             .filter(|w| w[1].telemetry.plans > w[0].telemetry.plans && !w[1].telemetry.plan_optimal)
             .count() as u32,
+        contact_failures: control_ticks(log).filter(|t| !t.contact_ok).count() as u32,
+        ik_failures: control_ticks(log).filter(|t| !t.ik_ok).count() as u32,
         out_of_range_commands: cl.hal.rejected_commands(),
         nan_commands: log
             .iter()
@@ -626,6 +637,15 @@ fn measure(cl: &ClosedLoop, o: &Outcome) -> RunOutcome {
         panicked: false,
         error: None,
     }
+}
+
+/// The telemetry of the logged balance ticks that ran control: a good frame (the bad-frame count
+/// did not grow) outside safe mode. A tick without control keeps the last tick's flags, so
+/// counting every sample would count a failure again for each tick held after it.
+fn control_ticks(log: &[crate::closed_loop::Sample]) -> impl Iterator<Item = &Telemetry> {
+    log.windows(2)
+        .filter(|w| w[1].telemetry.bad_ticks == w[0].telemetry.bad_ticks && !w[1].telemetry.safe)
+        .map(|w| &w[1].telemetry)
 }
 
 /// `Some(x)` for a finite `x` (JSON has no NaN).
@@ -644,6 +664,8 @@ fn failed(panicked: bool, error: Option<String>) -> RunOutcome {
         max_foot_slip_m: None,
         safe_mode_entries: 0,
         non_optimal_plans: 0,
+        contact_failures: 0,
+        ik_failures: 0,
         out_of_range_commands: 0,
         nan_commands: 0,
         panicked,
@@ -777,6 +799,12 @@ pub struct Summary {
     pub safe_mode_entries: u64,
     /// Plans used although not optimal, over every run.
     pub non_optimal_plans: u64,
+    /// Balance ticks whose contact QP failed, over every run.
+    #[serde(default)]
+    pub contact_failures: u64,
+    /// Balance ticks whose IK system could not be solved, over every run.
+    #[serde(default)]
+    pub ik_failures: u64,
     /// Success by impulse, ten bins over the spec's range.
     pub by_impulse: Vec<Bin>,
     /// Parameters by how well they separate failures from recoveries (|AUC − 0.5| first).
@@ -790,7 +818,8 @@ impl Summary {
         format!(
             "{} runs, {} recovered: success {:.1} % (Wilson 95 % interval {:.1}-{:.1} %); \
              {} non-finite valve openings, {} out-of-range valve commands, {} panics, {} errors, \
-             {} safe-mode entries; {} plans used though not optimal",
+             {} safe-mode entries; {} plans used though not optimal, {} failed contact solves, \
+             {} failed IK solves",
             self.runs,
             self.recovered,
             100.0 * self.success_rate,
@@ -801,7 +830,9 @@ impl Summary {
             self.panics,
             self.errors,
             self.safe_mode_entries,
-            self.non_optimal_plans
+            self.non_optimal_plans,
+            self.contact_failures,
+            self.ik_failures
         )
     }
 }
@@ -957,6 +988,11 @@ pub fn summarise(spec: &Spec, records: &[Record]) -> Summary {
             .iter()
             .map(|r| u64::from(r.outcome.non_optimal_plans))
             .sum(),
+        contact_failures: rs
+            .iter()
+            .map(|r| u64::from(r.outcome.contact_failures))
+            .sum(),
+        ik_failures: rs.iter().map(|r| u64::from(r.outcome.ik_failures)).sum(),
         by_impulse,
         sensitivity,
     }
@@ -1121,7 +1157,7 @@ pub fn csv(records: &[Record]) -> String {
         scalars(&r.params).into_iter().map(|(n, _)| n).collect()
     });
     let mut out = format!(
-        "run,sensor_seed,{},recovered,steps,max_com_speed_mps,min_pelvis_height_m,max_pelvis_tilt_rad,max_foot_slip_m,safe_mode_entries,non_optimal_plans,out_of_range_commands,nan_commands,panicked,error\n",
+        "run,sensor_seed,{},recovered,steps,max_com_speed_mps,min_pelvis_height_m,max_pelvis_tilt_rad,max_foot_slip_m,safe_mode_entries,non_optimal_plans,contact_failures,ik_failures,out_of_range_commands,nan_commands,panicked,error\n",
         names.join(",")
     );
     let opt = |v: Option<f64>| v.map_or(String::new(), |x| x.to_string());
@@ -1132,7 +1168,7 @@ pub fn csv(records: &[Record]) -> String {
             .map(|(_, v)| v.to_string())
             .collect();
         out.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             r.run,
             r.params.sensor_seed,
             vals.join(","),
@@ -1144,6 +1180,8 @@ pub fn csv(records: &[Record]) -> String {
             opt(o.max_foot_slip_m),
             o.safe_mode_entries,
             o.non_optimal_plans,
+            o.contact_failures,
+            o.ik_failures,
             o.out_of_range_commands,
             o.nan_commands,
             o.panicked,

@@ -194,7 +194,7 @@ fn the_ci_campaign_recovers_95_percent_without_a_bad_command_or_a_panic() {
     let records = campaign::run(&s, &base, Shard::ALL, threads, &|_, _| {});
     let sum = campaign::summarise(&s, &records);
     println!(
-        "CI campaign: {} of {} recovered ({:.1} %, Wilson 95 % {:.1}-{:.1} %), {} non-finite, {} out of range, {} panics, {} errors",
+        "CI campaign: {} of {} recovered ({:.1} %, Wilson 95 % {:.1}-{:.1} %), {} non-finite, {} out of range, {} panics, {} errors; {} non-optimal plans used, {} failed contact solves, {} failed IK solves",
         sum.recovered,
         sum.runs,
         100.0 * sum.success_rate,
@@ -203,7 +203,10 @@ fn the_ci_campaign_recovers_95_percent_without_a_bad_command_or_a_panic() {
         sum.nan_commands,
         sum.out_of_range_commands,
         sum.panics,
-        sum.errors
+        sum.errors,
+        sum.non_optimal_plans,
+        sum.contact_failures,
+        sum.ik_failures
     );
     assert_eq!(sum.runs, s.runs);
     assert!(sum.success_rate >= 0.95, "success {:.3}", sum.success_rate);
