@@ -226,14 +226,15 @@ fn a_stuck_valve_is_recovered_where_the_balance_can_absorb_it_and_not_beyond() {
             if *r { "recovered" } else { "fell" }
         );
     }
-    for (name, v) in [
-        ("l_hip_yaw", 0.02),
-        ("r_hip_yaw", -0.02),
-        ("torso_yaw", 0.02),
-        ("l_knee", -0.02),
-        ("r_knee", -0.01),
-    ] {
-        assert!(outcome(name, v), "{name} {v:+}: fell");
+    for name in ["l_hip_yaw", "r_hip_yaw", "torso_yaw"] {
+        for v in [0.01, -0.01, 0.02, -0.02] {
+            assert!(outcome(name, v), "{name} {v:+}: fell");
+        }
+    }
+    for name in ["l_knee", "r_knee"] {
+        for v in [-0.01, -0.02] {
+            assert!(outcome(name, v), "{name} {v:+}: fell");
+        }
     }
     for name in ["l_knee", "r_knee", "l_ankle_pitch", "r_ankle_pitch"] {
         assert!(!outcome(name, 0.01), "{name} +0.01: recovered");
