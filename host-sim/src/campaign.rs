@@ -392,11 +392,20 @@ fn massive_links(urdf: &str) -> Result<Vec<String>, String> {
 pub fn sample(spec: &Spec, k: usize, links: &[String]) -> Params {
     let mut g = run_rng(spec.seed, k);
     let (p, m) = (&spec.push, &spec.model);
-    let mut params = Params {
-        impulse_ns: in_range(&mut g, p.impulse_ns),
-        heading_deg: in_range(&mut g, p.heading_deg),
-        duration_s: in_range(&mut g, p.duration_s),
-        start_s: in_range(&mut g, p.start_s),
+    let spread = |g: &mut ChaCha8Rng, s: f64| in_range(g, [1.0 - s, 1.0 + s]);
+    // Fields are drawn in the order written (a struct literal evaluates in source order); the
+    // ones after `links` came later, so a spec without them gives the same runs as before.
+    let (impulse_ns, heading_deg, duration_s, start_s) = (
+        in_range(&mut g, p.impulse_ns),
+        in_range(&mut g, p.heading_deg),
+        in_range(&mut g, p.duration_s),
+        in_range(&mut g, p.start_s),
+    );
+    Params {
+        impulse_ns,
+        heading_deg,
+        duration_s,
+        start_s,
         plant_mass_scale: in_range(&mut g, m.plant_mass_scale),
         sensor_noise_scale: in_range(&mut g, m.sensor_noise_scale),
         sensor_delay_s: in_range(&mut g, m.sensor_delay_s),
@@ -404,41 +413,32 @@ pub fn sample(spec: &Spec, k: usize, links: &[String]) -> Params {
         friction: in_range(&mut g, m.friction),
         contact_stiffness_scale: in_range(&mut g, m.contact_stiffness_scale),
         sensor_seed: g.random(),
-        links: BTreeMap::new(),
-        balance_command_delay_s: 0.0,
-        valve_bias: [0.0; hal::N_JOINTS],
-        com_height_error_m: 0.0,
-        floor_step_m: 0.0,
-        torso_push: false,
-        second_push: None,
-    };
-    let spread = |g: &mut ChaCha8Rng, s: f64| in_range(g, [1.0 - s, 1.0 + s]);
-    for name in links {
-        let e = LinkError {
-            mass: spread(&mut g, m.link_mass_spread),
-            inertia: spread(&mut g, m.link_inertia_spread),
-            com_offset_m: [0; 3]
-                .map(|_| in_range(&mut g, [-m.link_com_offset_m, m.link_com_offset_m])),
-        };
-        params.links.insert(name.clone(), e);
+        links: links
+            .iter()
+            .map(|name| {
+                let e = LinkError {
+                    mass: spread(&mut g, m.link_mass_spread),
+                    inertia: spread(&mut g, m.link_inertia_spread),
+                    com_offset_m: [0; 3]
+                        .map(|_| in_range(&mut g, [-m.link_com_offset_m, m.link_com_offset_m])),
+                };
+                (name.clone(), e)
+            })
+            .collect(),
+        balance_command_delay_s: in_range(&mut g, m.balance_command_delay_s),
+        valve_bias: [(); hal::N_JOINTS].map(|_| in_range(&mut g, [-m.valve_bias, m.valve_bias])),
+        com_height_error_m: in_range(&mut g, m.com_height_error_m),
+        floor_step_m: in_range(&mut g, m.floor_step_m),
+        torso_push: g.random::<f64>() < p.torso_fraction,
+        second_push: spec.second_push.as_ref().map(|s| {
+            [
+                in_range(&mut g, s.impulse_ns),
+                in_range(&mut g, s.heading_deg),
+                in_range(&mut g, s.duration_s),
+                start_s + in_range(&mut g, s.delay_s),
+            ]
+        }),
     }
-    // Drawn after every earlier value, so a spec without these gives the same runs as before.
-    params.balance_command_delay_s = in_range(&mut g, m.balance_command_delay_s);
-    for b in &mut params.valve_bias {
-        *b = in_range(&mut g, [-m.valve_bias, m.valve_bias]);
-    }
-    params.com_height_error_m = in_range(&mut g, m.com_height_error_m);
-    params.floor_step_m = in_range(&mut g, m.floor_step_m);
-    params.torso_push = g.random::<f64>() < p.torso_fraction;
-    params.second_push = spec.second_push.as_ref().map(|s| {
-        [
-            in_range(&mut g, s.impulse_ns),
-            in_range(&mut g, s.heading_deg),
-            in_range(&mut g, s.duration_s),
-            params.start_s + in_range(&mut g, s.delay_s),
-        ]
-    });
-    params
 }
 
 /// The link whose COM carries the whole-body COM height error, and where a torso push lands

@@ -196,27 +196,22 @@ impl ClosedLoop {
     /// Runs `seconds` more with the controller in this process, logging at 400 Hz.
     pub fn run(&mut self, seconds: f64) -> Result<(), String> {
         let ctrl: &mut Controller = &mut self.ctrl;
-        if self.link != OffboardLink::default() {
+        let mut offboard;
+        let brain: &mut dyn Brain = if self.link == OffboardLink::default() {
+            ctrl
+        } else {
             let us = |s: f64| (s.max(0.0) * 1e6).round() as u64;
-            let mut brain = Offboard {
+            offboard = Offboard {
                 ctrl,
                 delay_us: us(self.link.command_delay_s),
                 stall_us: self.link.stall.map(|(a, d)| (us(a), us(a) + us(d))),
                 queue: &mut self.servo_queue,
             };
-            return drive(
-                &mut self.hal,
-                &mut brain,
-                &mut self.log,
-                &mut self.touchdowns,
-                &mut self.last_phase,
-                &mut self.skeleton,
-                seconds,
-            );
-        }
+            &mut offboard
+        };
         drive(
             &mut self.hal,
-            ctrl,
+            brain,
             &mut self.log,
             &mut self.touchdowns,
             &mut self.last_phase,

@@ -179,9 +179,7 @@ impl SimHal {
                 self.faults.corrupt_frame(&mut self.fault_state, t, f);
             }
         }
-        if self.faults.floor_step.is_some() {
-            self.move_floor();
-        }
+        self.move_floor();
         if let Some(f) = self.sensors.deliver(self.robot.plant.time_s) {
             self.latest = Some(f);
         }
