@@ -61,7 +61,7 @@ fn phases(cl: &ClosedLoop) -> Vec<StepPhase> {
 }
 
 #[test]
-fn quiet_standing_for_30_s_drifts_less_than_5_mm() {
+fn quiet_standing_for_30_s_drifts_less_than_a_millimetre() {
     let (cl, o) = run(&[], 30.0);
     assert!(o.recovered, "{o:?}");
     // Drift: the COM's mean over the last second against its mean over the first second after
@@ -78,8 +78,9 @@ fn quiet_standing_for_30_s_drifts_less_than_5_mm() {
         drift * 1e3,
         o.max_com_drift * 1e3
     );
-    assert!(drift < 5e-3, "drift {drift}");
-    assert!(o.max_com_drift < 0.02, "sway {o:?}");
+    // The README's figures: 0.6 mm of drift (asserted < 1 mm), sway ≤ 6.4 mm (asserted < 8 mm).
+    assert!(drift < 1e-3, "drift {drift}");
+    assert!(o.max_com_drift < 8e-3, "sway {o:?}");
     assert_eq!(o.steps, 0);
     assert!(cl.log.iter().all(|s| s.telemetry.phase == StepPhase::Stand));
     // The run log has the 68 channels the README lists: 53, then one angle per joint.
@@ -239,7 +240,7 @@ fn after_a_long_step_the_normal_force_floor_keeps_the_rear_foot_down() {
     // 30 N floor (`balance.min_normal_force_n`) the rear foot stays lower and loaded longer. One
     // point, not a rate (scanned with `push --max-steps 1 --replan off`: at 56, 58, 60 and 62 N·s
     // the rear foot rose 2.7/4.4/11.0/3.7 cm without and 0.7/1.7/5.7/2.6 cm with the floor).
-    // Measured here: 2.7 against 0.7 cm, unloaded 0.12 against 0.06 s of the 0.6 s after
+    // Measured here: 1.6 against 0.5 cm, unloaded 0.10 against 0.05 s of the 0.6 s after
     // touchdown. Without the floor the robot fell here while the standing goal stayed where the
     // touchdown left it; since the goal follows the feet as recorded (the lifted rear foot is
     // recorded again where it comes down), it recovers either way, so the outcome is printed,
@@ -664,8 +665,10 @@ fn the_step_takes_the_swing_time_chosen_online() {
     // Online timing with a single candidate of 0.6 s: the plan and the state machine take that
     // schedule, so the swing lasts longer than the configured 0.4 s: from the end of LIFT to
     // touchdown, which is declared on contact from 60 % of the swing on (the foot, descending
-    // over the swing's second half, meets the floor ~0.1 s before the planned time; 0.49 s
+    // over the swing's second half, meets the floor ~0.1 s before the planned time; 0.50 s
     // measured) or up to 0.1 s late. Only the first swing is timed (a closing step may follow).
+    // The slower step does not catch this push (6 steps and a fall, printed): the outcome is
+    // not what the test is about.
     let push = [PushSpec::at_pelvis(52.0, 0.0, 1.0, 0.1)];
     // The first swing's length (a closing step may follow it).
     let swing_time = |cl: &ClosedLoop| {

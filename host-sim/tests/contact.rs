@@ -53,7 +53,8 @@ fn a_resting_box_carries_its_weight() {
         "box: mean normal force {mean:.3} N vs m·g = {:.3} N",
         m * g()
     );
-    assert!((mean - m * g()).abs() < 0.005 * m * g());
+    // The README's figure: m·g to 0.01 %.
+    assert!((mean - m * g()).abs() < 1e-4 * m * g());
 }
 
 #[test]
@@ -78,7 +79,8 @@ fn friction_holds_below_mu_n_and_slides_above_it() {
     }
     let creep = (p.state.base_pos.x - x0).abs();
     println!("F = 0.5 μN: creep {:.4} mm/s", creep * 1e3);
-    assert!(creep < 1e-3, "creeps {creep} m/s");
+    // The README's "0 mm/s": below 1 μm/s.
+    assert!(creep < 1e-6, "creeps {creep} m/s");
     // Above: F = 1.5 μN, it accelerates at (F − μN)/m.
     let (mut p, m) = box_plant(params);
     for _ in 0..(0.5 / DT) as usize {
@@ -97,7 +99,8 @@ fn friction_holds_below_mu_n_and_slides_above_it() {
     let a = (p.state.v[3] - v0) / t;
     let want = (f - mu_n) / m;
     println!("F = 1.5 μN: acceleration {a:.4} m/s² vs (F − μN)/m = {want:.4} m/s²");
-    assert!((a - want).abs() < 0.01 * want, "{a} vs {want}");
+    // The README's figure: (F − μN)/m to 0.01 %.
+    assert!((a - want).abs() < 1e-4 * want, "{a} vs {want}");
 }
 
 #[test]
@@ -145,7 +148,8 @@ fn the_robot_in_quiet_stance_carries_its_weight_on_its_foot_corners() {
         mass * g(),
         p.state.base_pos.z
     );
-    assert!((mean - mass * g()).abs() < 0.005 * mass * g());
+    // The README's figure: m·g to 0.01 %.
+    assert!((mean - mass * g()).abs() < 1e-4 * mass * g());
     assert!(
         p.contacts.sliding.iter().all(|s| !s),
         "no corner slides in quiet stance"

@@ -78,7 +78,8 @@ fn mass_matrix_bias_and_forward_dynamics_match_pinocchio() {
         cases.len()
     );
     assert!(
-        worst_m < 1e-10 && worst_h < 1e-10 && worst_a < 1e-9,
+        // The README's figures (7e-15, 4e-14, 9e-14), asserted within about 5×.
+        worst_m < 5e-14 && worst_h < 2e-13 && worst_a < 5e-13,
         "M {worst_m:e}, h {worst_h:e}, q̈ {worst_a:e}"
     );
 }
