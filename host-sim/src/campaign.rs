@@ -12,6 +12,7 @@
 use crate::closed_loop::{ClosedLoop, Outcome, PushSpec};
 use crate::config::PlantConfig;
 use crate::push::PushArgs;
+use crate::scenario::PushPoint;
 use firmware::controller::Telemetry;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -441,10 +442,8 @@ pub fn sample(spec: &Spec, k: usize, links: &[String]) -> Params {
     }
 }
 
-/// The link whose COM carries the whole-body COM height error, and where a torso push lands
-/// (its COM, in its frame).
+/// The link whose COM carries the whole-body COM height error.
 const TORSO: &str = "torso";
-const TORSO_PUSH_POINT_M: [f64; 3] = [0.0, 0.0, 0.28];
 
 /// The URDF with each link's sampled error applied, and the torso's COM raised by
 /// `com_height_error_m` × total mass / torso mass.
@@ -545,6 +544,11 @@ pub fn setup_run(spec: &Spec, base: &Base, p: &Params) -> Result<(ClosedLoop, f6
         heading_deg: p.heading_deg,
         duration_s: p.duration_s,
         start_s: p.start_s,
+        point: if p.torso_push {
+            PushPoint::Torso
+        } else {
+            PushPoint::Pelvis
+        },
         after_s: spec.after_s,
         max_steps: spec.controller.max_steps,
         lookahead: spec.controller.lookahead,
@@ -556,18 +560,6 @@ pub fn setup_run(spec: &Spec, base: &Base, p: &Params) -> Result<(ClosedLoop, f6
     let urdf = perturbed_urdf(&base.urdf, &p.links, p.com_height_error_m)?;
     let (mut cl, seconds) =
         crate::push::setup_push_with(&args, &urdf, perturbed_config(&base.config, p))?;
-    if p.torso_push {
-        let mut push = PushSpec::at_pelvis(
-            p.impulse_ns,
-            p.heading_deg.to_radians(),
-            p.start_s,
-            p.duration_s,
-        );
-        push.link = TORSO.into();
-        push.point_m = TORSO_PUSH_POINT_M;
-        cl.hal.robot.pushes.clear();
-        cl.hal.robot.add_push(&push)?;
-    }
     if let Some([impulse, heading, duration, start]) = p.second_push {
         let push = PushSpec::at_pelvis(impulse, heading.to_radians(), start, duration);
         cl.hal.robot.add_push(&push)?;

@@ -9,6 +9,7 @@
 //! impulse before the first one whose rate falls below it.
 
 use crate::push::{PushArgs, run_push};
+use crate::scenario::PushPoint;
 use firmware::generated as g;
 use firmware::mpc::StepSchedule;
 use firmware::stepping::n_step_capture_offset;
@@ -113,6 +114,8 @@ pub struct Spec {
     pub swing_candidates_s: [f64; firmware::controller::SWING_CANDIDATES],
     /// Physics rate (Hz), [`PushArgs::physics_hz`].
     pub physics_hz: u64,
+    /// Where the pushes land (the paper's: the pelvis).
+    pub point: PushPoint,
 }
 
 impl Spec {
@@ -127,6 +130,7 @@ impl Spec {
             threads: std::thread::available_parallelism().map_or(2, |n| n.get()),
             swing_candidates_s: [0.0; firmware::controller::SWING_CANDIDATES],
             physics_hz: crate::sim_hal::PHYSICS_HZ,
+            point: PushPoint::Pelvis,
         }
     }
 }
@@ -201,6 +205,7 @@ fn recovered(spec: &Spec, mode: &Mode, heading: f64, impulse: f64, trial: Trial)
         seed: Some(trial.seed),
         swing_candidates_s: spec.swing_candidates_s,
         physics_hz: spec.physics_hz,
+        point: spec.point,
         ..d
     };
     match run_push(&a) {
@@ -341,7 +346,11 @@ impl Fig14 {
         scales.sort();
         scales.dedup();
         s.push_str(&format!(
-            "\n0.1 s constant-force pushes at the pelvis; impulses {:.0}-{:.0} N·s every {:.0} N·s; {} trials per impulse (sensor-noise seeds × plant mass scales {}); \"recovered\": pelvis above 80 % of its start height and COM slower than 5 cm/s 5 s after the push, with at most the mode's steps. A threshold is the last impulse before the first whose success rate falls below it. LIPM bound: m·ω·d_N with d₀ = r = {:.3} m (half the real foot), ℓ = {:.2} m, first touchdown {:.2} s after the trigger (Koolen et al. 2012); sideways the downwind foot steps out at most {:.2} m from the upwind one while the COP stays on that foot (`fig14::lipm_lateral_bound_ns`). \"2-step plan\": the first step is planned two footsteps ahead (M = 2); otherwise every step is planned one footstep ahead (M = 1) when it starts.\n",
+            "\n0.1 s constant-force pushes at the {}; impulses {:.0}-{:.0} N·s every {:.0} N·s; {} trials per impulse (sensor-noise seeds × plant mass scales {}); \"recovered\": pelvis above 80 % of its start height and COM slower than 5 cm/s 5 s after the push, with at most the mode's steps. A threshold is the last impulse before the first whose success rate falls below it. LIPM bound: m·ω·d_N with d₀ = r = {:.3} m (half the real foot), ℓ = {:.2} m, first touchdown {:.2} s after the trigger (Koolen et al. 2012); sideways the downwind foot steps out at most {:.2} m from the upwind one while the COP stays on that foot (`fig14::lipm_lateral_bound_ns`). \"2-step plan\": the first step is planned two footsteps ahead (M = 2); otherwise every step is planned one footstep ahead (M = 1) when it starts.\n",
+            match self.spec.point {
+                PushPoint::Pelvis => "pelvis",
+                PushPoint::Torso => "torso's COM",
+            },
             self.spec.impulses.first().copied().unwrap_or(0.0),
             self.spec.impulses.last().copied().unwrap_or(0.0),
             self.spec

@@ -3,6 +3,7 @@
 use clap::{Parser, Subcommand, ValueEnum};
 use hal::Side;
 use host_sim::plan::PlanArgs;
+use host_sim::scenario::PushPoint;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -226,6 +227,9 @@ struct PushShape {
     /// Push duration [s].
     #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
     duration: f64,
+    /// Where the push lands: the pelvis origin, or the torso's COM (0.43 m higher).
+    #[arg(long, value_enum, default_value_t = PushPoint::Pelvis)]
+    at: PushPoint,
 }
 
 /// `sweep fig14`'s options.
@@ -254,6 +258,9 @@ struct Fig14Cli {
     /// --compare-reference`).
     #[arg(long, default_value_t = host_sim::sim_hal::PHYSICS_HZ, value_parser = physics_rate)]
     physics_hz: u64,
+    /// Where the pushes land: the pelvis origin (the paper's), or the torso's COM.
+    #[arg(long, value_enum, default_value_t = PushPoint::Pelvis)]
+    at: PushPoint,
     /// Output folder (fig14.md, fig14.csv, fig14.png|svg).
     #[arg(long, default_value = "out/fig14")]
     out: PathBuf,
@@ -507,6 +514,7 @@ fn main() -> ExitCode {
                 impulse_ns: p.push.impulse,
                 heading_deg: p.push.heading,
                 duration_s: p.push.duration,
+                point: p.push.at,
                 after_s: p.after,
                 max_steps: if p.no_step {
                     0
@@ -756,6 +764,7 @@ fn pil_command(p: &PilCli) -> ExitCode {
         impulse_ns: p.push.impulse,
         heading_deg: p.push.heading,
         duration_s: p.push.duration,
+        point: p.push.at,
         after_s: p.after,
         plant_mass_scale: p.plant_mass_scale,
         lookahead: p.lookahead,
@@ -917,6 +926,7 @@ fn fig14_command(c: Fig14Cli) -> ExitCode {
         threads,
         swing_candidates,
         physics_hz,
+        at,
         out,
     } = c;
     let [first, last, step] = [impulses[0], impulses[1], impulses[2]];
@@ -959,6 +969,7 @@ fn fig14_command(c: Fig14Cli) -> ExitCode {
         }
     };
     spec.physics_hz = physics_hz;
+    spec.point = at;
     let total = spec.modes.len() * spec.directions.len() * spec.impulses.len() * spec.trials.len();
     say(&format!(
         "fig14: {total} closed-loop pushes of 6 s at {} kHz physics on {} threads...",

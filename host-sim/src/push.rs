@@ -4,6 +4,7 @@
 use crate::closed_loop::{ClosedLoop, Outcome, PushSpec, Sample};
 use crate::config::PlantConfig;
 use crate::dynamics::PRIMUS_URDF;
+use crate::scenario::PushPoint;
 use firmware::controller::Tuning;
 use firmware::stepping::StepPhase;
 use std::path::Path;
@@ -29,6 +30,8 @@ pub struct PushArgs {
     pub duration_s: f64,
     /// Push start (s).
     pub start_s: f64,
+    /// Where the push lands.
+    pub point: PushPoint,
     /// Simulated time after the push starts (s).
     pub after_s: f64,
     /// Steps allowed (0 = no-step mode).
@@ -96,6 +99,7 @@ impl Default for PushArgs {
             heading_deg: 0.0,
             duration_s: 0.1,
             start_s: 1.0,
+            point: PushPoint::Pelvis,
             after_s: 5.0,
             max_steps: u32::MAX,
             lookahead: Tuning::default().lookahead,
@@ -199,7 +203,8 @@ pub fn setup_push_with(
         ..Tuning::default()
     };
     let pushes = if a.impulse_ns > 0.0 {
-        vec![PushSpec::at_pelvis(
+        vec![PushSpec::at(
+            a.point,
             a.impulse_ns,
             a.heading_deg.to_radians(),
             a.start_s,
@@ -242,9 +247,13 @@ pub fn write_outputs(cl: &ClosedLoop, dir: &Path) -> Result<(), String> {
 /// A one-line description of an outcome.
 pub fn describe(a: &PushArgs, o: &Outcome) -> String {
     format!(
-        "{:.1} N·s at {:.0}° over {:.2} s: {} — {} step(s), {} plan(s), lowest pelvis {:.0} % of start, final COM speed {:.3} m/s, COM moved {:.3} m",
+        "{:.1} N·s at {:.0}°{} over {:.2} s: {} — {} step(s), {} plan(s), lowest pelvis {:.0} % of start, final COM speed {:.3} m/s, COM moved {:.3} m",
         a.impulse_ns,
         a.heading_deg,
+        match a.point {
+            PushPoint::Pelvis => "",
+            PushPoint::Torso => " on the torso",
+        },
         a.duration_s,
         if o.recovered {
             "RECOVERED"

@@ -30,15 +30,49 @@ pub struct PushSpec {
     pub duration_s: f64,
 }
 
+/// Where a generated push lands: the pelvis origin, or the torso's COM (0.43 m above the
+/// pelvis in the nominal pose, with the arms and head lumped into the torso).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PushPoint {
+    /// The pelvis origin (the paper's pushes; `sweep fig14`'s default).
+    #[default]
+    Pelvis,
+    /// The torso's COM.
+    Torso,
+}
+
+impl PushPoint {
+    /// The link pushed and the point on it (link frame, m).
+    pub fn link_and_point(self) -> (&'static str, [f64; 3]) {
+        match self {
+            PushPoint::Pelvis => ("pelvis", [0.0, 0.0, 0.0]),
+            PushPoint::Torso => ("torso", [0.0, 0.0, 0.28]),
+        }
+    }
+}
+
 impl PushSpec {
     /// A push at the pelvis origin of `impulse_ns` N·s spread over `duration_s` from `start_s`, in
     /// the horizontal direction `heading` (rad, 0 = forward / from behind, π/2 = toward the
     /// robot's left).
     pub fn at_pelvis(impulse_ns: f64, heading: f64, start_s: f64, duration_s: f64) -> PushSpec {
+        PushSpec::at(PushPoint::Pelvis, impulse_ns, heading, start_s, duration_s)
+    }
+
+    /// [`PushSpec::at_pelvis`] at `point`.
+    pub fn at(
+        point: PushPoint,
+        impulse_ns: f64,
+        heading: f64,
+        start_s: f64,
+        duration_s: f64,
+    ) -> PushSpec {
         let f = impulse_ns / duration_s;
+        let (link, point_m) = point.link_and_point();
         PushSpec {
-            link: "pelvis".into(),
-            point_m: [0.0, 0.0, 0.0],
+            link: link.into(),
+            point_m,
             force_n: [f * heading.cos(), f * heading.sin(), 0.0],
             start_s,
             duration_s,

@@ -39,6 +39,33 @@ fn a_push_changes_the_momentum_of_a_free_robot_by_its_reported_impulse() {
     assert!((dp - imp).norm() < 1e-4 * imp.norm());
 }
 
+#[test]
+fn a_torso_push_lands_on_the_torso_com_0_43_m_above_the_pelvis() {
+    // `push --at torso`, `sweep fig14 --at torso` and the campaigns' torso_fraction: the push is
+    // on the torso at its COM (the URDF's torso <inertial> origin, 0.28 m up its frame, which
+    // sits 0.15 m above the pelvis), with the force of a pelvis push of the same impulse.
+    use host_sim::push::{PushArgs, setup_push};
+    use host_sim::scenario::PushPoint;
+    let torso = PushArgs {
+        point: PushPoint::Torso,
+        ..PushArgs::default()
+    };
+    let (mut cl, _) = setup_push(&torso).unwrap();
+    let (pelvis_cl, _) = setup_push(&PushArgs::default()).unwrap();
+    cl.run(0.01).unwrap();
+    let robot = &cl.hal.robot;
+    let (push, pelvis_push) = (&robot.pushes[0], &pelvis_cl.hal.robot.pushes[0]);
+    assert_eq!(push.body, robot.plant.model.body_of("torso").unwrap());
+    assert_eq!(push.force_n, pelvis_push.force_n);
+    let x = &robot.plant.ws.x_world;
+    let at = x[push.body].r + x[push.body].e.transpose() * push.point;
+    let pelvis = x[robot.plant.model.body_of("pelvis").unwrap()].r;
+    let above = at - pelvis;
+    println!("torso push point relative to the pelvis origin: {above:.4?} m");
+    assert!((above.z - 0.43).abs() < 0.01, "{above:?}");
+    assert!(above.xy().norm() < 0.02, "{above:?}");
+}
+
 /// A short push run's trajectory (COM and pelvis of every logged sample).
 fn trajectory(a: &host_sim::push::PushArgs) -> Vec<[f64; 6]> {
     let (cl, _) = host_sim::push::run_push(a).unwrap();
