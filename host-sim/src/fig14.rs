@@ -187,6 +187,20 @@ pub struct Fig14 {
     pub curves: Vec<Curve>,
 }
 
+/// The impulse grid in words: "20-80 N·s every 5 N·s" when evenly spaced, else the list.
+fn impulse_grid(impulses: &[f64]) -> String {
+    let steps: Vec<f64> = impulses.windows(2).map(|w| w[1] - w[0]).collect();
+    match (impulses.first(), impulses.last(), steps.first()) {
+        (Some(a), Some(b), Some(d)) if steps.iter().all(|s| (s - d).abs() < 1e-9) => {
+            format!("{a:.0}-{b:.0} N·s every {d:.0} N·s")
+        }
+        _ => {
+            let list: Vec<String> = impulses.iter().map(|v| format!("{v:.0}")).collect();
+            format!("{} N·s", list.join(", "))
+        }
+    }
+}
+
 /// Whether one run counts as recovered in `mode`: the criteria (pelvis above 80 % of its
 /// start height, COM slower than 5 cm/s at the end) with at most the mode's steps.
 fn recovered(spec: &Spec, mode: &Mode, heading: f64, impulse: f64, trial: Trial) -> bool {
@@ -346,18 +360,12 @@ impl Fig14 {
         scales.sort();
         scales.dedup();
         s.push_str(&format!(
-            "\n0.1 s constant-force pushes at the {}; impulses {:.0}-{:.0} N·s every {:.0} N·s; {} trials per impulse (sensor-noise seeds × plant mass scales {}); \"recovered\": pelvis above 80 % of its start height and COM slower than 5 cm/s 5 s after the push, with at most the mode's steps. A threshold is the last impulse before the first whose success rate falls below it. LIPM bound: m·ω·d_N with d₀ = r = {:.3} m (half the real foot), ℓ = {:.2} m, first touchdown {:.2} s after the trigger (Koolen et al. 2012); sideways the downwind foot steps out at most {:.2} m from the upwind one while the COP stays on that foot (`fig14::lipm_lateral_bound_ns`). \"2-step plan\": the first step is planned two footsteps ahead (M = 2); otherwise every step is planned one footstep ahead (M = 1) when it starts.\n",
+            "\n0.1 s constant-force pushes at the {}; impulses {}; {} trials per impulse (sensor-noise seeds × plant mass scales {}); \"recovered\": pelvis above 80 % of its start height and COM slower than 5 cm/s 5 s after the push, with at most the mode's steps. A threshold is the last impulse before the first whose success rate falls below it. LIPM bound: m·ω·d_N with d₀ = r = {:.3} m (half the real foot), ℓ = {:.2} m, first touchdown {:.2} s after the trigger (Koolen et al. 2012); sideways the downwind foot steps out at most {:.2} m from the upwind one while the COP stays on that foot (`fig14::lipm_lateral_bound_ns`). \"2-step plan\": the first step is planned two footsteps ahead (M = 2); otherwise every step is planned one footstep ahead (M = 1) when it starts.\n",
             match self.spec.point {
                 PushPoint::Pelvis => "pelvis",
                 PushPoint::Torso => "torso's COM",
             },
-            self.spec.impulses.first().copied().unwrap_or(0.0),
-            self.spec.impulses.last().copied().unwrap_or(0.0),
-            self.spec
-                .impulses
-                .get(1)
-                .zip(self.spec.impulses.first())
-                .map_or(0.0, |(b, a)| b - a),
+            impulse_grid(&self.spec.impulses),
             t.len(),
             scales.join(", "),
             0.5 * g::FOOT_LENGTH_M,

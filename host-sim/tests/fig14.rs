@@ -106,6 +106,11 @@ fn the_csv_keeps_mode_names_with_commas_in_one_field() {
         assert_eq!(&row[1..name_end], MODES[5].name);
         assert_eq!(row[name_end + 2..].split(',').count(), 5, "{row}");
     }
+    // The table's note names the grid as it is: evenly spaced as a range, otherwise a list.
+    assert!(f.markdown().contains("impulses 40-45 N·s every 5 N·s;"));
+    let mut uneven = f.clone();
+    uneven.spec.impulses = vec![45.0, 60.0, 65.0];
+    assert!(uneven.markdown().contains("impulses 45, 60, 65 N·s;"));
 }
 
 #[test]
