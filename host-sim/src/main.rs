@@ -1097,12 +1097,23 @@ fn say(line: &str) {
 }
 
 fn model_command(urdf: Option<&std::path::Path>, json: bool) -> ExitCode {
-    let model = match urdf {
-        Some(path) => host_sim::dynamics::Model::from_urdf_file(path),
-        None => host_sim::dynamics::Model::from_urdf_str(host_sim::dynamics::PRIMUS_URDF),
+    use host_sim::dynamics::{Model, ModelError, PRIMUS_URDF};
+    let loaded = match urdf {
+        Some(path) => std::fs::read_to_string(path)
+            .map_err(|e| ModelError(format!("{}: {e}", path.display())))
+            .and_then(|text| {
+                Model::from_urdf_str_noted(&text)
+                    .map_err(|e| ModelError(format!("{}: {e}", path.display())))
+            }),
+        None => Model::from_urdf_str_noted(PRIMUS_URDF),
     };
-    let model = match model {
-        Ok(m) => m,
+    let model = match loaded {
+        Ok((m, notes)) => {
+            for n in notes {
+                eprintln!("note: {n}");
+            }
+            m
+        }
         Err(e) => {
             eprintln!("error: {e}");
             return ExitCode::from(2);

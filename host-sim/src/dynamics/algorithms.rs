@@ -90,9 +90,14 @@ impl Workspace {
     }
 }
 
-/// Motion subspace of body i ≥ 1 (a revolute joint about its axis).
+/// Motion subspace of body i ≥ 1: a rotation about its axis, or a translation along it.
 fn s_of(model: &Model, i: usize) -> SVec {
-    svec(&model.bodies[i].axis, &Vector3::zeros())
+    let b = &model.bodies[i];
+    if b.prismatic {
+        svec(&Vector3::zeros(), &b.axis)
+    } else {
+        svec(&b.axis, &Vector3::zeros())
+    }
 }
 
 /// `m · S` for body i's motion subspace S: column k of `m` for a coordinate axis.
@@ -138,7 +143,11 @@ pub fn kinematics(model: &Model, s: &State, ws: &mut Workspace, with_velocity: b
     for i in 1..model.bodies.len() {
         let p = model.bodies[i].parent.unwrap_or(0);
         ws.joint_trig[i] = s.q[i - 1].sin_cos();
-        ws.x_parent[i] = model.joint_xform_trig(i, ws.joint_trig[i]);
+        ws.x_parent[i] = if model.bodies[i].prismatic {
+            model.joint_xform_prismatic(i, s.q[i - 1])
+        } else {
+            model.joint_xform_trig(i, ws.joint_trig[i])
+        };
         ws.x_world[i] = ws.x_parent[i].compose(&ws.x_world[p]);
         if with_velocity {
             ws.vel[i] = ws.x_parent[i].motion(&ws.vel[p]) + s_times(model, i, s.v[5 + i]);

@@ -24,6 +24,8 @@ pub struct Body {
     pub tree: Xform,
     /// Joint axis in the joint frame (unit).
     pub axis: Vector3<f64>,
+    /// A prismatic joint (translation along `axis`, q in m); otherwise revolute.
+    pub prismatic: bool,
     /// `Some(k)` when the axis is the k-th coordinate axis: the algorithms then take column k
     /// instead of multiplying by the motion subspace, and the joint rotation is a plane rotation
     /// (as Pinocchio's RX/RY/RZ joints). `None` takes the general path.
@@ -109,12 +111,67 @@ fn link_inertia(l: &urdf_rs::Link) -> Result<(f64, Matrix6<f64>), ModelError> {
     Ok((m, spatial_inertia(m, &c, &(r * i_origin * r.transpose()))))
 }
 
+/// Elements a URDF may carry that host-sim does not simulate: the bodies are their inertias,
+/// the contacts come from `plant.toml`.
+const IGNORED_ELEMENTS: [&[u8]; 3] = [b"visual", b"collision", b"texture"];
+
+/// `text` without its [`IGNORED_ELEMENTS`] (each with everything inside it), and how many there
+/// were. An error names the byte offset where the text stops being well-formed XML.
+fn without_geometry(text: &str) -> Result<(String, usize), ModelError> {
+    use quick_xml::events::Event;
+    let mut reader = quick_xml::Reader::from_str(text);
+    let mut writer = quick_xml::Writer::new(Vec::with_capacity(text.len()));
+    let (mut depth, mut dropped) = (0usize, 0usize);
+    loop {
+        let event = reader.read_event().map_err(|e| {
+            ModelError(format!(
+                "URDF is not well-formed XML (near byte {}): {e}",
+                reader.buffer_position()
+            ))
+        })?;
+        let ignored = |name: &[u8]| IGNORED_ELEMENTS.contains(&name);
+        match &event {
+            Event::Eof => break,
+            // Inside an ignored element: count nesting only.
+            Event::Start(_) if depth > 0 => depth += 1,
+            Event::End(_) if depth > 0 => depth -= 1,
+            _ if depth > 0 => {}
+            Event::Start(e) if ignored(e.name().as_ref()) => {
+                depth = 1;
+                dropped += 1;
+            }
+            Event::Empty(e) if ignored(e.name().as_ref()) => dropped += 1,
+            _ => writer
+                .write_event(event)
+                .map_err(|e| ModelError(format!("URDF: {e}")))?,
+        }
+    }
+    let kept = String::from_utf8(writer.into_inner())
+        .map_err(|e| ModelError(format!("URDF is not UTF-8: {e}")))?;
+    Ok((kept, dropped))
+}
+
 impl Model {
     /// Loads a URDF string.
     pub fn from_urdf_str(text: &str) -> Result<Model, ModelError> {
-        let robot = urdf_rs::read_from_string(text)
+        Model::from_urdf_str_noted(text).map(|(m, _)| m)
+    }
+
+    /// [`Model::from_urdf_str`], with what loading left out ([`Model::notes`], and the visual,
+    /// collision and texture elements it did not read), one line each.
+    pub fn from_urdf_str_noted(text: &str) -> Result<(Model, Vec<String>), ModelError> {
+        let (kept, dropped) = without_geometry(text)?;
+        let robot = urdf_rs::read_from_string(&kept)
             .map_err(|e| ModelError(format!("URDF does not parse: {e}")))?;
-        Model::from_urdf(&robot)
+        let model = Model::from_urdf(&robot)?;
+        let mut notes = Vec::new();
+        if dropped > 0 {
+            notes.push(format!(
+                "ignored {dropped} <visual>, <collision> and <texture> elements (with their meshes and package:// paths): host-sim simulates each link's <inertial>, and its contacts come from plant.toml"
+            ));
+        }
+        notes.extend(model.notes());
+        Ok((model, notes))
     }
 
     /// Loads a URDF file.
@@ -167,6 +224,7 @@ impl Model {
                 joint: "floating_base".into(),
                 tree: Xform::identity(),
                 axis: Vector3::zeros(),
+                prismatic: false,
                 axis_index: None,
                 tree_is_translation: true,
                 inertia: i0,
@@ -196,7 +254,9 @@ impl Model {
                         });
                         stack.push((child, body, to_child));
                     }
-                    urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
+                    urdf_rs::JointType::Revolute
+                    | urdf_rs::JointType::Continuous
+                    | urdf_rs::JointType::Prismatic => {
                         let a = Vector3::new(j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]);
                         let norm = a.norm();
                         if norm.is_nan() || norm <= 1e-9 {
@@ -208,13 +268,19 @@ impl Model {
                             (j.limit.lower, j.limit.upper)
                         };
                         let axis = a / norm;
+                        let prismatic = j.joint_type == urdf_rs::JointType::Prismatic;
                         model.bodies.push(Body {
                             name: child.to_string(),
                             parent: Some(body),
                             joint: j.name.clone(),
                             tree: to_child,
                             axis,
-                            axis_index: (0..3).find(|&k| axis == Vector3::ith(k, 1.0)),
+                            prismatic,
+                            // The column-pick and plane-rotation fast paths are for rotations
+                            // about a coordinate axis.
+                            axis_index: (0..3)
+                                .find(|&k| axis == Vector3::ith(k, 1.0))
+                                .filter(|_| !prismatic),
                             tree_is_translation: to_child.e == Matrix3::identity(),
                             inertia,
                             mass: m,
@@ -224,22 +290,29 @@ impl Model {
                     }
                     ref other => {
                         return Err(ModelError(format!(
-                            "joint `{}`: type {other:?} is not supported (revolute, continuous, fixed)",
+                            "joint `{}`: type {other:?} is not supported (revolute, continuous, prismatic, fixed)",
                             j.name
                         )));
                     }
                 }
             }
         }
-        for (i, b) in model.bodies.iter().enumerate().skip(1) {
-            if b.mass <= 0.0 && !model.bodies.iter().any(|c| c.parent == Some(i)) {
-                return Err(ModelError(format!(
-                    "link `{}` is a massless leaf of a moving joint",
-                    b.name
-                )));
-            }
-        }
         Ok(model)
+    }
+
+    /// What loading the model left out or could not give full dynamics for, one line each:
+    /// massless leaves of moving joints (kept as bodies without inertia, as Pinocchio does: the
+    /// mass matrix is singular there and forward dynamics refuses the model).
+    pub fn notes(&self) -> Vec<String> {
+        (1..self.bodies.len())
+            .filter(|&i| self.bodies[i].mass <= 0.0 && !self.bodies.iter().any(|c| c.parent == Some(i)))
+            .map(|i| {
+                format!(
+                    "link `{}` is a massless leaf of moving joint `{}`: a body without inertia (as Pinocchio loads it); the mass matrix is singular there, so forward dynamics (ABA) refuses this model",
+                    self.bodies[i].name, self.bodies[i].joint
+                )
+            })
+            .collect()
     }
 
     /// Number of actuated joints.
@@ -274,9 +347,25 @@ impl Model {
             .or_else(|| self.frames.iter().find(|f| f.name == link).map(|f| f.body))
     }
 
-    /// Parent → body transform for joint angle `q` (body i ≥ 1).
+    /// Parent → body transform for joint angle `q` (body i ≥ 1; for a prismatic joint its
+    /// travel in m).
     pub fn joint_xform(&self, i: usize, q: f64) -> Xform {
-        self.joint_xform_trig(i, q.sin_cos())
+        if self.bodies[i].prismatic {
+            self.joint_xform_prismatic(i, q)
+        } else {
+            self.joint_xform_trig(i, q.sin_cos())
+        }
+    }
+
+    /// [`Model::joint_xform`] of a prismatic joint: the tree's transform, then a translation by
+    /// `q` along the axis (Xⱼ has no rotation).
+    pub fn joint_xform_prismatic(&self, i: usize, q: f64) -> Xform {
+        let b = &self.bodies[i];
+        Xform {
+            e: Matrix3::identity(),
+            r: q * b.axis,
+        }
+        .compose(&b.tree)
     }
 
     /// [`Model::joint_xform`] from the joint angle's (sin q, cos q).
