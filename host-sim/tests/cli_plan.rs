@@ -167,7 +167,7 @@ fn model_json_describes_the_robot_and_bad_urdfs_are_named() {
     // A bad URDF: the file and the problem are named, exit code 2, no panic.
     let dir = tmp("urdf");
     let bad = dir.join("bad.urdf");
-    std::fs::write(&bad, "<robot name='x'><link name='a'/><joint name='j' type='prismatic'><parent link='a'/><child link='b'/></joint><link name='b'/></robot>").unwrap();
+    std::fs::write(&bad, "<robot name='x'><link name='a'/><joint name='j' type='planar'><parent link='a'/><child link='b'/></joint><link name='b'/></robot>").unwrap();
     let o = bin()
         .args(["model", "--json", "--urdf"])
         .arg(&bad)
@@ -176,10 +176,34 @@ fn model_json_describes_the_robot_and_bad_urdfs_are_named() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("bad.urdf") && err.contains("Prismatic is not supported"),
+        err.contains("bad.urdf") && err.contains("Planar is not supported"),
         "{err}"
     );
     assert!(!err.contains("panicked"));
+    // A public humanoid Pinocchio loads: loaded, with what was left out noted on stderr, and
+    // Pinocchio's total mass (tests/fixtures/pinocchio_erd.json).
+    let fixtures = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures");
+    let o = bin()
+        .args(["model", "--json", "--urdf"])
+        .arg(fixtures.join("erd/romeo.urdf"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("note: ignored 88 <visual>, <collision> and <texture>"),
+        "{err}"
+    );
+    assert_eq!(err.matches("massless leaf").count(), 8, "{err}");
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let doc: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(fixtures.join("pinocchio_erd.json")).unwrap(),
+    )
+    .unwrap();
+    let pin_mass = doc["robots"][0]["total_mass"].as_f64().unwrap();
+    assert_eq!(doc["robots"][0]["name"], "romeo");
+    assert!((j["total_mass_kg"].as_f64().unwrap() - pin_mass).abs() < 1e-9 * pin_mass);
+    assert_eq!(j["dof_names"].as_array().unwrap().len(), 61);
 }
 
 #[test]
