@@ -24,6 +24,8 @@ pub struct Sample {
     pub cop: [f64; 2],
     /// True pelvis position.
     pub pelvis: [f64; 3],
+    /// True pelvis orientation (unit quaternion w, x, y, z; body to world).
+    pub pelvis_rot: [f64; 4],
     /// True foot centres (left, right) (x, y, z).
     pub feet: [[f64; 3]; 2],
     /// Horizontal ground force on each foot (left, right) (x, y) (N): with `foot_fz`, whether
@@ -155,6 +157,8 @@ pub struct ClosedLoop {
     pub skeleton: Vec<(f64, Vec<[f64; 3]>)>,
     /// The balance-to-servo link of [`ClosedLoop::run`] (ideal by default).
     pub link: OffboardLink,
+    /// The simulated robot's URDF (its masses scaled), for the logs' robot description.
+    pub urdf: String,
     servo_queue: std::collections::VecDeque<(u64, firmware::servo::JointServo)>,
 }
 
@@ -182,6 +186,7 @@ impl ClosedLoop {
             hal.robot.add_push(p)?;
         }
         Ok(ClosedLoop {
+            urdf,
             hal,
             ctrl: Box::new(Controller::new(tuning)),
             log: Vec::new(),
@@ -581,6 +586,10 @@ fn sample(hal: &mut SimHal, tm: &Telemetry) -> Sample {
         com_vel: arr(&p),
         cop,
         pelvis: arr(&hal.robot.plant.state.base_pos),
+        pelvis_rot: {
+            let q = hal.robot.plant.state.base_rot.quaternion();
+            [q.w, q.i, q.j, q.k]
+        },
         feet: [arr(&feet[0]), arr(&feet[1])],
         foot_fxy: hal.robot.foot_forces().map(|f| [f.x, f.y]),
         feet_lowest_z: hal.robot.feet_lowest_z(),

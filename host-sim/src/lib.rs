@@ -16,6 +16,7 @@ pub mod faults;
 pub mod fig12;
 pub mod fig14;
 pub mod hydraulics;
+pub mod mcap_log;
 pub mod model_info;
 pub mod pil;
 pub mod plan;

@@ -223,9 +223,9 @@ pub fn setup_push_with(
     Ok((cl, a.start_s + a.after_s))
 }
 
-/// Writes `run.csv`, `com_cop.{png,svg}`, `topdown.{png,svg}` and `animation.html` into `dir`,
-/// the three kinds at once on their own threads (the CSV's number formatting and the plots'
-/// rasterising each take about as long).
+/// Writes `run.csv`, `run.mcap` ([`crate::mcap_log`]), `com_cop.{png,svg}`, `topdown.{png,svg}`
+/// and `animation.html` into `dir`, the kinds at once on their own threads (the CSV's number
+/// formatting and the plots' rasterising each take about as long).
 pub fn write_outputs(cl: &ClosedLoop, dir: &Path) -> Result<(), String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let log = cl.to_log();
@@ -234,13 +234,14 @@ pub fn write_outputs(cl: &ClosedLoop, dir: &Path) -> Result<(), String> {
     };
     std::thread::scope(|s| {
         let csv = s.spawn(|| write("run.csv", log.csv()));
+        let mcap = s.spawn(|| crate::mcap_log::write(cl, &dir.join("run.mcap")));
         let animation = s.spawn(|| write("animation.html", crate::animation::html(&log)));
         let plots = crate::plot::write_run_plots(dir, &log);
         let join = |h: std::thread::ScopedJoinHandle<'_, Result<(), String>>| {
             h.join()
                 .unwrap_or_else(|_| Err("an output thread panicked".into()))
         };
-        join(csv).and(join(animation)).and(plots)
+        join(csv).and(join(animation)).and(join(mcap)).and(plots)
     })
 }
 

@@ -1,0 +1,118 @@
+//! `run.mcap` read back with the `mcap` crate's reader and checked against `run.csv` of the same
+//! run: channels and schemas, one message per fourth log row, and the values (joint angles, the
+//! pelvis transform, the COM marker, the controller phase) equal to the CSV's, bit for bit.
+
+use host_sim::mcap_log::{DECIMATION, TOPICS};
+use host_sim::push::{PushArgs, run_push, write_outputs};
+use std::collections::BTreeMap;
+
+#[test]
+fn run_mcap_has_every_channel_and_the_values_of_run_csv() {
+    let a = PushArgs {
+        after_s: 1.0,
+        ..PushArgs::default()
+    };
+    let (cl, o) = run_push(&a).unwrap();
+    assert!(o.steps >= 1, "the run steps: {o:?}");
+    let dir = std::env::temp_dir().join(format!("host-sim-mcap-{}", std::process::id()));
+    write_outputs(&cl, &dir).unwrap();
+    let csv = std::fs::read_to_string(dir.join("run.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| h.split(' ').next() == Some(name))
+            .unwrap_or_else(|| panic!("run.csv has no {name}"))
+    };
+
+    let bytes = std::fs::read(dir.join("run.mcap")).unwrap();
+    let summary = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("a summary section");
+    let mut topics: Vec<(String, String)> = summary
+        .channels
+        .values()
+        .map(|c| {
+            let s = c.schema.as_ref().expect("every channel has a schema");
+            assert_eq!(c.message_encoding, "json");
+            assert_eq!(s.encoding, "jsonschema");
+            (c.topic.clone(), s.name.clone())
+        })
+        .collect();
+    topics.sort();
+    let mut want: Vec<(String, String)> = TOPICS
+        .iter()
+        .map(|(t, s)| (t.to_string(), s.to_string()))
+        .collect();
+    want.sort();
+    assert_eq!(topics, want);
+
+    let mut by_topic: BTreeMap<String, Vec<(u64, serde_json::Value)>> = BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        by_topic
+            .entry(m.channel.topic.clone())
+            .or_default()
+            .push((m.log_time, v));
+    }
+    let n = rows.len().div_ceil(DECIMATION);
+    assert_eq!(by_topic["/robot_description"].len(), 1);
+    assert_eq!(
+        by_topic["/robot_description"][0].1["data"],
+        cl.urdf.as_str()
+    );
+    for topic in ["/tf", "/joint_states", "/markers", "/controller"] {
+        assert_eq!(by_topic[topic].len(), n, "{topic}");
+    }
+    let joints: Vec<usize> = hal::JOINT_NAMES
+        .iter()
+        .map(|j| col(&format!("q_{j}")))
+        .collect();
+    let num = |v: &serde_json::Value| v.as_f64().unwrap();
+    for (k, row) in rows.iter().step_by(DECIMATION).enumerate() {
+        let t = row[col("time")];
+        let ns = (t * 1e9).round() as u64;
+        let js = &by_topic["/joint_states"][k];
+        assert_eq!(js.0, ns, "log time of message {k}");
+        for (i, &c) in joints.iter().enumerate() {
+            assert_eq!(num(&js.1["position"][i]), row[c], "joint {i} at {t}");
+        }
+        let tf = &by_topic["/tf"][k].1["transforms"];
+        let pelvis = tf
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|x| x["child_frame_id"] == "pelvis")
+            .unwrap();
+        for (a, c) in ["x", "y", "z"]
+            .iter()
+            .zip(["pelvis_x", "pelvis_y", "pelvis_z"])
+        {
+            assert_eq!(num(&pelvis["translation"][a]), row[col(c)], "{c} at {t}");
+        }
+        let com = by_topic["/markers"][k].1["entities"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|e| e["id"] == "com")
+            .unwrap()["spheres"][0]["pose"]["position"]
+            .clone();
+        for (a, c) in ["x", "y", "z"].iter().zip(["com_x", "com_y", "com_z"]) {
+            assert_eq!(num(&com[a]), row[col(c)], "{c} at {t}");
+        }
+        let phase = &by_topic["/controller"][k].1["phase_index"];
+        assert_eq!(num(phase), row[col("phase")], "phase at {t}");
+    }
+    // The step is in it: some message reports the swing.
+    assert!(
+        by_topic["/controller"]
+            .iter()
+            .any(|(_, v)| v["phase"] == "Swing")
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
