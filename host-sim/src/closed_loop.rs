@@ -41,6 +41,8 @@ pub struct Sample {
     pub push_force: [f64; 3],
     /// What the controller reported.
     pub telemetry: Telemetry,
+    /// The plan in force: its COP per horizon sample, where the brain tells.
+    pub planned_cop: Option<PlannedCop>,
     /// Joint angles (rad), HAL joint order.
     pub joint_pos: [f64; hal::N_JOINTS],
     /// Joint rates (rad/s), HAL joint order.
@@ -77,7 +79,15 @@ pub trait Brain {
     fn servo(&mut self, hal: &mut SimHal) -> Result<(), String>;
     /// The 400 Hz balance tick: reads a sensor frame from `hal`; returns the telemetry.
     fn balance(&mut self, hal: &mut SimHal) -> Result<Telemetry, String>;
+    /// The planned COP of the plan in force, per horizon sample (x, y), where the brain can
+    /// tell (the MCU over the PIL link does not send it).
+    fn planned_cop(&self) -> Option<PlannedCop> {
+        None
+    }
 }
+
+/// A plan's COP per horizon sample (x, y) (m).
+pub type PlannedCop = [[f32; firmware::mpc::planner::N_HORIZON]; 2];
 
 /// The firmware controller in this process (planner in f64 or f32).
 impl<P: firmware::mpc::PlannerFloat> Brain for Controller<P> {
@@ -88,6 +98,9 @@ impl<P: firmware::mpc::PlannerFloat> Brain for Controller<P> {
     fn balance(&mut self, hal: &mut SimHal) -> Result<Telemetry, String> {
         self.balance_tick(hal);
         Ok(self.telemetry)
+    }
+    fn planned_cop(&self) -> Option<PlannedCop> {
+        Controller::planned_cop(self)
     }
 }
 
@@ -139,6 +152,9 @@ impl Brain for Offboard<'_> {
         self.queue.push_back((now + self.delay_us, self.ctrl.servo));
         self.ctrl.servo = in_force;
         Ok(self.ctrl.telemetry)
+    }
+    fn planned_cop(&self) -> Option<PlannedCop> {
+        self.ctrl.planned_cop()
     }
 }
 
@@ -544,7 +560,8 @@ fn drive(
                 *touchdowns += 1;
             }
             *last_phase = ph;
-            log.push(sample(hal, &tm));
+            let plan = brain.borrow().planned_cop();
+            log.push(sample(hal, &tm, plan));
             if log.len() % 8 == 1 {
                 skeleton.push((hal.robot.plant.time_s, hal.robot.body_origins()));
             }
@@ -553,7 +570,7 @@ fn drive(
     )
 }
 
-fn sample(hal: &mut SimHal, tm: &Telemetry) -> Sample {
+fn sample(hal: &mut SimHal, tm: &Telemetry, planned_cop: Option<PlannedCop>) -> Sample {
     let t = hal.robot.plant.time_s;
     let com = hal.robot.com();
     let m = hal.robot.plant.model.total_mass();
@@ -600,6 +617,7 @@ fn sample(hal: &mut SimHal, tm: &Telemetry) -> Sample {
         foot_fz: fz,
         push_force: arr(&push),
         telemetry: *tm,
+        planned_cop,
     }
 }
 

@@ -9,7 +9,7 @@
 //! | `/robot_description` | `std_msgs/String` | the simulated robot's URDF, once at t = 0 (also an attachment) |
 //! | `/tf` | `foxglove.FrameTransforms` | every link's pose in `world` (true state, from the joint angles and the pelvis pose) |
 //! | `/joint_states` | `sensor_msgs/JointState` | the 15 joints' true angles and rates, HAL order and names |
-//! | `/markers` | `foxglove.SceneUpdate` | the robot as a stick figure with its feet, the true COM and COP, the controller's capture point, COM reference, footstep target and stance feet, and the push force as an arrow |
+//! | `/markers` | `foxglove.SceneUpdate` | the robot as a stick figure with its feet, the true COM and COP, the controller's capture point, COM reference, footstep target and recorded feet, the plan in force (its COP over the horizon; not over the PIL link, which does not carry it), and the push force as an arrow |
 //! | `/controller` | `host_sim.Controller` | phase (name and number), plans, steps, safe mode, whether the plan was optimal |
 //!
 //! Foxglove's built-in schemas are written out only as far as the fields used here.
@@ -188,6 +188,17 @@ fn scene(s: &Sample, model: &Model, links: &[(String, [f64; 3], [f64; 4])]) -> V
         entities.push(entity(
             "cop",
             json!({"spheres": [sphere([s.cop[0], s.cop[1], 0.0], 0.04, color(0.1, 0.1, 0.1))]}),
+        ));
+    }
+    if let Some(cop) = s.planned_cop {
+        let points: Vec<Value> = (0..cop[0].len())
+            .map(|k| vec3([f64::from(cop[0][k]), f64::from(cop[1][k]), 0.005]))
+            .collect();
+        entities.push(entity(
+            "plan",
+            json!({"lines": [{"type": 0, "pose": pose([0.0; 3], IDENTITY), "thickness": 0.015,
+                "scale_invariant": false, "points": points, "color": color(0.95, 0.6, 0.1),
+                "colors": [], "indices": []}]}),
         ));
     }
     if tm.phase != firmware::stepping::StepPhase::Stand {

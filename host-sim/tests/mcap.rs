@@ -108,6 +108,26 @@ fn run_mcap_has_every_channel_and_the_values_of_run_csv() {
         let phase = &by_topic["/controller"][k].1["phase_index"];
         assert_eq!(num(phase), row[col("phase")], "phase at {t}");
     }
+    // The plan in force is drawn: the plan entity's 15 COP points are the controller's.
+    let (k, plan) = cl
+        .log
+        .iter()
+        .step_by(DECIMATION)
+        .enumerate()
+        .find_map(|(k, s)| s.planned_cop.map(|p| (k, p)))
+        .expect("a plan during the run");
+    let drawn = by_topic["/markers"][k].1["entities"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["id"] == "plan")
+        .unwrap()["lines"][0]["points"]
+        .clone();
+    assert_eq!(drawn.as_array().unwrap().len(), plan[0].len());
+    for (i, p) in drawn.as_array().unwrap().iter().enumerate() {
+        assert_eq!(num(&p["x"]), f64::from(plan[0][i]));
+        assert_eq!(num(&p["y"]), f64::from(plan[1][i]));
+    }
     // The step is in it: some message reports the swing.
     assert!(
         by_topic["/controller"]
