@@ -6,6 +6,15 @@ use host_sim::dynamics::spatial::SVec;
 use host_sim::dynamics::{Model, PRIMUS_URDF, Workspace};
 use nalgebra::{DMatrix, DVector, Quaternion, UnitQuaternion, Vector3};
 
+/// A fixture's array of numbers.
+fn nums(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
 #[test]
 fn mass_matrix_bias_and_forward_dynamics_match_pinocchio() {
     let doc: serde_json::Value =
@@ -13,13 +22,6 @@ fn mass_matrix_bias_and_forward_dynamics_match_pinocchio() {
     let model = Model::from_urdf_str(PRIMUS_URDF).unwrap();
     let mut ws = Workspace::new(&model);
     let nv = model.nv();
-    let nums = |v: &serde_json::Value| -> Vec<f64> {
-        v.as_array()
-            .unwrap()
-            .iter()
-            .map(|x| x.as_f64().unwrap())
-            .collect()
-    };
     // Fixture joint k ↔ our DOF 6 + ours[k].
     let ours = model.joint_names();
     let map: Vec<usize> = doc["joint_names"]
@@ -93,13 +95,6 @@ fn mass_matrix_bias_and_forward_dynamics_match_pinocchio() {
 fn example_robot_data_humanoids_load_and_match_pinocchio() {
     let doc: serde_json::Value =
         serde_json::from_str(include_str!("fixtures/pinocchio_erd.json")).unwrap();
-    let nums = |v: &serde_json::Value| -> Vec<f64> {
-        v.as_array()
-            .unwrap()
-            .iter()
-            .map(|x| x.as_f64().unwrap())
-            .collect()
-    };
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures");
     let robots = doc["robots"].as_array().unwrap();
     assert_eq!(robots.len(), 7);
