@@ -158,6 +158,119 @@ impl Brain for Offboard<'_> {
     }
 }
 
+/// One column of the run log: name, unit, and its value in a sample; `off` is the controller
+/// frame's origin in the world (the feet's midpoint at the first loaded sample), added to the
+/// controller's positions.
+type Column = (&'static str, &'static str, fn(&Sample, [f64; 2]) -> f64);
+
+/// The run log's columns before the joint angles (`q_<joint>`, rad, HAL order).
+const COLUMNS: [Column; 53] = [
+    ("time", "s", |s, _| s.t),
+    ("com_x", "m", |s, _| s.com[0]),
+    ("com_y", "m", |s, _| s.com[1]),
+    ("com_z", "m", |s, _| s.com[2]),
+    ("cop_x", "m", |s, _| s.cop[0]),
+    ("cop_y", "m", |s, _| s.cop[1]),
+    ("com_vx", "m/s", |s, _| s.com_vel[0]),
+    ("com_vy", "m/s", |s, _| s.com_vel[1]),
+    ("pelvis_x", "m", |s, _| s.pelvis[0]),
+    ("pelvis_y", "m", |s, _| s.pelvis[1]),
+    ("pelvis_z", "m", |s, _| s.pelvis[2]),
+    ("fz_left", "N", |s, _| s.foot_fz[0]),
+    ("fz_right", "N", |s, _| s.foot_fz[1]),
+    ("push_x", "N", |s, _| s.push_force[0]),
+    ("push_y", "N", |s, _| s.push_force[1]),
+    ("push_z", "N", |s, _| s.push_force[2]),
+    ("phase", "0-4", |s, _| phase_number(s.telemetry.phase)),
+    ("com_ref_x", "m", |s, off| {
+        f64::from(s.telemetry.com_ref[0]) + off[0]
+    }),
+    ("com_ref_y", "m", |s, off| {
+        f64::from(s.telemetry.com_ref[1]) + off[1]
+    }),
+    ("cop_des_x", "m", |s, off| {
+        f64::from(s.telemetry.cop_desired[0]) + off[0]
+    }),
+    ("cop_des_y", "m", |s, off| {
+        f64::from(s.telemetry.cop_desired[1]) + off[1]
+    }),
+    ("com_est_x", "m", |s, off| {
+        f64::from(s.telemetry.kalman[0][0]) + off[0]
+    }),
+    ("com_est_y", "m", |s, off| {
+        f64::from(s.telemetry.kalman[1][0]) + off[1]
+    }),
+    ("comvel_est_x", "m/s", |s, _| {
+        f64::from(s.telemetry.kalman[0][1])
+    }),
+    ("comvel_est_y", "m/s", |s, _| {
+        f64::from(s.telemetry.kalman[1][1])
+    }),
+    ("force_est_x", "N", |s, _| {
+        f64::from(s.telemetry.kalman[0][3])
+    }),
+    ("force_est_y", "N", |s, _| {
+        f64::from(s.telemetry.kalman[1][3])
+    }),
+    ("cop_meas_x", "m", |s, off| {
+        f64::from(s.telemetry.cop_measured[0]) + off[0]
+    }),
+    ("cop_meas_y", "m", |s, off| {
+        f64::from(s.telemetry.cop_measured[1]) + off[1]
+    }),
+    ("capture_x", "m", |s, off| {
+        f64::from(s.telemetry.capture_point[0]) + off[0]
+    }),
+    ("capture_y", "m", |s, off| {
+        f64::from(s.telemetry.capture_point[1]) + off[1]
+    }),
+    ("footstep_x", "m", |s, off| {
+        f64::from(s.telemetry.footstep[0]) + off[0]
+    }),
+    ("footstep_y", "m", |s, off| {
+        f64::from(s.telemetry.footstep[1]) + off[1]
+    }),
+    ("left_x", "m", |s, off| {
+        f64::from(s.telemetry.feet[0][0]) + off[0]
+    }),
+    ("left_y", "m", |s, off| {
+        f64::from(s.telemetry.feet[0][1]) + off[1]
+    }),
+    ("right_x", "m", |s, off| {
+        f64::from(s.telemetry.feet[1][0]) + off[0]
+    }),
+    ("right_y", "m", |s, off| {
+        f64::from(s.telemetry.feet[1][1]) + off[1]
+    }),
+    ("plans", "1", |s, _| f64::from(s.telemetry.plans)),
+    ("safe", "1", |s, _| f64::from(u8::from(s.telemetry.safe))),
+    ("foot_left_x", "m", |s, _| s.feet[0][0]),
+    ("foot_left_y", "m", |s, _| s.feet[0][1]),
+    ("foot_left_z", "m", |s, _| s.feet[0][2]),
+    ("foot_right_x", "m", |s, _| s.feet[1][0]),
+    ("foot_right_y", "m", |s, _| s.feet[1][1]),
+    ("foot_right_z", "m", |s, _| s.feet[1][2]),
+    ("fx_left", "N", |s, _| s.foot_fxy[0][0]),
+    ("fy_left", "N", |s, _| s.foot_fxy[0][1]),
+    ("fx_right", "N", |s, _| s.foot_fxy[1][0]),
+    ("fy_right", "N", |s, _| s.foot_fxy[1][1]),
+    ("sole_low_left_z", "m", |s, _| s.feet_lowest_z[0]),
+    ("sole_low_right_z", "m", |s, _| s.feet_lowest_z[1]),
+    ("pelvis_pitch", "rad", |s, _| s.pelvis_tilt[0]),
+    ("pelvis_roll", "rad", |s, _| s.pelvis_tilt[1]),
+];
+
+/// The phase as `run.csv` numbers it (0-4, Fig. 6's order).
+fn phase_number(p: StepPhase) -> f64 {
+    match p {
+        StepPhase::Stand => 0.0,
+        StepPhase::Shift => 1.0,
+        StepPhase::Lift => 2.0,
+        StepPhase::Swing => 3.0,
+        StepPhase::Touch => 4.0,
+    }
+}
+
 /// The closed loop.
 #[derive(Debug)]
 pub struct ClosedLoop {
@@ -371,64 +484,10 @@ impl ClosedLoop {
     /// own frame (origin between the feet at start-up); they are shifted by that origin's world
     /// position so they overlay the plant's columns.
     pub fn to_log(&self) -> crate::run::Log {
-        let header = [
-            "time (s)",
-            "com_x (m)",
-            "com_y (m)",
-            "com_z (m)",
-            "cop_x (m)",
-            "cop_y (m)",
-            "com_vx (m/s)",
-            "com_vy (m/s)",
-            "pelvis_x (m)",
-            "pelvis_y (m)",
-            "pelvis_z (m)",
-            "fz_left (N)",
-            "fz_right (N)",
-            "push_x (N)",
-            "push_y (N)",
-            "push_z (N)",
-            "phase (0-4)",
-            "com_ref_x (m)",
-            "com_ref_y (m)",
-            "cop_des_x (m)",
-            "cop_des_y (m)",
-            "com_est_x (m)",
-            "com_est_y (m)",
-            "comvel_est_x (m/s)",
-            "comvel_est_y (m/s)",
-            "force_est_x (N)",
-            "force_est_y (N)",
-            "cop_meas_x (m)",
-            "cop_meas_y (m)",
-            "capture_x (m)",
-            "capture_y (m)",
-            "footstep_x (m)",
-            "footstep_y (m)",
-            "left_x (m)",
-            "left_y (m)",
-            "right_x (m)",
-            "right_y (m)",
-            "plans (1)",
-            "safe (1)",
-            "foot_left_x (m)",
-            "foot_left_y (m)",
-            "foot_left_z (m)",
-            "foot_right_x (m)",
-            "foot_right_y (m)",
-            "foot_right_z (m)",
-            "fx_left (N)",
-            "fy_left (N)",
-            "fx_right (N)",
-            "fy_right (N)",
-            "sole_low_left_z (m)",
-            "sole_low_right_z (m)",
-            "pelvis_pitch (rad)",
-            "pelvis_roll (rad)",
-        ]
-        .map(String::from)
-        .to_vec();
-        let mut header = header;
+        let mut header: Vec<String> = COLUMNS
+            .iter()
+            .map(|(name, unit, _)| format!("{name} ({unit})"))
+            .collect();
         header.extend(hal::JOINT_NAMES.map(|n| format!("q_{n} (rad)")));
         // The controller's frame: origin at the feet's midpoint at the first sample.
         let off = self
@@ -445,73 +504,11 @@ impl ClosedLoop {
             .log
             .iter()
             .map(|s| {
-                let t = &s.telemetry;
-                let w = |v: f32, k: usize| v as f64 + off[k];
-                let phase = match t.phase {
-                    StepPhase::Stand => 0.0,
-                    StepPhase::Shift => 1.0,
-                    StepPhase::Lift => 2.0,
-                    StepPhase::Swing => 3.0,
-                    StepPhase::Touch => 4.0,
-                };
-                vec![
-                    s.t,
-                    s.com[0],
-                    s.com[1],
-                    s.com[2],
-                    s.cop[0],
-                    s.cop[1],
-                    s.com_vel[0],
-                    s.com_vel[1],
-                    s.pelvis[0],
-                    s.pelvis[1],
-                    s.pelvis[2],
-                    s.foot_fz[0],
-                    s.foot_fz[1],
-                    s.push_force[0],
-                    s.push_force[1],
-                    s.push_force[2],
-                    phase,
-                    w(t.com_ref[0], 0),
-                    w(t.com_ref[1], 1),
-                    w(t.cop_desired[0], 0),
-                    w(t.cop_desired[1], 1),
-                    w(t.kalman[0][0], 0),
-                    w(t.kalman[1][0], 1),
-                    t.kalman[0][1] as f64,
-                    t.kalman[1][1] as f64,
-                    t.kalman[0][3] as f64,
-                    t.kalman[1][3] as f64,
-                    w(t.cop_measured[0], 0),
-                    w(t.cop_measured[1], 1),
-                    w(t.capture_point[0], 0),
-                    w(t.capture_point[1], 1),
-                    w(t.footstep[0], 0),
-                    w(t.footstep[1], 1),
-                    w(t.feet[0][0], 0),
-                    w(t.feet[0][1], 1),
-                    w(t.feet[1][0], 0),
-                    w(t.feet[1][1], 1),
-                    t.plans as f64,
-                    if t.safe { 1.0 } else { 0.0 },
-                    s.feet[0][0],
-                    s.feet[0][1],
-                    s.feet[0][2],
-                    s.feet[1][0],
-                    s.feet[1][1],
-                    s.feet[1][2],
-                    s.foot_fxy[0][0],
-                    s.foot_fxy[0][1],
-                    s.foot_fxy[1][0],
-                    s.foot_fxy[1][1],
-                    s.feet_lowest_z[0],
-                    s.feet_lowest_z[1],
-                    s.pelvis_tilt[0],
-                    s.pelvis_tilt[1],
-                ]
-                .into_iter()
-                .chain(s.joint_pos)
-                .collect()
+                COLUMNS
+                    .iter()
+                    .map(|(_, _, value)| value(s, off))
+                    .chain(s.joint_pos)
+                    .collect()
             })
             .collect();
         let r = &self.hal.robot;
