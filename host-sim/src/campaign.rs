@@ -12,7 +12,7 @@
 use crate::closed_loop::{ClosedLoop, Outcome, PushSpec};
 use crate::config::PlantConfig;
 use crate::push::PushArgs;
-use crate::scenario::PushPoint;
+use crate::scenario::{Impulse, PushPoint};
 use firmware::controller::Telemetry;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -561,7 +561,13 @@ pub fn setup_run(spec: &Spec, base: &Base, p: &Params) -> Result<(ClosedLoop, f6
     let (mut cl, seconds) =
         crate::push::setup_push_with(&args, &urdf, perturbed_config(&base.config, p))?;
     if let Some([impulse, heading, duration, start]) = p.second_push {
-        let push = PushSpec::at_pelvis(impulse, heading.to_radians(), start, duration);
+        let push = PushSpec::from(Impulse {
+            impulse_ns: impulse,
+            heading_rad: heading.to_radians(),
+            start_s: start,
+            duration_s: duration,
+            ..Impulse::default()
+        });
         cl.hal.robot.add_push(&push)?;
     }
     cl.link.command_delay_s = p.balance_command_delay_s;

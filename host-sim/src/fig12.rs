@@ -14,6 +14,7 @@ use crate::closed_loop::{ClosedLoop, PushSpec};
 use crate::config::PlantConfig;
 use crate::dynamics::PRIMUS_URDF;
 use crate::push::{PushArgs, run_push};
+use crate::scenario::Impulse;
 use firmware::controller::Tuning;
 use firmware::generated as g;
 use firmware::mpc::planner::force_offset_m;
@@ -100,11 +101,21 @@ pub fn executed_distance(v0: f64, force: f64) -> Result<(f64, bool), String> {
     let start = 1.0;
     let mut pushes = Vec::new();
     if v0 > 0.0 {
-        pushes.push(PushSpec::at_pelvis(g::MASS_KG * v0, 0.0, start, 0.05));
+        pushes.push(PushSpec::from(Impulse {
+            impulse_ns: g::MASS_KG * v0,
+            start_s: start,
+            duration_s: 0.05,
+            ..Impulse::default()
+        }));
     }
     let after = 5.0;
     if force > 0.0 {
-        pushes.push(PushSpec::at_pelvis(force * after, 0.0, start, after));
+        pushes.push(PushSpec::from(Impulse {
+            impulse_ns: force * after,
+            start_s: start,
+            duration_s: after,
+            ..Impulse::default()
+        }));
     }
     let cfg = PlantConfig::checked_in()?;
     let tuning = Tuning {

@@ -4,7 +4,7 @@
 use crate::closed_loop::{ClosedLoop, Outcome, PushSpec, Sample};
 use crate::config::PlantConfig;
 use crate::dynamics::PRIMUS_URDF;
-use crate::scenario::PushPoint;
+use crate::scenario::{Impulse, PushPoint};
 use firmware::controller::Tuning;
 use firmware::stepping::StepPhase;
 use std::path::Path;
@@ -203,13 +203,13 @@ pub fn setup_push_with(
         ..Tuning::default()
     };
     let pushes = if a.impulse_ns > 0.0 {
-        vec![PushSpec::at(
-            a.point,
-            a.impulse_ns,
-            a.heading_deg.to_radians(),
-            a.start_s,
-            a.duration_s,
-        )]
+        vec![PushSpec::from(Impulse {
+            point: a.point,
+            impulse_ns: a.impulse_ns,
+            heading_rad: a.heading_deg.to_radians(),
+            start_s: a.start_s,
+            duration_s: a.duration_s,
+        })]
     } else {
         Vec::new()
     };

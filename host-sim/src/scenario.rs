@@ -52,31 +52,57 @@ impl PushPoint {
     }
 }
 
-impl PushSpec {
-    /// A push at the pelvis origin of `impulse_ns` N·s spread over `duration_s` from `start_s`, in
-    /// the horizontal direction `heading` (rad, 0 = forward / from behind, π/2 = toward the
-    /// robot's left).
-    pub fn at_pelvis(impulse_ns: f64, heading: f64, start_s: f64, duration_s: f64) -> PushSpec {
-        PushSpec::at(PushPoint::Pelvis, impulse_ns, heading, start_s, duration_s)
-    }
+/// A push given by its impulse: a constant horizontal force of `impulse_ns / duration_s` at
+/// `point` from `start_s`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Impulse {
+    /// Where it lands.
+    pub point: PushPoint,
+    /// Impulse (N·s).
+    pub impulse_ns: f64,
+    /// Horizontal direction (rad): 0 = forward (from behind), π/2 = toward the robot's left.
+    pub heading_rad: f64,
+    /// Start (s).
+    pub start_s: f64,
+    /// Duration (s).
+    pub duration_s: f64,
+}
 
-    /// [`PushSpec::at_pelvis`] at `point`.
-    pub fn at(
-        point: PushPoint,
-        impulse_ns: f64,
-        heading: f64,
-        start_s: f64,
-        duration_s: f64,
-    ) -> PushSpec {
-        let f = impulse_ns / duration_s;
-        let (link, point_m) = point.link_and_point();
+impl Default for Impulse {
+    /// No push yet: forward at the pelvis, 1 s into the run, over 0.1 s (the paper's pushes).
+    fn default() -> Self {
+        Impulse {
+            point: PushPoint::Pelvis,
+            impulse_ns: 0.0,
+            heading_rad: 0.0,
+            start_s: 1.0,
+            duration_s: 0.1,
+        }
+    }
+}
+
+impl From<Impulse> for PushSpec {
+    fn from(i: Impulse) -> PushSpec {
+        let f = i.impulse_ns / i.duration_s;
+        let (link, point_m) = i.point.link_and_point();
         PushSpec {
             link: link.into(),
             point_m,
-            force_n: [f * heading.cos(), f * heading.sin(), 0.0],
-            start_s,
-            duration_s,
+            force_n: [f * i.heading_rad.cos(), f * i.heading_rad.sin(), 0.0],
+            start_s: i.start_s,
+            duration_s: i.duration_s,
         }
+    }
+}
+
+impl PushSpec {
+    /// A forward push of `impulse_ns` at the pelvis over 0.1 s from 1 s ([`Impulse::default`]).
+    pub fn forward(impulse_ns: f64) -> PushSpec {
+        Impulse {
+            impulse_ns,
+            ..Impulse::default()
+        }
+        .into()
     }
 }
 

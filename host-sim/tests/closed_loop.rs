@@ -14,6 +14,7 @@ use host_sim::closed_loop::{Brain, ClosedLoop, Outcome, PushSpec};
 use host_sim::config::PlantConfig;
 use host_sim::dynamics::PRIMUS_URDF;
 use host_sim::run::LOG_HZ;
+use host_sim::scenario::Impulse;
 use host_sim::sim_hal::{SimError, SimHal};
 
 /// Plant masses relative to the controller's model (the host's default).
@@ -104,7 +105,7 @@ fn quiet_standing_for_30_s_drifts_less_than_a_millimetre() {
 fn push_the_standing_controller_recovers_starts_no_step() {
     // 40 N·s forward over 0.1 s at the pelvis: the ankle and hip strategies hold it (the no-step
     // mode recovers up to 45 N·s, `sweep fig14`), so the stepping controller must not step.
-    let (cl, o) = run(&[PushSpec::at_pelvis(40.0, 0.0, 1.0, 0.1)], 6.0);
+    let (cl, o) = run(&[PushSpec::forward(40.0)], 6.0);
     println!("40 N·s forward: {o:?}");
     assert!(o.recovered, "{o:?}");
     assert_eq!(o.steps, 0, "phases {:?}", phases(&cl));
@@ -115,7 +116,7 @@ fn push_the_standing_controller_recovers_starts_no_step() {
 fn push_beyond_the_no_step_limit_is_recovered_with_one_step() {
     // 52 N·s from behind: the no-step mode falls, one step recovers it (the paper's 1-step
     // mode, with replanning; with more steps allowed the rear foot closes up after it).
-    let push = [PushSpec::at_pelvis(52.0, 0.0, 1.0, 0.1)];
+    let push = [PushSpec::forward(52.0)];
     let (_, standing) = run_with(
         &push,
         6.0,
@@ -198,7 +199,11 @@ fn a_backward_step_is_caught_on_both_feet_with_the_ik_anchored_at_the_estimate()
     // the robot falls (`sweep fig14`: 1 step backward 35/40 N·s at 90/50 % before). One point,
     // not a rate: scanned on this plant (38-48 N·s) the free base recovers at 38, 40 and 42 and
     // falls at 44, 45, 46 and 48 N·s; anchored, every one of them stands.
-    let push = [PushSpec::at_pelvis(45.0, std::f64::consts::PI, 1.0, 0.1)];
+    let push = [PushSpec::from(Impulse {
+        impulse_ns: 45.0,
+        heading_rad: std::f64::consts::PI,
+        ..Impulse::default()
+    })];
     let with = |ik_anchored| {
         run_with(
             &push,
@@ -245,7 +250,7 @@ fn after_a_long_step_the_normal_force_floor_keeps_the_rear_foot_down() {
     // touchdown left it; since the goal follows the feet as recorded (the lifted rear foot is
     // recorded again where it comes down), it recovers either way, so the outcome is printed,
     // not asserted.
-    let push = [PushSpec::at_pelvis(56.0, 0.0, 1.0, 0.1)];
+    let push = [PushSpec::forward(56.0)];
     let with = |min_normal_n| {
         let mut tuning = Tuning {
             max_steps: 1,
@@ -299,7 +304,7 @@ fn a_rear_foot_dragged_forward_after_a_long_step_moves_the_standing_goal_with_it
         max_steps: 1,
         ..Tuning::default()
     };
-    let push = [PushSpec::at_pelvis(65.0, 0.0, 1.0, 0.1)];
+    let push = [PushSpec::forward(65.0)];
     let (cl, o) = run_on(&cfg, 1.00, &push, 6.0, tuning);
     let touch = &cl.log[first_touch(&cl)];
     let end = cl.log.last().unwrap();
@@ -331,8 +336,12 @@ fn a_second_push_during_the_swing_is_recovered_by_replanning() {
     // explained yet). Outcomes near the threshold are not monotone; the Fig. 14 sweep is the
     // success-rate measure of replanning.
     let pushes = [
-        PushSpec::at_pelvis(50.0, 0.0, 1.0, 0.1),
-        PushSpec::at_pelvis(25.0, 0.0, 1.25, 0.1),
+        PushSpec::forward(50.0),
+        PushSpec::from(Impulse {
+            impulse_ns: 25.0,
+            start_s: 1.25,
+            ..Impulse::default()
+        }),
     ];
     let with = |replan_every_ticks| {
         run_with(
@@ -378,7 +387,7 @@ fn two_steps_recover_a_push_one_step_does_not() {
     // 70 N·s forward, at the 1-step + replanning mode's 50 % point (70 in `sweep fig14`): with one
     // step allowed the robot falls; with two, the rear foot, which the long first step leaves
     // unloaded and lifted behind, closes up (the feet alternate) and the robot recovers.
-    let push = [PushSpec::at_pelvis(70.0, 0.0, 1.0, 0.1)];
+    let push = [PushSpec::forward(70.0)];
     let with = |max_steps| {
         run_with(
             &push,
@@ -446,12 +455,11 @@ fn sideways_steps_go_out_then_close_up_and_never_cross() {
     // catches less than standing holds at this timing (LIPM: 24 against 49 N·s,
     // `fig14::lipm_lateral_bound_ns`), so this push is beyond both; the test is about where the
     // feet go.
-    let push = [PushSpec::at_pelvis(
-        SIDEWAYS_NS,
-        -std::f64::consts::FRAC_PI_2,
-        1.0,
-        0.1,
-    )];
+    let push = [PushSpec::from(Impulse {
+        impulse_ns: SIDEWAYS_NS,
+        heading_rad: -std::f64::consts::FRAC_PI_2,
+        ..Impulse::default()
+    })];
     let (cl, o) = run(&push, 6.0);
     println!("{SIDEWAYS_NS} N·s sideways: {o:?}");
     assert!(o.steps >= 2, "{o:?}");
@@ -669,7 +677,7 @@ fn the_step_takes_the_swing_time_chosen_online() {
     // measured) or up to 0.1 s late. Only the first swing is timed (a closing step may follow).
     // The slower step does not catch this push (6 steps and a fall, printed): the outcome is
     // not what the test is about.
-    let push = [PushSpec::at_pelvis(52.0, 0.0, 1.0, 0.1)];
+    let push = [PushSpec::forward(52.0)];
     // The first swing's length (a closing step may follow it).
     let swing_time = |cl: &ClosedLoop| {
         let t: Vec<f64> = cl

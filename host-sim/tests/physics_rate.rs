@@ -14,7 +14,7 @@
 use host_sim::config::PlantConfig;
 use host_sim::dynamics::PRIMUS_URDF;
 use host_sim::robot::{Integrator, Robot};
-use host_sim::scenario::PushSpec;
+use host_sim::scenario::{Impulse, PushSpec};
 use nalgebra::Vector3;
 
 /// The joint PD stand of the plant-validation test at `hz` with `integrator`, with a 12 N·s push from behind at
@@ -24,7 +24,11 @@ fn pushed_stand(integrator: Integrator, hz: u32) -> Vec<(Vector3<f64>, f64)> {
     let mut robot = Robot::new(PRIMUS_URDF, &cfg).unwrap();
     robot.set_integrator(integrator);
     robot
-        .add_push(&PushSpec::at_pelvis(12.0, 0.0, 0.5, 0.1))
+        .add_push(&PushSpec::from(Impulse {
+            impulse_ns: 12.0,
+            start_s: 0.5,
+            ..Impulse::default()
+        }))
         .unwrap();
     let q0 = robot.nominal(&cfg);
     let mut valve = vec![0.0; q0.len()];
