@@ -55,7 +55,7 @@ enum SweepKind {
         #[arg(long, num_args = 3, value_names = ["FIRST", "LAST", "STEP"], default_values_t = [10.0, 70.0, 5.0])]
         impulses: Vec<f64>,
         /// Push lengths [s].
-        #[arg(long, num_args = 1.., default_values_t = [0.05, 0.1, 0.2])]
+        #[arg(long, num_args = 1.., default_values_t = [0.05, 0.1, 0.2], value_parser = positive)]
         durations: Vec<f64>,
         /// Worker threads (default: all cores).
         #[arg(long)]
@@ -156,10 +156,6 @@ fn phase_plane_command(
         eprintln!("error: --impulses needs 0 <= FIRST <= LAST and STEP > 0");
         return ExitCode::from(2);
     };
-    if durations.iter().any(|d| !(d.is_finite() && *d > 0.0)) {
-        eprintln!("error: --durations must be positive");
-        return ExitCode::from(2);
-    }
     let threads =
         threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
     say(&format!(
@@ -219,13 +215,13 @@ enum OnOff {
 #[derive(clap::Args, Debug, Clone)]
 struct PushShape {
     /// Impulse [N·s] of the push (a constant force at the pelvis over --duration).
-    #[arg(long, default_value_t = host_sim::push::DEMO_IMPULSE_NS, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = host_sim::push::DEMO_IMPULSE_NS, allow_negative_numbers = true, value_parser = at_least_zero)]
     impulse: f64,
     /// Direction [deg]: 0 from behind (forward), 90 toward the left, 180 backward, -90 right.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = finite)]
     heading: f64,
     /// Push duration [s].
-    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true, value_parser = positive)]
     duration: f64,
     /// Where the push lands: the pelvis origin, or the torso's COM (0.43 m higher).
     #[arg(long, value_enum, default_value_t = PushPoint::Pelvis)]
@@ -242,7 +238,7 @@ struct Fig14Cli {
     #[arg(long, num_args = 1.., default_values_t = [1u64, 2])]
     seeds: Vec<u64>,
     /// Plant mass scales of the trials (each seed runs each).
-    #[arg(long, num_args = 1.., default_values_t = [1.00, 1.02, 1.04, 1.06])]
+    #[arg(long, num_args = 1.., default_values_t = [1.00, 1.02, 1.04, 1.06], value_parser = positive)]
     mass_scales: Vec<f64>,
     /// Only these directions (default: forward, backward, sideways).
     #[arg(long, value_enum, num_args = 1..)]
@@ -273,7 +269,7 @@ struct PushCli {
     #[command(flatten)]
     files: host_sim::push::PlantFiles,
     /// Seconds simulated after the push starts.
-    #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 5.0, allow_negative_numbers = true, value_parser = positive)]
     after: f64,
     /// No-step mode: balance with the ankles only.
     #[arg(long)]
@@ -297,7 +293,7 @@ struct PushCli {
     #[arg(long)]
     seed: Option<u64>,
     /// Plant masses relative to the controller's model.
-    #[arg(long, default_value_t = host_sim::push::DEFAULT_PLANT_MASS_SCALE, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = host_sim::push::DEFAULT_PLANT_MASS_SCALE, allow_negative_numbers = true, value_parser = positive)]
     plant_mass_scale: f64,
     /// Physics rate [Hz]: 20000 is the reference; 10000 runs the same model at twice the step,
     /// about twice as fast (compare with --compare-reference). Multiples of 10 kHz that divide
@@ -314,6 +310,38 @@ struct PushCli {
     out: PathBuf,
 }
 
+/// A finite number.
+fn finite(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|e| format!("{e}"))?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err("must be finite".into())
+    }
+}
+
+/// A finite number ≥ 0.
+fn at_least_zero(s: &str) -> Result<f64, String> {
+    finite(s).and_then(|v| {
+        if v >= 0.0 {
+            Ok(v)
+        } else {
+            Err("must be at least 0".into())
+        }
+    })
+}
+
+/// A finite number > 0.
+fn positive(s: &str) -> Result<f64, String> {
+    finite(s).and_then(|v| {
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            Err("must be positive".into())
+        }
+    })
+}
+
 /// A `--physics-hz` value: one of the scheduler's rates.
 fn physics_rate(s: &str) -> Result<u64, String> {
     host_sim::sim_hal::check_physics_hz(s.parse().map_err(|e| format!("{e}"))?)
@@ -326,10 +354,10 @@ struct PilCli {
     #[command(flatten)]
     files: host_sim::push::PlantFiles,
     /// Seconds simulated after the push starts.
-    #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 3.0, allow_negative_numbers = true, value_parser = positive)]
     after: f64,
     /// Plant masses relative to the controller's model.
-    #[arg(long, default_value_t = host_sim::push::DEFAULT_PLANT_MASS_SCALE, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = host_sim::push::DEFAULT_PLANT_MASS_SCALE, allow_negative_numbers = true, value_parser = positive)]
     plant_mass_scale: f64,
     /// Emulated board: m7 (mps2-an500, the reference) or m4f (mps2-an386).
     #[arg(long, value_enum, default_value_t = BoardArg::M7)]
@@ -932,10 +960,6 @@ fn fig14_command(c: Fig14Cli) -> ExitCode {
     let [first, last, step] = [impulses[0], impulses[1], impulses[2]];
     if !(first.is_finite() && last >= first && step > 0.0 && first >= 0.0) {
         eprintln!("error: --impulses {first} {last} {step}: need 0 <= FIRST <= LAST and STEP > 0");
-        return ExitCode::from(2);
-    }
-    if mass_scales.iter().any(|m| !(m.is_finite() && *m > 0.0)) {
-        eprintln!("error: --mass-scales must be positive");
         return ExitCode::from(2);
     }
     let mut spec = host_sim::fig14::Spec::full();

@@ -264,3 +264,34 @@ fn run_simulates_a_scenario_and_bad_scenarios_are_named_with_the_line() {
         "{err}"
     );
 }
+
+#[test]
+fn out_of_range_push_options_are_refused_by_the_parser_with_the_option_named() {
+    // The push shape, run length and plant scale are parsed with their ranges (clap value
+    // parsers): a bad value stops before anything runs, exit code 2, the option named.
+    for (args, name) in [
+        (&["push", "--impulse", "-1"][..], "--impulse"),
+        (&["push", "--duration", "0"], "--duration"),
+        (&["push", "--heading", "nan"], "--heading"),
+        (&["push", "--after", "-2"], "--after"),
+        (&["push", "--plant-mass-scale", "0"], "--plant-mass-scale"),
+        (&["pil", "--impulse", "inf"], "--impulse"),
+        (
+            &["sweep", "fig14", "--mass-scales", "1.0", "0"],
+            "--mass-scales",
+        ),
+        (
+            &["sweep", "phase-plane", "--durations", "0.1", "0"],
+            "--durations",
+        ),
+    ] {
+        let o = bin().args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains(name) && err.contains("invalid value"),
+            "{args:?}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
