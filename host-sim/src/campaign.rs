@@ -18,6 +18,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
+use std::path::Path;
 
 /// A uniform range `[lo, hi]` (`lo == hi`: that value).
 pub type Range = [f64; 2];
@@ -1041,6 +1042,40 @@ pub fn record_of(k: usize, params: Params, cl: &ClosedLoop) -> Record {
         params,
         outcome: measure(cl, &cl.outcome()),
     }
+}
+
+/// Run `k` of `spec` alone, run to its end: its closed loop (for the full outputs) and record.
+pub fn rerun(spec: &Spec, base: &Base, k: usize) -> Result<(ClosedLoop, Record), String> {
+    let params = sample(spec, k, &base.links);
+    let (mut cl, seconds) = setup_run(spec, base, &params)?;
+    cl.run(seconds)?;
+    let record = record_of(k, params, &cl);
+    Ok((cl, record))
+}
+
+/// Re-runs the `n` [`worst`] of `records` alone and writes each one's full outputs (run.csv,
+/// run.mcap, plots, animation) into `out/worst/run-K/`; an error if a re-run does not give
+/// its record again (every run is a function of its seed). Returns the runs written.
+pub fn write_worst(
+    spec: &Spec,
+    base: &Base,
+    records: &[Record],
+    n: usize,
+    out: &Path,
+) -> Result<Vec<usize>, String> {
+    let mut written = Vec::new();
+    for r in worst(records, n) {
+        let (cl, again) = rerun(spec, base, r.run)?;
+        if again != *r {
+            return Err(format!(
+                "run {} did not reproduce its record when re-run alone",
+                r.run
+            ));
+        }
+        crate::push::write_outputs(&cl, &out.join("worst").join(format!("run-{}", r.run)))?;
+        written.push(r.run);
+    }
+    Ok(written)
 }
 
 /// Writes `campaign.json`, `runs.jsonl`, `runs.csv`, `summary.json`, `summary.md` and the plots

@@ -409,6 +409,10 @@ struct CampaignCli {
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// Re-run this many of the worst runs alone and write their full outputs (run.csv,
+    /// run.mcap, plots, animation) into OUT/worst/run-K/.
+    #[arg(long, default_value_t = 3)]
+    worst: usize,
     #[command(flatten)]
     files: host_sim::push::PlantFiles,
     /// Output folder.
@@ -1056,10 +1060,7 @@ fn campaign_command(c: CampaignCli) -> Result<(), String> {
                 manifest.spec.runs
             ));
         }
-        let params = camp::sample(&manifest.spec, k, &base.links);
-        let (mut cl, seconds) = camp::setup_run(&manifest.spec, &base, &params)?;
-        cl.run(seconds)?;
-        let record = camp::record_of(k, params, &cl);
+        let (cl, record) = camp::rerun(&manifest.spec, &base, k)?;
         host_sim::push::write_outputs(&cl, &c.out)?;
         println!(
             "{}",
@@ -1104,6 +1105,14 @@ fn campaign_command(c: CampaignCli) -> Result<(), String> {
         "{n} runs in {wall:.0} s on {threads} threads: {:.1} runs per core-minute",
         n as f64 / (wall / 60.0) / threads as f64
     ));
+    let worst = camp::write_worst(&manifest.spec, &base, &records, c.worst, &c.out)?;
+    if !worst.is_empty() {
+        say(&format!(
+            "the {} worst runs ({worst:?}) re-run alone and written with run.csv, run.mcap, plots and animation into {}/worst/",
+            worst.len(),
+            c.out.display()
+        ));
+    }
     Ok(())
 }
 

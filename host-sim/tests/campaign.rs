@@ -76,12 +76,18 @@ fn slices_merge_into_the_single_process_result_to_the_byte() {
     let err = campaign::merge(&dirs[..1]).expect_err("half a campaign");
     assert!(err.contains("run 0 of 6 is in no folder"), "{err}");
     // One run by itself (what `--only-run K` does) is the campaign's record of it.
-    let k = 3;
-    let params = campaign::sample(&s, k, &base.links);
-    let (mut cl, seconds) = campaign::setup_run(&s, &base, &params).expect("setup");
-    cl.run(seconds).expect("run");
-    let alone: Record = campaign::record_of(k, params, &cl);
-    assert_eq!(alone, whole[k]);
+    let (_, alone): (_, Record) = campaign::rerun(&s, &base, 3).expect("run 3 alone");
+    assert_eq!(alone, whole[3]);
+    // The worst runs, re-run alone (each checked against its record), with their full outputs.
+    let written = campaign::write_worst(&s, &base, &whole, 2, &one).expect("worst runs");
+    let want: Vec<usize> = campaign::worst(&whole, 2).iter().map(|r| r.run).collect();
+    assert_eq!(written, want);
+    for k in written {
+        let d = one.join("worst").join(format!("run-{k}"));
+        for name in ["run.csv", "run.mcap", "com_cop.png", "animation.html"] {
+            assert!(d.join(name).is_file(), "{} missing", d.join(name).display());
+        }
+    }
     for d in dirs.iter().chain([&one, &joined]) {
         let _ = std::fs::remove_dir_all(d);
     }
