@@ -48,6 +48,12 @@ pub struct Balance {
     pub touch_height_m: f64,
     pub stuck_load_s: f64,
     pub stuck_joint_bandwidth_rps: f64,
+    pub com_gains: [f64; 2],
+    pub capture_gain: f64,
+    pub height_gains: [f64; 2],
+    pub posture_gains: [f64; 2],
+    pub joint_pd: [f64; 2],
+    pub swing_pd: [f64; 2],
 }
 
 /// `[stepping]`: when a step starts and how the swing foot moves.
@@ -342,6 +348,45 @@ impl Config {
             0.0,
             200.0,
         )?;
+        // Gains: non-negative and below what a 400 Hz loop could use (a tenth of the tick rate
+        // squared for a stiffness per unit mass, 10 kN·m/rad for a joint).
+        let b = &self.balance;
+        for (names, [kp, kd], kp_max, kd_max) in [
+            (
+                ["balance.com_gains[0]", "balance.com_gains[1]"],
+                b.com_gains,
+                1.6e4,
+                400.0,
+            ),
+            (
+                ["balance.height_gains[0]", "balance.height_gains[1]"],
+                b.height_gains,
+                1.6e4,
+                400.0,
+            ),
+            (
+                ["balance.posture_gains[0]", "balance.posture_gains[1]"],
+                b.posture_gains,
+                1e4,
+                1e3,
+            ),
+            (
+                ["balance.joint_pd[0]", "balance.joint_pd[1]"],
+                b.joint_pd,
+                1e4,
+                1e3,
+            ),
+            (
+                ["balance.swing_pd[0]", "balance.swing_pd[1]"],
+                b.swing_pd,
+                1e4,
+                1e3,
+            ),
+        ] {
+            within(names[0], kp, 0.0, kp_max)?;
+            within(names[1], kd, 0.0, kd_max)?;
+        }
+        within("balance.capture_gain", b.capture_gain, 0.0, 400.0)?;
         // At least one balance tick (2.5 ms): the blend is a fraction ≤ 1 per tick.
         within("stepping.ik_rot_blend_s", st.ik_rot_blend_s, 0.0025, 1.0)?;
         within(
@@ -421,6 +466,19 @@ mod tests {
                 "{bad}"
             );
         }
+        // The balance gains, each of a pair by its index.
+        assert_eq!(
+            rejected_key("joint_pd = [300.0, 10.0]", "joint_pd = [300.0, -10.0]"),
+            "balance.joint_pd[1]"
+        );
+        assert_eq!(
+            rejected_key("com_gains = [30.0, 10.0]", "com_gains = [2e4, 10.0]"),
+            "balance.com_gains[0]"
+        );
+        assert_eq!(
+            rejected_key("capture_gain = 2.0", "capture_gain = -2.0"),
+            "balance.capture_gain"
+        );
         let e = Config::from_toml("[robot]\nmass_kg = 1.0\n").unwrap_err();
         assert!(matches!(e, ConfigError::Parse(_)));
     }

@@ -240,6 +240,47 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
     ] {
         scalar(&mut o, doc, name, v);
     }
+    let b = &cfg.balance;
+    for (doc, name, v) in [
+        (
+            "COM tracking gains of eq. 32 while stepping: K_p (1/s²), K_d (1/s).",
+            "COM_GAINS",
+            b.com_gains,
+        ),
+        (
+            "Vertical COM gains: K_p (1/s²), K_d (1/s).",
+            "HEIGHT_GAINS",
+            b.height_gains,
+        ),
+        (
+            "Pelvis orientation gains: (N·m/rad, N·m·s/rad).",
+            "POSTURE_GAINS",
+            b.posture_gains,
+        ),
+        (
+            "Stance and torso joint PD of eq. 38: (N·m/rad, N·m·s/rad).",
+            "JOINT_PD",
+            b.joint_pd,
+        ),
+        (
+            "Swing-leg joint PD: (N·m/rad, N·m·s/rad).",
+            "SWING_PD",
+            b.swing_pd,
+        ),
+    ] {
+        let _ = writeln!(
+            o,
+            "/// {doc}\npub const {name}: [f64; 2] = [{}, {}];",
+            f(v[0]),
+            f(v[1])
+        );
+    }
+    scalar(
+        &mut o,
+        "Capture-point regulator gain while standing (1/s).",
+        "CAPTURE_GAIN",
+        b.capture_gain,
+    );
     scalar(&mut o, "Total mass m (kg).", "MASS_KG", r.mass_kg);
     scalar(&mut o, "COM height z₀ (m).", "COM_HEIGHT_M", r.com_height_m);
     scalar(&mut o, "Gravity g (m/s²).", "GRAVITY_MPS2", r.gravity_mps2);

@@ -62,6 +62,18 @@ pub const TOUCH_HEIGHT_M: f64 = 0.005;
 pub const STUCK_LOAD_S: f64 = 0.01;
 /// Position-servo bandwidth of a joint whose load cell is stuck (rad/s).
 pub const STUCK_JOINT_BANDWIDTH_RPS: f64 = 20.0;
+/// COM tracking gains of eq. 32 while stepping: K_p (1/s²), K_d (1/s).
+pub const COM_GAINS: [f64; 2] = [30.0, 10.0];
+/// Vertical COM gains: K_p (1/s²), K_d (1/s).
+pub const HEIGHT_GAINS: [f64; 2] = [100.0, 20.0];
+/// Pelvis orientation gains: (N·m/rad, N·m·s/rad).
+pub const POSTURE_GAINS: [f64; 2] = [800.0, 80.0];
+/// Stance and torso joint PD of eq. 38: (N·m/rad, N·m·s/rad).
+pub const JOINT_PD: [f64; 2] = [300.0, 10.0];
+/// Swing-leg joint PD: (N·m/rad, N·m·s/rad).
+pub const SWING_PD: [f64; 2] = [1200.0, 30.0];
+/// Capture-point regulator gain while standing (1/s).
+pub const CAPTURE_GAIN: f64 = 2.0;
 /// Total mass m (kg).
 pub const MASS_KG: f64 = 95.0;
 /// COM height z₀ (m).

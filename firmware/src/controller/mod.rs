@@ -133,7 +133,7 @@ pub const SERVO_HZ: u32 = 5_000;
 const STUCK_LOAD_TICKS: u16 = (g::STUCK_LOAD_S * SERVO_HZ as f64 + 0.5) as u16;
 
 /// The controller's tuning (defaults documented per field; none comes from the paper unless
-/// it says so).
+/// it says so). The gains' defaults come from `controller.toml [balance]` through codegen.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tuning {
     /// COM tracking gains of eq. 32 while stepping: K_p (1/s²), K_d (1/s).
@@ -201,13 +201,13 @@ pub struct Tuning {
 impl Default for Tuning {
     fn default() -> Self {
         Tuning {
-            com_gains: [30.0, 10.0],
-            capture_gain: 2.0,
-            height_gains: [100.0, 20.0],
-            posture_gains: [800.0, 80.0],
-            joint_pd: [300.0, 10.0],
+            com_gains: g::COM_GAINS.map(|v| v as f32),
+            capture_gain: g::CAPTURE_GAIN as f32,
+            height_gains: g::HEIGHT_GAINS.map(|v| v as f32),
+            posture_gains: g::POSTURE_GAINS.map(|v| v as f32),
+            joint_pd: g::JOINT_PD.map(|v| v as f32),
             ik_anchored: true,
-            swing_pd: [1200.0, 30.0],
+            swing_pd: g::SWING_PD.map(|v| v as f32),
             step_margin_m: [-g::TRIGGER_MARGIN_X_M as f32, -g::TRIGGER_MARGIN_Y_M as f32],
             max_steps: u32::MAX,
             lookahead: 1,
