@@ -15,6 +15,21 @@ fn nums(v: &serde_json::Value) -> Vec<f64> {
         .collect()
 }
 
+/// Our joint-space mass matrix (CRBA) and bias forces h = C(q, v) v + g(q) (RNEA at q̈ = 0).
+fn mass_matrix_and_bias(
+    model: &Model,
+    s: &State,
+    ws: &mut Workspace,
+) -> (DMatrix<f64>, DVector<f64>) {
+    let nv = model.nv();
+    let mut m = DMatrix::zeros(nv, nv);
+    algorithms::crba(model, s, ws, &mut m);
+    let mut h = DVector::zeros(nv);
+    let none = vec![SVec::zeros(); model.bodies.len()];
+    algorithms::rnea(model, s, &DVector::zeros(nv), &none, ws, &mut h);
+    (m, h)
+}
+
 #[test]
 fn mass_matrix_bias_and_forward_dynamics_match_pinocchio() {
     let doc: serde_json::Value =
@@ -58,11 +73,8 @@ fn mass_matrix_bias_and_forward_dynamics_match_pinocchio() {
             tau[idx(k)] = tf[k];
         }
         let mf: Vec<Vec<f64>> = case["M"].as_array().unwrap().iter().map(nums).collect();
-        let mut m = DMatrix::zeros(nv, nv);
-        algorithms::crba(&model, &s, &mut ws, &mut m);
-        let mut h = DVector::zeros(nv);
+        let (m, h) = mass_matrix_and_bias(&model, &s, &mut ws);
         let none = vec![SVec::zeros(); model.bodies.len()];
-        algorithms::rnea(&model, &s, &DVector::zeros(nv), &none, &mut ws, &mut h);
         let mut a = DVector::zeros(nv);
         assert!(algorithms::aba(&model, &s, &tau, &none, &mut ws, &mut a));
         for r in 0..nv {
@@ -149,11 +161,8 @@ fn example_robot_data_humanoids_load_and_match_pinocchio() {
                 s.v[idx(k)] = vf[k];
             }
             let mf: Vec<Vec<f64>> = case["M"].as_array().unwrap().iter().map(nums).collect();
-            let mut m = DMatrix::zeros(nv, nv);
-            algorithms::crba(&model, &s, &mut ws, &mut m);
-            let mut h = DVector::zeros(nv);
+            let (m, h) = mass_matrix_and_bias(&model, &s, &mut ws);
             let none = vec![SVec::zeros(); model.bodies.len()];
-            algorithms::rnea(&model, &s, &DVector::zeros(nv), &none, &mut ws, &mut h);
             let c = algorithms::center_of_mass(&model, &s, &mut ws);
             for r in 0..nv {
                 worst_h = worst_h.max((h[idx(r)] - hf[r]).abs() / (1.0 + hf[r].abs()));
