@@ -3,7 +3,7 @@
 //! Optimal answer satisfies the KKT conditions.
 #![no_main]
 
-use firmware::mpc::qp::{DenseRows, DualActiveSet, Problem, Settings, Status, inverse_cholesky};
+use firmware::mpc::qp::{DualActiveSet, Problem, Settings, Status, inverse_cholesky};
 use fuzz::Bytes;
 use libfuzzer_sys::fuzz_target;
 
@@ -34,14 +34,7 @@ fuzz_target!(|data: &[u8]| {
     let Some(j0) = inverse_cholesky(&h) else {
         return;
     };
-    let p = Problem {
-        hessian: &h,
-        inv_chol_cols: &j0,
-        f: &f,
-        unconstrained: None,
-        hessian_inv: None,
-        rows: DenseRows { a: &a, b: &rhs },
-    };
+    let p = Problem::dense(&h, &j0, &f, &a, &rhs);
     let s = DualActiveSet::<f64, N, M>::new().solve(&p, &Settings::default());
     assert!(s.x.iter().all(|x| x.is_finite()), "{s:?}");
     if wild || s.status != Status::Optimal {

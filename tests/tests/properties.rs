@@ -5,7 +5,7 @@
 
 use firmware::mpc::PlanRequest;
 use firmware::mpc::planner::{AxisState, LipmState, StepMode, StepPlanner, StepPlanner2};
-use firmware::mpc::qp::{DenseRows, DualActiveSet, Problem, Settings, Status, inverse_cholesky};
+use firmware::mpc::qp::{DualActiveSet, Problem, Settings, Status, inverse_cholesky};
 use hal::Side;
 use hal::link::{Decoder, HEADER_LEN, MAX_FRAME, encode};
 use proptest::prelude::*;
@@ -51,14 +51,7 @@ proptest! {
     #[test]
     fn feasible_qps_meet_the_kkt_conditions((h, f, a, b) in feasible_qp()) {
         let j0 = inverse_cholesky(&h).expect("H is positive definite");
-        let p = Problem {
-            hessian: &h,
-            inv_chol_cols: &j0,
-            f: &f,
-            unconstrained: None,
-            hessian_inv: None,
-            rows: DenseRows { a: &a, b: &b },
-        };
+        let p = Problem::dense(&h, &j0, &f, &a, &b);
         let settings = Settings { max_iterations: 1000, ..Settings::default() };
         let s = DualActiveSet::<f64, N, M>::new().solve(&p, &settings);
         prop_assert_eq!(s.status, Status::Optimal);

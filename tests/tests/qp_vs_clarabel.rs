@@ -8,7 +8,7 @@
 
 use clarabel::solver::SolverStatus;
 use firmware::mpc::planner::{Lookahead, N_CON, N_CON2, N_VAR, N_VAR2};
-use firmware::mpc::qp::{DenseRows, DualActiveSet, Problem, Settings, Status, inverse_cholesky};
+use firmware::mpc::qp::{DualActiveSet, Problem, Settings, Status, inverse_cholesky};
 use firmware::mpc::{Formulation, PlanRequest, StepPlanner};
 use rand::RngExt;
 use verification::*;
@@ -235,14 +235,7 @@ fn run_random<const N: usize, const M: usize>(
         let mut b = [0.0; M];
         b.copy_from_slice(&qp.b);
         let j0 = inverse_cholesky(&h).expect("H is positive definite");
-        let p = Problem {
-            hessian: &h,
-            inv_chol_cols: &j0,
-            f: &f,
-            unconstrained: None,
-            hessian_inv: None,
-            rows: DenseRows { a: &a, b: &b },
-        };
+        let p = Problem::dense(&h, &j0, &f, &a, &b);
         let ours = ws.solve(&p, &settings);
         let reference = clarabel_solve(&qp.h, &qp.f, &qp.a, &qp.b);
         match reference.status {

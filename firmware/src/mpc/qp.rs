@@ -226,6 +226,27 @@ pub struct Problem<'a, T, const N: usize, C> {
     pub rows: C,
 }
 
+impl<'a, T, const N: usize, const M: usize> Problem<'a, T, N, DenseRows<'a, T, N, M>> {
+    /// min ½zᵀHz + fᵀz s.t. Az ≤ b with dense rows, the solver computing the unconstrained
+    /// minimiser itself (no `unconstrained`, no `hessian_inv`).
+    pub fn dense(
+        hessian: &'a [[T; N]; N],
+        inv_chol_cols: &'a [[T; N]; N],
+        f: &'a [T; N],
+        a: &'a [[T; N]; M],
+        b: &'a [T; M],
+    ) -> Self {
+        Problem {
+            hessian,
+            inv_chol_cols,
+            f,
+            unconstrained: None,
+            hessian_inv: None,
+            rows: DenseRows { a, b },
+        }
+    }
+}
+
 /// The result of a solve.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Solution<T, const N: usize, const M: usize> {
@@ -802,26 +823,10 @@ mod tests {
     use super::*;
 
     /// A dense problem with the solver computing everything itself.
-    fn dense<'a, T: Real, const N: usize, const M: usize>(
-        h: &'a [[T; N]; N],
-        j0: &'a [[T; N]; N],
-        f: &'a [T; N],
-        a: &'a [[T; N]; M],
-        b: &'a [T; M],
-    ) -> Problem<'a, T, N, DenseRows<'a, T, N, M>> {
-        Problem {
-            hessian: h,
-            inv_chol_cols: j0,
-            f,
-            unconstrained: None,
-            hessian_inv: None,
-            rows: DenseRows { a, b },
-        }
-    }
-
     fn solve2(h: [[f64; 2]; 2], f: [f64; 2], a: [[f64; 2]; 3], b: [f64; 3]) -> Solution<f64, 2, 3> {
         let j0 = inverse_cholesky(&h).unwrap();
-        DualActiveSet::<f64, 2, 3>::new().solve(&dense(&h, &j0, &f, &a, &b), &Settings::default())
+        DualActiveSet::<f64, 2, 3>::new()
+            .solve(&Problem::dense(&h, &j0, &f, &a, &b), &Settings::default())
     }
 
     #[test]
@@ -908,7 +913,7 @@ mod tests {
         let a = [[1.0, 1.0], [1.0, 0.0], [0.0, 1.0]];
         let b = [1.0, 0.8, 0.9];
         let j0 = inverse_cholesky(&h).unwrap();
-        let p = dense(&h, &j0, &f, &a, &b);
+        let p = Problem::dense(&h, &j0, &f, &a, &b);
         let mut ws = DualActiveSet::<f64, 2, 3>::new();
         let cold = ws.solve(&p, &Settings::default());
         let always = Settings {
@@ -937,7 +942,7 @@ mod tests {
         let f = [-2.0, -2.0];
         let a = [[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]];
         let b = [0.3, 0.3, 0.8];
-        let p = dense(&h, &j0, &f, &a, &b);
+        let p = Problem::dense(&h, &j0, &f, &a, &b);
         let s = DualActiveSet::<f64, 2, 3>::new().solve(
             &p,
             &Settings {
@@ -964,7 +969,7 @@ mod tests {
         let f = [-1.0f32, -1.0];
         let a = [[1.0f32, 1.0], [-1.0, 0.0], [0.0, -1.0]];
         let b = [1.0f32, 5.0, 5.0];
-        let p = dense(&h, &j0, &f, &a, &b);
+        let p = Problem::dense(&h, &j0, &f, &a, &b);
         let s = DualActiveSet::<f32, 2, 3>::new().solve(&p, &Settings::default());
         assert_eq!(s.status, Status::Optimal);
         assert!((s.x[0] - 0.5).abs() < 1e-6);

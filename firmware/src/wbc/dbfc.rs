@@ -5,7 +5,7 @@
 
 use super::math3::*;
 use super::model::Pose;
-use crate::mpc::qp::{self, DenseRows, DualActiveSet, Problem, Settings, Status};
+use crate::mpc::qp::{self, DualActiveSet, Problem, Settings, Status};
 
 /// Variables: per foot the force and torque (about the sole origin) in the foot frame.
 pub const NX: usize = 12;
@@ -174,17 +174,7 @@ impl ContactSolver {
         let Some(jt) = qp::inverse_cholesky(&h) else {
             return zero;
         };
-        let p = Problem {
-            hessian: &h,
-            inv_chol_cols: &jt,
-            f: &f,
-            unconstrained: None,
-            hessian_inv: None,
-            rows: DenseRows {
-                a: &self.a,
-                b: &self.b,
-            },
-        };
+        let p = Problem::dense(&h, &jt, &f, &self.a, &self.b);
         let sol = self.qp.solve(&p, &self.settings);
         let x = sol.x;
         let mut out = ContactWrenches {
