@@ -181,7 +181,9 @@ const COLUMNS: [Column; 53] = [
     ("push_x", "N", |s, _| s.push_force[0]),
     ("push_y", "N", |s, _| s.push_force[1]),
     ("push_z", "N", |s, _| s.push_force[2]),
-    ("phase", "0-4", |s, _| phase_number(s.telemetry.phase)),
+    ("phase", "0-4", |s, _| {
+        f64::from(phase_number(s.telemetry.phase))
+    }),
     ("com_ref_x", "m", |s, off| {
         f64::from(s.telemetry.com_ref[0]) + off[0]
     }),
@@ -260,14 +262,14 @@ const COLUMNS: [Column; 53] = [
     ("pelvis_roll", "rad", |s, _| s.pelvis_tilt[1]),
 ];
 
-/// The phase as `run.csv` numbers it (0-4, Fig. 6's order).
-fn phase_number(p: StepPhase) -> f64 {
+/// The phase as `run.csv` and `run.mcap` number it (0-4, Fig. 6's order).
+pub fn phase_number(p: StepPhase) -> u8 {
     match p {
-        StepPhase::Stand => 0.0,
-        StepPhase::Shift => 1.0,
-        StepPhase::Lift => 2.0,
-        StepPhase::Swing => 3.0,
-        StepPhase::Touch => 4.0,
+        StepPhase::Stand => 0,
+        StepPhase::Shift => 1,
+        StepPhase::Lift => 2,
+        StepPhase::Swing => 3,
+        StepPhase::Touch => 4,
     }
 }
 

@@ -361,10 +361,7 @@ impl Fig14 {
         scales.dedup();
         s.push_str(&format!(
             "\n0.1 s constant-force pushes at the {}; impulses {}; {} trials per impulse (sensor-noise seeds × plant mass scales {}); \"recovered\": pelvis above 80 % of its start height and COM slower than 5 cm/s 5 s after the push, with at most the mode's steps. A threshold is the last impulse before the first whose success rate falls below it. LIPM bound: m·ω·d_N with d₀ = r = {:.3} m (half the real foot), ℓ = {:.2} m, first touchdown {:.2} s after the trigger (Koolen et al. 2012); sideways the downwind foot steps out at most {:.2} m from the upwind one while the COP stays on that foot (`fig14::lipm_lateral_bound_ns`). \"2-step plan\": the first step is planned two footsteps ahead (M = 2); otherwise every step is planned one footstep ahead (M = 1) when it starts.\n",
-            match self.spec.point {
-                PushPoint::Pelvis => "pelvis",
-                PushPoint::Torso => "torso's COM",
-            },
+            self.spec.point.name(),
             impulse_grid(&self.spec.impulses),
             t.len(),
             scales.join(", "),

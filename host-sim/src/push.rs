@@ -252,8 +252,8 @@ pub fn describe(a: &PushArgs, o: &Outcome) -> String {
         a.impulse_ns,
         a.heading_deg,
         match a.point {
-            PushPoint::Pelvis => "",
-            PushPoint::Torso => " on the torso",
+            PushPoint::Pelvis => String::new(),
+            p => format!(" at the {}", p.name()),
         },
         a.duration_s,
         if o.recovered {

@@ -32,8 +32,7 @@ pub struct PushSpec {
 
 /// Where a generated push lands: the pelvis origin, or the torso's COM (0.43 m above the
 /// pelvis in the nominal pose, with the arms and head lumped into the torso).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum PushPoint {
     /// The pelvis origin (the paper's pushes; `sweep fig14`'s default).
     #[default]
@@ -43,6 +42,14 @@ pub enum PushPoint {
 }
 
 impl PushPoint {
+    /// Its name in outputs: "pelvis" or "torso's COM".
+    pub fn name(self) -> &'static str {
+        match self {
+            PushPoint::Pelvis => "pelvis",
+            PushPoint::Torso => "torso's COM",
+        }
+    }
+
     /// The link pushed and the point on it (link frame, m).
     pub fn link_and_point(self) -> (&'static str, [f64; 3]) {
         match self {
