@@ -226,3 +226,51 @@ fn the_ci_campaign_recovers_95_percent_without_a_bad_command_or_a_panic() {
     assert_eq!(sum.panics, 0);
     assert_eq!(sum.errors, 0);
 }
+
+/// A torso push that unloads a standing foot and slides it (run 308 of `torso_limit.toml`:
+/// 20.5 N·s toward the back right, heading -131°; the floor under the left foot 1.4 cm lower once
+/// it lifts): the controller must not trust that foot where it was recorded when it carries load
+/// again. Before the slide was watched for, the foot came down 6.6 cm from its record, the
+/// estimator anchored itself to the stale record, its COM estimate jumped 6.6 cm from the plant's
+/// COM and the robot fell. Now the COM estimate stays within about the model error it starts with
+/// (6.7 mm: the links' masses and COMs are off) and the push is recovered.
+#[test]
+fn a_standing_foot_that_slid_unloaded_is_recorded_again_before_the_estimate_uses_it() {
+    let s = spec("torso_limit.toml");
+    let base = Base::load(&PlantFiles::default()).expect("checked-in plant");
+    let (cl, record) = campaign::rerun(&s, &base, 308).expect("run 308");
+    let log = cl.to_log();
+    let col = |name: &str| {
+        log.header
+            .iter()
+            .position(|h| h.split(' ').next() == Some(name))
+            .unwrap_or_else(|| panic!("column {name}"))
+    };
+    let (cx, cy, ex, ey) = (
+        col("com_x"),
+        col("com_y"),
+        col("com_est_x"),
+        col("com_est_y"),
+    );
+    let (lx, ly) = (col("foot_left_x"), col("foot_left_y"));
+    let first = &log.rows[0];
+    let slide = log
+        .rows
+        .iter()
+        .map(|r| (r[lx] - first[lx]).hypot(r[ly] - first[ly]))
+        .fold(0.0, f64::max);
+    let err = log
+        .rows
+        .iter()
+        .map(|r| (r[cx] - r[ex]).hypot(r[cy] - r[ey]))
+        .fold(0.0, f64::max);
+    println!(
+        "run 308: the left foot slid {:.1} mm; COM estimate within {:.1} mm of the plant's; recovered {}",
+        1e3 * slide,
+        1e3 * err,
+        record.outcome.recovered
+    );
+    assert!(slide > 0.05, "the push slides the unloaded foot: {slide} m");
+    assert!(err < 0.012, "COM estimate error {err} m");
+    assert!(record.outcome.recovered, "{:?}", record.outcome);
+}

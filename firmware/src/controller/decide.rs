@@ -79,17 +79,27 @@ impl<P: PlannerFloat> Controller<P> {
 
     /// Standing: the foot that is not the estimator's anchor can be lifted off the ground by the
     /// legs' motion when the contact solve gives it no load (after a long step the rear foot
-    /// carries nothing while the COM is braked over the front foot). Unloaded and more than
-    /// [`LIFTED_M`] above the floor for [`LIFTED_TICKS`] ticks (not a bounce at touchdown), it is
-    /// no longer where it was recorded: its pose becomes unknown, as after an unconfirmed
+    /// carries nothing while the COM is braked over the front foot) and, standing, slid by a
+    /// push that tips the robot onto the other foot. Unloaded and more than [`LIFTED_M`] above
+    /// the floor, or (standing, not settling after a step) more than [`LIFTED_M`] from its
+    /// record across the floor, for [`LIFTED_TICKS`] ticks (not a bounce at touchdown), it is no
+    /// longer where it was recorded: its pose becomes unknown, as after an unconfirmed
     /// touchdown, and is recorded anew when it measures contact again (the estimate never jumps
-    /// to a stale foot record).
+    /// to a stale foot record: a torso push that slid the unloaded foot 6.6 cm once made the
+    /// COM estimate jump as far when that foot became the fixed one).
     fn watch_stance_lift(&mut self, e: &Estimate) {
         let other = self.fixed_foot.other();
         let i = other.index();
         let unloaded = self.frame.feet[i].force_n[2] < self.machine.timing.unload_n;
         let floor = self.base.foot_world[self.fixed_foot.index()].pos[2];
-        let off = unloaded && e.est.soles[i].pos[2] - floor > LIFTED_M;
+        let (sole, record) = (e.est.soles[i].pos, self.base.foot_world[i].pos);
+        let (dx, dy) = (sole[0] - record[0], sole[1] - record[1]);
+        // Standing (not settling after a step: there the rear foot is dragged as the COM is
+        // braked, and the closing step takes care of it) a foot that slid while unloaded is no
+        // longer where it was recorded either.
+        let settling = self.stand_ticks < CLOSING_STEP_TICKS;
+        let slid = !settling && dx * dx + dy * dy > LIFTED_M * LIFTED_M;
+        let off = unloaded && (sole[2] - floor > LIFTED_M || slid);
         self.lifted_ticks = if off {
             self.lifted_ticks.saturating_add(1)
         } else {
