@@ -4,7 +4,7 @@
 //! Kalman filter on the LIPM with external force (eqs. 22-27).
 
 use crate::wbc::math3::*;
-use crate::wbc::model::{Kinematics, Model, NJ, NV, Pose};
+use crate::wbc::model::{Kinematics, Model, N_JOINTS, NV, Pose};
 use hal::Side;
 
 /// A 2nd-order Butterworth low-pass (bilinear transform, prewarped), direct form II transposed.
@@ -273,7 +273,7 @@ pub struct ImuInput {
 #[derive(Debug, Clone, Copy)]
 pub struct BaseState {
     /// Joint angles (rad).
-    pub q: [f32; NJ],
+    pub q: [f32; N_JOINTS],
     /// Generalised velocity ν (pelvis linear and angular in the world, then q̇).
     pub nu: [f32; NV],
     /// Forward kinematics at the estimate.
@@ -288,8 +288,8 @@ pub struct BaseState {
 /// the pelvis placed from the fixed foot.
 #[derive(Debug, Clone)]
 pub struct BaseEstimator {
-    q_prev: [f32; NJ],
-    dq_filter: [Butterworth2; NJ],
+    q_prev: [f32; N_JOINTS],
+    dq_filter: [Butterworth2; N_JOINTS],
     started: bool,
     /// The known (flat) pose of each foot while it is on the ground.
     pub foot_world: [Pose; 2],
@@ -308,8 +308,8 @@ impl BaseEstimator {
     /// Velocities filtered at `cutoff_hz` for samples every `dt` s.
     pub fn new(cutoff_hz: f32, dt: f32) -> Self {
         BaseEstimator {
-            q_prev: [0.0; NJ],
-            dq_filter: [Butterworth2::new(cutoff_hz, 1.0 / dt); NJ],
+            q_prev: [0.0; N_JOINTS],
+            dq_filter: [Butterworth2::new(cutoff_hz, 1.0 / dt); N_JOINTS],
             started: false,
             foot_world: [Pose::default(); 2],
             dt,
@@ -326,20 +326,20 @@ impl BaseEstimator {
     pub fn update(
         &mut self,
         model: &Model,
-        q: &[f32; NJ],
+        q: &[f32; N_JOINTS],
         imu: &ImuInput,
         fixed: Side,
         gravity: f32,
     ) -> BaseState {
         let (gyro, specific_force) = (imu.gyro, imu.specific_force);
-        let mut dq = [0.0f32; NJ];
+        let mut dq = [0.0f32; N_JOINTS];
         if !self.started {
             self.q_prev = *q;
             for f in self.dq_filter.iter_mut() {
                 f.reset(0.0);
             }
         }
-        for j in 0..NJ {
+        for j in 0..N_JOINTS {
             let d = (q[j] - self.q_prev[j]) / self.dt;
             dq[j] = self.dq_filter[j].step(if d.is_finite() { d } else { 0.0 });
         }

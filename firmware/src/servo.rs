@@ -13,7 +13,7 @@
 //! constants come from the robot description through codegen ([`crate::generated_robot`]).
 
 use crate::generated_robot as gr;
-use crate::wbc::model::NJ;
+use crate::wbc::model::N_JOINTS;
 use hal::valves::VALVE_FULL_SCALE;
 
 /// Q16.16 one.
@@ -23,9 +23,9 @@ pub const Q16: i32 = 1 << 16;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JointServo {
     /// K_u per joint, Q16.16 valve counts per load count.
-    pub ku_q16: [i32; NJ],
+    pub ku_q16: [i32; N_JOINTS],
     /// Feed-forward valve command v_ff per joint (counts), set by the balance loop.
-    pub v_ff: [i32; NJ],
+    pub v_ff: [i32; N_JOINTS],
     /// When false the servo centres every valve (the hydraulics then hold the joints).
     pub enabled: bool,
 }
@@ -34,16 +34,16 @@ impl JointServo {
     /// All joints with gain `ku_q16`, no feed-forward, disabled.
     pub const fn new(ku_q16: i32) -> Self {
         JointServo {
-            ku_q16: [ku_q16; NJ],
-            v_ff: [0; NJ],
+            ku_q16: [ku_q16; N_JOINTS],
+            v_ff: [0; N_JOINTS],
             enabled: false,
         }
     }
 
     /// One servo tick: valve counts from the load counts. Bounded: one multiply, shift, add and
     /// two clamps per joint.
-    pub fn tick(&self, loads: &[i32; NJ], out: &mut [i16; NJ]) {
-        for j in 0..NJ {
+    pub fn tick(&self, loads: &[i32; N_JOINTS], out: &mut [i16; N_JOINTS]) {
+        for j in 0..N_JOINTS {
             out[j] = if self.enabled {
                 Self::joint(self.ku_q16[j], self.v_ff[j], loads[j])
             } else {
@@ -63,7 +63,7 @@ impl JointServo {
 
 /// Moment arm r(q) (m) of joint `j`'s actuator.
 pub fn moment_arm(j: usize, q: f32) -> f32 {
-    let j = j.min(NJ - 1);
+    let j = j.min(N_JOINTS - 1);
     let (a, b) = (gr::ACT_MOUNT_PARENT_M as f32, gr::ACT_MOUNT_CHILD_M as f32);
     let mid = 0.5 * (gr::JOINT_LIMITS_RAD[j][0] + gr::JOINT_LIMITS_RAD[j][1]) as f32;
     let theta = core::f32::consts::FRAC_PI_2 - mid + q;
@@ -115,7 +115,7 @@ pub struct TorqueLoop {
     /// Settings.
     pub settings: TorqueSettings,
     /// Bias integrator state per joint (N·m).
-    pub integral: [f32; NJ],
+    pub integral: [f32; N_JOINTS],
 }
 
 impl TorqueLoop {
@@ -123,7 +123,7 @@ impl TorqueLoop {
     pub fn new(settings: TorqueSettings) -> Self {
         TorqueLoop {
             settings,
-            integral: [0.0; NJ],
+            integral: [0.0; N_JOINTS],
         }
     }
 
@@ -132,15 +132,15 @@ impl TorqueLoop {
     /// joint and leave its integrator alone.
     pub fn update(
         &mut self,
-        tau_des: &[f32; NJ],
-        q: &[f32; NJ],
-        qd: &[f32; NJ],
-        load_n: &[f32; NJ],
+        tau_des: &[f32; N_JOINTS],
+        q: &[f32; N_JOINTS],
+        qd: &[f32; N_JOINTS],
+        load_n: &[f32; N_JOINTS],
         dt: f32,
-    ) -> [i32; NJ] {
+    ) -> [i32; N_JOINTS] {
         let s = self.settings;
-        let mut out = [0i32; NJ];
-        for j in 0..NJ {
+        let mut out = [0i32; N_JOINTS];
+        for j in 0..N_JOINTS {
             let (t, qj, qdj, u) = (tau_des[j], q[j], qd[j], load_n[j]);
             if !(t.is_finite() && qj.is_finite() && qdj.is_finite() && u.is_finite()) {
                 continue;
@@ -179,9 +179,9 @@ mod tests {
             VALVE_FULL_SCALE
         );
         let s = JointServo::new(ku);
-        let mut out = [7i16; NJ];
-        s.tick(&[500; NJ], &mut out);
-        assert_eq!(out, [0; NJ], "a disabled servo centres the valves");
+        let mut out = [7i16; N_JOINTS];
+        s.tick(&[500; N_JOINTS], &mut out);
+        assert_eq!(out, [0; N_JOINTS], "a disabled servo centres the valves");
     }
 
     #[test]
@@ -214,17 +214,17 @@ mod tests {
             integrator_limit_nm: 100.0,
             n_per_count: 1.0,
         });
-        let q = [0.1f32; NJ];
-        let tau = [50.0f32; NJ];
-        let mut load = [0.0f32; NJ];
+        let q = [0.1f32; N_JOINTS];
+        let tau = [50.0f32; N_JOINTS];
+        let mut load = [0.0f32; N_JOINTS];
         for _ in 0..2000 {
-            let v = l.update(&tau, &q, &[0.0; NJ], &load, 0.0025);
-            for j in 0..NJ {
+            let v = l.update(&tau, &q, &[0.0; N_JOINTS], &load, 0.0025);
+            for j in 0..N_JOINTS {
                 // Steady load of the local loop: u = 0.8·v_ff/K_u.
                 load[j] = 0.8 * v[j] as f32 / (2e-4 * VALVE_FULL_SCALE as f32);
             }
         }
-        for j in 0..NJ {
+        for j in 0..N_JOINTS {
             let torque = moment_arm(j, 0.1) * load[j];
             assert!((torque - 50.0).abs() < 0.5, "joint {j}: {torque}");
         }

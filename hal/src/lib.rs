@@ -31,6 +31,27 @@ pub mod valves;
 /// then torso pitch, roll, yaw (3). The arms are not actuated by this controller.
 pub const N_JOINTS: usize = 15;
 
+/// Joints per leg, in frame order: hip yaw, hip roll, hip pitch, knee, ankle pitch, ankle roll.
+pub const LEG_JOINTS: usize = 6;
+
+/// The torso's joints (pitch, roll, yaw), after both legs.
+pub const TORSO_JOINTS: core::ops::Range<usize> = 2 * LEG_JOINTS..N_JOINTS;
+
+/// The frame indices of a leg's joints (the left leg's first).
+pub const fn leg_joints(side: Side) -> core::ops::Range<usize> {
+    let first = side.index() * LEG_JOINTS;
+    first..first + LEG_JOINTS
+}
+
+/// The leg a joint belongs to (`None` for the torso's joints).
+pub const fn leg_of(joint: usize) -> Option<Side> {
+    match joint / LEG_JOINTS {
+        0 => Some(Side::Left),
+        1 => Some(Side::Right),
+        _ => None,
+    }
+}
+
 /// Feet carrying a 6-axis force/torque sensor.
 pub const N_FEET: usize = 2;
 
@@ -133,5 +154,24 @@ mod tests {
         assert_eq!(Side::Right.index(), 1);
         assert_eq!(Side::Left.other(), Side::Right);
         assert_eq!(JOINT_NAMES.len(), N_JOINTS);
+    }
+
+    /// The layout's names agree with the joint names: each leg's range holds exactly its side's
+    /// joints, the torso's range the torso's, and `leg_of` inverts `leg_joints`.
+    #[test]
+    fn joint_layout_matches_the_joint_names() {
+        for (side, prefix) in [(Side::Left, "l_"), (Side::Right, "r_")] {
+            let leg: [usize; LEG_JOINTS] = core::array::from_fn(|k| leg_joints(side).start + k);
+            for j in 0..N_JOINTS {
+                let in_leg = leg.contains(&j);
+                assert_eq!(in_leg, JOINT_NAMES[j].starts_with(prefix), "joint {j}");
+                assert_eq!(leg_of(j) == Some(side), in_leg, "joint {j}");
+            }
+        }
+        for j in 0..N_JOINTS {
+            let torso = TORSO_JOINTS.contains(&j);
+            assert_eq!(torso, JOINT_NAMES[j].starts_with("torso_"), "joint {j}");
+            assert_eq!(leg_of(j).is_none(), torso, "joint {j}");
+        }
     }
 }

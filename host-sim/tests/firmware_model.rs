@@ -2,7 +2,7 @@
 //! independent f64 rigid-body code on the same URDF: COM, sole poses and inverse dynamics.
 
 use firmware::wbc::math3::quat_to_mat;
-use firmware::wbc::model::{Model, NJ, NV, Pose};
+use firmware::wbc::model::{Model, N_JOINTS, NV, Pose};
 use host_sim::config::PlantConfig;
 use host_sim::dynamics::PRIMUS_URDF;
 use host_sim::dynamics::algorithms::{self, State, Workspace};
@@ -27,11 +27,11 @@ fn com_and_inverse_dynamics_match_host_sim() {
             rng.random_range(-0.3..0.3),
             rng.random_range(-3.0..3.0),
         );
-        let mut q = [0.0f32; NJ];
+        let mut q = [0.0f32; N_JOINTS];
         let mut nu = [0.0f32; NV];
         let mut dnu = [0.0f32; NV];
         let mut a = DVector::zeros(hm.nv());
-        for k in 0..NJ {
+        for k in 0..N_JOINTS {
             let [lo, hi] = fw.limits[k];
             let qk = rng.random_range(lo as f64..hi as f64);
             q[k] = qk as f32;
@@ -63,7 +63,7 @@ fn com_and_inverse_dynamics_match_host_sim() {
         );
         let mut th = DVector::zeros(hm.nv());
         algorithms::rnea(hm, &s, &a, &[], &mut ws, &mut th);
-        for k in 0..NJ {
+        for k in 0..N_JOINTS {
             worst[1] = worst[1].max((tau[k] as f64 - th[6 + map[k]]).abs());
         }
     }

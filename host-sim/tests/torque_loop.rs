@@ -4,7 +4,7 @@
 
 use firmware::controller::Tuning;
 use firmware::servo::{JointServo, TorqueLoop, moment_arm};
-use firmware::wbc::model::NJ;
+use firmware::wbc::model::N_JOINTS;
 use hal::valves::VALVE_FULL_SCALE;
 use host_sim::config::PlantConfig;
 use host_sim::hydraulics::{Actuator, HydraulicParams};
@@ -30,19 +30,19 @@ fn run(tau: impl Fn(f64) -> f64, bias: f64, k_tau: f32, seconds: f64) -> Vec<(f6
     for k in 0..steps {
         let t = k as f64 / 20_000.0;
         if k % 50 == 0 {
-            let mut td = [0.0f32; NJ];
+            let mut td = [0.0f32; N_JOINTS];
             td[KNEE] = tau(t) as f32;
-            let mut load = [0.0f32; NJ];
+            let mut load = [0.0f32; N_JOINTS];
             load[KNEE] = act.force_n as f32;
-            let mut qa = [0.0f32; NJ];
+            let mut qa = [0.0f32; N_JOINTS];
             qa[KNEE] = q as f32;
-            servo.v_ff = tl.update(&td, &qa, &[0.0; NJ], &load, 0.0025);
+            servo.v_ff = tl.update(&td, &qa, &[0.0; N_JOINTS], &load, 0.0025);
             out.push((t, tau(t), p.moment_arm(q) * act.force_n));
         }
         if k % 4 == 0 {
-            let mut loads = [0i32; NJ];
+            let mut loads = [0i32; N_JOINTS];
             loads[KNEE] = act.force_n.round() as i32;
-            let mut cmd = [0i16; NJ];
+            let mut cmd = [0i16; N_JOINTS];
             servo.tick(&loads, &mut cmd);
             valve = cmd[KNEE] as f64 / VALVE_FULL_SCALE as f64 + bias;
         }
@@ -54,7 +54,7 @@ fn run(tau: impl Fn(f64) -> f64, bias: f64, k_tau: f32, seconds: f64) -> Vec<(f6
 #[test]
 fn controller_moment_arm_matches_the_plant_linkage() {
     let cfg = PlantConfig::checked_in().unwrap();
-    for j in 0..NJ {
+    for j in 0..N_JOINTS {
         let l = firmware::generated_robot::JOINT_LIMITS_RAD[j];
         let p = cfg.hydraulics.for_joint((l[0], l[1]));
         for q in [l[0] + 0.1, 0.5 * (l[0] + l[1]), l[1] - 0.1] {

@@ -54,7 +54,7 @@ use crate::stepping::{StepMachine, StepPhase, StepTiming, SwingTrajectory};
 use crate::wbc::dbfc::{ContactSettings, ContactSolver};
 use crate::wbc::ik::{Ik, IkSettings};
 use crate::wbc::math3::{V3, finite};
-use crate::wbc::model::{Model, NJ, Pose};
+use crate::wbc::model::{Model, N_JOINTS, Pose};
 use hal::Side;
 use hal::sensors::{LoadFrame, LoadSource, SensorFrame, SensorSource};
 use hal::valves::{ValveCommand, ValveSink};
@@ -374,8 +374,8 @@ pub struct Controller<P: PlannerFloat = f64> {
     last_cop_des: [f32; 2],
     ticks: u32,
     servo_bad: u32,
-    last_valve: [i16; NJ],
-    last_ik_qd: [f32; NJ],
+    last_valve: [i16; N_JOINTS],
+    last_ik_qd: [f32; N_JOINTS],
     steps_begun: u32,
     /// A foot that reached TOUCH without measured contact: not yet known where it is.
     landing_unconfirmed: Option<Side>,
@@ -395,8 +395,8 @@ pub struct Controller<P: PlannerFloat = f64> {
     ft_last: [hal::sensors::Wrench; 2],
     ft_dead_ticks: [u32; 2],
     /// Per joint: the last load count and the servo ticks in a row it has repeated.
-    load_last: [i32; NJ],
-    load_same: [u16; NJ],
+    load_last: [i32; N_JOINTS],
+    load_same: [u16; N_JOINTS],
     /// The first joint whose load cell was found stuck: position-servoed from then on.
     stuck_load: Option<u8>,
 }
@@ -458,7 +458,7 @@ impl<P: PlannerFloat> Controller<P> {
                 [0.0; 2],
             ),
             base: BaseEstimator::new(tuning.velocity_cutoff_hz, BALANCE_DT_S),
-            ik: Ik::new(Pose::default(), [0.0; NJ], tuning.ik),
+            ik: Ik::new(Pose::default(), [0.0; N_JOINTS], tuning.ik),
             model,
             planner,
             planner2,
@@ -475,8 +475,8 @@ impl<P: PlannerFloat> Controller<P> {
             last_cop_des: [0.0; 2],
             ticks: 0,
             servo_bad: 0,
-            last_valve: [0; NJ],
-            last_ik_qd: [0.0; NJ],
+            last_valve: [0; N_JOINTS],
+            last_ik_qd: [0.0; N_JOINTS],
             steps_begun: 0,
             landing_unconfirmed: None,
             landing_settle: None,
@@ -486,8 +486,8 @@ impl<P: PlannerFloat> Controller<P> {
             stage_counts: [0; N_STAGES],
             ft_last: [hal::sensors::Wrench::default(); 2],
             ft_dead_ticks: [0; 2],
-            load_last: [0; NJ],
-            load_same: [0; NJ],
+            load_last: [0; N_JOINTS],
+            load_same: [0; N_JOINTS],
             stuck_load: None,
         }
     }
@@ -548,8 +548,8 @@ impl<P: PlannerFloat> Controller<P> {
 
     /// A load count that repeats for [`STUCK_LOAD_TICKS`] servo ticks is a stuck cell: the load
     /// loop of its joint is open, so the joint is position-servoed from then on (latched).
-    fn watch_load_cells(&mut self, counts: &[i32; NJ]) {
-        for j in 0..NJ {
+    fn watch_load_cells(&mut self, counts: &[i32; N_JOINTS]) {
+        for j in 0..N_JOINTS {
             let same = counts[j] == self.load_last[j];
             self.load_same[j] = if same {
                 self.load_same[j].saturating_add(1)
@@ -621,13 +621,13 @@ impl<P: PlannerFloat> Controller<P> {
         self.kf.reset([com[0], com[1]]);
         self.com_height = com[2];
         self.ik = Ik::new(est.kin.pelvis, est.q, t.ik);
-        self.last_ik_qd = [0.0; NJ];
+        self.last_ik_qd = [0.0; N_JOINTS];
         self.steps_begun = 0;
         self.landing_unconfirmed = None;
         self.landing_settle = None;
         self.lifted_ticks = 0;
         self.stand_ticks = u32::MAX;
-        self.torque.integral = [0.0; NJ];
+        self.torque.integral = [0.0; N_JOINTS];
         self.last_cop_des = [com[0], com[1]];
         self.servo.enabled = true;
     }

@@ -12,21 +12,10 @@ use crate::generated as g;
 use crate::mpc::{PlannerFloat, Status};
 use crate::stepping::StepPhase;
 use crate::wbc::math3::{add, mm, mtv, rotation_error, scale, sub, transpose};
-use crate::wbc::model::{NJ, NV};
-use hal::Side;
+use crate::wbc::model::{N_JOINTS, NV};
 use hal::valves::VALVE_FULL_SCALE;
 
-/// Joints per leg, legs first in the joint order (left, then right), then the torso.
-pub const LEG_JOINTS: usize = 6;
-
-/// The leg a joint belongs to (`None` for the torso joints).
-pub fn leg_of(joint: usize) -> Option<Side> {
-    match joint / LEG_JOINTS {
-        0 => Some(Side::Left),
-        1 => Some(Side::Right),
-        _ => None,
-    }
-}
+pub use hal::{LEG_JOINTS, leg_of};
 
 /// The contact solve's result.
 #[derive(Debug, Clone, Copy)]
@@ -91,7 +80,7 @@ impl<P: PlannerFloat> Controller<P> {
         e: &Estimate,
         r: &References,
         w: &Wrenches,
-    ) -> [f32; NJ] {
+    ) -> [f32; N_JOINTS] {
         let t = self.tuning;
         let est = &e.est;
         let gz = g::GRAVITY_MPS2 as f32;
@@ -99,7 +88,7 @@ impl<P: PlannerFloat> Controller<P> {
         // swing foot's P̈ through the IK), by differencing its joint velocities.
         let mut dnu = [0.0f32; NV];
         dnu[0..3].copy_from_slice(&r.com_acc);
-        for j in 0..NJ {
+        for j in 0..N_JOINTS {
             let a = (self.ik.qd[j] - self.last_ik_qd[j]) / BALANCE_DT_S;
             if self.in_swing_leg(j) && a.is_finite() {
                 dnu[6 + j] = a.clamp(-100.0, 100.0);
@@ -109,8 +98,8 @@ impl<P: PlannerFloat> Controller<P> {
         let (tau_id, _residual) =
             self.model
                 .inverse_dynamics(&est.kin, &est.nu, &dnu, [0.0, 0.0, -gz], &w.world);
-        let mut tau = [0.0f32; NJ];
-        for j in 0..NJ {
+        let mut tau = [0.0f32; N_JOINTS];
+        for j in 0..N_JOINTS {
             let [kp, kd] = if self.in_swing_leg(j) {
                 t.swing_pd
             } else {
@@ -124,14 +113,14 @@ impl<P: PlannerFloat> Controller<P> {
 
     /// Stage 7: the torque loop (eqs. 36-37) turns the joint torques into the servo's
     /// feed-forward valve commands.
-    pub(super) fn torque_loop(&mut self, e: &Estimate, tau: &[f32; NJ]) {
+    pub(super) fn torque_loop(&mut self, e: &Estimate, tau: &[f32; N_JOINTS]) {
         let est = &e.est;
-        let mut qd = [0.0f32; NJ];
+        let mut qd = [0.0f32; N_JOINTS];
         qd.copy_from_slice(&est.nu[6..]);
         let mut v_ff = self
             .torque
             .update(tau, &est.q, &qd, &self.frame.joint_load_n, BALANCE_DT_S);
-        if let Some(j) = self.stuck_load.map(usize::from).filter(|j| *j < NJ) {
+        if let Some(j) = self.stuck_load.map(usize::from).filter(|j| *j < N_JOINTS) {
             // A stuck load cell: the joint follows the IK by flow alone (the servo gives it no
             // load feedback).
             let w = g::STUCK_JOINT_BANDWIDTH_RPS as f32;

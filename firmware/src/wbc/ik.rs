@@ -8,7 +8,7 @@
 //! between the feet). A small weight keeps the torso joints near zero ("torso vertical").
 
 use super::math3::*;
-use super::model::{Kinematics, Model, NJ, NV, Pose, Rows3};
+use super::model::{Kinematics, Model, N_JOINTS, NV, Pose, Rows3};
 use hal::Side;
 
 /// Feature rows.
@@ -68,9 +68,9 @@ pub struct Ik {
     /// Internal pelvis pose.
     pub pelvis: Pose,
     /// Internal joint angles: the desired joint angles.
-    pub q: [f32; NJ],
+    pub q: [f32; N_JOINTS],
     /// Joint velocities of the last solve: the desired joint velocities.
-    pub qd: [f32; NJ],
+    pub qd: [f32; N_JOINTS],
     /// Settings.
     pub settings: IkSettings,
 }
@@ -183,11 +183,11 @@ fn add_normal_block(
 
 impl Ik {
     /// Starts from a configuration (normally the estimate).
-    pub fn new(pelvis: Pose, q: [f32; NJ], settings: IkSettings) -> Ik {
+    pub fn new(pelvis: Pose, q: [f32; N_JOINTS], settings: IkSettings) -> Ik {
         Ik {
             pelvis,
             q,
-            qd: [0.0; NJ],
+            qd: [0.0; N_JOINTS],
             settings,
         }
     }
@@ -199,7 +199,7 @@ impl Ik {
         let st = self.settings;
         let passes = st.passes.clamp(1, 4);
         let mut ok = true;
-        let mut qd_total = [0.0f32; NJ];
+        let mut qd_total = [0.0f32; N_JOINTS];
         // Work arrays, set up once per tick: `features` and the normal equations overwrite what
         // they read in every pass.
         let mut jac = [[[0.0f32; NV]; 3]; NFEAT];
@@ -235,7 +235,7 @@ impl Ik {
             for i in 0..NV {
                 a[i][i] += st.damping;
             }
-            for j in 12..NJ {
+            for j in hal::TORSO_JOINTS {
                 // Torso joints: pull to zero at the drift gain.
                 a[6 + j][6 + j] += st.torso_weight;
                 b[6 + j] -= st.torso_weight * st.feature_gain * self.q[j];
@@ -250,7 +250,7 @@ impl Ik {
                 1.0 / st.feature_gain.max(1.0)
             };
             self.integrate(model, &b, step);
-            for j in 0..NJ {
+            for j in 0..N_JOINTS {
                 qd_total[j] += if pass == 0 { b[6 + j] } else { 0.0 };
             }
         }
@@ -285,7 +285,7 @@ impl Ik {
         if n * dt > 1e-9 {
             self.turn(scale(1.0 / n, w), n * dt);
         }
-        for j in 0..NJ {
+        for j in 0..N_JOINTS {
             let [lo, hi] = model.limits[j];
             let m = self.settings.limit_margin;
             self.q[j] = crate::num::clamp_f32(self.q[j] + dt * nu[6 + j], lo + m, hi - m);
@@ -441,7 +441,7 @@ mod tests {
         let model = Model::new();
         let mut rng = Lcg(11);
         for _ in 0..50 {
-            let q: [f32; NJ] = core::array::from_fn(|_| 0.5 * rng.next());
+            let q: [f32; N_JOINTS] = core::array::from_fn(|_| 0.5 * rng.next());
             let pelvis = Pose {
                 pos: [0.1 * rng.next(), 0.1 * rng.next(), 0.9],
                 rot: axis_angle([0.0, 0.0, 1.0], rng.next()),

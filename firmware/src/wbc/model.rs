@@ -9,10 +9,14 @@ use super::math3::*;
 use crate::generated_robot as gr;
 use hal::Side;
 
-/// Actuated joints (= bodies besides the pelvis).
-pub const NJ: usize = gr::N_BODIES;
-/// Generalised velocities: 6 for the floating base + NJ.
-pub const NV: usize = 6 + NJ;
+/// Actuated joints, the HAL's count: one body besides the pelvis per joint, HAL order.
+pub use hal::N_JOINTS;
+const _: () = assert!(
+    gr::N_BODIES == N_JOINTS,
+    "the generated robot has one body per HAL joint"
+);
+/// Generalised velocities: 6 for the floating base + N_JOINTS.
+pub const NV: usize = 6 + N_JOINTS;
 
 /// A rigid pose: world ← body.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -52,26 +56,26 @@ fn base_columns(r: V3, jac: &mut Rows3) {
 /// The robot's constant tables in `f32` (built once from [`crate::generated_robot`]).
 #[derive(Debug, Clone)]
 pub struct Model {
-    parent: [Option<usize>; NJ],
-    origin: [V3; NJ],
-    origin_rot: [M3; NJ],
-    axis: [V3; NJ],
+    parent: [Option<usize>; N_JOINTS],
+    origin: [V3; N_JOINTS],
+    origin_rot: [M3; N_JOINTS],
+    axis: [V3; N_JOINTS],
     /// `Some(k)` when joint j's axis is the k-th coordinate axis and its origin has no rotation:
     /// the kinematics then turns two columns of the parent's rotation (a plane rotation) instead
     /// of two 3×3 products. `None`: the general path (Rodrigues).
-    plane_axis: [Option<u8>; NJ],
+    plane_axis: [Option<u8>; N_JOINTS],
     /// Joint limits (lower, upper) (rad).
-    pub limits: [[f32; 2]; NJ],
-    mass: [f32; NJ],
-    com: [V3; NJ],
-    inertia: [M3; NJ],
+    pub limits: [[f32; 2]; N_JOINTS],
+    mass: [f32; N_JOINTS],
+    com: [V3; N_JOINTS],
+    inertia: [M3; N_JOINTS],
     pelvis_mass: f32,
     pelvis_com: V3,
     pelvis_inertia: M3,
     /// Total mass (kg).
     pub total_mass: f32,
     /// `ancestor[j][k]`: joint j moves body k (j = k or j is an ancestor of k).
-    ancestor: [[bool; NJ]; NJ],
+    ancestor: [[bool; N_JOINTS]; N_JOINTS],
     sole_body: [usize; 2],
     sole_offset: [V3; 2],
 }
@@ -82,11 +86,11 @@ pub struct Kinematics {
     /// The pelvis pose.
     pub pelvis: Pose,
     /// Each body's pose (its joint frame).
-    pub body: [Pose; NJ],
+    pub body: [Pose; N_JOINTS],
     /// Each joint's axis in the world.
-    pub axis_w: [V3; NJ],
+    pub axis_w: [V3; N_JOINTS],
     /// Each body's COM in the world.
-    pub com_w: [V3; NJ],
+    pub com_w: [V3; N_JOINTS],
     /// Pelvis COM in the world.
     pub pelvis_com_w: V3,
     /// Whole-body COM.
@@ -124,26 +128,26 @@ impl Model {
     pub fn new() -> Model {
         let mut m = Model {
             parent: gr::BODY_PARENT,
-            origin: [ZERO; NJ],
-            origin_rot: [IDENTITY; NJ],
-            axis: [ZERO; NJ],
-            plane_axis: [None; NJ],
-            limits: [[0.0; 2]; NJ],
-            mass: [0.0; NJ],
-            com: [ZERO; NJ],
-            inertia: [IDENTITY; NJ],
+            origin: [ZERO; N_JOINTS],
+            origin_rot: [IDENTITY; N_JOINTS],
+            axis: [ZERO; N_JOINTS],
+            plane_axis: [None; N_JOINTS],
+            limits: [[0.0; 2]; N_JOINTS],
+            mass: [0.0; N_JOINTS],
+            com: [ZERO; N_JOINTS],
+            inertia: [IDENTITY; N_JOINTS],
             pelvis_mass: gr::PELVIS_MASS_KG as f32,
             pelvis_com: v3_from(&gr::PELVIS_COM_M),
             pelvis_inertia: m3_from(&gr::PELVIS_INERTIA),
             total_mass: gr::PELVIS_MASS_KG as f32,
-            ancestor: [[false; NJ]; NJ],
+            ancestor: [[false; N_JOINTS]; N_JOINTS],
             sole_body: gr::SOLE_BODY,
             sole_offset: [
                 v3_from(&gr::SOLE_OFFSET_M[0]),
                 v3_from(&gr::SOLE_OFFSET_M[1]),
             ],
         };
-        for k in 0..NJ {
+        for k in 0..N_JOINTS {
             m.origin[k] = v3_from(&gr::JOINT_ORIGIN_M[k]);
             m.origin_rot[k] = m3_from(&gr::JOINT_ORIGIN_ROT[k]);
             m.axis[k] = v3_from(&gr::JOINT_AXIS[k]);
@@ -164,11 +168,11 @@ impl Model {
             m.com[k] = v3_from(&gr::BODY_COM_M[k]);
             m.inertia[k] = m3_from(&gr::BODY_INERTIA[k]);
             m.total_mass += m.mass[k];
-            // Walk up from k (at most NJ hops: parents precede children).
+            // Walk up from k (at most N_JOINTS hops: parents precede children).
             let mut b = Some(k);
-            for _ in 0..NJ {
+            for _ in 0..N_JOINTS {
                 match b {
-                    Some(j) if j < NJ => {
+                    Some(j) if j < N_JOINTS => {
                         m.ancestor[j][k] = true;
                         b = m.parent[j];
                     }
@@ -183,7 +187,7 @@ impl Model {
     pub fn scale_masses(&mut self, factor: f32) {
         self.pelvis_mass *= factor;
         self.total_mass *= factor;
-        for k in 0..NJ {
+        for k in 0..N_JOINTS {
             self.mass[k] *= factor;
             for r in 0..3 {
                 self.inertia[k][r] = scale(factor, self.inertia[k][r]);
@@ -195,17 +199,17 @@ impl Model {
     }
 
     /// Forward kinematics with the pelvis at `pelvis` and joint angles `q`.
-    pub fn kinematics(&self, pelvis: &Pose, q: &[f32; NJ]) -> Kinematics {
+    pub fn kinematics(&self, pelvis: &Pose, q: &[f32; N_JOINTS]) -> Kinematics {
         let mut k = Kinematics {
             pelvis: *pelvis,
-            body: [Pose::default(); NJ],
-            axis_w: [ZERO; NJ],
-            com_w: [ZERO; NJ],
+            body: [Pose::default(); N_JOINTS],
+            axis_w: [ZERO; N_JOINTS],
+            com_w: [ZERO; N_JOINTS],
             pelvis_com_w: add(pelvis.pos, mv(&pelvis.rot, self.pelvis_com)),
             com: ZERO,
         };
         let mut mc = scale(self.pelvis_mass, k.pelvis_com_w);
-        for j in 0..NJ {
+        for j in 0..N_JOINTS {
             let p = match self.parent[j] {
                 Some(i) if i < j => k.body[i],
                 _ => *pelvis,
@@ -252,7 +256,7 @@ impl Model {
 
     /// Body carrying sole `side`.
     pub fn sole_body(&self, side: Side) -> usize {
-        self.sole_body[side.index()].min(NJ - 1)
+        self.sole_body[side.index()].min(N_JOINTS - 1)
     }
 
     /// Translational Jacobian (3 × NV) of the world point `p` fixed to `body` (None = pelvis).
@@ -266,8 +270,8 @@ impl Model {
     pub fn point_jacobian_into(&self, k: &Kinematics, body: Option<usize>, p: V3, jac: &mut Rows3) {
         base_columns(sub(p, k.pelvis.pos), jac);
         if let Some(b) = body {
-            for j in 0..NJ {
-                if b < NJ && self.ancestor[j][b] {
+            for j in 0..N_JOINTS {
+                if b < N_JOINTS && self.ancestor[j][b] {
                     let col = cross(k.axis_w[j], sub(p, k.body[j].pos));
                     for a in 0..3 {
                         jac[a][6 + j] = col[a];
@@ -285,8 +289,8 @@ impl Model {
             row[3 + a] = 1.0;
         }
         if let Some(b) = body {
-            for j in 0..NJ {
-                if b < NJ && self.ancestor[j][b] {
+            for j in 0..N_JOINTS {
+                if b < N_JOINTS && self.ancestor[j][b] {
                     for a in 0..3 {
                         jac[a][6 + j] = k.axis_w[j][a];
                     }
@@ -308,9 +312,9 @@ impl Model {
         let inv_m = 1.0 / self.total_mass;
         // Mass and mass-weighted COM of the subtree each joint moves, accumulated from the leaves
         // (parents precede children).
-        let mut sub_mc = [ZERO; NJ];
-        let mut sub_m = [0.0f32; NJ];
-        for b in (0..NJ).rev() {
+        let mut sub_mc = [ZERO; N_JOINTS];
+        let mut sub_m = [0.0f32; N_JOINTS];
+        for b in (0..N_JOINTS).rev() {
             sub_mc[b] = add(sub_mc[b], scale(self.mass[b], k.com_w[b]));
             sub_m[b] += self.mass[b];
             if let Some(p) = self.parent[b]
@@ -320,7 +324,7 @@ impl Model {
                 sub_m[p] += sub_m[b];
             }
         }
-        for j in 0..NJ {
+        for j in 0..N_JOINTS {
             let (mc, m) = (sub_mc[j], sub_m[j]);
             if m > 0.0 {
                 let col = cross(k.axis_w[j], sub(mc, scale(m, k.body[j].pos)));
@@ -343,15 +347,15 @@ impl Model {
         dnu: &[f32; NV],
         g: V3,
         soles: &[(V3, V3); 2],
-    ) -> ([f32; NJ], (V3, V3)) {
+    ) -> ([f32; N_JOINTS], (V3, V3)) {
         // Forward pass: angular velocity/acceleration and origin acceleration of each body.
         let w0 = [nu[3], nu[4], nu[5]];
         let dw0 = [dnu[3], dnu[4], dnu[5]];
         let a0 = [dnu[0], dnu[1], dnu[2]];
-        let mut w = [ZERO; NJ];
-        let mut dw = [ZERO; NJ];
-        let mut ao = [ZERO; NJ];
-        for j in 0..NJ {
+        let mut w = [ZERO; N_JOINTS];
+        let mut dw = [ZERO; N_JOINTS];
+        let mut ao = [ZERO; N_JOINTS];
+        for j in 0..N_JOINTS {
             let (wp, dwp, ap, op) = match self.parent[j] {
                 Some(i) if i < j => (w[i], dw[i], ao[i], k.body[i].pos),
                 _ => (w0, dw0, a0, k.pelvis.pos),
@@ -366,8 +370,8 @@ impl Model {
             );
         }
         // Backward pass: force and torque (about the body origin) each body passes to its parent.
-        let mut f = [ZERO; NJ];
-        let mut n = [ZERO; NJ];
+        let mut f = [ZERO; N_JOINTS];
+        let mut n = [ZERO; N_JOINTS];
         let body_wrench = |m: f32, c: V3, o: V3, ao: V3, w: V3, dw: V3, i_local: &M3, rot: &M3| {
             let r = sub(c, o);
             let ac = add(ao, add(cross(dw, r), cross(w, cross(w, r))));
@@ -376,7 +380,7 @@ impl Model {
             let ni = add(add(mv(&iw, dw), cross(w, mv(&iw, w))), cross(r, fi));
             (fi, ni)
         };
-        for j in 0..NJ {
+        for j in 0..N_JOINTS {
             let (fi, ni) = body_wrench(
                 self.mass[j],
                 k.com_w[j],
@@ -396,7 +400,7 @@ impl Model {
             f[b] = sub(f[b], *fe);
             n[b] = sub(n[b], add(*te, cross(sub(p, k.body[b].pos), *fe)));
         }
-        let mut tau = [0.0; NJ];
+        let mut tau = [0.0; N_JOINTS];
         let (f0, n0) = body_wrench(
             self.pelvis_mass,
             k.pelvis_com_w,
@@ -408,14 +412,14 @@ impl Model {
             &k.pelvis.rot,
         );
         let (mut fb, mut nb) = (f0, n0);
-        for j in (0..NJ).rev() {
+        for j in (0..N_JOINTS).rev() {
             tau[j] = dot(k.axis_w[j], n[j]);
             let (op, np) = match self.parent[j] {
                 Some(i) if i < j => (k.body[i].pos, i),
-                _ => (k.pelvis.pos, NJ),
+                _ => (k.pelvis.pos, N_JOINTS),
             };
             let moment = add(n[j], cross(sub(k.body[j].pos, op), f[j]));
-            if np < NJ {
+            if np < N_JOINTS {
                 f[np] = add(f[np], f[j]);
                 n[np] = add(n[np], moment);
             } else {
@@ -454,7 +458,7 @@ mod tests {
         );
         let close = |a: V3, b: V3| norm(sub(a, b)) < 1e-5;
         assert!(close(moved.com, direct.com));
-        for j in 0..NJ {
+        for j in 0..N_JOINTS {
             assert!(close(moved.body[j].pos, direct.body[j].pos));
             assert!(close(moved.com_w[j], direct.com_w[j]));
             assert!(close(moved.axis_w[j], direct.axis_w[j]));
@@ -471,17 +475,18 @@ mod tests {
         let fast = Model::new();
         assert!(fast.plane_axis.iter().all(|a| a.is_some()));
         let mut general = fast.clone();
-        general.plane_axis = [None; NJ];
+        general.plane_axis = [None; N_JOINTS];
         let base = Pose {
             pos: [0.1, -0.2, 0.9],
             rot: mm(&rot_z(0.4), &axis_angle([1.0, 0.0, 0.0], 0.15)),
         };
         for t in 0..20 {
-            let q: [f32; NJ] = core::array::from_fn(|j| 0.3 * libm::sinf(0.7 * (j + 3 * t) as f32));
+            let q: [f32; N_JOINTS] =
+                core::array::from_fn(|j| 0.3 * libm::sinf(0.7 * (j + 3 * t) as f32));
             let (a, b) = (fast.kinematics(&base, &q), general.kinematics(&base, &q));
             let close = |x: V3, y: V3| norm(sub(x, y)) < 2e-6;
             assert!(close(a.com, b.com));
-            for j in 0..NJ {
+            for j in 0..N_JOINTS {
                 assert!(close(a.body[j].pos, b.body[j].pos) && close(a.axis_w[j], b.axis_w[j]));
                 for r in 0..3 {
                     assert!(close(a.body[j].rot[r], b.body[j].rot[r]), "joint {j}");
@@ -495,7 +500,7 @@ mod tests {
     #[test]
     fn point_and_com_jacobians_match_finite_differences() {
         let m = Model::new();
-        let q0: [f32; NJ] = core::array::from_fn(|j| 0.05 * j as f32 - 0.3);
+        let q0: [f32; N_JOINTS] = core::array::from_fn(|j| 0.05 * j as f32 - 0.3);
         let rot0 = mm(&rot_z(0.4), &axis_angle([1.0, 0.0, 0.0], 0.15));
         let base = Pose {
             pos: [0.1, -0.2, 0.9],
