@@ -262,16 +262,6 @@ pub fn decode_request(kind: u8, payload: &[u8]) -> Result<Request, LinkError> {
     Ok(req)
 }
 
-fn phase_code(p: StepPhase) -> u8 {
-    match p {
-        StepPhase::Stand => 0,
-        StepPhase::Shift => 1,
-        StepPhase::Lift => 2,
-        StepPhase::Swing => 3,
-        StepPhase::Touch => 4,
-    }
-}
-
 fn phase_from(c: u8) -> Result<StepPhase, LinkError> {
     Ok(match c {
         0 => StepPhase::Stand,
@@ -297,7 +287,7 @@ pub fn encode_tick_report(t: &TickReport, buf: &mut [u8; MAX_PAYLOAD]) -> Option
     let mut w = Writer::new(buf);
     let tm = &t.telemetry;
     w.u32(t.instructions).u8(t.planned as u8).u8(t.mode);
-    w.u8(phase_code(tm.phase)).f32s(&tm.com).f32s(&tm.com_vel);
+    w.u8(tm.phase.number()).f32s(&tm.com).f32s(&tm.com_vel);
     for k in &tm.kalman {
         w.f32s(k);
     }

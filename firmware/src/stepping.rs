@@ -275,6 +275,19 @@ pub enum StepPhase {
     Touch,
 }
 
+impl StepPhase {
+    /// The phase's number in Fig. 6's order (0-4): its code on the PIL link and in the run logs.
+    pub const fn number(self) -> u8 {
+        match self {
+            StepPhase::Stand => 0,
+            StepPhase::Shift => 1,
+            StepPhase::Lift => 2,
+            StepPhase::Swing => 3,
+            StepPhase::Touch => 4,
+        }
+    }
+}
+
 /// Timing of the state machine.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepTiming {

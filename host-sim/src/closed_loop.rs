@@ -163,6 +163,11 @@ impl Brain for Offboard<'_> {
 /// controller's positions.
 type Column = (&'static str, &'static str, fn(&Sample, [f64; 2]) -> f64);
 
+/// Axis `a` of a position in the controller's frame, in the world (`off`: that frame's origin).
+fn world(p: &[f32], a: usize, off: [f64; 2]) -> f64 {
+    f64::from(p[a]) + off[a]
+}
+
 /// The run log's columns before the joint angles (`q_<joint>`, rad, HAL order).
 const COLUMNS: [Column; 53] = [
     ("time", "s", |s, _| s.t),
@@ -181,20 +186,18 @@ const COLUMNS: [Column; 53] = [
     ("push_x", "N", |s, _| s.push_force[0]),
     ("push_y", "N", |s, _| s.push_force[1]),
     ("push_z", "N", |s, _| s.push_force[2]),
-    ("phase", "0-4", |s, _| {
-        f64::from(phase_number(s.telemetry.phase))
-    }),
+    ("phase", "0-4", |s, _| f64::from(s.telemetry.phase.number())),
     ("com_ref_x", "m", |s, off| {
-        f64::from(s.telemetry.com_ref[0]) + off[0]
+        world(&s.telemetry.com_ref, 0, off)
     }),
     ("com_ref_y", "m", |s, off| {
-        f64::from(s.telemetry.com_ref[1]) + off[1]
+        world(&s.telemetry.com_ref, 1, off)
     }),
     ("cop_des_x", "m", |s, off| {
-        f64::from(s.telemetry.cop_desired[0]) + off[0]
+        world(&s.telemetry.cop_desired, 0, off)
     }),
     ("cop_des_y", "m", |s, off| {
-        f64::from(s.telemetry.cop_desired[1]) + off[1]
+        world(&s.telemetry.cop_desired, 1, off)
     }),
     ("com_est_x", "m", |s, off| {
         f64::from(s.telemetry.kalman[0][0]) + off[0]
@@ -215,35 +218,27 @@ const COLUMNS: [Column; 53] = [
         f64::from(s.telemetry.kalman[1][3])
     }),
     ("cop_meas_x", "m", |s, off| {
-        f64::from(s.telemetry.cop_measured[0]) + off[0]
+        world(&s.telemetry.cop_measured, 0, off)
     }),
     ("cop_meas_y", "m", |s, off| {
-        f64::from(s.telemetry.cop_measured[1]) + off[1]
+        world(&s.telemetry.cop_measured, 1, off)
     }),
     ("capture_x", "m", |s, off| {
-        f64::from(s.telemetry.capture_point[0]) + off[0]
+        world(&s.telemetry.capture_point, 0, off)
     }),
     ("capture_y", "m", |s, off| {
-        f64::from(s.telemetry.capture_point[1]) + off[1]
+        world(&s.telemetry.capture_point, 1, off)
     }),
     ("footstep_x", "m", |s, off| {
-        f64::from(s.telemetry.footstep[0]) + off[0]
+        world(&s.telemetry.footstep, 0, off)
     }),
     ("footstep_y", "m", |s, off| {
-        f64::from(s.telemetry.footstep[1]) + off[1]
+        world(&s.telemetry.footstep, 1, off)
     }),
-    ("left_x", "m", |s, off| {
-        f64::from(s.telemetry.feet[0][0]) + off[0]
-    }),
-    ("left_y", "m", |s, off| {
-        f64::from(s.telemetry.feet[0][1]) + off[1]
-    }),
-    ("right_x", "m", |s, off| {
-        f64::from(s.telemetry.feet[1][0]) + off[0]
-    }),
-    ("right_y", "m", |s, off| {
-        f64::from(s.telemetry.feet[1][1]) + off[1]
-    }),
+    ("left_x", "m", |s, off| world(&s.telemetry.feet[0], 0, off)),
+    ("left_y", "m", |s, off| world(&s.telemetry.feet[0], 1, off)),
+    ("right_x", "m", |s, off| world(&s.telemetry.feet[1], 0, off)),
+    ("right_y", "m", |s, off| world(&s.telemetry.feet[1], 1, off)),
     ("plans", "1", |s, _| f64::from(s.telemetry.plans)),
     ("safe", "1", |s, _| f64::from(u8::from(s.telemetry.safe))),
     ("foot_left_x", "m", |s, _| s.feet[0][0]),
@@ -261,17 +256,6 @@ const COLUMNS: [Column; 53] = [
     ("pelvis_pitch", "rad", |s, _| s.pelvis_tilt[0]),
     ("pelvis_roll", "rad", |s, _| s.pelvis_tilt[1]),
 ];
-
-/// The phase as `run.csv` and `run.mcap` number it (0-4, Fig. 6's order).
-pub fn phase_number(p: StepPhase) -> u8 {
-    match p {
-        StepPhase::Stand => 0,
-        StepPhase::Shift => 1,
-        StepPhase::Lift => 2,
-        StepPhase::Swing => 3,
-        StepPhase::Touch => 4,
-    }
-}
 
 /// The closed loop.
 #[derive(Debug)]

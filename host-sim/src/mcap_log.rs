@@ -291,7 +291,7 @@ pub fn write(cl: &ClosedLoop, path: &Path) -> Result<(), String> {
             &mut w,
             4,
             s.t,
-            &json!({"phase": format!("{:?}", tm.phase), "phase_index": crate::closed_loop::phase_number(tm.phase),
+            &json!({"phase": format!("{:?}", tm.phase), "phase_index": tm.phase.number(),
                 "plans": tm.plans, "steps": tm.steps, "safe": tm.safe,
                 "plan_optimal": tm.plan_optimal}),
         )?;
