@@ -13,7 +13,7 @@ SENSOR, LOADS, PLAN_BENCH, STATS = 0x01, 0x02, 0x03, 0x04
 
 
 def crc16(data: bytes, crc: int = 0xFFFF) -> int:
-    """CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF), as hal::link::crc16."""
+    """CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF), as firmware::link::crc16."""
     for byte in data:
         crc ^= byte << 8
         for _ in range(8):

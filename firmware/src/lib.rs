@@ -26,6 +26,8 @@
 //! * [`servo`]: the hydraulic torque loop, its 5 kHz part in fixed point (Sec. IV-F).
 //! * [`controller`]: all of it behind the `hal` traits: [`controller::Controller::balance_tick`]
 //!   at 400 Hz and [`controller::Controller::servo_tick`] at 5 kHz.
+//! * [`link`] and [`pil`]: the framed serial link (sync, CRC, sequence numbers, payload fields)
+//!   and the controller served over it, processor-in-the-loop; `host-sim` is the other end.
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
@@ -38,6 +40,7 @@ pub mod controller;
 pub mod estimation;
 pub mod generated;
 pub mod generated_robot;
+pub mod link;
 pub mod mpc;
 pub mod num;
 pub mod pil;

@@ -1,4 +1,4 @@
-//! Processor-in-the-loop: the controller served over the framed serial link of [`hal::link`].
+//! Processor-in-the-loop: the controller served over the framed serial link of [`crate::link`].
 //!
 //! The host (`host-sim pil`) owns the plant and the clock; the MCU owns the controller. Every
 //! request is one tick's HAL traffic and every reply the controller's answer, so the controller
@@ -18,14 +18,14 @@
 //! image provides (SysTick under QEMU's `-icount`); on the host it may read zero.
 
 use crate::controller::{Controller, Mode, N_STAGES, NoClock, Telemetry, TickClock};
+use crate::link::{
+    self, Decoder, LinkError, MAX_FRAME, MAX_PAYLOAD, Reader, SeqCheck, SeqVerdict, Writer,
+};
 use crate::mpc::planner::{Lookahead, N_CON, N_CON2, N_VAR, N_VAR2};
 use crate::mpc::qp::DualActiveSet;
 use crate::mpc::{AxisState, LipmState, PlanRequest, PlannerFloat, StepMode, StepPlanner};
 use crate::num::Real;
 use crate::stepping::StepPhase;
-use hal::link::{
-    self, Decoder, LinkError, MAX_FRAME, MAX_PAYLOAD, Reader, SeqCheck, SeqVerdict, Writer,
-};
 use hal::sensors::{LoadFrame, LoadSource, SensorFrame, SensorSource};
 use hal::valves::{ValveCommand, ValveSink};
 use hal::{ErrorKind, ErrorType, Side};

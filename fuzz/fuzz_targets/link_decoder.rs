@@ -2,7 +2,7 @@
 //! bounds and its checksum, and encodes back to the bytes it came from.
 #![no_main]
 
-use hal::link::{Decoder, MAX_FRAME, MAX_PAYLOAD, encode};
+use firmware::link::{Decoder, MAX_FRAME, MAX_PAYLOAD, encode};
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

@@ -7,7 +7,7 @@
 use firmware::controller::Controller;
 use firmware::pil::{Bench, NoStopwatch, Server};
 use fuzz::Bytes;
-use hal::link::{Decoder, MAX_FRAME, encode};
+use firmware::link::{Decoder, MAX_FRAME, encode};
 use libfuzzer_sys::fuzz_target;
 
 fn check_reply(reply: &[u8]) {

@@ -8,7 +8,8 @@
 //! panic. Frame types are fixed size, sized by the consts below; nothing here allocates.
 //!
 //! Implementations: `host-sim` (the simulated plant) implements these traits on the host; an MCU
-//! image implements them over its peripherals or a serial link.
+//! image implements them over its peripherals or a serial link (whose framing and payload
+//! encoding are `firmware::link`, not part of this contract).
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
@@ -23,7 +24,6 @@
 )]
 
 pub mod clock;
-pub mod link;
 pub mod sensors;
 pub mod valves;
 

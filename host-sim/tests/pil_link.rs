@@ -68,10 +68,10 @@ fn loopback_link_reproduces_the_in_process_loop_and_rejects_injected_faults() {
 #[test]
 fn a_repeated_request_is_answered_from_the_cache_without_running_the_tick_again() {
     let mut lb = Loopback::new(Tuning::default());
-    let mut out = [0u8; hal::link::MAX_FRAME];
-    let mut payload = [0u8; hal::link::MAX_PAYLOAD];
+    let mut out = [0u8; firmware::link::MAX_FRAME];
+    let mut payload = [0u8; firmware::link::MAX_PAYLOAD];
     let n = pil::encode_request(&Request::Stats, &mut payload).unwrap();
-    let f = hal::link::encode(kind::STATS, 40, &payload[..n], &mut out).unwrap();
+    let f = firmware::link::encode(kind::STATS, 40, &payload[..n], &mut out).unwrap();
     use std::io::{Read, Write};
     let read_all = |lb: &mut Loopback| {
         let mut buf = [0u8; 4096];
@@ -84,22 +84,22 @@ fn a_repeated_request_is_answered_from_the_cache_without_running_the_tick_again(
     let again = read_all(&mut lb);
     assert_eq!(first, again, "the cached reply, byte for byte");
     // A frame two ahead is out of order: a NAK naming the expected number 41.
-    let f2 = hal::link::encode(kind::STATS, 42, &payload[..n], &mut out).unwrap();
+    let f2 = firmware::link::encode(kind::STATS, 42, &payload[..n], &mut out).unwrap();
     lb.write_all(&out[..f2]).unwrap();
     let nak = read_all(&mut lb);
     assert_eq!(nak[2], kind::NAK);
     assert_eq!(u16::from_le_bytes([nak[3], nak[4]]), 41);
-    assert_eq!(nak[7], hal::link::LinkError::OutOfOrder.code());
+    assert_eq!(nak[7], firmware::link::LinkError::OutOfOrder.code());
     // An unknown kind is rejected, not served.
-    let f3 = hal::link::encode(0x55, 41, &[], &mut out).unwrap();
+    let f3 = firmware::link::encode(0x55, 41, &[], &mut out).unwrap();
     lb.write_all(&out[..f3]).unwrap();
     let nak = read_all(&mut lb);
     assert_eq!(
         (nak[2], nak[7]),
-        (kind::NAK, hal::link::LinkError::Kind.code())
+        (kind::NAK, firmware::link::LinkError::Kind.code())
     );
     // The next request in order is served: one repeat and two rejections so far.
-    let f4 = hal::link::encode(kind::STATS, 41, &payload[..n], &mut out).unwrap();
+    let f4 = firmware::link::encode(kind::STATS, 41, &payload[..n], &mut out).unwrap();
     lb.write_all(&out[..f4]).unwrap();
     let reply = read_all(&mut lb);
     assert_eq!(reply[2], kind::STATS_REPLY);

@@ -3,11 +3,11 @@
 //! never accepting a corrupted frame, and the planner never handing out a plan with a
 //! non-finite number in it.
 
+use firmware::link::{Decoder, HEADER_LEN, MAX_FRAME, encode};
 use firmware::mpc::PlanRequest;
 use firmware::mpc::planner::{AxisState, LipmState, StepMode, StepPlanner, StepPlanner2};
 use firmware::mpc::qp::{DualActiveSet, Problem, Settings, Status, inverse_cholesky};
 use hal::Side;
-use hal::link::{Decoder, HEADER_LEN, MAX_FRAME, encode};
 use proptest::prelude::*;
 
 const N: usize = 6;

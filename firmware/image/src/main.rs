@@ -81,7 +81,7 @@ fn serve(
     server: &mut Server,
     clock: &mut Clock,
 ) -> ! {
-    let mut buf = [0u8; hal::link::MAX_FRAME];
+    let mut buf = [0u8; firmware::link::MAX_FRAME];
     loop {
         let n = link.read_some(&mut buf).min(buf.len());
         for &b in &buf[..n] {

@@ -5,8 +5,8 @@
 use crate::closed_loop::Brain;
 use crate::sim_hal::SimHal;
 use firmware::controller::Telemetry;
+use firmware::link::{self, Decoder, HEADER_LEN, LinkError, MAX_FRAME, MAX_PAYLOAD};
 use firmware::pil::{self, Request, Stats, kind};
-use hal::link::{self, Decoder, HEADER_LEN, LinkError, MAX_FRAME, MAX_PAYLOAD};
 use hal::sensors::{LoadFrame, LoadSource, SensorFrame, SensorSource};
 use hal::valves::ValveSink;
 use std::io::{Read, Write};

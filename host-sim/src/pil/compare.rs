@@ -3,8 +3,8 @@
 
 use crate::closed_loop::Sample;
 use firmware::controller::Telemetry;
+use firmware::link::MAX_PAYLOAD;
 use firmware::pil::{self, TickReport};
-use hal::link::MAX_PAYLOAD;
 
 /// How far two runs of the same scenario are apart.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

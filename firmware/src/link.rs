@@ -15,12 +15,14 @@
 //! [`Writer`] and [`Reader`] put and take the primitive fields of a payload with bounds checks
 //! (a short payload is an error, not a panic); [`put_sensor_frame`] / [`take_sensor_frame`] and
 //! friends encode the HAL's frame types.
+// Bytes off the wire are indexed only through checked accessors (as in `hal`, where this began).
+#![cfg_attr(not(test), deny(clippy::indexing_slicing))]
 
-use crate::ErrorKind;
-use crate::clock::Instant;
-use crate::sensors::{ImuSample, LoadFrame, SensorFrame, Wrench};
-use crate::valves::ValveCommand;
-use crate::{N_FEET, N_JOINTS};
+use hal::ErrorKind;
+use hal::clock::Instant;
+use hal::sensors::{ImuSample, LoadFrame, SensorFrame, Wrench};
+use hal::valves::ValveCommand;
+use hal::{N_FEET, N_JOINTS};
 
 /// First sync byte.
 pub const SYNC0: u8 = 0xA5;
@@ -455,7 +457,8 @@ pub const fn status_code(r: Result<(), ErrorKind>) -> u8 {
         Err(ErrorKind::Corrupt) => 3,
         Err(ErrorKind::OutOfRange) => 4,
         Err(ErrorKind::Disconnected) => 5,
-        Err(ErrorKind::Other) => 6,
+        // `Other`, and any kind a later `hal` adds (the enum is non-exhaustive).
+        Err(_) => 6,
     }
 }
 
