@@ -13,8 +13,9 @@
 //! one per frame, a repeat of the last number is a retransmission, anything else is out of order.
 //!
 //! [`Writer`] and [`Reader`] put and take the primitive fields of a payload with bounds checks
-//! (a short payload is an error, not a panic); [`put_sensor_frame`] / [`take_sensor_frame`] and
-//! friends encode the HAL's frame types.
+//! (a short payload is an error, not a panic). Every message has one declaration of its layout,
+//! a [`Wire`] impl (for a struct, the crate's `wire_struct!`: its fields in order), from which both its
+//! encoder and its decoder come; the HAL's frame types are declared here.
 // Bytes off the wire are indexed only through checked accessors (as in `hal`, where this began).
 #![cfg_attr(not(test), deny(clippy::indexing_slicing))]
 
@@ -475,80 +476,185 @@ pub const fn status_from_code(c: u8) -> Result<(), ErrorKind> {
     }
 }
 
+/// A value with one wire layout: [`Wire::put`] and [`Wire::take`] come from one declaration
+/// (the impls below for the primitives, and `wire_struct!` for a struct: its fields in order),
+/// so the encoder and the decoder of a message cannot disagree.
+pub trait Wire: Sized {
+    /// Appends the value.
+    fn put(&self, w: &mut Writer<'_>);
+    /// Takes the value (a short payload is [`LinkError::Payload`]).
+    fn take(r: &mut Reader<'_>) -> Result<Self, LinkError>;
+}
+
+macro_rules! wire_primitive {
+    ($($t:ty),*) => {$(
+        impl Wire for $t {
+            fn put(&self, w: &mut Writer<'_>) {
+                w.bytes(&self.to_le_bytes());
+            }
+            fn take(r: &mut Reader<'_>) -> Result<Self, LinkError> {
+                const N: usize = core::mem::size_of::<$t>();
+                let mut b = [0u8; N];
+                b.copy_from_slice(r.bytes(N)?);
+                Ok(<$t>::from_le_bytes(b))
+            }
+        }
+    )*};
+}
+// Little-endian; floats by their bit pattern (`to_le_bytes`), so NaN survives.
+wire_primitive!(u8, u16, i16, u32, i32, u64, f32, f64);
+
+/// One byte, 0 or 1; any other byte reads as true.
+impl Wire for bool {
+    fn put(&self, w: &mut Writer<'_>) {
+        w.u8(*self as u8);
+    }
+    fn take(r: &mut Reader<'_>) -> Result<Self, LinkError> {
+        Ok(r.u8()? != 0)
+    }
+}
+
+/// The elements in order.
+impl<T: Wire + Copy + Default, const N: usize> Wire for [T; N] {
+    fn put(&self, w: &mut Writer<'_>) {
+        for v in self {
+            v.put(w);
+        }
+    }
+    fn take(r: &mut Reader<'_>) -> Result<Self, LinkError> {
+        let mut out = [T::default(); N];
+        for v in &mut out {
+            *v = T::take(r)?;
+        }
+        Ok(out)
+    }
+}
+
+/// A HAL read result: its [`status_code`], then the value (the default one after an error, so
+/// the payload has one length).
+impl<T: Wire + Default> Wire for Result<T, ErrorKind> {
+    fn put(&self, w: &mut Writer<'_>) {
+        w.u8(status_code(self.as_ref().map(|_| ()).map_err(|e| *e)));
+        match self {
+            Ok(v) => v.put(w),
+            Err(_) => T::default().put(w),
+        }
+    }
+    fn take(r: &mut Reader<'_>) -> Result<Self, LinkError> {
+        let status = status_from_code(r.u8()?);
+        let v = T::take(r)?;
+        Ok(status.map(|()| v))
+    }
+}
+
+/// A flag byte (as `bool`), then the value (the default one for `None`).
+impl<T: Wire + Default> Wire for Option<T> {
+    fn put(&self, w: &mut Writer<'_>) {
+        self.is_some().put(w);
+        match self {
+            Some(v) => v.put(w),
+            None => T::default().put(w),
+        }
+    }
+    fn take(r: &mut Reader<'_>) -> Result<Self, LinkError> {
+        let some = bool::take(r)?;
+        let v = T::take(r)?;
+        Ok(some.then_some(v))
+    }
+}
+
+/// Nothing: an empty payload.
+impl Wire for () {
+    fn put(&self, _: &mut Writer<'_>) {}
+    fn take(_: &mut Reader<'_>) -> Result<Self, LinkError> {
+        Ok(())
+    }
+}
+
+macro_rules! wire_tuple {
+    ($($name:ident),+) => {
+        /// The elements in order.
+        impl<$($name: Wire),+> Wire for ($($name,)+) {
+            #[allow(non_snake_case)]
+            fn put(&self, w: &mut Writer<'_>) {
+                let ($($name,)+) = self;
+                $( $name.put(w); )+
+            }
+            fn take(r: &mut Reader<'_>) -> Result<Self, LinkError> {
+                Ok(($( $name::take(r)?, )+))
+            }
+        }
+    };
+}
+wire_tuple!(A, B);
+wire_tuple!(A, B, C);
+
+/// [`Wire`] for a struct, its fields in the order listed: every field (a missing one does not
+/// compile), or with a trailing `..` the listed ones and the rest from `Default` (not on the
+/// wire).
+macro_rules! wire_struct {
+    ($t:ty { $($f:ident),+ $(,)? }) => {
+        impl $crate::link::Wire for $t {
+            fn put(&self, w: &mut $crate::link::Writer<'_>) {
+                $( $crate::link::Wire::put(&self.$f, w); )+
+            }
+            fn take(
+                r: &mut $crate::link::Reader<'_>,
+            ) -> Result<Self, $crate::link::LinkError> {
+                Ok(Self { $( $f: $crate::link::Wire::take(r)?, )+ })
+            }
+        }
+    };
+    ($t:ty { $($f:ident),+ , .. }) => {
+        impl $crate::link::Wire for $t {
+            fn put(&self, w: &mut $crate::link::Writer<'_>) {
+                $( $crate::link::Wire::put(&self.$f, w); )+
+            }
+            fn take(
+                r: &mut $crate::link::Reader<'_>,
+            ) -> Result<Self, $crate::link::LinkError> {
+                Ok(Self { $( $f: $crate::link::Wire::take(r)?, )+ ..Default::default() })
+            }
+        }
+    };
+}
+pub(crate) use wire_struct;
+
+wire_struct!(Instant { ticks });
+wire_struct!(ImuSample {
+    orientation_wxyz,
+    angular_rate_rps,
+    accel_mps2
+});
+wire_struct!(Wrench { force_n, torque_nm });
+wire_struct!(SensorFrame {
+    seq,
+    stamp,
+    joint_position_rad,
+    joint_load_n,
+    imu,
+    feet
+});
+wire_struct!(LoadFrame { seq, load_counts });
+// The command's sequence number is the writer's own counter on each side, not sent.
+wire_struct!(ValveCommand { valve_counts, .. });
+
 /// Encoded size of a [`SensorFrame`].
 pub const SENSOR_FRAME_LEN: usize = 4 + 8 + 4 * (2 * N_JOINTS + 10 + 6 * N_FEET);
 
-/// Appends a sensor frame.
-pub fn put_sensor_frame(w: &mut Writer<'_>, f: &SensorFrame) {
-    w.u32(f.seq)
-        .u64(f.stamp.ticks)
-        .f32s(&f.joint_position_rad)
-        .f32s(&f.joint_load_n)
-        .f32s(&f.imu.orientation_wxyz)
-        .f32s(&f.imu.angular_rate_rps)
-        .f32s(&f.imu.accel_mps2);
-    for foot in &f.feet {
-        w.f32s(&foot.force_n).f32s(&foot.torque_nm);
-    }
+/// `v` as a whole payload in `buf`; its length, or `None` if it does not fit.
+pub fn encode_payload<T: Wire>(v: &T, buf: &mut [u8; MAX_PAYLOAD]) -> Option<usize> {
+    let mut w = Writer::new(buf);
+    v.put(&mut w);
+    w.finish()
 }
 
-/// Takes a sensor frame.
-pub fn take_sensor_frame(r: &mut Reader<'_>) -> Result<SensorFrame, LinkError> {
-    let mut f = SensorFrame {
-        seq: r.u32()?,
-        stamp: Instant { ticks: r.u64()? },
-        ..SensorFrame::default()
-    };
-    r.f32s(&mut f.joint_position_rad)?;
-    r.f32s(&mut f.joint_load_n)?;
-    let mut imu = ImuSample::default();
-    r.f32s(&mut imu.orientation_wxyz)?;
-    r.f32s(&mut imu.angular_rate_rps)?;
-    r.f32s(&mut imu.accel_mps2)?;
-    f.imu = imu;
-    for foot in f.feet.iter_mut() {
-        let mut wr = Wrench::default();
-        r.f32s(&mut wr.force_n)?;
-        r.f32s(&mut wr.torque_nm)?;
-        *foot = wr;
-    }
-    Ok(f)
-}
-
-/// Appends a load frame.
-pub fn put_load_frame(w: &mut Writer<'_>, f: &LoadFrame) {
-    w.u32(f.seq);
-    for c in &f.load_counts {
-        w.i32(*c);
-    }
-}
-
-/// Takes a load frame.
-pub fn take_load_frame(r: &mut Reader<'_>) -> Result<LoadFrame, LinkError> {
-    let mut f = LoadFrame {
-        seq: r.u32()?,
-        ..LoadFrame::default()
-    };
-    for c in f.load_counts.iter_mut() {
-        *c = r.i32()?;
-    }
-    Ok(f)
-}
-
-/// Appends a valve command.
-pub fn put_valve_command(w: &mut Writer<'_>, c: &ValveCommand) {
-    for v in &c.valve_counts {
-        w.u16(*v as u16);
-    }
-}
-
-/// Takes a valve command.
-pub fn take_valve_command(r: &mut Reader<'_>) -> Result<ValveCommand, LinkError> {
-    let mut c = ValveCommand::default();
-    for v in c.valve_counts.iter_mut() {
-        *v = r.u16()? as i16;
-    }
-    Ok(c)
+/// A whole payload as one `T` (bytes left over are [`LinkError::Payload`]).
+pub fn decode_payload<T: Wire>(payload: &[u8]) -> Result<T, LinkError> {
+    let mut r = Reader::new(payload);
+    let v = T::take(&mut r)?;
+    r.end()?;
+    Ok(v)
 }
 
 #[cfg(test)]
@@ -685,23 +791,23 @@ mod tests {
         f.feet[1].torque_nm = [4.0, -5.0, 6.0];
         let mut buf = [0u8; MAX_PAYLOAD];
         let mut w = Writer::new(&mut buf);
-        put_sensor_frame(&mut w, &f);
+        f.put(&mut w);
         let n = w.finish().unwrap();
         assert_eq!(n, SENSOR_FRAME_LEN);
         let mut r = Reader::new(&buf[..n]);
-        let g = take_sensor_frame(&mut r).unwrap();
+        let g = SensorFrame::take(&mut r).unwrap();
         r.end().unwrap();
         assert!(g.joint_load_n[3].is_nan());
         let bits = |f: &SensorFrame| {
             let mut b = [0u8; MAX_PAYLOAD];
             let mut w = Writer::new(&mut b);
-            put_sensor_frame(&mut w, f);
+            f.put(&mut w);
             b
         };
         assert_eq!(bits(&f), bits(&g));
         // A short payload is an error.
         let mut r = Reader::new(&buf[..n - 1]);
-        assert_eq!(take_sensor_frame(&mut r), Err(LinkError::Payload));
+        assert_eq!(SensorFrame::take(&mut r), Err(LinkError::Payload));
 
         let mut l = LoadFrame {
             seq: 5,
@@ -709,17 +815,17 @@ mod tests {
         };
         l.load_counts[14] = -123_456;
         let mut w = Writer::new(&mut buf);
-        put_load_frame(&mut w, &l);
+        l.put(&mut w);
         let n = w.finish().unwrap();
-        assert_eq!(take_load_frame(&mut Reader::new(&buf[..n])).unwrap(), l);
+        assert_eq!(LoadFrame::take(&mut Reader::new(&buf[..n])).unwrap(), l);
 
         let mut c = ValveCommand::default();
         c.valve_counts[0] = -32000;
         c.valve_counts[14] = 32000;
         let mut w = Writer::new(&mut buf);
-        put_valve_command(&mut w, &c);
+        c.put(&mut w);
         let n = w.finish().unwrap();
-        assert_eq!(take_valve_command(&mut Reader::new(&buf[..n])).unwrap(), c);
+        assert_eq!(ValveCommand::take(&mut Reader::new(&buf[..n])).unwrap(), c);
     }
 
     #[test]

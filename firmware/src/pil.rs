@@ -19,7 +19,8 @@
 
 use crate::controller::{Controller, Mode, N_STAGES, NoClock, Telemetry, TickClock};
 use crate::link::{
-    self, Decoder, LinkError, MAX_FRAME, MAX_PAYLOAD, Reader, SeqCheck, SeqVerdict, Writer,
+    self, Decoder, LinkError, MAX_FRAME, MAX_PAYLOAD, Reader, SeqCheck, SeqVerdict, Wire, Writer,
+    wire_struct,
 };
 use crate::mpc::planner::{Lookahead, N_CON, N_CON2, N_VAR, N_VAR2};
 use crate::mpc::qp::DualActiveSet;
@@ -140,44 +141,129 @@ pub struct PlanReport {
     pub objective: [f64; 2],
 }
 
-fn put_status<T>(w: &mut Writer<'_>, r: &Result<T, ErrorKind>) {
-    w.u8(link::status_code(r.as_ref().map(|_| ()).map_err(|e| *e)));
+// Each message's layout, declared once: both the encoder and the decoder come from these.
+wire_struct!(Stats {
+    rejected,
+    repeats,
+    balance_ticks,
+    servo_ticks,
+    worst_balance,
+    worst_servo,
+    stack_high_water
+});
+wire_struct!(PlanReport {
+    plan_instructions,
+    qp_instructions,
+    iterations,
+    optimal,
+    footstep_m,
+    second_footstep_m,
+    objective
+});
+wire_struct!(Telemetry {
+    phase,
+    com,
+    com_vel,
+    kalman,
+    cop_measured,
+    cop_desired,
+    capture_point,
+    com_ref,
+    footstep,
+    feet,
+    plans,
+    plan_optimal,
+    steps,
+    bad_ticks,
+    safe,
+    contact_ok,
+    ik_ok
+});
+wire_struct!(TickReport {
+    instructions,
+    planned,
+    mode,
+    telemetry,
+    stages
+});
+wire_struct!(AxisState<f64> {
+    com_m,
+    com_vel_mps,
+    cop_m,
+    force_n
+});
+wire_struct!(LipmState<f64> { x, y });
+wire_struct!(PlanRequest<f64> {
+    state,
+    left_foot_m,
+    right_foot_m,
+    swing,
+    step_ref_m,
+    mode,
+    elapsed_s
+});
+
+/// [`StepPhase::number`]; an unknown number is [`LinkError::Payload`].
+impl Wire for StepPhase {
+    fn put(&self, w: &mut Writer<'_>) {
+        w.u8(self.number());
+    }
+    fn take(r: &mut Reader<'_>) -> Result<Self, LinkError> {
+        Ok(match r.u8()? {
+            0 => StepPhase::Stand,
+            1 => StepPhase::Shift,
+            2 => StepPhase::Lift,
+            3 => StepPhase::Swing,
+            4 => StepPhase::Touch,
+            _ => return Err(LinkError::Payload),
+        })
+    }
+}
+
+/// 0 left, 1 (or any other byte) right.
+impl Wire for Side {
+    fn put(&self, w: &mut Writer<'_>) {
+        w.u8(matches!(self, Side::Right) as u8);
+    }
+    fn take(r: &mut Reader<'_>) -> Result<Self, LinkError> {
+        Ok(if r.u8()? != 0 {
+            Side::Right
+        } else {
+            Side::Left
+        })
+    }
+}
+
+/// 0 no step, 1 step, 2 (or any other byte) landed.
+impl Wire for StepMode {
+    fn put(&self, w: &mut Writer<'_>) {
+        w.u8(match self {
+            StepMode::NoStep => 0,
+            StepMode::Step => 1,
+            StepMode::Landed => 2,
+        });
+    }
+    fn take(r: &mut Reader<'_>) -> Result<Self, LinkError> {
+        Ok(match r.u8()? {
+            0 => StepMode::NoStep,
+            1 => StepMode::Step,
+            _ => StepMode::Landed,
+        })
+    }
 }
 
 /// Encodes a request payload; returns its length.
 pub fn encode_request(r: &Request, buf: &mut [u8; MAX_PAYLOAD]) -> Option<usize> {
-    let mut w = Writer::new(buf);
     match r {
-        Request::Sensor(s) => {
-            put_status(&mut w, s);
-            link::put_sensor_frame(&mut w, s.as_ref().unwrap_or(&SensorFrame::default()));
-        }
-        Request::Loads(l) => {
-            put_status(&mut w, l);
-            link::put_load_frame(&mut w, l.as_ref().unwrap_or(&LoadFrame::default()));
-        }
+        Request::Sensor(s) => link::encode_payload(s, buf),
+        Request::Loads(l) => link::encode_payload(l, buf),
         Request::PlanBench {
             req,
             warm,
             lookahead,
-        } => {
-            w.u8(*warm as u8).u8(*lookahead);
-            for a in [&req.state.x, &req.state.y] {
-                w.f64s(&[a.com_m, a.com_vel_mps, a.cop_m, a.force_n]);
-            }
-            w.f64s(&req.left_foot_m).f64s(&req.right_foot_m);
-            w.u8(matches!(req.swing, Side::Right) as u8);
-            w.f64s(&req.step_ref_m);
-            w.u8(match req.mode {
-                StepMode::NoStep => 0,
-                StepMode::Step => 1,
-                StepMode::Landed => 2,
-            });
-            w.f64(req.elapsed_s);
-        }
-        Request::Stats => {}
+        } => link::encode_payload(&(*warm, *lookahead, *req), buf),
+        Request::Stats => Some(0),
     }
-    w.finish()
 }
 
 /// The kind byte of a request.
@@ -190,86 +276,24 @@ pub fn request_kind(r: &Request) -> u8 {
     }
 }
 
-fn take_status(r: &mut Reader<'_>) -> Result<Result<(), ErrorKind>, LinkError> {
-    Ok(link::status_from_code(r.u8()?))
-}
-
 /// Parses a request payload of `kind`.
 pub fn decode_request(kind: u8, payload: &[u8]) -> Result<Request, LinkError> {
-    let mut r = Reader::new(payload);
-    let req = match kind {
-        kind::SENSOR => {
-            let st = take_status(&mut r)?;
-            let f = link::take_sensor_frame(&mut r)?;
-            Request::Sensor(st.map(|()| f))
-        }
-        kind::LOADS => {
-            let st = take_status(&mut r)?;
-            let f = link::take_load_frame(&mut r)?;
-            Request::Loads(st.map(|()| f))
-        }
+    Ok(match kind {
+        kind::SENSOR => Request::Sensor(link::decode_payload(payload)?),
+        kind::LOADS => Request::Loads(link::decode_payload(payload)?),
         kind::PLAN_BENCH => {
-            let warm = r.u8()? != 0;
-            let lookahead = r.u8()?;
-            let mut ax = [[0.0; 4]; 2];
-            for a in ax.iter_mut() {
-                r.f64s(a)?;
-            }
-            let axis = |a: [f64; 4]| AxisState {
-                com_m: a[0],
-                com_vel_mps: a[1],
-                cop_m: a[2],
-                force_n: a[3],
-            };
-            let mut left = [0.0; 2];
-            let mut right = [0.0; 2];
-            r.f64s(&mut left)?;
-            r.f64s(&mut right)?;
-            let swing = if r.u8()? != 0 {
-                Side::Right
-            } else {
-                Side::Left
-            };
-            let mut step_ref = [0.0; 2];
-            r.f64s(&mut step_ref)?;
-            let mode = match r.u8()? {
-                0 => StepMode::NoStep,
-                1 => StepMode::Step,
-                _ => StepMode::Landed,
-            };
-            let elapsed_s = r.f64()?;
+            let (warm, lookahead, req) = link::decode_payload(payload)?;
             Request::PlanBench {
-                req: PlanRequest {
-                    state: LipmState {
-                        x: axis(ax[0]),
-                        y: axis(ax[1]),
-                    },
-                    left_foot_m: left,
-                    right_foot_m: right,
-                    swing,
-                    step_ref_m: step_ref,
-                    mode,
-                    elapsed_s,
-                },
+                req,
                 warm,
                 lookahead,
             }
         }
-        kind::STATS => Request::Stats,
+        kind::STATS => {
+            link::decode_payload::<()>(payload)?;
+            Request::Stats
+        }
         _ => return Err(LinkError::Kind),
-    };
-    r.end()?;
-    Ok(req)
-}
-
-fn phase_from(c: u8) -> Result<StepPhase, LinkError> {
-    Ok(match c {
-        0 => StepPhase::Stand,
-        1 => StepPhase::Shift,
-        2 => StepPhase::Lift,
-        3 => StepPhase::Swing,
-        4 => StepPhase::Touch,
-        _ => return Err(LinkError::Payload),
     })
 }
 
@@ -284,158 +308,46 @@ fn mode_code(m: Mode) -> u8 {
 
 /// Encodes a balance tick's reply.
 pub fn encode_tick_report(t: &TickReport, buf: &mut [u8; MAX_PAYLOAD]) -> Option<usize> {
-    let mut w = Writer::new(buf);
-    let tm = &t.telemetry;
-    w.u32(t.instructions).u8(t.planned as u8).u8(t.mode);
-    w.u8(tm.phase.number()).f32s(&tm.com).f32s(&tm.com_vel);
-    for k in &tm.kalman {
-        w.f32s(k);
-    }
-    w.f32s(&tm.cop_measured)
-        .f32s(&tm.cop_desired)
-        .f32s(&tm.capture_point)
-        .f32s(&tm.com_ref)
-        .f32s(&tm.footstep);
-    for f in &tm.feet {
-        w.f32s(f);
-    }
-    w.u32(tm.plans)
-        .u8(tm.plan_optimal as u8)
-        .u32(tm.steps)
-        .u32(tm.bad_ticks);
-    w.u8(tm.safe as u8 | (tm.contact_ok as u8) << 1 | (tm.ik_ok as u8) << 2);
-    for s in &t.stages {
-        w.u32(*s);
-    }
-    w.finish()
+    link::encode_payload(t, buf)
 }
 
 /// Parses a balance tick's reply.
 pub fn decode_tick_report(payload: &[u8]) -> Result<TickReport, LinkError> {
-    let mut r = Reader::new(payload);
-    let instructions = r.u32()?;
-    let planned = r.u8()? != 0;
-    let mode = r.u8()?;
-    let mut tm = Telemetry {
-        phase: phase_from(r.u8()?)?,
-        ..Telemetry::default()
-    };
-    r.f32s(&mut tm.com)?;
-    r.f32s(&mut tm.com_vel)?;
-    for k in tm.kalman.iter_mut() {
-        r.f32s(k)?;
-    }
-    r.f32s(&mut tm.cop_measured)?;
-    r.f32s(&mut tm.cop_desired)?;
-    r.f32s(&mut tm.capture_point)?;
-    r.f32s(&mut tm.com_ref)?;
-    r.f32s(&mut tm.footstep)?;
-    for f in tm.feet.iter_mut() {
-        r.f32s(f)?;
-    }
-    tm.plans = r.u32()?;
-    tm.plan_optimal = r.u8()? != 0;
-    tm.steps = r.u32()?;
-    tm.bad_ticks = r.u32()?;
-    let flags = r.u8()?;
-    tm.safe = flags & 1 != 0;
-    tm.contact_ok = flags & 2 != 0;
-    tm.ik_ok = flags & 4 != 0;
-    let mut stages = [0u32; N_STAGES];
-    for s in &mut stages {
-        *s = r.u32()?;
-    }
-    r.end()?;
-    Ok(TickReport {
-        instructions,
-        planned,
-        mode,
-        telemetry: tm,
-        stages,
-    })
+    link::decode_payload(payload)
 }
 
-/// Encodes a servo tick's reply.
+/// Encodes a servo tick's reply: the tick's instructions and the command it wrote, if any.
 pub fn encode_valves(
     instructions: u32,
     cmd: Option<&ValveCommand>,
     buf: &mut [u8; MAX_PAYLOAD],
 ) -> Option<usize> {
-    let mut w = Writer::new(buf);
-    w.u32(instructions).u8(cmd.is_some() as u8);
-    link::put_valve_command(&mut w, cmd.unwrap_or(&ValveCommand::default()));
-    w.finish()
+    link::encode_payload(&(instructions, cmd.copied()), buf)
 }
 
 /// Parses a servo tick's reply: (instructions, command written).
 pub fn decode_valves(payload: &[u8]) -> Result<(u32, Option<ValveCommand>), LinkError> {
-    let mut r = Reader::new(payload);
-    let instr = r.u32()?;
-    let written = r.u8()? != 0;
-    let cmd = link::take_valve_command(&mut r)?;
-    r.end()?;
-    Ok((instr, written.then_some(cmd)))
+    link::decode_payload(payload)
 }
 
 /// Encodes a benchmark plan's reply.
 pub fn encode_plan_report(p: &PlanReport, buf: &mut [u8; MAX_PAYLOAD]) -> Option<usize> {
-    let mut w = Writer::new(buf);
-    w.u32(p.plan_instructions)
-        .u32(p.qp_instructions[0])
-        .u32(p.qp_instructions[1])
-        .u32(p.iterations[0])
-        .u32(p.iterations[1])
-        .u8(p.optimal as u8)
-        .f64s(&p.footstep_m)
-        .f64s(&p.second_footstep_m)
-        .f64s(&p.objective);
-    w.finish()
+    link::encode_payload(p, buf)
 }
 
 /// Parses a benchmark plan's reply.
 pub fn decode_plan_report(payload: &[u8]) -> Result<PlanReport, LinkError> {
-    let mut r = Reader::new(payload);
-    let mut p = PlanReport {
-        plan_instructions: r.u32()?,
-        qp_instructions: [r.u32()?, r.u32()?],
-        iterations: [r.u32()?, r.u32()?],
-        optimal: r.u8()? != 0,
-        ..PlanReport::default()
-    };
-    r.f64s(&mut p.footstep_m)?;
-    r.f64s(&mut p.second_footstep_m)?;
-    r.f64s(&mut p.objective)?;
-    r.end()?;
-    Ok(p)
+    link::decode_payload(payload)
 }
 
 /// Encodes the counters.
 pub fn encode_stats(s: &Stats, buf: &mut [u8; MAX_PAYLOAD]) -> Option<usize> {
-    let mut w = Writer::new(buf);
-    w.u32(s.rejected)
-        .u32(s.repeats)
-        .u32(s.balance_ticks)
-        .u32(s.servo_ticks)
-        .u32(s.worst_balance)
-        .u32(s.worst_servo)
-        .u32(s.stack_high_water);
-    w.finish()
+    link::encode_payload(s, buf)
 }
 
 /// Parses the counters.
 pub fn decode_stats(payload: &[u8]) -> Result<Stats, LinkError> {
-    let mut r = Reader::new(payload);
-    let s = Stats {
-        rejected: r.u32()?,
-        repeats: r.u32()?,
-        balance_ticks: r.u32()?,
-        servo_ticks: r.u32()?,
-        worst_balance: r.u32()?,
-        worst_servo: r.u32()?,
-        stack_high_water: r.u32()?,
-    };
-    r.end()?;
-    Ok(s)
+    link::decode_payload(payload)
 }
 
 /// Why a request was rejected, from a NAK's payload (the frame's sequence number is the one the
@@ -761,5 +673,160 @@ impl<P: PlannerFloat + Lookahead<V>, const V: usize, const C: usize> BenchPlanne
                 .map_or([0.0; 2], |f| f.map(P::to_f64)),
             objective: plan.objective.map(P::to_f64),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Encodes `v`, decodes it back, and re-encodes: the same bytes both times (so NaNs and
+    /// -0.0 compare too); a byte short or a byte over is rejected.
+    fn round_trip<T: Wire + core::fmt::Debug>(v: &T) -> T {
+        let mut a = [0u8; MAX_PAYLOAD];
+        let n = link::encode_payload(v, &mut a).expect("fits");
+        let back: T = link::decode_payload(&a[..n]).expect("decodes");
+        let mut b = [0u8; MAX_PAYLOAD];
+        let m = link::encode_payload(&back, &mut b).expect("fits");
+        assert_eq!(a[..n], b[..m], "{v:?} -> {back:?}");
+        if n > 0 {
+            assert_eq!(
+                link::decode_payload::<T>(&a[..n - 1]).unwrap_err(),
+                LinkError::Payload
+            );
+        }
+        assert_eq!(
+            link::decode_payload::<T>(&a[..n + 1]).unwrap_err(),
+            LinkError::Payload
+        );
+        back
+    }
+
+    #[test]
+    fn every_message_round_trips_field_for_field() {
+        let stats = Stats {
+            rejected: 1,
+            repeats: 2,
+            balance_ticks: 3,
+            servo_ticks: 4,
+            worst_balance: 5,
+            worst_servo: 6,
+            stack_high_water: 7,
+        };
+        assert_eq!(round_trip(&stats), stats);
+        let plan = PlanReport {
+            plan_instructions: 9,
+            qp_instructions: [10, 11],
+            iterations: [12, 13],
+            optimal: true,
+            footstep_m: [0.5, -0.25],
+            second_footstep_m: [1.5, f64::MIN_POSITIVE],
+            objective: [-0.0, 1e300],
+        };
+        assert_eq!(round_trip(&plan), plan);
+        // Each flag alone, so two swapped fields of one type would show.
+        for k in 0..5 {
+            let tm = Telemetry {
+                phase: StepPhase::Swing,
+                com: [0.1, 0.2, 0.9],
+                com_vel: [f32::NAN, -0.0, 3.0],
+                kalman: [[1.0, 2.0, 3.0, 4.0], [5.0, 6.0, 7.0, 8.0]],
+                cop_measured: [0.01, 0.02],
+                cop_desired: [0.03, 0.04],
+                capture_point: [0.05, 0.06],
+                com_ref: [0.07, 0.08, 0.95],
+                footstep: [f32::NAN, f32::INFINITY],
+                feet: [[0.0, 0.1], [0.0, -0.1]],
+                plans: 17,
+                plan_optimal: k == 0,
+                steps: 2,
+                bad_ticks: 40_000,
+                safe: k == 1,
+                contact_ok: k == 2,
+                ik_ok: k == 3,
+            };
+            let t = TickReport {
+                instructions: 216_880,
+                planned: k == 4,
+                mode: 3,
+                telemetry: tm,
+                stages: core::array::from_fn(|i| 1000 * i as u32 + 1),
+            };
+            let back = round_trip(&t);
+            assert_eq!(back.planned, t.planned);
+            assert_eq!(back.mode, 3);
+            assert_eq!(back.stages, t.stages);
+            let (b, o) = (&back.telemetry, &t.telemetry);
+            assert_eq!(b.phase, o.phase);
+            assert_eq!(
+                [b.plan_optimal, b.safe, b.contact_ok, b.ik_ok],
+                [o.plan_optimal, o.safe, o.contact_ok, o.ik_ok]
+            );
+            assert_eq!((b.plans, b.steps, b.bad_ticks), (17, 2, 40_000));
+        }
+        let mut cmd = ValveCommand::default();
+        cmd.valve_counts[3] = -7;
+        cmd.seq = 99;
+        let (i, c) = round_trip(&(1234u32, Some(cmd)));
+        assert_eq!(i, 1234);
+        // The command's counts cross the link; its sequence number is each writer's own.
+        assert_eq!(c.map(|c| c.valve_counts), Some(cmd.valve_counts));
+        assert_eq!(c.map(|c| c.seq), Some(0));
+        assert_eq!(round_trip(&(5u32, None::<ValveCommand>)), (5, None));
+    }
+
+    #[test]
+    fn requests_round_trip_through_their_kind() {
+        let mut frame = SensorFrame {
+            seq: 8,
+            ..SensorFrame::default()
+        };
+        frame.joint_position_rad[14] = -1.25;
+        let req = PlanRequest {
+            state: LipmState {
+                x: AxisState {
+                    com_m: 0.1,
+                    com_vel_mps: 0.2,
+                    cop_m: 0.3,
+                    force_n: 4.0,
+                },
+                y: AxisState {
+                    com_m: -0.1,
+                    com_vel_mps: -0.2,
+                    cop_m: -0.3,
+                    force_n: -4.0,
+                },
+            },
+            left_foot_m: [0.0, 0.1],
+            right_foot_m: [0.0, -0.1],
+            swing: Side::Right,
+            step_ref_m: [0.0, -0.1],
+            mode: StepMode::Landed,
+            elapsed_s: 0.125,
+        };
+        for r in [
+            Request::Sensor(Ok(frame)),
+            Request::Sensor(Err(ErrorKind::Stale)),
+            Request::Loads(Err(ErrorKind::Timeout)),
+            Request::PlanBench {
+                req,
+                warm: true,
+                lookahead: 2,
+            },
+            Request::Stats,
+        ] {
+            let mut buf = [0u8; MAX_PAYLOAD];
+            let n = encode_request(&r, &mut buf).expect("fits");
+            assert_eq!(decode_request(request_kind(&r), &buf[..n]), Ok(r));
+        }
+        // An unknown phase number is refused, not mapped.
+        let mut buf = [0u8; MAX_PAYLOAD];
+        let n = encode_tick_report(&TickReport::default(), &mut buf).expect("fits");
+        // instructions (4), planned (1), mode (1), then the phase byte.
+        buf[6] = 5;
+        assert_eq!(
+            decode_tick_report(&buf[..n]).unwrap_err(),
+            LinkError::Payload
+        );
     }
 }
