@@ -66,6 +66,11 @@ pub struct Stepping {
     pub swing_xy_delay: f64,
     pub retarget_until: f64,
     pub max_late_touchdown_s: f64,
+    pub unload_n: f64,
+    pub contact_n: f64,
+    pub min_swing_fraction: f64,
+    pub twilight_s: f64,
+    pub max_extra_shift_s: f64,
     pub reach_down_mps: f64,
     pub reach_down_max_m: f64,
     pub lifted_height_m: f64,
@@ -306,6 +311,24 @@ impl Config {
         within("stepping.swing_height_m", st.swing_height_m, 0.01, 0.3)?;
         within("stepping.swing_xy_delay", st.swing_xy_delay, 0.0, 0.5)?;
         within("stepping.retarget_until", st.retarget_until, 0.0, 1.0)?;
+        within("stepping.unload_n", st.unload_n, 0.0, 1000.0)?;
+        within("stepping.contact_n", st.contact_n, 0.0, 1000.0)?;
+        if st.unload_n >= st.contact_n {
+            return Err(ConfigError::Invalid {
+                key: "stepping.unload_n",
+                why: "must be below stepping.contact_n (unloaded and in contact would overlap)"
+                    .into(),
+            });
+        }
+        within(
+            "stepping.min_swing_fraction",
+            st.min_swing_fraction,
+            0.0,
+            1.0,
+        )?;
+        // At least one balance tick (2.5 ms), at most a swing.
+        within("stepping.twilight_s", st.twilight_s, 0.0025, 0.4)?;
+        within("stepping.max_extra_shift_s", st.max_extra_shift_s, 0.0, 0.4)?;
         within(
             "stepping.max_late_touchdown_s",
             st.max_late_touchdown_s,

@@ -173,6 +173,31 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
             st.max_late_touchdown_s,
         ),
         (
+            "The swing foot counts as unloaded below this normal force (N).",
+            "UNLOAD_N",
+            st.unload_n,
+        ),
+        (
+            "The swing foot counts as touching down above this normal force (N).",
+            "CONTACT_N",
+            st.contact_n,
+        ),
+        (
+            "Touchdown by contact is accepted only after this part of the swing.",
+            "MIN_SWING_FRACTION",
+            st.min_swing_fraction,
+        ),
+        (
+            "Length of the LIFT and TOUCH twilight phases (s).",
+            "TWILIGHT_S",
+            st.twilight_s,
+        ),
+        (
+            "How long SHIFT may run past the planned lift-off while the swing foot is loaded (s).",
+            "MAX_EXTRA_SHIFT_S",
+            st.max_extra_shift_s,
+        ),
+        (
             "Speed at which a late swing foot reaches below its target (m/s).",
             "REACH_DOWN_MPS",
             st.reach_down_mps,

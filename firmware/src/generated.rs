@@ -38,6 +38,16 @@ pub const SWING_XY_DELAY: f64 = 0.15;
 pub const RETARGET_UNTIL: f64 = 0.75;
 /// Longest wait for contact past the planned touchdown (s).
 pub const MAX_LATE_TOUCHDOWN_S: f64 = 0.1;
+/// The swing foot counts as unloaded below this normal force (N).
+pub const UNLOAD_N: f64 = 40.0;
+/// The swing foot counts as touching down above this normal force (N).
+pub const CONTACT_N: f64 = 100.0;
+/// Touchdown by contact is accepted only after this part of the swing.
+pub const MIN_SWING_FRACTION: f64 = 0.6;
+/// Length of the LIFT and TOUCH twilight phases (s).
+pub const TWILIGHT_S: f64 = 0.03;
+/// How long SHIFT may run past the planned lift-off while the swing foot is loaded (s).
+pub const MAX_EXTRA_SHIFT_S: f64 = 0.05;
 /// Speed at which a late swing foot reaches below its target (m/s).
 pub const REACH_DOWN_MPS: f64 = 0.2;
 /// How far below its target a late swing foot may reach (m).

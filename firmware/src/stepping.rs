@@ -311,6 +311,45 @@ pub struct StepTiming {
     pub max_late_touchdown_s: f32,
 }
 
+/// Why a [`StepTiming`] was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TimingError {
+    /// A time is negative or not finite, the twilight is zero, or the touchdown is not after
+    /// the lift-off.
+    BadTime,
+    /// A force threshold is negative or not finite, or `unload_n` is not below `contact_n`.
+    BadThreshold,
+    /// `min_swing_fraction` is outside 0..=1.
+    BadFraction,
+}
+
+impl StepTiming {
+    /// Checks the timing: what the state machine needs to visit every phase in order.
+    pub fn validate(&self) -> Result<(), TimingError> {
+        let times = [
+            self.liftoff_s,
+            self.touchdown_s,
+            self.twilight_s,
+            self.max_extra_shift_s,
+            self.max_late_touchdown_s,
+        ];
+        if times.iter().any(|t| !t.is_finite() || *t < 0.0)
+            || self.twilight_s <= 0.0
+            || self.touchdown_s <= self.liftoff_s
+        {
+            return Err(TimingError::BadTime);
+        }
+        let forces = [self.unload_n, self.contact_n];
+        if forces.iter().any(|f| !f.is_finite() || *f < 0.0) || self.unload_n >= self.contact_n {
+            return Err(TimingError::BadThreshold);
+        }
+        if !(0.0..=1.0).contains(&self.min_swing_fraction) {
+            return Err(TimingError::BadFraction);
+        }
+        Ok(())
+    }
+}
+
 /// What happened in a tick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Event {
@@ -687,6 +726,45 @@ mod tests {
             min_swing_fraction: 0.5,
             max_late_touchdown_s: 0.1,
         }
+    }
+
+    #[test]
+    fn timing_validation_refuses_what_the_machine_cannot_run() {
+        assert_eq!(timing().validate(), Ok(()));
+        let bad = |f: fn(&mut StepTiming)| {
+            let mut t = timing();
+            f(&mut t);
+            t.validate()
+        };
+        assert_eq!(bad(|t| t.twilight_s = 0.0), Err(TimingError::BadTime));
+        assert_eq!(
+            bad(|t| t.max_extra_shift_s = f32::NAN),
+            Err(TimingError::BadTime)
+        );
+        assert_eq!(
+            bad(|t| t.touchdown_s = t.liftoff_s),
+            Err(TimingError::BadTime)
+        );
+        assert_eq!(
+            bad(|t| t.max_late_touchdown_s = -0.1),
+            Err(TimingError::BadTime)
+        );
+        assert_eq!(
+            bad(|t| t.unload_n = t.contact_n),
+            Err(TimingError::BadThreshold)
+        );
+        assert_eq!(
+            bad(|t| t.contact_n = f32::INFINITY),
+            Err(TimingError::BadThreshold)
+        );
+        assert_eq!(
+            bad(|t| t.min_swing_fraction = 1.5),
+            Err(TimingError::BadFraction)
+        );
+        assert_eq!(
+            bad(|t| t.min_swing_fraction = f32::NAN),
+            Err(TimingError::BadFraction)
+        );
     }
 
     fn run(

@@ -166,9 +166,11 @@ pub struct Tuning {
     pub lookahead: u8,
     /// Swing height (m).
     pub swing_height_m: f32,
-    /// Extra time the weight shift may take past the planned lift-off (s).
+    /// Extra time the weight shift may take past the planned lift-off (s; `controller.toml`).
+    /// With a value the state machine cannot run (`StepTiming::validate`) the controller takes
+    /// the configured one.
     pub max_extra_shift_s: f32,
-    /// Twilight phases' length (s).
+    /// Twilight phases' length (s; `controller.toml`; as `max_extra_shift_s` if invalid).
     pub twilight_s: f32,
     /// Replan every this many ticks during a step (0 = only at the push and touchdown, as the
     /// paper's experiments).
@@ -212,8 +214,8 @@ impl Default for Tuning {
             max_steps: u32::MAX,
             lookahead: 1,
             swing_height_m: g::SWING_HEIGHT_M as f32,
-            max_extra_shift_s: 0.05,
-            twilight_s: 0.03,
+            max_extra_shift_s: g::MAX_EXTRA_SHIFT_S as f32,
+            twilight_s: g::TWILIGHT_S as f32,
             replan_every_ticks: 8,
             schedule: StepSchedule::CONFIGURED,
             swing_candidates_s: [0.0; SWING_CANDIDATES],
@@ -438,15 +440,27 @@ impl<P: PlannerFloat> Controller<P> {
         };
         // The same (validated) schedule for both lookaheads.
         let _ = planner2.set_schedule(schedule);
-        let timing = StepTiming {
+        let configured = StepTiming {
             liftoff_s: schedule.liftoff_s as f32,
             touchdown_s: schedule.touchdown_s as f32,
+            twilight_s: g::TWILIGHT_S as f32,
+            max_extra_shift_s: g::MAX_EXTRA_SHIFT_S as f32,
+            unload_n: g::UNLOAD_N as f32,
+            contact_n: g::CONTACT_N as f32,
+            min_swing_fraction: g::MIN_SWING_FRACTION as f32,
+            max_late_touchdown_s: g::MAX_LATE_TOUCHDOWN_S as f32,
+        };
+        // The tuning's twilight and extra shift, unless they make a timing the state machine
+        // cannot run (`StepTiming::validate`): then the configured ones (`controller.toml`).
+        let tuned = StepTiming {
             twilight_s: tuning.twilight_s,
             max_extra_shift_s: tuning.max_extra_shift_s,
-            unload_n: 40.0,
-            contact_n: 100.0,
-            min_swing_fraction: 0.6,
-            max_late_touchdown_s: g::MAX_LATE_TOUCHDOWN_S as f32,
+            ..configured
+        };
+        let timing = if tuned.validate().is_ok() {
+            tuned
+        } else {
+            configured
         };
         Controller {
             tuning,
@@ -696,5 +710,31 @@ impl<P: PlannerFloat> Controller<P> {
     /// The planned COP of the active plan per sample (x, y), for plots.
     pub fn planned_cop(&self) -> Option<[[f32; N_HORIZON]; 2]> {
         self.plan.map(|p| p.cop)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_timing_the_state_machine_cannot_run_falls_back_to_the_configured_one() {
+        let with = |twilight_s: f32, max_extra_shift_s: f32| {
+            let c = Box::new(Controller::<f64>::new(Tuning {
+                twilight_s,
+                max_extra_shift_s,
+                ..Tuning::default()
+            }));
+            (
+                c.machine.timing.twilight_s,
+                c.machine.timing.max_extra_shift_s,
+            )
+        };
+        let configured = (g::TWILIGHT_S as f32, g::MAX_EXTRA_SHIFT_S as f32);
+        assert_eq!(with(0.05, 0.02), (0.05, 0.02));
+        assert_eq!(with(f32::NAN, 0.02), configured);
+        assert_eq!(with(0.0, 0.02), configured);
+        assert_eq!(with(0.05, -1.0), configured);
+        assert_eq!(Tuning::default().twilight_s, configured.0);
     }
 }
