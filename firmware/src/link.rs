@@ -594,18 +594,12 @@ wire_tuple!(A, B, C);
 /// wire).
 macro_rules! wire_struct {
     ($t:ty { $($f:ident),+ $(,)? }) => {
-        impl $crate::link::Wire for $t {
-            fn put(&self, w: &mut $crate::link::Writer<'_>) {
-                $( $crate::link::Wire::put(&self.$f, w); )+
-            }
-            fn take(
-                r: &mut $crate::link::Reader<'_>,
-            ) -> Result<Self, $crate::link::LinkError> {
-                Ok(Self { $( $f: $crate::link::Wire::take(r)?, )+ })
-            }
-        }
+        $crate::link::wire_struct!(@impl $t { $($f),+ } {});
     };
     ($t:ty { $($f:ident),+ , .. }) => {
+        $crate::link::wire_struct!(@impl $t { $($f),+ } { ..Default::default() });
+    };
+    (@impl $t:ty { $($f:ident),+ } { $($rest:tt)* }) => {
         impl $crate::link::Wire for $t {
             fn put(&self, w: &mut $crate::link::Writer<'_>) {
                 $( $crate::link::Wire::put(&self.$f, w); )+
@@ -613,7 +607,7 @@ macro_rules! wire_struct {
             fn take(
                 r: &mut $crate::link::Reader<'_>,
             ) -> Result<Self, $crate::link::LinkError> {
-                Ok(Self { $( $f: $crate::link::Wire::take(r)?, )+ ..Default::default() })
+                Ok(Self { $( $f: $crate::link::Wire::take(r)?, )+ $($rest)* })
             }
         }
     };
