@@ -47,6 +47,10 @@ pub struct Balance {
     pub ft_dropout_s: f64,
     pub touch_height_m: f64,
     pub stuck_load_s: f64,
+    pub hold_s: f64,
+    pub recover_s: f64,
+    pub servo_hold_s: f64,
+    pub velocity_cutoff_hz: f64,
     pub stuck_joint_bandwidth_rps: f64,
     pub com_gains: [f64; 2],
     pub capture_gain: f64,
@@ -66,6 +70,7 @@ pub struct Stepping {
     pub swing_xy_delay: f64,
     pub retarget_until: f64,
     pub max_late_touchdown_s: f64,
+    pub replan_every_s: f64,
     pub unload_n: f64,
     pub contact_n: f64,
     pub min_swing_fraction: f64,
@@ -311,6 +316,17 @@ impl Config {
         within("stepping.swing_height_m", st.swing_height_m, 0.01, 0.3)?;
         within("stepping.swing_xy_delay", st.swing_xy_delay, 0.0, 0.5)?;
         within("stepping.retarget_until", st.retarget_until, 0.0, 1.0)?;
+        within("stepping.replan_every_s", st.replan_every_s, 0.0, 1.0)?;
+        within("balance.hold_s", self.balance.hold_s, 0.0, 1.0)?;
+        within("balance.recover_s", self.balance.recover_s, 0.0025, 10.0)?;
+        within("balance.servo_hold_s", self.balance.servo_hold_s, 0.0, 1.0)?;
+        // Below the 400 Hz tick's Nyquist frequency.
+        within(
+            "balance.velocity_cutoff_hz",
+            self.balance.velocity_cutoff_hz,
+            0.1,
+            199.0,
+        )?;
         within("stepping.unload_n", st.unload_n, 0.0, 1000.0)?;
         within("stepping.contact_n", st.contact_n, 0.0, 1000.0)?;
         if st.unload_n >= st.contact_n {

@@ -173,6 +173,11 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
             st.max_late_touchdown_s,
         ),
         (
+            "Replan period during a step (s; 0 = only at the trigger).",
+            "REPLAN_EVERY_S",
+            st.replan_every_s,
+        ),
+        (
             "The swing foot counts as unloaded below this normal force (N).",
             "UNLOAD_N",
             st.unload_n,
@@ -251,6 +256,26 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
             "A foot with a dropped-out F/T within this of the floor is taken as loaded (m).",
             "TOUCH_HEIGHT_M",
             cfg.balance.touch_height_m,
+        ),
+        (
+            "Bad balance ticks in a row the last command is held before the safe mode (s).",
+            "HOLD_S",
+            cfg.balance.hold_s,
+        ),
+        (
+            "Good frames in a row needed to leave the safe mode (s).",
+            "RECOVER_S",
+            cfg.balance.recover_s,
+        ),
+        (
+            "Failed load reads the servo holds its last command for (s).",
+            "SERVO_HOLD_S",
+            cfg.balance.servo_hold_s,
+        ),
+        (
+            "Cut-off of the joint-velocity filter (Hz).",
+            "VELOCITY_CUTOFF_HZ",
+            cfg.balance.velocity_cutoff_hz,
         ),
         (
             "A joint load count unchanged this long is a stuck load cell (s).",

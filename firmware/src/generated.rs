@@ -38,6 +38,8 @@ pub const SWING_XY_DELAY: f64 = 0.15;
 pub const RETARGET_UNTIL: f64 = 0.75;
 /// Longest wait for contact past the planned touchdown (s).
 pub const MAX_LATE_TOUCHDOWN_S: f64 = 0.1;
+/// Replan period during a step (s; 0 = only at the trigger).
+pub const REPLAN_EVERY_S: f64 = 0.02;
 /// The swing foot counts as unloaded below this normal force (N).
 pub const UNLOAD_N: f64 = 40.0;
 /// The swing foot counts as touching down above this normal force (N).
@@ -68,6 +70,14 @@ pub const MIN_NORMAL_FORCE_N: f64 = 30.0;
 pub const FT_DROPOUT_S: f64 = 0.005;
 /// A foot with a dropped-out F/T within this of the floor is taken as loaded (m).
 pub const TOUCH_HEIGHT_M: f64 = 0.005;
+/// Bad balance ticks in a row the last command is held before the safe mode (s).
+pub const HOLD_S: f64 = 0.025;
+/// Good frames in a row needed to leave the safe mode (s).
+pub const RECOVER_S: f64 = 0.1;
+/// Failed load reads the servo holds its last command for (s).
+pub const SERVO_HOLD_S: f64 = 0.005;
+/// Cut-off of the joint-velocity filter (Hz).
+pub const VELOCITY_CUTOFF_HZ: f64 = 30.0;
 /// A joint load count unchanged this long is a stuck load cell (s).
 pub const STUCK_LOAD_S: f64 = 0.01;
 /// Position-servo bandwidth of a joint whose load cell is stuck (rad/s).

@@ -63,6 +63,11 @@ use plan::ActivePlan;
 /// Balance-loop period (s).
 pub const BALANCE_DT_S: f32 = 1.0 / 400.0;
 
+/// Whole balance ticks in `s` seconds (`controller.toml`'s times), rounded.
+const fn balance_ticks(s: f64) -> u32 {
+    (s * 400.0 + 0.5) as u32
+}
+
 /// An instruction or cycle counter read between the balance tick's stages
 /// ([`Controller::balance_tick_timed`]); wrapping differences are taken.
 pub trait TickClock {
@@ -173,7 +178,7 @@ pub struct Tuning {
     /// Twilight phases' length (s; `controller.toml`; as `max_extra_shift_s` if invalid).
     pub twilight_s: f32,
     /// Replan every this many ticks during a step (0 = only at the push and touchdown, as the
-    /// paper's experiments).
+    /// paper's experiments; default `controller.toml`'s `replan_every_s`).
     pub replan_every_ticks: u32,
     /// The step's phase schedule (planned lift-off and touchdown): the state machine's clock and
     /// the plan's phases (invalid schedules fall back to the configured one).
@@ -182,13 +187,14 @@ pub struct Tuning {
     /// solved for each (same weight shift) and the step takes the cheapest optimal plan's. All
     /// zero: always the configured schedule.
     pub swing_candidates_s: [f32; SWING_CANDIDATES],
-    /// Joint velocity filter cut-off (Hz).
+    /// Joint velocity filter cut-off (Hz; `controller.toml`).
     pub velocity_cutoff_hz: f32,
-    /// Bad balance ticks the last command is held (then the safe mode).
+    /// Bad balance ticks the last command is held (then the safe mode; `controller.toml`'s
+    /// `hold_s`).
     pub hold_ticks: u32,
-    /// Good frames needed to leave the safe mode.
+    /// Good frames needed to leave the safe mode (`recover_s`).
     pub recover_ticks: u32,
-    /// Failed load reads the servo holds its last command for.
+    /// Failed load reads the servo holds its last command for (`servo_hold_s`).
     pub servo_hold_ticks: u32,
     /// Torque loop.
     pub torque: TorqueSettings,
@@ -216,13 +222,13 @@ impl Default for Tuning {
             swing_height_m: g::SWING_HEIGHT_M as f32,
             max_extra_shift_s: g::MAX_EXTRA_SHIFT_S as f32,
             twilight_s: g::TWILIGHT_S as f32,
-            replan_every_ticks: 8,
+            replan_every_ticks: balance_ticks(g::REPLAN_EVERY_S),
             schedule: StepSchedule::CONFIGURED,
             swing_candidates_s: [0.0; SWING_CANDIDATES],
-            velocity_cutoff_hz: 30.0,
-            hold_ticks: 10,
-            recover_ticks: 40,
-            servo_hold_ticks: 25,
+            velocity_cutoff_hz: g::VELOCITY_CUTOFF_HZ as f32,
+            hold_ticks: balance_ticks(g::HOLD_S),
+            recover_ticks: balance_ticks(g::RECOVER_S),
+            servo_hold_ticks: (g::SERVO_HOLD_S * SERVO_HZ as f64 + 0.5) as u32,
             torque: TorqueSettings {
                 ku: 2e-4,
                 kv: 0.8 * TorqueSettings::nominal_kv(),
@@ -716,6 +722,33 @@ impl<P: PlannerFloat> Controller<P> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_configured_times_are_whole_ticks() {
+        // controller.toml's seconds, at 400 Hz (balance) and 5 kHz (servo).
+        let t = Tuning::default();
+        assert_eq!(
+            (
+                t.hold_ticks,
+                t.recover_ticks,
+                t.replan_every_ticks,
+                t.servo_hold_ticks
+            ),
+            (
+                (g::HOLD_S * 400.0).round() as u32,
+                (g::RECOVER_S * 400.0).round() as u32,
+                (g::REPLAN_EVERY_S * 400.0).round() as u32,
+                (g::SERVO_HOLD_S * 5000.0).round() as u32,
+            )
+        );
+        assert_eq!(
+            (t.hold_ticks, t.recover_ticks, t.replan_every_ticks),
+            (10, 40, 8)
+        );
+        assert_eq!(t.servo_hold_ticks, 25);
+        assert_eq!(balance_ticks(0.0), 0);
+        assert_eq!(balance_ticks(0.0049), 2);
+    }
 
     #[test]
     fn a_timing_the_state_machine_cannot_run_falls_back_to_the_configured_one() {
