@@ -12,8 +12,8 @@
 //! link. Sequence order is the receiver's policy ([`SeqCheck`]): the request stream counts up by
 //! one per frame, a repeat of the last number is a retransmission, anything else is out of order.
 //!
-//! [`Writer`] and [`Reader`] put and take the primitive fields of a payload with bounds checks
-//! (a short payload is an error, not a panic). Every message has one declaration of its layout,
+//! [`Writer`] and [`Reader`] put and take a payload's bytes with bounds checks (a short payload is
+//! an error, not a panic). Every message has one declaration of its layout,
 //! a [`Wire`] impl (for a struct, the crate's `wire_struct!`: its fields in order), from which both its
 //! encoder and its decoder come; the HAL's frame types are declared here.
 // Bytes off the wire are indexed only through checked accessors (as in `hal`, where this began).
@@ -303,7 +303,7 @@ impl SeqCheck {
     }
 }
 
-/// Appends little-endian fields to a payload buffer.
+/// Appends bytes to a payload buffer (the fields' encodings are [`Wire`]'s).
 #[derive(Debug)]
 pub struct Writer<'a> {
     buf: &'a mut [u8],
@@ -336,66 +336,18 @@ impl<'a> Writer<'a> {
     pub fn u8(&mut self, v: u8) -> &mut Self {
         self.bytes(&[v])
     }
-    /// Appends a `u16`.
-    pub fn u16(&mut self, v: u16) -> &mut Self {
-        self.bytes(&v.to_le_bytes())
-    }
-    /// Appends a `u32`.
-    pub fn u32(&mut self, v: u32) -> &mut Self {
-        self.bytes(&v.to_le_bytes())
-    }
-    /// Appends an `i32`.
-    pub fn i32(&mut self, v: i32) -> &mut Self {
-        self.bytes(&v.to_le_bytes())
-    }
-    /// Appends a `u64`.
-    pub fn u64(&mut self, v: u64) -> &mut Self {
-        self.bytes(&v.to_le_bytes())
-    }
-    /// Appends an `f32` (bit pattern, so NaN survives).
-    pub fn f32(&mut self, v: f32) -> &mut Self {
-        self.bytes(&v.to_bits().to_le_bytes())
-    }
-    /// Appends an `f64` (bit pattern).
-    pub fn f64(&mut self, v: f64) -> &mut Self {
-        self.bytes(&v.to_bits().to_le_bytes())
-    }
-    /// Appends `f32`s.
-    pub fn f32s(&mut self, v: &[f32]) -> &mut Self {
-        for x in v {
-            self.f32(*x);
-        }
-        self
-    }
-    /// Appends `f64`s.
-    pub fn f64s(&mut self, v: &[f64]) -> &mut Self {
-        for x in v {
-            self.f64(*x);
-        }
-        self
-    }
     /// Bytes written, or `None` if anything did not fit.
     pub fn finish(&self) -> Option<usize> {
         (!self.overflow).then_some(self.len)
     }
 }
 
-/// Takes little-endian fields from a payload; every getter fails on a short payload.
+/// Takes bytes from a payload (the fields' decodings are [`Wire`]'s); a short payload is an
+/// error.
 #[derive(Debug)]
 pub struct Reader<'a> {
     buf: &'a [u8],
     pos: usize,
-}
-
-macro_rules! take_le {
-    ($name:ident, $t:ty, $n:expr) => {
-        #[doc = concat!("Takes a `", stringify!($t), "`.")]
-        pub fn $name(&mut self) -> Result<$t, LinkError> {
-            let mut b = [0u8; $n];
-            b.copy_from_slice(self.bytes($n)?);
-            Ok(<$t>::from_le_bytes(b))
-        }
-    };
 }
 
 impl<'a> Reader<'a> {
@@ -412,32 +364,10 @@ impl<'a> Reader<'a> {
         self.pos += n;
         Ok(s)
     }
-    take_le!(u8, u8, 1);
-    take_le!(u16, u16, 2);
-    take_le!(u32, u32, 4);
-    take_le!(i32, i32, 4);
-    take_le!(u64, u64, 8);
-    /// Takes an `f32`.
-    pub fn f32(&mut self) -> Result<f32, LinkError> {
-        Ok(f32::from_bits(self.u32()?))
-    }
-    /// Takes an `f64`.
-    pub fn f64(&mut self) -> Result<f64, LinkError> {
-        Ok(f64::from_bits(self.u64()?))
-    }
-    /// Fills `out` with `f32`s.
-    pub fn f32s(&mut self, out: &mut [f32]) -> Result<(), LinkError> {
-        for x in out {
-            *x = self.f32()?;
-        }
-        Ok(())
-    }
-    /// Fills `out` with `f64`s.
-    pub fn f64s(&mut self, out: &mut [f64]) -> Result<(), LinkError> {
-        for x in out {
-            *x = self.f64()?;
-        }
-        Ok(())
+    /// Takes a `u8`.
+    pub fn u8(&mut self) -> Result<u8, LinkError> {
+        let b = self.bytes(1)?;
+        b.first().copied().ok_or(LinkError::Payload)
     }
     /// Succeeds only if every byte was taken.
     pub fn end(&self) -> Result<(), LinkError> {
@@ -826,7 +756,8 @@ mod tests {
     fn writer_reports_overflow() {
         let mut buf = [0u8; 3];
         let mut w = Writer::new(&mut buf);
-        w.u16(1).u16(2);
+        1u16.put(&mut w);
+        2u16.put(&mut w);
         assert_eq!(w.finish(), None);
     }
 

@@ -135,7 +135,12 @@ const TOUCH_HEIGHT_M: f32 = g::TOUCH_HEIGHT_M as f32;
 /// The servo's rate (Hz).
 pub const SERVO_HZ: u32 = 5_000;
 /// Servo ticks of one unchanged load count that make a stuck load cell (`controller.toml`).
-const STUCK_LOAD_TICKS: u16 = (g::STUCK_LOAD_S * SERVO_HZ as f64 + 0.5) as u16;
+const STUCK_LOAD_TICKS: u16 = servo_ticks(g::STUCK_LOAD_S) as u16;
+
+/// Whole servo ticks in `s` seconds (`controller.toml`'s times), rounded.
+const fn servo_ticks(s: f64) -> u32 {
+    (s * SERVO_HZ as f64 + 0.5) as u32
+}
 
 /// The controller's tuning (defaults documented per field; none comes from the paper unless
 /// it says so). The gains' defaults come from `controller.toml [balance]` through codegen.
@@ -228,7 +233,7 @@ impl Default for Tuning {
             velocity_cutoff_hz: g::VELOCITY_CUTOFF_HZ as f32,
             hold_ticks: balance_ticks(g::HOLD_S),
             recover_ticks: balance_ticks(g::RECOVER_S),
-            servo_hold_ticks: (g::SERVO_HOLD_S * SERVO_HZ as f64 + 0.5) as u32,
+            servo_hold_ticks: servo_ticks(g::SERVO_HOLD_S),
             torque: TorqueSettings {
                 ku: 2e-4,
                 kv: 0.8 * TorqueSettings::nominal_kv(),
