@@ -23,6 +23,143 @@ impl Discretisation {
     }
 }
 
+/// `v` finite and positive.
+fn pos(key: &'static str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(ConfigError::Invalid {
+            key,
+            why: format!("must be finite and > 0, is {v}"),
+        })
+    }
+}
+/// `v` finite and in `[lo, hi]`.
+fn within(key: &'static str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(())
+    } else {
+        Err(ConfigError::Invalid {
+            key,
+            why: format!("must be in [{lo}, {hi}], is {v}"),
+        })
+    }
+}
+
+impl Torque {
+    fn validate(&self) -> Result<(), ConfigError> {
+        // Gains non-negative; K_u at most a full valve per 100 N of load error.
+        within("balance.torque.ku", self.ku, 0.0, 1e-2)?;
+        within("balance.torque.kv_fraction", self.kv_fraction, 0.0, 2.0)?;
+        within("balance.torque.k_tau", self.k_tau, 0.0, 100.0)?;
+        within(
+            "balance.torque.integrator_limit_nm",
+            self.integrator_limit_nm,
+            0.0,
+            1e3,
+        )?;
+        pos(
+            "balance.torque.load_cell_n_per_count",
+            self.load_cell_n_per_count,
+        )
+    }
+}
+
+impl Contact {
+    fn validate(&self, robot: &Robot) -> Result<(), ConfigError> {
+        within("balance.contact.friction", self.friction, 0.05, 2.0)?;
+        within(
+            "balance.contact.yaw_coefficient",
+            self.yaw_coefficient,
+            0.0,
+            0.5,
+        )?;
+        // The shrunk box keeps at least a centimetre of the sole each way.
+        within(
+            "balance.contact.cop_margin_length_m",
+            self.cop_margin_length_m,
+            0.0,
+            0.5 * robot.foot_length_m - 0.01,
+        )?;
+        within(
+            "balance.contact.cop_margin_width_m",
+            self.cop_margin_width_m,
+            0.0,
+            0.5 * robot.foot_width_m - 0.01,
+        )?;
+        // A foot must be able to carry the whole robot.
+        within(
+            "balance.contact.max_normal_weights",
+            self.max_normal_weights,
+            1.0,
+            10.0,
+        )?;
+        pos("balance.contact.torque_weight", self.torque_weight)?;
+        within(
+            "balance.contact.regularisation",
+            self.regularisation,
+            1e-9,
+            1.0,
+        )
+    }
+}
+
+impl Ik {
+    fn validate(&self) -> Result<(), ConfigError> {
+        // At most the balance rate (400/s): a larger gain overshoots in one tick.
+        within("balance.ik.feature_gain", self.feature_gain, 0.0, 400.0)?;
+        within("balance.ik.damping", self.damping, 1e-9, 1.0)?;
+        within("balance.ik.torso_weight", self.torso_weight, 0.0, 100.0)?;
+        const WEIGHTS: [&str; 4] = [
+            "balance.ik.weights[0]",
+            "balance.ik.weights[1]",
+            "balance.ik.weights[2]",
+            "balance.ik.weights[3]",
+        ];
+        for (key, w) in WEIGHTS.into_iter().zip(self.weights) {
+            pos(key, w)?;
+        }
+        if !(1..=4).contains(&self.passes) {
+            return Err(ConfigError::Invalid {
+                key: "balance.ik.passes",
+                why: format!("must be in 1..=4 (the firmware's cap), is {}", self.passes),
+            });
+        }
+        within(
+            "balance.ik.limit_margin_rad",
+            self.limit_margin_rad,
+            0.0,
+            0.2,
+        )
+    }
+}
+
+impl Kalman {
+    fn validate(&self) -> Result<(), ConfigError> {
+        const PROCESS: [&str; 4] = [
+            "balance.kalman.process[0]",
+            "balance.kalman.process[1]",
+            "balance.kalman.process[2]",
+            "balance.kalman.process[3]",
+        ];
+        const MEASUREMENT: [&str; 4] = [
+            "balance.kalman.measurement[0]",
+            "balance.kalman.measurement[1]",
+            "balance.kalman.measurement[2]",
+            "balance.kalman.measurement[3]",
+        ];
+        // Variances: process noise may be zero, measurement noise must not (the scalar updates
+        // divide by it plus the predicted variance).
+        for (key, q) in PROCESS.into_iter().zip(self.process) {
+            within(key, q, 0.0, 1e6)?;
+        }
+        for (key, r) in MEASUREMENT.into_iter().zip(self.measurement) {
+            within(key, r, 1e-12, 1e6)?;
+        }
+        Ok(())
+    }
+}
+
 /// Whole file.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -58,6 +195,63 @@ pub struct Balance {
     pub posture_gains: [f64; 2],
     pub joint_pd: [f64; 2],
     pub swing_pd: [f64; 2],
+    pub fixed_foot_hysteresis_n: f64,
+    pub cop_min_normal_n: f64,
+    pub desired_cop_min_normal_n: f64,
+    pub kalman_cop_step_m: f64,
+    pub swing_accel_limit_rps2: f64,
+    /// `[balance.torque]`.
+    pub torque: Torque,
+    /// `[balance.contact]`.
+    pub contact: Contact,
+    /// `[balance.ik]`.
+    pub ik: Ik,
+    /// `[balance.kalman]`.
+    pub kalman: Kalman,
+}
+
+/// `[balance.torque]`: the 400 Hz torque-to-valve loop and the servo's gain.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Torque {
+    pub ku: f64,
+    pub kv_fraction: f64,
+    pub k_tau: f64,
+    pub integrator_limit_nm: f64,
+    pub load_cell_n_per_count: f64,
+}
+
+/// `[balance.contact]`: the contact-force solve's limits and weights.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Contact {
+    pub friction: f64,
+    pub yaw_coefficient: f64,
+    pub cop_margin_length_m: f64,
+    pub cop_margin_width_m: f64,
+    pub max_normal_weights: f64,
+    pub torque_weight: f64,
+    pub regularisation: f64,
+}
+
+/// `[balance.ik]`: the inverse kinematics.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Ik {
+    pub feature_gain: f64,
+    pub damping: f64,
+    pub torso_weight: f64,
+    pub weights: [f64; 4],
+    pub passes: usize,
+    pub limit_margin_rad: f64,
+}
+
+/// `[balance.kalman]`: the COM Kalman filter's noise variances.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Kalman {
+    pub process: [f64; 4],
+    pub measurement: [f64; 4],
 }
 
 /// `[stepping]`: when a step starts and how the swing foot moves.
@@ -223,26 +417,6 @@ impl Config {
 
     /// Checks every range the generator and the firmware rely on.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        fn pos(key: &'static str, v: f64) -> Result<(), ConfigError> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(ConfigError::Invalid {
-                    key,
-                    why: format!("must be finite and > 0, is {v}"),
-                })
-            }
-        }
-        fn within(key: &'static str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
-            if v.is_finite() && v >= lo && v <= hi {
-                Ok(())
-            } else {
-                Err(ConfigError::Invalid {
-                    key,
-                    why: format!("must be in [{lo}, {hi}], is {v}"),
-                })
-            }
-        }
         let r = &self.robot;
         pos("robot.urdf (total mass)", r.mass_kg)?;
         pos("robot.com_height_m", r.com_height_m)?;
@@ -426,6 +600,31 @@ impl Config {
             within(names[1], kd, 0.0, kd_max)?;
         }
         within("balance.capture_gain", b.capture_gain, 0.0, 400.0)?;
+        let weight = self.robot.mass_kg * self.robot.gravity_mps2;
+        within(
+            "balance.fixed_foot_hysteresis_n",
+            b.fixed_foot_hysteresis_n,
+            0.0,
+            weight,
+        )?;
+        within("balance.cop_min_normal_n", b.cop_min_normal_n, 1e-3, weight)?;
+        within(
+            "balance.desired_cop_min_normal_n",
+            b.desired_cop_min_normal_n,
+            1e-9,
+            weight,
+        )?;
+        within("balance.kalman_cop_step_m", b.kalman_cop_step_m, 1e-4, 0.2)?;
+        within(
+            "balance.swing_accel_limit_rps2",
+            b.swing_accel_limit_rps2,
+            0.0,
+            1e4,
+        )?;
+        b.torque.validate()?;
+        b.contact.validate(&self.robot)?;
+        b.ik.validate()?;
+        b.kalman.validate()?;
         // At least one balance tick (2.5 ms): the blend is a fraction ≤ 1 per tick.
         within("stepping.ik_rot_blend_s", st.ik_rot_blend_s, 0.0025, 1.0)?;
         within(
@@ -518,6 +717,49 @@ mod tests {
             rejected_key("capture_gain = 2.0", "capture_gain = -2.0"),
             "balance.capture_gain"
         );
+        // [balance]'s thresholds and its torque, contact, IK and Kalman parts.
+        for (from, to, key) in [
+            (
+                "fixed_foot_hysteresis_n = 100.0",
+                "fixed_foot_hysteresis_n = -1.0",
+                "balance.fixed_foot_hysteresis_n",
+            ),
+            (
+                "kalman_cop_step_m = 0.02",
+                "kalman_cop_step_m = 0.0",
+                "balance.kalman_cop_step_m",
+            ),
+            ("ku = 2e-4", "ku = -2e-4", "balance.torque.ku"),
+            (
+                "load_cell_n_per_count = 1.0",
+                "load_cell_n_per_count = 0.0",
+                "balance.torque.load_cell_n_per_count",
+            ),
+            (
+                "friction = 0.6",
+                "friction = 0.0",
+                "balance.contact.friction",
+            ),
+            // The 12 cm wide sole keeps at least 1 cm each side of its centre: margin ≤ 5 cm.
+            (
+                "cop_margin_width_m = 0.015",
+                "cop_margin_width_m = 0.051",
+                "balance.contact.cop_margin_width_m",
+            ),
+            ("passes = 2", "passes = 5", "balance.ik.passes"),
+            (
+                "weights = [10.0, 1.0, 10.0, 1.0]",
+                "weights = [10.0, 1.0, 0.0, 1.0]",
+                "balance.ik.weights[2]",
+            ),
+            (
+                "measurement = [1e-5, 1e-4, 1.0, 3e-2]",
+                "measurement = [1e-5, 0.0, 1.0, 3e-2]",
+                "balance.kalman.measurement[1]",
+            ),
+        ] {
+            assert_eq!(rejected_key(from, to), key, "{from} → {to}");
+        }
         let e = Config::from_toml("[robot]\nmass_kg = 1.0\n").unwrap_err();
         assert!(matches!(e, ConfigError::Parse(_)));
     }

@@ -331,6 +331,7 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
         "CAPTURE_GAIN",
         b.capture_gain,
     );
+    balance_settings(&mut o, b);
     scalar(&mut o, "Total mass m (kg).", "MASS_KG", r.mass_kg);
     scalar(&mut o, "COM height z₀ (m).", "COM_HEIGHT_M", r.com_height_m);
     scalar(&mut o, "Gravity g (m/s²).", "GRAVITY_MPS2", r.gravity_mps2);
@@ -464,6 +465,150 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
 }
 
 /// The tables of one lookahead M as `pub mod m<M>`.
+fn array(out: &mut String, doc: &str, name: &str, v: &[f64]) {
+    let items: Vec<String> = v.iter().map(|x| f(*x)).collect();
+    let _ = writeln!(
+        out,
+        "/// {doc}\npub const {name}: [f64; {}] = [{}];",
+        v.len(),
+        items.join(", ")
+    );
+}
+
+/// `[balance]`'s thresholds and its torque-loop, contact, IK and Kalman settings.
+fn balance_settings(o: &mut String, b: &crate::config::Balance) {
+    let (t, c, ik) = (&b.torque, &b.contact, &b.ik);
+    for (doc, name, v) in [
+        (
+            "Load margin of the other foot over the fixed foot that moves the anchor to it (N).",
+            "FIXED_FOOT_HYSTERESIS_N",
+            b.fixed_foot_hysteresis_n,
+        ),
+        (
+            "Least normal force for a foot's measured COP (N).",
+            "COP_MIN_NORMAL_N",
+            b.cop_min_normal_n,
+        ),
+        (
+            "Least normal force for the COP of a wrench of the contact solve (N).",
+            "DESIRED_COP_MIN_NORMAL_N",
+            b.desired_cop_min_normal_n,
+        ),
+        (
+            "Largest COP increment of the Kalman filter's input per balance tick (m).",
+            "KALMAN_COP_STEP_M",
+            b.kalman_cop_step_m,
+        ),
+        (
+            "Clamp of the swing leg's feed-forward joint acceleration (rad/s²).",
+            "SWING_ACCEL_LIMIT_RPS2",
+            b.swing_accel_limit_rps2,
+        ),
+        (
+            "Torque loop K_u: normalised valve opening per N of load error.",
+            "TORQUE_KU",
+            t.ku,
+        ),
+        (
+            "Torque loop K_v as a fraction of the nominal velocity compensation.",
+            "TORQUE_KV_FRACTION",
+            t.kv_fraction,
+        ),
+        (
+            "Torque loop bias-integrator gain K_τ (1/s).",
+            "TORQUE_K_TAU",
+            t.k_tau,
+        ),
+        (
+            "Torque loop bias-integrator clamp (N·m).",
+            "TORQUE_INTEGRATOR_LIMIT_NM",
+            t.integrator_limit_nm,
+        ),
+        (
+            "Load-cell scale (N per count).",
+            "LOAD_CELL_N_PER_COUNT",
+            t.load_cell_n_per_count,
+        ),
+        (
+            "Friction coefficient of the contact solve.",
+            "CONTACT_FRICTION",
+            c.friction,
+        ),
+        (
+            "Yaw-torque coefficient of the contact solve: |τz| ≤ this · fz (m).",
+            "CONTACT_YAW_COEFFICIENT",
+            c.yaw_coefficient,
+        ),
+        (
+            "Margin of the contact solve's COP box inside the sole, heel and toe (m).",
+            "CONTACT_COP_MARGIN_LENGTH_M",
+            c.cop_margin_length_m,
+        ),
+        (
+            "Margin of the contact solve's COP box inside the sole, each side (m).",
+            "CONTACT_COP_MARGIN_WIDTH_M",
+            c.cop_margin_width_m,
+        ),
+        (
+            "Largest normal force of one foot (robot weights).",
+            "CONTACT_MAX_NORMAL_WEIGHTS",
+            c.max_normal_weights,
+        ),
+        (
+            "Weight of the contact solve's torque rows against its force rows (1/m²).",
+            "CONTACT_TORQUE_WEIGHT",
+            c.torque_weight,
+        ),
+        (
+            "Regularisation of the contact solve's wrench variables.",
+            "CONTACT_REGULARISATION",
+            c.regularisation,
+        ),
+        (
+            "IK drift-correction gain K_pf of eq. 30 (1/s).",
+            "IK_FEATURE_GAIN",
+            ik.feature_gain,
+        ),
+        ("IK damping λ.", "IK_DAMPING", ik.damping),
+        (
+            "IK weight of the torso joints' pull to zero.",
+            "IK_TORSO_WEIGHT",
+            ik.torso_weight,
+        ),
+        (
+            "IK margin from the joint limits (rad).",
+            "IK_LIMIT_MARGIN_RAD",
+            ik.limit_margin_rad,
+        ),
+    ] {
+        scalar(o, doc, name, v);
+    }
+    array(
+        o,
+        "IK feature weights: sole position, sole orientation, COM, pelvis orientation.",
+        "IK_WEIGHTS",
+        &ik.weights,
+    );
+    int(
+        o,
+        "IK Gauss-Newton passes per tick.",
+        "IK_PASSES",
+        ik.passes,
+    );
+    array(
+        o,
+        "COM Kalman process noise variances per tick of (c, ċ, c_p, f).",
+        "KALMAN_PROCESS",
+        &b.kalman.process,
+    );
+    array(
+        o,
+        "COM Kalman measurement noise variances of (c, c_p, c̈, ċ).",
+        "KALMAN_MEASUREMENT",
+        &b.kalman.measurement,
+    );
+}
+
 fn lookahead_module(o: &mut String, cfg: &Config, c: &Condensed) {
     let m = c.steps;
     let _ = writeln!(

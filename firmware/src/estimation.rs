@@ -3,6 +3,8 @@
 //! correction, the centre of pressure from the foot force/torque sensors (eqs. 24-25), and the COM
 //! Kalman filter on the LIPM with external force (eqs. 22-27).
 
+use crate::generated as g;
+use crate::settings::{InvalidSetting, non_negative, positive};
 use crate::wbc::math3::*;
 use crate::wbc::model::{Kinematics, Model, N_JOINTS, NV, Pose};
 use hal::Side;
@@ -95,15 +97,20 @@ pub struct KalmanNoise {
 
 impl Default for KalmanNoise {
     fn default() -> Self {
+        // `controller.toml` `[balance.kalman]`, with the reasons.
         KalmanNoise {
-            // Estimates: the COM moves little per 2.5 ms tick, the velocity is driven by unmodelled
-            // accelerations (~1 m/s² → 2.5e-3 m/s per tick), the COP moves fast, the external
-            // force is a slow random walk (1 N per tick: ~6 N over 0.1 s; a short push shows in
-            // the velocity instead), and the IMU's pelvis acceleration stands for the COM's only
-            // loosely (1 m/s²).
-            q: [1e-8, 2e-5, 1e-4, 1.0],
-            r: [1e-5, 1e-4, 1.0, 3e-2],
+            q: g::KALMAN_PROCESS.map(|v| v as f32),
+            r: g::KALMAN_MEASUREMENT.map(|v| v as f32),
         }
+    }
+}
+
+impl KalmanNoise {
+    /// Checks the variances: process noise ≥ 0, measurement noise > 0 (each scalar update
+    /// divides by it plus the predicted variance).
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
+        non_negative(&self.q, InvalidSetting::KalmanNoise)?;
+        positive(&self.r, InvalidSetting::KalmanNoise)
     }
 }
 

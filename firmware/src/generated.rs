@@ -94,6 +94,56 @@ pub const JOINT_PD: [f64; 2] = [300.0, 10.0];
 pub const SWING_PD: [f64; 2] = [1200.0, 30.0];
 /// Capture-point regulator gain while standing (1/s).
 pub const CAPTURE_GAIN: f64 = 2.0;
+/// Load margin of the other foot over the fixed foot that moves the anchor to it (N).
+pub const FIXED_FOOT_HYSTERESIS_N: f64 = 100.0;
+/// Least normal force for a foot's measured COP (N).
+pub const COP_MIN_NORMAL_N: f64 = 20.0;
+/// Least normal force for the COP of a wrench of the contact solve (N).
+pub const DESIRED_COP_MIN_NORMAL_N: f64 = 0.001;
+/// Largest COP increment of the Kalman filter's input per balance tick (m).
+pub const KALMAN_COP_STEP_M: f64 = 0.02;
+/// Clamp of the swing leg's feed-forward joint acceleration (rad/s²).
+pub const SWING_ACCEL_LIMIT_RPS2: f64 = 100.0;
+/// Torque loop K_u: normalised valve opening per N of load error.
+pub const TORQUE_KU: f64 = 0.0002;
+/// Torque loop K_v as a fraction of the nominal velocity compensation.
+pub const TORQUE_KV_FRACTION: f64 = 0.8;
+/// Torque loop bias-integrator gain K_τ (1/s).
+pub const TORQUE_K_TAU: f64 = 2.0;
+/// Torque loop bias-integrator clamp (N·m).
+pub const TORQUE_INTEGRATOR_LIMIT_NM: f64 = 40.0;
+/// Load-cell scale (N per count).
+pub const LOAD_CELL_N_PER_COUNT: f64 = 1.0;
+/// Friction coefficient of the contact solve.
+pub const CONTACT_FRICTION: f64 = 0.6;
+/// Yaw-torque coefficient of the contact solve: |τz| ≤ this · fz (m).
+pub const CONTACT_YAW_COEFFICIENT: f64 = 0.02;
+/// Margin of the contact solve's COP box inside the sole, heel and toe (m).
+pub const CONTACT_COP_MARGIN_LENGTH_M: f64 = 0.02;
+/// Margin of the contact solve's COP box inside the sole, each side (m).
+pub const CONTACT_COP_MARGIN_WIDTH_M: f64 = 0.015;
+/// Largest normal force of one foot (robot weights).
+pub const CONTACT_MAX_NORMAL_WEIGHTS: f64 = 2.0;
+/// Weight of the contact solve's torque rows against its force rows (1/m²).
+pub const CONTACT_TORQUE_WEIGHT: f64 = 1.0;
+/// Regularisation of the contact solve's wrench variables.
+pub const CONTACT_REGULARISATION: f64 = 1e-5;
+/// IK drift-correction gain K_pf of eq. 30 (1/s).
+pub const IK_FEATURE_GAIN: f64 = 20.0;
+/// IK damping λ.
+pub const IK_DAMPING: f64 = 0.0001;
+/// IK weight of the torso joints' pull to zero.
+pub const IK_TORSO_WEIGHT: f64 = 0.05;
+/// IK margin from the joint limits (rad).
+pub const IK_LIMIT_MARGIN_RAD: f64 = 0.02;
+/// IK feature weights: sole position, sole orientation, COM, pelvis orientation.
+pub const IK_WEIGHTS: [f64; 4] = [10.0, 1.0, 10.0, 1.0];
+/// IK Gauss-Newton passes per tick.
+pub const IK_PASSES: usize = 2;
+/// COM Kalman process noise variances per tick of (c, ċ, c_p, f).
+pub const KALMAN_PROCESS: [f64; 4] = [1e-8, 2e-5, 0.0001, 1.0];
+/// COM Kalman measurement noise variances of (c, c_p, c̈, ċ).
+pub const KALMAN_MEASUREMENT: [f64; 4] = [1e-5, 0.0001, 1.0, 0.03];
 /// Total mass m (kg).
 pub const MASS_KG: f64 = 95.0;
 /// COM height z₀ (m).

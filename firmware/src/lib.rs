@@ -26,6 +26,7 @@
 //! * [`servo`]: the hydraulic torque loop, its 5 kHz part in fixed point (Sec. IV-F).
 //! * [`controller`]: all of it behind the `hal` traits: [`controller::Controller::balance_tick`]
 //!   at 400 Hz and [`controller::Controller::servo_tick`] at 5 kHz.
+//! * [`settings`]: what the settings structs' `validate` reports.
 //! * [`link`] and [`pil`]: the framed serial link (sync, CRC, sequence numbers, payload fields)
 //!   and the controller served over it, processor-in-the-loop; `host-sim` is the other end.
 #![cfg_attr(not(test), no_std)]
@@ -45,5 +46,6 @@ pub mod mpc;
 pub mod num;
 pub mod pil;
 pub mod servo;
+pub mod settings;
 pub mod stepping;
 pub mod wbc;

@@ -12,7 +12,9 @@
 //! θ₀ + q, with θ₀ = π/2 − (middle of the joint range), so r(q) = ab·sin(θ₀+q)/L(q). The
 //! constants come from the robot description through codegen ([`crate::generated_robot`]).
 
+use crate::generated as g;
 use crate::generated_robot as gr;
+use crate::settings::{InvalidSetting, non_negative, positive};
 use crate::wbc::model::N_JOINTS;
 use hal::valves::VALVE_FULL_SCALE;
 
@@ -89,7 +91,27 @@ pub struct TorqueSettings {
     pub n_per_count: f32,
 }
 
+impl Default for TorqueSettings {
+    /// `controller.toml` `[balance.torque]`.
+    fn default() -> Self {
+        TorqueSettings {
+            ku: g::TORQUE_KU as f32,
+            kv: g::TORQUE_KV_FRACTION as f32 * TorqueSettings::nominal_kv(),
+            k_tau: g::TORQUE_K_TAU as f32,
+            integrator_limit_nm: g::TORQUE_INTEGRATOR_LIMIT_NM as f32,
+            n_per_count: g::LOAD_CELL_N_PER_COUNT as f32,
+        }
+    }
+}
+
 impl TorqueSettings {
+    /// Checks the settings: gains and clamp finite and ≥ 0, the load-cell scale > 0.
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
+        let gains = [self.ku, self.kv, self.k_tau, self.integrator_limit_nm];
+        non_negative(&gains, InvalidSetting::TorqueGain)?;
+        positive(&[self.n_per_count], InvalidSetting::LoadCellScale)
+    }
+
     /// K_u in Q16.16 valve counts per load count.
     pub fn ku_q16(&self) -> i32 {
         let v = self.ku * VALVE_FULL_SCALE as f32 * self.n_per_count * Q16 as f32;

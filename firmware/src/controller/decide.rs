@@ -115,10 +115,11 @@ impl<P: PlannerFloat> Controller<P> {
     fn stand_decision(&mut self, e: &Estimate) {
         let t = self.tuning;
         let frame = self.frame;
-        // In double support the fixed foot is the more loaded one (with 100 N hysteresis); both
+        // In double support the fixed foot is the more loaded one (with a hysteresis); both
         // feet's poses are known, so switching keeps the estimate continuous.
         let (fixed, other) = (self.fixed_foot, self.fixed_foot.other());
-        if frame.feet[other.index()].force_n[2] > frame.feet[fixed.index()].force_n[2] + 100.0
+        let hysteresis = g::FIXED_FOOT_HYSTERESIS_N as f32;
+        if frame.feet[other.index()].force_n[2] > frame.feet[fixed.index()].force_n[2] + hysteresis
             && self.landing_unconfirmed.is_none()
         {
             self.fixed_foot = other;

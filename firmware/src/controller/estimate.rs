@@ -105,9 +105,10 @@ impl<P: PlannerFloat> Controller<P> {
         let est = self.estimate_base();
         self.stand_in_for_dropped_ft(&est);
         let frame = self.frame;
+        let min_fz = g::COP_MIN_NORMAL_N as f32;
         let feet_cop = [
-            foot_cop(frame.feet[0].force_n, frame.feet[0].torque_nm, 20.0),
-            foot_cop(frame.feet[1].force_n, frame.feet[1].torque_nm, 20.0),
+            foot_cop(frame.feet[0].force_n, frame.feet[0].torque_nm, min_fz),
+            foot_cop(frame.feet[1].force_n, frame.feet[1].torque_nm, min_fz),
         ];
         let cop = combined_cop(&feet_cop, &est.soles);
         let com = est.kin.com;
@@ -128,7 +129,8 @@ impl<P: PlannerFloat> Controller<P> {
         ];
         // The COP input is a per-tick increment toward the commanded COP, limited to what the
         // feet can do in a tick.
-        let u = u.map(|v| v.clamp(-0.02, 0.02));
+        let step = g::KALMAN_COP_STEP_M as f32;
+        let u = u.map(|v| v.clamp(-step, step));
         self.kf.step(u, &meas);
         let kf = self.kf.axis.map(|a| a.x);
         let (w2, mass) = (g::OMEGA_SQ as f32, self.model.total_mass);

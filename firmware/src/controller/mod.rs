@@ -50,6 +50,7 @@ use crate::generated as g;
 use crate::mpc::planner::N_HORIZON;
 use crate::mpc::{PlannerFloat, StepPlanner, StepPlanner2, StepSchedule};
 use crate::servo::{JointServo, TorqueLoop, TorqueSettings};
+use crate::settings::{InvalidSetting, non_negative};
 use crate::stepping::{StepMachine, StepPhase, StepTiming, SwingTrajectory};
 use crate::wbc::dbfc::{ContactSettings, ContactSolver};
 use crate::wbc::ik::{Ik, IkSettings};
@@ -234,30 +235,79 @@ impl Default for Tuning {
             hold_ticks: balance_ticks(g::HOLD_S),
             recover_ticks: balance_ticks(g::RECOVER_S),
             servo_hold_ticks: servo_ticks(g::SERVO_HOLD_S),
-            torque: TorqueSettings {
-                ku: 2e-4,
-                kv: 0.8 * TorqueSettings::nominal_kv(),
-                k_tau: 2.0,
-                integrator_limit_nm: 40.0,
-                n_per_count: 1.0,
-            },
-            contact: ContactSettings {
-                friction: 0.6,
-                yaw_coefficient: 0.02,
-                // Sole: 0.23 × 0.12 m centred on the sensor origin; keep 2 cm inside.
-                cop_box: [
-                    0.5 * g::FOOT_LENGTH_M as f32 - 0.02,
-                    0.5 * g::FOOT_LENGTH_M as f32 - 0.02,
-                    0.5 * g::FOOT_WIDTH_M as f32 - 0.015,
-                ],
-                max_normal_n: 2.0 * g::MASS_KG as f32 * g::GRAVITY_MPS2 as f32,
-                torque_weight: 1.0,
-                regularisation: 1e-5,
-                min_normal_n: g::MIN_NORMAL_FORCE_N as f32,
-            },
+            torque: TorqueSettings::default(),
+            contact: ContactSettings::default(),
             ik: IkSettings::default(),
             kalman: KalmanNoise::default(),
         }
+    }
+}
+
+impl Tuning {
+    /// Checks the tuning: the balance gains finite and ≥ 0, the joint-velocity filter's cut-off
+    /// in (0, 200) Hz, and each part's own `validate` (torque loop, contact, IK, Kalman noise).
+    /// The step timing is checked apart, by the schedule's and `StepTiming`'s checks.
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
+        self.validate_gains()?;
+        self.validate_cutoff()?;
+        self.torque.validate()?;
+        self.contact.validate()?;
+        self.ik.validate()?;
+        self.kalman.validate()
+    }
+
+    fn validate_gains(&self) -> Result<(), InvalidSetting> {
+        let pairs = [
+            self.com_gains,
+            self.height_gains,
+            self.posture_gains,
+            self.joint_pd,
+            self.swing_pd,
+        ];
+        non_negative(pairs.as_flattened(), InvalidSetting::BalanceGain)?;
+        non_negative(&[self.capture_gain], InvalidSetting::BalanceGain)
+    }
+
+    fn validate_cutoff(&self) -> Result<(), InvalidSetting> {
+        let f = self.velocity_cutoff_hz;
+        if f > 0.0 && f < 0.5 / BALANCE_DT_S {
+            Ok(())
+        } else {
+            Err(InvalidSetting::VelocityCutoff)
+        }
+    }
+
+    /// This tuning with each group that fails its check (the balance gains, the cut-off, the
+    /// torque loop, contact, IK or Kalman settings) replaced by the configured one (the
+    /// default's, from `controller.toml`): what [`Controller::new`] runs with, so a bad setting
+    /// costs its group's tuning, never a NaN or a stalled solver.
+    pub fn or_configured(self) -> Self {
+        let c = Tuning::default();
+        let mut t = self;
+        if self.validate_gains().is_err() {
+            t.com_gains = c.com_gains;
+            t.capture_gain = c.capture_gain;
+            t.height_gains = c.height_gains;
+            t.posture_gains = c.posture_gains;
+            t.joint_pd = c.joint_pd;
+            t.swing_pd = c.swing_pd;
+        }
+        if self.validate_cutoff().is_err() {
+            t.velocity_cutoff_hz = c.velocity_cutoff_hz;
+        }
+        if self.torque.validate().is_err() {
+            t.torque = c.torque;
+        }
+        if self.contact.validate().is_err() {
+            t.contact = c.contact;
+        }
+        if self.ik.validate().is_err() {
+            t.ik = c.ik;
+        }
+        if self.kalman.validate().is_err() {
+            t.kalman = c.kalman;
+        }
+        t
     }
 }
 
@@ -436,11 +486,13 @@ impl<P: PlannerFloat> Default for Controller<P> {
 }
 
 impl<P: PlannerFloat> Controller<P> {
-    /// A controller with `tuning`, waiting for its first frame. Always inlined, so a caller
-    /// constructing it in a static can have most of it written in place rather than through a
-    /// stack copy (the MCU image's start-up stack is audited).
+    /// A controller with `tuning`, waiting for its first frame; a group of settings that fails
+    /// [`Tuning::validate`] runs with the configured one instead ([`Tuning::or_configured`]).
+    /// Always inlined, so a caller constructing it in a static can have most of it written in
+    /// place rather than through a stack copy (the MCU image's start-up stack is audited).
     #[inline(always)]
     pub fn new(tuning: Tuning) -> Self {
+        let tuning = tuning.or_configured();
         let model = Model::new();
         let omega_sq = g::OMEGA_SQ as f32;
         let mut planner = StepPlanner::new();
@@ -774,5 +826,94 @@ mod tests {
         assert_eq!(with(0.0, 0.02), configured);
         assert_eq!(with(0.05, -1.0), configured);
         assert_eq!(Tuning::default().twilight_s, configured.0);
+    }
+
+    #[test]
+    fn a_bad_setting_names_its_group_and_costs_only_that_group() {
+        let configured = Tuning::default();
+        assert_eq!(configured.validate(), Ok(()));
+        // A valid change in another group, to see that it is kept.
+        let base = Tuning {
+            ik: IkSettings {
+                passes: 3,
+                ..configured.ik
+            },
+            ..configured
+        };
+        type Spoil = fn(&mut Tuning);
+        let cases: [(Spoil, InvalidSetting); 10] = [
+            (|t| t.torque.ku = -1e-4, InvalidSetting::TorqueGain),
+            (
+                |t| t.torque.n_per_count = 0.0,
+                InvalidSetting::LoadCellScale,
+            ),
+            (
+                |t| t.contact.friction = f32::NAN,
+                InvalidSetting::ContactFriction,
+            ),
+            (|t| t.contact.cop_box[2] = 0.0, InvalidSetting::CopBox),
+            // More than a quarter of the largest normal force (2 weights: 466 N).
+            (
+                |t| t.contact.min_normal_n = 500.0,
+                InvalidSetting::NormalForce,
+            ),
+            (
+                |t| t.contact.regularisation = 0.0,
+                InvalidSetting::ContactWeight,
+            ),
+            (|t| t.kalman.r[1] = 0.0, InvalidSetting::KalmanNoise),
+            (|t| t.swing_pd[1] = -1.0, InvalidSetting::BalanceGain),
+            (
+                |t| t.capture_gain = f32::INFINITY,
+                InvalidSetting::BalanceGain,
+            ),
+            (
+                |t| t.velocity_cutoff_hz = 200.0,
+                InvalidSetting::VelocityCutoff,
+            ),
+        ];
+        for (spoil, err) in cases {
+            let mut bad = base;
+            spoil(&mut bad);
+            assert_eq!(bad.validate(), Err(err));
+            let fixed = bad.or_configured();
+            assert_eq!(fixed.validate(), Ok(()), "{err:?}");
+            assert_eq!(fixed.ik.passes, 3, "{err:?}: the IK's change was lost");
+            // Only the failing group went back to the configured values.
+            let expect = match err {
+                InvalidSetting::TorqueGain | InvalidSetting::LoadCellScale => Tuning {
+                    torque: configured.torque,
+                    ..bad
+                },
+                InvalidSetting::BalanceGain => Tuning {
+                    swing_pd: configured.swing_pd,
+                    capture_gain: configured.capture_gain,
+                    ..bad
+                },
+                InvalidSetting::VelocityCutoff => Tuning {
+                    velocity_cutoff_hz: configured.velocity_cutoff_hz,
+                    ..bad
+                },
+                InvalidSetting::KalmanNoise => Tuning {
+                    kalman: configured.kalman,
+                    ..bad
+                },
+                _ => Tuning {
+                    contact: configured.contact,
+                    ..bad
+                },
+            };
+            assert_eq!(fixed, expect, "{err:?}");
+        }
+        let mut bad = base;
+        bad.ik.passes = 0;
+        assert_eq!(bad.validate(), Err(InvalidSetting::IkPasses));
+        bad.ik.damping = -1.0;
+        assert_eq!(bad.validate(), Err(InvalidSetting::IkWeight));
+        assert_eq!(bad.or_configured().ik, configured.ik);
+        // The controller runs with the checked tuning.
+        let c = Box::new(Controller::<f64>::new(bad));
+        assert_eq!(c.tuning, bad.or_configured());
+        assert_eq!(c.ik.settings, configured.ik);
     }
 }

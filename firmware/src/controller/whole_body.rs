@@ -48,7 +48,7 @@ impl<P: PlannerFloat> Controller<P> {
         let local = |i: usize| {
             let (f, tq) = w.world[i];
             let r = &est.soles[i].rot;
-            foot_cop(mtv(r, f), mtv(r, tq), 1e-3)
+            foot_cop(mtv(r, f), mtv(r, tq), g::DESIRED_COP_MIN_NORMAL_N as f32)
         };
         if let Some(c) = combined_cop(&[local(0), local(1)], &est.soles) {
             self.last_cop_des = c;
@@ -88,10 +88,11 @@ impl<P: PlannerFloat> Controller<P> {
         // swing foot's P̈ through the IK), by differencing its joint velocities.
         let mut dnu = [0.0f32; NV];
         dnu[0..3].copy_from_slice(&r.com_acc);
+        let limit = g::SWING_ACCEL_LIMIT_RPS2 as f32;
         for j in 0..N_JOINTS {
             let a = (self.ik.qd[j] - self.last_ik_qd[j]) / BALANCE_DT_S;
             if self.in_swing_leg(j) && a.is_finite() {
-                dnu[6 + j] = a.clamp(-100.0, 100.0);
+                dnu[6 + j] = a.clamp(-limit, limit);
             }
         }
         self.last_ik_qd = self.ik.qd;

@@ -5,7 +5,9 @@
 
 use super::math3::*;
 use super::model::Pose;
+use crate::generated as g;
 use crate::mpc::qp::{self, DualActiveSet, Problem, Settings, Status};
+use crate::settings::{InvalidSetting, non_negative, positive};
 
 /// Variables: per foot the force and torque (about the sole origin) in the foot frame.
 pub const NX: usize = 12;
@@ -32,6 +34,50 @@ pub struct ContactSettings {
     /// (the rear foot while the COM is braked over the front one) stays pressed to the floor
     /// instead of being lifted by its leg's servo. At most a quarter of the largest normal force.
     pub min_normal_n: f32,
+}
+
+impl Default for ContactSettings {
+    /// `controller.toml` `[balance.contact]`: the sole (`robot.foot_length_m` ×
+    /// `foot_width_m`, centred on the sensor origin) shrunk by the margins, and the largest normal
+    /// force in robot weights.
+    fn default() -> Self {
+        let half_length = 0.5 * g::FOOT_LENGTH_M as f32 - g::CONTACT_COP_MARGIN_LENGTH_M as f32;
+        ContactSettings {
+            friction: g::CONTACT_FRICTION as f32,
+            yaw_coefficient: g::CONTACT_YAW_COEFFICIENT as f32,
+            cop_box: [
+                half_length,
+                half_length,
+                0.5 * g::FOOT_WIDTH_M as f32 - g::CONTACT_COP_MARGIN_WIDTH_M as f32,
+            ],
+            max_normal_n: g::CONTACT_MAX_NORMAL_WEIGHTS as f32
+                * g::MASS_KG as f32
+                * g::GRAVITY_MPS2 as f32,
+            torque_weight: g::CONTACT_TORQUE_WEIGHT as f32,
+            regularisation: g::CONTACT_REGULARISATION as f32,
+            min_normal_n: g::MIN_NORMAL_FORCE_N as f32,
+        }
+    }
+}
+
+impl ContactSettings {
+    /// Checks the settings: friction > 0, yaw coefficient ≥ 0, every side of the COP box > 0,
+    /// the largest normal force > 0 and the least in [0, a quarter of it], the torque weight and
+    /// the regularisation > 0.
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
+        positive(&[self.friction], InvalidSetting::ContactFriction)?;
+        non_negative(&[self.yaw_coefficient], InvalidSetting::ContactFriction)?;
+        positive(&self.cop_box, InvalidSetting::CopBox)?;
+        positive(&[self.max_normal_n], InvalidSetting::NormalForce)?;
+        non_negative(&[self.min_normal_n], InvalidSetting::NormalForce)?;
+        if self.min_normal_n > 0.25 * self.max_normal_n {
+            return Err(InvalidSetting::NormalForce);
+        }
+        positive(
+            &[self.torque_weight, self.regularisation],
+            InvalidSetting::ContactWeight,
+        )
+    }
 }
 
 /// The contact-force solver's workspace.

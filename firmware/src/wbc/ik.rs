@@ -9,6 +9,8 @@
 
 use super::math3::*;
 use super::model::{Kinematics, Model, N_JOINTS, NV, Pose, Rows3};
+use crate::generated as g;
+use crate::settings::{InvalidSetting, non_negative, positive};
 use hal::Side;
 
 /// Feature rows.
@@ -52,12 +54,28 @@ pub struct IkSettings {
 impl Default for IkSettings {
     fn default() -> Self {
         IkSettings {
-            feature_gain: 20.0,
-            damping: 1e-4,
-            torso_weight: 0.05,
-            weights: [10.0, 1.0, 10.0, 1.0],
-            passes: 2,
-            limit_margin: 0.02,
+            feature_gain: g::IK_FEATURE_GAIN as f32,
+            damping: g::IK_DAMPING as f32,
+            torso_weight: g::IK_TORSO_WEIGHT as f32,
+            weights: g::IK_WEIGHTS.map(|w| w as f32),
+            passes: g::IK_PASSES,
+            limit_margin: g::IK_LIMIT_MARGIN_RAD as f32,
+        }
+    }
+}
+
+impl IkSettings {
+    /// Checks the settings: the feature gain, the torso weight and the joint-limit margin ≥ 0,
+    /// the damping and the feature weights > 0, passes in 1..=4.
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
+        let st = [self.feature_gain, self.torso_weight, self.limit_margin];
+        non_negative(&st, InvalidSetting::IkWeight)?;
+        positive(&[self.damping], InvalidSetting::IkWeight)?;
+        positive(&self.weights, InvalidSetting::IkWeight)?;
+        if (1..=4).contains(&self.passes) {
+            Ok(())
+        } else {
+            Err(InvalidSetting::IkPasses)
         }
     }
 }
