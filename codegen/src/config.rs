@@ -1,7 +1,6 @@
 //! The controller configuration (`robot/controller.toml`): parsing and validation.
 
 use serde::Deserialize;
-use std::fmt;
 
 /// Which discretisation of the continuous LIPM (paper eqs. 5-8) the prediction uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -347,28 +346,19 @@ pub struct Qp {
 }
 
 /// A configuration that cannot be used, with the offending key.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConfigError {
     /// The TOML did not parse or has missing/unknown keys.
+    #[error("controller config does not parse: {0}")]
     Parse(String),
     /// A key has a value outside its valid range.
+    #[error("controller config key `{key}`: {why}")]
     Invalid { key: &'static str, why: String },
 }
 
-impl fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ConfigError::Parse(m) => write!(f, "controller config does not parse: {m}"),
-            ConfigError::Invalid { key, why } => write!(f, "controller config key `{key}`: {why}"),
-        }
-    }
-}
-
-impl std::error::Error for ConfigError {}
-
 /// Sum of the link masses of a URDF (kg).
-pub fn urdf_total_mass(text: &str) -> Result<f64, String> {
-    let robot = urdf_rs::read_from_string(text).map_err(|e| format!("URDF does not parse: {e}"))?;
+pub fn urdf_total_mass(text: &str) -> Result<f64, urdf_rs::UrdfError> {
+    let robot = urdf_rs::read_from_string(text)?;
     Ok(robot.links.iter().map(|l| l.inertial.mass.value).sum())
 }
 
@@ -388,9 +378,9 @@ impl Config {
             key: "robot.urdf",
             why: format!("{}: {e}", path.display()),
         })?;
-        cfg.robot.mass_kg = urdf_total_mass(&urdf).map_err(|why| ConfigError::Invalid {
+        cfg.robot.mass_kg = urdf_total_mass(&urdf).map_err(|e| ConfigError::Invalid {
             key: "robot.urdf",
-            why,
+            why: format!("URDF does not parse: {e}"),
         })?;
         cfg.validate()?;
         Ok(cfg)

@@ -747,28 +747,29 @@ fn lookahead_module(o: &mut String, cfg: &Config, c: &Condensed) {
 }
 
 /// Formats Rust source with the toolchain's `rustfmt`.
-pub fn rustfmt(src: &str) -> Result<String, String> {
+pub fn rustfmt(src: &str) -> Result<String, crate::Error> {
     let mut child = Command::new("rustfmt")
         .args(["--edition", "2024", "--emit", "stdout", "--quiet"])
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
-        .map_err(|e| format!("cannot start rustfmt: {e}"))?;
+        .map_err(|e| crate::Error::Rustfmt(format!("cannot start it: {e}")))?;
     child
         .stdin
         .take()
-        .ok_or("rustfmt has no stdin")?
+        .ok_or_else(|| crate::Error::Rustfmt("no stdin".into()))?
         .write_all(src.as_bytes())
-        .map_err(|e| format!("cannot write to rustfmt: {e}"))?;
+        .map_err(|e| crate::Error::Rustfmt(format!("cannot write to it: {e}")))?;
     let out = child
         .wait_with_output()
-        .map_err(|e| format!("rustfmt failed: {e}"))?;
+        .map_err(|e| crate::Error::Rustfmt(format!("failed: {e}")))?;
     if !out.status.success() {
-        return Err(format!(
-            "rustfmt failed: {}",
+        return Err(crate::Error::Rustfmt(format!(
+            "failed: {}",
             String::from_utf8_lossy(&out.stderr)
-        ));
+        )));
     }
-    String::from_utf8(out.stdout).map_err(|e| format!("rustfmt wrote non-UTF-8: {e}"))
+    String::from_utf8(out.stdout)
+        .map_err(|e| crate::Error::Rustfmt(format!("wrote non-UTF-8: {e}")))
 }

@@ -3,8 +3,8 @@
 
 use std::process::ExitCode;
 
-fn outputs() -> Result<Vec<(&'static str, String)>, String> {
-    let cfg = codegen::Config::checked_in().map_err(|e| e.to_string())?;
+fn outputs() -> Result<Vec<(&'static str, String)>, codegen::Error> {
+    let cfg = codegen::Config::checked_in()?;
     let robot = codegen::robot::checked_in()?;
     Ok(vec![
         (codegen::emit::OUTPUT_PATH, codegen::generate(&cfg)?),

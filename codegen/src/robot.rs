@@ -6,6 +6,7 @@
 //! must be topological (a parent before its children) and every parent must be the pelvis or
 //! another actuated body. Fixed joints are allowed only to massless leaf frames (the soles).
 
+use crate::Error;
 use crate::emit::HEADER;
 use std::collections::HashMap;
 use std::fmt::Write as _;
@@ -103,8 +104,8 @@ pub fn read(
     urdf: &str,
     sole_frames: [&str; 2],
     hydraulics: &toml::Table,
-) -> Result<RobotTables, String> {
-    let robot = urdf_rs::read_from_string(urdf).map_err(|e| format!("URDF does not parse: {e}"))?;
+) -> Result<RobotTables, Error> {
+    let robot = urdf_rs::read_from_string(urdf).map_err(Error::parse("URDF"))?;
     let links: HashMap<&str, &urdf_rs::Link> =
         robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
     let joints: HashMap<&str, &urdf_rs::Joint> =
@@ -115,32 +116,32 @@ pub fn read(
         .links
         .iter()
         .find(|l| !children.contains(l.name.as_str()))
-        .ok_or("URDF has no root link")?;
+        .ok_or_else(|| Error::Robot("URDF has no root link".into()))?;
     // Body of each link: the pelvis (None) or the index of the HAL joint that moves it.
     let mut body_of: HashMap<&str, Option<usize>> = HashMap::new();
     body_of.insert(root.name.as_str(), None);
     let mut bodies = Vec::new();
     for (k, name) in hal::JOINT_NAMES.iter().enumerate() {
-        let j = joints
-            .get(name)
-            .ok_or_else(|| format!("URDF has no joint `{name}` (hal::JOINT_NAMES)"))?;
+        let j = joints.get(name).ok_or_else(|| {
+            Error::Robot(format!("URDF has no joint `{name}` (hal::JOINT_NAMES)"))
+        })?;
         if !matches!(j.joint_type, urdf_rs::JointType::Revolute) {
-            return Err(format!("joint `{name}` is not revolute"));
+            return Err(Error::Robot(format!("joint `{name}` is not revolute")));
         }
         let parent = *body_of.get(j.parent.link.as_str()).ok_or_else(|| {
-            format!(
+            Error::Robot(format!(
                 "joint `{name}`: parent link `{}` is not the root or moved by an earlier HAL joint",
                 j.parent.link
-            )
+            ))
         })?;
         let link = links
             .get(j.child.link.as_str())
-            .ok_or_else(|| format!("joint `{name}`: no link `{}`", j.child.link))?;
+            .ok_or_else(|| Error::Robot(format!("joint `{name}`: no link `{}`", j.child.link)))?;
         let (mass, com, inertia) = inertial(link);
         let a = j.axis.xyz;
         let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
         if n.is_nan() || n < 1e-9 {
-            return Err(format!("joint `{name}`: zero axis"));
+            return Err(Error::Robot(format!("joint `{name}`: zero axis")));
         }
         bodies.push(Body {
             joint: name.to_string(),
@@ -164,10 +165,10 @@ pub fn read(
             .is_some_and(|l| l.inertial.mass.value == 0.0);
         let leaf = robot.joints.iter().all(|c| c.parent.link != j.child.link);
         if !(matches!(j.joint_type, urdf_rs::JointType::Fixed) && massless && leaf) {
-            return Err(format!(
+            return Err(Error::Robot(format!(
                 "joint `{}` is neither a HAL joint nor a fixed joint to a massless leaf frame",
                 j.name
-            ));
+            )));
         }
     }
     let mut soles = [(0usize, [0.0; 3]); 2];
@@ -176,20 +177,22 @@ pub fn read(
             .joints
             .iter()
             .find(|j| j.child.link == frame)
-            .ok_or_else(|| format!("URDF has no frame `{frame}`"))?;
+            .ok_or_else(|| Error::Robot(format!("URDF has no frame `{frame}`")))?;
         let body = body_of
             .get(j.parent.link.as_str())
             .copied()
             .flatten()
-            .ok_or_else(|| format!("sole frame `{frame}` is not on an actuated body"))?;
+            .ok_or_else(|| {
+                Error::Robot(format!("sole frame `{frame}` is not on an actuated body"))
+            })?;
         *s = (body, [j.origin.xyz[0], j.origin.xyz[1], j.origin.xyz[2]]);
     }
-    let key = |k: &'static str| -> Result<(&'static str, f64), String> {
+    let key = |k: &'static str| -> Result<(&'static str, f64), Error> {
         hydraulics
             .get(k)
             .and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))
             .map(|v| (k, v))
-            .ok_or_else(|| format!("plant.toml [hydraulics] has no number `{k}`"))
+            .ok_or_else(|| Error::Robot(format!("plant.toml [hydraulics] has no number `{k}`")))
     };
     let actuator = [
         "supply_pa",
@@ -213,17 +216,20 @@ pub fn read(
 }
 
 /// The tables checked into the repository (`codegen/robot/`).
-pub fn checked_in() -> Result<RobotTables, String> {
+pub fn checked_in() -> Result<RobotTables, Error> {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("robot");
-    let urdf = std::fs::read_to_string(dir.join("primus.urdf")).map_err(|e| e.to_string())?;
-    let plant: toml::Table = std::fs::read_to_string(dir.join("plant.toml"))
-        .map_err(|e| e.to_string())?
+    let read_file = |name: &str| {
+        let path = dir.join(name);
+        std::fs::read_to_string(&path).map_err(|source| Error::Io { path, source })
+    };
+    let urdf = read_file("primus.urdf")?;
+    let plant: toml::Table = read_file("plant.toml")?
         .parse()
-        .map_err(|e| format!("plant.toml: {e}"))?;
+        .map_err(Error::parse("plant.toml"))?;
     let hyd = plant
         .get("hydraulics")
         .and_then(|v| v.as_table())
-        .ok_or("plant.toml has no [hydraulics]")?;
+        .ok_or_else(|| Error::Robot("plant.toml has no [hydraulics]".into()))?;
     read(&urdf, ["l_sole", "r_sole"], hyd)
 }
 
@@ -379,6 +385,6 @@ pub fn render(t: &RobotTables) -> String {
 }
 
 /// The formatted generated robot module.
-pub fn generate(t: &RobotTables) -> Result<String, String> {
+pub fn generate(t: &RobotTables) -> Result<String, Error> {
     crate::emit::rustfmt(&render(t))
 }

@@ -11,6 +11,7 @@
 
 use crate::closed_loop::{ClosedLoop, Outcome, PushSpec};
 use crate::config::PlantConfig;
+use crate::error::Error;
 use crate::push::PushArgs;
 use crate::scenario::{Impulse, PushPoint};
 use firmware::controller::Telemetry;
@@ -163,14 +164,15 @@ pub struct Spec {
 
 impl Spec {
     /// Parses and validates a spec; errors name the field.
-    pub fn from_toml(text: &str) -> Result<Spec, String> {
-        let s: Spec = toml::from_str(text).map_err(|e| format!("campaign spec: {e}"))?;
+    pub fn from_toml(text: &str) -> Result<Spec, Error> {
+        let s: Spec = toml::from_str(text).map_err(Error::parse("campaign spec"))?;
         s.validate()?;
         Ok(s)
     }
 
     /// Checks every range: finite, `lo ≤ hi`, and inside what the plant and controller accept.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), Error> {
+        let bad = |why: String| Err(Error::invalid("campaign spec", why));
         let p = &self.push;
         let m = &self.model;
         let second = self.second_push.as_ref();
@@ -235,22 +237,22 @@ impl Spec {
         ];
         for (name, [lo, hi], min, max) in ranges {
             if !(lo.is_finite() && hi.is_finite() && lo <= hi && lo >= min && hi <= max) {
-                return Err(format!(
-                    "campaign spec: {name} = [{lo}, {hi}] must be finite, ordered and within [{min}, {max}]"
+                return bad(format!(
+                    "{name} = [{lo}, {hi}] must be finite, ordered and within [{min}, {max}]"
                 ));
             }
         }
         if !(m.link_com_offset_m.is_finite() && (0.0..=0.1).contains(&m.link_com_offset_m)) {
-            return Err("campaign spec: model.link_com_offset_m must be within [0, 0.1] m".into());
+            return bad("model.link_com_offset_m must be within [0, 0.1] m".into());
         }
         if !(self.after_s.is_finite() && self.after_s > 0.0 && self.after_s <= 60.0) {
-            return Err("campaign spec: after_s must be within (0, 60] s".into());
+            return bad("after_s must be within (0, 60] s".into());
         }
         if self.runs == 0 {
-            return Err("campaign spec: runs must be at least 1".into());
+            return bad("runs must be at least 1".into());
         }
         if !matches!(self.controller.lookahead, 1 | 2) {
-            return Err("campaign spec: controller.lookahead must be 1 or 2".into());
+            return bad("controller.lookahead must be 1 or 2".into());
         }
         Ok(())
     }
@@ -380,8 +382,8 @@ pub struct Record {
 }
 
 /// The URDF's links that have mass, in file order.
-fn massive_links(urdf: &str) -> Result<Vec<String>, String> {
-    let robot = urdf_rs::read_from_string(urdf).map_err(|e| format!("URDF does not parse: {e}"))?;
+fn massive_links(urdf: &str) -> Result<Vec<String>, Error> {
+    let robot = urdf_rs::read_from_string(urdf).map_err(Error::parse("URDF"))?;
     Ok(robot
         .links
         .iter()
@@ -452,16 +454,20 @@ fn perturbed_urdf(
     urdf: &str,
     links: &BTreeMap<String, LinkError>,
     com_height_error_m: f64,
-) -> Result<String, String> {
-    let mut robot =
-        urdf_rs::read_from_string(urdf).map_err(|e| format!("URDF does not parse: {e}"))?;
+) -> Result<String, Error> {
+    let mut robot = urdf_rs::read_from_string(urdf).map_err(Error::parse("URDF"))?;
     if com_height_error_m != 0.0 {
         let total: f64 = robot.links.iter().map(|l| l.inertial.mass.value).sum();
         let torso = robot
             .links
             .iter_mut()
             .find(|l| l.name == TORSO)
-            .ok_or_else(|| format!("a COM height error needs a link `{TORSO}` in the URDF"))?;
+            .ok_or_else(|| {
+                Error::invalid(
+                    "campaign spec",
+                    format!("a COM height error needs a link `{TORSO}` in the URDF"),
+                )
+            })?;
         let m = torso.inertial.mass.value.max(1e-9);
         // Raised before the per-link errors scale the masses: the error is against the model.
         torso.inertial.origin.xyz.0[2] += com_height_error_m * total / m;
@@ -487,7 +493,7 @@ fn perturbed_urdf(
             *x += d;
         }
     }
-    urdf_rs::write_to_string(&robot).map_err(|e| format!("URDF does not serialise: {e}"))
+    urdf_rs::write_to_string(&robot).map_err(Error::parse("URDF (writing)"))
 }
 
 /// The plant configuration of one run.
@@ -527,7 +533,7 @@ pub struct Base {
 
 impl Base {
     /// From the run-time files, or the compiled-in ones.
-    pub fn load(files: &crate::push::PlantFiles) -> Result<Base, String> {
+    pub fn load(files: &crate::push::PlantFiles) -> Result<Base, Error> {
         let urdf = files.urdf()?;
         let links = massive_links(&urdf)?;
         Ok(Base {
@@ -539,7 +545,7 @@ impl Base {
 }
 
 /// The closed loop of run `p`, set up and not yet run, and the seconds to run.
-pub fn setup_run(spec: &Spec, base: &Base, p: &Params) -> Result<(ClosedLoop, f64), String> {
+pub fn setup_run(spec: &Spec, base: &Base, p: &Params) -> Result<(ClosedLoop, f64), Error> {
     let args = PushArgs {
         impulse_ns: p.impulse_ns,
         heading_deg: p.heading_deg,
@@ -675,14 +681,14 @@ fn failed(panicked: bool, error: Option<String>) -> RunOutcome {
 /// Runs run `k` to the end (a panic is caught and recorded).
 pub fn run_one(spec: &Spec, base: &Base, k: usize) -> Record {
     let params = sample(spec, k, &base.links);
-    let go = || -> Result<RunOutcome, String> {
+    let go = || -> Result<RunOutcome, Error> {
         let (mut cl, seconds) = setup_run(spec, base, &params)?;
         cl.run(seconds)?;
         Ok(measure(&cl, &cl.outcome()))
     };
     let outcome = match std::panic::catch_unwind(std::panic::AssertUnwindSafe(go)) {
         Ok(Ok(o)) => o,
-        Ok(Err(e)) => failed(false, Some(e)),
+        Ok(Err(e)) => failed(false, Some(e.to_string())),
         Err(p) => failed(
             true,
             p.downcast_ref::<String>()
@@ -712,8 +718,8 @@ impl Shard {
     pub const ALL: Shard = Shard { index: 0, count: 1 };
 
     /// Parses `K/N` (0 ≤ K < N).
-    pub fn parse(s: &str) -> Result<Shard, String> {
-        let bad = || format!("--shard {s}: expected K/N with 0 <= K < N");
+    pub fn parse(s: &str) -> Result<Shard, Error> {
+        let bad = || Error::invalid(format!("--shard {s}"), "expected K/N with 0 <= K < N");
         let (k, n) = s.split_once('/').ok_or_else(bad)?;
         let (index, count) = (
             k.trim().parse().map_err(|_| bad())?,
@@ -1045,7 +1051,7 @@ pub fn record_of(k: usize, params: Params, cl: &ClosedLoop) -> Record {
 }
 
 /// Run `k` of `spec` alone, run to its end: its closed loop (for the full outputs) and record.
-pub fn rerun(spec: &Spec, base: &Base, k: usize) -> Result<(ClosedLoop, Record), String> {
+pub fn rerun(spec: &Spec, base: &Base, k: usize) -> Result<(ClosedLoop, Record), Error> {
     let params = sample(spec, k, &base.links);
     let (mut cl, seconds) = setup_run(spec, base, &params)?;
     cl.run(seconds)?;
@@ -1062,14 +1068,14 @@ pub fn write_worst(
     records: &[Record],
     n: usize,
     out: &Path,
-) -> Result<Vec<usize>, String> {
+) -> Result<Vec<usize>, Error> {
     let mut written = Vec::new();
     for r in worst(records, n) {
         let (cl, again) = rerun(spec, base, r.run)?;
         if again != *r {
-            return Err(format!(
-                "run {} did not reproduce its record when re-run alone",
-                r.run
+            return Err(Error::invalid(
+                format!("campaign run {}", r.run),
+                "did not reproduce its record when re-run alone",
             ));
         }
         crate::push::write_outputs(&cl, &out.join("worst").join(format!("run-{}", r.run)))?;
@@ -1084,8 +1090,8 @@ pub fn write_outputs(
     dir: &std::path::Path,
     m: &Manifest,
     records: &[Record],
-) -> Result<Summary, String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+) -> Result<Summary, Error> {
+    std::fs::create_dir_all(dir).map_err(Error::io(dir))?;
     let s = summarise(&m.spec, records);
     let files = [
         ("campaign.json", pretty(m)?),
@@ -1095,33 +1101,32 @@ pub fn write_outputs(
         ("summary.md", markdown(&s, records, &|k| m.reproduce(k))),
     ];
     for (name, text) in files {
-        std::fs::write(dir.join(name), text)
-            .map_err(|e| format!("{}: {e}", dir.join(name).display()))?;
+        let path = dir.join(name);
+        std::fs::write(&path, text).map_err(Error::io(&path))?;
     }
     crate::plot::write_campaign_plots(dir, &m.spec, &s, records)?;
     Ok(s)
 }
 
 /// Pretty JSON with a trailing newline.
-fn pretty<T: Serialize>(v: &T) -> Result<String, String> {
-    serde_json::to_string_pretty(v)
-        .map(|s| s + "\n")
-        .map_err(|e| e.to_string())
+fn pretty<T: Serialize>(v: &T) -> Result<String, Error> {
+    Ok(serde_json::to_string_pretty(v)? + "\n")
 }
 
 /// Reads the folders of a campaign's slices: their manifests must agree (spec, files) and their
 /// runs must cover the campaign once each. Returns the whole campaign's manifest and the
 /// records in run order.
-pub fn merge(dirs: &[std::path::PathBuf]) -> Result<(Manifest, Vec<Record>), String> {
+pub fn merge(dirs: &[std::path::PathBuf]) -> Result<(Manifest, Vec<Record>), Error> {
     let mut manifest: Option<Manifest> = None;
     let mut records = Vec::new();
+    let invalid = |why: String| Err(Error::invalid("campaign merge", why));
     for d in dirs {
         let read = |name: &str| {
-            std::fs::read_to_string(d.join(name))
-                .map_err(|e| format!("{}: {e}", d.join(name).display()))
+            let path = d.join(name);
+            std::fs::read_to_string(&path).map_err(Error::io(&path))
         };
         let m: Manifest = serde_json::from_str(&read("campaign.json")?)
-            .map_err(|e| format!("{}: {e}", d.join("campaign.json").display()))?;
+            .map_err(Error::parse(d.join("campaign.json").display().to_string()))?;
         match &manifest {
             None => manifest = Some(m.clone()),
             Some(first) => {
@@ -1130,8 +1135,8 @@ pub fn merge(dirs: &[std::path::PathBuf]) -> Result<(Manifest, Vec<Record>), Str
                     ..m.clone()
                 } == *first;
                 if !same {
-                    return Err(format!(
-                        "{}: not a slice of the same campaign as {} (spec, seed, runs or plant files differ)",
+                    return invalid(format!(
+                        "{} is not a slice of the same campaign as {} (spec, seed, runs or plant files differ)",
                         d.display(),
                         dirs[0].display()
                     ));
@@ -1139,21 +1144,23 @@ pub fn merge(dirs: &[std::path::PathBuf]) -> Result<(Manifest, Vec<Record>), Str
             }
         }
         let rs = read_jsonl(&read("runs.jsonl")?)
-            .map_err(|e| format!("{}: {e}", d.join("runs.jsonl").display()))?;
+            .map_err(Error::parse(d.join("runs.jsonl").display().to_string()))?;
         records.extend(
             rs.into_iter()
                 .filter(|r| m.shard.runs(m.spec.runs).contains(&r.run)),
         );
     }
-    let mut m = manifest.ok_or("campaign merge: no folders")?;
+    let Some(mut m) = manifest else {
+        return invalid("no folders".into());
+    };
     records.sort_by_key(|r| r.run);
     let runs: Vec<usize> = records.iter().map(|r| r.run).collect();
     if let Some(w) = runs.windows(2).find(|w| w[0] == w[1]) {
-        return Err(format!("campaign merge: run {} is in two folders", w[0]));
+        return invalid(format!("run {} is in two folders", w[0]));
     }
     if let Some(k) = (0..m.spec.runs).find(|k| runs.binary_search(k).is_err()) {
-        return Err(format!(
-            "campaign merge: run {k} of {} is in no folder (a slice is missing or unfinished)",
+        return invalid(format!(
+            "run {k} of {} is in no folder (a slice is missing or unfinished)",
             m.spec.runs
         ));
     }
@@ -1162,23 +1169,23 @@ pub fn merge(dirs: &[std::path::PathBuf]) -> Result<(Manifest, Vec<Record>), Str
 }
 
 /// `runs.jsonl` text: one record per line, sorted by run.
-pub fn jsonl(records: &[Record]) -> Result<String, String> {
+pub fn jsonl(records: &[Record]) -> Result<String, Error> {
     let mut rs: Vec<&Record> = records.iter().collect();
     rs.sort_by_key(|r| r.run);
     let mut out = String::new();
     for r in rs {
-        out.push_str(&serde_json::to_string(r).map_err(|e| e.to_string())?);
+        out.push_str(&serde_json::to_string(r)?);
         out.push('\n');
     }
     Ok(out)
 }
 
 /// Reads `runs.jsonl`; errors name the line.
-pub fn read_jsonl(text: &str) -> Result<Vec<Record>, String> {
+pub fn read_jsonl(text: &str) -> Result<Vec<Record>, Error> {
     text.lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty())
-        .map(|(i, l)| serde_json::from_str(l).map_err(|e| format!("line {}: {e}", i + 1)))
+        .map(|(i, l)| serde_json::from_str(l).map_err(Error::parse(format!("line {}", i + 1))))
         .collect()
 }
 

@@ -4,6 +4,7 @@
 //! from the controller's model (mass scale, sensor noise and delays from `plant.toml`).
 
 use crate::config::PlantConfig;
+use crate::error::Error;
 use crate::sim_hal::SimHal;
 use firmware::controller::{Controller, Telemetry, Tuning};
 use firmware::stepping::StepPhase;
@@ -76,9 +77,9 @@ pub struct Outcome {
 /// Where the controller runs: its two ticks, given the plant's HAL.
 pub trait Brain {
     /// The 5 kHz servo tick: reads loads from `hal`, writes a valve command to it.
-    fn servo(&mut self, hal: &mut SimHal) -> Result<(), String>;
+    fn servo(&mut self, hal: &mut SimHal) -> Result<(), Error>;
     /// The 400 Hz balance tick: reads a sensor frame from `hal`; returns the telemetry.
-    fn balance(&mut self, hal: &mut SimHal) -> Result<Telemetry, String>;
+    fn balance(&mut self, hal: &mut SimHal) -> Result<Telemetry, Error>;
     /// The planned COP of the plan in force, per horizon sample (x, y), where the brain can
     /// tell (the MCU over the PIL link does not send it).
     fn planned_cop(&self) -> Option<PlannedCop> {
@@ -91,11 +92,11 @@ pub type PlannedCop = [[f32; firmware::mpc::planner::N_HORIZON]; 2];
 
 /// The firmware controller in this process (planner in f64 or f32).
 impl<P: firmware::mpc::PlannerFloat> Brain for Controller<P> {
-    fn servo(&mut self, hal: &mut SimHal) -> Result<(), String> {
+    fn servo(&mut self, hal: &mut SimHal) -> Result<(), Error> {
         self.servo_tick(hal);
         Ok(())
     }
-    fn balance(&mut self, hal: &mut SimHal) -> Result<Telemetry, String> {
+    fn balance(&mut self, hal: &mut SimHal) -> Result<Telemetry, Error> {
         self.balance_tick(hal);
         Ok(self.telemetry)
     }
@@ -130,7 +131,7 @@ fn now_us(hal: &mut SimHal) -> u64 {
 }
 
 impl Brain for Offboard<'_> {
-    fn servo(&mut self, hal: &mut SimHal) -> Result<(), String> {
+    fn servo(&mut self, hal: &mut SimHal) -> Result<(), Error> {
         let now = now_us(hal);
         while let Some(&(due, s)) = self.queue.front() {
             if due > now {
@@ -142,7 +143,7 @@ impl Brain for Offboard<'_> {
         self.ctrl.servo_tick(hal);
         Ok(())
     }
-    fn balance(&mut self, hal: &mut SimHal) -> Result<Telemetry, String> {
+    fn balance(&mut self, hal: &mut SimHal) -> Result<Telemetry, Error> {
         let now = now_us(hal);
         if self.stall_us.is_some_and(|(a, b)| now >= a && now < b) {
             return Ok(self.ctrl.telemetry);
@@ -290,7 +291,7 @@ impl ClosedLoop {
         tuning: Tuning,
         plant_mass_scale: f64,
         pushes: &[PushSpec],
-    ) -> Result<ClosedLoop, String> {
+    ) -> Result<ClosedLoop, Error> {
         let urdf = if (plant_mass_scale - 1.0).abs() > 0.0 {
             scale_urdf_masses(urdf, plant_mass_scale)?
         } else {
@@ -314,7 +315,7 @@ impl ClosedLoop {
     }
 
     /// Runs `seconds` more with the controller in this process, logging at 400 Hz.
-    pub fn run(&mut self, seconds: f64) -> Result<(), String> {
+    pub fn run(&mut self, seconds: f64) -> Result<(), Error> {
         let ctrl: &mut Controller = &mut self.ctrl;
         let mut offboard;
         let brain: &mut dyn Brain = if self.link == OffboardLink::default() {
@@ -343,7 +344,7 @@ impl ClosedLoop {
     /// Runs `seconds` more with the controller behind `brain` (e.g. on an MCU across a link)
     /// instead of [`ClosedLoop::ctrl`], logging at 400 Hz: the same plant, HAL and log as
     /// [`ClosedLoop::run`].
-    pub fn run_with(&mut self, brain: &mut dyn Brain, seconds: f64) -> Result<(), String> {
+    pub fn run_with(&mut self, brain: &mut dyn Brain, seconds: f64) -> Result<(), Error> {
         drive(
             &mut self.hal,
             brain,
@@ -531,7 +532,7 @@ fn drive(
     last_phase: &mut StepPhase,
     skeleton: &mut Vec<(f64, Vec<[f64; 3]>)>,
     seconds: f64,
-) -> Result<(), String> {
+) -> Result<(), Error> {
     let brain = std::cell::RefCell::new(brain);
     hal.try_run(
         seconds,
@@ -612,9 +613,8 @@ fn algorithms_momentum(hal: &mut SimHal) -> Vector3<f64> {
 
 /// The URDF text with every `<mass value="…">` multiplied by `s` (and every inertia entry): a
 /// plant heavier or lighter than the controller's model.
-pub fn scale_urdf_masses(urdf: &str, s: f64) -> Result<String, String> {
-    let mut robot =
-        urdf_rs::read_from_string(urdf).map_err(|e| format!("URDF does not parse: {e}"))?;
+pub fn scale_urdf_masses(urdf: &str, s: f64) -> Result<String, Error> {
+    let mut robot = urdf_rs::read_from_string(urdf).map_err(Error::parse("URDF"))?;
     for l in &mut robot.links {
         let i = &mut l.inertial;
         i.mass.value *= s;
@@ -625,5 +625,5 @@ pub fn scale_urdf_masses(urdf: &str, s: f64) -> Result<String, String> {
         i.inertia.iyz *= s;
         i.inertia.izz *= s;
     }
-    urdf_rs::write_to_string(&robot).map_err(|e| format!("URDF does not serialise: {e}"))
+    urdf_rs::write_to_string(&robot).map_err(Error::parse("URDF (writing)"))
 }

@@ -2,6 +2,7 @@
 //! contact and hydraulic parameters), next to the URDF it completes.
 
 use crate::contact::ContactParams;
+use crate::error::{Error, Result};
 use crate::hydraulics::HydraulicParams;
 use serde::Deserialize;
 
@@ -60,12 +61,12 @@ pub const PLANT_TOML: &str = include_str!("../../codegen/robot/plant.toml");
 
 impl PlantConfig {
     /// Parses TOML; the error names the line and the problem (`toml`'s report).
-    pub fn from_toml(text: &str) -> Result<PlantConfig, String> {
-        toml::from_str(text).map_err(|e| format!("plant config: {e}"))
+    pub fn from_toml(text: &str) -> Result<PlantConfig> {
+        toml::from_str(text).map_err(Error::parse("plant config"))
     }
 
     /// The checked-in configuration.
-    pub fn checked_in() -> Result<PlantConfig, String> {
+    pub fn checked_in() -> Result<PlantConfig> {
         PlantConfig::from_toml(PLANT_TOML)
     }
 }

@@ -13,6 +13,7 @@
 use crate::closed_loop::{ClosedLoop, PushSpec};
 use crate::config::PlantConfig;
 use crate::dynamics::PRIMUS_URDF;
+use crate::error::Error;
 use crate::push::{PushArgs, run_push};
 use crate::scenario::Impulse;
 use firmware::controller::Tuning;
@@ -97,7 +98,7 @@ pub fn planned_distance(v0: f64, force: f64) -> f64 {
 }
 
 /// One closed-loop run of the grid: (step distance, recovered).
-pub fn executed_distance(v0: f64, force: f64) -> Result<(f64, bool), String> {
+pub fn executed_distance(v0: f64, force: f64) -> Result<(f64, bool), Error> {
     let start = 1.0;
     let mut pushes = Vec::new();
     if v0 > 0.0 {
@@ -126,7 +127,10 @@ pub fn executed_distance(v0: f64, force: f64) -> Result<(f64, bool), String> {
     let mut cl = ClosedLoop::new(PRIMUS_URDF, &cfg, tuning, scale, &pushes)?;
     cl.run(start + after)?;
     let o = cl.outcome();
-    let first = cl.log.first().ok_or("empty run")?;
+    let first = cl
+        .log
+        .first()
+        .ok_or_else(|| Error::invalid("fig12 run", "empty log"))?;
     // Where the feet are once the step has landed (the end of its TOUCH phase), not at the end of
     // the run: a robot that falls afterwards drags its feet.
     let landed = cl

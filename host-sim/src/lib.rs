@@ -1,10 +1,12 @@
 //! Host side of the project: the `host-sim` tool's library.
 //!
-//! Today: one PR-MPC plan from a given LIPM state ([`plan`]), its Fig.-4-style plot ([`plot`])
-//! and a JSON dump of the QP ([`qp_dump`]) so any solver can be compared on it; and the start of
-//! the simulated Sarcos-class plant: its rigid-body dynamics from the URDF ([`dynamics`]), ground
-//! contact ([`contact`]) and the integrator ([`sim`]). Hydraulics, sensors and the HAL
-//! implementation are not built yet.
+//! The simulated Sarcos-class plant (rigid-body dynamics from the URDF in [`dynamics`], ground
+//! contact in [`contact`], hydraulics in [`hydraulics`], sensors in [`sensors`], the integrator in
+//! [`sim`]) behind the firmware's HAL ([`sim_hal`]); the closed loop with the firmware controller
+//! ([`closed_loop`], [`push`]) and across a serial link to the MCU image on QEMU ([`pil`]); push
+//! campaigns ([`campaign`]), the paper's figures ([`fig12`], [`fig14`]), one PR-MPC plan
+//! ([`plan`]) and its QP as JSON ([`qp_dump`]); logs and plots ([`run`], [`mcap_log`], [`plot`],
+//! [`animation`]). Errors are [`error::Error`].
 
 pub mod animation;
 pub mod campaign;
@@ -12,6 +14,7 @@ pub mod closed_loop;
 pub mod config;
 pub mod contact;
 pub mod dynamics;
+pub mod error;
 pub mod faults;
 pub mod fig12;
 pub mod fig14;

@@ -1,11 +1,36 @@
 //! `host-sim`: the project's host tool. See `host-sim --help`.
 
+use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 use hal::Side;
+use host_sim::error::Error;
 use host_sim::plan::PlanArgs;
 use host_sim::scenario::PushPoint;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+
+/// Bad input: the command line, or a file or value it names (exit status 2; a failure while
+/// running is 1).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+struct Usage(String);
+
+/// `e` as bad input (exit status 2).
+fn usage(e: impl std::fmt::Display) -> anyhow::Error {
+    Usage(e.to_string()).into()
+}
+
+/// A command's exit status (a run that falls is a failure, not an error), or its error.
+type Status = anyhow::Result<ExitCode>;
+
+/// [`ExitCode::SUCCESS`] if `ok`, else [`ExitCode::FAILURE`].
+fn status(ok: bool) -> ExitCode {
+    if ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    }
+}
 
 #[derive(Parser, Debug)]
 #[command(
@@ -87,15 +112,11 @@ fn progress_line(start: std::time::Instant) -> impl Fn(usize, usize) + Sync {
     }
 }
 
-fn fig12_command(
-    velocities: &[f64],
-    forces: &[f64],
-    threads: Option<usize>,
-    out: &Path,
-) -> ExitCode {
+fn fig12_command(velocities: &[f64], forces: &[f64], threads: Option<usize>, out: &Path) -> Status {
     let (Some(velocities), Some(forces)) = (grid(velocities, 0.0), grid(forces, 0.0)) else {
-        eprintln!("error: --velocities and --forces need 0 <= FIRST <= LAST and STEP > 0");
-        return ExitCode::from(2);
+        return Err(usage(
+            "--velocities and --forces need 0 <= FIRST <= LAST and STEP > 0",
+        ));
     };
     let mut spec = host_sim::fig12::Fig12Spec {
         velocities,
@@ -126,24 +147,17 @@ fn fig12_command(
 fn write_sweep(
     out: &Path,
     files: &[(&str, String)],
-    plot: impl FnOnce() -> Result<(), String>,
+    plot: impl FnOnce() -> host_sim::error::Result<()>,
     png: &str,
-) -> ExitCode {
-    let written = std::fs::create_dir_all(out).and_then(|_| {
-        files
-            .iter()
-            .try_for_each(|(name, text)| std::fs::write(out.join(name), text))
-    });
-    if let Err(e) = written {
-        eprintln!("error: {}: {e}", out.display());
-        return ExitCode::FAILURE;
+) -> Status {
+    std::fs::create_dir_all(out).map_err(Error::io(out))?;
+    for (name, text) in files {
+        let path = out.join(name);
+        std::fs::write(&path, text).map_err(Error::io(&path))?;
     }
-    if let Err(e) = plot() {
-        eprintln!("error: {e}");
-        return ExitCode::FAILURE;
-    }
+    plot()?;
     say(&format!("plot: {} (and .svg)", out.join(png).display()));
-    ExitCode::SUCCESS
+    Ok(ExitCode::SUCCESS)
 }
 
 fn phase_plane_command(
@@ -151,10 +165,9 @@ fn phase_plane_command(
     durations: &[f64],
     threads: Option<usize>,
     out: &Path,
-) -> ExitCode {
+) -> Status {
     let Some(impulses) = grid(impulses, 0.0) else {
-        eprintln!("error: --impulses needs 0 <= FIRST <= LAST and STEP > 0");
-        return ExitCode::from(2);
+        return Err(usage("--impulses needs 0 <= FIRST <= LAST and STEP > 0"));
     };
     let threads =
         threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
@@ -310,41 +323,56 @@ struct PushCli {
     out: PathBuf,
 }
 
+/// Why a number on the command line is refused (clap prints it after the option's name).
+#[derive(Debug, thiserror::Error)]
+enum NumberArg {
+    #[error(transparent)]
+    Float(#[from] std::num::ParseFloatError),
+    #[error(transparent)]
+    Int(#[from] std::num::ParseIntError),
+    #[error("must be finite")]
+    NotFinite,
+    #[error("must be at least 0")]
+    Negative,
+    #[error("must be positive")]
+    NotPositive,
+    #[error(transparent)]
+    Rate(#[from] Error),
+}
+
 /// A finite number.
-fn finite(s: &str) -> Result<f64, String> {
-    let v: f64 = s.parse().map_err(|e| format!("{e}"))?;
+fn finite(s: &str) -> Result<f64, NumberArg> {
+    let v: f64 = s.parse()?;
     if v.is_finite() {
         Ok(v)
     } else {
-        Err("must be finite".into())
+        Err(NumberArg::NotFinite)
     }
 }
 
 /// A finite number ≥ 0.
-fn at_least_zero(s: &str) -> Result<f64, String> {
-    finite(s).and_then(|v| {
-        if v >= 0.0 {
-            Ok(v)
-        } else {
-            Err("must be at least 0".into())
-        }
-    })
+fn at_least_zero(s: &str) -> Result<f64, NumberArg> {
+    let v = finite(s)?;
+    if v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(NumberArg::Negative)
+    }
 }
 
 /// A finite number > 0.
-fn positive(s: &str) -> Result<f64, String> {
-    finite(s).and_then(|v| {
-        if v > 0.0 {
-            Ok(v)
-        } else {
-            Err("must be positive".into())
-        }
-    })
+fn positive(s: &str) -> Result<f64, NumberArg> {
+    let v = finite(s)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err(NumberArg::NotPositive)
+    }
 }
 
 /// A `--physics-hz` value: one of the scheduler's rates.
-fn physics_rate(s: &str) -> Result<u64, String> {
-    host_sim::sim_hal::check_physics_hz(s.parse().map_err(|e| format!("{e}"))?)
+fn physics_rate(s: &str) -> Result<u64, NumberArg> {
+    Ok(host_sim::sim_hal::check_physics_hz(s.parse()?)?)
 }
 
 #[derive(clap::Args, Debug, Clone)]
@@ -530,7 +558,21 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match cli.command {
+    match dispatch(cli.command) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e}");
+            if e.is::<Usage>() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
+        }
+    }
+}
+
+fn dispatch(command: Command) -> Status {
+    match command {
         Command::Demo { files, seed, out } => push_command(
             &host_sim::push::PushArgs {
                 plant_files: files,
@@ -554,13 +596,8 @@ fn main() -> ExitCode {
                     p.max_steps.unwrap_or(d.max_steps)
                 },
                 lookahead: p.lookahead,
-                swing_candidates_s: match host_sim::push::swing_candidates(&p.swing_candidates) {
-                    Ok(c) => c,
-                    Err(e) => {
-                        eprintln!("error: {e}");
-                        return ExitCode::from(2);
-                    }
-                },
+                swing_candidates_s: host_sim::push::swing_candidates(&p.swing_candidates)
+                    .map_err(usage)?,
                 replan_every_ticks: match p.replan {
                     OnOff::On => d.replan_every_ticks,
                     OnOff::Off => 0,
@@ -574,7 +611,7 @@ fn main() -> ExitCode {
             push_command(&a, &p.out, p.compare_reference)
         }
         Command::Pil(p) => pil_command(&p),
-        Command::Campaign(c) => report(campaign_command(c)),
+        Command::Campaign(c) => campaign_command(c),
         Command::Sweep { kind } => sweep_command(kind),
         Command::Model { urdf, json } => model_command(urdf.as_deref(), json),
         Command::Run { scenario, out } => run_command(&scenario, &out),
@@ -613,72 +650,39 @@ fn main() -> ExitCode {
     }
 }
 
-fn plan_command(
-    args: &PlanArgs,
-    out: &std::path::Path,
-    dump: Option<&std::path::Path>,
-) -> ExitCode {
-    let req = match args.request() {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    let (plan, planner) = match host_sim::plan::run(&req) {
-        Ok(p) => p,
-        Err(e) => {
-            eprintln!("error: the planner rejected the request: {e:?}");
-            return ExitCode::from(2);
-        }
-    };
+fn plan_command(args: &PlanArgs, out: &std::path::Path, dump: Option<&std::path::Path>) -> Status {
+    let req = args.request().map_err(usage)?;
+    let (plan, planner) = host_sim::plan::run(&req)
+        .map_err(|e| usage(format!("the planner rejected the request: {e:?}")))?;
     say(&host_sim::plan::summary(&req, &plan));
-    if let Err(e) = std::fs::create_dir_all(out) {
-        eprintln!("error: cannot create {}: {e}", out.display());
-        return ExitCode::FAILURE;
-    }
+    std::fs::create_dir_all(out).map_err(Error::io(out))?;
     let stem = out.join("plan");
-    let Some(regions) = planner.cop_regions(&plan) else {
-        eprintln!("error: the planner kept no regions for its plan");
-        return ExitCode::FAILURE;
-    };
-    match host_sim::plot::write_plan_plots(&stem, &req, &plan, &regions) {
-        Ok(()) => say(&format!(
-            "plot: {} (and .svg)",
-            stem.with_extension("png").display()
-        )),
-        Err(e) => {
-            eprintln!("error: plotting failed: {e}");
-            return ExitCode::FAILURE;
-        }
-    }
+    let regions = planner
+        .cop_regions(&plan)
+        .context("the planner kept no regions for its plan")?;
+    host_sim::plot::write_plan_plots(&stem, &req, &plan, &regions)?;
+    say(&format!(
+        "plot: {} (and .svg)",
+        stem.with_extension("png").display()
+    ));
     if let Some(path) = dump {
         let json = host_sim::qp_dump::to_json(&req, &plan, &planner);
-        let text = serde_json::to_string_pretty(&json).unwrap_or_default();
-        if let Err(e) = std::fs::write(path, text) {
-            eprintln!("error: cannot write {}: {e}", path.display());
-            return ExitCode::FAILURE;
-        }
+        let text = serde_json::to_string_pretty(&json)?;
+        std::fs::write(path, text).map_err(Error::io(path))?;
         say(&format!("qp: {}", path.display()));
     }
-    ExitCode::SUCCESS
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Prints a line; a closed stdout (e.g. piped into `head`) is not an error worth a panic.
-fn push_command(a: &host_sim::push::PushArgs, out: &std::path::Path, compare: bool) -> ExitCode {
+fn push_command(a: &host_sim::push::PushArgs, out: &std::path::Path, compare: bool) -> Status {
     say(&format!(
         "simulating {:.1} s with the firmware controller behind the HAL ({} kHz physics, 5 kHz servo, 400 Hz balance)...",
         a.start_s + a.after_s,
         a.physics_hz as f64 / 1000.0
     ));
     let started = std::time::Instant::now();
-    let (cl, o) = match host_sim::push::run_push(a) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(2);
-        }
-    };
+    let (cl, o) = host_sim::push::run_push(a).map_err(usage)?;
     let run_s = started.elapsed().as_secs_f64();
     say(&host_sim::push::describe(a, &o));
     let swing = cl.swing_report();
@@ -697,10 +701,7 @@ fn push_command(a: &host_sim::push::PushArgs, out: &std::path::Path, compare: bo
             ));
         }
     }
-    if let Err(e) = host_sim::push::write_outputs(&cl, out) {
-        eprintln!("error: {e}");
-        return ExitCode::FAILURE;
-    }
+    host_sim::push::write_outputs(&cl, out)?;
     let total_s = started.elapsed().as_secs_f64();
     let sim_s = a.start_s + a.after_s;
     say(&format!(
@@ -713,30 +714,20 @@ fn push_command(a: &host_sim::push::PushArgs, out: &std::path::Path, compare: bo
         total_s - run_s,
         sim_s / total_s
     ));
-    if compare && !print_reference_comparison(a, &cl, &o) {
-        return ExitCode::FAILURE;
+    if compare && !print_reference_comparison(a, &cl, &o)? {
+        return Ok(ExitCode::FAILURE);
     }
-    if o.recovered {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::FAILURE
-    }
+    Ok(status(o.recovered))
 }
 
 /// `push --compare-reference`: the run against the 20 kHz reference and the reference's own
-/// spread; false if a run failed or the outcomes differ.
+/// spread; false if the outcomes differ, an error if a run failed.
 fn print_reference_comparison(
     a: &host_sim::push::PushArgs,
     cl: &host_sim::closed_loop::ClosedLoop,
     o: &host_sim::closed_loop::Outcome,
-) -> bool {
-    let c = match host_sim::push::compare_with_reference(a, &cl.log) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return false;
-        }
-    };
+) -> anyhow::Result<bool> {
+    let c = host_sim::push::compare_with_reference(a, &cl.log)?;
     let kind = |o: &host_sim::closed_loop::Outcome| {
         format!(
             "{}, {} step(s)",
@@ -787,10 +778,10 @@ fn print_reference_comparison(
         kind(o),
         kind(&c.reference)
     ));
-    same
+    Ok(same)
 }
 
-fn pil_command(p: &PilCli) -> ExitCode {
+fn pil_command(p: &PilCli) -> Status {
     use host_sim::pil::{Board, Injection, PilOptions, percentiles};
     let a = host_sim::push::PushArgs {
         impulse_ns: p.push.impulse,
@@ -820,13 +811,7 @@ fn pil_command(p: &PilCli) -> ExitCode {
         a.start_s + a.after_s,
         o.board.qemu_machine().0
     ));
-    let r = match host_sim::pil::run_pil(&a, &o) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(2);
-        }
-    };
+    let r = host_sim::pil::run_pil(&a, &o).map_err(usage)?;
     say(&r.banner);
     say(&format!(
         "in process: {}",
@@ -890,10 +875,7 @@ fn pil_command(p: &PilCli) -> ExitCode {
         r.wall_s,
         r.sim_s / r.wall_s
     ));
-    if let Err(e) = host_sim::push::write_outputs(&r.pil, &p.out) {
-        eprintln!("error: {e}");
-        return ExitCode::FAILURE;
-    }
+    host_sim::push::write_outputs(&r.pil, &p.out)?;
     let json = serde_json::json!({
         "board": o.board.qemu_machine().0,
         "banner": r.banner,
@@ -912,26 +894,21 @@ fn pil_command(p: &PilCli) -> ExitCode {
         "rejected": r.stats.rejected,
         "injected": l.injected_corrupt + l.injected_reorder,
     });
-    if let Err(e) = std::fs::write(p.out.join("pil.json"), json.to_string()) {
-        eprintln!("error: {}: {e}", p.out.display());
-        return ExitCode::FAILURE;
-    }
+    let path = p.out.join("pil.json");
+    std::fs::write(&path, json.to_string()).map_err(Error::io(&path))?;
     say(&format!(
         "wrote {0}/run.csv, plots, animation.html and pil.json",
         p.out.display()
     ));
     let injected = l.injected_corrupt + l.injected_reorder;
-    if r.host_outcome.recovered == r.pil_outcome.recovered
-        && r.host_outcome.steps == r.pil_outcome.steps
-        && r.stats.rejected as u64 == injected
-    {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::FAILURE
-    }
+    Ok(status(
+        r.host_outcome.recovered == r.pil_outcome.recovered
+            && r.host_outcome.steps == r.pil_outcome.steps
+            && r.stats.rejected as u64 == injected,
+    ))
 }
 
-fn sweep_command(kind: SweepKind) -> ExitCode {
+fn sweep_command(kind: SweepKind) -> Status {
     match kind {
         SweepKind::Fig14(c) => fig14_command(c),
         SweepKind::Fig12 {
@@ -949,7 +926,7 @@ fn sweep_command(kind: SweepKind) -> ExitCode {
     }
 }
 
-fn fig14_command(c: Fig14Cli) -> ExitCode {
+fn fig14_command(c: Fig14Cli) -> Status {
     let Fig14Cli {
         impulses,
         seeds,
@@ -963,8 +940,9 @@ fn fig14_command(c: Fig14Cli) -> ExitCode {
     } = c;
     let [first, last, step] = [impulses[0], impulses[1], impulses[2]];
     if !(first.is_finite() && last >= first && step > 0.0 && first >= 0.0) {
-        eprintln!("error: --impulses {first} {last} {step}: need 0 <= FIRST <= LAST and STEP > 0");
-        return ExitCode::from(2);
+        return Err(usage(format!(
+            "--impulses {first} {last} {step}: need 0 <= FIRST <= LAST and STEP > 0"
+        )));
     }
     let mut spec = host_sim::fig14::Spec::full();
     let n = ((last - first) / step + 1e-9).floor() as usize + 1;
@@ -989,13 +967,7 @@ fn fig14_command(c: Fig14Cli) -> ExitCode {
     if let Some(t) = threads {
         spec.threads = t.max(1);
     }
-    spec.swing_candidates_s = match host_sim::push::swing_candidates(&swing_candidates) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(2);
-        }
-    };
+    spec.swing_candidates_s = host_sim::push::swing_candidates(&swing_candidates).map_err(usage)?;
     spec.physics_hz = physics_hz;
     spec.point = at;
     let total = spec.modes.len() * spec.directions.len() * spec.impulses.len() * spec.trials.len();
@@ -1016,27 +988,17 @@ fn fig14_command(c: Fig14Cli) -> ExitCode {
     )
 }
 
-/// Exit status of a command that returns an error message.
-fn report(r: Result<(), String>) -> ExitCode {
-    match r {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::FAILURE
-        }
-    }
-}
-
-fn campaign_command(c: CampaignCli) -> Result<(), String> {
+fn campaign_command(c: CampaignCli) -> Status {
     use host_sim::campaign::{self as camp, Manifest, Shard};
     if let Some(CampaignSub::Merge { dirs, out }) = c.merge {
         let (manifest, records) = camp::merge(&dirs)?;
         print_campaign(&out, &camp::write_outputs(&out, &manifest, &records)?);
-        return Ok(());
+        return Ok(ExitCode::SUCCESS);
     }
-    let path = c.spec.ok_or("campaign: a SPEC.toml is needed")?;
-    let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut spec = camp::Spec::from_toml(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let path = c.spec.context("campaign: a SPEC.toml is needed")?;
+    let text = std::fs::read_to_string(&path).map_err(Error::io(&path))?;
+    let mut spec =
+        camp::Spec::from_toml(&text).map_err(Error::parse(path.display().to_string()))?;
     if let Some(n) = c.runs {
         spec.runs = n;
     }
@@ -1055,17 +1017,14 @@ fn campaign_command(c: CampaignCli) -> Result<(), String> {
     let base = camp::Base::load(&c.files)?;
     if let Some(k) = c.only_run {
         if k >= manifest.spec.runs {
-            return Err(format!(
+            return Err(usage(format!(
                 "--only-run {k}: the campaign has {} runs",
                 manifest.spec.runs
-            ));
+            )));
         }
         let (cl, record) = camp::rerun(&manifest.spec, &base, k)?;
         host_sim::push::write_outputs(&cl, &c.out)?;
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&record).map_err(|e| e.to_string())?
-        );
+        println!("{}", serde_json::to_string_pretty(&record)?);
         say(&format!(
             "run {k}: {}; wrote {}",
             if record.outcome.recovered {
@@ -1075,7 +1034,7 @@ fn campaign_command(c: CampaignCli) -> Result<(), String> {
             },
             c.out.display()
         ));
-        return Ok(());
+        return Ok(ExitCode::SUCCESS);
     }
     let threads = c
         .threads
@@ -1113,7 +1072,7 @@ fn campaign_command(c: CampaignCli) -> Result<(), String> {
             c.out.display()
         ));
     }
-    Ok(())
+    Ok(ExitCode::SUCCESS)
 }
 
 fn print_campaign(out: &Path, summary: &host_sim::campaign::Summary) {
@@ -1129,61 +1088,35 @@ fn say(line: &str) {
     let _ = writeln!(std::io::stdout(), "{line}");
 }
 
-fn model_command(urdf: Option<&std::path::Path>, json: bool) -> ExitCode {
-    use host_sim::dynamics::{Model, ModelError, PRIMUS_URDF};
-    let loaded = match urdf {
-        Some(path) => std::fs::read_to_string(path)
-            .map_err(|e| ModelError(format!("{}: {e}", path.display())))
-            .and_then(|text| {
-                Model::from_urdf_str_noted(&text)
-                    .map_err(|e| ModelError(format!("{}: {e}", path.display())))
-            }),
-        None => Model::from_urdf_str_noted(PRIMUS_URDF),
-    };
-    let model = match loaded {
-        Ok((m, notes)) => {
-            for n in notes {
-                eprintln!("note: {n}");
-            }
-            m
+fn model_command(urdf: Option<&std::path::Path>, json: bool) -> Status {
+    use host_sim::dynamics::{Model, PRIMUS_URDF};
+    let (model, notes) = match urdf {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| usage(format!("{}: {e}", path.display())))?;
+            Model::from_urdf_str_noted(&text)
+                .map_err(|e| usage(format!("{}: {e}", path.display())))?
         }
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(2);
-        }
+        None => Model::from_urdf_str_noted(PRIMUS_URDF)?,
     };
+    for n in notes {
+        eprintln!("note: {n}");
+    }
     if json {
         let json = host_sim::model_info::to_json(&model);
-        say(&serde_json::to_string_pretty(&json).unwrap_or_default());
+        say(&serde_json::to_string_pretty(&json)?);
     } else {
         say(host_sim::model_info::to_text(&model).trim_end());
     }
-    ExitCode::SUCCESS
+    Ok(ExitCode::SUCCESS)
 }
 
-fn run_command(path: &std::path::Path, out: &std::path::Path) -> ExitCode {
-    let text = match std::fs::read_to_string(path) {
-        Ok(t) => t,
-        Err(e) => {
-            eprintln!("error: {}: {e}", path.display());
-            return ExitCode::from(2);
-        }
-    };
-    let scenario = match host_sim::scenario::Scenario::from_toml(&text, &path.display().to_string())
-    {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    let cfg = match host_sim::config::PlantConfig::checked_in() {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::FAILURE;
-        }
-    };
+fn run_command(path: &std::path::Path, out: &std::path::Path) -> Status {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| usage(format!("{}: {e}", path.display())))?;
+    let scenario = host_sim::scenario::Scenario::from_toml(&text, &path.display().to_string())
+        .map_err(usage)?;
+    let cfg = host_sim::config::PlantConfig::checked_in()?;
     let bar = indicatif::ProgressBar::new((scenario.duration_s * 1000.0) as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} ms simulated ({elapsed})")
@@ -1194,30 +1127,17 @@ fn run_command(path: &std::path::Path, out: &std::path::Path) -> ExitCode {
         bar.set_position((t * 1000.0) as u64)
     });
     bar.finish_and_clear();
-    let log = match log {
-        Ok(l) => l,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::FAILURE;
-        }
-    };
+    let log = log?;
     let wall = started.elapsed().as_secs_f64();
-    if let Err(e) = std::fs::create_dir_all(out) {
-        eprintln!("error: cannot create {}: {e}", out.display());
-        return ExitCode::FAILURE;
+    std::fs::create_dir_all(out).map_err(Error::io(out))?;
+    for (name, text) in [
+        ("log.csv", log.csv()),
+        ("animation.html", host_sim::animation::html(&log)),
+    ] {
+        let path = out.join(name);
+        std::fs::write(&path, text).map_err(Error::io(&path))?;
     }
-    if let Err(e) = std::fs::write(out.join("log.csv"), log.csv()) {
-        eprintln!("error: cannot write the log: {e}");
-        return ExitCode::FAILURE;
-    }
-    if let Err(e) = std::fs::write(out.join("animation.html"), host_sim::animation::html(&log)) {
-        eprintln!("error: cannot write the animation: {e}");
-        return ExitCode::FAILURE;
-    }
-    if let Err(e) = host_sim::plot::write_run_plots(out, &log) {
-        eprintln!("error: plotting failed: {e}");
-        return ExitCode::FAILURE;
-    }
+    host_sim::plot::write_run_plots(out, &log)?;
     say(&format!(
         "simulated {:.2} s in {wall:.2} s wall ({:.1}× real time); push impulse ({:.2}, {:.2}, {:.2}) N·s",
         scenario.duration_s,
@@ -1230,5 +1150,5 @@ fn run_command(path: &std::path::Path, out: &std::path::Path) -> ExitCode {
         "wrote {}/log.csv, com_cop.png/.svg, topdown.png/.svg, animation.html",
         out.display()
     ));
-    ExitCode::SUCCESS
+    Ok(ExitCode::SUCCESS)
 }

@@ -17,6 +17,7 @@
 use crate::closed_loop::{ClosedLoop, Sample};
 use crate::dynamics::algorithms::{self, State};
 use crate::dynamics::{Model, Workspace};
+use crate::error::Error;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
@@ -227,13 +228,16 @@ fn scene(s: &Sample, model: &Model, links: &[(String, [f64; 3], [f64; 4])]) -> V
 }
 
 /// Writes `cl`'s run as `path` (see the module docs).
-pub fn write(cl: &ClosedLoop, path: &Path) -> Result<(), String> {
-    let err = |e: mcap::McapError| format!("{}: {e}", path.display());
-    let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
+pub fn write(cl: &ClosedLoop, path: &Path) -> Result<(), Error> {
+    let err = |source: mcap::McapError| Error::Mcap {
+        path: path.to_path_buf(),
+        source,
+    };
+    let file = std::fs::File::create(path).map_err(Error::io(path))?;
     let mut w = mcap::Writer::new(std::io::BufWriter::new(file)).map_err(err)?;
     let mut channels = Vec::new();
     for (topic, name) in TOPICS {
-        let s = serde_json::to_vec(&schema(name)).map_err(|e| e.to_string())?;
+        let s = serde_json::to_vec(&schema(name))?;
         let id = w.add_schema(name, "jsonschema", &s).map_err(err)?;
         channels.push(
             w.add_channel(id, topic, "json", &BTreeMap::new())
@@ -241,7 +245,7 @@ pub fn write(cl: &ClosedLoop, path: &Path) -> Result<(), String> {
         );
     }
     let mut seq = [0u32; TOPICS.len()];
-    let mut put = |w: &mut mcap::Writer<_>, k: usize, t: f64, v: &Value| -> Result<(), String> {
+    let mut put = |w: &mut mcap::Writer<_>, k: usize, t: f64, v: &Value| -> Result<(), Error> {
         let ns = (t.max(0.0) * 1e9).round() as u64;
         let header = mcap::records::MessageHeader {
             channel_id: channels[k],
@@ -250,7 +254,7 @@ pub fn write(cl: &ClosedLoop, path: &Path) -> Result<(), String> {
             publish_time: ns,
         };
         seq[k] += 1;
-        let data = serde_json::to_vec(v).map_err(|e| e.to_string())?;
+        let data = serde_json::to_vec(v)?;
         w.write_to_known_channel(&header, &data).map_err(err)
     };
     let t0 = cl.log.first().map_or(0.0, |s| s.t);

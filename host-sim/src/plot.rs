@@ -2,6 +2,7 @@
 //! the COP bounds of each phase. PNG and SVG through `plotters`, with a bundled font (DejaVu Sans,
 //! see `assets/DejaVuSans-LICENSE.txt`) so nothing from the system is needed.
 
+use crate::error::Error;
 use firmware::generated as g;
 use firmware::mpc::planner::N_HORIZON;
 use firmware::mpc::{Phase, Plan, PlanRequest};
@@ -25,6 +26,24 @@ pub fn register_font() {
 /// The chart type of every plot here.
 type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
+/// A drawing backend's error, as its message (the backends' error types differ).
+#[derive(Debug)]
+struct DrawError(String);
+
+impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for DrawError {
+    fn from(e: DrawingAreaErrorKind<E>) -> Self {
+        DrawError(e.to_string())
+    }
+}
+
+/// `map_err` for a drawing of the plot file `path`.
+fn plot_error(path: &Path) -> impl FnOnce(DrawError) -> Error + '_ {
+    move |e| Error::Plot {
+        path: path.to_path_buf(),
+        message: e.0,
+    }
+}
+
 /// Draws the COM path (blue) and the COP path (red, `cop_width` px; non-finite points skipped),
 /// with their legend entries.
 fn com_cop_series<DB: DrawingBackend>(
@@ -32,19 +51,16 @@ fn com_cop_series<DB: DrawingBackend>(
     com: impl Iterator<Item = (f64, f64)>,
     cop: impl Iterator<Item = (f64, f64)>,
     cop_width: u32,
-) -> Result<(), String> {
-    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
+) -> Result<(), DrawError> {
     chart
-        .draw_series(LineSeries::new(com, BLUE.stroke_width(2)))
-        .map_err(e)?
+        .draw_series(LineSeries::new(com, BLUE.stroke_width(2)))?
         .label("COM")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
     chart
         .draw_series(LineSeries::new(
             cop.filter(|(a, b)| a.is_finite() && b.is_finite()),
             RED.stroke_width(cop_width),
-        ))
-        .map_err(e)?
+        ))?
         .label("COP")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
     Ok(())
@@ -86,8 +102,7 @@ fn draw_axis<DB: DrawingBackend>(
     footstep: f64,
     touchdown_s: Option<f64>,
     label: &str,
-) -> Result<(), String> {
-    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
+) -> Result<(), DrawError> {
     let all = s
         .com
         .iter()
@@ -114,14 +129,12 @@ fn draw_axis<DB: DrawingBackend>(
         .margin(10)
         .x_label_area_size(35)
         .y_label_area_size(60)
-        .build_cartesian_2d(0.0..t_end, lo..hi)
-        .map_err(e)?;
+        .build_cartesian_2d(0.0..t_end, lo..hi)?;
     chart
         .configure_mesh()
         .x_desc("time [s]")
         .y_desc(format!("{label} [m]"))
-        .draw()
-        .map_err(e)?;
+        .draw()?;
     let bound = RGBColor(150, 150, 150);
     // The COP bounds hold at the samples 1..N: drawn as a staircase, each level centred on its
     // sample.
@@ -133,12 +146,9 @@ fn draw_axis<DB: DrawingBackend>(
             .flat_map(|(t, v)| [(t - half_t, *v), ((t + half_t).min(t_end), *v)])
             .collect()
     };
+    chart.draw_series(LineSeries::new(stairs(&s.lo), bound.stroke_width(1)))?;
     chart
-        .draw_series(LineSeries::new(stairs(&s.lo), bound.stroke_width(1)))
-        .map_err(e)?;
-    chart
-        .draw_series(LineSeries::new(stairs(&s.hi), bound.stroke_width(1)))
-        .map_err(e)?
+        .draw_series(LineSeries::new(stairs(&s.hi), bound.stroke_width(1)))?
         .label("COP bounds")
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], bound));
     com_cop_series(
@@ -147,13 +157,11 @@ fn draw_axis<DB: DrawingBackend>(
         s.t.iter().zip(&s.cop).map(|(t, v)| (*t, *v)),
         2,
     )?;
-    chart
-        .draw_series(
-            s.t.iter()
-                .zip(&s.cop)
-                .map(|(t, v)| Circle::new((*t, *v), 3, RED.filled())),
-        )
-        .map_err(e)?;
+    chart.draw_series(
+        s.t.iter()
+            .zip(&s.cop)
+            .map(|(t, v)| Circle::new((*t, *v), 3, RED.filled())),
+    )?;
     if let Some(td) = touchdown_s {
         let green = RGBColor(0, 140, 0);
         chart
@@ -161,8 +169,7 @@ fn draw_axis<DB: DrawingBackend>(
                 (td, footstep),
                 8,
                 green.filled(),
-            )))
-            .map_err(e)?
+            )))?
             .label("footstep")
             .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 6, green.filled()));
     }
@@ -170,8 +177,7 @@ fn draw_axis<DB: DrawingBackend>(
         .configure_series_labels()
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
-        .draw()
-        .map_err(e)?;
+        .draw()?;
     Ok(())
 }
 
@@ -180,8 +186,8 @@ fn draw<DB: DrawingBackend>(
     req: &PlanRequest<f64>,
     plan: &Plan<f64>,
     regions: &Regions,
-) -> Result<(), String> {
-    root.fill(&WHITE).map_err(|x| x.to_string())?;
+) -> Result<(), DrawError> {
+    root.fill(&WHITE)?;
     let panels = root.split_evenly((2, 1));
     let touchdown = plan
         .phases
@@ -201,7 +207,7 @@ fn draw<DB: DrawingBackend>(
             label,
         )?;
     }
-    root.present().map_err(|x| x.to_string())
+    root.present().map_err(DrawError::from)
 }
 
 /// Per axis and sample, the COP bounds the plan's rows set (`StepPlanner::cop_regions`).
@@ -213,7 +219,7 @@ pub fn write_plan_plots(
     req: &PlanRequest<f64>,
     plan: &Plan<f64>,
     regions: &Regions,
-) -> Result<(), String> {
+) -> Result<(), Error> {
     register_font();
     let png = stem.with_extension("png");
     let svg = stem.with_extension("svg");
@@ -223,21 +229,21 @@ pub fn write_plan_plots(
         plan,
         regions,
     )
-    .map_err(|e| format!("{}: {e}", png.display()))?;
+    .map_err(plot_error(&png))?;
     draw(
         SVGBackend::new(&svg, (1000, 800)).into_drawing_area(),
         req,
         plan,
         regions,
     )
-    .map_err(|e| format!("{}: {e}", svg.display()))?;
+    .map_err(plot_error(&svg))?;
     Ok(())
 }
 
 /// Plots of a simulation run: `com_cop.{png,svg}` (COM and COP in x and y against time, push
 /// force marked) and `topdown.{png,svg}` (COM and COP paths over the feet's final corners), in the
 /// style of the paper's Figs. 8-10.
-pub fn write_run_plots(dir: &Path, log: &crate::run::Log) -> Result<(), String> {
+pub fn write_run_plots(dir: &Path, log: &crate::run::Log) -> Result<(), Error> {
     register_font();
     for ext in ["png", "svg"] {
         let p1 = dir.join(format!("com_cop.{ext}"));
@@ -250,13 +256,13 @@ pub fn write_run_plots(dir: &Path, log: &crate::run::Log) -> Result<(), String> 
         } else {
             draw_time(SVGBackend::new(&p1, (1000, 1100)).into_drawing_area(), log)
         };
-        r1.map_err(|e| format!("{}: {e}", p1.display()))?;
+        r1.map_err(plot_error(&p1))?;
         let r2 = if ext == "png" {
             draw_top(BitMapBackend::new(&p2, (800, 800)).into_drawing_area(), log)
         } else {
             draw_top(SVGBackend::new(&p2, (800, 800)).into_drawing_area(), log)
         };
-        r2.map_err(|e| format!("{}: {e}", p2.display()))?;
+        r2.map_err(plot_error(&p2))?;
     }
     Ok(())
 }
@@ -270,9 +276,8 @@ fn column(log: &crate::run::Log, name: &str) -> Vec<f64> {
 fn draw_time<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     log: &crate::run::Log,
-) -> Result<(), String> {
-    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
-    root.fill(&WHITE).map_err(e)?;
+) -> Result<(), DrawError> {
+    root.fill(&WHITE)?;
     let t = column(log, "time");
     let t_end = t.last().copied().unwrap_or(1.0);
     let panels = root.split_evenly((3, 1));
@@ -294,14 +299,12 @@ fn draw_time<DB: DrawingBackend>(
             .margin(10)
             .x_label_area_size(35)
             .y_label_area_size(60)
-            .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))
-            .map_err(e)?;
+            .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))?;
         chart
             .configure_mesh()
             .x_desc("time [s]")
             .y_desc(format!("{axis} [m]"))
-            .draw()
-            .map_err(e)?;
+            .draw()?;
         com_cop_series(
             &mut chart,
             t.iter().zip(&com).map(|(a, b)| (*a, *b)),
@@ -338,31 +341,27 @@ fn draw_time<DB: DrawingBackend>(
                     6,
                     4,
                     colour.mix(0.7).stroke_width(1),
-                ))
-                .map_err(e)?
+                ))?
                 .label(label)
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
         }
         // Push intervals as a shaded band at the bottom.
         let band = RGBColor(0, 140, 0).mix(0.3);
-        chart
-            .draw_series(
-                t.windows(2)
-                    .zip(push.iter())
-                    .filter(|(_, f)| f.abs() > 0.0)
-                    .map(|(w, _)| {
-                        Rectangle::new([(w[0], lo - pad), (w[1], lo - pad * 0.5)], band.filled())
-                    }),
-            )
-            .map_err(e)?;
+        chart.draw_series(
+            t.windows(2)
+                .zip(push.iter())
+                .filter(|(_, f)| f.abs() > 0.0)
+                .map(|(w, _)| {
+                    Rectangle::new([(w[0], lo - pad), (w[1], lo - pad * 0.5)], band.filled())
+                }),
+        )?;
         chart
             .configure_series_labels()
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
-            .draw()
-            .map_err(e)?;
+            .draw()?;
     }
-    root.present().map_err(e)
+    root.present().map_err(DrawError::from)
 }
 
 fn draw_push<DB: DrawingBackend>(
@@ -370,8 +369,7 @@ fn draw_push<DB: DrawingBackend>(
     log: &crate::run::Log,
     t: &[f64],
     t_end: f64,
-) -> Result<(), String> {
-    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
+) -> Result<(), DrawError> {
     let (fx, fy) = (column(log, "push_x"), column(log, "push_y"));
     let mag: Vec<f64> = fx.iter().zip(&fy).map(|(a, b)| a.hypot(*b)).collect();
     let hi = mag.iter().copied().fold(1.0, f64::max) * 1.15;
@@ -386,29 +384,24 @@ fn draw_push<DB: DrawingBackend>(
         .margin(10)
         .x_label_area_size(35)
         .y_label_area_size(60)
-        .build_cartesian_2d(0.0..t_end, 0.0..hi)
-        .map_err(e)?;
+        .build_cartesian_2d(0.0..t_end, 0.0..hi)?;
     chart
         .configure_mesh()
         .x_desc("time [s]")
         .y_desc("|F| [N]")
-        .draw()
-        .map_err(e)?;
-    chart
-        .draw_series(LineSeries::new(
-            t.iter().zip(&mag).map(|(a, b)| (*a, *b)),
-            RGBColor(0, 140, 0).stroke_width(2),
-        ))
-        .map_err(e)?;
+        .draw()?;
+    chart.draw_series(LineSeries::new(
+        t.iter().zip(&mag).map(|(a, b)| (*a, *b)),
+        RGBColor(0, 140, 0).stroke_width(2),
+    ))?;
     Ok(())
 }
 
 fn draw_top<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     log: &crate::run::Log,
-) -> Result<(), String> {
-    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
-    root.fill(&WHITE).map_err(e)?;
+) -> Result<(), DrawError> {
+    root.fill(&WHITE)?;
     let (cx, cy) = (column(log, "com_x"), column(log, "com_y"));
     let (px, py) = (column(log, "cop_x"), column(log, "cop_y"));
     let xs = cx
@@ -439,26 +432,22 @@ fn draw_top<DB: DrawingBackend>(
         .margin(10)
         .x_label_area_size(35)
         .y_label_area_size(60)
-        .build_cartesian_2d((mx - span)..(mx + span), (my - span)..(my + span))
-        .map_err(e)?;
+        .build_cartesian_2d((mx - span)..(mx + span), (my - span)..(my + span))?;
     chart
         .configure_mesh()
         .x_desc("x [m]")
         .y_desc("y [m]")
-        .draw()
-        .map_err(e)?;
+        .draw()?;
     for foot in log.footprints.chunks(4) {
         let mut pts: Vec<(f64, f64)> = foot.iter().map(|p| (p[0], p[1])).collect();
         // Corners come in name order (back_left, back_right, front_left, front_right): outline.
         if pts.len() == 4 {
             pts = vec![pts[0], pts[1], pts[3], pts[2], pts[0]];
         }
-        chart
-            .draw_series(std::iter::once(PathElement::new(
-                pts,
-                BLACK.stroke_width(2),
-            )))
-            .map_err(e)?;
+        chart.draw_series(std::iter::once(PathElement::new(
+            pts,
+            BLACK.stroke_width(2),
+        )))?;
     }
     com_cop_series(
         &mut chart,
@@ -473,9 +462,8 @@ fn draw_top<DB: DrawingBackend>(
         .configure_series_labels()
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
-        .draw()
-        .map_err(e)?;
-    root.present().map_err(e)
+        .draw()?;
+    root.present().map_err(DrawError::from)
 }
 
 /// A success-rate chart (0 to 1.05) over impulses `x` on `area`, with its caption and its mesh
@@ -486,41 +474,38 @@ fn rate_chart<'a, DB: DrawingBackend>(
     x: std::ops::Range<f64>,
     x_desc: &str,
     y_desc: &str,
-) -> Result<Chart<'a, DB>, String> {
-    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
+) -> Result<Chart<'a, DB>, DrawError> {
     let mut chart = ChartBuilder::on(area)
         .caption(caption, ("sans-serif", 20))
         .margin(10)
         .x_label_area_size(35)
         .y_label_area_size(50)
-        .build_cartesian_2d(x, 0.0..1.05)
-        .map_err(e)?;
+        .build_cartesian_2d(x, 0.0..1.05)?;
     chart
         .configure_mesh()
         .x_desc(x_desc)
         .y_desc(y_desc)
-        .draw()
-        .map_err(e)?;
+        .draw()?;
     Ok(chart)
 }
 
 /// Writes `fig14.png` and `fig14.svg` into `dir`: success rate against impulse, one line per
 /// mode, one panel per direction (the paper's Fig. 14 as rates over trials).
-pub fn write_fig14_plots(dir: &Path, f: &crate::fig14::Fig14) -> Result<(), String> {
+pub fn write_fig14_plots(dir: &Path, f: &crate::fig14::Fig14) -> Result<(), Error> {
     register_font();
     let h = 340 * f.spec.directions.len().max(1) as u32;
     let png = dir.join("fig14.png");
-    draw_fig14(BitMapBackend::new(&png, (1000, h)).into_drawing_area(), f)?;
+    draw_fig14(BitMapBackend::new(&png, (1000, h)).into_drawing_area(), f)
+        .map_err(plot_error(&png))?;
     let svg = dir.join("fig14.svg");
-    draw_fig14(SVGBackend::new(&svg, (1000, h)).into_drawing_area(), f)
+    draw_fig14(SVGBackend::new(&svg, (1000, h)).into_drawing_area(), f).map_err(plot_error(&svg))
 }
 
 fn draw_fig14<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     f: &crate::fig14::Fig14,
-) -> Result<(), String> {
-    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
-    root.fill(&WHITE).map_err(e)?;
+) -> Result<(), DrawError> {
+    root.fill(&WHITE)?;
     let colors = [
         RGBColor(90, 90, 90),
         RGBColor(31, 119, 180),
@@ -548,25 +533,21 @@ fn draw_fig14<DB: DrawingBackend>(
             let color = colors[k % colors.len()];
             let pts: Vec<(f64, f64)> = f.spec.impulses.iter().copied().zip(c.rates()).collect();
             chart
-                .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
-                .map_err(e)?
+                .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))?
                 .label(mode.name)
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
                 });
-            chart
-                .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, color.filled())))
-                .map_err(e)?;
+            chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 3, color.filled())))?;
         }
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::LowerLeft)
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
-            .draw()
-            .map_err(e)?;
+            .draw()?;
     }
-    root.present().map_err(e)
+    root.present().map_err(DrawError::from)
 }
 
 /// A colour for a step distance on a 0..`max` scale (white = no step, then yellow to dark red).
@@ -584,20 +565,20 @@ fn heat(d: f64, max: f64) -> RGBColor {
 
 /// Writes `fig12.png` and `fig12.svg` into `dir`: the planned and the executed step distance as
 /// heat maps over initial velocity × constant force (the paper's Fig. 12), numbers in the cells.
-pub fn write_fig12_plots(dir: &Path, f: &crate::fig12::Fig12) -> Result<(), String> {
+pub fn write_fig12_plots(dir: &Path, f: &crate::fig12::Fig12) -> Result<(), Error> {
     register_font();
     let png = dir.join("fig12.png");
-    draw_fig12(BitMapBackend::new(&png, (1100, 480)).into_drawing_area(), f)?;
+    draw_fig12(BitMapBackend::new(&png, (1100, 480)).into_drawing_area(), f)
+        .map_err(plot_error(&png))?;
     let svg = dir.join("fig12.svg");
-    draw_fig12(SVGBackend::new(&svg, (1100, 480)).into_drawing_area(), f)
+    draw_fig12(SVGBackend::new(&svg, (1100, 480)).into_drawing_area(), f).map_err(plot_error(&svg))
 }
 
 fn draw_fig12<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     f: &crate::fig12::Fig12,
-) -> Result<(), String> {
-    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
-    root.fill(&WHITE).map_err(e)?;
+) -> Result<(), DrawError> {
+    root.fill(&WHITE)?;
     let (v, fo) = (&f.spec.velocities, &f.spec.forces);
     let step = |a: &[f64]| if a.len() > 1 { a[1] - a[0] } else { 1.0 };
     let (dv, df) = (step(v), step(fo));
@@ -624,15 +605,13 @@ fn draw_fig12<DB: DrawingBackend>(
             .margin(10)
             .x_label_area_size(40)
             .y_label_area_size(50)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(e)?;
+            .build_cartesian_2d(x0..x1, y0..y1)?;
         chart
             .configure_mesh()
             .disable_mesh()
             .x_desc("initial forward COM velocity [m/s]")
             .y_desc("constant forward force [N]")
-            .draw()
-            .map_err(e)?;
+            .draw()?;
         for (i, fy) in fo.iter().enumerate() {
             for (j, vx) in v.iter().enumerate() {
                 let d = map[i][j];
@@ -640,26 +619,22 @@ fn draw_fig12<DB: DrawingBackend>(
                     (vx - 0.5 * dv, fy - 0.5 * df),
                     (vx + 0.5 * dv, fy + 0.5 * df),
                 ];
-                chart
-                    .draw_series(std::iter::once(Rectangle::new(cell, heat(d, max).filled())))
-                    .map_err(e)?;
+                chart.draw_series(std::iter::once(Rectangle::new(cell, heat(d, max).filled())))?;
                 let fell = k == 1 && !f.recovered[i][j];
                 let label = if d.is_finite() {
                     format!("{:.0}{}", 100.0 * d, if fell { " ×" } else { "" })
                 } else {
                     "–".into()
                 };
-                chart
-                    .draw_series(std::iter::once(Text::new(
-                        label,
-                        (vx - 0.3 * dv, *fy),
-                        ("sans-serif", 13),
-                    )))
-                    .map_err(e)?;
+                chart.draw_series(std::iter::once(Text::new(
+                    label,
+                    (vx - 0.3 * dv, *fy),
+                    ("sans-serif", 13),
+                )))?;
             }
         }
     }
-    root.present().map_err(e)
+    root.present().map_err(DrawError::from)
 }
 
 /// Writes `phase_plane.png` and `.svg` into `dir`: the LIPM's no-step region in the (COM offset,
@@ -667,26 +642,27 @@ fn draw_fig12<DB: DrawingBackend>(
 pub fn write_phase_plane_plots(
     dir: &Path,
     points: &[crate::fig12::PhasePoint],
-) -> Result<(), String> {
+) -> Result<(), Error> {
     register_font();
     let png = dir.join("phase_plane.png");
     draw_phase_plane(
         BitMapBackend::new(&png, (900, 650)).into_drawing_area(),
         points,
-    )?;
+    )
+    .map_err(plot_error(&png))?;
     let svg = dir.join("phase_plane.svg");
     draw_phase_plane(
         SVGBackend::new(&svg, (900, 650)).into_drawing_area(),
         points,
     )
+    .map_err(plot_error(&svg))
 }
 
 fn draw_phase_plane<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     points: &[crate::fig12::PhasePoint],
-) -> Result<(), String> {
-    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
-    root.fill(&WHITE).map_err(e)?;
+) -> Result<(), DrawError> {
+    root.fill(&WHITE)?;
     let (omega, r) = crate::fig12::no_step_region();
     let vmax = points
         .iter()
@@ -702,14 +678,12 @@ fn draw_phase_plane<DB: DrawingBackend>(
         .margin(10)
         .x_label_area_size(40)
         .y_label_area_size(55)
-        .build_cartesian_2d(xmin..xmax, -0.2 * vmax..vmax)
-        .map_err(e)?;
+        .build_cartesian_2d(xmin..xmax, -0.2 * vmax..vmax)?;
     chart
         .configure_mesh()
         .x_desc("COM forward offset from the feet's centre [m]")
         .y_desc("COM forward velocity [m/s]")
-        .draw()
-        .map_err(e)?;
+        .draw()?;
     // |ċ + ωc| ≤ ωr: the band between two lines of slope −ω.
     let band: Vec<(f64, f64)> = vec![
         (xmin, omega * (r - xmin)),
@@ -721,8 +695,7 @@ fn draw_phase_plane<DB: DrawingBackend>(
         .draw_series(std::iter::once(Polygon::new(
             band,
             RGBColor(31, 119, 180).mix(0.18).filled(),
-        )))
-        .map_err(e)?
+        )))?
         .label("LIPM no-step region: |c + ċ/ω| ≤ r (r = half the foot)")
         .legend(|(x, y)| {
             Rectangle::new(
@@ -741,16 +714,14 @@ fn draw_phase_plane<DB: DrawingBackend>(
         .map(|p| (p.com_m, p.com_vel_mps))
         .collect();
     chart
-        .draw_series(ok.into_iter().map(|p| Circle::new(p, 5, GREEN.filled())))
-        .map_err(e)?
+        .draw_series(ok.into_iter().map(|p| Circle::new(p, 5, GREEN.filled())))?
         .label("recovered without a step (state when the push ends)")
         .legend(|(x, y)| Circle::new((x + 10, y), 5, GREEN.filled()));
     chart
         .draw_series(
             bad.into_iter()
                 .map(|p| Cross::new(p, 6, RED.stroke_width(2))),
-        )
-        .map_err(e)?
+        )?
         .label("fell / not at rest")
         .legend(|(x, y)| Cross::new((x + 10, y), 6, RED.stroke_width(2)));
     chart
@@ -758,9 +729,8 @@ fn draw_phase_plane<DB: DrawingBackend>(
         .position(SeriesLabelPosition::UpperRight)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
-        .draw()
-        .map_err(e)?;
-    root.present().map_err(e)
+        .draw()?;
+    root.present().map_err(DrawError::from)
 }
 
 /// Writes `success_vs_impulse.{png,svg}` (success rate per impulse bin with its Wilson 95 %
@@ -771,35 +741,38 @@ pub fn write_campaign_plots(
     spec: &crate::campaign::Spec,
     summary: &crate::campaign::Summary,
     records: &[crate::campaign::Record],
-) -> Result<(), String> {
+) -> Result<(), Error> {
     register_font();
     let p = dir.join("success_vs_impulse.png");
     draw_success(
         BitMapBackend::new(&p, (900, 500)).into_drawing_area(),
         summary,
-    )?;
+    )
+    .map_err(plot_error(&p))?;
     let p = dir.join("success_vs_impulse.svg");
-    draw_success(SVGBackend::new(&p, (900, 500)).into_drawing_area(), summary)?;
+    draw_success(SVGBackend::new(&p, (900, 500)).into_drawing_area(), summary)
+        .map_err(plot_error(&p))?;
     let p = dir.join("polar.png");
     draw_polar(
         BitMapBackend::new(&p, (700, 700)).into_drawing_area(),
         spec,
         records,
-    )?;
+    )
+    .map_err(plot_error(&p))?;
     let p = dir.join("polar.svg");
     draw_polar(
         SVGBackend::new(&p, (700, 700)).into_drawing_area(),
         spec,
         records,
     )
+    .map_err(plot_error(&p))
 }
 
 fn draw_success<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     s: &crate::campaign::Summary,
-) -> Result<(), String> {
-    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
-    root.fill(&WHITE).map_err(e)?;
+) -> Result<(), DrawError> {
+    root.fill(&WHITE)?;
     let lo = s.by_impulse.first().map_or(0.0, |b| b.impulse_lo_ns);
     let hi = s
         .by_impulse
@@ -830,25 +803,19 @@ fn draw_success<DB: DrawingBackend>(
             (x, b.recovered as f64 / b.runs as f64, l, h)
         })
         .collect();
-    chart
-        .draw_series(LineSeries::new(
-            pts.iter().map(|p| (p.0, p.1)),
-            blue.stroke_width(2),
-        ))
-        .map_err(e)?;
-    chart
-        .draw_series(
-            pts.iter()
-                .map(|p| PathElement::new(vec![(p.0, p.2), (p.0, p.3)], blue.stroke_width(1))),
-        )
-        .map_err(e)?;
-    chart
-        .draw_series(
-            pts.iter()
-                .map(|p| Circle::new((p.0, p.1), 3, blue.filled())),
-        )
-        .map_err(e)?;
-    root.present().map_err(e)
+    chart.draw_series(LineSeries::new(
+        pts.iter().map(|p| (p.0, p.1)),
+        blue.stroke_width(2),
+    ))?;
+    chart.draw_series(
+        pts.iter()
+            .map(|p| PathElement::new(vec![(p.0, p.2), (p.0, p.3)], blue.stroke_width(1))),
+    )?;
+    chart.draw_series(
+        pts.iter()
+            .map(|p| Circle::new((p.0, p.1), 3, blue.filled())),
+    )?;
+    root.present().map_err(DrawError::from)
 }
 
 /// A recovered fraction's colour: red up to 50 %, to yellow at 80 %, to green at 100 % (the
@@ -878,11 +845,10 @@ fn draw_polar<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     spec: &crate::campaign::Spec,
     records: &[crate::campaign::Record],
-) -> Result<(), String> {
+) -> Result<(), DrawError> {
     const SECTORS: usize = 12;
     const RINGS: usize = 8;
-    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
-    root.fill(&WHITE).map_err(e)?;
+    root.fill(&WHITE)?;
     let r_max = spec.push.impulse_ns[1].max(1.0);
     let mut cells = [[(0usize, 0usize); RINGS]; SECTORS];
     for r in records {
@@ -902,8 +868,7 @@ fn draw_polar<DB: DrawingBackend>(
             ("sans-serif", 13),
         )
         .margin(10)
-        .build_cartesian_2d(-lim..lim, -lim..lim)
-        .map_err(e)?;
+        .build_cartesian_2d(-lim..lim, -lim..lim)?;
     // The robot faces +x (up in the plot); a push at heading h moves it toward h.
     let at = |deg: f64, r: f64| {
         let a = deg.to_radians();
@@ -930,28 +895,22 @@ fn draw_polar<DB: DrawingBackend>(
             } else {
                 success_color(ok as f64 / n as f64)
             };
-            chart
-                .draw_series(std::iter::once(Polygon::new(poly.clone(), color.filled())))
-                .map_err(e)?;
-            chart
-                .draw_series(std::iter::once(PathElement::new(
-                    poly,
-                    WHITE.stroke_width(1),
-                )))
-                .map_err(e)?;
+            chart.draw_series(std::iter::once(Polygon::new(poly.clone(), color.filled())))?;
+            chart.draw_series(std::iter::once(PathElement::new(
+                poly,
+                WHITE.stroke_width(1),
+            )))?;
         }
     }
     for k in 1..=RINGS {
         let r = r_max * k as f64 / RINGS as f64;
         if k % 2 == 0 {
             let (x, y) = at(0.0, r);
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    format!("{r:.0}"),
-                    (x, y),
-                    ("sans-serif", 13),
-                )))
-                .map_err(e)?;
+            chart.draw_series(std::iter::once(Text::new(
+                format!("{r:.0}"),
+                (x, y),
+                ("sans-serif", 13),
+            )))?;
         }
     }
     for (label, deg) in [
@@ -967,9 +926,7 @@ fn draw_polar<DB: DrawingBackend>(
                 plotters::style::text_anchor::VPos::Center,
             ),
         );
-        chart
-            .draw_series(std::iter::once(Text::new(label, (x, y), style)))
-            .map_err(e)?;
+        chart.draw_series(std::iter::once(Text::new(label, (x, y), style)))?;
     }
-    root.present().map_err(e)
+    root.present().map_err(DrawError::from)
 }

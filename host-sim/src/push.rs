@@ -4,6 +4,7 @@
 use crate::closed_loop::{ClosedLoop, Outcome, PushSpec, Sample};
 use crate::config::PlantConfig;
 use crate::dynamics::PRIMUS_URDF;
+use crate::error::Error;
 use crate::scenario::{Impulse, PushPoint};
 use firmware::controller::Tuning;
 use firmware::stepping::StepPhase;
@@ -72,21 +73,20 @@ pub struct PlantFiles {
 
 impl PlantFiles {
     /// The plant configuration: the file's, or the checked-in one.
-    pub fn config(&self) -> Result<PlantConfig, String> {
+    pub fn config(&self) -> Result<PlantConfig, Error> {
         match &self.plant {
             Some(p) => {
-                let text =
-                    std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
-                PlantConfig::from_toml(&text).map_err(|e| format!("{}: {e}", p.display()))
+                let text = std::fs::read_to_string(p).map_err(Error::io(p))?;
+                PlantConfig::from_toml(&text).map_err(Error::parse(p.display().to_string()))
             }
             None => PlantConfig::checked_in(),
         }
     }
 
     /// The URDF text: the file's, or the checked-in one.
-    pub fn urdf(&self) -> Result<String, String> {
+    pub fn urdf(&self) -> Result<String, Error> {
         match &self.urdf {
-            Some(p) => std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display())),
+            Some(p) => std::fs::read_to_string(p).map_err(Error::io(p)),
             None => Ok(PRIMUS_URDF.to_string()),
         }
     }
@@ -121,15 +121,19 @@ pub const SWING_CANDIDATE_RANGE_S: std::ops::RangeInclusive<f64> = 0.1..=2.0;
 /// too many.
 pub fn swing_candidates(
     times_s: &[f64],
-) -> Result<[f64; firmware::controller::SWING_CANDIDATES], String> {
+) -> Result<[f64; firmware::controller::SWING_CANDIDATES], Error> {
     let mut c = [0.0; firmware::controller::SWING_CANDIDATES];
     if times_s.len() > c.len() {
-        return Err(format!("--swing-candidates: at most {} times", c.len()));
+        return Err(Error::invalid(
+            "--swing-candidates",
+            format!("at most {} times", c.len()),
+        ));
     }
     for (slot, v) in c.iter_mut().zip(times_s) {
         if !SWING_CANDIDATE_RANGE_S.contains(v) {
-            return Err(format!(
-                "--swing-candidates {v} is out of range (0.1-2.0 s)"
+            return Err(Error::invalid(
+                format!("--swing-candidates {v}"),
+                "out of range (0.1-2.0 s)",
             ));
         }
         *slot = *v;
@@ -138,7 +142,7 @@ pub fn swing_candidates(
 }
 
 /// Runs one push; errors name the invalid argument.
-pub fn run_push(a: &PushArgs) -> Result<(ClosedLoop, Outcome), String> {
+pub fn run_push(a: &PushArgs) -> Result<(ClosedLoop, Outcome), Error> {
     let (mut cl, seconds) = setup_push(a)?;
     cl.run(seconds)?;
     let o = cl.outcome();
@@ -146,7 +150,7 @@ pub fn run_push(a: &PushArgs) -> Result<(ClosedLoop, Outcome), String> {
 }
 
 /// The closed loop of one push, not yet run, and the seconds to run it for.
-pub fn setup_push(a: &PushArgs) -> Result<(ClosedLoop, f64), String> {
+pub fn setup_push(a: &PushArgs) -> Result<(ClosedLoop, f64), Error> {
     check_args(a)?;
     let cfg = a.plant_files.config()?;
     let urdf = a.plant_files.urdf()?;
@@ -154,7 +158,7 @@ pub fn setup_push(a: &PushArgs) -> Result<(ClosedLoop, f64), String> {
 }
 
 /// The error of the first argument of `a` out of range.
-fn check_args(a: &PushArgs) -> Result<(), String> {
+fn check_args(a: &PushArgs) -> Result<(), Error> {
     for (name, v, ok) in [
         ("impulse", a.impulse_ns, a.impulse_ns >= 0.0),
         ("duration", a.duration_s, a.duration_s > 0.0),
@@ -180,7 +184,7 @@ fn check_args(a: &PushArgs) -> Result<(), String> {
         ),
     ] {
         if !v.is_finite() || !ok {
-            return Err(format!("--{name} {v} is out of range"));
+            return Err(Error::invalid(format!("--{name} {v}"), "out of range"));
         }
     }
     Ok(())
@@ -192,7 +196,7 @@ pub fn setup_push_with(
     a: &PushArgs,
     urdf: &str,
     mut cfg: PlantConfig,
-) -> Result<(ClosedLoop, f64), String> {
+) -> Result<(ClosedLoop, f64), Error> {
     check_args(a)?;
     cfg.sensors.seed = seed_of(a, &cfg);
     let tuning = Tuning {
@@ -215,7 +219,7 @@ pub fn setup_push_with(
     };
     let mut cl = ClosedLoop::new(urdf, &cfg, tuning, a.plant_mass_scale, &pushes).map_err(|e| {
         match &a.plant_files.urdf {
-            Some(p) => format!("{}: {e}", p.display()),
+            Some(p) => Error::parse(p.display().to_string())(e),
             None => e,
         }
     })?;
@@ -226,20 +230,21 @@ pub fn setup_push_with(
 /// Writes `run.csv`, `run.mcap` ([`crate::mcap_log`]), `com_cop.{png,svg}`, `topdown.{png,svg}`
 /// and `animation.html` into `dir`, the kinds at once on their own threads (the CSV's number
 /// formatting and the plots' rasterising each take about as long).
-pub fn write_outputs(cl: &ClosedLoop, dir: &Path) -> Result<(), String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+pub fn write_outputs(cl: &ClosedLoop, dir: &Path) -> Result<(), Error> {
+    std::fs::create_dir_all(dir).map_err(Error::io(dir))?;
     let log = cl.to_log();
     let write = |name: &str, text: String| {
-        std::fs::write(dir.join(name), text).map_err(|e| format!("{}: {e}", dir.display()))
+        let path = dir.join(name);
+        std::fs::write(&path, text).map_err(Error::io(&path))
     };
     std::thread::scope(|s| {
         let csv = s.spawn(|| write("run.csv", log.csv()));
         let mcap = s.spawn(|| crate::mcap_log::write(cl, &dir.join("run.mcap")));
         let animation = s.spawn(|| write("animation.html", crate::animation::html(&log)));
         let plots = crate::plot::write_run_plots(dir, &log);
-        let join = |h: std::thread::ScopedJoinHandle<'_, Result<(), String>>| {
+        let join = |h: std::thread::ScopedJoinHandle<'_, Result<(), Error>>| {
             h.join()
-                .unwrap_or_else(|_| Err("an output thread panicked".into()))
+                .unwrap_or_else(|_| Err(Error::Panicked("an output thread")))
         };
         join(csv).and(join(animation)).and(join(mcap)).and(plots)
     })
@@ -360,7 +365,7 @@ pub struct ReferenceComparison {
 
 /// Runs `a` at the reference rate, and there with the next seed, and compares `run` (the log of
 /// `a` at its own rate) with both.
-pub fn compare_with_reference(a: &PushArgs, run: &[Sample]) -> Result<ReferenceComparison, String> {
+pub fn compare_with_reference(a: &PushArgs, run: &[Sample]) -> Result<ReferenceComparison, Error> {
     let reference_args = PushArgs {
         physics_hz: crate::sim_hal::PHYSICS_HZ,
         ..a.clone()

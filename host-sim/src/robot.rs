@@ -6,6 +6,7 @@ use crate::contact::{ContactPoint, Contacts};
 use crate::dynamics::algorithms::{self, State};
 use crate::dynamics::spatial::{SVec, svec};
 use crate::dynamics::{Model, ModelError};
+use crate::error::Error;
 use crate::hydraulics::{Actuator, HydraulicParams};
 use crate::sim::Plant;
 use nalgebra::Vector3;
@@ -195,12 +196,12 @@ impl Robot {
     }
 
     /// Adds a push given by link name (world-frame force).
-    pub fn add_push(&mut self, p: &crate::scenario::PushSpec) -> Result<(), String> {
+    pub fn add_push(&mut self, p: &crate::scenario::PushSpec) -> Result<(), Error> {
         let body = self
             .plant
             .model
             .body_of(&p.link)
-            .ok_or_else(|| format!("push on unknown link `{}`", p.link))?;
+            .ok_or_else(|| Error::invalid("push", format!("on unknown link `{}`", p.link)))?;
         self.pushes.push(Push {
             body,
             point: Vector3::from(p.point_m),
@@ -255,14 +256,13 @@ impl Robot {
     }
 
     /// Model joint index of each HAL joint (`hal::JOINT_NAMES` order), or the missing name.
-    pub fn hal_joint_map(&self) -> Result<[usize; hal::N_JOINTS], String> {
+    pub fn hal_joint_map(&self) -> Result<[usize; hal::N_JOINTS], Error> {
         let names = self.plant.model.joint_names();
         let mut map = [0usize; hal::N_JOINTS];
         for (m, h) in map.iter_mut().zip(hal::JOINT_NAMES) {
-            *m = names
-                .iter()
-                .position(|n| *n == h)
-                .ok_or_else(|| format!("the model has no joint `{h}` the HAL expects"))?;
+            *m = names.iter().position(|n| *n == h).ok_or_else(|| {
+                Error::invalid("robot model", format!("no joint `{h}` the HAL expects"))
+            })?;
         }
         Ok(map)
     }

@@ -1,6 +1,7 @@
 //! Runs a scenario on the simulated robot and logs every channel.
 
 use crate::config::PlantConfig;
+use crate::error::Error;
 use crate::robot::Robot;
 use crate::scenario::Scenario;
 use nalgebra::Vector3;
@@ -61,11 +62,14 @@ struct Sample<'a> {
     valve: &'a [f64],
 }
 
+/// How a column's value is read at a sample.
+type Read = Box<dyn Fn(&Robot, &Sample<'_>) -> f64>;
+
 /// One column of the log: its name, its unit and how its value is read.
 struct Column {
     name: String,
     unit: &'static str,
-    value: Box<dyn Fn(&Robot, &Sample<'_>) -> f64>,
+    value: Read,
 }
 
 fn column(
@@ -107,7 +111,9 @@ fn columns(robot: &Robot) -> Vec<Column> {
         .map(|s| s.to_string())
         .collect();
     for (j, nm) in names.iter().enumerate() {
-        c.push(column(format!("q_{nm}"), "rad", move |r, _| r.plant.state.q[j]));
+        c.push(column(format!("q_{nm}"), "rad", move |r, _| {
+            r.plant.state.q[j]
+        }));
     }
     for (j, nm) in names.iter().enumerate() {
         c.push(column(format!("tau_{nm}"), "N·m", move |_, s| s.tau[j]));
@@ -116,9 +122,15 @@ fn columns(robot: &Robot) -> Vec<Column> {
         c.push(column(format!("valve_{nm}"), "1", move |_, s| s.valve[j]));
     }
     for (j, nm) in names.iter().enumerate() {
-        c.push(column(format!("load_{nm}"), "N", move |r, _| r.actuators[j].force_n));
-        c.push(column(format!("pa_{nm}"), "Pa", move |r, _| r.actuators[j].p_a));
-        c.push(column(format!("pb_{nm}"), "Pa", move |r, _| r.actuators[j].p_b));
+        c.push(column(format!("load_{nm}"), "N", move |r, _| {
+            r.actuators[j].force_n
+        }));
+        c.push(column(format!("pa_{nm}"), "Pa", move |r, _| {
+            r.actuators[j].p_a
+        }));
+        c.push(column(format!("pb_{nm}"), "Pa", move |r, _| {
+            r.actuators[j].p_b
+        }));
     }
     c.extend([
         column("base_qw", "1", |r, _| r.plant.state.base_rot.w),
@@ -126,7 +138,9 @@ fn columns(robot: &Robot) -> Vec<Column> {
         column("base_qy", "1", |r, _| r.plant.state.base_rot.j),
         column("base_qz", "1", |r, _| r.plant.state.base_rot.k),
     ]);
-    let twist = ["base_wx", "base_wy", "base_wz", "base_vx", "base_vy", "base_vz"];
+    let twist = [
+        "base_wx", "base_wy", "base_wz", "base_vx", "base_vy", "base_vz",
+    ];
     for (k, nm) in twist.into_iter().enumerate() {
         let unit = if k < 3 { "rad/s" } else { "m/s" };
         c.push(column(nm, unit, move |r, _| r.plant.state.v[k]));
@@ -140,15 +154,18 @@ pub fn run(
     cfg: &PlantConfig,
     scenario: &Scenario,
     mut progress: impl FnMut(f64),
-) -> Result<Log, String> {
-    let mut robot = Robot::new(urdf, cfg).map_err(|e| e.to_string())?;
+) -> Result<Log, Error> {
+    let mut robot = Robot::new(urdf, cfg)?;
     for p in &scenario.pushes {
         robot.add_push(p)?;
     }
     let q0 = robot.nominal(cfg);
     let n = q0.len();
     let columns = columns(&robot);
-    let header = columns.iter().map(|c| format!("{} ({})", c.name, c.unit)).collect();
+    let header = columns
+        .iter()
+        .map(|c| format!("{} ({})", c.name, c.unit))
+        .collect();
     let dt = 1.0 / scenario.physics_hz;
     let every = (scenario.physics_hz / LOG_HZ).round().max(1.0) as usize;
     let steps = (scenario.duration_s / dt).round() as usize;
@@ -181,10 +198,9 @@ pub fn run(
             }
         }
         if k < steps && !robot.step(dt, &valve) {
-            return Err(format!(
-                "the simulation became singular at t = {:.4} s",
-                robot.plant.time_s
-            ));
+            return Err(Error::Singular {
+                t_s: robot.plant.time_s,
+            });
         }
     }
     let footprints = robot

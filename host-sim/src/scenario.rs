@@ -12,6 +12,7 @@
 //! duration_s = 0.1
 //! ```
 
+use crate::error::Error;
 use serde::Deserialize;
 
 /// A push in the scenario.
@@ -141,9 +142,9 @@ fn default_controller() -> String {
 impl Scenario {
     /// Parses and checks a scenario; errors name the file, the line (from the TOML parser) and
     /// the problem.
-    pub fn from_toml(text: &str, file: &str) -> Result<Scenario, String> {
-        let s: Scenario = toml::from_str(text).map_err(|e| format!("{file}: {e}"))?;
-        let bad = |what: String| Err(format!("{file}: {what}"));
+    pub fn from_toml(text: &str, file: &str) -> Result<Scenario, Error> {
+        let s: Scenario = toml::from_str(text).map_err(Error::parse(file))?;
+        let bad = |why: String| Err(Error::invalid(file, why));
         if !(s.duration_s > 0.0 && s.duration_s <= 600.0) {
             return bad(format!(
                 "duration_s must be in (0, 600] s, got {}",

@@ -93,7 +93,7 @@ impl Sensors {
         robot: &Robot,
         params: SensorParams,
         ft_origin: [f64; 3],
-    ) -> Result<Sensors, String> {
+    ) -> Result<Sensors, crate::error::Error> {
         let map = robot.hal_joint_map()?;
         let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
         let mut uniform = |b: f64| {

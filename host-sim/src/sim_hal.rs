@@ -15,6 +15,7 @@
 //! effect `[hal] command_delay_s` later (at the first physics step at or after that time).
 
 use crate::config::PlantConfig;
+use crate::error::Error;
 use crate::faults::{FaultState, Faults};
 use crate::robot::Robot;
 use crate::sensors::Sensors;
@@ -30,12 +31,15 @@ pub const PHYSICS_HZ: u64 = 20_000;
 /// number of µs.
 pub const PHYSICS_RATES_HZ: [u64; 6] = [10_000, 20_000, 40_000, 50_000, 100_000, 200_000];
 /// `hz` if it is one of [`PHYSICS_RATES_HZ`], else an error naming them.
-pub fn check_physics_hz(hz: u64) -> Result<u64, String> {
+pub fn check_physics_hz(hz: u64) -> Result<u64, Error> {
     if PHYSICS_RATES_HZ.contains(&hz) {
         Ok(hz)
     } else {
-        Err(format!(
-            "physics rate {hz} Hz is not one of {PHYSICS_RATES_HZ:?} (multiples of 10 kHz that divide 1 MHz)"
+        Err(Error::invalid(
+            "physics rate",
+            format!(
+                "{hz} Hz is not one of {PHYSICS_RATES_HZ:?} (multiples of 10 kHz that divide 1 MHz)"
+            ),
         ))
     }
 }
@@ -86,8 +90,8 @@ pub struct SimHal {
 
 impl SimHal {
     /// The robot of `cfg` in its nominal pose.
-    pub fn new(urdf: &str, cfg: &PlantConfig) -> Result<SimHal, String> {
-        let robot = Robot::new(urdf, cfg).map_err(|e| e.to_string())?;
+    pub fn new(urdf: &str, cfg: &PlantConfig) -> Result<SimHal, Error> {
+        let robot = Robot::new(urdf, cfg)?;
         let sensors = Sensors::new(&robot, cfg.sensors, cfg.feet.ft_sensor_origin)?;
         let map = robot.hal_joint_map()?;
         let n = robot.plant.model.n_joints();
@@ -119,10 +123,13 @@ impl SimHal {
 
     /// Selects the physics rate (Hz) before the first step; an error names a rate that is not
     /// one of [`PHYSICS_RATES_HZ`] or a simulation already under way.
-    pub fn set_physics_hz(&mut self, hz: u64) -> Result<(), String> {
+    pub fn set_physics_hz(&mut self, hz: u64) -> Result<(), Error> {
         check_physics_hz(hz)?;
         if self.step != 0 {
-            return Err("the physics rate is chosen before the first step".into());
+            return Err(Error::invalid(
+                "physics rate",
+                "it is chosen before the first step",
+            ));
         }
         self.physics_hz = hz;
         self.robot
@@ -146,7 +153,7 @@ impl SimHal {
     }
 
     /// One physics step with the valve commands due by now; samples the sensors.
-    pub fn physics_step(&mut self) -> Result<(), String> {
+    pub fn physics_step(&mut self) -> Result<(), Error> {
         let dt = 1.0 / self.physics_hz as f64;
         let now = self.now_us();
         while let Some(&(due, counts)) = self.pending.front() {
@@ -165,10 +172,9 @@ impl SimHal {
             self.valve[self.map[v.joint.min(hal::N_JOINTS - 1)]] = v.opening;
         }
         if !self.robot.step(dt, &self.valve) {
-            return Err(format!(
-                "the simulation became singular at t = {:.4} s",
-                self.robot.plant.time_s
-            ));
+            return Err(Error::Singular {
+                t_s: self.robot.plant.time_s,
+            });
         }
         self.step += 1;
         self.load_seq = self.load_seq.wrapping_add(1);
@@ -218,7 +224,7 @@ impl SimHal {
         seconds: f64,
         mut servo: impl FnMut(&mut SimHal),
         mut balance: impl FnMut(&mut SimHal),
-    ) -> Result<(), String> {
+    ) -> Result<(), Error> {
         self.try_run(
             seconds,
             |h| {
@@ -237,9 +243,9 @@ impl SimHal {
     pub fn try_run(
         &mut self,
         seconds: f64,
-        mut servo: impl FnMut(&mut SimHal) -> Result<(), String>,
-        mut balance: impl FnMut(&mut SimHal) -> Result<(), String>,
-    ) -> Result<(), String> {
+        mut servo: impl FnMut(&mut SimHal) -> Result<(), Error>,
+        mut balance: impl FnMut(&mut SimHal) -> Result<(), Error>,
+    ) -> Result<(), Error> {
         let hz = self.physics_hz;
         let steps = (seconds * hz as f64).round() as u64;
         for _ in 0..steps {

@@ -3,6 +3,7 @@
 //! checked-in CI campaign against the targets of issue 12.
 
 use host_sim::campaign::{self, Base, Manifest, Record, Shard, Spec};
+use host_sim::error::Error;
 use host_sim::push::PlantFiles;
 use std::path::{Path, PathBuf};
 
@@ -74,7 +75,11 @@ fn slices_merge_into_the_single_process_result_to_the_byte() {
     }
     // A slice missing is an error that names the first run it lacks.
     let err = campaign::merge(&dirs[..1]).expect_err("half a campaign");
-    assert!(err.contains("run 0 of 6 is in no folder"), "{err}");
+    assert!(matches!(err, Error::Invalid { .. }), "{err:?}");
+    assert!(
+        err.to_string().contains("run 0 of 6 is in no folder"),
+        "{err}"
+    );
     // One run by itself (what `--only-run K` does) is the campaign's record of it.
     let (_, alone): (_, Record) = campaign::rerun(&s, &base, 3).expect("run 3 alone");
     assert_eq!(alone, whole[3]);
@@ -180,7 +185,13 @@ fn bad_specs_are_refused_with_the_field_named() {
     ] {
         assert!(good.contains(from), "{from}");
         let err = Spec::from_toml(&good.replace(from, to)).expect_err(to);
-        assert!(err.contains(says), "{to}: {err}");
+        // A field TOML cannot place fails to parse; a value out of range is invalid.
+        match &err {
+            Error::Parse { .. } => assert!(says.starts_with("unknown field"), "{to}: {err}"),
+            Error::Invalid { what, .. } => assert_eq!(what, "campaign spec", "{to}"),
+            other => panic!("{to}: {other:?}"),
+        }
+        assert!(err.to_string().contains(says), "{to}: {err}");
     }
 }
 

@@ -563,14 +563,14 @@ struct FaultyBrain {
 }
 
 impl Brain for FaultyBrain {
-    fn servo(&mut self, hal: &mut SimHal) -> Result<(), String> {
+    fn servo(&mut self, hal: &mut SimHal) -> Result<(), host_sim::error::Error> {
         let mut probe = Probe { hal, ok: true };
         self.ctrl.servo_tick(&mut probe);
         self.commands_ok &= probe.ok;
         Ok(())
     }
 
-    fn balance(&mut self, hal: &mut SimHal) -> Result<Telemetry, String> {
+    fn balance(&mut self, hal: &mut SimHal) -> Result<Telemetry, host_sim::error::Error> {
         let mut f = Faulty {
             hal,
             fault: self.fault,

@@ -3,6 +3,7 @@
 
 use host_sim::config::PlantConfig;
 use host_sim::dynamics::{PRIMUS_URDF, algorithms};
+use host_sim::error::Error;
 use host_sim::robot::{Push, Robot};
 use nalgebra::Vector3;
 
@@ -143,7 +144,11 @@ fn the_plant_files_given_at_run_time_replace_the_compiled_in_ones() {
         ..short.clone()
     })
     .unwrap_err();
-    assert!(err.contains("missing.toml"), "{err}");
+    assert!(
+        matches!(&err, Error::Io { path, .. } if path == &missing),
+        "{err:?}"
+    );
+    assert!(err.to_string().contains("missing.toml"), "{err}");
     let bad = dir.join("bad.toml");
     std::fs::write(&bad, "[feet]\nleft = 3\n").unwrap();
     let err = host_sim::push::run_push(&PushArgs {
@@ -153,7 +158,8 @@ fn the_plant_files_given_at_run_time_replace_the_compiled_in_ones() {
         },
         ..short.clone()
     })
-    .unwrap_err();
+    .unwrap_err()
+    .to_string();
     assert!(
         err.contains("bad.toml") && err.contains("plant config"),
         "{err}"
@@ -167,7 +173,8 @@ fn the_plant_files_given_at_run_time_replace_the_compiled_in_ones() {
         },
         ..short
     })
-    .unwrap_err();
+    .unwrap_err()
+    .to_string();
     assert!(err.contains("bad.urdf"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }

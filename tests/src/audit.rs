@@ -69,10 +69,41 @@ fn demangle(s: &str) -> String {
     format!("{:#}", rustc_demangle::demangle(s))
 }
 
+/// Why an image could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum ImageError {
+    /// The file could not be read.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The ELF file.
+        path: std::path::PathBuf,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file is not an ELF the reader understands (or a section of it is malformed).
+    #[error("{}: {source}", path.display())]
+    Elf {
+        /// The ELF file.
+        path: std::path::PathBuf,
+        /// The ELF reader's error.
+        #[source]
+        source: object::Error,
+    },
+}
+
 /// Reads `elf`.
-pub fn read_image(elf: &Path) -> Result<Image, String> {
-    let data = std::fs::read(elf).map_err(|e| format!("{}: {e}", elf.display()))?;
-    let file = object::File::parse(&*data).map_err(|e| format!("{}: {e}", elf.display()))?;
+pub fn read_image(elf: &Path) -> Result<Image, ImageError> {
+    let path = || elf.to_path_buf();
+    let bad = |source| ImageError::Elf {
+        path: path(),
+        source,
+    };
+    let data = std::fs::read(elf).map_err(|source| ImageError::Io {
+        path: path(),
+        source,
+    })?;
+    let file = object::File::parse(&*data).map_err(bad)?;
     let mut img = Image::default();
     let mut text_range = (0u64, 0u64, Vec::new());
     for s in file.sections() {
@@ -84,17 +115,13 @@ pub fn read_image(elf: &Path) -> Result<Image, String> {
             ".data" => img.sections.data += size,
             ".bss" | ".uninit" => img.sections.bss += size,
             ".stack_sizes" => {
-                let d = s.data().map_err(|e| e.to_string())?;
+                let d = s.data().map_err(bad)?;
                 img.stack_sizes = parse_stack_sizes(d);
             }
             _ => {}
         }
         if name == ".text" {
-            text_range = (
-                s.address(),
-                size,
-                s.data().map_err(|e| e.to_string())?.to_vec(),
-            );
+            text_range = (s.address(), size, s.data().map_err(bad)?.to_vec());
         }
     }
     for sym in file.symbols() {

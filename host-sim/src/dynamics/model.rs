@@ -9,7 +9,6 @@
 use super::spatial::{Xform, axis_angle_trig, rpy, spatial_inertia};
 use nalgebra::{Matrix3, Matrix6, Vector3};
 use std::collections::HashMap;
-use std::fmt;
 
 /// One body of the tree (after merging fixed children).
 #[derive(Debug, Clone)]
@@ -63,16 +62,9 @@ pub struct Model {
 }
 
 /// A URDF that cannot be used, with what is wrong.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
 pub struct ModelError(pub String);
-
-impl fmt::Display for ModelError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}", self.0)
-    }
-}
-
-impl std::error::Error for ModelError {}
 
 fn pose(p: &urdf_rs::Pose) -> Xform {
     // URDF gives the child's pose in the parent: position xyz, orientation R(rpy). Featherstone's

@@ -2,7 +2,9 @@
 //! [`Injection`] and retransmits after a NAK; [`PilBrain`] is the controller on the far end as a
 //! [`Brain`], one link exchange per tick.
 
+use super::PilError;
 use crate::closed_loop::Brain;
+use crate::error::Error;
 use crate::sim_hal::SimHal;
 use firmware::controller::Telemetry;
 use firmware::link::{self, Decoder, HEADER_LEN, LinkError, MAX_FRAME, MAX_PAYLOAD};
@@ -84,18 +86,18 @@ impl<T: Read + Write> LinkClient<T> {
         }
     }
 
-    fn frame(kind: u8, seq: u16, payload: &[u8]) -> Result<Vec<u8>, String> {
+    fn frame(kind: u8, seq: u16, payload: &[u8]) -> Result<Vec<u8>, PilError> {
         let mut out = [0u8; MAX_FRAME];
-        let n = link::encode(kind, seq, payload, &mut out).ok_or("request too long")?;
+        let n = link::encode(kind, seq, payload, &mut out).ok_or(PilError::TooLong)?;
         Ok(out[..n].to_vec())
     }
 
     /// Sends `bytes`, then waits for the next frame: a valid one or a rejected one.
-    fn exchange(&mut self, bytes: &[u8]) -> Result<Result<Reply, LinkError>, String> {
+    fn exchange(&mut self, bytes: &[u8]) -> Result<Result<Reply, LinkError>, PilError> {
         self.io
             .write_all(bytes)
             .and_then(|_| self.io.flush())
-            .map_err(|e| format!("link write: {e}"))?;
+            .map_err(PilError::io("link write"))?;
         self.counters.bytes += bytes.len() as u64;
         let start = Instant::now();
         let mut buf = [0u8; 1024];
@@ -110,14 +112,13 @@ impl<T: Read + Write> LinkClient<T> {
                 }
             }
             if start.elapsed() > self.timeout {
-                return Err(format!(
-                    "no reply from the MCU within {:.0} s (request {})",
-                    self.timeout.as_secs_f64(),
-                    self.seq
-                ));
+                return Err(PilError::NoReply {
+                    timeout_s: self.timeout.as_secs_f64(),
+                    seq: self.seq,
+                });
             }
             match self.io.read(&mut buf) {
-                Ok(0) => return Err("the MCU closed the link".into()),
+                Ok(0) => return Err(PilError::Closed),
                 Ok(n) => {
                     self.counters.bytes += n as u64;
                     self.rx.extend(&buf[..n]);
@@ -129,18 +130,22 @@ impl<T: Read + Write> LinkClient<T> {
                             | std::io::ErrorKind::TimedOut
                             | std::io::ErrorKind::Interrupted
                     ) => {}
-                Err(e) => return Err(format!("link read: {e}")),
+                Err(e) => return Err(PilError::io("link read")(e)),
             }
         }
     }
 
     /// Sends an injected bad copy and checks that the MCU rejects it with `want`.
-    fn inject_bad(&mut self, bytes: Vec<u8>, want: LinkError) -> Result<(), String> {
+    fn inject_bad(&mut self, bytes: Vec<u8>, want: LinkError) -> Result<(), PilError> {
         match self.exchange(&bytes)? {
             Ok(r) if r.kind == kind::NAK => {
-                let why = pil::decode_nak(&r.payload).map_err(|e| format!("bad NAK: {e:?}"))?;
+                let why = pil::decode_nak(&r.payload)
+                    .map_err(|error| PilError::BadReply { what: "NAK", error })?;
                 if why != want {
-                    return Err(format!("injected {want:?} answered with NAK {why:?}"));
+                    return Err(PilError::Injection {
+                        injected: want,
+                        answer: format!("NAK {why:?}"),
+                    });
                 }
                 match want {
                     LinkError::OutOfOrder => self.counters.nak_order += 1,
@@ -148,16 +153,17 @@ impl<T: Read + Write> LinkClient<T> {
                 }
                 Ok(())
             }
-            other => Err(format!(
-                "the MCU accepted an injected {want:?} frame: {other:?}"
-            )),
+            other => Err(PilError::Injection {
+                injected: want,
+                answer: format!("{other:?}"),
+            }),
         }
     }
 
     /// One request and its reply, retransmitting after a NAK or a corrupt reply.
-    pub fn request(&mut self, req: &Request) -> Result<Reply, String> {
+    pub fn request(&mut self, req: &Request) -> Result<Reply, PilError> {
         let mut payload = [0u8; MAX_PAYLOAD];
-        let n = pil::encode_request(req, &mut payload).ok_or("request payload too long")?;
+        let n = pil::encode_request(req, &mut payload).ok_or(PilError::TooLong)?;
         let kind_byte = pil::request_kind(req);
         self.seq = self.seq.wrapping_add(1);
         let good = Self::frame(kind_byte, self.seq, &payload[..n])?;
@@ -199,28 +205,32 @@ impl<T: Read + Write> LinkClient<T> {
                 Err(_) => self.counters.bad_replies += 1,
             }
         }
-        Err(format!(
-            "request {} (kind {kind_byte:#04x}) failed {ATTEMPTS} times",
-            self.seq
-        ))
+        Err(PilError::Failed {
+            seq: self.seq,
+            kind: kind_byte,
+            attempts: ATTEMPTS,
+        })
     }
 
     /// The MCU's counters.
-    pub fn stats(&mut self) -> Result<Stats, String> {
+    pub fn stats(&mut self) -> Result<Stats, PilError> {
         let r = self.request(&Request::Stats)?;
         expect(&r, kind::STATS_REPLY)?;
-        pil::decode_stats(&r.payload).map_err(|e| format!("stats reply: {e:?}"))
+        pil::decode_stats(&r.payload).map_err(|error| PilError::BadReply {
+            what: "stats",
+            error,
+        })
     }
 }
 
-pub(super) fn expect(r: &Reply, kind_byte: u8) -> Result<(), String> {
+pub(super) fn expect(r: &Reply, kind_byte: u8) -> Result<(), PilError> {
     if r.kind == kind_byte {
         Ok(())
     } else {
-        Err(format!(
-            "expected a reply of kind {kind_byte:#04x}, got {:#04x}",
-            r.kind
-        ))
+        Err(PilError::WrongKind {
+            want: kind_byte,
+            got: r.kind,
+        })
     }
 }
 
@@ -278,13 +288,15 @@ impl<T: Read + Write> PilBrain<T> {
 }
 
 impl<T: Read + Write> Brain for PilBrain<T> {
-    fn servo(&mut self, hal: &mut SimHal) -> Result<(), String> {
+    fn servo(&mut self, hal: &mut SimHal) -> Result<(), Error> {
         let mut loads = LoadFrame::default();
         let read = hal.read_loads(&mut loads).map(|()| loads).map_err(|e| e.0);
         let r = self.client.request(&Request::Loads(read))?;
         expect(&r, kind::VALVES)?;
-        let (instr, cmd) =
-            pil::decode_valves(&r.payload).map_err(|e| format!("valve reply: {e:?}"))?;
+        let (instr, cmd) = pil::decode_valves(&r.payload).map_err(|error| PilError::BadReply {
+            what: "valve",
+            error,
+        })?;
         self.counts.servo.push(instr);
         if let Some(cmd) = cmd {
             // As the controller does: a rejected command is dropped (the HAL says why).
@@ -293,15 +305,17 @@ impl<T: Read + Write> Brain for PilBrain<T> {
         Ok(())
     }
 
-    fn balance(&mut self, hal: &mut SimHal) -> Result<Telemetry, String> {
+    fn balance(&mut self, hal: &mut SimHal) -> Result<Telemetry, Error> {
         let mut frame = SensorFrame::default();
         let read = SensorSource::read(hal, &mut frame)
             .map(|()| frame)
             .map_err(|e| e.0);
         let r = self.client.request(&Request::Sensor(read))?;
         expect(&r, kind::TELEMETRY)?;
-        let rep =
-            pil::decode_tick_report(&r.payload).map_err(|e| format!("telemetry reply: {e:?}"))?;
+        let rep = pil::decode_tick_report(&r.payload).map_err(|error| PilError::BadReply {
+            what: "telemetry",
+            error,
+        })?;
         self.counts.balance.push(BalanceCount {
             instructions: rep.instructions,
             planned: rep.planned,

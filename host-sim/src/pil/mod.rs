@@ -25,11 +25,101 @@ pub use qemu::{
 };
 
 use crate::closed_loop::ClosedLoop;
+use crate::error::Error;
 use firmware::controller::Controller;
+use firmware::link::LinkError;
 use firmware::pil::Stats;
 use std::io::{Read, Write};
 use std::path::PathBuf;
 use std::time::Instant;
+
+/// What a processor-in-the-loop run can fail with: the image's build, QEMU, the link and the
+/// MCU's replies.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PilError {
+    /// An operating-system call on the link or the emulator's files failed.
+    #[error("{what}: {source}")]
+    Io {
+        /// The call and its file or socket.
+        what: String,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Building the firmware image failed.
+    #[error("building the {board} image with features {features:?} failed ({status})")]
+    Build {
+        /// The board's short name.
+        board: &'static str,
+        /// The cargo features.
+        features: Vec<String>,
+        /// cargo's exit status.
+        status: std::process::ExitStatus,
+    },
+    /// QEMU exited or did not connect.
+    #[error("QEMU {0}")]
+    Qemu(String),
+    /// A request does not fit in a frame.
+    #[error("a request does not fit in a frame")]
+    TooLong,
+    /// No reply within the client's timeout.
+    #[error("no reply from the MCU within {timeout_s:.0} s (request {seq})")]
+    NoReply {
+        /// The timeout (s).
+        timeout_s: f64,
+        /// The request's sequence number.
+        seq: u16,
+    },
+    /// The MCU closed the link.
+    #[error("the MCU closed the link")]
+    Closed,
+    /// A request was not answered after every retransmission.
+    #[error("request {seq} (kind {kind:#04x}) failed {attempts} times")]
+    Failed {
+        /// Its sequence number.
+        seq: u16,
+        /// Its kind byte.
+        kind: u8,
+        /// Attempts made.
+        attempts: u32,
+    },
+    /// A reply of another kind than the request's.
+    #[error("expected a reply of kind {want:#04x}, got {got:#04x}")]
+    WrongKind {
+        /// The kind the request is answered with.
+        want: u8,
+        /// The reply's kind.
+        got: u8,
+    },
+    /// A reply whose payload does not decode.
+    #[error("{what} reply: {error:?}")]
+    BadReply {
+        /// Which reply.
+        what: &'static str,
+        /// The decoder's error.
+        error: LinkError,
+    },
+    /// An injected bad frame was accepted, or rejected for another reason than the fault's.
+    #[error("injected {injected:?} frame answered with {answer}")]
+    Injection {
+        /// The fault injected.
+        injected: LinkError,
+        /// What the MCU answered.
+        answer: String,
+    },
+    /// The options ask for something the image does not run.
+    #[error("{0}")]
+    Unsupported(&'static str),
+}
+
+impl PilError {
+    /// `map_err` for an I/O error of `what`.
+    pub fn io(what: impl std::fmt::Display) -> impl FnOnce(std::io::Error) -> PilError {
+        let what = what.to_string();
+        move |source| PilError::Io { what, source }
+    }
+}
 
 /// A closed-loop run with the controller across a link; returns the brain (counts, link
 /// counters) after `seconds`.
@@ -37,7 +127,7 @@ pub fn run_over<T: Read + Write>(
     cl: &mut ClosedLoop,
     client: LinkClient<T>,
     seconds: f64,
-) -> Result<PilBrain<T>, String> {
+) -> Result<PilBrain<T>, Error> {
     let mut brain = PilBrain::new(client);
     cl.run_with(&mut brain, seconds)?;
     Ok(brain)
@@ -87,18 +177,18 @@ pub struct PilRun {
 }
 
 /// Runs the push of `a` in process and on the emulated MCU, and compares.
-pub fn run_pil(a: &crate::push::PushArgs, o: &PilOptions) -> Result<PilRun, String> {
+pub fn run_pil(a: &crate::push::PushArgs, o: &PilOptions) -> Result<PilRun, Error> {
     let d = crate::push::PushArgs::default();
     if a.max_steps != d.max_steps
         || a.replan_every_ticks != d.replan_every_ticks
         || a.swing_candidates_s != d.swing_candidates_s
         || !matches!(a.lookahead, 1 | 2)
     {
-        return Err(
+        return Err(PilError::Unsupported(
             "the image runs the default tuning (one or two footsteps ahead): --no-step, \
-             --max-steps, --replan and --swing-candidates are in-process options (host-sim push)"
-                .into(),
-        );
+             --max-steps, --replan and --swing-candidates are in-process options (host-sim push)",
+        )
+        .into());
     }
     let elf = match &o.image {
         Some(p) => p.clone(),

@@ -1,6 +1,7 @@
 //! The emulated MCU: building the firmware image, booting it on QEMU and the byte transports
 //! to it (UART0 on a Unix socket, or semihosting FIFOs).
 
+use super::PilError;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -53,7 +54,7 @@ pub fn qemu_binary() -> PathBuf {
 }
 
 /// Builds the firmware image for `board` (release, LTO) and returns the ELF's path.
-pub fn build_image(board: Board, extra_features: &[&str]) -> Result<PathBuf, String> {
+pub fn build_image(board: Board, extra_features: &[&str]) -> Result<PathBuf, PilError> {
     build_image_with(board, extra_features, false)
 }
 
@@ -64,7 +65,7 @@ pub fn build_image_with(
     board: Board,
     extra_features: &[&str],
     stack_sizes: bool,
-) -> Result<PathBuf, String> {
+) -> Result<PathBuf, PilError> {
     let dir = repo_root().join("firmware/image");
     let mut features: Vec<&str> = extra_features.to_vec();
     let (cpu, board_name) = match board {
@@ -101,11 +102,13 @@ pub fn build_image_with(
     }
     let status = cmd
         .status()
-        .map_err(|e| format!("running cargo for the image: {e}"))?;
+        .map_err(PilError::io("running cargo for the image"))?;
     if !status.success() {
-        return Err(format!(
-            "building the {board_name} image with features {features:?} failed ({status})"
-        ));
+        return Err(PilError::Build {
+            board: board_name,
+            features: features.iter().map(|f| f.to_string()).collect(),
+            status,
+        });
     }
     Ok(target_dir.join("thumbv7em-none-eabihf/release/firmware-image"))
 }
@@ -194,28 +197,29 @@ impl FifoLink {
     fn create(
         dir: &Path,
         stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
-    ) -> Result<FifoLink, String> {
+    ) -> Result<FifoLink, PilError> {
         use nix::fcntl::{FcntlArg, OFlag, fcntl};
         use nix::sys::stat::Mode;
         use std::os::unix::fs::OpenOptionsExt;
         let (to, from) = (dir.join("pil.to-mcu"), dir.join("pil.from-mcu"));
         for p in [&to, &from] {
             nix::unistd::mkfifo(p, Mode::S_IRUSR | Mode::S_IWUSR)
-                .map_err(|e| format!("mkfifo {}: {e}", p.display()))?;
+                .map_err(|e| PilError::io(format!("mkfifo {}", p.display()))(e.into()))?;
         }
         // Read-write: on Linux opening a FIFO so never waits for the other end.
         let tx = std::fs::OpenOptions::new()
             .read(true)
             .write(true)
             .open(&to)
-            .map_err(|e| format!("{}: {e}", to.display()))?;
+            .map_err(PilError::io(to.display()))?;
         // Read-only, opened non-blocking (no writer yet), then switched to blocking reads.
         let mut rx_file = std::fs::OpenOptions::new()
             .read(true)
             .custom_flags(OFlag::O_NONBLOCK.bits())
             .open(&from)
-            .map_err(|e| format!("{}: {e}", from.display()))?;
-        fcntl(&rx_file, FcntlArg::F_SETFL(OFlag::empty())).map_err(|e| format!("fcntl: {e}"))?;
+            .map_err(PilError::io(from.display()))?;
+        fcntl(&rx_file, FcntlArg::F_SETFL(OFlag::empty()))
+            .map_err(|e| PilError::io("fcntl")(e.into()))?;
         let (send, rx) = std::sync::mpsc::channel();
         std::thread::spawn(move || {
             let mut buf = vec![0u8; 4096];
@@ -263,16 +267,16 @@ impl QemuImage {
         elf: &Path,
         board: Board,
         transport: Transport,
-    ) -> Result<(QemuImage, Link), String> {
+    ) -> Result<(QemuImage, Link), PilError> {
         use std::os::unix::net::UnixListener;
         let elf = elf
             .canonicalize()
-            .map_err(|e| format!("no image at {}: {e}", elf.display()))?;
+            .map_err(PilError::io(format!("no image at {}", elf.display())))?;
         static NEXT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
         let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let dir = std::env::temp_dir().join(format!("pil-{}-{n}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        std::fs::create_dir_all(&dir).map_err(PilError::io(dir.display()))?;
         let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let socket = dir.join("uart.sock");
         // The host end, before QEMU starts: a listening socket (the UART connects to it) or the
@@ -283,10 +287,8 @@ impl QemuImage {
         }
         let host_end = match transport {
             Transport::Uart => {
-                let l = UnixListener::bind(&socket)
-                    .map_err(|e| format!("{}: {e}", socket.display()))?;
-                l.set_nonblocking(true)
-                    .map_err(|e| format!("socket: {e}"))?;
+                let l = UnixListener::bind(&socket).map_err(PilError::io(socket.display()))?;
+                l.set_nonblocking(true).map_err(PilError::io("socket"))?;
                 HostEnd::Uart(l)
             }
             Transport::Semihosting => HostEnd::Fifos(FifoLink::create(&dir, stop.clone())?),
@@ -294,8 +296,7 @@ impl QemuImage {
         let (machine, cpu) = board.qemu_machine();
         let qemu = qemu_binary();
         let console = dir.join("console");
-        let out =
-            std::fs::File::create(&console).map_err(|e| format!("{}: {e}", console.display()))?;
+        let out = std::fs::File::create(&console).map_err(PilError::io(console.display()))?;
         let mut cmd = Command::new(&qemu);
         cmd.current_dir(&dir)
             .args([
@@ -323,12 +324,10 @@ impl QemuImage {
             .stdout(out)
             .stderr(Stdio::piped())
             .spawn()
-            .map_err(|e| {
-                format!(
-                    "starting {}: {e} (install it with .ci/install-qemu, or set QEMU_SYSTEM_ARM)",
-                    qemu.display()
-                )
-            })?;
+            .map_err(PilError::io(format!(
+                "starting {} (install it with .ci/install-qemu, or set QEMU_SYSTEM_ARM)",
+                qemu.display()
+            )))?;
         let mut img = QemuImage { child, dir, stop };
         let listener = match host_end {
             HostEnd::Uart(l) => l,
@@ -344,20 +343,24 @@ impl QemuImage {
                         if let Some(mut e) = img.child.stderr.take() {
                             let _ = e.read_to_string(&mut err);
                         }
-                        return Err(format!("QEMU exited ({st}) before connecting: {err}"));
+                        return Err(PilError::Qemu(format!(
+                            "exited ({st}) before connecting: {err}"
+                        )));
                     }
                     if start.elapsed() > Duration::from_secs(20) {
-                        return Err("QEMU did not connect to the link within 20 s".into());
+                        return Err(PilError::Qemu(
+                            "did not connect to the link within 20 s".into(),
+                        ));
                     }
                     std::thread::sleep(Duration::from_millis(5));
                 }
-                Err(e) => return Err(format!("socket accept: {e}")),
+                Err(e) => return Err(PilError::io("socket accept")(e)),
             }
         };
         stream
             .set_nonblocking(false)
             .and_then(|_| stream.set_read_timeout(Some(Duration::from_millis(200))))
-            .map_err(|e| format!("socket: {e}"))?;
+            .map_err(PilError::io("socket"))?;
         Ok((img, Link::Uart(stream)))
     }
 

@@ -12,6 +12,7 @@
 //! drift beyond a figure's tolerance, or a PIL run that does not reproduce the in-process one.
 //! `--bless` rewrites the blessed values from this run (after a deliberate change).
 
+use anyhow::Context;
 use firmware::mpc::planner::Lookahead;
 use firmware::mpc::{StepPlanner, StepPlanner2};
 use firmware::pil::{self, Request, kind};
@@ -112,9 +113,9 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(bless: bool) -> Result<bool, String> {
+fn run(bless: bool) -> anyhow::Result<bool> {
     let out_dir = repo_root().join("tests/audit");
-    std::fs::create_dir_all(&out_dir).map_err(|e| e.to_string())?;
+    std::fs::create_dir_all(&out_dir)?;
     let mut figs = Figures(Vec::new());
     let mut md = String::new();
     let mut details = serde_json::Map::new();
@@ -209,7 +210,7 @@ fn run(bless: bool) -> Result<bool, String> {
         let ss = read_image(&ss_elf)?;
         let reset = ss
             .function("Reset")
-            .ok_or("no Reset handler in the image")?
+            .context("no Reset handler in the image")?
             .addr;
         let bound = stack_bound(&ss, reset);
         let on_byte = ss
@@ -642,8 +643,8 @@ fn run(bless: bool) -> Result<bool, String> {
         .unwrap_or_default();
     if bless {
         blessed = figs.0.iter().map(|f| (f.key.clone(), f.value)).collect();
-        let text = serde_json::to_string_pretty(&blessed).map_err(|e| e.to_string())?;
-        std::fs::write(&blessed_path, text + "\n").map_err(|e| e.to_string())?;
+        let text = serde_json::to_string_pretty(&blessed)?;
+        std::fs::write(&blessed_path, text + "\n")?;
         eprintln!(
             "blessed {} figures into {}",
             blessed.len(),
@@ -679,15 +680,14 @@ fn run(bless: bool) -> Result<bool, String> {
         }
     }
     report.push_str(&md);
-    std::fs::write(out_dir.join("report.md"), &report).map_err(|e| e.to_string())?;
+    std::fs::write(out_dir.join("report.md"), &report)?;
     let json = serde_json::json!({
         "rustc": rustc, "qemu": qemu_version, "verdicts": verdicts, "failures": hard_failures, "details": details,
     });
     std::fs::write(
         out_dir.join("report.json"),
-        serde_json::to_string_pretty(&json).map_err(|e| e.to_string())? + "\n",
-    )
-    .map_err(|e| e.to_string())?;
+        serde_json::to_string_pretty(&json)? + "\n",
+    )?;
     println!("{}", markdown_table(&verdicts));
     for f in &failing {
         eprintln!(
@@ -719,14 +719,14 @@ fn bench_set_on_mcu<T: std::io::Read + std::io::Write>(
     set: &[verification::bench_set::Instance],
     lookahead: u8,
     f32_planner: bool,
-) -> Result<BenchCounts, String> {
+) -> anyhow::Result<BenchCounts> {
     fn host<P: firmware::mpc::PlannerFloat + Lookahead<V>, const V: usize, const C: usize>(
         p: &mut StepPlanner<P, V, C>,
         req: &firmware::mpc::PlanRequest<f64>,
-    ) -> Result<[f64; 6], String> {
+    ) -> anyhow::Result<[f64; 6]> {
         let p = p
             .plan(&pil::cast_request::<P>(req))
-            .map_err(|e| format!("{e:?}"))?;
+            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
         let f = p.footstep_m.map(|v| v.to_f64());
         let s = p
             .second_footstep_m
@@ -784,16 +784,16 @@ fn bench<T: std::io::Read + std::io::Write>(
     req: firmware::mpc::PlanRequest<f64>,
     warm: bool,
     lookahead: u8,
-) -> Result<pil::PlanReport, String> {
+) -> anyhow::Result<pil::PlanReport> {
     let r = c.request(&Request::PlanBench {
         req,
         warm,
         lookahead,
     })?;
     if r.kind != kind::PLAN_RESULT {
-        return Err(format!("expected a plan result, got kind {:#04x}", r.kind));
+        anyhow::bail!("expected a plan result, got kind {:#04x}", r.kind);
     }
-    pil::decode_plan_report(&r.payload).map_err(|e| format!("plan result: {e:?}"))
+    pil::decode_plan_report(&r.payload).map_err(|e| anyhow::anyhow!("plan result: {e:?}"))
 }
 
 /// The balance tick by controller stage: for each run, the breakdown of its worst tick with a
