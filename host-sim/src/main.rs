@@ -67,7 +67,7 @@ enum SweepKind {
         #[arg(long, num_args = 3, value_names = ["FIRST", "LAST", "STEP"], default_values_t = [0.0, 60.0, 10.0])]
         forces: Vec<f64>,
         /// Worker threads (default: all cores).
-        #[arg(long)]
+        #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
         threads: Option<usize>,
         /// Output folder (fig12.md, fig12.csv, fig12.png|svg).
         #[arg(long, default_value = "out/fig12")]
@@ -83,7 +83,7 @@ enum SweepKind {
         #[arg(long, num_args = 1.., default_values_t = [0.05, 0.1, 0.2], value_parser = positive)]
         durations: Vec<f64>,
         /// Worker threads (default: all cores).
-        #[arg(long)]
+        #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
         threads: Option<usize>,
         /// Output folder (phase_plane.csv, phase_plane.png|svg).
         #[arg(long, default_value = "out/phase-plane")]
@@ -124,7 +124,7 @@ fn fig12_command(velocities: &[f64], forces: &[f64], threads: Option<usize>, out
         ..Default::default()
     };
     if let Some(t) = threads {
-        spec.threads = t.max(1);
+        spec.threads = t;
     }
     let n = spec.velocities.len() * spec.forces.len();
     say(&format!(
@@ -257,7 +257,7 @@ struct Fig14Cli {
     #[arg(long, value_enum, num_args = 1..)]
     directions: Vec<DirectionArg>,
     /// Worker threads (default: all cores).
-    #[arg(long)]
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     threads: Option<usize>,
     /// Swing durations [s] the controller chooses from per step (up to 4; default: the
     /// configured swing).
@@ -421,7 +421,7 @@ struct CampaignCli {
     #[arg(required = true)]
     spec: Option<PathBuf>,
     /// Runs (default: the spec's).
-    #[arg(long)]
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     runs: Option<usize>,
     /// Campaign seed (default: the spec's).
     #[arg(long)]
@@ -435,7 +435,7 @@ struct CampaignCli {
     #[arg(long, value_name = "K")]
     only_run: Option<usize>,
     /// Worker threads (default: all cores).
-    #[arg(long)]
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     threads: Option<usize>,
     /// Re-run this many of the worst runs alone and write their full outputs (run.csv,
     /// run.mcap, plots, animation) into OUT/worst/run-K/.
@@ -938,15 +938,12 @@ fn fig14_command(c: Fig14Cli) -> Status {
         at,
         out,
     } = c;
-    let [first, last, step] = [impulses[0], impulses[1], impulses[2]];
-    if !(first.is_finite() && last >= first && step > 0.0 && first >= 0.0) {
-        return Err(usage(format!(
-            "--impulses {first} {last} {step}: need 0 <= FIRST <= LAST and STEP > 0"
-        )));
-    }
     let mut spec = host_sim::fig14::Spec::full();
-    let n = ((last - first) / step + 1e-9).floor() as usize + 1;
-    spec.impulses = (0..n).map(|k| first + step * k as f64).collect();
+    spec.impulses = grid(&impulses, 0.0).ok_or_else(|| {
+        usage(format!(
+            "--impulses {impulses:?}: need 0 <= FIRST <= LAST and STEP > 0"
+        ))
+    })?;
     spec.trials = host_sim::fig14::trials(&seeds, &mass_scales);
     if !directions.is_empty() {
         spec.directions = host_sim::fig14::DIRECTIONS
@@ -965,7 +962,7 @@ fn fig14_command(c: Fig14Cli) -> Status {
             .collect();
     }
     if let Some(t) = threads {
-        spec.threads = t.max(1);
+        spec.threads = t;
     }
     spec.swing_candidates_s = host_sim::push::swing_candidates(&swing_candidates).map_err(usage)?;
     spec.physics_hz = physics_hz;
@@ -1038,8 +1035,7 @@ fn campaign_command(c: CampaignCli) -> Status {
     }
     let threads = c
         .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .max(1);
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let n = manifest.shard.runs(manifest.spec.runs).len();
     say(&format!(
         "campaign {}: {n} of {} runs (shard {}/{}) of {:.1} s on {threads} threads...",

@@ -284,6 +284,12 @@ fn out_of_range_push_options_are_refused_by_the_parser_with_the_option_named() {
             &["sweep", "phase-plane", "--durations", "0.1", "0"],
             "--durations",
         ),
+        // Counts of at least one.
+        (&["sweep", "fig14", "--threads", "0"], "--threads"),
+        (
+            &["campaign", "tests/campaigns/ci.toml", "--runs", "0"],
+            "--runs",
+        ),
     ] {
         let o = bin().args(args).output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
