@@ -19,63 +19,80 @@ pub struct AxisModel {
     pub b: Mat,
 }
 
-/// Continuous-time per-axis dynamics (eqs. 5 and 7): ṡ = A_c s + B_c r with r = ċ_p the COP rate.
-pub fn continuous(omega_sq: f64, mass_kg: f64) -> (Mat, Mat) {
-    let ac = Mat::from_rows(&[
-        &[0.0, 1.0, 0.0, 0.0],
-        &[omega_sq, 0.0, -omega_sq, 1.0 / mass_kg],
-        &[0.0, 0.0, 0.0, 0.0],
-        &[0.0, 0.0, 0.0, 0.0],
-    ]);
-    let bc = Mat::from_rows(&[&[0.0], &[0.0], &[1.0], &[0.0]]);
-    (ac, bc)
+/// One axis of the LIPM with external force (eqs. 5-8) and the timestep it is discretised at.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lipm {
+    /// ω² = g/z₀ (1/s²).
+    pub omega_sq: f64,
+    /// Mass (kg).
+    pub mass_kg: f64,
+    /// Timestep T (s).
+    pub timestep_s: f64,
+    /// Decay rate of the external force (1/s): ḟ = −rate·f, so a push the estimator sees is
+    /// planned as an impulse that fades, not as a force that lasts the horizon; 0 = constant.
+    pub force_decay_rate: f64,
 }
 
-/// The paper's forward-Euler model, eqs. 10-11 (one axis).
-pub fn euler(omega_sq: f64, mass_kg: f64, t: f64) -> AxisModel {
-    let a = Mat::from_rows(&[
-        &[1.0, t, 0.0, 0.0],
-        &[omega_sq * t, 1.0, -omega_sq * t, t / mass_kg],
-        &[0.0, 0.0, 1.0, 0.0],
-        &[0.0, 0.0, 0.0, 1.0],
-    ]);
-    let b = Mat::from_rows(&[&[0.0], &[0.0], &[1.0], &[0.0]]);
-    AxisModel { a, b }
-}
+impl Lipm {
+    /// The configuration's model.
+    pub fn of(cfg: &Config) -> Lipm {
+        Lipm {
+            omega_sq: cfg.omega_sq(),
+            mass_kg: cfg.robot.mass_kg,
+            timestep_s: cfg.mpc.timestep_s,
+            force_decay_rate: cfg.force_decay_rate(),
+        }
+    }
 
-/// Exact discretisation of eqs. 5 and 7 with the COP rate r = u/T held over the step, by the
-/// matrix exponential of the augmented matrix [[A_c, B_c/T], [0, 0]] (Van Loan).
-pub fn zoh(omega_sq: f64, mass_kg: f64, t: f64) -> AxisModel {
-    zoh_decaying(omega_sq, mass_kg, t, 0.0)
-}
+    /// Continuous-time dynamics (eqs. 5 and 7): ṡ = A_c s + B_c r with r = ċ_p the COP rate.
+    pub fn continuous(&self) -> (Mat, Mat) {
+        let (w2, m) = (self.omega_sq, self.mass_kg);
+        let ac = Mat::from_rows(&[
+            &[0.0, 1.0, 0.0, 0.0],
+            &[w2, 0.0, -w2, 1.0 / m],
+            &[0.0, 0.0, 0.0, 0.0],
+            &[0.0, 0.0, 0.0, -self.force_decay_rate],
+        ]);
+        let bc = Mat::from_rows(&[&[0.0], &[0.0], &[1.0], &[0.0]]);
+        (ac, bc)
+    }
 
-/// [`zoh`] with the external force decaying at `rate` (1/s): ḟ = −rate·f, so a push the
-/// estimator sees is planned as an impulse that fades, not as a force that lasts the horizon.
-pub fn zoh_decaying(omega_sq: f64, mass_kg: f64, t: f64, rate: f64) -> AxisModel {
-    let (mut ac, bc) = continuous(omega_sq, mass_kg);
-    ac[(3, 3)] = -rate;
-    let mut aug = Mat::zeros(NS + 1, NS + 1);
-    aug.set_block(0, 0, &ac);
-    aug.set_block(0, NS, &bc.scale(1.0 / t));
-    let e = aug.scale(t).expm();
-    AxisModel {
-        a: e.block(0, 0, NS, NS),
-        b: e.block(0, NS, NS, 1),
+    /// The paper's forward-Euler model, eqs. 10-11, with the force's exact per-step decay in
+    /// place of eq. 10's 1 (the same for a constant force).
+    pub fn euler(&self) -> AxisModel {
+        let (w2, m, t) = (self.omega_sq, self.mass_kg, self.timestep_s);
+        let a = Mat::from_rows(&[
+            &[1.0, t, 0.0, 0.0],
+            &[w2 * t, 1.0, -w2 * t, t / m],
+            &[0.0, 0.0, 1.0, 0.0],
+            &[0.0, 0.0, 0.0, (-self.force_decay_rate * t).exp()],
+        ]);
+        let b = Mat::from_rows(&[&[0.0], &[0.0], &[1.0], &[0.0]]);
+        AxisModel { a, b }
+    }
+
+    /// Exact discretisation of eqs. 5 and 7 with the COP rate r = u/T held over the step, by the
+    /// matrix exponential of the augmented matrix [[A_c, B_c/T], [0, 0]] (Van Loan).
+    pub fn zoh(&self) -> AxisModel {
+        let t = self.timestep_s;
+        let (ac, bc) = self.continuous();
+        let mut aug = Mat::zeros(NS + 1, NS + 1);
+        aug.set_block(0, 0, &ac);
+        aug.set_block(0, NS, &bc.scale(1.0 / t));
+        let e = aug.scale(t).expm();
+        AxisModel {
+            a: e.block(0, 0, NS, NS),
+            b: e.block(0, NS, NS, 1),
+        }
     }
 }
 
 /// The model the configuration selects.
 pub fn axis_model(cfg: &Config) -> AxisModel {
-    let (w2, m, t) = (cfg.omega_sq(), cfg.robot.mass_kg, cfg.mpc.timestep_s);
-    let rate = cfg.force_decay_rate();
+    let lipm = Lipm::of(cfg);
     match cfg.mpc.discretisation {
-        Discretisation::Euler => {
-            // The paper's eq. 10 with the force's exact per-step decay in place of its 1.
-            let mut m = euler(w2, m, t);
-            m.a[(3, 3)] = (-rate * t).exp();
-            m
-        }
-        Discretisation::Zoh => zoh_decaying(w2, m, t, rate),
+        Discretisation::Euler => lipm.euler(),
+        Discretisation::Zoh => lipm.zoh(),
     }
 }
 
@@ -114,12 +131,22 @@ pub fn prediction(axis: &AxisModel, n: usize) -> (Mat, Mat) {
 mod tests {
     use super::*;
 
+    fn lipm(t: f64) -> Lipm {
+        Lipm {
+            omega_sq: 10.0,
+            mass_kg: 95.0,
+            timestep_s: t,
+            force_decay_rate: 0.0,
+        }
+    }
+
     #[test]
     fn euler_matches_equation_10_entries() {
-        let m = euler(10.0, 95.0, 0.2);
+        let m = lipm(0.2).euler();
         assert_eq!(m.a[(1, 0)], 2.0);
         assert_eq!(m.a[(1, 2)], -2.0);
         assert_eq!(m.a[(1, 3)], 0.2 / 95.0);
+        assert_eq!(m.a[(3, 3)], 1.0);
         assert_eq!(m.b[(2, 0)], 1.0);
     }
 
@@ -127,9 +154,10 @@ mod tests {
     fn zoh_tends_to_euler_for_small_steps() {
         // First-order agreement: the difference shrinks like T².
         let d = |t: f64| {
-            zoh(10.0, 95.0, t)
+            lipm(t)
+                .zoh()
                 .a
-                .add_scaled(-1.0, &euler(10.0, 95.0, t).a)
+                .add_scaled(-1.0, &lipm(t).euler().a)
                 .max_abs()
         };
         let ratio = d(1e-3) / d(2e-3);

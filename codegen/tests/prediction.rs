@@ -1,6 +1,6 @@
 //! Ā/B̄ against an explicit rollout of eq. 9, and the ZOH model against the analytic LIPM.
 
-use codegen::model::{self, AxisModel};
+use codegen::model::{self, AxisModel, Lipm};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -8,6 +8,16 @@ const M: f64 = 95.0;
 const W2: f64 = 9.80665 / 0.95;
 const T: f64 = 0.2;
 const N: usize = 15;
+
+/// The LIPM of the checked-in robot at T, the external force decaying at `rate` (1/s).
+fn lipm(rate: f64) -> Lipm {
+    Lipm {
+        omega_sq: W2,
+        mass_kg: M,
+        timestep_s: T,
+        force_decay_rate: rate,
+    }
+}
 
 fn random_state(rng: &mut ChaCha8Rng) -> Vec<f64> {
     // (x, ẋ, x_c, f_x, y, ẏ, y_c, f_y) in physically sized ranges.
@@ -60,12 +70,12 @@ fn check_rollout(axis: &AxisModel) {
 
 #[test]
 fn euler_prediction_matches_rollout_of_eq_9() {
-    check_rollout(&model::euler(W2, M, T));
+    check_rollout(&lipm(0.0).euler());
 }
 
 #[test]
 fn zoh_prediction_matches_rollout_of_eq_9() {
-    check_rollout(&model::zoh(W2, M, T));
+    check_rollout(&lipm(0.0).zoh());
 }
 
 /// Closed-form LIPM with the COP moving at constant rate r and a constant force f:
@@ -87,7 +97,7 @@ fn analytic(s0: [f64; 4], r: f64, t: f64) -> [f64; 4] {
 
 #[test]
 fn zoh_model_matches_analytic_lipm_solution() {
-    let zoh = model::zoh(W2, M, T);
+    let zoh = lipm(0.0).zoh();
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     for _ in 0..500 {
         let s0 = [
@@ -157,7 +167,7 @@ fn decaying_force_model_matches_analytic_lipm_solution() {
     // τ = 0.15 s (the configured decay) and a slower one; λ ≠ ω in both.
     for tau in [0.15, 0.6] {
         let lambda = 1.0 / tau;
-        let m = model::zoh_decaying(W2, M, T, lambda);
+        let m = lipm(lambda).zoh();
         let mut rng = ChaCha8Rng::seed_from_u64(12);
         for _ in 0..200 {
             let s0 = [
@@ -179,11 +189,8 @@ fn decaying_force_model_matches_analytic_lipm_solution() {
             }
         }
     }
-    // Rate 0 is the constant-force model exactly.
-    let z = model::zoh(W2, M, T);
-    let d = model::zoh_decaying(W2, M, T, 0.0);
-    assert_eq!(
-        z.a.mul_vec(&[0.1, 0.2, 0.0, 50.0]),
-        d.a.mul_vec(&[0.1, 0.2, 0.0, 50.0])
-    );
+    // Rate 0 is the constant-force model: the force is carried over unchanged.
+    let z = lipm(0.0).zoh();
+    assert_eq!(z.a.mul_vec(&[0.0, 0.0, 0.0, 50.0])[3], 50.0);
+    assert_eq!(z.b[(3, 0)], 0.0);
 }
