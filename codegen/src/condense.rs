@@ -150,7 +150,7 @@ pub fn capture_form(
     let pt = p.t();
     let hy = symmetric(&pt.mul(h).mul(&p));
     let l = hy.cholesky().unwrap_or_else(|| Mat::zeros(nv, nv));
-    let inv_chol = l.lower_inverse().t();
+    let inv_chol = l.lower_inverse().unwrap_or_else(|| Mat::zeros(nv, nv)).t();
     let (grad_state, grad_stance, grad_ref) = (pt.mul(g_s), pt.mul(g_p), pt.mul(g_r));
     CaptureForm {
         first_cop_row: t.block(0, 0, 1, nv),
@@ -227,7 +227,7 @@ pub fn condense(cfg: &Config, steps: usize) -> Condensed {
     // Exact symmetry (the products above are symmetric up to rounding).
     let h = symmetric(&hessian);
     let l = h.cholesky().unwrap_or_else(|| Mat::zeros(nv, nv));
-    let inv_chol = l.lower_inverse().t();
+    let inv_chol = l.lower_inverse().unwrap_or_else(|| Mat::zeros(nv, nv)).t();
 
     let grad_state = et.mul(&pc).scale(-w.w1).add_scaled(w.w2, &vt.mul(&pv));
     let ones = Mat::from_rows(&vec![&[1.0][..]; n]);
@@ -255,47 +255,10 @@ pub fn condense(cfg: &Config, steps: usize) -> Condensed {
 mod tests {
     use super::*;
 
-    /// cond₂ of a symmetric positive definite matrix, by Jacobi eigenvalue iteration.
+    /// cond₂ of a symmetric positive definite matrix: its largest eigenvalue over its smallest.
     fn spd_condition(m: &Mat) -> f64 {
-        let n = m.rows();
-        let mut a = m.clone();
-        for _sweep in 0..100 {
-            let mut off = 0.0;
-            for p in 0..n {
-                for q in p + 1..n {
-                    off += a[(p, q)] * a[(p, q)];
-                }
-            }
-            if off < 1e-30 * a.max_abs() * a.max_abs() {
-                break;
-            }
-            for p in 0..n {
-                for q in p + 1..n {
-                    if a[(p, q)].abs() < 1e-300 {
-                        continue;
-                    }
-                    let theta = (a[(q, q)] - a[(p, p)]) / (2.0 * a[(p, q)]);
-                    let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-                    let t = if theta == 0.0 { 1.0 } else { t };
-                    let c = 1.0 / (t * t + 1.0).sqrt();
-                    let s = t * c;
-                    for k in 0..n {
-                        let (akp, akq) = (a[(k, p)], a[(k, q)]);
-                        a[(k, p)] = c * akp - s * akq;
-                        a[(k, q)] = s * akp + c * akq;
-                    }
-                    for k in 0..n {
-                        let (apk, aqk) = (a[(p, k)], a[(q, k)]);
-                        a[(p, k)] = c * apk - s * aqk;
-                        a[(q, k)] = s * apk + c * aqk;
-                    }
-                }
-            }
-        }
-        let eig: Vec<f64> = (0..n).map(|i| a[(i, i)]).collect();
-        let max = eig.iter().fold(f64::MIN, |m, v| m.max(*v));
-        let min = eig.iter().fold(f64::MAX, |m, v| m.min(*v));
-        max / min
+        let eig = m.symmetric_eigenvalues();
+        eig[eig.len() - 1] / eig[0]
     }
 
     #[test]

@@ -1,6 +1,14 @@
-//! Dense row-major f64 matrices: just what the generator needs (products, transpose, Cholesky,
-//! triangular inverse, matrix exponential). Offline code, so clarity over speed.
+//! Dense row-major f64 matrices for the generator: the storage and the products, with the
+//! factorisations taken from nalgebra (Cholesky, triangular solves, the matrix exponential and
+//! its LU, symmetric eigenvalues). Offline code, so clarity over speed.
+//!
+//! The products stay plain loops in a fixed order: nalgebra hands dynamic matrices larger than
+//! 5 × 5 to `matrixmultiply`, whose kernel (FMA or not) is chosen from the CPU at run time, and
+//! the generated tables must come out bit for bit the same on every machine (their freshness
+//! test regenerates them). nalgebra's Cholesky, triangular solves and the exponential of the
+//! 5 × 5 augmented matrix run on its own column loops, which do not dispatch on the CPU.
 
+use nalgebra::{Cholesky, DMatrix, SymmetricEigen};
 use std::ops::{Index, IndexMut};
 
 /// A dense row-major matrix.
@@ -147,74 +155,55 @@ impl Mat {
             .fold(0.0, f64::max)
     }
 
-    /// Lower Cholesky factor L with `self = L Lᵀ`, or `None` if not positive definite.
+    /// This matrix as nalgebra's.
+    pub fn to_nalgebra(&self) -> DMatrix<f64> {
+        DMatrix::from_row_slice(self.rows, self.cols, &self.data)
+    }
+
+    /// nalgebra's matrix as a `Mat`.
+    pub fn from_nalgebra(m: &DMatrix<f64>) -> Mat {
+        let mut out = Mat::zeros(m.nrows(), m.ncols());
+        for i in 0..m.nrows() {
+            for j in 0..m.ncols() {
+                out[(i, j)] = m[(i, j)];
+            }
+        }
+        out
+    }
+
+    /// Lower Cholesky factor L with `self = L Lᵀ` (nalgebra's, from the lower triangle), or
+    /// `None` if not positive definite (or not finite).
     pub fn cholesky(&self) -> Option<Mat> {
         assert_eq!(self.rows, self.cols, "Cholesky of a non-square matrix");
-        let n = self.rows;
-        let mut l = Mat::zeros(n, n);
-        for j in 0..n {
-            let mut d = self[(j, j)];
-            for k in 0..j {
-                d -= l[(j, k)] * l[(j, k)];
-            }
-            if d <= 0.0 || !d.is_finite() {
-                return None;
-            }
-            let djj = d.sqrt();
-            l[(j, j)] = djj;
-            for i in j + 1..n {
-                let mut s = self[(i, j)];
-                for k in 0..j {
-                    s -= l[(i, k)] * l[(j, k)];
-                }
-                l[(i, j)] = s / djj;
-            }
+        if !self.data.iter().all(|v| v.is_finite()) {
+            return None;
         }
-        Some(l)
+        Cholesky::new(self.to_nalgebra()).map(|c| Mat::from_nalgebra(&c.l()))
     }
 
-    /// Inverse of a lower-triangular matrix with non-zero diagonal.
-    pub fn lower_inverse(&self) -> Mat {
+    /// Inverse of a lower-triangular matrix (nalgebra's forward substitution on the identity);
+    /// `None` if a diagonal entry is zero.
+    pub fn lower_inverse(&self) -> Option<Mat> {
         let n = self.rows;
-        let mut inv = Mat::zeros(n, n);
-        for j in 0..n {
-            inv[(j, j)] = 1.0 / self[(j, j)];
-            for i in j + 1..n {
-                let mut s = 0.0;
-                for k in j..i {
-                    s -= self[(i, k)] * inv[(k, j)];
-                }
-                inv[(i, j)] = s / self[(i, i)];
-            }
-        }
-        inv
+        self.to_nalgebra()
+            .solve_lower_triangular(&DMatrix::identity(n, n))
+            .map(|m| Mat::from_nalgebra(&m))
     }
 
-    /// Matrix exponential by scaling and squaring with a Taylor series; accurate to a few ulps
-    /// for the small, well-scaled matrices the LIPM gives.
+    /// Matrix exponential (nalgebra's scaling and squaring with a Padé approximant).
     pub fn expm(&self) -> Mat {
-        let n = self.rows;
-        let norm = self.norm_inf();
-        let mut squarings = 0u32;
-        let mut scale = 1.0;
-        while norm * scale > 0.25 {
-            scale *= 0.5;
-            squarings += 1;
-        }
-        let a = self.scale(scale);
-        let mut sum = Mat::identity(n);
-        let mut term = Mat::identity(n);
-        for k in 1..=30 {
-            term = term.mul(&a).scale(1.0 / k as f64);
-            sum = sum.add_scaled(1.0, &term);
-            if term.max_abs() < 1e-300 {
-                break;
-            }
-        }
-        for _ in 0..squarings {
-            sum = sum.mul(&sum);
-        }
-        sum
+        Mat::from_nalgebra(&self.to_nalgebra().exp())
+    }
+
+    /// Eigenvalues of a symmetric matrix (nalgebra's symmetric eigen-decomposition), ascending.
+    pub fn symmetric_eigenvalues(&self) -> Vec<f64> {
+        let mut e: Vec<f64> = SymmetricEigen::new(self.to_nalgebra())
+            .eigenvalues
+            .iter()
+            .copied()
+            .collect();
+        e.sort_by(f64::total_cmp);
+        e
     }
 }
 
@@ -242,7 +231,7 @@ mod tests {
         let h = Mat::from_rows(&[&[4.0, 2.0, 0.4], &[2.0, 5.0, 1.0], &[0.4, 1.0, 3.0]]);
         let l = h.cholesky().unwrap();
         assert!(l.mul(&l.t()).add_scaled(-1.0, &h).max_abs() < 1e-14);
-        let li = l.lower_inverse();
+        let li = l.lower_inverse().unwrap();
         assert!(li.mul(&l).add_scaled(-1.0, &Mat::identity(3)).max_abs() < 1e-14);
         assert!(
             Mat::from_rows(&[&[1.0, 2.0], &[2.0, 1.0]])
