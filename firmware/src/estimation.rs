@@ -8,6 +8,7 @@ use crate::settings::{InvalidSetting, non_negative, positive};
 use crate::wbc::math3::*;
 use crate::wbc::model::{Kinematics, Model, N_JOINTS, NV, Pose};
 use hal::Side;
+use nalgebra::{Matrix4, Vector4};
 
 /// A 2nd-order Butterworth low-pass (bilinear transform, prewarped), direct form II transposed.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -116,13 +117,48 @@ impl KalmanNoise {
 
 /// The COM Kalman filter of one horizontal axis: state (c, ċ, c_p, f) (eq. 26, Euler at the
 /// balance rate), measurements (c, c_p, c̈) (eqs. 22-23), processed one scalar at a time (R is
-/// diagonal), so there is no matrix inverse.
+/// diagonal), so there is no matrix inverse. nalgebra's fixed-size types: no allocation, and the
+/// 4 × 4 products run in the same order as written-out sums.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AxisKalman {
     /// State estimate (c, ċ, c_p, f).
-    pub x: [f32; 4],
+    pub x: Vector4<f32>,
     /// Covariance.
-    pub p: [[f32; 4]; 4],
+    pub p: Matrix4<f32>,
+}
+
+impl AxisKalman {
+    /// At rest at `c` (the COP under the COM, no force), with the start-up covariance.
+    fn at_rest(c: f32) -> Self {
+        AxisKalman {
+            x: Vector4::new(c, 0.0, c, 0.0),
+            p: Matrix4::from_diagonal(&Vector4::new(1e-4, 1e-2, 1e-3, 1e4)),
+        }
+    }
+
+    /// The scalar measurement y = h·x with variance r; skipped when y is missing or not finite,
+    /// or the innovation variance is not positive.
+    fn correct(&mut self, h: &Vector4<f32>, y: Option<f32>, r: f32) {
+        let Some(y) = y.filter(|v| v.is_finite()) else {
+            return;
+        };
+        let ph = self.p * h;
+        let s = dot_in_order(h, &ph) + r;
+        if !(s.is_finite() && s > 0.0) {
+            return;
+        }
+        let innov = y - dot_in_order(h, &self.x);
+        self.x += ph.map(|v| v / s * innov);
+        self.p -= (ph * ph.transpose()).map(|v| v / s);
+    }
+}
+
+/// a·b summed in index order. nalgebra's `dot` of 4-vectors adds the products in pairs,
+/// (a₀b₀ + a₂b₂) + (a₁b₁ + a₃b₃): the same value to a rounding, but the filter (and with it
+/// every closed-loop run and the processor-in-the-loop comparison) keeps its results bit for
+/// bit with the order the products of `Matrix4 * Vector4` use.
+fn dot_in_order(a: &Vector4<f32>, b: &Vector4<f32>) -> f32 {
+    a.iter().zip(b.iter()).map(|(x, y)| x * y).sum()
 }
 
 /// Both axes of the COM filter (the paper's 8-state filter is block-diagonal per axis).
@@ -157,109 +193,58 @@ impl ComKalman {
     /// A filter at rest at `com` (x, y) with the COP under it and no force; covariance from the
     /// noise settings.
     pub fn new(omega_sq: f32, mass: f32, dt: f32, noise: KalmanNoise, com: [f32; 2]) -> Self {
-        let mut k = ComKalman {
-            axis: [AxisKalman {
-                x: [0.0; 4],
-                p: [[0.0; 4]; 4],
-            }; 2],
+        ComKalman {
+            axis: com.map(AxisKalman::at_rest),
             omega_sq,
             mass,
             dt,
             noise,
-        };
-        k.reset(com);
-        k
+        }
     }
 
     /// Restarts at rest at `com`.
     pub fn reset(&mut self, com: [f32; 2]) {
-        for (a, c) in self.axis.iter_mut().zip(com) {
-            a.x = [c, 0.0, c, 0.0];
-            a.p = [[0.0; 4]; 4];
-            a.p[0][0] = 1e-4;
-            a.p[1][1] = 1e-2;
-            a.p[2][2] = 1e-3;
-            a.p[3][3] = 1e4;
-        }
+        self.axis = com.map(AxisKalman::at_rest);
     }
 
     /// Predict with the COP increment `u` (x, y) then correct with `meas`.
     pub fn step(&mut self, u: [f32; 2], meas: &[AxisMeasurement; 2]) {
         let (w2, m, dt, n) = (self.omega_sq, self.mass, self.dt, self.noise);
+        // Eq. 10 with T = dt.
+        #[rustfmt::skip]
+        let am = Matrix4::new(
+            1.0, dt, 0.0, 0.0,
+            w2 * dt, 1.0, -w2 * dt, dt / m,
+            0.0, 0.0, 1.0, 0.0,
+            0.0, 0.0, 0.0, 1.0,
+        );
+        let q = Matrix4::from_diagonal(&Vector4::from(n.q));
+        // The measurement rows h and their variances, in the order they are applied.
+        let rows = [
+            (Vector4::new(1.0, 0.0, 0.0, 0.0), n.r[0]),
+            (Vector4::new(0.0, 1.0, 0.0, 0.0), n.r[3]),
+            (Vector4::new(0.0, 0.0, 1.0, 0.0), n.r[1]),
+            (Vector4::new(w2, 0.0, -w2, 1.0 / m), n.r[2]),
+        ];
         for (a, (u, z)) in self.axis.iter_mut().zip(u.iter().zip(meas)) {
-            // Predict: eq. 10 with T = dt.
-            let am = [
-                [1.0, dt, 0.0, 0.0],
-                [w2 * dt, 1.0, -w2 * dt, dt / m],
-                [0.0, 0.0, 1.0, 0.0],
-                [0.0, 0.0, 0.0, 1.0],
-            ];
-            let x = a.x;
-            let mut xn = [0.0; 4];
-            for i in 0..4 {
-                xn[i] = (0..4).map(|j| am[i][j] * x[j]).sum();
-            }
-            xn[2] += if u.is_finite() { *u } else { 0.0 };
-            let mut ap = [[0.0f32; 4]; 4];
-            for i in 0..4 {
-                for j in 0..4 {
-                    ap[i][j] = (0..4).map(|k| am[i][k] * a.p[k][j]).sum();
-                }
-            }
-            let mut pn = [[0.0f32; 4]; 4];
-            for i in 0..4 {
-                for j in 0..4 {
-                    pn[i][j] = (0..4).map(|k| ap[i][k] * am[j][k]).sum();
-                }
-                pn[i][i] += n.q[i];
-            }
-            a.x = xn;
-            a.p = pn;
+            // Predict.
+            a.x = am * a.x;
+            a.x[2] += if u.is_finite() { *u } else { 0.0 };
+            a.p = am * a.p * am.transpose() + q;
             // Correct, one scalar measurement at a time.
-            let rows: [([f32; 4], Option<f32>, f32); 4] = [
-                ([1.0, 0.0, 0.0, 0.0], z.com_m, n.r[0]),
-                ([0.0, 1.0, 0.0, 0.0], z.com_vel_mps, n.r[3]),
-                ([0.0, 0.0, 1.0, 0.0], z.cop_m, n.r[1]),
-                ([w2, 0.0, -w2, 1.0 / m], z.accel_mps2, n.r[2]),
-            ];
-            for (h, y, r) in rows {
-                let Some(y) = y.filter(|v| v.is_finite()) else {
-                    continue;
-                };
-                let mut ph = [0.0f32; 4];
-                for i in 0..4 {
-                    ph[i] = (0..4).map(|j| a.p[i][j] * h[j]).sum();
-                }
-                let s = (0..4).map(|i| h[i] * ph[i]).sum::<f32>() + r;
-                if !(s.is_finite() && s > 0.0) {
-                    continue;
-                }
-                let innov = y - (0..4).map(|i| h[i] * a.x[i]).sum::<f32>();
-                for i in 0..4 {
-                    a.x[i] += ph[i] / s * innov;
-                }
-                for i in 0..4 {
-                    for j in 0..4 {
-                        a.p[i][j] -= ph[i] * ph[j] / s;
-                    }
-                }
+            let ys = [z.com_m, z.com_vel_mps, z.cop_m, z.accel_mps2];
+            for ((h, r), y) in rows.iter().zip(ys) {
+                a.correct(h, y, *r);
             }
             // Keep P symmetric with a non-negative diagonal.
+            a.p = (a.p + a.p.transpose()).map(|v| 0.5 * v);
             for i in 0..4 {
-                for j in 0..i {
-                    let v = 0.5 * (a.p[i][j] + a.p[j][i]);
-                    a.p[i][j] = v;
-                    a.p[j][i] = v;
-                }
-                a.p[i][i] = a.p[i][i].max(0.0);
+                a.p[(i, i)] = a.p[(i, i)].max(0.0);
             }
-            if !(a.x.iter().all(|v| v.is_finite()) && a.p.iter().flatten().all(|v| v.is_finite())) {
+            if !(a.x.iter().all(|v| v.is_finite()) && a.p.iter().all(|v| v.is_finite())) {
                 let c = z.com_m.unwrap_or(0.0);
-                a.x = [c, 0.0, c, 0.0];
-                a.p = [[0.0; 4]; 4];
-                for i in 0..4 {
-                    a.p[i][i] = 1.0;
-                }
+                a.x = Vector4::new(c, 0.0, c, 0.0);
+                a.p = Matrix4::identity();
             }
         }
     }

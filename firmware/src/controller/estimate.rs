@@ -132,7 +132,7 @@ impl<P: PlannerFloat> Controller<P> {
         let step = g::KALMAN_COP_STEP_M as f32;
         let u = u.map(|v| v.clamp(-step, step));
         self.kf.step(u, &meas);
-        let kf = self.kf.axis.map(|a| a.x);
+        let kf: [[f32; 4]; 2] = self.kf.axis.map(|a| a.x.into());
         let (w2, mass) = (g::OMEGA_SQ as f32, self.model.total_mass);
         let omega = libm::sqrtf(w2);
         let xi = [
