@@ -140,3 +140,71 @@ pub fn m3_from(m: &[[f64; 3]; 3]) -> M3 {
 pub fn finite(a: V3) -> bool {
     a.iter().all(|v| v.is_finite())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: V3, b: V3, tol: f32) -> bool {
+        norm(sub(a, b)) <= tol
+    }
+
+    fn unit(a: V3) -> V3 {
+        scale(1.0 / norm(a), a)
+    }
+
+    #[test]
+    fn rotation_error_is_sin_angle_along_the_exact_axis() {
+        // The skew part of R(axis, θ) is sin θ · axis: exact in direction, short by
+        // 1 − sin θ/θ in size (0.17 % at 0.1 rad, 1.5 % at 0.3 rad, 4 % at 0.5 rad).
+        let axis = unit([0.3, -0.5, 0.81]);
+        for angle in [1e-4f32, 1e-2, 0.1, 0.3, 0.5, 1.5] {
+            let got = rotation_error(&axis_angle(axis, angle));
+            assert!(
+                close(got, scale(libm::sinf(angle), axis), 1e-6),
+                "{angle}: {got:?}"
+            );
+        }
+        assert_eq!(rotation_error(&IDENTITY), ZERO);
+    }
+
+    #[test]
+    fn quaternion_rotation_matches_axis_angle_and_rejects_a_zero_quaternion() {
+        let axis = [0.0f32, 0.6, 0.8];
+        let angle = 0.7f32;
+        let (s, c) = (libm::sinf(0.5 * angle), libm::cosf(0.5 * angle));
+        // Not normalised: scaled by 2.
+        let q = [
+            2.0 * c,
+            2.0 * s * axis[0],
+            2.0 * s * axis[1],
+            2.0 * s * axis[2],
+        ];
+        let (got, want) = (quat_to_mat(q), axis_angle(axis, angle));
+        for i in 0..3 {
+            assert!(close(got[i], want[i], 1e-6), "row {i}: {got:?} vs {want:?}");
+        }
+        assert_eq!(quat_to_mat([0.0; 4]), IDENTITY);
+        assert_eq!(quat_to_mat([f32::NAN, 0.0, 0.0, 0.0]), IDENTITY);
+    }
+
+    #[test]
+    fn products_transposes_and_yaw_agree() {
+        let r = mm(&rot_z(0.4), &axis_angle(unit([1.0, 2.0, 0.5]), 0.9));
+        let v = [0.3f32, -1.2, 2.0];
+        // Rᵀ R = I, Mᵀv = (Mᵀ)v, R(a × b) = Ra × Rb.
+        let rtr = mm(&transpose(&r), &r);
+        for i in 0..3 {
+            assert!(close(rtr[i], IDENTITY[i], 1e-6), "{rtr:?}");
+        }
+        assert!(close(mtv(&r, v), mv(&transpose(&r), v), 1e-6));
+        let b = [0.5f32, 0.1, -0.7];
+        assert!(close(
+            mv(&r, cross(v, b)),
+            cross(mv(&r, v), mv(&r, b)),
+            1e-5
+        ));
+        assert!((yaw_of(&rot_z(0.4)) - 0.4).abs() < 1e-6);
+        assert!((dot(v, cross(v, b))).abs() < 1e-6);
+    }
+}
