@@ -45,6 +45,18 @@ fn within(key: &'static str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError
     }
 }
 
+/// The keys of a 4-element array setting: `key[0]` to `key[3]`.
+macro_rules! keys4 {
+    ($key:literal) => {
+        [
+            concat!($key, "[0]"),
+            concat!($key, "[1]"),
+            concat!($key, "[2]"),
+            concat!($key, "[3]"),
+        ]
+    };
+}
+
 impl Torque {
     fn validate(&self) -> Result<(), ConfigError> {
         // Gains non-negative; K_u at most a full valve per 100 N of load error.
@@ -109,13 +121,7 @@ impl Ik {
         within("balance.ik.feature_gain", self.feature_gain, 0.0, 400.0)?;
         within("balance.ik.damping", self.damping, 1e-9, 1.0)?;
         within("balance.ik.torso_weight", self.torso_weight, 0.0, 100.0)?;
-        const WEIGHTS: [&str; 4] = [
-            "balance.ik.weights[0]",
-            "balance.ik.weights[1]",
-            "balance.ik.weights[2]",
-            "balance.ik.weights[3]",
-        ];
-        for (key, w) in WEIGHTS.into_iter().zip(self.weights) {
+        for (key, w) in keys4!("balance.ik.weights").into_iter().zip(self.weights) {
             pos(key, w)?;
         }
         if !(1..=4).contains(&self.passes) {
@@ -135,18 +141,8 @@ impl Ik {
 
 impl Kalman {
     fn validate(&self) -> Result<(), ConfigError> {
-        const PROCESS: [&str; 4] = [
-            "balance.kalman.process[0]",
-            "balance.kalman.process[1]",
-            "balance.kalman.process[2]",
-            "balance.kalman.process[3]",
-        ];
-        const MEASUREMENT: [&str; 4] = [
-            "balance.kalman.measurement[0]",
-            "balance.kalman.measurement[1]",
-            "balance.kalman.measurement[2]",
-            "balance.kalman.measurement[3]",
-        ];
+        const PROCESS: [&str; 4] = keys4!("balance.kalman.process");
+        const MEASUREMENT: [&str; 4] = keys4!("balance.kalman.measurement");
         // Variances: process noise may be zero, measurement noise must not (the scalar updates
         // divide by it plus the predicted variance).
         for (key, q) in PROCESS.into_iter().zip(self.process) {

@@ -31,8 +31,22 @@ fn the_planned_step_jumps_where_the_trigger_fires_and_grows_with_velocity_and_fo
             last = d;
         }
     }
+    // Growth with the force where the step is inside its reach: just beyond the no-force trigger
+    // edge (0.418 m/s) the step lengthens with every 5 N. From 0.44 m/s on, with or without the
+    // force, the plan takes the longest step the reach allows (the comparison there was decided by
+    // the last bits of the plan, and changed with codegen's factorisations).
+    let v = 0.42;
+    let steps = [0.0, 5.0, 10.0].map(|f| planned_distance(v, f));
+    assert!(
+        steps[0] > 0.0 && steps[0] < steps[1] && steps[1] < steps[2],
+        "v {v}: {steps:?}"
+    );
+    assert!(steps[2] < g::MAX_STEP_LENGTH_M - 1e-3, "{steps:?}");
     for v in [0.5, 0.6] {
-        assert!(planned_distance(v, 40.0) > planned_distance(v, 0.0));
+        for f in [0.0, 40.0] {
+            let d = planned_distance(v, f);
+            assert!((d - g::MAX_STEP_LENGTH_M).abs() < 1e-9, "v {v}, force {f}: {d}");
+        }
     }
 }
 
