@@ -45,7 +45,10 @@ fn the_planned_step_jumps_where_the_trigger_fires_and_grows_with_velocity_and_fo
     for v in [0.5, 0.6] {
         for f in [0.0, 40.0] {
             let d = planned_distance(v, f);
-            assert!((d - g::MAX_STEP_LENGTH_M).abs() < 1e-9, "v {v}, force {f}: {d}");
+            assert!(
+                (d - g::MAX_STEP_LENGTH_M).abs() < 1e-9,
+                "v {v}, force {f}: {d}"
+            );
         }
     }
 }
