@@ -67,7 +67,7 @@ enum SweepKind {
         #[arg(long, num_args = 3, value_names = ["FIRST", "LAST", "STEP"], default_values_t = [0.0, 60.0, 10.0])]
         forces: Vec<f64>,
         /// Worker threads (default: all cores).
-        #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+        #[arg(long, value_parser = at_least_one())]
         threads: Option<usize>,
         /// Output folder (fig12.md, fig12.csv, fig12.png|svg).
         #[arg(long, default_value = "out/fig12")]
@@ -83,7 +83,7 @@ enum SweepKind {
         #[arg(long, num_args = 1.., default_values_t = [0.05, 0.1, 0.2], value_parser = positive)]
         durations: Vec<f64>,
         /// Worker threads (default: all cores).
-        #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+        #[arg(long, value_parser = at_least_one())]
         threads: Option<usize>,
         /// Output folder (phase_plane.csv, phase_plane.png|svg).
         #[arg(long, default_value = "out/phase-plane")]
@@ -257,7 +257,7 @@ struct Fig14Cli {
     #[arg(long, value_enum, num_args = 1..)]
     directions: Vec<DirectionArg>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+    #[arg(long, value_parser = at_least_one())]
     threads: Option<usize>,
     /// Swing durations [s] the controller chooses from per step (up to 4; default: the
     /// configured swing).
@@ -338,6 +338,11 @@ enum NumberArg {
     NotPositive,
     #[error(transparent)]
     Rate(#[from] Error),
+}
+
+/// A count of at least 1 (threads, runs).
+fn at_least_one() -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::new().range(1..)
 }
 
 /// A finite number.
@@ -421,7 +426,7 @@ struct CampaignCli {
     #[arg(required = true)]
     spec: Option<PathBuf>,
     /// Runs (default: the spec's).
-    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+    #[arg(long, value_parser = at_least_one())]
     runs: Option<usize>,
     /// Campaign seed (default: the spec's).
     #[arg(long)]
@@ -435,7 +440,7 @@ struct CampaignCli {
     #[arg(long, value_name = "K")]
     only_run: Option<usize>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+    #[arg(long, value_parser = at_least_one())]
     threads: Option<usize>,
     /// Re-run this many of the worst runs alone and write their full outputs (run.csv,
     /// run.mcap, plots, animation) into OUT/worst/run-K/.
@@ -1088,10 +1093,9 @@ fn model_command(urdf: Option<&std::path::Path>, json: bool) -> Status {
     use host_sim::dynamics::{Model, PRIMUS_URDF};
     let (model, notes) = match urdf {
         Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| usage(format!("{}: {e}", path.display())))?;
+            let text = std::fs::read_to_string(path).map_err(|e| usage(Error::io(path)(e)))?;
             Model::from_urdf_str_noted(&text)
-                .map_err(|e| usage(format!("{}: {e}", path.display())))?
+                .map_err(|e| usage(Error::parse(path.display().to_string())(e)))?
         }
         None => Model::from_urdf_str_noted(PRIMUS_URDF)?,
     };
@@ -1108,8 +1112,7 @@ fn model_command(urdf: Option<&std::path::Path>, json: bool) -> Status {
 }
 
 fn run_command(path: &std::path::Path, out: &std::path::Path) -> Status {
-    let text =
-        std::fs::read_to_string(path).map_err(|e| usage(format!("{}: {e}", path.display())))?;
+    let text = std::fs::read_to_string(path).map_err(|e| usage(Error::io(path)(e)))?;
     let scenario = host_sim::scenario::Scenario::from_toml(&text, &path.display().to_string())
         .map_err(usage)?;
     let cfg = host_sim::config::PlantConfig::checked_in()?;

@@ -114,11 +114,11 @@ const RETARGET_UNTIL: f32 = g::RETARGET_UNTIL as f32;
 /// A standing foot without load this far above the floor has lifted off (m, `controller.toml`).
 const LIFTED_M: f32 = g::LIFTED_HEIGHT_M as f32;
 /// Balance ticks a standing foot must stay up to count as lifted off (not a landing's bounce).
-const LIFTED_TICKS: u32 = (g::LIFTED_S / BALANCE_DT_S as f64 + 0.5) as u32;
+const LIFTED_TICKS: u32 = balance_ticks(g::LIFTED_S);
 /// Balance ticks after a touchdown during which a lifted foot takes the closing step.
-const CLOSING_STEP_TICKS: u32 = (g::CLOSING_STEP_WINDOW_S / BALANCE_DT_S as f64 + 0.5) as u32;
+const CLOSING_STEP_TICKS: u32 = balance_ticks(g::CLOSING_STEP_WINDOW_S);
 /// Ticks after its first contact that a landed foot is recorded again (it may still slide).
-const LANDING_SETTLE_TICKS: u32 = (g::LANDING_SETTLE_S / BALANCE_DT_S as f64 + 0.5) as u32;
+const LANDING_SETTLE_TICKS: u32 = balance_ticks(g::LANDING_SETTLE_S);
 /// Fraction of the IK's orientation error to the estimated pelvis removed per balance tick
 /// outside the swing (time constant `ik_rot_blend_s`): after a swing, in which the IK kept its own
 /// orientation, it comes back without a jump in the stance legs' joint targets.
@@ -130,7 +130,7 @@ const REACH_DOWN_MPS: f32 = g::REACH_DOWN_MPS as f32;
 const REACH_DOWN_MAX_M: f32 = g::REACH_DOWN_MAX_M as f32;
 
 /// Balance ticks of all-zero or frozen F/T readings that make a dropout (`controller.toml`).
-const FT_DROPOUT_TICKS: u32 = (g::FT_DROPOUT_S / BALANCE_DT_S as f64 + 0.5) as u32;
+const FT_DROPOUT_TICKS: u32 = balance_ticks(g::FT_DROPOUT_S);
 /// A foot whose F/T has dropped out is taken as on the floor within this height of it (m).
 const TOUCH_HEIGHT_M: f32 = g::TOUCH_HEIGHT_M as f32;
 /// The servo's rate (Hz).
