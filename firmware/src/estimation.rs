@@ -58,9 +58,9 @@ impl Butterworth2 {
 
 /// The COP of one foot's wrench (force and torque about the sole origin, foot frame), in the
 /// foot frame, with its normal force; `None` below `min_fz` (N) of load.
-pub fn foot_cop(force: V3, torque: V3, min_fz: f32) -> Option<([f32; 2], f32)> {
+pub fn foot_cop(force: [f32; 3], torque: [f32; 3], min_fz: f32) -> Option<([f32; 2], f32)> {
     let fz = force[2];
-    if !(fz.is_finite() && fz > min_fz && finite(torque)) {
+    if !(fz.is_finite() && fz > min_fz && torque.iter().all(|t| t.is_finite())) {
         return None;
     }
     Some(([-torque[1] / fz, torque[0] / fz], fz))
@@ -73,7 +73,7 @@ pub fn combined_cop(feet: &[Option<([f32; 2], f32)>; 2], soles: &[Pose; 2]) -> O
     let mut fz = 0.0f32;
     for (f, s) in feet.iter().zip(soles) {
         if let Some((c, z)) = f {
-            let w = add(s.pos, mv(&s.rot, [c[0], c[1], 0.0]));
+            let w = s.pos + s.rot * V3::new(c[0], c[1], 0.0);
             sum[0] += w[0] * z;
             sum[1] += w[1] * z;
             fz += z;
@@ -254,7 +254,7 @@ impl ComKalman {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ImuInput {
     /// Orientation, world ← pelvis.
-    pub rot: M3,
+    pub rot: Rot3,
     /// Angular rate, pelvis frame (rad/s).
     pub gyro: V3,
     /// Specific force (acceleration minus gravity), pelvis frame (m/s²).
@@ -291,7 +291,7 @@ pub struct BaseEstimator {
 /// The pose flattened to its yaw (a foot assumed flat on the ground at height `z`).
 pub fn flatten(p: &Pose, z: f32) -> Pose {
     Pose {
-        pos: [p.pos[0], p.pos[1], z],
+        pos: V3::new(p.pos[0], p.pos[1], z),
         rot: rot_z(yaw_of(&p.rot)),
     }
 }
@@ -347,10 +347,10 @@ impl BaseEstimator {
         );
         let sole0 = Side::BOTH.map(|s| model.sole(&k0, s));
         if !self.started {
-            let mid = scale(0.5, add(sole0[0].pos, sole0[1].pos));
+            let mid = 0.5 * (sole0[0].pos + sole0[1].pos);
             let z = 0.5 * (sole0[0].pos[2] + sole0[1].pos[2]);
             for s in 0..2 {
-                let p = sub(sole0[s].pos, [mid[0], mid[1], z]);
+                let p = sole0[s].pos - V3::new(mid[0], mid[1], z);
                 self.foot_world[s] = flatten(&Pose { pos: p, ..sole0[s] }, 0.0);
             }
             self.started = true;
@@ -358,15 +358,15 @@ impl BaseEstimator {
         let f = fixed.index();
         let fix = rot_z(yaw_of(&self.foot_world[f].rot) - yaw_of(&sole0[f].rot));
         // Step 5: the pelvis from the fixed foot: p = p_foot − (foot relative to the pelvis).
-        let pos = sub(self.foot_world[f].pos, mv(&fix, sole0[f].pos));
+        let pos = self.foot_world[f].pos - fix * sole0[f].pos;
         let kin = k0.transformed(&Pose { pos, rot: fix });
         let rot = kin.pelvis.rot;
-        let omega = mv(&rot, gyro);
+        let omega = rot * gyro;
         // Pelvis velocity so that the fixed sole does not move: v_sole = v + ω×r + J_q q̇ = 0.
         let sole_p = model.sole(&kin, fixed).pos;
         let jac = model.point_jacobian(&kin, Some(model.sole_body(fixed)), sole_p);
         let mut nu = [0.0f32; NV];
-        nu[3..6].copy_from_slice(&omega);
+        nu[3..6].copy_from_slice(omega.as_slice());
         nu[6..].copy_from_slice(&dq);
         let mut v = [0.0f32; 3];
         for a in 0..3 {
@@ -378,7 +378,7 @@ impl BaseEstimator {
         }
         nu[0..3].copy_from_slice(&v);
         // Step 4: IMU acceleration into the world frame (specific force + gravity).
-        let accel_w = add(mv(&rot, specific_force), [0.0, 0.0, -gravity]);
+        let accel_w = rot * specific_force + V3::new(0.0, 0.0, -gravity);
         BaseState {
             q: *q,
             nu,
@@ -438,11 +438,11 @@ mod tests {
         // 600 N centred. COP_y = (0.1·300 − 0.1·600)/900, COP_x = 0.02·300/900.
         let soles = [
             Pose {
-                pos: [0.0, 0.1, 0.0],
+                pos: V3::new(0.0, 0.1, 0.0),
                 rot: IDENTITY,
             },
             Pose {
-                pos: [0.0, -0.1, 0.0],
+                pos: V3::new(0.0, -0.1, 0.0),
                 rot: IDENTITY,
             },
         ];
@@ -452,7 +452,7 @@ mod tests {
         let c = combined_cop(&[left, right], &soles).unwrap();
         assert!((c[0] - 0.02 * 300.0 / 900.0).abs() < 1e-6);
         assert!((c[1] - (0.1 * 300.0 - 0.1 * 600.0) / 900.0).abs() < 1e-6);
-        assert!(foot_cop([0.0, 0.0, 5.0], ZERO, 10.0).is_none());
+        assert!(foot_cop([0.0, 0.0, 5.0], [0.0; 3], 10.0).is_none());
         assert!(combined_cop(&[None, None], &soles).is_none());
     }
 }

@@ -1,7 +1,7 @@
 //! The firmware's whole-body model (f32, from codegen's robot tables) against host-sim's
 //! independent f64 rigid-body code on the same URDF: COM, sole poses and inverse dynamics.
 
-use firmware::wbc::math3::quat_to_mat;
+use firmware::wbc::math3::{V3, ZERO, quat_to_rot};
 use firmware::wbc::model::{Model, N_JOINTS, NV, Pose};
 use host_sim::config::PlantConfig;
 use host_sim::dynamics::PRIMUS_URDF;
@@ -45,8 +45,8 @@ fn com_and_inverse_dynamics_match_host_sim() {
         }
         let qr = s.base_rot;
         let pelvis = Pose {
-            pos: [0.1, -0.2, 0.9],
-            rot: quat_to_mat([qr.w as f32, qr.i as f32, qr.j as f32, qr.k as f32]),
+            pos: V3::new(0.1, -0.2, 0.9),
+            rot: quat_to_rot([qr.w as f32, qr.i as f32, qr.j as f32, qr.k as f32]),
         };
         let kin = fw.kinematics(&pelvis, &q);
         let c = algorithms::center_of_mass(hm, &s, &mut ws);
@@ -58,8 +58,8 @@ fn com_and_inverse_dynamics_match_host_sim() {
             &kin,
             &nu,
             &dnu,
-            [0.0, 0.0, -9.80665],
-            &[([0.0; 3], [0.0; 3]); 2],
+            V3::new(0.0, 0.0, -9.80665),
+            &[(ZERO, ZERO); 2],
         );
         let mut th = DVector::zeros(hm.nv());
         algorithms::rnea(hm, &s, &a, &[], &mut ws, &mut th);

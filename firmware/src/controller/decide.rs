@@ -32,7 +32,7 @@ impl<P: PlannerFloat> Controller<P> {
                     });
                 let start = self.ik_sole(self.machine.swing).pos;
                 self.swing = SwingTrajectory::new(
-                    start,
+                    start.into(),
                     [target[0], target[1], 0.0],
                     t.swing_height_m,
                     self.machine.swing_duration(),

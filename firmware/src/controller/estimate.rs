@@ -7,7 +7,7 @@ use crate::generated as g;
 use crate::mpc::PlannerFloat;
 use crate::mpc::planner::force_offset_m;
 use crate::stepping::capture_point;
-use crate::wbc::math3::{V3, quat_to_mat};
+use crate::wbc::math3::{V3, ZERO, quat_to_rot};
 use crate::wbc::model::NV;
 
 /// What one tick knows about the robot, for every later stage.
@@ -85,11 +85,11 @@ impl<P: PlannerFloat> Controller<P> {
     pub(super) fn estimate_base(&mut self) -> BaseState {
         let f = &self.frame;
         let q = f.joint_position_rad;
-        let rot = quat_to_mat(f.imu.orientation_wxyz);
+        let rot = quat_to_rot(f.imu.orientation_wxyz);
         let imu = ImuInput {
             rot,
-            gyro: f.imu.angular_rate_rps,
-            specific_force: f.imu.accel_mps2,
+            gyro: f.imu.angular_rate_rps.into(),
+            specific_force: f.imu.accel_mps2.into(),
         };
         self.base.update(
             &self.model,
@@ -113,7 +113,7 @@ impl<P: PlannerFloat> Controller<P> {
         let cop = combined_cop(&feet_cop, &est.soles);
         let com = est.kin.com;
         let jc = self.model.com_jacobian(&est.kin);
-        let mut com_vel = [0.0f32; 3];
+        let mut com_vel = ZERO;
         for a in 0..3 {
             com_vel[a] = (0..NV).map(|c| jc[a][c] * est.nu[c]).sum();
         }

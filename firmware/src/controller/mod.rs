@@ -54,7 +54,7 @@ use crate::settings::{InvalidSetting, non_negative};
 use crate::stepping::{StepMachine, StepPhase, StepTiming, SwingTrajectory};
 use crate::wbc::dbfc::{ContactSettings, ContactSolver};
 use crate::wbc::ik::{Ik, IkSettings};
-use crate::wbc::math3::{V3, finite};
+use crate::wbc::math3::finite;
 use crate::wbc::model::{Model, N_JOINTS, Pose};
 use hal::Side;
 use hal::sensors::{LoadFrame, LoadSource, SensorFrame, SensorSource};
@@ -330,9 +330,9 @@ pub struct Telemetry {
     /// Stepping phase.
     pub phase: StepPhase,
     /// Estimated COM (x, y, z).
-    pub com: V3,
+    pub com: [f32; 3],
     /// Estimated COM velocity (x, y, z).
-    pub com_vel: V3,
+    pub com_vel: [f32; 3],
     /// Kalman COM (x, y), velocity, COP, force per axis: (c, ċ, c_p, f).
     pub kalman: [[f32; 4]; 2],
     /// Measured COP (x, y); NaN in flight.
@@ -342,7 +342,7 @@ pub struct Telemetry {
     /// Capture point (x, y) with the force estimate.
     pub capture_point: [f32; 2],
     /// COM reference (x, y, z).
-    pub com_ref: V3,
+    pub com_ref: [f32; 3],
     /// The active plan's footstep (x, y), NaN without a plan.
     pub footstep: [f32; 2],
     /// Feet (left, right) as the estimator holds them (x, y).
@@ -758,7 +758,10 @@ impl<P: PlannerFloat> Controller<P> {
     /// short.
     fn anchor_ik(&mut self, e: &estimate::Estimate) {
         let p = &e.est.kin.pelvis;
-        if !(self.tuning.ik_anchored && finite(p.pos) && p.rot.iter().all(|r| finite(*r))) {
+        if !(self.tuning.ik_anchored
+            && finite(&p.pos)
+            && p.rot.matrix().iter().all(|r| r.is_finite()))
+        {
             return;
         }
         let swinging = matches!(self.machine.phase, StepPhase::Lift | StepPhase::Swing);

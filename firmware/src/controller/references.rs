@@ -7,7 +7,7 @@ use super::{BALANCE_DT_S, Controller, REACH_DOWN_MAX_M, REACH_DOWN_MPS};
 use crate::mpc::PlannerFloat;
 use crate::stepping::StepPhase;
 use crate::wbc::ik::IkTarget;
-use crate::wbc::math3::{V3, ZERO, add, finite, mm, mv, rot_z, sub, transpose, yaw_of};
+use crate::wbc::math3::{V3, ZERO, finite, rot_z, yaw_of};
 use crate::wbc::model::Pose;
 
 /// The tick's references.
@@ -39,9 +39,9 @@ impl<P: PlannerFloat> Controller<P> {
                     acc[a] = w2 * (kf[a][0] - cp_des) + kf[a][3] / mass;
                 }
                 (
-                    [goal[0], goal[1], self.com_height],
-                    [0.0; 3],
-                    [acc[0], acc[1], 0.0],
+                    V3::new(goal[0], goal[1], self.com_height),
+                    ZERO,
+                    V3::new(acc[0], acc[1], 0.0),
                 )
             }
             Some(p) => {
@@ -53,9 +53,9 @@ impl<P: PlannerFloat> Controller<P> {
                         + t.com_gains[1] * (r[a][1] - kf[a][1]);
                 }
                 (
-                    [r[0][0], r[1][0], self.com_height],
-                    [r[0][1], r[1][1], 0.0],
-                    [acc[0], acc[1], 0.0],
+                    V3::new(r[0][0], r[1][0], self.com_height),
+                    V3::new(r[0][1], r[1][1], 0.0),
+                    V3::new(acc[0], acc[1], 0.0),
                 )
             }
         };
@@ -71,8 +71,8 @@ impl<P: PlannerFloat> Controller<P> {
             StepPhase::Swing => {
                 let ts = self.machine.t_step - self.machine.swing_start_s;
                 let r = self.swing.eval(ts);
-                soles[sw].pos = [r[0][0], r[1][0], r[2][0]];
-                sole_vel[sw] = [r[0][1], r[1][1], r[2][1]];
+                soles[sw].pos = V3::new(r[0][0], r[1][0], r[2][0]);
+                sole_vel[sw] = V3::new(r[0][1], r[1][1], r[2][1]);
                 // Past the planned touchdown without contact: reach down for the ground.
                 let late = ts - self.swing.duration();
                 if late > 0.0 {
@@ -86,7 +86,7 @@ impl<P: PlannerFloat> Controller<P> {
             // is measured it keeps reaching for the planned footstep.
             StepPhase::Touch if self.landing_unconfirmed.is_some() => {
                 let r = self.swing.eval(self.swing.duration());
-                soles[sw].pos = [r[0][0], r[1][0], r[2][0]];
+                soles[sw].pos = V3::new(r[0][0], r[1][0], r[2][0]);
             }
             _ => {}
         }
@@ -111,15 +111,15 @@ impl<P: PlannerFloat> Controller<P> {
     /// early and short. Relative to the estimated pelvis, the foot is where it was asked for.
     fn in_ik_frame(&self, pelvis: &Pose, sole: &Pose, vel: V3) -> (Pose, V3) {
         let ik = &self.ik.pelvis;
-        let rel = mm(&ik.rot, &transpose(&pelvis.rot));
-        let pos = add(mv(&rel, sub(sole.pos, pelvis.pos)), ik.pos);
-        if !finite(pos) {
+        let rel = ik.rot * pelvis.rot.inverse();
+        let pos = rel * (sole.pos - pelvis.pos) + ik.pos;
+        if !finite(&pos) {
             return (*sole, vel);
         }
         let moved = Pose {
             pos,
-            rot: mm(&rel, &sole.rot),
+            rot: rel * sole.rot,
         };
-        (moved, mv(&rel, vel))
+        (moved, rel * vel)
     }
 }

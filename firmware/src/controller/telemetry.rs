@@ -13,13 +13,13 @@ impl<P: PlannerFloat> Controller<P> {
         let footstep = self.plan.map_or([f32::NAN; 2], |p| p.footstep);
         let tm = &mut self.telemetry;
         tm.phase = self.machine.phase;
-        tm.com = e.com;
-        tm.com_vel = e.com_vel;
+        tm.com = e.com.into();
+        tm.com_vel = e.com_vel.into();
         tm.kalman = e.kf;
         tm.cop_measured = e.cop.unwrap_or([f32::NAN; 2]);
         tm.cop_desired = self.last_cop_des;
         tm.capture_point = e.xi;
-        tm.com_ref = r.target.com;
+        tm.com_ref = r.target.com.into();
         tm.footstep = footstep;
         tm.feet = feet;
         tm.steps = self.machine.steps;

@@ -11,7 +11,7 @@ use crate::estimation::{combined_cop, foot_cop};
 use crate::generated as g;
 use crate::mpc::{PlannerFloat, Status};
 use crate::stepping::StepPhase;
-use crate::wbc::math3::{add, mm, mtv, rotation_error, scale, sub, transpose};
+use crate::wbc::math3::{V3, rotation_error};
 use crate::wbc::model::{N_JOINTS, NV};
 use hal::valves::VALVE_FULL_SCALE;
 
@@ -21,7 +21,7 @@ pub use hal::{LEG_JOINTS, leg_of};
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Wrenches {
     /// Per foot (left, right): force and torque about the sole origin, world frame.
-    pub world: [([f32; 3], [f32; 3]); 2],
+    pub world: [(V3, V3); 2],
     /// Solved (optimal or at its iteration cap with a usable answer).
     pub ok: bool,
 }
@@ -32,15 +32,12 @@ impl<P: PlannerFloat> Controller<P> {
     pub(super) fn contact_forces(&mut self, e: &Estimate, r: &References) -> Wrenches {
         let t = self.tuning;
         let est = &e.est;
-        let fext = [e.kf[0][3], e.kf[1][3], 0.0];
+        let fext = V3::new(e.kf[0][3], e.kf[1][3], 0.0);
         let gz = g::GRAVITY_MPS2 as f32;
-        let force = sub(scale(e.mass, add(r.com_acc, [0.0, 0.0, gz])), fext);
-        let rot_err = rotation_error(&mm(&r.target.pelvis_rot, &transpose(&est.kin.pelvis.rot)));
-        let omega_p = [est.nu[3], est.nu[4], est.nu[5]];
-        let torque = sub(
-            scale(t.posture_gains[0], rot_err),
-            scale(t.posture_gains[1], omega_p),
-        );
+        let force = e.mass * (r.com_acc + V3::new(0.0, 0.0, gz)) - fext;
+        let rot_err = rotation_error(&(r.target.pelvis_rot * est.kin.pelvis.rot.inverse()));
+        let omega_p = V3::new(est.nu[3], est.nu[4], est.nu[5]);
+        let torque = t.posture_gains[0] * rot_err - t.posture_gains[1] * omega_p;
         let load = self.machine.load_fraction();
         let w = self.contact.solve(e.com, force, torque, &est.soles, load);
         // Desired COP for the Kalman filter's input and the plots: eqs. 24-25 on the wrenches
@@ -48,7 +45,8 @@ impl<P: PlannerFloat> Controller<P> {
         let local = |i: usize| {
             let (f, tq) = w.world[i];
             let r = &est.soles[i].rot;
-            foot_cop(mtv(r, f), mtv(r, tq), g::DESIRED_COP_MIN_NORMAL_N as f32)
+            let (f, tq) = (r.inverse() * f, r.inverse() * tq);
+            foot_cop(f.into(), tq.into(), g::DESIRED_COP_MIN_NORMAL_N as f32)
         };
         if let Some(c) = combined_cop(&[local(0), local(1)], &est.soles) {
             self.last_cop_des = c;
@@ -87,7 +85,7 @@ impl<P: PlannerFloat> Controller<P> {
         // Eq. 33's accelerations: the COM's for the base, and the IK's joint accelerations (the
         // swing foot's P̈ through the IK), by differencing its joint velocities.
         let mut dnu = [0.0f32; NV];
-        dnu[0..3].copy_from_slice(&r.com_acc);
+        dnu[0..3].copy_from_slice(r.com_acc.as_slice());
         let limit = g::SWING_ACCEL_LIMIT_RPS2 as f32;
         for j in 0..N_JOINTS {
             let a = (self.ik.qd[j] - self.last_ik_qd[j]) / BALANCE_DT_S;
@@ -98,7 +96,7 @@ impl<P: PlannerFloat> Controller<P> {
         self.last_ik_qd = self.ik.qd;
         let (tau_id, _residual) =
             self.model
-                .inverse_dynamics(&est.kin, &est.nu, &dnu, [0.0, 0.0, -gz], &w.world);
+                .inverse_dynamics(&est.kin, &est.nu, &dnu, V3::new(0.0, 0.0, -gz), &w.world);
         let mut tau = [0.0f32; N_JOINTS];
         for j in 0..N_JOINTS {
             let [kp, kd] = if self.in_swing_leg(j) {

@@ -135,10 +135,10 @@ impl ContactSolver {
             if load[i] <= 0.0 {
                 continue;
             }
-            let r = sub(s.pos, com);
+            let r = s.pos - com;
             for k in 0..3 {
-                let col = [s.rot[0][k], s.rot[1][k], s.rot[2][k]];
-                let m = cross(r, col);
+                let col = s.rot.matrix().column(k).into_owned();
+                let m = r.cross(&col);
                 for a in 0..3 {
                     aw[a][6 * i + k] = col[a];
                     aw[3 + a][6 * i + k] = m[a];
@@ -232,16 +232,19 @@ impl ContactSolver {
             if load[i] <= 0.0 {
                 continue;
             }
-            let fl = [x[6 * i], x[6 * i + 1], x[6 * i + 2]];
-            let tl = [x[6 * i + 3], x[6 * i + 4], x[6 * i + 5]];
-            out.world[i] = (mv(&s.rot, fl), mv(&s.rot, tl));
+            let fl = V3::new(x[6 * i], x[6 * i + 1], x[6 * i + 2]);
+            let tl = V3::new(x[6 * i + 3], x[6 * i + 4], x[6 * i + 5]);
+            out.world[i] = (s.rot * fl, s.rot * tl);
         }
         let mut ach = [0.0f32; 6];
         for r in 0..6 {
             ach[r] = (0..NX).map(|j| aw[r][j] * x[j]).sum();
         }
-        out.achieved = ([ach[0], ach[1], ach[2]], [ach[3], ach[4], ach[5]]);
-        if !out.world.iter().all(|(f, t)| finite(*f) && finite(*t)) {
+        out.achieved = (
+            V3::new(ach[0], ach[1], ach[2]),
+            V3::new(ach[3], ach[4], ach[5]),
+        );
+        if !out.world.iter().all(|(f, t)| finite(f) && finite(t)) {
             return zero;
         }
         out
@@ -270,34 +273,34 @@ mod tests {
     }
 
     fn feet() -> [Pose; 2] {
-        feet_at([0.0, 0.1, 0.0], [0.0, -0.1, 0.0])
+        feet_at(V3::new(0.0, 0.1, 0.0), V3::new(0.0, -0.1, 0.0))
     }
 
     #[test]
     fn feasible_wrench_is_met_exactly_and_split_by_lever_arms() {
         let mut s = ContactSolver::new(settings());
         // COM 2 cm left of centre: 932 N split 60/40 (moment balance about the COM).
-        let com = [0.0, 0.02, 0.9];
-        let w = s.solve(com, [0.0, 0.0, 932.0], ZERO, &feet(), [1.0, 1.0]);
+        let com = V3::new(0.0, 0.02, 0.9);
+        let w = s.solve(com, V3::new(0.0, 0.0, 932.0), ZERO, &feet(), [1.0, 1.0]);
         assert_eq!(w.status, Status::Optimal);
         let (fl, fr) = (w.world[0].0[2], w.world[1].0[2]);
         assert!((fl + fr - 932.0).abs() < 0.5, "{fl} + {fr}");
         // Pure normal forces give no moment iff fl·0.08 = fr·0.12 (the regularisation may also use
         // ankle torques; the total moment must vanish either way).
         let m = w.achieved.1;
-        assert!(norm(m) < 0.5, "moment {m:?}");
+        assert!(m.norm() < 0.5, "moment {m:?}");
         assert!(fl > fr, "more load on the nearer foot");
     }
 
     #[test]
     fn friction_and_cop_limits_hold_when_the_demand_is_infeasible() {
         let mut s = ContactSolver::new(settings());
-        let com = [0.0, 0.0, 0.9];
+        let com = V3::new(0.0, 0.0, 0.9);
         // Far too much horizontal force for μ = 0.6, and a large pitch moment.
         let w = s.solve(
             com,
-            [900.0, 0.0, 900.0],
-            [0.0, 400.0, 0.0],
+            V3::new(900.0, 0.0, 900.0),
+            V3::new(0.0, 400.0, 0.0),
             &feet(),
             [1.0, 1.0],
         );
@@ -312,14 +315,14 @@ mod tests {
     #[test]
     fn an_unloaded_foot_carries_nothing() {
         let mut s = ContactSolver::new(settings());
-        let com = [0.0, 0.1, 0.9];
-        let w = s.solve(com, [0.0, 0.0, 900.0], ZERO, &feet(), [1.0, 0.0]);
+        let com = V3::new(0.0, 0.1, 0.9);
+        let w = s.solve(com, V3::new(0.0, 0.0, 900.0), ZERO, &feet(), [1.0, 0.0]);
         assert_eq!(w.world[1], (ZERO, ZERO));
         assert!((w.world[0].0[2] - 900.0).abs() < 0.5);
         // A half-loaded foot is capped.
         let w = s.solve(
-            [0.0, -0.1, 0.9],
-            [0.0, 0.0, 900.0],
+            V3::new(0.0, -0.1, 0.9),
+            V3::new(0.0, 0.0, 900.0),
             ZERO,
             &feet(),
             [1.0, 0.1],
@@ -332,14 +335,14 @@ mod tests {
     /// exactly 30 N and the front foot the rest, in double support only.
     #[test]
     fn the_normal_force_floor_keeps_the_rear_foot_loaded_in_double_support() {
-        let feet = feet_at([0.4, 0.1, 0.0], [0.0, -0.1, 0.0]);
-        let com = [0.5, 0.1, 0.9];
+        let feet = feet_at(V3::new(0.4, 0.1, 0.0), V3::new(0.0, -0.1, 0.0));
+        let com = V3::new(0.5, 0.1, 0.9);
         let rear = |min: f32, load: [f32; 2]| {
             let mut s = ContactSolver::new(ContactSettings {
                 min_normal_n: min,
                 ..settings()
             });
-            let w = s.solve(com, [0.0, 0.0, 900.0], ZERO, &feet, load);
+            let w = s.solve(com, V3::new(0.0, 0.0, 900.0), ZERO, &feet, load);
             (w.world[1].0[2], w.world[0].0[2])
         };
         let (r0, _) = rear(0.0, [1.0, 1.0]);

@@ -31,7 +31,7 @@ pub struct IkTarget {
     /// COM velocity wanted.
     pub com_vel: V3,
     /// Pelvis orientation wanted.
-    pub pelvis_rot: M3,
+    pub pelvis_rot: Rot3,
 }
 
 /// IK settings.
@@ -283,25 +283,25 @@ impl Ik {
         if rot_fraction <= 0.0 {
             return;
         }
-        let w = rotation_error(&mm(&pelvis.rot, &transpose(&self.pelvis.rot)));
-        let n = norm(w);
+        let w = rotation_error(&(pelvis.rot * self.pelvis.rot.inverse()));
+        let n = w.norm();
         if n > 1e-7 && n.is_finite() {
-            self.turn(scale(1.0 / n, w), rot_fraction * n);
+            self.turn((1.0 / n) * w, rot_fraction * n);
         }
     }
 
     /// Turns the internal pelvis by `angle` about the unit vector `axis` (world frame).
     fn turn(&mut self, axis: V3, angle: f32) {
-        let r = axis_angle(axis, angle);
-        self.pelvis.rot = orthonormalise(&mm(&r, &self.pelvis.rot));
+        let r = axis_angle(&axis, angle);
+        self.pelvis.rot = orthonormalise(&(r * self.pelvis.rot));
     }
 
     fn integrate(&mut self, model: &Model, nu: &[f32; NV], dt: f32) {
-        self.pelvis.pos = add(self.pelvis.pos, scale(dt, [nu[0], nu[1], nu[2]]));
-        let w = [nu[3], nu[4], nu[5]];
-        let n = norm(w);
+        self.pelvis.pos += dt * V3::new(nu[0], nu[1], nu[2]);
+        let w = V3::new(nu[3], nu[4], nu[5]);
+        let n = w.norm();
         if n * dt > 1e-9 {
-            self.turn(scale(1.0 / n, w), n * dt);
+            self.turn((1.0 / n) * w, n * dt);
         }
         for j in 0..N_JOINTS {
             let [lo, hi] = model.limits[j];
@@ -312,16 +312,13 @@ impl Ik {
 }
 
 /// Re-orthonormalises a rotation (Gram-Schmidt on its columns).
-pub fn orthonormalise(r: &M3) -> M3 {
-    let t = transpose(r);
-    let x = t[0];
-    let nx = norm(x).max(1e-9);
-    let x = scale(1.0 / nx, x);
-    let y = sub(t[1], scale(dot(x, t[1]), x));
-    let ny = norm(y).max(1e-9);
-    let y = scale(1.0 / ny, y);
-    let z = cross(x, y);
-    transpose(&[x, y, z])
+pub fn orthonormalise(r: &Rot3) -> Rot3 {
+    let (x, c1) = (r.matrix().column(0), r.matrix().column(1));
+    let x = (1.0 / x.norm().max(1e-9)) * x;
+    let y = c1 - x.dot(&c1) * x;
+    let y = (1.0 / y.norm().max(1e-9)) * y;
+    let z = x.cross(&y);
+    Rot3::from_matrix_unchecked(M3::from_columns(&[x, y, z]))
 }
 
 /// The feature Jacobian (18 × NV, as [`NFEAT`] blocks of three rows) and the desired feature
@@ -340,8 +337,8 @@ pub fn features(
         let body = model.sole_body(side);
         model.point_jacobian_into(kin, Some(body), sole.pos, &mut jac[2 * s]);
         model.rotation_jacobian_into(kin, Some(body), &mut jac[2 * s + 1]);
-        let ep = sub(t.soles[s].pos, sole.pos);
-        let er = rotation_error(&mm(&t.soles[s].rot, &transpose(&sole.rot)));
+        let ep = t.soles[s].pos - sole.pos;
+        let er = rotation_error(&(t.soles[s].rot * sole.rot.inverse()));
         for a in 0..3 {
             xd[6 * s + a] = t.sole_vel[s][a] + gain * ep[a];
             xd[6 * s + 3 + a] = gain * er[a];
@@ -349,8 +346,8 @@ pub fn features(
     }
     model.com_jacobian_into(kin, &mut jac[4]);
     model.rotation_jacobian_into(kin, None, &mut jac[5]);
-    let ec = sub(t.com, kin.com);
-    let er = rotation_error(&mm(&t.pelvis_rot, &transpose(&kin.pelvis.rot)));
+    let ec = t.com - kin.com;
+    let er = rotation_error(&(t.pelvis_rot * kin.pelvis.rot.inverse()));
     for a in 0..3 {
         xd[12 + a] = t.com_vel[a] + gain * ec[a];
         xd[15 + a] = gain * er[a];
@@ -461,18 +458,18 @@ mod tests {
         for _ in 0..50 {
             let q: [f32; N_JOINTS] = core::array::from_fn(|_| 0.5 * rng.next());
             let pelvis = Pose {
-                pos: [0.1 * rng.next(), 0.1 * rng.next(), 0.9],
-                rot: axis_angle([0.0, 0.0, 1.0], rng.next()),
+                pos: V3::new(0.1 * rng.next(), 0.1 * rng.next(), 0.9),
+                rot: axis_angle(&V3::z(), rng.next()),
             };
             let kin = model.kinematics(&pelvis, &q);
             let target = IkTarget {
                 soles: [0, 1].map(|_| Pose {
-                    pos: [0.2 * rng.next(), 0.2 * rng.next(), 0.05 * rng.next()],
-                    rot: axis_angle([0.0, 0.0, 1.0], 0.3 * rng.next()),
+                    pos: V3::new(0.2 * rng.next(), 0.2 * rng.next(), 0.05 * rng.next()),
+                    rot: axis_angle(&V3::z(), 0.3 * rng.next()),
                 }),
-                sole_vel: [[rng.next(), rng.next(), rng.next()]; 2],
-                com: [0.05 * rng.next(), 0.05 * rng.next(), 0.85],
-                com_vel: [rng.next(), rng.next(), 0.0],
+                sole_vel: [V3::new(rng.next(), rng.next(), rng.next()); 2],
+                com: V3::new(0.05 * rng.next(), 0.05 * rng.next(), 0.85),
+                com_vel: V3::new(rng.next(), rng.next(), 0.0),
                 pelvis_rot: IDENTITY,
             };
             let mut jac = [[[0.0f32; NV]; 3]; NFEAT];

@@ -24,7 +24,7 @@ pub struct Pose {
     /// Origin in the world (m).
     pub pos: V3,
     /// Orientation: body axes in world coordinates.
-    pub rot: M3,
+    pub rot: Rot3,
 }
 
 impl Default for Pose {
@@ -58,7 +58,7 @@ fn base_columns(r: V3, jac: &mut Rows3) {
 pub struct Model {
     parent: [Option<usize>; N_JOINTS],
     origin: [V3; N_JOINTS],
-    origin_rot: [M3; N_JOINTS],
+    origin_rot: [Rot3; N_JOINTS],
     axis: [V3; N_JOINTS],
     /// `Some(k)` when joint j's axis is the k-th coordinate axis and its origin has no rotation:
     /// the kinematics then turns two columns of the parent's rotation (a plane rotation) instead
@@ -101,15 +101,15 @@ impl Kinematics {
     /// The same configuration moved rigidly by `t` (x ↦ R x + p for every point and frame): what
     /// [`Model::kinematics`] gives with the pelvis at `t ∘ pelvis`, without recomputing the tree.
     pub fn transformed(&self, t: &Pose) -> Kinematics {
-        let point = |x: V3| add(mv(&t.rot, x), t.pos);
+        let point = |x: V3| t.rot * x + t.pos;
         let pose = |p: &Pose| Pose {
             pos: point(p.pos),
-            rot: mm(&t.rot, &p.rot),
+            rot: t.rot * p.rot,
         };
         Kinematics {
             pelvis: pose(&self.pelvis),
             body: self.body.map(|b| pose(&b)),
-            axis_w: self.axis_w.map(|a| mv(&t.rot, a)),
+            axis_w: self.axis_w.map(|a| t.rot * a),
             com_w: self.com_w.map(point),
             pelvis_com_w: point(self.pelvis_com_w),
             com: point(self.com),
@@ -135,7 +135,7 @@ impl Model {
             limits: [[0.0; 2]; N_JOINTS],
             mass: [0.0; N_JOINTS],
             com: [ZERO; N_JOINTS],
-            inertia: [IDENTITY; N_JOINTS],
+            inertia: [M3::identity(); N_JOINTS],
             pelvis_mass: gr::PELVIS_MASS_KG as f32,
             pelvis_com: v3_from(&gr::PELVIS_COM_M),
             pelvis_inertia: m3_from(&gr::PELVIS_INERTIA),
@@ -149,14 +149,10 @@ impl Model {
         };
         for k in 0..N_JOINTS {
             m.origin[k] = v3_from(&gr::JOINT_ORIGIN_M[k]);
-            m.origin_rot[k] = m3_from(&gr::JOINT_ORIGIN_ROT[k]);
+            m.origin_rot[k] = rot3_from(&gr::JOINT_ORIGIN_ROT[k]);
             m.axis[k] = v3_from(&gr::JOINT_AXIS[k]);
             m.plane_axis[k] = if m.origin_rot[k] == IDENTITY {
-                (0..3u8).find(|&c| {
-                    let mut e = ZERO;
-                    e[c as usize] = 1.0;
-                    m.axis[k] == e
-                })
+                (0..3u8).find(|&c| m.axis[k] == V3::ith(c as usize, 1.0))
             } else {
                 None
             };
@@ -189,13 +185,9 @@ impl Model {
         self.total_mass *= factor;
         for k in 0..N_JOINTS {
             self.mass[k] *= factor;
-            for r in 0..3 {
-                self.inertia[k][r] = scale(factor, self.inertia[k][r]);
-            }
+            self.inertia[k] *= factor;
         }
-        for r in 0..3 {
-            self.pelvis_inertia[r] = scale(factor, self.pelvis_inertia[r]);
-        }
+        self.pelvis_inertia *= factor;
     }
 
     /// Forward kinematics with the pelvis at `pelvis` and joint angles `q`.
@@ -205,10 +197,10 @@ impl Model {
             body: [Pose::default(); N_JOINTS],
             axis_w: [ZERO; N_JOINTS],
             com_w: [ZERO; N_JOINTS],
-            pelvis_com_w: add(pelvis.pos, mv(&pelvis.rot, self.pelvis_com)),
+            pelvis_com_w: pelvis.pos + pelvis.rot * self.pelvis_com,
             com: ZERO,
         };
-        let mut mc = scale(self.pelvis_mass, k.pelvis_com_w);
+        let mut mc = self.pelvis_mass * k.pelvis_com_w;
         for j in 0..N_JOINTS {
             let p = match self.parent[j] {
                 Some(i) if i < j => k.body[i],
@@ -220,27 +212,24 @@ impl Model {
                     let c = (c as usize).min(2);
                     let (u, v) = ((c + 1) % 3, (c + 2) % 3);
                     let (sn, cs) = crate::num::sin_cos_f32(q[j]);
-                    let mut r = p.rot;
-                    for row in &mut r {
-                        let (a, b) = (row[u], row[v]);
-                        row[u] = a * cs + b * sn;
-                        row[v] = b * cs - a * sn;
-                    }
-                    (r, [r[0][c], r[1][c], r[2][c]])
+                    let mut r = p.rot.into_inner();
+                    let (a, b) = (r.column(u).into_owned(), r.column(v).into_owned());
+                    r.set_column(u, &(a * cs + b * sn));
+                    r.set_column(v, &(b * cs - a * sn));
+                    (Rot3::from_matrix_unchecked(r), r.column(c).into_owned())
                 }
                 None => {
-                    let rot0 = mm(&p.rot, &self.origin_rot[j]);
-                    let r = mm(&rot0, &axis_angle(self.axis[j], q[j]));
-                    (r, mv(&r, self.axis[j]))
+                    let r = p.rot * self.origin_rot[j] * axis_angle(&self.axis[j], q[j]);
+                    (r, r * self.axis[j])
                 }
             };
-            let pos = add(p.pos, mv(&p.rot, self.origin[j]));
+            let pos = p.pos + p.rot * self.origin[j];
             k.body[j] = Pose { pos, rot };
             k.axis_w[j] = axis_w;
-            k.com_w[j] = add(pos, mv(&rot, self.com[j]));
-            mc = add(mc, scale(self.mass[j], k.com_w[j]));
+            k.com_w[j] = pos + rot * self.com[j];
+            mc += self.mass[j] * k.com_w[j];
         }
-        k.com = scale(1.0 / self.total_mass, mc);
+        k.com = (1.0 / self.total_mass) * mc;
         k
     }
 
@@ -249,7 +238,7 @@ impl Model {
         let s = side.index();
         let b = k.body[self.sole_body(side)];
         Pose {
-            pos: add(b.pos, mv(&b.rot, self.sole_offset[s])),
+            pos: b.pos + b.rot * self.sole_offset[s],
             rot: b.rot,
         }
     }
@@ -268,11 +257,11 @@ impl Model {
 
     /// [`Model::point_jacobian`] written into `jac` (every entry: no zeroing needed before).
     pub fn point_jacobian_into(&self, k: &Kinematics, body: Option<usize>, p: V3, jac: &mut Rows3) {
-        base_columns(sub(p, k.pelvis.pos), jac);
+        base_columns(p - k.pelvis.pos, jac);
         if let Some(b) = body {
             for j in 0..N_JOINTS {
                 if b < N_JOINTS && self.ancestor[j][b] {
-                    let col = cross(k.axis_w[j], sub(p, k.body[j].pos));
+                    let col = k.axis_w[j].cross(&(p - k.body[j].pos));
                     for a in 0..3 {
                         jac[a][6 + j] = col[a];
                     }
@@ -308,26 +297,27 @@ impl Model {
 
     /// [`Model::com_jacobian`] written into `jac` (every entry).
     pub fn com_jacobian_into(&self, k: &Kinematics, jac: &mut Rows3) {
-        base_columns(sub(k.com, k.pelvis.pos), jac);
+        base_columns(k.com - k.pelvis.pos, jac);
         let inv_m = 1.0 / self.total_mass;
         // Mass and mass-weighted COM of the subtree each joint moves, accumulated from the leaves
         // (parents precede children).
         let mut sub_mc = [ZERO; N_JOINTS];
         let mut sub_m = [0.0f32; N_JOINTS];
         for b in (0..N_JOINTS).rev() {
-            sub_mc[b] = add(sub_mc[b], scale(self.mass[b], k.com_w[b]));
+            sub_mc[b] += self.mass[b] * k.com_w[b];
             sub_m[b] += self.mass[b];
             if let Some(p) = self.parent[b]
                 && p < b
             {
-                sub_mc[p] = add(sub_mc[p], sub_mc[b]);
+                let child = sub_mc[b];
+                sub_mc[p] += child;
                 sub_m[p] += sub_m[b];
             }
         }
         for j in 0..N_JOINTS {
             let (mc, m) = (sub_mc[j], sub_m[j]);
             if m > 0.0 {
-                let col = cross(k.axis_w[j], sub(mc, scale(m, k.body[j].pos)));
+                let col = k.axis_w[j].cross(&(mc - m * k.body[j].pos));
                 for a in 0..3 {
                     jac[a][6 + j] = col[a] * inv_m;
                 }
@@ -349,9 +339,9 @@ impl Model {
         soles: &[(V3, V3); 2],
     ) -> ([f32; N_JOINTS], (V3, V3)) {
         // Forward pass: angular velocity/acceleration and origin acceleration of each body.
-        let w0 = [nu[3], nu[4], nu[5]];
-        let dw0 = [dnu[3], dnu[4], dnu[5]];
-        let a0 = [dnu[0], dnu[1], dnu[2]];
+        let w0 = V3::new(nu[3], nu[4], nu[5]);
+        let dw0 = V3::new(dnu[3], dnu[4], dnu[5]);
+        let a0 = V3::new(dnu[0], dnu[1], dnu[2]);
         let mut w = [ZERO; N_JOINTS];
         let mut dw = [ZERO; N_JOINTS];
         let mut ao = [ZERO; N_JOINTS];
@@ -360,26 +350,24 @@ impl Model {
                 Some(i) if i < j => (w[i], dw[i], ao[i], k.body[i].pos),
                 _ => (w0, dw0, a0, k.pelvis.pos),
             };
-            let r = sub(k.body[j].pos, op);
-            ao[j] = add(ap, add(cross(dwp, r), cross(wp, cross(wp, r))));
+            let r = k.body[j].pos - op;
+            ao[j] = ap + (dwp.cross(&r) + wp.cross(&wp.cross(&r)));
             let s = k.axis_w[j];
-            w[j] = add(wp, scale(nu[6 + j], s));
-            dw[j] = add(
-                dwp,
-                add(scale(dnu[6 + j], s), cross(wp, scale(nu[6 + j], s))),
-            );
+            w[j] = wp + nu[6 + j] * s;
+            dw[j] = dwp + (dnu[6 + j] * s + wp.cross(&(nu[6 + j] * s)));
         }
         // Backward pass: force and torque (about the body origin) each body passes to its parent.
         let mut f = [ZERO; N_JOINTS];
         let mut n = [ZERO; N_JOINTS];
-        let body_wrench = |m: f32, c: V3, o: V3, ao: V3, w: V3, dw: V3, i_local: &M3, rot: &M3| {
-            let r = sub(c, o);
-            let ac = add(ao, add(cross(dw, r), cross(w, cross(w, r))));
-            let fi = scale(m, sub(ac, g));
-            let iw = rotate_inertia(rot, i_local);
-            let ni = add(add(mv(&iw, dw), cross(w, mv(&iw, w))), cross(r, fi));
-            (fi, ni)
-        };
+        let body_wrench =
+            |m: f32, c: V3, o: V3, ao: V3, w: V3, dw: V3, i_local: &M3, rot: &Rot3| {
+                let r = c - o;
+                let ac = ao + (dw.cross(&r) + w.cross(&w.cross(&r)));
+                let fi = m * (ac - g);
+                let iw = rotate_inertia(rot, i_local);
+                let ni = (iw * dw + w.cross(&(iw * w))) + r.cross(&fi);
+                (fi, ni)
+            };
         for j in 0..N_JOINTS {
             let (fi, ni) = body_wrench(
                 self.mass[j],
@@ -397,8 +385,8 @@ impl Model {
         for (side, (fe, te)) in Side::BOTH.into_iter().zip(soles) {
             let b = self.sole_body(side);
             let p = self.sole(k, side).pos;
-            f[b] = sub(f[b], *fe);
-            n[b] = sub(n[b], add(*te, cross(sub(p, k.body[b].pos), *fe)));
+            f[b] -= *fe;
+            n[b] -= *te + (p - k.body[b].pos).cross(fe);
         }
         let mut tau = [0.0; N_JOINTS];
         let (f0, n0) = body_wrench(
@@ -413,18 +401,19 @@ impl Model {
         );
         let (mut fb, mut nb) = (f0, n0);
         for j in (0..N_JOINTS).rev() {
-            tau[j] = dot(k.axis_w[j], n[j]);
+            tau[j] = k.axis_w[j].dot(&n[j]);
             let (op, np) = match self.parent[j] {
                 Some(i) if i < j => (k.body[i].pos, i),
                 _ => (k.pelvis.pos, N_JOINTS),
             };
-            let moment = add(n[j], cross(sub(k.body[j].pos, op), f[j]));
+            let moment = n[j] + (k.body[j].pos - op).cross(&f[j]);
+            let fj = f[j];
             if np < N_JOINTS {
-                f[np] = add(f[np], f[j]);
-                n[np] = add(n[np], moment);
+                f[np] += fj;
+                n[np] += moment;
             } else {
-                fb = add(fb, f[j]);
-                nb = add(nb, moment);
+                fb += fj;
+                nb += moment;
             }
         }
         (tau, (fb, nb))
@@ -439,31 +428,32 @@ mod tests {
     fn moving_the_kinematics_rigidly_equals_recomputing_them() {
         let m = Model::new();
         let q = core::array::from_fn(|j| 0.1 * j as f32 - 0.5);
-        let rot = mm(&rot_z(0.7), &axis_angle([1.0, 0.0, 0.0], 0.2));
+        let rot = rot_z(0.7) * axis_angle(&V3::x(), 0.2);
         let base = Pose {
             pos: ZERO,
-            rot: axis_angle([0.0, 1.0, 0.0], 0.1),
+            rot: axis_angle(&V3::y(), 0.1),
         };
         let t = Pose {
-            pos: [0.3, -0.2, 0.9],
+            pos: V3::new(0.3, -0.2, 0.9),
             rot,
         };
         let moved = m.kinematics(&base, &q).transformed(&t);
         let direct = m.kinematics(
             &Pose {
                 pos: t.pos,
-                rot: mm(&rot, &base.rot),
+                rot: rot * base.rot,
             },
             &q,
         );
-        let close = |a: V3, b: V3| norm(sub(a, b)) < 1e-5;
+        let close = |a: V3, b: V3| (a - b).norm() < 1e-5;
         assert!(close(moved.com, direct.com));
         for j in 0..N_JOINTS {
             assert!(close(moved.body[j].pos, direct.body[j].pos));
             assert!(close(moved.com_w[j], direct.com_w[j]));
             assert!(close(moved.axis_w[j], direct.axis_w[j]));
             for r in 0..3 {
-                assert!(close(moved.body[j].rot[r], direct.body[j].rot[r]));
+                let row = |p: &Pose| p.rot.matrix().row(r).transpose();
+                assert!(close(row(&moved.body[j]), row(&direct.body[j])));
             }
         }
     }
@@ -477,19 +467,20 @@ mod tests {
         let mut general = fast.clone();
         general.plane_axis = [None; N_JOINTS];
         let base = Pose {
-            pos: [0.1, -0.2, 0.9],
-            rot: mm(&rot_z(0.4), &axis_angle([1.0, 0.0, 0.0], 0.15)),
+            pos: V3::new(0.1, -0.2, 0.9),
+            rot: rot_z(0.4) * axis_angle(&V3::x(), 0.15),
         };
         for t in 0..20 {
             let q: [f32; N_JOINTS] =
                 core::array::from_fn(|j| 0.3 * libm::sinf(0.7 * (j + 3 * t) as f32));
             let (a, b) = (fast.kinematics(&base, &q), general.kinematics(&base, &q));
-            let close = |x: V3, y: V3| norm(sub(x, y)) < 2e-6;
+            let close = |x: V3, y: V3| (x - y).norm() < 2e-6;
             assert!(close(a.com, b.com));
             for j in 0..N_JOINTS {
                 assert!(close(a.body[j].pos, b.body[j].pos) && close(a.axis_w[j], b.axis_w[j]));
                 for r in 0..3 {
-                    assert!(close(a.body[j].rot[r], b.body[j].rot[r]), "joint {j}");
+                    let row = |p: &Pose| p.rot.matrix().row(r).transpose();
+                    assert!(close(row(&a.body[j]), row(&b.body[j])), "joint {j}");
                 }
             }
         }
@@ -501,9 +492,9 @@ mod tests {
     fn point_and_com_jacobians_match_finite_differences() {
         let m = Model::new();
         let q0: [f32; N_JOINTS] = core::array::from_fn(|j| 0.05 * j as f32 - 0.3);
-        let rot0 = mm(&rot_z(0.4), &axis_angle([1.0, 0.0, 0.0], 0.15));
+        let rot0 = rot_z(0.4) * axis_angle(&V3::x(), 0.15);
         let base = Pose {
-            pos: [0.1, -0.2, 0.9],
+            pos: V3::new(0.1, -0.2, 0.9),
             rot: rot0,
         };
         let k0 = m.kinematics(&base, &q0);
@@ -520,9 +511,7 @@ mod tests {
                 match c {
                     0..3 => pelvis.pos[c] += s,
                     3..6 => {
-                        let mut axis = ZERO;
-                        axis[c - 3] = 1.0;
-                        pelvis.rot = mm(&axis_angle(axis, s), &rot0);
+                        pelvis.rot = axis_angle(&V3::ith(c - 3, 1.0), s) * rot0;
                     }
                     _ => q[c - 6] += s,
                 }
@@ -530,8 +519,8 @@ mod tests {
                 // The sole point fixed in its body, and the COM.
                 let b = &k.body[m.sole_body(side)];
                 let b0 = &k0.body[m.sole_body(side)];
-                let local = mtv(&b0.rot, sub(p0, b0.pos));
-                (add(mv(&b.rot, local), b.pos), k.com)
+                let local = b0.rot.inverse() * (p0 - b0.pos);
+                (b.rot * local + b.pos, k.com)
             };
             let (pp, cp) = at(h);
             let (pm, cm) = at(-h);
