@@ -372,7 +372,7 @@ impl BaseEstimator {
         for a in 0..3 {
             let mut s = 0.0;
             for c in 3..NV {
-                s += jac[a][c] * nu[c];
+                s += jac[(a, c)] * nu[c];
             }
             v[a] = -s;
         }

@@ -115,7 +115,7 @@ impl<P: PlannerFloat> Controller<P> {
         let jc = self.model.com_jacobian(&est.kin);
         let mut com_vel = ZERO;
         for a in 0..3 {
-            com_vel[a] = (0..NV).map(|c| jc[a][c] * est.nu[c]).sum();
+            com_vel[a] = (0..NV).map(|c| jc[(a, c)] * est.nu[c]).sum();
         }
         let meas = [0, 1].map(|a| AxisMeasurement {
             com_m: Some(com[a]),

@@ -8,7 +8,8 @@
 //! between the feet). A small weight keeps the torso joints near zero ("torso vertical").
 
 use super::math3::*;
-use super::model::{Kinematics, Model, N_JOINTS, NV, Pose, Rows3};
+use super::model::{Jac3, Kinematics, Model, N_JOINTS, NV, Pose};
+use nalgebra::{SMatrix, SVector};
 use crate::generated as g;
 use crate::settings::{InvalidSetting, non_negative, positive};
 use hal::Side;
@@ -93,6 +94,23 @@ pub struct Ik {
     pub settings: IkSettings,
 }
 
+/// The IK's normal-equation matrix (NV × NV, nalgebra's fixed-size type). A is symmetric and
+/// only one triangle is formed and factored: column i (contiguous in nalgebra's column-major
+/// storage) holds row i of the lower triangle, so the blocked factorisation below runs on
+/// contiguous memory, and the factor it leaves is U = Lᵀ in the upper triangle (A = Uᵀ U).
+pub type NormalMatrix = SMatrix<f32, NV, NV>;
+
+/// Solves the normal equations A ν = b in place (A becomes its Cholesky factor, b the
+/// solution); false if A is not positive definite to working precision. The factorisation is
+/// [`crate::num::cholesky_in_place`], blocked four rows at a time, rather than nalgebra's
+/// `Cholesky`: the audit measured nalgebra's on this 21 × 21 system at ≈ 25 800 more
+/// instructions per balance tick on the M7 (README, "nalgebra in the firmware"). The tests check
+/// the result against nalgebra's `Cholesky` on the full matrix.
+pub fn solve_normal_equations(a: &mut NormalMatrix, b: &mut SVector<f32, NV>) -> bool {
+    let [b] = &mut b.data.0;
+    cholesky_solve(&mut a.data.0, b)
+}
+
 /// Solves the SPD system A x = b in place by Cholesky (A is overwritten); false if A is not
 /// positive definite to working precision.
 pub fn cholesky_solve<const N: usize>(a: &mut [[f32; N]; N], b: &mut [f32; N]) -> bool {
@@ -146,15 +164,18 @@ pub fn cholesky_solve<const N: usize>(a: &mut [[f32; N]; N], b: &mut [f32; N]) -
 /// same products in the same order, and a product with a zero factor adds an exact zero. Each
 /// entry of `a` is read and written once per block instead of once per row. `runs` is work room.
 fn add_normal_block(
-    a: &mut [[f32; NV]; NV],
-    b: &mut [f32; NV],
-    rows: &Rows3,
+    a: &mut NormalMatrix,
+    b: &mut SVector<f32, NV>,
+    rows: &Jac3,
     w: f32,
     x: &[f32; 3],
     runs: &mut [(usize, usize); NV],
 ) {
-    let [r0, r1, r2] = rows;
-    let nonzero = |c: usize| r0[c] != 0.0 || r1[c] != 0.0 || r2[c] != 0.0;
+    // The Jacobian's columns (3 entries each) and A's columns, each the row of the lower
+    // triangle with the same index (A is symmetric): nalgebra's column-major storage as arrays.
+    let cols = &rows.data.0;
+    let a = &mut a.data.0;
+    let nonzero = |c: usize| cols.get(c).is_some_and(|y| y.iter().any(|v| *v != 0.0));
     // The runs [start, end) of nonzero columns (each pass of the loop moves c on).
     let mut n = 0;
     let mut c = 0;
@@ -175,20 +196,15 @@ fn add_normal_block(
     let runs = runs.get(..n).unwrap_or(&[]);
     // a[i][lo..hi] += w0 J_0 + w1 J_1 + w2 J_2 (in that order), over the rows' columns lo..hi.
     let add_row = |ai: &mut [f32; NV], (lo, hi): (usize, usize), w: [f32; 3]| {
-        if let (Some(ai), Some(y0), Some(y1), Some(y2)) = (
-            ai.get_mut(lo..hi),
-            r0.get(lo..hi),
-            r1.get(lo..hi),
-            r2.get(lo..hi),
-        ) {
-            for (aij, ((y0, y1), y2)) in ai.iter_mut().zip(y0.iter().zip(y1).zip(y2)) {
-                *aij = *aij + w[0] * *y0 + w[1] * *y1 + w[2] * *y2;
+        if let (Some(ai), Some(y)) = (ai.get_mut(lo..hi), cols.get(lo..hi)) {
+            for (aij, y) in ai.iter_mut().zip(y) {
+                *aij = *aij + w[0] * y[0] + w[1] * y[1] + w[2] * y[2];
             }
         }
     };
     for (k, &(start, end)) in runs.iter().enumerate() {
         for i in start..end.min(NV) {
-            let wi = [w * r0[i], w * r1[i], w * r2[i]];
+            let wi = cols[i].map(|y| w * y);
             b[i] = b[i] + wi[0] * x[0] + wi[1] * x[1] + wi[2] * x[2];
             let ai = &mut a[i];
             for &run in runs.get(..k).unwrap_or(&[]) {
@@ -220,9 +236,9 @@ impl Ik {
         let mut qd_total = [0.0f32; N_JOINTS];
         // Work arrays, set up once per tick: `features` and the normal equations overwrite what
         // they read in every pass.
-        let mut jac = [[[0.0f32; NV]; 3]; NFEAT];
+        let mut jac = [Jac3::zeros(); NFEAT];
         let mut xd = [0.0f32; NF];
-        let mut a = [[0.0f32; NV]; NV];
+        let mut a = NormalMatrix::zeros();
         let mut runs = [(0usize, 0usize); NV];
         // Weights per feature row: sole position, sole orientation (× 2 soles), COM, pelvis.
         let w: [f32; NFEAT] = [0, 1, 0, 1, 2, 3].map(|k| st.weights[k]);
@@ -240,25 +256,23 @@ impl Ik {
                     xd[12 + a] -= target.com_vel[a];
                 }
             }
-            // Normal equations (JᵀWJ + λI + torso) ν = JᵀW ẋ, lower triangle only (all the
+            // Normal equations (JᵀWJ + λI + torso) ν = JᵀW ẋ, one triangle only (all the
             // Cholesky reads), one feature block at a time.
-            for (i, row) in a.iter_mut().enumerate() {
-                row.iter_mut().take(i + 1).for_each(|v| *v = 0.0);
-            }
-            let mut b = [0.0f32; NV];
+            a.fill_upper_triangle(0.0, 0);
+            let mut b = SVector::<f32, NV>::zeros();
             let (xd3, _) = xd.as_chunks::<3>();
             for ((block, &wr), x) in jac.iter().zip(w.iter()).zip(xd3) {
                 add_normal_block(&mut a, &mut b, block, wr, x, &mut runs);
             }
             for i in 0..NV {
-                a[i][i] += st.damping;
+                a[(i, i)] += st.damping;
             }
             for j in hal::TORSO_JOINTS {
                 // Torso joints: pull to zero at the drift gain.
-                a[6 + j][6 + j] += st.torso_weight;
+                a[(6 + j, 6 + j)] += st.torso_weight;
                 b[6 + j] -= st.torso_weight * st.feature_gain * self.q[j];
             }
-            if !cholesky_solve(&mut a, &mut b) || !b.iter().all(|v| v.is_finite()) {
+            if !solve_normal_equations(&mut a, &mut b) || !b.iter().all(|v| v.is_finite()) {
                 ok = false;
                 break;
             }
@@ -296,7 +310,7 @@ impl Ik {
         self.pelvis.rot = orthonormalise(&(r * self.pelvis.rot));
     }
 
-    fn integrate(&mut self, model: &Model, nu: &[f32; NV], dt: f32) {
+    fn integrate(&mut self, model: &Model, nu: &SVector<f32, NV>, dt: f32) {
         self.pelvis.pos += dt * V3::new(nu[0], nu[1], nu[2]);
         let w = V3::new(nu[3], nu[4], nu[5]);
         let n = w.norm();
@@ -328,7 +342,7 @@ pub fn features(
     kin: &Kinematics,
     t: &IkTarget,
     gain: f32,
-    jac: &mut [Rows3; NFEAT],
+    jac: &mut [Jac3; NFEAT],
     xd: &mut [f32; NF],
 ) {
     for side in Side::BOTH {
@@ -448,6 +462,65 @@ mod tests {
         }
     }
 
+    /// The IK's own normal equations (JᵀWJ + λI at random configurations, the weights and
+    /// damping of `controller.toml`) solved by [`solve_normal_equations`] against nalgebra's
+    /// `Cholesky` in f64 on the full symmetric matrix: the solution within κ(A) · ε of it (the
+    /// bound of a backward-stable f32 solve), and a backward error below 10 f32 ulps.
+    #[test]
+    fn normal_equations_solve_matches_nalgebra_s_cholesky() {
+        let model = Model::new();
+        let st = IkSettings::default();
+        let mut rng = Lcg(5);
+        let mut worst = [0.0f64; 2];
+        for _ in 0..50 {
+            let q: [f32; N_JOINTS] = core::array::from_fn(|_| 0.5 * rng.next());
+            let pelvis = Pose {
+                pos: V3::new(0.1 * rng.next(), 0.1 * rng.next(), 0.9),
+                rot: axis_angle(&V3::z(), rng.next()),
+            };
+            let kin = model.kinematics(&pelvis, &q);
+            let mut jac = [Jac3::zeros(); NFEAT];
+            let xd: [f32; NF] = core::array::from_fn(|_| rng.next());
+            let target = IkTarget {
+                soles: [Pose::default(); 2],
+                sole_vel: [ZERO; 2],
+                com: ZERO,
+                com_vel: ZERO,
+                pelvis_rot: IDENTITY,
+            };
+            features(&model, &kin, &target, 20.0, &mut jac, &mut [0.0; NF]);
+            let w = [0, 1, 0, 1, 2, 3].map(|k| st.weights[k]);
+            let (mut a, mut b) = (NormalMatrix::zeros(), SVector::<f32, NV>::zeros());
+            let mut runs = [(0usize, 0usize); NV];
+            for f in 0..NFEAT {
+                let x = [xd[3 * f], xd[3 * f + 1], xd[3 * f + 2]];
+                add_normal_block(&mut a, &mut b, &jac[f], w[f], &x, &mut runs);
+            }
+            for i in 0..NV {
+                a[(i, i)] += st.damping;
+            }
+            // The full symmetric matrix from the triangle that was formed.
+            let full = NormalMatrix::from_fn(|i, j| a[(i.min(j), i.max(j))]);
+            let (full64, b64) = (full.cast::<f64>(), b.cast::<f64>());
+            let reference = full64.cholesky().expect("positive definite").solve(&b64);
+            assert!(solve_normal_equations(&mut a, &mut b));
+            let x = b.cast::<f64>();
+            // Forward error against its bound for a backward-stable solve: κ(A) · ε (f32).
+            let eig = full64.symmetric_eigenvalues();
+            let kappa = eig.max() / eig.min();
+            let forward = (x - reference).norm() / reference.norm();
+            let backward = (full64 * x - b64).norm() / (full64.norm() * x.norm());
+            let bound = kappa * f32::EPSILON as f64;
+            worst = [worst[0].max(forward / bound), worst[1].max(backward)];
+        }
+        println!(
+            "IK normal equations vs nalgebra's Cholesky: forward error {:.1e} of κ ε, backward {:.1e}",
+            worst[0], worst[1]
+        );
+        assert!(worst[0] < 1.0, "forward error {} of κ ε", worst[0]);
+        assert!(worst[1] < 1e-6, "backward error {}", worst[1]);
+    }
+
     /// The normal equations added a block at a time equal those added a row at a time over every
     /// column (the dense sum, zeros included), to the bit, on the IK's own feature Jacobians at
     /// random configurations.
@@ -472,11 +545,11 @@ mod tests {
                 com_vel: V3::new(rng.next(), rng.next(), 0.0),
                 pelvis_rot: IDENTITY,
             };
-            let mut jac = [[[0.0f32; NV]; 3]; NFEAT];
+            let mut jac = [Jac3::zeros(); NFEAT];
             let mut xd = [0.0f32; NF];
             features(&model, &kin, &target, 20.0, &mut jac, &mut xd);
             let w = [10.0, 1.0, 10.0, 1.0, 10.0, 1.0];
-            let (mut a1, mut b1) = ([[0.0f32; NV]; NV], [0.0f32; NV]);
+            let (mut a1, mut b1) = (NormalMatrix::zeros(), SVector::<f32, NV>::zeros());
             let mut runs = [(0usize, 0usize); NV];
             for f in 0..NFEAT {
                 let x = [xd[3 * f], xd[3 * f + 1], xd[3 * f + 2]];
@@ -485,7 +558,7 @@ mod tests {
             let (mut a2, mut b2) = ([[0.0f32; NV]; NV], [0.0f32; NV]);
             for f in 0..NFEAT {
                 for r in 0..3 {
-                    let row = &jac[f][r];
+                    let row = jac[f].row(r);
                     for i in 0..NV {
                         let wi = w[f] * row[i];
                         b2[i] += wi * xd[3 * f + r];
@@ -498,7 +571,8 @@ mod tests {
             for i in 0..NV {
                 assert_eq!(b1[i].to_bits(), b2[i].to_bits(), "b[{i}]");
                 for j in 0..=i {
-                    assert_eq!(a1[i][j].to_bits(), a2[i][j].to_bits(), "a[{i}][{j}]");
+                    // Row i of the lower triangle is the matrix's column i (its upper part).
+                    assert_eq!(a1[(j, i)].to_bits(), a2[i][j].to_bits(), "a[{i}][{j}]");
                 }
             }
         }

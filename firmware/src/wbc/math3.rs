@@ -1,7 +1,8 @@
 //! The 3-D geometry of the whole-body code on nalgebra's fixed-size `f32` types: `V3`
 //! (`Vector3`), `M3` (`Matrix3`, inertias) and `Rot3` (`Rotation3`, orientations), plus the few
 //! functions nalgebra does not have in the form the controller needs (rotations from the
-//! firmware's own sine and cosine, the yaw, the rotation error). No allocation, no panicking path.
+//! firmware's own sine and cosine, the yaw, an f32-accurate rotation logarithm). No allocation,
+//! no panicking path.
 //!
 //! Products are nalgebra's: for 3 × 3 and 3-vectors they add their terms in index order, the
 //! order the written-out sums had, so the closed loop is bit for bit what it was on arrays.
@@ -70,15 +71,23 @@ pub fn quat_to_rot(q: [f32; 4]) -> Rot3 {
         1.0 - 2.0 * (x * x + y * y),
     ))
 }
-/// The rotation vector (axis × angle) of a small rotation R, from its skew part: for
-/// R = I + `[θ]×` + O(θ²) this is θ; exact in direction, and accurate in size to a few percent
-/// below 0.5 rad.
+/// The rotation vector (axis × angle, the angle in [0, π]) of R: SO(3)'s logarithm, the error
+/// the IK and the posture control feed back. The skew part of R is sin θ · axis and
+/// (tr R − 1)/2 = cos θ, so θ = atan2(sin θ, cos θ) keeps its precision at small angles
+/// (nalgebra's `Rotation3::scaled_axis` takes acos((tr R − 1)/2), which in f32 is 0 below
+/// 3e-4 rad and coarse above). At θ = 0 (or a non-finite R) the skew part itself is returned.
 pub fn rotation_error(r: &Rot3) -> V3 {
-    V3::new(
+    let skew = V3::new(
         0.5 * (r[(2, 1)] - r[(1, 2)]),
         0.5 * (r[(0, 2)] - r[(2, 0)]),
         0.5 * (r[(1, 0)] - r[(0, 1)]),
-    )
+    );
+    let sin = skew.norm();
+    let cos = 0.5 * (r[(0, 0)] + r[(1, 1)] + r[(2, 2)] - 1.0);
+    if !(sin > 0.0 && sin.is_finite() && cos.is_finite()) {
+        return skew;
+    }
+    (libm::atan2f(sin, cos) / sin) * skew
 }
 /// f64 table entry to f32.
 pub fn v3_from(v: &[f64; 3]) -> V3 {
@@ -114,18 +123,24 @@ mod tests {
     }
 
     #[test]
-    fn rotation_error_is_sin_angle_along_the_exact_axis() {
-        // The skew part of R(axis, θ) is sin θ · axis: exact in direction, short by
-        // 1 − sin θ/θ in size (0.17 % at 0.1 rad, 1.5 % at 0.3 rad, 4 % at 0.5 rad).
+    fn rotation_error_is_the_exact_rotation_vector() {
+        // θ · axis at every angle up to π (the skew part alone would be sin θ · axis: 1.5 %
+        // short at 0.3 rad, 36 % at π/2), to f32 precision relative to θ.
         let axis = V3::new(0.3, -0.5, 0.81).normalize();
-        for angle in [1e-4f32, 1e-2, 0.1, 0.3, 0.5, 1.5] {
+        for angle in [1e-6f32, 1e-4, 1e-2, 0.1, 0.3, 0.5, 1.5, 2.5, 3.0] {
             let got = rotation_error(&axis_angle(&axis, angle));
-            assert!(
-                close(got, libm::sinf(angle) * axis, 1e-6),
-                "{angle}: {got:?}"
-            );
+            assert!(close(got, angle * axis, 3e-7 * angle.max(1.0)), "{angle}: {got:?}");
+            // nalgebra's own logarithm where f32's acos still resolves the angle.
+            if angle >= 0.1 {
+                assert!(close(got, axis_angle(&axis, angle).scaled_axis(), 1e-5));
+            }
         }
+        // Both directions, and the inverse rotation's error is the negative.
+        let r = axis_angle(&axis, 0.4);
+        assert!(close(rotation_error(&r.inverse()), -rotation_error(&r), 1e-7));
         assert_eq!(rotation_error(&IDENTITY), ZERO);
+        let bad = Rot3::from_matrix_unchecked(M3::from_element(f32::NAN));
+        assert!(rotation_error(&bad).iter().all(|v| v.is_nan()));
     }
 
     #[test]

@@ -6,6 +6,7 @@
 //! Body k is moved by HAL joint k; its parent is the pelvis or an earlier body.
 
 use super::math3::*;
+use nalgebra::SMatrix;
 use crate::generated_robot as gr;
 use hal::Side;
 
@@ -36,21 +37,21 @@ impl Default for Pose {
     }
 }
 
-/// Three Jacobian rows (3 × NV): a point's velocity or a body's angular velocity.
-pub type Rows3 = [[f32; NV]; 3];
+/// A 3 × NV Jacobian (nalgebra, column-major: each generalised velocity's column of three is
+/// contiguous): a point's velocity or a body's angular velocity.
+pub type Jac3 = SMatrix<f32, 3, NV>;
 
 /// Writes the floating-base columns of a point's Jacobian at offset `r` from the pelvis origin,
 /// v = v_pelvis + ω × r, i.e. [I, −[r]×], and zeroes the joint columns.
-fn base_columns(r: V3, jac: &mut Rows3) {
-    // Column c is e_c × r: v = v₀ + ω × r.
-    let cols = [[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]];
-    for (a, row) in jac.iter_mut().enumerate() {
-        *row = [0.0; NV];
-        row[a] = 1.0;
-        for (c, col) in cols.iter().enumerate() {
-            row[3 + c] = col[a];
-        }
+fn base_columns(r: V3, jac: &mut Jac3) {
+    *jac = Jac3::zeros();
+    for c in 0..3 {
+        jac[(c, c)] = 1.0;
     }
+    // Column 3 + c is e_c × r: v = v₀ + ω × r.
+    jac.set_column(3, &V3::new(0.0, -r[2], r[1]));
+    jac.set_column(4, &V3::new(r[2], 0.0, -r[0]));
+    jac.set_column(5, &V3::new(-r[1], r[0], 0.0));
 }
 
 /// The robot's constant tables in `f32` (built once from [`crate::generated_robot`]).
@@ -249,22 +250,19 @@ impl Model {
     }
 
     /// Translational Jacobian (3 × NV) of the world point `p` fixed to `body` (None = pelvis).
-    pub fn point_jacobian(&self, k: &Kinematics, body: Option<usize>, p: V3) -> Rows3 {
-        let mut jac = [[0.0; NV]; 3];
+    pub fn point_jacobian(&self, k: &Kinematics, body: Option<usize>, p: V3) -> Jac3 {
+        let mut jac = Jac3::zeros();
         self.point_jacobian_into(k, body, p, &mut jac);
         jac
     }
 
     /// [`Model::point_jacobian`] written into `jac` (every entry: no zeroing needed before).
-    pub fn point_jacobian_into(&self, k: &Kinematics, body: Option<usize>, p: V3, jac: &mut Rows3) {
+    pub fn point_jacobian_into(&self, k: &Kinematics, body: Option<usize>, p: V3, jac: &mut Jac3) {
         base_columns(p - k.pelvis.pos, jac);
         if let Some(b) = body {
             for j in 0..N_JOINTS {
                 if b < N_JOINTS && self.ancestor[j][b] {
-                    let col = k.axis_w[j].cross(&(p - k.body[j].pos));
-                    for a in 0..3 {
-                        jac[a][6 + j] = col[a];
-                    }
+                    jac.set_column(6 + j, &k.axis_w[j].cross(&(p - k.body[j].pos)));
                 }
             }
         }
@@ -272,31 +270,29 @@ impl Model {
 
     /// Angular-velocity Jacobian (3 × NV) of `body` (None = pelvis), written into `jac` (every
     /// entry).
-    pub fn rotation_jacobian_into(&self, k: &Kinematics, body: Option<usize>, jac: &mut Rows3) {
-        for (a, row) in jac.iter_mut().enumerate() {
-            *row = [0.0; NV];
-            row[3 + a] = 1.0;
+    pub fn rotation_jacobian_into(&self, k: &Kinematics, body: Option<usize>, jac: &mut Jac3) {
+        *jac = Jac3::zeros();
+        for a in 0..3 {
+            jac[(a, 3 + a)] = 1.0;
         }
         if let Some(b) = body {
             for j in 0..N_JOINTS {
                 if b < N_JOINTS && self.ancestor[j][b] {
-                    for a in 0..3 {
-                        jac[a][6 + j] = k.axis_w[j][a];
-                    }
+                    jac.set_column(6 + j, &k.axis_w[j]);
                 }
             }
         }
     }
 
     /// COM Jacobian (3 × NV): ċ = J ν.
-    pub fn com_jacobian(&self, k: &Kinematics) -> Rows3 {
-        let mut jac = [[0.0; NV]; 3];
+    pub fn com_jacobian(&self, k: &Kinematics) -> Jac3 {
+        let mut jac = Jac3::zeros();
         self.com_jacobian_into(k, &mut jac);
         jac
     }
 
     /// [`Model::com_jacobian`] written into `jac` (every entry).
-    pub fn com_jacobian_into(&self, k: &Kinematics, jac: &mut Rows3) {
+    pub fn com_jacobian_into(&self, k: &Kinematics, jac: &mut Jac3) {
         base_columns(k.com - k.pelvis.pos, jac);
         let inv_m = 1.0 / self.total_mass;
         // Mass and mass-weighted COM of the subtree each joint moves, accumulated from the leaves
@@ -318,9 +314,7 @@ impl Model {
             let (mc, m) = (sub_mc[j], sub_m[j]);
             if m > 0.0 {
                 let col = k.axis_w[j].cross(&(mc - m * k.body[j].pos));
-                for a in 0..3 {
-                    jac[a][6 + j] = col[a] * inv_m;
-                }
+                jac.set_column(6 + j, &(col * inv_m));
             }
         }
     }
@@ -528,14 +522,14 @@ mod tests {
                 let dp = (pp[a] - pm[a]) / (2.0 * h);
                 let dc = (cp[a] - cm[a]) / (2.0 * h);
                 assert!(
-                    (dp - jp[a][c]).abs() < 2e-3,
+                    (dp - jp[(a, c)]).abs() < 2e-3,
                     "sole J[{a}][{c}] {} vs {dp}",
-                    jp[a][c]
+                    jp[(a, c)]
                 );
                 assert!(
-                    (dc - jc[a][c]).abs() < 2e-3,
+                    (dc - jc[(a, c)]).abs() < 2e-3,
                     "COM J[{a}][{c}] {} vs {dc}",
-                    jc[a][c]
+                    jc[(a, c)]
                 );
             }
         }
