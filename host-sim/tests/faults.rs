@@ -247,7 +247,10 @@ fn a_stuck_valve_is_recovered_where_the_balance_can_absorb_it_and_not_beyond() {
         .flat_map(|name| [0.01, -0.01, 0.02, -0.02].map(|v| outcome(name, v)))
         .filter(|r| *r)
         .count();
-    assert!(yaw_recovered >= 10, "yaw valves: {yaw_recovered} of 12 recovered");
+    assert!(
+        yaw_recovered >= 10,
+        "yaw valves: {yaw_recovered} of 12 recovered"
+    );
     let fell = recovered.iter().filter(|r| !**r).count();
     assert!((16..=26).contains(&fell), "{fell} of 60 fell");
 }

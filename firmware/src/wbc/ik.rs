@@ -9,10 +9,10 @@
 
 use super::math3::*;
 use super::model::{Jac3, Kinematics, Model, N_JOINTS, NV, Pose};
-use nalgebra::{SMatrix, SVector};
 use crate::generated as g;
 use crate::settings::{InvalidSetting, non_negative, positive};
 use hal::Side;
+use nalgebra::{SMatrix, SVector};
 
 /// Feature rows.
 pub const NF: usize = 3 * NFEAT;

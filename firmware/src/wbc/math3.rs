@@ -129,7 +129,10 @@ mod tests {
         let axis = V3::new(0.3, -0.5, 0.81).normalize();
         for angle in [1e-6f32, 1e-4, 1e-2, 0.1, 0.3, 0.5, 1.5, 2.5, 3.0] {
             let got = rotation_error(&axis_angle(&axis, angle));
-            assert!(close(got, angle * axis, 3e-7 * angle.max(1.0)), "{angle}: {got:?}");
+            assert!(
+                close(got, angle * axis, 3e-7 * angle.max(1.0)),
+                "{angle}: {got:?}"
+            );
             // nalgebra's own logarithm where f32's acos still resolves the angle.
             if angle >= 0.1 {
                 assert!(close(got, axis_angle(&axis, angle).scaled_axis(), 1e-5));
@@ -137,7 +140,11 @@ mod tests {
         }
         // Both directions, and the inverse rotation's error is the negative.
         let r = axis_angle(&axis, 0.4);
-        assert!(close(rotation_error(&r.inverse()), -rotation_error(&r), 1e-7));
+        assert!(close(
+            rotation_error(&r.inverse()),
+            -rotation_error(&r),
+            1e-7
+        ));
         assert_eq!(rotation_error(&IDENTITY), ZERO);
         let bad = Rot3::from_matrix_unchecked(M3::from_element(f32::NAN));
         assert!(rotation_error(&bad).iter().all(|v| v.is_nan()));

@@ -6,9 +6,9 @@
 //! Body k is moved by HAL joint k; its parent is the pelvis or an earlier body.
 
 use super::math3::*;
-use nalgebra::SMatrix;
 use crate::generated_robot as gr;
 use hal::Side;
+use nalgebra::SMatrix;
 
 /// Actuated joints, the HAL's count: one body besides the pelvis per joint, HAL order.
 pub use hal::N_JOINTS;
