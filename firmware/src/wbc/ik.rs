@@ -384,6 +384,31 @@ mod tests {
         }
     }
 
+    /// The model's kinematics at random joint angles (±0.5 rad) and a random pelvis pose.
+    fn random_kinematics(model: &Model, rng: &mut Lcg) -> Kinematics {
+        let q: [f32; N_JOINTS] = core::array::from_fn(|_| 0.5 * rng.next());
+        let pelvis = Pose {
+            pos: V3::new(0.1 * rng.next(), 0.1 * rng.next(), 0.9),
+            rot: axis_angle(&V3::z(), rng.next()),
+        };
+        model.kinematics(&pelvis, &q)
+    }
+
+    /// JᵀWJ and JᵀWẋ added a feature block at a time, as the IK does.
+    fn block_sums(
+        jac: &[Jac3; NFEAT],
+        w: &[f32; NFEAT],
+        xd: &[f32; NF],
+    ) -> (NormalMatrix, SVector<f32, NV>) {
+        let (mut a, mut b) = (NormalMatrix::zeros(), SVector::<f32, NV>::zeros());
+        let mut runs = [(0usize, 0usize); NV];
+        for f in 0..NFEAT {
+            let x = [xd[3 * f], xd[3 * f + 1], xd[3 * f + 2]];
+            add_normal_block(&mut a, &mut b, &jac[f], w[f], &x, &mut runs);
+        }
+        (a, b)
+    }
+
     /// The textbook loops, one row at a time: the reference the blocked code must equal.
     fn cholesky_solve_row_by_row<const N: usize>(a: &mut [[f32; N]; N], b: &mut [f32; N]) {
         for j in 0..N {
@@ -473,12 +498,7 @@ mod tests {
         let mut rng = Lcg(5);
         let mut worst = [0.0f64; 2];
         for _ in 0..50 {
-            let q: [f32; N_JOINTS] = core::array::from_fn(|_| 0.5 * rng.next());
-            let pelvis = Pose {
-                pos: V3::new(0.1 * rng.next(), 0.1 * rng.next(), 0.9),
-                rot: axis_angle(&V3::z(), rng.next()),
-            };
-            let kin = model.kinematics(&pelvis, &q);
+            let kin = random_kinematics(&model, &mut rng);
             let mut jac = [Jac3::zeros(); NFEAT];
             let xd: [f32; NF] = core::array::from_fn(|_| rng.next());
             let target = IkTarget {
@@ -490,12 +510,7 @@ mod tests {
             };
             features(&model, &kin, &target, 20.0, &mut jac, &mut [0.0; NF]);
             let w = [0, 1, 0, 1, 2, 3].map(|k| st.weights[k]);
-            let (mut a, mut b) = (NormalMatrix::zeros(), SVector::<f32, NV>::zeros());
-            let mut runs = [(0usize, 0usize); NV];
-            for f in 0..NFEAT {
-                let x = [xd[3 * f], xd[3 * f + 1], xd[3 * f + 2]];
-                add_normal_block(&mut a, &mut b, &jac[f], w[f], &x, &mut runs);
-            }
+            let (mut a, mut b) = block_sums(&jac, &w, &xd);
             for i in 0..NV {
                 a[(i, i)] += st.damping;
             }
@@ -529,12 +544,7 @@ mod tests {
         let model = Model::new();
         let mut rng = Lcg(11);
         for _ in 0..50 {
-            let q: [f32; N_JOINTS] = core::array::from_fn(|_| 0.5 * rng.next());
-            let pelvis = Pose {
-                pos: V3::new(0.1 * rng.next(), 0.1 * rng.next(), 0.9),
-                rot: axis_angle(&V3::z(), rng.next()),
-            };
-            let kin = model.kinematics(&pelvis, &q);
+            let kin = random_kinematics(&model, &mut rng);
             let target = IkTarget {
                 soles: [0, 1].map(|_| Pose {
                     pos: V3::new(0.2 * rng.next(), 0.2 * rng.next(), 0.05 * rng.next()),
@@ -549,12 +559,7 @@ mod tests {
             let mut xd = [0.0f32; NF];
             features(&model, &kin, &target, 20.0, &mut jac, &mut xd);
             let w = [10.0, 1.0, 10.0, 1.0, 10.0, 1.0];
-            let (mut a1, mut b1) = (NormalMatrix::zeros(), SVector::<f32, NV>::zeros());
-            let mut runs = [(0usize, 0usize); NV];
-            for f in 0..NFEAT {
-                let x = [xd[3 * f], xd[3 * f + 1], xd[3 * f + 2]];
-                add_normal_block(&mut a1, &mut b1, &jac[f], w[f], &x, &mut runs);
-            }
+            let (a1, b1) = block_sums(&jac, &w, &xd);
             let (mut a2, mut b2) = ([[0.0f32; NV]; NV], [0.0f32; NV]);
             for f in 0..NFEAT {
                 for r in 0..3 {
