@@ -6,9 +6,15 @@
 use core::fmt::Debug;
 use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
-/// A real number type: `f32` or `f64`.
+/// A real number type: `f32` or `f64`. The nalgebra and num-traits bounds (which both types
+/// meet) let the QP run its matrix-vector products through nalgebra's `gemv`.
 pub trait Real:
     'static
+    + nalgebra::Scalar
+    + num_traits::Zero
+    + num_traits::One
+    + nalgebra::ClosedAddAssign
+    + nalgebra::ClosedMulAssign
     + Copy
     + Debug
     + Default

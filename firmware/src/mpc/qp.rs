@@ -424,16 +424,20 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
     }
 
     /// z ← J₂d₂ (primal direction); returns zᵀn = ‖d₂‖².
+    ///
+    /// The product is nalgebra's `gemv` on views of the column arrays (J₂: the columns q.. of
+    /// J). It adds the columns in order, as the loop it replaced did (the results are the same to
+    /// the bit), and the audit measured it cheaper on both cores: the worst cold solve 60 560 →
+    /// 57 640 instructions on the M7 and 69 760 → 65 680 on the M4F (README, "nalgebra in the
+    /// firmware"). ‖d₂‖² stays a sum in index order (nalgebra's `norm_squared` adds in a
+    /// different order).
     fn primal_direction(&mut self) -> T {
-        self.z = [T::ZERO; N];
-        let mut znp = T::ZERO;
-        for (col, dk) in self.jt.iter().zip(self.d.iter()).skip(self.q) {
-            znp += *dk * *dk;
-            for (zi, c) in self.z.iter_mut().zip(col.iter()) {
-                *zi += *dk * *c;
-            }
-        }
-        znp
+        let q = self.q.min(N);
+        let jt = nalgebra::SMatrixView::<T, N, N>::from_slice(self.jt.as_flattened());
+        let d = nalgebra::SVectorView::<T, N>::from_slice(&self.d);
+        let mut z = nalgebra::SVectorViewMut::<T, N>::from_slice(&mut self.z);
+        z.gemv(T::ONE, &jt.columns_range(q..), &d.rows_range(q..), T::ZERO);
+        self.d.iter().skip(q).fold(T::ZERO, |acc, v| acc + *v * *v)
     }
 
     /// r ← R⁻¹d₁ (dual direction) by back substitution over the first q entries.
@@ -520,11 +524,12 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
             Some(w) if 2 * q < N => {
                 p.rows.normal_in_basis(row, &self.jt[..q], &mut self.d[..q]);
                 p.rows.minus_inv_times(row, w, &mut self.z);
-                for (col, dk) in self.jt.iter().zip(self.d.iter()).take(q) {
-                    for (zi, c) in self.z.iter_mut().zip(col.iter()) {
-                        *zi -= *dk * *c;
-                    }
-                }
+                // z ← z − J₁d₁ (nalgebra's `gemv`, the columns in order as in
+                // `primal_direction`).
+                let jt = nalgebra::SMatrixView::<T, N, N>::from_slice(self.jt.as_flattened());
+                let d = nalgebra::SVectorView::<T, N>::from_slice(&self.d);
+                let mut z = nalgebra::SVectorViewMut::<T, N>::from_slice(&mut self.z);
+                z.gemv(-T::ONE, &jt.columns_range(..q), &d.rows_range(..q), T::ONE);
                 let znp = -p.rows.row_dot(row, &self.z);
                 let d1: T = self.d.iter().take(q).fold(T::ZERO, |acc, v| acc + *v * *v);
                 (znp, d1 + znp)
