@@ -472,15 +472,16 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
             for (wi, jq) in w.iter_mut().zip(self.jt[q].iter()) {
                 *wi -= alpha * *jq;
             }
-            for (k, (col, dk)) in self.jt.iter_mut().zip(self.d.iter()).enumerate().skip(q) {
-                let vk = if k == q { dq - alpha } else { *dk };
-                let g = beta * vk;
-                if g != T::ZERO {
-                    for (c, wi) in col.iter_mut().zip(w.iter()) {
-                        *c -= g * *wi;
-                    }
-                }
-            }
+            // J₂ ← J₂ − β w vᵀ: nalgebra's rank-one `ger` over the columns q.. (each column gets
+            // c − (β v_k) w, as the loop it replaced; measured cheaper, see `primal_direction`).
+            let mut v = self.d;
+            v[q] = dq - alpha;
+            let v = nalgebra::SVectorView::<T, N>::from_slice(&v);
+            let w = nalgebra::SVectorView::<T, N>::from_slice(&w);
+            let mut jt =
+                nalgebra::SMatrixViewMut::<T, N, N>::from_slice(self.jt.as_flattened_mut());
+            jt.columns_range_mut(q..)
+                .ger(-beta, &w, &v.rows_range(q..), T::ONE);
         }
         let col = &mut self.rc[q];
         for (i, v) in col.iter_mut().enumerate() {
