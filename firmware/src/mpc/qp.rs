@@ -320,31 +320,6 @@ fn rotate<T: Real, const N: usize>(x: &mut [T; N], y: &mut [T; N], c: T, s: T) {
     }
 }
 
-/// z ← α Σ_{k ∈ cols} d_k J_k + β z, for J by columns (`jt[k]` is column k): nalgebra's `gemv`
-/// on views of the arrays. It adds the columns in order, as the loops it replaced did (the
-/// results are the same to the bit), and the audit measured it cheaper on both cores: the worst
-/// cold solve 60 560 → 57 640 instructions on the M7 and 69 760 → 65 680 on the M4F, and
-/// 56 360 / 62 320 with `reflect`'s `ger` too (README, "nalgebra in the firmware").
-#[inline]
-fn gemv_columns<T: Real, const N: usize>(
-    z: &mut [T; N],
-    alpha: T,
-    jt: &[[T; N]; N],
-    d: &[T; N],
-    cols: core::ops::Range<usize>,
-    beta: T,
-) {
-    let jt = nalgebra::SMatrixView::<T, N, N>::from_slice(jt.as_flattened());
-    let d = nalgebra::SVectorView::<T, N>::from_slice(d);
-    let mut z = nalgebra::SVectorViewMut::<T, N>::from_slice(z);
-    z.gemv(
-        alpha,
-        &jt.columns_range(cols.clone()),
-        &d.rows_range(cols),
-        beta,
-    );
-}
-
 /// Two distinct rows of a square array, mutably (`i < j`).
 #[inline]
 fn two_rows<T, const N: usize>(
@@ -450,11 +425,18 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
 
     /// z ← J₂d₂ (primal direction); returns zᵀn = ‖d₂‖².
     ///
-    /// The product is [`gemv_columns`] (J₂: the columns q.. of J). ‖d₂‖² stays a sum in index
-    /// order (nalgebra's `norm_squared` adds in a different order).
+    /// The product is nalgebra's `gemv` on views of the column arrays (J₂: the columns q.. of
+    /// J). It adds the columns in order, as the loop it replaced did (the results are the same to
+    /// the bit), and the audit measured it cheaper on both cores: the worst cold solve 60 560 →
+    /// 57 640 instructions on the M7 and 69 760 → 65 680 on the M4F, and 56 360 / 62 320 with
+    /// `reflect`'s `ger` too (README, "nalgebra in the firmware"). ‖d₂‖² stays a sum in index order (nalgebra's `norm_squared` adds in a
+    /// different order).
     fn primal_direction(&mut self) -> T {
         let q = self.q.min(N);
-        gemv_columns(&mut self.z, T::ONE, &self.jt, &self.d, q..N, T::ZERO);
+        let jt = nalgebra::SMatrixView::<T, N, N>::from_slice(self.jt.as_flattened());
+        let d = nalgebra::SVectorView::<T, N>::from_slice(&self.d);
+        let mut z = nalgebra::SVectorViewMut::<T, N>::from_slice(&mut self.z);
+        z.gemv(T::ONE, &jt.columns_range(q..), &d.rows_range(q..), T::ZERO);
         self.d.iter().skip(q).fold(T::ZERO, |acc, v| acc + *v * *v)
     }
 
@@ -491,7 +473,7 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
                 *wi -= alpha * *jq;
             }
             // J₂ ← J₂ − β w vᵀ: nalgebra's rank-one `ger` over the columns q.. (each column gets
-            // c − (β v_k) w, as the loop it replaced; measured cheaper, see `gemv_columns`).
+            // c − (β v_k) w, as the loop it replaced; measured cheaper, see `primal_direction`).
             let mut v = self.d;
             v[q] = dq - alpha;
             let v = nalgebra::SVectorView::<T, N>::from_slice(&v);
@@ -543,8 +525,12 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
             Some(w) if 2 * q < N => {
                 p.rows.normal_in_basis(row, &self.jt[..q], &mut self.d[..q]);
                 p.rows.minus_inv_times(row, w, &mut self.z);
-                // z ← z − J₁d₁.
-                gemv_columns(&mut self.z, -T::ONE, &self.jt, &self.d, 0..q, T::ONE);
+                // z ← z − J₁d₁ (nalgebra's `gemv`, the columns in order as in
+                // `primal_direction`).
+                let jt = nalgebra::SMatrixView::<T, N, N>::from_slice(self.jt.as_flattened());
+                let d = nalgebra::SVectorView::<T, N>::from_slice(&self.d);
+                let mut z = nalgebra::SVectorViewMut::<T, N>::from_slice(&mut self.z);
+                z.gemv(-T::ONE, &jt.columns_range(..q), &d.rows_range(..q), T::ONE);
                 let znp = -p.rows.row_dot(row, &self.z);
                 let d1: T = self.d.iter().take(q).fold(T::ZERO, |acc, v| acc + *v * *v);
                 (znp, d1 + znp)
