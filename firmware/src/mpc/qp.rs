@@ -429,8 +429,8 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
     /// J). It adds the columns in order, as the loop it replaced did (the results are the same to
     /// the bit), and the audit measured it cheaper on both cores: the worst cold solve 60 560 →
     /// 57 640 instructions on the M7 and 69 760 → 65 680 on the M4F, and 56 360 / 62 320 with
-    /// `reflect`'s `ger` too (README, "nalgebra in the firmware"). ‖d₂‖² stays a sum in index order (nalgebra's `norm_squared` adds in a
-    /// different order).
+    /// `reflect`'s `ger` too (README, "nalgebra in the firmware"). ‖d₂‖² stays a sum in index
+    /// order (nalgebra's `norm_squared` adds in a different order).
     fn primal_direction(&mut self) -> T {
         let q = self.q.min(N);
         let jt = nalgebra::SMatrixView::<T, N, N>::from_slice(self.jt.as_flattened());
