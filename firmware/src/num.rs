@@ -52,40 +52,6 @@ pub trait Real:
     fn min(self, o: Self) -> Self;
     /// `sqrt(a² + b²)` without undue overflow.
     fn hypot(self, o: Self) -> Self;
-    /// Restores R (columns) to triangular form after a drop at l, rotating J's columns.
-    fn retriangularise<const N: usize>(
-        rc: &mut [[Self; N]; N],
-        jt: &mut [[Self; N]; N],
-        l: usize,
-        qn: usize,
-    );
-}
-
-macro_rules! solve_upper_impl {
-    ($t:ty) => {
-        fn retriangularise<const N: usize>(
-            rc: &mut [[$t; N]; N],
-            jt: &mut [[$t; N]; N],
-            l: usize,
-            qn: usize,
-        ) {
-            use nalgebra::{Const, Dyn, SMatrixViewMut, Vector2, linalg::givens::GivensRotation};
-            let qn = qn.min(N);
-            let mut r = SMatrixViewMut::<$t, N, N>::from_slice(rc.as_flattened_mut());
-            let mut j = SMatrixViewMut::<$t, N, N>::from_slice(jt.as_flattened_mut());
-            for k in l..qn.min(N.saturating_sub(1)) {
-                let (Some(a), Some(b)) = (r.get((k, k)), r.get((k + 1, k))) else {
-                    continue;
-                };
-                let Some((rot, _)) = GivensRotation::cancel_y(&Vector2::new(*a, *b)) else {
-                    continue;
-                };
-                rot.rotate(&mut r.generic_view_mut((k, k), (Const::<2>, Dyn(qn - k))));
-                rot.inverse()
-                    .rotate_rows(&mut j.generic_view_mut((0, k), (Const::<N>, Const::<2>)));
-            }
-        }
-    };
 }
 
 impl Real for f64 {
@@ -117,7 +83,6 @@ impl Real for f64 {
     fn hypot(self, o: Self) -> Self {
         libm::hypot(self, o)
     }
-    solve_upper_impl!(f64);
 }
 
 impl Real for f32 {
@@ -149,7 +114,6 @@ impl Real for f32 {
     fn hypot(self, o: Self) -> Self {
         libm::hypotf(self, o)
     }
-    solve_upper_impl!(f32);
 }
 
 /// Dot product of two equal-length arrays.

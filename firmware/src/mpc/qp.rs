@@ -299,6 +299,44 @@ impl<T: Real, const N: usize, const M: usize> Default for DualActiveSet<T, N, M>
     }
 }
 
+/// Givens rotation (c, s) with c·a + s·b = h ≥ 0 and −s·a + c·b = 0.
+#[inline]
+fn givens<T: Real>(a: T, b: T) -> (T, T) {
+    let h = (a * a + b * b).sqrt();
+    if h == T::ZERO {
+        (T::ONE, T::ZERO)
+    } else {
+        (a / h, b / h)
+    }
+}
+
+/// Rotates the pair (x, y) ← (c x + s y, −s x + c y) elementwise.
+#[inline]
+fn rotate<T: Real, const N: usize>(x: &mut [T; N], y: &mut [T; N], c: T, s: T) {
+    for (xi, yi) in x.iter_mut().zip(y.iter_mut()) {
+        let (a, b) = (*xi, *yi);
+        *xi = c * a + s * b;
+        *yi = c * b - s * a;
+    }
+}
+
+/// Two distinct rows of a square array, mutably (`i < j`).
+#[inline]
+fn two_rows<T, const N: usize>(
+    m: &mut [[T; N]; N],
+    i: usize,
+    j: usize,
+) -> Option<(&mut [T; N], &mut [T; N])> {
+    if i >= j || j >= N {
+        return None;
+    }
+    let (lo, hi) = m.split_at_mut(j);
+    match (lo.get_mut(i), hi.first_mut()) {
+        (Some(a), Some(b)) => Some((a, b)),
+        _ => None,
+    }
+}
+
 impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
     /// A fresh workspace.
     pub const fn new() -> Self {
@@ -522,7 +560,20 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
         }
         let qn = q - 1;
         self.rc[qn] = [T::ZERO; N];
-        T::retriangularise(&mut self.rc, &mut self.jt, l, qn);
+        for k in l..qn {
+            let (c, sn) = givens(self.rc[k][k], self.rc[k][k + 1]);
+            if sn == T::ZERO {
+                continue;
+            }
+            for col in self.rc.iter_mut().take(qn).skip(k) {
+                let (a, b) = (col[k], col[k + 1]);
+                col[k] = c * a + sn * b;
+                col[k + 1] = c * b - sn * a;
+            }
+            if let Some((a, b)) = two_rows(&mut self.jt, k, k + 1) {
+                rotate(a, b, c, sn);
+            }
+        }
         self.q = qn;
     }
 
