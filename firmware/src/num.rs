@@ -52,20 +52,6 @@ pub trait Real:
     fn min(self, o: Self) -> Self;
     /// `sqrt(a² + b²)` without undue overflow.
     fn hypot(self, o: Self) -> Self;
-    /// x₀..q ← R⁻¹x₀..q for the leading q×q upper triangle of R, stored as columns.
-    fn solve_upper<const N: usize>(cols: &[[Self; N]; N], x: &mut [Self; N], q: usize) -> bool;
-}
-
-macro_rules! solve_upper_impl {
-    ($t:ty) => {
-        fn solve_upper<const N: usize>(cols: &[[$t; N]; N], x: &mut [$t; N], q: usize) -> bool {
-            let q = q.min(N);
-            let r = nalgebra::SMatrixView::<$t, N, N>::from_slice(cols.as_flattened());
-            let mut x = nalgebra::SVectorViewMut::<$t, N>::from_slice(x);
-            r.view_range(..q, ..q)
-                .solve_upper_triangular_mut(&mut x.rows_range_mut(..q))
-        }
-    };
 }
 
 impl Real for f64 {
@@ -97,7 +83,6 @@ impl Real for f64 {
     fn hypot(self, o: Self) -> Self {
         libm::hypot(self, o)
     }
-    solve_upper_impl!(f64);
 }
 
 impl Real for f32 {
@@ -129,7 +114,6 @@ impl Real for f32 {
     fn hypot(self, o: Self) -> Self {
         libm::hypotf(self, o)
     }
-    solve_upper_impl!(f32);
 }
 
 /// Dot product of two equal-length arrays.

@@ -443,10 +443,6 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
     /// r ← R⁻¹d₁ (dual direction) by back substitution over the first q entries.
     fn dual_direction(&mut self) {
         let q = self.q.min(N);
-        self.r = self.d;
-        if T::solve_upper(&self.rc, &mut self.r, q) {
-            return;
-        }
         for i in (0..q).rev() {
             let mut acc = self.d[i];
             for j in i + 1..q {
