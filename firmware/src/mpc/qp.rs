@@ -300,6 +300,9 @@ impl<T: Real, const N: usize, const M: usize> Default for DualActiveSet<T, N, M>
 }
 
 /// Givens rotation (c, s) with c·a + s·b = h ≥ 0 and −s·a + c·b = 0.
+///
+/// nalgebra's `GivensRotation` in its place measured level in the audit's ticks and 1.5 KB more
+/// flash (commit `2e2d8bd`), so the drop keeps this generic form.
 #[inline]
 fn givens<T: Real>(a: T, b: T) -> (T, T) {
     let h = (a * a + b * b).sqrt();
@@ -441,6 +444,10 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
     }
 
     /// r ← R⁻¹d₁ (dual direction) by back substitution over the first q entries.
+    ///
+    /// Row-oriented on the arrays: nalgebra's `solve_upper_triangular_mut` (column-oriented) was
+    /// measured dearer on both MCUs, the worst cold solve 56 360 → 63 240 instructions on the M7
+    /// (commit `ec26c56`; README, "nalgebra in the firmware").
     fn dual_direction(&mut self) {
         let q = self.q.min(N);
         for i in (0..q).rev() {
