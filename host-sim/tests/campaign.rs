@@ -238,7 +238,7 @@ fn the_ci_campaign_recovers_95_percent_without_a_bad_command_or_a_panic() {
     assert_eq!(sum.errors, 0);
 }
 
-/// A torso push that unloads a standing foot and slides it (run 308 of `torso_limit.toml`:
+/// A torso push that unloads a standing foot and slides it (run 308 of `torso_limit_replan.toml`:
 /// 20.5 N·s toward the back right, heading -131°; the floor under the left foot 1.4 cm lower once
 /// it lifts): the controller must not trust that foot where it was recorded when it carries load
 /// again. Before the slide was watched for, the foot came down 6.6 cm from its record, the
@@ -247,7 +247,7 @@ fn the_ci_campaign_recovers_95_percent_without_a_bad_command_or_a_panic() {
 /// (6.7 mm: the links' masses and COMs are off) and the push is recovered.
 #[test]
 fn a_standing_foot_that_slid_unloaded_is_recorded_again_before_the_estimate_uses_it() {
-    let s = spec("torso_limit.toml");
+    let s = spec("torso_limit_replan.toml");
     let base = Base::load(&PlantFiles::default()).expect("checked-in plant");
     let (cl, record) = campaign::rerun(&s, &base, 308).expect("run 308");
     let log = cl.to_log();
