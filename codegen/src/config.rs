@@ -184,6 +184,9 @@ pub struct Balance {
     pub servo_hold_s: f64,
     pub velocity_cutoff_hz: f64,
     pub stuck_joint_bandwidth_rps: f64,
+    pub stuck_valve_filter_s: f64,
+    pub stuck_valve_mismatch: f64,
+    pub stuck_valve_s: f64,
     pub com_gains: [f64; 2],
     pub capture_gain: f64,
     pub height_gains: [f64; 2],
@@ -547,6 +550,26 @@ impl Config {
             0.0,
             200.0,
         )?;
+        // The stuck-valve watch: a filter of one balance tick to a second, a mismatch of a
+        // fraction of full opening above nothing and at most full scale, and at least one tick.
+        within(
+            "balance.stuck_valve_filter_s",
+            self.balance.stuck_valve_filter_s,
+            0.0025,
+            1.0,
+        )?;
+        within(
+            "balance.stuck_valve_mismatch",
+            self.balance.stuck_valve_mismatch,
+            1e-3,
+            1.0,
+        )?;
+        within(
+            "balance.stuck_valve_s",
+            self.balance.stuck_valve_s,
+            0.0025,
+            10.0,
+        )?;
         // Gains: non-negative and below what a 400 Hz loop could use (a tenth of the tick rate
         // squared for a stiffness per unit mass, 10 kN·m/rad for a joint).
         let b = &self.balance;
@@ -733,6 +756,16 @@ mod tests {
                 "balance.contact.cop_margin_width_m",
             ),
             ("passes = 2", "passes = 5", "balance.ik.passes"),
+            (
+                "stuck_valve_mismatch = 0.25",
+                "stuck_valve_mismatch = 0.0",
+                "balance.stuck_valve_mismatch",
+            ),
+            (
+                "stuck_valve_s = 0.1",
+                "stuck_valve_s = 0.001",
+                "balance.stuck_valve_s",
+            ),
             (
                 "weights = [10.0, 1.0, 10.0, 1.0]",
                 "weights = [10.0, 1.0, 0.0, 1.0]",

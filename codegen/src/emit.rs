@@ -287,6 +287,21 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
             "STUCK_JOINT_BANDWIDTH_RPS",
             cfg.balance.stuck_joint_bandwidth_rps,
         ),
+        (
+            "Time constant of the stuck-valve watch's filter on the flow mismatch (s).",
+            "STUCK_VALVE_FILTER_S",
+            cfg.balance.stuck_valve_filter_s,
+        ),
+        (
+            "Filtered flow mismatch (fraction of full opening) beyond which a valve is suspect.",
+            "STUCK_VALVE_MISMATCH",
+            cfg.balance.stuck_valve_mismatch,
+        ),
+        (
+            "A valve suspect this long is stuck: isolated, its joint held (s).",
+            "STUCK_VALVE_S",
+            cfg.balance.stuck_valve_s,
+        ),
     ] {
         scalar(&mut o, doc, name, v);
     }

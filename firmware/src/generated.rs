@@ -82,6 +82,12 @@ pub const VELOCITY_CUTOFF_HZ: f64 = 30.0;
 pub const STUCK_LOAD_S: f64 = 0.01;
 /// Position-servo bandwidth of a joint whose load cell is stuck (rad/s).
 pub const STUCK_JOINT_BANDWIDTH_RPS: f64 = 20.0;
+/// Time constant of the stuck-valve watch's filter on the flow mismatch (s).
+pub const STUCK_VALVE_FILTER_S: f64 = 0.05;
+/// Filtered flow mismatch (fraction of full opening) beyond which a valve is suspect.
+pub const STUCK_VALVE_MISMATCH: f64 = 0.25;
+/// A valve suspect this long is stuck: isolated, its joint held (s).
+pub const STUCK_VALVE_S: f64 = 0.1;
 /// COM tracking gains of eq. 32 while stepping: K_p (1/s²), K_d (1/s).
 pub const COM_GAINS: [f64; 2] = [30.0, 10.0];
 /// Vertical COM gains: K_p (1/s²), K_d (1/s).

@@ -561,7 +561,11 @@ wire_struct!(SensorFrame {
 });
 wire_struct!(LoadFrame { seq, load_counts });
 // The command's sequence number is the writer's own counter on each side, not sent.
-wire_struct!(ValveCommand { valve_counts, .. });
+wire_struct!(ValveCommand {
+    valve_counts,
+    isolate,
+    ..
+});
 
 /// Encoded size of a [`SensorFrame`].
 pub const SENSOR_FRAME_LEN: usize = 4 + 8 + 4 * (2 * N_JOINTS + 10 + 6 * N_FEET);
@@ -746,6 +750,7 @@ mod tests {
         let mut c = ValveCommand::default();
         c.valve_counts[0] = -32000;
         c.valve_counts[14] = 32000;
+        c.isolate = 1 << 14;
         let mut w = Writer::new(&mut buf);
         c.put(&mut w);
         let n = w.finish().unwrap();

@@ -177,7 +177,8 @@ wire_struct!(Telemetry {
     bad_ticks,
     safe,
     contact_ok,
-    ik_ok
+    ik_ok,
+    isolated
 });
 wire_struct!(TickReport {
     instructions,
@@ -744,6 +745,7 @@ mod tests {
                 safe: k == 1,
                 contact_ok: k == 2,
                 ik_ok: k == 3,
+                isolated: 1 << 9,
             };
             let t = TickReport {
                 instructions: 216_880,
@@ -763,9 +765,11 @@ mod tests {
                 [o.plan_optimal, o.safe, o.contact_ok, o.ik_ok]
             );
             assert_eq!((b.plans, b.steps, b.bad_ticks), (17, 2, 40_000));
+            assert_eq!(b.isolated, 1 << 9);
         }
         let mut cmd = ValveCommand::default();
         cmd.valve_counts[3] = -7;
+        cmd.isolate = 1 << 3;
         cmd.seq = 99;
         let (i, c) = round_trip(&(1234u32, Some(cmd)));
         assert_eq!(i, 1234);

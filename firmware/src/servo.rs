@@ -18,6 +18,9 @@ use crate::settings::{InvalidSetting, non_negative, positive};
 use crate::wbc::model::N_JOINTS;
 use hal::valves::VALVE_FULL_SCALE;
 
+/// The servo's rate (Hz).
+pub const SERVO_HZ: u32 = 5_000;
+
 /// Q16.16 one.
 pub const Q16: i32 = 1 << 16;
 
@@ -184,6 +187,127 @@ impl TorqueLoop {
     }
 }
 
+/// Settings of [`ValveWatch`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ValveWatchSettings {
+    /// Time constant of the filter on the flow mismatch (s).
+    pub filter_s: f32,
+    /// Filtered mismatch, as a fraction of full opening, beyond which a valve is suspect.
+    pub threshold: f32,
+    /// Balance ticks in a row a valve must stay suspect to be found stuck.
+    pub ticks: u16,
+}
+
+/// Watches each joint's servo valve against its joint's motion: the flow the valve should pass
+/// for the opening the servo commanded, against the flow the piston took, r(q)·Δq. A spool that
+/// follows its commands keeps the two together (the oil's compression, leakage, a spool lag and
+/// a null bias account for a few per cent of full opening); a spool stuck at an offset does
+/// not, once the controller commands anything else. Runs at the balance rate on the servo's
+/// summed commands; no state but one filter per joint.
+///
+/// The valve's flow for a normalised opening c under the actuator's load F is taken as the
+/// nominal flow at half the supply-to-return drop (the velocity compensation's
+/// K_v, [`TorqueSettings::nominal_kv`]) scaled by √(1 − sign(c)·F/F_s), F_s = (p_s − p_r)·A_cap:
+/// the drop across the metering lands shrinks as the load opposes the motion.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ValveWatch {
+    /// Settings.
+    pub settings: ValveWatchSettings,
+    /// Filtered mismatch per joint (fraction of full opening; positive: the piston moved more
+    /// toward extension than commanded).
+    pub mismatch: [f32; N_JOINTS],
+    /// Balance ticks in a row each joint has been suspect.
+    suspect: [u16; N_JOINTS],
+    /// The joint angles of the last update (`None` before the first).
+    q_prev: Option<[f32; N_JOINTS]>,
+    /// Piston travel the commands summed for the previous update asked for (m; `None` if that
+    /// window is not to be compared).
+    asked_prev: Option<[f32; N_JOINTS]>,
+}
+
+impl ValveWatch {
+    /// A watch that has seen nothing yet.
+    pub const fn new(settings: ValveWatchSettings) -> Self {
+        ValveWatch {
+            settings,
+            mismatch: [0.0; N_JOINTS],
+            suspect: [0; N_JOINTS],
+            q_prev: None,
+            asked_prev: None,
+        }
+    }
+
+    /// One balance tick: `counts_sum` the servo's valve counts summed over the `servo_ticks` 5 kHz
+    /// ticks since the last update, `q` the frame's joint angles and `load_n` its loads, `dt` the
+    /// balance period. The commands summed for the update before are compared with the motion
+    /// from that update's frame to this one's (a frame is a balance tick old when it arrives).
+    /// A window of no servo tick or of more than two balance periods' (balance ticks missed)
+    /// is not compared, nor the one after it. Returns the first joint that has been suspect for
+    /// [`ValveWatchSettings::ticks`] ticks in a row. A non-finite input resets its joint's filter.
+    /// `unknown_load`: a joint whose load reading is not to be trusted (a stuck load cell), so
+    /// its valve's flow cannot be predicted: not watched.
+    pub fn update(
+        &mut self,
+        counts_sum: &[i32; N_JOINTS],
+        servo_ticks: u32,
+        q: &[f32; N_JOINTS],
+        load_n: &[f32; N_JOINTS],
+        unknown_load: Option<usize>,
+        dt: f32,
+    ) -> Option<usize> {
+        let st = self.settings;
+        let kv = TorqueSettings::nominal_kv();
+        let stall = ((gr::ACT_SUPPLY_PA - gr::ACT_RETURN_PA) * gr::ACT_AREA_CAP_M2) as f32;
+        let servo_dt = 1.0 / SERVO_HZ as f32;
+        let window = (1..=2 * balance_servo_ticks(dt)).contains(&servo_ticks);
+        let alpha = dt / (st.filter_s.max(dt) + dt);
+        let mut asked = [0.0f32; N_JOINTS];
+        let mut found = None;
+        for j in 0..N_JOINTS {
+            // Mean opening over the window, and the piston travel it asks for under this load.
+            let c = counts_sum[j] as f32 / (VALVE_FULL_SCALE as f32 * servo_ticks.max(1) as f32);
+            let drop = (1.0 - c.signum() * load_n[j] / stall).max(0.0);
+            asked[j] = c / kv * libm::sqrtf(drop) * servo_dt * servo_ticks as f32;
+            let (Some(p), Some(a), true) = (self.q_prev, self.asked_prev, window) else {
+                continue;
+            };
+            if unknown_load == Some(j) {
+                self.mismatch[j] = 0.0;
+                self.suspect[j] = 0;
+                continue;
+            }
+            let moved = moment_arm(j, q[j]) * (q[j] - p[j]);
+            let m = kv * (moved - a[j]) / dt;
+            if m.is_finite() {
+                self.mismatch[j] += alpha * (m - self.mismatch[j]);
+            } else {
+                self.mismatch[j] = 0.0;
+            }
+            self.suspect[j] = if self.mismatch[j].abs() > st.threshold {
+                self.suspect[j].saturating_add(1)
+            } else {
+                0
+            };
+            if self.suspect[j] >= st.ticks && found.is_none() {
+                found = Some(j);
+            }
+        }
+        self.q_prev = Some(*q);
+        self.asked_prev = window.then_some(asked);
+        found
+    }
+}
+
+/// Servo ticks in a balance period of `dt` seconds, rounded up.
+fn balance_servo_ticks(dt: f32) -> u32 {
+    let n = libm::ceilf(dt * SERVO_HZ as f32);
+    if n.is_finite() && n >= 1.0 {
+        (n as u32).min(1 << 16)
+    } else {
+        1
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -223,6 +347,103 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// A balance tick of 12 servo ticks (2.4 ms), so the test's windows are whole.
+    const TICK: u32 = 12;
+    const DT: f32 = TICK as f32 / SERVO_HZ as f32;
+
+    /// `n` balance ticks in which the servo commands `c` to every joint (no load) and joint 0's
+    /// piston takes the flow of the opening `spool(c)`, the others' that of `c`: the tick the
+    /// watch first reports a joint, and joint 0's final filtered mismatch.
+    fn watch(n: usize, c: f32, spool: impl Fn(f32) -> f32) -> (Option<usize>, f32) {
+        let mut w = ValveWatch::new(ValveWatchSettings {
+            filter_s: 0.05,
+            threshold: 0.25,
+            ticks: 40,
+        });
+        let kv = TorqueSettings::nominal_kv();
+        let mut q = [0.2f32; N_JOINTS];
+        let counts = [(c * VALVE_FULL_SCALE as f32) as i32 * TICK as i32; N_JOINTS];
+        let mut first = None;
+        for k in 0..n {
+            if let (Some(j), None) = (
+                w.update(&counts, TICK, &q, &[0.0; N_JOINTS], None, DT),
+                first,
+            ) {
+                assert_eq!(j, 0, "only joint 0's valve is off");
+                first = Some(k);
+            }
+            for (j, qj) in q.iter_mut().enumerate() {
+                // The travel of this window, at the arm of the angle the watch will see:
+                // r(q′)·(q′ − q) = travel, by fixed-point iteration.
+                let travel = if j == 0 { spool(c) } else { c } / kv * DT;
+                let mut next = *qj;
+                for _ in 0..6 {
+                    next = *qj + travel / moment_arm(j, next);
+                }
+                *qj = next;
+            }
+        }
+        (first, w.mismatch[0])
+    }
+
+    #[test]
+    fn a_valve_that_follows_is_never_suspect_and_one_stuck_is_found_when_the_closed_form_says() {
+        // Following its command, or with a 2 % null bias, the valve's travel is what the watch
+        // expects (to the bias): not found in a second (0.03 m of travel).
+        let (found, m) = watch(400, 0.1, |c| c);
+        assert_eq!(found, None);
+        assert!(m.abs() < 1e-3, "{m}");
+        let (found, m) = watch(400, -0.1, |c| c + 0.02);
+        assert_eq!(found, None);
+        assert!((m - 0.02).abs() < 2e-3, "{m}");
+        // Stuck at +2 % while the servo asks for −30 %: a mismatch step of 0.32, filtered with
+        // α = dt/(τ + dt) from the second tick on (the first has nothing to compare), crosses
+        // 0.25 at k* = ⌈ln(1 − 0.25/0.32)/ln(1 − α)⌉ and is reported 40 ticks after that.
+        let (found, m) = watch(200, -0.3, |_| 0.02);
+        let alpha = DT / (0.05 + DT);
+        let cross = (libm::logf(1.0 - 0.25 / 0.32) / libm::logf(1.0 - alpha)).ceil() as usize;
+        let expect = 1 + (cross - 1) + 39;
+        let k = found.expect("found");
+        assert!(
+            k.abs_diff(expect) <= 1,
+            "found at tick {k}, closed form {expect}"
+        );
+        assert!((m - 0.32).abs() < 5e-3, "{m}");
+    }
+
+    #[test]
+    fn a_gap_in_the_ticks_a_non_finite_angle_or_an_unknown_load_is_not_compared() {
+        let mut w = ValveWatch::new(ValveWatchSettings {
+            filter_s: 0.05,
+            threshold: 0.25,
+            ticks: 1,
+        });
+        let still = [0.1f32; N_JOINTS];
+        let counts = [0i32; N_JOINTS];
+        let load = [0.0f32; N_JOINTS];
+        assert_eq!(w.update(&counts, TICK, &still, &load, None, DT), None);
+        // Ten missed balance ticks (the servo ran on): the joints moved 0.3 rad meanwhile.
+        let moved = [0.4f32; N_JOINTS];
+        assert_eq!(w.update(&counts, 10 * TICK, &moved, &load, None, DT), None);
+        assert_eq!(w.mismatch, [0.0; N_JOINTS]);
+        // The window after the gap is not compared either; the one after that is.
+        assert_eq!(w.update(&counts, TICK, &moved, &load, None, DT), None);
+        assert_eq!(w.mismatch, [0.0; N_JOINTS]);
+        let mut q = moved;
+        q[5] = f32::NAN;
+        assert_eq!(w.update(&counts, TICK, &q, &load, None, DT), None);
+        assert_eq!(w.mismatch[5], 0.0, "reset, not NaN");
+        // A real jump now is found (threshold 0.25, one tick), except on a joint whose load is
+        // not known.
+        let jumped = [0.6f32; N_JOINTS];
+        assert_eq!(
+            w.update(&counts, TICK, &jumped, &load, Some(0), DT),
+            Some(1)
+        );
+        assert_eq!(w.mismatch[0], 0.0);
+        assert!(w.mismatch.iter().all(|m| m.is_finite()));
     }
 
     #[test]

@@ -359,6 +359,10 @@ pub struct RunOutcome {
     /// (`Telemetry::ik_ok` false: the IK kept its last configuration).
     #[serde(default)]
     pub ik_failures: u32,
+    /// Joints whose valve the controller found stuck and isolated (`Telemetry::isolated` at the
+    /// end of the run).
+    #[serde(default)]
+    pub valve_isolations: u32,
     /// Valve commands the plant rejected as out of range.
     pub out_of_range_commands: u64,
     /// Logged samples with a non-finite valve opening (the state the commands drive; the HAL's
@@ -634,6 +638,7 @@ fn measure(cl: &ClosedLoop, o: &Outcome) -> RunOutcome {
             .count() as u32,
         contact_failures: control_ticks(log).filter(|t| !t.contact_ok).count() as u32,
         ik_failures: control_ticks(log).filter(|t| !t.ik_ok).count() as u32,
+        valve_isolations: log.last().map_or(0, |s| s.telemetry.isolated.count_ones()),
         out_of_range_commands: cl.hal.rejected_commands(),
         nan_commands: log
             .iter()
@@ -671,6 +676,7 @@ fn failed(panicked: bool, error: Option<String>) -> RunOutcome {
         non_optimal_plans: 0,
         contact_failures: 0,
         ik_failures: 0,
+        valve_isolations: 0,
         out_of_range_commands: 0,
         nan_commands: 0,
         panicked,
@@ -810,6 +816,9 @@ pub struct Summary {
     /// Balance ticks whose IK system could not be solved, over every run.
     #[serde(default)]
     pub ik_failures: u64,
+    /// Valves found stuck and isolated, over every run.
+    #[serde(default)]
+    pub valve_isolations: u64,
     /// Success by impulse, ten bins over the spec's range.
     pub by_impulse: Vec<Bin>,
     /// Parameters by how well they separate failures from recoveries (|AUC − 0.5| first).
@@ -824,7 +833,7 @@ impl Summary {
             "{} runs, {} recovered: success {:.1} % (Wilson 95 % interval {:.1}-{:.1} %); \
              {} non-finite valve openings, {} out-of-range valve commands, {} panics, {} errors, \
              {} safe-mode entries; {} plans used though not optimal, {} failed contact solves, \
-             {} failed IK solves",
+             {} failed IK solves, {} valves isolated",
             self.runs,
             self.recovered,
             100.0 * self.success_rate,
@@ -837,7 +846,8 @@ impl Summary {
             self.safe_mode_entries,
             self.non_optimal_plans,
             self.contact_failures,
-            self.ik_failures
+            self.ik_failures,
+            self.valve_isolations
         )
     }
 }
@@ -998,6 +1008,10 @@ pub fn summarise(spec: &Spec, records: &[Record]) -> Summary {
             .map(|r| u64::from(r.outcome.contact_failures))
             .sum(),
         ik_failures: rs.iter().map(|r| u64::from(r.outcome.ik_failures)).sum(),
+        valve_isolations: rs
+            .iter()
+            .map(|r| u64::from(r.outcome.valve_isolations))
+            .sum(),
         by_impulse,
         sensitivity,
     }
@@ -1197,7 +1211,7 @@ pub fn csv(records: &[Record]) -> String {
         scalars(&r.params).into_iter().map(|(n, _)| n).collect()
     });
     let mut out = format!(
-        "run,sensor_seed,{},recovered,steps,max_com_speed_mps,min_pelvis_height_m,max_pelvis_tilt_rad,max_foot_slip_m,safe_mode_entries,non_optimal_plans,contact_failures,ik_failures,out_of_range_commands,nan_commands,panicked,error\n",
+        "run,sensor_seed,{},recovered,steps,max_com_speed_mps,min_pelvis_height_m,max_pelvis_tilt_rad,max_foot_slip_m,safe_mode_entries,non_optimal_plans,contact_failures,ik_failures,valve_isolations,out_of_range_commands,nan_commands,panicked,error\n",
         names.join(",")
     );
     let opt = |v: Option<f64>| v.map_or(String::new(), |x| x.to_string());
@@ -1208,7 +1222,7 @@ pub fn csv(records: &[Record]) -> String {
             .map(|(_, v)| v.to_string())
             .collect();
         out.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             r.run,
             r.params.sensor_seed,
             vals.join(","),
@@ -1222,6 +1236,7 @@ pub fn csv(records: &[Record]) -> String {
             o.non_optimal_plans,
             o.contact_failures,
             o.ik_failures,
+            o.valve_isolations,
             o.out_of_range_commands,
             o.nan_commands,
             o.panicked,

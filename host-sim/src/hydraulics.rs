@@ -4,6 +4,9 @@
 //! * Servo valve spool, normalised x_v ∈ [−1, 1]: ẍ_v = ω_v²(u − x_v) − 2ζω_v ẋ_v.
 //! * Orifice flows, Q = K_v x_v √Δp (regularised near Δp = 0): x_v > 0 connects supply → A and
 //!   B → return, x_v < 0 the opposite.
+//! * Isolation (load-holding) valves between the servo valve and the cylinder: closed, both
+//!   orifice flows are zero, so the sealed chambers hold the piston (their oil's compliance and
+//!   the cross-piston leakage are what lets it move).
 //! * Chamber pressures: ṗ_A = β/V_A (Q_A − A_A ẋ − Q_leak), ṗ_B = β/V_B (Q_B + A_B ẋ + Q_leak),
 //!   clamped to [0, 1.2 p_supply] (cavitation and relief).
 //! * Piston force F = p_A A_A − p_B A_B − friction(ẋ); the load cell reads F.
@@ -127,6 +130,8 @@ pub struct Actuator {
     flow_gain: f64,
     /// (sin θ₀, cos θ₀) of the mounting angle (constant).
     mount_trig: (f64, f64),
+    /// Whether the isolation valves are closed (no flow through the servo valve).
+    pub isolated: bool,
 }
 
 impl Actuator {
@@ -144,6 +149,7 @@ impl Actuator {
             length0_m: p.length(0.0),
             flow_gain: p.flow_gain(),
             mount_trig: p.mount_angle_rad.sin_cos(),
+            isolated: false,
         }
     }
 
@@ -188,7 +194,9 @@ impl Actuator {
         let kv = self.flow_gain;
         let root = |dp: f64| dp / (dp.abs() + p.sqrt_regularisation_pa).sqrt();
         let xv = self.spool;
-        let (q_a, q_b) = if xv >= 0.0 {
+        let (q_a, q_b) = if self.isolated {
+            (0.0, 0.0)
+        } else if xv >= 0.0 {
             (
                 kv * xv * root(p.supply_pa - self.p_a),
                 -kv * xv * root(self.p_b - p.return_pa),

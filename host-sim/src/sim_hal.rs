@@ -69,8 +69,9 @@ pub struct SimHal {
     map: [usize; hal::N_JOINTS],
     /// Valve commands in force, model joint order, normalised.
     valve: Vec<f64>,
-    /// Commands written but not yet at the valves: (due time in µs, counts per HAL joint).
-    pending: std::collections::VecDeque<(u64, [i16; hal::N_JOINTS])>,
+    /// Commands written but not yet at the valves: (due time in µs, counts per HAL joint,
+    /// isolation bits).
+    pending: std::collections::VecDeque<(u64, [i16; hal::N_JOINTS], u16)>,
     /// Command transport delay (µs).
     command_delay_us: u64,
     latest: Option<SensorFrame>,
@@ -156,7 +157,7 @@ impl SimHal {
     pub fn physics_step(&mut self) -> Result<(), Error> {
         let dt = 1.0 / self.physics_hz as f64;
         let now = self.now_us();
-        while let Some(&(due, counts)) = self.pending.front() {
+        while let Some(&(due, counts, isolate)) = self.pending.front() {
             if due > now {
                 break;
             }
@@ -165,6 +166,7 @@ impl SimHal {
                 let u = *c as f64 / VALVE_FULL_SCALE as f64;
                 // Only a set bias is added (keeps a command's −0 a −0 without one).
                 self.valve[self.map[k]] = if b != 0.0 { u + b } else { u };
+                self.robot.actuators[self.map[k]].isolated = isolate >> k & 1 == 1;
             }
         }
         let t_now = self.robot.plant.time_s;
@@ -313,8 +315,8 @@ impl ValveSink for SimHal {
             self.rejected_commands += 1;
             return Err(SimError(ErrorKind::OutOfRange));
         }
-        self.pending
-            .push_back((self.now_us() + self.command_delay_us, cmd.valve_counts));
+        let due = self.now_us() + self.command_delay_us;
+        self.pending.push_back((due, cmd.valve_counts, cmd.isolate));
         Ok(())
     }
 }

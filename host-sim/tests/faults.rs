@@ -2,14 +2,14 @@
 //! simulated robot's HAL with one fault each, injected on the plant's side
 //! (`host_sim::faults`, `ClosedLoop::link`). Every outcome asserted is measured from the run: the
 //! push tests' "recovered" (pelvis above 80 % of its start height throughout, COM slower than
-//! 5 cm/s over the last 0.5 s, 5 s after the push), and what the controller reports. README,
-//! "Faults", documents each behaviour; a stuck valve is the one fault the controller cannot
-//! handle, and its test pins down where the robot still recovers and where it falls.
+//! 5 cm/s over the last 0.5 s, 5 s after the push), and what the controller reports (a fault
+//! found, a valve isolated). README, "Faults", documents each behaviour. Every test but the
+//! stuck valve's also asserts that no healthy valve was taken for stuck.
 
 use firmware::controller::Telemetry;
 use firmware::stepping::StepPhase;
 use hal::Side;
-use host_sim::closed_loop::{ClosedLoop, OffboardLink, Outcome};
+use host_sim::closed_loop::{ClosedLoop, OffboardLink};
 use host_sim::faults::{FloorStep, FtDropout, ImuFault, StuckLoadCell, StuckValve};
 use host_sim::push::{PushArgs, setup_push};
 
@@ -60,8 +60,28 @@ fn swing_side(cl: &ClosedLoop) -> Side {
     if z[0] > z[1] { Side::Left } else { Side::Right }
 }
 
-fn assert_recovered(what: &str, o: &Outcome) {
+/// The valve the controller isolated while the robot was up (pelvis above 80 % of its start
+/// height, as "recovered" counts it), and when: on a healthy robot a false alarm of the
+/// stuck-valve watch. (A robot on the floor moves in ways no valve commanded; what the watch
+/// does then changes nothing.)
+fn isolated_while_up(cl: &ClosedLoop) -> Option<(u16, f64)> {
+    let z0 = cl.log.first().map_or(0.0, |s| s.pelvis[2]);
+    cl.log
+        .iter()
+        .take_while(|s| s.pelvis[2] > 0.8 * z0)
+        .find(|s| s.telemetry.isolated != 0)
+        .map(|s| (s.telemetry.isolated, s.t))
+}
+
+/// Recovered, and no valve taken for stuck (a healthy valve isolated: a false alarm).
+fn assert_recovered(what: &str, cl: &ClosedLoop) {
+    let o = cl.outcome();
     assert!(o.recovered, "{what}: {o:?}");
+    assert_eq!(
+        cl.ctrl.stuck_valve(),
+        None,
+        "{what}: a healthy valve isolated"
+    );
 }
 
 #[test]
@@ -88,7 +108,7 @@ fn an_ft_dropout_through_the_touchdown_is_bridged_by_the_kinematics_and_recovers
     assert!(!cl.ctrl.ft_dropped()[side.index()], "the sensor came back");
     let o = cl.outcome();
     assert!(o.steps >= 1, "{o:?}");
-    assert_recovered("F/T dropout", &o);
+    assert_recovered("F/T dropout", &cl);
 }
 
 #[test]
@@ -103,7 +123,6 @@ fn a_touchdown_early_or_late_on_a_floor_two_cm_off_recovers() {
             from_s: a.start_s,
         });
         cl.run(seconds).unwrap();
-        let o = cl.outcome();
         let moved = cl.hal.fault_state.floor_moved;
         assert!(moved.iter().any(|m| *m), "{h}: no foot left the floor");
         // A foot over the moved floor stands on it at the end (its lowest corner within 5 mm).
@@ -117,7 +136,7 @@ fn a_touchdown_early_or_late_on_a_floor_two_cm_off_recovers() {
                 );
             }
         }
-        assert_recovered(&format!("floor {h:+} m"), &o);
+        assert_recovered(&format!("floor {h:+} m"), &cl);
     }
 }
 
@@ -143,7 +162,7 @@ fn an_imu_bias_step_and_a_slow_drift_are_ridden_out() {
         let (mut cl, seconds) = setup(&push(40.0));
         cl.hal.faults.imu = Some(f);
         cl.run(seconds).unwrap();
-        assert_recovered(&format!("{f:?}"), &cl.outcome());
+        assert_recovered(&format!("{f:?}"), &cl);
     }
 }
 
@@ -173,86 +192,138 @@ fn a_stuck_load_cell_is_found_within_its_window_and_its_joint_position_servoed()
         run_to(&mut cl, seconds);
         let o = cl.outcome();
         println!("stuck load cell {}: {o:?}", hal::JOINT_NAMES[j]);
+        assert_eq!(
+            isolated_while_up(&cl),
+            None,
+            "joint {j}: a healthy valve isolated"
+        );
         recovered.push(o.recovered);
     }
     let n = recovered.iter().filter(|r| **r).count();
     assert!(n >= 13, "{n} of 15 recovered");
 }
 
-/// Whether the robot recovers the 30 N·s push with HAL joint `joint`'s spool stuck at
-/// `opening` from 0.5 s.
-fn recovers_with_stuck_valve(joint: usize, opening: f64) -> bool {
+/// A run with HAL joint `joint`'s spool stuck at `opening` from 0.5 s and the 30 N·s push at
+/// 1 s, with the stuck-valve watch on or off.
+#[derive(Debug)]
+struct StuckValveRun {
+    recovered: bool,
+    /// The joint the controller isolated, and the time it did.
+    isolated: Option<(usize, f64)>,
+    /// How far the isolated joint moved from then to the end of the run (rad, the plant's).
+    held_within_rad: f64,
+}
+
+fn stuck_valve_run(joint: usize, opening: f64, watch: bool) -> StuckValveRun {
     let (mut cl, seconds) = setup(&push(30.0));
+    if !watch {
+        cl.ctrl.valve_watch.settings.threshold = f32::INFINITY;
+    }
     cl.hal.faults.stuck_valve = Some(StuckValve {
         joint,
         opening,
         from_s: 0.5,
     });
     cl.run(seconds).unwrap();
-    cl.outcome().recovered
+    let log = &cl.log;
+    let first = log.iter().position(|s| s.telemetry.isolated != 0);
+    let isolated = first.map(|k| {
+        let bits = log[k].telemetry.isolated;
+        assert_eq!(bits.count_ones(), 1, "one valve isolated: {bits:#b}");
+        (bits.trailing_zeros() as usize, log[k].t)
+    });
+    let held_within_rad = first.map_or(0.0, |k| {
+        let (j, q0) = (joint, log[k].joint_pos[joint]);
+        log[k..]
+            .iter()
+            .map(|s| (s.joint_pos[j] - q0).abs())
+            .fold(0.0, f64::max)
+    });
+    assert_eq!(
+        cl.ctrl.stuck_valve(),
+        isolated.map(|i| i.0),
+        "the telemetry's isolation bits are the controller's"
+    );
+    StuckValveRun {
+        recovered: cl.outcome().recovered,
+        isolated,
+        held_within_rad,
+    }
 }
 
-#[test]
-fn a_stuck_valve_is_recovered_where_the_balance_can_absorb_it_and_not_beyond() {
-    // Every valve in turn stuck at ±1 % and ±2 % of full opening from 0.5 s, a 30 N·s push at
-    // 1 s. Nothing in the controller sees a spool (no spool sensor, no supply shut-off in the
-    // HAL): the other joints absorb the stuck joint's force, or do not. Single cases near the
-    // edge flip with the sensor-noise seed (measured over three seeds: 19, 22 and 22 of the 60
-    // fall; README, "Faults"), so what is asserted is what held on every seed: the knees stuck
-    // open at +1 % and +2 % fall, at −1 % and −2 % recover; the three yaw valves recover in at
-    // least 10 of their 12 cases; and 16-26 of the 60 fall.
-    let cases: Vec<(usize, f64)> = (0..hal::N_JOINTS)
-        .flat_map(|j| [0.01, -0.01, 0.02, -0.02].map(|v| (j, v)))
-        .collect();
+/// `run` over `cases` on every core, in order.
+fn on_all_cores<C: Sync, R: Send>(cases: &[C], run: impl Fn(&C) -> R + Sync) -> Vec<R> {
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let next = std::sync::atomic::AtomicUsize::new(0);
-    let mut results = vec![None; cases.len()];
-    let slots: Vec<std::sync::Mutex<&mut Option<bool>>> =
-        results.iter_mut().map(std::sync::Mutex::new).collect();
+    let done = std::sync::Mutex::new(Vec::with_capacity(cases.len()));
     std::thread::scope(|s| {
         for _ in 0..threads {
             s.spawn(|| {
                 loop {
                     let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some(&(j, v)) = cases.get(k) else { break };
-                    **slots[k].lock().unwrap() = Some(recovers_with_stuck_valve(j, v));
+                    let Some(c) = cases.get(k) else { break };
+                    let r = run(c);
+                    done.lock().unwrap().push((k, r));
                 }
             });
         }
     });
-    drop(slots);
-    let recovered: Vec<bool> = results.into_iter().map(|r| r.unwrap()).collect();
-    let outcome = |name: &str, v: f64| {
-        let j = hal::JOINT_NAMES.iter().position(|n| *n == name).unwrap();
-        let k = cases.iter().position(|c| *c == (j, v)).unwrap();
-        recovered[k]
-    };
-    for ((j, v), r) in cases.iter().zip(&recovered) {
+    let mut done = done.into_inner().unwrap();
+    done.sort_by_key(|d| d.0);
+    done.into_iter().map(|d| d.1).collect()
+}
+
+#[test]
+fn a_stuck_valve_is_found_isolated_and_its_joint_held_and_the_robot_recovers() {
+    // Every valve in turn stuck at ±1 % and ±2 % of full opening from 0.5 s, a 30 N·s push at
+    // 1 s. The controller's watch (firmware `servo::ValveWatch`) compares each valve's commanded
+    // flow with its piston's travel; one that stays off by more than 0.25 of full opening for
+    // 0.1 s is taken for stuck, its isolation valves closed (HAL `ValveCommand::isolate`) and its
+    // joint held by the IK at its measured angle. Measured on three noise seeds (README,
+    // "Faults"): all 180 recover; the valve is found in every case but the knees at −1 % (which
+    // the balance absorbs unseen), never a wrong one; an isolated joint creeps by the
+    // cross-piston leakage (plant.toml) up to 0.225 rad (a loaded knee) to the end of the run.
+    let cases: Vec<(usize, f64)> = (0..hal::N_JOINTS)
+        .flat_map(|j| [0.01, -0.01, 0.02, -0.02].map(|v| (j, v)))
+        .collect();
+    let runs = on_all_cores(&cases, |&(j, v)| stuck_valve_run(j, v, true));
+    let mut unseen = 0;
+    for (&(j, v), r) in cases.iter().zip(&runs) {
+        let name = hal::JOINT_NAMES[j];
         println!(
-            "{:>14} {v:+.2}: {}",
-            hal::JOINT_NAMES[*j],
-            if *r { "recovered" } else { "fell" }
+            "{name:>14} {v:+.2}: {}, isolated {:?}, held within {:.3} rad",
+            if r.recovered { "recovered" } else { "fell" },
+            r.isolated,
+            r.held_within_rad
         );
+        assert!(r.recovered, "{name} {v:+}: fell");
+        match r.isolated {
+            Some((k, t)) => {
+                assert_eq!(k, j, "{name} {v:+}: another valve isolated");
+                // Not before the fault and the watch's 0.1 s; the joint then holds.
+                assert!(t >= 0.6, "{name} {v:+}: isolated at {t} s");
+                assert!(r.held_within_rad < 0.25, "{name} {v:+}: {r:?}");
+            }
+            None => {
+                // Only a valve stuck 1 % the way the balance pushes anyway goes unseen.
+                assert_eq!(v, -0.01, "{name} {v:+}: not found");
+                unseen += 1;
+            }
+        }
     }
-    for name in ["l_knee", "r_knee"] {
+    assert!(unseen <= 2, "{unseen} of the −1 % valves not found");
+    // Without the watch the same knees stuck open fall (every seed measured).
+    for j in [3, 9] {
         for v in [0.01, 0.02] {
-            assert!(!outcome(name, v), "{name} {v:+}: recovered");
-        }
-        for v in [-0.01, -0.02] {
-            assert!(outcome(name, v), "{name} {v:+}: fell");
+            let r = stuck_valve_run(j, v, false);
+            assert!(
+                !r.recovered,
+                "{} {v:+} without the watch: recovered",
+                hal::JOINT_NAMES[j]
+            );
+            assert_eq!(r.isolated, None);
         }
     }
-    let yaw_recovered = ["l_hip_yaw", "r_hip_yaw", "torso_yaw"]
-        .iter()
-        .flat_map(|name| [0.01, -0.01, 0.02, -0.02].map(|v| outcome(name, v)))
-        .filter(|r| *r)
-        .count();
-    assert!(
-        yaw_recovered >= 10,
-        "yaw valves: {yaw_recovered} of 12 recovered"
-    );
-    let fell = recovered.iter().filter(|r| !**r).count();
-    assert!((16..=26).contains(&fell), "{fell} of 60 fell");
 }
 
 #[test]
@@ -266,7 +337,7 @@ fn sensor_frames_delayed_with_jitter_are_ridden_out() {
     assert!(stale > 0, "the jitter left no tick without a frame");
     let o = cl.outcome();
     assert!(o.steps >= 1, "{o:?}");
-    assert_recovered("jittered frames", &o);
+    assert_recovered("jittered frames", &cl);
 }
 
 /// The longest run of consecutive log samples with the same telemetry (a balance tick that did
@@ -301,7 +372,7 @@ fn a_balance_tick_that_misses_its_deadline_by_10_ms_is_ridden_out() {
         let tm: Vec<Telemetry> = cl.log.iter().map(|s| s.telemetry).collect();
         // The last tick before the stall, reported again for the four that did not run.
         assert_eq!(longest_repeat(&tm), 5, "swing {during_swing}");
-        assert_recovered(&format!("stall, swing {during_swing}"), &cl.outcome());
+        assert_recovered(&format!("stall, swing {during_swing}"), &cl);
     }
 }
 
@@ -318,5 +389,5 @@ fn balance_commands_5_ms_late_still_recover_the_stepping_push() {
     assert_ne!(pelvis(&ideal), pelvis(&late), "the delay changed nothing");
     let o = late.outcome();
     assert!(o.steps >= 1, "{o:?}");
-    assert_recovered("balance commands 5 ms late", &o);
+    assert_recovered("balance commands 5 ms late", &late);
 }

@@ -49,7 +49,7 @@ use crate::estimation::{BaseEstimator, ComKalman, KalmanNoise};
 use crate::generated as g;
 use crate::mpc::planner::N_HORIZON;
 use crate::mpc::{PlannerFloat, StepPlanner, StepPlanner2, StepSchedule};
-use crate::servo::{JointServo, TorqueLoop, TorqueSettings};
+use crate::servo::{JointServo, TorqueLoop, TorqueSettings, ValveWatch, ValveWatchSettings};
 use crate::settings::{InvalidSetting, non_negative};
 use crate::stepping::{StepMachine, StepPhase, StepTiming, SwingTrajectory};
 use crate::wbc::dbfc::{ContactSettings, ContactSolver};
@@ -133,10 +133,16 @@ const REACH_DOWN_MAX_M: f32 = g::REACH_DOWN_MAX_M as f32;
 const FT_DROPOUT_TICKS: u32 = balance_ticks(g::FT_DROPOUT_S);
 /// A foot whose F/T has dropped out is taken as on the floor within this height of it (m).
 const TOUCH_HEIGHT_M: f32 = g::TOUCH_HEIGHT_M as f32;
-/// The servo's rate (Hz).
-pub const SERVO_HZ: u32 = 5_000;
+pub use crate::servo::SERVO_HZ;
 /// Servo ticks of one unchanged load count that make a stuck load cell (`controller.toml`).
 const STUCK_LOAD_TICKS: u16 = servo_ticks(g::STUCK_LOAD_S) as u16;
+
+/// The stuck-valve watch's settings (`controller.toml`).
+const VALVE_WATCH: ValveWatchSettings = ValveWatchSettings {
+    filter_s: g::STUCK_VALVE_FILTER_S as f32,
+    threshold: g::STUCK_VALVE_MISMATCH as f32,
+    ticks: balance_ticks(g::STUCK_VALVE_S) as u16,
+};
 
 /// Whole servo ticks in `s` seconds (`controller.toml`'s times), rounded.
 const fn servo_ticks(s: f64) -> u32 {
@@ -361,6 +367,9 @@ pub struct Telemetry {
     pub contact_ok: bool,
     /// IK solve succeeded.
     pub ik_ok: bool,
+    /// Joints whose isolation valves the controller has closed (bit per HAL joint): a valve
+    /// found stuck.
+    pub isolated: u16,
 }
 
 /// Bytes of the controller's parts on the target it is compiled for (the memory audit reads the
@@ -462,6 +471,13 @@ pub struct Controller<P: PlannerFloat = f64> {
     load_same: [u16; N_JOINTS],
     /// The first joint whose load cell was found stuck: position-servoed from then on.
     stuck_load: Option<u8>,
+    /// The servo's valve counts summed since the last balance tick, and the servo ticks summed.
+    valve_sum: [i32; N_JOINTS],
+    valve_sum_ticks: u32,
+    /// Each valve's commands against its joint's motion.
+    pub valve_watch: ValveWatch,
+    /// The first joint whose valve was found stuck: isolated and held from then on.
+    stuck_valve: Option<u8>,
 }
 
 fn frame_finite(f: &SensorFrame) -> bool {
@@ -566,7 +582,18 @@ impl<P: PlannerFloat> Controller<P> {
             load_last: [0; N_JOINTS],
             load_same: [0; N_JOINTS],
             stuck_load: None,
+            valve_sum: [0; N_JOINTS],
+            valve_sum_ticks: 0,
+            valve_watch: ValveWatch::new(VALVE_WATCH),
+            stuck_valve: None,
         }
+    }
+
+    /// The HAL joint whose servo valve the watch found stuck (latched: that joint's isolation
+    /// valves are closed and the IK holds it at its measured angle from then on, until the
+    /// controller is made anew).
+    pub fn stuck_valve(&self) -> Option<usize> {
+        self.stuck_valve.map(usize::from)
     }
 
     /// The HAL joint whose load cell the servo found stuck (latched: that joint is
@@ -619,8 +646,36 @@ impl<P: PlannerFloat> Controller<P> {
                 }
             }
         }
+        if let Some(j) = self.stuck_valve.map(usize::from).filter(|j| *j < N_JOINTS) {
+            // Its spool does not follow: centred and cut off from the cylinder.
+            cmd.valve_counts[j] = 0;
+            cmd.isolate = 1 << j;
+        }
         self.last_valve = cmd.valve_counts;
+        for (s, c) in self.valve_sum.iter_mut().zip(cmd.valve_counts) {
+            *s = s.saturating_add(i32::from(c));
+        }
+        self.valve_sum_ticks = self.valve_sum_ticks.saturating_add(1);
         let _ = hal.write(&cmd);
+    }
+
+    /// The stuck-valve watch on this tick's frame and the servo's commands since the last tick
+    /// ([`ValveWatch`]); the first valve found stuck is latched.
+    fn watch_valves(&mut self) {
+        let sums = core::mem::take(&mut self.valve_sum);
+        let ticks = core::mem::take(&mut self.valve_sum_ticks);
+        let f = &self.frame;
+        let found = self.valve_watch.update(
+            &sums,
+            ticks,
+            &f.joint_position_rad,
+            &f.joint_load_n,
+            self.stuck_load.map(usize::from),
+            BALANCE_DT_S,
+        );
+        if self.stuck_valve.is_none() {
+            self.stuck_valve = found.map(|j| j as u8);
+        }
     }
 
     /// A load count that repeats for [`STUCK_LOAD_TICKS`] servo ticks is a stuck cell: the load
@@ -705,6 +760,7 @@ impl<P: PlannerFloat> Controller<P> {
         self.lifted_ticks = 0;
         self.stand_ticks = u32::MAX;
         self.torque.integral = [0.0; N_JOINTS];
+        self.valve_watch = ValveWatch::new(self.valve_watch.settings);
         self.last_cop_des = [com[0], com[1]];
         self.servo.enabled = true;
     }
@@ -727,6 +783,7 @@ impl<P: PlannerFloat> Controller<P> {
             t = now;
         };
         let e = self.estimate();
+        self.watch_valves();
         mark(self, clock, 0);
         // The PR-MPC stage's counts are taken inside (its calls); the rest is the decision.
         self.decide_step(&e, clock);
@@ -735,6 +792,9 @@ impl<P: PlannerFloat> Controller<P> {
         self.anchor_ik(&e);
         let r = self.references(&e);
         mark(self, clock, 3);
+        self.ik.held = self
+            .stuck_valve
+            .map(|j| (usize::from(j), e.est.q[usize::from(j)]));
         let ik_ok = self.ik.step(&self.model, &r.target, BALANCE_DT_S);
         mark(self, clock, 4);
         let w = self.contact_forces(&e, &r);

@@ -25,5 +25,6 @@ impl<P: PlannerFloat> Controller<P> {
         tm.steps = self.machine.steps;
         tm.contact_ok = contact_ok;
         tm.ik_ok = ik_ok;
+        tm.isolated = self.stuck_valve.map_or(0, |j| 1 << j);
     }
 }

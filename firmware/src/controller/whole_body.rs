@@ -134,6 +134,11 @@ impl<P: PlannerFloat> Controller<P> {
                 0
             };
         }
+        if let Some(j) = self.stuck_valve.map(usize::from).filter(|j| *j < N_JOINTS) {
+            // An isolated joint: no flow to ask for, nothing to integrate.
+            v_ff[j] = 0;
+            self.torque.integral[j] = 0.0;
+        }
         self.servo.v_ff = v_ff;
         self.servo.enabled = true;
     }

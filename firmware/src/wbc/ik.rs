@@ -81,6 +81,10 @@ impl IkSettings {
     }
 }
 
+/// Diagonal weight that decouples a held joint's column in the normal equations (the others' are
+/// O(1-100)).
+const HELD_WEIGHT: f32 = 1e6;
+
 /// The IK's internal configuration (the paper's X_f^int comes from it).
 #[derive(Debug, Clone, Copy)]
 pub struct Ik {
@@ -90,6 +94,9 @@ pub struct Ik {
     pub q: [f32; N_JOINTS],
     /// Joint velocities of the last solve: the desired joint velocities.
     pub qd: [f32; N_JOINTS],
+    /// A joint held at an angle (joint, rad), e.g. one whose valve is isolated: the solve
+    /// leaves it there and moves the others around it.
+    pub held: Option<(usize, f32)>,
     /// Settings.
     pub settings: IkSettings,
 }
@@ -222,6 +229,7 @@ impl Ik {
             pelvis,
             q,
             qd: [0.0; N_JOINTS],
+            held: None,
             settings,
         }
     }
@@ -242,6 +250,10 @@ impl Ik {
         let mut runs = [(0usize, 0usize); NV];
         // Weights per feature row: sole position, sole orientation (× 2 soles), COM, pelvis.
         let w: [f32; NFEAT] = [0, 1, 0, 1, 2, 3].map(|k| st.weights[k]);
+        let held = self.held.filter(|(j, q)| *j < N_JOINTS && q.is_finite());
+        if let Some((j, q)) = held {
+            self.q[j] = q;
+        }
         for pass in 0..passes {
             let kin = model.kinematics(&self.pelvis, &self.q);
             features(model, &kin, target, st.feature_gain, &mut jac, &mut xd);
@@ -272,6 +284,10 @@ impl Ik {
                 a[(6 + j, 6 + j)] += st.torso_weight;
                 b[6 + j] -= st.torso_weight * st.feature_gain * self.q[j];
             }
+            if let Some((j, _)) = held {
+                // Its column decoupled: ν_j ≈ 0 (set exactly below).
+                a[(6 + j, 6 + j)] += HELD_WEIGHT;
+            }
             if !solve_normal_equations(&mut a, &mut b) || !b.iter().all(|v| v.is_finite()) {
                 ok = false;
                 break;
@@ -281,7 +297,13 @@ impl Ik {
             } else {
                 1.0 / st.feature_gain.max(1.0)
             };
+            if let Some((j, _)) = held {
+                b[6 + j] = 0.0;
+            }
             self.integrate(model, &b, step);
+            if let Some((j, q)) = held {
+                self.q[j] = q;
+            }
             for j in 0..N_JOINTS {
                 qd_total[j] += if pass == 0 { b[6 + j] } else { 0.0 };
             }
@@ -371,6 +393,75 @@ pub fn features(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Knees bent 0.6 rad, hips and ankles pitched back −0.3 rad, the pelvis 0.9 m up.
+    fn crouched() -> (Pose, [f32; N_JOINTS]) {
+        let mut q = [0.0f32; N_JOINTS];
+        for leg in [0, hal::LEG_JOINTS] {
+            q[leg + 2] = -0.3;
+            q[leg + 3] = 0.6;
+            q[leg + 4] = -0.3;
+        }
+        let pelvis = Pose {
+            pos: V3::new(0.0, 0.0, 0.9),
+            ..Pose::default()
+        };
+        (pelvis, q)
+    }
+
+    /// The IK from the crouched pose toward the COM 3 cm forward, the soles where they are, for
+    /// one second of ticks; the final COM and sole errors and the joint angles.
+    fn com_forward(held: Option<usize>) -> (f32, f32, [f32; N_JOINTS]) {
+        let model = Model::new();
+        let (pelvis, q0) = crouched();
+        let k0 = model.kinematics(&pelvis, &q0);
+        let soles = [Side::Left, Side::Right].map(|s| model.sole(&k0, s));
+        let target = IkTarget {
+            soles,
+            sole_vel: [ZERO; 2],
+            com: k0.com + V3::new(0.03, 0.0, 0.0),
+            com_vel: ZERO,
+            pelvis_rot: pelvis.rot,
+        };
+        let mut ik = Ik::new(pelvis, q0, IkSettings::default());
+        ik.held = held.map(|j| (j, q0[j]));
+        for _ in 0..400 {
+            assert!(ik.step(&model, &target, 0.0025));
+        }
+        let k = model.kinematics(&ik.pelvis, &ik.q);
+        let com_err = (k.com - target.com).norm();
+        let sole_err = [Side::Left, Side::Right]
+            .map(|s| (model.sole(&k, s).pos - soles[s.index()].pos).norm())
+            .into_iter()
+            .fold(0.0f32, f32::max);
+        (com_err, sole_err, ik.q)
+    }
+
+    #[test]
+    fn a_held_joint_stays_at_its_angle_and_the_others_reach_the_target_around_it() {
+        // Free, the IK moves the COM forward by bending the knees among others; with the left
+        // knee held (an isolated valve) it keeps that knee at its angle to the bit and still
+        // reaches the COM and keeps the soles, with the other joints.
+        let (com_free, sole_free, q_free) = com_forward(None);
+        let knee = 3;
+        assert!(
+            com_free < 2e-3 && sole_free < 2e-3,
+            "{com_free} {sole_free}"
+        );
+        let q0 = crouched().1;
+        assert!(
+            (q_free[knee] - q0[knee]).abs() > 1e-3,
+            "the free knee moves"
+        );
+        let (com_held, sole_held, q_held) = com_forward(Some(knee));
+        assert_eq!(q_held[knee].to_bits(), q0[knee].to_bits());
+        assert!(
+            com_held < 2e-3 && sole_held < 2e-3,
+            "{com_held} {sole_held}"
+        );
+        let moved = (0..N_JOINTS).filter(|j| (q_held[*j] - q0[*j]).abs() > 1e-3);
+        assert!(moved.count() >= 4, "the others move instead: {q_held:?}");
+    }
 
     /// A small deterministic generator for test data (uniform in [−1, 1)).
     struct Lcg(u64);
