@@ -360,9 +360,14 @@ pub struct RunOutcome {
     #[serde(default)]
     pub ik_failures: u32,
     /// Joints whose valve the controller found stuck and isolated (`Telemetry::isolated` at the
-    /// end of the run).
+    /// end of the run). No valve is stuck in a campaign: each is a false alarm, or the watch
+    /// seeing a fallen robot's joints move in ways no valve commanded.
     #[serde(default)]
     pub valve_isolations: u32,
+    /// Of those, the ones isolated while the robot was up (pelvis above 80 % of its start
+    /// height, the height "recovered" asks for): false alarms that could have made it fall.
+    #[serde(default)]
+    pub valve_isolations_while_up: u32,
     /// Valve commands the plant rejected as out of range.
     pub out_of_range_commands: u64,
     /// Logged samples with a non-finite valve opening (the state the commands drive; the HAL's
@@ -639,6 +644,11 @@ fn measure(cl: &ClosedLoop, o: &Outcome) -> RunOutcome {
         contact_failures: control_ticks(log).filter(|t| !t.contact_ok).count() as u32,
         ik_failures: control_ticks(log).filter(|t| !t.ik_ok).count() as u32,
         valve_isolations: log.last().map_or(0, |s| s.telemetry.isolated.count_ones()),
+        valve_isolations_while_up: log
+            .iter()
+            .take_while(|s| s.pelvis[2] > 0.8 * log.first().map_or(0.0, |f| f.pelvis[2]))
+            .last()
+            .map_or(0, |s| s.telemetry.isolated.count_ones()),
         out_of_range_commands: cl.hal.rejected_commands(),
         nan_commands: log
             .iter()
@@ -677,6 +687,7 @@ fn failed(panicked: bool, error: Option<String>) -> RunOutcome {
         contact_failures: 0,
         ik_failures: 0,
         valve_isolations: 0,
+        valve_isolations_while_up: 0,
         out_of_range_commands: 0,
         nan_commands: 0,
         panicked,
@@ -819,6 +830,9 @@ pub struct Summary {
     /// Valves found stuck and isolated, over every run.
     #[serde(default)]
     pub valve_isolations: u64,
+    /// Of those, the ones isolated while the robot was up.
+    #[serde(default)]
+    pub valve_isolations_while_up: u64,
     /// Success by impulse, ten bins over the spec's range.
     pub by_impulse: Vec<Bin>,
     /// Parameters by how well they separate failures from recoveries (|AUC − 0.5| first).
@@ -833,7 +847,7 @@ impl Summary {
             "{} runs, {} recovered: success {:.1} % (Wilson 95 % interval {:.1}-{:.1} %); \
              {} non-finite valve openings, {} out-of-range valve commands, {} panics, {} errors, \
              {} safe-mode entries; {} plans used though not optimal, {} failed contact solves, \
-             {} failed IK solves, {} valves isolated",
+             {} failed IK solves, {} valves isolated ({} while the robot was up)",
             self.runs,
             self.recovered,
             100.0 * self.success_rate,
@@ -847,7 +861,8 @@ impl Summary {
             self.non_optimal_plans,
             self.contact_failures,
             self.ik_failures,
-            self.valve_isolations
+            self.valve_isolations,
+            self.valve_isolations_while_up
         )
     }
 }
@@ -1011,6 +1026,10 @@ pub fn summarise(spec: &Spec, records: &[Record]) -> Summary {
         valve_isolations: rs
             .iter()
             .map(|r| u64::from(r.outcome.valve_isolations))
+            .sum(),
+        valve_isolations_while_up: rs
+            .iter()
+            .map(|r| u64::from(r.outcome.valve_isolations_while_up))
             .sum(),
         by_impulse,
         sensitivity,
@@ -1211,7 +1230,7 @@ pub fn csv(records: &[Record]) -> String {
         scalars(&r.params).into_iter().map(|(n, _)| n).collect()
     });
     let mut out = format!(
-        "run,sensor_seed,{},recovered,steps,max_com_speed_mps,min_pelvis_height_m,max_pelvis_tilt_rad,max_foot_slip_m,safe_mode_entries,non_optimal_plans,contact_failures,ik_failures,valve_isolations,out_of_range_commands,nan_commands,panicked,error\n",
+        "run,sensor_seed,{},recovered,steps,max_com_speed_mps,min_pelvis_height_m,max_pelvis_tilt_rad,max_foot_slip_m,safe_mode_entries,non_optimal_plans,contact_failures,ik_failures,valve_isolations,valve_isolations_while_up,out_of_range_commands,nan_commands,panicked,error\n",
         names.join(",")
     );
     let opt = |v: Option<f64>| v.map_or(String::new(), |x| x.to_string());
@@ -1222,7 +1241,7 @@ pub fn csv(records: &[Record]) -> String {
             .map(|(_, v)| v.to_string())
             .collect();
         out.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             r.run,
             r.params.sensor_seed,
             vals.join(","),
@@ -1237,6 +1256,7 @@ pub fn csv(records: &[Record]) -> String {
             o.contact_failures,
             o.ik_failures,
             o.valve_isolations,
+            o.valve_isolations_while_up,
             o.out_of_range_commands,
             o.nan_commands,
             o.panicked,

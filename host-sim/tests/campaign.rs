@@ -236,6 +236,8 @@ fn the_ci_campaign_recovers_95_percent_without_a_bad_command_or_a_panic() {
     assert_eq!(sum.out_of_range_commands, 0);
     assert_eq!(sum.panics, 0);
     assert_eq!(sum.errors, 0);
+    // No valve is stuck in a campaign: one isolated while the robot is up is a false alarm.
+    assert_eq!(sum.valve_isolations_while_up, 0);
 }
 
 /// A torso push that unloads a standing foot and slides it (run 308 of `torso_limit_replan.toml`:

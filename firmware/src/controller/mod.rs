@@ -660,7 +660,9 @@ impl<P: PlannerFloat> Controller<P> {
     }
 
     /// The stuck-valve watch on this tick's frame and the servo's commands since the last tick
-    /// ([`ValveWatch`]); the first valve found stuck is latched.
+    /// ([`ValveWatch`]); the first valve found stuck is latched. Not inlined: kept out of the
+    /// balance tick's frame and its inlining (the audit's stack bounds).
+    #[inline(never)]
     fn watch_valves(&mut self) {
         let sums = core::mem::take(&mut self.valve_sum);
         let ticks = core::mem::take(&mut self.valve_sum_ticks);
@@ -792,9 +794,8 @@ impl<P: PlannerFloat> Controller<P> {
         self.anchor_ik(&e);
         let r = self.references(&e);
         mark(self, clock, 3);
-        self.ik.held = self
-            .stuck_valve
-            .map(|j| (usize::from(j), e.est.q[usize::from(j)]));
+        let held = self.stuck_valve.map(usize::from);
+        self.ik.held = held.and_then(|j| Some((j, *e.est.q.get(j)?)));
         let ik_ok = self.ik.step(&self.model, &r.target, BALANCE_DT_S);
         mark(self, clock, 4);
         let w = self.contact_forces(&e, &r);

@@ -252,7 +252,7 @@ impl Ik {
         let w: [f32; NFEAT] = [0, 1, 0, 1, 2, 3].map(|k| st.weights[k]);
         let held = self.held.filter(|(j, q)| *j < N_JOINTS && q.is_finite());
         if let Some((j, q)) = held {
-            self.q[j] = q;
+            set(&mut self.q, j, q);
         }
         for pass in 0..passes {
             let kin = model.kinematics(&self.pelvis, &self.q);
@@ -284,9 +284,9 @@ impl Ik {
                 a[(6 + j, 6 + j)] += st.torso_weight;
                 b[6 + j] -= st.torso_weight * st.feature_gain * self.q[j];
             }
-            if let Some((j, _)) = held {
+            if let Some(d) = held.and_then(|(j, _)| a.get_mut((6 + j, 6 + j))) {
                 // Its column decoupled: ν_j ≈ 0 (set exactly below).
-                a[(6 + j, 6 + j)] += HELD_WEIGHT;
+                *d += HELD_WEIGHT;
             }
             if !solve_normal_equations(&mut a, &mut b) || !b.iter().all(|v| v.is_finite()) {
                 ok = false;
@@ -297,12 +297,12 @@ impl Ik {
             } else {
                 1.0 / st.feature_gain.max(1.0)
             };
-            if let Some((j, _)) = held {
-                b[6 + j] = 0.0;
+            if let Some(v) = held.and_then(|(j, _)| b.get_mut(6 + j)) {
+                *v = 0.0;
             }
             self.integrate(model, &b, step);
             if let Some((j, q)) = held {
-                self.q[j] = q;
+                set(&mut self.q, j, q);
             }
             for j in 0..N_JOINTS {
                 qd_total[j] += if pass == 0 { b[6 + j] } else { 0.0 };
@@ -344,6 +344,13 @@ impl Ik {
             let m = self.settings.limit_margin;
             self.q[j] = crate::num::clamp_f32(self.q[j] + dt * nu[6 + j], lo + m, hi - m);
         }
+    }
+}
+
+/// `v[j] = x` if `j` is in range.
+fn set(v: &mut [f32], j: usize, x: f32) {
+    if let Some(e) = v.get_mut(j) {
+        *e = x;
     }
 }
 
