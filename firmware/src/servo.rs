@@ -7,6 +7,9 @@
 //!   moment arm Φ(τ) = τ/r(q), the slow bias integrator on τ − Φ⁻¹(u) (eq. 37), and the
 //!   feed-forward valve command v_ff = K_u·u_des + K_v·Ψ(q̇) with Ψ(q̇) = r(q)·q̇ the piston
 //!   velocity (eq. 36).
+//! * [`ValveWatch`] — the 400 Hz check that each valve's spool follows its commands: the flow the
+//!   servo's commands asked for against the piston's travel (not in the paper; issue 12's stuck
+//!   valve).
 //!
 //! The linkage: the cylinder spans a triangle with arms a (parent) and b (child) at angle
 //! θ₀ + q, with θ₀ = π/2 − (middle of the joint range), so r(q) = ab·sin(θ₀+q)/L(q). The

@@ -1,5 +1,6 @@
 //! The hydraulic actuator model against closed forms: stall torque, the blocked-load pressure
-//! build-up after a valve step, and the blocked-load response to a small 20 Hz valve sine.
+//! build-up after a valve step, the blocked-load response to a small 20 Hz valve sine, and an
+//! isolated actuator's leakage-only pressure decay.
 
 use host_sim::config::PlantConfig;
 use host_sim::hydraulics::{Actuator, HydraulicParams};
@@ -159,4 +160,45 @@ fn blocked_load_20_hz_valve_sine_matches_the_linearised_model() {
     // The README's figures: 1 % in amplitude, 1° in phase.
     assert!((got_amp - amp).abs() < 0.01 * amp);
     assert!((got_phase - want_phase).abs() < 1f64.to_radians());
+}
+
+/// Isolation valves closed, the servo valve fully open: no oil passes the servo valve, so with
+/// the piston blocked only the cross-piston leakage moves oil, from the higher-pressure chamber
+/// to the lower. With V fixed, d(p_A − p_B)/dt = −βC(1/V_A + 1/V_B)(p_A − p_B): the difference
+/// decays exponentially with that rate, and β-weighted oil is conserved,
+/// V_A p_A + V_B p_B constant. Opening the isolation valves again, the same servo command drives
+/// the cap side to supply as the stall test does.
+#[test]
+fn an_isolated_actuator_passes_no_flow_and_only_leaks_across_its_piston() {
+    let p = params();
+    let mut a = Actuator::new(&p);
+    // A load held: cap side high, rod side low.
+    a.p_a = 0.8 * p.supply_pa;
+    a.p_b = 0.2 * p.supply_pa;
+    a.isolated = true;
+    let v_a = p.dead_volume_m3 + p.area_cap_m2 * 0.5 * p.stroke_m;
+    let v_b = p.dead_volume_m3 + p.area_rod_m2 * 0.5 * p.stroke_m;
+    let (d0, oil0) = (a.p_a - a.p_b, v_a * a.p_a + v_b * a.p_b);
+    let rate = p.bulk_modulus_pa * p.leakage_m3pspa * (1.0 / v_a + 1.0 / v_b);
+    let t = 0.5;
+    for _ in 0..(t / DT) as usize {
+        a.step(&p, DT, 1.0, 0.0, 0.0);
+    }
+    let d = a.p_a - a.p_b;
+    let want = d0 * (-rate * t).exp();
+    let oil = v_a * a.p_a + v_b * a.p_b;
+    println!(
+        "isolated 0.5 s, valve open: p_A − p_B {:.4} MPa (closed form {:.4} MPa, from {:.1}); oil {oil:.6e} (from {oil0:.6e})",
+        d * 1e-6,
+        want * 1e-6,
+        d0 * 1e-6
+    );
+    assert!((d - want).abs() < 1e-3 * d0, "{d} vs {want}");
+    assert!((oil - oil0).abs() < 1e-9 * oil0, "{oil} vs {oil0}");
+    // Open again: the cap side fills toward supply within 20 ms.
+    a.isolated = false;
+    for _ in 0..(0.02 / DT) as usize {
+        a.step(&p, DT, 1.0, 0.0, 0.0);
+    }
+    assert!(a.p_a > 0.95 * p.supply_pa, "{}", a.p_a);
 }

@@ -16,6 +16,16 @@
 //! * The servo tick: a failed load read holds the last valve command for up to
 //!   [`Tuning::servo_hold_ticks`] servo ticks, then centres the valves.
 //!
+//! # Actuator trouble (documented behaviour)
+//! * A joint load count that repeats for `controller.toml`'s `stuck_load_s` is a stuck load cell:
+//!   that joint is position-servoed by flow from then on ([`Controller::stuck_load_cell`]).
+//! * A servo valve whose joint moves off the flow its commands ask for, by more than
+//!   `stuck_valve_mismatch` of full opening for `stuck_valve_s` ([`crate::servo::ValveWatch`]),
+//!   is stuck: every servo tick from then on centres it and closes its isolation valves
+//!   ([`hal::valves::ValveCommand::isolate`]; in safe mode too), and the IK holds the joint at
+//!   its measured angle while the other joints balance ([`Controller::stuck_valve`]).
+//! * Both are latched for the first joint found; a second stuck cell or valve is not handled.
+//!
 //! No path writes a non-finite or out-of-range valve command: the servo is integer-only and every
 //! float-to-count conversion is checked.
 //!
@@ -474,7 +484,8 @@ pub struct Controller<P: PlannerFloat = f64> {
     /// The servo's valve counts summed since the last balance tick, and the servo ticks summed.
     valve_sum: [i32; N_JOINTS],
     valve_sum_ticks: u32,
-    /// Each valve's commands against its joint's motion.
+    /// Each valve's commands against its joint's motion (public for its settings, e.g. a test
+    /// that turns it off with an infinite threshold).
     pub valve_watch: ValveWatch,
     /// The first joint whose valve was found stuck: isolated and held from then on.
     stuck_valve: Option<u8>,
