@@ -4,7 +4,13 @@
 //!
 //! `cargo run --release -p host-sim --example stuck_valves [-- --offsets 0.05 -0.05 --seeds default 2]`
 //! (defaults: offsets ±1 %, ±2 %; the default noise seed and seeds 2 and 3; both watch settings).
+//!
+//! `-- --healthy`: no valve stuck; pushes of 0-70 N·s from four headings, each run's largest
+//! filtered mismatch of any valve while the robot is up and whether a valve was isolated (what
+//! the threshold must stay above). `--filter-s S --threshold T --hold-s H` set the watch's
+//! settings in either mode (default: `controller.toml`'s).
 
+use firmware::servo::ValveWatchSettings;
 use host_sim::closed_loop::ClosedLoop;
 use host_sim::faults::StuckValve;
 use host_sim::push::{PushArgs, setup_push};
@@ -23,7 +29,25 @@ const FROM_S: f64 = 0.5;
 /// (watch on, noise seed, HAL joint, opening).
 type Case = (bool, Option<u64>, usize, f64);
 
-fn run(joint: usize, opening: f64, seed: Option<u64>, watch: bool) -> Run {
+/// The watch's settings from `--filter-s`, `--threshold` and `--hold-s` (balance ticks of
+/// 2.5 ms), over the configured ones.
+fn settings(args: &[String], mut s: ValveWatchSettings) -> ValveWatchSettings {
+    let one = |flag: &str| {
+        values(args, flag).map(|v| v[0].parse::<f32>().expect("a number after the flag"))
+    };
+    if let Some(f) = one("--filter-s") {
+        s.filter_s = f;
+    }
+    if let Some(t) = one("--threshold") {
+        s.threshold = t;
+    }
+    if let Some(h) = one("--hold-s") {
+        s.ticks = (h * 400.0).round() as u16;
+    }
+    s
+}
+
+fn run(joint: usize, opening: f64, seed: Option<u64>, watch: bool, args: &[String]) -> Run {
     let a = PushArgs {
         impulse_ns: 30.0,
         after_s: 5.0,
@@ -31,6 +55,7 @@ fn run(joint: usize, opening: f64, seed: Option<u64>, watch: bool) -> Run {
         ..PushArgs::default()
     };
     let (mut cl, seconds): (ClosedLoop, f64) = setup_push(&a).expect("the push sets up");
+    cl.ctrl.valve_watch.settings = settings(args, cl.ctrl.valve_watch.settings);
     if !watch {
         cl.ctrl.valve_watch.settings.threshold = f32::INFINITY;
     }
@@ -72,8 +97,91 @@ fn values(args: &[String], flag: &str) -> Option<Vec<String>> {
     )
 }
 
+/// No valve stuck, a push of `impulse_ns` from `heading_deg`: recovered, the largest filtered
+/// mismatch of any valve while the pelvis is above 80 % of its start height (and its joint), and
+/// the valve isolated, if any.
+fn healthy(
+    impulse_ns: f64,
+    heading_deg: f64,
+    args: &[String],
+) -> (bool, f32, usize, Option<usize>) {
+    let a = PushArgs {
+        impulse_ns,
+        heading_deg,
+        after_s: 4.0,
+        ..PushArgs::default()
+    };
+    let (mut cl, seconds) = setup_push(&a).expect("the push sets up");
+    cl.ctrl.valve_watch.settings = settings(args, cl.ctrl.valve_watch.settings);
+    let (mut worst, mut at) = (0.0f32, 0);
+    let mut z0 = None;
+    while cl.hal.robot.plant.time_s < seconds {
+        cl.run(1.0 / 400.0).expect("the run");
+        let z = cl.log.last().map_or(0.0, |s| s.pelvis[2]);
+        let start = *z0.get_or_insert(z);
+        if z > 0.8 * start {
+            for (j, m) in cl.ctrl.valve_watch.mismatch.iter().enumerate() {
+                if m.abs() > worst {
+                    (worst, at) = (m.abs(), j);
+                }
+            }
+        }
+    }
+    (cl.outcome().recovered, worst, at, cl.ctrl.stuck_valve())
+}
+
+fn healthy_main(args: &[String]) {
+    let cases: Vec<(f64, f64)> = [0.0, 30.0, 45.0, 52.0, 60.0, 70.0]
+        .iter()
+        .flat_map(|&i| [0.0, 90.0, 180.0, 225.0].map(|h| (i, h)))
+        .collect();
+    let done = on_all_cores(&cases, |&(i, h)| healthy(i, h, args));
+    for ((i, h), (rec, worst, at, iso)) in cases.iter().zip(&done) {
+        println!(
+            "push {i:4.0} N·s from {h:5.0}°: {:9} largest mismatch while up {worst:.3} ({}), isolated {:?}",
+            if *rec { "recovered" } else { "fell" },
+            hal::JOINT_NAMES[*at],
+            iso.map(|j| hal::JOINT_NAMES[j])
+        );
+    }
+    let recovered = done.iter().filter(|d| d.0);
+    let worst = recovered.clone().map(|d| d.1).fold(0.0f32, f32::max);
+    let false_alarms = recovered.clone().filter(|d| d.3.is_some()).count();
+    println!(
+        "\n{} of {} recovered; over them the largest mismatch while up {worst:.3}, a valve isolated in {false_alarms}",
+        recovered.count(),
+        cases.len()
+    );
+}
+
+/// `run` over `cases` on every core, in order.
+fn on_all_cores<C: Sync, R: Send>(cases: &[C], run: impl Fn(&C) -> R + Sync) -> Vec<R> {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let done = std::sync::Mutex::new(Vec::with_capacity(cases.len()));
+    std::thread::scope(|s| {
+        for _ in 0..threads {
+            s.spawn(|| {
+                loop {
+                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(c) = cases.get(k) else { break };
+                    let r = run(c);
+                    done.lock().expect("no worker panicked").push((k, r));
+                }
+            });
+        }
+    });
+    let mut done = done.into_inner().expect("no worker panicked");
+    done.sort_by_key(|d| d.0);
+    done.into_iter().map(|d| d.1).collect()
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    if args.iter().any(|a| a == "--healthy") {
+        healthy_main(&args);
+        return;
+    }
     let offsets: Vec<f64> = values(&args, "--offsets")
         .map_or(vec![0.01, -0.01, 0.02, -0.02], |v| {
             v.iter().map(|x| x.parse().expect("an offset")).collect()
@@ -94,25 +202,9 @@ fn main() {
             }
         }
     }
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let done = std::sync::Mutex::new(Vec::new());
-    std::thread::scope(|s| {
-        for _ in 0..threads {
-            s.spawn(|| {
-                loop {
-                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some(&(watch, seed, j, v)) = cases.get(k) else {
-                        break;
-                    };
-                    let r = run(j, v, seed, watch);
-                    done.lock().expect("no worker panicked").push((k, r));
-                }
-            });
-        }
+    let done: Vec<(usize, Run)> = on_all_cores(&cases, |&(watch, seed, j, v)| {
+        (j, run(j, v, seed, watch, &args))
     });
-    let mut done = done.into_inner().expect("no worker panicked");
-    done.sort_by_key(|d| d.0);
     let seed_name = |s: Option<u64>| s.map_or("default".to_string(), |s| s.to_string());
     for ((watch, seed, j, v), (_, r)) in cases.iter().zip(&done) {
         println!(
