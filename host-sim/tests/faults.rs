@@ -62,8 +62,8 @@ fn swing_side(cl: &ClosedLoop) -> Side {
 
 /// The valve the controller isolated while the robot was up (pelvis above 80 % of its start
 /// height, as "recovered" counts it), and when: on a healthy robot a false alarm of the
-/// stuck-valve watch. (A robot on the floor moves in ways no valve commanded; what the watch
-/// does then changes nothing.)
+/// stuck-valve watch. (Once the robot is down its joints move in ways no valve commanded, and
+/// the watch may isolate one; the run has fallen already.)
 fn isolated_while_up(cl: &ClosedLoop) -> Option<(u16, f64)> {
     let z0 = cl.log.first().map_or(0.0, |s| s.pelvis[2]);
     cl.log
