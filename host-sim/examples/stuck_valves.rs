@@ -14,6 +14,12 @@ use firmware::servo::ValveWatchSettings;
 use host_sim::closed_loop::ClosedLoop;
 use host_sim::faults::StuckValve;
 use host_sim::push::{PushArgs, setup_push};
+use host_sim::sweep::parallel_map;
+
+/// Worker threads: every core.
+fn threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
 
 /// One run's outcome.
 struct Run {
@@ -135,7 +141,10 @@ fn healthy_main(args: &[String]) {
         .iter()
         .flat_map(|&i| [0.0, 90.0, 180.0, 225.0].map(|h| (i, h)))
         .collect();
-    let done = on_all_cores(&cases, |&(i, h)| healthy(i, h, args));
+    let done = parallel_map(cases.len(), threads(), &|_, _| {}, &|k| {
+        let (i, h) = cases[k];
+        healthy(i, h, args)
+    });
     for ((i, h), (rec, worst, at, iso)) in cases.iter().zip(&done) {
         println!(
             "push {i:4.0} N·s from {h:5.0}°: {:9} largest mismatch while up {worst:.3} ({}), isolated {:?}",
@@ -152,28 +161,6 @@ fn healthy_main(args: &[String]) {
         recovered.count(),
         cases.len()
     );
-}
-
-/// `run` over `cases` on every core, in order.
-fn on_all_cores<C: Sync, R: Send>(cases: &[C], run: impl Fn(&C) -> R + Sync) -> Vec<R> {
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let done = std::sync::Mutex::new(Vec::with_capacity(cases.len()));
-    std::thread::scope(|s| {
-        for _ in 0..threads {
-            s.spawn(|| {
-                loop {
-                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some(c) = cases.get(k) else { break };
-                    let r = run(c);
-                    done.lock().expect("no worker panicked").push((k, r));
-                }
-            });
-        }
-    });
-    let mut done = done.into_inner().expect("no worker panicked");
-    done.sort_by_key(|d| d.0);
-    done.into_iter().map(|d| d.1).collect()
 }
 
 fn main() {
@@ -202,11 +189,12 @@ fn main() {
             }
         }
     }
-    let done: Vec<(usize, Run)> = on_all_cores(&cases, |&(watch, seed, j, v)| {
-        (j, run(j, v, seed, watch, &args))
+    let done: Vec<Run> = parallel_map(cases.len(), threads(), &|_, _| {}, &|k| {
+        let (watch, seed, j, v) = cases[k];
+        run(j, v, seed, watch, &args)
     });
     let seed_name = |s: Option<u64>| s.map_or("default".to_string(), |s| s.to_string());
-    for ((watch, seed, j, v), (_, r)) in cases.iter().zip(&done) {
+    for ((watch, seed, j, v), r) in cases.iter().zip(&done) {
         println!(
             "watch {} seed {:>7} {:>14} {v:+.2}: {:9} isolated {:?} held within {:.3} rad",
             if *watch { "on " } else { "off" },
@@ -223,7 +211,7 @@ fn main() {
         for &seed in &seeds {
             let rs: Vec<(&Case, &Run)> = cases
                 .iter()
-                .zip(done.iter().map(|d| &d.1))
+                .zip(done.iter())
                 .filter(|(c, _)| c.0 == watch && c.1 == seed)
                 .collect();
             let recovered = rs.iter().filter(|(_, r)| r.recovered).count();

@@ -621,6 +621,8 @@ fn measure(cl: &ClosedLoop, o: &Outcome) -> RunOutcome {
         .filter(|w| !w[0].telemetry.safe && w[1].telemetry.safe)
         .count()
         + usize::from(log.first().is_some_and(|s| s.telemetry.safe));
+    // Up: the pelvis above 80 % of its start height, as `Outcome::recovered` asks.
+    let up_z = 0.8 * log.first().map_or(0.0, |f| f.pelvis[2]);
     RunOutcome {
         recovered: o.recovered,
         steps: o.steps,
@@ -646,7 +648,7 @@ fn measure(cl: &ClosedLoop, o: &Outcome) -> RunOutcome {
         valve_isolations: log.last().map_or(0, |s| s.telemetry.isolated.count_ones()),
         valve_isolations_while_up: log
             .iter()
-            .take_while(|s| s.pelvis[2] > 0.8 * log.first().map_or(0.0, |f| f.pelvis[2]))
+            .take_while(|s| s.pelvis[2] > up_z)
             .last()
             .map_or(0, |s| s.telemetry.isolated.count_ones()),
         out_of_range_commands: cl.hal.rejected_commands(),

@@ -12,6 +12,7 @@ use hal::Side;
 use host_sim::closed_loop::{ClosedLoop, OffboardLink};
 use host_sim::faults::{FloorStep, FtDropout, ImuFault, StuckLoadCell, StuckValve};
 use host_sim::push::{PushArgs, setup_push};
+use host_sim::sweep::parallel_map;
 
 /// A forward pelvis push of `impulse_ns` over 0.1 s at 1 s, then 5 s (above ~47 N·s the
 /// controller steps).
@@ -251,28 +252,6 @@ fn stuck_valve_run(joint: usize, opening: f64, watch: bool) -> StuckValveRun {
     }
 }
 
-/// `run` over `cases` on every core, in order.
-fn on_all_cores<C: Sync, R: Send>(cases: &[C], run: impl Fn(&C) -> R + Sync) -> Vec<R> {
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let done = std::sync::Mutex::new(Vec::with_capacity(cases.len()));
-    std::thread::scope(|s| {
-        for _ in 0..threads {
-            s.spawn(|| {
-                loop {
-                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some(c) = cases.get(k) else { break };
-                    let r = run(c);
-                    done.lock().unwrap().push((k, r));
-                }
-            });
-        }
-    });
-    let mut done = done.into_inner().unwrap();
-    done.sort_by_key(|d| d.0);
-    done.into_iter().map(|d| d.1).collect()
-}
-
 #[test]
 fn a_stuck_valve_is_found_isolated_and_its_joint_held_and_the_robot_recovers() {
     // Every valve in turn stuck at ±1 % and ±2 % of full opening from 0.5 s, a 30 N·s push at
@@ -286,7 +265,11 @@ fn a_stuck_valve_is_found_isolated_and_its_joint_held_and_the_robot_recovers() {
     let cases: Vec<(usize, f64)> = (0..hal::N_JOINTS)
         .flat_map(|j| [0.01, -0.01, 0.02, -0.02].map(|v| (j, v)))
         .collect();
-    let runs = on_all_cores(&cases, |&(j, v)| stuck_valve_run(j, v, true));
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let runs = parallel_map(cases.len(), threads, &|_, _| {}, &|k| {
+        let (j, v) = cases[k];
+        stuck_valve_run(j, v, true)
+    });
     let mut unseen = 0;
     for (&(j, v), r) in cases.iter().zip(&runs) {
         let name = hal::JOINT_NAMES[j];
