@@ -4,7 +4,8 @@
 //! `cargo bench -p host-sim --bench realtime`; `REALTIME_SECONDS=0.05 REALTIME_REPEATS=1` makes a
 //! short run for an instruction count (`valgrind --tool=callgrind`), the figure to compare on a
 //! noisy machine; `REALTIME_HZ=10000` steps at 10 kHz with the semi-implicit integrator
-//! (`host-sim push --physics-hz`).
+//! (`host-sim push --physics-hz`); `REALTIME_DENSE_ABA=1` runs the previous ABA (dense 6 × 6
+//! articulated inertias, `Plant::dense_aba`) for comparison.
 
 use host_sim::config::PlantConfig;
 use host_sim::dynamics::PRIMUS_URDF;
@@ -21,11 +22,13 @@ fn main() {
     };
     let sim_s = env("REALTIME_SECONDS", 5.0);
     let repeats = env("REALTIME_REPEATS", 3.0) as usize;
+    let dense = env("REALTIME_DENSE_ABA", 0.0) != 0.0;
     let hz = env("REALTIME_HZ", host_sim::sim_hal::PHYSICS_HZ as f64) as u64;
     let mut best: f64 = 0.0;
     for _ in 0..repeats {
         let mut robot = Robot::new(PRIMUS_URDF, &cfg).expect("robot");
         robot.set_integrator(Integrator::for_rate_hz(hz));
+        robot.plant.dense_aba = dense;
         let q0 = robot.nominal(&cfg);
         let n = q0.len();
         let dt = 1.0 / hz as f64;

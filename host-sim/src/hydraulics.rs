@@ -106,6 +106,13 @@ impl HydraulicParams {
     }
 }
 
+/// tanh x as 1 − 2/(e^{2|x|} + 1) with x's sign: one `exp` (libm's `tanh` goes through
+/// `expm1`, about twice the cost, and was the largest single call of a plant step), within
+/// 3e-16 of it absolutely (tested), which is what the friction force F_c·tanh needs.
+pub fn tanh(x: f64) -> f64 {
+    (1.0 - 2.0 / ((2.0 * x.abs()).exp() + 1.0)).copysign(x)
+}
+
 /// Velocity over which the seal's Coulomb friction is smoothed, F_c tanh(ẋ/v₀) (m/s).
 pub const FRICTION_SMOOTHING_MPS: f64 = 1e-3;
 
@@ -223,7 +230,7 @@ impl Actuator {
         self.p_b = (self.p_b + dt * p.bulk_modulus_pa / v_b * (q_b + p.area_rod_m2 * xd + leak))
             .clamp(0.0, max_p);
         let v0 = FRICTION_SMOOTHING_MPS;
-        let t = (xd / v0).tanh();
+        let t = tanh(xd / v0);
         let mut friction = p.coulomb_friction_n * t + p.viscous_friction_nspm * xd;
         if let Some(m) = joint_inertia.filter(|m| *m > 0.0 && m.is_finite()) {
             let slope = p.coulomb_friction_n / v0 * (1.0 - t * t) + p.viscous_friction_nspm;

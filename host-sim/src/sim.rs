@@ -31,6 +31,10 @@ pub struct Plant {
     /// reference); a [`crate::robot::Robot`] takes its actuators' friction the same way
     /// ([`crate::robot::Robot::set_integrator`] sets it).
     pub implicit_contact_damping: bool,
+    /// The previous plant's ABA by dense 6 × 6 articulated inertias
+    /// ([`algorithms::aba_dense`]) instead of the block-structured one: the same dynamics to
+    /// rounding, kept to compare against (its trajectories are the ones before the change).
+    pub dense_aba: bool,
 }
 
 impl Plant {
@@ -49,6 +53,7 @@ impl Plant {
             acc: DVector::zeros(nv),
             time_s: 0.0,
             implicit_contact_damping: false,
+            dense_aba: false,
         }
     }
 
@@ -88,7 +93,12 @@ impl Plant {
         for (t, j) in tau.iter_mut().skip(6).zip(joint_tau) {
             *t = *j;
         }
-        if !algorithms::aba_prepared(
+        let aba = if self.dense_aba {
+            algorithms::aba_dense
+        } else {
+            algorithms::aba_prepared
+        };
+        if !aba(
             &self.model,
             &self.state,
             &self.tau,

@@ -1,9 +1,9 @@
 //! The hydraulic actuator model against closed forms: stall torque, the blocked-load pressure
 //! build-up after a valve step, the blocked-load response to a small 20 Hz valve sine, and an
-//! isolated actuator's leakage-only pressure decay.
+//! isolated actuator's leakage-only pressure decay; the friction's tanh against libm's.
 
 use host_sim::config::PlantConfig;
-use host_sim::hydraulics::{Actuator, HydraulicParams};
+use host_sim::hydraulics::{self, Actuator, HydraulicParams};
 
 const DT: f64 = 5e-5;
 
@@ -201,4 +201,25 @@ fn an_isolated_actuator_passes_no_flow_and_only_leaks_across_its_piston() {
         a.step(&p, DT, 1.0, 0.0, 0.0);
     }
     assert!(a.p_a > 0.95 * p.supply_pa, "{}", a.p_a);
+}
+
+/// The friction's tanh (one `exp`) against libm's over the velocities a joint sees (|ẋ|/v₀ up
+/// to 10⁴ and a sweep near zero, where its relative error is largest): within 3e-16, odd,
+/// saturating at ±1, and NaN for NaN.
+#[test]
+fn the_friction_tanh_matches_libm_s() {
+    let mut worst: f64 = 0.0;
+    for i in -200_000..=200_000 {
+        let x = i as f64 * 5e-5;
+        for x in [x, x * 1e-4, x * 1e2] {
+            let e = (hydraulics::tanh(x) - x.tanh()).abs();
+            worst = worst.max(e);
+            assert_eq!(hydraulics::tanh(-x), -hydraulics::tanh(x));
+        }
+    }
+    assert!(worst <= 3e-16, "worst |Δ| {worst:e}");
+    assert_eq!(hydraulics::tanh(800.0), 1.0);
+    assert_eq!(hydraulics::tanh(-800.0), -1.0);
+    assert!(hydraulics::tanh(f64::NAN).is_nan());
+    assert_eq!(hydraulics::tanh(0.0), 0.0);
 }

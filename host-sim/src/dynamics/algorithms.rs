@@ -6,6 +6,7 @@
 //! Gravity enters as a fictitious acceleration of the base, a₀′ = a₀ − a_g (Featherstone §5.3),
 //! so every algorithm includes it without per-body gravity forces.
 
+use super::axes::Blocks;
 use super::model::Model;
 use super::spatial::{SVec, Xform, ang, cross_force, cross_motion, lin, svec};
 use nalgebra::{DMatrix, DVector, Matrix6, UnitQuaternion, Vector3, Vector6};
@@ -47,15 +48,23 @@ pub struct Workspace {
     /// (sin q, cos q) of each body's joint angle (entry 0, the base, unused), from the last
     /// kinematics pass: the actuators' linkages reuse them.
     pub joint_trig: Vec<(f64, f64)>,
-    acc: Vec<SVec>,
+    pub(super) acc: Vec<SVec>,
     force: Vec<SVec>,
-    c: Vec<SVec>,
+    pub(super) c: Vec<SVec>,
     ia: Vec<Matrix6<f64>>,
-    pa: Vec<SVec>,
-    u_vec: Vec<SVec>,
-    d: Vec<f64>,
-    u: Vec<f64>,
+    pub(super) pa: Vec<SVec>,
+    pub(super) u_vec: Vec<SVec>,
+    pub(super) d: Vec<f64>,
+    /// 1/D of the block-structured ABA.
+    pub(super) inv_d: Vec<f64>,
+    pub(super) u: Vec<f64>,
     ic: Vec<Matrix6<f64>>,
+    /// Articulated inertias by blocks ([`super::axes`]).
+    pub(super) blocks: Vec<Blocks>,
+    /// The bodies' rigid inertias by blocks.
+    pub(super) rigid: Vec<Blocks>,
+    /// Each rigid inertia's (m, m c) when it has the rigid form to the bit.
+    pub(super) rigid_form: Vec<Option<(f64, [f64; 3])>>,
 }
 
 impl Workspace {
@@ -84,8 +93,20 @@ impl Workspace {
             pa: vec![SVec::zeros(); n],
             u_vec: vec![SVec::zeros(); n],
             d: vec![0.0; n],
+            inv_d: vec![0.0; n],
             u: vec![0.0; n],
             ic: vec![Matrix6::zeros(); n],
+            blocks: vec![Blocks::default(); n],
+            rigid: model
+                .bodies
+                .iter()
+                .map(|b| Blocks::from_matrix(&b.inertia))
+                .collect(),
+            rigid_form: model
+                .bodies
+                .iter()
+                .map(|b| Blocks::from_matrix(&b.inertia).rigid_form())
+                .collect(),
         }
     }
 }
@@ -125,7 +146,7 @@ fn s_times(model: &Model, i: usize, qd: f64) -> SVec {
 }
 
 /// Gravity as a spatial acceleration in base coordinates.
-fn gravity_base(model: &Model, ws: &Workspace) -> SVec {
+pub(super) fn gravity_base(model: &Model, ws: &Workspace) -> SVec {
     ws.x_world[0].motion(&svec(&Vector3::zeros(), &model.gravity))
 }
 
@@ -141,9 +162,14 @@ pub fn kinematics(model: &Model, s: &State, ws: &mut Workspace, with_velocity: b
         ws.vel[0] = s.v.fixed_rows::<6>(0).into_owned();
     }
     for i in 1..model.bodies.len() {
-        let p = model.bodies[i].parent.unwrap_or(0);
-        ws.joint_trig[i] = s.q[i - 1].sin_cos();
-        ws.x_parent[i] = if model.bodies[i].prismatic {
+        let b = &model.bodies[i];
+        let p = b.parent.unwrap_or(0);
+        ws.joint_trig[i] = libm::sincos(s.q[i - 1]);
+        if let (Some(k), true) = (b.axis_index, b.tree_is_translation) {
+            super::axes::kinematics_body(ws, i, p, k, &b.tree.r, with_velocity.then(|| s.v[5 + i]));
+            continue;
+        }
+        ws.x_parent[i] = if b.prismatic {
             model.joint_xform_prismatic(i, s.q[i - 1])
         } else {
             model.joint_xform_trig(i, ws.joint_trig[i])
@@ -243,8 +269,27 @@ pub fn aba(
 
 /// [`aba`] for a workspace whose kinematics (with velocities) are already those of `s`, as after
 /// [`kinematics`]`(model, s, ws, true)`: saves the second pass when the caller needed the
-/// kinematics first (e.g. for contact forces).
+/// kinematics first (e.g. for contact forces). An axis tree ([`Model::is_axis_tree`], the
+/// robot) takes the block-structured ABA of [`super::axes`]; any other tree [`aba_dense`].
 pub fn aba_prepared(
+    model: &Model,
+    s: &State,
+    tau: &DVector<f64>,
+    f_ext: &[SVec],
+    ws: &mut Workspace,
+    acc: &mut DVector<f64>,
+) -> bool {
+    if model.is_axis_tree() {
+        super::axes::aba(model, &s.v, tau, f_ext, ws, acc)
+    } else {
+        aba_dense(model, s, tau, f_ext, ws, acc)
+    }
+}
+
+/// [`aba_prepared`] by dense 6 × 6 articulated inertias on every tree: the general path, and on
+/// an axis tree the reference the block-structured ABA is tested against (it was the plant's
+/// ABA before; [`crate::sim::Plant::dense_aba`] selects it).
+pub fn aba_dense(
     model: &Model,
     s: &State,
     tau: &DVector<f64>,

@@ -3,6 +3,7 @@
 //! code: the plant is not the controller's model.
 
 pub mod algorithms;
+pub mod axes;
 pub mod model;
 pub mod spatial;
 

@@ -387,6 +387,15 @@ impl Model {
         }
     }
 
+    /// Whether every joint is revolute about a coordinate axis of its frame on a translation-only
+    /// tree transform: the block-structured ABA ([`super::axes`]) applies.
+    pub fn is_axis_tree(&self) -> bool {
+        self.bodies
+            .iter()
+            .skip(1)
+            .all(|b| !b.prismatic && b.axis_index.is_some() && b.tree_is_translation)
+    }
+
     /// This model with every body on the general path (`axis_index = None`, the tree's
     /// rotation always applied): the reference the fast paths are tested against.
     pub fn without_fast_paths(&self) -> Model {
