@@ -4,12 +4,13 @@
 //! `cargo bench -p host-sim --bench realtime`; `REALTIME_SECONDS=0.05 REALTIME_REPEATS=1` makes a
 //! short run for an instruction count (`valgrind --tool=callgrind`), the figure to compare on a
 //! noisy machine; `REALTIME_HZ=10000` steps at 10 kHz with the semi-implicit integrator
-//! (`host-sim push --physics-hz`); `REALTIME_DENSE_ABA=1` runs the previous ABA (dense 6 × 6
-//! articulated inertias, `Plant::dense_aba`) for comparison.
+//! (`host-sim push --physics-hz`); `REALTIME_FAST=1` runs the fast kernel (`sim::Kernel::Fast`:
+//! the block-structured ABA) instead of the reference.
 
 use host_sim::config::PlantConfig;
 use host_sim::dynamics::PRIMUS_URDF;
 use host_sim::robot::{Integrator, Robot};
+use host_sim::sim::Kernel;
 use std::time::Instant;
 
 fn main() {
@@ -22,13 +23,17 @@ fn main() {
     };
     let sim_s = env("REALTIME_SECONDS", 5.0);
     let repeats = env("REALTIME_REPEATS", 3.0) as usize;
-    let dense = env("REALTIME_DENSE_ABA", 0.0) != 0.0;
+    let kernel = if env("REALTIME_FAST", 0.0) != 0.0 {
+        Kernel::Fast
+    } else {
+        Kernel::Reference
+    };
     let hz = env("REALTIME_HZ", host_sim::sim_hal::PHYSICS_HZ as f64) as u64;
     let mut best: f64 = 0.0;
     for _ in 0..repeats {
         let mut robot = Robot::new(PRIMUS_URDF, &cfg).expect("robot");
         robot.set_integrator(Integrator::for_rate_hz(hz));
-        robot.plant.dense_aba = dense;
+        robot.plant.kernel = kernel;
         let q0 = robot.nominal(&cfg);
         let n = q0.len();
         let dt = 1.0 / hz as f64;

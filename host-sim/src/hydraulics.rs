@@ -163,7 +163,7 @@ impl Actuator {
     /// Advances by `dt` with valve command `u` ∈ [−1, 1] (clamped), joint angle `q` and rate
     /// `qd`; returns the joint torque τ = r(q) F.
     pub fn step(&mut self, p: &HydraulicParams, dt: f64, u: f64, q: f64, qd: f64) -> f64 {
-        self.step_trig(p, dt, u, q.sin_cos(), qd, None)
+        self.step_trig(p, dt, u, q.sin_cos(), qd, None, f64::tanh)
     }
 
     /// [`Actuator::step`] from the joint angle's (sin q, cos q), e.g. those of the kinematics pass.
@@ -174,7 +174,9 @@ impl Actuator {
     /// a linear damper of slope f′ on that inertia (so the scaled force never overshoots zero
     /// velocity in a step, at any dt). Near rest the smoothed Coulomb slope F_c/v₀ = 3e4 N·s/m
     /// drives a foot at ~1e4 1/s, beyond what an explicit 10 kHz step follows without ringing;
-    /// sliding (|ẋ| ≫ v₀, f′ → b) leaves the force almost unchanged.
+    /// sliding (|ẋ| ≫ v₀, f′ → b) leaves the force almost unchanged. `tanh` is the plant
+    /// kernel's ([`crate::sim::Kernel::tanh`]).
+    #[allow(clippy::too_many_arguments)]
     pub fn step_trig(
         &mut self,
         p: &HydraulicParams,
@@ -183,6 +185,7 @@ impl Actuator {
         (sin_q, cos_q): (f64, f64),
         qd: f64,
         joint_inertia: Option<f64>,
+        tanh: fn(f64) -> f64,
     ) -> f64 {
         let u = if u.is_finite() {
             u.clamp(-1.0, 1.0)

@@ -166,6 +166,7 @@ impl Robot {
         let ws = &self.plant.ws;
         let trig = &ws.joint_trig;
         let implicit = self.integrator() == Integrator::SemiImplicit;
+        let tanh = self.plant.kernel.tanh();
         for (j, ((a, p), t)) in self
             .actuators
             .iter_mut()
@@ -175,7 +176,7 @@ impl Robot {
         {
             let u = valve.get(j).copied().unwrap_or(0.0);
             let inertia = implicit.then(|| ws.joint_inertia(j + 1));
-            *t = a.step_trig(p, dt, u, trig[j + 1], s.v[6 + j], inertia);
+            *t = a.step_trig(p, dt, u, trig[j + 1], s.v[6 + j], inertia, tanh);
         }
         self.plant.step_prepared(dt, &self.tau)
     }

@@ -31,10 +31,41 @@ pub struct Plant {
     /// reference); a [`crate::robot::Robot`] takes its actuators' friction the same way
     /// ([`crate::robot::Robot::set_integrator`] sets it).
     pub implicit_contact_damping: bool,
-    /// The previous plant's ABA by dense 6 × 6 articulated inertias
-    /// ([`algorithms::aba_dense`]) instead of the block-structured one: the same dynamics to
-    /// rounding, kept to compare against (its trajectories are the ones before the change).
-    pub dense_aba: bool,
+    /// Which arithmetic a step runs ([`Kernel::Reference`] unless set).
+    pub kernel: Kernel,
+}
+
+/// The arithmetic of a plant step: the same model (URDF, contacts, hydraulics, sensors) and
+/// integrator either way, different rounding.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Kernel {
+    /// ABA by dense 6 × 6 articulated inertias ([`algorithms::aba_dense`]), libm's `sin_cos`
+    /// and `tanh`: the arithmetic every closed-loop figure of the README was measured with.
+    #[default]
+    Reference,
+    /// The block-structured ABA of [`crate::dynamics::axes`], musl's `sincos` (the `libm`
+    /// crate, inlined) and the friction's tanh by one `exp` ([`crate::hydraulics::tanh`]):
+    /// about 1.4× faster. Its trajectories leave the reference's by rounding only; `host-sim
+    /// push --fast-plant --compare-reference` prints how far.
+    Fast,
+}
+
+impl Kernel {
+    /// (sin q, cos q) as this kernel takes it.
+    pub fn sin_cos(self) -> fn(f64) -> (f64, f64) {
+        match self {
+            Kernel::Reference => f64::sin_cos,
+            Kernel::Fast => libm::sincos,
+        }
+    }
+
+    /// tanh as this kernel takes it.
+    pub fn tanh(self) -> fn(f64) -> f64 {
+        match self {
+            Kernel::Reference => f64::tanh,
+            Kernel::Fast => crate::hydraulics::tanh,
+        }
+    }
 }
 
 impl Plant {
@@ -53,7 +84,7 @@ impl Plant {
             acc: DVector::zeros(nv),
             time_s: 0.0,
             implicit_contact_damping: false,
-            dense_aba: false,
+            kernel: Kernel::Reference,
         }
     }
 
@@ -72,7 +103,13 @@ impl Plant {
     /// The kinematics (transforms, velocities, joint sines and cosines) of the current state, in
     /// `ws`.
     pub fn update_kinematics(&mut self) {
-        algorithms::kinematics(&self.model, &self.state, &mut self.ws, true);
+        algorithms::kinematics_with(
+            &self.model,
+            &self.state,
+            &mut self.ws,
+            true,
+            self.kernel.sin_cos(),
+        );
     }
 
     /// [`Plant::step`] when `ws` already holds the current state's kinematics
@@ -93,10 +130,9 @@ impl Plant {
         for (t, j) in tau.iter_mut().skip(6).zip(joint_tau) {
             *t = *j;
         }
-        let aba = if self.dense_aba {
-            algorithms::aba_dense
-        } else {
-            algorithms::aba_prepared
+        let aba = match self.kernel {
+            Kernel::Reference => algorithms::aba_dense,
+            Kernel::Fast => algorithms::aba_prepared,
         };
         if !aba(
             &self.model,

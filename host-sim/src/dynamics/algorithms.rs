@@ -152,6 +152,17 @@ pub(super) fn gravity_base(model: &Model, ws: &Workspace) -> SVec {
 
 /// Forward kinematics: transforms and (if `with_velocity`) body velocities.
 pub fn kinematics(model: &Model, s: &State, ws: &mut Workspace, with_velocity: bool) {
+    kinematics_with(model, s, ws, with_velocity, f64::sin_cos);
+}
+
+/// [`kinematics`] with the joint angles' sines and cosines from `sin_cos`.
+pub fn kinematics_with(
+    model: &Model,
+    s: &State,
+    ws: &mut Workspace,
+    with_velocity: bool,
+    sin_cos: fn(f64) -> (f64, f64),
+) {
     let rot = s.base_rot.to_rotation_matrix().into_inner();
     ws.x_world[0] = Xform {
         e: rot.transpose(),
@@ -164,7 +175,7 @@ pub fn kinematics(model: &Model, s: &State, ws: &mut Workspace, with_velocity: b
     for i in 1..model.bodies.len() {
         let b = &model.bodies[i];
         let p = b.parent.unwrap_or(0);
-        ws.joint_trig[i] = libm::sincos(s.q[i - 1]);
+        ws.joint_trig[i] = sin_cos(s.q[i - 1]);
         if let (Some(k), true) = (b.axis_index, b.tree_is_translation) {
             super::axes::kinematics_body(ws, i, p, k, &b.tree.r, with_velocity.then(|| s.v[5 + i]));
             continue;
@@ -288,7 +299,7 @@ pub fn aba_prepared(
 
 /// [`aba_prepared`] by dense 6 × 6 articulated inertias on every tree: the general path, and on
 /// an axis tree the reference the block-structured ABA is tested against (it was the plant's
-/// ABA before; [`crate::sim::Plant::dense_aba`] selects it).
+/// ABA before; [`crate::sim::Kernel::Reference`] runs it).
 pub fn aba_dense(
     model: &Model,
     s: &State,

@@ -383,7 +383,7 @@ fn solve_spd(m: &Matrix6<f64>, b: &SVec) -> Option<SVec> {
         for k in 0..j {
             dj -= l[j][k] * l[j][k];
         }
-        if !(dj > 0.0) {
+        if dj.is_nan() || dj <= 0.0 {
             return None;
         }
         let ljj = dj.sqrt();
