@@ -160,6 +160,10 @@ pub struct Spec {
     /// A second push in every run (none without).
     #[serde(default)]
     pub second_push: Option<SecondPushDist>,
+    /// The plant's fast kernel ([`crate::sim::Kernel::Fast`]) instead of the reference (`host-sim
+    /// campaign --fast-plant` sets it).
+    #[serde(default)]
+    pub fast_plant: bool,
 }
 
 impl Spec {
@@ -571,6 +575,11 @@ pub fn setup_run(spec: &Spec, base: &Base, p: &Params) -> Result<(ClosedLoop, f6
         replan_every_ticks: spec.controller.replan_every_ticks,
         plant_mass_scale: p.plant_mass_scale,
         seed: Some(p.sensor_seed),
+        kernel: if spec.fast_plant {
+            crate::sim::Kernel::Fast
+        } else {
+            crate::sim::Kernel::Reference
+        },
         ..PushArgs::default()
     };
     let urdf = perturbed_urdf(&base.urdf, &p.links, p.com_height_error_m)?;

@@ -114,6 +114,8 @@ pub struct Spec {
     pub swing_candidates_s: [f64; firmware::controller::SWING_CANDIDATES],
     /// Physics rate (Hz), [`PushArgs::physics_hz`].
     pub physics_hz: u64,
+    /// The plant step's arithmetic, [`PushArgs::kernel`].
+    pub kernel: crate::sim::Kernel,
     /// Where the pushes land (the paper's: the pelvis).
     pub point: PushPoint,
 }
@@ -130,6 +132,7 @@ impl Spec {
             threads: std::thread::available_parallelism().map_or(2, |n| n.get()),
             swing_candidates_s: [0.0; firmware::controller::SWING_CANDIDATES],
             physics_hz: crate::sim_hal::PHYSICS_HZ,
+            kernel: crate::sim::Kernel::Reference,
             point: PushPoint::Pelvis,
         }
     }
@@ -219,6 +222,7 @@ fn recovered(spec: &Spec, mode: &Mode, heading: f64, impulse: f64, trial: Trial)
         seed: Some(trial.seed),
         swing_candidates_s: spec.swing_candidates_s,
         physics_hz: spec.physics_hz,
+        kernel: spec.kernel,
         point: spec.point,
         ..d
     };

@@ -267,6 +267,11 @@ struct Fig14Cli {
     /// --compare-reference`).
     #[arg(long, default_value_t = host_sim::sim_hal::PHYSICS_HZ, value_parser = physics_rate)]
     physics_hz: u64,
+    /// The plant's fast kernel (block-structured ABA, musl sincos, one-exp tanh; the same
+    /// model, other rounding, ~1.4× faster) instead of the reference every README figure was
+    /// measured with.
+    #[arg(long)]
+    fast_plant: bool,
     /// Where the pushes land: the pelvis origin (the paper's), or the torso's COM.
     #[arg(long, value_enum, default_value_t = PushPoint::Pelvis)]
     at: PushPoint,
@@ -313,9 +318,14 @@ struct PushCli {
     /// 1 MHz, up to 200000.
     #[arg(long, default_value_t = host_sim::sim_hal::PHYSICS_HZ, value_parser = physics_rate)]
     physics_hz: u64,
-    /// Also run the push at the 20 kHz reference, and there once more with the next sensor-noise
-    /// seed, and print how far the trajectories are apart (the second difference is the closed
-    /// loop's own run-to-run spread, the scale to judge the first by).
+    /// The plant's fast kernel (block-structured ABA, musl sincos, one-exp tanh; the same
+    /// model, other rounding, ~1.4× faster) instead of the reference every README figure was
+    /// measured with.
+    #[arg(long)]
+    fast_plant: bool,
+    /// Also run the push at the 20 kHz reference (reference kernel), and there once more with
+    /// the next sensor-noise seed, and print how far the trajectories are apart (the second
+    /// difference is the closed loop's own run-to-run spread, the scale to judge the first by).
     #[arg(long)]
     compare_reference: bool,
     /// Output folder (CSV, plots, animation).
@@ -442,6 +452,11 @@ struct CampaignCli {
     /// Worker threads (default: all cores).
     #[arg(long, value_parser = at_least_one())]
     threads: Option<usize>,
+    /// The plant's fast kernel (the spec's `fast_plant = true`) (block-structured ABA, musl sincos, one-exp tanh; the same
+    /// model, other rounding, ~1.4× faster) instead of the reference every README figure was
+    /// measured with.
+    #[arg(long)]
+    fast_plant: bool,
     /// Re-run this many of the worst runs alone and write their full outputs (run.csv,
     /// run.mcap, plots, animation) into OUT/worst/run-K/.
     #[arg(long, default_value_t = 3)]
@@ -610,6 +625,7 @@ fn dispatch(command: Command) -> Status {
                 plant_mass_scale: p.plant_mass_scale,
                 seed: p.seed,
                 physics_hz: p.physics_hz,
+                kernel: kernel(p.fast_plant),
                 plant_files: p.files.clone(),
                 ..d
             };
@@ -742,9 +758,13 @@ fn print_reference_comparison(
     };
     let ref_khz = host_sim::sim_hal::PHYSICS_HZ as f64 / 1000.0;
     say(&format!(
-        "against the {ref_khz} kHz reference ({}): this run at {} kHz, and for scale the reference with seed {} ({})",
+        "against the {ref_khz} kHz reference ({}): this run at {} kHz on the {} kernel, and for scale the reference with seed {} ({})",
         kind(&c.reference),
         a.physics_hz as f64 / 1000.0,
+        match a.kernel {
+            host_sim::sim::Kernel::Reference => "reference",
+            host_sim::sim::Kernel::Fast => "fast",
+        },
         c.next_seed_value,
         kind(&c.next_seed)
     ));
@@ -931,6 +951,15 @@ fn sweep_command(kind: SweepKind) -> Status {
     }
 }
 
+/// The plant kernel of a `--fast-plant` flag.
+fn kernel(fast_plant: bool) -> host_sim::sim::Kernel {
+    if fast_plant {
+        host_sim::sim::Kernel::Fast
+    } else {
+        host_sim::sim::Kernel::Reference
+    }
+}
+
 fn fig14_command(c: Fig14Cli) -> Status {
     let Fig14Cli {
         impulses,
@@ -940,6 +969,7 @@ fn fig14_command(c: Fig14Cli) -> Status {
         threads,
         swing_candidates,
         physics_hz,
+        fast_plant,
         at,
         out,
     } = c;
@@ -971,6 +1001,7 @@ fn fig14_command(c: Fig14Cli) -> Status {
     }
     spec.swing_candidates_s = host_sim::push::swing_candidates(&swing_candidates).map_err(usage)?;
     spec.physics_hz = physics_hz;
+    spec.kernel = kernel(fast_plant);
     spec.point = at;
     let total = spec.modes.len() * spec.directions.len() * spec.impulses.len() * spec.trials.len();
     say(&format!(
@@ -1007,6 +1038,7 @@ fn campaign_command(c: CampaignCli) -> Status {
     if let Some(s) = c.seed {
         spec.seed = s;
     }
+    spec.fast_plant |= c.fast_plant;
     spec.validate()?;
     let manifest = Manifest {
         spec,

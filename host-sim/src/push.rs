@@ -51,6 +51,8 @@ pub struct PushArgs {
     /// Physics rate (Hz), one of [`crate::sim_hal::PHYSICS_RATES_HZ`]; the reference is
     /// [`crate::sim_hal::PHYSICS_HZ`].
     pub physics_hz: u64,
+    /// The plant step's arithmetic ([`crate::sim::Kernel::Reference`] unless set).
+    pub kernel: crate::sim::Kernel,
     /// The simulated plant's description, if not the checked-in one.
     pub plant_files: PlantFiles,
 }
@@ -108,6 +110,7 @@ impl Default for PushArgs {
             plant_mass_scale: DEFAULT_PLANT_MASS_SCALE,
             seed: None,
             physics_hz: crate::sim_hal::PHYSICS_HZ,
+            kernel: crate::sim::Kernel::Reference,
             plant_files: PlantFiles::default(),
         }
     }
@@ -224,6 +227,7 @@ pub fn setup_push_with(
         }
     })?;
     cl.hal.set_physics_hz(a.physics_hz)?;
+    cl.hal.robot.plant.kernel = a.kernel;
     Ok((cl, a.start_s + a.after_s))
 }
 
@@ -346,8 +350,8 @@ pub fn run_difference(a: &[Sample], b: &[Sample]) -> RunDifference {
     }
 }
 
-/// A push at a physics rate against the same push at the reference rate
-/// ([`crate::sim_hal::PHYSICS_HZ`]), with the closed loop's own spread for scale: the reference
+/// A push at a physics rate or kernel against the same push at the reference rate
+/// ([`crate::sim_hal::PHYSICS_HZ`]) and kernel ([`crate::sim::Kernel::Reference`]), with the closed loop's own spread for scale: the reference
 /// again with the next sensor-noise seed.
 #[derive(Debug, Clone)]
 pub struct ReferenceComparison {
@@ -357,17 +361,18 @@ pub struct ReferenceComparison {
     pub next_seed: Outcome,
     /// That seed.
     pub next_seed_value: u64,
-    /// The run at `a.physics_hz` against the reference.
+    /// The run at `a.physics_hz` and `a.kernel` against the reference.
     pub rate: RunDifference,
     /// The next-seed run against the reference.
     pub seed: RunDifference,
 }
 
-/// Runs `a` at the reference rate, and there with the next seed, and compares `run` (the log of
-/// `a` at its own rate) with both.
+/// Runs `a` at the reference rate and kernel, and there with the next seed, and compares `run`
+/// (the log of `a` at its own rate and kernel) with both.
 pub fn compare_with_reference(a: &PushArgs, run: &[Sample]) -> Result<ReferenceComparison, Error> {
     let reference_args = PushArgs {
         physics_hz: crate::sim_hal::PHYSICS_HZ,
+        kernel: crate::sim::Kernel::Reference,
         ..a.clone()
     };
     let (reference, ref_outcome) = run_push(&reference_args)?;

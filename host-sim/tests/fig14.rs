@@ -21,6 +21,7 @@ fn stepping_and_replanning_raise_the_recoverable_impulse_and_the_two_step_plan_k
         threads: 2,
         swing_candidates_s: Default::default(),
         physics_hz: host_sim::sim_hal::PHYSICS_HZ,
+        kernel: Default::default(),
         point: Default::default(),
     };
     let f = fig14::run(&spec, &|_, _| {});
@@ -86,6 +87,7 @@ fn the_csv_keeps_mode_names_with_commas_in_one_field() {
         threads: 1,
         swing_candidates_s: Default::default(),
         physics_hz: host_sim::sim_hal::PHYSICS_HZ,
+        kernel: Default::default(),
         point: Default::default(),
     };
     let f = fig14::Fig14 {
