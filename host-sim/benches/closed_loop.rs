@@ -3,9 +3,11 @@
 //! thread, without writing outputs (`host-sim push` prints its own figure with them).
 //! `cargo bench -p host-sim --bench closed_loop`; `CLOSED_LOOP_AFTER=0.5 CLOSED_LOOP_REPEATS=1`
 //! makes a short run for an instruction count under callgrind; `CLOSED_LOOP_HZ=10000` runs the
-//! plant at 10 kHz (semi-implicit, `host-sim push --physics-hz`).
+//! plant at 10 kHz (semi-implicit, `host-sim push --physics-hz`). Both plant kernels run
+//! alternately (`--fast-plant`); `CLOSED_LOOP_KERNEL=reference` or `fast` runs one.
 
 use host_sim::push::{PushArgs, run_push};
+use host_sim::sim::Kernel;
 use std::time::Instant;
 
 fn main() {
@@ -22,18 +24,35 @@ fn main() {
     };
     let repeats = env("CLOSED_LOOP_REPEATS", 3.0) as usize;
     let sim_s = a.start_s + a.after_s;
-    let mut best: f64 = 0.0;
+    // Both plant kernels, alternating (the ratio is of the same minutes of this machine).
+    let kernels: &[(&str, Kernel)] = match std::env::var("CLOSED_LOOP_KERNEL").as_deref() {
+        Ok("reference") => &[("reference", Kernel::Reference)],
+        Ok("fast") => &[("fast", Kernel::Fast)],
+        _ => &[("reference", Kernel::Reference), ("fast", Kernel::Fast)],
+    };
+    let mut best = vec![0.0f64; kernels.len()];
     for _ in 0..repeats {
-        let t0 = Instant::now();
-        let (_, o) = run_push(&a).expect("push");
-        let wall = t0.elapsed().as_secs_f64();
-        best = best.max(sim_s / wall);
-        println!(
-            "demo push at {} kHz physics, {sim_s} s simulated in {wall:.3} s: real-time factor {:.1}× ({})",
-            a.physics_hz as f64 / 1000.0,
-            sim_s / wall,
-            if o.recovered { "recovered" } else { "fell" }
-        );
+        for (b, (name, kernel)) in best.iter_mut().zip(kernels) {
+            let t0 = Instant::now();
+            let (_, o) = run_push(&PushArgs {
+                kernel: *kernel,
+                ..a.clone()
+            })
+            .expect("push");
+            let wall = t0.elapsed().as_secs_f64();
+            *b = b.max(sim_s / wall);
+            println!(
+                "{name:>9} kernel: demo push at {} kHz physics, {sim_s} s simulated in {wall:.3} s: real-time factor {:.1}× ({})",
+                a.physics_hz as f64 / 1000.0,
+                sim_s / wall,
+                if o.recovered { "recovered" } else { "fell" }
+            );
+        }
     }
-    println!("best real-time factor: {best:.1}× (goal ≥ 10×)");
+    for ((name, _), b) in kernels.iter().zip(&best) {
+        println!("best real-time factor, {name} kernel: {b:.1}× (goal ≥ 10×)");
+    }
+    if let [r, f] = best[..] {
+        println!("fast / reference: ×{:.2}", f / r);
+    }
 }
