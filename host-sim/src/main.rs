@@ -703,7 +703,8 @@ fn push_command(a: &host_sim::push::PushArgs, out: &std::path::Path, compare: bo
         a.physics_hz as f64 / 1000.0
     ));
     let started = std::time::Instant::now();
-    let (cl, o) = host_sim::push::run_push(a).map_err(usage)?;
+    // run.mcap is written while the loop runs (on the idle core), the rest after it.
+    let (cl, o) = host_sim::push::run_push_writing(a, out).map_err(usage)?;
     let run_s = started.elapsed().as_secs_f64();
     say(&host_sim::push::describe(a, &o));
     let swing = cl.swing_report();
@@ -722,7 +723,7 @@ fn push_command(a: &host_sim::push::PushArgs, out: &std::path::Path, compare: bo
             ));
         }
     }
-    host_sim::push::write_outputs(&cl, out)?;
+    host_sim::push::write_outputs_but_mcap(&cl, out, false)?;
     let total_s = started.elapsed().as_secs_f64();
     let sim_s = a.start_s + a.after_s;
     say(&format!(

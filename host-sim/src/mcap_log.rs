@@ -229,49 +229,123 @@ fn scene(s: &Sample, model: &Model, links: &[(String, [f64; 3], [f64; 4])]) -> V
 
 /// Writes `cl`'s run as `path` (see the module docs).
 pub fn write(cl: &ClosedLoop, path: &Path) -> Result<(), Error> {
-    let err = |source: mcap::McapError| Error::Mcap {
-        path: path.to_path_buf(),
-        source,
-    };
-    let file = std::fs::File::create(path).map_err(Error::io(path))?;
-    let mut w = mcap::Writer::new(std::io::BufWriter::new(file)).map_err(err)?;
-    let mut channels = Vec::new();
-    for (topic, name) in TOPICS {
-        let s = serde_json::to_vec(&schema(name))?;
-        let id = w.add_schema(name, "jsonschema", &s).map_err(err)?;
-        channels.push(
-            w.add_channel(id, topic, "json", &BTreeMap::new())
-                .map_err(err)?,
-        );
+    let map = cl.hal.robot.hal_joint_map()?;
+    let mut m = McapStream::create(path, &cl.urdf, &cl.hal.robot.plant.model, map)?;
+    for s in &cl.log {
+        m.sample(s)?;
     }
-    let mut seq = [0u32; TOPICS.len()];
-    let mut put = |w: &mut mcap::Writer<_>, k: usize, t: f64, v: &Value| -> Result<(), Error> {
+    m.finish()
+}
+
+/// `run.mcap` written as a run goes: [`McapStream::sample`] with every sample of the 400 Hz log in
+/// order, then [`McapStream::finish`]; the same file as [`write`] of the whole log.
+pub struct McapStream {
+    path: std::path::PathBuf,
+    w: mcap::Writer<std::io::BufWriter<std::fs::File>>,
+    channels: Vec<u16>,
+    seq: [u32; TOPICS.len()],
+    urdf: String,
+    model: Model,
+    map: [usize; hal::N_JOINTS],
+    ws: Workspace,
+    samples: usize,
+}
+
+impl std::fmt::Debug for McapStream {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("McapStream")
+            .field("path", &self.path)
+            .field("samples", &self.samples)
+            .finish_non_exhaustive()
+    }
+}
+
+impl McapStream {
+    /// Creates `path` for a run of `model` (described by `urdf`; HAL joint `j` is model joint
+    /// `map[j]`), with its schemas and channels.
+    pub fn create(
+        path: &Path,
+        urdf: &str,
+        model: &Model,
+        map: [usize; hal::N_JOINTS],
+    ) -> Result<McapStream, Error> {
+        let err = |source: mcap::McapError| Error::Mcap {
+            path: path.to_path_buf(),
+            source,
+        };
+        let file = std::fs::File::create(path).map_err(Error::io(path))?;
+        let mut w = mcap::Writer::new(std::io::BufWriter::new(file)).map_err(err)?;
+        let mut channels = Vec::new();
+        for (topic, name) in TOPICS {
+            let s = serde_json::to_vec(&schema(name))?;
+            let id = w.add_schema(name, "jsonschema", &s).map_err(err)?;
+            channels.push(
+                w.add_channel(id, topic, "json", &BTreeMap::new())
+                    .map_err(err)?,
+            );
+        }
+        Ok(McapStream {
+            path: path.to_path_buf(),
+            w,
+            channels,
+            seq: [0; TOPICS.len()],
+            urdf: urdf.to_string(),
+            model: model.clone(),
+            map,
+            ws: Workspace::new(model),
+            samples: 0,
+        })
+    }
+
+    fn err(&self) -> impl Fn(mcap::McapError) -> Error + use<> {
+        let path = self.path.clone();
+        move |source| Error::Mcap {
+            path: path.clone(),
+            source,
+        }
+    }
+
+    fn put(&mut self, k: usize, t: f64, v: &Value) -> Result<(), Error> {
         let ns = (t.max(0.0) * 1e9).round() as u64;
         let header = mcap::records::MessageHeader {
-            channel_id: channels[k],
-            sequence: seq[k],
+            channel_id: self.channels[k],
+            sequence: self.seq[k],
             log_time: ns,
             publish_time: ns,
         };
-        seq[k] += 1;
+        self.seq[k] += 1;
         let data = serde_json::to_vec(v)?;
-        w.write_to_known_channel(&header, &data).map_err(err)
-    };
-    let t0 = cl.log.first().map_or(0.0, |s| s.t);
-    put(&mut w, 0, t0, &json!({"data": cl.urdf}))?;
-    w.attach(&mcap::Attachment {
-        log_time: 0,
-        create_time: 0,
-        name: "robot.urdf".into(),
-        media_type: "application/xml".into(),
-        data: std::borrow::Cow::Borrowed(cl.urdf.as_bytes()),
-    })
-    .map_err(err)?;
-    let model = &cl.hal.robot.plant.model;
-    let map = cl.hal.robot.hal_joint_map()?;
-    let mut ws = Workspace::new(model);
-    for s in cl.log.iter().step_by(DECIMATION) {
-        let links = link_poses(model, &map, s, &mut ws);
+        let err = self.err();
+        self.w.write_to_known_channel(&header, &data).map_err(err)
+    }
+
+    /// The robot description, at the run's first time, as a message and an attachment.
+    fn describe(&mut self, t0: f64) -> Result<(), Error> {
+        let urdf = std::mem::take(&mut self.urdf);
+        self.put(0, t0, &json!({ "data": urdf }))?;
+        let err = self.err();
+        self.w
+            .attach(&mcap::Attachment {
+                log_time: 0,
+                create_time: 0,
+                name: "robot.urdf".into(),
+                media_type: "application/xml".into(),
+                data: std::borrow::Cow::Borrowed(urdf.as_bytes()),
+            })
+            .map_err(err)
+    }
+
+    /// The next sample of the log (every [`DECIMATION`]th becomes messages).
+    pub fn sample(&mut self, s: &Sample) -> Result<(), Error> {
+        if self.samples == 0 {
+            self.describe(s.t)?;
+        }
+        let index = self.samples;
+        self.samples += 1;
+        if !index.is_multiple_of(DECIMATION) {
+            return Ok(());
+        }
+        let links = link_poses(&self.model, &self.map, s, &mut self.ws);
         let tf: Vec<Value> = links
             .iter()
             .map(|(name, p, q)| {
@@ -280,26 +354,33 @@ pub fn write(cl: &ClosedLoop, path: &Path) -> Result<(), Error> {
                     "rotation": {"x": q[1], "y": q[2], "z": q[3], "w": q[0]}})
             })
             .collect();
-        put(&mut w, 1, s.t, &json!({"transforms": tf}))?;
-        put(
-            &mut w,
+        self.put(1, s.t, &json!({"transforms": tf}))?;
+        self.put(
             2,
             s.t,
             &json!({"header": {"stamp": stamp(s.t), "frame_id": ""},
                 "name": hal::JOINT_NAMES, "position": s.joint_pos.to_vec(),
                 "velocity": s.joint_speed.to_vec(), "effort": []}),
         )?;
-        put(&mut w, 3, s.t, &scene(s, model, &links))?;
+        let markers = scene(s, &self.model, &links);
+        self.put(3, s.t, &markers)?;
         let tm = &s.telemetry;
-        put(
-            &mut w,
+        self.put(
             4,
             s.t,
             &json!({"phase": format!("{:?}", tm.phase), "phase_index": tm.phase.number(),
                 "plans": tm.plans, "steps": tm.steps, "safe": tm.safe,
                 "plan_optimal": tm.plan_optimal}),
-        )?;
+        )
     }
-    w.finish().map_err(err)?;
-    Ok(())
+
+    /// Ends the file (a run without samples still gets its description, at t = 0).
+    pub fn finish(mut self) -> Result<(), Error> {
+        if self.samples == 0 {
+            self.describe(0.0)?;
+        }
+        let err = self.err();
+        self.w.finish().map_err(err)?;
+        Ok(())
+    }
 }

@@ -235,6 +235,11 @@ pub fn setup_push_with(
 /// and `animation.html` into `dir`, the kinds at once on their own threads (the CSV's number
 /// formatting and the plots' rasterising each take about as long).
 pub fn write_outputs(cl: &ClosedLoop, dir: &Path) -> Result<(), Error> {
+    write_outputs_but_mcap(cl, dir, true)
+}
+
+/// [`write_outputs`], with `run.mcap` only if `mcap` (false after [`run_push_writing`]).
+pub fn write_outputs_but_mcap(cl: &ClosedLoop, dir: &Path, mcap: bool) -> Result<(), Error> {
     std::fs::create_dir_all(dir).map_err(Error::io(dir))?;
     let log = cl.to_log();
     let write = |name: &str, text: String| {
@@ -243,7 +248,13 @@ pub fn write_outputs(cl: &ClosedLoop, dir: &Path) -> Result<(), Error> {
     };
     std::thread::scope(|s| {
         let csv = s.spawn(|| write("run.csv", log.csv()));
-        let mcap = s.spawn(|| crate::mcap_log::write(cl, &dir.join("run.mcap")));
+        let mcap = s.spawn(|| {
+            if mcap {
+                crate::mcap_log::write(cl, &dir.join("run.mcap"))
+            } else {
+                Ok(())
+            }
+        });
         let animation = s.spawn(|| write("animation.html", crate::animation::html(&log)));
         let plots = crate::plot::write_run_plots(dir, &log);
         let join = |h: std::thread::ScopedJoinHandle<'_, Result<(), Error>>| {
@@ -252,6 +263,56 @@ pub fn write_outputs(cl: &ClosedLoop, dir: &Path) -> Result<(), Error> {
         };
         join(csv).and(join(animation)).and(join(mcap)).and(plots)
     })
+}
+
+/// [`run_push`] with `dir/run.mcap` written while the closed loop runs, on a thread of its own
+/// (the other core is idle then), the same file as [`write_outputs`] writes after the run;
+/// [`write_outputs_but_mcap`] with `mcap` false writes the rest. The run goes in pieces of
+/// 0.25 s of whole physics steps, the same steps as one [`ClosedLoop::run`].
+pub fn run_push_writing(a: &PushArgs, dir: &Path) -> Result<(ClosedLoop, Outcome), Error> {
+    std::fs::create_dir_all(dir).map_err(Error::io(dir))?;
+    let (mut cl, seconds) = setup_push(a)?;
+    let map = cl.hal.robot.hal_joint_map()?;
+    let mut mcap = crate::mcap_log::McapStream::create(
+        &dir.join("run.mcap"),
+        &cl.urdf,
+        &cl.hal.robot.plant.model,
+        map,
+    )?;
+    let hz = a.physics_hz as f64;
+    let total = (seconds * hz).round() as u64;
+    let piece = (0.25 * hz) as u64;
+    let (tx, rx) = std::sync::mpsc::channel::<Vec<crate::closed_loop::Sample>>();
+    std::thread::scope(|s| {
+        let writer = s.spawn(move || -> Result<(), Error> {
+            for batch in rx {
+                for sample in &batch {
+                    mcap.sample(sample)?;
+                }
+            }
+            mcap.finish()
+        });
+        let mut run = || -> Result<(), Error> {
+            let (mut done, mut sent) = (0, 0);
+            while done < total {
+                let n = piece.min(total - done);
+                cl.run(n as f64 / hz)?;
+                done += n;
+                // A writer that stopped has its error to give at the join.
+                let _ = tx.send(cl.log[sent..].to_vec());
+                sent = cl.log.len();
+            }
+            Ok(())
+        };
+        let ran = run();
+        drop(tx);
+        let written = writer
+            .join()
+            .unwrap_or_else(|_| Err(Error::Panicked("the MCAP writer")));
+        ran.and(written)
+    })?;
+    let o = cl.outcome();
+    Ok((cl, o))
 }
 
 /// A one-line description of an outcome.

@@ -136,3 +136,40 @@ fn run_mcap_has_every_channel_and_the_values_of_run_csv() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `host-sim push` writes `run.mcap` while the closed loop runs (`run_push_writing`, the loop in
+/// pieces of 0.25 s): the same run (every logged sample equal) and the same file, byte for byte,
+/// as the run in one piece with the file written after it.
+#[test]
+fn run_mcap_written_during_the_run_is_the_file_written_after_it() {
+    let a = PushArgs {
+        after_s: 1.1,
+        ..PushArgs::default()
+    };
+    let base = std::env::temp_dir().join(format!("host-sim-mcap-stream-{}", std::process::id()));
+    let (during, after) = (base.join("during"), base.join("after"));
+    let (streamed, o1) = host_sim::push::run_push_writing(&a, &during).unwrap();
+    let (whole, o2) = run_push(&a).unwrap();
+    host_sim::push::write_outputs(&whole, &after).unwrap();
+    assert_eq!(o1, o2);
+    assert_eq!(streamed.log.len(), whole.log.len());
+    // By their printed values (a sample holds NaN where a quantity is undefined, e.g. the COP
+    // with the feet unloaded; Debug prints each f64 exactly).
+    assert!(
+        streamed
+            .log
+            .iter()
+            .zip(&whole.log)
+            .all(|(x, y)| format!("{x:?}") == format!("{y:?}"))
+    );
+    let read = |d: &std::path::Path| std::fs::read(d.join("run.mcap")).unwrap();
+    let (x, y) = (read(&during), read(&after));
+    assert!(x.len() > 10_000);
+    assert!(
+        x == y,
+        "run.mcap differs ({} against {} bytes)",
+        x.len(),
+        y.len()
+    );
+    let _ = std::fs::remove_dir_all(&base);
+}
