@@ -428,6 +428,22 @@ pub struct ReferenceComparison {
     pub seed: RunDifference,
 }
 
+impl ReferenceComparison {
+    /// (quantity, this run's difference, the next seed's) for the COM (m), the pelvis (m), its
+    /// tilt (rad), the foot forces' RMS (N) and the touchdowns (s): what the tests hold the
+    /// first against the second by.
+    pub fn differences(&self) -> [(&'static str, f64, f64); 5] {
+        let (r, s) = (&self.rate, &self.seed);
+        [
+            ("COM", r.com_m, s.com_m),
+            ("pelvis", r.pelvis_m, s.pelvis_m),
+            ("tilt", r.tilt_rad, s.tilt_rad),
+            ("foot force RMS", r.foot_fz_rms_n, s.foot_fz_rms_n),
+            ("touchdown", r.touchdown_s, s.touchdown_s),
+        ]
+    }
+}
+
 /// Runs `a` at the reference rate and kernel, and there with the next seed, and compares `run`
 /// (the log of `a` at its own rate and kernel) with both.
 pub fn compare_with_reference(a: &PushArgs, run: &[Sample]) -> Result<ReferenceComparison, Error> {

@@ -238,13 +238,7 @@ fn the_demo_push_at_10_khz_recovers_as_at_the_reference_within_the_seed_spread()
     assert_eq!(o.steps, c.reference.steps);
     // The trajectories differ from the reference's by no more than twice what a different
     // sensor-noise seed moves them (the closed loop's own spread at this push).
-    for (name, x, y) in [
-        ("COM", r.com_m, s.com_m),
-        ("pelvis", r.pelvis_m, s.pelvis_m),
-        ("tilt", r.tilt_rad, s.tilt_rad),
-        ("foot force", r.foot_fz_rms_n, s.foot_fz_rms_n),
-        ("touchdown", r.touchdown_s, s.touchdown_s),
-    ] {
+    for (name, x, y) in c.differences() {
         assert!(x <= 2.0 * y, "{name}: {x} against the seed spread {y}");
     }
 }

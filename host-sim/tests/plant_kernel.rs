@@ -64,30 +64,14 @@ fn the_demo_push_on_the_fast_kernel_recovers_as_on_the_reference_within_a_tenth_
     };
     let (fast, o) = run_push(&a).unwrap();
     let c = compare_with_reference(&a, &fast.log).unwrap();
-    let (r, s) = (&c.rate, &c.seed);
     println!(
-        "demo push, fast kernel vs the reference (and seed {} vs the reference): COM {:.3} mm ({:.1}), pelvis {:.3} mm ({:.1}), tilt {:.3} mrad ({:.1}), foot force RMS {:.2} N ({:.1}), touchdowns {:.1} ms ({:.1})",
+        "demo push, fast kernel vs the reference ((quantity, difference, seed {} vs the reference); m, rad, N, s): {:?}",
         c.next_seed_value,
-        r.com_m * 1e3,
-        s.com_m * 1e3,
-        r.pelvis_m * 1e3,
-        s.pelvis_m * 1e3,
-        r.tilt_rad * 1e3,
-        s.tilt_rad * 1e3,
-        r.foot_fz_rms_n,
-        s.foot_fz_rms_n,
-        r.touchdown_s * 1e3,
-        s.touchdown_s * 1e3,
+        c.differences()
     );
     assert!(c.reference.recovered && o.recovered);
     assert_eq!(o.steps, c.reference.steps);
-    for (name, x, y) in [
-        ("COM", r.com_m, s.com_m),
-        ("pelvis", r.pelvis_m, s.pelvis_m),
-        ("tilt", r.tilt_rad, s.tilt_rad),
-        ("foot force", r.foot_fz_rms_n, s.foot_fz_rms_n),
-        ("touchdown", r.touchdown_s, s.touchdown_s),
-    ] {
+    for (name, x, y) in c.differences() {
         assert!(x <= 0.1 * y, "{name}: {x} against the seed spread {y}");
     }
 }
