@@ -127,7 +127,8 @@ fn rnea_inverts_aba_and_crba_matches_rnea() {
     }
 }
 
-/// The coordinate-axis and translation-only fast paths (plane rotations, column picks) give the
+/// The coordinate-axis and translation-only fast paths (plane rotations, column picks; the
+/// block-structured ABA of the fast kernel and the dense one of the reference kernel) give the
 /// general path's kinematics, accelerations, inverse dynamics and mass matrix.
 #[test]
 fn fast_paths_match_the_general_path() {
@@ -165,6 +166,15 @@ fn fast_paths_match_the_general_path() {
         }
         let e = (&af - &ag).amax() / ag.amax();
         assert!(e < 1e-11, "ABA: relative difference {e:e}");
+        // The reference kernel's ABA on the robot (dense articulated inertias with the plane
+        // rotations and column picks): the general path's too.
+        let mut ad = DVector::zeros(nv);
+        algorithms::kinematics(&fast, &s, &mut wf, true);
+        assert!(algorithms::aba_dense(
+            &fast, &s, &tau, &f_ext, &mut wf, &mut ad
+        ));
+        let e = (&ad - &ag).amax() / ag.amax();
+        assert!(e < 1e-11, "dense ABA: relative difference {e:e}");
         algorithms::rnea(&fast, &s, &af, &f_ext, &mut wf, &mut tf);
         algorithms::rnea(&general, &s, &af, &f_ext, &mut wg, &mut tg);
         assert!((&tf - &tg).amax() < 1e-9 * tg.amax().max(1.0));

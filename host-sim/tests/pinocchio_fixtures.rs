@@ -51,6 +51,7 @@ fn mass_matrix_bias_and_forward_dynamics_match_pinocchio() {
         .collect();
     let idx = |k: usize| if k < 6 { k } else { 6 + map[k - 6] };
     let (mut worst_m, mut worst_h, mut worst_a) = (0.0f64, 0.0f64, 0.0f64);
+    let mut worst_dense = 0.0f64;
     let cases = doc["cases"].as_array().unwrap();
     for case in cases {
         let p = nums(&case["base_pos"]);
@@ -77,7 +78,14 @@ fn mass_matrix_bias_and_forward_dynamics_match_pinocchio() {
         let none = vec![SVec::zeros(); model.bodies.len()];
         let mut a = DVector::zeros(nv);
         assert!(algorithms::aba(&model, &s, &tau, &none, &mut ws, &mut a));
+        // And the reference kernel's dense ABA (`aba` takes the block-structured one here).
+        let mut ad = DVector::zeros(nv);
+        algorithms::kinematics(&model, &s, &mut ws, true);
+        assert!(algorithms::aba_dense(
+            &model, &s, &tau, &none, &mut ws, &mut ad
+        ));
         for r in 0..nv {
+            worst_dense = worst_dense.max((ad[idx(r)] - af[r]).abs() / (1.0 + af[r].abs()));
             worst_h = worst_h.max((h[idx(r)] - hf[r]).abs() / (1.0 + hf[r].abs()));
             worst_a = worst_a.max((a[idx(r)] - af[r]).abs() / (1.0 + af[r].abs()));
             for c in 0..nv {
@@ -87,14 +95,15 @@ fn mass_matrix_bias_and_forward_dynamics_match_pinocchio() {
         }
     }
     println!(
-        "vs {} over {} cases: max rel. difference M {worst_m:.2e}, h {worst_h:.2e}, q̈ {worst_a:.2e}",
+        "vs {} over {} cases: max rel. difference M {worst_m:.2e}, h {worst_h:.2e}, q̈ {worst_a:.2e} (dense ABA {worst_dense:.2e})",
         doc["generator"],
         cases.len()
     );
     assert!(
-        // The README's figures (7e-15, 4e-14, 9e-14), asserted within about 5×.
-        worst_m < 5e-14 && worst_h < 2e-13 && worst_a < 5e-13,
-        "M {worst_m:e}, h {worst_h:e}, q̈ {worst_a:e}"
+        // The README's figures (7e-15, 4e-14, 9e-14 dense and 1.2e-13 by blocks), asserted within
+        // about 5×.
+        worst_m < 5e-14 && worst_h < 2e-13 && worst_a < 5e-13 && worst_dense < 5e-13,
+        "M {worst_m:e}, h {worst_h:e}, q̈ {worst_a:e}, dense q̈ {worst_dense:e}"
     );
 }
 
