@@ -25,14 +25,15 @@ fn main() {
     let repeats = env("CLOSED_LOOP_REPEATS", 3.0) as usize;
     let sim_s = a.start_s + a.after_s;
     // Both plant kernels, alternating (the ratio is of the same minutes of this machine).
-    let kernels: &[(&str, Kernel)] = match std::env::var("CLOSED_LOOP_KERNEL").as_deref() {
-        Ok("reference") => &[("reference", Kernel::Reference)],
-        Ok("fast") => &[("fast", Kernel::Fast)],
-        _ => &[("reference", Kernel::Reference), ("fast", Kernel::Fast)],
+    let kernels: &[Kernel] = match std::env::var("CLOSED_LOOP_KERNEL").as_deref() {
+        Ok("reference") => &[Kernel::Reference],
+        Ok("fast") => &[Kernel::Fast],
+        _ => &[Kernel::Reference, Kernel::Fast],
     };
     let mut best = vec![0.0f64; kernels.len()];
     for _ in 0..repeats {
-        for (b, (name, kernel)) in best.iter_mut().zip(kernels) {
+        for (b, kernel) in best.iter_mut().zip(kernels) {
+            let name = kernel.name();
             let t0 = Instant::now();
             let (_, o) = run_push(&PushArgs {
                 kernel: *kernel,
@@ -49,7 +50,8 @@ fn main() {
             );
         }
     }
-    for ((name, _), b) in kernels.iter().zip(&best) {
+    for (kernel, b) in kernels.iter().zip(&best) {
+        let name = kernel.name();
         println!("best real-time factor, {name} kernel: {b:.1}× (goal ≥ 10×)");
     }
     if let [r, f] = best[..] {

@@ -26,14 +26,15 @@ fn main() {
     let repeats = env("REALTIME_REPEATS", 3.0) as usize;
     let hz = env("REALTIME_HZ", host_sim::sim_hal::PHYSICS_HZ as f64) as u64;
     // Both kernels, alternating, so the ratio is of the same minutes of this machine.
-    let kernels: &[(&str, Kernel)] = match std::env::var("REALTIME_KERNEL").as_deref() {
-        Ok("reference") => &[("reference", Kernel::Reference)],
-        Ok("fast") => &[("fast", Kernel::Fast)],
-        _ => &[("reference", Kernel::Reference), ("fast", Kernel::Fast)],
+    let kernels: &[Kernel] = match std::env::var("REALTIME_KERNEL").as_deref() {
+        Ok("reference") => &[Kernel::Reference],
+        Ok("fast") => &[Kernel::Fast],
+        _ => &[Kernel::Reference, Kernel::Fast],
     };
     let mut best = vec![0.0f64; kernels.len()];
     for _ in 0..repeats {
-        for (b, (name, kernel)) in best.iter_mut().zip(kernels) {
+        for (b, kernel) in best.iter_mut().zip(kernels) {
+            let name = kernel.name();
             let mut robot = Robot::new(PRIMUS_URDF, &cfg).expect("robot");
             robot.set_integrator(Integrator::for_rate_hz(hz));
             robot.plant.kernel = *kernel;
@@ -56,7 +57,8 @@ fn main() {
             );
         }
     }
-    for ((name, _), b) in kernels.iter().zip(&best) {
+    for (kernel, b) in kernels.iter().zip(&best) {
+        let name = kernel.name();
         println!("best real-time factor, {name} kernel: {b:.1}× (goal ≥ 20×)");
     }
     if let [r, f] = best[..] {

@@ -575,11 +575,7 @@ pub fn setup_run(spec: &Spec, base: &Base, p: &Params) -> Result<(ClosedLoop, f6
         replan_every_ticks: spec.controller.replan_every_ticks,
         plant_mass_scale: p.plant_mass_scale,
         seed: Some(p.sensor_seed),
-        kernel: if spec.fast_plant {
-            crate::sim::Kernel::Fast
-        } else {
-            crate::sim::Kernel::Reference
-        },
+        kernel: crate::sim::Kernel::fast_if(spec.fast_plant),
         ..PushArgs::default()
     };
     let urdf = perturbed_urdf(&base.urdf, &p.links, p.com_height_error_m)?;

@@ -625,7 +625,7 @@ fn dispatch(command: Command) -> Status {
                 plant_mass_scale: p.plant_mass_scale,
                 seed: p.seed,
                 physics_hz: p.physics_hz,
-                kernel: kernel(p.fast_plant),
+                kernel: host_sim::sim::Kernel::fast_if(p.fast_plant),
                 plant_files: p.files.clone(),
                 ..d
             };
@@ -723,7 +723,7 @@ fn push_command(a: &host_sim::push::PushArgs, out: &std::path::Path, compare: bo
             ));
         }
     }
-    host_sim::push::write_outputs_but_mcap(&cl, out, false)?;
+    host_sim::push::write_outputs_with(&cl, out, false)?;
     let total_s = started.elapsed().as_secs_f64();
     let sim_s = a.start_s + a.after_s;
     say(&format!(
@@ -762,10 +762,7 @@ fn print_reference_comparison(
         "against the {ref_khz} kHz reference ({}): this run at {} kHz on the {} kernel, and for scale the reference with seed {} ({})",
         kind(&c.reference),
         a.physics_hz as f64 / 1000.0,
-        match a.kernel {
-            host_sim::sim::Kernel::Reference => "reference",
-            host_sim::sim::Kernel::Fast => "fast",
-        },
+        a.kernel.name(),
         c.next_seed_value,
         kind(&c.next_seed)
     ));
@@ -952,15 +949,6 @@ fn sweep_command(kind: SweepKind) -> Status {
     }
 }
 
-/// The plant kernel of a `--fast-plant` flag.
-fn kernel(fast_plant: bool) -> host_sim::sim::Kernel {
-    if fast_plant {
-        host_sim::sim::Kernel::Fast
-    } else {
-        host_sim::sim::Kernel::Reference
-    }
-}
-
 fn fig14_command(c: Fig14Cli) -> Status {
     let Fig14Cli {
         impulses,
@@ -1002,7 +990,7 @@ fn fig14_command(c: Fig14Cli) -> Status {
     }
     spec.swing_candidates_s = host_sim::push::swing_candidates(&swing_candidates).map_err(usage)?;
     spec.physics_hz = physics_hz;
-    spec.kernel = kernel(fast_plant);
+    spec.kernel = host_sim::sim::Kernel::fast_if(fast_plant);
     spec.point = at;
     let total = spec.modes.len() * spec.directions.len() * spec.impulses.len() * spec.trials.len();
     say(&format!(

@@ -269,19 +269,16 @@ impl McapStream {
         model: &Model,
         map: [usize; hal::N_JOINTS],
     ) -> Result<McapStream, Error> {
-        let err = |source: mcap::McapError| Error::Mcap {
-            path: path.to_path_buf(),
-            source,
-        };
+        let err = Self::err(path);
         let file = std::fs::File::create(path).map_err(Error::io(path))?;
-        let mut w = mcap::Writer::new(std::io::BufWriter::new(file)).map_err(err)?;
+        let mut w = mcap::Writer::new(std::io::BufWriter::new(file)).map_err(&err)?;
         let mut channels = Vec::new();
         for (topic, name) in TOPICS {
             let s = serde_json::to_vec(&schema(name))?;
-            let id = w.add_schema(name, "jsonschema", &s).map_err(err)?;
+            let id = w.add_schema(name, "jsonschema", &s).map_err(&err)?;
             channels.push(
                 w.add_channel(id, topic, "json", &BTreeMap::new())
-                    .map_err(err)?,
+                    .map_err(&err)?,
             );
         }
         Ok(McapStream {
@@ -297,10 +294,10 @@ impl McapStream {
         })
     }
 
-    fn err(&self) -> impl Fn(mcap::McapError) -> Error + use<> {
-        let path = self.path.clone();
+    /// An MCAP error of this file (the path cloned only when there is one).
+    fn err(path: &Path) -> impl Fn(mcap::McapError) -> Error + '_ {
         move |source| Error::Mcap {
-            path: path.clone(),
+            path: path.to_path_buf(),
             source,
         }
     }
@@ -315,15 +312,15 @@ impl McapStream {
         };
         self.seq[k] += 1;
         let data = serde_json::to_vec(v)?;
-        let err = self.err();
-        self.w.write_to_known_channel(&header, &data).map_err(err)
+        self.w
+            .write_to_known_channel(&header, &data)
+            .map_err(Self::err(&self.path))
     }
 
     /// The robot description, at the run's first time, as a message and an attachment.
     fn describe(&mut self, t0: f64) -> Result<(), Error> {
         let urdf = std::mem::take(&mut self.urdf);
         self.put(0, t0, &json!({ "data": urdf }))?;
-        let err = self.err();
         self.w
             .attach(&mcap::Attachment {
                 log_time: 0,
@@ -332,7 +329,7 @@ impl McapStream {
                 media_type: "application/xml".into(),
                 data: std::borrow::Cow::Borrowed(urdf.as_bytes()),
             })
-            .map_err(err)
+            .map_err(Self::err(&self.path))
     }
 
     /// The next sample of the log (every [`DECIMATION`]th becomes messages).
@@ -379,8 +376,7 @@ impl McapStream {
         if self.samples == 0 {
             self.describe(0.0)?;
         }
-        let err = self.err();
-        self.w.finish().map_err(err)?;
+        self.w.finish().map_err(Self::err(&self.path))?;
         Ok(())
     }
 }

@@ -235,11 +235,12 @@ pub fn setup_push_with(
 /// and `animation.html` into `dir`, the kinds at once on their own threads (the CSV's number
 /// formatting and the plots' rasterising each take about as long).
 pub fn write_outputs(cl: &ClosedLoop, dir: &Path) -> Result<(), Error> {
-    write_outputs_but_mcap(cl, dir, true)
+    write_outputs_with(cl, dir, true)
 }
 
-/// [`write_outputs`], with `run.mcap` only if `mcap` (false after [`run_push_writing`]).
-pub fn write_outputs_but_mcap(cl: &ClosedLoop, dir: &Path, mcap: bool) -> Result<(), Error> {
+/// [`write_outputs`], with `run.mcap` only if `mcap` (false after [`run_push_writing`], which
+/// wrote it).
+pub fn write_outputs_with(cl: &ClosedLoop, dir: &Path, mcap: bool) -> Result<(), Error> {
     std::fs::create_dir_all(dir).map_err(Error::io(dir))?;
     let log = cl.to_log();
     let write = |name: &str, text: String| {
@@ -267,7 +268,7 @@ pub fn write_outputs_but_mcap(cl: &ClosedLoop, dir: &Path, mcap: bool) -> Result
 
 /// [`run_push`] with `dir/run.mcap` written while the closed loop runs, on a thread of its own
 /// (the other core is idle then), the same file as [`write_outputs`] writes after the run;
-/// [`write_outputs_but_mcap`] with `mcap` false writes the rest. The run goes in pieces of
+/// [`write_outputs_with`] with `mcap` false writes the rest. The run goes in pieces of
 /// 0.25 s of whole physics steps, the same steps as one [`ClosedLoop::run`].
 pub fn run_push_writing(a: &PushArgs, dir: &Path) -> Result<(ClosedLoop, Outcome), Error> {
     std::fs::create_dir_all(dir).map_err(Error::io(dir))?;

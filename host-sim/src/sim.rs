@@ -51,6 +51,23 @@ pub enum Kernel {
 }
 
 impl Kernel {
+    /// The kernel a `--fast-plant` flag (or a campaign's `fast_plant`) selects.
+    pub fn fast_if(fast: bool) -> Kernel {
+        if fast {
+            Kernel::Fast
+        } else {
+            Kernel::Reference
+        }
+    }
+
+    /// Its name in what the commands print.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kernel::Reference => "reference",
+            Kernel::Fast => "fast",
+        }
+    }
+
     /// (sin q, cos q) as this kernel takes it.
     pub fn sin_cos(self) -> fn(f64) -> (f64, f64) {
         match self {
