@@ -24,6 +24,18 @@ use nalgebra::{DVector, Matrix3, Matrix6, Vector3};
 /// A 3 × 3 block, row-major: `m[row][col]`.
 pub type M3 = [[f64; 3]; 3];
 
+/// `f::<K>(args)` for the joint axis `k` (`Some(0..3)`; each axis its own instance, so its
+/// indices are constants).
+macro_rules! on_axis {
+    ($k:expr, $f:ident($($a:expr),* $(,)?)) => {
+        match $k {
+            Some(0) => $f::<0>($($a),*),
+            Some(1) => $f::<1>($($a),*),
+            _ => $f::<2>($($a),*),
+        }
+    };
+}
+
 /// A symmetric 6 × 6 spatial inertia [A B; Bᵀ C] by blocks, A and C symmetric.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Blocks {
@@ -314,11 +326,7 @@ pub(super) fn kinematics_body(
     r: &Vector3<f64>,
     qd: Option<f64>,
 ) {
-    match k {
-        0 => kinematics_axis::<0>(ws, i, p, r, qd),
-        1 => kinematics_axis::<1>(ws, i, p, r, qd),
-        _ => kinematics_axis::<2>(ws, i, p, r, qd),
-    }
+    on_axis!(Some(k), kinematics_axis(ws, i, p, r, qd))
 }
 
 #[inline(always)]
@@ -474,19 +482,12 @@ pub(super) fn aba(
         let p = b.parent.unwrap_or(0);
         let (lo, hi) = ws.blocks.split_at_mut(i);
         let (flo, fhi) = ws.pa.split_at_mut(i);
-        let args = (&hi[0], &fhi[0], &ws.c[i], tau[5 + i], ws.joint_trig[i], &r);
         let (parent, parent_f) = (&mut lo[p], &mut flo[p]);
-        let j = match b.axis_index {
-            Some(0) => backward::<0>(
-                args.0, args.1, args.2, args.3, args.4, args.5, parent, parent_f,
-            ),
-            Some(1) => backward::<1>(
-                args.0, args.1, args.2, args.3, args.4, args.5, parent, parent_f,
-            ),
-            _ => backward::<2>(
-                args.0, args.1, args.2, args.3, args.4, args.5, parent, parent_f,
-            ),
-        };
+        let (ia, pa, cv, trig) = (&hi[0], &fhi[0], &ws.c[i], ws.joint_trig[i]);
+        let j = on_axis!(
+            b.axis_index,
+            backward(ia, pa, cv, tau[5 + i], trig, &r, parent, parent_f)
+        );
         ws.u_vec[i] = j.u_vec;
         ws.d[i] = j.d;
         ws.inv_d[i] = j.inv_d;
@@ -500,12 +501,11 @@ pub(super) fn aba(
         let b = &model.bodies[i];
         let r = [b.tree.r.x, b.tree.r.y, b.tree.r.z];
         let p = b.parent.unwrap_or(0);
-        let args = (&ws.acc[p], &ws.c[i], ws.joint_trig[i], &r, &ws.u_vec[i]);
-        let (a, qdd) = match b.axis_index {
-            Some(0) => forward::<0>(args.0, args.1, args.2, args.3, args.4, ws.inv_d[i], ws.u[i]),
-            Some(1) => forward::<1>(args.0, args.1, args.2, args.3, args.4, ws.inv_d[i], ws.u[i]),
-            _ => forward::<2>(args.0, args.1, args.2, args.3, args.4, ws.inv_d[i], ws.u[i]),
-        };
+        let (ap, cv, trig, uv) = (&ws.acc[p], &ws.c[i], ws.joint_trig[i], &ws.u_vec[i]);
+        let (a, qdd) = on_axis!(
+            b.axis_index,
+            forward(ap, cv, trig, &r, uv, ws.inv_d[i], ws.u[i])
+        );
         ws.acc[i] = a;
         acc[5 + i] = qdd;
     }
@@ -555,11 +555,10 @@ mod tests {
             // Into a parent that already holds an inertia and a force.
             let (p0, f0) = (Blocks::from_matrix(&sym()), SVec::repeat(0.5));
             let (mut parent, mut parent_f) = (p0, f0);
-            let got = match k {
-                0 => backward::<0>(&blk, &pa, &cv, tau, (s, c), &r, &mut parent, &mut parent_f),
-                1 => backward::<1>(&blk, &pa, &cv, tau, (s, c), &r, &mut parent, &mut parent_f),
-                _ => backward::<2>(&blk, &pa, &cv, tau, (s, c), &r, &mut parent, &mut parent_f),
-            };
+            let got = on_axis!(
+                Some(k),
+                backward(&blk, &pa, &cv, tau, (s, c), &r, &mut parent, &mut parent_f)
+            );
             let gi = parent.to_matrix() - p0.to_matrix();
             assert!(
                 (gi - want_i).amax() < 1e-12 * want_i.amax(),
