@@ -1007,6 +1007,10 @@ pub fn summarise(spec: &Spec, records: &[Record]) -> Summary {
             .total_cmp(&(a.auc_failed_above - 0.5).abs())
             .then_with(|| a.parameter.cmp(&b.parameter))
     });
+    // A per-run count summed over the runs.
+    let total = |count: fn(&RunOutcome) -> u32| -> u64 {
+        rs.iter().map(|r| u64::from(count(&r.outcome))).sum()
+    };
     Summary {
         runs: n,
         recovered: k,
@@ -1017,27 +1021,12 @@ pub fn summarise(spec: &Spec, records: &[Record]) -> Summary {
         out_of_range_commands: rs.iter().map(|r| r.outcome.out_of_range_commands).sum(),
         panics: rs.iter().filter(|r| r.outcome.panicked).count(),
         errors: rs.iter().filter(|r| r.outcome.error.is_some()).count(),
-        safe_mode_entries: rs
-            .iter()
-            .map(|r| u64::from(r.outcome.safe_mode_entries))
-            .sum(),
-        non_optimal_plans: rs
-            .iter()
-            .map(|r| u64::from(r.outcome.non_optimal_plans))
-            .sum(),
-        contact_failures: rs
-            .iter()
-            .map(|r| u64::from(r.outcome.contact_failures))
-            .sum(),
-        ik_failures: rs.iter().map(|r| u64::from(r.outcome.ik_failures)).sum(),
-        valve_isolations: rs
-            .iter()
-            .map(|r| u64::from(r.outcome.valve_isolations))
-            .sum(),
-        valve_isolations_while_up: rs
-            .iter()
-            .map(|r| u64::from(r.outcome.valve_isolations_while_up))
-            .sum(),
+        safe_mode_entries: total(|o| o.safe_mode_entries),
+        non_optimal_plans: total(|o| o.non_optimal_plans),
+        contact_failures: total(|o| o.contact_failures),
+        ik_failures: total(|o| o.ik_failures),
+        valve_isolations: total(|o| o.valve_isolations),
+        valve_isolations_while_up: total(|o| o.valve_isolations_while_up),
         by_impulse,
         sensitivity,
     }
