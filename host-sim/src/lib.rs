@@ -21,6 +21,7 @@ pub mod fig14;
 pub mod hydraulics;
 pub mod mcap_log;
 pub mod model_info;
+pub mod normals;
 pub mod pil;
 pub mod plan;
 pub mod plot;

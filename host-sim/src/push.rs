@@ -267,12 +267,15 @@ pub fn write_outputs_with(cl: &ClosedLoop, dir: &Path, mcap: bool) -> Result<(),
 }
 
 /// [`run_push`] with `dir/run.mcap` written while the closed loop runs, on a thread of its own
-/// (the other core is idle then), the same file as [`write_outputs`] writes after the run;
+/// (the other core is idle then), and the sensor noise drawn ahead on another
+/// ([`crate::sensors::Sensors::draw_noise_ahead`]): the same run, the same file as [`write_outputs`] writes after the run;
 /// [`write_outputs_with`] with `mcap` false writes the rest. The run goes in pieces of
 /// 0.25 s of whole physics steps, the same steps as one [`ClosedLoop::run`].
 pub fn run_push_writing(a: &PushArgs, dir: &Path) -> Result<(ClosedLoop, Outcome), Error> {
     std::fs::create_dir_all(dir).map_err(Error::io(dir))?;
     let (mut cl, seconds) = setup_push(a)?;
+    // The sensor noise is drawn on the idle core too (the same draws: the same run).
+    cl.hal.sensors.draw_noise_ahead();
     let map = cl.hal.robot.hal_joint_map()?;
     let mut mcap = crate::mcap_log::McapStream::create(
         &dir.join("run.mcap"),

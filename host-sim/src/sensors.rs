@@ -4,6 +4,7 @@
 //! one seed, so a run is bit-reproducible. Frames are `hal::SensorFrame`s in `hal::JOINT_NAMES`
 //! order.
 
+use crate::normals::Normals;
 use crate::robot::Robot;
 use hal::sensors::{SensorFrame, Wrench};
 use nalgebra::{UnitQuaternion, Vector3};
@@ -48,19 +49,31 @@ pub struct SensorParams {
     pub ft_torque_noise_nm: f64,
 }
 
-/// A standard normal sample (the ziggurat method of `rand_distr`: a table lookup and a compare
-/// for ~99 % of the samples; Box-Muller's logarithm and cosine per sample were a fifth of a
-/// closed-loop run).
-fn gauss(r: &mut ChaCha8Rng) -> f64 {
-    r.sample(rand_distr::StandardNormal)
-}
-
 fn quantise(v: f64, step: f64) -> f64 {
     if step > 0.0 {
-        (v / step).round() * step
+        round(v / step) * step
     } else {
         v
     }
+}
+
+/// `x.round()` (half away from zero) to the bit, inline: on a baseline x86-64 build (no SSE4.1
+/// `roundsd`) `f64::round` is a library call, and the sensors' 30 per physics step were 2 % of
+/// a closed-loop run.
+fn round(x: f64) -> f64 {
+    // From 2⁵² on every f64 is an integer; NaN and ±∞ pass through too.
+    if !(x.abs() < 4_503_599_627_370_496.0) {
+        return x;
+    }
+    // Truncation (exact below 2⁵²), and x − t, its fraction, is exact too.
+    let t = x as i64 as f64;
+    let r = if (x - t).abs() >= 0.5 {
+        t + x.signum()
+    } else {
+        t
+    };
+    // A zero result keeps x's sign, as `round` gives it.
+    r.copysign(x)
 }
 
 /// The sensor suite of one robot.
@@ -68,7 +81,8 @@ fn quantise(v: f64, step: f64) -> f64 {
 pub struct Sensors {
     /// Parameters.
     pub params: SensorParams,
-    rng: ChaCha8Rng,
+    /// The noise draws (after the biases, from the same generator).
+    noise: Normals,
     /// Model joint index of each HAL joint.
     map: [usize; hal::N_JOINTS],
     pot_bias: [f64; hal::N_JOINTS],
@@ -117,7 +131,7 @@ impl Sensors {
         );
         Ok(Sensors {
             params,
-            rng,
+            noise: Normals::new(rng),
             map,
             pot_bias,
             load_bias,
@@ -142,19 +156,15 @@ impl Sensors {
         };
         self.seq = self.seq.wrapping_add(1);
         for (k, &j) in self.map.iter().enumerate() {
-            let q = s.q[j] + self.pot_bias[k] + p.pot_noise_rad * gauss(&mut self.rng);
+            let q = s.q[j] + self.pot_bias[k] + p.pot_noise_rad * self.noise.next();
             f.joint_position_rad[k] = quantise(q, p.pot_resolution_rad) as f32;
-            let load = robot.actuators[j].force_n
-                + self.load_bias[k]
-                + p.load_noise_n * gauss(&mut self.rng);
+            let load =
+                robot.actuators[j].force_n + self.load_bias[k] + p.load_noise_n * self.noise.next();
             f.joint_load_n[k] = quantise(load, p.load_resolution_n) as f32;
         }
         // IMU on the base: orientation, body rate, specific force (a − g) in the base frame.
-        let noise = Vector3::new(
-            gauss(&mut self.rng),
-            gauss(&mut self.rng),
-            gauss(&mut self.rng),
-        ) * p.imu_orientation_noise_rad;
+        let noise = Vector3::new(self.noise.next(), self.noise.next(), self.noise.next())
+            * p.imu_orientation_noise_rad;
         let q = s.base_rot * UnitQuaternion::from_scaled_axis(noise);
         f.imu.orientation_wxyz = [q.w as f32, q.i as f32, q.j as f32, q.k as f32];
         let w = Vector3::new(s.v[0], s.v[1], s.v[2]);
@@ -164,18 +174,12 @@ impl Sensors {
         let g_body = s.base_rot.inverse() * robot.plant.model.gravity;
         let rate = w
             + self.gyro_bias
-            + Vector3::new(
-                gauss(&mut self.rng),
-                gauss(&mut self.rng),
-                gauss(&mut self.rng),
-            ) * p.gyro_noise_rps;
+            + Vector3::new(self.noise.next(), self.noise.next(), self.noise.next())
+                * p.gyro_noise_rps;
         let spec = a_origin - g_body
             + self.accel_bias
-            + Vector3::new(
-                gauss(&mut self.rng),
-                gauss(&mut self.rng),
-                gauss(&mut self.rng),
-            ) * p.accel_noise_mps2;
+            + Vector3::new(self.noise.next(), self.noise.next(), self.noise.next())
+                * p.accel_noise_mps2;
         f.imu.angular_rate_rps = [rate.x as f32, rate.y as f32, rate.z as f32];
         f.imu.accel_mps2 = [spec.x as f32, spec.y as f32, spec.z as f32];
         // Foot F/T: the corner forces on each foot, about the sensor origin, in the foot frame.
@@ -189,16 +193,10 @@ impl Sensors {
                 force += fb;
                 torque += (cp.point - self.ft_origin).cross(&fb);
             }
-            let fnz = Vector3::new(
-                gauss(&mut self.rng),
-                gauss(&mut self.rng),
-                gauss(&mut self.rng),
-            ) * p.ft_force_noise_n;
-            let tnz = Vector3::new(
-                gauss(&mut self.rng),
-                gauss(&mut self.rng),
-                gauss(&mut self.rng),
-            ) * p.ft_torque_noise_nm;
+            let fnz = Vector3::new(self.noise.next(), self.noise.next(), self.noise.next())
+                * p.ft_force_noise_n;
+            let tnz = Vector3::new(self.noise.next(), self.noise.next(), self.noise.next())
+                * p.ft_torque_noise_nm;
             let (fo, to) = (force + fnz, torque + tnz);
             f.feet[side] = Wrench {
                 force_n: [fo.x as f32, fo.y as f32, fo.z as f32],
@@ -214,6 +212,12 @@ impl Sensors {
             }
         };
         self.queue.push_back((t, f));
+    }
+
+    /// Draws the noise ahead on a thread of its own from now on ([`Normals::draw_ahead`]): the
+    /// same frames, with the draws off the caller's thread.
+    pub fn draw_noise_ahead(&mut self) {
+        self.noise.draw_ahead();
     }
 
     /// Delays every frame from now on by a further uniform 0..`max_s` (s), drawn from a generator
@@ -244,5 +248,50 @@ impl Sensors {
             }
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::round;
+
+    #[test]
+    fn round_is_f64_round_to_the_bit() {
+        let two52 = 4_503_599_627_370_496.0;
+        let mut xs = vec![
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            -1.5,
+            2.5,
+            -2.5,
+            0.49999999999999994,
+            -0.49999999999999994,
+            1e-300,
+            -1e-300,
+            two52 - 0.5,
+            -(two52 - 0.5),
+            two52,
+            two52 + 1.0,
+            1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+        ];
+        // Values across the ranges the sensors quantise (±1e5 steps) and beyond.
+        let mut x = 0.123_456_789_f64;
+        for _ in 0..200_000 {
+            x = (x * 7.919 + 0.317).fract();
+            xs.push((x - 0.5) * 2e5);
+            xs.push((x - 0.5) * 8.0);
+            xs.push((x - 0.5) * 1e16);
+        }
+        for x in xs {
+            assert_eq!(round(x).to_bits(), x.round().to_bits(), "round({x:e})");
+        }
+        assert!(round(f64::NAN).is_nan());
     }
 }
