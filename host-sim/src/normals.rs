@@ -72,7 +72,7 @@ impl Normals {
 
     /// The next draw.
     #[inline]
-    pub fn next(&mut self) -> f64 {
+    pub fn draw(&mut self) -> f64 {
         // At most two turns: a refill leaves a full block or an inline generator.
         loop {
             match &mut self.0 {
@@ -86,8 +86,16 @@ impl Normals {
         }
     }
 
+    /// Three draws, in order, as a vector.
+    #[inline]
+    pub fn draw3(&mut self) -> nalgebra::Vector3<f64> {
+        let x = self.draw();
+        let y = self.draw();
+        nalgebra::Vector3::new(x, y, self.draw())
+    }
+
     /// From now on, draws ahead on a thread of its own (no change if it already does, or if the
-    /// thread cannot be started). The same numbers as [`Normals::next`] would draw here.
+    /// thread cannot be started). The same numbers as [`Normals::draw`] would draw here.
     pub fn draw_ahead(&mut self) {
         let Source::Inline(rng) = &self.0 else {
             return;
@@ -115,7 +123,7 @@ impl Normals {
                 }
             });
         if started.is_ok() {
-            // An empty block at the generator's current state: the first `next` takes the
+            // An empty block at the generator's current state: the first `draw` takes the
             // thread's first block.
             self.0 = Source::Ahead(Ahead {
                 blocks: Mutex::new(blocks),
@@ -177,7 +185,7 @@ mod tests {
     use rand::SeedableRng;
 
     fn first(n: usize, mut s: Normals) -> Vec<f64> {
-        (0..n).map(|_| s.next()).collect()
+        (0..n).map(|_| s.draw()).collect()
     }
 
     #[test]
@@ -186,10 +194,10 @@ mod tests {
         let inline = first(n, Normals::new(ChaCha8Rng::seed_from_u64(7)));
         let mut ahead = Normals::new(ChaCha8Rng::seed_from_u64(7));
         // Switched after some inline draws, as a run that starts the thread late would.
-        let mut got: Vec<f64> = (0..5).map(|_| ahead.next()).collect();
+        let mut got: Vec<f64> = (0..5).map(|_| ahead.draw()).collect();
         ahead.draw_ahead();
         assert!(ahead.is_ahead());
-        got.extend((5..n).map(|_| ahead.next()));
+        got.extend((5..n).map(|_| ahead.draw()));
         assert_eq!(
             inline.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
             got.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
@@ -203,7 +211,7 @@ mod tests {
         let mut ahead = Normals::new(ChaCha8Rng::seed_from_u64(11));
         ahead.draw_ahead();
         for _ in 0..(BLOCK + 100) {
-            ahead.next();
+            ahead.draw();
         }
         let copy = ahead.clone();
         assert!(!copy.is_ahead());

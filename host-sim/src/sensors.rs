@@ -62,7 +62,7 @@ fn quantise(v: f64, step: f64) -> f64 {
 /// a closed-loop run.
 fn round(x: f64) -> f64 {
     // From 2⁵² on every f64 is an integer; NaN and ±∞ pass through too.
-    if !(x.abs() < 4_503_599_627_370_496.0) {
+    if x.is_nan() || x.abs() >= 4_503_599_627_370_496.0 {
         return x;
     }
     // Truncation (exact below 2⁵²), and x − t, its fraction, is exact too.
@@ -156,15 +156,14 @@ impl Sensors {
         };
         self.seq = self.seq.wrapping_add(1);
         for (k, &j) in self.map.iter().enumerate() {
-            let q = s.q[j] + self.pot_bias[k] + p.pot_noise_rad * self.noise.next();
+            let q = s.q[j] + self.pot_bias[k] + p.pot_noise_rad * self.noise.draw();
             f.joint_position_rad[k] = quantise(q, p.pot_resolution_rad) as f32;
             let load =
-                robot.actuators[j].force_n + self.load_bias[k] + p.load_noise_n * self.noise.next();
+                robot.actuators[j].force_n + self.load_bias[k] + p.load_noise_n * self.noise.draw();
             f.joint_load_n[k] = quantise(load, p.load_resolution_n) as f32;
         }
         // IMU on the base: orientation, body rate, specific force (a − g) in the base frame.
-        let noise = Vector3::new(self.noise.next(), self.noise.next(), self.noise.next())
-            * p.imu_orientation_noise_rad;
+        let noise = self.noise.draw3() * p.imu_orientation_noise_rad;
         let q = s.base_rot * UnitQuaternion::from_scaled_axis(noise);
         f.imu.orientation_wxyz = [q.w as f32, q.i as f32, q.j as f32, q.k as f32];
         let w = Vector3::new(s.v[0], s.v[1], s.v[2]);
@@ -172,14 +171,8 @@ impl Sensors {
         let acc = robot.plant.base_acceleration();
         let a_origin = Vector3::new(acc[3], acc[4], acc[5]) + w.cross(&v);
         let g_body = s.base_rot.inverse() * robot.plant.model.gravity;
-        let rate = w
-            + self.gyro_bias
-            + Vector3::new(self.noise.next(), self.noise.next(), self.noise.next())
-                * p.gyro_noise_rps;
-        let spec = a_origin - g_body
-            + self.accel_bias
-            + Vector3::new(self.noise.next(), self.noise.next(), self.noise.next())
-                * p.accel_noise_mps2;
+        let rate = w + self.gyro_bias + self.noise.draw3() * p.gyro_noise_rps;
+        let spec = a_origin - g_body + self.accel_bias + self.noise.draw3() * p.accel_noise_mps2;
         f.imu.angular_rate_rps = [rate.x as f32, rate.y as f32, rate.z as f32];
         f.imu.accel_mps2 = [spec.x as f32, spec.y as f32, spec.z as f32];
         // Foot F/T: the corner forces on each foot, about the sensor origin, in the foot frame.
@@ -193,10 +186,8 @@ impl Sensors {
                 force += fb;
                 torque += (cp.point - self.ft_origin).cross(&fb);
             }
-            let fnz = Vector3::new(self.noise.next(), self.noise.next(), self.noise.next())
-                * p.ft_force_noise_n;
-            let tnz = Vector3::new(self.noise.next(), self.noise.next(), self.noise.next())
-                * p.ft_torque_noise_nm;
+            let fnz = self.noise.draw3() * p.ft_force_noise_n;
+            let tnz = self.noise.draw3() * p.ft_torque_noise_nm;
             let (fo, to) = (force + fnz, torque + tnz);
             f.feet[side] = Wrench {
                 force_n: [fo.x as f32, fo.y as f32, fo.z as f32],
