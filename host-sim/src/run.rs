@@ -34,17 +34,22 @@ impl Log {
             .position(|h| h.split(' ').next() == Some(name))
     }
 
-    /// CSV text.
+    /// CSV text (each value as `{}` prints it: the shortest text that reads back to the bit).
     pub fn csv(&self) -> String {
+        use std::fmt::Write;
         let mut s = self.header.join(",");
         s.push('\n');
+        // Formatted in place: a String per value and a Vec per row were half its instructions
+        // (callgrind, `push --after 2`: 137 M, now 69 M; the same bytes).
+        s.reserve(self.rows.len() * self.header.len() * 12);
         for r in &self.rows {
-            s.push_str(
-                &r.iter()
-                    .map(|v| format!("{v}"))
-                    .collect::<Vec<_>>()
-                    .join(","),
-            );
+            for (k, v) in r.iter().enumerate() {
+                if k > 0 {
+                    s.push(',');
+                }
+                // Writing into a String cannot fail.
+                let _ = write!(s, "{v}");
+            }
             s.push('\n');
         }
         s
