@@ -268,9 +268,10 @@ pub fn write_outputs_with(cl: &ClosedLoop, dir: &Path, mcap: bool) -> Result<(),
 
 /// [`run_push`] with `dir/run.mcap` written while the closed loop runs, on a thread of its own
 /// (the other core is idle then), and the sensor noise drawn ahead on another
-/// ([`crate::sensors::Sensors::draw_noise_ahead`]): the same run, the same file as [`write_outputs`] writes after the run;
-/// [`write_outputs_with`] with `mcap` false writes the rest. The run goes in pieces of
-/// 0.25 s of whole physics steps, the same steps as one [`ClosedLoop::run`].
+/// ([`crate::sensors::Sensors::draw_noise_ahead`]): the same run, and the same file as
+/// [`write_outputs`] writes after the run; [`write_outputs_with`] with `mcap` false writes the
+/// rest. The run goes in pieces of 0.25 s of whole physics steps, the same steps as one
+/// [`ClosedLoop::run`].
 pub fn run_push_writing(a: &PushArgs, dir: &Path) -> Result<(ClosedLoop, Outcome), Error> {
     std::fs::create_dir_all(dir).map_err(Error::io(dir))?;
     let (mut cl, seconds) = setup_push(a)?;
@@ -416,8 +417,8 @@ pub fn run_difference(a: &[Sample], b: &[Sample]) -> RunDifference {
 }
 
 /// A push at a physics rate or kernel against the same push at the reference rate
-/// ([`crate::sim_hal::PHYSICS_HZ`]) and kernel ([`crate::sim::Kernel::Reference`]), with the closed loop's own spread for scale: the reference
-/// again with the next sensor-noise seed.
+/// ([`crate::sim_hal::PHYSICS_HZ`]) and kernel ([`crate::sim::Kernel::Reference`]), with the
+/// closed loop's own spread for scale: the reference again with the next sensor-noise seed.
 #[derive(Debug, Clone)]
 pub struct ReferenceComparison {
     /// The reference run's outcome.
