@@ -63,6 +63,9 @@ pub struct Workspace {
     pub(super) blocks: Vec<Blocks>,
     /// The bodies' rigid inertias by blocks.
     pub(super) rigid: Vec<Blocks>,
+    /// The bodies' rigid inertias as 6 × 6 matrices, for one copy of them all per
+    /// [`aba_dense`] (a copy per body cost a `memcpy` call each).
+    rigid_dense: Vec<Matrix6<f64>>,
     /// Each rigid inertia's (m, m c) when it has the rigid form to the bit.
     pub(super) rigid_form: Vec<Option<(f64, [f64; 3])>>,
 }
@@ -78,7 +81,8 @@ impl Workspace {
         self.d.get(i).copied().unwrap_or(0.0)
     }
 
-    /// Sized for `model`.
+    /// Sized for `model`, with its rigid inertias copied: a workspace serves the model it was
+    /// made for.
     pub fn new(model: &Model) -> Workspace {
         let n = model.bodies.len();
         Workspace {
@@ -107,6 +111,7 @@ impl Workspace {
                 .iter()
                 .map(|b| Blocks::from_matrix(&b.inertia).rigid_form())
                 .collect(),
+            rigid_dense: model.bodies.iter().map(|b| b.inertia).collect(),
         }
     }
 }
@@ -309,9 +314,9 @@ pub fn aba_dense(
     acc: &mut DVector<f64>,
 ) -> bool {
     let n = model.bodies.len();
+    ws.ia.copy_from_slice(&ws.rigid_dense);
     for i in 0..n {
-        let inr = &model.bodies[i].inertia;
-        ws.ia[i] = *inr;
+        let inr = &ws.rigid_dense[i];
         ws.pa[i] = cross_force(&ws.vel[i], &(inr * ws.vel[i]))
             - f_ext.get(i).copied().unwrap_or_else(SVec::zeros);
         ws.c[i] = if i == 0 {
@@ -336,7 +341,10 @@ pub fn aba_dense(
             _ => x.inertia_back(&ia),
         };
         let pa_back = x.force_back(&pa);
-        ws.ia[p] += ia_back;
+        // Entry by entry: nalgebra's `+=` on two 6 × 6 matrices was a call each.
+        for (a, b) in ws.ia[p].as_mut_slice().iter_mut().zip(ia_back.as_slice()) {
+            *a += *b;
+        }
         ws.pa[p] += pa_back;
     }
     let Some(chol) = ws.ia[0].cholesky() else {

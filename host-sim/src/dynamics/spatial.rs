@@ -186,6 +186,20 @@ impl Xform {
             rotate(block(3, 3)),
         );
         let r = [self.r.x, self.r.y, self.r.z];
+        if r == [0.0; 3] {
+            // A co-located frame (a hip's three joints, the torso's last two): every R term is
+            // a zero, so the blocks are the rotated ones, the same values the sums give.
+            let mut out = [[0.0; 6]; 6];
+            for x in 0..3 {
+                for y in 0..3 {
+                    out[y][x] = a[x][y];
+                    out[3 + y][x] = b[x][y];
+                    out[x][3 + y] = b[x][y];
+                    out[3 + y][3 + x] = c[x][y];
+                }
+            }
+            return Matrix6::from_data(nalgebra::ArrayStorage(out));
+        }
         // r × (column j of m), for every j: the matrix R·m.
         let cross_cols = |m: &[[f64; 3]; 3]| -> [[f64; 3]; 3] {
             let mut out = [[0.0; 3]; 3];
@@ -306,7 +320,20 @@ mod tests {
             };
             let d = x.inertia_back_plane(&sym, k, q.sin_cos()) - x.inertia_back_dense(&sym);
             assert!(d.norm() < 1e-12 * sym.norm(), "axis {k}: {d}");
+            // A co-located joint (r = 0: the translation's terms are left out).
+            let x = Xform {
+                e,
+                r: Vector3::zeros(),
+            };
+            let d = x.inertia_back_plane(&sym, k, q.sin_cos()) - x.inertia_back_dense(&sym);
+            assert!(d.norm() < 1e-12 * sym.norm(), "axis {k}, co-located: {d}");
         }
+        let x = Xform {
+            r: Vector3::zeros(),
+            ..some_xform()
+        };
+        let d = x.inertia_back(&sym) - x.inertia_back_dense(&sym);
+        assert!(d.norm() < 1e-12 * sym.norm(), "co-located: {d}");
     }
 
     #[test]
