@@ -317,8 +317,12 @@ pub fn aba_dense(
     ws.ia.copy_from_slice(&ws.rigid_dense);
     for i in 0..n {
         let inr = &ws.rigid_dense[i];
-        ws.pa[i] = cross_force(&ws.vel[i], &(inr * ws.vel[i]))
-            - f_ext.get(i).copied().unwrap_or_else(SVec::zeros);
+        let h = if ws.rigid_form[i].is_some() {
+            rigid_times(inr, &ws.vel[i])
+        } else {
+            inr * ws.vel[i]
+        };
+        ws.pa[i] = cross_force(&ws.vel[i], &h) - f_ext.get(i).copied().unwrap_or_else(SVec::zeros);
         ws.c[i] = if i == 0 {
             SVec::zeros()
         } else {
@@ -332,19 +336,21 @@ pub fn aba_dense(
         ws.u[i] = tau[5 + i] - s_dot(model, i, &ws.pa[i]);
         let ui = ws.u_vec[i];
         let ia = ws.ia[i] - ui * (ui.transpose() / ws.d[i]);
-        let pa = ws.pa[i] + ia * ws.c[i] + ui * (ws.u[i] / ws.d[i]);
-        let p = model.bodies[i].parent.unwrap_or(0);
-        let x = &ws.x_parent[i];
         let b = &model.bodies[i];
-        let ia_back = match b.axis_index {
-            Some(k) if b.tree_is_translation => x.inertia_back_plane(&ia, k, ws.joint_trig[i]),
-            _ => x.inertia_back(&ia),
+        let ic = match b.axis_index {
+            Some(k) => times_bias(&ia, &ws.c[i], k),
+            None => ia * ws.c[i],
+        };
+        let pa = ws.pa[i] + ic + ui * (ws.u[i] / ws.d[i]);
+        let p = b.parent.unwrap_or(0);
+        let x = &ws.x_parent[i];
+        match b.axis_index {
+            Some(k) if b.tree_is_translation => {
+                x.add_inertia_back_plane(&ia, k, ws.joint_trig[i], &mut ws.ia[p])
+            }
+            _ => ws.ia[p] += x.inertia_back(&ia),
         };
         let pa_back = x.force_back(&pa);
-        // Entry by entry: nalgebra's `+=` on two 6 × 6 matrices was a call each.
-        for (a, b) in ws.ia[p].as_mut_slice().iter_mut().zip(ia_back.as_slice()) {
-            *a += *b;
-        }
         ws.pa[p] += pa_back;
     }
     let Some(chol) = ws.ia[0].cholesky() else {
@@ -361,6 +367,59 @@ pub fn aba_dense(
     let ag = gravity_base(model, ws);
     acc.fixed_rows_mut::<6>(0).copy_from(&(ws.acc[0] + ag));
     true
+}
+
+/// `ia · c` for the velocity product c = v ×ₘ S q̇ of a revolute joint about coordinate axis
+/// `k`, whose entries k and 3 + k are zeros: the other columns summed in nalgebra's order, so
+/// the same values as `ia * c`.
+#[inline(always)]
+fn times_bias(ia: &Matrix6<f64>, c: &SVec, k: usize) -> SVec {
+    #[inline(always)]
+    fn cols<const A: usize, const B: usize, const C: usize, const D: usize>(
+        ia: &Matrix6<f64>,
+        c: &SVec,
+    ) -> SVec {
+        let m = &ia.data.0; // m[col][row]
+        SVec::from_fn(|r, _| {
+            let mut t = m[A][r] * c[A];
+            t += m[B][r] * c[B];
+            t += m[C][r] * c[C];
+            t += m[D][r] * c[D];
+            t
+        })
+    }
+    match k {
+        0 => cols::<1, 2, 4, 5>(ia, c),
+        1 => cols::<0, 2, 3, 5>(ia, c),
+        2 => cols::<0, 1, 3, 4>(ia, c),
+        _ => ia * c,
+    }
+}
+
+/// `inr · v` for a rigid inertia [A (mc)×; −(mc)× m·1] (to the bit: [`Blocks::rigid_form`]),
+/// its structural zeros left out: each entry summed over the columns in nalgebra's order, so
+/// the same values as `inr * v`.
+#[inline(always)]
+fn rigid_times(inr: &Matrix6<f64>, v: &SVec) -> SVec {
+    let m = &inr.data.0; // m[col][row]
+    let mut h = SVec::zeros();
+    for r in 0..3 {
+        // Row r: A's three columns, then B's two off the diagonal.
+        let (y, z) = ((r + 1) % 3, (r + 2) % 3);
+        let mut t = m[0][r] * v[0];
+        t += m[1][r] * v[1];
+        t += m[2][r] * v[2];
+        let (j, k) = if y < z { (y, z) } else { (z, y) };
+        t += m[3 + j][r] * v[3 + j];
+        t += m[3 + k][r] * v[3 + k];
+        h[r] = t;
+        // Row 3 + r: Bᵀ's two off the diagonal, then m.
+        let mut t = m[j][3 + r] * v[j];
+        t += m[k][3 + r] * v[k];
+        t += m[3 + r][3 + r] * v[3 + r];
+        h[3 + r] = t;
+    }
+    h
 }
 
 /// Kinetic and potential energy (T, U) at `s` (U = −Σ mᵢ g·cᵢ).
@@ -420,5 +479,42 @@ pub fn integrate_config(
         base_rot: s.base_rot * dq,
         q: &s.q + qdot * dt,
         v: s.v.clone(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dynamics::spatial::spatial_inertia;
+    use nalgebra::Matrix3;
+    use rand::{RngExt, SeedableRng};
+
+    fn bits(v: &SVec) -> [u64; 6] {
+        std::array::from_fn(|i| v[i].to_bits())
+    }
+
+    /// The reference ABA's products with structural zeros left out give nalgebra's products to
+    /// the bit: a rigid inertia times a velocity, and an articulated inertia times the velocity
+    /// product of a joint about each coordinate axis (whose entries k and 3 + k are zeros).
+    #[test]
+    fn products_without_the_zeros_equal_nalgebras_to_the_bit() {
+        let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..2000 {
+            let mut x = || r.random_range(-2.0f64..2.0);
+            let c = Vector3::new(x(), x(), x());
+            let l = Matrix3::from_fn(|_, _| x());
+            let inr = spatial_inertia(x().abs() + 0.1, &c, &(l * l.transpose()));
+            assert!(Blocks::from_matrix(&inr).rigid_form().is_some());
+            let v = SVec::from_fn(|_, _| x());
+            assert_eq!(bits(&rigid_times(&inr, &v)), bits(&(inr * v)));
+            let m = Matrix6::from_fn(|_, _| x());
+            let ia = m * m.transpose();
+            for k in 0..3 {
+                let s = SVec::ith(k, x());
+                let bias = cross_motion(&v, &s);
+                assert_eq!(bias[k].abs() + bias[3 + k].abs(), 0.0);
+                assert_eq!(bits(&times_bias(&ia, &bias, k)), bits(&(ia * bias)));
+            }
+        }
     }
 }

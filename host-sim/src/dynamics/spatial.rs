@@ -124,19 +124,42 @@ impl Xform {
                 })
             })
         };
-        self.inertia_back_rotated(i, rotate)
+        let mut out = [[0.0; 6]; 6];
+        self.inertia_back_rotated(i, rotate, &mut out, |o, v| *o = v);
+        Matrix6::from_data(nalgebra::ArrayStorage(out))
     }
 
     /// [`Xform::inertia_back`] for a transform whose rotation is a plane rotation about
     /// coordinate axis `k` by the angle of (sin, cos) (as `Model::joint_xform` builds for a
     /// coordinate-axis joint on a translation-only tree): each rotated block mixes two rows and
     /// two columns only. `self.e` must be that rotation.
-    pub fn inertia_back_plane(
+    pub fn inertia_back_plane(&self, i: &Matrix6<f64>, k: usize, trig: (f64, f64)) -> Matrix6<f64> {
+        let mut out = [[0.0; 6]; 6];
+        self.plane_into(i, k, trig, &mut out, |o, v| *o = v);
+        Matrix6::from_data(nalgebra::ArrayStorage(out))
+    }
+
+    /// `to += ` [`Xform::inertia_back_plane`]`(i, k, trig)`, each entry added as it is computed
+    /// (the same values as adding the product, without the 6 × 6 in between).
+    pub fn add_inertia_back_plane(
+        &self,
+        i: &Matrix6<f64>,
+        k: usize,
+        trig: (f64, f64),
+        to: &mut Matrix6<f64>,
+    ) {
+        self.plane_into(i, k, trig, &mut to.data.0, |o, v| *o += v);
+    }
+
+    #[inline(always)]
+    fn plane_into(
         &self,
         i: &Matrix6<f64>,
         k: usize,
         (s, c): (f64, f64),
-    ) -> Matrix6<f64> {
+        out: &mut [[f64; 6]; 6],
+        put: impl Fn(&mut f64, f64),
+    ) {
         // Each axis its own instance: the rows and columns are constants, so the rotation
         // unrolls into registers (a run-time index kept it in memory).
         #[inline(always)]
@@ -160,21 +183,29 @@ impl Xform {
             m
         }
         match k {
-            0 => self.inertia_back_rotated(i, |m| plane::<1, 2>(m, s, c)),
-            1 => self.inertia_back_rotated(i, |m| plane::<2, 0>(m, s, c)),
-            2 => self.inertia_back_rotated(i, |m| plane::<0, 1>(m, s, c)),
+            0 => self.inertia_back_rotated(i, |m| plane::<1, 2>(m, s, c), out, put),
+            1 => self.inertia_back_rotated(i, |m| plane::<2, 0>(m, s, c), out, put),
+            2 => self.inertia_back_rotated(i, |m| plane::<0, 1>(m, s, c), out, put),
             // Not a coordinate axis: the general product (same result).
-            _ => self.inertia_back(i),
+            _ => {
+                let m = self.inertia_back(i);
+                for (o, v) in out.iter_mut().flatten().zip(m.iter()) {
+                    put(o, *v);
+                }
+            }
         }
     }
 
-    /// Xᵀ I X given the block rotation M ↦ Eᵀ M E.
+    /// Xᵀ I X given the block rotation M ↦ Eᵀ M E, each entry handed to `put` with its place in
+    /// `out` (column-major, nalgebra's storage).
     #[inline(always)]
     fn inertia_back_rotated(
         &self,
         i: &Matrix6<f64>,
         rotate: impl Fn([[f64; 3]; 3]) -> [[f64; 3]; 3],
-    ) -> Matrix6<f64> {
+        out: &mut [[f64; 6]; 6],
+        put: impl Fn(&mut f64, f64),
+    ) {
         // nalgebra's storage is column-major: cols[c][r] = I(r, c).
         let cols = &i.data.0;
         let block = |r0: usize, c0: usize| -> [[f64; 3]; 3] {
@@ -189,16 +220,15 @@ impl Xform {
         if r == [0.0; 3] {
             // A co-located frame (a hip's three joints, the torso's last two): every R term is
             // a zero, so the blocks are the rotated ones, the same values the sums give.
-            let mut out = [[0.0; 6]; 6];
             for x in 0..3 {
                 for y in 0..3 {
-                    out[y][x] = a[x][y];
-                    out[3 + y][x] = b[x][y];
-                    out[x][3 + y] = b[x][y];
-                    out[3 + y][3 + x] = c[x][y];
+                    put(&mut out[y][x], a[x][y]);
+                    put(&mut out[3 + y][x], b[x][y]);
+                    put(&mut out[x][3 + y], b[x][y]);
+                    put(&mut out[3 + y][3 + x], c[x][y]);
                 }
             }
-            return Matrix6::from_data(nalgebra::ArrayStorage(out));
+            return;
         }
         // r × (column j of m), for every j: the matrix R·m.
         let cross_cols = |m: &[[f64; 3]; 3]| -> [[f64; 3]; 3] {
@@ -216,18 +246,16 @@ impl Xform {
         // −R C̄ R = R (R C̄)ᵀ, as C̄ is symmetric and Rᵀ = −R.
         let rct: [[f64; 3]; 3] = std::array::from_fn(|x| std::array::from_fn(|y| rc[y][x]));
         let rcr = cross_cols(&rct);
-        let mut out = [[0.0; 6]; 6];
         for x in 0..3 {
             for y in 0..3 {
                 let tr = b[x][y] + rc[x][y];
                 // out[col][row]
-                out[y][x] = a[x][y] + rbt[x][y] + rbt[y][x] + rcr[x][y];
-                out[3 + y][x] = tr;
-                out[x][3 + y] = tr;
-                out[3 + y][3 + x] = c[x][y];
+                put(&mut out[y][x], a[x][y] + rbt[x][y] + rbt[y][x] + rcr[x][y]);
+                put(&mut out[3 + y][x], tr);
+                put(&mut out[x][3 + y], tr);
+                put(&mut out[3 + y][3 + x], c[x][y]);
             }
         }
-        Matrix6::from_data(nalgebra::ArrayStorage(out))
     }
 
     /// [`Xform::inertia_back`] as the dense product Xᵀ I X (the reference for its test).
