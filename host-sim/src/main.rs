@@ -268,7 +268,7 @@ struct Fig14Cli {
     #[arg(long, default_value_t = host_sim::sim_hal::PHYSICS_HZ, value_parser = physics_rate)]
     physics_hz: u64,
     /// The plant's fast kernel (block-structured ABA, musl sincos, one-exp tanh; the same
-    /// model, other rounding, ~1.4× faster) instead of the reference every README figure was
+    /// model, other rounding, ~1.2× faster) instead of the reference every README figure was
     /// measured with.
     #[arg(long)]
     fast_plant: bool,
@@ -319,7 +319,7 @@ struct PushCli {
     #[arg(long, default_value_t = host_sim::sim_hal::PHYSICS_HZ, value_parser = physics_rate)]
     physics_hz: u64,
     /// The plant's fast kernel (block-structured ABA, musl sincos, one-exp tanh; the same
-    /// model, other rounding, ~1.4× faster) instead of the reference every README figure was
+    /// model, other rounding, ~1.2× faster) instead of the reference every README figure was
     /// measured with.
     #[arg(long)]
     fast_plant: bool,
@@ -453,7 +453,7 @@ struct CampaignCli {
     #[arg(long, value_parser = at_least_one())]
     threads: Option<usize>,
     /// The plant's fast kernel (the spec's `fast_plant = true`) (block-structured ABA, musl sincos, one-exp tanh; the same
-    /// model, other rounding, ~1.4× faster) instead of the reference every README figure was
+    /// model, other rounding, ~1.2× faster) instead of the reference every README figure was
     /// measured with.
     #[arg(long)]
     fast_plant: bool,

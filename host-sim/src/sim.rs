@@ -40,12 +40,13 @@ pub struct Plant {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Kernel {
     /// ABA by dense 6 × 6 articulated inertias ([`algorithms::aba_dense`]), libm's `sin_cos`
-    /// and `tanh`: the arithmetic every closed-loop figure of the README was measured with.
+    /// and `tanh`: the arithmetic every closed-loop figure of the README was measured with
+    /// (its speed-ups since keep those values to the bit).
     #[default]
     Reference,
     /// The block-structured ABA of [`crate::dynamics::axes`], musl's `sincos` (the `libm`
     /// crate, inlined) and the friction's tanh by one `exp` ([`crate::hydraulics::tanh`]):
-    /// about 1.4× faster. Its trajectories leave the reference's by rounding only; `host-sim
+    /// about 1.2× faster (1.16× fewer instructions). Its trajectories leave the reference's by rounding only; `host-sim
     /// push --fast-plant --compare-reference` prints how far.
     Fast,
 }
