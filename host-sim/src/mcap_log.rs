@@ -238,7 +238,7 @@ pub fn write(cl: &ClosedLoop, path: &Path) -> Result<(), Error> {
 }
 
 /// `run.mcap` written as a run goes: [`McapStream::sample`] with every sample of the 400 Hz log in
-/// order, then [`McapStream::finish`]; the same file as [`write`] of the whole log.
+/// order, then [`McapStream::finish`]; the same file as [`write()`] of the whole log.
 pub struct McapStream {
     path: std::path::PathBuf,
     w: mcap::Writer<std::io::BufWriter<std::fs::File>>,

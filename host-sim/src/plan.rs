@@ -8,19 +8,19 @@ use std::fmt;
 /// What a user gives `host-sim plan`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlanArgs {
-    /// Initial COM velocity (x, y) [m/s].
+    /// Initial COM velocity (x, y) (m/s).
     pub vel_mps: [f64; 2],
-    /// Constant external force (x, y) [N].
+    /// Constant external force (x, y) (N).
     pub force_n: [f64; 2],
-    /// Initial COM offset from the midpoint of the feet (x, y) [m].
+    /// Initial COM offset from the midpoint of the feet (x, y) (m).
     pub com_m: [f64; 2],
-    /// Initial COP (x, y) [m]; `None` = under the COM.
+    /// Initial COP (x, y) (m); `None` = under the COM.
     pub cop_m: Option<[f64; 2]>,
     /// Swing foot; `None` = chosen from the lateral push direction (left if none).
     pub swing: Option<Side>,
-    /// Lateral distance between the feet [m].
+    /// Lateral distance between the feet (m).
     pub stance_width_m: f64,
-    /// Time already elapsed in the step [s].
+    /// Time already elapsed in the step (s).
     pub elapsed_s: f64,
     /// Plan without a step.
     pub no_step: bool,

@@ -219,7 +219,8 @@ impl Xform {
         let r = [self.r.x, self.r.y, self.r.z];
         if r == [0.0; 3] {
             // A co-located frame (a hip's three joints, the torso's last two): every R term is
-            // a zero, so the blocks are the rotated ones, the same values the sums give.
+            // a zero, so the blocks are the rotated ones (adding those zeros changes at most a
+            // zero's sign).
             for x in 0..3 {
                 for y in 0..3 {
                     put(&mut out[y][x], a[x][y]);
