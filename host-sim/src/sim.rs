@@ -46,8 +46,8 @@ pub enum Kernel {
     Reference,
     /// The block-structured ABA of [`crate::dynamics::axes`], musl's `sincos` (the `libm`
     /// crate, inlined) and the friction's tanh by one `exp` ([`crate::hydraulics::tanh`]):
-    /// about 1.2× faster (1.16× fewer instructions). Its trajectories leave the reference's by rounding only; `host-sim
-    /// push --fast-plant --compare-reference` prints how far.
+    /// about 1.2× faster (1.16× fewer instructions). Its trajectories leave the reference's by
+    /// rounding only; `host-sim push --fast-plant --compare-reference` prints how far.
     Fast,
 }
 

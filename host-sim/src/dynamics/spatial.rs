@@ -129,37 +129,19 @@ impl Xform {
         Matrix6::from_data(nalgebra::ArrayStorage(out))
     }
 
-    /// [`Xform::inertia_back`] for a transform whose rotation is a plane rotation about
-    /// coordinate axis `k` by the angle of (sin, cos) (as `Model::joint_xform` builds for a
-    /// coordinate-axis joint on a translation-only tree): each rotated block mixes two rows and
-    /// two columns only. `self.e` must be that rotation.
-    pub fn inertia_back_plane(&self, i: &Matrix6<f64>, k: usize, trig: (f64, f64)) -> Matrix6<f64> {
-        let mut out = [[0.0; 6]; 6];
-        self.plane_into(i, k, trig, &mut out, |o, v| *o = v);
-        Matrix6::from_data(nalgebra::ArrayStorage(out))
-    }
-
-    /// `to += ` [`Xform::inertia_back_plane`]`(i, k, trig)`, each entry added as it is computed
-    /// (the same values as adding the product, without the 6 × 6 in between).
+    /// `to +=` [`Xform::inertia_back`]`(i)` for a transform whose rotation is a plane rotation
+    /// about coordinate axis `k` by the angle of `(s, c)` = (sin, cos) (as `Model::joint_xform`
+    /// builds for a coordinate-axis joint on a translation-only tree): each rotated block mixes
+    /// two rows and two columns only, and each entry is added as it is computed (the same values
+    /// as adding the product, without the 6 × 6 in between). `self.e` must be that rotation.
     pub fn add_inertia_back_plane(
         &self,
         i: &Matrix6<f64>,
         k: usize,
-        trig: (f64, f64),
+        (s, c): (f64, f64),
         to: &mut Matrix6<f64>,
     ) {
-        self.plane_into(i, k, trig, &mut to.data.0, |o, v| *o += v);
-    }
-
-    #[inline(always)]
-    fn plane_into(
-        &self,
-        i: &Matrix6<f64>,
-        k: usize,
-        (s, c): (f64, f64),
-        out: &mut [[f64; 6]; 6],
-        put: impl Fn(&mut f64, f64),
-    ) {
+        let (out, put) = (&mut to.data.0, |o: &mut f64, v: f64| *o += v);
         // Each axis its own instance: the rows and columns are constants, so the rotation
         // unrolls into registers (a run-time index kept it in memory).
         #[inline(always)]
@@ -187,12 +169,7 @@ impl Xform {
             1 => self.inertia_back_rotated(i, |m| plane::<2, 0>(m, s, c), out, put),
             2 => self.inertia_back_rotated(i, |m| plane::<0, 1>(m, s, c), out, put),
             // Not a coordinate axis: the general product (same result).
-            _ => {
-                let m = self.inertia_back(i);
-                for (o, v) in out.iter_mut().flatten().zip(m.iter()) {
-                    put(o, *v);
-                }
-            }
+            _ => *to += self.inertia_back(i),
         }
     }
 
@@ -342,19 +319,25 @@ mod tests {
         // Plane rotations about each coordinate axis (the joints' fast path).
         for k in 0..3 {
             let q: f64 = 0.7 - 0.4 * k as f64;
+            // Xᵀ I X by the plane rotation, added into zeros.
+            let plane = |x: &Xform, k: usize| {
+                let mut m = Matrix6::zeros();
+                x.add_inertia_back_plane(&sym, k, q.sin_cos(), &mut m);
+                m
+            };
             let e = axis_angle(&Vector3::ith(k, 1.0), q).transpose();
             let x = Xform {
                 e,
                 r: Vector3::new(0.1, -0.3, 0.25),
             };
-            let d = x.inertia_back_plane(&sym, k, q.sin_cos()) - x.inertia_back_dense(&sym);
+            let d = plane(&x, k) - x.inertia_back_dense(&sym);
             assert!(d.norm() < 1e-12 * sym.norm(), "axis {k}: {d}");
             // A co-located joint (r = 0: the translation's terms are left out).
             let x = Xform {
                 e,
                 r: Vector3::zeros(),
             };
-            let d = x.inertia_back_plane(&sym, k, q.sin_cos()) - x.inertia_back_dense(&sym);
+            let d = plane(&x, k) - x.inertia_back_dense(&sym);
             assert!(d.norm() < 1e-12 * sym.norm(), "axis {k}, co-located: {d}");
         }
         let x = Xform {
