@@ -335,6 +335,8 @@ pub struct Reach {
     pub max_step_length_m: f64,
     pub min_step_width_m: f64,
     pub max_step_width_m: f64,
+    pub max_cross_width_m: f64,
+    pub cross_clearance_m: f64,
 }
 
 /// `[qp]`.
@@ -425,6 +427,8 @@ impl Config {
         pos("mpc.reach.max_step_length_m", m.reach.max_step_length_m)?;
         pos("mpc.reach.min_step_width_m", m.reach.min_step_width_m)?;
         pos("mpc.reach.max_step_width_m", m.reach.max_step_width_m)?;
+        pos("mpc.reach.max_cross_width_m", m.reach.max_cross_width_m)?;
+        pos("mpc.reach.cross_clearance_m", m.reach.cross_clearance_m)?;
         if m.horizon_steps != SUPPORTED_HORIZON {
             return Err(ConfigError::Invalid {
                 key: "mpc.horizon_steps",
@@ -461,6 +465,16 @@ impl Config {
             return Err(ConfigError::Invalid {
                 key: "mpc.reach.min_step_width_m",
                 why: "must be below mpc.reach.max_step_width_m".into(),
+            });
+        }
+        if m.reach.cross_clearance_m < r.foot_length_m
+            || m.reach.cross_clearance_m >= m.reach.max_step_length_m
+        {
+            return Err(ConfigError::Invalid {
+                key: "mpc.reach.cross_clearance_m",
+                why: "must be at least the foot length (the soles never overlap) and below \
+                      mpc.reach.max_step_length_m"
+                    .into(),
             });
         }
         let st = &self.stepping;

@@ -425,6 +425,18 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
         "MAX_STEP_WIDTH_M",
         m.reach.max_step_width_m,
     );
+    scalar(
+        &mut o,
+        "Max lateral reach of a cross-over step past the stance foot, on its side (m).",
+        "MAX_CROSS_WIDTH_M",
+        m.reach.max_cross_width_m,
+    );
+    scalar(
+        &mut o,
+        "Least fore-aft distance between the feet of a cross-over step (m).",
+        "CROSS_CLEARANCE_M",
+        m.reach.cross_clearance_m,
+    );
     let _ = writeln!(o);
     matrix(
         &mut o,

@@ -186,6 +186,10 @@ pub const MAX_STEP_LENGTH_M: f64 = 0.55;
 pub const MIN_STEP_WIDTH_M: f64 = 0.12;
 /// Max lateral step on the swing side |p₂y − p₁y| (m).
 pub const MAX_STEP_WIDTH_M: f64 = 0.5;
+/// Max lateral reach of a cross-over step past the stance foot, on its side (m).
+pub const MAX_CROSS_WIDTH_M: f64 = 0.15;
+/// Least fore-aft distance between the feet of a cross-over step (m).
+pub const CROSS_CLEARANCE_M: f64 = 0.25;
 
 /// Per-axis state transition A (one diagonal block of eq. 10).
 pub const A_AXIS: [[f64; N_STATE]; N_STATE] = [

@@ -788,6 +788,83 @@ pub struct Bin {
     pub recovered: usize,
 }
 
+/// Recovered runs of one class of runs (steps taken, heading sector), with the Wilson 95 %
+/// interval of its rate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Group {
+    /// What the runs have in common ("1 step", "forward-left", …).
+    pub label: String,
+    /// Runs in the class.
+    pub runs: usize,
+    /// Of them recovered.
+    pub recovered: usize,
+    /// recovered / runs (0 without runs).
+    pub success_rate: f64,
+    /// Wilson score interval (95 %): lower end.
+    pub wilson95_low: f64,
+    /// Upper end.
+    pub wilson95_high: f64,
+}
+
+impl Group {
+    /// The class `label` of `runs`.
+    fn of(label: &str, runs: &[&Record]) -> Group {
+        let n = runs.len();
+        let k = runs.iter().filter(|r| r.outcome.recovered).count();
+        let (lo, hi) = wilson95(k, n);
+        Group {
+            label: label.to_string(),
+            runs: n,
+            recovered: k,
+            success_rate: if n > 0 { k as f64 / n as f64 } else { 0.0 },
+            wilson95_low: lo,
+            wilson95_high: hi,
+        }
+    }
+
+    /// "k of n (r %, Wilson lo-hi %)".
+    pub fn describe(&self) -> String {
+        if self.runs == 0 {
+            return "no runs".into();
+        }
+        format!(
+            "{} of {} ({:.1} %, Wilson 95 % {:.1}-{:.1} %)",
+            self.recovered,
+            self.runs,
+            100.0 * self.success_rate,
+            100.0 * self.wilson95_low,
+            100.0 * self.wilson95_high
+        )
+    }
+}
+
+/// The classes of steps taken ([`RunOutcome::steps`], touchdowns): 0, 1, 2, 3 or more.
+pub const STEP_CLASSES: [&str; 4] = ["no step", "1 step", "2 steps", "3+ steps"];
+
+/// The class of `steps` touchdowns in [`STEP_CLASSES`].
+pub fn step_class(steps: u32) -> usize {
+    (steps as usize).min(STEP_CLASSES.len() - 1)
+}
+
+/// The eight heading sectors, 45° wide and centred on their name's direction (the push's
+/// heading: 0° from behind, pushing forward; 90° toward the left).
+pub const HEADING_SECTORS: [&str; 8] = [
+    "forward",
+    "forward-left",
+    "left",
+    "back-left",
+    "backward",
+    "back-right",
+    "right",
+    "forward-right",
+];
+
+/// The sector of `heading_deg` in [`HEADING_SECTORS`] (sector k spans 45k ± 22.5°, any turn).
+pub fn heading_sector(heading_deg: f64) -> usize {
+    let h = (heading_deg + 22.5).rem_euclid(360.0);
+    ((h / 45.0) as usize).min(HEADING_SECTORS.len() - 1)
+}
+
 /// How one sampled parameter separates failures from recoveries.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Sensitivity {
@@ -840,6 +917,21 @@ pub struct Summary {
     /// Of those, the ones isolated while the robot was up.
     #[serde(default)]
     pub valve_isolations_while_up: u64,
+    /// Success by steps taken ([`STEP_CLASSES`]: 0, 1, 2, 3+).
+    #[serde(default)]
+    pub by_steps: Vec<Group>,
+    /// Success of the runs that took at least one step.
+    #[serde(default)]
+    pub stepped: Option<Group>,
+    /// Success of the runs that took two or more steps.
+    #[serde(default)]
+    pub two_or_more_steps: Option<Group>,
+    /// Success per heading sector ([`HEADING_SECTORS`]), every run.
+    #[serde(default)]
+    pub by_heading: Vec<Group>,
+    /// Success per heading sector of the runs that stepped.
+    #[serde(default)]
+    pub stepped_by_heading: Vec<Group>,
     /// Success by impulse, ten bins over the spec's range.
     pub by_impulse: Vec<Bin>,
     /// Parameters by how well they separate failures from recoveries (|AUC − 0.5| first).
@@ -848,13 +940,15 @@ pub struct Summary {
 
 impl Summary {
     /// One sentence of the figures: runs, recovered, the rate and its interval, the bad
-    /// commands, panics, errors and safe-mode entries.
+    /// commands, panics, errors and safe-mode entries, and the runs that stepped (one step or
+    /// more, two or more) with their rates.
     pub fn headline(&self) -> String {
         format!(
             "{} runs, {} recovered: success {:.1} % (Wilson 95 % interval {:.1}-{:.1} %); \
              {} non-finite valve openings, {} out-of-range valve commands, {} panics, {} errors, \
              {} safe-mode entries; {} plans used though not optimal, {} failed contact solves, \
-             {} failed IK solves, {} valves isolated ({} while the robot was up)",
+             {} failed IK solves, {} valves isolated ({} while the robot was up); stepped: {}; \
+             two or more steps: {}",
             self.runs,
             self.recovered,
             100.0 * self.success_rate,
@@ -869,7 +963,11 @@ impl Summary {
             self.contact_failures,
             self.ik_failures,
             self.valve_isolations,
-            self.valve_isolations_while_up
+            self.valve_isolations_while_up,
+            self.stepped.as_ref().map_or("—".into(), Group::describe),
+            self.two_or_more_steps
+                .as_ref()
+                .map_or("—".into(), Group::describe),
         )
     }
 }
@@ -1007,6 +1105,12 @@ pub fn summarise(spec: &Spec, records: &[Record]) -> Summary {
             .total_cmp(&(a.auc_failed_above - 0.5).abs())
             .then_with(|| a.parameter.cmp(&b.parameter))
     });
+    let class = |label: &str, keep: &dyn Fn(&Record) -> bool| {
+        let runs: Vec<&Record> = rs.iter().copied().filter(|r| keep(r)).collect();
+        Group::of(label, &runs)
+    };
+    let steps = |r: &Record| r.outcome.steps;
+    let sector = |r: &Record| heading_sector(r.params.heading_deg);
     // A per-run count summed over the runs.
     let total = |count: fn(&RunOutcome) -> u32| -> u64 {
         rs.iter().map(|r| u64::from(count(&r.outcome))).sum()
@@ -1027,6 +1131,17 @@ pub fn summarise(spec: &Spec, records: &[Record]) -> Summary {
         ik_failures: total(|o| o.ik_failures),
         valve_isolations: total(|o| o.valve_isolations),
         valve_isolations_while_up: total(|o| o.valve_isolations_while_up),
+        by_steps: (0..STEP_CLASSES.len())
+            .map(|c| class(STEP_CLASSES[c], &|r| step_class(steps(r)) == c))
+            .collect(),
+        stepped: Some(class("stepped", &|r| steps(r) >= 1)),
+        two_or_more_steps: Some(class("2+ steps", &|r| steps(r) >= 2)),
+        by_heading: (0..HEADING_SECTORS.len())
+            .map(|h| class(HEADING_SECTORS[h], &|r| sector(r) == h))
+            .collect(),
+        stepped_by_heading: (0..HEADING_SECTORS.len())
+            .map(|h| class(HEADING_SECTORS[h], &|r| sector(r) == h && steps(r) >= 1))
+            .collect(),
         by_impulse,
         sensitivity,
     }
@@ -1278,10 +1393,54 @@ pub fn worst(records: &[Record], n: usize) -> Vec<&Record> {
     rs
 }
 
+/// The success tables by steps taken and by heading sector (all runs, and the runs that
+/// stepped), each rate with its Wilson 95 % interval.
+fn group_tables(s: &Summary) -> String {
+    // " total | recovered | rate | Wilson " of a class.
+    let cells = |g: &Group| {
+        if g.runs == 0 {
+            " 0 | 0 | — | — ".to_string()
+        } else {
+            format!(
+                " {} | {} | {:.1} % | {:.1}-{:.1} % ",
+                g.runs,
+                g.recovered,
+                100.0 * g.success_rate,
+                100.0 * g.wilson95_low,
+                100.0 * g.wilson95_high
+            )
+        }
+    };
+    let mut m = String::from(
+        "By steps taken (touchdowns):\n\n| runs | total | recovered | rate | Wilson 95 % |\n\
+         |---|---:|---:|---:|---|\n",
+    );
+    for g in s
+        .by_steps
+        .iter()
+        .chain(&s.stepped)
+        .chain(&s.two_or_more_steps)
+    {
+        m.push_str(&format!("| {} |{}|\n", g.label, cells(g)));
+    }
+    m.push_str(
+        "\nBy heading sector (45° each, centred on the direction the push drives the robot; \
+         all runs, then the runs that stepped):\n\n| sector | total | recovered | rate | \
+         Wilson 95 % | stepped | recovered | rate | Wilson 95 % |\n\
+         |---|---:|---:|---:|---|---:|---:|---:|---|\n",
+    );
+    for (a, b) in s.by_heading.iter().zip(&s.stepped_by_heading) {
+        m.push_str(&format!("| {} |{}|{}|\n", a.label, cells(a), cells(b)));
+    }
+    m.push('\n');
+    m
+}
+
 /// `summary.md`: the figures, success by impulse, the worst runs with the command that
 /// reproduces each, and the sensitivity table. `reproduce(k)` is the command line of run k.
 pub fn markdown(s: &Summary, records: &[Record], reproduce: &dyn Fn(usize) -> String) -> String {
     let mut m = format!("# Push campaign\n\n{}.\n\n", s.headline());
+    m.push_str(&group_tables(s));
     m.push_str("| impulse (N·s) | runs | recovered | rate |\n|---|---:|---:|---:|\n");
     for b in &s.by_impulse {
         let rate = if b.runs > 0 {
@@ -1324,6 +1483,108 @@ pub fn markdown(s: &Summary, records: &[Record], reproduce: &dyn Fn(usize) -> St
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sectors_and_step_classes_split_at_their_edges() {
+        // Sector k spans 45k ± 22.5° whatever the turn the heading is written in.
+        for (h, k) in [
+            (0.0, 0),
+            (22.4, 0),
+            (22.6, 1),
+            (-22.4, 0),
+            (-22.6, 7),
+            (90.0, 2),
+            (180.0, 4),
+            (-180.0, 4),
+            (-135.0, 5),
+            (-90.0, 6),
+            (315.0, 7),
+            (-315.0, 1),
+        ] {
+            assert_eq!(heading_sector(h), k, "{h}°");
+        }
+        assert_eq!(
+            [0, 1, 2, 3, 7].map(step_class),
+            [0, 1, 2, 3, 3],
+            "3 or more steps are one class"
+        );
+    }
+
+    #[test]
+    fn the_summary_counts_each_class_with_its_wilson_interval() {
+        let spec = Spec::from_toml(
+            "runs = 6\nseed = 3\nafter_s = 1.0\n[push]\nimpulse_ns = [40.0, 60.0]\n\
+             heading_deg = [0.0, 0.0]\nduration_s = [0.1, 0.1]\nstart_s = [1.0, 1.0]\n",
+        )
+        .unwrap();
+        // (heading, steps, recovered) by hand: two standing forward (both up), a forward
+        // step (up), two left with two steps (one up), a backward three-step run (down).
+        let runs = [
+            (0.0, 0, true),
+            (10.0, 0, true),
+            (-5.0, 1, true),
+            (90.0, 2, true),
+            (100.0, 2, false),
+            (170.0, 3, false),
+        ];
+        let records: Vec<Record> = runs
+            .iter()
+            .enumerate()
+            .map(|(k, &(h, steps, recovered))| {
+                let mut params = sample(&spec, k, &[]);
+                params.heading_deg = h;
+                let mut outcome = failed(false, None);
+                outcome.steps = steps;
+                outcome.recovered = recovered;
+                Record {
+                    run: k,
+                    params,
+                    outcome,
+                }
+            })
+            .collect();
+        let s = summarise(&spec, &records);
+        let counts = |g: &[Group]| g.iter().map(|g| (g.runs, g.recovered)).collect::<Vec<_>>();
+        assert_eq!(counts(&s.by_steps), [(2, 2), (1, 1), (2, 1), (1, 0)]);
+        let stepped = s.stepped.as_ref().unwrap();
+        assert_eq!((stepped.runs, stepped.recovered), (4, 2));
+        assert_eq!(
+            (stepped.wilson95_low, stepped.wilson95_high),
+            wilson95(2, 4)
+        );
+        let two = s.two_or_more_steps.as_ref().unwrap();
+        assert_eq!((two.runs, two.recovered), (3, 1));
+        assert_eq!(
+            counts(&s.by_heading),
+            [
+                (3, 3),
+                (0, 0),
+                (2, 1),
+                (0, 0),
+                (1, 0),
+                (0, 0),
+                (0, 0),
+                (0, 0)
+            ]
+        );
+        assert_eq!(
+            counts(&s.stepped_by_heading),
+            [
+                (1, 1),
+                (0, 0),
+                (2, 1),
+                (0, 0),
+                (1, 0),
+                (0, 0),
+                (0, 0),
+                (0, 0)
+            ]
+        );
+        let md = markdown(&s, &records, &|k| format!("run {k}"));
+        assert!(md.contains("| stepped | 4 | 2 | 50.0 % |"), "{md}");
+        assert!(md.contains("| left | 2 | 1 | 50.0 % |"), "{md}");
+        assert!(s.headline().contains("stepped: 2 of 4 (50.0 %"));
+    }
 
     /// The rank statistic against counting the pairs by hand.
     #[test]

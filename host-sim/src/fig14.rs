@@ -84,9 +84,21 @@ pub const MODES: [Mode; 7] = [
     },
 ];
 
-/// Push directions: name and heading (deg; 0 = from behind).
-pub const DIRECTIONS: [(&str, f64); 3] =
-    [("forward", 0.0), ("backward", 180.0), ("sideways", -90.0)];
+/// Push directions: name and heading (deg; 0 = from behind, pushing forward; 90 = toward the
+/// left): along the feet, to each side, and the four diagonals.
+pub const DIRECTIONS: [(&str, f64); 8] = [
+    ("forward", 0.0),
+    ("forward-left", 45.0),
+    ("left", 90.0),
+    ("back-left", 135.0),
+    ("backward", 180.0),
+    ("back-right", -135.0),
+    ("right", -90.0),
+    ("forward-right", -45.0),
+];
+
+/// The paper's push length (s): the default of the duration axis.
+pub const PAPER_DURATION_S: f64 = 0.1;
 
 /// One trial's model error and noise.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -106,6 +118,8 @@ pub struct Spec {
     pub directions: Vec<(&'static str, f64)>,
     /// Impulses (N·s), ascending.
     pub impulses: Vec<f64>,
+    /// Push durations (s): each impulse as a constant force over each of these.
+    pub durations: Vec<f64>,
     /// Trials per grid point.
     pub trials: Vec<Trial>,
     /// Worker threads.
@@ -121,13 +135,14 @@ pub struct Spec {
 }
 
 impl Spec {
-    /// The full sweep: seven modes, three directions, 20-80 N·s every 5 N·s, eight trials (seeds
-    /// 1-2 × mass scale 1.00, 1.02, 1.04, 1.06).
+    /// The full sweep: seven modes, eight directions, 20-80 N·s every 5 N·s over the paper's
+    /// 0.1 s, eight trials (seeds 1-2 × mass scale 1.00, 1.02, 1.04, 1.06).
     pub fn full() -> Spec {
         Spec {
             modes: MODES.to_vec(),
             directions: DIRECTIONS.to_vec(),
             impulses: (4..=16).map(|k| 5.0 * k as f64).collect(),
+            durations: vec![PAPER_DURATION_S],
             trials: trials(&[1, 2], &[1.00, 1.02, 1.04, 1.06]),
             threads: std::thread::available_parallelism().map_or(2, |n| n.get()),
             swing_candidates_s: [0.0; firmware::controller::SWING_CANDIDATES],
@@ -135,6 +150,15 @@ impl Spec {
             kernel: crate::sim::Kernel::Reference,
             point: PushPoint::Pelvis,
         }
+    }
+
+    /// Closed-loop runs of the sweep.
+    pub fn runs(&self) -> usize {
+        self.modes.len()
+            * self.directions.len()
+            * self.durations.len()
+            * self.impulses.len()
+            * self.trials.len()
     }
 }
 
@@ -157,6 +181,8 @@ pub struct Curve {
     pub mode: Mode,
     /// Direction name.
     pub direction: &'static str,
+    /// Push duration (s).
+    pub duration_s: f64,
     /// Recovered trials per impulse (same order as [`Spec::impulses`]).
     pub recovered: Vec<usize>,
     /// Trials per impulse.
@@ -206,11 +232,13 @@ fn impulse_grid(impulses: &[f64]) -> String {
 
 /// Whether one run counts as recovered in `mode`: the criteria (pelvis above 80 % of its
 /// start height, COM slower than 5 cm/s at the end) with at most the mode's steps.
-fn recovered(spec: &Spec, mode: &Mode, heading: f64, impulse: f64, trial: Trial) -> bool {
+fn recovered(spec: &Spec, mode: &Mode, push: (f64, f64, f64), trial: Trial) -> bool {
+    let (heading, impulse, duration) = push;
     let d = PushArgs::default();
     let a = PushArgs {
         impulse_ns: impulse,
         heading_deg: heading,
+        duration_s: duration,
         max_steps: mode.max_steps,
         lookahead: mode.lookahead,
         replan_every_ticks: if mode.replan {
@@ -232,26 +260,23 @@ fn recovered(spec: &Spec, mode: &Mode, heading: f64, impulse: f64, trial: Trial)
     }
 }
 
-/// Runs every (mode, direction, impulse, trial) on `spec.threads` threads; `progress` is called
-/// after each run with (done, total).
+/// Runs every (mode, direction, duration, impulse, trial) on `spec.threads` threads; `progress`
+/// is called after each run with (done, total).
 pub fn run(spec: &Spec, progress: &(dyn Fn(usize, usize) + Sync)) -> Fig14 {
     let nd = spec.directions.len();
+    let nu = spec.durations.len();
     let ni = spec.impulses.len();
     let nt = spec.trials.len();
-    let total = spec.modes.len() * nd * ni * nt;
-    let ok = crate::sweep::parallel_map(total, spec.threads, progress, &|job| {
+    // Job index: ((((mode · nd + direction) · nu + duration) · ni + impulse) · nt + trial).
+    let ok = crate::sweep::parallel_map(spec.runs(), spec.threads, progress, &|job| {
         let (cell, t) = (job / nt, job % nt);
-        let (m, rest) = (cell / (nd * ni), cell % (nd * ni));
-        let (d, i) = (rest / ni, rest % ni);
-        recovered(
-            spec,
-            &spec.modes[m],
-            spec.directions[d].1,
-            spec.impulses[i],
-            spec.trials[t],
-        )
+        let (rest, i) = (cell / ni, cell % ni);
+        let (rest, u) = (rest / nu, rest % nu);
+        let (m, d) = (rest / nd, rest % nd);
+        let push = (spec.directions[d].1, spec.impulses[i], spec.durations[u]);
+        recovered(spec, &spec.modes[m], push, spec.trials[t])
     });
-    let mut counts = vec![0usize; spec.modes.len() * nd * ni];
+    let mut counts = vec![0usize; spec.modes.len() * nd * nu * ni];
     for (job, r) in ok.iter().enumerate() {
         counts[job / nt] += usize::from(*r);
     }
@@ -259,13 +284,16 @@ pub fn run(spec: &Spec, progress: &(dyn Fn(usize, usize) + Sync)) -> Fig14 {
     let mut curves = Vec::new();
     for (m, mode) in spec.modes.iter().enumerate() {
         for (d, (name, _)) in spec.directions.iter().enumerate() {
-            let base = (m * nd + d) * ni;
-            curves.push(Curve {
-                mode: *mode,
-                direction: name,
-                recovered: counts[base..base + ni].to_vec(),
-                trials: nt,
-            });
+            for (u, duration) in spec.durations.iter().enumerate() {
+                let base = ((m * nd + d) * nu + u) * ni;
+                curves.push(Curve {
+                    mode: *mode,
+                    direction: name,
+                    duration_s: *duration,
+                    recovered: counts[base..base + ni].to_vec(),
+                    trials: nt,
+                });
+            }
         }
     }
     Fig14 {
@@ -298,9 +326,9 @@ pub fn lipm_bound_ns(steps: u32, schedule: &StepSchedule) -> f64 {
 /// the upwind stance foot (p = w/2 − r_y on the far side) and the swing foot lands at most
 /// ℓ_y = `MAX_STEP_WIDTH_M` beyond the stance foot, so ξ(T) = p + (ξ₀ − p)e^{ωT} must stay
 /// within that foot's outer edge: d₁ = ℓ_y·e^{−ωT} − (w/2 − r_y). A second step is the upwind
-/// foot closing up (it lands inside the first footstep, no cross-step), which moves the support
-/// no further out: d₂ = d₁. (The weight shift's first 0.05 s, when the COP could still be on the
-/// downwind foot, is counted as single support: a few per cent.)
+/// foot closing up (it lands inside the first footstep), which moves the support no further
+/// out: d₂ = d₁. (The weight shift's first 0.05 s, when the COP could still be on the downwind
+/// foot, is counted as single support: a few per cent.)
 pub fn lipm_lateral_bound_ns(steps: u32, schedule: &StepSchedule) -> f64 {
     let omega = g::OMEGA_SQ.sqrt();
     let half_stance = 0.5 * g::STANCE_WIDTH_M;
@@ -313,16 +341,81 @@ pub fn lipm_lateral_bound_ns(steps: u32, schedule: &StepSchedule) -> f64 {
     g::MASS_KG * omega * d.max(0.0)
 }
 
+/// The LIPM bound of a sideways push caught by a cross-over step, as an impulse from rest: the
+/// upwind foot swings across in front of or behind the downwind foot, whose outer edge holds the
+/// COP from the trigger on (p = w/2 + r_y), and lands at most ℓ_c = `MAX_CROSS_WIDTH_M` past it.
+/// In the recursion of Koolen et al. (2012) about the downwind foot (COP reach r_y):
+/// d₁ = r_y + ℓ_c·e^{−ωT}, and a second step — the downwind foot, now inside, stepping out past
+/// the crossed one by at most ℓ_y = `MAX_STEP_WIDTH_M`, over the configured step time T₂ —
+/// d₂ = r_y + (ℓ_c + ℓ_y·e^{−ωT₂})·e^{−ωT}; from the feet's midpoint w/2 more. `None` without a
+/// step.
+pub fn lipm_cross_bound_ns(steps: u32, schedule: &StepSchedule) -> Option<f64> {
+    if steps == 0 {
+        return None;
+    }
+    let omega = g::OMEGA_SQ.sqrt();
+    let decay = |t: f64| (-omega * t).exp();
+    let r = 0.5 * g::FOOT_WIDTH_M;
+    let (t1, (_, touch2)) = (schedule.touchdown_s, schedule.second_step());
+    let beyond = if steps == 1 {
+        g::MAX_CROSS_WIDTH_M
+    } else {
+        g::MAX_CROSS_WIDTH_M + g::MAX_STEP_WIDTH_M * decay(touch2 - t1)
+    };
+    let d = 0.5 * g::STANCE_WIDTH_M + r + beyond * decay(t1);
+    Some(g::MASS_KG * omega * d)
+}
+
+/// The LIPM bounds of a push at `heading_deg` with `steps` steps, as impulses from rest: each
+/// axis of the push must be caught on its own (the reach and the COP region are boxes in x and
+/// y), so the bound is the smaller of the along-the-feet bound over |cos θ| and the lateral one
+/// over |sin θ|. Returns (side steps, cross-over step) — the second `None` for a push along the
+/// feet or without a step.
+pub fn lipm_bounds_ns(heading_deg: f64, steps: u32, schedule: &StepSchedule) -> (f64, Option<f64>) {
+    let (sin, cos) = heading_deg.to_radians().sin_cos();
+    let per_axis = |along: f64, lateral: f64| {
+        let a = if cos.abs() > 1e-9 {
+            along / cos.abs()
+        } else {
+            f64::INFINITY
+        };
+        let l = if sin.abs() > 1e-9 {
+            lateral / sin.abs()
+        } else {
+            f64::INFINITY
+        };
+        a.min(l)
+    };
+    let along = lipm_bound_ns(steps, schedule);
+    let side = per_axis(along, lipm_lateral_bound_ns(steps, schedule));
+    let cross = lipm_cross_bound_ns(steps, schedule)
+        .filter(|_| sin.abs() > 1e-9)
+        .map(|c| per_axis(along, c));
+    (side, cross)
+}
+
 impl Fig14 {
-    /// The curve of `mode` (by name) and `direction`.
+    /// The curve of `mode` (by name) and `direction` at the first push duration of the spec.
     pub fn curve(&self, mode: &str, direction: &str) -> Option<&Curve> {
-        self.curves
-            .iter()
-            .find(|c| c.mode.name == mode && c.direction == direction)
+        let d = self
+            .spec
+            .durations
+            .first()
+            .copied()
+            .unwrap_or(PAPER_DURATION_S);
+        self.curve_at(mode, direction, d)
     }
 
-    /// The table: per direction and mode the 90 % and 50 % impulses, the paper's figure and the
-    /// LIPM bound (forward and backward: the bound is for a push along the feet).
+    /// The curve of `mode`, `direction` and push duration `duration_s`.
+    pub fn curve_at(&self, mode: &str, direction: &str, duration_s: f64) -> Option<&Curve> {
+        self.curves
+            .iter()
+            .find(|c| c.mode.name == mode && c.direction == direction && c.duration_s == duration_s)
+    }
+
+    /// The table: per direction, push duration and mode the 90 % and 50 % impulses, the
+    /// paper's figure (forward, 0.1 s) and the LIPM bounds of side steps and of a cross-over
+    /// step ([`lipm_bounds_ns`]).
     pub fn markdown(&self) -> String {
         let sched = StepSchedule::CONFIGURED;
         let fmt = |v: Option<f64>| match v {
@@ -333,38 +426,43 @@ impl Fig14 {
             ),
         };
         let mut s = String::from(
-            "| direction | mode | ≥ 90 % up to (N·s) | ≥ 50 % up to (N·s) | paper, simulation (N·s) | LIPM N-step bound (N·s) |\n|---|---|---|---|---|---|\n",
+            "| direction | push (s) | mode | ≥ 90 % up to (N·s) | ≥ 50 % up to (N·s) | paper, simulation (N·s) | LIPM bound (N·s) | LIPM bound, cross-over step (N·s) |\n|---|---|---|---|---|---|---|---|\n",
         );
-        for (dir, _) in &self.spec.directions {
-            for mode in &self.spec.modes {
-                let Some(c) = self.curve(mode.name, dir) else {
-                    continue;
-                };
-                let paper = if *dir == "forward" {
-                    format!("{:.0}", mode.paper_ns)
-                } else {
-                    "—".into()
-                };
-                let bound = if *dir == "sideways" {
-                    lipm_lateral_bound_ns(mode.max_steps, &sched)
-                } else {
-                    lipm_bound_ns(mode.max_steps, &sched)
-                };
-                let bound = format!("{bound:.0}");
-                s.push_str(&format!(
-                    "| {dir} | {} | {} | {} | {paper} | {bound} |\n",
-                    mode.name,
-                    fmt(c.threshold(&self.spec.impulses, 0.9)),
-                    fmt(c.threshold(&self.spec.impulses, 0.5)),
-                ));
+        for (dir, heading) in &self.spec.directions {
+            for duration in &self.spec.durations {
+                for mode in &self.spec.modes {
+                    let Some(c) = self.curve_at(mode.name, dir, *duration) else {
+                        continue;
+                    };
+                    let paper = if *dir == "forward" && *duration == PAPER_DURATION_S {
+                        format!("{:.0}", mode.paper_ns)
+                    } else {
+                        "—".into()
+                    };
+                    let (side, cross) = lipm_bounds_ns(*heading, mode.max_steps, &sched);
+                    let cross = cross.map_or("—".into(), |b| format!("{b:.0}"));
+                    s.push_str(&format!(
+                        "| {dir} | {duration:.2} | {} | {} | {} | {paper} | {side:.0} | {cross} |\n",
+                        mode.name,
+                        fmt(c.threshold(&self.spec.impulses, 0.9)),
+                        fmt(c.threshold(&self.spec.impulses, 0.5)),
+                    ));
+                }
             }
         }
         let t = &self.spec.trials;
         let mut scales: Vec<String> = t.iter().map(|x| format!("{:.2}", x.mass_scale)).collect();
         scales.sort();
         scales.dedup();
+        let durations: Vec<String> = self
+            .spec
+            .durations
+            .iter()
+            .map(|d| format!("{d:.2}"))
+            .collect();
         s.push_str(&format!(
-            "\n0.1 s constant-force pushes at the {}; impulses {}; {} trials per impulse (sensor-noise seeds × plant mass scales {}); \"recovered\": pelvis above 80 % of its start height and COM slower than 5 cm/s 5 s after the push, with at most the mode's steps. A threshold is the last impulse before the first whose success rate falls below it. LIPM bound: m·ω·d_N with d₀ = r = {:.3} m (half the real foot), ℓ = {:.2} m, first touchdown {:.2} s after the trigger (Koolen et al. 2012); sideways the downwind foot steps out at most {:.2} m from the upwind one while the COP stays on that foot (`fig14::lipm_lateral_bound_ns`). \"2-step plan\": the first step is planned two footsteps ahead (M = 2); otherwise every step is planned one footstep ahead (M = 1) when it starts.\n",
+            "\nConstant-force pushes of {} s at the {}; impulses {}; {} trials per impulse (sensor-noise seeds × plant mass scales {}); \"recovered\": pelvis above 80 % of its start height and COM slower than 5 cm/s 5 s after the push, with at most the mode's steps. A threshold is the last impulse before the first whose success rate falls below it. LIPM bounds are for an instantaneous impulse from rest, each axis of the push caught on its own (`fig14::lipm_bounds_ns`): along the feet m·ω·d_N with d₀ = r = {:.3} m (half the real foot), ℓ = {:.2} m, first touchdown {:.2} s after the trigger (Koolen et al. 2012); sideways the downwind foot steps out at most {:.2} m from the upwind one while the COP stays on that foot (`fig14::lipm_lateral_bound_ns`), or the upwind foot crosses over, at most {:.2} m past the downwind one, whose outer edge holds the COP (`fig14::lipm_cross_bound_ns`). \"2-step plan\": the first step is planned two footsteps ahead (M = 2); otherwise every step is planned one footstep ahead (M = 1) when it starts.\n",
+            durations.join(", "),
             self.spec.point.name(),
             impulse_grid(&self.spec.impulses),
             t.len(),
@@ -373,19 +471,21 @@ impl Fig14 {
             g::MAX_STEP_LENGTH_M,
             sched.touchdown_s,
             g::MAX_STEP_WIDTH_M,
+            g::MAX_CROSS_WIDTH_M,
         ));
         s
     }
 
-    /// Every grid point as CSV: mode (quoted: names may hold commas), direction, impulse,
-    /// recovered, trials, rate.
+    /// Every grid point as CSV: mode (quoted: names may hold commas), direction, push
+    /// duration, impulse, recovered, trials, rate.
     pub fn csv(&self) -> String {
-        let mut s = String::from("mode,direction,impulse_ns,recovered,trials,success_rate\n");
+        let mut s =
+            String::from("mode,direction,duration_s,impulse_ns,recovered,trials,success_rate\n");
         for c in &self.curves {
             for (i, (imp, rate)) in self.spec.impulses.iter().zip(c.rates()).enumerate() {
                 s.push_str(&format!(
-                    "\"{}\",{},{imp},{},{},{rate:.4}\n",
-                    c.mode.name, c.direction, c.recovered[i], c.trials
+                    "\"{}\",{},{},{imp},{},{},{rate:.4}\n",
+                    c.mode.name, c.direction, c.duration_s, c.recovered[i], c.trials
                 ));
             }
         }

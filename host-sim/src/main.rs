@@ -53,9 +53,10 @@ enum SwingArg {
 #[derive(Subcommand, Debug)]
 enum SweepKind {
     /// The paper's Fig. 14 as success rates: its five stepping modes (the two-step ones planned one
-    /// and two footsteps ahead) x forward, backward, sideways x
-    /// an impulse grid x trials (noise seed x plant mass scale); writes the table, a CSV and the
-    /// success-rate plot, beside the paper's numbers and the LIPM N-step bound.
+    /// and two footsteps ahead) x eight directions (along the feet, each side, the diagonals) x
+    /// push durations x an impulse grid x trials (noise seed x plant mass scale); writes the
+    /// table, a CSV and the success-rate plot, beside the paper's numbers and the LIPM N-step
+    /// bounds (side steps and a cross-over step).
     Fig14(Fig14Cli),
     /// The paper's Fig. 12: the step distance the planner chooses and the closed loop executes
     /// over initial forward COM velocity x constant forward force (heat maps; one step allowed).
@@ -211,11 +212,17 @@ fn phase_plane_command(
     )
 }
 
+/// A `sweep fig14` direction by its name in `fig14::DIRECTIONS`.
 #[derive(Clone, Copy, Debug, PartialEq, ValueEnum)]
 enum DirectionArg {
     Forward,
+    ForwardLeft,
+    Left,
+    BackLeft,
     Backward,
-    Sideways,
+    BackRight,
+    Right,
+    ForwardRight,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, ValueEnum)]
@@ -253,9 +260,13 @@ struct Fig14Cli {
     /// Plant mass scales of the trials (each seed runs each).
     #[arg(long, num_args = 1.., default_values_t = [1.00, 1.02, 1.04, 1.06], value_parser = positive)]
     mass_scales: Vec<f64>,
-    /// Only these directions (default: forward, backward, sideways).
+    /// Only these directions (default: all eight, along the feet, to each side and the
+    /// diagonals).
     #[arg(long, value_enum, num_args = 1..)]
     directions: Vec<DirectionArg>,
+    /// Push durations [s] (each impulse as a constant force over each of them).
+    #[arg(long, num_args = 1.., default_values_t = [host_sim::fig14::PAPER_DURATION_S], value_parser = positive)]
+    durations: Vec<f64>,
     /// Worker threads (default: all cores).
     #[arg(long, value_parser = at_least_one())]
     threads: Option<usize>,
@@ -955,6 +966,7 @@ fn fig14_command(c: Fig14Cli) -> Status {
         seeds,
         mass_scales,
         directions,
+        durations,
         threads,
         swing_candidates,
         physics_hz,
@@ -974,17 +986,13 @@ fn fig14_command(c: Fig14Cli) -> Status {
             .iter()
             .copied()
             .filter(|(name, _)| {
-                directions.iter().any(|d| {
-                    matches!(
-                        (d, *name),
-                        (DirectionArg::Forward, "forward")
-                            | (DirectionArg::Backward, "backward")
-                            | (DirectionArg::Sideways, "sideways")
-                    )
-                })
+                directions
+                    .iter()
+                    .any(|d| d.to_possible_value().is_some_and(|v| v.get_name() == *name))
             })
             .collect();
     }
+    spec.durations = durations;
     if let Some(t) = threads {
         spec.threads = t;
     }
@@ -992,7 +1000,7 @@ fn fig14_command(c: Fig14Cli) -> Status {
     spec.physics_hz = physics_hz;
     spec.kernel = host_sim::sim::Kernel::fast_if(fast_plant);
     spec.point = at;
-    let total = spec.modes.len() * spec.directions.len() * spec.impulses.len() * spec.trials.len();
+    let total = spec.runs();
     say(&format!(
         "fig14: {total} closed-loop pushes of 6 s at {} kHz physics on {} threads...",
         physics_hz as f64 / 1000.0,

@@ -493,12 +493,26 @@ fn rate_chart<'a, DB: DrawingBackend>(
 /// mode, one panel per direction (the paper's Fig. 14 as rates over trials).
 pub fn write_fig14_plots(dir: &Path, f: &crate::fig14::Fig14) -> Result<(), Error> {
     register_font();
-    let h = 340 * f.spec.directions.len().max(1) as u32;
+    let (rows, cols) = fig14_grid(f);
+    let size = (700 * cols as u32, 340 * rows as u32);
     let png = dir.join("fig14.png");
-    draw_fig14(BitMapBackend::new(&png, (1000, h)).into_drawing_area(), f)
-        .map_err(plot_error(&png))?;
+    draw_fig14(BitMapBackend::new(&png, size).into_drawing_area(), f).map_err(plot_error(&png))?;
     let svg = dir.join("fig14.svg");
-    draw_fig14(SVGBackend::new(&svg, (1000, h)).into_drawing_area(), f).map_err(plot_error(&svg))
+    draw_fig14(SVGBackend::new(&svg, size).into_drawing_area(), f).map_err(plot_error(&svg))
+}
+
+/// The Fig. 14 panels' grid (rows, columns): one row per direction and one column per push
+/// duration, or with one duration the directions in two columns.
+fn fig14_grid(f: &crate::fig14::Fig14) -> (usize, usize) {
+    let (nd, nu) = (
+        f.spec.directions.len().max(1),
+        f.spec.durations.len().max(1),
+    );
+    if nu == 1 {
+        (nd.div_ceil(2), nd.min(2))
+    } else {
+        (nd, nu)
+    }
 }
 
 fn draw_fig14<DB: DrawingBackend>(
@@ -517,17 +531,22 @@ fn draw_fig14<DB: DrawingBackend>(
     ];
     let lo = f.spec.impulses.first().copied().unwrap_or(0.0);
     let hi = f.spec.impulses.last().copied().unwrap_or(1.0).max(lo + 1.0);
-    let panels = root.split_evenly((f.spec.directions.len().max(1), 1));
-    for ((dir, _), panel) in f.spec.directions.iter().zip(panels.iter()) {
+    let panels = root.split_evenly(fig14_grid(f));
+    let cells = f
+        .spec
+        .directions
+        .iter()
+        .flat_map(|(dir, _)| f.spec.durations.iter().map(move |d| (*dir, *d)));
+    for ((dir, duration), panel) in cells.zip(panels.iter()) {
         let mut chart = rate_chart(
             panel,
-            &format!("{dir} pushes: recovered fraction of trials"),
+            &format!("{dir} pushes over {duration:.2} s: recovered fraction of trials"),
             lo..hi,
-            "impulse [N·s] (0.1 s push at the pelvis)",
+            &format!("impulse [N·s] (at the {})", f.spec.point.name()),
             "success rate",
         )?;
         for (k, mode) in f.spec.modes.iter().enumerate() {
-            let Some(c) = f.curve(mode.name, dir) else {
+            let Some(c) = f.curve_at(mode.name, dir, duration) else {
                 continue;
             };
             let color = colors[k % colors.len()];
@@ -752,6 +771,18 @@ pub fn write_campaign_plots(
     let p = dir.join("success_vs_impulse.svg");
     draw_success(SVGBackend::new(&p, (900, 500)).into_drawing_area(), summary)
         .map_err(plot_error(&p))?;
+    let p = dir.join("success_by_class.png");
+    draw_classes(
+        BitMapBackend::new(&p, (1200, 500)).into_drawing_area(),
+        summary,
+    )
+    .map_err(plot_error(&p))?;
+    let p = dir.join("success_by_class.svg");
+    draw_classes(
+        SVGBackend::new(&p, (1200, 500)).into_drawing_area(),
+        summary,
+    )
+    .map_err(plot_error(&p))?;
     let p = dir.join("polar.png");
     draw_polar(
         BitMapBackend::new(&p, (700, 700)).into_drawing_area(),
@@ -816,6 +847,91 @@ fn draw_success<DB: DrawingBackend>(
             .map(|p| Circle::new((p.0, p.1), 3, blue.filled())),
     )?;
     root.present().map_err(DrawError::from)
+}
+
+/// Success by class with Wilson 95 % bars: by steps taken (left) and by heading sector (right,
+/// every run and the runs that stepped).
+fn draw_classes<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    s: &crate::campaign::Summary,
+) -> Result<(), DrawError> {
+    root.fill(&WHITE)?;
+    let (left, right) = root.split_horizontally(440);
+    let steps: Vec<&crate::campaign::Group> = s
+        .by_steps
+        .iter()
+        .chain(&s.stepped)
+        .chain(&s.two_or_more_steps)
+        .collect();
+    let blue = RGBColor(31, 119, 180);
+    let orange = RGBColor(255, 127, 14);
+    class_panel(&left, "by steps taken", &[(&steps, blue, 0.0)])?;
+    let all: Vec<&crate::campaign::Group> = s.by_heading.iter().collect();
+    let stepped: Vec<&crate::campaign::Group> = s.stepped_by_heading.iter().collect();
+    class_panel(
+        &right,
+        "by heading sector (blue: every run, orange: the runs that stepped)",
+        &[(&all, blue, -0.12), (&stepped, orange, 0.12)],
+    )?;
+    root.present().map_err(DrawError::from)
+}
+
+/// One panel of [`draw_classes`]: each series' rates at the classes' places (shifted by its
+/// offset), the labels of the first series under them; a class without runs is left out.
+fn class_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    caption: &str,
+    series: &[(&Vec<&crate::campaign::Group>, RGBColor, f64)],
+) -> Result<(), DrawError> {
+    let labels: Vec<String> = series
+        .first()
+        .map_or_else(Vec::new, |s| s.0.iter().map(|g| g.label.clone()).collect());
+    let n = labels.len().max(1) as f64;
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 15))
+        .margin(10)
+        .x_label_area_size(45)
+        .y_label_area_size(50)
+        .build_cartesian_2d(-0.5..n - 0.5, 0.0..1.05)?;
+    chart
+        .configure_mesh()
+        .x_labels(labels.len().max(1))
+        .x_label_formatter(&|x| {
+            let i = x.round();
+            if (x - i).abs() < 1e-6 && i >= 0.0 {
+                labels.get(i as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
+        })
+        .y_desc("recovered fraction (bars: Wilson 95 %)")
+        .draw()?;
+    for (groups, color, dx) in series {
+        let pts: Vec<(f64, &crate::campaign::Group)> = groups
+            .iter()
+            .enumerate()
+            .filter(|(_, g)| g.runs > 0)
+            .map(|(i, g)| (i as f64 + dx, *g))
+            .collect();
+        chart.draw_series(pts.iter().map(|(x, g)| {
+            PathElement::new(
+                vec![(*x, g.wilson95_low), (*x, g.wilson95_high)],
+                color.stroke_width(2),
+            )
+        }))?;
+        chart.draw_series(
+            pts.iter()
+                .map(|(x, g)| Circle::new((*x, g.success_rate), 4, color.filled())),
+        )?;
+        chart.draw_series(pts.iter().map(|(x, g)| {
+            Text::new(
+                format!("{}", g.runs),
+                (*x + 0.05, (g.wilson95_low - 0.04).max(0.01)),
+                ("sans-serif", 11),
+            )
+        }))?;
+    }
+    Ok(())
 }
 
 /// A recovered fraction's colour: red up to 50 %, to yellow at 80 %, to green at 100 % (the

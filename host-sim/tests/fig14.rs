@@ -17,6 +17,7 @@ fn stepping_and_replanning_raise_the_recoverable_impulse_and_the_two_step_plan_k
         modes: vec![MODES[0], MODES[1], MODES[2], MODES[6]],
         directions: vec![fig14::DIRECTIONS[0]],
         impulses: vec![45.0, 60.0, 65.0, 70.0, 75.0],
+        durations: vec![fig14::PAPER_DURATION_S],
         trials: fig14::trials(&[1], &[1.00, 1.02]),
         threads: 2,
         swing_candidates_s: Default::default(),
@@ -64,6 +65,7 @@ fn thresholds_are_read_from_the_first_failing_grid_point() {
     let c = fig14::Curve {
         mode: MODES[1],
         direction: "forward",
+        duration_s: fig14::PAPER_DURATION_S,
         recovered: vec![4, 4, 1, 4, 0],
         trials: 4,
     };
@@ -83,6 +85,7 @@ fn the_csv_keeps_mode_names_with_commas_in_one_field() {
         modes: vec![MODES[5]],
         directions: vec![fig14::DIRECTIONS[0]],
         impulses: vec![40.0, 45.0],
+        durations: vec![fig14::PAPER_DURATION_S],
         trials: fig14::trials(&[1], &[1.0]),
         threads: 1,
         swing_candidates_s: Default::default(),
@@ -94,6 +97,7 @@ fn the_csv_keeps_mode_names_with_commas_in_one_field() {
         curves: vec![fig14::Curve {
             mode: MODES[5],
             direction: "forward",
+            duration_s: fig14::PAPER_DURATION_S,
             recovered: vec![1, 0],
             trials: 1,
         }],
@@ -106,7 +110,7 @@ fn the_csv_keeps_mode_names_with_commas_in_one_field() {
     for row in rows {
         let name_end = row.rfind('"').unwrap();
         assert_eq!(&row[1..name_end], MODES[5].name);
-        assert_eq!(row[name_end + 2..].split(',').count(), 5, "{row}");
+        assert_eq!(row[name_end + 2..].split(',').count(), 6, "{row}");
     }
     // The table's note names the grid as it is: evenly spaced as a range, otherwise a list.
     assert!(f.markdown().contains("impulses 40-45 N·s every 5 N·s;"));
@@ -153,4 +157,50 @@ fn the_sideways_bound_is_where_the_lipm_step_lands_its_capture_point_on_the_foot
     // On this robot, at this timing, a sideways step catches less than standing holds.
     assert!(b < standing);
     assert_eq!(fig14::lipm_lateral_bound_ns(2, &s), b);
+}
+
+#[test]
+fn the_cross_over_bound_is_where_the_crossing_foot_catches_the_lipm_capture_point() {
+    // A push to the right: the COP holds the right (downwind) foot's outer edge from the push
+    // on; the left foot crosses over and lands `MAX_CROSS_WIDTH_M` past the right one at the
+    // planned touchdown. The capture point then must be within the crossed foot's outer edge:
+    // just below the bound it is, just above it is not.
+    use firmware::generated as g;
+    let s = firmware::mpc::StepSchedule::CONFIGURED;
+    let omega = g::OMEGA_SQ.sqrt();
+    let (half, r) = (0.5 * g::STANCE_WIDTH_M, 0.5 * g::FOOT_WIDTH_M);
+    let p = -(half + r);
+    let outer_edge = -(half + g::MAX_CROSS_WIDTH_M + r);
+    let capture_at_touchdown = |impulse: f64| {
+        let (mut x, mut v) = (0.0, -impulse / g::MASS_KG);
+        let n = 100_000;
+        let dt = s.touchdown_s / n as f64;
+        for _ in 0..n {
+            v += g::OMEGA_SQ * (x - p) * dt;
+            x += v * dt;
+        }
+        x + v / omega
+    };
+    let cross = fig14::lipm_cross_bound_ns(1, &s).unwrap();
+    let side = fig14::lipm_lateral_bound_ns(1, &s);
+    let standing = fig14::lipm_lateral_bound_ns(0, &s);
+    println!(
+        "sideways LIPM bounds: standing {standing:.1}, side step {side:.1}, cross-over {cross:.1} N·s"
+    );
+    assert!(capture_at_touchdown(0.99 * cross) > outer_edge);
+    assert!(capture_at_touchdown(1.01 * cross) < outer_edge);
+    // Crossing over adds to what standing holds; a side step does not. A second step adds more.
+    assert!(cross > standing && standing > side);
+    assert!(fig14::lipm_cross_bound_ns(2, &s).unwrap() > cross);
+    assert_eq!(fig14::lipm_cross_bound_ns(0, &s), None);
+    // Per axis: a diagonal push is bounded by the smaller of its components' bounds, a push
+    // along the feet has no cross-over bound, and a sideways one is the lateral bounds.
+    let (fwd, none) = fig14::lipm_bounds_ns(0.0, 1, &s);
+    assert_eq!((fwd, none), (fig14::lipm_bound_ns(1, &s), None));
+    let (l_side, l_cross) = fig14::lipm_bounds_ns(-90.0, 1, &s);
+    assert!((l_side - side).abs() < 1e-9 && (l_cross.unwrap() - cross).abs() < 1e-9);
+    let (d_side, d_cross) = fig14::lipm_bounds_ns(45.0, 1, &s);
+    let k = std::f64::consts::FRAC_1_SQRT_2;
+    assert!((d_side - (fwd / k).min(side / k)).abs() < 1e-9);
+    assert!((d_cross.unwrap() - (fwd / k).min(cross / k)).abs() < 1e-9);
 }

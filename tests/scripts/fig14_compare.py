@@ -13,7 +13,8 @@ def load(path):
     cells = {}
     with open(path, newline="") as f:
         for r in csv.DictReader(f):
-            key = (r["mode"], r["direction"], int(r["impulse_ns"]))
+            # Sweeps before the duration axis were all 0.1 s pushes.
+            key = (r["mode"], r["direction"], float(r.get("duration_s", 0.1)), int(float(r["impulse_ns"])))
             cells[key] = (int(r["recovered"]), int(r["trials"]))
     return cells
 
@@ -34,7 +35,7 @@ def main():
     print(f"runs that differ (sum of |A - B| per cell): {differ} ({100.0 * differ / runs:.1f} % of runs)")
     worst = sorted((k for k in a if a[k][0] != b[k][0]), key=lambda k: -abs(a[k][0] - b[k][0]))
     for k in worst[:10]:
-        print(f"  {k[0]}, {k[1]}, {k[2]} N·s: {a[k][0]} / {b[k][0]} of {a[k][1]}")
+        print(f"  {k[0]}, {k[1]}, {k[2]} s, {k[3]} N·s: {a[k][0]} / {b[k][0]} of {a[k][1]}")
 
 
 if __name__ == "__main__":
