@@ -49,7 +49,7 @@ def plan_payload(vx: float) -> bytes:
     p += struct.pack("<4d", 0.0, vx, 0.0, 0.0) + struct.pack("<4d", 0.0, 0.0, 0.0, 0.0)
     p += struct.pack("<2d", 0.0, 0.1) + struct.pack("<2d", 0.0, -0.1)
     p += struct.pack("<B", 1) + struct.pack("<2d", 0.3, -0.1)
-    p += struct.pack("<B", 1) + struct.pack("<d", 0.0)
+    p += struct.pack("<BB", 1, 0) + struct.pack("<d", 0.0)  # mode Step, region Side, elapsed
     return p
 
 

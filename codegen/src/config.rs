@@ -183,6 +183,7 @@ pub struct Balance {
     pub recover_s: f64,
     pub servo_hold_s: f64,
     pub velocity_cutoff_hz: f64,
+    pub foot_yaw_tau_s: f64,
     pub stuck_joint_bandwidth_rps: f64,
     pub stuck_valve_filter_s: f64,
     pub stuck_valve_mismatch: f64,
@@ -260,6 +261,7 @@ pub struct Stepping {
     pub trigger_margin_y_m: f64,
     pub swing_height_m: f64,
     pub swing_xy_delay: f64,
+    pub cross_y_delay: f64,
     pub retarget_until: f64,
     pub max_late_touchdown_s: f64,
     pub replan_every_s: f64,
@@ -492,6 +494,12 @@ impl Config {
         )?;
         within("stepping.swing_height_m", st.swing_height_m, 0.01, 0.3)?;
         within("stepping.swing_xy_delay", st.swing_xy_delay, 0.0, 0.5)?;
+        within(
+            "stepping.cross_y_delay",
+            st.cross_y_delay,
+            st.swing_xy_delay,
+            0.8,
+        )?;
         within("stepping.retarget_until", st.retarget_until, 0.0, 1.0)?;
         within("stepping.replan_every_s", st.replan_every_s, 0.0, 1.0)?;
         within("balance.hold_s", self.balance.hold_s, 0.0, 1.0)?;
@@ -503,6 +511,12 @@ impl Config {
             self.balance.velocity_cutoff_hz,
             0.1,
             199.0,
+        )?;
+        within(
+            "balance.foot_yaw_tau_s",
+            self.balance.foot_yaw_tau_s,
+            0.0,
+            60.0,
         )?;
         within("stepping.unload_n", st.unload_n, 0.0, 1000.0)?;
         within("stepping.contact_n", st.contact_n, 0.0, 1000.0)?;

@@ -163,6 +163,11 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
             st.swing_xy_delay,
         ),
         (
+            "Part of a cross-over swing before the foot moves across (y).",
+            "CROSS_Y_DELAY",
+            st.cross_y_delay,
+        ),
+        (
             "Part of the swing during which a replan moves the footstep.",
             "RETARGET_UNTIL",
             st.retarget_until,
@@ -276,6 +281,11 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
             "Cut-off of the joint-velocity filter (Hz).",
             "VELOCITY_CUTOFF_HZ",
             cfg.balance.velocity_cutoff_hz,
+        ),
+        (
+            "Time constant pulling the gyro's pelvis yaw toward the fixed foot's (s).",
+            "FOOT_YAW_TAU_S",
+            cfg.balance.foot_yaw_tau_s,
         ),
         (
             "A joint load count unchanged this long is a stuck load cell (s).",

@@ -285,7 +285,19 @@ pub struct BaseEstimator {
     started: bool,
     /// The known (flat) pose of each foot while it is on the ground.
     pub foot_world: [Pose; 2],
+    /// The pelvis's world yaw (rad): the gyro's yaw rate integrated, pulled toward the yaw the
+    /// fixed foot's record gives while that foot is not alone on the ground.
+    yaw: f32,
+    /// Fraction of the gap to the fixed foot's yaw removed per frame (0..=1).
+    yaw_gain: f32,
     dt: f32,
+}
+
+/// `a` wrapped into (−π, π] (rad).
+fn wrap_pi(a: f32) -> f32 {
+    let tau = core::f32::consts::TAU;
+    let w = a - tau * libm::floorf((a + core::f32::consts::PI) / tau);
+    if w.is_finite() { w } else { 0.0 }
 }
 
 /// The pose flattened to its yaw (a foot assumed flat on the ground at height `z`).
@@ -297,13 +309,21 @@ pub fn flatten(p: &Pose, z: f32) -> Pose {
 }
 
 impl BaseEstimator {
-    /// Velocities filtered at `cutoff_hz` for samples every `dt` s.
-    pub fn new(cutoff_hz: f32, dt: f32) -> Self {
+    /// Velocities filtered at `cutoff_hz` for samples every `dt` s; the yaw pulled toward the
+    /// fixed foot's with time constant `yaw_tau_s` (0: taken from it, the gyro unused).
+    pub fn new(cutoff_hz: f32, dt: f32, yaw_tau_s: f32) -> Self {
+        let gain = if yaw_tau_s > 0.0 { dt / yaw_tau_s } else { 1.0 };
         BaseEstimator {
             q_prev: [0.0; N_JOINTS],
             dq_filter: [Butterworth2::new(cutoff_hz, 1.0 / dt); N_JOINTS],
             started: false,
             foot_world: [Pose::default(); 2],
+            yaw: 0.0,
+            yaw_gain: if gain.is_finite() {
+                gain.clamp(0.0, 1.0)
+            } else {
+                1.0
+            },
             dt,
         }
     }
@@ -313,14 +333,25 @@ impl BaseEstimator {
         self.started
     }
 
-    /// One frame: joint angles, the IMU reading, and which foot is fixed. On the first call the world frame is placed with
-    /// the feet's midpoint at the origin, the soles at z = 0 and both feet fixed where they are.
+    /// One frame: joint angles, the IMU reading, which foot is fixed, and whether it is alone
+    /// on the ground (the other foot carries nothing). On the first call the world frame is
+    /// placed with the feet's midpoint at the origin, the soles at z = 0 and both feet fixed
+    /// where they are.
+    ///
+    /// The yaw (steps 1-3 of the paper take the IMU's roll and pitch and the fixed foot's yaw):
+    /// a fixed foot alone on the ground can spin on it under a fast swing (measured: 0.33 rad
+    /// in the 0.35 s of a closing step's swing), and a pelvis yaw that assumes it did not puts
+    /// every later foot record off by that angle times the step (15-18 cm). So the pelvis yaw
+    /// integrates the gyro's world yaw rate; while the fixed foot is alone its record turns with
+    /// it (it spins where it stands), and otherwise the yaw is pulled toward the yaw the fixed
+    /// foot's record gives, which bounds the gyro bias's drift.
     pub fn update(
         &mut self,
         model: &Model,
         q: &[f32; N_JOINTS],
         imu: &ImuInput,
         fixed: Side,
+        alone: bool,
         gravity: f32,
     ) -> BaseState {
         let (gyro, specific_force) = (imu.gyro, imu.specific_force);
@@ -346,6 +377,7 @@ impl BaseEstimator {
             q,
         );
         let sole0 = Side::BOTH.map(|s| model.sole(&k0, s));
+        let imu_yaw = yaw_of(&imu.rot);
         if !self.started {
             let mid = 0.5 * (sole0[0].pos + sole0[1].pos);
             let z = 0.5 * (sole0[0].pos[2] + sole0[1].pos[2]);
@@ -353,10 +385,29 @@ impl BaseEstimator {
                 let p = sole0[s].pos - V3::new(mid[0], mid[1], z);
                 self.foot_world[s] = flatten(&Pose { pos: p, ..sole0[s] }, 0.0);
             }
+            self.yaw = imu_yaw;
             self.started = true;
+        } else {
+            let rate = (imu.rot * gyro)[2];
+            self.yaw += if rate.is_finite() {
+                rate * self.dt
+            } else {
+                0.0
+            };
         }
         let f = fixed.index();
-        let fix = rot_z(yaw_of(&self.foot_world[f].rot) - yaw_of(&sole0[f].rot));
+        // The fixed sole's yaw relative to the IMU's heading, and the pelvis yaw its record gives.
+        let sole_rel = yaw_of(&sole0[f].rot) - imu_yaw;
+        let from_foot = yaw_of(&self.foot_world[f].rot) - sole_rel;
+        if alone && self.yaw_gain < 1.0 {
+            self.foot_world[f].rot = rot_z(self.yaw + sole_rel);
+        } else {
+            self.yaw += self.yaw_gain * wrap_pi(from_foot - self.yaw);
+        }
+        if !self.yaw.is_finite() {
+            self.yaw = from_foot;
+        }
+        let fix = rot_z(self.yaw - imu_yaw);
         // Step 5: the pelvis from the fixed foot: p = p_foot − (foot relative to the pelvis).
         let pos = self.foot_world[f].pos - fix * sole0[f].pos;
         let kin = k0.transformed(&Pose { pos, rot: fix });
@@ -454,6 +505,66 @@ mod tests {
         assert!((c[1] - (0.1 * 300.0 - 0.1 * 600.0) / 900.0).abs() < 1e-6);
         assert!(foot_cop([0.0, 0.0, 5.0], [0.0; 3], 10.0).is_none());
         assert!(combined_cop(&[None, None], &soles).is_none());
+    }
+}
+
+#[cfg(test)]
+mod yaw_tests {
+    use super::*;
+
+    /// The IMU of a pelvis at yaw `yaw` turning at `rate` (rad/s) about the vertical, plus a gyro
+    /// bias `bias` on its z axis.
+    fn imu(yaw: f32, rate: f32, bias: f32) -> ImuInput {
+        ImuInput {
+            rot: rot_z(yaw),
+            gyro: V3::new(0.0, 0.0, rate + bias),
+            specific_force: V3::new(0.0, 0.0, 9.81),
+        }
+    }
+
+    #[test]
+    fn a_lone_fixed_foot_that_spins_turns_with_the_gyro_and_both_feet_bound_the_drift() {
+        let model = Model::new();
+        let q = [0.0f32; N_JOINTS];
+        let dt = 0.0025;
+        let mut b = BaseEstimator::new(30.0, dt, 0.2);
+        b.update(&model, &q, &imu(0.0, 0.0, 0.0), Side::Left, false, 9.81);
+        let left0 = b.foot_world[0].pos;
+        // Standing on the left foot alone, the robot (and that foot under it) turns by 0.3 rad
+        // in 0.3 s: the record turns with the gyro, the pelvis with it, the foot stays put.
+        let (rate, n) = (1.0, 120);
+        let mut est = None;
+        for k in 1..=n {
+            let yaw = rate * k as f32 * dt;
+            est = Some(b.update(&model, &q, &imu(yaw, rate, 0.0), Side::Left, true, 9.81));
+        }
+        let turned = rate * n as f32 * dt;
+        let est = est.unwrap();
+        assert!((yaw_of(&b.foot_world[0].rot) - turned).abs() < 2e-3);
+        assert!((yaw_of(&est.kin.pelvis.rot) - turned).abs() < 2e-3);
+        assert!((b.foot_world[0].pos - left0).norm() < 1e-6);
+        // The right sole, where the kinematics put it from the turned pelvis: 0.2 m to the right
+        // of the left foot across the turned heading.
+        let across = est.soles[1].pos - est.soles[0].pos;
+        let heading = libm::atan2f(across[0], -across[1]);
+        assert!((heading - turned).abs() < 2e-3, "{heading} vs {turned}");
+        // Taking the yaw from the record alone (τ = 0, the gyro unused) the record stays and the
+        // estimate does not turn: what the gyro is for.
+        let mut frozen = BaseEstimator::new(30.0, dt, 0.0);
+        frozen.update(&model, &q, &imu(0.0, 0.0, 0.0), Side::Left, false, 9.81);
+        for k in 1..=n {
+            let yaw = rate * k as f32 * dt;
+            frozen.update(&model, &q, &imu(yaw, rate, 0.0), Side::Left, true, 9.81);
+        }
+        assert!(yaw_of(&frozen.foot_world[0].rot).abs() < 1e-6);
+        // Both feet down and still, a gyro bias of 0.05 rad/s drifts the yaw by bias × τ at
+        // most (0.01 rad), not by bias × t (0.1 rad over 2 s).
+        let mut est = est;
+        for _ in 0..800 {
+            est = b.update(&model, &q, &imu(turned, 0.0, 0.05), Side::Left, false, 9.81);
+        }
+        let drift = yaw_of(&est.kin.pelvis.rot) - turned;
+        assert!(drift > 0.0 && drift < 0.05 * 0.2 + 1e-3, "{drift}");
     }
 }
 

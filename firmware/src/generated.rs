@@ -34,6 +34,8 @@ pub const TRIGGER_MARGIN_Y_M: f64 = 0.09;
 pub const SWING_HEIGHT_M: f64 = 0.12;
 /// Part of the swing the foot only rises before it travels in x and y.
 pub const SWING_XY_DELAY: f64 = 0.15;
+/// Part of a cross-over swing before the foot moves across (y).
+pub const CROSS_Y_DELAY: f64 = 0.45;
 /// Part of the swing during which a replan moves the footstep.
 pub const RETARGET_UNTIL: f64 = 0.75;
 /// Longest wait for contact past the planned touchdown (s).
@@ -78,6 +80,8 @@ pub const RECOVER_S: f64 = 0.1;
 pub const SERVO_HOLD_S: f64 = 0.005;
 /// Cut-off of the joint-velocity filter (Hz).
 pub const VELOCITY_CUTOFF_HZ: f64 = 30.0;
+/// Time constant pulling the gyro's pelvis yaw toward the fixed foot's (s).
+pub const FOOT_YAW_TAU_S: f64 = 0.2;
 /// A joint load count unchanged this long is a stuck load cell (s).
 pub const STUCK_LOAD_S: f64 = 0.01;
 /// Position-servo bandwidth of a joint whose load cell is stuck (rad/s).

@@ -24,7 +24,9 @@ use crate::link::{
 };
 use crate::mpc::planner::{Lookahead, N_CON, N_CON2, N_VAR, N_VAR2};
 use crate::mpc::qp::DualActiveSet;
-use crate::mpc::{AxisState, LipmState, PlanRequest, PlannerFloat, StepMode, StepPlanner};
+use crate::mpc::{
+    AxisState, LipmState, PlanRequest, PlannerFloat, StepMode, StepPlanner, StepRegion,
+};
 use crate::num::Real;
 use crate::stepping::StepPhase;
 use hal::sensors::{LoadFrame, LoadSource, SensorFrame, SensorSource};
@@ -168,9 +170,13 @@ wire_struct!(Telemetry {
     cop_measured,
     cop_desired,
     capture_point,
+    trigger_capture,
+    swing,
+    region,
     com_ref,
     footstep,
     feet,
+    feet_yaw,
     plans,
     plan_optimal,
     steps,
@@ -201,6 +207,7 @@ wire_struct!(PlanRequest<f64> {
     swing,
     step_ref_m,
     mode,
+    region,
     elapsed_s
 });
 
@@ -249,6 +256,24 @@ impl Wire for StepMode {
             0 => StepMode::NoStep,
             1 => StepMode::Step,
             _ => StepMode::Landed,
+        })
+    }
+}
+
+/// 0 (or any other byte) a side step, 1 a cross-over step in front, 2 behind.
+impl Wire for StepRegion {
+    fn put(&self, w: &mut Writer<'_>) {
+        w.u8(match self {
+            StepRegion::Side => 0,
+            StepRegion::CrossFront => 1,
+            StepRegion::CrossBehind => 2,
+        });
+    }
+    fn take(r: &mut Reader<'_>) -> Result<Self, LinkError> {
+        Ok(match r.u8()? {
+            1 => StepRegion::CrossFront,
+            2 => StepRegion::CrossBehind,
+            _ => StepRegion::Side,
         })
     }
 }
@@ -601,6 +626,7 @@ pub fn cast_request<P: Real>(r: &PlanRequest<f64>) -> PlanRequest<P> {
         swing: r.swing,
         step_ref_m: r.step_ref_m.map(c),
         mode: r.mode,
+        region: r.region,
         elapsed_s: c(r.elapsed_s),
     }
 }
@@ -735,9 +761,17 @@ mod tests {
                 cop_measured: [0.01, 0.02],
                 cop_desired: [0.03, 0.04],
                 capture_point: [0.05, 0.06],
+                trigger_capture: [0.055, 0.065],
+                swing: if k == 0 { Side::Left } else { Side::Right },
+                region: [
+                    StepRegion::Side,
+                    StepRegion::CrossFront,
+                    StepRegion::CrossBehind,
+                ][k % 3],
                 com_ref: [0.07, 0.08, 0.95],
                 footstep: [f32::NAN, f32::INFINITY],
                 feet: [[0.0, 0.1], [0.0, -0.1]],
+                feet_yaw: [0.25, -0.5],
                 plans: 17,
                 plan_optimal: k == 0,
                 steps: 2,
@@ -760,6 +794,11 @@ mod tests {
             assert_eq!(back.stages, t.stages);
             let (b, o) = (&back.telemetry, &t.telemetry);
             assert_eq!(b.phase, o.phase);
+            assert_eq!((b.swing, b.region), (o.swing, o.region));
+            assert_eq!(
+                (b.trigger_capture, b.feet_yaw),
+                (o.trigger_capture, o.feet_yaw)
+            );
             assert_eq!(
                 [b.plan_optimal, b.safe, b.contact_ok, b.ik_ok],
                 [o.plan_optimal, o.safe, o.contact_ok, o.ik_ok]
@@ -806,6 +845,7 @@ mod tests {
             swing: Side::Right,
             step_ref_m: [0.0, -0.1],
             mode: StepMode::Landed,
+            region: StepRegion::Side,
             elapsed_s: 0.125,
         };
         for r in [

@@ -4,7 +4,7 @@
 #![no_main]
 
 use firmware::mpc::planner::{
-    AxisState, LipmState, Plan, PlanRequest, StepMode, StepPlanner, StepPlanner2,
+    AxisState, LipmState, Plan, PlanRequest, StepMode, StepPlanner, StepPlanner2, StepRegion,
 };
 use firmware::num::Real;
 use fuzz::Bytes;
@@ -34,6 +34,11 @@ fn request(b: &mut Bytes<'_>) -> PlanRequest<f64> {
             0 => StepMode::NoStep,
             1 => StepMode::Step,
             _ => StepMode::Landed,
+        },
+        region: match b.u8() % 3 {
+            0 => StepRegion::Side,
+            1 => StepRegion::CrossFront,
+            _ => StepRegion::CrossBehind,
         },
         elapsed_s: b.value(2.0),
     }

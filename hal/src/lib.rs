@@ -74,10 +74,12 @@ pub const JOINT_NAMES: [&str; N_JOINTS] = [
     "torso_yaw",
 ];
 
-/// A foot / side of the robot. Index into per-foot arrays with [`Side::index`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+/// A foot / side of the robot. Index into per-foot arrays with [`Side::index`]. (The default,
+/// left, only fills zeroed records.)
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum Side {
     /// The left foot (+y in the robot frame).
+    #[default]
     Left,
     /// The right foot (−y in the robot frame).
     Right,

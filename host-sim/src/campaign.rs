@@ -126,6 +126,8 @@ pub struct ControllerSpec {
     pub replan_every_ticks: u32,
     /// Steps allowed (0: no-step mode).
     pub max_steps: u32,
+    /// Cross-over steps considered beside side steps (default on).
+    pub cross_over: bool,
 }
 
 impl Default for ControllerSpec {
@@ -135,6 +137,7 @@ impl Default for ControllerSpec {
             lookahead: a.lookahead,
             replan_every_ticks: a.replan_every_ticks,
             max_steps: a.max_steps,
+            cross_over: a.cross_over,
         }
     }
 }
@@ -573,6 +576,7 @@ pub fn setup_run(spec: &Spec, base: &Base, p: &Params) -> Result<(ClosedLoop, f6
         max_steps: spec.controller.max_steps,
         lookahead: spec.controller.lookahead,
         replan_every_ticks: spec.controller.replan_every_ticks,
+        cross_over: spec.controller.cross_over,
         plant_mass_scale: p.plant_mass_scale,
         seed: Some(p.sensor_seed),
         kernel: crate::sim::Kernel::fast_if(spec.fast_plant),

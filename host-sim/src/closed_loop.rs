@@ -29,6 +29,8 @@ pub struct Sample {
     pub pelvis_rot: [f64; 4],
     /// True foot centres (left, right) (x, y, z).
     pub feet: [[f64; 3]; 2],
+    /// True foot yaws (left, right) (rad).
+    pub feet_yaw: [f64; 2],
     /// Horizontal ground force on each foot (left, right) (x, y) (N): with `foot_fz`, whether
     /// a foot is inside its friction cone.
     pub foot_fxy: [[f64; 2]; 2],
@@ -170,7 +172,7 @@ fn world(p: &[f32], a: usize, off: [f64; 2]) -> f64 {
 }
 
 /// The run log's columns before the joint angles (`q_<joint>`, rad, HAL order).
-const COLUMNS: [Column; 53] = [
+const COLUMNS: [Column; 61] = [
     ("time", "s", |s, _| s.t),
     ("com_x", "m", |s, _| s.com[0]),
     ("com_y", "m", |s, _| s.com[1]),
@@ -236,6 +238,26 @@ const COLUMNS: [Column; 53] = [
     ("footstep_y", "m", |s, off| {
         world(&s.telemetry.footstep, 1, off)
     }),
+    ("trigger_capture_x", "m", |s, off| {
+        world(&s.telemetry.trigger_capture, 0, off)
+    }),
+    ("trigger_capture_y", "m", |s, off| {
+        world(&s.telemetry.trigger_capture, 1, off)
+    }),
+    ("swing_foot", "0 left 1 right", |s, _| {
+        f64::from(u8::from(s.telemetry.swing == hal::Side::Right))
+    }),
+    (
+        "step_region",
+        "0 side 1 cross front 2 cross behind",
+        |s, _| {
+            f64::from(match s.telemetry.region {
+                firmware::mpc::StepRegion::Side => 0u8,
+                firmware::mpc::StepRegion::CrossFront => 1,
+                firmware::mpc::StepRegion::CrossBehind => 2,
+            })
+        },
+    ),
     ("left_x", "m", |s, off| world(&s.telemetry.feet[0], 0, off)),
     ("left_y", "m", |s, off| world(&s.telemetry.feet[0], 1, off)),
     ("right_x", "m", |s, off| world(&s.telemetry.feet[1], 0, off)),
@@ -248,6 +270,12 @@ const COLUMNS: [Column; 53] = [
     ("foot_right_x", "m", |s, _| s.feet[1][0]),
     ("foot_right_y", "m", |s, _| s.feet[1][1]),
     ("foot_right_z", "m", |s, _| s.feet[1][2]),
+    ("foot_left_yaw", "rad", |s, _| s.feet_yaw[0]),
+    ("foot_right_yaw", "rad", |s, _| s.feet_yaw[1]),
+    ("left_yaw", "rad", |s, _| f64::from(s.telemetry.feet_yaw[0])),
+    ("right_yaw", "rad", |s, _| {
+        f64::from(s.telemetry.feet_yaw[1])
+    }),
     ("fx_left", "N", |s, _| s.foot_fxy[0][0]),
     ("fy_left", "N", |s, _| s.foot_fxy[0][1]),
     ("fx_right", "N", |s, _| s.foot_fxy[1][0]),
@@ -592,6 +620,7 @@ fn sample(hal: &mut SimHal, tm: &Telemetry, planned_cop: Option<PlannedCop>) -> 
             [q.w, q.i, q.j, q.k]
         },
         feet: [arr(&feet[0]), arr(&feet[1])],
+        feet_yaw: hal.robot.feet_yaw(),
         foot_fxy: hal.robot.foot_forces().map(|f| [f.x, f.y]),
         feet_lowest_z: hal.robot.feet_lowest_z(),
         pelvis_tilt: {

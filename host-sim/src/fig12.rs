@@ -19,7 +19,7 @@ use crate::scenario::Impulse;
 use firmware::controller::Tuning;
 use firmware::generated as g;
 use firmware::mpc::planner::force_offset_m;
-use firmware::mpc::{AxisState, LipmState, PlanRequest, StepMode, StepPlanner};
+use firmware::mpc::{AxisState, LipmState, PlanRequest, StepMode, StepPlanner, StepRegion};
 use firmware::stepping::StepPhase;
 use hal::Side;
 
@@ -90,6 +90,7 @@ pub fn planned_distance(v0: f64, force: f64) -> f64 {
         swing: Side::Left,
         step_ref_m: left,
         mode: StepMode::Step,
+        region: StepRegion::Side,
         elapsed_s: 0.0,
     };
     StepPlanner::<f64>::new()

@@ -318,6 +318,10 @@ struct PushCli {
     /// only when the step is triggered (the paper's experiments).
     #[arg(long, value_enum, default_value_t = OnOff::On)]
     replan: OnOff,
+    /// Cross-over steps: the other foot crossing in front of or behind the stance foot is
+    /// planned beside the side step, and the cheaper plan is taken (off: side steps only).
+    #[arg(long, value_enum, default_value_t = OnOff::On)]
+    cross_over: OnOff,
     /// Sensor-noise seed (default: the one in plant.toml).
     #[arg(long)]
     seed: Option<u64>,
@@ -633,6 +637,7 @@ fn dispatch(command: Command) -> Status {
                     OnOff::On => d.replan_every_ticks,
                     OnOff::Off => 0,
                 },
+                cross_over: p.cross_over == OnOff::On,
                 plant_mass_scale: p.plant_mass_scale,
                 seed: p.seed,
                 physics_hz: p.physics_hz,

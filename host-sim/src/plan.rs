@@ -1,7 +1,9 @@
 //! Building a PR-MPC request from command-line style inputs, and checking them.
 
 use firmware::generated as g;
-use firmware::mpc::{AxisState, LipmState, Plan, PlanError, PlanRequest, StepMode, StepPlanner};
+use firmware::mpc::{
+    AxisState, LipmState, Plan, PlanError, PlanRequest, StepMode, StepPlanner, StepRegion,
+};
 use hal::Side;
 use std::fmt;
 
@@ -151,6 +153,7 @@ impl PlanArgs {
             } else {
                 StepMode::Step
             },
+            region: StepRegion::Side,
             elapsed_s: self.elapsed_s,
         })
     }

@@ -44,6 +44,8 @@ pub struct PushArgs {
     pub swing_candidates_s: [f64; firmware::controller::SWING_CANDIDATES],
     /// Replan every this many balance ticks during the weight shift (0 = only at the push).
     pub replan_every_ticks: u32,
+    /// Cross-over steps considered beside side steps ([`Tuning::cross_over`]).
+    pub cross_over: bool,
     /// Plant masses relative to the controller's model.
     pub plant_mass_scale: f64,
     /// Sensor-noise seed (None: the one in `plant.toml`).
@@ -107,6 +109,7 @@ impl Default for PushArgs {
             lookahead: Tuning::default().lookahead,
             swing_candidates_s: [0.0; firmware::controller::SWING_CANDIDATES],
             replan_every_ticks: Tuning::default().replan_every_ticks,
+            cross_over: Tuning::default().cross_over,
             plant_mass_scale: DEFAULT_PLANT_MASS_SCALE,
             seed: None,
             physics_hz: crate::sim_hal::PHYSICS_HZ,
@@ -207,6 +210,7 @@ pub fn setup_push_with(
         lookahead: a.lookahead,
         swing_candidates_s: a.swing_candidates_s.map(|v| v as f32),
         replan_every_ticks: a.replan_every_ticks,
+        cross_over: a.cross_over,
         ..Tuning::default()
     };
     let pushes = if a.impulse_ns > 0.0 {

@@ -313,6 +313,20 @@ impl Robot {
         })
     }
 
+    /// Each foot's yaw (left, right), world (rad): the heading of its toe corners' midpoint seen
+    /// from its heel corners' (corners in `plant.toml`'s order: back left, back right, front
+    /// left, front right).
+    pub fn feet_yaw(&self) -> [f64; 2] {
+        self.foot_points.clone().map(|r| {
+            let p = &self.plant.contacts.position[r];
+            if p.len() < 4 {
+                return f64::NAN;
+            }
+            let d = (p[2] + p[3]) - (p[0] + p[1]);
+            d.y.atan2(d.x)
+        })
+    }
+
     /// Mean position of each foot's contact points (left, right), world, from the last step.
     pub fn feet(&self) -> [Vector3<f64>; 2] {
         self.foot_points.clone().map(|r| {

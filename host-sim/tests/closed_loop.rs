@@ -84,8 +84,8 @@ fn quiet_standing_for_30_s_drifts_less_than_a_millimetre() {
     assert!(o.max_com_drift < 8e-3, "sway {o:?}");
     assert_eq!(o.steps, 0);
     assert!(cl.log.iter().all(|s| s.telemetry.phase == StepPhase::Stand));
-    // The run log has the 68 channels the README lists: 53, then one angle per joint.
-    assert_eq!(cl.to_log().header.len(), 53 + hal::N_JOINTS);
+    // The run log has the 76 channels the README lists: 61, then one angle per joint.
+    assert_eq!(cl.to_log().header.len(), 61 + hal::N_JOINTS);
     // Standing flat and upright: each sole's lowest corner is where its mean is, within 2 mm,
     // and the pelvis tilts less than 0.02 rad (the log's diagnostic columns).
     for s in cl.log.iter().filter(|s| s.t > 0.5) {

@@ -8,7 +8,9 @@
 //! (M = 2: z = (u₀…u₁₄, p₂, p₃), 17 variables, 34 rows), [`load_two_step`].
 
 use firmware::mpc::planner::{Lookahead, N_CON, N_CON2, N_VAR, N_VAR2};
-use firmware::mpc::{AxisState, LipmState, PlanRequest, StepMode, StepPlanner, StepPlanner2};
+use firmware::mpc::{
+    AxisState, LipmState, PlanRequest, StepMode, StepPlanner, StepPlanner2, StepRegion,
+};
 use hal::Side;
 use rand::RngExt;
 use serde::{Deserialize, Serialize};
@@ -77,6 +79,7 @@ impl Instance {
             } else {
                 StepMode::NoStep
             },
+            region: StepRegion::Side,
             elapsed_s: self.elapsed_s,
         }
     }

@@ -6,7 +6,7 @@ pub mod bench_set;
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
-use firmware::mpc::{AxisState, LipmState, PlanRequest, StepMode};
+use firmware::mpc::{AxisState, LipmState, PlanRequest, StepMode, StepRegion};
 use hal::Side;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -372,6 +372,7 @@ pub fn random_request(rng: &mut ChaCha8Rng) -> PlanRequest<f64> {
         } else {
             StepMode::Step
         },
+        region: StepRegion::Side,
         elapsed_s: elapsed,
     }
 }
@@ -405,6 +406,7 @@ pub fn to_f32(r: &PlanRequest<f64>) -> PlanRequest<f32> {
         swing: r.swing,
         step_ref_m: v2(r.step_ref_m),
         mode: r.mode,
+        region: r.region,
         elapsed_s: r.elapsed_s as f32,
     }
 }

@@ -3,6 +3,7 @@
 use firmware::generated as g;
 use firmware::mpc::{
     AxisState, LipmState, Phase, Plan, PlanRequest, Status, StepMode, StepPlanner, StepPlanner2,
+    StepRegion,
 };
 use hal::Side;
 
@@ -31,6 +32,7 @@ fn request(v: [f64; 2], force: [f64; 2], swing: Side, mode: StepMode) -> PlanReq
         swing,
         step_ref_m: if swing == Side::Left { LEFT } else { RIGHT },
         mode,
+        region: StepRegion::Side,
         elapsed_s: 0.0,
     }
 }

@@ -4,9 +4,9 @@
 //! non-finite number in it.
 
 use firmware::link::{Decoder, HEADER_LEN, MAX_FRAME, encode};
-use firmware::mpc::PlanRequest;
 use firmware::mpc::planner::{AxisState, LipmState, StepMode, StepPlanner, StepPlanner2};
 use firmware::mpc::qp::{DualActiveSet, Problem, Settings, Status, inverse_cholesky};
+use firmware::mpc::{PlanRequest, StepRegion};
 use hal::Side;
 use proptest::prelude::*;
 
@@ -127,6 +127,7 @@ proptest! {
             swing: if swing_left { Side::Left } else { Side::Right },
             step_ref_m: [v[12] * 0.3, v[13] * 0.3],
             mode: [StepMode::NoStep, StepMode::Step, StepMode::Landed][usize::from(mode)],
+            region: StepRegion::Side,
             elapsed_s: v[14].abs() * 0.5,
         };
         if let Ok(p) = StepPlanner::<f64>::new().plan(&req) {

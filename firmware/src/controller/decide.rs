@@ -9,7 +9,7 @@ use super::{
     RETARGET_UNTIL, TickClock,
 };
 use crate::generated as g;
-use crate::mpc::{PlannerFloat, StepSchedule};
+use crate::mpc::{PlannerFloat, StepRegion, StepSchedule};
 use crate::stepping::{
     Event, StepPhase, SwingTrajectory, choose_swing, lookahead_for, step_needed, trigger_box,
 };
@@ -31,7 +31,12 @@ impl<P: PlannerFloat> Controller<P> {
                         p.footstep
                     });
                 let start = self.ik_sole(self.machine.swing).pos;
-                self.swing = SwingTrajectory::new(
+                let path = if self.region.crosses() {
+                    SwingTrajectory::crossing
+                } else {
+                    SwingTrajectory::new
+                };
+                self.swing = path(
                     start.into(),
                     [target[0], target[1], 0.0],
                     t.swing_height_m,
@@ -64,6 +69,7 @@ impl<P: PlannerFloat> Controller<P> {
         self.settle_landed_foot(e);
         let t0 = clock.now();
         if self.machine.phase == StepPhase::Stand {
+            self.alternatives = [None; 2];
             self.stand_decision(e);
         } else if t.replan_every_ticks > 0
             && self.ticks.is_multiple_of(t.replan_every_ticks)
@@ -73,6 +79,10 @@ impl<P: PlannerFloat> Controller<P> {
             )
         {
             self.replan_step();
+        } else if self.machine.phase == StepPhase::Shift {
+            self.try_alternative();
+        } else {
+            self.alternatives = [None; 2];
         }
         self.stage_counts[2] = clock.now().wrapping_sub(t0);
     }
@@ -136,8 +146,9 @@ impl<P: PlannerFloat> Controller<P> {
         // would be wrong.
         // (`stand_ticks` restarts only when a step ends; it starts saturated.)
         let settling = self.stand_ticks < CLOSING_STEP_TICKS;
+        let needed = step_needed(e.xi_step, region);
         let lifted = settling && self.landing_unconfirmed.is_some();
-        if !(step_needed(e.xi_step, region) || lifted) || self.steps_begun >= t.max_steps {
+        if !(needed || lifted) || self.steps_begun >= t.max_steps {
             return;
         }
         let lateral = e.xi_step[1] - self.feet_mid()[1];
@@ -151,15 +162,52 @@ impl<P: PlannerFloat> Controller<P> {
             choose_swing(
                 lateral,
                 [frame.feet[0].force_n[2], frame.feet[1].force_n[2]],
+                [f[0].pos[1], f[1].pos[1]],
             )
         };
         self.machine.begin_step(swing);
         self.fixed_foot = swing.other();
+        self.region = StepRegion::Side;
         let lookahead = lookahead_for(t.lookahead, t.max_steps - self.steps_begun);
         self.steps_begun = self.steps_begun.saturating_add(1);
         self.choose_timing(lookahead);
         if !self.plan_step(0.0, false, lookahead) {
             self.machine.stand();
+            return;
+        }
+        // Cross-over steps, in front of and behind the stance foot: planned in the next ticks
+        // (one plan a tick). The other foot crossing over; settling after a step, whose foot is
+        // fixed, that foot crossing over (the support moving on the way the first step moved
+        // it), unless it only closes up.
+        if t.cross_over && (needed || !settling) {
+            let crossing = if settling { swing } else { swing.other() };
+            self.alternatives = [
+                Some((crossing, StepRegion::CrossFront)),
+                Some((crossing, StepRegion::CrossBehind)),
+            ];
+        }
+    }
+
+    /// In the weight shift of a step that just began: plans the next footstep region still to
+    /// be tried ([`Controller::alternatives`]) from the current state, and if it costs less than
+    /// the active plan, restarts the step with that swing foot and region on that plan (a tick
+    /// or two into the shift, before the weight has moved).
+    fn try_alternative(&mut self) {
+        let Some(slot) = self.alternatives.iter_mut().find(|a| a.is_some()) else {
+            return;
+        };
+        let Some((swing, region)) = slot.take() else {
+            return;
+        };
+        let lookahead = self.plan.map_or(1, |p| p.lookahead);
+        let Some(c) = self.plan_candidate(0.0, false, lookahead, swing, region) else {
+            return;
+        };
+        if c.optimal && c.cost < self.plan_cost {
+            self.machine.begin_step(swing);
+            self.fixed_foot = swing.other();
+            self.region = region;
+            self.commit_plan(c);
         }
     }
 

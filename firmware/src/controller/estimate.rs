@@ -91,11 +91,16 @@ impl<P: PlannerFloat> Controller<P> {
             gyro: f.imu.angular_rate_rps.into(),
             specific_force: f.imu.accel_mps2.into(),
         };
+        // Alone on the ground: the other foot carries nothing (in the swing, or standing on one
+        // foot).
+        let other = self.fixed_foot.other().index();
+        let alone = f.feet[other].force_n[2] < self.machine.timing.unload_n;
         self.base.update(
             &self.model,
             &q,
             &imu,
             self.fixed_foot,
+            alone,
             g::GRAVITY_MPS2 as f32,
         )
     }

@@ -58,7 +58,7 @@ pub use whole_body::{LEG_JOINTS, leg_of};
 use crate::estimation::{BaseEstimator, ComKalman, KalmanNoise};
 use crate::generated as g;
 use crate::mpc::planner::N_HORIZON;
-use crate::mpc::{PlannerFloat, StepPlanner, StepPlanner2, StepSchedule};
+use crate::mpc::{PlannerFloat, StepPlanner, StepPlanner2, StepRegion, StepSchedule};
 use crate::servo::{JointServo, TorqueLoop, TorqueSettings, ValveWatch, ValveWatchSettings};
 use crate::settings::{InvalidSetting, non_negative};
 use crate::stepping::{StepMachine, StepPhase, StepTiming, SwingTrajectory};
@@ -134,6 +134,9 @@ const LANDING_SETTLE_TICKS: u32 = balance_ticks(g::LANDING_SETTLE_S);
 /// orientation, it comes back without a jump in the stance legs' joint targets.
 const IK_ROT_BLEND: f32 = (BALANCE_DT_S as f64 / g::IK_ROT_BLEND_S) as f32;
 
+/// Time constant pulling the estimator's gyro yaw toward the fixed foot's (s, `controller.toml`).
+const FOOT_YAW_TAU_S: f32 = g::FOOT_YAW_TAU_S as f32;
+
 /// Speed at which a swing foot that is late for touchdown reaches below its target (m/s).
 const REACH_DOWN_MPS: f32 = g::REACH_DOWN_MPS as f32;
 /// How far below its target a late swing foot may reach (m).
@@ -187,6 +190,11 @@ pub struct Tuning {
     pub step_margin_m: [f32; 2],
     /// Steps allowed after a start-up (0 = the no-step mode; `u32::MAX` = unlimited).
     pub max_steps: u32,
+    /// Cross-over steps: a step that starts with a side step also plans the other foot
+    /// crossing over in front of and behind the stance foot ([`crate::mpc::StepRegion`]), one
+    /// plan per balance tick of the weight shift, and takes whichever of the three costs least
+    /// (eq. 15). Off: side steps only (the paper's).
+    pub cross_over: bool,
     /// Footsteps the PR-MPC looks ahead (1 or 2; other values plan one step). A step plans with
     /// two only while at least two steps remain of `max_steps`: the last step allowed is planned
     /// to stop.
@@ -240,6 +248,7 @@ impl Default for Tuning {
             swing_pd: g::SWING_PD.map(|v| v as f32),
             step_margin_m: [-g::TRIGGER_MARGIN_X_M as f32, -g::TRIGGER_MARGIN_Y_M as f32],
             max_steps: u32::MAX,
+            cross_over: true,
             lookahead: 1,
             swing_height_m: g::SWING_HEIGHT_M as f32,
             max_extra_shift_s: g::MAX_EXTRA_SHIFT_S as f32,
@@ -357,12 +366,21 @@ pub struct Telemetry {
     pub cop_desired: [f32; 2],
     /// Capture point (x, y) with the force estimate.
     pub capture_point: [f32; 2],
+    /// The step trigger's capture point (x, y): the force estimate as a push in progress that
+    /// fades, as the plan models it.
+    pub trigger_capture: [f32; 2],
+    /// The foot of the current (or last) step.
+    pub swing: Side,
+    /// Where the current (or last) step's footstep may land.
+    pub region: StepRegion,
     /// COM reference (x, y, z).
     pub com_ref: [f32; 3],
     /// The active plan's footstep (x, y), NaN without a plan.
     pub footstep: [f32; 2],
     /// Feet (left, right) as the estimator holds them (x, y).
     pub feet: [[f32; 2]; 2],
+    /// The feet's yaws (left, right) as the estimator holds them (rad).
+    pub feet_yaw: [f32; 2],
     /// Plans made so far.
     pub plans: u32,
     /// Last plan's solver status is optimal.
@@ -442,6 +460,13 @@ pub struct Controller<P: PlannerFloat = f64> {
     planner2: StepPlanner2<P>,
     machine: StepMachine,
     plan: Option<ActivePlan>,
+    /// The active plan's cost ([`crate::mpc::Plan::cost`], both axes).
+    plan_cost: f64,
+    /// Where the current step's footstep may land.
+    region: StepRegion,
+    /// The other (swing foot, footstep region)s still to be planned for the step that just
+    /// began, one per balance tick ([`Tuning::cross_over`]).
+    alternatives: [Option<(Side, StepRegion)>; 2],
     swing: SwingTrajectory,
     ik: Ik,
     contact: ContactSolver,
@@ -561,13 +586,16 @@ impl<P: PlannerFloat> Controller<P> {
                 tuning.kalman,
                 [0.0; 2],
             ),
-            base: BaseEstimator::new(tuning.velocity_cutoff_hz, BALANCE_DT_S),
+            base: BaseEstimator::new(tuning.velocity_cutoff_hz, BALANCE_DT_S, FOOT_YAW_TAU_S),
             ik: Ik::new(Pose::default(), [0.0; N_JOINTS], tuning.ik),
             model,
             planner,
             planner2,
             machine: StepMachine::new(timing),
             plan: None,
+            plan_cost: f64::INFINITY,
+            region: StepRegion::Side,
+            alternatives: [None; 2],
             swing: SwingTrajectory::default(),
             contact: ContactSolver::new(tuning.contact),
             torque: TorqueLoop::new(tuning.torque),
@@ -757,9 +785,11 @@ impl<P: PlannerFloat> Controller<P> {
     /// Re-initialises estimation, IK and the state machine from the current frame.
     fn restart(&mut self) {
         let t = self.tuning;
-        self.base = BaseEstimator::new(t.velocity_cutoff_hz, BALANCE_DT_S);
+        self.base = BaseEstimator::new(t.velocity_cutoff_hz, BALANCE_DT_S, FOOT_YAW_TAU_S);
         self.machine.stand();
         self.plan = None;
+        self.region = StepRegion::Side;
+        self.alternatives = [None; 2];
         self.fixed_foot = Side::Left;
         let est = self.estimate_base();
         let com = est.kin.com;

@@ -5,10 +5,12 @@ use super::Controller;
 use crate::generated as g;
 use crate::mpc::planner::N_HORIZON;
 use crate::mpc::{
-    AxisState, LipmState, Plan, PlanError, PlanRequest, PlannerFloat, Status, StepMode,
+    AxisState, LipmState, Plan, PlanError, PlanRequest, PlannerFloat, Status, StepMode, StepRegion,
     StepSchedule,
 };
 use crate::stepping::{COM_KNOTS, ComSpline};
+use crate::wbc::math3::V3;
+use hal::Side;
 
 /// The plan being executed (f32 copy for the references).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -23,14 +25,26 @@ pub(super) struct ActivePlan {
     pub lookahead: u8,
 }
 
-/// What the controller takes from a plan of either lookahead: its status, the next footstep
-/// and the COM, COM velocity and COP samples.
+/// A plan made for the current step, and what it costs: the active plan if the controller
+/// commits it ([`Controller::commit_plan`]).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Candidate {
+    pub plan: ActivePlan,
+    /// The QP solved both axes to optimality.
+    pub optimal: bool,
+    /// Eq. 15's value over both axes, constant terms included ([`Plan::cost`]; +∞ if NaN).
+    pub cost: f64,
+}
+
+/// What the controller takes from a plan of either lookahead: its status, the next footstep,
+/// the COM, COM velocity and COP samples, and its cost per axis.
 struct PlanSamples<P> {
     status: Status,
     footstep: [P; 2],
     com_m: [[P; N_HORIZON]; 2],
     com_vel_mps: [[P; N_HORIZON]; 2],
     cop_m: [[P; N_HORIZON]; 2],
+    cost: [P; 2],
 }
 
 impl<P, const V: usize> From<Plan<P, V>> for PlanSamples<P> {
@@ -41,6 +55,7 @@ impl<P, const V: usize> From<Plan<P, V>> for PlanSamples<P> {
             com_m: p.com_m,
             com_vel_mps: p.com_vel_mps,
             cop_m: p.cop_m,
+            cost: p.cost,
         }
     }
 }
@@ -55,27 +70,52 @@ impl<P: PlannerFloat> Controller<P> {
         Ok(())
     }
 
-    /// The objective of the current step's plan (both axes) from scratch, if it solves to
-    /// optimality; the plan itself is not kept.
+    /// The cost of the current step's plan (both axes, [`Plan::cost`]) from scratch, if it
+    /// solves to optimality; the plan itself is not kept.
     pub(super) fn plan_cost(&mut self, lookahead: u8) -> Option<f64> {
-        let req = self.plan_request(0.0);
-        let (status, obj) = if lookahead >= 2 {
-            self.planner2
-                .plan(&req)
-                .map(|p| (p.status, p.objective))
-                .ok()?
+        let req = self.plan_request(0.0, self.machine.swing, self.region);
+        let (status, cost) = if lookahead >= 2 {
+            self.planner2.plan(&req).map(|p| (p.status, p.cost)).ok()?
         } else {
-            self.planner
-                .plan(&req)
-                .map(|p| (p.status, p.objective))
-                .ok()?
+            self.planner.plan(&req).map(|p| (p.status, p.cost)).ok()?
         };
-        (status == Status::Optimal).then(|| obj[0].to_f64() + obj[1].to_f64())
+        (status == Status::Optimal).then(|| cost[0].to_f64() + cost[1].to_f64())
     }
 
-    /// Plans (or replans, warm-started) the current step, looking `lookahead` footsteps ahead.
+    /// Plans (or replans, warm-started) the current step, looking `lookahead` footsteps ahead,
+    /// and makes it the active plan.
     pub(super) fn plan_step(&mut self, elapsed: f32, replan: bool, lookahead: u8) -> bool {
-        let req = self.plan_request(elapsed);
+        let (swing, region) = (self.machine.swing, self.region);
+        match self.plan_candidate(elapsed, replan, lookahead, swing, region) {
+            Some(c) => {
+                self.commit_plan(c);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Makes `c` the active plan.
+    pub(super) fn commit_plan(&mut self, c: Candidate) {
+        self.telemetry.plans = self.telemetry.plans.saturating_add(1);
+        self.telemetry.plan_optimal = c.optimal;
+        self.plan = Some(c.plan);
+        self.plan_cost = c.cost;
+    }
+
+    /// A plan of the current step with `swing` stepping into `region`, `elapsed` seconds into
+    /// the step (warm-started from the last plan of the same lookahead if `replan`), with its
+    /// cost; not made the active plan. `None` if the planner refuses the request or the
+    /// footstep is not finite.
+    pub(super) fn plan_candidate(
+        &mut self,
+        elapsed: f32,
+        replan: bool,
+        lookahead: u8,
+        swing: Side,
+        region: StepRegion,
+    ) -> Option<Candidate> {
+        let req = self.plan_request(elapsed, swing, region);
         let kf = &self.kf.axis;
         let res = match (lookahead >= 2, replan) {
             (false, false) => self.planner.plan(&req).map(PlanSamples::from),
@@ -83,21 +123,17 @@ impl<P: PlannerFloat> Controller<P> {
             (true, false) => self.planner2.plan(&req).map(PlanSamples::from),
             (true, true) => self.planner2.replan(&req).map(PlanSamples::from),
         };
-        let Ok(PlanSamples {
+        let PlanSamples {
             status,
             footstep,
             com_m,
             com_vel_mps,
             cop_m,
-        }) = res
-        else {
-            return false;
-        };
+            cost,
+        } = res.ok()?;
         if !(footstep.iter().all(|v| v.is_finite())) {
-            return false;
+            return None;
         }
-        self.telemetry.plans = self.telemetry.plans.saturating_add(1);
-        self.telemetry.plan_optimal = status == Status::Optimal;
         let (w2, m) = (g::OMEGA_SQ, g::MASS_KG);
         let mut knots = [[[0.0f32; 3]; COM_KNOTS]; 2];
         for a in 0..2 {
@@ -116,19 +152,23 @@ impl<P: PlannerFloat> Controller<P> {
                 cop[a][k] = cop_m[a][k].to_f64() as f32;
             }
         }
-        self.plan = Some(ActivePlan {
-            spline: ComSpline::new(&knots, g::TIMESTEP_S as f32),
-            footstep: [footstep[0].to_f64() as f32, footstep[1].to_f64() as f32],
-            age_s: 0.0,
-            cop,
-            lookahead,
-        });
-        true
+        let total = cost[0].to_f64() + cost[1].to_f64();
+        Some(Candidate {
+            plan: ActivePlan {
+                spline: ComSpline::new(&knots, g::TIMESTEP_S as f32),
+                footstep: [footstep[0].to_f64() as f32, footstep[1].to_f64() as f32],
+                age_s: 0.0,
+                cop,
+                lookahead,
+            },
+            optimal: status == Status::Optimal,
+            cost: if total.is_nan() { f64::INFINITY } else { total },
+        })
     }
 
     /// The PR-MPC request of the current step from the Kalman state and the feet, `elapsed`
-    /// seconds into it.
-    fn plan_request(&self, elapsed: f32) -> PlanRequest<P> {
+    /// seconds into it, with `swing` stepping into `region`.
+    fn plan_request(&self, elapsed: f32, swing: Side, region: StepRegion) -> PlanRequest<P> {
         let kf = &self.kf.axis;
         let r = |v: f32| P::from_f64(v as f64);
         let axis = |a: usize| AxisState {
@@ -138,8 +178,15 @@ impl<P: PlannerFloat> Controller<P> {
             force_n: r(kf[a].x[3]),
         };
         let f = &self.base.foot_world;
-        let swing = self.machine.swing;
-        let sp = f[swing.index()].pos;
+        // The footstep's reference (eq. 15's p_ref) is the nominal stance beside the stance
+        // foot, in its frame: a first step from a nominal stance has it where the swing foot
+        // stands, and a closing step is drawn back to a stance of the nominal width.
+        let stance = f[swing.other().index()];
+        let side = match swing {
+            Side::Left => 1.0,
+            Side::Right => -1.0,
+        };
+        let sp = stance.pos + stance.rot * V3::new(0.0, side * g::STANCE_WIDTH_M as f32, 0.0);
         PlanRequest {
             state: LipmState {
                 x: axis(0),
@@ -150,6 +197,7 @@ impl<P: PlannerFloat> Controller<P> {
             swing,
             step_ref_m: [r(sp[0]), r(sp[1])],
             mode: StepMode::Step,
+            region,
             elapsed_s: r(elapsed),
         }
     }

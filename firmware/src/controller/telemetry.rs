@@ -4,6 +4,7 @@ use super::Controller;
 use super::estimate::Estimate;
 use super::references::References;
 use crate::mpc::PlannerFloat;
+use crate::wbc::math3::yaw_of;
 
 impl<P: PlannerFloat> Controller<P> {
     /// Stage 8: records the tick.
@@ -19,9 +20,13 @@ impl<P: PlannerFloat> Controller<P> {
         tm.cop_measured = e.cop.unwrap_or([f32::NAN; 2]);
         tm.cop_desired = self.last_cop_des;
         tm.capture_point = e.xi;
+        tm.trigger_capture = e.xi_step;
+        tm.swing = self.machine.swing;
+        tm.region = self.region;
         tm.com_ref = r.target.com.into();
         tm.footstep = footstep;
         tm.feet = feet;
+        tm.feet_yaw = [yaw_of(&f[0].rot), yaw_of(&f[1].rot)];
         tm.steps = self.machine.steps;
         tm.contact_ok = contact_ok;
         tm.ik_ok = ik_ok;

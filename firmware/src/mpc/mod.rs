@@ -5,6 +5,6 @@ pub mod qp;
 
 pub use planner::{
     AxisState, Formulation, LipmState, Phase, Plan, PlanError, PlanRequest, PlannerFloat, StepMode,
-    StepPlanner, StepPlanner2, StepSchedule,
+    StepPlanner, StepPlanner2, StepRegion, StepSchedule,
 };
 pub use qp::{DualActiveSet, Problem, Settings, Solution, Status};

@@ -19,9 +19,13 @@
 //! A sample exactly at liftoff still belongs to double support and a sample exactly at touchdown
 //! already to the final double support, as in the paper: execution keeps single support inside
 //! the planned interval (the state machine lifts off only once the weight has shifted and touches
-//! down on contact, possibly early), so the COP the plan asks for at those instants is available. Two more rows bound the step: in x
-//! |p₂ − p₁| ≤ L; in y the swing foot lands on its own side, w_min ≤ ±(p₂ − p₁) ≤ w_max, so the
-//! plan never cross-steps. In [`StepMode::NoStep`] every sample is phase 0 and p₂ is pinned to
+//! down on contact, possibly early), so the COP the plan asks for at those instants is available.
+//! Two more rows bound the step to the request's [`StepRegion`], a box: for a side step, in x
+//! |p₂ − p₁| ≤ L and in y the swing foot lands on its own side, w_min ≤ ±(p₂ − p₁) ≤ w_max; for a
+//! cross-over step it lands at least the clearance c in front of or behind the stance foot, and
+//! in y anywhere from the cross-over reach past the stance foot to w_max on its own side. (The
+//! legs' whole reach is the union of the three boxes, which is not convex: the controller solves
+//! a plan per region.) In [`StepMode::NoStep`] every sample is phase 0 and p₂ is pinned to
 //! the swing foot's current position, which makes C_goal the centre of the current support; in
 //! [`StepMode::Landed`] every sample is phase 2 with p₂ pinned where the foot landed.
 //!
@@ -137,6 +141,33 @@ pub enum StepMode {
     Landed,
 }
 
+/// Where a step's footstep may land relative to the stance foot p₁. Each region is a box in
+/// (x, y), so each is a convex QP; the legs' reach is their union, which is not convex (the swing
+/// foot passes the stance leg in front of it or behind it, never through it), so the controller
+/// solves one plan per region and keeps the cheapest.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StepRegion {
+    /// On the swing foot's own side (the paper's): |p₂x − p₁x| ≤ L and
+    /// w_min ≤ ±(p₂y − p₁y) ≤ w_max.
+    #[default]
+    Side,
+    /// A cross-over step in front of the stance foot: c ≤ p₂x − p₁x ≤ L, with c =
+    /// [`g::CROSS_CLEARANCE_M`] (the soles never overlap, the swing leg passes in front), and
+    /// laterally from [`g::MAX_CROSS_WIDTH_M`] past the stance foot, on its side, to w_max on
+    /// the swing foot's own side.
+    CrossFront,
+    /// A cross-over step behind the stance foot: −L ≤ p₂x − p₁x ≤ −c, laterally as
+    /// [`StepRegion::CrossFront`].
+    CrossBehind,
+}
+
+impl StepRegion {
+    /// Whether the footstep may land on the stance foot's side (a cross-over step).
+    pub const fn crosses(self) -> bool {
+        !matches!(self, StepRegion::Side)
+    }
+}
+
 /// Phase of a horizon sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Phase {
@@ -217,6 +248,9 @@ pub struct PlanRequest<T> {
     pub step_ref_m: [T; 2],
     /// Step or stand.
     pub mode: StepMode,
+    /// Where the footstep may land ([`StepMode::Step`] only; the second footstep of a two-step
+    /// plan lands on its own side of the first).
+    pub region: StepRegion,
     /// Time already elapsed since the step began (start of phase 0) (s); 0 for a fresh plan. Lets
     /// the controller replan mid-step. Ignored in [`StepMode::NoStep`].
     pub elapsed_s: T,
@@ -249,7 +283,9 @@ pub enum PlanError {
     NonFinite(Field),
     /// A finite value beyond ±[`MAX_REQUEST_VALUE`].
     TooLarge(Field),
-    /// The left foot is not to the left of the right foot (crossed legs).
+    /// The left foot is not to the left of the right foot and the two are less than a foot
+    /// length apart fore and aft: the soles would overlap (feet crossed fore and aft, after a
+    /// cross-over step, are a stance).
     FeetCrossed,
     /// The feet are further apart than a step can reach, so the step limits cannot describe them.
     FeetOutOfReach,
@@ -291,6 +327,42 @@ pub struct Plan<T, const V: usize = N_VAR> {
     pub iterations: [usize; 2],
     /// Objective value per axis (without constant terms).
     pub objective: [T; 2],
+    /// Eq. 15's value per axis, constant terms included, from the rollout: what a plan costs,
+    /// comparable between plans whose stance foot, footstep region or schedule differ (the
+    /// constant terms depend on the stance foot and the references).
+    pub cost: [T; 2],
+}
+
+/// Eq. 15's value of one axis' rollout: Σ_k ½w₁(C_goal − C_k)² + ½w₂Ċ_k² + ½w₃u_k² over the
+/// horizon, plus ½w₄,ⱼ(p_ref,j − p_j)² per footstep, with C_goal the midpoint of the last two
+/// feet of (p₁, p₂ …).
+fn rollout_cost<T: Real>(
+    com: &[T; N_HORIZON],
+    com_vel: &[T; N_HORIZON],
+    u: &[T; N_HORIZON],
+    stance: T,
+    footsteps: &[T],
+    reference: &[T; MAX_STEPS],
+) -> T {
+    let half = T::from_f64(0.5);
+    let w = |v: f64| T::from_f64(0.5 * v);
+    let last = footsteps.last().copied().unwrap_or(stance);
+    let before = match footsteps.len() {
+        0 | 1 => stance,
+        n => footsteps[n - 2],
+    };
+    let goal = half * (before + last);
+    let mut j = T::ZERO;
+    for k in 0..N_HORIZON {
+        let d = goal - com[k];
+        j += w(g::W1) * d * d + w(g::W2) * com_vel[k] * com_vel[k] + w(g::W3) * u[k] * u[k];
+    }
+    for (i, (p, r)) in footsteps.iter().zip(reference).enumerate() {
+        let weight = if i == 0 { g::W4 } else { g::W4_SECOND };
+        let d = *r - *p;
+        j += w(weight) * d * d;
+    }
+    j
 }
 
 /// The planner's constant tables for one lookahead (`V` = N + M variables per axis) in one
@@ -1133,7 +1205,7 @@ impl<T: PlannerFloat + Lookahead<V>, const V: usize, const C: usize> StepPlanner
         }
         let gap_y = (req.left_foot_m[1] - req.right_foot_m[1]).to_f64();
         let gap_x = (req.left_foot_m[0] - req.right_foot_m[0]).to_f64();
-        if gap_y <= 0.0 {
+        if gap_y <= 0.0 && gap_x.abs() < g::FOOT_LENGTH_M {
             return Err(PlanError::FeetCrossed);
         }
         // A step's footstep is bounded relative to the stance foot, whatever the gap is now
@@ -1184,10 +1256,21 @@ impl<T: PlannerFloat + Lookahead<V>, const V: usize, const C: usize> StepPlanner
             c(g::MIN_STEP_WIDTH_M),
             c(g::MAX_STEP_WIDTH_M),
         );
+        let (clear, cross) = (c(g::CROSS_CLEARANCE_M), c(g::MAX_CROSS_WIDTH_M));
         // Lateral step bounds (lower, upper) for a foot of side `s` landing beside `from`.
         let lateral = |s: Side, from: T| match s {
             Side::Left => (from + wmin, from + wmax),
             Side::Right => (from - wmax, from - wmin),
+        };
+        // The same for a cross-over step: up to `cross` past `from` on its far side.
+        let crossing = |s: Side, from: T| match s {
+            Side::Left => (from - cross, from + wmax),
+            Side::Right => (from - wmax, from + cross),
+        };
+        let along = |from: T| match req.region {
+            StepRegion::Side => (from - len, from + len),
+            StepRegion::CrossFront => (from + clear, from + len),
+            StepRegion::CrossBehind => (from - len, from - clear),
         };
         let stepping = req.mode == StepMode::Step;
         let halves = [c(g::COP_HALF_LENGTH_M), c(g::COP_HALF_WIDTH_M)];
@@ -1196,7 +1279,9 @@ impl<T: PlannerFloat + Lookahead<V>, const V: usize, const C: usize> StepPlanner
             let first = if !stepping {
                 (swing[a], swing[a])
             } else if a == 0 {
-                (stance[0] - len, stance[0] + len)
+                along(stance[0])
+            } else if req.region.crosses() {
+                crossing(req.swing, stance[1])
             } else {
                 lateral(req.swing, stance[1])
             };
@@ -1238,6 +1323,7 @@ impl<T: PlannerFloat + Lookahead<V>, const V: usize, const C: usize> StepPlanner
             decision: [[T::ZERO; V]; 2],
             iterations: [0; 2],
             objective: [T::ZERO; 2],
+            cost: [T::ZERO; 2],
         };
         let mut second = [T::ZERO; 2];
         self.last_inputs = Some((inputs, sched));
@@ -1271,6 +1357,14 @@ impl<T: PlannerFloat + Lookahead<V>, const V: usize, const C: usize> StepPlanner
                 plan.com_vel_mps[axis][k] = s[1];
                 plan.cop_m[axis][k] = s[2];
             }
+            plan.cost[axis] = rollout_cost(
+                &plan.com_m[axis],
+                &plan.com_vel_mps[axis],
+                &u,
+                inp.stance,
+                &x[N_HORIZON..],
+                &inp.reference,
+            );
             self.last[axis] = Some(sol);
         }
         if Self::STEPS >= 2 {
@@ -1497,6 +1591,7 @@ mod tests {
             swing: Side::Left,
             step_ref_m: [0.0, 0.1],
             mode: StepMode::Step,
+            region: StepRegion::Side,
             elapsed_s: 0.0,
         }
     }
@@ -1655,6 +1750,143 @@ mod tests {
     }
 
     #[test]
+    fn crossed_feet_fore_and_aft_are_a_stance_and_overlapping_ones_are_refused() {
+        // After a cross-over step: the left foot 0.3 m ahead of the right and 0.05 m to its right.
+        let mut p = StepPlanner::<f64>::new();
+        let mut r = standing();
+        r.left_foot_m = [0.3, -0.15];
+        r.right_foot_m = [0.0, -0.1];
+        r.swing = Side::Right;
+        r.step_ref_m = r.right_foot_m;
+        let plan = p.plan(&r).unwrap();
+        assert_eq!(plan.status, Status::Optimal);
+        // The closing step of the right foot uncrosses: it lands on its own side of the left.
+        let width = r.left_foot_m[1] - plan.footstep_m[1];
+        assert!(
+            (g::MIN_STEP_WIDTH_M - 1e-9..=g::MAX_STEP_WIDTH_M + 1e-9).contains(&width),
+            "{:?}",
+            plan.footstep_m
+        );
+        // Crossed less than a foot length apart, the soles would overlap.
+        r.left_foot_m = [g::FOOT_LENGTH_M - 0.01, -0.15];
+        assert_eq!(p.plan(&r), Err(PlanError::FeetCrossed));
+    }
+
+    #[test]
+    fn a_cross_over_footstep_stays_in_its_box_across_the_stance_foot() {
+        // A push to the right: the left (upwind) foot crosses in front of and behind the right.
+        let omega = libm::sqrt(g::OMEGA_SQ);
+        let mut r = standing();
+        r.state.y = AxisState {
+            com_m: -0.02,
+            com_vel_mps: -0.5,
+            cop_m: -0.1,
+            force_n: 0.0,
+        };
+        r.state.x.com_vel_mps = 0.1;
+        let (stance, clear, cross) = (r.right_foot_m, g::CROSS_CLEARANCE_M, g::MAX_CROSS_WIDTH_M);
+        let mut costs = [0.0; 3];
+        for (i, region) in [
+            StepRegion::Side,
+            StepRegion::CrossFront,
+            StepRegion::CrossBehind,
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            r.region = region;
+            let mut p = StepPlanner::<f64>::new();
+            let plan = p.plan(&r).unwrap();
+            assert_eq!(plan.status, Status::Optimal, "{region:?}");
+            let [dx, dy] = [0, 1].map(|a| plan.footstep_m[a] - stance[a]);
+            let tol = 1e-9;
+            match region {
+                StepRegion::Side => {
+                    assert!(dx.abs() <= g::MAX_STEP_LENGTH_M + tol);
+                    assert!(dy >= g::MIN_STEP_WIDTH_M - tol && dy <= g::MAX_STEP_WIDTH_M + tol);
+                }
+                StepRegion::CrossFront => {
+                    assert!(
+                        dx >= clear - tol && dx <= g::MAX_STEP_LENGTH_M + tol,
+                        "{dx}"
+                    );
+                    assert!(
+                        dy >= -cross - tol && dy <= g::MAX_STEP_WIDTH_M + tol,
+                        "{dy}"
+                    );
+                }
+                StepRegion::CrossBehind => {
+                    assert!(
+                        dx <= -clear + tol && dx >= -g::MAX_STEP_LENGTH_M - tol,
+                        "{dx}"
+                    );
+                    assert!(
+                        dy >= -cross - tol && dy <= g::MAX_STEP_WIDTH_M + tol,
+                        "{dy}"
+                    );
+                }
+            }
+            if region.crosses() {
+                // This push's capture point (−0.176 m) is right of the right foot: crossing,
+                // the left foot lands right of it too, as far as its reach allows.
+                assert!(r.state.y.com_m + r.state.y.com_vel_mps / omega < stance[1]);
+                assert!(dy < 0.0, "{region:?}: {dy}");
+            }
+            costs[i] = plan.cost[0] + plan.cost[1];
+        }
+        // Laterally the cross-over costs less than the side step, which lands on the wrong side.
+        assert!(costs[1] < costs[0] && costs[2] < costs[0], "{costs:?}");
+    }
+
+    #[test]
+    fn a_plan_s_cost_is_its_objective_plus_the_free_rollout_s() {
+        // Eq. 15 from the rollout equals the QP's objective ½zᵀHz + fᵀz plus the cost of z = 0
+        // (the free response of the state with the footsteps at the origin): the two come from
+        // different places (the rollout here, codegen's H and f there).
+        let mut r = standing();
+        r.state.x = AxisState {
+            com_m: 0.03,
+            com_vel_mps: 0.45,
+            cop_m: 0.02,
+            force_n: 15.0,
+        };
+        r.state.y.com_vel_mps = -0.1;
+        r.step_ref_m = [0.05, 0.12];
+        fn check<T: PlannerFloat + Lookahead<V>, const V: usize, const C: usize>(
+            p: &mut StepPlanner<T, V, C>,
+            r: &PlanRequest<T>,
+        ) {
+            let plan = p.plan(r).unwrap();
+            let pred = T::prediction();
+            let inputs = StepPlanner::<T, V, C>::axis_inputs(r);
+            for (a, inp) in inputs.iter().enumerate() {
+                let mut com = [T::ZERO; N_HORIZON];
+                let mut vel = [T::ZERO; N_HORIZON];
+                for k in 0..N_HORIZON {
+                    com[k] = dot(&pred.abar[NS * k], &inp.s0);
+                    vel[k] = dot(&pred.abar[NS * k + 1], &inp.s0);
+                }
+                let zero = rollout_cost(
+                    &com,
+                    &vel,
+                    &[T::ZERO; N_HORIZON],
+                    inp.stance,
+                    &[T::ZERO; V][N_HORIZON..],
+                    &inp.reference,
+                );
+                let (cost, obj) = (plan.cost[a].to_f64(), plan.objective[a].to_f64());
+                let want = obj + zero.to_f64();
+                assert!(
+                    (cost - want).abs() <= 1e-6 * (1.0 + cost.abs()),
+                    "axis {a}: {cost} vs {want}"
+                );
+            }
+        }
+        check(&mut StepPlanner::<f64>::new(), &r);
+        check(&mut StepPlanner2::<f64>::new(), &r);
+    }
+
+    #[test]
     fn phase_schedule_follows_the_configured_step_and_shifts_with_elapsed_time() {
         let p = StepPlanner::<f64>::new();
         let ph = p.phases(StepMode::Step, 0.0);
@@ -1789,6 +2021,7 @@ mod tests {
             swing: Side::Right,
             step_ref_m: [0.0, -0.1],
             mode: StepMode::Step,
+            region: StepRegion::Side,
             elapsed_s: 0.0,
         };
         let plan = p.plan(&r).unwrap();
