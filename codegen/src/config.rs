@@ -261,7 +261,6 @@ pub struct Stepping {
     pub trigger_margin_y_m: f64,
     pub swing_height_m: f64,
     pub swing_xy_delay: f64,
-    pub cross_y_delay: f64,
     pub retarget_until: f64,
     pub max_late_touchdown_s: f64,
     pub replan_every_s: f64,
@@ -494,12 +493,6 @@ impl Config {
         )?;
         within("stepping.swing_height_m", st.swing_height_m, 0.01, 0.3)?;
         within("stepping.swing_xy_delay", st.swing_xy_delay, 0.0, 0.5)?;
-        within(
-            "stepping.cross_y_delay",
-            st.cross_y_delay,
-            st.swing_xy_delay,
-            0.8,
-        )?;
         within("stepping.retarget_until", st.retarget_until, 0.0, 1.0)?;
         within("stepping.replan_every_s", st.replan_every_s, 0.0, 1.0)?;
         within("balance.hold_s", self.balance.hold_s, 0.0, 1.0)?;

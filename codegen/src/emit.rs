@@ -163,11 +163,6 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
             st.swing_xy_delay,
         ),
         (
-            "Part of a cross-over swing before the foot moves across (y).",
-            "CROSS_Y_DELAY",
-            st.cross_y_delay,
-        ),
-        (
             "Part of the swing during which a replan moves the footstep.",
             "RETARGET_UNTIL",
             st.retarget_until,

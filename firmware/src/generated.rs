@@ -34,8 +34,6 @@ pub const TRIGGER_MARGIN_Y_M: f64 = 0.09;
 pub const SWING_HEIGHT_M: f64 = 0.12;
 /// Part of the swing the foot only rises before it travels in x and y.
 pub const SWING_XY_DELAY: f64 = 0.15;
-/// Part of a cross-over swing before the foot moves across (y).
-pub const CROSS_Y_DELAY: f64 = 0.45;
 /// Part of the swing during which a replan moves the footstep.
 pub const RETARGET_UNTIL: f64 = 0.75;
 /// Longest wait for contact past the planned touchdown (s).
@@ -125,7 +123,7 @@ pub const TORQUE_INTEGRATOR_LIMIT_NM: f64 = 40.0;
 /// Load-cell scale (N per count).
 pub const LOAD_CELL_N_PER_COUNT: f64 = 1.0;
 /// Friction coefficient of the contact solve.
-pub const CONTACT_FRICTION: f64 = 0.6;
+pub const CONTACT_FRICTION: f64 = 0.3;
 /// Yaw-torque coefficient of the contact solve: |τz| ≤ this · fz (m).
 pub const CONTACT_YAW_COEFFICIENT: f64 = 0.02;
 /// Margin of the contact solve's COP box inside the sole, heel and toe (m).

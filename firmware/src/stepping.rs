@@ -191,9 +191,8 @@ impl ComSpline {
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SwingTrajectory {
     xy: [Quintic; 2],
-    /// Swing time each of the x/y quintics starts at (its delay, or the time of the last
-    /// retarget).
-    xy_start: [f32; 2],
+    /// Swing time the x/y quintics start at (0, or the time of the last retarget).
+    xy_start: f32,
     up: Quintic,
     down: Quintic,
     z_end: f32,
@@ -205,42 +204,15 @@ impl SwingTrajectory {
     /// The foot rises for the first [`SWING_XY_DELAY`] of the swing before it travels, so a toe
     /// that the stance leg's lean brings close to the floor does not stub.
     pub fn new(start: [f32; 3], end: [f32; 3], height: f32, duration: f32) -> SwingTrajectory {
-        Self::with_delays(start, end, height, duration, [SWING_XY_DELAY; 2])
-    }
-
-    /// A cross-over step's path: as [`SwingTrajectory::new`], but the foot moves across (y)
-    /// only from [`CROSS_Y_DELAY`] of the swing on, once its fore-aft travel has taken it
-    /// mostly past the stance foot, so the swing leg goes around the stance leg in front or
-    /// behind rather than through it.
-    pub fn crossing(start: [f32; 3], end: [f32; 3], height: f32, duration: f32) -> Self {
-        Self::with_delays(
-            start,
-            end,
-            height,
-            duration,
-            [SWING_XY_DELAY, CROSS_Y_DELAY],
-        )
-    }
-
-    fn with_delays(
-        start: [f32; 3],
-        end: [f32; 3],
-        height: f32,
-        duration: f32,
-        delays: [f32; 2],
-    ) -> SwingTrajectory {
         let top = start[2].max(end[2]) + height;
         let half = 0.5 * duration;
-        let xy_start = delays.map(|d| d * duration);
+        let delay = SWING_XY_DELAY * duration;
         SwingTrajectory {
-            xy: [0, 1].map(|a| {
-                Quintic::new(
-                    [start[a], 0.0, 0.0],
-                    [end[a], 0.0, 0.0],
-                    duration - xy_start[a],
-                )
-            }),
-            xy_start,
+            xy: [
+                Quintic::new([start[0], 0.0, 0.0], [end[0], 0.0, 0.0], duration - delay),
+                Quintic::new([start[1], 0.0, 0.0], [end[1], 0.0, 0.0], duration - delay),
+            ],
+            xy_start: delay,
             up: Quintic::new([start[2], 0.0, 0.0], [top, 0.0, 0.0], half),
             down: Quintic::new([top, 0.0, 0.0], [end[2], 0.0, 0.0], half),
             z_end: end[2],
@@ -248,25 +220,21 @@ impl SwingTrajectory {
         }
     }
 
-    /// Moves the footstep to `end` (x, y) from swing time `t` on: each x/y quintic restarts from
-    /// its state at `t` (or at its own start, if later) and reaches `end` at rest at the
-    /// original end of the swing. Past the end of the swing nothing changes.
+    /// Moves the footstep to `end` (x, y) from swing time `t` on: the x/y quintics restart from
+    /// their state at `t` and reach `end` at rest at the original end of the swing. Past the end
+    /// of the swing nothing changes.
     pub fn retarget(&mut self, t: f32, end: [f32; 2]) {
-        if !end.iter().all(|v| v.is_finite()) {
+        let t = t.max(self.xy_start);
+        let left = self.duration - t;
+        if left.is_nan() || left <= 1e-3 || !end.iter().all(|v| v.is_finite()) {
             return;
         }
-        let mut next = *self;
-        for a in 0..2 {
-            let from = t.max(self.xy_start[a]);
-            let left = self.duration - from;
-            if left.is_nan() || left <= 1e-3 {
-                return;
-            }
-            let now = self.xy[a].eval(from - self.xy_start[a]);
-            next.xy[a] = Quintic::new(now, [end[a], 0.0, 0.0], left);
-            next.xy_start[a] = from;
-        }
-        *self = next;
+        let now = [
+            self.xy[0].eval(t - self.xy_start),
+            self.xy[1].eval(t - self.xy_start),
+        ];
+        self.xy = [0, 1].map(|a| Quintic::new(now[a], [end[a], 0.0, 0.0], left));
+        self.xy_start = t;
     }
 
     /// (position, velocity, acceleration) per axis x, y, z at `t` s after lift-off.
@@ -279,11 +247,8 @@ impl SwingTrajectory {
         } else {
             self.down.eval(t - half)
         };
-        [
-            self.xy[0].eval(t - self.xy_start[0]),
-            self.xy[1].eval(t - self.xy_start[1]),
-            z,
-        ]
+        let txy = t - self.xy_start;
+        [self.xy[0].eval(txy), self.xy[1].eval(txy), z]
     }
 
     /// Duration (s).
@@ -291,9 +256,6 @@ impl SwingTrajectory {
         self.duration
     }
 }
-
-/// Part of a cross-over swing before the foot moves across (y) (`controller.toml`).
-pub const CROSS_Y_DELAY: f32 = crate::generated::CROSS_Y_DELAY as f32;
 
 /// Part of the swing during which the foot only rises, before it travels in x and y.
 pub const SWING_XY_DELAY: f32 = crate::generated::SWING_XY_DELAY as f32;

@@ -31,12 +31,7 @@ impl<P: PlannerFloat> Controller<P> {
                         p.footstep
                     });
                 let start = self.ik_sole(self.machine.swing).pos;
-                let path = if self.region.crosses() {
-                    SwingTrajectory::crossing
-                } else {
-                    SwingTrajectory::new
-                };
-                self.swing = path(
+                self.swing = SwingTrajectory::new(
                     start.into(),
                     [target[0], target[1], 0.0],
                     t.swing_height_m,
