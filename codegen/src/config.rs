@@ -766,7 +766,7 @@ mod tests {
                 "balance.torque.load_cell_n_per_count",
             ),
             (
-                "friction = 0.6",
+                "friction = 0.3",
                 "friction = 0.0",
                 "balance.contact.friction",
             ),
