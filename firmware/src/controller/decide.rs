@@ -120,13 +120,17 @@ impl<P: PlannerFloat> Controller<P> {
     fn stand_decision(&mut self, e: &Estimate) {
         let t = self.tuning;
         let frame = self.frame;
-        // In double support the fixed foot is the more loaded one (with a hysteresis); both
-        // feet's poses are known, so switching keeps the estimate continuous.
+        // In double support the fixed foot is the more loaded one (with a hysteresis). The new
+        // fixed foot is recorded where the kinematics from the old one put it now, so the
+        // estimate stays continuous even if that foot slid while it carried little (a rear foot
+        // that slid 13 cm forward after a long step, then took the load, moved the COM estimate
+        // 13 cm at each switch and the robot swayed ±6 cm to the end of the run).
         let (fixed, other) = (self.fixed_foot, self.fixed_foot.other());
         let hysteresis = g::FIXED_FOOT_HYSTERESIS_N as f32;
         if frame.feet[other.index()].force_n[2] > frame.feet[fixed.index()].force_n[2] + hysteresis
             && self.landing_unconfirmed.is_none()
         {
+            self.base.set_foot(other, &e.est.soles[other.index()]);
             self.fixed_foot = other;
         }
         let f = &self.base.foot_world;
