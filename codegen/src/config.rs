@@ -259,6 +259,8 @@ pub struct Kalman {
 pub struct Stepping {
     pub trigger_margin_x_m: f64,
     pub trigger_margin_y_m: f64,
+    pub settling_margin_x_m: f64,
+    pub settling_margin_y_m: f64,
     pub swing_height_m: f64,
     pub swing_xy_delay: f64,
     pub retarget_until: f64,
@@ -490,6 +492,18 @@ impl Config {
             st.trigger_margin_y_m,
             0.0,
             0.5,
+        )?;
+        within(
+            "stepping.settling_margin_x_m",
+            st.settling_margin_x_m,
+            0.0,
+            st.trigger_margin_x_m,
+        )?;
+        within(
+            "stepping.settling_margin_y_m",
+            st.settling_margin_y_m,
+            0.0,
+            st.trigger_margin_y_m,
         )?;
         within("stepping.swing_height_m", st.swing_height_m, 0.01, 0.3)?;
         within("stepping.swing_xy_delay", st.swing_xy_delay, 0.0, 0.5)?;

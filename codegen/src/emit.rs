@@ -153,6 +153,16 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
             st.trigger_margin_y_m,
         ),
         (
+            "Step trigger while settling after a step: the margin in x (m).",
+            "SETTLING_MARGIN_X_M",
+            st.settling_margin_x_m,
+        ),
+        (
+            "Step trigger while settling after a step: the margin in y (m).",
+            "SETTLING_MARGIN_Y_M",
+            st.settling_margin_y_m,
+        ),
+        (
             "Swing foot clearance (m).",
             "SWING_HEIGHT_M",
             st.swing_height_m,

@@ -30,6 +30,10 @@ pub const SETTLE_S: f64 = 0.6;
 pub const TRIGGER_MARGIN_X_M: f64 = 0.05;
 /// Step trigger: how far beyond the support box the capture point may go in y (m).
 pub const TRIGGER_MARGIN_Y_M: f64 = 0.09;
+/// Step trigger while settling after a step: the margin in x (m).
+pub const SETTLING_MARGIN_X_M: f64 = 0.0;
+/// Step trigger while settling after a step: the margin in y (m).
+pub const SETTLING_MARGIN_Y_M: f64 = 0.0;
 /// Swing foot clearance (m).
 pub const SWING_HEIGHT_M: f64 = 0.12;
 /// Part of the swing the foot only rises before it travels in x and y.
@@ -189,7 +193,7 @@ pub const MIN_STEP_WIDTH_M: f64 = 0.12;
 /// Max lateral step on the swing side |p₂y − p₁y| (m).
 pub const MAX_STEP_WIDTH_M: f64 = 0.5;
 /// Max lateral reach of a cross-over step past the stance foot, on its side (m).
-pub const MAX_CROSS_WIDTH_M: f64 = 0.15;
+pub const MAX_CROSS_WIDTH_M: f64 = 0.25;
 /// Least fore-aft distance between the feet of a cross-over step (m).
 pub const CROSS_CLEARANCE_M: f64 = 0.25;
 

@@ -8,6 +8,10 @@ use super::{
     BALANCE_DT_S, CLOSING_STEP_TICKS, Controller, LANDING_SETTLE_TICKS, LIFTED_M, LIFTED_TICKS,
     RETARGET_UNTIL, TickClock,
 };
+
+/// The trigger's margins (x, y) beyond the support while settling after a step (m,
+/// `controller.toml`).
+const SETTLING_MARGIN_M: [f32; 2] = [g::SETTLING_MARGIN_X_M as f32, g::SETTLING_MARGIN_Y_M as f32];
 use crate::generated as g;
 use crate::mpc::{PlannerFloat, StepRegion, StepSchedule};
 use crate::stepping::{
@@ -134,17 +138,22 @@ impl<P: PlannerFloat> Controller<P> {
             self.fixed_foot = other;
         }
         let f = &self.base.foot_world;
+        // (`stand_ticks` restarts only when a step ends; it starts saturated.)
+        let settling = self.stand_ticks < CLOSING_STEP_TICKS;
+        let margin = if settling {
+            SETTLING_MARGIN_M
+        } else {
+            t.step_margin_m.map(|m| -m)
+        };
         let region = trigger_box(
             [[f[0].pos[0], f[0].pos[1]], [f[1].pos[0], f[1].pos[1]]],
             [g::COP_HALF_LENGTH_M as f32, g::COP_HALF_WIDTH_M as f32],
-            t.step_margin_m.map(|m| -m),
+            margin,
         );
         // Settling after a step, a foot that lifted off steps even when the capture point is
         // inside the support (the closing step: it supports nothing where it is). Not while
         // standing otherwise: a sideways push lifts the upwind foot, and stepping it inward
         // would be wrong.
-        // (`stand_ticks` restarts only when a step ends; it starts saturated.)
-        let settling = self.stand_ticks < CLOSING_STEP_TICKS;
         let needed = step_needed(e.xi_step, region);
         let lifted = settling && self.landing_unconfirmed.is_some();
         if !(needed || lifted) || self.steps_begun >= t.max_steps {
