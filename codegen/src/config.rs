@@ -340,6 +340,7 @@ pub struct Reach {
     pub max_step_width_m: f64,
     pub max_cross_width_m: f64,
     pub cross_clearance_m: f64,
+    pub max_swing_travel_m: f64,
 }
 
 /// `[qp]`.
@@ -432,6 +433,7 @@ impl Config {
         pos("mpc.reach.max_step_width_m", m.reach.max_step_width_m)?;
         pos("mpc.reach.max_cross_width_m", m.reach.max_cross_width_m)?;
         pos("mpc.reach.cross_clearance_m", m.reach.cross_clearance_m)?;
+        pos("mpc.reach.max_swing_travel_m", m.reach.max_swing_travel_m)?;
         if m.horizon_steps != SUPPORTED_HORIZON {
             return Err(ConfigError::Invalid {
                 key: "mpc.horizon_steps",

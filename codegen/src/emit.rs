@@ -452,6 +452,12 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
         "CROSS_CLEARANCE_M",
         m.reach.cross_clearance_m,
     );
+    scalar(
+        &mut o,
+        "Max travel of the swing foot from where it stands to its footstep, per axis (m).",
+        "MAX_SWING_TRAVEL_M",
+        m.reach.max_swing_travel_m,
+    );
     let _ = writeln!(o);
     matrix(
         &mut o,

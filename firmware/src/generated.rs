@@ -31,7 +31,7 @@ pub const TRIGGER_MARGIN_X_M: f64 = 0.05;
 /// Step trigger: how far beyond the support box the capture point may go in y (m).
 pub const TRIGGER_MARGIN_Y_M: f64 = 0.09;
 /// Step trigger while settling after a step: the margin in x (m).
-pub const SETTLING_MARGIN_X_M: f64 = 0.0;
+pub const SETTLING_MARGIN_X_M: f64 = 0.05;
 /// Step trigger while settling after a step: the margin in y (m).
 pub const SETTLING_MARGIN_Y_M: f64 = 0.0;
 /// Swing foot clearance (m).
@@ -196,6 +196,8 @@ pub const MAX_STEP_WIDTH_M: f64 = 0.5;
 pub const MAX_CROSS_WIDTH_M: f64 = 0.25;
 /// Least fore-aft distance between the feet of a cross-over step (m).
 pub const CROSS_CLEARANCE_M: f64 = 0.25;
+/// Max travel of the swing foot from where it stands to its footstep, per axis (m).
+pub const MAX_SWING_TRAVEL_M: f64 = 0.65;
 
 /// Per-axis state transition A (one diagonal block of eq. 10).
 pub const A_AXIS: [[f64; N_STATE]; N_STATE] = [

@@ -289,6 +289,9 @@ pub enum PlanError {
     FeetCrossed,
     /// The feet are further apart than a step can reach, so the step limits cannot describe them.
     FeetOutOfReach,
+    /// The footstep region (relative to the stance foot) lies beyond one swing's travel
+    /// ([`g::MAX_SWING_TRAVEL_M`]) from where the swing foot stands: no footstep is both.
+    RegionOutOfReach,
     /// `elapsed_s` is negative or past touchdown.
     ElapsedOutOfRange,
     /// A [`StepSchedule`] that is not increasing or does not end inside the horizon.
@@ -1272,6 +1275,10 @@ impl<T: PlannerFloat + Lookahead<V>, const V: usize, const C: usize> StepPlanner
             StepRegion::CrossFront => (from + clear, from + len),
             StepRegion::CrossBehind => (from - len, from - clear),
         };
+        // Within one swing's travel of where the swing foot stands (the region's box is
+        // relative to the stance foot; `check` refuses a request where the two do not meet).
+        let travel = c(g::MAX_SWING_TRAVEL_M);
+        let reachable = |(lo, hi): (T, T), from: T| (lo.max(from - travel), hi.min(from + travel));
         let stepping = req.mode == StepMode::Step;
         let halves = [c(g::COP_HALF_LENGTH_M), c(g::COP_HALF_WIDTH_M)];
         let states = [req.state.x.as_array(), req.state.y.as_array()];
@@ -1279,11 +1286,11 @@ impl<T: PlannerFloat + Lookahead<V>, const V: usize, const C: usize> StepPlanner
             let first = if !stepping {
                 (swing[a], swing[a])
             } else if a == 0 {
-                along(stance[0])
+                reachable(along(stance[0]), swing[0])
             } else if req.region.crosses() {
-                crossing(req.swing, stance[1])
+                reachable(crossing(req.swing, stance[1]), swing[1])
             } else {
-                lateral(req.swing, stance[1])
+                reachable(lateral(req.swing, stance[1]), swing[1])
             };
             let gap = stance[a] - swing[a];
             let second = if !stepping {
@@ -1310,6 +1317,9 @@ impl<T: PlannerFloat + Lookahead<V>, const V: usize, const C: usize> StepPlanner
         let phases = self.phases(req.mode, req.elapsed_s);
         let sched: SampleRegions = (phases, self.stance_weights(req));
         let inputs = Self::axis_inputs(req);
+        if inputs.iter().any(|i| !(i.reach[0].0 <= i.reach[0].1)) {
+            return Err(PlanError::RegionOutOfReach);
+        }
         let mut plan = Plan {
             status: Status::Optimal,
             axis_status: [Status::Optimal; 2],
