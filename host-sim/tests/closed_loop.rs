@@ -103,10 +103,12 @@ fn quiet_standing_for_30_s_drifts_less_than_a_millimetre() {
 
 #[test]
 fn push_the_standing_controller_recovers_starts_no_step() {
-    // 40 N·s forward over 0.1 s at the pelvis: the ankle and hip strategies hold it (the no-step
-    // mode recovers up to 45 N·s, `sweep fig14`), so the stepping controller must not step.
-    let (cl, o) = run(&[PushSpec::forward(40.0)], 6.0);
-    println!("40 N·s forward: {o:?}");
+    // 35 N·s forward over 0.1 s at the pelvis: the ankle and hip strategies hold it (the no-step
+    // mode recovers up to 45 N·s, `sweep fig14`), so the stepping controller must not step. (At
+    // 40 N·s the trigger's capture point peaks at 0.153 m against its 0.15 m since the contact
+    // solve plans with friction 0.3, 0.147 m before, and the controller steps and recovers.)
+    let (cl, o) = run(&[PushSpec::forward(35.0)], 6.0);
+    println!("35 N·s forward: {o:?}");
     assert!(o.recovered, "{o:?}");
     assert_eq!(o.steps, 0, "phases {:?}", phases(&cl));
     assert_eq!(o.plans, 0);
@@ -197,8 +199,10 @@ fn a_backward_step_is_caught_on_both_feet_with_the_ik_anchored_at_the_estimate()
     // the previous controller) the stance legs are servoed toward a pelvis the robot is not at;
     // the front foot, given half the load by the contact solve, rolls onto its edge, lifts and
     // the robot falls (`sweep fig14`: 1 step backward 35/40 N·s at 90/50 % before). One point,
-    // not a rate: scanned on this plant (38-48 N·s) the free base recovers at 38, 40 and 42 and
-    // falls at 44, 45, 46 and 48 N·s; anchored, every one of them stands.
+    // not a rate: scanned on this plant (38-48 N·s) the free base recovered at 38, 40 and 42 and
+    // fell at 44, 45, 46 and 48 N·s; anchored, every one of them stands. Since the contact solve
+    // plans with friction 0.3 and the base yaw follows the gyro (issue 38) the free base stands
+    // too (45-60 N·s scanned), so its outcome is printed, not asserted.
     let push = [PushSpec::from(Impulse {
         impulse_ns: 45.0,
         heading_rad: std::f64::consts::PI,
@@ -218,7 +222,6 @@ fn a_backward_step_is_caught_on_both_feet_with_the_ik_anchored_at_the_estimate()
     };
     let (_, free) = with(false);
     println!("45 N·s backward, free IK base: {free:?}");
-    assert!(!free.recovered, "{free:?}");
     let (cl, o) = with(true);
     println!("45 N·s backward, anchored IK base: {o:?}");
     assert!(o.recovered, "{o:?}");
@@ -245,11 +248,12 @@ fn after_a_long_step_the_normal_force_floor_keeps_the_rear_foot_down() {
     // 30 N floor (`balance.min_normal_force_n`) the rear foot stays lower and loaded longer. One
     // point, not a rate (scanned with `push --max-steps 1 --replan off`: at 56, 58, 60 and 62 N·s
     // the rear foot rose 2.7/4.4/11.0/3.7 cm without and 0.7/1.7/5.7/2.6 cm with the floor).
-    // Measured here: 1.6 against 0.5 cm, unloaded 0.10 against 0.05 s of the 0.6 s after
-    // touchdown. Without the floor the robot fell here while the standing goal stayed where the
-    // touchdown left it; since the goal follows the feet as recorded (the lifted rear foot is
-    // recorded again where it comes down), it recovers either way, so the outcome is printed,
-    // not asserted.
+    // Measured here: 1.1 against 0.7 cm, unloaded 0.14 against 0.10 s of the 0.6 s after
+    // touchdown (1.6 against 0.5 cm and 0.10 against 0.05 s while the contact solve planned with
+    // friction 0.6: the lower friction keeps the unfloored foot down too). Without the floor the
+    // robot fell here while the standing goal stayed where the touchdown left it; since the goal
+    // follows the feet as recorded (the lifted rear foot is recorded again where it comes down),
+    // it recovers either way, so the outcome is printed, not asserted.
     let push = [PushSpec::forward(56.0)];
     let with = |min_normal_n| {
         let mut tuning = Tuning {
@@ -283,7 +287,7 @@ fn after_a_long_step_the_normal_force_floor_keeps_the_rear_foot_down() {
     println!("without the floor: {free:?}");
     assert!(floor.recovered, "{floor:?}");
     assert_eq!(floor.steps, 1);
-    assert!(rise_floor < 0.5 * rise_free, "{rise_floor} vs {rise_free}");
+    assert!(rise_floor < 0.8 * rise_free, "{rise_floor} vs {rise_free}");
     assert!(
         unloaded_floor < unloaded_free,
         "{unloaded_floor} vs {unloaded_free}"
@@ -329,14 +333,13 @@ fn a_second_push_during_the_swing_is_recovered_by_replanning() {
     // foot; with the footstep frozen at the trigger (the paper's execution) the robot falls.
     // Both get the same budget of two steps (with unlimited steps a frozen footstep can be saved
     // by a third). This is one point, not a success rate: scanned on this plant (first + second
-    // push, N·s) replanning recovers where the frozen footstep falls at 50 + 25 only; both
-    // recover at 48 + 30; the frozen footstep recovers where replanning does not at 45 + 25,
-    // 45 + 30 and 48 + 25; at 50 + 30, 52 + 25, 52 + 30 and 50 + 35 the frozen footstep falls
-    // and replanning stands after one step but is not at rest 5 s later (COM 0.13-0.14 m/s, not
-    // explained yet). Outcomes near the threshold are not monotone; the Fig. 14 sweep is the
+    // push, N·s) replanning recovers where the frozen footstep falls at 52 + 25, 52 + 30,
+    // 55 + 25, 55 + 30 and 48 + 35; both recover at 50 + 25, 50 + 30 and 50 + 35 (since issue
+    // 38's cross-over steps, gyro yaw and friction-0.3 contact solve; before, only 50 + 25 was
+    // such a point). Outcomes near the threshold are not monotone; the Fig. 14 sweep is the
     // success-rate measure of replanning.
     let pushes = [
-        PushSpec::forward(50.0),
+        PushSpec::forward(52.0),
         PushSpec::from(Impulse {
             impulse_ns: 25.0,
             start_s: 1.25,
@@ -384,25 +387,28 @@ fn a_second_push_during_the_swing_is_recovered_by_replanning() {
 
 #[test]
 fn two_steps_recover_a_push_one_step_does_not() {
-    // 70 N·s forward, at the 1-step + replanning mode's 50 % point (70 in `sweep fig14`): with one
-    // step allowed the robot falls; with two, the rear foot, which the long first step leaves
-    // unloaded and lifted behind, closes up (the feet alternate) and the robot recovers.
-    let push = [PushSpec::forward(70.0)];
+    // 75 N·s forward, the paper's step modes without replanning ("1 step", "2 steps" of `sweep
+    // fig14`): with one step allowed the robot falls; with two, the rear foot, which the long
+    // first step leaves unloaded and lifted behind, closes up (the feet alternate) and the robot
+    // recovers. One point, not a rate: scanned (72-80 N·s) one step falls from 72 on, two steps
+    // recover up to 77.
+    let push = [PushSpec::forward(75.0)];
     let with = |max_steps| {
         run_with(
             &push,
             6.0,
             Tuning {
                 max_steps,
+                replan_every_ticks: 0,
                 ..Tuning::default()
             },
         )
     };
     let (_, one) = with(1);
-    println!("70 N·s forward, one step: {one:?}");
+    println!("75 N·s forward, one step: {one:?}");
     assert!(!one.recovered, "{one:?}");
     let (cl, two) = with(2);
-    println!("70 N·s forward, two steps: {two:?}");
+    println!("75 N·s forward, two steps: {two:?}");
     assert!(two.recovered, "{two:?}");
     assert_eq!(two.steps, 2);
     // The foot in the air in each swing: first one foot, then the other.
@@ -448,19 +454,26 @@ fn two_steps_recover_a_push_one_step_does_not() {
 }
 
 #[test]
-fn sideways_steps_go_out_then_close_up_and_never_cross() {
-    // SIDEWAYS_NS to the robot's right, past what standing holds (60 N·s, `sweep fig14`): the
-    // right (downwind) foot steps out to the right, then the left foot closes up beside it, at
-    // least the minimum step width away (no cross-step). The robot still falls: sideways a step
-    // catches less than standing holds at this timing (LIPM: 24 against 49 N·s,
-    // `fig14::lipm_lateral_bound_ns`), so this push is beyond both; the test is about where the
-    // feet go.
+fn side_steps_go_out_then_close_up_and_never_cross() {
+    // SIDEWAYS_NS to the robot's right, past what standing holds (60 N·s, `sweep fig14`), with
+    // side steps only (no cross-over): the right (downwind) foot steps out to the right, then
+    // the left foot closes up beside it, at least the minimum step width away (no cross-step).
+    // The robot still falls: sideways a side step catches less than standing holds at this
+    // timing (LIPM: 24 against 49 N·s, `fig14::lipm_lateral_bound_ns`), so this push is beyond
+    // both; the test is about where the feet go.
     let push = [PushSpec::from(Impulse {
         impulse_ns: SIDEWAYS_NS,
         heading_rad: -std::f64::consts::FRAC_PI_2,
         ..Impulse::default()
     })];
-    let (cl, o) = run(&push, 6.0);
+    let (cl, o) = run_with(
+        &push,
+        6.0,
+        Tuning {
+            cross_over: false,
+            ..Tuning::default()
+        },
+    );
     println!("{SIDEWAYS_NS} N·s sideways: {o:?}");
     assert!(o.steps >= 2, "{o:?}");
     // Each step's footstep (y) and the estimator's feet, read at its touchdown.
@@ -495,6 +508,80 @@ fn sideways_steps_go_out_then_close_up_and_never_cross() {
         step2 - right_y >= min_width - 1e-3,
         "second footstep {step2} against the right foot at {right_y}"
     );
+}
+
+#[test]
+fn diagonal_pushes_are_caught_by_the_upwind_foot_crossing_over() {
+    // 60 N·s on each diagonal with the default campaign's controller (two steps, the first
+    // planned two footsteps ahead, no replanning). With side steps only the downwind foot steps
+    // out diagonally and, its COP on the upwind foot, the lateral part of the capture point runs
+    // away from the support (a side step catches 24 N·s sideways against standing's 49, LIPM):
+    // the robot falls. With cross-over steps the upwind foot crosses in front of the downwind
+    // one (a forward diagonal) or behind it (a backward one), the COP stays on the downwind foot
+    // throughout the swing, and the robot recovers. Scanned (55, 60 and 65 N·s on each
+    // diagonal): side steps only fall at every one, cross-over steps recover at every one.
+    use firmware::mpc::StepRegion;
+    for (heading_deg, upwind, region) in [
+        (45.0f64, hal::Side::Right, StepRegion::CrossFront),
+        (-45.0, hal::Side::Left, StepRegion::CrossFront),
+        (135.0, hal::Side::Right, StepRegion::CrossBehind),
+        (-135.0, hal::Side::Left, StepRegion::CrossBehind),
+    ] {
+        let push = [PushSpec::from(Impulse {
+            impulse_ns: 60.0,
+            heading_rad: heading_deg.to_radians(),
+            ..Impulse::default()
+        })];
+        let with = |cross_over| {
+            run_with(
+                &push,
+                6.0,
+                Tuning {
+                    max_steps: 2,
+                    lookahead: 2,
+                    replan_every_ticks: 0,
+                    cross_over,
+                    ..Tuning::default()
+                },
+            )
+        };
+        let (_, side) = with(false);
+        println!("60 N·s at {heading_deg}°, side steps only: {side:?}");
+        assert!(!side.recovered, "{heading_deg}°: {side:?}");
+        let (cl, o) = with(true);
+        println!("60 N·s at {heading_deg}°, cross-over steps: {o:?}");
+        assert!(o.recovered, "{heading_deg}°: {o:?}");
+        // The first swing is the upwind foot's, across the downwind one.
+        let first = cl
+            .log
+            .iter()
+            .find(|s| s.telemetry.phase == StepPhase::Swing)
+            .map(|s| (s.telemetry.swing, s.telemetry.region))
+            .unwrap();
+        assert_eq!(first, (upwind, region), "{heading_deg}°");
+        // It lands on the far side of the downwind foot's centre line, fore or aft of it by at
+        // least the clearance less 5 cm (the swing's landing error).
+        let touch = first_touch(&cl);
+        let [l, r] = cl.log[touch].feet;
+        let (crossed, other) = if upwind == hal::Side::Left {
+            (l, r)
+        } else {
+            (r, l)
+        };
+        let lateral = if upwind == hal::Side::Left {
+            crossed[1] - other[1]
+        } else {
+            other[1] - crossed[1]
+        };
+        println!(
+            "  landed {:.3} m fore-aft and {lateral:.3} m across",
+            crossed[0] - other[0]
+        );
+        assert!(
+            (crossed[0] - other[0]).abs() > g::CROSS_CLEARANCE_M - 0.05,
+            "{heading_deg}°: {crossed:?} against {other:?}"
+        );
+    }
 }
 
 /// The sideways push of the lateral-step test (N·s).
