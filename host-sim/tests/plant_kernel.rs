@@ -1,8 +1,8 @@
 //! The plant's fast kernel (`sim::Kernel::Fast`: the block-structured ABA, musl's sincos and the
 //! one-`exp` tanh) against the reference kernel every closed-loop figure was measured with: the
 //! same model, so one step from the same state agrees to rounding, and the demo push recovers
-//! the same way with trajectories far closer to the reference's than another sensor-noise seed
-//! puts them.
+//! the same way with trajectories closer to the reference's than another sensor-noise seed puts
+//! them.
 
 use host_sim::config::PlantConfig;
 use host_sim::dynamics::PRIMUS_URDF;
@@ -54,9 +54,17 @@ fn one_step_of_the_fast_kernel_is_the_reference_s_to_rounding() {
     assert!(worst < 2e-9, "{worst:e} g");
 }
 
+/// The demo push on the fast kernel: the same outcome as on the reference, with trajectories
+/// within half of what the next sensor-noise seed moves them. Measured: COM 11.2 mm against
+/// 28.8 mm, foot-force RMS 29.6 N against 87.9 N. The gap is the stance foot's yaw slip in the
+/// swing, a stick-slip event that the kernels' rounding tips differently (the left foot turns
+/// 0.015 rad on the reference, 0.026 rad on the fast kernel, by the plant's own sole corners),
+/// and which the controller's gyro yaw (issue 38) follows; while the controller took the yaw
+/// from the fixed foot's record and ignored that slip, the two runs stayed within 0.01 mm
+/// (a tenth of the seed spread was this test's bound then; with the yaw from the record alone,
+/// `foot_yaw_tau_s = 0`, they still are: 0.02 mm).
 #[test]
-fn the_demo_push_on_the_fast_kernel_recovers_as_on_the_reference_within_a_tenth_of_the_seed_spread()
-{
+fn the_demo_push_on_the_fast_kernel_recovers_as_on_the_reference_within_half_the_seed_spread() {
     use host_sim::push::{PushArgs, compare_with_reference, run_push};
     let a = PushArgs {
         kernel: Kernel::Fast,
@@ -72,6 +80,6 @@ fn the_demo_push_on_the_fast_kernel_recovers_as_on_the_reference_within_a_tenth_
     assert!(c.reference.recovered && o.recovered);
     assert_eq!(o.steps, c.reference.steps);
     for (name, x, y) in c.differences() {
-        assert!(x <= 0.1 * y, "{name}: {x} against the seed spread {y}");
+        assert!(x <= 0.5 * y, "{name}: {x} against the seed spread {y}");
     }
 }

@@ -8,10 +8,6 @@ use super::{
     BALANCE_DT_S, CLOSING_STEP_TICKS, Controller, LANDING_SETTLE_TICKS, LIFTED_M, LIFTED_TICKS,
     RETARGET_UNTIL, TickClock,
 };
-
-/// The trigger's margins (x, y) beyond the support while settling after a step (m,
-/// `controller.toml`).
-const SETTLING_MARGIN_M: [f32; 2] = [g::SETTLING_MARGIN_X_M as f32, g::SETTLING_MARGIN_Y_M as f32];
 use crate::generated as g;
 use crate::mpc::{PlannerFloat, StepRegion, StepSchedule};
 use crate::stepping::{
@@ -141,10 +137,11 @@ impl<P: PlannerFloat> Controller<P> {
         // (`stand_ticks` restarts only when a step ends; it starts saturated.)
         let settling = self.stand_ticks < CLOSING_STEP_TICKS;
         let margin = if settling {
-            SETTLING_MARGIN_M
+            t.settling_margin_m
         } else {
-            t.step_margin_m.map(|m| -m)
-        };
+            t.step_margin_m
+        }
+        .map(|m| -m);
         let region = trigger_box(
             [[f[0].pos[0], f[0].pos[1]], [f[1].pos[0], f[1].pos[1]]],
             [g::COP_HALF_LENGTH_M as f32, g::COP_HALF_WIDTH_M as f32],

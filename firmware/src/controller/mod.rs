@@ -134,9 +134,6 @@ const LANDING_SETTLE_TICKS: u32 = balance_ticks(g::LANDING_SETTLE_S);
 /// orientation, it comes back without a jump in the stance legs' joint targets.
 const IK_ROT_BLEND: f32 = (BALANCE_DT_S as f64 / g::IK_ROT_BLEND_S) as f32;
 
-/// Time constant pulling the estimator's gyro yaw toward the fixed foot's (s, `controller.toml`).
-const FOOT_YAW_TAU_S: f32 = g::FOOT_YAW_TAU_S as f32;
-
 /// Speed at which a swing foot that is late for touchdown reaches below its target (m/s).
 const REACH_DOWN_MPS: f32 = g::REACH_DOWN_MPS as f32;
 /// How far below its target a late swing foot may reach (m).
@@ -188,6 +185,9 @@ pub struct Tuning {
     /// holds pushes whose LIPM capture point is beyond the box, so the trigger waits for the
     /// capture point the standing controller measurably cannot hold (`sweep fig14`, no-step row).
     pub step_margin_m: [f32; 2],
+    /// The trigger's margin (x, y) settling after a step, as `step_margin_m` (m; default
+    /// `controller.toml`'s `settling_margin_x_m`/`_y_m`, negated).
+    pub settling_margin_m: [f32; 2],
     /// Steps allowed after a start-up (0 = the no-step mode; `u32::MAX` = unlimited).
     pub max_steps: u32,
     /// Cross-over steps: a step that starts with a side step also plans the other foot
@@ -219,6 +219,9 @@ pub struct Tuning {
     pub swing_candidates_s: [f32; SWING_CANDIDATES],
     /// Joint velocity filter cut-off (Hz; `controller.toml`).
     pub velocity_cutoff_hz: f32,
+    /// Time constant pulling the estimator's gyro yaw toward the fixed foot's (s;
+    /// `controller.toml`'s `foot_yaw_tau_s`; 0: the yaw from the fixed foot's record alone).
+    pub foot_yaw_tau_s: f32,
     /// Bad balance ticks the last command is held (then the safe mode; `controller.toml`'s
     /// `hold_s`).
     pub hold_ticks: u32,
@@ -247,6 +250,10 @@ impl Default for Tuning {
             ik_anchored: true,
             swing_pd: g::SWING_PD.map(|v| v as f32),
             step_margin_m: [-g::TRIGGER_MARGIN_X_M as f32, -g::TRIGGER_MARGIN_Y_M as f32],
+            settling_margin_m: [
+                -g::SETTLING_MARGIN_X_M as f32,
+                -g::SETTLING_MARGIN_Y_M as f32,
+            ],
             max_steps: u32::MAX,
             cross_over: true,
             lookahead: 1,
@@ -257,6 +264,7 @@ impl Default for Tuning {
             schedule: StepSchedule::CONFIGURED,
             swing_candidates_s: [0.0; SWING_CANDIDATES],
             velocity_cutoff_hz: g::VELOCITY_CUTOFF_HZ as f32,
+            foot_yaw_tau_s: g::FOOT_YAW_TAU_S as f32,
             hold_ticks: balance_ticks(g::HOLD_S),
             recover_ticks: balance_ticks(g::RECOVER_S),
             servo_hold_ticks: servo_ticks(g::SERVO_HOLD_S),
@@ -586,7 +594,11 @@ impl<P: PlannerFloat> Controller<P> {
                 tuning.kalman,
                 [0.0; 2],
             ),
-            base: BaseEstimator::new(tuning.velocity_cutoff_hz, BALANCE_DT_S, FOOT_YAW_TAU_S),
+            base: BaseEstimator::new(
+                tuning.velocity_cutoff_hz,
+                BALANCE_DT_S,
+                tuning.foot_yaw_tau_s,
+            ),
             ik: Ik::new(Pose::default(), [0.0; N_JOINTS], tuning.ik),
             model,
             planner,
@@ -785,7 +797,7 @@ impl<P: PlannerFloat> Controller<P> {
     /// Re-initialises estimation, IK and the state machine from the current frame.
     fn restart(&mut self) {
         let t = self.tuning;
-        self.base = BaseEstimator::new(t.velocity_cutoff_hz, BALANCE_DT_S, FOOT_YAW_TAU_S);
+        self.base = BaseEstimator::new(t.velocity_cutoff_hz, BALANCE_DT_S, t.foot_yaw_tau_s);
         self.machine.stand();
         self.plan = None;
         self.region = StepRegion::Side;

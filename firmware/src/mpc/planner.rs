@@ -1849,6 +1849,36 @@ mod tests {
     }
 
     #[test]
+    fn a_footstep_stays_within_one_swing_s_travel_of_the_swing_foot() {
+        // The right foot 0.6 m behind the left after a long step, the COM far ahead: the side
+        // region alone would let the closing step land up to L ahead of the left foot (1.15 m
+        // of travel); one swing carries it at most the travel bound.
+        let mut p = StepPlanner::<f64>::new();
+        let mut r = standing();
+        r.left_foot_m = [0.6, 0.1];
+        r.right_foot_m = [0.0, -0.1];
+        r.swing = Side::Right;
+        r.step_ref_m = [0.6, -0.1];
+        r.state.x = AxisState {
+            com_m: 0.55,
+            com_vel_mps: 1.2,
+            cop_m: 0.6,
+            force_n: 0.0,
+        };
+        let plan = p.plan(&r).unwrap();
+        assert_eq!(plan.status, Status::Optimal);
+        let travel = plan.footstep_m[0] - r.right_foot_m[0];
+        assert!(
+            travel <= g::MAX_SWING_TRAVEL_M + 1e-9 && travel > 0.5,
+            "{:?}",
+            plan.footstep_m
+        );
+        // Crossing in front of the left foot is beyond that travel: no such footstep exists.
+        r.region = StepRegion::CrossFront;
+        assert_eq!(p.plan(&r), Err(PlanError::RegionOutOfReach));
+    }
+
+    #[test]
     fn a_plan_s_cost_is_its_objective_plus_the_free_rollout_s() {
         // Eq. 15 from the rollout equals the QP's objective ½zᵀHz + fᵀz plus the cost of z = 0
         // (the free response of the state with the footsteps at the origin): the two come from
