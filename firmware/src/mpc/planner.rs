@@ -1317,7 +1317,8 @@ impl<T: PlannerFloat + Lookahead<V>, const V: usize, const C: usize> StepPlanner
         let phases = self.phases(req.mode, req.elapsed_s);
         let sched: SampleRegions = (phases, self.stance_weights(req));
         let inputs = Self::axis_inputs(req);
-        if inputs.iter().any(|i| !(i.reach[0].0 <= i.reach[0].1)) {
+        // (The bounds are finite: `check` refused non-finite feet.)
+        if inputs.iter().any(|i| i.reach[0].0 > i.reach[0].1) {
             return Err(PlanError::RegionOutOfReach);
         }
         let mut plan = Plan {
