@@ -204,3 +204,49 @@ fn the_cross_over_bound_is_where_the_crossing_foot_catches_the_lipm_capture_poin
     assert!((d_side - (fwd / k).min(side / k)).abs() < 1e-9);
     assert!((d_cross.unwrap() - (fwd / k).min(cross / k)).abs() < 1e-9);
 }
+
+#[test]
+fn on_the_diagonals_stepping_adds_to_standing_and_the_two_step_plan_to_one_step() {
+    // A coarse sweep on two diagonals (forward-left, back-right), two trials per impulse (seed 1
+    // at plant mass 1.00 and 1.02): at the 50 % level the default campaign's controller ("2
+    // steps, 2-step plan", crossing over where that is cheaper) recovers at least what one step
+    // with replanning does, which recovers more than standing. Measured: no step 60 N·s on
+    // both, 1 step + replanning and the 2-step plan 75 (the grid's end) on both. Before
+    // cross-over steps the diagonals were where stepping fell (issue 38: half of the stepping
+    // runs there recovered).
+    let spec = Spec {
+        modes: vec![MODES[0], MODES[2], MODES[5]],
+        directions: vec![fig14::DIRECTIONS[1], fig14::DIRECTIONS[5]],
+        impulses: vec![55.0, 60.0, 65.0, 70.0, 75.0],
+        durations: vec![fig14::PAPER_DURATION_S],
+        trials: fig14::trials(&[1], &[1.00, 1.02]),
+        threads: 2,
+        swing_candidates_s: Default::default(),
+        physics_hz: host_sim::sim_hal::PHYSICS_HZ,
+        kernel: Default::default(),
+        point: Default::default(),
+    };
+    let f = fig14::run(&spec, &|_, _| {});
+    println!("{}", f.markdown());
+    for (dir, _) in &spec.directions {
+        let at50 = |mode: &str| {
+            f.curve(mode, dir)
+                .and_then(|c| c.threshold(&spec.impulses, 0.5))
+                .unwrap_or(0.0)
+        };
+        let (none, one, two) = (
+            at50("no step"),
+            at50("1 step + replanning"),
+            at50("2 steps, 2-step plan"),
+        );
+        println!("{dir}: 50 % up to: no step {none}, 1 step + replanning {one}, 2-step plan {two}");
+        assert!(
+            one > none,
+            "{dir}: 1 step + replanning {one} <= no step {none}"
+        );
+        assert!(
+            two >= one,
+            "{dir}: 2-step plan {two} < 1 step + replanning {one}"
+        );
+    }
+}
