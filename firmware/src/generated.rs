@@ -153,7 +153,7 @@ pub const IK_WEIGHTS: [f64; 4] = [10.0, 1.0, 10.0, 1.0];
 /// IK Gauss-Newton passes per tick.
 pub const IK_PASSES: usize = 2;
 /// COM Kalman process noise variances per tick of (c, ċ, c_p, f).
-pub const KALMAN_PROCESS: [f64; 4] = [1e-8, 2e-5, 0.0001, 1.0];
+pub const KALMAN_PROCESS: [f64; 4] = [1e-8, 2e-5, 0.0001, 0.25];
 /// COM Kalman measurement noise variances of (c, c_p, c̈, ċ).
 pub const KALMAN_MEASUREMENT: [f64; 4] = [1e-5, 0.0001, 1.0, 0.03];
 /// Total mass m (kg).
