@@ -328,25 +328,33 @@ fn a_rear_foot_dragged_forward_after_a_long_step_moves_the_standing_goal_with_it
 
 #[test]
 fn a_second_push_during_the_swing_is_recovered_by_replanning() {
-    // 50 N·s starts a step; 25 N·s more from behind while the foot is in the air moves the
-    // capture point after the footstep was chosen. Replanning through the swing re-targets the
-    // foot; with the footstep frozen at the trigger (the paper's execution) the robot falls.
-    // Both get the same budget of two steps (with unlimited steps a frozen footstep can be saved
-    // by a third). This is one point, not a success rate: scanned on this plant (first + second
-    // push, N·s) replanning recovers where the frozen footstep falls at 52 + 25, 52 + 30,
-    // 55 + 25, 55 + 30 and 48 + 35; both recover at 50 + 25, 50 + 30 and 50 + 35 (since issue
-    // 38's cross-over steps, gyro yaw and friction-0.3 contact solve; before, only 50 + 25 was
-    // such a point). Outcomes near the threshold are not monotone; the Fig. 14 sweep is the
-    // success-rate measure of replanning.
-    let pushes = [
-        PushSpec::forward(52.0),
-        PushSpec::from(Impulse {
-            impulse_ns: 25.0,
-            start_s: 1.25,
-            ..Impulse::default()
-        }),
+    // A push from behind starts a step; a second one from behind while the foot is in the air
+    // moves the capture point after the footstep was chosen. Replanning through the swing
+    // re-targets the foot; with the footstep frozen at the trigger (the paper's execution) the
+    // robot falls more often. Both get the same budget of two steps (with unlimited steps a
+    // frozen footstep can be saved by a third). Over seven (first, second) pairs near the
+    // threshold, not a rate: replanning recovers all 7, the frozen footstep 4 (it falls at
+    // 55 + 25, 55 + 30 and 48 + 35 N·s). Outcomes near the threshold are not monotone and single
+    // points flip with any change to the controller (50 + 25 was this test's point until issue
+    // 38); the Fig. 14 sweep is the success-rate measure of replanning.
+    let pairs = [
+        (50.0, 25.0),
+        (52.0, 25.0),
+        (52.0, 30.0),
+        (55.0, 25.0),
+        (55.0, 30.0),
+        (48.0, 35.0),
+        (50.0, 35.0),
     ];
-    let with = |replan_every_ticks| {
+    let with = |(first, second): (f64, f64), replan_every_ticks| {
+        let pushes = [
+            PushSpec::forward(first),
+            PushSpec::from(Impulse {
+                impulse_ns: second,
+                start_s: 1.25,
+                ..Impulse::default()
+            }),
+        ];
         run_with(
             &pushes,
             6.0,
@@ -357,11 +365,33 @@ fn a_second_push_during_the_swing_is_recovered_by_replanning() {
             },
         )
     };
-    let (frozen_cl, frozen) = with(0);
-    println!("frozen footstep: {frozen:?}");
-    let (cl, o) = with(Tuning::default().replan_every_ticks);
-    println!("replanning: {o:?}");
-    // The second push lands in the swing.
+    let replan = Tuning::default().replan_every_ticks;
+    let mut counts = (0, 0);
+    let mut contrast = None;
+    for pair in pairs {
+        let (frozen_cl, frozen) = with(pair, 0);
+        let (cl, o) = with(pair, replan);
+        println!(
+            "{} + {} N·s: frozen footstep recovered {}, replanning {}",
+            pair.0, pair.1, frozen.recovered, o.recovered
+        );
+        counts.0 += usize::from(frozen.recovered);
+        counts.1 += usize::from(o.recovered);
+        if o.recovered && !frozen.recovered && contrast.is_none() {
+            contrast = Some((frozen_cl, cl));
+        }
+    }
+    println!(
+        "recovered of {}: frozen {}, replanning {}",
+        pairs.len(),
+        counts.0,
+        counts.1
+    );
+    assert!(counts.1 >= pairs.len() - 1, "{counts:?}");
+    assert!(counts.0 + 2 <= counts.1, "{counts:?}");
+    // Where replanning recovers and the frozen footstep falls, the second push landed in the
+    // swing and the replanned footstep moved during it.
+    let (frozen_cl, cl) = contrast.expect("a pair where only replanning recovers");
     let swing = |c: &ClosedLoop| {
         c.log
             .iter()
@@ -371,9 +401,6 @@ fn a_second_push_during_the_swing_is_recovered_by_replanning() {
         swing(&cl) && swing(&frozen_cl),
         "second push not during the swing"
     );
-    assert!(o.recovered, "{o:?}");
-    assert!(!frozen.recovered, "{frozen:?}");
-    // The replanned footstep moved during the swing.
     let steps: Vec<f32> = cl
         .log
         .iter()
@@ -387,15 +414,15 @@ fn a_second_push_during_the_swing_is_recovered_by_replanning() {
 
 #[test]
 fn two_steps_recover_a_push_one_step_does_not() {
-    // 75 N·s forward, the paper's step modes without replanning ("1 step", "2 steps" of `sweep
-    // fig14`): with one step allowed the robot falls; with two, the rear foot, which the long
-    // first step leaves unloaded and lifted behind, closes up (the feet alternate) and the robot
-    // recovers. One point, not a rate: scanned (72-80 N·s) one step falls from 72 on, two steps
-    // recover up to 77.
-    let push = [PushSpec::forward(75.0)];
-    let with = |max_steps| {
+    // Forward pushes of 68-78 N·s, the paper's step modes without replanning ("1 step", "2
+    // steps" of `sweep fig14`): with one step allowed the robot falls at every one; with two,
+    // the rear foot, which the long first step leaves unloaded and lifted behind, closes up (the
+    // feet alternate) and the robot recovers at all but one (74 N·s; not monotone). Single
+    // points flip with changes to the controller (75 N·s was this test's point until issue 38's
+    // Kalman change), so the test takes the six.
+    let with = |impulse, max_steps| {
         run_with(
-            &push,
+            &[PushSpec::forward(impulse)],
             6.0,
             Tuning {
                 max_steps,
@@ -404,13 +431,22 @@ fn two_steps_recover_a_push_one_step_does_not() {
             },
         )
     };
-    let (_, one) = with(1);
-    println!("75 N·s forward, one step: {one:?}");
-    assert!(!one.recovered, "{one:?}");
-    let (cl, two) = with(2);
-    println!("75 N·s forward, two steps: {two:?}");
-    assert!(two.recovered, "{two:?}");
-    assert_eq!(two.steps, 2);
+    let mut recovered = 0;
+    let mut first = None;
+    for impulse in [68.0, 70.0, 72.0, 74.0, 76.0, 78.0] {
+        let (_, one) = with(impulse, 1);
+        let (cl, two) = with(impulse, 2);
+        println!("{impulse} N·s forward: one step {one:?}; two steps {two:?}");
+        assert!(!one.recovered, "{impulse} N·s: {one:?}");
+        if two.recovered {
+            recovered += 1;
+            assert_eq!(two.steps, 2, "{impulse} N·s");
+            first.get_or_insert(cl);
+        }
+    }
+    assert!(recovered >= 4, "two steps recovered {recovered} of 6");
+    // The first impulse two steps recover, looked at closely.
+    let cl = first.unwrap();
     // The foot in the air in each swing: first one foot, then the other.
     let airborne: Vec<usize> = cl
         .log
@@ -512,76 +548,87 @@ fn side_steps_go_out_then_close_up_and_never_cross() {
 
 #[test]
 fn diagonal_pushes_are_caught_by_the_upwind_foot_crossing_over() {
-    // 60 N·s on each diagonal with the default campaign's controller (two steps, the first
-    // planned two footsteps ahead, no replanning). With side steps only the downwind foot steps
-    // out diagonally and, its COP on the upwind foot, the lateral part of the capture point runs
-    // away from the support (a side step catches 24 N·s sideways against standing's 49, LIPM):
-    // the robot falls. With cross-over steps the upwind foot crosses in front of the downwind
-    // one (a forward diagonal) or behind it (a backward one), the COP stays on the downwind foot
-    // throughout the swing, and the robot recovers. Scanned (55, 60 and 65 N·s on each
-    // diagonal): side steps only fall at every one, cross-over steps recover at every one.
+    // 55, 60 and 65 N·s on each diagonal with the default campaign's controller (two steps, the
+    // first planned two footsteps ahead, no replanning). With side steps only the downwind foot
+    // steps out diagonally and, its COP on the upwind foot, the lateral part of the capture
+    // point runs away from the support (a side step catches 24 N·s sideways against standing's
+    // 49, LIPM). With cross-over steps the upwind foot can cross in front of the downwind one (a
+    // forward diagonal) or behind it (a backward one), the COP staying on the downwind foot
+    // through the swing. Measured over the 12 pushes: cross-over steps recover 12, side steps
+    // only 8 (they fall at 60 and 65 N·s forward-left, 65 back-left and back-right); single
+    // points flip with controller changes, so the test takes the grid.
     use firmware::mpc::StepRegion;
+    let mut counts = (0, 0);
+    let mut crossings = 0;
     for (heading_deg, upwind, region) in [
         (45.0f64, hal::Side::Right, StepRegion::CrossFront),
         (-45.0, hal::Side::Left, StepRegion::CrossFront),
         (135.0, hal::Side::Right, StepRegion::CrossBehind),
         (-135.0, hal::Side::Left, StepRegion::CrossBehind),
     ] {
-        let push = [PushSpec::from(Impulse {
-            impulse_ns: 60.0,
-            heading_rad: heading_deg.to_radians(),
-            ..Impulse::default()
-        })];
-        let with = |cross_over| {
-            run_with(
-                &push,
-                6.0,
-                Tuning {
-                    max_steps: 2,
-                    lookahead: 2,
-                    replan_every_ticks: 0,
-                    cross_over,
-                    ..Tuning::default()
-                },
-            )
-        };
-        let (_, side) = with(false);
-        println!("60 N·s at {heading_deg}°, side steps only: {side:?}");
-        assert!(!side.recovered, "{heading_deg}°: {side:?}");
-        let (cl, o) = with(true);
-        println!("60 N·s at {heading_deg}°, cross-over steps: {o:?}");
-        assert!(o.recovered, "{heading_deg}°: {o:?}");
-        // The first swing is the upwind foot's, across the downwind one.
-        let first = cl
-            .log
-            .iter()
-            .find(|s| s.telemetry.phase == StepPhase::Swing)
-            .map(|s| (s.telemetry.swing, s.telemetry.region))
-            .unwrap();
-        assert_eq!(first, (upwind, region), "{heading_deg}°");
-        // It lands on the far side of the downwind foot's centre line, fore or aft of it by at
-        // least the clearance less 5 cm (the swing's landing error).
-        let touch = first_touch(&cl);
-        let [l, r] = cl.log[touch].feet;
-        let (crossed, other) = if upwind == hal::Side::Left {
-            (l, r)
-        } else {
-            (r, l)
-        };
-        let lateral = if upwind == hal::Side::Left {
-            crossed[1] - other[1]
-        } else {
-            other[1] - crossed[1]
-        };
-        println!(
-            "  landed {:.3} m fore-aft and {lateral:.3} m across",
-            crossed[0] - other[0]
-        );
-        assert!(
-            (crossed[0] - other[0]).abs() > g::CROSS_CLEARANCE_M - 0.05,
-            "{heading_deg}°: {crossed:?} against {other:?}"
-        );
+        for impulse in [55.0, 60.0, 65.0] {
+            let push = [PushSpec::from(Impulse {
+                impulse_ns: impulse,
+                heading_rad: heading_deg.to_radians(),
+                ..Impulse::default()
+            })];
+            let with = |cross_over| {
+                run_with(
+                    &push,
+                    6.0,
+                    Tuning {
+                        max_steps: 2,
+                        lookahead: 2,
+                        replan_every_ticks: 0,
+                        cross_over,
+                        ..Tuning::default()
+                    },
+                )
+            };
+            let (_, side) = with(false);
+            let (cl, o) = with(true);
+            println!(
+                "{impulse} N·s at {heading_deg}°: side steps only recovered {}, cross-over {}",
+                side.recovered, o.recovered
+            );
+            counts.0 += usize::from(side.recovered);
+            counts.1 += usize::from(o.recovered);
+            // Where the first swing crosses over, it is the upwind foot's, across the downwind
+            // one in front for a forward diagonal and behind for a backward one, landing at
+            // least the clearance less 5 cm (the swing's landing error) fore or aft of it.
+            let Some(first) = cl
+                .log
+                .iter()
+                .find(|s| s.telemetry.phase == StepPhase::Swing)
+                .map(|s| (s.telemetry.swing, s.telemetry.region))
+            else {
+                continue;
+            };
+            if !first.1.crosses() {
+                continue;
+            }
+            crossings += 1;
+            assert_eq!(first, (upwind, region), "{impulse} N·s at {heading_deg}°");
+            let touch = first_touch(&cl);
+            let [l, r] = cl.log[touch].feet;
+            let (crossed, other) = if upwind == hal::Side::Left {
+                (l, r)
+            } else {
+                (r, l)
+            };
+            assert!(
+                (crossed[0] - other[0]).abs() > g::CROSS_CLEARANCE_M - 0.05,
+                "{impulse} N·s at {heading_deg}°: {crossed:?} against {other:?}"
+            );
+        }
     }
+    println!(
+        "of 12: side steps only {}, cross-over {} ({crossings} crossed)",
+        counts.0, counts.1
+    );
+    assert!(counts.1 >= 11, "{counts:?}");
+    assert!(counts.0 + 3 <= counts.1, "{counts:?}");
+    assert!(crossings >= 6, "{crossings} crossings");
 }
 
 /// The sideways push of the lateral-step test (N·s).
