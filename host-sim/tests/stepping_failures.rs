@@ -3,7 +3,8 @@
 //! model errors), each as runs of it (campaign seed 11, the tuning seed, 600 runs) that fall with
 //! the fix turned off and recover with it. The campaign itself is the rate measure (README);
 //! these are single runs near a threshold, which a later change may tip either way: when one
-//! does, re-scan (the scans behind each choice are in its comment) rather than loosen.
+//! does, re-scan with `cargo run --release -p host-sim --example stepping_contrasts` (it lists,
+//! per fix, the recovered stepping runs that fall with the fix off) rather than loosen.
 
 use firmware::controller::{Controller, Tuning};
 use host_sim::campaign::{Base, Spec, sample, setup_run};
@@ -31,10 +32,10 @@ fn stepping_run(k: usize, tweak: &dyn Fn(&mut Tuning)) -> (ClosedLoop, Outcome) 
 fn the_contact_solve_asks_a_lightly_loaded_foot_for_no_more_than_its_friction_holds() {
     // The rear foot of a long step carries 100-250 N; planned with friction 0.6 the contact
     // solve asked it for 0.6-0.75 of that horizontally, it slid 0.1-0.25 m and the closing step
-    // (or the anchor switching onto it) fell. Runs 525 (63 N·s forward-right) and 86 (63 N·s
-    // backward): each falls planned at 0.6 and recovers at the configured 0.3. Scanned over 12
-    // failed runs of the earlier controllers: these two are the ones friction alone decides.
-    for k in [525, 86] {
+    // (or the anchor switching onto it) fell. The contrast scan (`examples/stepping_contrasts`,
+    // seed 11, 600 runs) lists 15 of the 209 recovered stepping runs that fall planned at 0.6;
+    // runs 103, 155 and 179 are three that no other fix decides.
+    for k in [103, 155, 179] {
         let (_, at06) = stepping_run(k, &|t| t.contact.friction = 0.6);
         let (_, now) = stepping_run(k, &|_| {});
         println!("run {k}: friction 0.6 {at06:?}; configured {now:?}");
@@ -48,10 +49,9 @@ fn settling_after_a_step_the_next_step_comes_once_the_feet_cannot_hold_it_sidewa
     // Back-left and forward-left pushes caught by a cross-over step whose lateral part the
     // two-step plan left to the next step: with the standing trigger's 9 cm lateral margin the
     // robot stood 0.5-1 s on the landed foot with the capture point 7-9 cm outside it, then
-    // stepped from further out and fell. Runs 220 (65 N·s back-left), 413 (64 N·s back-left)
-    // and 106 (63 N·s back-left): each falls with the standing margins while settling and
-    // recovers with the settling ones (the same scan: 88 too).
-    for k in [220, 413, 106] {
+    // stepped from further out and fell. The contrast scan lists runs 106, 220, 565 and 572:
+    // each falls with the standing margins while settling and recovers with the settling ones.
+    for k in [106, 220, 565, 572] {
         let (_, standing) = stepping_run(k, &|t| t.settling_margin_m = t.step_margin_m);
         let (_, now) = stepping_run(k, &|_| {});
         println!("run {k}: standing margins {standing:?}; settling margins {now:?}");
@@ -85,14 +85,16 @@ fn worst_record_error(cl: &ClosedLoop) -> f64 {
 
 #[test]
 fn the_stance_foot_s_spin_in_a_fast_swing_is_followed_by_the_gyro_yaw() {
-    // In a fast swing the stance foot spins on the floor (up to 0.24 rad here). With the pelvis
-    // yaw taken from the fixed foot's record (`foot_yaw_tau_s = 0`) the estimate does not turn
-    // with it and every foot recorded afterwards is off by about the angle times the step: the
-    // worst loaded foot's record 13.8 cm (run 88, 59 N·s forward-left) and 12.8 cm (run 323,
-    // which then does not come to rest: COM 5.8 cm/s at the end) off the plant's; with the
-    // gyro's yaw 5.1 and 2.2 cm. Scanned: of the campaign's recovered stepping runs, 323 is the
-    // one that does not recover without the gyro.
-    for (k, bound) in [(88, 0.07), (323, 0.04)] {
+    // In a fast swing the stance foot spins on the floor (0.2-0.3 rad). With the pelvis yaw
+    // taken from the fixed foot's record (`foot_yaw_tau_s = 0`) the estimate does not turn with
+    // it and every foot recorded afterwards is off by about the angle times the step. The
+    // contrast scan lists runs 327 and 543 as the recovered stepping runs that fall without the
+    // gyro. In run 327 the worst loaded foot's record is 4.4 cm off with the gyro's yaw against
+    // 55 cm without. (Run 543's worst record, 27 cm with the gyro, is another error: its rear
+    // foot, carrying 130-390 N, slides 25 cm back after the first step, 1.75-2.0 s, and no
+    // kinematic record follows a loaded foot sliding; it is re-recorded at the next anchor
+    // switch.)
+    for k in [327, 543] {
         let (cl, now) = stepping_run(k, &|_| {});
         let (old_cl, old) = stepping_run(k, &|t| t.foot_yaw_tau_s = 0.0);
         let (e, e_old) = (worst_record_error(&cl), worst_record_error(&old_cl));
@@ -100,11 +102,31 @@ fn the_stance_foot_s_spin_in_a_fast_swing_is_followed_by_the_gyro_yaw() {
             "run {k}: foot records off by {e:.3} m with the gyro yaw, {e_old:.3} m without; {now:?} / {old:?}"
         );
         assert!(now.recovered, "run {k}: {now:?}");
-        assert!(e < bound, "run {k}: {e}");
-        assert!(e_old > 0.1, "run {k}: {e_old}");
+        assert!(!old.recovered, "run {k}: {old:?}");
+        if k == 327 {
+            assert!(e < 0.07, "run {k}: {e}");
+            assert!(e_old > 0.2, "run {k}: {e_old}");
+        }
     }
-    let (_, old) = stepping_run(323, &|t| t.foot_yaw_tau_s = 0.0);
-    assert!(!old.recovered, "{old:?}");
+}
+
+#[test]
+fn a_diagonal_push_a_side_step_cannot_catch_is_caught_by_the_upwind_foot_crossing_over() {
+    // The contrast scan lists 25 of the 209 recovered stepping runs that fall when the planner
+    // may only step to the side (`cross_over = false`); runs 24 and 73 are two that no other
+    // fix decides.
+    for k in [24, 73] {
+        let (_, side) = stepping_run(k, &|t| t.cross_over = false);
+        let (cl, now) = stepping_run(k, &|_| {});
+        let crossed = cl
+            .log
+            .iter()
+            .any(|s| s.telemetry.region != firmware::mpc::StepRegion::Side);
+        println!("run {k}: side steps only {side:?}; cross-over {now:?}, crossed: {crossed}");
+        assert!(!side.recovered, "run {k}: {side:?}");
+        assert!(now.recovered, "run {k}: {now:?}");
+        assert!(crossed, "run {k}");
+    }
 }
 
 #[test]
