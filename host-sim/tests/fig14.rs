@@ -11,12 +11,13 @@
 
 use host_sim::fig14::{self, MODES, Spec};
 
-#[test]
-fn stepping_and_replanning_raise_the_recoverable_impulse_and_the_two_step_plan_keeps_it() {
-    let spec = Spec {
-        modes: vec![MODES[0], MODES[1], MODES[2], MODES[6]],
-        directions: vec![fig14::DIRECTIONS[0]],
-        impulses: vec![45.0, 60.0, 65.0, 70.0, 75.0],
+/// A coarse sweep of `modes` × `directions` × `impulses` at 0.1 s, on the full sweep's first
+/// noise seed at its first two plant mass scales.
+fn coarse(modes: &[usize], directions: &[usize], impulses: &[f64]) -> Spec {
+    Spec {
+        modes: modes.iter().map(|&i| MODES[i]).collect(),
+        directions: directions.iter().map(|&i| fig14::DIRECTIONS[i]).collect(),
+        impulses: impulses.to_vec(),
         durations: vec![fig14::PAPER_DURATION_S],
         trials: fig14::trials(&[1], &[1.00, 1.02]),
         threads: 2,
@@ -24,7 +25,12 @@ fn stepping_and_replanning_raise_the_recoverable_impulse_and_the_two_step_plan_k
         physics_hz: host_sim::sim_hal::PHYSICS_HZ,
         kernel: Default::default(),
         point: Default::default(),
-    };
+    }
+}
+
+#[test]
+fn stepping_and_replanning_raise_the_recoverable_impulse_and_the_two_step_plan_keeps_it() {
+    let spec = coarse(&[0, 1, 2, 6], &[0], &[45.0, 60.0, 65.0, 70.0, 75.0]);
     let f = fig14::run(&spec, &|_, _| {});
     println!("{}", f.markdown());
     let at50 = |mode: &str| {
@@ -214,18 +220,7 @@ fn on_the_diagonals_stepping_adds_to_standing_and_the_two_step_plan_to_one_step(
     // both, 1 step + replanning and the 2-step plan 75 (the grid's end) on both. Before
     // cross-over steps the diagonals were where stepping fell (issue 38: half of the stepping
     // runs there recovered).
-    let spec = Spec {
-        modes: vec![MODES[0], MODES[2], MODES[5]],
-        directions: vec![fig14::DIRECTIONS[1], fig14::DIRECTIONS[5]],
-        impulses: vec![55.0, 60.0, 65.0, 70.0, 75.0],
-        durations: vec![fig14::PAPER_DURATION_S],
-        trials: fig14::trials(&[1], &[1.00, 1.02]),
-        threads: 2,
-        swing_candidates_s: Default::default(),
-        physics_hz: host_sim::sim_hal::PHYSICS_HZ,
-        kernel: Default::default(),
-        point: Default::default(),
-    };
+    let spec = coarse(&[0, 2, 5], &[1, 5], &[55.0, 60.0, 65.0, 70.0, 75.0]);
     let f = fig14::run(&spec, &|_, _| {});
     println!("{}", f.markdown());
     for (dir, _) in &spec.directions {
