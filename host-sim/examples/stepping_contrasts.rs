@@ -4,8 +4,9 @@
 //! takes its runs from this list; re-run it after a controller change, since single runs near a
 //! threshold tip either way.
 //!
-//! `cargo run --release -p host-sim --example stepping_contrasts [-- --seed 11 --runs 600]`
-//! (two threads; about 3 minutes per fix at 600 runs on 2 cores).
+//! `cargo run --release -p host-sim --example stepping_contrasts [-- --seed 11 --runs 600]
+//! [--fix TEXT]` (two threads; about 3 minutes per fix at 600 runs on 2 cores; `--fix` keeps
+//! the fixes whose name contains TEXT).
 
 use firmware::controller::{Controller, Tuning};
 use host_sim::campaign::{Base, Spec, sample, setup_run};
@@ -14,7 +15,7 @@ use host_sim::push::PlantFiles;
 type Tweak = fn(&mut Tuning);
 
 /// The fixes, by name, and how to turn each off.
-const FIXES: [(&str, Tweak); 4] = [
+const FIXES: [(&str, Tweak); 5] = [
     ("cross-over steps", |t| t.cross_over = false),
     ("contact friction 0.3 (off: 0.6)", |t| {
         t.contact.friction = 0.6
@@ -24,6 +25,9 @@ const FIXES: [(&str, Tweak); 4] = [
     }),
     ("gyro yaw (off: the fixed foot's record)", |t| {
         t.foot_yaw_tau_s = 0.0
+    }),
+    ("COM filter's force walk 0.5 N per tick (off: 1 N)", |t| {
+        t.kalman.q[3] = 1.0
     }),
 ];
 
@@ -64,7 +68,14 @@ fn main() {
         kept.len(),
         spec.runs
     );
-    for (name, tweak) in FIXES {
+    let only = args
+        .iter()
+        .position(|a| a == "--fix")
+        .and_then(|i| args.get(i + 1));
+    for (name, tweak) in FIXES
+        .into_iter()
+        .filter(|(n, _)| only.is_none_or(|o| n.contains(o.as_str())))
+    {
         let off =
             host_sim::sweep::parallel_map(kept.len(), 2, &progress, &|i| run(kept[i], Some(tweak)));
         let decided: Vec<usize> = kept

@@ -153,3 +153,24 @@ fn the_com_estimate_stays_continuous_when_the_fixed_foot_changes() {
     println!("run 86: COM estimate within {worst:.3} m of the plant's after 2 s");
     assert!(worst < 0.02, "{worst}");
 }
+
+#[test]
+fn the_com_filter_s_force_estimate_does_not_join_the_sway_of_a_long_stance() {
+    // At a force random walk of 1 N per tick the COM Kalman filter's external-force estimate
+    // swung ±25-30 N with the COM in the 1.3-1.5 s sway of the long and wide stances steps end
+    // in. The contrast scan lists 6 of the 209 recovered stepping runs that fall at 1 N per tick
+    // (`kalman.q[3] = 1.0`); runs 5 and 355 are two that no other fix decides: at 1 N per tick
+    // both end up but with the COM at 5.6 and 5.4 cm/s, at 0.5 N at 1.2 and 1.7 cm/s.
+    for k in [5, 355] {
+        let (_, old) = stepping_run(k, &|t| t.kalman.q[3] = 1.0);
+        let (_, now) = stepping_run(k, &|_| {});
+        println!("run {k}: 1 N per tick {old:?}; 0.5 N per tick {now:?}");
+        // Not at rest, not a fall: up, with the COM still moving at the end.
+        assert!(
+            !old.recovered && old.min_pelvis_fraction > 0.8,
+            "run {k}: {old:?}"
+        );
+        assert!(old.end_com_speed > 0.05, "run {k}: {old:?}");
+        assert!(now.recovered, "run {k}: {now:?}");
+    }
+}
