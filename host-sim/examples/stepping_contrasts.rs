@@ -8,8 +8,8 @@
 //! [--fix TEXT]` (two threads; about 3 minutes per fix at 600 runs on 2 cores; `--fix` keeps
 //! the fixes whose name contains TEXT).
 
-use firmware::controller::{Controller, Tuning};
-use host_sim::campaign::{Base, Spec, sample, setup_run};
+use firmware::controller::Tuning;
+use host_sim::campaign::{Base, Spec, run_tweaked};
 use host_sim::push::PlantFiles;
 
 type Tweak = fn(&mut Tuning);
@@ -46,15 +46,9 @@ fn main() {
     spec.runs = value("--runs", 600) as usize;
     let base = Base::load(&PlantFiles::default()).expect("the checked-in plant");
     let run = |k: usize, tweak: Option<Tweak>| {
-        let p = sample(&spec, k, &base.links);
-        let (mut cl, seconds) = setup_run(&spec, &base, &p).expect("a run");
-        if let Some(f) = tweak {
-            let mut t = cl.ctrl.tuning;
-            f(&mut t);
-            *cl.ctrl = Controller::new(t);
-        }
-        cl.run(seconds).expect("a run");
-        cl.outcome()
+        run_tweaked(&spec, &base, k, &|t| tweak.iter().for_each(|f| f(t)))
+            .expect("a run")
+            .outcome()
     };
     let progress = |_: usize, _: usize| {};
     // The runs that step and recover as configured.

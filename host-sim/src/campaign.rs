@@ -14,7 +14,7 @@ use crate::config::PlantConfig;
 use crate::error::Error;
 use crate::push::PushArgs;
 use crate::scenario::{Impulse, PushPoint};
-use firmware::controller::Telemetry;
+use firmware::controller::{Controller, Telemetry, Tuning};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -704,6 +704,24 @@ fn failed(panicked: bool, error: Option<String>) -> RunOutcome {
         panicked,
         error,
     }
+}
+
+/// Run `k` run to the end with its controller's tuning changed by `tweak` before it starts
+/// (what a fix decides: the same run with the fix turned off), for diagnosis; errors are
+/// returned, panics are not caught.
+pub fn run_tweaked(
+    spec: &Spec,
+    base: &Base,
+    k: usize,
+    tweak: &dyn Fn(&mut Tuning),
+) -> Result<ClosedLoop, Error> {
+    let params = sample(spec, k, &base.links);
+    let (mut cl, seconds) = setup_run(spec, base, &params)?;
+    let mut tuning = cl.ctrl.tuning;
+    tweak(&mut tuning);
+    *cl.ctrl = Controller::new(tuning);
+    cl.run(seconds)?;
+    Ok(cl)
 }
 
 /// Runs run `k` to the end (a panic is caught and recorded).

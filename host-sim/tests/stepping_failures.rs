@@ -6,8 +6,8 @@
 //! does, re-scan with `cargo run --release -p host-sim --example stepping_contrasts` (it lists,
 //! per fix, the recovered stepping runs that fall with the fix off) rather than loosen.
 
-use firmware::controller::{Controller, Tuning};
-use host_sim::campaign::{Base, Spec, sample, setup_run};
+use firmware::controller::Tuning;
+use host_sim::campaign::{Base, Spec, run_tweaked};
 use host_sim::closed_loop::{ClosedLoop, Outcome};
 use host_sim::push::PlantFiles;
 
@@ -18,12 +18,7 @@ fn stepping_run(k: usize, tweak: &dyn Fn(&mut Tuning)) -> (ClosedLoop, Outcome) 
     spec.seed = 11;
     spec.runs = 600;
     let base = Base::load(&PlantFiles::default()).unwrap();
-    let params = sample(&spec, k, &base.links);
-    let (mut cl, seconds) = setup_run(&spec, &base, &params).unwrap();
-    let mut tuning = cl.ctrl.tuning;
-    tweak(&mut tuning);
-    *cl.ctrl = Controller::new(tuning);
-    cl.run(seconds).unwrap();
+    let cl = run_tweaked(&spec, &base, k, tweak).unwrap();
     let o = cl.outcome();
     (cl, o)
 }
