@@ -75,7 +75,7 @@ impl<P: PlannerFloat> Controller<P> {
         {
             self.replan_step();
         } else if self.machine.phase == StepPhase::Shift {
-            self.try_alternative();
+            self.try_alternative(e);
         } else {
             self.alternatives = [None; 2];
         }
@@ -176,7 +176,7 @@ impl<P: PlannerFloat> Controller<P> {
         let lookahead = lookahead_for(t.lookahead, t.max_steps - self.steps_begun);
         self.steps_begun = self.steps_begun.saturating_add(1);
         self.choose_timing(lookahead);
-        if !self.plan_step(0.0, false, lookahead) {
+        if !self.plan_step(0.0, lookahead) {
             self.machine.stand();
             return;
         }
@@ -196,16 +196,31 @@ impl<P: PlannerFloat> Controller<P> {
     /// In the weight shift of a step that just began: plans the next footstep region still to
     /// be tried ([`Controller::alternatives`]) from the current state, and if it costs less than
     /// the active plan, restarts the step with that swing foot and region on that plan (a tick
-    /// or two into the shift, before the weight has moved).
-    fn try_alternative(&mut self) {
+    /// or two into the shift, before the weight has moved). A region on the far side of the
+    /// stance foot from the trigger's capture point is not planned: with the capture point ahead
+    /// of the stance foot's front edge (behind its heel) the COP cannot hold it back, it runs on
+    /// through the swing, and a footstep behind (in front of) the stance foot cannot catch it
+    /// (that plan's cost was 7 orders of magnitude over the side step's in the forward demo
+    /// push, and its cold solve the slowest plan of the run).
+    fn try_alternative(&mut self, e: &Estimate) {
         let Some(slot) = self.alternatives.iter_mut().find(|a| a.is_some()) else {
             return;
         };
         let Some((swing, region)) = slot.take() else {
             return;
         };
+        let ahead = e.xi_step[0] - self.base.foot_world[swing.other().index()].pos[0];
+        let half = g::COP_HALF_LENGTH_M as f32;
+        let hopeless = match region {
+            StepRegion::CrossBehind => ahead > half,
+            StepRegion::CrossFront => ahead < -half,
+            StepRegion::Side => false,
+        };
+        if hopeless {
+            return;
+        }
         let lookahead = self.plan.map_or(1, |p| p.lookahead);
-        let Some(c) = self.plan_candidate(0.0, false, lookahead, swing, region) else {
+        let Some(c) = self.plan_candidate(0.0, lookahead, swing, region) else {
             return;
         };
         if c.optimal && c.cost < self.plan_cost {
@@ -246,13 +261,14 @@ impl<P: PlannerFloat> Controller<P> {
         }
     }
 
-    /// During SHIFT, LIFT and SWING: replan warm-started from the estimated state; the swing foot
+    /// During SHIFT, LIFT and SWING: replan from the estimated state (cold, as every plan:
+    /// [`Controller::plan_candidate`]); the swing foot
     /// follows the new footstep until it starts its descent (later the leg could not reach a
     /// moved target anyway).
     fn replan_step(&mut self) {
         let elapsed = self.machine.t_step;
         let lookahead = self.plan.map_or(1, |p| p.lookahead);
-        if self.plan_step(elapsed, true, lookahead) && self.machine.phase == StepPhase::Swing {
+        if self.plan_step(elapsed, lookahead) && self.machine.phase == StepPhase::Swing {
             let ts = elapsed - self.machine.swing_start_s;
             if let Some(p) = self.plan
                 && ts < RETARGET_UNTIL * self.swing.duration()

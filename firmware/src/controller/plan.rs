@@ -82,11 +82,11 @@ impl<P: PlannerFloat> Controller<P> {
         (status == Status::Optimal).then(|| cost[0].to_f64() + cost[1].to_f64())
     }
 
-    /// Plans (or replans, warm-started) the current step, looking `lookahead` footsteps ahead,
-    /// and makes it the active plan.
-    pub(super) fn plan_step(&mut self, elapsed: f32, replan: bool, lookahead: u8) -> bool {
+    /// Plans (or replans) the current step, looking `lookahead` footsteps ahead, and makes it
+    /// the active plan.
+    pub(super) fn plan_step(&mut self, elapsed: f32, lookahead: u8) -> bool {
         let (swing, region) = (self.machine.swing, self.region);
-        match self.plan_candidate(elapsed, replan, lookahead, swing, region) {
+        match self.plan_candidate(elapsed, lookahead, swing, region) {
             Some(c) => {
                 self.commit_plan(c);
                 true
@@ -104,24 +104,28 @@ impl<P: PlannerFloat> Controller<P> {
     }
 
     /// A plan of the current step with `swing` stepping into `region`, `elapsed` seconds into
-    /// the step (warm-started from the last plan of the same lookahead if `replan`), with its
-    /// cost; not made the active plan. `None` if the planner refuses the request or the
-    /// footstep is not finite.
+    /// the step, with its cost; not made the active plan. `None` if the planner refuses the
+    /// request or the footstep is not finite.
+    ///
+    /// Every plan is solved cold, replans included. A warm start from the last plan's active set
+    /// ([`crate::mpc::StepPlanner::replan`]) never needs fewer iterations than the optimal set has
+    /// rows (each row it re-adds is an iteration, as in a cold solve), and many more when the set
+    /// changed: after a discarded cross-over candidate (16 active rows) the next replan took 32
+    /// iterations where a cold solve takes 2. The audit's solver benchmark reads the same: warm
+    /// worst 169 640 instructions against cold 68 440 (M = 2, M7), medians 23 760 and 25 400.
     pub(super) fn plan_candidate(
         &mut self,
         elapsed: f32,
-        replan: bool,
         lookahead: u8,
         swing: Side,
         region: StepRegion,
     ) -> Option<Candidate> {
         let req = self.plan_request(elapsed, swing, region);
         let kf = &self.kf.axis;
-        let res = match (lookahead >= 2, replan) {
-            (false, false) => self.planner.plan(&req).map(PlanSamples::from),
-            (false, true) => self.planner.replan(&req).map(PlanSamples::from),
-            (true, false) => self.planner2.plan(&req).map(PlanSamples::from),
-            (true, true) => self.planner2.replan(&req).map(PlanSamples::from),
+        let res = if lookahead >= 2 {
+            self.planner2.plan(&req).map(PlanSamples::from)
+        } else {
+            self.planner.plan(&req).map(PlanSamples::from)
         };
         let PlanSamples {
             status,

@@ -45,6 +45,9 @@ struct Part {
     gated: bool,
     /// Seconds simulated after the push in the PIL run.
     pil_after_s: f64,
+    /// The balance tick's goal beside the gate (ARCHITECTURE.md "Target MCU and budgets"):
+    /// gated too, on the worst tick of both PIL runs (M = 1 and M = 2 plans).
+    balance_goal: f64,
 }
 
 const PARTS: [Part; 2] = [
@@ -56,6 +59,7 @@ const PARTS: [Part; 2] = [
         ram: 512.0 * 1024.0,
         gated: true,
         pil_after_s: 2.5,
+        balance_goal: 250_000.0,
     },
     Part {
         board: Board::CortexM4F,
@@ -65,6 +69,7 @@ const PARTS: [Part; 2] = [
         ram: 128.0 * 1024.0,
         gated: true,
         pil_after_s: 2.5,
+        balance_goal: 350_000.0,
     },
 ];
 
@@ -515,8 +520,9 @@ fn run(bless: bool) -> anyhow::Result<bool> {
                 "{k}: the two-footstep PIL run differs from in process"
             ));
         }
-        let (with2, _) = r2.counts.balance_split();
+        let (with2, without2) = r2.counts.balance_split();
         let (wm2, _, wx2) = percentiles(&with2);
+        let (_, _, nx2) = percentiles(&without2);
         figs.add(
             format!("{k}.balance_qp2_max"),
             format!(
@@ -536,6 +542,15 @@ fn run(bless: bool) -> anyhow::Result<bool> {
             "instr",
             None,
             false,
+            TOL_INSTR,
+        );
+        figs.add(
+            format!("{k}.balance_goal"),
+            format!("{k}: 400 Hz balance tick, worst of both PIL runs, against the goal"),
+            wx.max(nx).max(wx2).max(nx2) as f64,
+            "instr",
+            Some(part.balance_goal),
+            part.gated,
             TOL_INSTR,
         );
         let mismatches = one.mismatches;
