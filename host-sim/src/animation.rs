@@ -1,6 +1,7 @@
 //! A self-contained HTML animation of a run: side (x-z) and front (y-z) stick figures of the body
 //! origins joined parent to child, the feet's final corners, play/pause and a time slider. No
-//! external resources: it opens offline in any browser.
+//! external resources: it opens offline in any browser. `animation.html#t=1.3` opens paused on
+//! the frame nearest 1.3 s (a link to a moment of the run; the headless-browser test uses it).
 
 use crate::run::Log;
 
@@ -70,6 +71,10 @@ function show(k){ draw(document.getElementById('side'),k,0); draw(document.getEl
 document.getElementById('play').onclick=()=>{playing=!playing; document.getElementById('play').textContent=playing?'pause':'play';};
 slider.oninput=()=>{i=+slider.value; show(i);};
 setInterval(()=>{ if(playing&&frames.length){ i=(i+1)%frames.length; show(i);} }, 20);
-if(frames.length) show(0);
+const at=/^#t=([0-9]+(?:\.[0-9]*)?)$/.exec(location.hash);
+if(frames.length&&at){ const t=+at[1]; let k=0;
+  for(let j=1;j<frames.length;j++){ if(Math.abs(frames[j][0]-t)<Math.abs(frames[k][0]-t)) k=j; }
+  playing=false; document.getElementById('play').textContent='play'; i=k; show(k);
+} else if(frames.length) show(0);
 </script></body></html>
 "#;

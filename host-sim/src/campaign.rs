@@ -24,17 +24,21 @@ use std::path::Path;
 /// A uniform range `[lo, hi]` (`lo == hi`: that value).
 pub type Range = [f64; 2];
 
-/// The push of each run.
+/// The push of each run. Only the impulse has no default: the others default to every heading,
+/// and `host-sim push`'s duration and start.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PushDist {
     /// Impulse (N·s), a constant force at the pelvis over the duration.
     pub impulse_ns: Range,
-    /// Direction (deg): 0 from behind (forward), 90 toward the left.
+    /// Direction (deg): 0 from behind (forward), 90 toward the left. Default every heading.
+    #[serde(default = "every_heading")]
     pub heading_deg: Range,
-    /// Duration (s).
+    /// Duration (s). Default `host-sim push`'s.
+    #[serde(default = "push_duration")]
     pub duration_s: Range,
-    /// Start (s after the run starts, standing).
+    /// Start (s after the run starts, standing). Default `host-sim push`'s.
+    #[serde(default = "push_start")]
     pub start_s: Range,
     /// Fraction of the runs pushed at the torso (its COM, 0.43 m above the pelvis) instead of
     /// the pelvis.
@@ -142,15 +146,42 @@ impl Default for ControllerSpec {
     }
 }
 
-/// A campaign (`SPEC.toml`).
+/// The defaults of a spec's optional fields.
+fn every_heading() -> Range {
+    [-180.0, 180.0]
+}
+
+fn push_duration() -> Range {
+    let d = PushArgs::default().duration_s;
+    [d, d]
+}
+
+fn push_start() -> Range {
+    let s = PushArgs::default().start_s;
+    [s, s]
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+fn default_after_s() -> f64 {
+    PushArgs::default().after_s
+}
+
+/// A campaign (`SPEC.toml`). Only `runs` and `push.impulse_ns` are required; `seed` defaults to
+/// 1, `after_s` to `host-sim push`'s 5 s, the controller and the model errors to `host-sim
+/// push`'s (no error but its plant mass scale; [`ModelDist`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Spec {
     /// Runs.
     pub runs: usize,
-    /// Campaign seed: run k's values come from (seed, k) only.
+    /// Campaign seed: run k's values come from (seed, k) only. Default 1.
+    #[serde(default = "default_seed")]
     pub seed: u64,
-    /// Seconds simulated after each push starts.
+    /// Seconds simulated after each push starts. Default `host-sim push`'s.
+    #[serde(default = "default_after_s")]
     pub after_s: f64,
     /// The controller.
     #[serde(default)]
@@ -1618,5 +1649,29 @@ mod tests {
         // Ties count half: (2) against (2, 1): 0.5 + 1 of 2 pairs.
         assert_eq!(auc(&[2.0], &[2.0, 1.0]), 0.75);
         assert_eq!(auc(&[], &[1.0]), 0.5);
+    }
+
+    /// A spec of only the run count and the impulse gets the documented defaults: the same
+    /// campaign as one that writes them out.
+    #[test]
+    fn a_spec_of_runs_and_impulses_gets_push_s_defaults() {
+        let short = Spec::from_toml("runs = 4\n[push]\nimpulse_ns = [30.0, 50.0]\n").unwrap();
+        let a = PushArgs::default();
+        let long = Spec::from_toml(&format!(
+            "runs = 4\nseed = 1\nafter_s = {}\n[push]\nimpulse_ns = [30.0, 50.0]\n\
+             heading_deg = [-180.0, 180.0]\nduration_s = [{d}, {d}]\nstart_s = [{s}, {s}]\n",
+            a.after_s,
+            d = a.duration_s,
+            s = a.start_s,
+        ))
+        .unwrap();
+        assert_eq!(short, long);
+        assert_eq!(short.model, ModelDist::default());
+        assert_eq!(short.controller, ControllerSpec::default());
+        // The impulse stays required, and the error names it.
+        let err = Spec::from_toml("runs = 4\n[push]\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("impulse_ns"), "{err}");
     }
 }

@@ -297,8 +297,8 @@ struct PushCli {
     push: PushShape,
     #[command(flatten)]
     files: host_sim::push::PlantFiles,
-    /// Seconds simulated after the push starts.
-    #[arg(long, default_value_t = 5.0, allow_negative_numbers = true, value_parser = positive)]
+    /// Seconds simulated after the push starts (at most 600).
+    #[arg(long, default_value_t = 5.0, allow_negative_numbers = true, value_parser = run_length)]
     after: f64,
     /// No-step mode: balance with the ankles only.
     #[arg(long)]
@@ -361,6 +361,8 @@ enum NumberArg {
     Negative,
     #[error("must be positive")]
     NotPositive,
+    #[error("must be at most {0} s")]
+    TooLong(f64),
     #[error(transparent)]
     Rate(#[from] Error),
 }
@@ -390,6 +392,16 @@ fn at_least_zero(s: &str) -> Result<f64, NumberArg> {
     }
 }
 
+/// A run length after the push: > 0 and at most [`host_sim::push::MAX_AFTER_S`].
+fn run_length(s: &str) -> Result<f64, NumberArg> {
+    let v = positive(s)?;
+    if v <= host_sim::push::MAX_AFTER_S {
+        Ok(v)
+    } else {
+        Err(NumberArg::TooLong(host_sim::push::MAX_AFTER_S))
+    }
+}
+
 /// A finite number > 0.
 fn positive(s: &str) -> Result<f64, NumberArg> {
     let v = finite(s)?;
@@ -411,8 +423,8 @@ struct PilCli {
     push: PushShape,
     #[command(flatten)]
     files: host_sim::push::PlantFiles,
-    /// Seconds simulated after the push starts.
-    #[arg(long, default_value_t = 3.0, allow_negative_numbers = true, value_parser = positive)]
+    /// Seconds simulated after the push starts (at most 600).
+    #[arg(long, default_value_t = 3.0, allow_negative_numbers = true, value_parser = run_length)]
     after: f64,
     /// Plant masses relative to the controller's model.
     #[arg(long, default_value_t = host_sim::push::DEFAULT_PLANT_MASS_SCALE, allow_negative_numbers = true, value_parser = positive)]
@@ -743,7 +755,7 @@ fn push_command(a: &host_sim::push::PushArgs, out: &std::path::Path, compare: bo
     let total_s = started.elapsed().as_secs_f64();
     let sim_s = a.start_s + a.after_s;
     say(&format!(
-        "wrote {0}/run.csv, {0}/com_cop.png|svg, {0}/topdown.png|svg, {0}/animation.html",
+        "wrote {0}/run.csv, {0}/run.mcap, {0}/com_cop.png|svg, {0}/topdown.png|svg, {0}/animation.html",
         out.display()
     ));
     say(&format!(

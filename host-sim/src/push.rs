@@ -14,6 +14,11 @@ use std::path::Path;
 /// standing (`sweep fig14`, no-step row), recovered with one step.
 pub const DEMO_IMPULSE_NS: f64 = 52.0;
 
+/// The longest run `push`, `demo` and `pil` simulate after the push starts (s): ten minutes of
+/// robot time, about a minute and a half of wall time at the native plant's ~7× real time (a
+/// longer `--after` is refused rather than run for hours without a word).
+pub const MAX_AFTER_S: f64 = 600.0;
+
 /// The simulated plant's masses relative to the controller's model, unless a run says otherwise
 /// (`push`, `demo`, `pil`, the closed-loop tests): 3 % heavier, a model error the controller must
 /// tolerate.
@@ -169,7 +174,11 @@ fn check_args(a: &PushArgs) -> Result<(), Error> {
         ("impulse", a.impulse_ns, a.impulse_ns >= 0.0),
         ("duration", a.duration_s, a.duration_s > 0.0),
         ("start", a.start_s, a.start_s >= 0.0),
-        ("after", a.after_s, a.after_s > 0.0),
+        (
+            "after",
+            a.after_s,
+            a.after_s > 0.0 && a.after_s <= MAX_AFTER_S,
+        ),
         (
             "plant-mass-scale",
             a.plant_mass_scale,

@@ -274,6 +274,10 @@ fn out_of_range_push_options_are_refused_by_the_parser_with_the_option_named() {
         (&["push", "--duration", "0"], "--duration"),
         (&["push", "--heading", "nan"], "--heading"),
         (&["push", "--after", "-2"], "--after"),
+        // Bounded: a day-long run is refused, not started without a word.
+        (&["push", "--after", "1e7"], "--after"),
+        (&["push", "--after", "601"], "--after"),
+        (&["pil", "--after", "1e7"], "--after"),
         (&["push", "--plant-mass-scale", "0"], "--plant-mass-scale"),
         (&["pil", "--impulse", "inf"], "--impulse"),
         (
@@ -300,4 +304,46 @@ fn out_of_range_push_options_are_refused_by_the_parser_with_the_option_named() {
         );
         assert!(!err.contains("panicked"), "{err}");
     }
+}
+
+#[test]
+fn push_names_every_file_it_wrote() {
+    // The "wrote" line lists run.csv, run.mcap, the plots and the animation: each one named
+    // exists, and nothing in the output folder goes unnamed.
+    let out = tmp("push-files");
+    let o = bin()
+        .args(["push", "--impulse", "10", "--after", "3", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("wrote "))
+        .unwrap_or_else(|| panic!("no 'wrote' line: {stdout}"));
+    let mut named = Vec::new();
+    for item in line.trim_start_matches("wrote ").split(", ") {
+        let file = item.rsplit('/').next().unwrap();
+        // "com_cop.png|svg" names two files.
+        match file.split_once('|') {
+            Some((png, ext)) => {
+                named.push(png.to_string());
+                named.push(format!("{}.{ext}", png.trim_end_matches(".png")));
+            }
+            None => named.push(file.to_string()),
+        }
+    }
+    assert!(named.iter().any(|f| f == "run.mcap"), "{line}");
+    let mut written: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    written.sort();
+    named.sort();
+    assert_eq!(written, named, "{line}");
 }
