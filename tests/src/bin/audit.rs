@@ -33,6 +33,11 @@ const QP_BUDGET: f64 = 3.0e5;
 /// The push of the PIL run planned two footsteps ahead (N·s, from behind): one the M = 2
 /// controller catches (`host-sim push --impulse 48 --lookahead 2`).
 const LOOKAHEAD2_PUSH_NS: f64 = 48.0;
+/// The third PIL run's push: forward-left (heading 45°), one the M = 1 controller catches with a
+/// step whose weight shift plans the cross-over candidates (`host-sim push --impulse 70
+/// --heading 45`). The other two runs are forward pushes.
+const DIAGONAL_PUSH_NS: f64 = 70.0;
+const DIAGONAL_PUSH_DEG: f64 = 45.0;
 
 struct Part {
     board: Board,
@@ -544,6 +549,45 @@ fn run(bless: bool) -> anyhow::Result<bool> {
             false,
             TOL_INSTR,
         );
+        // A third PIL run, a diagonal push: its tick is reported beside the goal, not gated.
+        eprintln!("   PIL run with a diagonal push");
+        let a3 = host_sim::push::PushArgs {
+            impulse_ns: DIAGONAL_PUSH_NS,
+            heading_deg: DIAGONAL_PUSH_DEG,
+            after_s: part.pil_after_s,
+            ..Default::default()
+        };
+        let r3 = run_pil(
+            &a3,
+            &PilOptions {
+                board: part.board,
+                image: Some(elf.clone()),
+                inject: Injection::default(),
+                transport: Transport::Semihosting,
+            },
+        )?;
+        let same3 = r3.diff.com_m == 0.0
+            && r3.diff.pelvis_m == 0.0
+            && r3.diff.feet_m == 0.0
+            && r3.telemetry_mismatches == 0;
+        if !same3 || r3.host_outcome.steps != r3.pil_outcome.steps {
+            hard_failures.push(format!("{k}: the diagonal PIL run differs from in process"));
+        }
+        let (with3, without3) = r3.counts.balance_split();
+        let (_, _, wx3) = percentiles(&with3);
+        let (_, _, nx3) = percentiles(&without3);
+        figs.add(
+            format!("{k}.balance_diagonal_max"),
+            format!(
+                "{k}: 400 Hz balance tick, worst of a diagonal push's PIL run ({DIAGONAL_PUSH_NS} N·s at {DIAGONAL_PUSH_DEG}°; {}; reported against the goal, not gated)",
+                if r3.pil_outcome.recovered { "recovered" } else { "not at rest" }
+            ),
+            wx3.max(nx3) as f64,
+            "instr",
+            Some(part.balance_goal),
+            false,
+            TOL_INSTR,
+        );
         figs.add(
             format!("{k}.balance_goal"),
             format!("{k}: 400 Hz balance tick, worst of both PIL runs, against the goal"),
@@ -612,6 +656,7 @@ fn run(bless: bool) -> anyhow::Result<bool> {
         sect.push_str(&stage_table(&[
             ("M = 1 run", &r.counts),
             ("M = 2 run", &r2.counts),
+            ("diagonal run", &r3.counts),
         ]));
         if let Some(reference) = &f64_log {
             let d = host_sim::pil::compare(reference, &r.host.log);
