@@ -10,7 +10,7 @@
 //!   spring alone would give that force (a = p + F_t / k_t), so sliding carries no stored energy.
 //!
 //! Stiff: the tests run semi-implicit Euler at 20 kHz. The damping must respect the explicit
-//! step's limit on the lightest body: on the 1.5 kg foot, 8e3 N·s/m per corner (ARCHITECTURE.md's
+//! step's limit on the lightest body: on the 1.5 kg foot, 8e3 N·s/m per corner (the design's first
 //! figure) gives a foot-rotation damping rate Σbr²/I ≈ 5e4 1/s, beyond 2/dt = 4e4 1/s, and the feet
 //! chatter (measured: corners off the ground on a third of the steps, mm of slip in quiet stance);
 //! 2e3 N·s/m (1.2× critical per corner) is stable and slip-free.

@@ -1,4 +1,4 @@
-//! The QP of a plan as JSON (format in ARCHITECTURE.md): minimise ½zᵀHz + fᵀz s.t. Az ≤ b.
+//! The QP of a plan as JSON (format in docs/architecture.md): minimise ½zᵀHz + fᵀz s.t. Az ≤ b.
 //!
 //! The two axes are stacked into one problem, z = (z_x, z_y) with 2(N+1) variables and 2·N_CON
 //! rows (H and A block diagonal), so a solver that does not know the structure sees the whole QP.
