@@ -14,7 +14,7 @@ use std::path::Path;
 /// standing (`sweep fig14`, no-step row), recovered with one step.
 pub const DEMO_IMPULSE_NS: f64 = 52.0;
 
-/// The longest run `push`, `demo` and `pil` simulate after the push starts (s): ten minutes of
+/// The longest run `push` and `pil` simulate after the push starts (s): ten minutes of
 /// robot time, about a minute and a half of wall time at the native plant's ~7× real time (a
 /// longer `--after` is refused rather than run for hours without a word).
 pub const MAX_AFTER_S: f64 = 600.0;

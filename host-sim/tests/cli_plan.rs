@@ -7,6 +7,18 @@ fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_host-sim"))
 }
 
+/// Runs `cmd`, asserts it succeeded (printing its output if not) and returns its stdout.
+fn stdout_of_success(cmd: &mut Command) -> String {
+    let o = cmd.output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    stdout
+}
+
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("host-sim-test-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -18,18 +30,12 @@ fn tmp(name: &str) -> PathBuf {
 fn plan_writes_plots_and_a_qp_dump_that_its_solution_satisfies() {
     let out = tmp("ok");
     let dump = out.join("qp.json");
-    let o = bin()
-        .args(["plan", "--vx", "0.2", "--vy", "0.05", "--fx", "10", "--out"])
-        .arg(&out)
-        .arg("--dump-qp")
-        .arg(&dump)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        o.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&o.stderr)
+    let stdout = stdout_of_success(
+        bin()
+            .args(["plan", "--vx", "0.2", "--vy", "0.05", "--fx", "10", "--out"])
+            .arg(&out)
+            .arg("--dump-qp")
+            .arg(&dump),
     );
     assert!(stdout.contains("status: Optimal"), "{stdout}");
     assert!(stdout.contains("next footstep"), "{stdout}");
@@ -216,18 +222,12 @@ fn run_simulates_a_scenario_and_bad_scenarios_are_named_with_the_line() {
     )
     .unwrap();
     let out = dir.join("out");
-    let o = bin()
-        .args(["run", "--scenario"])
-        .arg(&sc)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        o.status.success(),
-        "{stdout}{}",
-        String::from_utf8_lossy(&o.stderr)
+    let stdout = stdout_of_success(
+        bin()
+            .args(["run", "--scenario"])
+            .arg(&sc)
+            .arg("--out")
+            .arg(&out),
     );
     assert!(
         stdout.contains("push impulse (5.00, 0.00, 0.00) N·s"),
@@ -311,16 +311,10 @@ fn push_names_every_file_it_wrote() {
     // The "wrote" line lists run.csv, run.mcap, the plots and the animation: each one named
     // exists, and nothing in the output folder goes unnamed.
     let out = tmp("push-files");
-    let o = bin()
-        .args(["push", "--impulse", "10", "--after", "3", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        o.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&o.stderr)
+    let stdout = stdout_of_success(
+        bin()
+            .args(["push", "--impulse", "10", "--after", "3", "--out"])
+            .arg(&out),
     );
     let line = stdout
         .lines()

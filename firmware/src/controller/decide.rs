@@ -262,9 +262,8 @@ impl<P: PlannerFloat> Controller<P> {
     }
 
     /// During SHIFT, LIFT and SWING: replan from the estimated state (cold, as every plan:
-    /// [`Controller::plan_candidate`]); the swing foot
-    /// follows the new footstep until it starts its descent (later the leg could not reach a
-    /// moved target anyway).
+    /// [`Controller::plan_candidate`]); the swing foot follows the new footstep until it starts
+    /// its descent (later the leg could not reach a moved target anyway).
     fn replan_step(&mut self) {
         let elapsed = self.machine.t_step;
         let lookahead = self.plan.map_or(1, |p| p.lookahead);

@@ -507,20 +507,8 @@ fn run(bless: bool) -> anyhow::Result<bool> {
             after_s: part.pil_after_s,
             ..Default::default()
         };
-        let r2 = run_pil(
-            &a2,
-            &PilOptions {
-                board: part.board,
-                image: Some(elf2),
-                inject: Injection::default(),
-                transport: Transport::Semihosting,
-            },
-        )?;
-        let same2 = r2.diff.com_m == 0.0
-            && r2.diff.pelvis_m == 0.0
-            && r2.diff.feet_m == 0.0
-            && r2.telemetry_mismatches == 0;
-        if !same2 || r2.host_outcome.steps != r2.pil_outcome.steps {
+        let r2 = clean_pil_run(&a2, part.board, elf2)?;
+        if !same_as_in_process(&r2) {
             hard_failures.push(format!(
                 "{k}: the two-footstep PIL run differs from in process"
             ));
@@ -557,20 +545,8 @@ fn run(bless: bool) -> anyhow::Result<bool> {
             after_s: part.pil_after_s,
             ..Default::default()
         };
-        let r3 = run_pil(
-            &a3,
-            &PilOptions {
-                board: part.board,
-                image: Some(elf.clone()),
-                inject: Injection::default(),
-                transport: Transport::Semihosting,
-            },
-        )?;
-        let same3 = r3.diff.com_m == 0.0
-            && r3.diff.pelvis_m == 0.0
-            && r3.diff.feet_m == 0.0
-            && r3.telemetry_mismatches == 0;
-        if !same3 || r3.host_outcome.steps != r3.pil_outcome.steps {
+        let r3 = clean_pil_run(&a3, part.board, elf.clone())?;
+        if !same_as_in_process(&r3) {
             hard_failures.push(format!("{k}: the diagonal PIL run differs from in process"));
         }
         let (with3, without3) = r3.counts.balance_split();
@@ -858,6 +834,33 @@ fn bench<T: std::io::Read + std::io::Write>(
 
 /// The balance tick by controller stage: for each run, the breakdown of its worst tick with a
 /// PR-MPC solve, and per stage the median and the worst over all its ticks.
+/// A PIL run of `a` on `image` over the semihosting transport, without injected link faults.
+fn clean_pil_run(
+    a: &host_sim::push::PushArgs,
+    board: Board,
+    image: std::path::PathBuf,
+) -> Result<host_sim::pil::PilRun, host_sim::error::Error> {
+    run_pil(
+        a,
+        &PilOptions {
+            board,
+            image: Some(image),
+            inject: Injection::default(),
+            transport: Transport::Semihosting,
+        },
+    )
+}
+
+/// The PIL run reproduced the in-process loop: trajectories and telemetry bit for bit, and the
+/// same steps.
+fn same_as_in_process(r: &host_sim::pil::PilRun) -> bool {
+    r.diff.com_m == 0.0
+        && r.diff.pelvis_m == 0.0
+        && r.diff.feet_m == 0.0
+        && r.telemetry_mismatches == 0
+        && r.host_outcome.steps == r.pil_outcome.steps
+}
+
 fn stage_table(runs: &[(&str, &host_sim::pil::TickCounts)]) -> String {
     use firmware::controller::{N_STAGES, STAGES};
     let mut out = String::from(
