@@ -8,7 +8,7 @@
 //!   feed-forward valve command v_ff = K_u·u_des + K_v·Ψ(q̇) with Ψ(q̇) = r(q)·q̇ the piston
 //!   velocity (eq. 36).
 //! * [`ValveWatch`] — the 400 Hz check that each valve's spool follows its commands: the flow the
-//!   servo's commands asked for against the piston's travel (not in the paper; issue 12's stuck
+//!   servo's commands asked for against the piston's travel (not in the paper: a stuck
 //!   valve).
 //!
 //! The linkage: the cylinder spans a triangle with arms a (parent) and b (child) at angle
@@ -21,8 +21,8 @@ use crate::settings::{InvalidSetting, non_negative, positive};
 use crate::wbc::model::N_JOINTS;
 use hal::valves::VALVE_FULL_SCALE;
 
-/// The servo's rate (Hz).
-pub const SERVO_HZ: u32 = 5_000;
+/// The servo's rate (Hz): `hal`'s.
+pub const SERVO_HZ: u32 = hal::SERVO_HZ;
 
 /// Q16.16 one.
 pub const Q16: i32 = 1 << 16;

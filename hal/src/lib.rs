@@ -27,6 +27,14 @@ pub mod clock;
 pub mod sensors;
 pub mod valves;
 
+/// The joint servos' rate (Hz): each servo tick reads a [`sensors::LoadFrame`] and writes a
+/// [`valves::ValveCommand`] (the paper's 5 kHz load loop, eqs. 34-35).
+pub const SERVO_HZ: u32 = 5_000;
+/// The balance loop's rate (Hz): each balance tick reads a [`sensors::SensorFrame`] (the paper's
+/// 400 Hz controller). 12.5 servo ticks per balance tick: the two loops are scheduled on a
+/// common clock (in host-sim its physics steps, a multiple of both rates).
+pub const BALANCE_HZ: u32 = 400;
+
 /// Actuated joints: per leg hip yaw, hip roll, hip pitch, knee, ankle pitch, ankle roll (6 × 2),
 /// then torso pitch, roll, yaw (3). The arms are not actuated by this controller.
 pub const N_JOINTS: usize = 15;

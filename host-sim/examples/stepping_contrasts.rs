@@ -1,8 +1,8 @@
-//! Which runs of the stepping campaign each of issue 38's fixes decides: for every fix, the runs
-//! (of those that step, at a campaign seed) that recover with the controller as configured and
-//! fall, or fail to come to rest, with that fix turned off. `host-sim/tests/stepping_failures.rs`
-//! takes its runs from this list; re-run it after a controller change, since single runs near a
-//! threshold tip either way.
+//! Which runs of the stepping campaign each of the stepping work's fixes decides: for every fix,
+//! the runs (of those that step, at a campaign seed) that recover with the controller as configured
+//! and fall, or fail to come to rest, with that fix turned off.
+//! `host-sim/tests/stepping_failures.rs` takes its runs from this list; re-run it after a
+//! controller change, since single runs near a threshold tip either way.
 //!
 //! `cargo run --release -p host-sim --example stepping_contrasts [-- --seed 11 --runs 600]
 //! [--fix TEXT]` (two threads; about 3 minutes per fix at 600 runs on 2 cores; `--fix` keeps

@@ -1,4 +1,4 @@
-//! The stuck-valve fault over noise seeds and offsets (README, "Faults"): every valve in turn
+//! The stuck-valve fault over noise seeds and offsets (docs/results/faults.md): every valve in turn
 //! stuck from 0.5 s, the 30 N·s forward push at 1 s, 5 s after it; with the stuck-valve watch and
 //! without it. Prints a line per run and a summary per (seed, offset set, watch).
 //!

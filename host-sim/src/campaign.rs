@@ -9,7 +9,7 @@
 //! depends on the sorted records only: merged shards give the single process's summary to the
 //! byte.
 
-use crate::closed_loop::{ClosedLoop, Outcome, PushSpec};
+use crate::closed_loop::{ClosedLoop, Outcome, PushSpec, RecoveryCriterion};
 use crate::config::PlantConfig;
 use crate::error::Error;
 use crate::push::PushArgs;
@@ -372,8 +372,7 @@ pub struct Params {
 /// What one run did (a measurement is `None` when the run did not finish or it is not finite).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunOutcome {
-    /// Stands at the end (pelvis above 80 % of its start height throughout, COM slower than
-    /// 5 cm/s over the last 0.5 s): [`Outcome::recovered`].
+    /// Stands at the end ([`RecoveryCriterion::DEFAULT`]): [`Outcome::recovered`].
     pub recovered: bool,
     /// Touchdowns.
     pub steps: u32,
@@ -661,8 +660,9 @@ fn measure(cl: &ClosedLoop, o: &Outcome) -> RunOutcome {
         .filter(|w| !w[0].telemetry.safe && w[1].telemetry.safe)
         .count()
         + usize::from(log.first().is_some_and(|s| s.telemetry.safe));
-    // Up: the pelvis above 80 % of its start height, as `Outcome::recovered` asks.
-    let up_z = 0.8 * log.first().map_or(0.0, |f| f.pelvis[2]);
+    // Up: the pelvis above the height `Outcome::recovered` asks for.
+    let up_z =
+        RecoveryCriterion::DEFAULT.min_pelvis_fraction * log.first().map_or(0.0, |f| f.pelvis[2]);
     RunOutcome {
         recovered: o.recovered,
         steps: o.steps,
@@ -936,6 +936,9 @@ pub struct Sensitivity {
 /// `summary.json`: everything is a function of the sorted records.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
+    /// What "recovered" means here.
+    #[serde(default)]
+    pub recovery_criterion: RecoveryCriterion,
     /// Runs recorded.
     pub runs: usize,
     /// Of them recovered.
@@ -1169,6 +1172,7 @@ pub fn summarise(spec: &Spec, records: &[Record]) -> Summary {
         rs.iter().map(|r| u64::from(count(&r.outcome))).sum()
     };
     Summary {
+        recovery_criterion: RecoveryCriterion::DEFAULT,
         runs: n,
         recovered: k,
         success_rate: if n > 0 { k as f64 / n as f64 } else { 0.0 },
@@ -1492,7 +1496,11 @@ fn group_tables(s: &Summary) -> String {
 /// `summary.md`: the figures, success by impulse, the worst runs with the command that
 /// reproduces each, and the sensitivity table. `reproduce(k)` is the command line of run k.
 pub fn markdown(s: &Summary, records: &[Record], reproduce: &dyn Fn(usize) -> String) -> String {
-    let mut m = format!("# Push campaign\n\n{}.\n\n", s.headline());
+    let mut m = format!(
+        "# Push campaign\n\n{}.\n\nRecovered: {}.\n\n",
+        s.headline(),
+        s.recovery_criterion.describe()
+    );
     m.push_str(&group_tables(s));
     m.push_str("| impulse (N·s) | runs | recovered | rate |\n|---|---:|---:|---:|\n");
     for b in &s.by_impulse {

@@ -61,7 +61,7 @@ pub struct Outcome {
     pub min_pelvis_fraction: f64,
     /// Pelvis height at the end as a fraction of the start height.
     pub end_pelvis_fraction: f64,
-    /// True COM speed over the last 0.5 s (max, m/s).
+    /// True COM speed over the criterion's end window (max, m/s).
     pub end_com_speed: f64,
     /// Steps taken (touchdowns).
     pub steps: u32,
@@ -69,11 +69,56 @@ pub struct Outcome {
     pub plans: u32,
     /// Horizontal COM travel from start to end (m).
     pub com_travel: f64,
-    /// The robot stands at the end: pelvis above 80 % of its start height throughout, COM slower
-    /// than 5 cm/s at the end (only the feet have contact points, so nothing else touches).
+    /// The robot stands at the end, by [`RecoveryCriterion::DEFAULT`] (only the feet have contact
+    /// points, so nothing else touches).
     pub recovered: bool,
     /// Largest horizontal COM drift from its start (m).
     pub max_com_drift: f64,
+}
+
+/// What "recovered" means, for `push`, the sweeps and the campaigns alike (each summary writes
+/// it): the pelvis stays above `min_pelvis_fraction` of its start height throughout the run, and
+/// the true COM is slower than `max_end_com_speed_mps` over the run's last `end_window_s`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RecoveryCriterion {
+    /// Lowest pelvis height allowed, as a fraction of the start height.
+    pub min_pelvis_fraction: f64,
+    /// Largest COM speed allowed over the end window (m/s).
+    pub max_end_com_speed_mps: f64,
+    /// The end window (s).
+    pub end_window_s: f64,
+}
+
+impl RecoveryCriterion {
+    /// The criterion of every figure: the pelvis above 80 % of its start height, the COM slower
+    /// than 5 cm/s over the last 0.5 s.
+    pub const DEFAULT: Self = Self {
+        min_pelvis_fraction: 0.8,
+        max_end_com_speed_mps: 0.05,
+        end_window_s: 0.5,
+    };
+
+    /// Whether a run with this lowest pelvis fraction and end COM speed recovered.
+    pub fn holds(&self, min_pelvis_fraction: f64, end_com_speed_mps: f64) -> bool {
+        min_pelvis_fraction > self.min_pelvis_fraction
+            && end_com_speed_mps < self.max_end_com_speed_mps
+    }
+
+    /// The criterion in words, with its numbers.
+    pub fn describe(&self) -> String {
+        format!(
+            "pelvis above {:.0} % of its start height throughout and COM slower than {:.0} cm/s over the last {} s",
+            100.0 * self.min_pelvis_fraction,
+            100.0 * self.max_end_com_speed_mps,
+            self.end_window_s
+        )
+    }
+}
+
+impl Default for RecoveryCriterion {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
 }
 
 /// Where the controller runs: its two ticks, given the plant's HAL.
@@ -399,7 +444,7 @@ impl ClosedLoop {
         let end_speed = self
             .log
             .iter()
-            .filter(|s| s.t >= t_end - 0.5)
+            .filter(|s| s.t >= t_end - RecoveryCriterion::DEFAULT.end_window_s)
             .map(|s| (s.com_vel[0].powi(2) + s.com_vel[1].powi(2) + s.com_vel[2].powi(2)).sqrt())
             .fold(0.0, f64::max);
         let drift = self
@@ -418,7 +463,7 @@ impl ClosedLoop {
             steps: self.touchdowns,
             plans: end.map_or(0, |s| s.telemetry.plans),
             com_travel: travel,
-            recovered: min_p > 0.8 && end_speed < 0.05,
+            recovered: RecoveryCriterion::DEFAULT.holds(min_p, end_speed),
             max_com_drift: drift,
         }
     }

@@ -8,6 +8,7 @@
 //! step), so the sweep never bisects: every grid point is run, and a threshold is the last grid
 //! impulse before the first one whose rate falls below it.
 
+use crate::closed_loop::RecoveryCriterion;
 use crate::push::{PushArgs, run_push};
 use crate::scenario::PushPoint;
 use firmware::generated as g;
@@ -230,8 +231,8 @@ fn impulse_grid(impulses: &[f64]) -> String {
     }
 }
 
-/// Whether one run counts as recovered in `mode`: the criteria (pelvis above 80 % of its
-/// start height, COM slower than 5 cm/s at the end) with at most the mode's steps.
+/// Whether one run counts as recovered in `mode`: [`RecoveryCriterion::DEFAULT`] with at most the
+/// mode's steps.
 fn recovered(spec: &Spec, mode: &Mode, push: (f64, f64, f64), trial: Trial) -> bool {
     let (heading, impulse, duration) = push;
     let d = PushArgs::default();
@@ -461,12 +462,13 @@ impl Fig14 {
             .map(|d| format!("{d:.2}"))
             .collect();
         s.push_str(&format!(
-            "\nConstant-force pushes of {} s at the {}; impulses {}; {} trials per impulse (sensor-noise seeds × plant mass scales {}); \"recovered\": pelvis above 80 % of its start height and COM slower than 5 cm/s 5 s after the push, with at most the mode's steps. A threshold is the last impulse before the first whose success rate falls below it. LIPM bounds are for an instantaneous impulse from rest, each axis of the push caught on its own (`fig14::lipm_bounds_ns`): along the feet m·ω·d_N with d₀ = r = {:.3} m (half the real foot), ℓ = {:.2} m, first touchdown {:.2} s after the trigger (Koolen et al. 2012); sideways the downwind foot steps out at most {:.2} m from the upwind one while the COP stays on that foot (`fig14::lipm_lateral_bound_ns`), or the upwind foot crosses over, at most {:.2} m past the downwind one, whose outer edge holds the COP (`fig14::lipm_cross_bound_ns`). \"2-step plan\": the first step is planned two footsteps ahead (M = 2); otherwise every step is planned one footstep ahead (M = 1) when it starts.\n",
+            "\nConstant-force pushes of {} s at the {}; impulses {}; {} trials per impulse (sensor-noise seeds × plant mass scales {}); \"recovered\": {} 5 s after the push, with at most the mode's steps. A threshold is the last impulse before the first whose success rate falls below it. LIPM bounds are for an instantaneous impulse from rest, each axis of the push caught on its own (`fig14::lipm_bounds_ns`): along the feet m·ω·d_N with d₀ = r = {:.3} m (half the real foot), ℓ = {:.2} m, first touchdown {:.2} s after the trigger (Koolen et al. 2012); sideways the downwind foot steps out at most {:.2} m from the upwind one while the COP stays on that foot (`fig14::lipm_lateral_bound_ns`), or the upwind foot crosses over, at most {:.2} m past the downwind one, whose outer edge holds the COP (`fig14::lipm_cross_bound_ns`). \"2-step plan\": the first step is planned two footsteps ahead (M = 2); otherwise every step is planned one footstep ahead (M = 1) when it starts.\n",
             durations.join(", "),
             self.spec.point.name(),
             impulse_grid(&self.spec.impulses),
             t.len(),
             scales.join(", "),
+            RecoveryCriterion::DEFAULT.describe(),
             0.5 * g::FOOT_LENGTH_M,
             g::MAX_STEP_LENGTH_M,
             sched.touchdown_s,

@@ -279,7 +279,7 @@ struct Fig14Cli {
     #[arg(long, default_value_t = host_sim::sim_hal::PHYSICS_HZ, value_parser = physics_rate)]
     physics_hz: u64,
     /// The plant's fast kernel (block-structured ABA, musl sincos, one-exp tanh; the same
-    /// model, other rounding, ~1.2× faster) instead of the reference every README figure was
+    /// model, other rounding, ~1.2× faster) instead of the reference every documented figure was
     /// measured with.
     #[arg(long)]
     fast_plant: bool,
@@ -334,7 +334,7 @@ struct PushCli {
     #[arg(long, default_value_t = host_sim::sim_hal::PHYSICS_HZ, value_parser = physics_rate)]
     physics_hz: u64,
     /// The plant's fast kernel (block-structured ABA, musl sincos, one-exp tanh; the same
-    /// model, other rounding, ~1.2× faster) instead of the reference every README figure was
+    /// model, other rounding, ~1.2× faster) instead of the reference every documented figure was
     /// measured with.
     #[arg(long)]
     fast_plant: bool,
@@ -480,7 +480,7 @@ struct CampaignCli {
     #[arg(long, value_parser = at_least_one())]
     threads: Option<usize>,
     /// The plant's fast kernel (the spec's `fast_plant = true`) (block-structured ABA, musl sincos, one-exp tanh; the same
-    /// model, other rounding, ~1.2× faster) instead of the reference every README figure was
+    /// model, other rounding, ~1.2× faster) instead of the reference every documented figure was
     /// measured with.
     #[arg(long)]
     fast_plant: bool,
@@ -726,9 +726,11 @@ fn plan_command(args: &PlanArgs, out: &std::path::Path, dump: Option<&std::path:
 /// Prints a line; a closed stdout (e.g. piped into `head`) is not an error worth a panic.
 fn push_command(a: &host_sim::push::PushArgs, out: &std::path::Path, compare: bool) -> Status {
     say(&format!(
-        "simulating {:.1} s with the firmware controller behind the HAL ({} kHz physics, 5 kHz servo, 400 Hz balance)...",
+        "simulating {:.1} s with the firmware controller behind the HAL ({} kHz physics, {} kHz servo, {} Hz balance)...",
         a.start_s + a.after_s,
-        a.physics_hz as f64 / 1000.0
+        a.physics_hz as f64 / 1000.0,
+        hal::SERVO_HZ as f64 / 1000.0,
+        hal::BALANCE_HZ
     ));
     let started = std::time::Instant::now();
     // run.mcap is written while the loop runs (on the idle core), the rest after it.
@@ -858,9 +860,11 @@ fn pil_command(p: &PilCli) -> Status {
         transport: p.link,
     };
     say(&format!(
-        "PIL: {:.1} s of simulation, in process and with the firmware on QEMU {} (one link exchange per 5 kHz and 400 Hz tick)...",
+        "PIL: {:.1} s of simulation, in process and with the firmware on QEMU {} (one link exchange per {} kHz and {} Hz tick)...",
         a.start_s + a.after_s,
-        o.board.qemu_machine().0
+        o.board.qemu_machine().0,
+        hal::SERVO_HZ as f64 / 1000.0,
+        hal::BALANCE_HZ
     ));
     let r = host_sim::pil::run_pil(&a, &o).map_err(usage)?;
     say(&r.banner);

@@ -40,7 +40,7 @@ pub struct Plant {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Kernel {
     /// ABA by dense 6 × 6 articulated inertias ([`algorithms::aba_dense`]), libm's `sin_cos`
-    /// and `tanh`: the arithmetic every closed-loop figure of the README was measured with
+    /// and `tanh`: the arithmetic every closed-loop figure in docs/ was measured with
     /// (its speed-ups since keep those values to the bit).
     #[default]
     Reference,

@@ -43,10 +43,10 @@ pub fn check_physics_hz(hz: u64) -> Result<u64, Error> {
         ))
     }
 }
-/// Joint-servo rate (Hz).
-pub const SERVO_HZ: u64 = 5_000;
-/// Balance-loop rate (Hz).
-pub const BALANCE_HZ: u64 = 400;
+/// Joint-servo rate (Hz): `hal`'s.
+pub const SERVO_HZ: u64 = hal::SERVO_HZ as u64;
+/// Balance-loop rate (Hz): `hal`'s.
+pub const BALANCE_HZ: u64 = hal::BALANCE_HZ as u64;
 
 /// An error of the simulated HAL.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

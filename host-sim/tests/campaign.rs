@@ -1,6 +1,6 @@
 //! Monte Carlo push campaigns: every run reproducible from its index, slices that merge into the
 //! single process's result to the byte, the Wilson interval against its closed form, and the
-//! checked-in CI campaign against the targets of issue 12.
+//! checked-in CI campaign against the campaign targets (≥ 95 %, Wilson lower end ≥ 92 %).
 
 use host_sim::campaign::{self, Base, Manifest, Record, Shard, Spec};
 use host_sim::error::Error;
@@ -195,13 +195,12 @@ fn bad_specs_are_refused_with_the_field_named() {
     }
 }
 
-/// Issue 12's targets on the CI campaign (`tests/campaigns/ci.toml`: the first 200 runs of
-/// `default.toml`, random-direction pelvis pushes up to 70 % of the best mode's forward 50 %
-/// limit under the model errors, the off-board balance commands and the sensors 0-5 ms late):
-/// at least 95 % recovered with the Wilson interval's lower end at 92 % or more, and no
-/// non-finite valve state, out-of-range valve command, panic or error in any run. With the
-/// valve command itself 0-5 ms late (`valve_delay.toml`) the rate is missed; the README gives
-/// both.
+/// The campaign targets on the CI campaign (`tests/campaigns/ci.toml`: the first 200 runs of
+/// `default.toml`, random-direction pelvis pushes up to 70 % of the best mode's forward 50 % limit
+/// under the model errors, the off-board balance commands and the sensors 0-5 ms late): at least 95
+/// % recovered with the Wilson interval's lower end at 92 % or more, and no non-finite valve state,
+/// out-of-range valve command, panic or error in any run. With the valve command itself 0-5 ms late
+/// (`valve_delay.toml`) the rate is missed; docs/results/campaigns.md gives both.
 #[test]
 fn the_ci_campaign_recovers_95_percent_without_a_bad_command_or_a_panic() {
     let s = spec("ci.toml");

@@ -1,6 +1,6 @@
 //! Push recovery in closed loop: the firmware controller, unchanged, behind the HAL of the
 //! simulated robot, with the default sensor noise and delays and a plant 3 % heavier than the
-//! controller's model. "Recovered" (issue 4): 5 s after the push the pelvis has stayed above 80 %
+//! controller's model. "Recovered": 5 s after the push the pelvis has stayed above 80 %
 //! of its start height, the COM moves slower than 5 cm/s, and only the feet touch the ground (the
 //! plant has contact points on the feet only, so a fall shows as the pelvis dropping).
 
@@ -79,12 +79,13 @@ fn quiet_standing_for_30_s_drifts_less_than_a_millimetre() {
         drift * 1e3,
         o.max_com_drift * 1e3
     );
-    // The README's figures: 0.6 mm of drift (asserted < 1 mm), sway ≤ 6.4 mm (asserted < 8 mm).
+    // The figures of docs/results/closed-loop.md: 0.6 mm of drift (asserted < 1 mm), sway ≤ 6.4 mm
+    // (asserted < 8 mm).
     assert!(drift < 1e-3, "drift {drift}");
     assert!(o.max_com_drift < 8e-3, "sway {o:?}");
     assert_eq!(o.steps, 0);
     assert!(cl.log.iter().all(|s| s.telemetry.phase == StepPhase::Stand));
-    // The run log has the 76 channels the README lists: 61, then one angle per joint.
+    // The run log has the 76 channels the README and docs/ list: 61, then one angle per joint.
     assert_eq!(cl.to_log().header.len(), 61 + hal::N_JOINTS);
     // Standing flat and upright: each sole's lowest corner is where its mean is, within 2 mm,
     // and the pelvis tilts less than 0.02 rad (the log's diagnostic columns).
@@ -194,15 +195,15 @@ fn push_beyond_the_no_step_limit_is_recovered_with_one_step() {
 
 #[test]
 fn a_backward_step_is_caught_on_both_feet_with_the_ik_anchored_at_the_estimate() {
-    // 45 N·s backward, one step, the paper's 1-step mode (no replanning): the step catches the
-    // COM between the feet. With the IK integrating its own floating base (`ik_anchored: false`,
-    // the previous controller) the stance legs are servoed toward a pelvis the robot is not at;
-    // the front foot, given half the load by the contact solve, rolls onto its edge, lifts and
-    // the robot falls (`sweep fig14`: 1 step backward 35/40 N·s at 90/50 % before). One point,
-    // not a rate: scanned on this plant (38-48 N·s) the free base recovered at 38, 40 and 42 and
-    // fell at 44, 45, 46 and 48 N·s; anchored, every one of them stands. Since the contact solve
-    // plans with friction 0.3 and the base yaw follows the gyro (issue 38) the free base stands
-    // too (45-60 N·s scanned), so its outcome is printed, not asserted.
+    // 45 N·s backward, one step, the paper's 1-step mode (no replanning): the step catches the COM
+    // between the feet. With the IK integrating its own floating base (`ik_anchored: false`, the
+    // previous controller) the stance legs are servoed toward a pelvis the robot is not at; the
+    // front foot, given half the load by the contact solve, rolls onto its edge, lifts and the
+    // robot falls (`sweep fig14`: 1 step backward 35/40 N·s at 90/50 % before). One point, not a
+    // rate: scanned on this plant (38-48 N·s) the free base recovered at 38, 40 and 42 and fell at
+    // 44, 45, 46 and 48 N·s; anchored, every one of them stands. Since the contact solve plans with
+    // friction 0.3 and the base yaw follows the gyro (the stepping work) the free base stands too
+    // (45-60 N·s scanned), so its outcome is printed, not asserted.
     let push = [PushSpec::from(Impulse {
         impulse_ns: 45.0,
         heading_rad: std::f64::consts::PI,
@@ -418,8 +419,8 @@ fn two_steps_recover_a_push_one_step_does_not() {
     // steps" of `sweep fig14`): with one step allowed the robot falls at every one; with two,
     // the rear foot, which the long first step leaves unloaded and lifted behind, closes up (the
     // feet alternate) and the robot recovers at all but one (74 N·s; not monotone). Single
-    // points flip with changes to the controller (75 N·s was this test's point until issue 38's
-    // Kalman change), so the test takes the six.
+    // points flip with changes to the controller (75 N·s was this test's point until the stepping
+    // work's Kalman change), so the test takes the six.
     let with = |impulse, max_steps| {
         run_with(
             &[PushSpec::forward(impulse)],

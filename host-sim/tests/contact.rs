@@ -53,7 +53,7 @@ fn a_resting_box_carries_its_weight() {
         "box: mean normal force {mean:.3} N vs m·g = {:.3} N",
         m * g()
     );
-    // The README's figure: m·g to 0.01 %.
+    // The figure of docs/plant.md: m·g to 0.01 %.
     assert!((mean - m * g()).abs() < 1e-4 * m * g());
 }
 
@@ -79,7 +79,7 @@ fn friction_holds_below_mu_n_and_slides_above_it() {
     }
     let creep = (p.state.base_pos.x - x0).abs();
     println!("F = 0.5 μN: creep {:.4} mm/s", creep * 1e3);
-    // The README's "0 mm/s": below 1 μm/s.
+    // docs/plant.md's "0 mm/s": below 1 μm/s.
     assert!(creep < 1e-6, "creeps {creep} m/s");
     // Above: F = 1.5 μN, it accelerates at (F − μN)/m.
     let (mut p, m) = box_plant(params);
@@ -99,7 +99,7 @@ fn friction_holds_below_mu_n_and_slides_above_it() {
     let a = (p.state.v[3] - v0) / t;
     let want = (f - mu_n) / m;
     println!("F = 1.5 μN: acceleration {a:.4} m/s² vs (F − μN)/m = {want:.4} m/s²");
-    // The README's figure: (F − μN)/m to 0.01 %.
+    // The figure of docs/plant.md: (F − μN)/m to 0.01 %.
     assert!((a - want).abs() < 1e-4 * want, "{a} vs {want}");
 }
 
@@ -148,7 +148,7 @@ fn the_robot_in_quiet_stance_carries_its_weight_on_its_foot_corners() {
         mass * g(),
         p.state.base_pos.z
     );
-    // The README's figure: m·g to 0.01 %.
+    // The figure of docs/plant.md: m·g to 0.01 %.
     assert!((mean - mass * g()).abs() < 1e-4 * mass * g());
     assert!(
         p.contacts.sliding.iter().all(|s| !s),

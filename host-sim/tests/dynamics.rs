@@ -231,7 +231,7 @@ fn passive_zero_gravity_tumble_conserves_energy() {
         println!(
             "{name}: kinetic energy {t0:.6} J → {t1:.6} J over 2 s, relative drift {drift:.2e}"
         );
-        // The README's figure: 1e-14 over 2 s (asserted ≤ 1e-13).
+        // The figure of docs/plant.md: 1e-14 over 2 s (asserted ≤ 1e-13).
         assert!(drift < 1e-13, "{name}: relative energy drift {drift:e}");
     }
 }

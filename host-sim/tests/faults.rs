@@ -1,9 +1,9 @@
-//! Fault injection in closed loop (issue 12, item 5): the firmware controller behind the
+//! Fault injection in closed loop: the firmware controller behind the
 //! simulated robot's HAL with one fault each, injected on the plant's side
 //! (`host_sim::faults`, `ClosedLoop::link`). Every outcome asserted is measured from the run: the
 //! push tests' "recovered" (pelvis above 80 % of its start height throughout, COM slower than
 //! 5 cm/s over the last 0.5 s, 5 s after the push), and what the controller reports (a fault
-//! found, a valve isolated). README, "Faults", documents each behaviour. Every test but the
+//! found, a valve isolated). docs/results/faults.md documents each behaviour. Every test but the
 //! stuck valve's also asserts that no healthy valve was taken for stuck.
 
 use firmware::controller::Telemetry;
@@ -170,13 +170,12 @@ fn an_imu_bias_step_and_a_slow_drift_are_ridden_out() {
 #[test]
 fn a_stuck_load_cell_is_found_within_its_window_and_its_joint_position_servoed() {
     // Each joint's load cell in turn sticks at 0.5 s. The servo finds it once the count has
-    // repeated for 10 ms (controller.toml, stuck_load_s) and position-servoes that joint; the
-    // robot then answers the 52 N·s stepping push, or, with the torso-pitch cell stuck, a
-    // 45 N·s standing push (the 52 N·s one it does not: measured, README "Faults"). Finding the
-    // cell is asserted for every joint. Recovering is a rate: with a knee's cell stuck the step
-    // is recovered on about half of the sensor-noise seeds (l_knee: 6 of 14), and an
-    // ankle's now and then, so what held on every seed measured is asserted: at least 13 of
-    // the 15 recover.
+    // repeated for 10 ms (controller.toml, stuck_load_s) and position-servoes that joint; the robot
+    // then answers the 52 N·s stepping push, or, with the torso-pitch cell stuck, a 45 N·s standing
+    // push (the 52 N·s one it does not: measured, docs/results/faults.md). Finding the cell is
+    // asserted for every joint. Recovering is a rate: with a knee's cell stuck the step is
+    // recovered on about half of the sensor-noise seeds (l_knee: 6 of 14), and an ankle's now and
+    // then, so what held on every seed measured is asserted: at least 13 of the 15 recover.
     let mut recovered = Vec::new();
     for j in 0..hal::N_JOINTS {
         let torso_pitch = hal::JOINT_NAMES[j] == "torso_pitch";
@@ -258,9 +257,9 @@ fn a_stuck_valve_is_found_isolated_and_its_joint_held_and_the_robot_recovers() {
     // 1 s. The controller's watch (firmware `servo::ValveWatch`) compares each valve's commanded
     // flow with its piston's travel; one that stays off by more than 0.25 of full opening for
     // 0.1 s is taken for stuck, its isolation valves closed (HAL `ValveCommand::isolate`) and its
-    // joint held by the IK at its measured angle. Measured on three noise seeds (README,
-    // "Faults"): all 180 recover; the valve is found in every case but the knees at −1 % (which
-    // the balance absorbs unseen), never a wrong one; an isolated joint creeps by the
+    // joint held by the IK at its measured angle. Measured on three noise seeds
+    // (docs/results/faults.md): all 180 recover; the valve is found in every case but the knees at
+    // −1 % (which the balance absorbs unseen), never a wrong one; an isolated joint creeps by the
     // cross-piston leakage (plant.toml) up to 0.225 rad (a loaded knee) to the end of the run.
     let cases: Vec<(usize, f64)> = (0..hal::N_JOINTS)
         .flat_map(|j| [0.01, -0.01, 0.02, -0.02].map(|v| (j, v)))

@@ -1,13 +1,13 @@
 //! A coarse `sweep fig14`: forward pushes over a few impulses and trials (noise seed × plant mass
 //! scale). Asserts the ordering the paper's Fig. 14 is about, measured as the impulse up to which
-//! at least half the trials recover: stepping adds capability, replanning adds to one step, and
-//! the two-step planner with replanning keeps at least what one step with replanning recovers.
-//! (The full sweep's mode ordering needs its 8 trials per point; two of them keep the test short:
-//! the sweep's first seed at its first two plant mass scales.) The last comparison was strict
-//! until the plant's and the controller's arithmetic changed (issue 14): since then the full
-//! sweep puts 2-step plan + replanning at 70 N·s, level with 1 step + replanning (75 before), and
-//! this coarse run reads 70 for both (and 70 for the 2-step plan without replanning) — the
-//! paper's last link is not met; README, Fig. 14.
+//! at least half the trials recover: stepping adds capability, replanning adds to one step, and the
+//! two-step planner with replanning keeps at least what one step with replanning recovers. (The
+//! full sweep's mode ordering needs its 8 trials per point; two of them keep the test short: the
+//! sweep's first seed at its first two plant mass scales.) The last comparison was strict until the
+//! plant's and the controller's arithmetic changed (the speed work, ad7e2a4 → ab25812): since then
+//! the full sweep puts 2-step plan + replanning at 70 N·s, level with 1 step + replanning (75
+//! before), and this coarse run reads 70 for both (and 70 for the 2-step plan without replanning) —
+//! the paper's last link is not met; docs/results/fig14.md.
 
 use host_sim::fig14::{self, MODES, Spec};
 
@@ -218,8 +218,8 @@ fn on_the_diagonals_stepping_adds_to_standing_and_the_two_step_plan_to_one_step(
     // steps, 2-step plan", crossing over where that is cheaper) recovers at least what one step
     // with replanning does, which recovers more than standing. Measured: no step 60 N·s on
     // both, 1 step + replanning and the 2-step plan 75 (the grid's end) on both. Before
-    // cross-over steps the diagonals were where stepping fell (issue 38: half of the stepping
-    // runs there recovered).
+    // cross-over steps the diagonals were where stepping fell (half of the stepping runs there
+    // recovered).
     let spec = coarse(&[0, 2, 5], &[1, 5], &[55.0, 60.0, 65.0, 70.0, 75.0]);
     let f = fig14::run(&spec, &|_, _| {});
     println!("{}", f.markdown());

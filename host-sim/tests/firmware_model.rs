@@ -71,7 +71,8 @@ fn com_and_inverse_dynamics_match_host_sim() {
         "firmware vs host-sim: COM {:.2e} m, joint torques {:.2e} N·m",
         worst[0], worst[1]
     );
-    // The README's figures: 2e-7 m and 4e-5 N·m (f32 against f64; 1.5e-7 and 2.8e-5 measured).
+    // The figures of docs/results/closed-loop.md: 2e-7 m and 4e-5 N·m (f32 against f64; 1.5e-7 and
+    // 2.8e-5 measured).
     assert!(worst[0] < 2e-7, "COM {}", worst[0]);
     assert!(worst[1] < 4e-5, "torques {}", worst[1]);
 }

@@ -31,7 +31,7 @@ fn stall_torque_is_supply_pressure_times_area_times_moment_arm() {
                 "q = {q:+.1}, u = {u:+.0}: stall torque {tau:+8.2} N·m, p_s·A·r = {want:+8.2} N·m (r = {:.4} m)",
                 r
             );
-            // Within 0.3 % (the README's figure; 0.27 % the worst): at stall the chambers sit a
+            // Within 0.3 % (docs/plant.md's figure; 0.27 % the worst): at stall the chambers sit a
             // little short of supply and return, where the cross-piston leakage balances the
             // (regularised) orifice flow.
             assert!(
@@ -93,7 +93,7 @@ fn blocked_load_valve_step_follows_the_closed_form_pressure_build_up() {
         lag * 1e3,
         worst * 100.0
     );
-    // The README's figures: within 0.4 % of stall, 10-90 % rise 17 ms.
+    // The figures of docs/plant.md: within 0.4 % of stall, 10-90 % rise 17 ms.
     assert!(worst < 0.004, "deviation {worst}");
     assert!((0.0165..0.0175).contains(&rise), "rise {rise}");
 }
@@ -157,7 +157,7 @@ fn blocked_load_20_hz_valve_sine_matches_the_linearised_model() {
         got_phase.to_degrees(),
         want_phase.to_degrees()
     );
-    // The README's figures: 1 % in amplitude, 1° in phase.
+    // The figures of docs/plant.md: 1 % in amplitude, 1° in phase.
     assert!((got_amp - amp).abs() < 0.01 * amp);
     assert!((got_phase - want_phase).abs() < 1f64.to_radians());
 }

@@ -223,9 +223,9 @@ fn f32_planner_controller_over_the_link_matches_in_process_and_recovers() {
     // Recovered by stepping.
     assert!(o.recovered && o.steps >= 1, "{o:?}");
     // Against the f64 planner: the same steps, the COM within 1 cm and the feet within 3 mm
-    // throughout (README: 8.7 mm and 0.6 mm measured; the COM differed by 1.6 mm before the IK's
-    // base was anchored at the estimated pelvis, which took the joint PD's pull toward the IK's
-    // own pelvis out of the COM's regulation).
+    // throughout (docs/mcu.md: 8.7 mm and 0.6 mm measured; the COM differed by 1.6 mm before the
+    // IK's base was anchored at the estimated pelvis, which took the joint PD's pull toward the
+    // IK's own pelvis out of the COM's regulation).
     let (mut f64_run, _) = setup_push(&a).unwrap();
     f64_run.run(seconds).unwrap();
     let d = compare(&f64_run.log, &host.log);

@@ -100,8 +100,8 @@ fn mass_matrix_bias_and_forward_dynamics_match_pinocchio() {
         cases.len()
     );
     assert!(
-        // The README's figures (7e-15, 4e-14, 9e-14 dense and 1.2e-13 by blocks), asserted within
-        // about 5×.
+        // The figures of docs/plant.md (7e-15, 4e-14, 9e-14 dense and 1.2e-13 by blocks), asserted
+        // within about 5×.
         worst_m < 5e-14 && worst_h < 2e-13 && worst_a < 5e-13 && worst_dense < 5e-13,
         "M {worst_m:e}, h {worst_h:e}, q̈ {worst_a:e}, dense q̈ {worst_dense:e}"
     );
@@ -206,7 +206,7 @@ fn example_robot_data_humanoids_load_and_match_pinocchio() {
             notes.len(),
             doc["generator"]
         );
-        // The README's figure: within 2e-14 (1.4e-14 the worst), asserted ≤ 1e-13.
+        // The figure of docs/plant.md: within 2e-14 (1.4e-14 the worst), asserted ≤ 1e-13.
         assert!(
             worst_m < 1e-13 && worst_h < 1e-13 && worst_c < 1e-13,
             "{name}: M {worst_m:e}, h {worst_h:e}, COM {worst_c:e}"

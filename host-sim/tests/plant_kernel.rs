@@ -59,7 +59,7 @@ fn one_step_of_the_fast_kernel_is_the_reference_s_to_rounding() {
 /// 28.8 mm, foot-force RMS 29.6 N against 87.9 N. The gap is the stance foot's yaw slip in the
 /// swing, a stick-slip event that the kernels' rounding tips differently (the left foot turns
 /// 0.015 rad on the reference, 0.026 rad on the fast kernel, by the plant's own sole corners),
-/// and which the controller's gyro yaw (issue 38) follows; while the controller took the yaw
+/// and which the controller's gyro yaw follows; while the controller took the yaw
 /// from the fixed foot's record and ignored that slip, the two runs stayed within 0.01 mm
 /// (a tenth of the seed spread was this test's bound then; with the yaw from the record alone,
 /// `foot_yaw_tau_s = 0`, they still are: 0.02 mm).

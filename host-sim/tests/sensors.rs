@@ -94,7 +94,7 @@ fn noise_quantisation_delay_and_physics_are_as_configured() {
     let sd = sd_sum / hal::N_JOINTS as f64;
     let want = (p.pot_noise_rad.powi(2) + p.pot_resolution_rad.powi(2) / 12.0).sqrt();
     println!("potentiometer noise σ {sd:.3e} rad (configured ⊕ quantisation {want:.3e})");
-    // The README's figure: the configured noise to 1 %.
+    // The figure of docs/plant.md: the configured noise to 1 %.
     assert!((sd - want).abs() < 0.01 * want, "{sd} vs {want}");
     // Quiet stance: the two F/T sensors carry the weight; the accelerometer reads +g up.
     let last = frames.last().unwrap();

@@ -49,7 +49,8 @@ fn joint_pd_through_the_actuators_stands_for_ten_seconds() {
         slip * 1e3,
         robot.plant.contacts.total_normal_force()
     );
-    // The README's figures: 1.9 mm of drift (asserted ≤ 2.5 mm), 0.0002 mm of slip (≤ 0.001 mm).
+    // The figures of docs/plant.md: 1.9 mm of drift (asserted ≤ 2.5 mm), 0.0002 mm of slip (≤ 0.001
+    // mm).
     assert!(drift < 2.5e-3, "COM drift {drift} m");
     assert!(slip < 1e-6, "foot slip {slip} m");
     assert!((com.z - 0.95).abs() < 0.05, "COM height {} m", com.z);

@@ -1,10 +1,11 @@
-//! The failure classes of issue 38's stepping campaign (`tests/campaigns/stepping.toml`: pushes
-//! of 45-67.5 N·s from every heading over 0.05-0.3 s, under the default campaign's controller and
-//! model errors), each as runs of it (campaign seed 11, the tuning seed, 600 runs) that fall with
-//! the fix turned off and recover with it. The campaign itself is the rate measure (README);
-//! these are single runs near a threshold, which a later change may tip either way: when one
-//! does, re-scan with `cargo run --release -p host-sim --example stepping_contrasts` (it lists,
-//! per fix, the recovered stepping runs that fall with the fix off) rather than loosen.
+//! The failure classes of the stepping campaign (`tests/campaigns/stepping.toml`: pushes of 45-67.5
+//! N·s from every heading over 0.05-0.3 s, under the default campaign's controller and model
+//! errors), each as runs of it (campaign seed 11, the tuning seed, 600 runs) that fall with the fix
+//! turned off and recover with it. The campaign itself is the rate measure
+//! (docs/results/stepping.md); these are single runs near a threshold, which a later change may tip
+//! either way: when one does, re-scan with `cargo run --release -p host-sim --example
+//! stepping_contrasts` (it lists, per fix, the recovered stepping runs that fall with the fix off)
+//! rather than loosen.
 
 use firmware::controller::Tuning;
 use host_sim::campaign::{Base, Spec, run_tweaked};

@@ -83,7 +83,8 @@ fn torque_step_reaches_90_percent_in_5_ms() {
     // A first-order loop reaching 90 % in t90 has bandwidth ≈ 2.3/(2π t90).
     let bandwidth_hz = 2.3 / (2.0 * std::f64::consts::PI * rise);
     println!("equivalent first-order bandwidth {bandwidth_hz:.1} Hz");
-    // The README's figures: 90 % in 5 ms (one 0.2 ms servo tick of slack), ≈ 70 Hz, on target.
+    // The figures of docs/results/closed-loop.md: 90 % in 5 ms (one 0.2 ms servo tick of slack), ≈
+    // 70 Hz, on target.
     assert!(rise <= 0.0052, "rise {rise}");
     assert!(
         (65.0..80.0).contains(&bandwidth_hz),
@@ -105,7 +106,7 @@ fn the_bias_integrator_removes_the_steady_error_of_a_valve_bias() {
     println!(
         "steady torque error with a 2 % valve bias: {without:.2} N·m without the integrator, {with:.3} N·m with it"
     );
-    // The README's figures: 5.9 N·m without the integrator, 0.03 N·m with it.
+    // The figures of docs/results/closed-loop.md: 5.9 N·m without the integrator, 0.03 N·m with it.
     assert!(
         (5.8..6.0).contains(&without.abs()),
         "the bias shows without the integrator: {without}"

@@ -5,7 +5,7 @@ primary failure class per failed run, by explicit numeric rules.
 Usage: classify_steps.py OUT SPEC [--host-sim PATH] [--work DIR] [--recovered N] [--seed S]
                          [--no-rerun] [--json FILE]
 
-Written to classify the failures of the controller before the stepping fixes (docs/STEPPING.md):
+Written to classify the failures of the controller before the stepping fixes (docs/results/stepping.md):
 its trigger box is that controller's, the standing margins (5 cm fore-aft, 9 cm sideways) also while
 settling after a step, where the controller now uses settling_margin_x/y_m.
 

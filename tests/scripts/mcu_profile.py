@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Where the MCU image's instructions go, by function and by source line (docs/PROFILE.md).
+"""Where the MCU image's instructions go, by function and by source line (docs/profile.md).
 
 Runs `host-sim pil` with QEMU logging every translated block and every block it executes
 (`-d exec,nochain,in_asm`; -icount keeps the guest's instruction stream the audit counts), counts

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Runs a push campaign's shards as Ray tasks and merges them (issue 12).
+"""Runs a push campaign's shards as Ray tasks and merges them.
 
 Each task runs `host-sim campaign SPEC --shard K/N` on a Ray worker and returns the slice's
 files; the driver writes them under OUT/shards/K and runs `host-sim campaign merge`, which checks

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The plant's and the closed loop's speed against issue 14's baseline, ad7e2a4 (landed main when
-# the issue was filed; it measured 11.5× real time for the plant bench and 21 s simulated in
+# The plant's and the closed loop's speed against the speed work's baseline, ad7e2a4 (landed main
+# when that work began; it measured 11.5× real time for the plant bench and 21 s simulated in
 # 3.4 s, 6.2×, for `host-sim push --after 20`), in interleaved rounds on this machine. Wall-clock
 # rates on a shared VM move 2-4× from one minute to the next; the ratio of two runs next to each
 # other moves much less, and times the issue's figure it gives the rate on the issue's own scale.

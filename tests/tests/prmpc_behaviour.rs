@@ -359,7 +359,7 @@ fn an_impulsive_force_estimate_is_planned_as_fading() {
 #[test]
 fn one_step_recovers_a_forward_push_up_to_half_a_metre_per_second() {
     // With the configured timing (touchdown 0.45 s after the trigger) and reach (0.55 m) one
-    // step stops the LIPM from 0.50 m/s but not from 0.55 m/s (the README's figure); below the
+    // step stops the LIPM from 0.50 m/s but not from 0.55 m/s (docs/qp.md's figure); below the
     // N-step closed form with the plan's COP reach Δ, ℓ·e^{−ωT_td} + Δ, times ω.
     let at = |vx: f64| {
         let p = plan(&request([vx, 0.0], [0.0, 0.0], Side::Left, StepMode::Step));

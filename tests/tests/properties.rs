@@ -1,4 +1,4 @@
-//! Invariants as property tests (proptest; issue 12, item 6), beside the coverage-guided fuzz
+//! Invariants as property tests (proptest), beside the coverage-guided fuzz
 //! targets in `fuzz/`: the QP's KKT conditions on random feasible problems, the link decoder
 //! never accepting a corrupted frame, and the planner never handing out a plan with a
 //! non-finite number in it.

@@ -72,7 +72,7 @@ where
             let dobj =
                 (ours.objective - reference.objective).abs() / reference.objective.abs().max(1.0);
             let k = kkt(&h, f, &to_vecs(a), b, z, &ours.multipliers);
-            // The README's figures: 8.8e-9 and 9e-11 the worst (M = 1 and 2, both forms).
+            // The figures of docs/qp.md: 8.8e-9 and 9e-11 the worst (M = 1 and 2, both forms).
             assert!(
                 dx <= 1e-8,
                 "{formulation:?} M = {m} instance {n} axis {axis}: |x − x_ref|∞ = {dx:e}, ours {k:?}"
@@ -253,7 +253,7 @@ fn run_random<const N: usize, const M: usize>(
                     .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
                 assert!(dx <= 1e-6, "QP {n} ({:?}): |x − x_ref|∞ = {dx:e}", qp.kind);
                 let k = kkt(&qp.h, &qp.f, &qp.a, &qp.b, &ours.x, &ours.multipliers);
-                // The README's figure: worst KKT residual 1.8e-11.
+                // The figure of docs/qp.md: worst KKT residual 1.8e-11.
                 assert!(k.max() <= 2e-11, "QP {n} ({:?}): KKT {k:?}", qp.kind);
                 worst_kkt = worst_kkt.max(k.max());
                 if qp.kind == Kind::Degenerate {

@@ -71,12 +71,12 @@ use hal::sensors::{LoadFrame, LoadSource, SensorFrame, SensorSource};
 use hal::valves::{ValveCommand, ValveSink};
 use plan::ActivePlan;
 
-/// Balance-loop period (s).
-pub const BALANCE_DT_S: f32 = 1.0 / 400.0;
+/// Balance-loop period (s), from `hal`'s rate.
+pub const BALANCE_DT_S: f32 = 1.0 / hal::BALANCE_HZ as f32;
 
 /// Whole balance ticks in `s` seconds (`controller.toml`'s times), rounded.
 const fn balance_ticks(s: f64) -> u32 {
-    (s * 400.0 + 0.5) as u32
+    (s * hal::BALANCE_HZ as f64 + 0.5) as u32
 }
 
 /// An instruction or cycle counter read between the balance tick's stages
@@ -909,10 +909,10 @@ mod tests {
                 t.servo_hold_ticks
             ),
             (
-                (g::HOLD_S * 400.0).round() as u32,
-                (g::RECOVER_S * 400.0).round() as u32,
-                (g::REPLAN_EVERY_S * 400.0).round() as u32,
-                (g::SERVO_HOLD_S * 5000.0).round() as u32,
+                (g::HOLD_S * hal::BALANCE_HZ as f64).round() as u32,
+                (g::RECOVER_S * hal::BALANCE_HZ as f64).round() as u32,
+                (g::REPLAN_EVERY_S * hal::BALANCE_HZ as f64).round() as u32,
+                (g::SERVO_HOLD_S * hal::SERVO_HZ as f64).round() as u32,
             )
         );
         assert_eq!(

@@ -31,7 +31,7 @@
 //!   start, whatever the data. Every loop in this file runs over a const range or is counted
 //!   against one of these caps. With the PR-MPC sizes (N = 16, M = 32) and the configured cap of
 //!   200 that is at most ≈ 0.4 M multiply-adds per axis; the observed maximum is far lower (see
-//!   the README's benchmark).
+//!   docs/performance.md).
 //!
 //! # Failure
 //! Never panics and never returns a non-finite `x`: statuses are [`Status::Infeasible`] (a
@@ -432,7 +432,7 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
     /// J). It adds the columns in order, as the loop it replaced did (the results are the same to
     /// the bit), and the audit measured it cheaper on both cores: the worst cold solve 60 560 →
     /// 57 640 instructions on the M7 and 69 760 → 65 680 on the M4F, and 56 360 / 62 320 with
-    /// `reflect`'s `ger` too (README, "nalgebra in the firmware"). ‖d₂‖² stays a sum in index
+    /// `reflect`'s `ger` too (docs/mcu.md, "nalgebra in the firmware"). ‖d₂‖² stays a sum in index
     /// order (nalgebra's `norm_squared` adds in a different order).
     fn primal_direction(&mut self) -> T {
         let q = self.q.min(N);
@@ -447,7 +447,7 @@ impl<T: Real, const N: usize, const M: usize> DualActiveSet<T, N, M> {
     ///
     /// Row-oriented on the arrays: nalgebra's `solve_upper_triangular_mut` (column-oriented) was
     /// measured dearer on both MCUs, the worst cold solve 56 360 → 63 240 instructions on the M7
-    /// (commit `ec26c56`; README, "nalgebra in the firmware").
+    /// (commit `ec26c56`; docs/mcu.md, "nalgebra in the firmware").
     fn dual_direction(&mut self) {
         let q = self.q.min(N);
         for i in (0..q).rev() {

@@ -107,12 +107,12 @@ pub struct Ik {
 /// contiguous memory, and the factor it leaves is U = Lᵀ in the upper triangle (A = Uᵀ U).
 pub type NormalMatrix = SMatrix<f32, NV, NV>;
 
-/// Solves the normal equations A ν = b in place (A becomes its Cholesky factor, b the
-/// solution); false if A is not positive definite to working precision. The factorisation is
+/// Solves the normal equations A ν = b in place (A becomes its Cholesky factor, b the solution);
+/// false if A is not positive definite to working precision. The factorisation is
 /// [`crate::num::cholesky_in_place`], blocked four rows at a time, rather than nalgebra's
-/// `Cholesky`: the audit measured nalgebra's on this 21 × 21 system at ≈ 25 800 more
-/// instructions per balance tick on the M7 (README, "nalgebra in the firmware"). The tests check
-/// the result against nalgebra's `Cholesky` on the full matrix.
+/// `Cholesky`: the audit measured nalgebra's on this 21 × 21 system at ≈ 25 800 more instructions
+/// per balance tick on the M7 (docs/mcu.md, "nalgebra in the firmware"). The tests check the result
+/// against nalgebra's `Cholesky` on the full matrix.
 pub fn solve_normal_equations(a: &mut NormalMatrix, b: &mut SVector<f32, NV>) -> bool {
     let [b] = &mut b.data.0;
     cholesky_solve(&mut a.data.0, b)

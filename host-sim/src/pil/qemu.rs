@@ -117,7 +117,7 @@ pub fn build_image_with(
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum Transport {
     /// Semihosting block transfers over two host FIFOs: a frame per call (the default; see the
-    /// README's profile for the measured speed-up).
+    /// docs/profile.md for the measured speed-up).
     #[default]
     Semihosting,
     /// UART0 on a Unix socket: the emulated CMSDK UART moves one byte per QEMU event-loop turn,
