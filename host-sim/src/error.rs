@@ -41,7 +41,7 @@ pub enum Error {
     },
     /// The robot model cannot be built from its description.
     #[error(transparent)]
-    Model(#[from] crate::dynamics::ModelError),
+    Model(#[from] crate::plant::dynamics::ModelError),
     /// The plant's integration failed.
     #[error("the simulation became singular at t = {t_s:.4} s")]
     Singular {
@@ -56,9 +56,10 @@ pub enum Error {
         /// The drawing backend's error.
         message: String,
     },
-    /// The processor-in-the-loop link or its emulator.
-    #[error(transparent)]
-    Pil(#[from] crate::pil::PilError),
+    /// The controller's side of the closed loop failed (for one, the processor-in-the-loop link
+    /// or its emulator: `pil::PilError`).
+    #[error("{0}")]
+    Brain(BoxError),
     /// Writing an MCAP log.
     #[error("{}: {source}", path.display())]
     Mcap {

@@ -1,36 +1,31 @@
-//! Host side of the project: the `host-sim` tool's library.
+//! Host side of the project: the `host-sim` tool's library, in layers whose dependencies point
+//! one way (each uses only the layers above it in this list, and [`error`]):
 //!
-//! The simulated Sarcos-class plant (rigid-body dynamics from the URDF in [`dynamics`], ground
-//! contact in [`contact`], hydraulics in [`hydraulics`], sensors in [`sensors`], the integrator in
-//! [`sim`]) behind the firmware's HAL ([`sim_hal`]); the closed loop with the firmware controller
-//! ([`closed_loop`], [`push`]) and across a serial link to the MCU image on QEMU ([`pil`]); push
-//! campaigns ([`campaign`]), the paper's figures ([`fig12`], [`fig14`]), one PR-MPC plan
-//! ([`plan`]) and its QP as JSON ([`qp_dump`]); logs and plots ([`run`], [`mcap_log`], [`plot`],
-//! [`animation`]). Errors are [`error::Error`].
+//! - [`plant`]: the simulated Sarcos-class robot: rigid-body dynamics from the URDF
+//!   ([`plant::dynamics`]), ground contact, hydraulic actuators, sensors, injected faults, the
+//!   integrator and the plant's configuration;
+//! - [`sim_hal`]: the firmware's HAL over the plant, with its 20 kHz / 5 kHz / 400 Hz scheduler;
+//! - [`output`]: what a run writes (the run log and its CSV columns, MCAP, the animation, plot
+//!   primitives), from the log alone;
+//! - [`harness`]: the closed loop with the firmware controller through the HAL, pushes and
+//!   scenarios, the recovery criterion, and the parallel runner the sweeps share;
+//! - [`pil`]: the closed loop across a serial link to the MCU image on QEMU;
+//! - [`experiments`]: the paper's figures (Fig. 12 and Fig. 2, Fig. 14), push campaigns, one
+//!   PR-MPC plan and its QP as JSON, the model's summary.
+//!
+//! The `host-sim` binary (`main.rs`) parses the command line and dispatches to these. The modules
+//! are also re-exported at the crate root under their own names (`host_sim::campaign`, …).
+//! Errors are [`error::Error`].
 
-pub mod animation;
-pub mod campaign;
-pub mod closed_loop;
-pub mod config;
-pub mod contact;
-pub mod dynamics;
 pub mod error;
-pub mod faults;
-pub mod fig12;
-pub mod fig14;
-pub mod hydraulics;
-pub mod mcap_log;
-pub mod model_info;
-pub mod normals;
+pub mod experiments;
+pub mod harness;
+pub mod output;
 pub mod pil;
-pub mod plan;
-pub mod plot;
-pub mod push;
-pub mod qp_dump;
-pub mod robot;
-pub mod run;
-pub mod scenario;
-pub mod sensors;
-pub mod sim;
+pub mod plant;
 pub mod sim_hal;
-pub mod sweep;
+
+pub use experiments::{campaign, fig12, fig14, model_info, plan, qp_dump};
+pub use harness::{closed_loop, push, run, scenario, sweep};
+pub use output::{animation, mcap_log, plot};
+pub use plant::{config, contact, dynamics, faults, hydraulics, normals, robot, sensors, sim};

@@ -139,7 +139,7 @@ fn fig12_command(velocities: &[f64], forces: &[f64], threads: Option<usize>, out
     write_sweep(
         out,
         &[("fig12.md", md), ("fig12.csv", f.csv())],
-        || host_sim::plot::write_fig12_plots(out, &f),
+        || host_sim::fig12::plot::write_fig12_plots(out, &f),
         "fig12.png",
     )
 }
@@ -207,7 +207,7 @@ fn phase_plane_command(
     write_sweep(
         out,
         &[("phase_plane.csv", csv)],
-        || host_sim::plot::write_phase_plane_plots(out, &pts),
+        || host_sim::fig12::plot::write_phase_plane_plots(out, &pts),
         "phase_plane.png",
     )
 }
@@ -709,7 +709,7 @@ fn plan_command(args: &PlanArgs, out: &std::path::Path, dump: Option<&std::path:
     let regions = planner
         .cop_regions(&plan)
         .context("the planner kept no regions for its plan")?;
-    host_sim::plot::write_plan_plots(&stem, &req, &plan, &regions)?;
+    host_sim::plan::plot::write_plan_plots(&stem, &req, &plan, &regions)?;
     say(&format!(
         "plot: {} (and .svg)",
         stem.with_extension("png").display()
@@ -1034,7 +1034,7 @@ fn fig14_command(c: Fig14Cli) -> Status {
     write_sweep(
         &out,
         &[("fig14.md", md), ("fig14.csv", f.csv())],
-        || host_sim::plot::write_fig14_plots(&out, &f),
+        || host_sim::fig14::plot::write_fig14_plots(&out, &f),
         "fig14.png",
     )
 }

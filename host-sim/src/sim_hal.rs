@@ -6,7 +6,7 @@
 //! Physics rate: 20 kHz ([`PHYSICS_HZ`]) is the reference every fidelity figure is checked at.
 //! [`SimHal::set_physics_hz`] selects another of [`PHYSICS_RATES_HZ`], e.g. 10 kHz: the same
 //! model at twice the step, with the actuators' seal friction and the contact dampers taken
-//! implicitly ([`crate::robot::Integrator::SemiImplicit`]; explicit, they ring at 5 kHz there),
+//! implicitly ([`crate::plant::robot::Integrator::SemiImplicit`]; explicit, they ring at 5 kHz there),
 //! validated against 20 kHz by `host-sim push --compare-reference` and `tests/physics_rate.rs`.
 //!
 //! Timing: every physics step samples the sensors; `SensorSource::read` delivers the newest frame
@@ -14,11 +14,11 @@
 //! without that delay (the load loop runs next to the joint; 1 count = 1 N); a valve command takes
 //! effect `[hal] command_delay_s` later (at the first physics step at or after that time).
 
-use crate::config::PlantConfig;
 use crate::error::Error;
-use crate::faults::{FaultState, Faults};
-use crate::robot::Robot;
-use crate::sensors::Sensors;
+use crate::plant::config::PlantConfig;
+use crate::plant::faults::{FaultState, Faults};
+use crate::plant::robot::Robot;
+use crate::plant::sensors::Sensors;
 use hal::clock::{Clock, Instant};
 use hal::sensors::{LoadFrame, LoadSource, SensorFrame, SensorSource};
 use hal::valves::{VALVE_FULL_SCALE, ValveCommand, ValveSink};
@@ -134,7 +134,7 @@ impl SimHal {
         }
         self.physics_hz = hz;
         self.robot
-            .set_integrator(crate::robot::Integrator::for_rate_hz(hz));
+            .set_integrator(crate::plant::robot::Integrator::for_rate_hz(hz));
         Ok(())
     }
 

@@ -3,8 +3,8 @@
 //! [`Brain`], one link exchange per tick.
 
 use super::PilError;
-use crate::closed_loop::Brain;
 use crate::error::Error;
+use crate::harness::closed_loop::Brain;
 use crate::sim_hal::SimHal;
 use firmware::controller::Telemetry;
 use firmware::link::{self, Decoder, HEADER_LEN, LinkError, MAX_FRAME, MAX_PAYLOAD};

@@ -1,7 +1,7 @@
 //! Comparing a processor-in-the-loop run with the in-process one: trajectories sample by
 //! sample, telemetry bit for bit, and the instruction counts' percentiles.
 
-use crate::closed_loop::Sample;
+use crate::harness::closed_loop::Sample;
 use firmware::controller::Telemetry;
 use firmware::link::MAX_PAYLOAD;
 use firmware::pil::{self, TickReport};
@@ -25,7 +25,7 @@ pub struct TrajectoryDiff {
 
 /// Compares two 400 Hz logs sample by sample.
 pub fn compare(a: &[Sample], b: &[Sample]) -> TrajectoryDiff {
-    let d3 = crate::push::dist::<3>;
+    let d3 = crate::harness::push::dist::<3>;
     let mut d = TrajectoryDiff {
         samples: a.len().min(b.len()),
         ..TrajectoryDiff::default()

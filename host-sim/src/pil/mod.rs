@@ -2,7 +2,7 @@
 //! emulated serial link (`firmware::pil` on the MCU, [`LinkClient`] here).
 //!
 //! [`QemuImage`] boots `firmware-image` on QEMU with UART0 attached to a Unix socket; [`PilBrain`]
-//! is a [`Brain`](crate::closed_loop::Brain) whose ticks are link exchanges, so [`ClosedLoop::run_with`] closes the same
+//! is a [`Brain`](crate::harness::closed_loop::Brain) whose ticks are link exchanges, so [`ClosedLoop::run_with`] closes the same
 //! loop as the in-process controller. [`Loopback`] runs the MCU side's `Server` in this process
 //! (tests of the protocol without QEMU). Every exchange waits at most [`LinkClient::timeout`], so a
 //! hung image fails the run instead of stalling it.
@@ -24,8 +24,8 @@ pub use qemu::{
     repo_root,
 };
 
-use crate::closed_loop::ClosedLoop;
 use crate::error::Error;
+use crate::harness::closed_loop::ClosedLoop;
 use firmware::controller::Controller;
 use firmware::link::LinkError;
 use firmware::pil::Stats;
@@ -113,6 +113,12 @@ pub enum PilError {
     Unsupported(&'static str),
 }
 
+impl From<PilError> for Error {
+    fn from(e: PilError) -> Error {
+        Error::Brain(Box::new(e))
+    }
+}
+
 impl PilError {
     /// `map_err` for an I/O error of `what`.
     pub fn io(what: impl std::fmt::Display) -> impl FnOnce(std::io::Error) -> PilError {
@@ -153,11 +159,11 @@ pub struct PilRun {
     /// The in-process run.
     pub host: ClosedLoop,
     /// Its outcome.
-    pub host_outcome: crate::closed_loop::Outcome,
+    pub host_outcome: crate::harness::closed_loop::Outcome,
     /// The run with the controller on the emulated MCU.
     pub pil: ClosedLoop,
     /// Its outcome.
-    pub pil_outcome: crate::closed_loop::Outcome,
+    pub pil_outcome: crate::harness::closed_loop::Outcome,
     /// Sample-by-sample difference.
     pub diff: TrajectoryDiff,
     /// Balance ticks whose telemetry differs bit for bit between the two runs.
@@ -177,8 +183,8 @@ pub struct PilRun {
 }
 
 /// Runs the push of `a` in process and on the emulated MCU, and compares.
-pub fn run_pil(a: &crate::push::PushArgs, o: &PilOptions) -> Result<PilRun, Error> {
-    let d = crate::push::PushArgs::default();
+pub fn run_pil(a: &crate::harness::push::PushArgs, o: &PilOptions) -> Result<PilRun, Error> {
+    let d = crate::harness::push::PushArgs::default();
     if a.max_steps != d.max_steps
         || a.replan_every_ticks != d.replan_every_ticks
         || a.swing_candidates_s != d.swing_candidates_s
@@ -197,7 +203,7 @@ pub fn run_pil(a: &crate::push::PushArgs, o: &PilOptions) -> Result<PilRun, Erro
     };
     // The in-process reference runs the same controller build as the image: planner in f64 on
     // the M7, in f32 on the M4F.
-    let (mut host, seconds) = crate::push::setup_push(a)?;
+    let (mut host, seconds) = crate::harness::push::setup_push(a)?;
     if o.board.plans_in_f32() {
         let mut c = Box::new(Controller::<f32>::new(host.ctrl.tuning));
         host.run_with(&mut *c, seconds)?;
@@ -206,7 +212,7 @@ pub fn run_pil(a: &crate::push::PushArgs, o: &PilOptions) -> Result<PilRun, Erro
     }
     let host_outcome = host.outcome();
 
-    let (mut pil, _) = crate::push::setup_push(a)?;
+    let (mut pil, _) = crate::harness::push::setup_push(a)?;
     let (img, stream) = QemuImage::boot(&elf, o.board, o.transport)?;
     let t0 = Instant::now();
     let client = LinkClient::new(stream, o.inject);

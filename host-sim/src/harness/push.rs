@@ -1,0 +1,493 @@
+//! Closed-loop pushes on the simulated robot: one push with its outputs (`host-sim push`,
+//! `host-sim demo`). The sweep over many of them is `sweep fig14`.
+
+use crate::error::Error;
+use crate::harness::closed_loop::{ClosedLoop, Outcome, PushSpec, Sample};
+use crate::harness::scenario::{Impulse, PushPoint};
+use crate::plant::config::PlantConfig;
+use crate::plant::dynamics::PRIMUS_URDF;
+use firmware::controller::Tuning;
+use firmware::stepping::StepPhase;
+use std::path::Path;
+
+/// The demo's push (N·s): from behind at the pelvis over 0.1 s, beyond what the robot holds
+/// standing (`sweep fig14`, no-step row), recovered with one step.
+pub const DEMO_IMPULSE_NS: f64 = 52.0;
+
+/// The longest run `push` and `pil` simulate after the push starts (s): ten minutes of
+/// robot time, about a minute and a half of wall time at the native plant's ~7× real time (a
+/// longer `--after` is refused rather than run for hours without a word).
+pub const MAX_AFTER_S: f64 = 600.0;
+
+/// The simulated plant's masses relative to the controller's model, unless a run says otherwise
+/// (`push`, `demo`, `pil`, the closed-loop tests): 3 % heavier, a model error the controller must
+/// tolerate.
+pub const DEFAULT_PLANT_MASS_SCALE: f64 = 1.03;
+
+/// One closed-loop push.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PushArgs {
+    /// Impulse (N·s), applied as a constant force at the pelvis over `duration_s`.
+    pub impulse_ns: f64,
+    /// Direction (deg): 0 = from behind (forward), 90 = toward the robot's left, 180 = backward,
+    /// −90 = toward its right.
+    pub heading_deg: f64,
+    /// Push length (s).
+    pub duration_s: f64,
+    /// Push start (s).
+    pub start_s: f64,
+    /// Where the push lands.
+    pub point: PushPoint,
+    /// Simulated time after the push starts (s).
+    pub after_s: f64,
+    /// Steps allowed (0 = no-step mode).
+    pub max_steps: u32,
+    /// Footsteps the planner looks ahead (1 or 2).
+    pub lookahead: u8,
+    /// Swing durations the controller chooses from per step (s; 0 = unused; all 0: the configured
+    /// schedule), [`Tuning::swing_candidates_s`].
+    pub swing_candidates_s: [f64; firmware::controller::SWING_CANDIDATES],
+    /// Replan every this many balance ticks during the weight shift (0 = only at the push).
+    pub replan_every_ticks: u32,
+    /// Cross-over steps considered beside side steps ([`Tuning::cross_over`]).
+    pub cross_over: bool,
+    /// Plant masses relative to the controller's model.
+    pub plant_mass_scale: f64,
+    /// Sensor-noise seed (None: the one in `plant.toml`).
+    pub seed: Option<u64>,
+    /// Physics rate (Hz), one of [`crate::sim_hal::PHYSICS_RATES_HZ`]; the reference is
+    /// [`crate::sim_hal::PHYSICS_HZ`].
+    pub physics_hz: u64,
+    /// The plant step's arithmetic ([`crate::plant::sim::Kernel::Reference`] unless set).
+    pub kernel: crate::plant::sim::Kernel,
+    /// The simulated plant's description, if not the checked-in one.
+    pub plant_files: PlantFiles,
+}
+
+/// Files that describe the simulated plant at run time instead of the compiled-in
+/// `codegen/robot/primus.urdf` and `plant.toml`. The controller keeps its own model (generated
+/// from the checked-in files by codegen): a different plant is a model error it must cope with.
+/// Also the command line's `--plant FILE` / `--urdf FILE`.
+#[derive(Debug, Clone, Default, PartialEq, clap::Args, serde::Serialize, serde::Deserialize)]
+pub struct PlantFiles {
+    /// A URDF for the simulated robot (default: the compiled-in codegen/robot/primus.urdf); the
+    /// controller keeps the model codegen generated from the checked-in one.
+    #[arg(long, value_name = "FILE")]
+    pub urdf: Option<std::path::PathBuf>,
+    /// A plant.toml for the simulated robot (default: the compiled-in codegen/robot/plant.toml):
+    /// feet, contacts, hydraulics, sensors, HAL timing, pose.
+    #[arg(long, value_name = "FILE")]
+    pub plant: Option<std::path::PathBuf>,
+}
+
+impl PlantFiles {
+    /// The plant configuration: the file's, or the checked-in one.
+    pub fn config(&self) -> Result<PlantConfig, Error> {
+        match &self.plant {
+            Some(p) => {
+                let text = std::fs::read_to_string(p).map_err(Error::io(p))?;
+                PlantConfig::from_toml(&text).map_err(Error::parse(p.display().to_string()))
+            }
+            None => PlantConfig::checked_in(),
+        }
+    }
+
+    /// The URDF text: the file's, or the checked-in one.
+    pub fn urdf(&self) -> Result<String, Error> {
+        match &self.urdf {
+            Some(p) => std::fs::read_to_string(p).map_err(Error::io(p)),
+            None => Ok(PRIMUS_URDF.to_string()),
+        }
+    }
+}
+
+impl Default for PushArgs {
+    fn default() -> Self {
+        PushArgs {
+            impulse_ns: DEMO_IMPULSE_NS,
+            heading_deg: 0.0,
+            duration_s: 0.1,
+            start_s: 1.0,
+            point: PushPoint::Pelvis,
+            after_s: 5.0,
+            max_steps: u32::MAX,
+            lookahead: Tuning::default().lookahead,
+            swing_candidates_s: [0.0; firmware::controller::SWING_CANDIDATES],
+            replan_every_ticks: Tuning::default().replan_every_ticks,
+            cross_over: Tuning::default().cross_over,
+            plant_mass_scale: DEFAULT_PLANT_MASS_SCALE,
+            seed: None,
+            physics_hz: crate::sim_hal::PHYSICS_HZ,
+            kernel: crate::plant::sim::Kernel::Reference,
+            plant_files: PlantFiles::default(),
+        }
+    }
+}
+
+/// Usable swing-time candidates (s).
+pub const SWING_CANDIDATE_RANGE_S: std::ops::RangeInclusive<f64> = 0.1..=2.0;
+
+/// Up to [`firmware::controller::SWING_CANDIDATES`] swing times as the fixed slots of
+/// [`PushArgs::swing_candidates_s`] (unused slots 0); an error names a time out of range or one
+/// too many.
+pub fn swing_candidates(
+    times_s: &[f64],
+) -> Result<[f64; firmware::controller::SWING_CANDIDATES], Error> {
+    let mut c = [0.0; firmware::controller::SWING_CANDIDATES];
+    if times_s.len() > c.len() {
+        return Err(Error::invalid(
+            "--swing-candidates",
+            format!("at most {} times", c.len()),
+        ));
+    }
+    for (slot, v) in c.iter_mut().zip(times_s) {
+        if !SWING_CANDIDATE_RANGE_S.contains(v) {
+            return Err(Error::invalid(
+                format!("--swing-candidates {v}"),
+                "out of range (0.1-2.0 s)",
+            ));
+        }
+        *slot = *v;
+    }
+    Ok(c)
+}
+
+/// Runs one push; errors name the invalid argument.
+pub fn run_push(a: &PushArgs) -> Result<(ClosedLoop, Outcome), Error> {
+    let (mut cl, seconds) = setup_push(a)?;
+    cl.run(seconds)?;
+    let o = cl.outcome();
+    Ok((cl, o))
+}
+
+/// The closed loop of one push, not yet run, and the seconds to run it for.
+pub fn setup_push(a: &PushArgs) -> Result<(ClosedLoop, f64), Error> {
+    check_args(a)?;
+    let cfg = a.plant_files.config()?;
+    let urdf = a.plant_files.urdf()?;
+    setup_push_with(a, &urdf, cfg)
+}
+
+/// The error of the first argument of `a` out of range.
+fn check_args(a: &PushArgs) -> Result<(), Error> {
+    for (name, v, ok) in [
+        ("impulse", a.impulse_ns, a.impulse_ns >= 0.0),
+        ("duration", a.duration_s, a.duration_s > 0.0),
+        ("start", a.start_s, a.start_s >= 0.0),
+        (
+            "after",
+            a.after_s,
+            a.after_s > 0.0 && a.after_s <= MAX_AFTER_S,
+        ),
+        (
+            "plant-mass-scale",
+            a.plant_mass_scale,
+            a.plant_mass_scale > 0.0,
+        ),
+        ("heading", a.heading_deg, true),
+        (
+            "lookahead",
+            f64::from(a.lookahead),
+            matches!(a.lookahead, 1 | 2),
+        ),
+        (
+            "swing-candidates",
+            a.swing_candidates_s.iter().fold(0.0, |m: f64, v| m.max(*v)),
+            a.swing_candidates_s
+                .iter()
+                .all(|v| *v == 0.0 || SWING_CANDIDATE_RANGE_S.contains(v)),
+        ),
+    ] {
+        if !v.is_finite() || !ok {
+            return Err(Error::invalid(format!("--{name} {v}"), "out of range"));
+        }
+    }
+    Ok(())
+}
+
+/// [`setup_push`] on a plant given as URDF text and configuration (`a.plant_files` only names
+/// the URDF in errors): the campaigns' perturbed plants.
+pub fn setup_push_with(
+    a: &PushArgs,
+    urdf: &str,
+    mut cfg: PlantConfig,
+) -> Result<(ClosedLoop, f64), Error> {
+    check_args(a)?;
+    cfg.sensors.seed = seed_of(a, &cfg);
+    let tuning = Tuning {
+        max_steps: a.max_steps,
+        lookahead: a.lookahead,
+        swing_candidates_s: a.swing_candidates_s.map(|v| v as f32),
+        replan_every_ticks: a.replan_every_ticks,
+        cross_over: a.cross_over,
+        ..Tuning::default()
+    };
+    let pushes = if a.impulse_ns > 0.0 {
+        vec![PushSpec::from(Impulse {
+            point: a.point,
+            impulse_ns: a.impulse_ns,
+            heading_rad: a.heading_deg.to_radians(),
+            start_s: a.start_s,
+            duration_s: a.duration_s,
+        })]
+    } else {
+        Vec::new()
+    };
+    let mut cl = ClosedLoop::new(urdf, &cfg, tuning, a.plant_mass_scale, &pushes).map_err(|e| {
+        match &a.plant_files.urdf {
+            Some(p) => Error::parse(p.display().to_string())(e),
+            None => e,
+        }
+    })?;
+    cl.hal.set_physics_hz(a.physics_hz)?;
+    cl.hal.robot.plant.kernel = a.kernel;
+    Ok((cl, a.start_s + a.after_s))
+}
+
+/// Writes `run.csv`, `run.mcap` ([`crate::output::mcap_log`]), `com_cop.{png,svg}`, `topdown.{png,svg}`
+/// and `animation.html` into `dir`, the kinds at once on their own threads (the CSV's number
+/// formatting and the plots' rasterising each take about as long).
+pub fn write_outputs(cl: &ClosedLoop, dir: &Path) -> Result<(), Error> {
+    write_outputs_with(cl, dir, true)
+}
+
+/// [`write_outputs`], with `run.mcap` only if `mcap` (false after [`run_push_writing`], which
+/// wrote it).
+pub fn write_outputs_with(cl: &ClosedLoop, dir: &Path, mcap: bool) -> Result<(), Error> {
+    std::fs::create_dir_all(dir).map_err(Error::io(dir))?;
+    let log = cl.to_log();
+    let write = |name: &str, text: String| {
+        let path = dir.join(name);
+        std::fs::write(&path, text).map_err(Error::io(&path))
+    };
+    std::thread::scope(|s| {
+        let csv = s.spawn(|| write("run.csv", log.csv()));
+        let mcap = s.spawn(|| {
+            if mcap {
+                let map = cl.hal.robot.hal_joint_map()?;
+                crate::output::mcap_log::write(
+                    &cl.log,
+                    &cl.urdf,
+                    &cl.hal.robot.plant.model,
+                    map,
+                    &dir.join("run.mcap"),
+                )
+            } else {
+                Ok(())
+            }
+        });
+        let animation = s.spawn(|| write("animation.html", crate::output::animation::html(&log)));
+        let plots = crate::output::plot::write_run_plots(dir, &log);
+        let join = |h: std::thread::ScopedJoinHandle<'_, Result<(), Error>>| {
+            h.join()
+                .unwrap_or_else(|_| Err(Error::Panicked("an output thread")))
+        };
+        join(csv).and(join(animation)).and(join(mcap)).and(plots)
+    })
+}
+
+/// [`run_push`] with `dir/run.mcap` written while the closed loop runs, on a thread of its own
+/// (the other core is idle then), and the sensor noise drawn ahead on another
+/// ([`crate::plant::sensors::Sensors::draw_noise_ahead`]): the same run, and the same file as
+/// [`write_outputs`] writes after the run; [`write_outputs_with`] with `mcap` false writes the
+/// rest. The run goes in pieces of 0.25 s of whole physics steps, the same steps as one
+/// [`ClosedLoop::run`].
+pub fn run_push_writing(a: &PushArgs, dir: &Path) -> Result<(ClosedLoop, Outcome), Error> {
+    std::fs::create_dir_all(dir).map_err(Error::io(dir))?;
+    let (mut cl, seconds) = setup_push(a)?;
+    // The sensor noise is drawn on the idle core too (the same draws: the same run).
+    cl.hal.sensors.draw_noise_ahead();
+    let map = cl.hal.robot.hal_joint_map()?;
+    let mut mcap = crate::output::mcap_log::McapStream::create(
+        &dir.join("run.mcap"),
+        &cl.urdf,
+        &cl.hal.robot.plant.model,
+        map,
+    )?;
+    let hz = a.physics_hz as f64;
+    let total = (seconds * hz).round() as u64;
+    let piece = (0.25 * hz) as u64;
+    let (tx, rx) = std::sync::mpsc::channel::<Vec<crate::harness::closed_loop::Sample>>();
+    std::thread::scope(|s| {
+        let writer = s.spawn(move || -> Result<(), Error> {
+            for batch in rx {
+                for sample in &batch {
+                    mcap.sample(sample)?;
+                }
+            }
+            mcap.finish()
+        });
+        let mut run = || -> Result<(), Error> {
+            let (mut done, mut sent) = (0, 0);
+            while done < total {
+                let n = piece.min(total - done);
+                cl.run(n as f64 / hz)?;
+                done += n;
+                // A writer that stopped has its error to give at the join.
+                let _ = tx.send(cl.log[sent..].to_vec());
+                sent = cl.log.len();
+            }
+            Ok(())
+        };
+        let ran = run();
+        drop(tx);
+        let written = writer
+            .join()
+            .unwrap_or_else(|_| Err(Error::Panicked("the MCAP writer")));
+        ran.and(written)
+    })?;
+    let o = cl.outcome();
+    Ok((cl, o))
+}
+
+/// A one-line description of an outcome.
+pub fn describe(a: &PushArgs, o: &Outcome) -> String {
+    format!(
+        "{:.1} N·s at {:.0}°{} over {:.2} s: {} — {} step(s), {} plan(s), lowest pelvis {:.0} % of start, final COM speed {:.3} m/s, COM moved {:.3} m",
+        a.impulse_ns,
+        a.heading_deg,
+        match a.point {
+            PushPoint::Pelvis => String::new(),
+            p => format!(" at the {}", p.name()),
+        },
+        a.duration_s,
+        if o.recovered {
+            "RECOVERED"
+        } else {
+            "FELL / NOT AT REST"
+        },
+        o.steps,
+        o.plans,
+        100.0 * o.min_pelvis_fraction,
+        o.end_com_speed,
+        o.com_travel
+    )
+}
+
+/// The sensor-noise seed of a push: its own, else the plant configuration's.
+fn seed_of(a: &PushArgs, cfg: &PlantConfig) -> u64 {
+    a.seed.unwrap_or(cfg.sensors.seed)
+}
+
+/// How far two closed-loop runs of the same push are apart. Both are logged at 400 Hz from the
+/// same start, so their k-th samples are the same instant; differences are Euclidean norms.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunDifference {
+    /// Largest COM position difference (m).
+    pub com_m: f64,
+    /// Largest COM velocity difference (m/s).
+    pub com_vel_mps: f64,
+    /// Largest pelvis position difference (m).
+    pub pelvis_m: f64,
+    /// Largest pelvis tilt difference (pitch, roll) (rad).
+    pub tilt_rad: f64,
+    /// RMS difference of the two feet's normal forces over the run (N).
+    pub foot_fz_rms_n: f64,
+    /// Largest difference between the k-th touchdowns of the two runs (s); NaN if they took a
+    /// different number of steps.
+    pub touchdown_s: f64,
+}
+
+/// Euclidean distance of two points.
+pub(crate) fn dist<const N: usize>(a: &[f64; N], b: &[f64; N]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// Times of the touchdowns (swing → touch) in a log (s).
+pub fn touchdown_times(log: &[Sample]) -> Vec<f64> {
+    log.windows(2)
+        .filter(|w| {
+            w[0].telemetry.phase == StepPhase::Swing && w[1].telemetry.phase == StepPhase::Touch
+        })
+        .map(|w| w[1].t)
+        .collect()
+}
+
+/// [`RunDifference`] of two logs of the same push (compared over the shorter one).
+pub fn run_difference(a: &[Sample], b: &[Sample]) -> RunDifference {
+    let max = |f: &dyn Fn(&Sample, &Sample) -> f64| {
+        a.iter().zip(b).map(|(x, y)| f(x, y)).fold(0.0, f64::max)
+    };
+    let n = a.len().min(b.len()).max(1) as f64;
+    let fz2: f64 = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| dist(&x.foot_fz, &y.foot_fz).powi(2))
+        .sum();
+    let (ta, tb) = (touchdown_times(a), touchdown_times(b));
+    RunDifference {
+        com_m: max(&|x, y| dist(&x.com, &y.com)),
+        com_vel_mps: max(&|x, y| dist(&x.com_vel, &y.com_vel)),
+        pelvis_m: max(&|x, y| dist(&x.pelvis, &y.pelvis)),
+        tilt_rad: max(&|x, y| dist(&x.pelvis_tilt, &y.pelvis_tilt)),
+        foot_fz_rms_n: (fz2 / n).sqrt(),
+        touchdown_s: if ta.len() == tb.len() {
+            ta.iter()
+                .zip(&tb)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max)
+        } else {
+            f64::NAN
+        },
+    }
+}
+
+/// A push at a physics rate or kernel against the same push at the reference rate
+/// ([`crate::sim_hal::PHYSICS_HZ`]) and kernel ([`crate::plant::sim::Kernel::Reference`]), with the
+/// closed loop's own spread for scale: the reference again with the next sensor-noise seed.
+#[derive(Debug, Clone)]
+pub struct ReferenceComparison {
+    /// The reference run's outcome.
+    pub reference: Outcome,
+    /// The reference with the next seed: its outcome.
+    pub next_seed: Outcome,
+    /// That seed.
+    pub next_seed_value: u64,
+    /// The run at `a.physics_hz` and `a.kernel` against the reference.
+    pub rate: RunDifference,
+    /// The next-seed run against the reference.
+    pub seed: RunDifference,
+}
+
+impl ReferenceComparison {
+    /// (quantity, this run's difference, the next seed's) for the COM (m), the pelvis (m), its
+    /// tilt (rad), the foot forces' RMS (N) and the touchdowns (s): what the tests hold the
+    /// first against the second by.
+    pub fn differences(&self) -> [(&'static str, f64, f64); 5] {
+        let (r, s) = (&self.rate, &self.seed);
+        [
+            ("COM", r.com_m, s.com_m),
+            ("pelvis", r.pelvis_m, s.pelvis_m),
+            ("tilt", r.tilt_rad, s.tilt_rad),
+            ("foot force RMS", r.foot_fz_rms_n, s.foot_fz_rms_n),
+            ("touchdown", r.touchdown_s, s.touchdown_s),
+        ]
+    }
+}
+
+/// Runs `a` at the reference rate and kernel, and there with the next seed, and compares `run`
+/// (the log of `a` at its own rate and kernel) with both.
+pub fn compare_with_reference(a: &PushArgs, run: &[Sample]) -> Result<ReferenceComparison, Error> {
+    let reference_args = PushArgs {
+        physics_hz: crate::sim_hal::PHYSICS_HZ,
+        kernel: crate::plant::sim::Kernel::Reference,
+        ..a.clone()
+    };
+    let (reference, ref_outcome) = run_push(&reference_args)?;
+    let next_seed_value = seed_of(a, &a.plant_files.config()?).wrapping_add(1);
+    let (other, next_seed) = run_push(&PushArgs {
+        seed: Some(next_seed_value),
+        ..reference_args.clone()
+    })?;
+    Ok(ReferenceComparison {
+        reference: ref_outcome,
+        next_seed,
+        next_seed_value,
+        rate: run_difference(run, &reference.log),
+        seed: run_difference(&other.log, &reference.log),
+    })
+}
