@@ -59,6 +59,21 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
         return String::new();
     };
     let mut o = String::new();
+    header(&mut o, cfg);
+    planner_settings(&mut o, cfg);
+    stepping_settings(&mut o, cfg);
+    fault_and_contact_settings(&mut o, cfg);
+    balance_tuning(&mut o, cfg);
+    model_and_weights(&mut o, cfg);
+    shared_tables(&mut o, c);
+    for c in cs {
+        lookahead_module(&mut o, cfg, c);
+    }
+    o
+}
+
+/// The generated file's header, its module docs and its lint attributes.
+fn header(o: &mut String, cfg: &Config) {
     let _ = writeln!(o, "{HEADER}");
     let _ = writeln!(o, "//");
     let _ = writeln!(
@@ -85,22 +100,20 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
         "#![allow(clippy::excessive_precision, clippy::unreadable_literal)]"
     );
     let _ = writeln!(o);
-    let r = &cfg.robot;
+}
+
+/// The planner's and the QP's settings: horizon, iteration cap, discretisation, the step schedule.
+fn planner_settings(o: &mut String, cfg: &Config) {
     let m = &cfg.mpc;
     int(
-        &mut o,
+        o,
         "Horizon length N (paper Sec. VI).",
         "N_HORIZON",
         m.horizon_steps,
     );
+    int(o, "LIPM states per axis: (c, ċ, c_p, f).", "N_STATE", 4);
     int(
-        &mut o,
-        "LIPM states per axis: (c, ċ, c_p, f).",
-        "N_STATE",
-        4,
-    );
-    int(
-        &mut o,
+        o,
         "Iteration cap of the QP solver.",
         "QP_MAX_ITERATIONS",
         cfg.qp.max_iterations,
@@ -111,35 +124,39 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
         m.discretisation.name()
     );
     scalar(
-        &mut o,
+        o,
         "Planned initial double support of a step (s).",
         "SHIFT_S",
         m.shift_s,
     );
     scalar(
-        &mut o,
+        o,
         "Planned single support of a step (s).",
         "SWING_S",
         m.swing_s,
     );
     scalar(
-        &mut o,
+        o,
         "Decay time constant of the external force in the plan's model (s); 0 = constant.",
         "FORCE_DECAY_S",
         m.force_decay_s,
     );
     scalar(
-        &mut o,
+        o,
         "After touchdown, how long the plan's COP region stays on the landed foot (s).",
         "LANDING_HOLD_S",
         m.landing_hold_s,
     );
     scalar(
-        &mut o,
+        o,
         "Then how long the region takes to reach the feet's midpoint (s).",
         "SETTLE_S",
         m.settle_s,
     );
+}
+
+/// The stepping settings (`[stepping]`): trigger and settling margins, footstep regions, the state machine's times.
+fn stepping_settings(o: &mut String, cfg: &Config) {
     let st = &cfg.stepping;
     for (doc, name, v) in [
         (
@@ -248,10 +265,14 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
             st.closing_step_window_s,
         ),
     ] {
-        scalar(&mut o, doc, name, v);
+        scalar(o, doc, name, v);
     }
+}
+
+/// The contact solve's normal-force floor and the fault watches' times.
+fn fault_and_contact_settings(o: &mut String, cfg: &Config) {
     scalar(
-        &mut o,
+        o,
         "Least normal force of each foot in double support (N).",
         "MIN_NORMAL_FORCE_N",
         cfg.balance.min_normal_force_n,
@@ -318,8 +339,12 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
             cfg.balance.stuck_valve_s,
         ),
     ] {
-        scalar(&mut o, doc, name, v);
+        scalar(o, doc, name, v);
     }
+}
+
+/// The balance controller's gains (`[balance]`).
+fn balance_tuning(o: &mut String, cfg: &Config) {
     let b = &cfg.balance;
     for (doc, name, v) in [
         (
@@ -356,111 +381,96 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
         );
     }
     scalar(
-        &mut o,
+        o,
         "Capture-point regulator gain while standing (1/s).",
         "CAPTURE_GAIN",
         b.capture_gain,
     );
-    balance_settings(&mut o, b);
-    scalar(&mut o, "Total mass m (kg).", "MASS_KG", r.mass_kg);
-    scalar(&mut o, "COM height z₀ (m).", "COM_HEIGHT_M", r.com_height_m);
-    scalar(&mut o, "Gravity g (m/s²).", "GRAVITY_MPS2", r.gravity_mps2);
-    scalar(&mut o, "ω² = g/z₀ (1/s²).", "OMEGA_SQ", cfg.omega_sq());
+    balance_settings(o, b);
+}
+
+/// The robot's LIPM numbers, the objective weights and the footstep reach.
+fn model_and_weights(o: &mut String, cfg: &Config) {
+    let r = &cfg.robot;
+    let m = &cfg.mpc;
+    scalar(o, "Total mass m (kg).", "MASS_KG", r.mass_kg);
+    scalar(o, "COM height z₀ (m).", "COM_HEIGHT_M", r.com_height_m);
+    scalar(o, "Gravity g (m/s²).", "GRAVITY_MPS2", r.gravity_mps2);
+    scalar(o, "ω² = g/z₀ (1/s²).", "OMEGA_SQ", cfg.omega_sq());
+    scalar(o, "Lookahead timestep T (s).", "TIMESTEP_S", m.timestep_s);
     scalar(
-        &mut o,
-        "Lookahead timestep T (s).",
-        "TIMESTEP_S",
-        m.timestep_s,
-    );
-    scalar(
-        &mut o,
+        o,
         "Nominal stance width (m).",
         "STANCE_WIDTH_M",
         r.stance_width_m,
     );
+    scalar(o, "Real foot length (m).", "FOOT_LENGTH_M", r.foot_length_m);
+    scalar(o, "Real foot width (m).", "FOOT_WIDTH_M", r.foot_width_m);
     scalar(
-        &mut o,
-        "Real foot length (m).",
-        "FOOT_LENGTH_M",
-        r.foot_length_m,
-    );
-    scalar(
-        &mut o,
-        "Real foot width (m).",
-        "FOOT_WIDTH_M",
-        r.foot_width_m,
-    );
-    scalar(
-        &mut o,
+        o,
         "COP constraint half-length Δx (m) (smaller than the real foot).",
         "COP_HALF_LENGTH_M",
         m.cop_half_length_m,
     );
     scalar(
-        &mut o,
+        o,
         "COP constraint half-width Δy (m) (smaller than the real foot).",
         "COP_HALF_WIDTH_M",
         m.cop_half_width_m,
     );
+    scalar(o, "Weight w₁: COM position to goal.", "W1", m.weights.w1);
+    scalar(o, "Weight w₂: COM velocity.", "W2", m.weights.w2);
+    scalar(o, "Weight w₃: COP increments.", "W3", m.weights.w3);
+    scalar(o, "Weight w₄: footstep to reference.", "W4", m.weights.w4);
     scalar(
-        &mut o,
-        "Weight w₁: COM position to goal.",
-        "W1",
-        m.weights.w1,
-    );
-    scalar(&mut o, "Weight w₂: COM velocity.", "W2", m.weights.w2);
-    scalar(&mut o, "Weight w₃: COP increments.", "W3", m.weights.w3);
-    scalar(
-        &mut o,
-        "Weight w₄: footstep to reference.",
-        "W4",
-        m.weights.w4,
-    );
-    scalar(
-        &mut o,
+        o,
         "Weight of a two-step plan's second footstep to its reference.",
         "W4_SECOND",
         m.weights.w4_second,
     );
     scalar(
-        &mut o,
+        o,
         "Max forward/backward step |p₂x − p₁x| (m).",
         "MAX_STEP_LENGTH_M",
         m.reach.max_step_length_m,
     );
     scalar(
-        &mut o,
+        o,
         "Min lateral step on the swing side |p₂y − p₁y| (m).",
         "MIN_STEP_WIDTH_M",
         m.reach.min_step_width_m,
     );
     scalar(
-        &mut o,
+        o,
         "Max lateral step on the swing side |p₂y − p₁y| (m).",
         "MAX_STEP_WIDTH_M",
         m.reach.max_step_width_m,
     );
     scalar(
-        &mut o,
+        o,
         "Max lateral reach of a cross-over step past the stance foot, on its side (m).",
         "MAX_CROSS_WIDTH_M",
         m.reach.max_cross_width_m,
     );
     scalar(
-        &mut o,
+        o,
         "Least fore-aft distance between the feet of a cross-over step (m).",
         "CROSS_CLEARANCE_M",
         m.reach.cross_clearance_m,
     );
     scalar(
-        &mut o,
+        o,
         "Max travel of the swing foot from where it stands to its footstep, per axis (m).",
         "MAX_SWING_TRAVEL_M",
         m.reach.max_swing_travel_m,
     );
     let _ = writeln!(o);
+}
+
+/// The tables every lookahead shares (from the first condensed problem).
+fn shared_tables(o: &mut String, c: &Condensed) {
     matrix(
-        &mut o,
+        o,
         "Per-axis state transition A (one diagonal block of eq. 10).",
         "A_AXIS",
         "N_STATE",
@@ -468,14 +478,14 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
         &c.model.a,
     );
     vector(
-        &mut o,
+        o,
         "Per-axis input column B (one column of eq. 11).",
         "B_AXIS",
         "N_STATE",
         &c.model.b,
     );
     matrix(
-        &mut o,
+        o,
         "Ā of eq. 12 per axis: block k (rows 4k..4k+4) is A^(k+1).",
         "A_BAR",
         "N_STATE * N_HORIZON",
@@ -483,7 +493,7 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
         &c.abar,
     );
     matrix(
-        &mut o,
+        o,
         "B̄ of eq. 12 per axis: block (k, j) is A^(k−j) B for j ≤ k.",
         "B_BAR",
         "N_STATE * N_HORIZON",
@@ -491,7 +501,7 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
         &c.bbar,
     );
     matrix(
-        &mut o,
+        o,
         "COP rows of Ā: predicted COP c_p,k = P_z s₀ + U_z Ū (constraint constant part).",
         "COP_STATE",
         "N_HORIZON",
@@ -499,17 +509,13 @@ pub fn render(cfg: &Config, cs: &[Condensed]) -> String {
         &c.cop_state,
     );
     matrix(
-        &mut o,
+        o,
         "COP rows of B̄ (U_z): the constant left-hand side of every COP constraint row.",
         "COP_INPUT",
         "N_HORIZON",
         "N_HORIZON",
         &c.cop_input,
     );
-    for c in cs {
-        lookahead_module(&mut o, cfg, c);
-    }
-    o
 }
 
 /// The tables of one lookahead M as `pub mod m<M>`.
