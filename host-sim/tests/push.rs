@@ -67,6 +67,48 @@ fn a_torso_push_lands_on_the_torso_com_0_43_m_above_the_pelvis() {
     assert!(above.xy().norm() < 0.02, "{above:?}");
 }
 
+#[test]
+fn a_torso_push_follows_the_torso_com_of_the_urdf_it_is_given() {
+    // With `--urdf` the torso push lands where that description puts the torso's COM, not where
+    // primus.urdf does: the torso's <inertial> origin moved from 0.28 m to 0.33 m up its frame
+    // moves the push point by those 5 cm.
+    use host_sim::push::{PlantFiles, PushArgs, setup_push};
+    use host_sim::scenario::PushPoint;
+    let moved = PRIMUS_URDF.replacen(
+        r#"<origin xyz="0.0000 0.0000 0.2800" rpy="0 0 0"/>"#,
+        r#"<origin xyz="0.0000 0.0000 0.3300" rpy="0 0 0"/>"#,
+        1,
+    );
+    assert_ne!(
+        moved, PRIMUS_URDF,
+        "the torso's inertial origin is where this test expects"
+    );
+    let dir = std::env::temp_dir().join(format!("torso-com-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("moved.urdf");
+    std::fs::write(&path, &moved).unwrap();
+    let point = |urdf: Option<std::path::PathBuf>| {
+        let a = PushArgs {
+            point: PushPoint::Torso,
+            plant_files: PlantFiles {
+                urdf,
+                ..PlantFiles::default()
+            },
+            ..PushArgs::default()
+        };
+        let (cl, _) = setup_push(&a).unwrap();
+        cl.hal.robot.pushes[0].point
+    };
+    let (primus, other) = (point(None), point(Some(path)));
+    println!("torso push point, link frame: primus {primus:?}, moved {other:?}");
+    assert_eq!(primus, Vector3::new(0.0, 0.0, 0.28));
+    assert!(
+        (other - Vector3::new(0.0, 0.0, 0.33)).norm() < 1e-12,
+        "{other:?}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A short push run's trajectory (COM and pelvis of every logged sample).
 fn trajectory(a: &host_sim::push::PushArgs) -> Vec<[f64; 6]> {
     let (cl, _) = host_sim::push::run_push(a).unwrap();

@@ -6,7 +6,7 @@
 //! controller = "pd-stand"     # the joint PD through the actuators' load loop (no balance yet)
 //! [[push]]
 //! link = "pelvis"
-//! point_m = [-0.11, 0.0, 0.05] # in the link frame
+//! point_m = [-0.11, 0.0, 0.05] # in the link frame (or at_com = true: the link's COM)
 //! force_n = [100.0, 0.0, 0.0]  # world frame
 //! start_s = 1.0
 //! duration_s = 0.1
@@ -37,11 +37,12 @@ impl PushPoint {
         }
     }
 
-    /// The link pushed and the point on it (link frame, m).
-    pub fn link_and_point(self) -> (&'static str, [f64; 3]) {
+    /// The link pushed and the point on it (link frame, m); `None`: the link's COM, from the
+    /// robot's description.
+    pub fn link_and_point(self) -> (&'static str, Option<[f64; 3]>) {
         match self {
-            PushPoint::Pelvis => ("pelvis", [0.0, 0.0, 0.0]),
-            PushPoint::Torso => ("torso", [0.0, 0.0, 0.28]),
+            PushPoint::Pelvis => ("pelvis", Some([0.0, 0.0, 0.0])),
+            PushPoint::Torso => ("torso", None),
         }
     }
 }
@@ -78,10 +79,11 @@ impl Default for Impulse {
 impl From<Impulse> for PushSpec {
     fn from(i: Impulse) -> PushSpec {
         let f = i.impulse_ns / i.duration_s;
-        let (link, point_m) = i.point.link_and_point();
+        let (link, point) = i.point.link_and_point();
         PushSpec {
             link: link.into(),
-            point_m,
+            point_m: point.unwrap_or([0.0; 3]),
+            at_com: point.is_none(),
             force_n: [f * i.heading_rad.cos(), f * i.heading_rad.sin(), 0.0],
             start_s: i.start_s,
             duration_s: i.duration_s,

@@ -19,8 +19,13 @@ use serde::Deserialize;
 pub struct PushSpec {
     /// Link pushed.
     pub link: String,
-    /// Point of application, link frame (m).
+    /// Point of application, link frame (m); ignored with `at_com`.
+    #[serde(default)]
     pub point_m: [f64; 3],
+    /// Apply the force at the link's centre of mass as the robot's description gives it (the
+    /// model's, so it follows `--urdf`), not at `point_m`.
+    #[serde(default)]
+    pub at_com: bool,
     /// Force, world frame (N).
     pub force_n: [f64; 3],
     /// Start (s).
@@ -223,7 +228,11 @@ impl Robot {
             .ok_or_else(|| Error::invalid("push", format!("on unknown link `{}`", p.link)))?;
         self.pushes.push(Push {
             body,
-            point: Vector3::from(p.point_m),
+            point: if p.at_com {
+                self.plant.model.bodies[body].com
+            } else {
+                Vector3::from(p.point_m)
+            },
             force_n: Vector3::from(p.force_n),
             start_s: p.start_s,
             duration_s: p.duration_s,

@@ -35,6 +35,9 @@ pub struct Body {
     pub inertia: Matrix6<f64>,
     /// Mass (merged fixed children included).
     pub mass: f64,
+    /// Centre of mass in the body frame (merged fixed children included; the link's inertial
+    /// origin when it has none).
+    pub com: Vector3<f64>,
     /// Joint limits (lower, upper) in rad.
     pub limits: (f64, f64),
 }
@@ -73,6 +76,12 @@ fn pose(p: &urdf_rs::Pose) -> Xform {
         e: rpy(p.rpy[0], p.rpy[1], p.rpy[2]).transpose(),
         r: Vector3::new(p.xyz[0], p.xyz[1], p.xyz[2]),
     }
+}
+
+/// The link's centre of mass in its own frame: its inertial origin.
+fn link_com(l: &urdf_rs::Link) -> Vector3<f64> {
+    let o = &l.inertial.origin.xyz;
+    Vector3::new(o[0], o[1], o[2])
 }
 
 fn link_inertia(l: &urdf_rs::Link) -> Result<(f64, Matrix6<f64>), ModelError> {
@@ -221,6 +230,7 @@ impl Model {
                 tree_is_translation: true,
                 inertia: i0,
                 mass: m0,
+                com: link_com(links[root]),
                 limits: (f64::NEG_INFINITY, f64::INFINITY),
             }],
             frames: Vec::new(),
@@ -238,6 +248,11 @@ impl Model {
                     urdf_rs::JointType::Fixed => {
                         let b = &mut model.bodies[body];
                         b.inertia += to_child.inertia_back(&inertia);
+                        if m > 0.0 {
+                            // The child's COM in the body frame, weighed in.
+                            let c = to_child.e.transpose() * link_com(links[child]) + to_child.r;
+                            b.com = (b.com * b.mass + c * m) / (b.mass + m);
+                        }
                         b.mass += m;
                         model.frames.push(Frame {
                             name: child.to_string(),
@@ -276,6 +291,7 @@ impl Model {
                             tree_is_translation: to_child.e == Matrix3::identity(),
                             inertia,
                             mass: m,
+                            com: link_com(links[child]),
                             limits,
                         });
                         stack.push((child, model.bodies.len() - 1, Xform::identity()));
