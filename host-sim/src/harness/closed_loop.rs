@@ -14,7 +14,7 @@ use nalgebra::Vector3;
 
 pub use crate::harness::scenario::PushSpec;
 
-/// How a run ended, by the issue's definition of "recovered".
+/// How a run ended; "recovered" by [`RecoveryCriterion::DEFAULT`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Outcome {
     /// Lowest pelvis height over the run as a fraction of its start height.
@@ -261,7 +261,7 @@ impl ClosedLoop {
         )
     }
 
-    /// The outcome so far (push-recovery criteria of the issue).
+    /// The outcome so far ([`RecoveryCriterion::DEFAULT`]).
     pub fn outcome(&self) -> Outcome {
         let first = self.log.first();
         let z0 = first.map_or(1.0, |s| s.pelvis[2]).max(1e-3);

@@ -49,7 +49,8 @@ pub struct Sample {
 /// A plan's COP per horizon sample (x, y) (m).
 pub type PlannedCop = [[f32; firmware::mpc::planner::N_HORIZON]; 2];
 
-/// The log of a run: one row per 1/LOG_HZ.
+/// The log of a run as a table: one row per logged sample (400 Hz in a closed loop,
+/// `harness::run::LOG_HZ` in a scenario run).
 #[derive(Debug, Clone, Default)]
 pub struct Log {
     /// Column names with units.
