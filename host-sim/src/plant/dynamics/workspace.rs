@@ -67,8 +67,8 @@ pub struct Workspace {
 
 impl Workspace {
     /// The articulated inertia about body `i`'s joint axis, Sᵀ Iᴬ S (kg·m² for a revolute
-    /// joint), from the last [`super::algorithms::aba_prepared`]: the inertia the joint's torque drives with the
-    /// parent held; 0 before the first call or for the base.
+    /// joint), from the last [`super::algorithms::aba_prepared`]: the inertia the joint's torque
+    /// drives with the parent held; 0 before the first call or for the base.
     pub fn joint_inertia(&self, i: usize) -> f64 {
         if i == 0 {
             return 0.0;
