@@ -1,5 +1,13 @@
-//! The controller configuration (`robot/controller.toml`): parsing and validation.
+//! The controller configuration (`robot/controller.toml`): one [`param_table!`] per TOML table,
+//! so each key is declared once (type, unit, range, doc, source and the firmware constant it
+//! becomes), and the relations between keys.
+//!
+//! Two values are not keys of the file but read from the robot description, so they are never
+//! copied: the total mass (the URDF's link masses) and the sole's size (`plant.toml`'s contact
+//! corners).
 
+use crate::param_table;
+use crate::params::{Constant, Invalid, ParamInfo, ParamValue, Range};
 use serde::Deserialize;
 
 /// Which discretisation of the continuous LIPM (paper eqs. 5-8) the prediction uses.
@@ -22,141 +30,23 @@ impl Discretisation {
     }
 }
 
-/// `v` finite and positive.
-fn pos(key: &'static str, v: f64) -> Result<(), ConfigError> {
-    if v.is_finite() && v > 0.0 {
+impl ParamValue for Discretisation {
+    fn type_name() -> String {
+        "\"euler\" or \"zoh\"".into()
+    }
+    fn check(&self, _key: &str, _range: Range) -> Result<(), Invalid> {
         Ok(())
-    } else {
-        Err(ConfigError::Invalid {
-            key,
-            why: format!("must be finite and > 0, is {v}"),
-        })
     }
-}
-/// `v` finite and in `[lo, hi]`.
-fn within(key: &'static str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
-    if v.is_finite() && v >= lo && v <= hi {
-        Ok(())
-    } else {
-        Err(ConfigError::Invalid {
-            key,
-            why: format!("must be in [{lo}, {hi}], is {v}"),
-        })
+    fn rust(&self) -> Option<(String, String)> {
+        Some(("&str".into(), format!("{:?}", self.name())))
     }
-}
-
-/// The keys of a 4-element array setting: `key[0]` to `key[3]`.
-macro_rules! keys4 {
-    ($key:literal) => {
-        [
-            concat!($key, "[0]"),
-            concat!($key, "[1]"),
-            concat!($key, "[2]"),
-            concat!($key, "[3]"),
-        ]
-    };
-}
-
-impl Torque {
-    fn validate(&self) -> Result<(), ConfigError> {
-        // Gains non-negative; K_u at most a full valve per 100 N of load error.
-        within("balance.torque.ku", self.ku, 0.0, 1e-2)?;
-        within("balance.torque.kv_fraction", self.kv_fraction, 0.0, 2.0)?;
-        within("balance.torque.k_tau", self.k_tau, 0.0, 100.0)?;
-        within(
-            "balance.torque.integrator_limit_nm",
-            self.integrator_limit_nm,
-            0.0,
-            1e3,
-        )?;
-        pos(
-            "balance.torque.load_cell_n_per_count",
-            self.load_cell_n_per_count,
-        )
-    }
-}
-
-impl Contact {
-    fn validate(&self, robot: &Robot) -> Result<(), ConfigError> {
-        within("balance.contact.friction", self.friction, 0.05, 2.0)?;
-        within(
-            "balance.contact.yaw_coefficient",
-            self.yaw_coefficient,
-            0.0,
-            0.5,
-        )?;
-        // The shrunk box keeps at least a centimetre of the sole each way.
-        within(
-            "balance.contact.cop_margin_length_m",
-            self.cop_margin_length_m,
-            0.0,
-            0.5 * robot.foot_length_m - 0.01,
-        )?;
-        within(
-            "balance.contact.cop_margin_width_m",
-            self.cop_margin_width_m,
-            0.0,
-            0.5 * robot.foot_width_m - 0.01,
-        )?;
-        // A foot must be able to carry the whole robot.
-        within(
-            "balance.contact.max_normal_weights",
-            self.max_normal_weights,
-            1.0,
-            10.0,
-        )?;
-        pos("balance.contact.torque_weight", self.torque_weight)?;
-        within(
-            "balance.contact.regularisation",
-            self.regularisation,
-            1e-9,
-            1.0,
-        )
-    }
-}
-
-impl Ik {
-    fn validate(&self) -> Result<(), ConfigError> {
-        // At most the balance rate (400/s): a larger gain overshoots in one tick.
-        within("balance.ik.feature_gain", self.feature_gain, 0.0, 400.0)?;
-        within("balance.ik.damping", self.damping, 1e-9, 1.0)?;
-        within("balance.ik.torso_weight", self.torso_weight, 0.0, 100.0)?;
-        for (key, w) in keys4!("balance.ik.weights").into_iter().zip(self.weights) {
-            pos(key, w)?;
-        }
-        if !(1..=4).contains(&self.passes) {
-            return Err(ConfigError::Invalid {
-                key: "balance.ik.passes",
-                why: format!("must be in 1..=4 (the firmware's cap), is {}", self.passes),
-            });
-        }
-        within(
-            "balance.ik.limit_margin_rad",
-            self.limit_margin_rad,
-            0.0,
-            0.2,
-        )
-    }
-}
-
-impl Kalman {
-    fn validate(&self) -> Result<(), ConfigError> {
-        const PROCESS: [&str; 4] = keys4!("balance.kalman.process");
-        const MEASUREMENT: [&str; 4] = keys4!("balance.kalman.measurement");
-        // Variances: process noise may be zero, measurement noise must not (the scalar updates
-        // divide by it plus the predicted variance).
-        for (key, q) in PROCESS.into_iter().zip(self.process) {
-            within(key, q, 0.0, 1e6)?;
-        }
-        for (key, r) in MEASUREMENT.into_iter().zip(self.measurement) {
-            within(key, r, 1e-12, 1e6)?;
-        }
-        Ok(())
+    fn show(&self) -> String {
+        format!("\"{}\"", self.name())
     }
 }
 
 /// Whole file.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Config {
     /// Physical robot parameters.
@@ -171,183 +61,317 @@ pub struct Config {
     pub balance: Balance,
 }
 
-/// `[balance]`: the whole-body balance loop (contact forces).
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Balance {
-    pub min_normal_force_n: f64,
-    pub ft_dropout_s: f64,
-    pub touch_height_m: f64,
-    pub stuck_load_s: f64,
-    pub hold_s: f64,
-    pub recover_s: f64,
-    pub servo_hold_s: f64,
-    pub velocity_cutoff_hz: f64,
-    pub foot_yaw_tau_s: f64,
-    pub stuck_joint_bandwidth_rps: f64,
-    pub stuck_valve_filter_s: f64,
-    pub stuck_valve_mismatch: f64,
-    pub stuck_valve_s: f64,
-    pub com_gains: [f64; 2],
-    pub capture_gain: f64,
-    pub height_gains: [f64; 2],
-    pub posture_gains: [f64; 2],
-    pub joint_pd: [f64; 2],
-    pub swing_pd: [f64; 2],
-    pub fixed_foot_hysteresis_n: f64,
-    pub cop_min_normal_n: f64,
-    pub desired_cop_min_normal_n: f64,
-    pub kalman_cop_step_m: f64,
-    pub swing_accel_limit_rps2: f64,
-    /// `[balance.torque]`.
-    pub torque: Torque,
-    /// `[balance.contact]`.
-    pub contact: Contact,
-    /// `[balance.ik]`.
-    pub ik: Ik,
-    /// `[balance.kalman]`.
-    pub kalman: Kalman,
+param_table! {
+    /// `[robot]`.
+    pub struct Robot("robot") for cfg: Config {
+        /// The robot description this controller is for (URDF file name in `codegen/robot/`).
+        urdf: String, "", Range::NonEmpty, Estimate;
+        /// COM height z₀ above the soles at the nominal stance.
+        com_height_m: f64, "m", Range::Positive, Estimate => COM_HEIGHT_M;
+        /// Gravity g.
+        gravity_mps2: f64, "m/s²", Range::Positive, Exact => GRAVITY_MPS2;
+        /// Nominal stance width (between the foot centres).
+        stance_width_m: f64, "m", Range::Positive, Estimate => STANCE_WIDTH_M;
+    }
+    extra {
+        /// Total mass (kg): the sum of the URDF's link masses, filled in by [`Config::from_toml`].
+        #[serde(skip)]
+        mass_kg: f64,
+        /// The sole's length (m): `plant.toml`'s contact corners' extent in x, filled in by
+        /// [`Config::from_toml`].
+        #[serde(skip)]
+        foot_length_m: f64,
+        /// The sole's width (m): the corners' extent in y.
+        #[serde(skip)]
+        foot_width_m: f64,
+    }
 }
 
-/// `[balance.torque]`: the 400 Hz torque-to-valve loop and the servo's gain.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Torque {
-    pub ku: f64,
-    pub kv_fraction: f64,
-    pub k_tau: f64,
-    pub integrator_limit_nm: f64,
-    pub load_cell_n_per_count: f64,
+impl Robot {
+    /// The robot's weight m·g (N).
+    pub fn weight_n(&self) -> f64 {
+        self.mass_kg * self.gravity_mps2
+    }
 }
 
-/// `[balance.contact]`: the contact-force solve's limits and weights.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Contact {
-    pub friction: f64,
-    pub yaw_coefficient: f64,
-    pub cop_margin_length_m: f64,
-    pub cop_margin_width_m: f64,
-    pub max_normal_weights: f64,
-    pub torque_weight: f64,
-    pub regularisation: f64,
+param_table! {
+    /// `[mpc]`.
+    pub struct Mpc("mpc") for cfg: Config {
+        /// Lookahead timestep T (paper Sec. VI).
+        timestep_s: f64, "s", Range::Positive, Paper => TIMESTEP_S;
+        /// Horizon length N (paper Sec. VI); the firmware's static QP is sized for 15.
+        horizon_steps: usize, "",
+            Range::Within(SUPPORTED_HORIZON as f64, SUPPORTED_HORIZON as f64), Paper => N_HORIZON;
+        /// Discretisation of the LIPM the tables use.
+        discretisation: Discretisation, "", Range::Any, Estimate => DISCRETISATION;
+        /// COP constraint half-length Δx (below half the real foot).
+        cop_half_length_m: f64, "m", Range::Positive, Estimate => COP_HALF_LENGTH_M;
+        /// COP constraint half-width Δy (below half the real foot).
+        cop_half_width_m: f64, "m", Range::Positive, Estimate => COP_HALF_WIDTH_M;
+        /// Planned initial double support (weight shift) of a step.
+        shift_s: f64, "s", Range::AtLeast(0.0), Tuned => SHIFT_S;
+        /// Planned single support (swing) of a step.
+        swing_s: f64, "s", Range::AtLeast(0.1), Tuned => SWING_S;
+        /// Decay time constant of the external force in the plan's model; 0 = constant.
+        force_decay_s: f64, "s", Range::AtLeast(0.0), Estimate => FORCE_DECAY_S;
+        /// After touchdown, how long the plan's COP region stays on the landed foot.
+        landing_hold_s: f64, "s", Range::AtLeast(0.0), Estimate => LANDING_HOLD_S;
+        /// Then how long the region takes to reach the feet's midpoint.
+        settle_s: f64, "s", Range::AtLeast(0.0), Estimate => SETTLE_S;
+    }
+    extra {
+        /// `[mpc.weights]`.
+        weights: Weights,
+        /// `[mpc.reach]`.
+        reach: Reach,
+    }
 }
 
-/// `[balance.ik]`: the inverse kinematics.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Ik {
-    pub feature_gain: f64,
-    pub damping: f64,
-    pub torso_weight: f64,
-    pub weights: [f64; 4],
-    pub passes: usize,
-    pub limit_margin_rad: f64,
+param_table! {
+    /// `[mpc.weights]`: eq. 15.
+    pub struct Weights("mpc.weights") for cfg: Config {
+        /// Weight w₁: COM position to goal.
+        w1: f64, "1/m²", Range::Positive, Tuned => W1;
+        /// Weight w₂: COM velocity.
+        w2: f64, "s²/m²", Range::Positive, Tuned => W2;
+        /// Weight w₃: COP increments.
+        w3: f64, "1/m²", Range::Positive, Tuned => W3;
+        /// Weight w₄: footstep to reference.
+        w4: f64, "1/m²", Range::Positive, Tuned => W4;
+        /// Weight of a two-step plan's second footstep to its reference.
+        w4_second: f64, "1/m²", Range::Positive, Tuned => W4_SECOND;
+    }
 }
 
-/// `[balance.kalman]`: the COM Kalman filter's noise variances.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Kalman {
-    pub process: [f64; 4],
-    pub measurement: [f64; 4],
+param_table! {
+    /// `[mpc.reach]`: step reachability.
+    pub struct Reach("mpc.reach") for cfg: Config {
+        /// Max forward/backward step |p₂x − p₁x|.
+        max_step_length_m: f64, "m", Range::Positive, Estimate => MAX_STEP_LENGTH_M;
+        /// Min lateral step on the swing side |p₂y − p₁y|.
+        min_step_width_m: f64, "m", Range::Positive, Estimate => MIN_STEP_WIDTH_M;
+        /// Max lateral step on the swing side |p₂y − p₁y|.
+        max_step_width_m: f64, "m", Range::Positive, Estimate => MAX_STEP_WIDTH_M;
+        /// Max lateral reach of a cross-over step past the stance foot, on its side.
+        max_cross_width_m: f64, "m", Range::Positive, Tuned => MAX_CROSS_WIDTH_M;
+        /// Least fore-aft distance between the feet of a cross-over step.
+        cross_clearance_m: f64, "m", Range::Positive, Estimate => CROSS_CLEARANCE_M;
+        /// Max travel of the swing foot from where it stands to its footstep, per axis.
+        max_swing_travel_m: f64, "m", Range::Positive, Estimate => MAX_SWING_TRAVEL_M;
+    }
 }
 
-/// `[stepping]`: when a step starts and how the swing foot moves.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Stepping {
-    pub trigger_margin_x_m: f64,
-    pub trigger_margin_y_m: f64,
-    pub settling_margin_x_m: f64,
-    pub settling_margin_y_m: f64,
-    pub swing_height_m: f64,
-    pub swing_xy_delay: f64,
-    pub retarget_until: f64,
-    pub max_late_touchdown_s: f64,
-    pub replan_every_s: f64,
-    pub unload_n: f64,
-    pub contact_n: f64,
-    pub min_swing_fraction: f64,
-    pub twilight_s: f64,
-    pub max_extra_shift_s: f64,
-    pub reach_down_mps: f64,
-    pub reach_down_max_m: f64,
-    pub lifted_height_m: f64,
-    pub lifted_s: f64,
-    pub closing_step_window_s: f64,
-    pub landing_settle_s: f64,
-    pub ik_rot_blend_s: f64,
+param_table! {
+    /// `[qp]`.
+    pub struct Qp("qp") for cfg: Config {
+        /// Iteration cap of the QP solver (one iteration adds or drops one constraint).
+        max_iterations: usize, "", Range::Within(1.0, 1e4), Estimate => QP_MAX_ITERATIONS;
+    }
 }
 
-/// `[robot]`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Robot {
-    /// URDF file name, relative to `codegen/robot/`.
-    pub urdf: String,
-    /// Total mass (kg): the sum of the URDF's link masses, filled in by [`Config::from_toml`].
-    #[serde(skip)]
-    pub mass_kg: f64,
-    pub com_height_m: f64,
-    pub gravity_mps2: f64,
-    pub stance_width_m: f64,
-    pub foot_length_m: f64,
-    pub foot_width_m: f64,
+param_table! {
+    /// `[stepping]`: when a step starts and how the swing foot moves.
+    pub struct Stepping("stepping") for cfg: Config {
+        /// Step trigger: how far beyond the support box the capture point may go in x.
+        trigger_margin_x_m: f64, "m", Range::Within(0.0, 0.5), Tuned => TRIGGER_MARGIN_X_M;
+        /// Step trigger: how far beyond the support box the capture point may go in y.
+        trigger_margin_y_m: f64, "m", Range::Within(0.0, 0.5), Tuned => TRIGGER_MARGIN_Y_M;
+        /// Step trigger while settling after a step: the margin in x.
+        settling_margin_x_m: f64, "m",
+            Range::Within(0.0, cfg.stepping.trigger_margin_x_m), Tuned => SETTLING_MARGIN_X_M;
+        /// Step trigger while settling after a step: the margin in y.
+        settling_margin_y_m: f64, "m",
+            Range::Within(0.0, cfg.stepping.trigger_margin_y_m), Tuned => SETTLING_MARGIN_Y_M;
+        /// Swing foot clearance.
+        swing_height_m: f64, "m", Range::Within(0.01, 0.3), Estimate => SWING_HEIGHT_M;
+        /// Part of the swing the foot only rises before it travels in x and y.
+        swing_xy_delay: f64, "", Range::Within(0.0, 0.5), Estimate => SWING_XY_DELAY;
+        /// Part of the swing during which a replan moves the footstep.
+        retarget_until: f64, "", Range::Within(0.0, 1.0), Estimate => RETARGET_UNTIL;
+        /// Longest wait for contact past the planned touchdown.
+        max_late_touchdown_s: f64, "s", Range::Within(0.0, 0.5), Estimate
+            => MAX_LATE_TOUCHDOWN_S;
+        /// Replan period during a step (0 = only at the trigger).
+        replan_every_s: f64, "s", Range::Within(0.0, 1.0), Estimate => REPLAN_EVERY_S;
+        /// The swing foot counts as unloaded below this normal force.
+        unload_n: f64, "N", Range::Within(0.0, 1000.0), Estimate => UNLOAD_N;
+        /// The swing foot counts as touching down above this normal force.
+        contact_n: f64, "N", Range::Within(0.0, 1000.0), Estimate => CONTACT_N;
+        /// Touchdown by contact is accepted only after this part of the swing.
+        min_swing_fraction: f64, "", Range::Within(0.0, 1.0), Estimate => MIN_SWING_FRACTION;
+        /// Length of the LIFT and TOUCH twilight phases (at least one balance tick).
+        twilight_s: f64, "s", Range::Within(0.0025, 0.4), Estimate => TWILIGHT_S;
+        /// How long SHIFT may run past the planned lift-off while the swing foot is loaded.
+        max_extra_shift_s: f64, "s", Range::Within(0.0, 0.4), Estimate => MAX_EXTRA_SHIFT_S;
+        /// Speed at which a late swing foot reaches below its target.
+        reach_down_mps: f64, "m/s", Range::Within(0.0, 2.0), Estimate => REACH_DOWN_MPS;
+        /// How far below its target a late swing foot may reach.
+        reach_down_max_m: f64, "m", Range::Within(0.0, 0.1), Estimate => REACH_DOWN_MAX_M;
+        /// A standing foot without load this far above the floor has lifted off.
+        lifted_height_m: f64, "m", Range::Within(0.002, 0.1), Estimate => LIFTED_HEIGHT_M;
+        /// How long it must stay up to count as lifted off.
+        lifted_s: f64, "s", Range::Within(0.0, 0.5), Estimate => LIFTED_S;
+        /// How long after a touchdown a lifted foot takes the closing step.
+        closing_step_window_s: f64, "s", Range::Within(0.0, 5.0), Estimate
+            => CLOSING_STEP_WINDOW_S;
+        /// How long after its first contact a landed foot is recorded again every tick.
+        landing_settle_s: f64, "s", Range::Within(0.0, 0.5), Estimate => LANDING_SETTLE_S;
+        /// Time constant of the IK orientation's return to the estimated pelvis after a swing
+        /// (at least one balance tick: the blend is a fraction ≤ 1 per tick).
+        ik_rot_blend_s: f64, "s", Range::Within(0.0025, 1.0), Estimate => IK_ROT_BLEND_S;
+    }
 }
 
-/// `[mpc]`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Mpc {
-    pub timestep_s: f64,
-    pub horizon_steps: usize,
-    pub discretisation: Discretisation,
-    pub cop_half_length_m: f64,
-    pub cop_half_width_m: f64,
-    /// Planned initial double support (weight shift) of a step (s).
-    pub shift_s: f64,
-    /// Planned single support (swing) of a step (s).
-    pub swing_s: f64,
-    /// Time constant of the external force's decay in the plan's model (s); 0 keeps the force
-    /// constant over the horizon (the paper's model).
-    pub force_decay_s: f64,
-    /// After touchdown, how long the plan's COP region stays centred on the landed foot (s).
-    pub landing_hold_s: f64,
-    /// Then how long the region takes to move to the feet's midpoint (s).
-    pub settle_s: f64,
-    pub weights: Weights,
-    pub reach: Reach,
+/// Stiffness-per-mass and damping-per-mass gain bounds: a tenth of the 400 Hz tick squared, and
+/// the tick rate.
+const MASS_GAINS: &[(f64, f64)] = &[(0.0, 1.6e4), (0.0, 400.0)];
+/// Joint-space gain bounds: 10 kN·m/rad and 1 kN·m·s/rad.
+const JOINT_GAINS: &[(f64, f64)] = &[(0.0, 1e4), (0.0, 1e3)];
+
+param_table! {
+    /// `[balance]`: the whole-body balance loop: gains, thresholds and the fault watches.
+    pub struct Balance("balance") for cfg: Config {
+        /// Least normal force of each foot in double support (at most a quarter of the weight).
+        min_normal_force_n: f64, "N", Range::Within(0.0, 0.25 * cfg.robot.weight_n()), Tuned
+            => MIN_NORMAL_FORCE_N;
+        /// A foot F/T reading all zero or frozen this long has dropped out.
+        ft_dropout_s: f64, "s", Range::Within(0.0025, 1.0), Estimate => FT_DROPOUT_S;
+        /// A foot with a dropped-out F/T within this of the floor is taken as loaded.
+        touch_height_m: f64, "m", Range::Within(0.0, 0.05), Estimate => TOUCH_HEIGHT_M;
+        /// A joint load count unchanged this long is a stuck load cell.
+        stuck_load_s: f64, "s", Range::Within(0.0002, 1.0), Estimate => STUCK_LOAD_S;
+        /// Bad balance ticks in a row the last command is held before the safe mode.
+        hold_s: f64, "s", Range::Within(0.0, 1.0), Estimate => HOLD_S;
+        /// Good frames in a row needed to leave the safe mode.
+        recover_s: f64, "s", Range::Within(0.0025, 10.0), Estimate => RECOVER_S;
+        /// Failed load reads the servo holds its last command for.
+        servo_hold_s: f64, "s", Range::Within(0.0, 1.0), Estimate => SERVO_HOLD_S;
+        /// Cut-off of the joint-velocity filter (below the 400 Hz tick's Nyquist frequency).
+        velocity_cutoff_hz: f64, "Hz", Range::Within(0.1, 199.0), Estimate => VELOCITY_CUTOFF_HZ;
+        /// Time constant pulling the gyro's pelvis yaw toward the fixed foot's.
+        foot_yaw_tau_s: f64, "s", Range::Within(0.0, 60.0), Estimate => FOOT_YAW_TAU_S;
+        /// Position-servo bandwidth of a joint whose load cell is stuck.
+        stuck_joint_bandwidth_rps: f64, "rad/s", Range::Within(0.0, 200.0), Tuned
+            => STUCK_JOINT_BANDWIDTH_RPS;
+        /// Time constant of the stuck-valve watch's filter on the flow mismatch.
+        stuck_valve_filter_s: f64, "s", Range::Within(0.0025, 1.0), Tuned => STUCK_VALVE_FILTER_S;
+        /// Filtered flow mismatch (fraction of full opening) beyond which a valve is suspect.
+        stuck_valve_mismatch: f64, "", Range::Within(1e-3, 1.0), Tuned => STUCK_VALVE_MISMATCH;
+        /// A valve suspect this long is stuck: isolated, its joint held.
+        stuck_valve_s: f64, "s", Range::Within(0.0025, 10.0), Tuned => STUCK_VALVE_S;
+        /// COM tracking gains of eq. 32 while stepping: K_p, K_d.
+        com_gains: [f64; 2], "1/s², 1/s", Range::Elementwise(MASS_GAINS), Estimate => COM_GAINS;
+        /// Capture-point regulator gain while standing.
+        capture_gain: f64, "1/s", Range::Within(0.0, 400.0), Estimate => CAPTURE_GAIN;
+        /// Vertical COM gains: K_p, K_d.
+        height_gains: [f64; 2], "1/s², 1/s", Range::Elementwise(MASS_GAINS), Estimate
+            => HEIGHT_GAINS;
+        /// Pelvis orientation gains.
+        posture_gains: [f64; 2], "N·m/rad, N·m·s/rad", Range::Elementwise(JOINT_GAINS), Estimate
+            => POSTURE_GAINS;
+        /// Stance and torso joint PD of eq. 38.
+        joint_pd: [f64; 2], "N·m/rad, N·m·s/rad", Range::Elementwise(JOINT_GAINS), Estimate
+            => JOINT_PD;
+        /// Swing-leg joint PD.
+        swing_pd: [f64; 2], "N·m/rad, N·m·s/rad", Range::Elementwise(JOINT_GAINS), Estimate
+            => SWING_PD;
+        /// Load margin of the other foot over the fixed foot that moves the anchor to it.
+        fixed_foot_hysteresis_n: f64, "N", Range::Within(0.0, cfg.robot.weight_n()), Estimate
+            => FIXED_FOOT_HYSTERESIS_N;
+        /// Least normal force for a foot's measured COP.
+        cop_min_normal_n: f64, "N", Range::Within(1e-3, cfg.robot.weight_n()), Estimate
+            => COP_MIN_NORMAL_N;
+        /// Least normal force for the COP of a wrench of the contact solve.
+        desired_cop_min_normal_n: f64, "N", Range::Within(1e-9, cfg.robot.weight_n()), Estimate
+            => DESIRED_COP_MIN_NORMAL_N;
+        /// Largest COP increment of the Kalman filter's input per balance tick.
+        kalman_cop_step_m: f64, "m", Range::Within(1e-4, 0.2), Estimate => KALMAN_COP_STEP_M;
+        /// Clamp of the swing leg's feed-forward joint acceleration.
+        swing_accel_limit_rps2: f64, "rad/s²", Range::Within(0.0, 1e4), Estimate
+            => SWING_ACCEL_LIMIT_RPS2;
+    }
+    extra {
+        /// `[balance.torque]`.
+        torque: Torque,
+        /// `[balance.contact]`.
+        contact: Contact,
+        /// `[balance.ik]`.
+        ik: Ik,
+        /// `[balance.kalman]`.
+        kalman: Kalman,
+    }
 }
 
-/// `[mpc.weights]`: eq. 15.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Weights {
-    pub w1: f64,
-    pub w2: f64,
-    pub w3: f64,
-    pub w4: f64,
-    pub w4_second: f64,
+param_table! {
+    /// `[balance.torque]`: the 400 Hz torque-to-valve loop and the servo's gain.
+    pub struct Torque("balance.torque") for cfg: Config {
+        /// Torque loop K_u: normalised valve opening per N of load error (at most a full valve
+        /// per 100 N).
+        ku: f64, "1/N", Range::Within(0.0, 1e-2), Tuned => TORQUE_KU;
+        /// Torque loop K_v as a fraction of the nominal velocity compensation.
+        kv_fraction: f64, "", Range::Within(0.0, 2.0), Estimate => TORQUE_KV_FRACTION;
+        /// Torque loop bias-integrator gain K_τ.
+        k_tau: f64, "1/s", Range::Within(0.0, 100.0), Estimate => TORQUE_K_TAU;
+        /// Torque loop bias-integrator clamp.
+        integrator_limit_nm: f64, "N·m", Range::Within(0.0, 1e3), Estimate
+            => TORQUE_INTEGRATOR_LIMIT_NM;
+        /// Load-cell scale.
+        load_cell_n_per_count: f64, "N/count", Range::Positive, Measured => LOAD_CELL_N_PER_COUNT;
+    }
 }
 
-/// `[mpc.reach]`: step reachability.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Reach {
-    pub max_step_length_m: f64,
-    pub min_step_width_m: f64,
-    pub max_step_width_m: f64,
-    pub max_cross_width_m: f64,
-    pub cross_clearance_m: f64,
-    pub max_swing_travel_m: f64,
+param_table! {
+    /// `[balance.contact]`: the contact-force solve's limits and weights.
+    pub struct Contact("balance.contact") for cfg: Config {
+        /// Friction coefficient of the contact solve.
+        friction: f64, "", Range::Within(0.05, 2.0), Tuned => CONTACT_FRICTION;
+        /// Yaw-torque coefficient of the contact solve: |τz| ≤ this · fz.
+        yaw_coefficient: f64, "m", Range::Within(0.0, 0.5), Estimate => CONTACT_YAW_COEFFICIENT;
+        /// Margin of the contact solve's COP box inside the sole, heel and toe (the box keeps at
+        /// least a centimetre of the sole each way).
+        cop_margin_length_m: f64, "m", Range::Within(0.0, 0.5 * cfg.robot.foot_length_m - 0.01),
+            Estimate => CONTACT_COP_MARGIN_LENGTH_M;
+        /// Margin of the contact solve's COP box inside the sole, each side.
+        cop_margin_width_m: f64, "m", Range::Within(0.0, 0.5 * cfg.robot.foot_width_m - 0.01),
+            Estimate => CONTACT_COP_MARGIN_WIDTH_M;
+        /// Largest normal force of one foot (a foot must be able to carry the whole robot).
+        max_normal_weights: f64, "weights", Range::Within(1.0, 10.0), Estimate
+            => CONTACT_MAX_NORMAL_WEIGHTS;
+        /// Weight of the contact solve's torque rows against its force rows.
+        torque_weight: f64, "1/m²", Range::Positive, Estimate => CONTACT_TORQUE_WEIGHT;
+        /// Regularisation of the contact solve's wrench variables.
+        regularisation: f64, "", Range::Within(1e-9, 1.0), Estimate => CONTACT_REGULARISATION;
+    }
 }
 
-/// `[qp]`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Qp {
-    pub max_iterations: usize,
+param_table! {
+    /// `[balance.ik]`: the inverse kinematics.
+    pub struct Ik("balance.ik") for cfg: Config {
+        /// IK drift-correction gain K_pf of eq. 30 (at most the balance rate: a larger gain
+        /// overshoots in one tick).
+        feature_gain: f64, "1/s", Range::Within(0.0, 400.0), Estimate => IK_FEATURE_GAIN;
+        /// IK damping λ.
+        damping: f64, "", Range::Within(1e-9, 1.0), Estimate => IK_DAMPING;
+        /// IK weight of the torso joints' pull to zero.
+        torso_weight: f64, "", Range::Within(0.0, 100.0), Estimate => IK_TORSO_WEIGHT;
+        /// IK feature weights: sole position, sole orientation, COM, pelvis orientation.
+        weights: [f64; 4], "", Range::Positive, Estimate => IK_WEIGHTS;
+        /// IK Gauss-Newton passes per tick (the firmware's cap is 4).
+        passes: usize, "", Range::Within(1.0, 4.0), Estimate => IK_PASSES;
+        /// IK margin from the joint limits.
+        limit_margin_rad: f64, "rad", Range::Within(0.0, 0.2), Estimate => IK_LIMIT_MARGIN_RAD;
+    }
+}
+
+param_table! {
+    /// `[balance.kalman]`: the COM Kalman filter's noise variances.
+    pub struct Kalman("balance.kalman") for cfg: Config {
+        /// COM Kalman process noise variances per tick of (c, ċ, c_p, f).
+        process: [f64; 4], "SI²", Range::Within(0.0, 1e6), Tuned => KALMAN_PROCESS;
+        /// COM Kalman measurement noise variances of (c, c_p, c̈, ċ) (not zero: the scalar
+        /// updates divide by them plus the predicted variance).
+        measurement: [f64; 4], "SI²", Range::Within(1e-12, 1e6), Estimate => KALMAN_MEASUREMENT;
+    }
 }
 
 /// A configuration that cannot be used, with the offending key.
@@ -358,7 +382,33 @@ pub enum ConfigError {
     Parse(String),
     /// A key has a value outside its valid range.
     #[error("controller config key `{key}`: {why}")]
-    Invalid { key: &'static str, why: String },
+    Invalid {
+        /// The dotted key (an array's element with its index).
+        key: String,
+        /// What is wrong.
+        why: String,
+    },
+}
+
+impl From<Invalid> for ConfigError {
+    fn from(e: Invalid) -> Self {
+        ConfigError::Invalid {
+            key: e.key,
+            why: e.why,
+        }
+    }
+}
+
+/// `Err` for `key` with `why` unless `ok`.
+fn relation(ok: bool, key: &str, why: &str) -> Result<(), ConfigError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError::Invalid {
+            key: key.into(),
+            why: why.into(),
+        })
+    }
 }
 
 /// Sum of the link masses of a URDF (kg).
@@ -367,26 +417,64 @@ pub fn urdf_total_mass(text: &str) -> Result<f64, urdf_rs::UrdfError> {
     Ok(robot.links.iter().map(|l| l.inertial.mass.value).sum())
 }
 
+/// The sole's length and width (m): the extent in x and y of `plant.toml`'s `[feet.corners]`.
+pub fn sole_size(plant_toml: &str) -> Result<(f64, f64), String> {
+    let plant: toml::Table = toml::from_str(plant_toml).map_err(|e| e.to_string())?;
+    let corners = plant
+        .get("feet")
+        .and_then(|f| f.get("corners"))
+        .and_then(|c| c.as_table())
+        .ok_or("no [feet.corners]")?;
+    let mut points = Vec::new();
+    for (name, v) in corners {
+        let xyz: Option<Vec<f64>> = v
+            .as_array()
+            .map(|a| a.iter().filter_map(|x| x.as_float()).collect());
+        match xyz {
+            Some(p) if p.len() == 3 => points.push((p[0], p[1])),
+            _ => return Err(format!("corner `{name}` is not three numbers")),
+        }
+    }
+    let extent = |f: fn(&(f64, f64)) -> f64| {
+        let lo = points.iter().map(f).fold(f64::INFINITY, f64::min);
+        let hi = points.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+        hi - lo
+    };
+    let (length, width) = (extent(|p| p.0), extent(|p| p.1));
+    if points.len() < 3 || !(length > 0.0 && width > 0.0) {
+        return Err("the corners span no area".into());
+    }
+    Ok((length, width))
+}
+
 /// The horizon length the firmware is built for (the QP workspaces are sized by it).
 pub const SUPPORTED_HORIZON: usize = 15;
 
 impl Config {
-    /// Parses TOML text, reads the total mass from the URDF it names (in `codegen/robot/`) and
-    /// validates the result.
+    /// Parses TOML text, reads the total mass from the URDF it names and the sole's size from
+    /// `plant.toml` (both in `codegen/robot/`), and validates the result.
     pub fn from_toml(text: &str) -> Result<Config, ConfigError> {
         let mut cfg: Config =
             toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("robot")
-            .join(&cfg.robot.urdf);
-        let urdf = std::fs::read_to_string(&path).map_err(|e| ConfigError::Invalid {
-            key: "robot.urdf",
-            why: format!("{}: {e}", path.display()),
-        })?;
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("robot");
+        let read = |file: &str, key: &str| {
+            let path = dir.join(file);
+            std::fs::read_to_string(&path).map_err(|e| ConfigError::Invalid {
+                key: key.into(),
+                why: format!("{}: {e}", path.display()),
+            })
+        };
+        let urdf = read(&cfg.robot.urdf, "robot.urdf")?;
         cfg.robot.mass_kg = urdf_total_mass(&urdf).map_err(|e| ConfigError::Invalid {
-            key: "robot.urdf",
+            key: "robot.urdf".into(),
             why: format!("URDF does not parse: {e}"),
         })?;
+        let plant = read("plant.toml", "robot.urdf (plant.toml beside it)")?;
+        (cfg.robot.foot_length_m, cfg.robot.foot_width_m) =
+            sole_size(&plant).map_err(|why| ConfigError::Invalid {
+                key: "plant.toml [feet.corners]".into(),
+                why,
+            })?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -396,7 +484,6 @@ impl Config {
         Config::from_toml(include_str!("../robot/controller.toml"))
     }
 
-    /// ω² = g / z₀.
     /// Decay rate 1/τ of the external force in the plan's model (1/s); 0 = constant force.
     pub fn force_decay_rate(&self) -> f64 {
         if self.mpc.force_decay_s > 0.0 {
@@ -406,286 +493,101 @@ impl Config {
         }
     }
 
+    /// ω² = g / z₀.
     pub fn omega_sq(&self) -> f64 {
         self.robot.gravity_mps2 / self.robot.com_height_m
     }
 
-    /// Checks every range the generator and the firmware rely on.
+    /// Every key of the file, table by table in the file's order, with its value and range.
+    pub fn params(&self) -> Vec<ParamInfo> {
+        let (m, b) = (&self.mpc, &self.balance);
+        [
+            self.robot.params(self),
+            m.params(self),
+            m.weights.params(self),
+            m.reach.params(self),
+            self.qp.params(self),
+            self.stepping.params(self),
+            b.params(self),
+            b.torque.params(self),
+            b.contact.params(self),
+            b.ik.params(self),
+            b.kalman.params(self),
+        ]
+        .concat()
+    }
+
+    /// The firmware constants of every key that has one, in the same order.
+    pub fn constants(&self) -> Vec<Constant> {
+        let (m, b) = (&self.mpc, &self.balance);
+        [
+            self.robot.constants(),
+            m.constants(),
+            m.weights.constants(),
+            m.reach.constants(),
+            self.qp.constants(),
+            self.stepping.constants(),
+            b.constants(),
+            b.torque.constants(),
+            b.contact.constants(),
+            b.ik.constants(),
+            b.kalman.constants(),
+        ]
+        .concat()
+    }
+
+    /// Checks every range the generator and the firmware rely on: each key's own (its table
+    /// line) and the relations between keys.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let r = &self.robot;
-        pos("robot.urdf (total mass)", r.mass_kg)?;
-        pos("robot.com_height_m", r.com_height_m)?;
-        pos("robot.gravity_mps2", r.gravity_mps2)?;
-        pos("robot.stance_width_m", r.stance_width_m)?;
-        pos("robot.foot_length_m", r.foot_length_m)?;
-        pos("robot.foot_width_m", r.foot_width_m)?;
-        let m = &self.mpc;
-        pos("mpc.timestep_s", m.timestep_s)?;
-        pos("mpc.cop_half_length_m", m.cop_half_length_m)?;
-        pos("mpc.cop_half_width_m", m.cop_half_width_m)?;
-        pos("mpc.weights.w1", m.weights.w1)?;
-        pos("mpc.weights.w2", m.weights.w2)?;
-        pos("mpc.weights.w3", m.weights.w3)?;
-        pos("mpc.weights.w4", m.weights.w4)?;
-        pos("mpc.weights.w4_second", m.weights.w4_second)?;
-        pos("mpc.reach.max_step_length_m", m.reach.max_step_length_m)?;
-        pos("mpc.reach.min_step_width_m", m.reach.min_step_width_m)?;
-        pos("mpc.reach.max_step_width_m", m.reach.max_step_width_m)?;
-        pos("mpc.reach.max_cross_width_m", m.reach.max_cross_width_m)?;
-        pos("mpc.reach.cross_clearance_m", m.reach.cross_clearance_m)?;
-        pos("mpc.reach.max_swing_travel_m", m.reach.max_swing_travel_m)?;
-        if m.horizon_steps != SUPPORTED_HORIZON {
-            return Err(ConfigError::Invalid {
-                key: "mpc.horizon_steps",
-                why: format!(
-                    "the firmware's static QP is sized for N = {SUPPORTED_HORIZON}, got {}",
-                    m.horizon_steps
-                ),
-            });
-        }
-        if m.cop_half_length_m >= 0.5 * r.foot_length_m {
-            return Err(ConfigError::Invalid {
-                key: "mpc.cop_half_length_m",
-                why: "must be smaller than half the real foot length".into(),
-            });
-        }
-        if m.cop_half_width_m >= 0.5 * r.foot_width_m {
-            return Err(ConfigError::Invalid {
-                key: "mpc.cop_half_width_m",
-                why: "must be smaller than half the real foot width".into(),
-            });
-        }
-        within("mpc.shift_s", m.shift_s, 0.0, f64::MAX)?;
-        within("mpc.swing_s", m.swing_s, 0.1, f64::MAX)?;
-        if m.shift_s + m.swing_s >= m.horizon_steps as f64 * m.timestep_s {
-            return Err(ConfigError::Invalid {
-                key: "mpc.swing_s",
-                why: "the step (shift + swing) must end inside the horizon".into(),
-            });
-        }
-        within("mpc.landing_hold_s", m.landing_hold_s, 0.0, f64::MAX)?;
-        within("mpc.settle_s", m.settle_s, 0.0, f64::MAX)?;
-        within("mpc.force_decay_s", m.force_decay_s, 0.0, f64::MAX)?;
-        if m.reach.min_step_width_m >= m.reach.max_step_width_m {
-            return Err(ConfigError::Invalid {
-                key: "mpc.reach.min_step_width_m",
-                why: "must be below mpc.reach.max_step_width_m".into(),
-            });
-        }
-        if m.reach.cross_clearance_m < r.foot_length_m
-            || m.reach.cross_clearance_m >= m.reach.max_step_length_m
-        {
-            return Err(ConfigError::Invalid {
-                key: "mpc.reach.cross_clearance_m",
-                why: "must be at least the foot length (the soles never overlap) and below \
-                      mpc.reach.max_step_length_m"
-                    .into(),
-            });
-        }
-        let st = &self.stepping;
-        within(
-            "stepping.trigger_margin_x_m",
-            st.trigger_margin_x_m,
-            0.0,
-            0.5,
+        let (r, m, st, b) = (&self.robot, &self.mpc, &self.stepping, &self.balance);
+        relation(
+            r.mass_kg.is_finite() && r.mass_kg > 0.0,
+            "robot.urdf (total mass)",
+            "the link masses must sum to a finite, positive mass",
         )?;
-        within(
-            "stepping.trigger_margin_y_m",
-            st.trigger_margin_y_m,
-            0.0,
-            0.5,
+        r.check(self)?;
+        m.check(self)?;
+        m.weights.check(self)?;
+        m.reach.check(self)?;
+        self.qp.check(self)?;
+        st.check(self)?;
+        b.check(self)?;
+        b.torque.check(self)?;
+        b.contact.check(self)?;
+        b.ik.check(self)?;
+        b.kalman.check(self)?;
+        relation(
+            m.cop_half_length_m < 0.5 * r.foot_length_m,
+            "mpc.cop_half_length_m",
+            "must be smaller than half the real foot length",
         )?;
-        within(
-            "stepping.settling_margin_x_m",
-            st.settling_margin_x_m,
-            0.0,
-            st.trigger_margin_x_m,
+        relation(
+            m.cop_half_width_m < 0.5 * r.foot_width_m,
+            "mpc.cop_half_width_m",
+            "must be smaller than half the real foot width",
         )?;
-        within(
-            "stepping.settling_margin_y_m",
-            st.settling_margin_y_m,
-            0.0,
-            st.trigger_margin_y_m,
+        relation(
+            m.shift_s + m.swing_s < m.horizon_steps as f64 * m.timestep_s,
+            "mpc.swing_s",
+            "the step (shift + swing) must end inside the horizon",
         )?;
-        within("stepping.swing_height_m", st.swing_height_m, 0.01, 0.3)?;
-        within("stepping.swing_xy_delay", st.swing_xy_delay, 0.0, 0.5)?;
-        within("stepping.retarget_until", st.retarget_until, 0.0, 1.0)?;
-        within("stepping.replan_every_s", st.replan_every_s, 0.0, 1.0)?;
-        within("balance.hold_s", self.balance.hold_s, 0.0, 1.0)?;
-        within("balance.recover_s", self.balance.recover_s, 0.0025, 10.0)?;
-        within("balance.servo_hold_s", self.balance.servo_hold_s, 0.0, 1.0)?;
-        // Below the 400 Hz tick's Nyquist frequency.
-        within(
-            "balance.velocity_cutoff_hz",
-            self.balance.velocity_cutoff_hz,
-            0.1,
-            199.0,
+        relation(
+            m.reach.min_step_width_m < m.reach.max_step_width_m,
+            "mpc.reach.min_step_width_m",
+            "must be below mpc.reach.max_step_width_m",
         )?;
-        within(
-            "balance.foot_yaw_tau_s",
-            self.balance.foot_yaw_tau_s,
-            0.0,
-            60.0,
+        relation(
+            m.reach.cross_clearance_m >= r.foot_length_m
+                && m.reach.cross_clearance_m < m.reach.max_step_length_m,
+            "mpc.reach.cross_clearance_m",
+            "must be at least the foot length (the soles never overlap) and below \
+             mpc.reach.max_step_length_m",
         )?;
-        within("stepping.unload_n", st.unload_n, 0.0, 1000.0)?;
-        within("stepping.contact_n", st.contact_n, 0.0, 1000.0)?;
-        if st.unload_n >= st.contact_n {
-            return Err(ConfigError::Invalid {
-                key: "stepping.unload_n",
-                why: "must be below stepping.contact_n (unloaded and in contact would overlap)"
-                    .into(),
-            });
-        }
-        within(
-            "stepping.min_swing_fraction",
-            st.min_swing_fraction,
-            0.0,
-            1.0,
-        )?;
-        // At least one balance tick (2.5 ms), at most a swing.
-        within("stepping.twilight_s", st.twilight_s, 0.0025, 0.4)?;
-        within("stepping.max_extra_shift_s", st.max_extra_shift_s, 0.0, 0.4)?;
-        within(
-            "stepping.max_late_touchdown_s",
-            st.max_late_touchdown_s,
-            0.0,
-            0.5,
-        )?;
-        within("stepping.reach_down_mps", st.reach_down_mps, 0.0, 2.0)?;
-        within("stepping.reach_down_max_m", st.reach_down_max_m, 0.0, 0.1)?;
-        within("stepping.lifted_height_m", st.lifted_height_m, 0.002, 0.1)?;
-        within("stepping.lifted_s", st.lifted_s, 0.0, 0.5)?;
-        within("stepping.landing_settle_s", st.landing_settle_s, 0.0, 0.5)?;
-        within(
-            "balance.min_normal_force_n",
-            self.balance.min_normal_force_n,
-            0.0,
-            0.25 * self.robot.mass_kg * self.robot.gravity_mps2,
-        )?;
-        // At least one balance tick (2.5 ms) / one servo tick (0.2 ms), at most a second.
-        within(
-            "balance.ft_dropout_s",
-            self.balance.ft_dropout_s,
-            0.0025,
-            1.0,
-        )?;
-        within(
-            "balance.touch_height_m",
-            self.balance.touch_height_m,
-            0.0,
-            0.05,
-        )?;
-        within(
-            "balance.stuck_load_s",
-            self.balance.stuck_load_s,
-            0.0002,
-            1.0,
-        )?;
-        within(
-            "balance.stuck_joint_bandwidth_rps",
-            self.balance.stuck_joint_bandwidth_rps,
-            0.0,
-            200.0,
-        )?;
-        // The stuck-valve watch: a filter of one balance tick to a second, a mismatch of a
-        // fraction of full opening above nothing and at most full scale, and at least one tick.
-        within(
-            "balance.stuck_valve_filter_s",
-            self.balance.stuck_valve_filter_s,
-            0.0025,
-            1.0,
-        )?;
-        within(
-            "balance.stuck_valve_mismatch",
-            self.balance.stuck_valve_mismatch,
-            1e-3,
-            1.0,
-        )?;
-        within(
-            "balance.stuck_valve_s",
-            self.balance.stuck_valve_s,
-            0.0025,
-            10.0,
-        )?;
-        // Gains: non-negative and below what a 400 Hz loop could use (a tenth of the tick rate
-        // squared for a stiffness per unit mass, 10 kN·m/rad for a joint).
-        let b = &self.balance;
-        for (names, [kp, kd], kp_max, kd_max) in [
-            (
-                ["balance.com_gains[0]", "balance.com_gains[1]"],
-                b.com_gains,
-                1.6e4,
-                400.0,
-            ),
-            (
-                ["balance.height_gains[0]", "balance.height_gains[1]"],
-                b.height_gains,
-                1.6e4,
-                400.0,
-            ),
-            (
-                ["balance.posture_gains[0]", "balance.posture_gains[1]"],
-                b.posture_gains,
-                1e4,
-                1e3,
-            ),
-            (
-                ["balance.joint_pd[0]", "balance.joint_pd[1]"],
-                b.joint_pd,
-                1e4,
-                1e3,
-            ),
-            (
-                ["balance.swing_pd[0]", "balance.swing_pd[1]"],
-                b.swing_pd,
-                1e4,
-                1e3,
-            ),
-        ] {
-            within(names[0], kp, 0.0, kp_max)?;
-            within(names[1], kd, 0.0, kd_max)?;
-        }
-        within("balance.capture_gain", b.capture_gain, 0.0, 400.0)?;
-        let weight = self.robot.mass_kg * self.robot.gravity_mps2;
-        within(
-            "balance.fixed_foot_hysteresis_n",
-            b.fixed_foot_hysteresis_n,
-            0.0,
-            weight,
-        )?;
-        within("balance.cop_min_normal_n", b.cop_min_normal_n, 1e-3, weight)?;
-        within(
-            "balance.desired_cop_min_normal_n",
-            b.desired_cop_min_normal_n,
-            1e-9,
-            weight,
-        )?;
-        within("balance.kalman_cop_step_m", b.kalman_cop_step_m, 1e-4, 0.2)?;
-        within(
-            "balance.swing_accel_limit_rps2",
-            b.swing_accel_limit_rps2,
-            0.0,
-            1e4,
-        )?;
-        b.torque.validate()?;
-        b.contact.validate(&self.robot)?;
-        b.ik.validate()?;
-        b.kalman.validate()?;
-        // At least one balance tick (2.5 ms): the blend is a fraction ≤ 1 per tick.
-        within("stepping.ik_rot_blend_s", st.ik_rot_blend_s, 0.0025, 1.0)?;
-        within(
-            "stepping.closing_step_window_s",
-            st.closing_step_window_s,
-            0.0,
-            5.0,
-        )?;
-        if self.qp.max_iterations == 0 || self.qp.max_iterations > 10_000 {
-            return Err(ConfigError::Invalid {
-                key: "qp.max_iterations",
-                why: "must be in 1..=10000".into(),
-            });
-        }
-        Ok(())
+        relation(
+            st.unload_n < st.contact_n,
+            "stepping.unload_n",
+            "must be below stepping.contact_n (unloaded and in contact would overlap)",
+        )
     }
 }
 
@@ -698,6 +600,56 @@ mod tests {
         let c = Config::checked_in().unwrap();
         assert_eq!(c.mpc.horizon_steps, 15);
         assert!((c.robot.mass_kg - 95.0).abs() < 1e-12);
+        // The 0.23 × 0.12 m sole of plant.toml's corners (0.135 ahead of the ankle, 0.095
+        // behind it, 0.06 each side).
+        assert_eq!((c.robot.foot_length_m, c.robot.foot_width_m), (0.23, 0.12));
+    }
+
+    #[test]
+    fn sole_size_is_the_corners_extent() {
+        let plant = include_str!("../robot/plant.toml");
+        assert_eq!(sole_size(plant), Ok((0.23, 0.12)));
+        let longer = plant.replace("front_left = [0.135,", "front_left = [0.235,");
+        let (length, width) = sole_size(&longer).unwrap();
+        assert!((length - 0.33).abs() < 1e-12 && width == 0.12);
+        assert!(sole_size("[feet]\nleft = \"l\"\n").is_err());
+    }
+
+    #[test]
+    fn every_key_of_the_file_is_one_table_row() {
+        let c = Config::checked_in().unwrap();
+        let rows = c.params();
+        let file: toml::Table = toml::from_str(include_str!("../robot/controller.toml")).unwrap();
+        // The file's leaf keys, dotted.
+        fn leaves(prefix: &str, t: &toml::Table, out: &mut Vec<String>) {
+            for (k, v) in t {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                match v.as_table() {
+                    Some(sub) => leaves(&key, sub, out),
+                    None => out.push(key),
+                }
+            }
+        }
+        let mut keys = Vec::new();
+        leaves("", &file, &mut keys);
+        let mut rows_keys: Vec<String> = rows.iter().map(|r| r.key.to_string()).collect();
+        keys.sort();
+        rows_keys.sort();
+        assert_eq!(keys, rows_keys);
+        // Every constant is emitted once.
+        let consts = c.constants();
+        let mut names: Vec<&str> = consts.iter().map(|k| k.name).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), consts.len());
+        assert_eq!(
+            consts.len(),
+            rows.iter().filter(|r| r.constant.is_some()).count()
+        );
     }
 
     #[test]
@@ -709,15 +661,12 @@ mod tests {
         let text = include_str!("../robot/controller.toml").replace("primus.urdf", "missing.urdf");
         assert!(matches!(
             Config::from_toml(&text),
-            Err(ConfigError::Invalid {
-                key: "robot.urdf",
-                ..
-            })
+            Err(ConfigError::Invalid { key, .. }) if key == "robot.urdf"
         ));
     }
 
     /// The key the checked-in configuration with `from` replaced by `to` is rejected for.
-    fn rejected_key(from: &str, to: &str) -> &'static str {
+    fn rejected_key(from: &str, to: &str) -> String {
         let text = include_str!("../robot/controller.toml").replace(from, to);
         match Config::from_toml(&text) {
             Err(ConfigError::Invalid { key, .. }) => key,

@@ -11,6 +11,7 @@ pub mod config;
 pub mod emit;
 pub mod linalg;
 pub mod model;
+pub mod params;
 pub mod robot;
 
 pub use config::{Config, ConfigError, Discretisation};

@@ -56,6 +56,10 @@ enum Command {
         /// Print JSON (every figure, the mass matrix included) instead of the text summary.
         #[arg(long)]
         json: bool,
+        /// Print instead every key of controller.toml and plant.toml (value, unit, range, source,
+        /// firmware constant, meaning) as Markdown: docs/parameters.md.
+        #[arg(long, conflicts_with_all = ["urdf", "json"])]
+        parameters: bool,
     },
     /// Simulate a TOML scenario on the robot (joint PD stance, pushes); writes CSV and plots.
     Run {
@@ -92,7 +96,10 @@ fn dispatch(command: Command) -> cli::Status {
         Command::Pil(p) => cli::pil::pil_command(&p),
         Command::Campaign(c) => cli::campaign::campaign_command(c),
         Command::Sweep { kind } => cli::sweep::sweep_command(kind),
-        Command::Model { urdf, json } => cli::model::model_command(urdf.as_deref(), json),
+        Command::Model {
+            parameters: true, ..
+        } => cli::model::parameters_command(),
+        Command::Model { urdf, json, .. } => cli::model::model_command(urdf.as_deref(), json),
         Command::Run { scenario, out } => cli::model::run_command(&scenario, &out),
         Command::Plan(p) => cli::plan::run(p),
     }

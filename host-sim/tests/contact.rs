@@ -61,7 +61,7 @@ fn a_resting_box_carries_its_weight() {
 fn friction_holds_below_mu_n_and_slides_above_it() {
     let params = ContactParams {
         friction: 0.6,
-        ..ContactParams::default()
+        ..configured()
     };
     let mu_n = 0.6 * 20.0 * g();
     // Below: F = 0.5 μN, the box creeps less than 1 mm/s after settling.
@@ -124,11 +124,7 @@ fn the_robot_in_quiet_stance_carries_its_weight_on_its_foot_corners() {
         }
     }
     let state = State::zero(&model, Vector3::new(0.0, 0.0, 1.0));
-    let mut p = Plant::new(
-        model,
-        state,
-        Contacts::new(corners, ContactParams::default()),
-    );
+    let mut p = Plant::new(model, state, Contacts::new(corners, configured()));
     let n = p.model.n_joints();
     let mut tau = vec![0.0; n];
     let steps = (2.0 / DT) as usize;

@@ -37,9 +37,9 @@ pub struct ContactSettings {
 }
 
 impl Default for ContactSettings {
-    /// `controller.toml` `[balance.contact]`: the sole (`robot.foot_length_m` ×
-    /// `foot_width_m`, centred on the sensor origin) shrunk by the margins, and the largest normal
-    /// force in robot weights.
+    /// `controller.toml` `[balance.contact]`: the sole (`FOOT_LENGTH_M` × `FOOT_WIDTH_M`, from
+    /// `plant.toml`'s contact corners, centred on the sensor origin) shrunk by the margins, and
+    /// the largest normal force in robot weights.
     fn default() -> Self {
         let half_length = 0.5 * g::FOOT_LENGTH_M as f32 - g::CONTACT_COP_MARGIN_LENGTH_M as f32;
         ContactSettings {

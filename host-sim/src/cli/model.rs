@@ -26,6 +26,11 @@ pub(crate) fn model_command(urdf: Option<&std::path::Path>, json: bool) -> Statu
     Ok(ExitCode::SUCCESS)
 }
 
+pub(crate) fn parameters_command() -> Status {
+    say(host_sim::model_info::parameters_markdown()?.trim_end());
+    Ok(ExitCode::SUCCESS)
+}
+
 pub(crate) fn run_command(path: &std::path::Path, out: &std::path::Path) -> Status {
     let text = std::fs::read_to_string(path).map_err(|e| usage(Error::io(path)(e)))?;
     let scenario = host_sim::scenario::Scenario::from_toml(&text, &path.display().to_string())

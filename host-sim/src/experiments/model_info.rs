@@ -1,4 +1,5 @@
-//! `host-sim model [--json]`: what a user checks a robot description by.
+//! `host-sim model [--json]`: what a user checks a robot description by; `host-sim model
+//! --parameters`: every configuration key (docs/parameters.md).
 
 use crate::plant::dynamics::Model;
 use crate::plant::dynamics::algorithms::{self, State, Workspace};
@@ -76,4 +77,49 @@ pub fn to_text(model: &Model) -> String {
     }
     out.push_str("(--json adds the joint-space mass matrix)\n");
     out
+}
+
+/// docs/parameters.md: every key of `controller.toml` and `plant.toml`, from their tables
+/// (`codegen::param_table!`), with the checked-in values.
+pub fn parameters_markdown() -> crate::error::Result<String> {
+    use std::fmt::Write as _;
+    let controller = codegen::Config::checked_in().map_err(|e| crate::error::Error::Invalid {
+        what: "codegen/robot/controller.toml".into(),
+        why: e.to_string(),
+    })?;
+    let plant = crate::plant::config::PlantConfig::checked_in()?;
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "# Parameters\n\n\
+         Every key of the two configuration files, with its checked-in value, unit, allowed range,\n\
+         source and, for the controller, the firmware constant codegen emits for it. Each row is\n\
+         one line of the file's `param_table!` (`codegen/src/config.rs`,\n\
+         `host-sim/src/plant/`), which also makes the serde field and the range check; the\n\
+         reasoning behind each value is the comment beside it in the TOML file. Printed by\n\
+         `cargo run --release -p host-sim -- model --parameters` (a test keeps this page equal to\n\
+         it).\n\n\
+         Sources: *paper* Stephens & Atkeson 2010; *exact* by definition; *literature* named in\n\
+         the TOML comment; *measured* a property of the robot; *estimate* our choice for a\n\
+         Sarcos-Primus-class robot; *tuned* chosen by closed-loop measurements on tuning trials.\n"
+    );
+    let _ = writeln!(
+        o,
+        "## controller.toml\n\n\
+         `codegen/robot/controller.toml`, read by codegen. Not keys of the file, so never copied\n\
+         into it: the total mass (`MASS_KG`, {} kg, the URDF's link masses) and the sole\n\
+         (`FOOT_LENGTH_M` × `FOOT_WIDTH_M`, {} × {} m, the extent of plant.toml's\n\
+         `[feet.corners]`).\n",
+        controller.robot.mass_kg, controller.robot.foot_length_m, controller.robot.foot_width_m
+    );
+    o.push_str(&codegen::params::markdown(&controller.params()));
+    let _ = writeln!(
+        o,
+        "\n## plant.toml\n\n\
+         `codegen/robot/plant.toml`, read by host-sim (and by codegen for the actuator constants\n\
+         of the firmware's torque loop, `ACT_*`). Also checked: `[feet.corners]` (at least three,\n\
+         each within 1 m of the foot link) and `[nominal_pose]` (finite angles, |q| ≤ 7 rad).\n"
+    );
+    o.push_str(&codegen::params::markdown(&plant.params()));
+    Ok(o)
 }

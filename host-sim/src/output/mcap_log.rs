@@ -29,8 +29,13 @@ pub const MCAP_HZ: f64 = 100.0;
 /// Samples of the 400 Hz log per MCAP message.
 pub const DECIMATION: usize = 4;
 
-/// Sole box drawn for each foot (m): the URDF's 0.23 × 0.12 m feet, 2 cm thick.
-const SOLE_M: [f64; 3] = [0.23, 0.12, 0.02];
+/// Sole box drawn for each foot (m): the sole of `plant.toml`'s contact corners (the firmware's
+/// `FOOT_LENGTH_M` × `FOOT_WIDTH_M`), 2 cm thick.
+const SOLE_M: [f64; 3] = [
+    firmware::generated::FOOT_LENGTH_M,
+    firmware::generated::FOOT_WIDTH_M,
+    0.02,
+];
 
 fn vec3(v: [f64; 3]) -> Value {
     json!({"x": v[0], "y": v[1], "z": v[2]})

@@ -4,36 +4,41 @@
 use crate::error::{Error, Result};
 use crate::plant::contact::ContactParams;
 use crate::plant::hydraulics::HydraulicParams;
+use codegen::params::{Invalid, ParamInfo, ParamValue, Range};
 use serde::Deserialize;
 
-/// `[feet]`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Feet {
-    /// Left foot link.
-    pub left: String,
-    /// Right foot link.
-    pub right: String,
-    /// Named contact corners in the foot link frame (m), e.g. `front_left`.
-    pub corners: std::collections::BTreeMap<String, [f64; 3]>,
-    /// Force/torque sensor origin in the foot link frame (m).
-    pub ft_sensor_origin: [f64; 3],
+codegen::param_table! {
+    /// `[feet]`.
+    pub struct Feet("feet") for cfg: PlantConfig {
+        /// Link carrying the left sole.
+        left: String, "", Range::NonEmpty, Measured;
+        /// Link carrying the right sole.
+        right: String, "", Range::NonEmpty, Measured;
+        /// Force/torque sensor origin in the foot link frame.
+        ft_sensor_origin: [f64; 3], "m", Range::Within(-1.0, 1.0), Estimate;
+    }
+    extra {
+        /// Named contact corners in the foot link frame (m), e.g. `front_left`; the sole's size
+        /// (codegen's `FOOT_LENGTH_M` × `FOOT_WIDTH_M`) is their extent.
+        corners: std::collections::BTreeMap<String, [f64; 3]>,
+    }
 }
 
-/// `[imu]`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Imu {
-    /// Link carrying the IMU.
-    pub link: String,
+codegen::param_table! {
+    /// `[imu]`.
+    pub struct Imu("imu") for cfg: PlantConfig {
+        /// Link carrying the IMU (paper Sec. IV-B: on the hip).
+        link: String, "", Range::NonEmpty, Paper;
+    }
 }
 
-/// `[hal]`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct HalTiming {
-    /// Valve command transport delay (s).
-    pub command_delay_s: f64,
+codegen::param_table! {
+    /// `[hal]`.
+    #[derive(Copy)]
+    pub struct HalTiming("hal") for cfg: PlantConfig {
+        /// Valve command transport delay from the controller to the valves.
+        command_delay_s: f64, "s", Range::Within(0.0, 0.1), Estimate;
+    }
 }
 
 /// The whole file.
@@ -60,9 +65,55 @@ pub struct PlantConfig {
 pub const PLANT_TOML: &str = include_str!("../../../codegen/robot/plant.toml");
 
 impl PlantConfig {
-    /// Parses TOML; the error names the line and the problem (`toml`'s report).
+    /// Parses TOML (the error names the line and the problem: `toml`'s report) and checks
+    /// every key's range ([`PlantConfig::validate`]).
     pub fn from_toml(text: &str) -> Result<PlantConfig> {
-        toml::from_str(text).map_err(Error::parse("plant config"))
+        let cfg: PlantConfig = toml::from_str(text).map_err(Error::parse("plant config"))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Checks every key against the range its table line declares, and that the feet have
+    /// corners and the nominal pose's angles are finite.
+    pub fn validate(&self) -> Result<()> {
+        let invalid = |e: Invalid| Error::Invalid {
+            what: format!("plant config key `{}`", e.key),
+            why: e.why,
+        };
+        self.feet.check(self).map_err(invalid)?;
+        self.imu.check(self).map_err(invalid)?;
+        self.contact.check(self).map_err(invalid)?;
+        self.hydraulics.check(self).map_err(invalid)?;
+        self.sensors.check(self).map_err(invalid)?;
+        self.hal.check(self).map_err(invalid)?;
+        if self.feet.corners.len() < 3 {
+            return Err(invalid(Invalid {
+                key: "feet.corners".into(),
+                why: "a sole needs at least three corners".into(),
+            }));
+        }
+        for (name, p) in &self.feet.corners {
+            p.check(&format!("feet.corners.{name}"), Range::Within(-1.0, 1.0))
+                .map_err(invalid)?;
+        }
+        for (joint, q) in &self.nominal_pose {
+            q.check(&format!("nominal_pose.{joint}"), Range::Within(-7.0, 7.0))
+                .map_err(invalid)?;
+        }
+        Ok(())
+    }
+
+    /// Every key of the file with its value, range, unit and doc, table by table.
+    pub fn params(&self) -> Vec<ParamInfo> {
+        [
+            self.feet.params(self),
+            self.imu.params(self),
+            self.contact.params(self),
+            self.hydraulics.params(self),
+            self.sensors.params(self),
+            self.hal.params(self),
+        ]
+        .concat()
     }
 
     /// The checked-in configuration.
@@ -71,38 +122,39 @@ impl PlantConfig {
     }
 }
 
-/// `[sensors]` of `plant.toml`.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SensorParams {
-    /// RNG seed.
-    pub seed: u64,
-    /// Delay (s).
-    pub delay_s: f64,
-    /// Potentiometer quantisation (rad).
-    pub pot_resolution_rad: f64,
-    /// Potentiometer noise σ (rad).
-    pub pot_noise_rad: f64,
-    /// Potentiometer bias bound (rad).
-    pub pot_bias_rad: f64,
-    /// Load-cell quantisation (N).
-    pub load_resolution_n: f64,
-    /// Load-cell noise σ (N).
-    pub load_noise_n: f64,
-    /// Load-cell bias bound (N).
-    pub load_bias_n: f64,
-    /// IMU orientation noise σ (rad).
-    pub imu_orientation_noise_rad: f64,
-    /// Gyro noise σ (rad/s).
-    pub gyro_noise_rps: f64,
-    /// Gyro bias bound (rad/s).
-    pub gyro_bias_rps: f64,
-    /// Accelerometer noise σ (m/s²).
-    pub accel_noise_mps2: f64,
-    /// Accelerometer bias bound (m/s²).
-    pub accel_bias_mps2: f64,
-    /// F/T force noise σ (N).
-    pub ft_force_noise_n: f64,
-    /// F/T torque noise σ (N·m).
-    pub ft_torque_noise_nm: f64,
+codegen::param_table! {
+    /// `[sensors]` of `plant.toml`.
+    #[derive(Copy)]
+    pub struct SensorParams("sensors") for cfg: PlantConfig {
+        /// RNG seed: all the sensors' randomness comes from it.
+        seed: u64, "", Range::Any, Estimate;
+        /// Measurement delay.
+        delay_s: f64, "s", Range::Within(0.0, 1.0), Estimate;
+        /// Potentiometer quantisation (0 = none).
+        pot_resolution_rad: f64, "rad", Range::AtLeast(0.0), Estimate;
+        /// Potentiometer noise σ.
+        pot_noise_rad: f64, "rad", Range::AtLeast(0.0), Estimate;
+        /// Potentiometer bias bound.
+        pot_bias_rad: f64, "rad", Range::AtLeast(0.0), Estimate;
+        /// Load-cell quantisation (0 = none).
+        load_resolution_n: f64, "N", Range::AtLeast(0.0), Estimate;
+        /// Load-cell noise σ.
+        load_noise_n: f64, "N", Range::AtLeast(0.0), Estimate;
+        /// Load-cell bias bound.
+        load_bias_n: f64, "N", Range::AtLeast(0.0), Estimate;
+        /// IMU orientation noise σ.
+        imu_orientation_noise_rad: f64, "rad", Range::AtLeast(0.0), Estimate;
+        /// Gyro noise σ.
+        gyro_noise_rps: f64, "rad/s", Range::AtLeast(0.0), Estimate;
+        /// Gyro bias bound.
+        gyro_bias_rps: f64, "rad/s", Range::AtLeast(0.0), Estimate;
+        /// Accelerometer noise σ.
+        accel_noise_mps2: f64, "m/s²", Range::AtLeast(0.0), Estimate;
+        /// Accelerometer bias bound.
+        accel_bias_mps2: f64, "m/s²", Range::AtLeast(0.0), Estimate;
+        /// F/T force noise σ.
+        ft_force_noise_n: f64, "N", Range::AtLeast(0.0), Estimate;
+        /// F/T torque noise σ.
+        ft_torque_noise_nm: f64, "N·m", Range::AtLeast(0.0), Estimate;
+    }
 }
