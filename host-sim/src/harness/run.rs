@@ -135,7 +135,10 @@ pub fn run(
     let mut skeleton = Vec::new();
     for k in 0..=steps {
         robot.pd_stand(&q0, &mut valve);
-        let (kp, kd, _) = crate::plant::robot::PD_STAND_GAINS;
+        let (kp, kd) = (
+            robot.stand_gains.kp_nm_per_rad,
+            robot.stand_gains.kd_nms_per_rad,
+        );
         for (j, t) in tau_log.iter_mut().enumerate() {
             *t = kp * (q0[j] - robot.plant.state.q[j]) - kd * robot.plant.state.v[6 + j];
         }

@@ -41,6 +41,19 @@ codegen::param_table! {
     }
 }
 
+codegen::param_table! {
+    /// `[pd_stand]`: the plant-validation controller's gains ([`crate::robot::Robot::pd_stand`]).
+    #[derive(Copy)]
+    pub struct StandGains("pd_stand") for cfg: PlantConfig {
+        /// Joint stiffness of the validation stand.
+        kp_nm_per_rad: f64, "N·m/rad", Range::AtLeast(0.0), Estimate;
+        /// Joint damping of the validation stand.
+        kd_nms_per_rad: f64, "N·m·s/rad", Range::AtLeast(0.0), Estimate;
+        /// Load-loop gain: valve opening per N of piston force error.
+        ku_per_n: f64, "1/N", Range::Within(0.0, 1e-2), Estimate;
+    }
+}
+
 /// The whole file.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -57,6 +70,8 @@ pub struct PlantConfig {
     pub sensors: SensorParams,
     /// HAL timing.
     pub hal: HalTiming,
+    /// The plant-validation controller's gains.
+    pub pd_stand: StandGains,
     /// Nominal standing pose: joint name → angle (rad); unlisted joints are 0.
     pub nominal_pose: std::collections::BTreeMap<String, f64>,
 }
@@ -86,6 +101,7 @@ impl PlantConfig {
         self.hydraulics.check(self).map_err(invalid)?;
         self.sensors.check(self).map_err(invalid)?;
         self.hal.check(self).map_err(invalid)?;
+        self.pd_stand.check(self).map_err(invalid)?;
         if self.feet.corners.len() < 3 {
             return Err(invalid(Invalid {
                 key: "feet.corners".into(),
@@ -112,6 +128,7 @@ impl PlantConfig {
             self.hydraulics.params(self),
             self.sensors.params(self),
             self.hal.params(self),
+            self.pd_stand.params(self),
         ]
         .concat()
     }

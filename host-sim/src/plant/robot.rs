@@ -3,6 +3,7 @@
 
 use crate::error::Error;
 use crate::plant::config::PlantConfig;
+use crate::plant::config::StandGains;
 use crate::plant::contact::{ContactPoint, Contacts};
 use crate::plant::dynamics::algorithms::{self, State};
 use crate::plant::dynamics::spatial::{SVec, svec};
@@ -33,10 +34,6 @@ pub struct PushSpec {
     /// Duration (s).
     pub duration_s: f64,
 }
-
-/// Gains of [`Robot::pd_stand`]: stiffness (N·m/rad), damping (N·m·s/rad), load-loop gain (valve
-/// per N of force error).
-pub const PD_STAND_GAINS: (f64, f64, f64) = (3000.0, 30.0, 2e-4);
 
 /// How [`Robot::step`] integrates.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -96,6 +93,8 @@ pub struct Robot {
     pub pushes: Vec<Push>,
     /// Impulse applied by the pushes so far, world frame (N·s).
     pub applied_impulse_ns: Vector3<f64>,
+    /// Gains of [`Robot::pd_stand`] (`plant.toml` `[pd_stand]`).
+    pub stand_gains: StandGains,
     tau: Vec<f64>,
 }
 
@@ -160,6 +159,7 @@ impl Robot {
             foot_points: [left, right],
             pushes: Vec::new(),
             applied_impulse_ns: Vector3::zeros(),
+            stand_gains: cfg.pd_stand,
             tau: vec![0.0; n],
         })
     }
@@ -298,9 +298,13 @@ impl Robot {
     /// The plant-validation controller (no balance control): a joint PD about `q0` realised
     /// through each actuator's load loop, valve = K_u (τ_PD / r(q) − F_load), written to `valve`
     /// (model joint order), with r(q) the moment arm of the actuator's last step (what a joint
-    /// controller has from the last sample). Gains: [`PD_STAND_GAINS`].
+    /// controller has from the last sample). Gains: [`Robot::stand_gains`].
     pub fn pd_stand(&self, q0: &[f64], valve: &mut [f64]) {
-        let (kp, kd, ku) = PD_STAND_GAINS;
+        let StandGains {
+            kp_nm_per_rad: kp,
+            kd_nms_per_rad: kd,
+            ku_per_n: ku,
+        } = self.stand_gains;
         let s = &self.plant.state;
         for (j, v) in valve.iter_mut().enumerate() {
             let tau = kp * (q0[j] - s.q[j]) - kd * s.v[6 + j];
