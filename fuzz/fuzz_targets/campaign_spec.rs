@@ -12,7 +12,7 @@ fuzz_target!(|data: &[u8]| {
         for k in 0..4 {
             let p = host_sim::campaign::sample(&spec, k, &["torso".to_string()]);
             let [lo, hi] = spec.push.impulse_ns;
-            assert!((lo..=hi).contains(&p.impulse_ns), "{p:?}");
+            assert!((lo..=hi).contains(&p.push.impulse_ns), "{p:?}");
             let [lo, hi] = spec.model.floor_step_m;
             assert!((lo..=hi).contains(&p.floor_step_m), "{p:?}");
         }

@@ -17,13 +17,13 @@ fn main() {
             .and_then(|v| v.parse().ok())
             .unwrap_or(d)
     };
-    let a = PushArgs {
+    let mut a = PushArgs {
         after_s: env("CLOSED_LOOP_AFTER", PushArgs::default().after_s),
-        physics_hz: env("CLOSED_LOOP_HZ", host_sim::sim_hal::PHYSICS_HZ as f64) as u64,
         ..PushArgs::default()
     };
+    a.plant.physics_hz = env("CLOSED_LOOP_HZ", host_sim::sim_hal::PHYSICS_HZ as f64) as u64;
     let repeats = env("CLOSED_LOOP_REPEATS", 3.0) as usize;
-    let sim_s = a.start_s + a.after_s;
+    let sim_s = a.end_s();
     // Both plant kernels, alternating (the ratio is of the same minutes of this machine).
     let kernels: &[Kernel] = match std::env::var("CLOSED_LOOP_KERNEL").as_deref() {
         Ok("reference") => &[Kernel::Reference],
@@ -35,16 +35,14 @@ fn main() {
         for (b, kernel) in best.iter_mut().zip(kernels) {
             let name = kernel.name();
             let t0 = Instant::now();
-            let (_, o) = run_push(&PushArgs {
-                kernel: *kernel,
-                ..a.clone()
-            })
-            .expect("push");
+            let mut with_kernel = a.clone();
+            with_kernel.plant.kernel = *kernel;
+            let (_, o) = run_push(&with_kernel).expect("push");
             let wall = t0.elapsed().as_secs_f64();
             *b = b.max(sim_s / wall);
             println!(
                 "{name:>9} kernel: demo push at {} kHz physics, {sim_s} s simulated in {wall:.3} s: real-time factor {:.1}× ({})",
-                a.physics_hz as f64 / 1000.0,
+                a.plant.physics_hz as f64 / 1000.0,
                 sim_s / wall,
                 if o.recovered { "recovered" } else { "fell" }
             );

@@ -13,7 +13,7 @@
 use firmware::servo::ValveWatchSettings;
 use host_sim::closed_loop::ClosedLoop;
 use host_sim::faults::StuckValve;
-use host_sim::push::{PushArgs, setup_push};
+use host_sim::push::{Push, PushArgs, setup_push};
 use host_sim::sweep::parallel_map;
 
 /// Worker threads: every core.
@@ -54,12 +54,11 @@ fn settings(args: &[String], mut s: ValveWatchSettings) -> ValveWatchSettings {
 }
 
 fn run(joint: usize, opening: f64, seed: Option<u64>, watch: bool, args: &[String]) -> Run {
-    let a = PushArgs {
-        impulse_ns: 30.0,
+    let mut a = PushArgs {
         after_s: 5.0,
-        seed,
-        ..PushArgs::default()
+        ..PushArgs::with_push(Push::forward(30.0))
     };
+    a.plant.seed = seed;
     let (mut cl, seconds): (ClosedLoop, f64) = setup_push(&a).expect("the push sets up");
     cl.ctrl.valve_watch.settings = settings(args, cl.ctrl.valve_watch.settings);
     if !watch {
@@ -112,10 +111,8 @@ fn healthy(
     args: &[String],
 ) -> (bool, f32, usize, Option<usize>) {
     let a = PushArgs {
-        impulse_ns,
-        heading_deg,
         after_s: 4.0,
-        ..PushArgs::default()
+        ..PushArgs::with_push(Push::forward(impulse_ns).toward(heading_deg))
     };
     let (mut cl, seconds) = setup_push(&a).expect("the push sets up");
     cl.ctrl.valve_watch.settings = settings(args, cl.ctrl.valve_watch.settings);

@@ -113,9 +113,9 @@ fn sampled_values_depend_on_the_seed_and_the_index_only_and_stay_in_range() {
     let within = |v: f64, [lo, hi]: [f64; 2]| (lo..=hi).contains(&v);
     for k in 0..500 {
         let p = campaign::sample(&s, k, &base.links);
-        assert!(within(p.impulse_ns, s.push.impulse_ns));
-        assert!(within(p.heading_deg, s.push.heading_deg));
-        assert!(within(p.duration_s, s.push.duration_s));
+        assert!(within(p.push.impulse_ns, s.push.impulse_ns));
+        assert!(within(p.push.heading_deg, s.push.heading_deg));
+        assert!(within(p.push.duration_s, s.push.duration_s));
         assert!(within(p.sensor_delay_s, s.model.sensor_delay_s));
         assert!(within(p.friction, s.model.friction));
         assert!(within(

@@ -14,7 +14,7 @@ use host_sim::closed_loop::{Brain, ClosedLoop, Outcome, PushSpec};
 use host_sim::config::PlantConfig;
 use host_sim::dynamics::PRIMUS_URDF;
 use host_sim::run::LOG_HZ;
-use host_sim::scenario::Impulse;
+use host_sim::scenario::Push;
 use host_sim::sim_hal::{SimError, SimHal};
 
 /// Plant masses relative to the controller's model (the host's default).
@@ -204,10 +204,10 @@ fn a_backward_step_is_caught_on_both_feet_with_the_ik_anchored_at_the_estimate()
     // 44, 45, 46 and 48 N·s; anchored, every one of them stands. Since the contact solve plans with
     // friction 0.3 and the base yaw follows the gyro (the stepping work) the free base stands too
     // (45-60 N·s scanned), so its outcome is printed, not asserted.
-    let push = [PushSpec::from(Impulse {
+    let push = [PushSpec::from(Push {
         impulse_ns: 45.0,
-        heading_rad: std::f64::consts::PI,
-        ..Impulse::default()
+        heading_deg: 180.0,
+        ..Push::default()
     })];
     let with = |ik_anchored| {
         run_with(
@@ -350,10 +350,10 @@ fn a_second_push_during_the_swing_is_recovered_by_replanning() {
     let with = |(first, second): (f64, f64), replan_every_ticks| {
         let pushes = [
             PushSpec::forward(first),
-            PushSpec::from(Impulse {
+            PushSpec::from(Push {
                 impulse_ns: second,
                 start_s: 1.25,
-                ..Impulse::default()
+                ..Push::default()
             }),
         ];
         run_with(
@@ -498,10 +498,10 @@ fn side_steps_go_out_then_close_up_and_never_cross() {
     // The robot still falls: sideways a side step catches less than standing holds at this
     // timing (LIPM: 24 against 49 N·s, `fig14::lipm_lateral_bound_ns`), so this push is beyond
     // both; the test is about where the feet go.
-    let push = [PushSpec::from(Impulse {
+    let push = [PushSpec::from(Push {
         impulse_ns: SIDEWAYS_NS,
-        heading_rad: -std::f64::consts::FRAC_PI_2,
-        ..Impulse::default()
+        heading_deg: -90.0,
+        ..Push::default()
     })];
     let (cl, o) = run_with(
         &push,
@@ -568,10 +568,10 @@ fn diagonal_pushes_are_caught_by_the_upwind_foot_crossing_over() {
         (-135.0, hal::Side::Left, StepRegion::CrossBehind),
     ] {
         for impulse in [55.0, 60.0, 65.0] {
-            let push = [PushSpec::from(Impulse {
+            let push = [PushSpec::from(Push {
                 impulse_ns: impulse,
-                heading_rad: heading_deg.to_radians(),
-                ..Impulse::default()
+                heading_deg,
+                ..Push::default()
             })];
             let with = |cross_over| {
                 run_with(

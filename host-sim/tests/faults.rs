@@ -11,16 +11,15 @@ use firmware::stepping::StepPhase;
 use hal::Side;
 use host_sim::closed_loop::{ClosedLoop, OffboardLink};
 use host_sim::faults::{FloorStep, FtDropout, ImuFault, StuckLoadCell, StuckValve};
-use host_sim::push::{PushArgs, setup_push};
+use host_sim::push::{Push, PushArgs, setup_push};
 use host_sim::sweep::parallel_map;
 
 /// A forward pelvis push of `impulse_ns` over 0.1 s at 1 s, then 5 s (above ~47 N·s the
 /// controller steps).
 fn push(impulse_ns: f64) -> PushArgs {
     PushArgs {
-        impulse_ns,
         after_s: 5.0,
-        ..PushArgs::default()
+        ..PushArgs::with_push(Push::forward(impulse_ns))
     }
 }
 
@@ -121,7 +120,7 @@ fn a_touchdown_early_or_late_on_a_floor_two_cm_off_recovers() {
         let (mut cl, seconds) = setup(&a);
         cl.hal.faults.floor_step = Some(FloorStep {
             height_m: h,
-            from_s: a.start_s,
+            from_s: a.push().start_s,
         });
         cl.run(seconds).unwrap();
         let moved = cl.hal.fault_state.floor_moved;

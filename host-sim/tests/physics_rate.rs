@@ -14,7 +14,7 @@
 use host_sim::config::PlantConfig;
 use host_sim::dynamics::PRIMUS_URDF;
 use host_sim::robot::{Integrator, Robot};
-use host_sim::scenario::{Impulse, PushSpec};
+use host_sim::scenario::{Push, PushSpec};
 use nalgebra::Vector3;
 
 /// The joint PD stand of the plant-validation test at `hz` with `integrator`, with a 12 N·s push from behind at
@@ -24,10 +24,10 @@ fn pushed_stand(integrator: Integrator, hz: u32) -> Vec<(Vector3<f64>, f64)> {
     let mut robot = Robot::new(PRIMUS_URDF, &cfg).unwrap();
     robot.set_integrator(integrator);
     robot
-        .add_push(&PushSpec::from(Impulse {
+        .add_push(&PushSpec::from(Push {
             impulse_ns: 12.0,
             start_s: 0.5,
-            ..Impulse::default()
+            ..Push::default()
         }))
         .unwrap();
     let q0 = robot.nominal(&cfg);
@@ -208,10 +208,8 @@ fn quiet_stance(integrator: Integrator, hz: u32) -> Stance {
 #[test]
 fn the_demo_push_at_10_khz_recovers_as_at_the_reference_within_the_seed_spread() {
     use host_sim::push::{PushArgs, compare_with_reference, run_push};
-    let a = PushArgs {
-        physics_hz: 10_000,
-        ..PushArgs::default()
-    };
+    let mut a = PushArgs::default();
+    a.plant.physics_hz = 10_000;
     let (fast, o) = run_push(&a).unwrap();
     let c = compare_with_reference(&a, &fast.log).unwrap();
     let (r, s) = (&c.rate, &c.seed);

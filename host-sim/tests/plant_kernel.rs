@@ -21,10 +21,10 @@ fn one_step_of_the_fast_kernel_is_the_reference_s_to_rounding() {
     let mut reference = Robot::new(PRIMUS_URDF, &cfg).unwrap();
     reference
         .add_push(&host_sim::scenario::PushSpec::from(
-            host_sim::scenario::Impulse {
+            host_sim::scenario::Push {
                 impulse_ns: 12.0,
                 start_s: 0.5,
-                ..host_sim::scenario::Impulse::default()
+                ..host_sim::scenario::Push::default()
             },
         ))
         .unwrap();
@@ -66,10 +66,8 @@ fn one_step_of_the_fast_kernel_is_the_reference_s_to_rounding() {
 #[test]
 fn the_demo_push_on_the_fast_kernel_recovers_as_on_the_reference_within_half_the_seed_spread() {
     use host_sim::push::{PushArgs, compare_with_reference, run_push};
-    let a = PushArgs {
-        kernel: Kernel::Fast,
-        ..PushArgs::default()
-    };
+    let mut a = PushArgs::default();
+    a.plant.kernel = Kernel::Fast;
     let (fast, o) = run_push(&a).unwrap();
     let c = compare_with_reference(&a, &fast.log).unwrap();
     println!(

@@ -4,7 +4,7 @@
 use host_sim::config::PlantConfig;
 use host_sim::dynamics::{PRIMUS_URDF, algorithms};
 use host_sim::error::Error;
-use host_sim::robot::{Push, Robot};
+use host_sim::robot::{AppliedForce, Robot};
 use nalgebra::Vector3;
 
 #[test]
@@ -14,7 +14,7 @@ fn a_push_changes_the_momentum_of_a_free_robot_by_its_reported_impulse() {
     robot.plant.model.gravity = Vector3::zeros();
     robot.plant.state.base_pos.z += 1.0; // off the ground: no contact force
     let pelvis = robot.plant.model.body_of("pelvis").unwrap();
-    robot.pushes.push(Push {
+    robot.pushes.push(AppliedForce {
         body: pelvis,
         point: Vector3::new(-0.11, 0.0, 0.05),
         force_n: Vector3::new(230.0, 40.0, 0.0),
@@ -47,10 +47,8 @@ fn a_torso_push_lands_on_the_torso_com_0_43_m_above_the_pelvis() {
     // sits 0.15 m above the pelvis), with the force of a pelvis push of the same impulse.
     use host_sim::push::{PushArgs, setup_push};
     use host_sim::scenario::PushPoint;
-    let torso = PushArgs {
-        point: PushPoint::Torso,
-        ..PushArgs::default()
-    };
+    let mut torso = PushArgs::default();
+    torso.pushes[0].point = PushPoint::Torso;
     let (mut cl, _) = setup_push(&torso).unwrap();
     let (pelvis_cl, _) = setup_push(&PushArgs::default()).unwrap();
     cl.run(0.01).unwrap();
@@ -72,7 +70,7 @@ fn a_torso_push_follows_the_torso_com_of_the_urdf_it_is_given() {
     // With `--urdf` the torso push lands where that description puts the torso's COM, not where
     // primus.urdf does: the torso's <inertial> origin moved from 0.28 m to 0.33 m up its frame
     // moves the push point by those 5 cm.
-    use host_sim::push::{PlantFiles, PushArgs, setup_push};
+    use host_sim::push::{PushArgs, setup_push};
     use host_sim::scenario::PushPoint;
     let moved = PRIMUS_URDF.replacen(
         r#"<origin xyz="0.0000 0.0000 0.2800" rpy="0 0 0"/>"#,
@@ -88,14 +86,9 @@ fn a_torso_push_follows_the_torso_com_of_the_urdf_it_is_given() {
     let path = dir.join("moved.urdf");
     std::fs::write(&path, &moved).unwrap();
     let point = |urdf: Option<std::path::PathBuf>| {
-        let a = PushArgs {
-            point: PushPoint::Torso,
-            plant_files: PlantFiles {
-                urdf,
-                ..PlantFiles::default()
-            },
-            ..PushArgs::default()
-        };
+        let mut a = PushArgs::default();
+        a.pushes[0].point = PushPoint::Torso;
+        a.plant.files.urdf = urdf;
         let (cl, _) = setup_push(&a).unwrap();
         cl.hal.robot.pushes[0].point
     };
@@ -130,14 +123,14 @@ fn trajectory(a: &host_sim::push::PushArgs) -> Vec<[f64; 6]> {
 #[test]
 fn the_plant_files_given_at_run_time_replace_the_compiled_in_ones() {
     use host_sim::closed_loop::scale_urdf_masses;
-    use host_sim::push::{PlantFiles, PushArgs};
+    use host_sim::push::{PlantArgs, PlantFiles, PushArgs};
     let dir = std::env::temp_dir().join(format!("host-sim-plant-files-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let short = PushArgs {
-        start_s: 0.1,
+    let mut short = PushArgs {
         after_s: 0.3,
         ..PushArgs::default()
     };
+    short.pushes[0].start_s = 0.1;
     let reference = trajectory(&short);
     assert!(reference.len() > 100);
     // A URDF with the masses 3 % up, at plant mass scale 1: the default run (scale 1.03 of the
@@ -145,17 +138,21 @@ fn the_plant_files_given_at_run_time_replace_the_compiled_in_ones() {
     let urdf = dir.join("heavier.urdf");
     std::fs::write(
         &urdf,
-        scale_urdf_masses(PRIMUS_URDF, short.plant_mass_scale).unwrap(),
+        scale_urdf_masses(PRIMUS_URDF, short.plant.mass_scale).unwrap(),
     )
     .unwrap();
-    let from_urdf = trajectory(&PushArgs {
-        plant_mass_scale: 1.0,
-        plant_files: PlantFiles {
+    let with_plant = |plant: PlantArgs| PushArgs {
+        plant,
+        ..short.clone()
+    };
+    let from_urdf = trajectory(&with_plant(PlantArgs {
+        mass_scale: 1.0,
+        files: PlantFiles {
             urdf: Some(urdf.clone()),
             plant: None,
         },
-        ..short.clone()
-    });
+        ..short.plant.clone()
+    }));
     assert_eq!(from_urdf, reference);
     // A plant.toml with another sensor seed: the run of `--seed` with that seed, not the
     // default's.
@@ -163,29 +160,22 @@ fn the_plant_files_given_at_run_time_replace_the_compiled_in_ones() {
     assert_ne!(toml, host_sim::config::PLANT_TOML);
     let plant = dir.join("plant.toml");
     std::fs::write(&plant, toml).unwrap();
-    let from_toml = trajectory(&PushArgs {
-        plant_files: PlantFiles {
-            urdf: None,
-            plant: Some(plant.clone()),
-        },
-        ..short.clone()
-    });
-    let seeded = trajectory(&PushArgs {
+    let with_files = |urdf: Option<std::path::PathBuf>, plant: Option<std::path::PathBuf>| {
+        with_plant(PlantArgs {
+            files: PlantFiles { urdf, plant },
+            ..short.plant.clone()
+        })
+    };
+    let from_toml = trajectory(&with_files(None, Some(plant.clone())));
+    let seeded = trajectory(&with_plant(PlantArgs {
         seed: Some(77),
-        ..short.clone()
-    });
+        ..short.plant.clone()
+    }));
     assert_eq!(from_toml, seeded);
     assert_ne!(from_toml, reference);
     // Bad files: the error names the file and the problem.
     let missing = dir.join("missing.toml");
-    let err = host_sim::push::run_push(&PushArgs {
-        plant_files: PlantFiles {
-            urdf: None,
-            plant: Some(missing.clone()),
-        },
-        ..short.clone()
-    })
-    .unwrap_err();
+    let err = host_sim::push::run_push(&with_files(None, Some(missing.clone()))).unwrap_err();
     assert!(
         matches!(&err, Error::Io { path, .. } if path == &missing),
         "{err:?}"
@@ -193,30 +183,18 @@ fn the_plant_files_given_at_run_time_replace_the_compiled_in_ones() {
     assert!(err.to_string().contains("missing.toml"), "{err}");
     let bad = dir.join("bad.toml");
     std::fs::write(&bad, "[feet]\nleft = 3\n").unwrap();
-    let err = host_sim::push::run_push(&PushArgs {
-        plant_files: PlantFiles {
-            urdf: None,
-            plant: Some(bad),
-        },
-        ..short.clone()
-    })
-    .unwrap_err()
-    .to_string();
+    let err = host_sim::push::run_push(&with_files(None, Some(bad)))
+        .unwrap_err()
+        .to_string();
     assert!(
         err.contains("bad.toml") && err.contains("plant config"),
         "{err}"
     );
     let bad_urdf = dir.join("bad.urdf");
     std::fs::write(&bad_urdf, "<robot name='x'>").unwrap();
-    let err = host_sim::push::run_push(&PushArgs {
-        plant_files: PlantFiles {
-            urdf: Some(bad_urdf),
-            plant: None,
-        },
-        ..short
-    })
-    .unwrap_err()
-    .to_string();
+    let err = host_sim::push::run_push(&with_files(Some(bad_urdf), None))
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("bad.urdf"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -60,6 +60,19 @@ pub(crate) struct PushShape {
     pub(crate) at: PushPoint,
 }
 
+impl PushShape {
+    /// The push these options describe, 1 s into the run.
+    pub(crate) fn push(&self) -> host_sim::push::Push {
+        host_sim::push::Push {
+            impulse_ns: self.impulse,
+            heading_deg: self.heading,
+            duration_s: self.duration,
+            point: self.at,
+            ..host_sim::push::Push::default()
+        }
+    }
+}
+
 /// Why a number on the command line is refused (clap prints it after the option's name).
 #[derive(Debug, thiserror::Error)]
 pub(crate) enum NumberArg {

@@ -51,15 +51,17 @@ pub(crate) enum BoardArg {
 pub(crate) fn pil_command(p: &PilCli) -> Status {
     use host_sim::pil::{Board, Injection, PilOptions};
     let a = host_sim::push::PushArgs {
-        impulse_ns: p.push.impulse,
-        heading_deg: p.push.heading,
-        duration_s: p.push.duration,
-        point: p.push.at,
+        pushes: vec![p.push.push()],
         after_s: p.after,
-        plant_mass_scale: p.plant_mass_scale,
-        lookahead: p.lookahead,
-        plant_files: p.files.clone(),
-        ..host_sim::push::PushArgs::default()
+        controller: host_sim::push::ControllerArgs {
+            lookahead: p.lookahead,
+            ..host_sim::push::ControllerArgs::default()
+        },
+        plant: host_sim::push::PlantArgs {
+            mass_scale: p.plant_mass_scale,
+            files: p.files.clone(),
+            ..host_sim::push::PlantArgs::default()
+        },
     };
     let o = PilOptions {
         board: match p.board {
@@ -75,7 +77,7 @@ pub(crate) fn pil_command(p: &PilCli) -> Status {
     };
     say(&format!(
         "PIL: {:.1} s of simulation, in process and with the firmware on QEMU {} (one link exchange per {} kHz and {} Hz tick)...",
-        a.start_s + a.after_s,
+        a.end_s(),
         o.board.qemu_machine().0,
         hal::SERVO_HZ as f64 / 1000.0,
         hal::BALANCE_HZ

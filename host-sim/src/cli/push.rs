@@ -69,8 +69,8 @@ pub(crate) fn push_command(
 ) -> Status {
     say(&format!(
         "simulating {:.1} s with the firmware controller behind the HAL ({} kHz physics, {} kHz servo, {} Hz balance)...",
-        a.start_s + a.after_s,
-        a.physics_hz as f64 / 1000.0,
+        a.end_s(),
+        a.plant.physics_hz as f64 / 1000.0,
         hal::SERVO_HZ as f64 / 1000.0,
         hal::BALANCE_HZ
     ));
@@ -97,7 +97,7 @@ pub(crate) fn push_command(
     }
     host_sim::push::write_outputs_with(&cl, out, false)?;
     let total_s = started.elapsed().as_secs_f64();
-    let sim_s = a.start_s + a.after_s;
+    let sim_s = a.end_s();
     say(&format!(
         "wrote {0}/run.csv, {0}/run.mcap, {0}/com_cop.png|svg, {0}/topdown.png|svg, {0}/animation.html",
         out.display()
@@ -133,8 +133,8 @@ pub(crate) fn print_reference_comparison(
     say(&format!(
         "against the {ref_khz} kHz reference ({}): this run at {} kHz on the {} kernel, and for scale the reference with seed {} ({})",
         kind(&c.reference),
-        a.physics_hz as f64 / 1000.0,
-        a.kernel.name(),
+        a.plant.physics_hz as f64 / 1000.0,
+        a.plant.kernel.name(),
         c.next_seed_value,
         kind(&c.next_seed)
     ));
@@ -180,8 +180,11 @@ pub(crate) fn print_reference_comparison(
 pub(crate) fn demo(files: host_sim::push::PlantFiles, seed: Option<u64>, out: &Path) -> Status {
     push_command(
         &host_sim::push::PushArgs {
-            plant_files: files,
-            seed,
+            plant: host_sim::push::PlantArgs {
+                files,
+                seed,
+                ..host_sim::push::PlantArgs::default()
+            },
             ..host_sim::push::PushArgs::default()
         },
         out,
@@ -191,31 +194,32 @@ pub(crate) fn demo(files: host_sim::push::PlantFiles, seed: Option<u64>, out: &P
 
 /// `host-sim push`.
 pub(crate) fn run(p: &PushCli) -> Status {
-    let d = host_sim::push::PushArgs::default();
+    let d = host_sim::push::ControllerArgs::default();
     let a = host_sim::push::PushArgs {
-        impulse_ns: p.push.impulse,
-        heading_deg: p.push.heading,
-        duration_s: p.push.duration,
-        point: p.push.at,
+        pushes: vec![p.push.push()],
         after_s: p.after,
-        max_steps: if p.no_step {
-            0
-        } else {
-            p.max_steps.unwrap_or(d.max_steps)
+        controller: host_sim::push::ControllerArgs {
+            max_steps: if p.no_step {
+                0
+            } else {
+                p.max_steps.unwrap_or(d.max_steps)
+            },
+            lookahead: p.lookahead,
+            swing_candidates_s: host_sim::push::swing_candidates(&p.swing_candidates)
+                .map_err(usage)?,
+            replan_every_ticks: match p.replan {
+                OnOff::On => d.replan_every_ticks,
+                OnOff::Off => 0,
+            },
+            cross_over: p.cross_over == OnOff::On,
         },
-        lookahead: p.lookahead,
-        swing_candidates_s: host_sim::push::swing_candidates(&p.swing_candidates).map_err(usage)?,
-        replan_every_ticks: match p.replan {
-            OnOff::On => d.replan_every_ticks,
-            OnOff::Off => 0,
+        plant: host_sim::push::PlantArgs {
+            mass_scale: p.plant_mass_scale,
+            seed: p.seed,
+            physics_hz: p.physics_hz,
+            kernel: host_sim::sim::Kernel::fast_if(p.fast_plant),
+            files: p.files.clone(),
         },
-        cross_over: p.cross_over == OnOff::On,
-        plant_mass_scale: p.plant_mass_scale,
-        seed: p.seed,
-        physics_hz: p.physics_hz,
-        kernel: host_sim::sim::Kernel::fast_if(p.fast_plant),
-        plant_files: p.files.clone(),
-        ..d
     };
     push_command(&a, &p.out, p.compare_reference)
 }

@@ -3,7 +3,7 @@
 
 use crate::error::Error;
 use crate::harness::closed_loop::{ClosedLoop, Outcome, PushSpec, Sample};
-use crate::harness::scenario::{Impulse, PushPoint};
+pub use crate::harness::scenario::{Push, PushPoint};
 use crate::plant::config::PlantConfig;
 use crate::plant::dynamics::PRIMUS_URDF;
 use firmware::controller::Tuning;
@@ -24,22 +24,23 @@ pub const MAX_AFTER_S: f64 = 600.0;
 /// tolerate.
 pub const DEFAULT_PLANT_MASS_SCALE: f64 = 1.03;
 
-/// One closed-loop push.
+/// One closed-loop run: the pushes, the controller and the plant.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PushArgs {
-    /// Impulse (N·s), applied as a constant force at the pelvis over `duration_s`.
-    pub impulse_ns: f64,
-    /// Direction (deg): 0 = from behind (forward), 90 = toward the robot's left, 180 = backward,
-    /// −90 = toward its right.
-    pub heading_deg: f64,
-    /// Push length (s).
-    pub duration_s: f64,
-    /// Push start (s).
-    pub start_s: f64,
-    /// Where the push lands.
-    pub point: PushPoint,
-    /// Simulated time after the push starts (s).
+    /// The pushes, applied in order (one of zero impulse is not applied; the first still sets
+    /// when the run ends).
+    pub pushes: Vec<Push>,
+    /// Simulated time after the first push starts (s).
     pub after_s: f64,
+    /// The controller's settings for the run.
+    pub controller: ControllerArgs,
+    /// The simulated plant.
+    pub plant: PlantArgs,
+}
+
+/// The controller's settings a run may change from [`Tuning::default`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerArgs {
     /// Steps allowed (0 = no-step mode).
     pub max_steps: u32,
     /// Footsteps the planner looks ahead (1 or 2).
@@ -51,8 +52,41 @@ pub struct PushArgs {
     pub replan_every_ticks: u32,
     /// Cross-over steps considered beside side steps ([`Tuning::cross_over`]).
     pub cross_over: bool,
+}
+
+impl ControllerArgs {
+    /// The firmware's tuning with these settings.
+    pub fn tuning(&self) -> Tuning {
+        Tuning {
+            max_steps: self.max_steps,
+            lookahead: self.lookahead,
+            swing_candidates_s: self.swing_candidates_s.map(|v| v as f32),
+            replan_every_ticks: self.replan_every_ticks,
+            cross_over: self.cross_over,
+            ..Tuning::default()
+        }
+    }
+}
+
+impl Default for ControllerArgs {
+    /// [`Tuning::default`]'s, with any number of steps.
+    fn default() -> Self {
+        let t = Tuning::default();
+        ControllerArgs {
+            max_steps: u32::MAX,
+            lookahead: t.lookahead,
+            swing_candidates_s: [0.0; firmware::controller::SWING_CANDIDATES],
+            replan_every_ticks: t.replan_every_ticks,
+            cross_over: t.cross_over,
+        }
+    }
+}
+
+/// The simulated plant of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlantArgs {
     /// Plant masses relative to the controller's model.
-    pub plant_mass_scale: f64,
+    pub mass_scale: f64,
     /// Sensor-noise seed (None: the one in `plant.toml`).
     pub seed: Option<u64>,
     /// Physics rate (Hz), one of [`crate::sim_hal::PHYSICS_RATES_HZ`]; the reference is
@@ -61,7 +95,19 @@ pub struct PushArgs {
     /// The plant step's arithmetic ([`crate::plant::sim::Kernel::Reference`] unless set).
     pub kernel: crate::plant::sim::Kernel,
     /// The simulated plant's description, if not the checked-in one.
-    pub plant_files: PlantFiles,
+    pub files: PlantFiles,
+}
+
+impl Default for PlantArgs {
+    fn default() -> Self {
+        PlantArgs {
+            mass_scale: DEFAULT_PLANT_MASS_SCALE,
+            seed: None,
+            physics_hz: crate::sim_hal::PHYSICS_HZ,
+            kernel: crate::plant::sim::Kernel::Reference,
+            files: PlantFiles::default(),
+        }
+    }
 }
 
 /// Files that describe the simulated plant at run time instead of the compiled-in
@@ -102,25 +148,32 @@ impl PlantFiles {
 }
 
 impl Default for PushArgs {
+    /// The demo's push ([`DEMO_IMPULSE_NS`] forward at the pelvis), 5 s simulated after it.
     fn default() -> Self {
+        PushArgs::with_push(Push::forward(DEMO_IMPULSE_NS))
+    }
+}
+
+impl PushArgs {
+    /// One push, with the default controller and plant, 5 s simulated after it starts.
+    pub fn with_push(push: Push) -> PushArgs {
         PushArgs {
-            impulse_ns: DEMO_IMPULSE_NS,
-            heading_deg: 0.0,
-            duration_s: 0.1,
-            start_s: 1.0,
-            point: PushPoint::Pelvis,
+            pushes: vec![push],
             after_s: 5.0,
-            max_steps: u32::MAX,
-            lookahead: Tuning::default().lookahead,
-            swing_candidates_s: [0.0; firmware::controller::SWING_CANDIDATES],
-            replan_every_ticks: Tuning::default().replan_every_ticks,
-            cross_over: Tuning::default().cross_over,
-            plant_mass_scale: DEFAULT_PLANT_MASS_SCALE,
-            seed: None,
-            physics_hz: crate::sim_hal::PHYSICS_HZ,
-            kernel: crate::plant::sim::Kernel::Reference,
-            plant_files: PlantFiles::default(),
+            controller: ControllerArgs::default(),
+            plant: PlantArgs::default(),
         }
+    }
+
+    /// The first push ([`Push::default`], of no impulse, if there is none): the one the run's
+    /// length and [`describe`] refer to.
+    pub fn push(&self) -> Push {
+        self.pushes.first().copied().unwrap_or_default()
+    }
+
+    /// When the run ends: `after_s` after the first push starts (s).
+    pub fn end_s(&self) -> f64 {
+        self.push().start_s + self.after_s
     }
 }
 
@@ -128,7 +181,7 @@ impl Default for PushArgs {
 pub const SWING_CANDIDATE_RANGE_S: std::ops::RangeInclusive<f64> = 0.1..=2.0;
 
 /// Up to [`firmware::controller::SWING_CANDIDATES`] swing times as the fixed slots of
-/// [`PushArgs::swing_candidates_s`] (unused slots 0); an error names a time out of range or one
+/// [`ControllerArgs::swing_candidates_s`] (unused slots 0); an error names a time out of range or one
 /// too many.
 pub fn swing_candidates(
     times_s: &[f64],
@@ -163,37 +216,42 @@ pub fn run_push(a: &PushArgs) -> Result<(ClosedLoop, Outcome), Error> {
 /// The closed loop of one push, not yet run, and the seconds to run it for.
 pub fn setup_push(a: &PushArgs) -> Result<(ClosedLoop, f64), Error> {
     check_args(a)?;
-    let cfg = a.plant_files.config()?;
-    let urdf = a.plant_files.urdf()?;
+    let cfg = a.plant.files.config()?;
+    let urdf = a.plant.files.urdf()?;
     setup_push_with(a, &urdf, cfg)
 }
 
 /// The error of the first argument of `a` out of range.
 fn check_args(a: &PushArgs) -> Result<(), Error> {
+    let (c, p) = (&a.controller, &a.plant);
+    for push in &a.pushes {
+        for (name, v, ok) in [
+            ("impulse", push.impulse_ns, push.impulse_ns >= 0.0),
+            ("duration", push.duration_s, push.duration_s > 0.0),
+            ("start", push.start_s, push.start_s >= 0.0),
+            ("heading", push.heading_deg, true),
+        ] {
+            if !v.is_finite() || !ok {
+                return Err(Error::invalid(format!("--{name} {v}"), "out of range"));
+            }
+        }
+    }
     for (name, v, ok) in [
-        ("impulse", a.impulse_ns, a.impulse_ns >= 0.0),
-        ("duration", a.duration_s, a.duration_s > 0.0),
-        ("start", a.start_s, a.start_s >= 0.0),
         (
             "after",
             a.after_s,
             a.after_s > 0.0 && a.after_s <= MAX_AFTER_S,
         ),
-        (
-            "plant-mass-scale",
-            a.plant_mass_scale,
-            a.plant_mass_scale > 0.0,
-        ),
-        ("heading", a.heading_deg, true),
+        ("plant-mass-scale", p.mass_scale, p.mass_scale > 0.0),
         (
             "lookahead",
-            f64::from(a.lookahead),
-            matches!(a.lookahead, 1 | 2),
+            f64::from(c.lookahead),
+            matches!(c.lookahead, 1 | 2),
         ),
         (
             "swing-candidates",
-            a.swing_candidates_s.iter().fold(0.0, |m: f64, v| m.max(*v)),
-            a.swing_candidates_s
+            c.swing_candidates_s.iter().fold(0.0, |m: f64, v| m.max(*v)),
+            c.swing_candidates_s
                 .iter()
                 .all(|v| *v == 0.0 || SWING_CANDIDATE_RANGE_S.contains(v)),
         ),
@@ -205,7 +263,7 @@ fn check_args(a: &PushArgs) -> Result<(), Error> {
     Ok(())
 }
 
-/// [`setup_push`] on a plant given as URDF text and configuration (`a.plant_files` only names
+/// [`setup_push`] on a plant given as URDF text and configuration (`a.plant.files` only names
 /// the URDF in errors): the campaigns' perturbed plants.
 pub fn setup_push_with(
     a: &PushArgs,
@@ -214,34 +272,26 @@ pub fn setup_push_with(
 ) -> Result<(ClosedLoop, f64), Error> {
     check_args(a)?;
     cfg.sensors.seed = seed_of(a, &cfg);
-    let tuning = Tuning {
-        max_steps: a.max_steps,
-        lookahead: a.lookahead,
-        swing_candidates_s: a.swing_candidates_s.map(|v| v as f32),
-        replan_every_ticks: a.replan_every_ticks,
-        cross_over: a.cross_over,
-        ..Tuning::default()
-    };
-    let pushes = if a.impulse_ns > 0.0 {
-        vec![PushSpec::from(Impulse {
-            point: a.point,
-            impulse_ns: a.impulse_ns,
-            heading_rad: a.heading_deg.to_radians(),
-            start_s: a.start_s,
-            duration_s: a.duration_s,
-        })]
-    } else {
-        Vec::new()
-    };
-    let mut cl = ClosedLoop::new(urdf, &cfg, tuning, a.plant_mass_scale, &pushes).map_err(|e| {
-        match &a.plant_files.urdf {
-            Some(p) => Error::parse(p.display().to_string())(e),
-            None => e,
-        }
+    let pushes: Vec<PushSpec> = a
+        .pushes
+        .iter()
+        .filter(|p| p.impulse_ns > 0.0)
+        .map(|p| PushSpec::from(*p))
+        .collect();
+    let mut cl = ClosedLoop::new(
+        urdf,
+        &cfg,
+        a.controller.tuning(),
+        a.plant.mass_scale,
+        &pushes,
+    )
+    .map_err(|e| match &a.plant.files.urdf {
+        Some(p) => Error::parse(p.display().to_string())(e),
+        None => e,
     })?;
-    cl.hal.set_physics_hz(a.physics_hz)?;
-    cl.hal.robot.plant.kernel = a.kernel;
-    Ok((cl, a.start_s + a.after_s))
+    cl.hal.set_physics_hz(a.plant.physics_hz)?;
+    cl.hal.robot.plant.kernel = a.plant.kernel;
+    Ok((cl, a.end_s()))
 }
 
 /// Writes `run.csv`, `run.mcap` ([`crate::output::mcap_log`]), `com_cop.{png,svg}`, `topdown.{png,svg}`
@@ -304,7 +354,7 @@ pub fn run_push_writing(a: &PushArgs, dir: &Path) -> Result<(ClosedLoop, Outcome
         &cl.hal.robot.plant.model,
         map,
     )?;
-    let hz = a.physics_hz as f64;
+    let hz = a.plant.physics_hz as f64;
     let total = (seconds * hz).round() as u64;
     let piece = (0.25 * hz) as u64;
     let (tx, rx) = std::sync::mpsc::channel::<Vec<crate::harness::closed_loop::Sample>>();
@@ -342,15 +392,16 @@ pub fn run_push_writing(a: &PushArgs, dir: &Path) -> Result<(ClosedLoop, Outcome
 
 /// A one-line description of an outcome.
 pub fn describe(a: &PushArgs, o: &Outcome) -> String {
+    let p = a.push();
     format!(
         "{:.1} N·s at {:.0}°{} over {:.2} s: {} — {} step(s), {} plan(s), lowest pelvis {:.0} % of start, final COM speed {:.3} m/s, COM moved {:.3} m",
-        a.impulse_ns,
-        a.heading_deg,
-        match a.point {
+        p.impulse_ns,
+        p.heading_deg,
+        match p.point {
             PushPoint::Pelvis => String::new(),
-            p => format!(" at the {}", p.name()),
+            point => format!(" at the {}", point.name()),
         },
-        a.duration_s,
+        p.duration_s,
         if o.recovered {
             "RECOVERED"
         } else {
@@ -366,7 +417,7 @@ pub fn describe(a: &PushArgs, o: &Outcome) -> String {
 
 /// The sensor-noise seed of a push: its own, else the plant configuration's.
 fn seed_of(a: &PushArgs, cfg: &PlantConfig) -> u64 {
-    a.seed.unwrap_or(cfg.sensors.seed)
+    a.plant.seed.unwrap_or(cfg.sensors.seed)
 }
 
 /// How far two closed-loop runs of the same push are apart. Both are logged at 400 Hz from the
@@ -473,16 +524,18 @@ impl ReferenceComparison {
 /// (the log of `a` at its own rate and kernel) with both.
 pub fn compare_with_reference(a: &PushArgs, run: &[Sample]) -> Result<ReferenceComparison, Error> {
     let reference_args = PushArgs {
-        physics_hz: crate::sim_hal::PHYSICS_HZ,
-        kernel: crate::plant::sim::Kernel::Reference,
+        plant: PlantArgs {
+            physics_hz: crate::sim_hal::PHYSICS_HZ,
+            kernel: crate::plant::sim::Kernel::Reference,
+            ..a.plant.clone()
+        },
         ..a.clone()
     };
     let (reference, ref_outcome) = run_push(&reference_args)?;
-    let next_seed_value = seed_of(a, &a.plant_files.config()?).wrapping_add(1);
-    let (other, next_seed) = run_push(&PushArgs {
-        seed: Some(next_seed_value),
-        ..reference_args.clone()
-    })?;
+    let next_seed_value = seed_of(a, &a.plant.files.config()?).wrapping_add(1);
+    let mut next_args = reference_args.clone();
+    next_args.plant.seed = Some(next_seed_value);
+    let (other, next_seed) = run_push(&next_args)?;
     Ok(ReferenceComparison {
         reference: ref_outcome,
         next_seed,

@@ -13,13 +13,14 @@
 //! ```
 
 use crate::error::Error;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 pub use crate::plant::robot::PushSpec;
 
 /// Where a generated push lands: the pelvis origin, or the torso's COM (0.43 m above the
 /// pelvis in the nominal pose, with the arms and head lumped into the torso).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum PushPoint {
     /// The pelvis origin (the paper's pushes; `sweep fig14`'s default).
     #[default]
@@ -47,44 +48,66 @@ impl PushPoint {
     }
 }
 
-/// A push given by its impulse: a constant horizontal force of `impulse_ns / duration_s` at
-/// `point` from `start_s`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Impulse {
-    /// Where it lands.
-    pub point: PushPoint,
+/// A push, as every closed-loop run, sweep and campaign gives it: an impulse applied as a
+/// constant horizontal force of `impulse_ns / duration_s` at `point` from `start_s` (the
+/// scenario file's lower-level form is [`PushSpec`], a force on any link).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Push {
     /// Impulse (N·s).
     pub impulse_ns: f64,
-    /// Horizontal direction (rad): 0 = forward (from behind), π/2 = toward the robot's left.
-    pub heading_rad: f64,
-    /// Start (s).
-    pub start_s: f64,
+    /// Horizontal direction (deg): 0 = forward (from behind), 90 = toward the robot's left,
+    /// 180 = backward, −90 = toward its right.
+    pub heading_deg: f64,
     /// Duration (s).
     pub duration_s: f64,
+    /// Start (s).
+    pub start_s: f64,
+    /// Where it lands.
+    #[serde(default)]
+    pub point: PushPoint,
 }
 
-impl Default for Impulse {
+impl Default for Push {
     /// No push yet: forward at the pelvis, 1 s into the run, over 0.1 s (the paper's pushes).
     fn default() -> Self {
-        Impulse {
-            point: PushPoint::Pelvis,
+        Push {
             impulse_ns: 0.0,
-            heading_rad: 0.0,
-            start_s: 1.0,
+            heading_deg: 0.0,
             duration_s: 0.1,
+            start_s: 1.0,
+            point: PushPoint::Pelvis,
         }
     }
 }
 
-impl From<Impulse> for PushSpec {
-    fn from(i: Impulse) -> PushSpec {
+impl Push {
+    /// A forward push of `impulse_ns` at the pelvis over 0.1 s from 1 s ([`Push::default`]).
+    pub fn forward(impulse_ns: f64) -> Push {
+        Push {
+            impulse_ns,
+            ..Push::default()
+        }
+    }
+
+    /// The same push from `heading_deg`.
+    pub fn toward(self, heading_deg: f64) -> Push {
+        Push {
+            heading_deg,
+            ..self
+        }
+    }
+}
+
+impl From<Push> for PushSpec {
+    fn from(i: Push) -> PushSpec {
         let f = i.impulse_ns / i.duration_s;
         let (link, point) = i.point.link_and_point();
+        let heading_rad = i.heading_deg.to_radians();
         PushSpec {
             link: link.into(),
             point_m: point.unwrap_or([0.0; 3]),
             at_com: point.is_none(),
-            force_n: [f * i.heading_rad.cos(), f * i.heading_rad.sin(), 0.0],
+            force_n: [f * heading_rad.cos(), f * heading_rad.sin(), 0.0],
             start_s: i.start_s,
             duration_s: i.duration_s,
         }
@@ -92,13 +115,9 @@ impl From<Impulse> for PushSpec {
 }
 
 impl PushSpec {
-    /// A forward push of `impulse_ns` at the pelvis over 0.1 s from 1 s ([`Impulse::default`]).
+    /// A forward push of `impulse_ns` at the pelvis over 0.1 s from 1 s ([`Push::forward`]).
     pub fn forward(impulse_ns: f64) -> PushSpec {
-        Impulse {
-            impulse_ns,
-            ..Impulse::default()
-        }
-        .into()
+        Push::forward(impulse_ns).into()
     }
 }
 

@@ -184,11 +184,14 @@ pub struct PilRun {
 
 /// Runs the push of `a` in process and on the emulated MCU, and compares.
 pub fn run_pil(a: &crate::harness::push::PushArgs, o: &PilOptions) -> Result<PilRun, Error> {
-    let d = crate::harness::push::PushArgs::default();
-    if a.max_steps != d.max_steps
-        || a.replan_every_ticks != d.replan_every_ticks
-        || a.swing_candidates_s != d.swing_candidates_s
-        || !matches!(a.lookahead, 1 | 2)
+    let (c, d) = (
+        &a.controller,
+        crate::harness::push::ControllerArgs::default(),
+    );
+    if c.max_steps != d.max_steps
+        || c.replan_every_ticks != d.replan_every_ticks
+        || c.swing_candidates_s != d.swing_candidates_s
+        || !matches!(c.lookahead, 1 | 2)
     {
         return Err(PilError::Unsupported(
             "the image runs the default tuning (one or two footsteps ahead): --no-step, \
@@ -198,7 +201,7 @@ pub fn run_pil(a: &crate::harness::push::PushArgs, o: &PilOptions) -> Result<Pil
     }
     let elf = match &o.image {
         Some(p) => p.clone(),
-        None if a.lookahead == 2 => build_image(o.board, &["lookahead2"])?,
+        None if c.lookahead == 2 => build_image(o.board, &["lookahead2"])?,
         None => build_image(o.board, &[])?,
     };
     // The in-process reference runs the same controller build as the image: planner in f64 on

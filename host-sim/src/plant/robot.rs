@@ -62,9 +62,10 @@ impl Integrator {
     }
 }
 
-/// An external push: a constant force at a point of a body over an interval.
+/// An external force as the plant applies it: a [`PushSpec`] resolved to a body of the model, a
+/// constant force at a point of it over an interval.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Push {
+pub struct AppliedForce {
     /// Body index pushed.
     pub body: usize,
     /// Point of application in the body frame (m).
@@ -90,7 +91,7 @@ pub struct Robot {
     /// corners are in `plant.toml`'s name order (back_left, back_right, front_left, front_right).
     pub foot_points: [std::ops::Range<usize>; 2],
     /// Pushes to apply (any number, may overlap).
-    pub pushes: Vec<Push>,
+    pub pushes: Vec<AppliedForce>,
     /// Impulse applied by the pushes so far, world frame (N·s).
     pub applied_impulse_ns: Vector3<f64>,
     /// Gains of [`Robot::pd_stand`] (`plant.toml` `[pd_stand]`).
@@ -174,7 +175,7 @@ impl Robot {
             .external
             .iter_mut()
             .for_each(|w| *w = SVec::zeros());
-        let active = |p: &Push| t >= p.start_s && t < p.start_s + p.duration_s;
+        let active = |p: &AppliedForce| t >= p.start_s && t < p.start_s + p.duration_s;
         // One kinematics pass serves the pushes, the actuators' linkages and the dynamics.
         self.plant.update_kinematics();
         for push in &self.pushes {
@@ -226,7 +227,7 @@ impl Robot {
             .model
             .body_of(&p.link)
             .ok_or_else(|| Error::invalid("push", format!("on unknown link `{}`", p.link)))?;
-        self.pushes.push(Push {
+        self.pushes.push(AppliedForce {
             body,
             point: if p.at_com {
                 self.plant.model.bodies[body].com

@@ -502,10 +502,12 @@ fn run(bless: bool) -> anyhow::Result<bool> {
         eprintln!("   PIL run planning two footsteps ahead");
         let elf2 = build_image(part.board, &["lookahead2"])?;
         let a2 = host_sim::push::PushArgs {
-            impulse_ns: LOOKAHEAD2_PUSH_NS,
-            lookahead: 2,
             after_s: part.pil_after_s,
-            ..Default::default()
+            controller: host_sim::push::ControllerArgs {
+                lookahead: 2,
+                ..Default::default()
+            },
+            ..host_sim::push::PushArgs::with_push(host_sim::push::Push::forward(LOOKAHEAD2_PUSH_NS))
         };
         let r2 = clean_pil_run(&a2, part.board, elf2)?;
         if !same_as_in_process(&r2) {
@@ -540,10 +542,10 @@ fn run(bless: bool) -> anyhow::Result<bool> {
         // A third PIL run, a diagonal push: its tick is reported beside the goal, not gated.
         eprintln!("   PIL run with a diagonal push");
         let a3 = host_sim::push::PushArgs {
-            impulse_ns: DIAGONAL_PUSH_NS,
-            heading_deg: DIAGONAL_PUSH_DEG,
             after_s: part.pil_after_s,
-            ..Default::default()
+            ..host_sim::push::PushArgs::with_push(
+                host_sim::push::Push::forward(DIAGONAL_PUSH_NS).toward(DIAGONAL_PUSH_DEG),
+            )
         };
         let r3 = clean_pil_run(&a3, part.board, elf.clone())?;
         if !same_as_in_process(&r3) {
@@ -620,7 +622,7 @@ fn run(bless: bool) -> anyhow::Result<bool> {
         }
         sect.push_str(&format!(
             "\nPIL ({} N·s push, {:.1} s): in process {} / on the MCU {}; trajectories {} (COM {:.1e} m, pelvis {:.1e} m, feet {:.1e} m, telemetry mismatches {}); link {} requests, {} injected faults, {} rejected; {:.0} s wall.\nBenchmark plans identical to the host's planner in the same precision: {} of {} (one footstep ahead), {} of {} (two).\n",
-            a.impulse_ns,
+            a.push().impulse_ns,
             1.0 + part.pil_after_s,
             if r.host_outcome.recovered { "recovered" } else { "not at rest" },
             if r.pil_outcome.recovered { "recovered" } else { "not at rest" },

@@ -76,7 +76,7 @@ mod tests {
             .enumerate()
             .map(|(k, &(h, steps, recovered))| {
                 let mut params = sample(&spec, k, &[]);
-                params.heading_deg = h;
+                params.push.heading_deg = h;
                 let mut outcome = failed(false, None);
                 outcome.steps = steps;
                 outcome.recovered = recovered;
@@ -152,8 +152,8 @@ mod tests {
             "runs = 4\nseed = 1\nafter_s = {}\n[push]\nimpulse_ns = [30.0, 50.0]\n\
              heading_deg = [-180.0, 180.0]\nduration_s = [{d}, {d}]\nstart_s = [{s}, {s}]\n",
             a.after_s,
-            d = a.duration_s,
-            s = a.start_s,
+            d = a.push().duration_s,
+            s = a.push().start_s,
         ))
         .unwrap();
         assert_eq!(short, long);

@@ -224,9 +224,9 @@ fn draw_polar<DB: DrawingBackend>(
     let r_max = spec.push.impulse_ns[1].max(1.0);
     let mut cells = [[(0usize, 0usize); RINGS]; SECTORS];
     for r in records {
-        let h = r.params.heading_deg.rem_euclid(360.0);
+        let h = r.params.push.heading_deg.rem_euclid(360.0);
         let s = ((h / 360.0 * SECTORS as f64 + 0.5).floor() as usize) % SECTORS;
-        let k = ((r.params.impulse_ns / r_max * RINGS as f64) as usize).min(RINGS - 1);
+        let k = ((r.params.push.impulse_ns / r_max * RINGS as f64) as usize).min(RINGS - 1);
         cells[s][k].0 += 1;
         cells[s][k].1 += usize::from(r.outcome.recovered);
     }

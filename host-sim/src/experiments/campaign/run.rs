@@ -3,9 +3,8 @@
 use super::sample::{Params, massive_links, perturbed_config, perturbed_urdf, sample};
 use super::spec::Spec;
 use crate::error::Error;
-use crate::harness::closed_loop::{ClosedLoop, Outcome, PushSpec, RecoveryCriterion};
-use crate::harness::push::PushArgs;
-use crate::harness::scenario::{Impulse, PushPoint};
+use crate::harness::closed_loop::{ClosedLoop, Outcome, RecoveryCriterion};
+use crate::harness::push::{ControllerArgs, PlantArgs, PushArgs};
 use crate::plant::config::PlantConfig;
 use firmware::controller::{Controller, Telemetry, Tuning};
 use serde::{Deserialize, Serialize};
@@ -95,47 +94,38 @@ impl Base {
 /// The closed loop of run `p`, set up and not yet run, and the seconds to run.
 pub fn setup_run(spec: &Spec, base: &Base, p: &Params) -> Result<(ClosedLoop, f64), Error> {
     let args = PushArgs {
-        impulse_ns: p.impulse_ns,
-        heading_deg: p.heading_deg,
-        duration_s: p.duration_s,
-        start_s: p.start_s,
-        point: if p.torso_push {
-            PushPoint::Torso
-        } else {
-            PushPoint::Pelvis
-        },
+        pushes: [Some(p.push), p.second_push]
+            .into_iter()
+            .flatten()
+            .collect(),
         after_s: spec.after_s,
-        max_steps: spec.controller.max_steps,
-        lookahead: spec.controller.lookahead,
-        replan_every_ticks: spec.controller.replan_every_ticks,
-        cross_over: spec.controller.cross_over,
-        plant_mass_scale: p.plant_mass_scale,
-        seed: Some(p.sensor_seed),
-        kernel: crate::plant::sim::Kernel::fast_if(spec.fast_plant),
-        ..PushArgs::default()
+        controller: ControllerArgs {
+            max_steps: spec.controller.max_steps,
+            lookahead: spec.controller.lookahead,
+            replan_every_ticks: spec.controller.replan_every_ticks,
+            cross_over: spec.controller.cross_over,
+            ..ControllerArgs::default()
+        },
+        plant: PlantArgs {
+            mass_scale: p.plant_mass_scale,
+            seed: Some(p.sensor_seed),
+            kernel: crate::plant::sim::Kernel::fast_if(spec.fast_plant),
+            ..PlantArgs::default()
+        },
     };
     let urdf = perturbed_urdf(&base.urdf, &p.links, p.com_height_error_m)?;
     let (mut cl, seconds) =
         crate::harness::push::setup_push_with(&args, &urdf, perturbed_config(&base.config, p))?;
-    if let Some([impulse, heading, duration, start]) = p.second_push {
-        let push = PushSpec::from(Impulse {
-            impulse_ns: impulse,
-            heading_rad: heading.to_radians(),
-            start_s: start,
-            duration_s: duration,
-            ..Impulse::default()
-        });
-        cl.hal.robot.add_push(&push)?;
-    }
     cl.link.command_delay_s = p.balance_command_delay_s;
     cl.hal.faults.valve_bias = p.valve_bias;
     if p.floor_step_m != 0.0 {
         cl.hal.faults.floor_step = Some(crate::plant::faults::FloorStep {
             height_m: p.floor_step_m,
-            from_s: p.start_s,
+            from_s: p.push.start_s,
         });
     }
-    let end = p.second_push.map_or(0.0, |s| s[3] - p.start_s);
+    // A second push lengthens the run by its delay (the first push's `after_s` then follows it).
+    let end = p.second_push.map_or(0.0, |s| s.start_s - p.push.start_s);
     Ok((cl, seconds + end))
 }
 

@@ -3,6 +3,7 @@
 
 use super::spec::{Range, Spec};
 use crate::error::Error;
+use crate::harness::scenario::{Push, PushPoint};
 use crate::plant::config::PlantConfig;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -38,14 +39,10 @@ pub struct LinkError {
 /// Everything sampled for one run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Params {
-    /// Impulse (N·s).
-    pub impulse_ns: f64,
-    /// Heading (deg).
-    pub heading_deg: f64,
-    /// Push duration (s).
-    pub duration_s: f64,
-    /// Push start (s).
-    pub start_s: f64,
+    /// The push (its fields at the top level of the record: `impulse_ns`, `heading_deg`,
+    /// `duration_s`, `start_s`, `point`).
+    #[serde(flatten)]
+    pub push: Push,
     /// Plant mass scale.
     pub plant_mass_scale: f64,
     /// Sensor noise factor.
@@ -74,12 +71,9 @@ pub struct Params {
     /// Floor step under a landing foot (m).
     #[serde(default)]
     pub floor_step_m: f64,
-    /// The push is at the torso (else the pelvis).
+    /// The second push, if any (at the pelvis).
     #[serde(default)]
-    pub torso_push: bool,
-    /// The second push: (impulse N·s, heading deg, duration s, start s), if any.
-    #[serde(default)]
-    pub second_push: Option<[f64; 4]>,
+    pub second_push: Option<Push>,
 }
 
 /// The URDF's links that have mass, in file order.
@@ -98,19 +92,23 @@ pub fn sample(spec: &Spec, k: usize, links: &[String]) -> Params {
     let mut g = run_rng(spec.seed, k);
     let (p, m) = (&spec.push, &spec.model);
     let spread = |g: &mut ChaCha8Rng, s: f64| in_range(g, [1.0 - s, 1.0 + s]);
-    // Fields are drawn in the order written (a struct literal evaluates in source order); the
-    // ones after `links` came later, so a spec without them gives the same runs as before.
+    // Fields are drawn in the order written (a struct literal evaluates in source order; the push
+    // point and the second push after it); the ones after `links` came later, so a spec without
+    // them gives the same runs as before.
     let (impulse_ns, heading_deg, duration_s, start_s) = (
         in_range(&mut g, p.impulse_ns),
         in_range(&mut g, p.heading_deg),
         in_range(&mut g, p.duration_s),
         in_range(&mut g, p.start_s),
     );
-    Params {
-        impulse_ns,
-        heading_deg,
-        duration_s,
-        start_s,
+    let mut params = Params {
+        push: Push {
+            impulse_ns,
+            heading_deg,
+            duration_s,
+            start_s,
+            point: PushPoint::Pelvis,
+        },
         plant_mass_scale: in_range(&mut g, m.plant_mass_scale),
         sensor_noise_scale: in_range(&mut g, m.sensor_noise_scale),
         sensor_delay_s: in_range(&mut g, m.sensor_delay_s),
@@ -134,16 +132,26 @@ pub fn sample(spec: &Spec, k: usize, links: &[String]) -> Params {
         valve_bias: [(); hal::N_JOINTS].map(|_| in_range(&mut g, [-m.valve_bias, m.valve_bias])),
         com_height_error_m: in_range(&mut g, m.com_height_error_m),
         floor_step_m: in_range(&mut g, m.floor_step_m),
-        torso_push: g.random::<f64>() < p.torso_fraction,
-        second_push: spec.second_push.as_ref().map(|s| {
-            [
-                in_range(&mut g, s.impulse_ns),
-                in_range(&mut g, s.heading_deg),
-                in_range(&mut g, s.duration_s),
-                start_s + in_range(&mut g, s.delay_s),
-            ]
-        }),
+        second_push: None,
+    };
+    if g.random::<f64>() < p.torso_fraction {
+        params.push.point = PushPoint::Torso;
     }
+    params.second_push = spec.second_push.as_ref().map(|s| {
+        let (impulse_ns, heading_deg, duration_s) = (
+            in_range(&mut g, s.impulse_ns),
+            in_range(&mut g, s.heading_deg),
+            in_range(&mut g, s.duration_s),
+        );
+        Push {
+            impulse_ns,
+            heading_deg,
+            duration_s,
+            start_s: start_s + in_range(&mut g, s.delay_s),
+            point: PushPoint::Pelvis,
+        }
+    });
+    params
 }
 
 /// The link whose COM carries the whole-body COM height error.

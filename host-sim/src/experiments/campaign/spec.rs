@@ -2,7 +2,7 @@
 //! controller, and their defaults and range checks.
 
 use crate::error::Error;
-use crate::harness::push::PushArgs;
+use crate::harness::push::{ControllerArgs, Push, PushArgs};
 use crate::plant::config::PlantConfig;
 use serde::{Deserialize, Serialize};
 
@@ -121,7 +121,7 @@ pub struct ControllerSpec {
 
 impl Default for ControllerSpec {
     fn default() -> Self {
-        let a = PushArgs::default();
+        let a = ControllerArgs::default();
         ControllerSpec {
             lookahead: a.lookahead,
             replan_every_ticks: a.replan_every_ticks,
@@ -137,12 +137,12 @@ pub(crate) fn every_heading() -> Range {
 }
 
 pub(crate) fn push_duration() -> Range {
-    let d = PushArgs::default().duration_s;
+    let d = Push::default().duration_s;
     [d, d]
 }
 
 pub(crate) fn push_start() -> Range {
-    let s = PushArgs::default().start_s;
+    let s = Push::default().start_s;
     [s, s]
 }
 

@@ -5,6 +5,7 @@ use super::run::{Record, RunOutcome};
 use super::sample::Params;
 use super::spec::Spec;
 use crate::harness::closed_loop::RecoveryCriterion;
+use crate::harness::scenario::PushPoint;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -223,10 +224,10 @@ pub fn wilson95(k: usize, n: usize) -> (f64, f64) {
 /// The sampled scalars of a run by name (the sensitivity table's rows).
 pub(crate) fn scalars(p: &Params) -> Vec<(String, f64)> {
     let mut v = vec![
-        ("impulse_ns".to_string(), p.impulse_ns),
-        ("heading_deg".into(), p.heading_deg),
-        ("duration_s".into(), p.duration_s),
-        ("start_s".into(), p.start_s),
+        ("impulse_ns".to_string(), p.push.impulse_ns),
+        ("heading_deg".into(), p.push.heading_deg),
+        ("duration_s".into(), p.push.duration_s),
+        ("start_s".into(), p.push.start_s),
         ("plant_mass_scale".into(), p.plant_mass_scale),
         ("sensor_noise_scale".into(), p.sensor_noise_scale),
         ("sensor_delay_s".into(), p.sensor_delay_s),
@@ -240,12 +241,15 @@ pub(crate) fn scalars(p: &Params) -> Vec<(String, f64)> {
         ),
         ("com_height_error_m".into(), p.com_height_error_m),
         ("floor_step_m".into(), p.floor_step_m),
-        ("torso_push".into(), f64::from(u8::from(p.torso_push))),
+        (
+            "torso_push".into(),
+            f64::from(u8::from(p.push.point == PushPoint::Torso)),
+        ),
     ];
-    if let Some([impulse, heading, _, start]) = p.second_push {
-        v.push(("second_push_impulse_ns".into(), impulse));
-        v.push(("second_push_heading_deg".into(), heading));
-        v.push(("second_push_start_s".into(), start));
+    if let Some(second) = p.second_push {
+        v.push(("second_push_impulse_ns".into(), second.impulse_ns));
+        v.push(("second_push_heading_deg".into(), second.heading_deg));
+        v.push(("second_push_start_s".into(), second.start_s));
     }
     for (name, e) in &p.links {
         v.push((format!("mass:{name}"), e.mass));
@@ -302,7 +306,7 @@ pub fn summarise(spec: &Spec, records: &[Record]) -> Summary {
         })
         .collect();
     for r in &rs {
-        let b = (((r.params.impulse_ns - i0) / width).floor().max(0.0) as usize).min(9);
+        let b = (((r.params.push.impulse_ns - i0) / width).floor().max(0.0) as usize).min(9);
         by_impulse[b].runs += 1;
         by_impulse[b].recovered += usize::from(r.outcome.recovered);
     }
@@ -346,7 +350,7 @@ pub fn summarise(spec: &Spec, records: &[Record]) -> Summary {
         Group::of(label, &runs)
     };
     let steps = |r: &Record| r.outcome.steps;
-    let sector = |r: &Record| heading_sector(r.params.heading_deg);
+    let sector = |r: &Record| heading_sector(r.params.push.heading_deg);
     // A per-run count summed over the runs.
     let total = |count: fn(&RunOutcome) -> u32| -> u64 {
         rs.iter().map(|r| u64::from(count(&r.outcome))).sum()
@@ -454,9 +458,9 @@ pub fn markdown(s: &Summary, records: &[Record], reproduce: &dyn Fn(usize) -> St
         m.push_str(&format!(
             "| {} | {:.1} | {:.0} | {:.2} | {} | {} | {} | `{}` |\n",
             r.run,
-            p.impulse_ns,
-            p.heading_deg,
-            p.duration_s,
+            p.push.impulse_ns,
+            p.push.heading_deg,
+            p.push.duration_s,
             r.outcome.recovered,
             r.outcome.steps,
             r.outcome

@@ -14,8 +14,7 @@ pub mod plot;
 
 use crate::error::Error;
 use crate::harness::closed_loop::{ClosedLoop, PushSpec};
-use crate::harness::push::{PushArgs, run_push};
-use crate::harness::scenario::Impulse;
+use crate::harness::push::{ControllerArgs, PlantArgs, Push, PushArgs, run_push};
 use crate::plant::config::PlantConfig;
 use crate::plant::dynamics::PRIMUS_URDF;
 use firmware::controller::Tuning;
@@ -105,20 +104,20 @@ pub fn executed_distance(v0: f64, force: f64) -> Result<(f64, bool), Error> {
     let start = 1.0;
     let mut pushes = Vec::new();
     if v0 > 0.0 {
-        pushes.push(PushSpec::from(Impulse {
+        pushes.push(PushSpec::from(Push {
             impulse_ns: g::MASS_KG * v0,
             start_s: start,
             duration_s: 0.05,
-            ..Impulse::default()
+            ..Push::default()
         }));
     }
     let after = 5.0;
     if force > 0.0 {
-        pushes.push(PushSpec::from(Impulse {
+        pushes.push(PushSpec::from(Push {
             impulse_ns: force * after,
             start_s: start,
             duration_s: after,
-            ..Impulse::default()
+            ..Push::default()
         }));
     }
     let cfg = PlantConfig::checked_in()?;
@@ -126,7 +125,7 @@ pub fn executed_distance(v0: f64, force: f64) -> Result<(f64, bool), Error> {
         max_steps: 1,
         ..Tuning::default()
     };
-    let scale = PushArgs::default().plant_mass_scale;
+    let scale = PlantArgs::default().mass_scale;
     let mut cl = ClosedLoop::new(PRIMUS_URDF, &cfg, tuning, scale, &pushes)?;
     cl.run(start + after)?;
     let o = cl.outcome();
@@ -267,13 +266,17 @@ pub fn phase_plane(
     crate::harness::sweep::parallel_map(jobs.len(), threads, progress, &|k| {
         let (impulse, duration) = jobs[k];
         let a = PushArgs {
-            impulse_ns: impulse,
-            duration_s: duration,
-            max_steps: 0,
-            ..PushArgs::default()
+            controller: ControllerArgs {
+                max_steps: 0,
+                ..ControllerArgs::default()
+            },
+            ..PushArgs::with_push(Push {
+                duration_s: duration,
+                ..Push::forward(impulse)
+            })
         };
         run_push(&a).ok().and_then(|(cl, o)| {
-            let end = a.start_s + duration;
+            let end = a.push().start_s + duration;
             let s = cl.log.iter().find(|s| s.t >= end)?;
             let first = cl.log.first()?;
             let mid = 0.5 * (first.feet[0][0] + first.feet[1][0]);

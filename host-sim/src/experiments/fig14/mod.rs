@@ -11,7 +11,7 @@
 pub mod plot;
 
 use crate::harness::closed_loop::RecoveryCriterion;
-use crate::harness::push::{PushArgs, run_push};
+use crate::harness::push::{ControllerArgs, PlantArgs, Push, PushArgs, run_push};
 use crate::harness::scenario::PushPoint;
 use firmware::generated as g;
 use firmware::mpc::StepSchedule;
@@ -129,9 +129,9 @@ pub struct Spec {
     pub threads: usize,
     /// Swing durations the controller chooses from per step (s; all 0: the configured swing).
     pub swing_candidates_s: [f64; firmware::controller::SWING_CANDIDATES],
-    /// Physics rate (Hz), [`PushArgs::physics_hz`].
+    /// Physics rate (Hz), [`PlantArgs::physics_hz`].
     pub physics_hz: u64,
-    /// The plant step's arithmetic, [`PushArgs::kernel`].
+    /// The plant step's arithmetic, [`PlantArgs::kernel`].
     pub kernel: crate::plant::sim::Kernel,
     /// Where the pushes land (the paper's: the pelvis).
     pub point: PushPoint,
@@ -237,25 +237,33 @@ fn impulse_grid(impulses: &[f64]) -> String {
 /// mode's steps.
 fn recovered(spec: &Spec, mode: &Mode, push: (f64, f64, f64), trial: Trial) -> bool {
     let (heading, impulse, duration) = push;
-    let d = PushArgs::default();
+    let d = ControllerArgs::default();
     let a = PushArgs {
-        impulse_ns: impulse,
-        heading_deg: heading,
-        duration_s: duration,
-        max_steps: mode.max_steps,
-        lookahead: mode.lookahead,
-        replan_every_ticks: if mode.replan {
-            d.replan_every_ticks.max(1)
-        } else {
-            0
+        controller: ControllerArgs {
+            max_steps: mode.max_steps,
+            lookahead: mode.lookahead,
+            replan_every_ticks: if mode.replan {
+                d.replan_every_ticks.max(1)
+            } else {
+                0
+            },
+            swing_candidates_s: spec.swing_candidates_s,
+            ..d
         },
-        plant_mass_scale: trial.mass_scale,
-        seed: Some(trial.seed),
-        swing_candidates_s: spec.swing_candidates_s,
-        physics_hz: spec.physics_hz,
-        kernel: spec.kernel,
-        point: spec.point,
-        ..d
+        plant: PlantArgs {
+            mass_scale: trial.mass_scale,
+            seed: Some(trial.seed),
+            physics_hz: spec.physics_hz,
+            kernel: spec.kernel,
+            ..PlantArgs::default()
+        },
+        ..PushArgs::with_push(Push {
+            impulse_ns: impulse,
+            heading_deg: heading,
+            duration_s: duration,
+            point: spec.point,
+            ..Push::default()
+        })
     };
     match run_push(&a) {
         Ok((_, o)) => o.recovered && o.steps <= mode.max_steps,
