@@ -286,3 +286,31 @@ fn a_standing_foot_that_slid_unloaded_is_recorded_again_before_the_estimate_uses
     assert!(err < 0.012, "COM estimate error {err} m");
     assert!(record.outcome.recovered, "{:?}", record.outcome);
 }
+
+/// A torso push of a campaign aims where the described robot has its torso's COM, not where the
+/// run's sampled errors (link COM offsets, the whole-body COM height error) moved the plant's.
+#[test]
+fn a_torso_push_aims_at_the_described_torso_com_not_the_perturbed_one() {
+    let spec = spec("torso.toml");
+    let base = Base::load(&PlantFiles::default()).unwrap();
+    let torso = base.model.body_of("torso").unwrap();
+    let described = base.model.bodies[torso].com;
+    for k in 0..3 {
+        let p = campaign::sample(&spec, k, &base.links);
+        assert!(
+            p.com_height_error_m != 0.0,
+            "the spec samples a COM height error"
+        );
+        let (cl, _) = campaign::setup_run(&spec, &base, &p).unwrap();
+        let robot = &cl.hal.robot;
+        let plant_com = robot.plant.model.bodies[torso].com;
+        let push = &robot.pushes[0];
+        assert_eq!(push.body, torso);
+        assert_eq!(push.point, described, "run {k}");
+        // The plant's torso COM moved by the run's error (centimetres), the aim did not.
+        assert!(
+            (plant_com - described).norm() > 1e-3,
+            "run {k}: {plant_com:?}"
+        );
+    }
+}

@@ -35,6 +35,21 @@ pub struct PushSpec {
     pub duration_s: f64,
 }
 
+impl PushSpec {
+    /// This push with an `at_com` point fixed where `model` puts the link's COM: a pusher aiming
+    /// at the robot as described, whatever COM error the simulated plant was given.
+    pub fn aimed_on(&self, model: &Model) -> PushSpec {
+        match model.body_of(&self.link) {
+            Some(body) if self.at_com => PushSpec {
+                point_m: model.bodies[body].com.into(),
+                at_com: false,
+                ..self.clone()
+            },
+            _ => self.clone(),
+        }
+    }
+}
+
 /// How [`Robot::step`] integrates.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Integrator {
