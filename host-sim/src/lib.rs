@@ -27,5 +27,5 @@ pub mod sim_hal;
 
 pub use experiments::{campaign, fig12, fig14, model_info, plan, qp_dump};
 pub use harness::{closed_loop, push, run, scenario, sweep};
-pub use output::{animation, mcap_log, plot};
+pub use output::{animation, mcap_log, plot, table};
 pub use plant::{config, contact, dynamics, faults, hydraulics, normals, robot, sensors, sim};

@@ -181,15 +181,22 @@ pub(crate) fn phase_plane_command(
     );
     eprintln!();
     let (omega, r) = host_sim::fig12::no_step_region();
-    let mut csv =
-        String::from("impulse_ns,duration_s,com_m,com_vel_mps,capture_point_m,recovered\n");
+    let csv = host_sim::table::csv(pts.iter().map(|p| {
+        vec![
+            ("impulse_ns", p.impulse_ns.to_string()),
+            ("duration_s", p.duration_s.to_string()),
+            ("com_m", format!("{:.4}", p.com_m)),
+            ("com_vel_mps", format!("{:.4}", p.com_vel_mps)),
+            (
+                "capture_point_m",
+                format!("{:.4}", p.com_m + p.com_vel_mps / omega),
+            ),
+            ("recovered", p.recovered.to_string()),
+        ]
+    }));
     let (mut inside_ok, mut inside, mut outside_ok, mut outside) = (0, 0, 0, 0);
     for p in &pts {
         let xi = p.com_m + p.com_vel_mps / omega;
-        csv.push_str(&format!(
-            "{},{},{:.4},{:.4},{:.4},{}\n",
-            p.impulse_ns, p.duration_s, p.com_m, p.com_vel_mps, xi, p.recovered
-        ));
         if xi.abs() <= r {
             inside += 1;
             inside_ok += p.recovered as usize;

@@ -180,46 +180,53 @@ pub fn read_jsonl(text: &str) -> Result<Vec<Record>, Error> {
         .collect()
 }
 
-/// `runs.csv` text: one row per run, every sampled value and outcome as a column.
+/// `runs.csv`'s columns of one record as (name, value), in order; the header and every row come
+/// from this one list. Names carry their unit (`max_com_speed_mps`), as the record's fields do.
+fn csv_columns(r: &Record) -> Vec<(String, String)> {
+    let o = &r.outcome;
+    let opt = |v: Option<f64>| v.map_or(String::new(), |x| x.to_string());
+    let mut columns = vec![
+        ("run".to_string(), r.run.to_string()),
+        ("sensor_seed".to_string(), r.params.sensor_seed.to_string()),
+    ];
+    columns.extend(
+        scalars(&r.params)
+            .into_iter()
+            .map(|(name, v)| (name, v.to_string())),
+    );
+    for (name, value) in [
+        ("recovered", o.recovered.to_string()),
+        ("steps", o.steps.to_string()),
+        ("max_com_speed_mps", opt(o.max_com_speed_mps)),
+        ("min_pelvis_height_m", opt(o.min_pelvis_height_m)),
+        ("max_pelvis_tilt_rad", opt(o.max_pelvis_tilt_rad)),
+        ("max_foot_slip_m", opt(o.max_foot_slip_m)),
+        ("safe_mode_entries", o.safe_mode_entries.to_string()),
+        ("non_optimal_plans", o.non_optimal_plans.to_string()),
+        ("contact_failures", o.contact_failures.to_string()),
+        ("ik_failures", o.ik_failures.to_string()),
+        ("valve_isolations", o.valve_isolations.to_string()),
+        (
+            "valve_isolations_while_up",
+            o.valve_isolations_while_up.to_string(),
+        ),
+        ("out_of_range_commands", o.out_of_range_commands.to_string()),
+        ("nan_commands", o.nan_commands.to_string()),
+        ("panicked", o.panicked.to_string()),
+        (
+            "error",
+            o.error.as_deref().unwrap_or("").replace([',', '\n'], " "),
+        ),
+    ] {
+        columns.push((name.to_string(), value));
+    }
+    columns
+}
+
+/// `runs.csv` text: one row per run (in run order), every sampled value and outcome as a column
+/// ([`csv_columns`]); no runs, no text.
 pub fn csv(records: &[Record]) -> String {
     let mut rs: Vec<&Record> = records.iter().collect();
     rs.sort_by_key(|r| r.run);
-    let names: Vec<String> = rs.first().map_or_else(Vec::new, |r| {
-        scalars(&r.params).into_iter().map(|(n, _)| n).collect()
-    });
-    let mut out = format!(
-        "run,sensor_seed,{},recovered,steps,max_com_speed_mps,min_pelvis_height_m,max_pelvis_tilt_rad,max_foot_slip_m,safe_mode_entries,non_optimal_plans,contact_failures,ik_failures,valve_isolations,valve_isolations_while_up,out_of_range_commands,nan_commands,panicked,error\n",
-        names.join(",")
-    );
-    let opt = |v: Option<f64>| v.map_or(String::new(), |x| x.to_string());
-    for r in rs {
-        let o = &r.outcome;
-        let vals: Vec<String> = scalars(&r.params)
-            .iter()
-            .map(|(_, v)| v.to_string())
-            .collect();
-        out.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
-            r.run,
-            r.params.sensor_seed,
-            vals.join(","),
-            o.recovered,
-            o.steps,
-            opt(o.max_com_speed_mps),
-            opt(o.min_pelvis_height_m),
-            opt(o.max_pelvis_tilt_rad),
-            opt(o.max_foot_slip_m),
-            o.safe_mode_entries,
-            o.non_optimal_plans,
-            o.contact_failures,
-            o.ik_failures,
-            o.valve_isolations,
-            o.valve_isolations_while_up,
-            o.out_of_range_commands,
-            o.nan_commands,
-            o.panicked,
-            o.error.as_deref().unwrap_or("").replace([',', '\n'], " "),
-        ));
-    }
-    out
+    crate::output::table::csv(rs.into_iter().map(csv_columns))
 }

@@ -182,18 +182,18 @@ pub fn run(spec: &Fig12Spec, progress: &(dyn Fn(usize, usize) + Sync)) -> Fig12 
 impl Fig12 {
     /// Both maps as CSV: force, velocity, planned, executed, recovered.
     pub fn csv(&self) -> String {
-        let mut s = String::from(
-            "force_n,velocity_mps,planned_step_m,executed_step_m,executed_recovered\n",
-        );
-        for (i, f) in self.spec.forces.iter().enumerate() {
-            for (j, v) in self.spec.velocities.iter().enumerate() {
-                s.push_str(&format!(
-                    "{f},{v},{:.4},{:.4},{}\n",
-                    self.planned[i][j], self.executed[i][j], self.recovered[i][j]
-                ));
-            }
-        }
-        s
+        let spec = &self.spec;
+        crate::output::table::csv(spec.forces.iter().enumerate().flat_map(|(i, f)| {
+            spec.velocities.iter().enumerate().map(move |(j, v)| {
+                vec![
+                    ("force_n", f.to_string()),
+                    ("velocity_mps", v.to_string()),
+                    ("planned_step_m", format!("{:.4}", self.planned[i][j])),
+                    ("executed_step_m", format!("{:.4}", self.executed[i][j])),
+                    ("executed_recovered", self.recovered[i][j].to_string()),
+                ]
+            })
+        }))
     }
 
     /// The two maps as markdown tables (rows: force; columns: velocity; cells: step in cm,

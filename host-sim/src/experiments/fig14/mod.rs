@@ -491,16 +491,24 @@ impl Fig14 {
     /// Every grid point as CSV: mode (quoted: names may hold commas), direction, push
     /// duration, impulse, recovered, trials, rate.
     pub fn csv(&self) -> String {
-        let mut s =
-            String::from("mode,direction,duration_s,impulse_ns,recovered,trials,success_rate\n");
-        for c in &self.curves {
-            for (i, (imp, rate)) in self.spec.impulses.iter().zip(c.rates()).enumerate() {
-                s.push_str(&format!(
-                    "\"{}\",{},{},{imp},{},{},{rate:.4}\n",
-                    c.mode.name, c.direction, c.duration_s, c.recovered[i], c.trials
-                ));
-            }
-        }
-        s
+        crate::output::table::csv(self.curves.iter().flat_map(|c| {
+            let rates = c.rates();
+            self.spec
+                .impulses
+                .iter()
+                .zip(rates)
+                .enumerate()
+                .map(move |(i, (imp, rate))| {
+                    vec![
+                        ("mode", format!("\"{}\"", c.mode.name)),
+                        ("direction", c.direction.to_string()),
+                        ("duration_s", c.duration_s.to_string()),
+                        ("impulse_ns", imp.to_string()),
+                        ("recovered", c.recovered[i].to_string()),
+                        ("trials", c.trials.to_string()),
+                        ("success_rate", format!("{rate:.4}")),
+                    ]
+                })
+        }))
     }
 }
