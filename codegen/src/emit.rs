@@ -236,7 +236,12 @@ fn lookahead_module(o: &mut String, cfg: &Config, c: &Condensed) {
         "N_STEPS_AHEAD",
         &c.grad_ref,
     );
-    let y = &c.capture;
+    capture_tables(o, &c.capture);
+    let _ = writeln!(o, "}}");
+}
+
+/// The capture-point form's tables of one lookahead (inside its `pub mod m<M>`).
+fn capture_tables(o: &mut String, y: &crate::condense::CaptureForm) {
     let _ = writeln!(
         o,
         "\n// Capture-point form: y = (ξ̃_N, w₂ … w_N, p₂ …), z = P y (see codegen::condense::CaptureForm)."
@@ -318,7 +323,6 @@ fn lookahead_module(o: &mut String, cfg: &Config, c: &Condensed) {
         "N_STEPS_AHEAD",
         &y.unconstrained[2],
     );
-    let _ = writeln!(o, "}}");
 }
 
 /// Formats Rust source with the toolchain's `rustfmt`.

@@ -6,31 +6,20 @@ use host_sim::mcap_log::{DECIMATION, TOPICS};
 use host_sim::push::{PushArgs, run_push, write_outputs};
 use std::collections::BTreeMap;
 
-#[test]
-fn run_mcap_has_every_channel_and_the_values_of_run_csv() {
-    let a = PushArgs {
-        after_s: 1.0,
-        ..PushArgs::default()
-    };
-    let (cl, o) = run_push(&a).unwrap();
-    assert!(o.steps >= 1, "the run steps: {o:?}");
-    let dir = std::env::temp_dir().join(format!("host-sim-mcap-{}", std::process::id()));
-    write_outputs(&cl, &dir).unwrap();
-    let csv = std::fs::read_to_string(dir.join("run.csv")).unwrap();
+/// run.csv's header and rows.
+fn read_csv(path: &std::path::Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let csv = std::fs::read_to_string(path).unwrap();
     let mut lines = csv.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let rows: Vec<Vec<f64>> = lines
+    let header = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
         .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
         .collect();
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| h.split(' ').next() == Some(name))
-            .unwrap_or_else(|| panic!("run.csv has no {name}"))
-    };
+    (header, rows)
+}
 
-    let bytes = std::fs::read(dir.join("run.mcap")).unwrap();
-    let summary = mcap::Summary::read(&bytes)
+/// The file's channels are [`TOPICS`], each JSON with a JSON schema.
+fn assert_channels_are_the_topics(bytes: &[u8]) {
+    let summary = mcap::Summary::read(bytes)
         .unwrap()
         .expect("a summary section");
     let mut topics: Vec<(String, String)> = summary
@@ -50,9 +39,12 @@ fn run_mcap_has_every_channel_and_the_values_of_run_csv() {
         .collect();
     want.sort();
     assert_eq!(topics, want);
+}
 
+/// Every message, (log time, JSON), by topic in file order.
+fn messages_by_topic(bytes: &[u8]) -> BTreeMap<String, Vec<(u64, serde_json::Value)>> {
     let mut by_topic: BTreeMap<String, Vec<(u64, serde_json::Value)>> = BTreeMap::new();
-    for m in mcap::MessageStream::new(&bytes).unwrap() {
+    for m in mcap::MessageStream::new(bytes).unwrap() {
         let m = m.unwrap();
         let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
         by_topic
@@ -60,6 +52,30 @@ fn run_mcap_has_every_channel_and_the_values_of_run_csv() {
             .or_default()
             .push((m.log_time, v));
     }
+    by_topic
+}
+
+#[test]
+fn run_mcap_has_every_channel_and_the_values_of_run_csv() {
+    let a = PushArgs {
+        after_s: 1.0,
+        ..PushArgs::default()
+    };
+    let (cl, o) = run_push(&a).unwrap();
+    assert!(o.steps >= 1, "the run steps: {o:?}");
+    let dir = std::env::temp_dir().join(format!("host-sim-mcap-{}", std::process::id()));
+    write_outputs(&cl, &dir).unwrap();
+    let (header, rows) = read_csv(&dir.join("run.csv"));
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| h.split(' ').next() == Some(name))
+            .unwrap_or_else(|| panic!("run.csv has no {name}"))
+    };
+
+    let bytes = std::fs::read(dir.join("run.mcap")).unwrap();
+    assert_channels_are_the_topics(&bytes);
+    let by_topic = messages_by_topic(&bytes);
     let n = rows.len().div_ceil(DECIMATION);
     assert_eq!(by_topic["/robot_description"].len(), 1);
     assert_eq!(

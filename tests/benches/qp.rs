@@ -130,92 +130,108 @@ fn run_set(set: &[bench_set::Instance], file: &str, label: &str) -> String {
         }
     }
 
-    // Clarabel (interior point, Rust): a fresh solver per QP, as it has no per-tick update of
-    // a factorisation for changing bounds. Tight tolerances so its deviation is comparable.
-    {
-        let mut row = Row {
-            note: "interior point, new solver per QP, tol 1e-10, unscaled paper form".into(),
-            ..Row::default()
-        };
-        for c in &cases {
-            let mut iters = [0usize; 2];
-            let mut xs: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
-            let t = best_of_n(5, || {
-                for (axis, q) in c.axes.iter().enumerate() {
-                    let (x, it) = clarabel_once(&h, q);
-                    xs[axis] = x;
-                    iters[axis] = it;
-                }
-            });
-            row.times.push(t);
-            row.iterations.extend(iters);
-            row.deviation.push(
-                (0..2)
-                    .map(|a| dev(&xs[a], &c.reference[a]))
-                    .fold(0.0, f64::max),
-            );
-        }
-        rows.insert("clarabel 0.11 (Rust)".into(), row);
-    }
-
-    // OSQP (ADMM, C via the `osqp` crate): set up once per QP (factorisation excluded, as for
-    // DAQP), then timed solves from a cold start with polishing.
+    rows.insert("clarabel 0.11 (Rust)".into(), clarabel_row(&h, &cases));
     #[cfg(feature = "osqp")]
-    {
-        let mut row = Row {
-            note: "ADMM + polish, eps 1e-7; setup (factorisation) excluded".into(),
-            ..Row::default()
-        };
-        for c in &cases {
-            let mut total = 0.0;
-            let mut d: f64 = 0.0;
+    rows.insert("OSQP 0.6 (C)".into(), osqp_row(&h, &cases));
+    let external_ok = external_rows(&h, &cases, lookahead, &mut rows);
+
+    #[cfg(not(feature = "osqp"))]
+    eprintln!(
+        "note: the OSQP row needs `--features osqp` (which builds OSQP's C sources with cmake)"
+    );
+    table(&rows, external_ok, cases.len(), file, label)
+}
+
+/// Clarabel (interior point, Rust): a fresh solver per QP, as it has no per-tick update of a
+/// factorisation for changing bounds. Tight tolerances so its deviation is comparable.
+fn clarabel_row(h: &[Vec<f64>], cases: &[Case]) -> Row {
+    let mut row = Row {
+        note: "interior point, new solver per QP, tol 1e-10, unscaled paper form".into(),
+        ..Row::default()
+    };
+    for c in cases {
+        let mut iters = [0usize; 2];
+        let mut xs: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
+        let t = best_of_n(5, || {
             for (axis, q) in c.axes.iter().enumerate() {
-                let n = q.f.len();
-                let p_mat = osqp::CscMatrix::from_row_iter_dense(n, n, h.iter().flatten().copied())
-                    .into_upper_tri();
-                let a_mat = osqp::CscMatrix::from_row_iter_dense(
-                    q.b.len(),
-                    n,
-                    q.a.iter().flatten().copied(),
-                );
-                let lower = vec![-1e30; q.b.len()];
-                let settings = osqp::Settings::default()
-                    .verbose(false)
-                    .eps_abs(1e-7)
-                    .eps_rel(1e-7)
-                    .max_iter(10_000)
-                    .polish(true)
-                    .warm_start(false);
-                let Ok(mut prob) = osqp::Problem::new(p_mat, &q.f, a_mat, &lower, &q.b, &settings)
-                else {
-                    row.failures += 1;
-                    continue;
-                };
-                let mut best = f64::INFINITY;
-                let mut x = Vec::new();
-                let mut it = 0;
-                for _ in 0..3 {
-                    let status = prob.solve();
-                    best = best.min(status.solve_time().as_secs_f64());
-                    it = status.iter() as usize;
-                    match status.x() {
-                        Some(sol) => x = sol.to_vec(),
-                        None => row.failures += 1,
-                    }
-                }
-                total += best;
-                row.iterations.push(it);
-                if !x.is_empty() {
-                    d = d.max(dev(&x, &c.reference[axis]));
+                let (x, it) = clarabel_once(h, q);
+                xs[axis] = x;
+                iters[axis] = it;
+            }
+        });
+        row.times.push(t);
+        row.iterations.extend(iters);
+        row.deviation.push(
+            (0..2)
+                .map(|a| dev(&xs[a], &c.reference[a]))
+                .fold(0.0, f64::max),
+        );
+    }
+    row
+}
+
+/// OSQP (ADMM, C via the `osqp` crate): set up once per QP (factorisation excluded, as for
+/// DAQP), then timed solves from a cold start with polishing.
+#[cfg(feature = "osqp")]
+fn osqp_row(h: &[Vec<f64>], cases: &[Case]) -> Row {
+    let mut row = Row {
+        note: "ADMM + polish, eps 1e-7; setup (factorisation) excluded".into(),
+        ..Row::default()
+    };
+    for c in cases {
+        let mut total = 0.0;
+        let mut d: f64 = 0.0;
+        for (axis, q) in c.axes.iter().enumerate() {
+            let n = q.f.len();
+            let p_mat = osqp::CscMatrix::from_row_iter_dense(n, n, h.iter().flatten().copied())
+                .into_upper_tri();
+            let a_mat =
+                osqp::CscMatrix::from_row_iter_dense(q.b.len(), n, q.a.iter().flatten().copied());
+            let lower = vec![-1e30; q.b.len()];
+            let settings = osqp::Settings::default()
+                .verbose(false)
+                .eps_abs(1e-7)
+                .eps_rel(1e-7)
+                .max_iter(10_000)
+                .polish(true)
+                .warm_start(false);
+            let Ok(mut prob) = osqp::Problem::new(p_mat, &q.f, a_mat, &lower, &q.b, &settings)
+            else {
+                row.failures += 1;
+                continue;
+            };
+            let mut best = f64::INFINITY;
+            let mut x = Vec::new();
+            let mut it = 0;
+            for _ in 0..3 {
+                let status = prob.solve();
+                best = best.min(status.solve_time().as_secs_f64());
+                it = status.iter() as usize;
+                match status.x() {
+                    Some(sol) => x = sol.to_vec(),
+                    None => row.failures += 1,
                 }
             }
-            row.times.push(total);
-            row.deviation.push(d);
+            total += best;
+            row.iterations.push(it);
+            if !x.is_empty() {
+                d = d.max(dev(&x, &c.reference[axis]));
+            }
         }
-        rows.insert("OSQP 0.6 (C)".into(), row);
+        row.times.push(total);
+        row.deviation.push(d);
     }
+    row
+}
 
-    // External solvers through the Python script.
+/// DAQP and quadprog through `scripts/bench_external.py` (PyPI); false, with a note, when python3
+/// lacks them.
+fn external_rows(
+    h: &[Vec<f64>],
+    cases: &[Case],
+    lookahead: u8,
+    rows: &mut BTreeMap<String, Row>,
+) -> bool {
     let export = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join(format!("../target/bench/qps_m{lookahead}.json"));
     let results = export.with_file_name("external.json");
@@ -279,11 +295,7 @@ fn run_set(set: &[bench_set::Instance], file: &str, label: &str) -> String {
         );
     }
 
-    #[cfg(not(feature = "osqp"))]
-    eprintln!(
-        "note: the OSQP row needs `--features osqp` (which builds OSQP's C sources with cmake)"
-    );
-    table(&rows, external_ok, cases.len(), file, label)
+    external_ok
 }
 
 /// Times the firmware solver (both axes, cold start) on the QPs the planner builds, in f64 and f32.

@@ -140,10 +140,51 @@ fn backward<const K: usize>(
     };
     let f = back([pp[3], pp[4], pp[5]]);
     let nn = back([pp[0], pp[1], pp[2]]);
+    add_to_parent::<K>(
+        &Transformed {
+            a_uv: (x_uu, x_uv, x_vv),
+            b: bbar,
+            c: cbar,
+            f,
+            n: nn,
+        },
+        r,
+        parent,
+        parent_f,
+    );
+    Joint {
+        u_vec: uv,
+        d,
+        inv_d,
+        u: uu,
+    }
+}
+
+/// A body's articulated inertia and bias force after the joint's projection, rotated into the
+/// parent's axes (Eᵀ(·)E): the (u, v) block of Ā, B̄, C̄, and the bias force's f and n.
+struct Transformed {
+    a_uv: (f64, f64, f64),
+    b: M3,
+    c: M3,
+    f: [f64; 3],
+    n: [f64; 3],
+}
+
+/// Adds Xᵀ Iᵃ X and Xᵀ pᵃ of a body on axis `K` with tree offset `r` to its parent's, from its
+/// rotated blocks `t`: a pure rotation when `r` is zero, else with the translation's terms.
+#[inline(always)]
+fn add_to_parent<const K: usize>(
+    t: &Transformed,
+    r: &[f64; 3],
+    parent: &mut Blocks,
+    parent_f: &mut SVec,
+) {
+    let (u, v) = ((K + 1) % 3, (K + 2) % 3);
+    let (x_uu, x_uv, x_vv) = t.a_uv;
     let pc = &mut parent.c;
     for x in 0..3 {
         for y in 0..3 {
-            pc[x][y] += cbar[x][y];
+            pc[x][y] += t.c[x][y];
         }
     }
     if *r == [0.0; 3] {
@@ -153,16 +194,16 @@ fn backward<const K: usize>(
         parent.a[v][u] += x_uv;
         parent.a[v][v] += x_vv;
         for y in 0..3 {
-            parent.b[u][y] += bbar[u][y];
-            parent.b[v][y] += bbar[v][y];
+            parent.b[u][y] += t.b[u][y];
+            parent.b[v][y] += t.b[v][y];
         }
         for x in 0..3 {
-            parent_f[x] += nn[x];
-            parent_f[3 + x] += f[x];
+            parent_f[x] += t.n[x];
+            parent_f[3 + x] += t.f[x];
         }
     } else {
         // [Ā + M + Mᵀ − R C̄ R, B̄ + R C̄; ·, C̄] with R = r×, M = R B̄ᵀ (zero column k).
-        let rc = cross_cols(r, &cbar);
+        let rc = cross_cols(r, &t.c);
         let cross = |x: &[f64; 3]| -> [f64; 3] {
             std::array::from_fn(|i| {
                 let (y, z) = ((i + 1) % 3, (i + 2) % 3);
@@ -171,7 +212,7 @@ fn backward<const K: usize>(
         };
         // Columns u, v of M: r × (rows u, v of B̄); column y of −R C̄ R = R (R C̄)ᵀ: r × row
         // y of R C̄.
-        let (mu, mv) = (cross(&bbar[u]), cross(&bbar[v]));
+        let (mu, mv) = (cross(&t.b[u]), cross(&t.b[v]));
         let mut m = [[0.0; 3]; 3];
         for x in 0..3 {
             m[x][u] = mu[x];
@@ -185,7 +226,7 @@ fn backward<const K: usize>(
         abar[v][v] = x_vv;
         for x in 0..3 {
             for y in 0..3 {
-                parent.b[x][y] += bbar[x][y] + rc[x][y];
+                parent.b[x][y] += t.b[x][y] + rc[x][y];
             }
             for y in x..3 {
                 // n is built by columns (n[y] = column y); take the entry (x, y) as n[y][x].
@@ -196,17 +237,11 @@ fn backward<const K: usize>(
                 }
             }
         }
-        let rf = cross(&f);
+        let rf = cross(&t.f);
         for x in 0..3 {
-            parent_f[x] += nn[x] + rf[x];
-            parent_f[3 + x] += f[x];
+            parent_f[x] += t.n[x] + rf[x];
+            parent_f[3 + x] += t.f[x];
         }
-    }
-    Joint {
-        u_vec: uv,
-        d,
-        inv_d,
-        u: uu,
     }
 }
 
