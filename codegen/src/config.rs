@@ -366,11 +366,12 @@ param_table! {
 param_table! {
     /// `[balance.kalman]`: the COM Kalman filter's noise variances.
     pub struct Kalman("balance.kalman") for cfg: Config {
-        /// COM Kalman process noise variances per tick of (c, ċ, c_p, f).
-        process: [f64; 4], "SI²", Range::Within(0.0, 1e6), Tuned => KALMAN_PROCESS;
-        /// COM Kalman measurement noise variances of (c, c_p, c̈, ċ) (not zero: the scalar
-        /// updates divide by them plus the predicted variance).
-        measurement: [f64; 4], "SI²", Range::Within(1e-12, 1e6), Estimate => KALMAN_MEASUREMENT;
+        /// COM Kalman process noise variances per tick of (c, ċ, c_p, f), each in its SI unit
+        /// squared.
+        process: [f64; 4], "", Range::Within(0.0, 1e6), Tuned => KALMAN_PROCESS;
+        /// COM Kalman measurement noise variances of (c, c_p, c̈, ċ), each in its SI unit squared
+        /// (not zero: the scalar updates divide by them plus the predicted variance).
+        measurement: [f64; 4], "", Range::Within(1e-12, 1e6), Estimate => KALMAN_MEASUREMENT;
     }
 }
 
@@ -620,24 +621,8 @@ mod tests {
         let c = Config::checked_in().unwrap();
         let rows = c.params();
         let file: toml::Table = toml::from_str(include_str!("../robot/controller.toml")).unwrap();
-        // The file's leaf keys, dotted.
-        fn leaves(prefix: &str, t: &toml::Table, out: &mut Vec<String>) {
-            for (k, v) in t {
-                let key = if prefix.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{prefix}.{k}")
-                };
-                match v.as_table() {
-                    Some(sub) => leaves(&key, sub, out),
-                    None => out.push(key),
-                }
-            }
-        }
-        let mut keys = Vec::new();
-        leaves("", &file, &mut keys);
+        let keys = crate::params::leaf_keys(&file, &[]);
         let mut rows_keys: Vec<String> = rows.iter().map(|r| r.key.to_string()).collect();
-        keys.sort();
         rows_keys.sort();
         assert_eq!(keys, rows_keys);
         // Every constant is emitted once.

@@ -288,14 +288,15 @@ pub fn one_line(doc: &str) -> String {
     lines.join(" ")
 }
 
-/// The doc of a table row: its doc lines joined, with the unit in brackets when it has one.
+/// The doc of a table row: its doc lines joined, with ", in UNIT" when it has a unit (not in
+/// brackets, which rustdoc would take for a link).
 pub fn constant_doc(doc: &str, unit: &str) -> String {
     let doc = one_line(doc);
     let doc = doc.trim_end_matches('.');
     if unit.is_empty() {
         format!("{doc}.")
     } else {
-        format!("{doc} [{unit}].")
+        format!("{doc}, in {unit}.")
     }
 }
 
@@ -322,6 +323,32 @@ pub fn markdown(rows: &[ParamInfo]) -> String {
         );
     }
     o
+}
+
+/// A TOML document's leaf keys, dotted (`mpc.reach.max_step_length_m`), without the tables named in
+/// `except` (free-form maps whose keys are data, not parameters), sorted: what a file's tables
+/// must have a row for.
+pub fn leaf_keys(doc: &toml::Table, except: &[&str]) -> Vec<String> {
+    fn walk(prefix: &str, t: &toml::Table, except: &[&str], out: &mut Vec<String>) {
+        for (k, v) in t {
+            let key = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            if except.contains(&key.as_str()) {
+                continue;
+            }
+            match v.as_table() {
+                Some(sub) => walk(&key, sub, except, out),
+                None => out.push(key),
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk("", doc, except, &mut out);
+    out.sort();
+    out
 }
 
 /// Declares a TOML table's struct with one line per parameter (see the [module docs](self)):
@@ -482,7 +509,7 @@ mod tests {
         assert_eq!(consts.len(), 2, "gains has no constant");
         assert_eq!(
             consts[0].render(),
-            "/// A length [m].\npub const DEMO_LENGTH_M: f64 = 0.25;\n"
+            "/// A length, in m.\npub const DEMO_LENGTH_M: f64 = 0.25;\n"
         );
         assert_eq!(
             consts[1].render(),

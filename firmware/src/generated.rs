@@ -18,171 +18,171 @@ pub const OMEGA_SQ: f64 = 10.32278947368421;
 pub const FOOT_LENGTH_M: f64 = 0.23;
 /// Real foot width: plant.toml's contact corners (m).
 pub const FOOT_WIDTH_M: f64 = 0.12;
-/// COM height z₀ above the soles at the nominal stance [m].
+/// COM height z₀ above the soles at the nominal stance, in m.
 pub const COM_HEIGHT_M: f64 = 0.95;
-/// Gravity g [m/s²].
+/// Gravity g, in m/s².
 pub const GRAVITY_MPS2: f64 = 9.80665;
-/// Nominal stance width (between the foot centres) [m].
+/// Nominal stance width (between the foot centres), in m.
 pub const STANCE_WIDTH_M: f64 = 0.2;
-/// Lookahead timestep T (paper Sec. VI) [s].
+/// Lookahead timestep T (paper Sec. VI), in s.
 pub const TIMESTEP_S: f64 = 0.2;
 /// Horizon length N (paper Sec. VI); the firmware's static QP is sized for 15.
 pub const N_HORIZON: usize = 15;
 /// Discretisation of the LIPM the tables use.
 pub const DISCRETISATION: &str = "zoh";
-/// COP constraint half-length Δx (below half the real foot) [m].
+/// COP constraint half-length Δx (below half the real foot), in m.
 pub const COP_HALF_LENGTH_M: f64 = 0.08;
-/// COP constraint half-width Δy (below half the real foot) [m].
+/// COP constraint half-width Δy (below half the real foot), in m.
 pub const COP_HALF_WIDTH_M: f64 = 0.04;
-/// Planned initial double support (weight shift) of a step [s].
+/// Planned initial double support (weight shift) of a step, in s.
 pub const SHIFT_S: f64 = 0.05;
-/// Planned single support (swing) of a step [s].
+/// Planned single support (swing) of a step, in s.
 pub const SWING_S: f64 = 0.4;
-/// Decay time constant of the external force in the plan's model; 0 = constant [s].
+/// Decay time constant of the external force in the plan's model; 0 = constant, in s.
 pub const FORCE_DECAY_S: f64 = 0.15;
-/// After touchdown, how long the plan's COP region stays on the landed foot [s].
+/// After touchdown, how long the plan's COP region stays on the landed foot, in s.
 pub const LANDING_HOLD_S: f64 = 0.4;
-/// Then how long the region takes to reach the feet's midpoint [s].
+/// Then how long the region takes to reach the feet's midpoint, in s.
 pub const SETTLE_S: f64 = 0.6;
-/// Weight w₁: COM position to goal [1/m²].
+/// Weight w₁: COM position to goal, in 1/m².
 pub const W1: f64 = 1.0;
-/// Weight w₂: COM velocity [s²/m²].
+/// Weight w₂: COM velocity, in s²/m².
 pub const W2: f64 = 0.1;
-/// Weight w₃: COP increments [1/m²].
+/// Weight w₃: COP increments, in 1/m².
 pub const W3: f64 = 1.0;
-/// Weight w₄: footstep to reference [1/m²].
+/// Weight w₄: footstep to reference, in 1/m².
 pub const W4: f64 = 0.1;
-/// Weight of a two-step plan's second footstep to its reference [1/m²].
+/// Weight of a two-step plan's second footstep to its reference, in 1/m².
 pub const W4_SECOND: f64 = 3.0;
-/// Max forward/backward step |p₂x − p₁x| [m].
+/// Max forward/backward step |p₂x − p₁x|, in m.
 pub const MAX_STEP_LENGTH_M: f64 = 0.55;
-/// Min lateral step on the swing side |p₂y − p₁y| [m].
+/// Min lateral step on the swing side |p₂y − p₁y|, in m.
 pub const MIN_STEP_WIDTH_M: f64 = 0.12;
-/// Max lateral step on the swing side |p₂y − p₁y| [m].
+/// Max lateral step on the swing side |p₂y − p₁y|, in m.
 pub const MAX_STEP_WIDTH_M: f64 = 0.5;
-/// Max lateral reach of a cross-over step past the stance foot, on its side [m].
+/// Max lateral reach of a cross-over step past the stance foot, on its side, in m.
 pub const MAX_CROSS_WIDTH_M: f64 = 0.25;
-/// Least fore-aft distance between the feet of a cross-over step [m].
+/// Least fore-aft distance between the feet of a cross-over step, in m.
 pub const CROSS_CLEARANCE_M: f64 = 0.25;
-/// Max travel of the swing foot from where it stands to its footstep, per axis [m].
+/// Max travel of the swing foot from where it stands to its footstep, per axis, in m.
 pub const MAX_SWING_TRAVEL_M: f64 = 0.65;
 /// Iteration cap of the QP solver (one iteration adds or drops one constraint).
 pub const QP_MAX_ITERATIONS: usize = 200;
-/// Step trigger: how far beyond the support box the capture point may go in x [m].
+/// Step trigger: how far beyond the support box the capture point may go in x, in m.
 pub const TRIGGER_MARGIN_X_M: f64 = 0.05;
-/// Step trigger: how far beyond the support box the capture point may go in y [m].
+/// Step trigger: how far beyond the support box the capture point may go in y, in m.
 pub const TRIGGER_MARGIN_Y_M: f64 = 0.09;
-/// Step trigger while settling after a step: the margin in x [m].
+/// Step trigger while settling after a step: the margin in x, in m.
 pub const SETTLING_MARGIN_X_M: f64 = 0.05;
-/// Step trigger while settling after a step: the margin in y [m].
+/// Step trigger while settling after a step: the margin in y, in m.
 pub const SETTLING_MARGIN_Y_M: f64 = 0.0;
-/// Swing foot clearance [m].
+/// Swing foot clearance, in m.
 pub const SWING_HEIGHT_M: f64 = 0.12;
 /// Part of the swing the foot only rises before it travels in x and y.
 pub const SWING_XY_DELAY: f64 = 0.15;
 /// Part of the swing during which a replan moves the footstep.
 pub const RETARGET_UNTIL: f64 = 0.75;
-/// Longest wait for contact past the planned touchdown [s].
+/// Longest wait for contact past the planned touchdown, in s.
 pub const MAX_LATE_TOUCHDOWN_S: f64 = 0.1;
-/// Replan period during a step (0 = only at the trigger) [s].
+/// Replan period during a step (0 = only at the trigger), in s.
 pub const REPLAN_EVERY_S: f64 = 0.02;
-/// The swing foot counts as unloaded below this normal force [N].
+/// The swing foot counts as unloaded below this normal force, in N.
 pub const UNLOAD_N: f64 = 40.0;
-/// The swing foot counts as touching down above this normal force [N].
+/// The swing foot counts as touching down above this normal force, in N.
 pub const CONTACT_N: f64 = 100.0;
 /// Touchdown by contact is accepted only after this part of the swing.
 pub const MIN_SWING_FRACTION: f64 = 0.6;
-/// Length of the LIFT and TOUCH twilight phases (at least one balance tick) [s].
+/// Length of the LIFT and TOUCH twilight phases (at least one balance tick), in s.
 pub const TWILIGHT_S: f64 = 0.03;
-/// How long SHIFT may run past the planned lift-off while the swing foot is loaded [s].
+/// How long SHIFT may run past the planned lift-off while the swing foot is loaded, in s.
 pub const MAX_EXTRA_SHIFT_S: f64 = 0.05;
-/// Speed at which a late swing foot reaches below its target [m/s].
+/// Speed at which a late swing foot reaches below its target, in m/s.
 pub const REACH_DOWN_MPS: f64 = 0.2;
-/// How far below its target a late swing foot may reach [m].
+/// How far below its target a late swing foot may reach, in m.
 pub const REACH_DOWN_MAX_M: f64 = 0.03;
-/// A standing foot without load this far above the floor has lifted off [m].
+/// A standing foot without load this far above the floor has lifted off, in m.
 pub const LIFTED_HEIGHT_M: f64 = 0.01;
-/// How long it must stay up to count as lifted off [s].
+/// How long it must stay up to count as lifted off, in s.
 pub const LIFTED_S: f64 = 0.05;
-/// How long after a touchdown a lifted foot takes the closing step [s].
+/// How long after a touchdown a lifted foot takes the closing step, in s.
 pub const CLOSING_STEP_WINDOW_S: f64 = 1.0;
-/// How long after its first contact a landed foot is recorded again every tick [s].
+/// How long after its first contact a landed foot is recorded again every tick, in s.
 pub const LANDING_SETTLE_S: f64 = 0.1;
-/// Time constant of the IK orientation's return to the estimated pelvis after a swing (at least one balance tick: the blend is a fraction ≤ 1 per tick) [s].
+/// Time constant of the IK orientation's return to the estimated pelvis after a swing (at least one balance tick: the blend is a fraction ≤ 1 per tick), in s.
 pub const IK_ROT_BLEND_S: f64 = 0.01;
-/// Least normal force of each foot in double support (at most a quarter of the weight) [N].
+/// Least normal force of each foot in double support (at most a quarter of the weight), in N.
 pub const MIN_NORMAL_FORCE_N: f64 = 30.0;
-/// A foot F/T reading all zero or frozen this long has dropped out [s].
+/// A foot F/T reading all zero or frozen this long has dropped out, in s.
 pub const FT_DROPOUT_S: f64 = 0.005;
-/// A foot with a dropped-out F/T within this of the floor is taken as loaded [m].
+/// A foot with a dropped-out F/T within this of the floor is taken as loaded, in m.
 pub const TOUCH_HEIGHT_M: f64 = 0.005;
-/// A joint load count unchanged this long is a stuck load cell [s].
+/// A joint load count unchanged this long is a stuck load cell, in s.
 pub const STUCK_LOAD_S: f64 = 0.01;
-/// Bad balance ticks in a row the last command is held before the safe mode [s].
+/// Bad balance ticks in a row the last command is held before the safe mode, in s.
 pub const HOLD_S: f64 = 0.025;
-/// Good frames in a row needed to leave the safe mode [s].
+/// Good frames in a row needed to leave the safe mode, in s.
 pub const RECOVER_S: f64 = 0.1;
-/// Failed load reads the servo holds its last command for [s].
+/// Failed load reads the servo holds its last command for, in s.
 pub const SERVO_HOLD_S: f64 = 0.005;
-/// Cut-off of the joint-velocity filter (below the 400 Hz tick's Nyquist frequency) [Hz].
+/// Cut-off of the joint-velocity filter (below the 400 Hz tick's Nyquist frequency), in Hz.
 pub const VELOCITY_CUTOFF_HZ: f64 = 30.0;
-/// Time constant pulling the gyro's pelvis yaw toward the fixed foot's [s].
+/// Time constant pulling the gyro's pelvis yaw toward the fixed foot's, in s.
 pub const FOOT_YAW_TAU_S: f64 = 0.2;
-/// Position-servo bandwidth of a joint whose load cell is stuck [rad/s].
+/// Position-servo bandwidth of a joint whose load cell is stuck, in rad/s.
 pub const STUCK_JOINT_BANDWIDTH_RPS: f64 = 20.0;
-/// Time constant of the stuck-valve watch's filter on the flow mismatch [s].
+/// Time constant of the stuck-valve watch's filter on the flow mismatch, in s.
 pub const STUCK_VALVE_FILTER_S: f64 = 0.05;
 /// Filtered flow mismatch (fraction of full opening) beyond which a valve is suspect.
 pub const STUCK_VALVE_MISMATCH: f64 = 0.25;
-/// A valve suspect this long is stuck: isolated, its joint held [s].
+/// A valve suspect this long is stuck: isolated, its joint held, in s.
 pub const STUCK_VALVE_S: f64 = 0.1;
-/// COM tracking gains of eq. 32 while stepping: K_p, K_d [1/s², 1/s].
+/// COM tracking gains of eq. 32 while stepping: K_p, K_d, in 1/s², 1/s.
 pub const COM_GAINS: [f64; 2] = [30.0, 10.0];
-/// Capture-point regulator gain while standing [1/s].
+/// Capture-point regulator gain while standing, in 1/s.
 pub const CAPTURE_GAIN: f64 = 2.0;
-/// Vertical COM gains: K_p, K_d [1/s², 1/s].
+/// Vertical COM gains: K_p, K_d, in 1/s², 1/s.
 pub const HEIGHT_GAINS: [f64; 2] = [100.0, 20.0];
-/// Pelvis orientation gains [N·m/rad, N·m·s/rad].
+/// Pelvis orientation gains, in N·m/rad, N·m·s/rad.
 pub const POSTURE_GAINS: [f64; 2] = [800.0, 80.0];
-/// Stance and torso joint PD of eq. 38 [N·m/rad, N·m·s/rad].
+/// Stance and torso joint PD of eq. 38, in N·m/rad, N·m·s/rad.
 pub const JOINT_PD: [f64; 2] = [300.0, 10.0];
-/// Swing-leg joint PD [N·m/rad, N·m·s/rad].
+/// Swing-leg joint PD, in N·m/rad, N·m·s/rad.
 pub const SWING_PD: [f64; 2] = [1200.0, 30.0];
-/// Load margin of the other foot over the fixed foot that moves the anchor to it [N].
+/// Load margin of the other foot over the fixed foot that moves the anchor to it, in N.
 pub const FIXED_FOOT_HYSTERESIS_N: f64 = 100.0;
-/// Least normal force for a foot's measured COP [N].
+/// Least normal force for a foot's measured COP, in N.
 pub const COP_MIN_NORMAL_N: f64 = 20.0;
-/// Least normal force for the COP of a wrench of the contact solve [N].
+/// Least normal force for the COP of a wrench of the contact solve, in N.
 pub const DESIRED_COP_MIN_NORMAL_N: f64 = 0.001;
-/// Largest COP increment of the Kalman filter's input per balance tick [m].
+/// Largest COP increment of the Kalman filter's input per balance tick, in m.
 pub const KALMAN_COP_STEP_M: f64 = 0.02;
-/// Clamp of the swing leg's feed-forward joint acceleration [rad/s²].
+/// Clamp of the swing leg's feed-forward joint acceleration, in rad/s².
 pub const SWING_ACCEL_LIMIT_RPS2: f64 = 100.0;
-/// Torque loop K_u: normalised valve opening per N of load error (at most a full valve per 100 N) [1/N].
+/// Torque loop K_u: normalised valve opening per N of load error (at most a full valve per 100 N), in 1/N.
 pub const TORQUE_KU: f64 = 0.0002;
 /// Torque loop K_v as a fraction of the nominal velocity compensation.
 pub const TORQUE_KV_FRACTION: f64 = 0.8;
-/// Torque loop bias-integrator gain K_τ [1/s].
+/// Torque loop bias-integrator gain K_τ, in 1/s.
 pub const TORQUE_K_TAU: f64 = 2.0;
-/// Torque loop bias-integrator clamp [N·m].
+/// Torque loop bias-integrator clamp, in N·m.
 pub const TORQUE_INTEGRATOR_LIMIT_NM: f64 = 40.0;
-/// Load-cell scale [N/count].
+/// Load-cell scale, in N/count.
 pub const LOAD_CELL_N_PER_COUNT: f64 = 1.0;
 /// Friction coefficient of the contact solve.
 pub const CONTACT_FRICTION: f64 = 0.3;
-/// Yaw-torque coefficient of the contact solve: |τz| ≤ this · fz [m].
+/// Yaw-torque coefficient of the contact solve: |τz| ≤ this · fz, in m.
 pub const CONTACT_YAW_COEFFICIENT: f64 = 0.02;
-/// Margin of the contact solve's COP box inside the sole, heel and toe (the box keeps at least a centimetre of the sole each way) [m].
+/// Margin of the contact solve's COP box inside the sole, heel and toe (the box keeps at least a centimetre of the sole each way), in m.
 pub const CONTACT_COP_MARGIN_LENGTH_M: f64 = 0.02;
-/// Margin of the contact solve's COP box inside the sole, each side [m].
+/// Margin of the contact solve's COP box inside the sole, each side, in m.
 pub const CONTACT_COP_MARGIN_WIDTH_M: f64 = 0.015;
-/// Largest normal force of one foot (a foot must be able to carry the whole robot) [weights].
+/// Largest normal force of one foot (a foot must be able to carry the whole robot), in weights.
 pub const CONTACT_MAX_NORMAL_WEIGHTS: f64 = 2.0;
-/// Weight of the contact solve's torque rows against its force rows [1/m²].
+/// Weight of the contact solve's torque rows against its force rows, in 1/m².
 pub const CONTACT_TORQUE_WEIGHT: f64 = 1.0;
 /// Regularisation of the contact solve's wrench variables.
 pub const CONTACT_REGULARISATION: f64 = 1e-5;
-/// IK drift-correction gain K_pf of eq. 30 (at most the balance rate: a larger gain overshoots in one tick) [1/s].
+/// IK drift-correction gain K_pf of eq. 30 (at most the balance rate: a larger gain overshoots in one tick), in 1/s.
 pub const IK_FEATURE_GAIN: f64 = 20.0;
 /// IK damping λ.
 pub const IK_DAMPING: f64 = 0.0001;
@@ -192,11 +192,11 @@ pub const IK_TORSO_WEIGHT: f64 = 0.05;
 pub const IK_WEIGHTS: [f64; 4] = [10.0, 1.0, 10.0, 1.0];
 /// IK Gauss-Newton passes per tick (the firmware's cap is 4).
 pub const IK_PASSES: usize = 2;
-/// IK margin from the joint limits [rad].
+/// IK margin from the joint limits, in rad.
 pub const IK_LIMIT_MARGIN_RAD: f64 = 0.02;
-/// COM Kalman process noise variances per tick of (c, ċ, c_p, f) [SI²].
+/// COM Kalman process noise variances per tick of (c, ċ, c_p, f), each in its SI unit squared.
 pub const KALMAN_PROCESS: [f64; 4] = [1e-8, 2e-5, 0.0001, 0.25];
-/// COM Kalman measurement noise variances of (c, c_p, c̈, ċ) (not zero: the scalar updates divide by them plus the predicted variance) [SI²].
+/// COM Kalman measurement noise variances of (c, c_p, c̈, ċ), each in its SI unit squared (not zero: the scalar updates divide by them plus the predicted variance).
 pub const KALMAN_MEASUREMENT: [f64; 4] = [1e-5, 0.0001, 1.0, 0.03];
 
 /// Per-axis state transition A (one diagonal block of eq. 10).

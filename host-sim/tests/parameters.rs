@@ -18,32 +18,16 @@ fn docs_parameters_page_is_what_the_tables_print() {
     );
 }
 
-/// The file's leaf keys, dotted, without the two free-form maps (corner names, joint names).
-fn leaves(prefix: &str, t: &toml::Table, out: &mut Vec<String>) {
-    for (k, v) in t {
-        let key = if prefix.is_empty() {
-            k.clone()
-        } else {
-            format!("{prefix}.{k}")
-        };
-        if key == "feet.corners" || key == "nominal_pose" {
-            continue;
-        }
-        match v.as_table() {
-            Some(sub) => leaves(&key, sub, out),
-            None => out.push(key),
-        }
-    }
-}
-
 #[test]
 fn every_plant_key_is_one_table_row() {
     let cfg = PlantConfig::checked_in().unwrap();
     let mut rows: Vec<String> = cfg.params().iter().map(|r| r.key.to_string()).collect();
-    let mut keys = Vec::new();
-    leaves("", &toml::from_str(PLANT_TOML).unwrap(), &mut keys);
+    // Every key but the two free-form maps (corner names, joint names; checked by `validate`).
+    let keys = codegen::params::leaf_keys(
+        &toml::from_str(PLANT_TOML).unwrap(),
+        &["feet.corners", "nominal_pose"],
+    );
     rows.sort();
-    keys.sort();
     assert_eq!(rows, keys);
 }
 

@@ -224,7 +224,7 @@ fn csv_columns(r: &Record) -> Vec<(String, String)> {
 }
 
 /// `runs.csv` text: one row per run (in run order), every sampled value and outcome as a column
-/// ([`csv_columns`]); no runs, no text.
+/// (`csv_columns`); no runs, no text.
 pub fn csv(records: &[Record]) -> String {
     let mut rs: Vec<&Record> = records.iter().collect();
     rs.sort_by_key(|r| r.run);
