@@ -1,9 +1,8 @@
 //! The plant configuration, `codegen/robot/plant.toml` (feet, contact corners, sensor sites,
-//! contact and hydraulic parameters), next to the URDF it completes.
+//! contact and hydraulic parameters), next to the URDF it completes: one parameter table per TOML
+//! table, all here (the models that use them, `contact` and `hydraulics`, add their methods).
 
 use crate::error::{Error, Result};
-use crate::plant::contact::ContactParams;
-use crate::plant::hydraulics::HydraulicParams;
 use codegen::params::{Invalid, ParamInfo, ParamValue, Range};
 use serde::Deserialize;
 
@@ -51,6 +50,69 @@ codegen::param_table! {
         kd_nms_per_rad: f64, "N·m·s/rad", Range::AtLeast(0.0), Estimate;
         /// Load-loop gain: valve opening per N of piston force error.
         ku_per_n: f64, "1/N", Range::Within(0.0, 1e-2), Estimate;
+    }
+}
+
+codegen::param_table! {
+    /// Contact parameters (`[contact]` of `plant.toml`); the contact model is
+    /// [`crate::plant::contact`].
+    #[derive(Copy)]
+    pub struct ContactParams("contact") for cfg: PlantConfig {
+        /// Normal stiffness of a corner's spring.
+        normal_stiffness_npm: f64, "N/m", Range::Positive, Literature;
+        /// Normal damping.
+        normal_damping_nspm: f64, "N·s/m", Range::AtLeast(0.0), Estimate;
+        /// Tangential stiffness of the stick spring.
+        tangential_stiffness_npm: f64, "N/m", Range::Positive, Literature;
+        /// Tangential damping.
+        tangential_damping_nspm: f64, "N·s/m", Range::AtLeast(0.0), Estimate;
+        /// Coulomb friction coefficient of the floor.
+        friction: f64, "", Range::Within(0.0, 5.0), Literature;
+    }
+}
+
+codegen::param_table! {
+    /// Actuator parameters (`[hydraulics]` of `plant.toml`), the same for every joint; the
+    /// actuator model is [`crate::plant::hydraulics`].
+    #[derive(Copy)]
+    pub struct HydraulicParams("hydraulics") for cfg: PlantConfig {
+        /// Supply pressure.
+        supply_pa: f64, "Pa", Range::Positive, Literature;
+        /// Return pressure (below the supply).
+        return_pa: f64, "Pa", Range::Within(0.0, cfg.hydraulics.supply_pa), Estimate;
+        /// Effective bulk modulus of the oil with hoses and entrained air.
+        bulk_modulus_pa: f64, "Pa", Range::Positive, Literature;
+        /// Spool natural frequency.
+        valve_hz: f64, "Hz", Range::Positive, Estimate;
+        /// Spool damping ratio.
+        valve_damping: f64, "", Range::Positive, Estimate;
+        /// Flow at full opening and the rated drop.
+        valve_rated_flow_m3ps: f64, "m³/s", Range::Positive, Estimate;
+        /// Rated pressure drop per land.
+        valve_rated_drop_pa: f64, "Pa", Range::Positive, Estimate;
+        /// Regularisation of √Δp below this drop.
+        sqrt_regularisation_pa: f64, "Pa", Range::Positive, Estimate;
+        /// Cross-piston leakage coefficient.
+        leakage_m3pspa: f64, "m³/s/Pa", Range::AtLeast(0.0), Estimate;
+        /// Cap-side area.
+        area_cap_m2: f64, "m²", Range::Positive, Estimate;
+        /// Rod-side area.
+        area_rod_m2: f64, "m²", Range::Positive, Estimate;
+        /// Stroke.
+        stroke_m: f64, "m", Range::Positive, Estimate;
+        /// Dead volume per chamber.
+        dead_volume_m3: f64, "m³", Range::Positive, Estimate;
+        /// Seal's Coulomb friction.
+        coulomb_friction_n: f64, "N", Range::AtLeast(0.0), Estimate;
+        /// Seal's viscous friction.
+        viscous_friction_nspm: f64, "N·s/m", Range::AtLeast(0.0), Estimate;
+        /// Mounting arm on the parent.
+        mount_parent_m: f64, "m", Range::Positive, Estimate;
+        /// Mounting arm on the child.
+        mount_child_m: f64, "m", Range::Positive, Estimate;
+        /// Angle between the arms at q = 0 of a joint without limits.
+        mount_angle_rad: f64, "rad",
+            Range::Within(-std::f64::consts::PI, std::f64::consts::PI), Estimate;
     }
 }
 

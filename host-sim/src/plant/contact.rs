@@ -19,28 +19,11 @@
 //! the 10 kHz step: on a sole's roll the four corners' dampers alone reach Σbr²/I ≈ 1.2e4 1/s,
 //! above the 1/dt = 1e4 1/s an explicit 10 kHz step follows without ringing.
 
-use crate::plant::config::PlantConfig;
+pub use crate::plant::config::ContactParams;
 use crate::plant::dynamics::Model;
 use crate::plant::dynamics::algorithms::Workspace;
 use crate::plant::dynamics::spatial::{SVec, skew, svec};
 use nalgebra::{Matrix3, Matrix3x6, Matrix6, Vector2, Vector3};
-
-codegen::param_table! {
-    /// Contact parameters (`[contact]` of `plant.toml`).
-    #[derive(Copy)]
-    pub struct ContactParams("contact") for cfg: PlantConfig {
-        /// Normal stiffness of a corner's spring.
-        normal_stiffness_npm: f64, "N/m", Range::Positive, Literature;
-        /// Normal damping.
-        normal_damping_nspm: f64, "N·s/m", Range::AtLeast(0.0), Estimate;
-        /// Tangential stiffness of the stick spring.
-        tangential_stiffness_npm: f64, "N/m", Range::Positive, Literature;
-        /// Tangential damping.
-        tangential_damping_nspm: f64, "N·s/m", Range::AtLeast(0.0), Estimate;
-        /// Coulomb friction coefficient of the floor.
-        friction: f64, "", Range::Within(0.0, 5.0), Literature;
-    }
-}
 
 /// A contact point on a body.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -16,51 +16,7 @@
 //!
 //! No end stops are modelled (the chamber volumes are floored at a tenth of the dead volume).
 
-use crate::plant::config::PlantConfig;
-
-codegen::param_table! {
-    /// Actuator parameters (`[hydraulics]` of `plant.toml`), the same for every joint.
-    #[derive(Copy)]
-    pub struct HydraulicParams("hydraulics") for cfg: PlantConfig {
-        /// Supply pressure.
-        supply_pa: f64, "Pa", Range::Positive, Literature;
-        /// Return pressure (below the supply).
-        return_pa: f64, "Pa", Range::Within(0.0, cfg.hydraulics.supply_pa), Estimate;
-        /// Effective bulk modulus of the oil with hoses and entrained air.
-        bulk_modulus_pa: f64, "Pa", Range::Positive, Literature;
-        /// Spool natural frequency.
-        valve_hz: f64, "Hz", Range::Positive, Estimate;
-        /// Spool damping ratio.
-        valve_damping: f64, "", Range::Positive, Estimate;
-        /// Flow at full opening and the rated drop.
-        valve_rated_flow_m3ps: f64, "m³/s", Range::Positive, Estimate;
-        /// Rated pressure drop per land.
-        valve_rated_drop_pa: f64, "Pa", Range::Positive, Estimate;
-        /// Regularisation of √Δp below this drop.
-        sqrt_regularisation_pa: f64, "Pa", Range::Positive, Estimate;
-        /// Cross-piston leakage coefficient.
-        leakage_m3pspa: f64, "m³/s/Pa", Range::AtLeast(0.0), Estimate;
-        /// Cap-side area.
-        area_cap_m2: f64, "m²", Range::Positive, Estimate;
-        /// Rod-side area.
-        area_rod_m2: f64, "m²", Range::Positive, Estimate;
-        /// Stroke.
-        stroke_m: f64, "m", Range::Positive, Estimate;
-        /// Dead volume per chamber.
-        dead_volume_m3: f64, "m³", Range::Positive, Estimate;
-        /// Seal's Coulomb friction.
-        coulomb_friction_n: f64, "N", Range::AtLeast(0.0), Estimate;
-        /// Seal's viscous friction.
-        viscous_friction_nspm: f64, "N·s/m", Range::AtLeast(0.0), Estimate;
-        /// Mounting arm on the parent.
-        mount_parent_m: f64, "m", Range::Positive, Estimate;
-        /// Mounting arm on the child.
-        mount_child_m: f64, "m", Range::Positive, Estimate;
-        /// Angle between the arms at q = 0 of a joint without limits.
-        mount_angle_rad: f64, "rad",
-            Range::Within(-std::f64::consts::PI, std::f64::consts::PI), Estimate;
-    }
-}
+pub use crate::plant::config::HydraulicParams;
 
 impl HydraulicParams {
     /// Valve flow gain K_v (m³/s/√Pa).
