@@ -28,4 +28,6 @@ pub mod sim_hal;
 pub use experiments::{campaign, fig12, fig14, model_info, plan, qp_dump};
 pub use harness::{closed_loop, push, run, scenario, sweep};
 pub use output::{animation, mcap_log, plot, table};
-pub use plant::{config, contact, dynamics, faults, hydraulics, normals, robot, sensors, sim};
+pub use plant::{
+    config, contact, dynamics, faults, hydraulics, mjcf, normals, robot, sensors, sim,
+};

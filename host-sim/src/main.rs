@@ -56,9 +56,13 @@ enum Command {
         /// Print JSON (every figure, the mass matrix included) instead of the text summary.
         #[arg(long)]
         json: bool,
+        /// Also write the robot as an MJCF model for MuJoCo (free-floating pelvis, the URDF's
+        /// joints and merged inertias, plant.toml's soles and friction) to this file.
+        #[arg(long, value_name = "OUT.xml")]
+        mjcf: Option<PathBuf>,
         /// Print instead every key of controller.toml and plant.toml (value, unit, range, source,
         /// firmware constant, meaning) as Markdown: docs/parameters.md.
-        #[arg(long, conflicts_with_all = ["urdf", "json"])]
+        #[arg(long, conflicts_with_all = ["urdf", "json", "mjcf"])]
         parameters: bool,
     },
     /// Simulate a TOML scenario on the robot (joint PD stance, pushes); writes CSV and plots.
@@ -99,7 +103,9 @@ fn dispatch(command: Command) -> cli::Status {
         Command::Model {
             parameters: true, ..
         } => cli::model::parameters_command(),
-        Command::Model { urdf, json, .. } => cli::model::model_command(urdf.as_deref(), json),
+        Command::Model {
+            urdf, json, mjcf, ..
+        } => cli::model::model_command(urdf.as_deref(), json, mjcf.as_deref()),
         Command::Run { scenario, out } => cli::model::run_command(&scenario, &out),
         Command::Plan(p) => cli::plan::run(p),
     }

@@ -4,7 +4,11 @@ use super::*;
 use host_sim::error::Error;
 use std::process::ExitCode;
 
-pub(crate) fn model_command(urdf: Option<&std::path::Path>, json: bool) -> Status {
+pub(crate) fn model_command(
+    urdf: Option<&std::path::Path>,
+    json: bool,
+    mjcf: Option<&std::path::Path>,
+) -> Status {
     use host_sim::dynamics::{Model, PRIMUS_URDF};
     let (model, notes) = match urdf {
         Some(path) => {
@@ -16,6 +20,12 @@ pub(crate) fn model_command(urdf: Option<&std::path::Path>, json: bool) -> Statu
     };
     for n in notes {
         eprintln!("note: {n}");
+    }
+    if let Some(out) = mjcf {
+        let cfg = host_sim::config::PlantConfig::checked_in()?;
+        let text = host_sim::mjcf::mjcf(&model, &cfg)?;
+        std::fs::write(out, text).map_err(Error::io(out))?;
+        eprintln!("wrote {}", out.display());
     }
     if json {
         let json = host_sim::model_info::to_json(&model);

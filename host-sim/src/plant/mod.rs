@@ -7,6 +7,7 @@ pub mod contact;
 pub mod dynamics;
 pub mod faults;
 pub mod hydraulics;
+pub mod mjcf;
 pub mod normals;
 pub mod robot;
 pub mod sensors;
