@@ -177,10 +177,7 @@ impl ParamValue for u64 {
         "integer".into()
     }
     fn check(&self, key: &str, range: Range) -> Result<(), Invalid> {
-        match range {
-            Range::Any => Ok(()),
-            _ => (*self as f64).check(key, range),
-        }
+        (*self as f64).check(key, range)
     }
     fn rust(&self) -> Option<(String, String)> {
         Some(("u64".into(), format!("{self}")))

@@ -181,23 +181,21 @@ pub(crate) fn phase_plane_command(
     );
     eprintln!();
     let (omega, r) = host_sim::fig12::no_step_region();
+    // The LIPM capture point c + ċ/ω of a point, against the no-step region's half-width r.
+    let capture_point = |p: &host_sim::fig12::PhasePoint| p.com_m + p.com_vel_mps / omega;
     let csv = host_sim::table::csv(pts.iter().map(|p| {
         vec![
             ("impulse_ns", p.impulse_ns.to_string()),
             ("duration_s", p.duration_s.to_string()),
             ("com_m", format!("{:.4}", p.com_m)),
             ("com_vel_mps", format!("{:.4}", p.com_vel_mps)),
-            (
-                "capture_point_m",
-                format!("{:.4}", p.com_m + p.com_vel_mps / omega),
-            ),
+            ("capture_point_m", format!("{:.4}", capture_point(p))),
             ("recovered", p.recovered.to_string()),
         ]
     }));
     let (mut inside_ok, mut inside, mut outside_ok, mut outside) = (0, 0, 0, 0);
     for p in &pts {
-        let xi = p.com_m + p.com_vel_mps / omega;
-        if xi.abs() <= r {
+        if capture_point(p).abs() <= r {
             inside += 1;
             inside_ok += p.recovered as usize;
         } else {

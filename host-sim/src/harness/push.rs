@@ -218,7 +218,7 @@ pub fn setup_push(a: &PushArgs) -> Result<(ClosedLoop, f64), Error> {
     check_args(a)?;
     let cfg = a.plant.files.config()?;
     let urdf = a.plant.files.urdf()?;
-    setup_push_with(a, &urdf, cfg)
+    setup_push_with(a, &urdf, cfg, None)
 }
 
 /// The error of the first argument of `a` out of range.
@@ -264,11 +264,14 @@ fn check_args(a: &PushArgs) -> Result<(), Error> {
 }
 
 /// [`setup_push`] on a plant given as URDF text and configuration (`a.plant.files` only names
-/// the URDF in errors): the campaigns' perturbed plants.
+/// the URDF in errors): the campaigns' perturbed plants. A push at a link's COM lands where `aim`
+/// puts it (the robot as described, before the sampled errors: a pusher aims at the robot, not at
+/// its COM error), or where the plant's own model does (`None`).
 pub fn setup_push_with(
     a: &PushArgs,
     urdf: &str,
     mut cfg: PlantConfig,
+    aim: Option<&crate::plant::dynamics::Model>,
 ) -> Result<(ClosedLoop, f64), Error> {
     check_args(a)?;
     cfg.sensors.seed = seed_of(a, &cfg);
@@ -276,7 +279,13 @@ pub fn setup_push_with(
         .pushes
         .iter()
         .filter(|p| p.impulse_ns > 0.0)
-        .map(|p| PushSpec::from(*p))
+        .map(|p| {
+            let spec = PushSpec::from(*p);
+            match aim {
+                Some(model) => spec.aimed_on(model),
+                None => spec,
+            }
+        })
         .collect();
     let mut cl = ClosedLoop::new(
         urdf,

@@ -3,7 +3,7 @@
 use super::sample::{Params, massive_links, perturbed_config, perturbed_urdf, sample};
 use super::spec::Spec;
 use crate::error::Error;
-use crate::harness::closed_loop::{ClosedLoop, Outcome, PushSpec, RecoveryCriterion};
+use crate::harness::closed_loop::{ClosedLoop, Outcome, RecoveryCriterion};
 use crate::harness::push::{ControllerArgs, PlantArgs, PushArgs};
 use crate::plant::config::PlantConfig;
 use firmware::controller::{Controller, Telemetry, Tuning};
@@ -117,16 +117,14 @@ pub fn setup_run(spec: &Spec, base: &Base, p: &Params) -> Result<(ClosedLoop, f6
         },
     };
     let urdf = perturbed_urdf(&base.urdf, &p.links, p.com_height_error_m)?;
-    let (mut cl, seconds) =
-        crate::harness::push::setup_push_with(&args, &urdf, perturbed_config(&base.config, p))?;
-    // A torso push lands where the described robot has its torso's COM: the pusher aims at the
-    // robot as drawn, and the sampled link COM offsets are the plant's error, not the aim's.
-    cl.hal.robot.pushes.clear();
-    for push in args.pushes.iter().filter(|push| push.impulse_ns > 0.0) {
-        cl.hal
-            .robot
-            .add_push(&PushSpec::from(*push).aimed_on(&base.model))?;
-    }
+    // A torso push aims at the described robot's torso COM (`base.model`): the sampled link COM
+    // offsets are the plant's error, not the pusher's aim.
+    let (mut cl, seconds) = crate::harness::push::setup_push_with(
+        &args,
+        &urdf,
+        perturbed_config(&base.config, p),
+        Some(&base.model),
+    )?;
     cl.link.command_delay_s = p.balance_command_delay_s;
     cl.hal.faults.valve_bias = p.valve_bias;
     if p.floor_step_m != 0.0 {
