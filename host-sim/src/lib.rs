@@ -29,5 +29,5 @@ pub use experiments::{campaign, fig12, fig14, model_info, plan, qp_dump};
 pub use harness::{closed_loop, push, run, scenario, sweep};
 pub use output::{animation, mcap_log, plot, table};
 pub use plant::{
-    config, contact, dynamics, faults, hydraulics, mjcf, normals, robot, sensors, sim,
+    config, contact, dynamics, engine, faults, hydraulics, mjcf, normals, robot, sensors, sim,
 };

@@ -28,6 +28,10 @@ enum Command {
         /// Sensor-noise seed (default: the one in plant.toml).
         #[arg(long)]
         seed: Option<u64>,
+        /// Physics engine under the plant: ours, or MuJoCo 3.17 (needs host-sim built with
+        /// `--features mujoco` after `.ci/install-mujoco`).
+        #[arg(long, value_enum, default_value_t = host_sim::engine::EngineKind::Native)]
+        engine: host_sim::engine::EngineKind,
         /// Output folder.
         #[arg(long, default_value = "out/demo")]
         out: PathBuf,
@@ -95,7 +99,12 @@ fn main() -> ExitCode {
 
 fn dispatch(command: Command) -> cli::Status {
     match command {
-        Command::Demo { files, seed, out } => cli::push::demo(files, seed, &out),
+        Command::Demo {
+            files,
+            seed,
+            engine,
+            out,
+        } => cli::push::demo(files, seed, engine, &out),
         Command::Push(p) => cli::push::run(&p),
         Command::Pil(p) => cli::pil::pil_command(&p),
         Command::Campaign(c) => cli::campaign::campaign_command(c),

@@ -24,6 +24,7 @@ fn coarse(modes: &[usize], directions: &[usize], impulses: &[f64]) -> Spec {
         swing_candidates_s: Default::default(),
         physics_hz: host_sim::sim_hal::PHYSICS_HZ,
         kernel: Default::default(),
+        engine: Default::default(),
         point: Default::default(),
     }
 }
@@ -97,6 +98,7 @@ fn the_csv_keeps_mode_names_with_commas_in_one_field() {
         swing_candidates_s: Default::default(),
         physics_hz: host_sim::sim_hal::PHYSICS_HZ,
         kernel: Default::default(),
+        engine: Default::default(),
         point: Default::default(),
     };
     let f = fig14::Fig14 {

@@ -37,6 +37,10 @@ pub(crate) struct CampaignCli {
     /// measured with.
     #[arg(long)]
     pub(crate) fast_plant: bool,
+    /// Physics engine under the plant (the spec's `engine`): ours, or MuJoCo 3.17 (needs
+    /// host-sim built with `--features mujoco` after `.ci/install-mujoco`).
+    #[arg(long, value_enum)]
+    pub(crate) engine: Option<host_sim::engine::EngineKind>,
     /// Re-run this many of the worst runs alone and write their full outputs (run.csv,
     /// run.mcap, plots, animation) into OUT/worst/run-K/.
     #[arg(long, default_value_t = 3)]
@@ -79,6 +83,10 @@ pub(crate) fn campaign_command(c: CampaignCli) -> Status {
         spec.seed = s;
     }
     spec.fast_plant |= c.fast_plant;
+    if let Some(e) = c.engine {
+        spec.engine = e;
+    }
+    spec.engine.check_available()?;
     spec.validate()?;
     let manifest = Manifest {
         spec,

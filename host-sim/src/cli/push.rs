@@ -51,6 +51,10 @@ pub(crate) struct PushCli {
     /// measured with.
     #[arg(long)]
     pub(crate) fast_plant: bool,
+    /// Physics engine under the plant: ours, or MuJoCo 3.17 (needs host-sim built with
+    /// `--features mujoco` after `.ci/install-mujoco`).
+    #[arg(long, value_enum, default_value_t = host_sim::engine::EngineKind::Native)]
+    pub(crate) engine: host_sim::engine::EngineKind,
     /// Also run the push at the 20 kHz reference (reference kernel), and there once more with
     /// the next sensor-noise seed, and print how far the trajectories are apart (the second
     /// difference is the closed loop's own run-to-run spread, the scale to judge the first by).
@@ -68,9 +72,10 @@ pub(crate) fn push_command(
     compare: bool,
 ) -> Status {
     say(&format!(
-        "simulating {:.1} s with the firmware controller behind the HAL ({} kHz physics, {} kHz servo, {} Hz balance)...",
+        "simulating {:.1} s with the firmware controller behind the HAL ({} kHz physics on the {} engine, {} kHz servo, {} Hz balance)...",
         a.end_s(),
         a.plant.physics_hz as f64 / 1000.0,
+        a.plant.engine.name(),
         hal::SERVO_HZ as f64 / 1000.0,
         hal::BALANCE_HZ
     ));
@@ -177,12 +182,18 @@ pub(crate) fn print_reference_comparison(
 }
 
 /// `host-sim demo`: the default push, recovered with a step.
-pub(crate) fn demo(files: host_sim::push::PlantFiles, seed: Option<u64>, out: &Path) -> Status {
+pub(crate) fn demo(
+    files: host_sim::push::PlantFiles,
+    seed: Option<u64>,
+    engine: host_sim::engine::EngineKind,
+    out: &Path,
+) -> Status {
     push_command(
         &host_sim::push::PushArgs {
             plant: host_sim::push::PlantArgs {
                 files,
                 seed,
+                engine: engine.check_available()?,
                 ..host_sim::push::PlantArgs::default()
             },
             ..host_sim::push::PushArgs::default()
@@ -218,6 +229,7 @@ pub(crate) fn run(p: &PushCli) -> Status {
             seed: p.seed,
             physics_hz: p.physics_hz,
             kernel: host_sim::sim::Kernel::fast_if(p.fast_plant),
+            engine: p.engine.check_available()?,
             files: p.files.clone(),
         },
     };

@@ -97,6 +97,10 @@ pub(crate) struct Fig14Cli {
     /// measured with.
     #[arg(long)]
     pub(crate) fast_plant: bool,
+    /// Physics engine under the plant: ours, or MuJoCo 3.17 (needs host-sim built with
+    /// `--features mujoco` after `.ci/install-mujoco`).
+    #[arg(long, value_enum, default_value_t = host_sim::engine::EngineKind::Native)]
+    pub(crate) engine: host_sim::engine::EngineKind,
     /// Where the pushes land: the pelvis origin (the paper's), or the torso's COM.
     #[arg(long, value_enum, default_value_t = PushPoint::Pelvis)]
     pub(crate) at: PushPoint,
@@ -243,6 +247,7 @@ pub(crate) fn fig14_command(c: Fig14Cli) -> Status {
         swing_candidates,
         physics_hz,
         fast_plant,
+        engine,
         at,
         out,
     } = c;
@@ -271,11 +276,13 @@ pub(crate) fn fig14_command(c: Fig14Cli) -> Status {
     spec.swing_candidates_s = host_sim::push::swing_candidates(&swing_candidates).map_err(usage)?;
     spec.physics_hz = physics_hz;
     spec.kernel = host_sim::sim::Kernel::fast_if(fast_plant);
+    spec.engine = engine.check_available()?;
     spec.point = at;
     let total = spec.runs();
     say(&format!(
-        "fig14: {total} closed-loop pushes of 6 s at {} kHz physics on {} threads...",
+        "fig14: {total} closed-loop pushes of 6 s at {} kHz physics on the {} engine, {} threads...",
         physics_hz as f64 / 1000.0,
+        engine.name(),
         spec.threads
     ));
     let f = host_sim::fig14::run(&spec, &progress_line(std::time::Instant::now()));

@@ -6,6 +6,7 @@ use crate::harness::closed_loop::{ClosedLoop, Outcome, PushSpec, Sample};
 pub use crate::harness::scenario::{Push, PushPoint};
 use crate::plant::config::PlantConfig;
 use crate::plant::dynamics::PRIMUS_URDF;
+use crate::plant::engine::EngineKind;
 use firmware::controller::Tuning;
 use firmware::stepping::StepPhase;
 use std::path::Path;
@@ -94,6 +95,8 @@ pub struct PlantArgs {
     pub physics_hz: u64,
     /// The plant step's arithmetic ([`crate::plant::sim::Kernel::Reference`] unless set).
     pub kernel: crate::plant::sim::Kernel,
+    /// The physics engine under the plant ([`EngineKind::Native`] unless set).
+    pub engine: EngineKind,
     /// The simulated plant's description, if not the checked-in one.
     pub files: PlantFiles,
 }
@@ -105,6 +108,7 @@ impl Default for PlantArgs {
             seed: None,
             physics_hz: crate::sim_hal::PHYSICS_HZ,
             kernel: crate::plant::sim::Kernel::Reference,
+            engine: EngineKind::Native,
             files: PlantFiles::default(),
         }
     }
@@ -300,6 +304,8 @@ pub fn setup_push_with(
     })?;
     cl.hal.set_physics_hz(a.plant.physics_hz)?;
     cl.hal.robot.plant.kernel = a.plant.kernel;
+    let dt = 1.0 / a.plant.physics_hz as f64;
+    cl.hal.robot.plant.use_engine(a.plant.engine, &cfg, dt)?;
     Ok((cl, a.end_s()))
 }
 

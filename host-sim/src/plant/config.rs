@@ -72,6 +72,21 @@ codegen::param_table! {
 }
 
 codegen::param_table! {
+    /// MuJoCo's contact (`[mujoco]` of `plant.toml`), used by `--engine mujoco` only: the soft
+    /// constraint's `solref` on the soles and the floor ([`crate::plant::mjcf`]). Its stiffness
+    /// goes as 1/time constant², so a campaign's `contact_stiffness_scale` divides the time
+    /// constant by its square root.
+    #[derive(Copy)]
+    pub struct MujocoContact("mujoco") for cfg: PlantConfig {
+        /// Time constant of the contact's soft constraint (MuJoCo's default 0.02 sinks the robot
+        /// 4.5 mm standing; at least two physics steps).
+        contact_timeconst_s: f64, "s", Range::Within(1e-4, 0.1), Estimate;
+        /// Damping ratio of the contact's soft constraint (1: critical).
+        contact_dampratio: f64, "", Range::Within(0.1, 10.0), Estimate;
+    }
+}
+
+codegen::param_table! {
     /// Actuator parameters (`[hydraulics]` of `plant.toml`), the same for every joint; the
     /// actuator model is [`crate::plant::hydraulics`].
     #[derive(Copy)]
@@ -126,6 +141,8 @@ pub struct PlantConfig {
     pub imu: Imu,
     /// Ground contact.
     pub contact: ContactParams,
+    /// MuJoCo's contact (the second engine only).
+    pub mujoco: MujocoContact,
     /// Hydraulic actuators (the same for every joint).
     pub hydraulics: HydraulicParams,
     /// Sensor models.
@@ -160,6 +177,7 @@ impl PlantConfig {
         self.feet.check(self).map_err(invalid)?;
         self.imu.check(self).map_err(invalid)?;
         self.contact.check(self).map_err(invalid)?;
+        self.mujoco.check(self).map_err(invalid)?;
         self.hydraulics.check(self).map_err(invalid)?;
         self.sensors.check(self).map_err(invalid)?;
         self.hal.check(self).map_err(invalid)?;
@@ -187,6 +205,7 @@ impl PlantConfig {
             self.feet.params(self),
             self.imu.params(self),
             self.contact.params(self),
+            self.mujoco.params(self),
             self.hydraulics.params(self),
             self.sensors.params(self),
             self.hal.params(self),

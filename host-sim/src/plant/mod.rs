@@ -5,9 +5,12 @@
 pub mod config;
 pub mod contact;
 pub mod dynamics;
+pub mod engine;
 pub mod faults;
 pub mod hydraulics;
 pub mod mjcf;
+#[cfg(feature = "mujoco")]
+pub mod mujoco;
 pub mod normals;
 pub mod robot;
 pub mod sensors;

@@ -214,7 +214,7 @@ impl Robot {
             .enumerate()
         {
             let u = valve.get(j).copied().unwrap_or(0.0);
-            let inertia = implicit.then(|| ws.joint_inertia(j + 1));
+            let inertia = implicit.then(|| self.plant.joint_inertia(j));
             *t = a.step_trig(p, dt, u, trig[j + 1], s.v[6 + j], inertia, tanh);
         }
         self.plant.step_prepared(dt, &self.tau)

@@ -3,10 +3,13 @@
 //! (Hydraulic actuators, sensors, pushes and the HAL scheduler are not built yet; joint torques
 //! are applied directly for now.)
 
+use crate::error::Error;
+use crate::plant::config::PlantConfig;
 use crate::plant::contact::Contacts;
 use crate::plant::dynamics::Model;
 use crate::plant::dynamics::algorithms::{self, State, Workspace};
 use crate::plant::dynamics::spatial::SVec;
+use crate::plant::engine::{Engine, EngineKind};
 use nalgebra::DVector;
 
 /// A simulated robot.
@@ -33,6 +36,9 @@ pub struct Plant {
     pub implicit_contact_damping: bool,
     /// Which arithmetic a step runs ([`Kernel::Reference`] unless set).
     pub kernel: Kernel,
+    /// What integrates the rigid bodies and contacts ([`Engine::Native`] unless
+    /// [`Plant::use_engine`] chose MuJoCo).
+    pub engine: Engine,
 }
 
 /// The arithmetic of a plant step: the same model (URDF, contacts, hydraulics, sensors) and
@@ -103,6 +109,40 @@ impl Plant {
             time_s: 0.0,
             implicit_contact_damping: false,
             kernel: Kernel::Reference,
+            engine: Engine::Native,
+        }
+    }
+
+    /// Integrates with `kind` from now on, MuJoCo on the MJCF of this plant's model and `cfg`
+    /// stepping `dt` (s) (an error if this build has no MuJoCo, or the model does not load).
+    pub fn use_engine(
+        &mut self,
+        kind: EngineKind,
+        cfg: &PlantConfig,
+        dt: f64,
+    ) -> Result<(), Error> {
+        let _ = (cfg, dt);
+        match kind.check_available()? {
+            EngineKind::Native => self.engine = Engine::Native,
+            #[cfg(feature = "mujoco")]
+            EngineKind::Mujoco => {
+                let mj = crate::plant::mujoco::MujocoEngine::new(&self.model, cfg, dt)?;
+                self.engine = Engine::Mujoco(Box::new(mj));
+            }
+            // Without the feature `check_available` refused it above.
+            #[cfg(not(feature = "mujoco"))]
+            EngineKind::Mujoco => {}
+        }
+        Ok(())
+    }
+
+    /// The inertia joint `j`'s torque drives, the rest of the tree free (kg·m²), from the last
+    /// step: the articulated inertia D of the native ABA, or MuJoCo's equivalent.
+    pub fn joint_inertia(&self, j: usize) -> f64 {
+        match &self.engine {
+            Engine::Native => self.ws.joint_inertia(j + 1),
+            #[cfg(feature = "mujoco")]
+            Engine::Mujoco(mj) => mj.joint_inertia(j),
         }
     }
 
@@ -134,6 +174,23 @@ impl Plant {
     /// ([`Plant::update_kinematics`] since the state last changed): saves the pass when the
     /// caller needed them first (pushes, the actuators' linkages).
     pub fn step_prepared(&mut self, dt: f64, joint_tau: &[f64]) -> bool {
+        #[cfg(feature = "mujoco")]
+        if let Engine::Mujoco(mj) = &mut self.engine {
+            let ok = mj.step(
+                dt,
+                joint_tau,
+                &self.external,
+                &self.model,
+                &self.ws,
+                &mut self.state,
+                &mut self.acc,
+                &mut self.contacts,
+            );
+            if ok {
+                self.time_s += dt;
+            }
+            return ok;
+        }
         self.f_ext.copy_from_slice(&self.external);
         if self.implicit_contact_damping {
             self.contacts

@@ -113,6 +113,7 @@ pub fn setup_run(spec: &Spec, base: &Base, p: &Params) -> Result<(ClosedLoop, f6
             mass_scale: p.plant_mass_scale,
             seed: Some(p.sensor_seed),
             kernel: crate::plant::sim::Kernel::fast_if(spec.fast_plant),
+            engine: spec.engine,
             ..PlantArgs::default()
         },
     };

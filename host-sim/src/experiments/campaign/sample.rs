@@ -211,6 +211,8 @@ pub(crate) fn perturbed_config(base: &PlantConfig, p: &Params) -> PlantConfig {
     c.contact.friction = p.friction;
     c.contact.normal_stiffness_npm *= p.contact_stiffness_scale;
     c.contact.tangential_stiffness_npm *= p.contact_stiffness_scale;
+    // MuJoCo's contact stiffness goes as 1/time constant².
+    c.mujoco.contact_timeconst_s /= p.contact_stiffness_scale.sqrt();
     let s = &mut c.sensors;
     s.seed = p.sensor_seed;
     s.delay_s = p.sensor_delay_s;

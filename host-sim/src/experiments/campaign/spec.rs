@@ -183,6 +183,10 @@ pub struct Spec {
     /// campaign --fast-plant` sets it).
     #[serde(default)]
     pub fast_plant: bool,
+    /// The physics engine under the plant (`native` or `mujoco`; `host-sim campaign --engine`
+    /// sets it). Default native.
+    #[serde(default)]
+    pub engine: crate::plant::engine::EngineKind,
 }
 
 impl Spec {

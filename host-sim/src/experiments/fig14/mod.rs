@@ -133,6 +133,8 @@ pub struct Spec {
     pub physics_hz: u64,
     /// The plant step's arithmetic, [`PlantArgs::kernel`].
     pub kernel: crate::plant::sim::Kernel,
+    /// The physics engine, [`PlantArgs::engine`].
+    pub engine: crate::plant::engine::EngineKind,
     /// Where the pushes land (the paper's: the pelvis).
     pub point: PushPoint,
 }
@@ -151,6 +153,7 @@ impl Spec {
             swing_candidates_s: [0.0; firmware::controller::SWING_CANDIDATES],
             physics_hz: crate::sim_hal::PHYSICS_HZ,
             kernel: crate::plant::sim::Kernel::Reference,
+            engine: crate::plant::engine::EngineKind::Native,
             point: PushPoint::Pelvis,
         }
     }
@@ -255,6 +258,7 @@ fn recovered(spec: &Spec, mode: &Mode, push: (f64, f64, f64), trial: Trial) -> b
             seed: Some(trial.seed),
             physics_hz: spec.physics_hz,
             kernel: spec.kernel,
+            engine: spec.engine,
             ..PlantArgs::default()
         },
         ..PushArgs::with_push(Push {
