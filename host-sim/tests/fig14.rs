@@ -128,6 +128,52 @@ fn the_csv_keeps_mode_names_with_commas_in_one_field() {
 }
 
 #[test]
+fn fig14_compare_reads_a_sweeps_csv_back_and_differences_its_levels() {
+    use fig14::compare::{Sweep, markdown, rows};
+    let curve = |mode: usize, direction, recovered: Vec<usize>| fig14::Curve {
+        mode: MODES[mode],
+        direction,
+        duration_s: fig14::PAPER_DURATION_S,
+        recovered,
+        trials: 4,
+    };
+    let mut spec = Spec::full();
+    spec.impulses = vec![40.0, 45.0, 50.0, 55.0];
+    let native = fig14::Fig14 {
+        curves: vec![
+            curve(5, "forward", vec![4, 4, 3, 0]),
+            curve(0, "backward", vec![4, 1, 0, 0]),
+        ],
+        spec: spec.clone(),
+    };
+    let other = fig14::Fig14 {
+        curves: vec![
+            curve(5, "forward", vec![4, 4, 4, 2]),
+            curve(0, "backward", vec![1, 0, 0, 0]),
+        ],
+        spec,
+    };
+    let a = Sweep::from_csv("native", &native.csv()).unwrap();
+    let b = Sweep::from_csv("mujoco", &other.csv()).unwrap();
+    assert_eq!(a.curves, native.curves, "the CSV round-trips");
+    let r = rows(&a, &b).unwrap();
+    assert_eq!(r.len(), 2);
+    // Forward 2-step plan: 90 % up to 45 and 50 % up to 50 natively; 55 and 55 on the other.
+    assert_eq!(r[0].a, (Some(45.0), Some(50.0)));
+    assert_eq!(r[0].b, (Some(50.0), Some(55.0)));
+    // Backward no step: natively 90 % to 40, 50 % to 40; the other below the grid at 90 %.
+    assert_eq!(r[1].a, (Some(40.0), Some(40.0)));
+    assert_eq!(r[1].b, (None, None));
+    let md = markdown(&a, &b, &r);
+    assert!(md.contains("| 50 | 55 | +5 |"), "{md}");
+    assert!(md.contains("| < 40 | < 40 | — |"), "{md}");
+    // A different grid is an error, not a silent comparison.
+    let mut shifted = b.clone();
+    shifted.impulses[0] = 35.0;
+    assert!(rows(&a, &shifted).is_err());
+}
+
+#[test]
 fn the_sideways_bound_is_where_the_lipm_step_lands_its_capture_point_on_the_foot_edge() {
     // Integrate the LIPM ẍ = ω²(x − p) sideways from the push (x₀ = 0, ẋ₀ = −I/m) with the COP
     // at the upwind stance foot's inner edge until the planned touchdown; the capture point

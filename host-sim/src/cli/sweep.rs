@@ -15,6 +15,21 @@ pub(crate) enum SweepKind {
     /// table, a CSV and the success-rate plot, beside the paper's numbers and the LIPM N-step
     /// bounds (side steps and a cross-over step).
     Fig14(Fig14Cli),
+    /// Two `sweep fig14` results side by side (e.g. `--engine native` and `--engine mujoco` on
+    /// the same trials): each curve's 90 % and 50 % levels in both and the difference; writes
+    /// fig14_compare.md and one plot with both (the first solid, the second dashed).
+    Fig14Compare {
+        /// The first sweep's output folder (its fig14.csv).
+        a: PathBuf,
+        /// The second sweep's output folder.
+        b: PathBuf,
+        /// Names of the two in the table and the plot.
+        #[arg(long, num_args = 2, value_names = ["A", "B"], default_values_t = ["native".to_string(), "mujoco".to_string()])]
+        labels: Vec<String>,
+        /// Output folder (fig14_compare.md, fig14_compare.png|svg).
+        #[arg(long, default_value = "out/fig14-compare")]
+        out: PathBuf,
+    },
     /// The paper's Fig. 12: the step distance the planner chooses and the closed loop executes
     /// over initial forward COM velocity x constant forward force (heat maps; one step allowed).
     Fig12 {
@@ -221,6 +236,9 @@ pub(crate) fn phase_plane_command(
 pub(crate) fn sweep_command(kind: SweepKind) -> Status {
     match kind {
         SweepKind::Fig14(c) => fig14_command(c),
+        SweepKind::Fig14Compare { a, b, labels, out } => {
+            fig14_compare_command(&a, &b, &labels, &out)
+        }
         SweepKind::Fig12 {
             velocities,
             forces,
@@ -234,6 +252,26 @@ pub(crate) fn sweep_command(kind: SweepKind) -> Status {
             out,
         } => phase_plane_command(&impulses, &durations, threads, &out),
     }
+}
+
+pub(crate) fn fig14_compare_command(a: &Path, b: &Path, labels: &[String], out: &Path) -> Status {
+    use host_sim::fig14::compare::{self, Sweep};
+    let read = |dir: &Path, label: &str| -> host_sim::error::Result<Sweep> {
+        let path = dir.join("fig14.csv");
+        let text = std::fs::read_to_string(&path).map_err(Error::io(&path))?;
+        Sweep::from_csv(label, &text)
+            .map_err(|e| Error::invalid(path.display().to_string(), e.to_string()))
+    };
+    let (sa, sb) = (read(a, &labels[0])?, read(b, &labels[1])?);
+    let rows = compare::rows(&sa, &sb)?;
+    let md = compare::markdown(&sa, &sb, &rows);
+    println!("{md}");
+    write_sweep(
+        out,
+        &[("fig14_compare.md", md)],
+        || compare::write_plots(out, &sa, &sb, &rows),
+        "fig14_compare.png",
+    )
 }
 
 pub(crate) fn fig14_command(c: Fig14Cli) -> Status {

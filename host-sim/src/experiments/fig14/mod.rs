@@ -8,6 +8,7 @@
 //! step), so the sweep never bisects: every grid point is run, and a threshold is the last grid
 //! impulse before the first one whose rate falls below it.
 
+pub mod compare;
 pub mod plot;
 
 use crate::harness::closed_loop::RecoveryCriterion;
