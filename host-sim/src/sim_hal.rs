@@ -248,15 +248,6 @@ impl SimHal {
         mut servo: impl FnMut(&mut SimHal) -> Result<(), Error>,
         mut balance: impl FnMut(&mut SimHal) -> Result<(), Error>,
     ) -> Result<(), Error> {
-        if self.faults.floor_step.is_some()
-            && self.robot.plant.engine.kind() != crate::plant::engine::EngineKind::Native
-        {
-            return Err(Error::invalid(
-                "fault",
-                "a floor step is modelled by the native engine's contacts only (MuJoCo's floor \
-                 is one plane)",
-            ));
-        }
         let hz = self.physics_hz;
         let steps = (seconds * hz as f64).round() as u64;
         for _ in 0..steps {

@@ -252,3 +252,38 @@ fn both_engines_write_the_same_channels() {
     );
     assert!(headers[0].split(',').count() > 70 && topics[0].len() >= 5);
 }
+
+#[test]
+fn a_floor_step_raises_the_landing_foots_floor_on_both_engines() {
+    // The demo push with the floor 2 cm higher wherever a foot next lands: the stepping foot
+    // ends on the raised floor, the stance foot on the old one, on either engine.
+    for engine in ENGINES {
+        let a = PushArgs {
+            plant: PlantArgs {
+                engine,
+                ..PlantArgs::default()
+            },
+            ..PushArgs::default()
+        };
+        let (mut cl, seconds) = host_sim::push::setup_push(&a).unwrap();
+        cl.hal.faults.floor_step = Some(host_sim::faults::FloorStep {
+            height_m: 0.02,
+            from_s: 1.0,
+        });
+        cl.run(seconds).unwrap();
+        let o = cl.outcome();
+        let z = cl.hal.robot.feet_lowest_z();
+        println!(
+            "{:>6}: 2 cm floor step, {} with {} step(s); feet's lowest corners at {:.4} and {:.4} m",
+            engine.name(),
+            if o.recovered { "recovered" } else { "fell" },
+            o.steps,
+            z[0],
+            z[1]
+        );
+        assert!(o.recovered && o.steps >= 1, "{}", engine.name());
+        let mut z = z;
+        z.sort_by(f64::total_cmp);
+        assert!(z[0].abs() < 1e-3 && (z[1] - 0.02).abs() < 1e-3, "{z:?}");
+    }
+}

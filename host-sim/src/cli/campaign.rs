@@ -41,6 +41,9 @@ pub(crate) struct CampaignCli {
     /// host-sim built with `--features mujoco` after `.ci/install-mujoco`).
     #[arg(long, value_enum)]
     pub(crate) engine: Option<host_sim::engine::EngineKind>,
+    /// Physics rate [Hz] (the spec's `physics_hz`; 20000, the reference, by default).
+    #[arg(long, value_parser = physics_rate)]
+    pub(crate) physics_hz: Option<u64>,
     /// Re-run this many of the worst runs alone and write their full outputs (run.csv,
     /// run.mcap, plots, animation) into OUT/worst/run-K/.
     #[arg(long, default_value_t = 3)]
@@ -85,6 +88,9 @@ pub(crate) fn campaign_command(c: CampaignCli) -> Status {
     spec.fast_plant |= c.fast_plant;
     if let Some(e) = c.engine {
         spec.engine = e;
+    }
+    if let Some(hz) = c.physics_hz {
+        spec.physics_hz = hz;
     }
     spec.engine.check_available()?;
     spec.validate()?;

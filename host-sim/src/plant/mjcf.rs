@@ -5,7 +5,8 @@
 //! and a box per sole spanning `plant.toml`'s contact corners, with the floor's friction.
 //!
 //! Only the soles and the floor collide (the native plant's contact has only the sole corners
-//! too): a sole's `contype` is 0, so the soles never collide with each other. Numbers are written with `{:?}` (shortest round-trip form), so the file carries the
+//! too): each sole collides with its own floor plane only (both at z = 0, on mocap bodies, so a
+//! floor step can move one foot's floor), never with the other sole. Numbers are written with `{:?}` (shortest round-trip form), so the file carries the
 //! model's values bit for bit.
 
 use crate::error::{Error, Result};
@@ -25,6 +26,10 @@ pub const TIMESTEP_S: f64 = 5e-5;
 
 /// The sole geoms' names (left, right).
 pub const SOLE_GEOMS: [&str; 2] = ["sole_left", "sole_right"];
+
+/// The floor bodies' (and their plane geoms') names, one per sole (left, right): sole k collides
+/// with floor k only (contype bit k of the floor, conaffinity bit k of the sole).
+pub const FLOORS: [&str; 2] = ["floor_left", "floor_right"];
 
 fn num(v: f64) -> String {
     format!("{v:?}")
@@ -58,11 +63,16 @@ pub fn mjcf(model: &Model, cfg: &PlantConfig) -> Result<String> {
         vec3(&g)
     );
     let _ = writeln!(o, "  <worldbody>");
-    let _ = writeln!(
-        o,
-        "    <geom name=\"floor\" type=\"plane\" size=\"0 0 1\" friction=\"{} 0.005 0.0001\" solref=\"{solref}\" contype=\"1\" conaffinity=\"1\"/>",
-        num(mu)
-    );
+    // One floor plane per sole, both at z = 0 (one floor), on mocap bodies: a floor-step fault
+    // moves one foot's floor, as it moves that foot's corners' ground in the native contacts.
+    for (k, name) in FLOORS.iter().enumerate() {
+        let _ = writeln!(
+            o,
+            "    <body name=\"{name}\" mocap=\"true\"><geom name=\"{name}\" type=\"plane\" size=\"0 0 1\" friction=\"{} 0.005 0.0001\" solref=\"{solref}\" contype=\"{}\" conaffinity=\"0\"/></body>",
+            num(mu),
+            1 << k
+        );
+    }
     let soles = soles(model, cfg)?;
     body(&mut o, model, 0, 4, &soles, mu, &solref);
     let _ = writeln!(o, "  </worldbody>");
@@ -162,12 +172,13 @@ fn body(
     for (k, (_, centre, half)) in soles.iter().enumerate().filter(|(_, s)| s.0 == b) {
         let _ = writeln!(
             o,
-            "{pad}  <geom name=\"{}\" type=\"box\" pos=\"{}\" size=\"{}\" friction=\"{} 0.005 0.0001\" solref=\"{}\" contype=\"0\" conaffinity=\"1\" mass=\"0\"/>",
+            "{pad}  <geom name=\"{}\" type=\"box\" pos=\"{}\" size=\"{}\" friction=\"{} 0.005 0.0001\" solref=\"{}\" contype=\"0\" conaffinity=\"{}\" mass=\"0\"/>",
             SOLE_GEOMS[k.min(1)],
             vec3(centre),
             vec3(half),
             num(mu),
-            solref
+            solref,
+            1 << k.min(1)
         );
     }
     for (c, child) in model.bodies.iter().enumerate() {

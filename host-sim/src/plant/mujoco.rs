@@ -8,7 +8,8 @@
 //!    is world-frame in MuJoCo, base-frame in [`State`]; its angular velocity is base-frame in
 //!    both), so whatever set the plant's state (a test, a pose) holds;
 //! 2. the hydraulic actuators' joint torques go into `qfrc_applied`, the pushes' wrenches into
-//!    `xfrc_applied` (world frame, about each body's COM);
+//!    `xfrc_applied` (world frame, about each body's COM), each sole's floor plane to its
+//!    corners' ground height ([`Contacts::ground_z`], which a floor-step fault moves);
 //! 3. `mj_step`: contacts found and solved at the step's start configuration, then MuJoCo's
 //!    integrator (`implicitfast`);
 //! 4. the new state is mirrored back, the base's acceleration taken as the step's velocity
@@ -42,6 +43,8 @@ pub struct MujocoEngine {
     dof_adr: Vec<usize>,
     /// Per MuJoCo geom, our body it belongs to if it is a sole, else None.
     sole_body: Vec<Option<usize>>,
+    /// (our foot body, its floor's mocap index) per sole.
+    floors: Vec<(usize, usize)>,
     /// The bad-acceleration warning count before the last step.
     bad_qacc: i32,
     /// Velocity before the last step (scratch for the acceleration).
@@ -83,14 +86,19 @@ impl MujocoEngine {
             .collect();
         let ours = |mj_body: usize| body.iter().position(|&b| b == mj_body);
         let mut sole_body = vec![None; mj.ffi().ngeom as usize];
+        let mut floors = Vec::new();
         for (side, link) in [&cfg.feet.left, &cfg.feet.right].into_iter().enumerate() {
             let name = crate::plant::mjcf::SOLE_GEOMS[side];
             let g = id(MjtObjBase::mjOBJ_GEOM, name)?;
             let b = ours(mj.geom_bodyid()[g] as usize);
-            if b.is_none() || b != model.body_of(link) {
+            let Some(foot) = b.filter(|b| Some(*b) == model.body_of(link)) else {
                 return Err(load_error(format!("`{name}` is not on `{link}`")));
-            }
+            };
             sole_body[g] = b;
+            let floor = id(MjtObjBase::mjOBJ_BODY, crate::plant::mjcf::FLOORS[side])?;
+            let mocap = usize::try_from(mj.body_mocapid()[floor])
+                .map_err(|_| load_error("a floor body is not a mocap body"))?;
+            floors.push((foot, mocap));
         }
         let nv = model.nv();
         Ok(MujocoEngine {
@@ -99,6 +107,7 @@ impl MujocoEngine {
             qpos_adr,
             dof_adr,
             sole_body,
+            floors,
             bad_qacc: 0,
             v_before: DVector::zeros(nv),
         })
@@ -130,6 +139,15 @@ impl MujocoEngine {
     ) -> bool {
         self.write_state(state);
         self.apply_forces(tau, external, model, ws);
+        // Each sole's floor at its corners' ground height (moved by a floor-step fault).
+        for &(foot, mocap) in &self.floors {
+            let z = contacts
+                .points
+                .iter()
+                .position(|p| p.body == foot)
+                .map_or(0.0, |k| contacts.ground_z[k]);
+            self.data.mocap_pos_mut()[mocap][2] = z;
+        }
         if self.data.model().opt().timestep != dt {
             // Only a changed physics rate gets here; MuJoCo reads its timestep every step.
             self.data.model_opt_mut().timestep = dt;

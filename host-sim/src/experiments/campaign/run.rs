@@ -114,6 +114,7 @@ pub fn setup_run(spec: &Spec, base: &Base, p: &Params) -> Result<(ClosedLoop, f6
             seed: Some(p.sensor_seed),
             kernel: crate::plant::sim::Kernel::fast_if(spec.fast_plant),
             engine: spec.engine,
+            physics_hz: spec.physics_hz,
             ..PlantArgs::default()
         },
     };

@@ -187,6 +187,14 @@ pub struct Spec {
     /// sets it). Default native.
     #[serde(default)]
     pub engine: crate::plant::engine::EngineKind,
+    /// Physics rate (Hz), one of [`crate::sim_hal::PHYSICS_RATES_HZ`] (`host-sim campaign
+    /// --physics-hz` sets it). Default the 20 kHz reference.
+    #[serde(default = "default_physics_hz")]
+    pub physics_hz: u64,
+}
+
+fn default_physics_hz() -> u64 {
+    crate::sim_hal::PHYSICS_HZ
 }
 
 impl Spec {
@@ -269,6 +277,7 @@ impl Spec {
                 ));
             }
         }
+        crate::sim_hal::check_physics_hz(self.physics_hz)?;
         if !(m.link_com_offset_m.is_finite() && (0.0..=0.1).contains(&m.link_com_offset_m)) {
             return bad("model.link_com_offset_m must be within [0, 0.1] m".into());
         }
