@@ -287,3 +287,45 @@ fn a_floor_step_raises_the_landing_foots_floor_on_both_engines() {
         assert!(z[0].abs() < 1e-3 && (z[1] - 0.02).abs() < 1e-3, "{z:?}");
     }
 }
+
+#[test]
+fn a_push_off_the_com_changes_the_momentum_alike_on_both_engines() {
+    // No gravity, off the floor: a push's impulse is the linear momentum's change, and its moment
+    // about the world origin the angular momentum's, on either engine (MuJoCo takes the push as a
+    // force and torque about the body's COM, `xfrc_applied`).
+    let cfg = PlantConfig::checked_in().unwrap();
+    let mut change = Vec::new();
+    for engine in ENGINES {
+        let mut r = Robot::new(PRIMUS_URDF, &cfg).unwrap();
+        r.plant.model.gravity = Vector3::zeros();
+        r.plant.use_engine(engine, &cfg, DT).unwrap();
+        r.plant.state.base_pos.z += 1.0;
+        let pelvis = r.plant.model.body_of("pelvis").unwrap();
+        r.pushes.push(host_sim::robot::AppliedForce {
+            body: pelvis,
+            point: Vector3::new(-0.11, 0.03, 0.05),
+            force_n: Vector3::new(230.0, 40.0, -30.0),
+            start_s: 0.0,
+            duration_s: 0.1,
+        });
+        let n = r.plant.model.n_joints();
+        let h0 = algorithms::momentum(&r.plant.model, &r.plant.state, &mut r.plant.ws);
+        for _ in 0..(0.1 / DT).round() as usize {
+            assert!(r.step(DT, &vec![0.0; n]));
+        }
+        let h1 = algorithms::momentum(&r.plant.model, &r.plant.state, &mut r.plant.ws);
+        let dh = h1 - h0;
+        println!(
+            "{:>6}: momentum change [angular; linear] {:.4?}, reported impulse {:.4?}",
+            engine.name(),
+            dh.as_slice(),
+            r.applied_impulse_ns.as_slice()
+        );
+        let dp = Vector3::new(dh[3], dh[4], dh[5]);
+        assert!((dp - r.applied_impulse_ns).norm() < 1e-3 * r.applied_impulse_ns.norm());
+        change.push(dh);
+    }
+    let rel = (change[0] - change[1]).norm() / change[0].norm();
+    println!("engines' momentum changes differ by {rel:.2e} of their size");
+    assert!(rel < 1e-3, "{rel}");
+}
