@@ -83,6 +83,12 @@ codegen::param_table! {
         contact_timeconst_s: f64, "s", Range::Within(1e-4, 0.1), Estimate;
         /// Damping ratio of the contact's soft constraint (1: critical).
         contact_dampratio: f64, "", Range::Within(0.1, 10.0), Estimate;
+        /// Ratio of the friction's constraint impedance to the normal's (MuJoCo's `impratio`;
+        /// above 1 the soft friction creeps less under a tangential load).
+        impratio: f64, "", Range::Within(1.0, 1000.0), Estimate;
+        /// Iterations of MuJoCo's no-slip solver after the main one (0: off), which removes the
+        /// soft friction's creep.
+        noslip_iterations: u64, "", Range::Within(0.0, 1000.0), Estimate;
     }
 }
 

@@ -58,9 +58,11 @@ pub fn mjcf(model: &Model, cfg: &PlantConfig) -> Result<String> {
     let _ = writeln!(o, "  <compiler angle=\"radian\" autolimits=\"true\"/>");
     let _ = writeln!(
         o,
-        "  <option timestep=\"{}\" gravity=\"{}\" integrator=\"Euler\" cone=\"elliptic\"/>",
+        "  <option timestep=\"{}\" gravity=\"{}\" integrator=\"Euler\" cone=\"elliptic\" impratio=\"{}\" noslip_iterations=\"{}\"/>",
         num(TIMESTEP_S),
-        vec3(&g)
+        vec3(&g),
+        num(cfg.mujoco.impratio),
+        cfg.mujoco.noslip_iterations
     );
     let _ = writeln!(o, "  <worldbody>");
     // One floor plane per sole, both at z = 0 (one floor), on mocap bodies: a floor-step fault
