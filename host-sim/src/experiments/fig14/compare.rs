@@ -151,7 +151,7 @@ pub struct Row {
     pub b: (Option<f64>, Option<f64>),
 }
 
-/// The rows of every curve both sweeps have, in the first one's order. An error if they share
+/// The rows of every curve both sweeps have, by direction, duration and mode. An error if they share
 /// none or their impulse grids differ.
 pub fn rows(a: &Sweep, b: &Sweep) -> Result<Vec<Row>> {
     if a.impulses != b.impulses {
@@ -180,6 +180,19 @@ pub fn rows(a: &Sweep, b: &Sweep) -> Result<Vec<Row>> {
     if rows.is_empty() {
         return Err(Error::invalid("fig14-compare", "the sweeps share no curve"));
     }
+    // Grouped by direction (in the sweep's order of directions), then duration, then mode.
+    let mut rows = rows;
+    let rank = |r: &Row| {
+        (
+            DIRECTIONS.iter().position(|d| d.0 == r.direction),
+            MODES.iter().position(|m| m.name == r.mode),
+        )
+    };
+    rows.sort_by(|x, y| {
+        (rank(x).0, x.duration_s, rank(x).1)
+            .partial_cmp(&(rank(y).0, y.duration_s, rank(y).1))
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
     Ok(rows)
 }
 
