@@ -21,6 +21,10 @@ def load(folder):
     with open(f"{folder}/runs.jsonl") as f:
         for line in f:
             r = json.loads(line)
+            p = r["params"]
+            # runs.jsonl before the one Push type (893dc12) said `torso_push` for `point`.
+            if "torso_push" in p:
+                p["point"] = "torso" if p.pop("torso_push") else "pelvis"
             runs[r["run"]] = r
     return runs
 
