@@ -271,15 +271,7 @@ fn draw<DB: DrawingBackend>(
     grid: (usize, usize),
 ) -> std::result::Result<(), DrawError> {
     root.fill(&WHITE)?;
-    let colors = [
-        RGBColor(90, 90, 90),
-        RGBColor(31, 119, 180),
-        RGBColor(44, 160, 44),
-        RGBColor(255, 127, 14),
-        RGBColor(214, 39, 40),
-        RGBColor(148, 103, 189),
-        RGBColor(140, 86, 75),
-    ];
+    let colors = super::plot::MODE_COLORS;
     let lo = a.impulses.first().copied().unwrap_or(0.0);
     let hi = a.impulses.last().copied().unwrap_or(1.0).max(lo + 1.0);
     let panels = root.split_evenly(grid);
@@ -297,7 +289,9 @@ fn draw<DB: DrawingBackend>(
         let modes = rows
             .iter()
             .filter(|r| r.direction == dir && r.duration_s == duration);
-        for (k, r) in modes.enumerate() {
+        for r in modes {
+            // A mode's colour is its index in MODES, as in `sweep fig14`'s own plot.
+            let k = MODES.iter().position(|m| m.name == r.mode).unwrap_or(0);
             let color = colors[k % colors.len()];
             for (sweep, dashed) in [(a, false), (b, true)] {
                 let Some(c) = sweep.curve(r.mode, dir, duration) else {

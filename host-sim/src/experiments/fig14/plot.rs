@@ -33,20 +33,24 @@ fn fig14_grid(f: &crate::experiments::fig14::Fig14) -> (usize, usize) {
     }
 }
 
+/// One colour per Fig. 14 mode, in [`crate::experiments::fig14::MODES`]' order (also the
+/// comparison plot's, [`crate::experiments::fig14::compare`]).
+pub const MODE_COLORS: [RGBColor; 7] = [
+    RGBColor(90, 90, 90),
+    RGBColor(31, 119, 180),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
 fn draw_fig14<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     f: &crate::experiments::fig14::Fig14,
 ) -> Result<(), DrawError> {
     root.fill(&WHITE)?;
-    let colors = [
-        RGBColor(90, 90, 90),
-        RGBColor(31, 119, 180),
-        RGBColor(44, 160, 44),
-        RGBColor(255, 127, 14),
-        RGBColor(214, 39, 40),
-        RGBColor(148, 103, 189),
-        RGBColor(140, 86, 75),
-    ];
+    let colors = MODE_COLORS;
     let lo = f.spec.impulses.first().copied().unwrap_or(0.0);
     let hi = f.spec.impulses.last().copied().unwrap_or(1.0).max(lo + 1.0);
     let panels = root.split_evenly(fig14_grid(f));
