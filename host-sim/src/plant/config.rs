@@ -78,8 +78,8 @@ codegen::param_table! {
     /// constant by its square root.
     #[derive(Copy)]
     pub struct MujocoContact("mujoco") for cfg: PlantConfig {
-        /// Time constant of the contact's soft constraint (MuJoCo's default 0.02 sinks the robot
-        /// 4.5 mm standing; at least two physics steps).
+        /// Time constant of the contact's soft constraint (MuJoCo's default is 0.02, soft for
+        /// this robot; at least two physics steps).
         contact_timeconst_s: f64, "s", Range::Within(1e-4, 0.1), Estimate;
         /// Damping ratio of the contact's soft constraint (1: critical).
         contact_dampratio: f64, "", Range::Within(0.1, 10.0), Estimate;
