@@ -291,6 +291,19 @@ fn draw_top<DB: DrawingBackend>(
 
 /// A success-rate chart (0 to 1.05) over impulses `x` on `area`, with its caption and its mesh
 /// drawn: the Fig. 14 panels and the campaign's success plot.
+/// The series legend of a [`rate_chart`] in its lower left corner, on a light backdrop.
+pub(crate) fn lower_left_legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+) -> Result<(), DrawError> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()?;
+    Ok(())
+}
+
 pub(crate) fn rate_chart<'a, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
     caption: &str,

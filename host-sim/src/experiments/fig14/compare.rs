@@ -4,7 +4,7 @@
 
 use super::{Curve, DIRECTIONS, MODES};
 use crate::error::{Error, Result};
-use crate::output::plot::{DrawError, plot_error, rate_chart, register_font};
+use crate::output::plot::{DrawError, lower_left_legend, plot_error, rate_chart, register_font};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -321,12 +321,7 @@ fn draw<DB: DrawingBackend>(
                 }
             }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()?;
+        lower_left_legend(&mut chart)?;
     }
     root.present().map_err(DrawError::from)
 }

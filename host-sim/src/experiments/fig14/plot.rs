@@ -1,8 +1,8 @@
 //! The Fig. 14 figure: success rate against impulse, one line per mode, one panel per direction.
 
 use crate::error::Error;
-use crate::output::plot::rate_chart;
 use crate::output::plot::{DrawError, plot_error, register_font};
+use crate::output::plot::{lower_left_legend, rate_chart};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -81,12 +81,7 @@ fn draw_fig14<DB: DrawingBackend>(
                 });
             chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 3, color.filled())))?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()?;
+        lower_left_legend(&mut chart)?;
     }
     root.present().map_err(DrawError::from)
 }
