@@ -7,13 +7,8 @@
 use host_sim::config::PlantConfig;
 use host_sim::dynamics::{Model, PRIMUS_URDF};
 
-fn nums(v: &serde_json::Value) -> Vec<f64> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect()
-}
+mod common;
+use common::nums;
 
 #[test]
 fn host_sim_writes_the_mjcf_mujoco_was_run_on() {

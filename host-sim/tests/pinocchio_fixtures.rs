@@ -6,14 +6,8 @@ use host_sim::dynamics::spatial::SVec;
 use host_sim::dynamics::{Model, PRIMUS_URDF, Workspace};
 use nalgebra::{DMatrix, DVector, Quaternion, UnitQuaternion, Vector3};
 
-/// A fixture's array of numbers.
-fn nums(v: &serde_json::Value) -> Vec<f64> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect()
-}
+mod common;
+use common::nums;
 
 /// Our joint-space mass matrix (CRBA) and bias forces h = C(q, v) v + g(q) (RNEA at q̈ = 0).
 fn mass_matrix_and_bias(

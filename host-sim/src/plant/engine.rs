@@ -35,17 +35,10 @@ impl EngineKind {
         }
     }
 
-    /// Whether this build can run it: MuJoCo needs host-sim's `mujoco` feature.
-    pub fn available(self) -> bool {
-        match self {
-            EngineKind::Native => true,
-            EngineKind::Mujoco => cfg!(feature = "mujoco"),
-        }
-    }
-
-    /// `Ok(self)` if this build can run it, else an error that says how to get it.
+    /// `Ok(self)` if this build can run it (MuJoCo needs host-sim's `mujoco` feature), else an
+    /// error that says how to get it.
     pub fn check_available(self) -> Result<EngineKind, Error> {
-        if self.available() {
+        if self == EngineKind::Native || cfg!(feature = "mujoco") {
             Ok(self)
         } else {
             Err(Error::invalid(
@@ -68,15 +61,4 @@ pub enum Engine {
     /// after every step.
     #[cfg(feature = "mujoco")]
     Mujoco(Box<crate::plant::mujoco::MujocoEngine>),
-}
-
-impl Engine {
-    /// Which engine this is.
-    pub fn kind(&self) -> EngineKind {
-        match self {
-            Engine::Native => EngineKind::Native,
-            #[cfg(feature = "mujoco")]
-            Engine::Mujoco(_) => EngineKind::Mujoco,
-        }
-    }
 }

@@ -11,7 +11,7 @@
 //!    `xfrc_applied` (world frame, about each body's COM), each sole's floor plane to its
 //!    corners' ground height ([`Contacts::ground_z`], which a floor-step fault moves);
 //! 3. `mj_step`: contacts found and solved at the step's start configuration, then MuJoCo's
-//!    integrator (`implicitfast`);
+//!    semi-implicit Euler (the MJCF's `integrator="Euler"`);
 //! 4. the new state is mirrored back, the base's acceleration taken as the step's velocity
 //!    change (what the IMU reads), and each MuJoCo contact's force assigned to the nearest sole
 //!    corner of [`Contacts`] (MuJoCo's box–plane contacts sit at the box's corners, which are
