@@ -93,6 +93,21 @@ codegen::param_table! {
 }
 
 codegen::param_table! {
+    /// The joints' end stops (`[joint_stops]` of `plant.toml`), native engine only (MuJoCo
+    /// enforces the URDF's ranges with its own limit constraint): past either end of a joint's
+    /// URDF range a spring pushes it back, τ = −k·p − d·q̇ with p the depth past the end, kept
+    /// only while it pushes out of the stop, d = 2ζ√(k·D) with D the joint's articulated
+    /// inertia of the last step.
+    #[derive(Copy)]
+    pub struct JointStops("joint_stops") for cfg: PlantConfig {
+        /// Stiffness k of a stop (0: no stops).
+        stiffness_nm_per_rad: f64, "N·m/rad", Range::Within(0.0, 1e6), Estimate;
+        /// Damping ratio ζ of a stop against the joint's articulated inertia.
+        damping_ratio: f64, "", Range::Within(0.0, 10.0), Estimate;
+    }
+}
+
+codegen::param_table! {
     /// Actuator parameters (`[hydraulics]` of `plant.toml`), the same for every joint; the
     /// actuator model is [`crate::plant::hydraulics`].
     #[derive(Copy)]
@@ -149,6 +164,8 @@ pub struct PlantConfig {
     pub contact: ContactParams,
     /// MuJoCo's contact (the second engine only).
     pub mujoco: MujocoContact,
+    /// The joints' end stops (the native engine).
+    pub joint_stops: JointStops,
     /// Hydraulic actuators (the same for every joint).
     pub hydraulics: HydraulicParams,
     /// Sensor models.
@@ -184,6 +201,7 @@ impl PlantConfig {
         self.imu.check(self).map_err(invalid)?;
         self.contact.check(self).map_err(invalid)?;
         self.mujoco.check(self).map_err(invalid)?;
+        self.joint_stops.check(self).map_err(invalid)?;
         self.hydraulics.check(self).map_err(invalid)?;
         self.sensors.check(self).map_err(invalid)?;
         self.hal.check(self).map_err(invalid)?;
@@ -212,6 +230,7 @@ impl PlantConfig {
             self.imu.params(self),
             self.contact.params(self),
             self.mujoco.params(self),
+            self.joint_stops.params(self),
             self.hydraulics.params(self),
             self.sensors.params(self),
             self.hal.params(self),

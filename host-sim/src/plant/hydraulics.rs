@@ -14,9 +14,32 @@
 //!   its length is L(q) = √(a² + b² − 2ab cos(θ₀ + q)), the moment arm r(q) = dL/dq =
 //!   ab sin(θ₀ + q)/L, the piston velocity ẋ = r q̇ and the joint torque τ = r F.
 //!
-//! No end stops are modelled (the chamber volumes are floored at a tenth of the dead volume).
+//! The cylinders have no end stops of their own (the chamber volumes are floored at a tenth of the
+//! dead volume); the joints' end stops are the plant's ([`JointStops`]).
 
-pub use crate::plant::config::HydraulicParams;
+pub use crate::plant::config::{HydraulicParams, JointStops};
+
+impl JointStops {
+    /// The stop's torque on a joint at `q` moving at `qd` with range `limits` (lower, upper) and
+    /// articulated inertia `inertia` (N·m): 0 inside the range (or with an infinite end), past
+    /// an end −k·p − d·q̇ towards the range, never pulling into the stop.
+    pub fn torque(&self, limits: (f64, f64), q: f64, qd: f64, inertia: f64) -> f64 {
+        let k = self.stiffness_nm_per_rad;
+        let d = if inertia > 0.0 && inertia.is_finite() {
+            2.0 * self.damping_ratio * (k * inertia).sqrt()
+        } else {
+            0.0
+        };
+        let (lo, hi) = limits;
+        if q > hi {
+            (-k * (q - hi) - d * qd).min(0.0)
+        } else if q < lo {
+            (k * (lo - q) - d * qd).max(0.0)
+        } else {
+            0.0
+        }
+    }
+}
 
 impl HydraulicParams {
     /// Valve flow gain K_v (m³/s/√Pa).

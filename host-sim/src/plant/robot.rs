@@ -168,8 +168,10 @@ impl Robot {
         let [left, right]: [std::ops::Range<usize>; 2] = ranges
             .try_into()
             .map_err(|_| ModelError("two feet expected".into()))?;
+        let mut plant = Plant::new(model, state, Contacts::new(points, cfg.contact));
+        plant.joint_stops = Some(cfg.joint_stops);
         Ok(Robot {
-            plant: Plant::new(model, state, Contacts::new(points, cfg.contact)),
+            plant,
             params,
             actuators,
             foot_points: [left, right],

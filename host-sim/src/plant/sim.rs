@@ -4,7 +4,7 @@
 //! are applied directly for now.)
 
 use crate::error::Error;
-use crate::plant::config::PlantConfig;
+use crate::plant::config::{JointStops, PlantConfig};
 use crate::plant::contact::Contacts;
 use crate::plant::dynamics::Model;
 use crate::plant::dynamics::algorithms::{self, State, Workspace};
@@ -39,6 +39,9 @@ pub struct Plant {
     /// What integrates the rigid bodies and contacts ([`Engine::Native`] unless
     /// [`Plant::use_engine`] chose MuJoCo).
     pub engine: Engine,
+    /// The joints' end stops at the model's ranges, on the native engine (none unless set;
+    /// a [`crate::plant::robot::Robot`] sets `plant.toml`'s).
+    pub joint_stops: Option<JointStops>,
 }
 
 /// The arithmetic of a plant step: the same model (URDF, contacts, hydraulics, sensors) and
@@ -110,6 +113,7 @@ impl Plant {
             implicit_contact_damping: false,
             kernel: Kernel::Reference,
             engine: Engine::Native,
+            joint_stops: None,
         }
     }
 
@@ -204,6 +208,14 @@ impl Plant {
         tau.fill(0.0);
         for (t, j) in tau.iter_mut().skip(6).zip(joint_tau) {
             *t = *j;
+        }
+        if let Some(stops) = &self.joint_stops {
+            for (i, t) in tau.iter_mut().enumerate().skip(6) {
+                let b = i - 5;
+                let q = self.state.q[i - 6];
+                let qd = self.state.v[i];
+                *t += stops.torque(self.model.bodies[b].limits, q, qd, self.ws.joint_inertia(b));
+            }
         }
         let aba = match self.kernel {
             Kernel::Reference => algorithms::aba_dense,
