@@ -211,6 +211,9 @@ param_table! {
         lifted_height_m: f64, "m", Range::Within(0.002, 0.1), Estimate => LIFTED_HEIGHT_M;
         /// How long it must stay up to count as lifted off.
         lifted_s: f64, "s", Range::Within(0.0, 0.5), Estimate => LIFTED_S;
+        /// A swing foot already off the floor in the weight shift starts its swing at once when
+        /// its footstep is farther than this from it.
+        early_swing_travel_m: f64, "m", Range::Within(0.0, 1.0), Estimate => EARLY_SWING_TRAVEL_M;
         /// How long after a touchdown a lifted foot takes the closing step.
         closing_step_window_s: f64, "s", Range::Within(0.0, 5.0), Estimate
             => CLOSING_STEP_WINDOW_S;

@@ -104,6 +104,8 @@ pub const REACH_DOWN_MAX_M: f64 = 0.03;
 pub const LIFTED_HEIGHT_M: f64 = 0.01;
 /// How long it must stay up to count as lifted off, in s.
 pub const LIFTED_S: f64 = 0.05;
+/// A swing foot already off the floor in the weight shift starts its swing at once when its footstep is farther than this from it, in m.
+pub const EARLY_SWING_TRAVEL_M: f64 = 0.1;
 /// How long after a touchdown a lifted foot takes the closing step, in s.
 pub const CLOSING_STEP_WINDOW_S: f64 = 1.0;
 /// How long after its first contact a landed foot is recorded again every tick, in s.

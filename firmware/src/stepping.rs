@@ -467,6 +467,18 @@ impl StepMachine {
         }
     }
 
+    /// The swing foot is already off the floor in SHIFT or LIFT (the body's motion lifted it):
+    /// there is no weight left to shift off it, so the swing begins now (from the other phases
+    /// nothing changes).
+    pub fn airborne(&mut self) -> Event {
+        if matches!(self.phase, StepPhase::Shift | StepPhase::Lift) {
+            self.swing_start_s = self.t_step;
+            self.enter(StepPhase::Swing)
+        } else {
+            Event::None
+        }
+    }
+
     /// Length of the swing the trajectory should use, from the actual lift-off to the planned
     /// touchdown (s).
     pub fn swing_duration(&self) -> f32 {
@@ -848,6 +860,23 @@ mod tests {
         m.begin_step(Side::Left);
         let ev = run(&mut m, 1.0, |_| 500.0);
         assert!((ev[0].1 - 0.5).abs() < 0.003, "{ev:?}");
+    }
+
+    #[test]
+    fn an_airborne_swing_foot_starts_the_swing_at_once() {
+        let mut m = StepMachine::new(timing());
+        assert_eq!(m.airborne(), Event::None, "standing: nothing to start");
+        m.begin_step(Side::Left);
+        run(&mut m, 0.1, |_| 500.0);
+        assert_eq!(m.phase, StepPhase::Shift);
+        assert_eq!(m.airborne(), Event::Entered(StepPhase::Swing));
+        assert!((m.swing_start_s - m.t_step).abs() < 1e-6);
+        // The swing runs from now to the planned touchdown: 0.8 - 0.1 s, longer than planned.
+        assert!((m.swing_duration() - 0.7).abs() < 0.003);
+        assert_eq!(m.airborne(), Event::None, "already swinging");
+        let ev = run(&mut m, 0.8, |t| if t >= 0.8 { 300.0 } else { 0.0 });
+        assert_eq!(ev[0].0, StepPhase::Touch);
+        assert!((ev[0].1 - 0.8).abs() < 0.006, "touchdown still as planned");
     }
 
     #[test]

@@ -170,3 +170,58 @@ fn the_com_filter_s_force_estimate_does_not_join_the_sway_of_a_long_stance() {
         assert!(now.recovered, "run {k}: {now:?}");
     }
 }
+
+/// The forward 70 N·s push of `sweep fig14`'s "2 steps, 2-step plan + replanning" row on tuning
+/// trial (`seed`, `mass`), the controller's tuning changed by `tweak`: the outcome, and the
+/// furthest any joint went past its URDF range while the pelvis was up (rad).
+fn forward_70(seed: u64, mass: f64, tweak: &dyn Fn(&mut Tuning)) -> (Outcome, f64) {
+    use host_sim::dynamics::{Model, PRIMUS_URDF};
+    use host_sim::push::{ControllerArgs, PushArgs};
+    let mut a = PushArgs::with_push(host_sim::scenario::Push::forward(70.0));
+    a.controller = ControllerArgs {
+        max_steps: 2,
+        lookahead: 2,
+        ..ControllerArgs::default()
+    };
+    a.plant.seed = Some(seed);
+    a.plant.mass_scale = mass;
+    let (mut cl, seconds) = host_sim::push::setup_push(&a).unwrap();
+    let mut tuning = cl.ctrl.tuning;
+    tweak(&mut tuning);
+    *cl.ctrl = firmware::controller::Controller::new(tuning);
+    cl.run(seconds).unwrap();
+    let model = Model::from_urdf_str(PRIMUS_URDF).unwrap();
+    let z0 = cl.log[0].pelvis[2];
+    let mut past: f64 = 0.0;
+    for s in cl.log.iter().take_while(|s| s.pelvis[2] > 0.8 * z0) {
+        for (name, q) in hal::JOINT_NAMES.iter().zip(&s.joint_pos) {
+            let j = model.joint_names().iter().position(|n| n == name).unwrap();
+            let (lo, hi) = model.bodies[j + 1].limits;
+            past = past.max(lo - q).max(q - hi);
+        }
+    }
+    (cl.outcome(), past)
+}
+
+#[test]
+fn an_airborne_rear_foot_swings_at_once_instead_of_being_pulled_back_onto_the_floor() {
+    // After a long first step the COM runs on over the front foot and lifts the rear foot.
+    // Held at its record until the planned lift-off, that foot was pulled back down onto a floor
+    // 0.4 m behind the COM: without end stops the plant let the rear knee bend 0.7 rad backwards
+    // to reach it (and these runs recovered); with them the hip (0.5 rad) and knee (0) stop, the
+    // straight leg takes 1.1 kN and pushes the COM on from 0.43 to 0.64 m/s, and the robot falls
+    // over the second footstep (MuJoCo, which always enforced the ranges, showed it). Tuning
+    // trials (seed, mass scale) (101, 1.01) and (102, 1.04): both fall with the foot held, both
+    // recover with the swing started at once, every joint within 0.03 rad of its range (the
+    // stops' give under the actuators' torque).
+    for (seed, mass) in [(101, 1.01), (102, 1.04)] {
+        let (held, _) = forward_70(seed, mass, &|t| t.early_swing = false);
+        let (now, past) = forward_70(seed, mass, &|_| {});
+        println!(
+            "trial ({seed}, {mass}): held {held:?}; swung at once {now:?}, joints ≤ {past:.3} rad past their ranges"
+        );
+        assert!(!held.recovered, "({seed}, {mass}): {held:?}");
+        assert!(now.recovered, "({seed}, {mass}): {now:?}");
+        assert!(past < 0.03, "({seed}, {mass}): {past}");
+    }
+}

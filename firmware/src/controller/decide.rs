@@ -9,6 +9,9 @@ use super::{
     RETARGET_UNTIL, TickClock,
 };
 use crate::generated as g;
+
+/// [`Controller::swing_foot_airborne`]'s least travel to the footstep (m).
+const EARLY_SWING_TRAVEL_M: f32 = g::EARLY_SWING_TRAVEL_M as f32;
 use crate::mpc::{PlannerFloat, StepRegion, StepSchedule};
 use crate::stepping::{
     Event, StepPhase, SwingTrajectory, choose_swing, lookahead_for, step_needed, trigger_box,
@@ -22,7 +25,10 @@ impl<P: PlannerFloat> Controller<P> {
         let t = self.tuning;
         let frame = self.frame;
         let sw = self.machine.swing.index();
-        let ev = self.machine.tick(BALANCE_DT_S, frame.feet[sw].force_n[2]);
+        let mut ev = self.machine.tick(BALANCE_DT_S, frame.feet[sw].force_n[2]);
+        if ev == Event::None && self.swing_foot_airborne(e) {
+            ev = self.machine.airborne();
+        }
         match ev {
             Event::Entered(StepPhase::Swing) => {
                 let target = self
@@ -80,6 +86,33 @@ impl<P: PlannerFloat> Controller<P> {
             self.alternatives = [None; 2];
         }
         self.stage_counts[2] = clock.now().wrapping_sub(t0);
+    }
+
+    /// In the weight shift (or LIFT), with [`super::Tuning::early_swing`], the swing foot is unloaded and more than [`LIFTED_M`]
+    /// above the stance foot's floor: the body's motion has already lifted it (the rear foot
+    /// of a long step, as the COM runs on over the front foot). Holding it at its record until
+    /// the planned lift-off would pull it back down onto a floor that is by then out of the
+    /// leg's reach: the rear leg ran into its hip-extension and knee stops, and the straight
+    /// leg, loaded with 1.1 kN, pushed the COM on from 0.43 to 0.64 m/s into a fall
+    /// (docs/results/stepping.md, "Joint ranges"). Only when its footstep is more than
+    /// [`EARLY_SWING_TRAVEL_M`] away: nearer, holding it at its record puts it down where the
+    /// plan wants it.
+    fn swing_foot_airborne(&self, e: &Estimate) -> bool {
+        if !self.tuning.early_swing
+            || !matches!(self.machine.phase, StepPhase::Shift | StepPhase::Lift)
+        {
+            return false;
+        }
+        let sw = self.machine.swing;
+        let i = sw.index();
+        let floor = self.base.foot_world[sw.other().index()].pos[2];
+        let unloaded = self.frame.feet[i].force_n[2] < self.machine.timing.unload_n;
+        let sole = e.est.soles[i].pos;
+        let travel = self.plan.map_or(0.0, |p| {
+            let (dx, dy) = (p.footstep[0] - sole[0], p.footstep[1] - sole[1]);
+            libm::sqrtf(dx * dx + dy * dy)
+        });
+        unloaded && sole[2] - floor > LIFTED_M && travel > EARLY_SWING_TRAVEL_M
     }
 
     /// Standing: the foot that is not the estimator's anchor can be lifted off the ground by the

@@ -195,6 +195,10 @@ pub struct Tuning {
     /// plan per balance tick of the weight shift, and takes whichever of the three costs least
     /// (eq. 15). Off: side steps only (the paper's).
     pub cross_over: bool,
+    /// A swing foot that the body's motion has already lifted off the floor in the weight shift
+    /// starts its swing at once (`StepMachine::airborne`). Off: it is held at its record until
+    /// the planned lift-off, as the paper's clock-driven state machine does.
+    pub early_swing: bool,
     /// Footsteps the PR-MPC looks ahead (1 or 2; other values plan one step). A step plans with
     /// two only while at least two steps remain of `max_steps`: the last step allowed is planned
     /// to stop.
@@ -256,6 +260,7 @@ impl Default for Tuning {
             ],
             max_steps: u32::MAX,
             cross_over: true,
+            early_swing: true,
             lookahead: 1,
             swing_height_m: g::SWING_HEIGHT_M as f32,
             max_extra_shift_s: g::MAX_EXTRA_SHIFT_S as f32,
