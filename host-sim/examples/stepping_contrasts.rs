@@ -15,7 +15,7 @@ use host_sim::push::PlantFiles;
 type Tweak = fn(&mut Tuning);
 
 /// The fixes, by name, and how to turn each off.
-const FIXES: [(&str, Tweak); 5] = [
+const FIXES: [(&str, Tweak); 6] = [
     ("cross-over steps", |t| t.cross_over = false),
     ("contact friction 0.3 (off: 0.6)", |t| {
         t.contact.friction = 0.6
@@ -29,6 +29,10 @@ const FIXES: [(&str, Tweak); 5] = [
     ("COM filter's force walk 0.5 N per tick (off: 1 N)", |t| {
         t.kalman.q[3] = 1.0
     }),
+    (
+        "early swing of an airborne foot (off: held to the planned lift-off)",
+        |t| t.early_swing = false,
+    ),
 ];
 
 fn main() {

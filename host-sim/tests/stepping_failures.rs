@@ -29,9 +29,9 @@ fn the_contact_solve_asks_a_lightly_loaded_foot_for_no_more_than_its_friction_ho
     // The rear foot of a long step carries 100-250 N; planned with friction 0.6 the contact
     // solve asked it for 0.6-0.75 of that horizontally, it slid 0.1-0.25 m and the closing step
     // (or the anchor switching onto it) fell. The contrast scan (`examples/stepping_contrasts`,
-    // seed 11, 600 runs) lists 15 of the 209 recovered stepping runs that fall planned at 0.6;
-    // runs 103, 155 and 179 are three that no other fix decides.
-    for k in [103, 155, 179] {
+    // seed 11, 600 runs) lists 13 of the 210 recovered stepping runs that fall planned at 0.6;
+    // runs 155, 179 and 216 are three that no other fix decides.
+    for k in [155, 179, 216] {
         let (_, at06) = stepping_run(k, &|t| t.contact.friction = 0.6);
         let (_, now) = stepping_run(k, &|_| {});
         println!("run {k}: friction 0.6 {at06:?}; configured {now:?}");
@@ -85,8 +85,9 @@ fn the_stance_foot_s_spin_in_a_fast_swing_is_followed_by_the_gyro_yaw() {
     // taken from the fixed foot's record (`foot_yaw_tau_s = 0`) the estimate does not turn with
     // it and every foot recorded afterwards is off by about the angle times the step. The
     // contrast scan lists runs 327 and 543 as the recovered stepping runs that fall without the
-    // gyro. In run 327 the worst loaded foot's record is 4.4 cm off with the gyro's yaw against
-    // 55 cm without. (Run 543's worst record, 27 cm with the gyro, is another error: its rear
+    // gyro (with 405, which the force walk decides too). In run 327 the worst loaded foot's
+    // record is 4.4 cm off with the gyro's yaw against 10.5 cm without (55 cm on the plant
+    // without joint end stops, before c0147ca). (Run 543's worst record, 27 cm with the gyro, is another error: its rear
     // foot, carrying 130-390 N, slides 25 cm back after the first step, 1.75-2.0 s, and no
     // kinematic record follows a loaded foot sliding; it is re-recorded at the next anchor
     // switch.)
@@ -101,17 +102,17 @@ fn the_stance_foot_s_spin_in_a_fast_swing_is_followed_by_the_gyro_yaw() {
         assert!(!old.recovered, "run {k}: {old:?}");
         if k == 327 {
             assert!(e < 0.07, "run {k}: {e}");
-            assert!(e_old > 0.2, "run {k}: {e_old}");
+            assert!(e_old > 2.0 * e, "run {k}: {e_old} against {e}");
         }
     }
 }
 
 #[test]
 fn a_diagonal_push_a_side_step_cannot_catch_is_caught_by_the_upwind_foot_crossing_over() {
-    // The contrast scan lists 25 of the 209 recovered stepping runs that fall when the planner
-    // may only step to the side (`cross_over = false`); runs 24 and 73 are two that no other
+    // The contrast scan lists 24 of the 210 recovered stepping runs that fall when the planner
+    // may only step to the side (`cross_over = false`); runs 24 and 74 are two that no other
     // fix decides.
-    for k in [24, 73] {
+    for k in [24, 74] {
         let (_, side) = stepping_run(k, &|t| t.cross_over = false);
         let (cl, now) = stepping_run(k, &|_| {});
         let crossed = cl
@@ -154,7 +155,7 @@ fn the_com_estimate_stays_continuous_when_the_fixed_foot_changes() {
 fn the_com_filter_s_force_estimate_does_not_join_the_sway_of_a_long_stance() {
     // At a force random walk of 1 N per tick the COM Kalman filter's external-force estimate
     // swung ±25-30 N with the COM in the 1.3-1.5 s sway of the long and wide stances steps end
-    // in. The contrast scan lists 6 of the 209 recovered stepping runs that fall at 1 N per tick
+    // in. The contrast scan lists 6 of the 210 recovered stepping runs that fall at 1 N per tick
     // (`kalman.q[3] = 1.0`); runs 5 and 355 are two that no other fix decides: at 1 N per tick
     // both end up but with the COM at 5.6 and 5.4 cm/s, at 0.5 N at 1.2 and 1.7 cm/s.
     for k in [5, 355] {
@@ -224,4 +225,11 @@ fn an_airborne_rear_foot_swings_at_once_instead_of_being_pulled_back_onto_the_fl
         assert!(now.recovered, "({seed}, {mass}): {now:?}");
         assert!(past < 0.03, "({seed}, {mass}): {past}");
     }
+    // The contrast scan lists runs 88 and 588 of the stepping campaign's tuning seed as the
+    // recovered stepping runs that fall with the foot held; 588 is one no other fix decides.
+    let (_, held) = stepping_run(588, &|t| t.early_swing = false);
+    let (_, now) = stepping_run(588, &|_| {});
+    println!("run 588: held {held:?}; swung at once {now:?}");
+    assert!(!held.recovered, "run 588: {held:?}");
+    assert!(now.recovered, "run 588: {now:?}");
 }
