@@ -448,12 +448,13 @@ fn two_steps_recover_a_push_one_step_does_not() {
     assert!(recovered >= 4, "two steps recovered {recovered} of 6");
     // The first impulse two steps recover, looked at closely.
     let cl = first.unwrap();
-    // The foot in the air in each swing: first one foot, then the other.
+    // The foot in the air in each swing: first one foot, then the other. (A swing begins from
+    // LIFT, or straight from SHIFT when the body has already lifted the foot: the early swing.)
     let airborne: Vec<usize> = cl
         .log
         .windows(2)
         .filter(|w| {
-            w[0].telemetry.phase == StepPhase::Lift && w[1].telemetry.phase == StepPhase::Swing
+            w[0].telemetry.phase != StepPhase::Swing && w[1].telemetry.phase == StepPhase::Swing
         })
         .map(|w| {
             let i = cl.log.iter().position(|s| s.t > w[1].t + 0.15).unwrap();
