@@ -9,13 +9,13 @@ use super::{
     RETARGET_UNTIL, TickClock,
 };
 use crate::generated as g;
-
-/// [`Controller::swing_foot_airborne`]'s least travel to the footstep (m).
-const EARLY_SWING_TRAVEL_M: f32 = g::EARLY_SWING_TRAVEL_M as f32;
 use crate::mpc::{PlannerFloat, StepRegion, StepSchedule};
 use crate::stepping::{
     Event, StepPhase, SwingTrajectory, choose_swing, lookahead_for, step_needed, trigger_box,
 };
+
+/// [`Controller::swing_foot_airborne`]'s least travel to the footstep (m).
+const EARLY_SWING_TRAVEL_M: f32 = g::EARLY_SWING_TRAVEL_M as f32;
 
 impl<P: PlannerFloat> Controller<P> {
     /// Stage 2: state machine, events, trigger and (re)plans.
@@ -88,15 +88,15 @@ impl<P: PlannerFloat> Controller<P> {
         self.stage_counts[2] = clock.now().wrapping_sub(t0);
     }
 
-    /// In the weight shift (or LIFT), with [`super::Tuning::early_swing`], the swing foot is unloaded and more than [`LIFTED_M`]
-    /// above the stance foot's floor: the body's motion has already lifted it (the rear foot
-    /// of a long step, as the COM runs on over the front foot). Holding it at its record until
-    /// the planned lift-off would pull it back down onto a floor that is by then out of the
-    /// leg's reach: the rear leg ran into its hip-extension and knee stops, and the straight
-    /// leg, loaded with 1.1 kN, pushed the COM on from 0.43 to 0.64 m/s into a fall
-    /// (docs/results/stepping.md, "Joint ranges"). Only when its footstep is more than
-    /// [`EARLY_SWING_TRAVEL_M`] away: nearer, holding it at its record puts it down where the
-    /// plan wants it.
+    /// In the weight shift (or LIFT), with [`super::Tuning::early_swing`]: the swing foot is
+    /// unloaded and more than [`LIFTED_M`] above the stance foot's floor, so the body's motion
+    /// has already lifted it (the rear foot of a long step, as the COM runs on over the front
+    /// foot). Holding it at its record until the planned lift-off would pull it back down onto
+    /// a floor that is by then out of the leg's reach: the rear leg ran into its hip-extension
+    /// and knee stops, and the straight leg, loaded with 1.1 kN, pushed the COM on from 0.43 to
+    /// 0.64 m/s into a fall (docs/results/stepping.md, fix 8). Only when its footstep is more
+    /// than [`EARLY_SWING_TRAVEL_M`] away: nearer, holding it at its record puts it down where
+    /// the plan wants it.
     fn swing_foot_airborne(&self, e: &Estimate) -> bool {
         if !self.tuning.early_swing
             || !matches!(self.machine.phase, StepPhase::Shift | StepPhase::Lift)
