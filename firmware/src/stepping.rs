@@ -49,23 +49,86 @@ pub fn n_step_capture_offset(r: f32, l: f32, omega: f32, dt: f32, n: usize) -> f
     d
 }
 
-/// The step trigger's region (x, y): the COP range over both feet (`feet`, (x, y) each), Δ
-/// (`half`) beyond them, enlarged per axis by `margin` (m). A step is needed when the trigger's
-/// capture point leaves it ([`step_needed`]).
-pub fn trigger_box(feet: [[f32; 2]; 2], half: [f32; 2], margin: [f32; 2]) -> [[f32; 2]; 2] {
-    [0, 1].map(|a| {
-        let d = half[a] + margin[a];
-        [
-            feet[0][a].min(feet[1][a]) - d,
-            feet[0][a].max(feet[1][a]) + d,
-        ]
-    })
+/// The step trigger's region: each foot's COP range (`feet`, (x, y) each; Δ = `half` about it),
+/// enlarged per axis by `margin` (m). A step is needed when the trigger's capture point leaves it
+/// ([`step_needed`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TriggerRegion {
+    /// The feet's centres (x, y) (m).
+    pub feet: [[f32; 2]; 2],
+    /// Half extents (x, y) of each foot's rectangle, Δ plus the margin (m).
+    pub half: [f32; 2],
 }
 
-/// Whether the capture point `xi` (x, y) is outside `region` ([`trigger_box`]) on either axis
-/// (a NaN capture point counts as outside: stepping is the safe response to an unknown state).
-pub fn step_needed(xi: [f32; 2], region: [[f32; 2]; 2]) -> bool {
-    !(0..2).all(|a| xi[a] >= region[a][0] && xi[a] <= region[a][1])
+impl TriggerRegion {
+    /// The region of `feet` with COP range `half` enlarged by `margin` (per axis, m).
+    pub fn new(feet: [[f32; 2]; 2], half: [f32; 2], margin: [f32; 2]) -> Self {
+        TriggerRegion {
+            feet,
+            half: [half[0] + margin[0], half[1] + margin[1]],
+        }
+    }
+
+    /// The box over both feet's rectangles, per axis ([lo, hi] in x, then y).
+    pub fn bounding_box(&self) -> [[f32; 2]; 2] {
+        let f = &self.feet;
+        [0, 1].map(|a| {
+            [
+                f[0][a].min(f[1][a]) - self.half[a],
+                f[0][a].max(f[1][a]) + self.half[a],
+            ]
+        })
+    }
+
+    /// Whether `xi` is inside [`TriggerRegion::bounding_box`].
+    pub fn box_contains(&self, xi: [f32; 2]) -> bool {
+        let b = self.bounding_box();
+        (0..2).all(|a| xi[a] >= b[a][0] && xi[a] <= b[a][1])
+    }
+
+    /// Whether `xi` is inside the convex hull of the two feet's rectangles. The rectangles are
+    /// translates of one, so their hull is that rectangle swept along the segment between the
+    /// feet: `xi` is inside when some t ∈ [0, 1] has |xi − (f₀ + t(f₁ − f₀))| ≤ half on both
+    /// axes, an intersection of two intervals of t. For feet side by side (the same x) it is
+    /// the bounding box; for a diagonal stance it leaves out the box's two empty corners, where
+    /// no COP can hold the capture point.
+    pub fn hull_contains(&self, xi: [f32; 2]) -> bool {
+        if !(xi[0].is_finite() && xi[1].is_finite()) {
+            return false;
+        }
+        let (mut lo, mut hi) = (0.0f32, 1.0f32);
+        for a in 0..2 {
+            let (h, r, d) = (
+                self.half[a],
+                xi[a] - self.feet[0][a],
+                self.feet[1][a] - self.feet[0][a],
+            );
+            if h.is_nan() || h < 0.0 {
+                return false;
+            }
+            if d.abs() < 1e-6 {
+                if r.abs() > h {
+                    return false;
+                }
+            } else {
+                let (t0, t1) = ((r - h) / d, (r + h) / d);
+                lo = lo.max(t0.min(t1));
+                hi = hi.min(t0.max(t1));
+            }
+        }
+        lo <= hi
+    }
+}
+
+/// Whether the capture point `xi` (x, y) has left `region`: its feet's convex hull (`hull`), or
+/// (not `hull`) its per-axis box. A NaN capture point counts as outside: stepping is the safe
+/// response to an unknown state.
+pub fn step_needed(xi: [f32; 2], region: &TriggerRegion, hull: bool) -> bool {
+    !if hull {
+        region.hull_contains(xi)
+    } else {
+        region.box_contains(xi)
+    }
 }
 
 /// Which foot steps: the one on the side the capture point left toward (`lateral`, its offset
@@ -520,20 +583,76 @@ pub const SHIFT_END_FRACTION: f32 = 0.01;
 mod tests {
     use super::*;
 
+    /// Brute force: `p` is in the convex hull of `pts` when it is on the inner side (or on) of
+    /// every line through two of them that has all of them on one side (a hull edge).
+    fn in_hull_brute(p: [f32; 2], pts: &[[f32; 2]]) -> bool {
+        let cross = |o: [f32; 2], a: [f32; 2], b: [f32; 2]| {
+            (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+        };
+        for &a in pts {
+            for &b in pts {
+                if a == b {
+                    continue;
+                }
+                if pts.iter().all(|&q| cross(a, b, q) >= -1e-7) && cross(a, b, p) < -1e-5 {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+
+    #[test]
+    fn the_hull_trigger_is_the_convex_hull_of_both_feet_and_the_box_is_not() {
+        // A diagonal stance after a step back and out: left (−0.25, 0.20), right (0.02, −0.10).
+        let feet = [[-0.25, 0.20], [0.02, -0.10]];
+        let r = TriggerRegion::new(feet, [0.08, 0.04], [0.05, 0.0]);
+        let h = r.half;
+        let corners: [[f32; 2]; 8] = core::array::from_fn(|i| {
+            let f = feet[i / 4];
+            let (sx, sy) = ([-1.0, 1.0][i % 2], [-1.0, 1.0][(i / 2) % 2]);
+            [f[0] + sx * h[0], f[1] + sy * h[1]]
+        });
+        let (mut inside, mut box_only) = (0, 0);
+        for i in 0..41 {
+            for j in 0..41 {
+                let p = [-0.45 + 0.015 * i as f32, -0.25 + 0.0125 * j as f32];
+                let brute = in_hull_brute(p, &corners);
+                assert_eq!(r.hull_contains(p), brute, "{p:?}");
+                inside += usize::from(brute);
+                box_only += usize::from(r.box_contains(p) && !brute);
+            }
+        }
+        assert!(inside > 200, "{inside} grid points inside");
+        assert!(
+            box_only > 150,
+            "{box_only} grid points in the box's empty corners"
+        );
+        // The run that motivated it (stepping campaign seed 11, run 205): the capture point
+        // behind and right of the diagonal stance is inside the box, outside the hull.
+        assert!(r.box_contains([-0.283, 0.034]) && !r.hull_contains([-0.283, 0.034]));
+        // A negative extent (margins past Δ) is an empty region.
+        let empty = TriggerRegion::new(feet, [0.08, 0.04], [0.0, -0.05]);
+        assert!(!empty.hull_contains(feet[0]));
+    }
+
     #[test]
     fn the_trigger_fires_outside_the_enlarged_support_and_picks_the_foot() {
         // Feet at (0, ±0.1), Δ = (0.08, 0.04), margins (0.05, 0.07): the region is x ∈ [−0.13,
-        // 0.13], y ∈ [−0.21, 0.21].
-        let b = trigger_box([[0.0, 0.1], [0.0, -0.1]], [0.08, 0.04], [0.05, 0.07]);
+        // 0.13], y ∈ [−0.21, 0.21], box and hull alike.
+        let r = TriggerRegion::new([[0.0, 0.1], [0.0, -0.1]], [0.08, 0.04], [0.05, 0.07]);
+        let b = r.bounding_box();
         assert!((b[0][0] + 0.13).abs() < 1e-6 && (b[0][1] - 0.13).abs() < 1e-6);
         assert!((b[1][0] + 0.21).abs() < 1e-6 && (b[1][1] - 0.21).abs() < 1e-6);
-        assert!(!step_needed([0.12, 0.2], b));
-        assert!(step_needed([0.14, 0.0], b));
-        assert!(step_needed([0.0, -0.22], b));
-        assert!(
-            step_needed([f32::NAN, 0.0], b),
-            "an unknown capture point steps"
-        );
+        for hull in [false, true] {
+            assert!(!step_needed([0.12, 0.2], &r, hull));
+            assert!(step_needed([0.14, 0.0], &r, hull));
+            assert!(step_needed([0.0, -0.22], &r, hull));
+            assert!(
+                step_needed([f32::NAN, 0.0], &r, hull),
+                "an unknown capture point steps"
+            );
+        }
         // Laterally the foot on the capture point's side; along the feet the less loaded one.
         let apart = [0.1, -0.1];
         assert_eq!(choose_swing(0.05, [400.0, 500.0], apart), Side::Left);

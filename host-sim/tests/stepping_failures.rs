@@ -233,3 +233,22 @@ fn an_airborne_rear_foot_swings_at_once_instead_of_being_pulled_back_onto_the_fl
     assert!(!held.recovered, "run 588: {held:?}");
     assert!(now.recovered, "run 588: {now:?}");
 }
+
+#[test]
+fn the_hull_trigger_steps_once_the_capture_point_leaves_a_diagonal_stance_s_hull() {
+    // A backward push caught by a step back and out leaves a diagonal stance (run 205: the left
+    // foot 0.27 m behind and 0.30 m beside the right one). The capture point then sat 4-7 cm
+    // outside the convex hull of the feet's COP ranges, behind and beside the stance, for 1 s:
+    // inside the per-axis box over both feet, which in this stance holds two corners no COP
+    // reaches, so the box trigger waited, the robot tipped over the back-right edge and the
+    // second step came at 3.2 s with the COM at 0.33 m/s, too late. Runs 34 and 205 of the
+    // tuning seed fall with the box and recover with `Tuning::hull_trigger` (off by default:
+    // it costs forward two-step recoveries, docs/results/stepping.md "Open").
+    for k in [34, 205] {
+        let (_, boxed) = stepping_run(k, &|_| {});
+        let (_, hull) = stepping_run(k, &|t| t.hull_trigger = true);
+        println!("run {k}: box trigger {boxed:?}; hull trigger {hull:?}");
+        assert!(!boxed.recovered, "run {k}: {boxed:?}");
+        assert!(hull.recovered, "run {k}: {hull:?}");
+    }
+}

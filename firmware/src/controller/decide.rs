@@ -11,7 +11,7 @@ use super::{
 use crate::generated as g;
 use crate::mpc::{PlannerFloat, StepRegion, StepSchedule};
 use crate::stepping::{
-    Event, StepPhase, SwingTrajectory, choose_swing, lookahead_for, step_needed, trigger_box,
+    Event, StepPhase, SwingTrajectory, TriggerRegion, choose_swing, lookahead_for, step_needed,
 };
 
 /// [`Controller::swing_foot_airborne`]'s least travel to the footstep (m).
@@ -175,7 +175,7 @@ impl<P: PlannerFloat> Controller<P> {
             t.step_margin_m
         }
         .map(|m| -m);
-        let region = trigger_box(
+        let region = TriggerRegion::new(
             [[f[0].pos[0], f[0].pos[1]], [f[1].pos[0], f[1].pos[1]]],
             [g::COP_HALF_LENGTH_M as f32, g::COP_HALF_WIDTH_M as f32],
             margin,
@@ -184,7 +184,7 @@ impl<P: PlannerFloat> Controller<P> {
         // inside the support (the closing step: it supports nothing where it is). Not while
         // standing otherwise: a sideways push lifts the upwind foot, and stepping it inward
         // would be wrong.
-        let needed = step_needed(e.xi_step, region);
+        let needed = step_needed(e.xi_step, &region, t.hull_trigger);
         let lifted = settling && self.landing_unconfirmed.is_some();
         if !(needed || lifted) || self.steps_begun >= t.max_steps {
             return;

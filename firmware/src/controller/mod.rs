@@ -199,6 +199,14 @@ pub struct Tuning {
     /// starts its swing at once (`StepMachine::airborne`). Off: it is held at its record until
     /// the planned lift-off, as the paper's clock-driven state machine does.
     pub early_swing: bool,
+    /// The step trigger's support is the convex hull of both feet's COP ranges
+    /// (`stepping::TriggerRegion::hull_contains`) instead of their per-axis box, which in a
+    /// diagonal stance holds two corners no COP reaches. Off by default: on the stepping
+    /// campaign it recovers 6 and 3 more runs of 2000 (seeds 1, 2), but forward 70-78 N·s with
+    /// two steps and no replanning it starts the closing step at the first touchdown (the
+    /// capture point inward of the front foot, ahead of the rear one) and 2 of 6 recover
+    /// against 6 of 6 (docs/results/stepping.md, "Open").
+    pub hull_trigger: bool,
     /// Footsteps the PR-MPC looks ahead (1 or 2; other values plan one step). A step plans with
     /// two only while at least two steps remain of `max_steps`: the last step allowed is planned
     /// to stop.
@@ -261,6 +269,7 @@ impl Default for Tuning {
             max_steps: u32::MAX,
             cross_over: true,
             early_swing: true,
+            hull_trigger: false,
             lookahead: 1,
             swing_height_m: g::SWING_HEIGHT_M as f32,
             max_extra_shift_s: g::MAX_EXTRA_SHIFT_S as f32,
