@@ -92,8 +92,10 @@ impl TriggerRegion {
     /// axes, an intersection of two intervals of t. For feet side by side (the same x) it is
     /// the bounding box; for a diagonal stance it leaves out the box's two empty corners, where
     /// no COP can hold the capture point.
+    /// A NaN capture point or foot record is outside (f32 `max`/`min` would skip a NaN bound).
     pub fn hull_contains(&self, xi: [f32; 2]) -> bool {
-        if !(xi[0].is_finite() && xi[1].is_finite()) {
+        let finite = |p: &[f32; 2]| p[0].is_finite() && p[1].is_finite();
+        if !(finite(&xi) && self.feet.iter().all(finite)) {
             return false;
         }
         let (mut lo, mut hi) = (0.0f32, 1.0f32);
@@ -631,6 +633,9 @@ mod tests {
         // The run that motivated it (stepping campaign seed 11, run 205): the capture point
         // behind and right of the diagonal stance is inside the box, outside the hull.
         assert!(r.box_contains([-0.283, 0.034]) && !r.hull_contains([-0.283, 0.034]));
+        // A foot record that is not a number leaves nothing inside.
+        let unknown = TriggerRegion::new([[f32::NAN, 0.2], feet[1]], [0.08, 0.04], [0.05, 0.0]);
+        assert!(!unknown.hull_contains(feet[1]));
         // A negative extent (margins past Δ) is an empty region.
         let empty = TriggerRegion::new(feet, [0.08, 0.04], [0.0, -0.05]);
         assert!(!empty.hull_contains(feet[0]));
