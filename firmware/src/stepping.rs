@@ -91,8 +91,8 @@ impl TriggerRegion {
     /// feet: `xi` is inside when some t ∈ [0, 1] has |xi − (f₀ + t(f₁ − f₀))| ≤ half on both
     /// axes, an intersection of two intervals of t. For feet side by side (the same x) it is
     /// the bounding box; for a diagonal stance it leaves out the box's two empty corners, where
-    /// no COP can hold the capture point.
-    /// A NaN capture point or foot record is outside (f32 `max`/`min` would skip a NaN bound).
+    /// no COP can hold the capture point. A NaN capture point or foot record is outside (f32
+    /// `max`/`min` would skip a NaN bound), and so is everything for a negative or NaN extent.
     pub fn hull_contains(&self, xi: [f32; 2]) -> bool {
         let finite = |p: &[f32; 2]| p[0].is_finite() && p[1].is_finite();
         if !(finite(&xi) && self.feet.iter().all(finite)) {

@@ -87,10 +87,10 @@ fn the_stance_foot_s_spin_in_a_fast_swing_is_followed_by_the_gyro_yaw() {
     // contrast scan lists runs 327 and 543 as the recovered stepping runs that fall without the
     // gyro (with 405, which the force walk decides too). In run 327 the worst loaded foot's
     // record is 4.4 cm off with the gyro's yaw against 10.5 cm without (55 cm on the plant
-    // without joint end stops, before c0147ca). (Run 543's worst record, 27 cm with the gyro, is another error: its rear
-    // foot, carrying 130-390 N, slides 25 cm back after the first step, 1.75-2.0 s, and no
-    // kinematic record follows a loaded foot sliding; it is re-recorded at the next anchor
-    // switch.)
+    // without joint end stops, before c0147ca). (Run 543's worst record, 27 cm with the gyro,
+    // is another error: its rear foot, carrying 130-390 N, slides 25 cm back after the first
+    // step, 1.75-2.0 s, and no kinematic record follows a loaded foot sliding; it is
+    // re-recorded at the next anchor switch.)
     for k in [327, 543] {
         let (cl, now) = stepping_run(k, &|_| {});
         let (old_cl, old) = stepping_run(k, &|t| t.foot_yaw_tau_s = 0.0);
