@@ -182,6 +182,9 @@ param_table! {
         /// Step trigger while settling after a step: the margin in y.
         settling_margin_y_m: f64, "m",
             Range::Within(0.0, cfg.stepping.trigger_margin_y_m), Tuned => SETTLING_MARGIN_Y_M;
+        /// How long the trigger's capture point must stay outside the hull of the feet's COP
+        /// ranges (inside their box) before a step starts.
+        hull_dwell_s: f64, "s", Range::Within(0.0, 1.0), Tuned => HULL_DWELL_S;
         /// Swing foot clearance.
         swing_height_m: f64, "m", Range::Within(0.01, 0.3), Estimate => SWING_HEIGHT_M;
         /// Part of the swing the foot only rises before it travels in x and y.

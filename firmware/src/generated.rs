@@ -76,6 +76,8 @@ pub const TRIGGER_MARGIN_Y_M: f64 = 0.09;
 pub const SETTLING_MARGIN_X_M: f64 = 0.05;
 /// Step trigger while settling after a step: the margin in y, in m.
 pub const SETTLING_MARGIN_Y_M: f64 = 0.0;
+/// How long the trigger's capture point must stay outside the hull of the feet's COP ranges (inside their box) before a step starts, in s.
+pub const HULL_DWELL_S: f64 = 0.1;
 /// Swing foot clearance, in m.
 pub const SWING_HEIGHT_M: f64 = 0.12;
 /// Part of the swing the foot only rises before it travels in x and y.

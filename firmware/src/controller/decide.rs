@@ -51,6 +51,7 @@ impl<P: PlannerFloat> Controller<P> {
             }
             Event::Entered(StepPhase::Stand) => {
                 self.stand_ticks = 0;
+                self.outside_hull_ticks = 0;
                 self.plan = None;
             }
             _ => {}
@@ -180,11 +181,19 @@ impl<P: PlannerFloat> Controller<P> {
             [g::COP_HALF_LENGTH_M as f32, g::COP_HALF_WIDTH_M as f32],
             margin,
         );
+        // Outside the box a step starts at once; outside the hull only, once it has stayed out
+        // for the dwell (`Tuning::hull_dwell_ticks`).
+        self.outside_hull_ticks = if step_needed(e.xi_step, &region, true) {
+            self.outside_hull_ticks.saturating_add(1)
+        } else {
+            0
+        };
+        let needed = step_needed(e.xi_step, &region, false)
+            || (t.hull_trigger && self.outside_hull_ticks > t.hull_dwell_ticks);
         // Settling after a step, a foot that lifted off steps even when the capture point is
         // inside the support (the closing step: it supports nothing where it is). Not while
         // standing otherwise: a sideways push lifts the upwind foot, and stepping it inward
         // would be wrong.
-        let needed = step_needed(e.xi_step, &region, t.hull_trigger);
         let lifted = settling && self.landing_unconfirmed.is_some();
         if !(needed || lifted) || self.steps_begun >= t.max_steps {
             return;

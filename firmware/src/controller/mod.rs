@@ -199,14 +199,17 @@ pub struct Tuning {
     /// starts its swing at once (`StepMachine::airborne`). Off: it is held at its record until
     /// the planned lift-off, as the paper's clock-driven state machine does.
     pub early_swing: bool,
-    /// The step trigger's support is the convex hull of both feet's COP ranges
-    /// (`stepping::TriggerRegion::hull_contains`) instead of their per-axis box, which in a
-    /// diagonal stance holds two corners no COP reaches. Off by default: on the stepping
-    /// campaign it recovers 6 and 3 more runs of 2000 (seeds 1, 2), but forward 70-78 N·s with
-    /// two steps and no replanning it starts the closing step at the first touchdown (the
-    /// capture point inward of the front foot, ahead of the rear one) and 2 of 6 recover
-    /// against 6 of 6 (docs/results/stepping.md, "Open").
+    /// The step trigger also tests the convex hull of both feet's COP ranges
+    /// (`stepping::TriggerRegion::hull_contains`), not only their per-axis box, which in a
+    /// diagonal stance holds two corners no COP reaches: a capture point outside the hull for more
+    /// than `hull_dwell_ticks` starts a step even inside the box. Off: the box alone (as before
+    /// the stepping work's fix 9, docs/results/stepping.md).
     pub hull_trigger: bool,
+    /// Balance ticks the capture point must stay outside the hull (inside the box) before it
+    /// starts a step (`controller.toml`'s `hull_dwell_s`): at the first touchdown of a long
+    /// forward step the capture point is briefly there, ahead of the rear foot and inward of the
+    /// front one, where both feet brake it; a closing step begun at once falls (fix 9).
+    pub hull_dwell_ticks: u32,
     /// Footsteps the PR-MPC looks ahead (1 or 2; other values plan one step). A step plans with
     /// two only while at least two steps remain of `max_steps`: the last step allowed is planned
     /// to stop.
@@ -269,7 +272,8 @@ impl Default for Tuning {
             max_steps: u32::MAX,
             cross_over: true,
             early_swing: true,
-            hull_trigger: false,
+            hull_trigger: true,
+            hull_dwell_ticks: balance_ticks(g::HULL_DWELL_S),
             lookahead: 1,
             swing_height_m: g::SWING_HEIGHT_M as f32,
             max_extra_shift_s: g::MAX_EXTRA_SHIFT_S as f32,
@@ -514,6 +518,8 @@ pub struct Controller<P: PlannerFloat = f64> {
     lifted_ticks: u32,
     /// Balance ticks since the last step ended (saturating).
     stand_ticks: u32,
+    /// Balance ticks the trigger's capture point has been outside the hull, standing.
+    outside_hull_ticks: u32,
     /// What happened in the last balance tick.
     pub telemetry: Telemetry,
     /// The last balance tick's counts per stage ([`STAGES`]; all 0 without a clock or when the
@@ -640,6 +646,7 @@ impl<P: PlannerFloat> Controller<P> {
             landing_settle: None,
             lifted_ticks: 0,
             stand_ticks: u32::MAX,
+            outside_hull_ticks: 0,
             telemetry: Telemetry::default(),
             stage_counts: [0; N_STAGES],
             ft_last: [hal::sensors::Wrench::default(); 2],
@@ -828,6 +835,7 @@ impl<P: PlannerFloat> Controller<P> {
         self.landing_settle = None;
         self.lifted_ticks = 0;
         self.stand_ticks = u32::MAX;
+        self.outside_hull_ticks = 0;
         self.torque.integral = [0.0; N_JOINTS];
         self.valve_watch = ValveWatch::new(self.valve_watch.settings);
         self.last_cop_des = [com[0], com[1]];
