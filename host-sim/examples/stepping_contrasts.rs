@@ -15,7 +15,7 @@ use host_sim::push::PlantFiles;
 type Tweak = fn(&mut Tuning);
 
 /// The fixes, by name, and how to turn each off.
-const FIXES: [(&str, Tweak); 6] = [
+const FIXES: [(&str, Tweak); 7] = [
     ("cross-over steps", |t| t.cross_over = false),
     ("contact friction 0.3 (off: 0.6)", |t| {
         t.contact.friction = 0.6
@@ -33,6 +33,9 @@ const FIXES: [(&str, Tweak); 6] = [
         "early swing of an airborne foot (off: held to the planned lift-off)",
         |t| t.early_swing = false,
     ),
+    ("hull trigger with its dwell (off: the box alone)", |t| {
+        t.hull_trigger = false
+    }),
 ];
 
 fn main() {

@@ -9,8 +9,10 @@
 
 use firmware::controller::Tuning;
 use host_sim::campaign::{Base, Spec, run_tweaked};
-use host_sim::closed_loop::{ClosedLoop, Outcome};
-use host_sim::push::PlantFiles;
+use host_sim::closed_loop::{ClosedLoop, Outcome, PushSpec};
+use host_sim::config::PlantConfig;
+use host_sim::dynamics::PRIMUS_URDF;
+use host_sim::push::{DEFAULT_PLANT_MASS_SCALE, PlantFiles};
 
 /// Run `k` of the stepping campaign at seed 11 (600 runs), its controller's tuning changed by
 /// `tweak` before it starts.
@@ -241,14 +243,54 @@ fn the_hull_trigger_steps_once_the_capture_point_leaves_a_diagonal_stance_s_hull
     // outside the convex hull of the feet's COP ranges, behind and beside the stance, for 1 s:
     // inside the per-axis box over both feet, which in this stance holds two corners no COP
     // reaches, so the box trigger waited, the robot tipped over the back-right edge and the
-    // second step came at 3.2 s with the COM at 0.33 m/s, too late. Runs 34 and 205 of the
-    // tuning seed fall with the box and recover with `Tuning::hull_trigger` (off by default:
-    // it costs forward two-step recoveries, docs/results/stepping.md "Open").
-    for k in [34, 205] {
-        let (_, boxed) = stepping_run(k, &|_| {});
-        let (_, hull) = stepping_run(k, &|t| t.hull_trigger = true);
+    // second step came at 3.2 s with the COM at 0.33 m/s, too late. Runs 205 and 235 of the
+    // tuning seed fall with the box alone and recover with the hull trigger (its dwell as
+    // configured).
+    for k in [205, 235] {
+        let (_, boxed) = stepping_run(k, &|t| t.hull_trigger = false);
+        let (_, hull) = stepping_run(k, &|_| {});
         println!("run {k}: box trigger {boxed:?}; hull trigger {hull:?}");
         assert!(!boxed.recovered, "run {k}: {boxed:?}");
         assert!(hull.recovered, "run {k}: {hull:?}");
     }
+}
+
+#[test]
+fn the_hull_trigger_waits_its_dwell_at_a_long_forward_step_s_touchdown() {
+    // At the touchdown of a long forward first step (70 N·s: the right foot to x = 0.38 m) the
+    // capture point is ahead of the rear foot and inward of the front one, outside the hull of
+    // the feet's COP ranges, and both feet brake it there. A hull trigger without a dwell starts
+    // the closing step at once, a tenth of a second before the box would, with a footstep 6 cm
+    // shorter, and in that weight shift the feet push the COM forward (docs/results/
+    // stepping.md, fix 9): forward 68-78 N·s with two steps and no replanning recovered 2 of 6
+    // against 6 of 6 with the box. With the dwell (0.1 s) the box decides these.
+    let cfg = PlantConfig::checked_in().unwrap();
+    let recovered = |dwell: Option<u32>| {
+        let impulses = [68.0, 70.0, 72.0, 74.0, 76.0, 78.0];
+        impulses
+            .iter()
+            .filter(|&&impulse| {
+                let mut t = Tuning {
+                    max_steps: 2,
+                    replan_every_ticks: 0,
+                    ..Tuning::default()
+                };
+                if let Some(d) = dwell {
+                    t.hull_dwell_ticks = d;
+                }
+                let push = [PushSpec::forward(impulse)];
+                let mut cl =
+                    ClosedLoop::new(PRIMUS_URDF, &cfg, t, DEFAULT_PLANT_MASS_SCALE, &push).unwrap();
+                cl.run(6.0).unwrap();
+                let o = cl.outcome();
+                println!("{impulse} N·s, dwell {dwell:?}: {o:?}");
+                o.recovered
+            })
+            .count()
+    };
+    let (at_once, dwelled) = (recovered(Some(0)), recovered(None));
+    assert!(
+        dwelled >= at_once + 3,
+        "recovered with the dwell {dwelled} of 6, at once {at_once}"
+    );
 }
