@@ -334,8 +334,9 @@ fn a_second_push_during_the_swing_is_recovered_by_replanning() {
     // re-targets the foot; with the footstep frozen at the trigger (the paper's execution) the
     // robot falls more often. Both get the same budget of two steps (with unlimited steps a
     // frozen footstep can be saved by a third). Over seven (first, second) pairs near the
-    // threshold, not a rate: replanning recovers all 7, the frozen footstep 4 (it falls at
-    // 55 + 25, 55 + 30 and 48 + 35 N·s). Outcomes near the threshold are not monotone and single
+    // threshold, not a rate: replanning recovers all 7, the frozen footstep 6 (it falls at
+    // 55 + 30 N·s; before the trigger's convex hull, fix 9 of docs/results/stepping.md, it also
+    // fell at 55 + 25 and 48 + 35). Outcomes near the threshold are not monotone and single
     // points flip with any change to the controller (50 + 25 was this test's point until issue
     // 38); the Fig. 14 sweep is the success-rate measure of replanning.
     let pairs = [
@@ -389,7 +390,7 @@ fn a_second_push_during_the_swing_is_recovered_by_replanning() {
         counts.1
     );
     assert!(counts.1 >= pairs.len() - 1, "{counts:?}");
-    assert!(counts.0 + 2 <= counts.1, "{counts:?}");
+    assert!(counts.0 < counts.1, "{counts:?}");
     // Where replanning recovers and the frozen footstep falls, the second push landed in the
     // swing and the replanned footstep moved during it.
     let (frozen_cl, cl) = contrast.expect("a pair where only replanning recovers");
