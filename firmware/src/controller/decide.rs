@@ -182,14 +182,14 @@ impl<P: PlannerFloat> Controller<P> {
             margin,
         );
         // Outside the box a step starts at once; outside the hull only, once it has stayed out
-        // for the dwell (`Tuning::hull_dwell_ticks`).
-        self.outside_hull_ticks = if step_needed(e.xi_step, &region, true) {
+        // for the dwell (`Tuning::hull_dwell_ticks`). The hull is not tested when it is off.
+        self.outside_hull_ticks = if t.hull_trigger && step_needed(e.xi_step, &region, true) {
             self.outside_hull_ticks.saturating_add(1)
         } else {
             0
         };
-        let needed = step_needed(e.xi_step, &region, false)
-            || (t.hull_trigger && self.outside_hull_ticks > t.hull_dwell_ticks);
+        let needed =
+            step_needed(e.xi_step, &region, false) || self.outside_hull_ticks > t.hull_dwell_ticks;
         // Settling after a step, a foot that lifted off steps even when the capture point is
         // inside the support (the closing step: it supports nothing where it is). Not while
         // standing otherwise: a sideways push lifts the upwind foot, and stepping it inward
